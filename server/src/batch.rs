@@ -1,0 +1,154 @@
+//! The batch runner behind `vesseld run`: steps a simulation as fast as it
+//! can (no real-time pacing), times every step, and reports one JSON
+//! object. A run that goes non-finite stops and says at which step.
+
+use crate::sim::Simulation;
+use crate::Real;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// When to stop.
+#[derive(Debug, Clone, Copy)]
+pub struct RunLimits {
+    /// Maximum number of steps.
+    pub steps: u64,
+    /// Stop once the largest node speed (m/s) falls below this.
+    pub until_static: Option<Real>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Percentiles {
+    pub p50: Real,
+    pub p99: Real,
+    pub max: Real,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CgIterations {
+    pub mean: Real,
+    pub max: usize,
+}
+
+/// The JSON report of a batch run.
+#[derive(Debug, Clone, Serialize)]
+pub struct BatchReport {
+    pub scene: String,
+    pub model: String,
+    pub element_kind: String,
+    pub integrator: String,
+    pub linear_solver: String,
+    pub nodes: usize,
+    pub elements: usize,
+    pub dofs: usize,
+    pub steps: u64,
+    pub dt: Real,
+    pub sim_time_s: Real,
+    pub wall_s: Real,
+    pub steps_per_s: Real,
+    pub step_us: Percentiles,
+    pub cg_iterations: CgIterations,
+    pub max_displacement_m: Real,
+    pub max_speed_m_s: Real,
+    pub probes: BTreeMap<String, [Real; 3]>,
+    pub kinetic_energy: Real,
+    pub elastic_energy: Real,
+    pub finite: bool,
+    /// The step at which the state became non-finite, if it did.
+    pub failed_at_step: Option<u64>,
+    /// True when `--until-static` was given and reached.
+    pub reached_static: Option<bool>,
+    pub warnings: Vec<String>,
+}
+
+fn percentile(sorted: &[Real], q: Real) -> Real {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let k = ((sorted.len() - 1) as Real * q).round() as usize;
+    sorted[k]
+}
+
+/// Runs `sim` within `limits` and reports. `progress` is called every
+/// ~second of wall time with the step count (for long runs).
+pub fn run(
+    scene: &str,
+    sim: &mut Simulation,
+    limits: RunLimits,
+    mut progress: impl FnMut(u64),
+) -> BatchReport {
+    let mut times = Vec::with_capacity(limits.steps.min(10_000_000) as usize);
+    let (mut cg_sum, mut cg_max) = (0usize, 0usize);
+    let mut failed_at_step = None;
+    let mut reached_static = limits.until_static.map(|_| false);
+    let start = Instant::now();
+    let mut last_progress = start;
+    let mut done = 0u64;
+    while done < limits.steps {
+        let t0 = Instant::now();
+        let r = sim.step();
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        done += 1;
+        cg_sum += r.cg_iterations;
+        cg_max = cg_max.max(r.cg_iterations);
+        if !sim.is_finite() {
+            failed_at_step = Some(sim.steps);
+            break;
+        }
+        if let Some(tol) = limits.until_static {
+            if sim.max_speed() < tol {
+                reached_static = Some(true);
+                break;
+            }
+        }
+        if last_progress.elapsed().as_secs_f64() >= 1.0 {
+            progress(done);
+            last_progress = Instant::now();
+        }
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let mut sorted = times.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let finite = failed_at_step.is_none();
+    let probes = sim
+        .probes
+        .iter()
+        .map(|p| {
+            let v = sim.probe_value(p);
+            (p.name.clone(), [v.x, v.y, v.z])
+        })
+        .collect();
+    BatchReport {
+        scene: scene.to_string(),
+        model: sim.info.model.to_string(),
+        element_kind: sim.info.element_kind.name().to_string(),
+        integrator: sim.info.integrator.to_string(),
+        linear_solver: sim.info.linear_solver.to_string(),
+        nodes: sim.mesh.nodes().len(),
+        elements: sim.mesh.num_elements(),
+        dofs: sim.dofs(),
+        steps: done,
+        dt: sim.dt,
+        sim_time_s: sim.time,
+        wall_s,
+        steps_per_s: if wall_s > 0.0 { done as Real / wall_s } else { 0.0 },
+        step_us: Percentiles {
+            p50: percentile(&sorted, 0.5),
+            p99: percentile(&sorted, 0.99),
+            max: sorted.last().copied().unwrap_or(0.0),
+        },
+        cg_iterations: CgIterations {
+            mean: if done > 0 { cg_sum as Real / done as Real } else { 0.0 },
+            max: cg_max,
+        },
+        max_displacement_m: sim.max_displacement(),
+        max_speed_m_s: sim.max_speed(),
+        probes,
+        kinetic_energy: sim.kinetic_energy(),
+        elastic_energy: sim.elastic_energy(),
+        finite,
+        failed_at_step,
+        reached_static,
+        warnings: sim.info.warnings.clone(),
+    }
+}

@@ -1,0 +1,171 @@
+//! `vesseld`: the vessel deformation server.
+//!
+//! - `vesseld run --scene FILE [--steps N] [--until-static TOL] [--dt S]
+//!   [--output F.vtu] [--json]`: batch run, as fast as possible;
+//! - `vesseld check --scene FILE`: validate a scene and its mesh and say
+//!   what would be built;
+//! - `vesseld` alone runs the embedded default scene as a batch demo (the
+//!   real-time `serve` arrives with the daemon).
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use vesselsim::batch::{self, BatchReport, RunLimits};
+use vesselsim::scene;
+use vesselsim::sim::Simulation;
+
+/// The default scene, embedded so a bare `vesseld` needs no files.
+const DEFAULT_SCENE: &str = include_str!("../../../config/scenes/default.toml");
+
+#[derive(Parser)]
+#[command(name = "vesseld", version, about = "Real-time blood-vessel deformation server")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene as fast as possible and report step rate and results.
+    Run {
+        /// Scene file (TOML).
+        #[arg(long)]
+        scene: PathBuf,
+        /// Number of steps (a cap when --until-static is given).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Stop when the largest node speed falls below TOL (m/s).
+        #[arg(long, value_name = "TOL")]
+        until_static: Option<f64>,
+        /// Override the scene's time step (s).
+        #[arg(long, value_name = "S")]
+        dt: Option<f64>,
+        /// Write rest positions, elements and `displacement` to a .vtu file.
+        #[arg(long, value_name = "F.vtu")]
+        output: Option<PathBuf>,
+        /// Print the report as one JSON object (otherwise a summary).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate a scene and its mesh and report what would be built.
+    Check {
+        #[arg(long)]
+        scene: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("vesseld: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn real_main() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        None => {
+            let mut sim = scene::build("embedded default scene", DEFAULT_SCENE, Path::new("."))?;
+            eprintln!("vesseld: no command given; running the embedded default scene for 2000 steps (see --help)");
+            let report = batch::run("embedded default scene", &mut sim, RunLimits { steps: 2000, until_static: None }, |_| {});
+            print_summary(&report);
+            Ok(exit_for(&report))
+        }
+        Some(Command::Check { scene: path }) => {
+            let sim = scene::load_scene(&path)?;
+            for w in &sim.info.warnings {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "{}: ok: {} nodes, {} {}s, {} free dofs, model {}, {} with {}, dt {} s, {} fixed nodes, {} loads, {} probes",
+                path.display(),
+                sim.mesh.nodes().len(),
+                sim.mesh.num_elements(),
+                sim.info.element_kind.name(),
+                sim.dofs(),
+                sim.info.model,
+                sim.info.integrator,
+                sim.info.linear_solver,
+                sim.dt,
+                sim.system.fixed.constrained().len(),
+                sim.system.loads.len(),
+                sim.probes.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Run {
+            scene: path,
+            steps,
+            until_static,
+            dt,
+            output,
+            json,
+        }) => {
+            let mut sim = scene::load_scene(&path)?;
+            if let Some(dt) = dt {
+                anyhow::ensure!(dt.is_finite() && dt > 0.0, "--dt {dt}: expected a finite number of seconds > 0");
+                sim.dt = dt;
+            }
+            if let Some(tol) = until_static {
+                anyhow::ensure!(tol.is_finite() && tol > 0.0, "--until-static {tol}: expected a speed in m/s > 0");
+            }
+            let steps = steps.unwrap_or(if until_static.is_some() { 1_000_000 } else { 1000 });
+            let name = path.display().to_string();
+            let report = batch::run(&name, &mut sim, RunLimits { steps, until_static }, |n| {
+                if !json {
+                    eprintln!("… {n} steps");
+                }
+            });
+            if let Some(out) = output {
+                write_output(&out, &sim)?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print_summary(&report);
+            }
+            if let Some(s) = report.failed_at_step {
+                eprintln!("vesseld: the state became non-finite (NaN/inf) at step {s}; stopped");
+            }
+            Ok(exit_for(&report))
+        }
+    }
+}
+
+fn exit_for(report: &BatchReport) -> ExitCode {
+    if report.finite {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+fn print_summary(r: &BatchReport) {
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "{}: {} on {} nodes / {} {}s ({} dofs), {} steps of {} s in {:.3} s: {:.0} steps/s, step p50 {:.1} us p99 {:.1} us, CG {:.1} it/step (max {}), max displacement {:.4e} m{}",
+        r.scene, r.model, r.nodes, r.elements, r.element_kind, r.dofs, r.steps, r.dt, r.wall_s,
+        r.steps_per_s, r.step_us.p50, r.step_us.p99, r.cg_iterations.mean, r.cg_iterations.max,
+        r.max_displacement_m, if r.finite { "" } else { " — NON-FINITE" }
+    );
+    for (name, d) in &r.probes {
+        println!("  probe {name}: [{:.6e}, {:.6e}, {:.6e}] m", d[0], d[1], d[2]);
+    }
+}
+
+fn write_output(path: &Path, sim: &Simulation) -> Result<()> {
+    let disp = sim.displacements();
+    vesselsim::mesh::io::write_vtu(
+        path,
+        sim.mesh.nodes(),
+        vesselsim::mesh::io::CellsRef::of(&sim.mesh),
+        &[("displacement", &disp)],
+    )
+        .with_context(|| format!("writing {}", path.display()))
+}

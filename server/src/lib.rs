@@ -1,0 +1,28 @@
+//! vesselsim: the vessel-wall deformation engine behind `vesseld`.
+//!
+//! Modules are named for the physics, as in rapier:
+//! - [`mesh`]: tetrahedral and triangular meshes, their topology, generators,
+//!   readers/writers and validation;
+//! - [`physics`]: materials, mass, force fields, sparse linear algebra and
+//!   time integrators;
+//! - [`scene`]: the TOML scene schema, node selections and the builder that
+//!   turns a scene into a [`sim::Simulation`];
+//! - [`sim`]: the simulation state and its `step()`, the one entry point of
+//!   the engine;
+//! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`.
+//!
+//! The engine knows nothing of networks, clocks or threads: it never imports
+//! tokio or iceoryx2. Everything inside is SI and `f64`.
+
+pub mod batch;
+pub mod mesh;
+pub mod physics;
+pub mod scene;
+pub mod sim;
+
+/// The engine's floating-point precision. Physics is f64 throughout.
+pub type Real = f64;
+/// A point or vector in 3D.
+pub type Vec3 = nalgebra::Vector3<Real>;
+/// A 3×3 block (a tensor of the tensor-mass model, a stiffness block).
+pub type Mat3 = nalgebra::Matrix3<Real>;

@@ -1,0 +1,1149 @@
+//! VTK readers: legacy `.vtk` (ASCII and big-endian binary, versions up to
+//! 5.1, `UNSTRUCTURED_GRID` and `POLYDATA`) and XML `.vtu`
+//! (`UnstructuredGrid`) / `.vtp` (`PolyData`) with `ascii`, `binary`
+//! (base64) and `appended` (raw or base64) data arrays, uncompressed or
+//! `vtkZLibDataCompressor`-compressed, `header_type` UInt32 or UInt64, any
+//! number of pieces.
+//!
+//! Cell types read: 10 tetra; 5 triangle, 6 triangle strip, 7 polygon,
+//! 8 pixel, 9 quad (split into triangles, see the parent module). Others
+//! (vertices, lines, hexahedra, quadratic cells, …) are ignored.
+//!
+//! Hand-written rather than through the `vtkio` crate: vtkio 0.7.0-rc2
+//! rejects `<AppendedData encoding="raw">` (SimVascular's files) and panics
+//! on compressed empty arrays (VMTK's files).
+
+use super::{capacity, Cells, Scanner};
+use crate::mesh::{Mesh, MeshError};
+use crate::Vec3;
+use std::io::Read;
+use std::path::Path;
+
+// ======================================================================
+// Cell handling shared by both flavours
+// ======================================================================
+
+/// Adds one VTK cell (type `ctype`, point ids `ids`, already checked
+/// against the point count) to `cells`.
+fn add_vtk_cell(cells: &mut Cells, ctype: i64, ids: &[usize], cell: usize) -> Result<(), String> {
+    let need = |n: usize, name: &str| {
+        if ids.len() == n {
+            Ok(())
+        } else {
+            Err(format!(
+                "cell {cell} (type {ctype}, {name}) has {} points, expected {n}",
+                ids.len()
+            ))
+        }
+    };
+    match ctype {
+        10 => {
+            need(4, "tetra")?;
+            cells.tets.push([ids[0], ids[1], ids[2], ids[3]]);
+        }
+        5 => {
+            need(3, "triangle")?;
+            cells.tris.push([ids[0], ids[1], ids[2]]);
+        }
+        6 => cells.push_strip(ids),
+        7 => cells.push_polygon(ids),
+        8 => {
+            need(4, "pixel")?;
+            cells.push_polygon(&[ids[0], ids[1], ids[3], ids[2]]);
+        }
+        9 => {
+            need(4, "quad")?;
+            cells.push_polygon(ids);
+        }
+        1 => cells.ignore("vertex"),
+        2 => cells.ignore("poly-vertex"),
+        3 => cells.ignore("line"),
+        4 => cells.ignore("polyline"),
+        11 => cells.ignore("voxel"),
+        12 => cells.ignore("hexahedron"),
+        13 => cells.ignore("wedge"),
+        14 => cells.ignore("pyramid"),
+        24 => cells.ignore("quadratic tetra"),
+        _ => cells.ignore("other VTK cell"),
+    }
+    Ok(())
+}
+
+/// Converts raw point ids of cell `cell` to indices, checking the range.
+fn point_ids(raw: &[i64], n_points: usize, base: usize, cell: usize) -> Result<Vec<usize>, String> {
+    raw.iter()
+        .map(|&v| {
+            usize::try_from(v)
+                .ok()
+                .filter(|&i| i < n_points)
+                .map(|i| i + base)
+                .ok_or_else(|| {
+                    format!(
+                        "cell {cell} refers to point {v}, but there are only {n_points} points (valid 0..{})",
+                        n_points.saturating_sub(1)
+                    )
+                })
+        })
+        .collect()
+}
+
+/// Splits connectivity by XML-style end offsets (optionally with a leading
+/// 0) and calls `f(cell, ids)` for each cell.
+fn for_each_cell(
+    connectivity: &[i64],
+    offsets: &[i64],
+    n_cells: usize,
+    mut f: impl FnMut(usize, &[i64]) -> Result<(), String>,
+) -> Result<(), String> {
+    let ends: &[i64] = if offsets.len() == n_cells + 1 && offsets.first() == Some(&0) {
+        &offsets[1..]
+    } else if offsets.len() == n_cells {
+        offsets
+    } else {
+        return Err(format!(
+            "offsets array has {} entries for {n_cells} cells",
+            offsets.len()
+        ));
+    };
+    let mut start = 0usize;
+    for (c, &end) in ends.iter().enumerate() {
+        let end_u = usize::try_from(end)
+            .ok()
+            .filter(|&e| e >= start && e <= connectivity.len())
+            .ok_or_else(|| {
+                format!(
+                    "cell {c}: offset {end} is out of order or beyond the connectivity array (length {}, previous offset {start})",
+                    connectivity.len()
+                )
+            })?;
+        f(c, &connectivity[start..end_u])?;
+        start = end_u;
+    }
+    Ok(())
+}
+
+// ======================================================================
+// Legacy .vtk
+// ======================================================================
+
+/// Reads a legacy `.vtk` file (ASCII or binary).
+pub fn read_legacy_vtk(path: &Path) -> Result<Mesh, MeshError> {
+    let data = super::read_bytes(path)?;
+    parse_legacy_vtk(&data, path)
+}
+
+struct Legacy<'a> {
+    s: Scanner<'a>,
+    binary: bool,
+}
+
+impl<'a> Legacy<'a> {
+    fn err(&self, pos: usize, msg: impl std::fmt::Display) -> MeshError {
+        if self.binary {
+            // Line numbers stay meaningful for header lines of binary
+            // files, but not past the first binary block: give both.
+            self.s.err_byte(
+                pos,
+                format!("{msg} (near line {})", super::line_of(self.s.data, pos)),
+            )
+        } else {
+            self.s.err_at(pos, msg)
+        }
+    }
+
+    /// The next keyword line, split into tokens.
+    fn header(&mut self) -> Option<(Vec<&'a str>, usize)> {
+        let (l, at) = self.s.nonblank_line()?;
+        Some((l.split_whitespace().collect(), at))
+    }
+
+    fn count(&self, tok: Option<&&str>, what: &str, at: usize) -> Result<usize, MeshError> {
+        tok.and_then(|t| t.parse().ok()).ok_or_else(|| {
+            self.err(
+                at,
+                format!("expected {what}, found {:?}", tok.copied().unwrap_or("")),
+            )
+        })
+    }
+
+    /// `n` numbers of legacy type `ty` as f64.
+    fn floats(&mut self, n: usize, ty: &str, what: &str) -> Result<Vec<f64>, MeshError> {
+        let mut out = Vec::with_capacity(capacity(n, self.s.data.len()));
+        if !self.binary {
+            for _ in 0..n {
+                out.push(self.s.parse::<f64>(what)?);
+            }
+            return Ok(out);
+        }
+        let size = legacy_type_size(ty)
+            .ok_or_else(|| self.err(self.s.pos, format!("unknown data type '{ty}' for {what}")))?;
+        let bytes_needed = n
+            .checked_mul(size)
+            .ok_or_else(|| self.err(self.s.pos, format!("{what}: count {n} too large")))?;
+        let bytes = self.s.bytes(bytes_needed, what)?;
+        for c in bytes.chunks_exact(size) {
+            out.push(be_value(c, ty).0);
+        }
+        Ok(out)
+    }
+
+    /// `n` integers of legacy type `ty`.
+    fn ints(&mut self, n: usize, ty: &str, what: &str) -> Result<Vec<i64>, MeshError> {
+        let mut out = Vec::with_capacity(capacity(n, self.s.data.len()));
+        if !self.binary {
+            for _ in 0..n {
+                out.push(self.s.parse::<i64>(what)?);
+            }
+            return Ok(out);
+        }
+        let size = legacy_type_size(ty)
+            .ok_or_else(|| self.err(self.s.pos, format!("unknown data type '{ty}' for {what}")))?;
+        if ty.contains("float") || ty.contains("double") {
+            return Err(self.err(
+                self.s.pos,
+                format!("{what}: expected an integer type, found '{ty}'"),
+            ));
+        }
+        let bytes_needed = n
+            .checked_mul(size)
+            .ok_or_else(|| self.err(self.s.pos, format!("{what}: count {n} too large")))?;
+        let bytes = self.s.bytes(bytes_needed, what)?;
+        for c in bytes.chunks_exact(size) {
+            out.push(be_value(c, ty).1);
+        }
+        Ok(out)
+    }
+
+    /// Reads a CELLS / POLYGONS / … block whose header tokens are `h`
+    /// (`KEYWORD n size`), returning (connectivity, end offsets, n cells).
+    fn topology(
+        &mut self,
+        h: &[&str],
+        at: usize,
+    ) -> Result<(Vec<i64>, Vec<i64>, usize), MeshError> {
+        let a = self.count(h.get(1), &format!("a cell count after {}", h[0]), at)?;
+        let b = self.count(h.get(2), &format!("a size after {} {a}", h[0]), at)?;
+        // Version 5.x: "CELLS nOffsets nConnectivity" then OFFSETS / CONNECTIVITY blocks.
+        let save = self.s.pos;
+        if let Some((h2, at2)) = self.header() {
+            if h2.first().map(|k| k.eq_ignore_ascii_case("OFFSETS")) == Some(true) {
+                let ty = h2.get(1).copied().unwrap_or("vtktypeint64");
+                let offsets = self.ints(a, ty, "cell offsets")?;
+                let (h3, at3) = self.header().ok_or_else(|| {
+                    self.err(self.s.data.len(), "missing CONNECTIVITY after OFFSETS")
+                })?;
+                if h3.first().map(|k| k.eq_ignore_ascii_case("CONNECTIVITY")) != Some(true) {
+                    return Err(self.err(
+                        at3,
+                        format!("expected CONNECTIVITY, found '{}'", h3.join(" ")),
+                    ));
+                }
+                let ty = h3.get(1).copied().unwrap_or("vtktypeint64");
+                let conn = self.ints(b, ty, "cell connectivity")?;
+                let n = a
+                    .checked_sub(1)
+                    .ok_or_else(|| self.err(at2, "OFFSETS count must be at least 1"))?;
+                return Ok((conn, offsets, n));
+            }
+        }
+        self.s.pos = save;
+        // Classic: size integers "k i1 … ik" per cell.
+        let raw = self.ints(b, "int", &format!("{} data", h[0]))?;
+        let mut conn = Vec::with_capacity(raw.len().saturating_sub(a));
+        let mut offsets = Vec::with_capacity(capacity(a, raw.len()));
+        let mut i = 0usize;
+        for c in 0..a {
+            let k = raw.get(i).copied().ok_or_else(|| {
+                self.err(
+                    at,
+                    format!("{}: the data ends before cell {c} of {a}", h[0]),
+                )
+            })?;
+            let k = usize::try_from(k)
+                .ok()
+                .filter(|&k| i + 1 + k <= raw.len())
+                .ok_or_else(|| {
+                    self.err(at, format!("{}: cell {c} has a bad point count {k} (the data holds {} integers in all)", h[0], raw.len()))
+                })?;
+            conn.extend_from_slice(&raw[i + 1..i + 1 + k]);
+            offsets.push(conn.len() as i64);
+            i += 1 + k;
+        }
+        Ok((conn, offsets, a))
+    }
+}
+
+fn legacy_type_size(ty: &str) -> Option<usize> {
+    Some(match ty.to_ascii_lowercase().as_str() {
+        "bit" | "unsigned_char" | "char" | "vtktypeint8" | "vtktypeuint8" => 1,
+        "short" | "unsigned_short" | "vtktypeint16" | "vtktypeuint16" => 2,
+        "int" | "unsigned_int" | "float" | "vtktypeint32" | "vtktypeuint32" | "vtktypefloat32" => 4,
+        "long" | "unsigned_long" | "double" | "vtktypeint64" | "vtktypeuint64"
+        | "vtktypefloat64" | "vtkidtype" => 8,
+        _ => return None,
+    })
+}
+
+/// A big-endian value of legacy type `ty` as (float, integer).
+fn be_value(c: &[u8], ty: &str) -> (f64, i64) {
+    let ty = ty.to_ascii_lowercase();
+    let signed = !ty.starts_with("unsigned") && !ty.contains("uint");
+    let float = ty.contains("float") || ty == "double";
+    match c.len() {
+        1 => {
+            let v = if signed {
+                c[0] as i8 as i64
+            } else {
+                c[0] as i64
+            };
+            (v as f64, v)
+        }
+        2 => {
+            let a = [c[0], c[1]];
+            let v = if signed {
+                i16::from_be_bytes(a) as i64
+            } else {
+                u16::from_be_bytes(a) as i64
+            };
+            (v as f64, v)
+        }
+        4 => {
+            let a = [c[0], c[1], c[2], c[3]];
+            if float {
+                let f = f32::from_be_bytes(a) as f64;
+                (f, f as i64)
+            } else {
+                let v = if signed {
+                    i32::from_be_bytes(a) as i64
+                } else {
+                    u32::from_be_bytes(a) as i64
+                };
+                (v as f64, v)
+            }
+        }
+        _ => {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(&c[..8]);
+            if float {
+                let f = f64::from_be_bytes(a);
+                (f, f as i64)
+            } else if signed {
+                let v = i64::from_be_bytes(a);
+                (v as f64, v)
+            } else {
+                // Values beyond i64::MAX saturate, and then fail the range check.
+                let v = u64::from_be_bytes(a);
+                (v as f64, i64::try_from(v).unwrap_or(i64::MAX))
+            }
+        }
+    }
+}
+
+/// Parses the bytes of a legacy `.vtk` file; `path` is used in errors.
+pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
+    let mut r = Legacy {
+        s: Scanner::new(data, path),
+        binary: false,
+    };
+    let (l1, at) = r.s.line().ok_or_else(|| {
+        MeshError::parse(path, "empty file (expected '# vtk DataFile Version …')")
+    })?;
+    if !l1
+        .trim_start()
+        .to_ascii_lowercase()
+        .starts_with("# vtk datafile")
+    {
+        return Err(r.s.err_at(
+            at,
+            format!("expected '# vtk DataFile Version …', found '{l1}'"),
+        ));
+    }
+    r.s.line(); // title
+    let (fmt, at) = r.s.nonblank_line().ok_or_else(|| {
+        r.s.err_at(
+            data.len(),
+            "unexpected end of file: expected ASCII or BINARY",
+        )
+    })?;
+    r.binary = match fmt.to_ascii_uppercase().as_str() {
+        "ASCII" => false,
+        "BINARY" => true,
+        _ => {
+            return Err(r
+                .s
+                .err_at(at, format!("expected ASCII or BINARY, found '{fmt}'")))
+        }
+    };
+    let (h, at) = r
+        .header()
+        .ok_or_else(|| r.err(data.len(), "unexpected end of file: expected DATASET"))?;
+    if h.first().map(|k| k.eq_ignore_ascii_case("DATASET")) != Some(true) || h.len() < 2 {
+        return Err(r.err(
+            at,
+            format!("expected 'DATASET type', found '{}'", h.join(" ")),
+        ));
+    }
+    let dataset = h[1].to_ascii_uppercase();
+    if dataset != "UNSTRUCTURED_GRID" && dataset != "POLYDATA" {
+        return Err(r.err(
+            at,
+            format!("unsupported dataset type {dataset} (expected UNSTRUCTURED_GRID or POLYDATA)"),
+        ));
+    }
+    let mut points: Option<Vec<f64>> = None;
+    let mut cells_block: Option<(Vec<i64>, Vec<i64>, usize, usize)> = None;
+    let mut types: Option<(Vec<i64>, usize)> = None;
+    // (keyword, connectivity, end offsets, cell count, header position)
+    type Block = (String, Vec<i64>, Vec<i64>, usize, usize);
+    let mut poly_blocks: Vec<Block> = Vec::new();
+    while let Some((h, at)) = r.header() {
+        let key = h[0].to_ascii_uppercase();
+        match key.as_str() {
+            "POINTS" => {
+                let n = r.count(h.get(1), "a point count after POINTS", at)?;
+                let ty = h.get(2).copied().unwrap_or("float");
+                let n3 = n
+                    .checked_mul(3)
+                    .ok_or_else(|| r.err(at, format!("point count {n} too large")))?;
+                points = Some(r.floats(n3, ty, "point coordinates")?);
+            }
+            "CELLS" => {
+                let (c, o, n) = r.topology(&h, at)?;
+                cells_block = Some((c, o, n, at));
+            }
+            "CELL_TYPES" => {
+                let n = r.count(h.get(1), "a count after CELL_TYPES", at)?;
+                types = Some((r.ints(n, "int", "cell types")?, at));
+            }
+            "POLYGONS" | "TRIANGLE_STRIPS" | "LINES" | "VERTICES" => {
+                let (c, o, n) = r.topology(&h, at)?;
+                poly_blocks.push((key, c, o, n, at));
+            }
+            "METADATA" => {
+                // Skip to the blank line that ends the metadata block.
+                while let Some((l, _)) = r.s.line() {
+                    if l.trim().is_empty() {
+                        break;
+                    }
+                }
+            }
+            // Attribute data follows the geometry: nothing more to read.
+            "POINT_DATA" | "CELL_DATA" | "FIELD" => break,
+            _ => {
+                return Err(r.err(at, format!("unexpected keyword '{}'", h[0])));
+            }
+        }
+    }
+    let points = points.ok_or_else(|| MeshError::parse(path, "no POINTS section"))?;
+    let n_points = points.len() / 3;
+    let nodes: Vec<Vec3> = points
+        .chunks_exact(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect();
+    let mut cells = Cells::default();
+    if dataset == "UNSTRUCTURED_GRID" {
+        let Some((conn, offsets, n_cells, at)) = cells_block else {
+            return Err(MeshError::parse(path, "no CELLS section"));
+        };
+        let (types, tat) = types.ok_or_else(|| MeshError::parse(path, "no CELL_TYPES section"))?;
+        if types.len() != n_cells {
+            return Err(r.err(
+                tat,
+                format!(
+                    "CELL_TYPES has {} entries but CELLS has {n_cells} cells",
+                    types.len()
+                ),
+            ));
+        }
+        for_each_cell(&conn, &offsets, n_cells, |c, raw| {
+            let ids = point_ids(raw, n_points, 0, c)?;
+            add_vtk_cell(&mut cells, types[c], &ids, c)
+        })
+        .map_err(|m| r.err(at, format!("CELLS: {m}")))?;
+    } else {
+        for (key, conn, offsets, n, at) in &poly_blocks {
+            let ctype = match key.as_str() {
+                "POLYGONS" => 7,
+                "TRIANGLE_STRIPS" => 6,
+                "LINES" => 4,
+                _ => 2,
+            };
+            for_each_cell(conn, offsets, *n, |c, raw| {
+                let ids = point_ids(raw, n_points, 0, c)?;
+                add_vtk_cell(&mut cells, ctype, &ids, c)
+            })
+            .map_err(|m| r.err(*at, format!("{key}: {m}")))?;
+        }
+    }
+    cells.finish(path, nodes)
+}
+
+// ======================================================================
+// XML .vtu / .vtp
+// ======================================================================
+
+/// Reads an XML `.vtu` (UnstructuredGrid) or `.vtp` (PolyData) file.
+pub fn read_xml_vtk(path: &Path) -> Result<Mesh, MeshError> {
+    let data = super::read_bytes(path)?;
+    parse_xml_vtk(&data, path)
+}
+
+/// An element of the XML document (only what VTK files need).
+#[derive(Debug, Default)]
+struct Elem {
+    name: String,
+    attrs: Vec<(String, String)>,
+    children: Vec<Elem>,
+    /// Byte range of the element's text content (first to last text byte).
+    text: Option<(usize, usize)>,
+    pos: usize,
+}
+
+impl Elem {
+    fn attr(&self, k: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(a, _)| a == k)
+            .map(|(_, v)| v.as_str())
+    }
+    fn child(&self, name: &str) -> Option<&Elem> {
+        self.children.iter().find(|c| c.name == name)
+    }
+    fn children_named<'s>(&'s self, name: &'s str) -> impl Iterator<Item = &'s Elem> + 's {
+        self.children.iter().filter(move |c| c.name == name)
+    }
+}
+
+/// A minimal XML parser: elements, attributes, text; comments, `<?…?>` and
+/// `<!…>` are skipped. Parsing stops inside `<AppendedData encoding="raw">`
+/// at the `_` marker, whose following byte offset is returned.
+fn parse_xml(s: &Scanner) -> Result<(Elem, Option<usize>), MeshError> {
+    let d = s.data;
+    let mut stack: Vec<Elem> = vec![Elem::default()];
+    let mut i = 0usize;
+    let mut raw_appended = None;
+    let find = |from: usize, pat: &[u8]| -> Option<usize> {
+        d.get(from..)?
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map(|p| p + from)
+    };
+    while i < d.len() {
+        if d[i] != b'<' {
+            let start = i;
+            while i < d.len() && d[i] != b'<' {
+                i += 1;
+            }
+            let top = stack.last_mut().expect("stack never empty");
+            let (mut a, mut b) = (start, i);
+            while a < b && d[a].is_ascii_whitespace() {
+                a += 1;
+            }
+            while b > a && d[b - 1].is_ascii_whitespace() {
+                b -= 1;
+            }
+            if a < b {
+                top.text = Some(match top.text {
+                    Some((s0, _)) => (s0, b),
+                    None => (a, b),
+                });
+            }
+            continue;
+        }
+        let at = i;
+        if d[i..].starts_with(b"<!--") {
+            i = find(i + 4, b"-->").ok_or_else(|| s.err_at(at, "unterminated comment"))? + 3;
+            continue;
+        }
+        if d[i..].starts_with(b"<?") {
+            i = find(i + 2, b"?>").ok_or_else(|| s.err_at(at, "unterminated '<?'"))? + 2;
+            continue;
+        }
+        if d[i..].starts_with(b"<!") {
+            i = find(i + 2, b">").ok_or_else(|| s.err_at(at, "unterminated '<!'"))? + 1;
+            continue;
+        }
+        let close = d.get(i + 1) == Some(&b'/');
+        i += if close { 2 } else { 1 };
+        let ns = i;
+        while i < d.len() && !d[i].is_ascii_whitespace() && d[i] != b'>' && d[i] != b'/' {
+            i += 1;
+        }
+        let name = String::from_utf8_lossy(&d[ns..i]).into_owned();
+        if name.is_empty() {
+            return Err(s.err_at(at, "malformed tag"));
+        }
+        if close {
+            let gt =
+                find(i, b">").ok_or_else(|| s.err_at(at, format!("unterminated </{name}>")))?;
+            i = gt + 1;
+            if stack.len() < 2 || stack.last().map(|e| e.name.as_str()) != Some(name.as_str()) {
+                let open = stack.last().map(|e| e.name.clone()).unwrap_or_default();
+                return Err(s.err_at(at, format!("</{name}> does not close <{open}>")));
+            }
+            let done = stack.pop().expect("checked");
+            stack.last_mut().expect("checked").children.push(done);
+            continue;
+        }
+        let mut el = Elem {
+            name,
+            pos: at,
+            ..Default::default()
+        };
+        let self_closing;
+        loop {
+            while i < d.len() && d[i].is_ascii_whitespace() {
+                i += 1;
+            }
+            match d.get(i) {
+                None => {
+                    return Err(s.err_at(at, format!("unexpected end of file inside <{}>", el.name)))
+                }
+                Some(b'>') => {
+                    i += 1;
+                    self_closing = false;
+                    break;
+                }
+                Some(b'/') if d.get(i + 1) == Some(&b'>') => {
+                    i += 2;
+                    self_closing = true;
+                    break;
+                }
+                Some(_) => {
+                    let ks = i;
+                    while i < d.len() && d[i] != b'=' && !d[i].is_ascii_whitespace() && d[i] != b'>'
+                    {
+                        i += 1;
+                    }
+                    let key = String::from_utf8_lossy(&d[ks..i]).into_owned();
+                    while i < d.len() && d[i].is_ascii_whitespace() {
+                        i += 1;
+                    }
+                    if d.get(i) != Some(&b'=') {
+                        return Err(s.err_at(
+                            i,
+                            format!("attribute '{key}' of <{}> has no value", el.name),
+                        ));
+                    }
+                    i += 1;
+                    while i < d.len() && d[i].is_ascii_whitespace() {
+                        i += 1;
+                    }
+                    let q = match d.get(i) {
+                        Some(&q @ (b'"' | b'\'')) => q,
+                        _ => {
+                            return Err(
+                                s.err_at(i, format!("attribute '{key}' value is not quoted"))
+                            )
+                        }
+                    };
+                    let vs = i + 1;
+                    let ve = find(vs, &[q])
+                        .ok_or_else(|| s.err_at(i, format!("unterminated value of '{key}'")))?;
+                    let val = unescape(&String::from_utf8_lossy(&d[vs..ve]));
+                    el.attrs.push((key, val));
+                    i = ve + 1;
+                }
+            }
+        }
+        if el.name == "AppendedData" && !self_closing && el.attr("encoding") == Some("raw") {
+            let us = find(i, b"_")
+                .ok_or_else(|| s.err_at(at, "raw <AppendedData> has no '_' marker"))?;
+            raw_appended = Some(us + 1);
+            stack
+                .last_mut()
+                .expect("stack never empty")
+                .children
+                .push(el);
+            break;
+        }
+        if self_closing {
+            stack
+                .last_mut()
+                .expect("stack never empty")
+                .children
+                .push(el);
+        } else {
+            stack.push(el);
+        }
+    }
+    if raw_appended.is_none() && stack.len() > 1 {
+        let open = stack.last().map(|e| e.name.clone()).unwrap_or_default();
+        return Err(s.err_at(
+            d.len(),
+            format!("unexpected end of file: <{open}> is not closed"),
+        ));
+    }
+    // Close whatever is still open (only after raw appended data).
+    while stack.len() > 1 {
+        let done = stack.pop().expect("len > 1");
+        stack.last_mut().expect("len > 0").children.push(done);
+    }
+    Ok((stack.pop().expect("root"), raw_appended))
+}
+
+fn unescape(v: &str) -> String {
+    if !v.contains('&') {
+        return v.to_string();
+    }
+    v.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&apos;", "'")
+        .replace("&amp;", "&")
+}
+
+/// Decodes base64 text; whitespace is skipped, and `=` padding may end one
+/// segment and be followed by another (VTK encodes a compressed array's
+/// header and its data separately).
+fn base64_decode(text: &[u8]) -> Result<Vec<u8>, String> {
+    fn val(c: u8) -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => (c - b'A') as u32,
+            b'a'..=b'z' => (c - b'a') as u32 + 26,
+            b'0'..=b'9' => (c - b'0') as u32 + 52,
+            b'+' => 62,
+            b'/' => 63,
+            _ => return None,
+        })
+    }
+    let mut out = Vec::with_capacity(text.len() / 4 * 3);
+    let mut acc = 0u32;
+    let mut nbits = 0u32;
+    for (k, &c) in text.iter().enumerate() {
+        if c.is_ascii_whitespace() {
+            continue;
+        }
+        if c == b'=' {
+            // Padding: drop partial bits and start a new segment.
+            acc = 0;
+            nbits = 0;
+            continue;
+        }
+        let v = val(c)
+            .ok_or_else(|| format!("invalid base64 character {:?} at offset {k}", c as char))?;
+        acc = (acc << 6) | v;
+        nbits += 6;
+        if nbits >= 8 {
+            nbits -= 8;
+            out.push((acc >> nbits) as u8);
+            acc &= (1 << nbits) - 1;
+        }
+    }
+    Ok(out)
+}
+
+/// How a file's binary arrays are laid out.
+struct Layout {
+    little: bool,
+    header8: bool,
+    zlib: bool,
+}
+
+impl Layout {
+    fn word(&self, b: &[u8], at: usize) -> Option<u64> {
+        let n = if self.header8 { 8 } else { 4 };
+        let c = b.get(at..at + n)?;
+        Some(if self.header8 {
+            let a: [u8; 8] = c.try_into().ok()?;
+            if self.little {
+                u64::from_le_bytes(a)
+            } else {
+                u64::from_be_bytes(a)
+            }
+        } else {
+            let a: [u8; 4] = c.try_into().ok()?;
+            (if self.little {
+                u32::from_le_bytes(a)
+            } else {
+                u32::from_be_bytes(a)
+            }) as u64
+        })
+    }
+
+    /// Extracts the payload of one binary array starting at `b[0]` (header
+    /// then data, possibly compressed).
+    fn payload(&self, b: &[u8]) -> Result<Vec<u8>, String> {
+        let w: usize = if self.header8 { 8 } else { 4 };
+        let short = || "binary data ends inside the array header".to_string();
+        if !self.zlib {
+            let n = self.word(b, 0).ok_or_else(short)?;
+            let n = usize::try_from(n).map_err(|_| format!("array byte count {n} too large"))?;
+            return b
+                .get(w..w.saturating_add(n))
+                .map(|d| d.to_vec())
+                .ok_or_else(|| {
+                    format!(
+                        "array announces {n} bytes but only {} follow",
+                        b.len().saturating_sub(w)
+                    )
+                });
+        }
+        let nb = self.word(b, 0).ok_or_else(short)? as usize;
+        let nu = self.word(b, w).ok_or_else(short)?;
+        let np = self.word(b, 2 * w).ok_or_else(short)?;
+        let hdr = nb
+            .checked_add(3)
+            .and_then(|k| k.checked_mul(w))
+            .filter(|&h| h <= b.len())
+            .ok_or_else(|| {
+                format!("compressed array header announces {nb} blocks, more than the data holds")
+            })?;
+        let mut out = Vec::new();
+        let mut at = hdr;
+        for k in 0..nb {
+            let cs = self.word(b, (3 + k) * w).ok_or_else(short)? as usize;
+            let block = at
+                .checked_add(cs)
+                .and_then(|e| b.get(at..e))
+                .ok_or_else(|| {
+                    format!("compressed block {k} ({cs} bytes) runs past the end of the data")
+                })?;
+            let want = if k + 1 == nb && np != 0 { np } else { nu };
+            let before = out.len();
+            flate2::read::ZlibDecoder::new(block)
+                .take(want)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("zlib block {k}: {e}"))?;
+            if (out.len() - before) as u64 != want {
+                return Err(format!(
+                    "zlib block {k} inflates to {} bytes, expected {want}",
+                    out.len() - before
+                ));
+            }
+            at += cs;
+        }
+        Ok(out)
+    }
+}
+
+/// Numbers of an array, as read.
+enum Nums {
+    F(Vec<f64>),
+    I(Vec<i64>),
+}
+
+fn scalar_size(ty: &str) -> Option<usize> {
+    Some(match ty {
+        "Int8" | "UInt8" => 1,
+        "Int16" | "UInt16" => 2,
+        "Int32" | "UInt32" | "Float32" => 4,
+        "Int64" | "UInt64" | "Float64" => 8,
+        _ => return None,
+    })
+}
+
+fn decode_scalars(bytes: &[u8], ty: &str, little: bool) -> Result<Nums, String> {
+    let size = scalar_size(ty).ok_or_else(|| format!("unsupported data type '{ty}'"))?;
+    if bytes.len() % size != 0 {
+        return Err(format!(
+            "{} bytes is not a whole number of {ty} values",
+            bytes.len()
+        ));
+    }
+    macro_rules! conv {
+        ($t:ty, $n:expr) => {
+            bytes.chunks_exact($n).map(|c| {
+                let a: [u8; $n] = c.try_into().expect("chunk size");
+                if little {
+                    <$t>::from_le_bytes(a)
+                } else {
+                    <$t>::from_be_bytes(a)
+                }
+            })
+        };
+    }
+    Ok(match ty {
+        "Float32" => Nums::F(conv!(f32, 4).map(|v| v as f64).collect()),
+        "Float64" => Nums::F(conv!(f64, 8).collect()),
+        "Int8" => Nums::I(bytes.iter().map(|&b| b as i8 as i64).collect()),
+        "UInt8" => Nums::I(bytes.iter().map(|&b| b as i64).collect()),
+        "Int16" => Nums::I(conv!(i16, 2).map(|v| v as i64).collect()),
+        "UInt16" => Nums::I(conv!(u16, 2).map(|v| v as i64).collect()),
+        "Int32" => Nums::I(conv!(i32, 4).map(|v| v as i64).collect()),
+        "UInt32" => Nums::I(conv!(u32, 4).map(|v| v as i64).collect()),
+        "Int64" => Nums::I(conv!(i64, 8).collect()),
+        // Beyond i64::MAX saturates, then fails the index range check.
+        _ => Nums::I(
+            conv!(u64, 8)
+                .map(|v| i64::try_from(v).unwrap_or(i64::MAX))
+                .collect(),
+        ),
+    })
+}
+
+struct XmlFile<'a> {
+    s: Scanner<'a>,
+    layout: Layout,
+    /// Raw appended bytes (after `_`).
+    raw: Option<&'a [u8]>,
+    /// Base64 appended text.
+    b64: Option<&'a [u8]>,
+}
+
+impl<'a> XmlFile<'a> {
+    /// Reads the numbers of `<DataArray>` `da`, described as `what`.
+    fn array(&self, da: &Elem, what: &str) -> Result<Nums, MeshError> {
+        let e = |m: String| self.s.err_at(da.pos, format!("{what} <DataArray>: {m}"));
+        let ty = da
+            .attr("type")
+            .ok_or_else(|| e("no 'type' attribute".into()))?;
+        let text = da.text.map(|(a, b)| &self.s.data[a..b]).unwrap_or(&[]);
+        match da.attr("format").unwrap_or("ascii") {
+            "ascii" => {
+                let txt = std::str::from_utf8(text).map_err(|_| e("non-UTF-8 text".into()))?;
+                let float = ty.starts_with("Float");
+                if float {
+                    txt.split_ascii_whitespace()
+                        .map(|t| {
+                            t.parse::<f64>()
+                                .map_err(|_| e(format!("bad {ty} value '{t}'")))
+                        })
+                        .collect::<Result<_, _>>()
+                        .map(Nums::F)
+                } else {
+                    txt.split_ascii_whitespace()
+                        .map(|t| {
+                            t.parse::<i64>()
+                                .map_err(|_| e(format!("bad {ty} value '{t}'")))
+                        })
+                        .collect::<Result<_, _>>()
+                        .map(Nums::I)
+                }
+            }
+            "binary" => {
+                let bytes = base64_decode(text).map_err(e)?;
+                let payload = self.layout.payload(&bytes).map_err(e)?;
+                decode_scalars(&payload, ty, self.layout.little).map_err(e)
+            }
+            "appended" => {
+                let off: usize = da
+                    .attr("offset")
+                    .and_then(|o| o.trim().parse().ok())
+                    .ok_or_else(|| e("appended array without a valid 'offset'".into()))?;
+                let payload = if let Some(raw) = self.raw {
+                    let b = raw.get(off..).ok_or_else(|| {
+                        e(format!(
+                            "offset {off} is past the end of the appended data ({} bytes)",
+                            raw.len()
+                        ))
+                    })?;
+                    self.layout
+                        .payload(b)
+                        .map_err(|m| e(format!("at appended offset {off}: {m}")))?
+                } else if let Some(t) = self.b64 {
+                    let t = t.get(off..).ok_or_else(|| {
+                        e(format!("offset {off} is past the end of the appended data"))
+                    })?;
+                    let bytes = base64_decode(t).map_err(&e)?;
+                    self.layout.payload(&bytes).map_err(&e)?
+                } else {
+                    return Err(e(
+                        "format=\"appended\" but the file has no <AppendedData>".into()
+                    ));
+                };
+                decode_scalars(&payload, ty, self.layout.little).map_err(e)
+            }
+            f => Err(e(format!("unknown format '{f}'"))),
+        }
+    }
+
+    fn ints(&self, da: &Elem, what: &str) -> Result<Vec<i64>, MeshError> {
+        match self.array(da, what)? {
+            Nums::I(v) => Ok(v),
+            Nums::F(_) => Err(self.s.err_at(
+                da.pos,
+                format!(
+                    "{what} <DataArray>: expected an integer type, found {}",
+                    da.attr("type").unwrap_or("?")
+                ),
+            )),
+        }
+    }
+
+    fn named<'e>(&self, parent: &'e Elem, name: &str, ctx: &str) -> Result<&'e Elem, MeshError> {
+        parent
+            .children_named("DataArray")
+            .find(|d| d.attr("Name") == Some(name))
+            .ok_or_else(|| {
+                self.s
+                    .err_at(parent.pos, format!("{ctx}: no DataArray named '{name}'"))
+            })
+    }
+
+    fn points(&self, piece: &Elem, p: usize) -> Result<Vec<Vec3>, MeshError> {
+        let n: usize = piece
+            .attr("NumberOfPoints")
+            .and_then(|v| v.trim().parse().ok())
+            .ok_or_else(|| {
+                self.s.err_at(
+                    piece.pos,
+                    format!("piece {p}: missing or bad NumberOfPoints"),
+                )
+            })?;
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let pts = piece
+            .child("Points")
+            .and_then(|e| e.child("DataArray"))
+            .ok_or_else(|| {
+                self.s
+                    .err_at(piece.pos, format!("piece {p}: no <Points><DataArray>"))
+            })?;
+        let ncomp = pts.attr("NumberOfComponents").unwrap_or("1");
+        if ncomp.trim() != "3" {
+            return Err(self.s.err_at(
+                pts.pos,
+                format!("points must have 3 components, found {ncomp}"),
+            ));
+        }
+        let v: Vec<f64> = match self.array(pts, "points")? {
+            Nums::F(v) => v,
+            Nums::I(v) => v.into_iter().map(|x| x as f64).collect(),
+        };
+        if v.len() != 3 * n {
+            return Err(self.s.err_at(
+                pts.pos,
+                format!(
+                    "points array has {} values, expected {} (3 × NumberOfPoints {n})",
+                    v.len(),
+                    3 * n
+                ),
+            ));
+        }
+        Ok(v.chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect())
+    }
+}
+
+/// Parses the bytes of a `.vtu` / `.vtp` file; `path` is used in errors.
+pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
+    let s = Scanner::new(data, path);
+    let (root, raw_start) = parse_xml(&s)?;
+    let file = root
+        .child("VTKFile")
+        .ok_or_else(|| MeshError::parse(path, "not a VTK XML file (no <VTKFile> element)"))?;
+    let kind = file.attr("type").unwrap_or("");
+    if kind != "UnstructuredGrid" && kind != "PolyData" {
+        return Err(s.err_at(
+            file.pos,
+            format!("unsupported VTK XML type '{kind}' (expected UnstructuredGrid or PolyData)"),
+        ));
+    }
+    let layout = Layout {
+        little: file.attr("byte_order") != Some("BigEndian"),
+        header8: match file.attr("header_type").unwrap_or("UInt32") {
+            "UInt32" => false,
+            "UInt64" => true,
+            h => return Err(s.err_at(file.pos, format!("unsupported header_type '{h}' (expected UInt32 or UInt64)"))),
+        },
+        zlib: match file.attr("compressor").unwrap_or("") {
+            "" => false,
+            "vtkZLibDataCompressor" => true,
+            c => {
+                return Err(s.err_at(
+                    file.pos,
+                    format!("unsupported compressor '{c}' (only vtkZLibDataCompressor is read; re-save with zlib or no compression)"),
+                ))
+            }
+        },
+    };
+    let appended = file.child("AppendedData");
+    let raw = raw_start.map(|st| &data[st..]);
+    let b64 = match (raw, appended) {
+        (None, Some(a)) => {
+            let t = a.text.map(|(x, y)| &data[x..y]).unwrap_or(&[]);
+            // Offsets count from the character after the leading '_'.
+            Some(t.strip_prefix(b"_").unwrap_or(t))
+        }
+        _ => None,
+    };
+    let x = XmlFile {
+        s,
+        layout,
+        raw,
+        b64,
+    };
+    let grid = file
+        .child(kind)
+        .ok_or_else(|| x.s.err_at(file.pos, format!("no <{kind}> element")))?;
+    let mut nodes: Vec<Vec3> = Vec::new();
+    let mut cells = Cells::default();
+    for (p, piece) in grid.children_named("Piece").enumerate() {
+        let pts = x.points(piece, p)?;
+        let base = nodes.len();
+        let n_points = pts.len();
+        nodes.extend(pts);
+        if kind == "UnstructuredGrid" {
+            let n_cells: usize = piece
+                .attr("NumberOfCells")
+                .and_then(|v| v.trim().parse().ok())
+                .ok_or_else(|| {
+                    x.s.err_at(
+                        piece.pos,
+                        format!("piece {p}: missing or bad NumberOfCells"),
+                    )
+                })?;
+            if n_cells == 0 {
+                continue;
+            }
+            let ce = piece
+                .child("Cells")
+                .ok_or_else(|| x.s.err_at(piece.pos, format!("piece {p}: no <Cells>")))?;
+            let conn = x.ints(x.named(ce, "connectivity", "Cells")?, "connectivity")?;
+            let offsets = x.ints(x.named(ce, "offsets", "Cells")?, "offsets")?;
+            let te = x.named(ce, "types", "Cells")?;
+            let types = x.ints(te, "types")?;
+            if types.len() != n_cells {
+                return Err(x.s.err_at(
+                    te.pos,
+                    format!(
+                        "types array has {} entries, expected NumberOfCells = {n_cells}",
+                        types.len()
+                    ),
+                ));
+            }
+            for_each_cell(&conn, &offsets, n_cells, |c, rawids| {
+                let ids = point_ids(rawids, n_points, base, c)?;
+                add_vtk_cell(&mut cells, types[c], &ids, c)
+            })
+            .map_err(|m| x.s.err_at(ce.pos, format!("piece {p}: {m}")))?;
+        } else {
+            for (tag, count_attr, ctype) in [
+                ("Verts", "NumberOfVerts", 2),
+                ("Lines", "NumberOfLines", 4),
+                ("Strips", "NumberOfStrips", 6),
+                ("Polys", "NumberOfPolys", 7),
+            ] {
+                let n: usize = match piece.attr(count_attr) {
+                    None => 0,
+                    Some(v) => v.trim().parse().map_err(|_| {
+                        x.s.err_at(piece.pos, format!("piece {p}: bad {count_attr} '{v}'"))
+                    })?,
+                };
+                if n == 0 {
+                    continue;
+                }
+                let te = piece.child(tag).ok_or_else(|| {
+                    x.s.err_at(
+                        piece.pos,
+                        format!("piece {p}: {count_attr} = {n} but no <{tag}>"),
+                    )
+                })?;
+                let conn = x.ints(
+                    x.named(te, "connectivity", tag)?,
+                    &format!("{tag} connectivity"),
+                )?;
+                let offsets = x.ints(x.named(te, "offsets", tag)?, &format!("{tag} offsets"))?;
+                for_each_cell(&conn, &offsets, n, |c, rawids| {
+                    let ids = point_ids(rawids, n_points, base, c)?;
+                    add_vtk_cell(&mut cells, ctype, &ids, c)
+                })
+                .map_err(|m| x.s.err_at(te.pos, format!("piece {p} <{tag}>: {m}")))?;
+            }
+        }
+    }
+    cells.finish(path, nodes)
+}

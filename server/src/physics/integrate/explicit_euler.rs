@@ -1,0 +1,58 @@
+//! Symplectic (semi-implicit) Euler: `v ← v + h M⁻¹ f(x, v)`, `x ← x + h v`.
+//! Conditionally stable (h below ~ 2/ω_max); kept for comparison and for
+//! the stability tests, not for the real-time loop.
+
+use super::StepReport;
+use crate::physics::linalg::BlockCsr;
+use crate::physics::system::{MechanicalSystem, State};
+use crate::{Real, Vec3};
+
+pub struct ExplicitEuler {
+    f: Vec<Vec3>,
+    kv: Vec<Vec3>,
+    k: BlockCsr,
+    k_valid: bool,
+}
+
+impl ExplicitEuler {
+    pub fn new(sys: &MechanicalSystem) -> Self {
+        ExplicitEuler {
+            f: vec![Vec3::zeros(); sys.n()],
+            kv: vec![Vec3::zeros(); sys.n()],
+            k: sys.pattern.clone(),
+            k_valid: false,
+        }
+    }
+
+    pub fn step(&mut self, sys: &MechanicalSystem, state: &mut State, h: Real) -> StepReport {
+        sys.forces(&state.x, &mut self.f);
+        let (alpha, beta) = (sys.rayleigh_mass, sys.rayleigh_stiffness);
+        if beta != 0.0 {
+            if !(self.k_valid && sys.is_linear()) {
+                sys.stiffness(&state.x, &mut self.k);
+                self.k_valid = true;
+            }
+            self.k.mul(&state.v, &mut self.kv);
+        }
+        for i in 0..sys.n() {
+            let m = sys.mass[i];
+            if m <= 0.0 {
+                continue;
+            }
+            let mut fi = self.f[i] - state.v[i] * (alpha * m);
+            if beta != 0.0 {
+                fi -= self.kv[i] * beta;
+            }
+            state.v[i] += fi * (h / m);
+        }
+        sys.fixed.project(&mut state.v);
+        for (x, v) in state.x.iter_mut().zip(&state.v) {
+            *x += v * h;
+        }
+        StepReport {
+            cg_iterations: 0,
+            relative_residual: 0.0,
+            positive_definite: true,
+        }
+    }
+}

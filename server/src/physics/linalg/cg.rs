@@ -1,0 +1,208 @@
+//! Preconditioned conjugate gradient for the implicit step's SPD system.
+//!
+//! Block-Jacobi preconditioner (the inverse of each 3×3 diagonal block),
+//! warm start from the caller's initial guess (dropped when it is worse
+//! than zero), a *relative* residual
+//! tolerance `‖r‖ ≤ tol · ‖b‖` (so the answer does not depend on the unit
+//! system, unlike an absolute threshold) and an iteration cap.
+//! `tolerance = 0` runs exactly `max_iterations` iterations, for
+//! like-for-like comparisons. Scratch vectors live in [`Cg`] so a solve
+//! never allocates.
+
+use super::{axpy, dot, BlockCsr};
+use crate::{Mat3, Real, Vec3};
+
+/// What the scene's `[solver]` table sets for CG.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CgSettings {
+    pub max_iterations: usize,
+    pub tolerance: Real,
+}
+
+/// The outcome of one solve.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CgResult {
+    pub iterations: usize,
+    /// `‖r‖ / ‖b‖` at exit (0 when b = 0).
+    pub relative_residual: Real,
+    /// False when the matrix showed a non-positive curvature `pᵀAp ≤ 0`
+    /// (an indefinite tangent, e.g. StVK under strong compression); the
+    /// iterate at that point is returned.
+    pub positive_definite: bool,
+}
+
+/// CG scratch space for systems of `n` nodes.
+#[derive(Debug, Clone)]
+pub struct Cg {
+    r: Vec<Vec3>,
+    z: Vec<Vec3>,
+    p: Vec<Vec3>,
+    ap: Vec<Vec3>,
+    precond: Vec<Mat3>,
+}
+
+impl Cg {
+    pub fn new(n: usize) -> Self {
+        Cg {
+            r: vec![Vec3::zeros(); n],
+            z: vec![Vec3::zeros(); n],
+            p: vec![Vec3::zeros(); n],
+            ap: vec![Vec3::zeros(); n],
+            precond: vec![Mat3::identity(); n],
+        }
+    }
+
+    /// Recomputes the block-Jacobi preconditioner from `a`'s diagonal.
+    pub fn update_preconditioner(&mut self, a: &BlockCsr) {
+        for (i, pi) in self.precond.iter_mut().enumerate() {
+            let d = a.values[a.diag_slot(i)];
+            // A singular diagonal block cannot occur for an SPD matrix;
+            // fall back to the identity rather than poison the solve.
+            *pi = d.try_inverse().unwrap_or_else(Mat3::identity);
+        }
+    }
+
+    /// Solves `a x = b`, starting from the `x` given (warm start).
+    /// Call [`Cg::update_preconditioner`] whenever `a` changed.
+    pub fn solve(
+        &mut self,
+        a: &BlockCsr,
+        b: &[Vec3],
+        x: &mut [Vec3],
+        settings: CgSettings,
+    ) -> CgResult {
+        let bnorm = dot(b, b).sqrt();
+        if bnorm == 0.0 {
+            x.fill(Vec3::zeros());
+            return CgResult {
+                iterations: 0,
+                relative_residual: 0.0,
+                positive_definite: true,
+            };
+        }
+        let Cg {
+            r,
+            z,
+            p,
+            ap,
+            precond,
+        } = self;
+        a.mul(x, r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        let threshold = settings.tolerance * bnorm;
+        let mut rnorm = dot(r, r).sqrt();
+        // A warm start worse than none (the motion reversed) is dropped.
+        if rnorm > bnorm {
+            x.fill(Vec3::zeros());
+            r.copy_from_slice(b);
+            rnorm = bnorm;
+        }
+        for ((zi, ri), mi) in z.iter_mut().zip(r.iter()).zip(precond.iter()) {
+            *zi = mi * ri;
+        }
+        p.copy_from_slice(z);
+        let mut rz = dot(r, z);
+        let mut it = 0;
+        let mut positive_definite = true;
+        while it < settings.max_iterations && rnorm > threshold && rz != 0.0 {
+            a.mul(p, ap);
+            let pap = dot(p, ap);
+            if pap <= 0.0 || !pap.is_finite() {
+                positive_definite = false;
+                break;
+            }
+            let alpha = rz / pap;
+            axpy(alpha, p, x);
+            axpy(-alpha, ap, r);
+            it += 1;
+            rnorm = dot(r, r).sqrt();
+            for ((zi, ri), mi) in z.iter_mut().zip(r.iter()).zip(precond.iter()) {
+                *zi = mi * ri;
+            }
+            let rz_new = dot(r, z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for (pi, zi) in p.iter_mut().zip(z.iter()) {
+                *pi = zi + *pi * beta;
+            }
+        }
+        CgResult {
+            iterations: it,
+            relative_residual: rnorm / bnorm,
+            positive_definite,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 1D chain Laplacian plus mass, in 3 independent components.
+    fn chain(n: usize) -> BlockCsr {
+        let edges: Vec<[usize; 2]> = (0..n - 1).map(|i| [i, i + 1]).collect();
+        let mut a = BlockCsr::from_edges(n, &edges);
+        for i in 0..n {
+            let d = a.diag_slot(i);
+            a.values[d] = Mat3::identity() * (2.0 + 0.01) + Mat3::from_diagonal(&Vec3::new(0.0, 1.0, 2.0));
+        }
+        for &[i, j] in &edges {
+            let (s, t) = (a.slot(i, j).unwrap(), a.slot(j, i).unwrap());
+            a.values[s] = -Mat3::identity();
+            a.values[t] = -Mat3::identity();
+        }
+        a
+    }
+
+    #[test]
+    fn converges_to_relative_tolerance_and_warm_start_helps() {
+        let n = 50;
+        let a = chain(n);
+        let b: Vec<Vec3> = (0..n).map(|i| Vec3::new(1.0, (i as Real).sin(), -0.5)).collect();
+        let mut cg = Cg::new(n);
+        cg.update_preconditioner(&a);
+        let settings = CgSettings {
+            max_iterations: 500,
+            tolerance: 1e-10,
+        };
+        let mut x = vec![Vec3::zeros(); n];
+        let res = cg.solve(&a, &b, &mut x, settings);
+        assert!(res.relative_residual <= 1e-10 && res.positive_definite);
+        let mut ax = vec![Vec3::zeros(); n];
+        a.mul(&x, &mut ax);
+        let err: Real = ax.iter().zip(&b).map(|(p, q)| (p - q).norm_squared()).sum::<Real>().sqrt();
+        let bn = dot(&b, &b).sqrt();
+        // The true residual tracks the recursive one to round-off.
+        assert!(err / bn < 1e-9, "true residual {}", err / bn);
+        // Warm start at the solution: zero (or almost zero) iterations.
+        let again = cg.solve(&a, &b, &mut x, settings);
+        assert!(again.iterations <= 1, "{again:?}");
+        // Scaling b by 1e-9 (a change of units) changes nothing relative.
+        let small: Vec<Vec3> = b.iter().map(|v| v * 1e-9).collect();
+        let mut y = vec![Vec3::zeros(); n];
+        let r2 = cg.solve(&a, &small, &mut y, settings);
+        assert_eq!(r2.iterations, res.iterations);
+    }
+
+    #[test]
+    fn zero_tolerance_runs_exactly_max_iterations() {
+        let n = 40;
+        let a = chain(n);
+        let b: Vec<Vec3> = (0..n).map(|i| Vec3::new(1.0, i as Real, 0.3)).collect();
+        let mut cg = Cg::new(n);
+        cg.update_preconditioner(&a);
+        let mut x = vec![Vec3::zeros(); n];
+        let res = cg.solve(
+            &a,
+            &b,
+            &mut x,
+            CgSettings {
+                max_iterations: 7,
+                tolerance: 0.0,
+            },
+        );
+        assert_eq!(res.iterations, 7);
+    }
+}

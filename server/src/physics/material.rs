@@ -1,0 +1,99 @@
+//! Linear-elastic material constants: Young's modulus and Poisson ratio to
+//! Lamé coefficients, plane stress for membranes.
+
+use crate::Real;
+
+/// An isotropic elastic material, SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Young's modulus E (Pa).
+    pub young_modulus: Real,
+    /// Poisson ratio ν, in (−1, 0.5).
+    pub poisson_ratio: Real,
+    /// Density ρ (kg/m³).
+    pub density: Real,
+    /// Wall thickness t (m), used by triangle (membrane) models.
+    pub thickness: Option<Real>,
+}
+
+/// Lamé coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lame {
+    pub lambda: Real,
+    pub mu: Real,
+}
+
+impl Material {
+    /// λ = E ν / ((1 + ν)(1 − 2ν)),  μ = E / (2 (1 + ν)).
+    pub fn lame(&self) -> Lame {
+        let (e, nu) = (self.young_modulus, self.poisson_ratio);
+        Lame {
+            lambda: e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
+            mu: e / (2.0 * (1.0 + nu)),
+        }
+    }
+
+    /// Plane-stress Lamé coefficients for membranes: λ* = 2 λ μ / (λ + 2 μ).
+    pub fn lame_plane_stress(&self) -> Lame {
+        let Lame { lambda, mu } = self.lame();
+        Lame {
+            lambda: 2.0 * lambda * mu / (lambda + 2.0 * mu),
+            mu,
+        }
+    }
+
+    /// Checks the constants, naming the field that is wrong.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.young_modulus.is_finite() && self.young_modulus > 0.0) {
+            return Err(format!(
+                "young_modulus = {}: expected a finite number of pascals > 0",
+                self.young_modulus
+            ));
+        }
+        if !(self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5) {
+            return Err(format!(
+                "poisson_ratio = {}: expected a number in (-1, 0.5)",
+                self.poisson_ratio
+            ));
+        }
+        if !(self.density.is_finite() && self.density > 0.0) {
+            return Err(format!(
+                "density = {}: expected a finite number of kg/m^3 > 0",
+                self.density
+            ));
+        }
+        if let Some(t) = self.thickness {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(format!("thickness = {t}: expected a finite number of metres > 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lame_from_young_and_poisson() {
+        let m = Material {
+            young_modulus: 1.0e6,
+            poisson_ratio: 0.25,
+            density: 1000.0,
+            thickness: None,
+        };
+        let l = m.lame();
+        // E = μ(3λ + 2μ)/(λ + μ) and ν = λ / (2(λ + μ)) invert the formulas.
+        let e = l.mu * (3.0 * l.lambda + 2.0 * l.mu) / (l.lambda + l.mu);
+        let nu = l.lambda / (2.0 * (l.lambda + l.mu));
+        assert!((e - 1.0e6).abs() < 1e-6);
+        assert!((nu - 0.25).abs() < 1e-15);
+        assert!(m.check().is_ok());
+        let bad = Material {
+            poisson_ratio: 0.5,
+            ..m
+        };
+        assert!(bad.check().unwrap_err().contains("poisson_ratio"));
+    }
+}

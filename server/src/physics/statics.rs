@@ -1,0 +1,70 @@
+//! Static equilibrium `f(x) = 0` by Newton's method with CG on the
+//! projected tangent `K`. It is the reference the dynamic runs settle to,
+//! and what the accuracy tests (Lamé tube, cantilever, patch test) use.
+
+use super::linalg::{dot, Cg, CgSettings};
+use super::system::MechanicalSystem;
+use crate::{Mat3, Real, Vec3};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticReport {
+    pub newton_iterations: usize,
+    pub cg_iterations: usize,
+    /// `‖f(x)‖ / ‖f(x₀)‖` over the free components at exit.
+    pub relative_residual: Real,
+}
+
+/// Moves `x` to equilibrium. Fixed components keep their values in `x`
+/// (so a prescribed displacement is imposed by setting them beforehand).
+pub fn solve_static(
+    sys: &MechanicalSystem,
+    x: &mut [Vec3],
+    tolerance: Real,
+    max_newton: usize,
+    cg_settings: CgSettings,
+) -> StaticReport {
+    let n = sys.n();
+    let mut f = vec![Vec3::zeros(); n];
+    let mut dx = vec![Vec3::zeros(); n];
+    let mut k = sys.pattern.clone();
+    let mut cg = Cg::new(n);
+    let mut report = StaticReport {
+        newton_iterations: 0,
+        cg_iterations: 0,
+        relative_residual: 1.0,
+    };
+    sys.forces(x, &mut f);
+    sys.fixed.project(&mut f);
+    let f0 = dot(&f, &f).sqrt();
+    if f0 == 0.0 {
+        report.relative_residual = 0.0;
+        return report;
+    }
+    for _ in 0..max_newton {
+        sys.stiffness(x, &mut k);
+        // A floating part (no fixed nodes) has a singular K; a tiny mass-
+        // like shift keeps CG well defined without changing a fixed
+        // problem's answer beyond round-off.
+        let shift = 1e-12 * k.values.iter().map(|b| b.norm()).fold(0.0, Real::max);
+        for i in 0..n {
+            let d = k.diag_slot(i);
+            k.values[d] += Mat3::identity() * shift;
+        }
+        k.project(sys.fixed.free(), sys.fixed.constrained());
+        cg.update_preconditioner(&k);
+        dx.fill(Vec3::zeros());
+        let r = cg.solve(&k, &f, &mut dx, cg_settings);
+        report.cg_iterations += r.iterations;
+        report.newton_iterations += 1;
+        for (xi, d) in x.iter_mut().zip(&dx) {
+            *xi += d;
+        }
+        sys.forces(x, &mut f);
+        sys.fixed.project(&mut f);
+        report.relative_residual = dot(&f, &f).sqrt() / f0;
+        if report.relative_residual <= tolerance {
+            break;
+        }
+    }
+    report
+}

@@ -1,0 +1,72 @@
+//! `MechanicalSystem`: everything that makes forces on the nodes — lumped
+//! masses, elastic force fields, external loads, fixed nodes and Rayleigh
+//! damping `D = α M + β K` — and `State`, the positions and velocities the
+//! integrators advance.
+
+use super::constraint::FixedNodes;
+use super::forcefield::ForceField;
+use super::linalg::BlockCsr;
+use super::load::Load;
+use crate::{Real, Vec3};
+
+/// Positions and velocities of the nodes.
+#[derive(Debug, Clone)]
+pub struct State {
+    pub x: Vec<Vec3>,
+    pub v: Vec<Vec3>,
+}
+
+pub struct MechanicalSystem {
+    pub mass: Vec<Real>,
+    pub fields: Vec<Box<dyn ForceField>>,
+    pub loads: Vec<Load>,
+    pub fixed: FixedNodes,
+    /// Rayleigh α (1/s).
+    pub rayleigh_mass: Real,
+    /// Rayleigh β (s).
+    pub rayleigh_stiffness: Real,
+    /// The block pattern (diagonal + edges) every field assembles into.
+    pub pattern: BlockCsr,
+}
+
+impl MechanicalSystem {
+    pub fn n(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// True when every force field has a constant stiffness.
+    pub fn is_linear(&self) -> bool {
+        self.fields.iter().all(|f| f.is_linear())
+    }
+
+    /// `f ← f_elastic(x) + f_ext(x)` (no damping).
+    pub fn forces(&self, x: &[Vec3], f: &mut [Vec3]) {
+        f.fill(Vec3::zeros());
+        for ff in &self.fields {
+            ff.add_force(x, f);
+        }
+        for load in &self.loads {
+            load.add_force(x, &self.mass, f);
+        }
+    }
+
+    /// `k ← K(x)`.
+    pub fn stiffness(&self, x: &[Vec3], k: &mut BlockCsr) {
+        k.set_zero();
+        for ff in &self.fields {
+            ff.add_stiffness(x, k, 1.0);
+        }
+    }
+
+    pub fn elastic_energy(&self, x: &[Vec3]) -> Real {
+        self.fields.iter().map(|f| f.energy(x)).sum()
+    }
+
+    pub fn kinetic_energy(&self, v: &[Vec3]) -> Real {
+        0.5 * v
+            .iter()
+            .zip(&self.mass)
+            .map(|(vi, &m)| m * vi.norm_squared())
+            .sum::<Real>()
+    }
+}

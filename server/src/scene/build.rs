@@ -1,0 +1,350 @@
+//! The scene builder: TOML text → [`Simulation`]. It reads or generates the
+//! mesh, converts it to metres, validates it, and builds only what the
+//! scene names (no gravity, loads or probes unless declared). Every error
+//! names the scene file, the field and the value.
+
+use super::config::{
+    Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, SceneConfig, Select,
+};
+use super::select::{faces_within, select};
+use crate::mesh::{generate, io, validate, Mesh, MeshError};
+use crate::physics::constraint::FixedNodes;
+use crate::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
+use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator};
+use crate::physics::linalg::{BlockCsr, CgSettings};
+use crate::physics::load::Load;
+use crate::physics::mass;
+use crate::physics::material::Material;
+use crate::physics::system::{MechanicalSystem, State};
+use crate::sim::{Probe, SceneInfo, Simulation};
+use crate::{Real, Vec3};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{path}: cannot read scene: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{origin}: {message}")]
+    Toml { origin: String, message: String },
+    #[error("{origin}: {field}: {message}")]
+    Invalid {
+        origin: String,
+        field: String,
+        message: String,
+    },
+    #[error("{origin}: [mesh]: {source}")]
+    Mesh {
+        origin: String,
+        #[source]
+        source: MeshError,
+    },
+}
+
+/// Reads a scene file and builds it (relative mesh paths resolve against
+/// the scene's folder).
+pub fn load_scene(path: &Path) -> Result<Simulation, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    build(&path.display().to_string(), &text, dir)
+}
+
+/// Parses TOML text only (no mesh work), naming `origin` in errors.
+pub fn parse(origin: &str, text: &str) -> Result<SceneConfig, SceneError> {
+    toml::from_str(text).map_err(|e| SceneError::Toml {
+        origin: origin.to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
+
+/// Builds a simulation from scene text. `origin` names the scene in errors;
+/// `dir` is where relative mesh files are looked up.
+pub fn build(origin: &str, text: &str, dir: &Path) -> Result<Simulation, SceneError> {
+    let cfg = parse(origin, text)?;
+    build_config(origin, &cfg, dir)
+}
+
+fn invalid(origin: &str, field: impl Into<String>, message: impl Into<String>) -> SceneError {
+    SceneError::Invalid {
+        origin: origin.to_string(),
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Builds from a parsed scene.
+pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simulation, SceneError> {
+    let unit = cfg.mesh.unit.to_metres();
+    let mesh_err = |source| SceneError::Mesh {
+        origin: origin.to_string(),
+        source,
+    };
+
+    // Mesh: exactly one of file / generate.
+    let (mesh, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
+        (Some(_), Some(_)) => {
+            return Err(invalid(
+                origin,
+                "mesh",
+                "both `file` and `generate` given; expected exactly one",
+            ))
+        }
+        (None, None) => {
+            return Err(invalid(
+                origin,
+                "mesh",
+                "neither `file` nor `generate` given; expected exactly one",
+            ))
+        }
+        (Some(file), None) => {
+            let path = dir.join(file);
+            (io::read_mesh(&path).map_err(mesh_err)?, path.display().to_string())
+        }
+        (None, Some(g)) => {
+            let (spec, kind) = match g {
+                Generate::TubeTet(s) => (s, "tube-tet"),
+                Generate::TubeTri(s) => (s, "tube-tri"),
+            };
+            spec.check()
+                .map_err(|m| invalid(origin, "mesh.generate", m))?;
+            let mesh = match g {
+                Generate::TubeTet(s) => Mesh::Tet(generate::tube_tet(s)),
+                Generate::TubeTri(s) => Mesh::Tri(generate::tube_tri(s)),
+            };
+            (mesh, format!("{origin}: generated {kind}"))
+        }
+    };
+    let mut mesh = mesh;
+    mesh.scale(unit);
+    let (mesh, mesh_warnings) = validate::validate(&mesh_origin, mesh).map_err(mesh_err)?;
+    let mut warnings: Vec<String> = mesh_warnings
+        .iter()
+        .map(|w| format!("{mesh_origin}: {w}"))
+        .collect();
+
+    // Material.
+    let m = &cfg.material;
+    let material = Material {
+        young_modulus: m.young_modulus,
+        poisson_ratio: m.poisson_ratio,
+        density: m.density,
+        thickness: m.thickness,
+    };
+    material
+        .check()
+        .map_err(|msg| invalid(origin, "material", msg))?;
+
+    // Force field (dispatch on the mesh's element type) and mass.
+    let n = mesh.nodes().len();
+    let (pattern, field, masses): (BlockCsr, Box<dyn ForceField>, Vec<Real>) = match &mesh {
+        Mesh::Tet(t) => {
+            let pattern = BlockCsr::from_edges(n, &t.edges());
+            let lame = material.lame();
+            let field: Box<dyn ForceField> = match cfg.model.kind {
+                ModelKind::TensorMass => Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::TensorMassStvk => Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::FemLinear => Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern)),
+            };
+            (pattern, field, mass::lumped_tet(t, material.density))
+        }
+        Mesh::Tri(_) => {
+            return Err(invalid(
+                origin,
+                "model.kind",
+                format!(
+                    "'{}' on a triangle mesh: the triangular (membrane) models are not built yet; \
+                     expected a tetrahedral mesh",
+                    cfg.model.kind.name()
+                ),
+            ))
+        }
+    };
+
+    // Fixed nodes; nodes in no element have no mass and are fixed too.
+    let mut fixed = FixedNodes::none(n);
+    for (k, f) in cfg.fixed.iter().enumerate() {
+        let field = format!("fixed[{k}].select");
+        let nodes = non_empty(origin, &field, select(&f.select, &mesh, unit), &f.select)?;
+        let axes = match &f.axes {
+            None => [true; 3],
+            Some(list) => {
+                if list.is_empty() {
+                    return Err(invalid(
+                        origin,
+                        format!("fixed[{k}].axes"),
+                        "empty list; expected some of \"x\", \"y\", \"z\" (or omit for all)",
+                    ));
+                }
+                let mut a = [false; 3];
+                for ax in list {
+                    a[match ax {
+                        Axis::X => 0,
+                        Axis::Y => 1,
+                        Axis::Z => 2,
+                    }] = true;
+                }
+                a
+            }
+        };
+        fixed.fix(&nodes, axes);
+    }
+    let massless: Vec<usize> = (0..n).filter(|&i| masses[i] <= 0.0).collect();
+    if !massless.is_empty() {
+        fixed.fix(&massless, [true; 3]);
+    }
+
+    // Loads.
+    let mut loads = Vec::new();
+    let all = Select::All(true);
+    for (k, l) in cfg.load.iter().enumerate() {
+        match l {
+            LoadConfig::Force { value, select: sel } => {
+                let v = Vec3::new(value[0], value[1], value[2]);
+                if !v.iter().all(|c| c.is_finite()) {
+                    return Err(invalid(origin, format!("load[{k}].value"), format!("{value:?}: expected finite newtons")));
+                }
+                let sel = sel.as_ref().unwrap_or(&all);
+                let nodes = non_empty(origin, &format!("load[{k}].select"), select(sel, &mesh, unit), sel)?;
+                let per_node = v / nodes.len() as Real;
+                loads.push(Load::Force { nodes, per_node });
+            }
+            LoadConfig::Pressure { value, select: sel } => {
+                if !value.is_finite() {
+                    return Err(invalid(origin, format!("load[{k}].value"), format!("{value}: expected finite pascals")));
+                }
+                let sel = sel.as_ref().unwrap_or(&all);
+                let nodes = non_empty(origin, &format!("load[{k}].select"), select(sel, &mesh, unit), sel)?;
+                let surface = match &mesh {
+                    Mesh::Tet(t) => t.boundary_faces(),
+                    Mesh::Tri(t) => t.tris.clone(),
+                };
+                let faces = faces_within(&surface, &nodes, n);
+                if faces.is_empty() {
+                    return Err(invalid(
+                        origin,
+                        format!("load[{k}].select"),
+                        format!("{sel:?} selects {} nodes but no whole boundary face; pressure needs faces", nodes.len()),
+                    ));
+                }
+                loads.push(Load::Pressure { faces, pressure: *value });
+            }
+            LoadConfig::Gravity { value } => {
+                let g = value.unwrap_or([0.0, 0.0, -9.81]);
+                let g = Vec3::new(g[0], g[1], g[2]);
+                if !g.iter().all(|c| c.is_finite()) {
+                    return Err(invalid(origin, format!("load[{k}].value"), format!("{g:?}: expected finite m/s^2")));
+                }
+                loads.push(Load::Gravity { acceleration: g });
+            }
+        }
+    }
+
+    // Probes.
+    let mut probes = Vec::new();
+    for (k, p) in cfg.probe.iter().enumerate() {
+        if probes.iter().any(|q: &Probe| q.name == p.name) {
+            return Err(invalid(origin, format!("probe[{k}].name"), format!("'{}' is used twice; expected unique names", p.name)));
+        }
+        let nodes = non_empty(origin, &format!("probe[{k}].select"), select(&p.select, &mesh, unit), &p.select)?;
+        probes.push(Probe {
+            name: p.name.clone(),
+            nodes,
+        });
+    }
+
+    // Solver.
+    let s = &cfg.solver;
+    if !(s.dt.is_finite() && s.dt > 0.0) {
+        return Err(invalid(origin, "solver.dt", format!("{}: expected a finite number of seconds > 0", s.dt)));
+    }
+    if !(s.tolerance.is_finite() && s.tolerance >= 0.0) {
+        return Err(invalid(origin, "solver.tolerance", format!("{}: expected a relative residual >= 0", s.tolerance)));
+    }
+    if s.max_iterations == 0 {
+        return Err(invalid(origin, "solver.max_iterations", "0: expected at least 1"));
+    }
+    if s.newton_iterations > 100 {
+        return Err(invalid(origin, "solver.newton_iterations", format!("{}: expected at most 100", s.newton_iterations)));
+    }
+    for (name, v) in [("solver.rayleigh_mass", s.rayleigh_mass), ("solver.rayleigh_stiffness", s.rayleigh_stiffness)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(invalid(origin, name, format!("{v}: expected a finite number >= 0")));
+        }
+    }
+
+    let model = field.name();
+    let system = MechanicalSystem {
+        mass: masses,
+        fields: vec![field],
+        loads,
+        fixed,
+        rayleigh_mass: s.rayleigh_mass,
+        rayleigh_stiffness: s.rayleigh_stiffness,
+        pattern,
+    };
+    let integrator = match s.integrator {
+        IntegratorKind::ImplicitEuler => Integrator::Implicit(ImplicitEuler::new(
+            &system,
+            CgSettings {
+                max_iterations: s.max_iterations,
+                tolerance: s.tolerance,
+            },
+            s.newton_iterations,
+        )),
+        IntegratorKind::ExplicitEuler => Integrator::Explicit(ExplicitEuler::new(&system)),
+    };
+    let linear_solver = match (s.integrator, s.linear) {
+        (IntegratorKind::ExplicitEuler, _) => "none",
+        (_, LinearSolverKind::Cg) => "cg",
+    };
+    if n > 0 && system.fixed.constrained().is_empty() && !warnings.iter().any(|w| w.contains("fixed")) {
+        warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
+    }
+    let state = State {
+        x: mesh.nodes().to_vec(),
+        v: vec![Vec3::zeros(); n],
+    };
+    let info = SceneInfo {
+        model,
+        element_kind: mesh.element_kind(),
+        integrator: integrator.name(),
+        linear_solver,
+        warnings,
+    };
+    Ok(Simulation {
+        mesh,
+        system,
+        state,
+        integrator,
+        dt: s.dt,
+        time: 0.0,
+        steps: 0,
+        probes,
+        info,
+    })
+}
+
+/// A selection's nodes, or an error when it selects none (usually a unit
+/// mistake: a box in mm on a mesh in m).
+fn non_empty(
+    origin: &str,
+    field: &str,
+    nodes: Result<Vec<usize>, String>,
+    sel: &Select,
+) -> Result<Vec<usize>, SceneError> {
+    let nodes = nodes.map_err(|m| invalid(origin, field, m))?;
+    if nodes.is_empty() {
+        return Err(invalid(
+            origin,
+            field,
+            format!("{sel:?} selects no nodes; expected at least one (selection geometry is in the mesh's unit)"),
+        ));
+    }
+    Ok(nodes)
+}

@@ -1,0 +1,220 @@
+//! The scene schema, as serde types. Unknown fields are rejected with the
+//! field's name (serde's `deny_unknown_fields`), so a typo never passes
+//! silently. Field names are fixed by the engine-core issue, so that scenes
+//! written elsewhere keep working.
+
+use crate::mesh::generate::TubeSpec;
+use crate::Real;
+use serde::Deserialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneConfig {
+    pub mesh: MeshConfig,
+    pub material: MaterialConfig,
+    pub model: ModelConfig,
+    #[serde(default)]
+    pub solver: SolverConfig,
+    #[serde(default)]
+    pub fixed: Vec<FixedConfig>,
+    #[serde(default)]
+    pub load: Vec<LoadConfig>,
+    #[serde(default)]
+    pub probe: Vec<ProbeConfig>,
+}
+
+/// Length unit of the mesh's coordinates and of selection geometry.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+pub enum Unit {
+    #[default]
+    #[serde(rename = "m")]
+    Metre,
+    #[serde(rename = "cm")]
+    Centimetre,
+    #[serde(rename = "mm")]
+    Millimetre,
+}
+
+impl Unit {
+    /// Metres per unit.
+    pub fn to_metres(self) -> Real {
+        match self {
+            Unit::Metre => 1.0,
+            Unit::Centimetre => 1e-2,
+            Unit::Millimetre => 1e-3,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshConfig {
+    /// A mesh file, relative to the scene file's folder.
+    pub file: Option<PathBuf>,
+    /// A generated vessel segment.
+    pub generate: Option<Generate>,
+    #[serde(default)]
+    pub unit: Unit,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Generate {
+    TubeTet(TubeSpec),
+    TubeTri(TubeSpec),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialConfig {
+    pub young_modulus: Real,
+    pub poisson_ratio: Real,
+    pub density: Real,
+    pub thickness: Option<Real>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub kind: ModelKind,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    TensorMass,
+    TensorMassStvk,
+    FemLinear,
+}
+
+impl ModelKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::TensorMass => "tensor-mass",
+            ModelKind::TensorMassStvk => "tensor-mass-stvk",
+            ModelKind::FemLinear => "fem-linear",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKind {
+    #[default]
+    ImplicitEuler,
+    ExplicitEuler,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinearSolverKind {
+    #[default]
+    Cg,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverConfig {
+    pub integrator: IntegratorKind,
+    pub linear: LinearSolverKind,
+    /// CG iteration cap.
+    pub max_iterations: usize,
+    /// CG relative residual tolerance; 0 runs exactly `max_iterations`.
+    pub tolerance: Real,
+    /// Extra Newton iterations after the linearised step.
+    pub newton_iterations: usize,
+    /// Time step (s).
+    pub dt: Real,
+    /// Rayleigh α (1/s).
+    pub rayleigh_mass: Real,
+    /// Rayleigh β (s).
+    pub rayleigh_stiffness: Real,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        SolverConfig {
+            integrator: IntegratorKind::ImplicitEuler,
+            linear: LinearSolverKind::Cg,
+            max_iterations: 200,
+            tolerance: 1e-6,
+            newton_iterations: 0,
+            dt: 1e-3,
+            rayleigh_mass: 0.0,
+            rayleigh_stiffness: 0.0,
+        }
+    }
+}
+
+/// A set of nodes, by region (in the mesh's unit) or by index.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Select {
+    Box {
+        min: [Real; 3],
+        max: [Real; 3],
+    },
+    Sphere {
+        center: [Real; 3],
+        radius: Real,
+    },
+    /// Nodes whose distance to the axis line through `point` lies in
+    /// `[r_min, r_max]`.
+    Cylinder {
+        point: [Real; 3],
+        axis: [Real; 3],
+        #[serde(default)]
+        r_min: Real,
+        r_max: Real,
+    },
+    /// 0-based indices in the mesh file's node order.
+    Nodes(Vec<usize>),
+    /// A tube's end rims: a tetrahedral mesh's flat end faces, a triangle
+    /// mesh's boundary loops.
+    OpenEnds(bool),
+    /// Every node.
+    All(bool),
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+pub enum Axis {
+    #[serde(rename = "x")]
+    X,
+    #[serde(rename = "y")]
+    Y,
+    #[serde(rename = "z")]
+    Z,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixedConfig {
+    pub select: Select,
+    /// Components to fix; all three when absent.
+    pub axes: Option<Vec<Axis>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum LoadConfig {
+    /// A total force (N), spread evenly over the selected nodes.
+    Force {
+        value: [Real; 3],
+        select: Option<Select>,
+    },
+    /// A pressure (Pa) on the boundary faces whose nodes are all selected.
+    Pressure {
+        value: Real,
+        select: Option<Select>,
+    },
+    /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
+    Gravity { value: Option<[Real; 3]> },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeConfig {
+    pub name: String,
+    pub select: Select,
+}

@@ -1,0 +1,15 @@
+//! Scenes: the TOML schema ([`config`]), node selections ([`select`]) and
+//! the builder ([`build`]) that turns a scene into a [`crate::sim::Simulation`],
+//! building only what the scene names.
+//!
+//! Units: `[mesh] unit` (m, cm or mm) applies to the mesh's coordinates
+//! (file or generator) and to the geometry of selections (boxes, spheres,
+//! cylinders), which are written in the mesh's unit. Everything else is SI:
+//! pascals, kg/m³, newtons, seconds, and the membrane `thickness` in metres.
+
+pub mod build;
+pub mod config;
+pub mod select;
+
+pub use build::{build, load_scene, SceneError};
+pub use config::SceneConfig;
