@@ -131,14 +131,22 @@ pub fn run(
         dt: sim.dt,
         sim_time_s: sim.time,
         wall_s,
-        steps_per_s: if wall_s > 0.0 { done as Real / wall_s } else { 0.0 },
+        steps_per_s: if wall_s > 0.0 {
+            done as Real / wall_s
+        } else {
+            0.0
+        },
         step_us: Percentiles {
             p50: percentile(&sorted, 0.5),
             p99: percentile(&sorted, 0.99),
             max: sorted.last().copied().unwrap_or(0.0),
         },
         cg_iterations: CgIterations {
-            mean: if done > 0 { cg_sum as Real / done as Real } else { 0.0 },
+            mean: if done > 0 {
+                cg_sum as Real / done as Real
+            } else {
+                0.0
+            },
             max: cg_max,
         },
         max_displacement_m: sim.max_displacement(),

@@ -14,6 +14,12 @@
 //! The engine knows nothing of networks, clocks or threads: it never imports
 //! tokio or iceoryx2. Everything inside is SI and `f64`.
 
+// Numerical kernels index several parallel arrays by node or corner; an
+// index loop says that more plainly than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is deliberate in input checks: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod batch;
 pub mod mesh;
 pub mod physics;

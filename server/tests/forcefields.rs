@@ -30,9 +30,15 @@ type Build = fn(&TetMesh, Lame, &BlockCsr) -> Box<dyn ForceField>;
 
 fn fields() -> Vec<(&'static str, Build)> {
     vec![
-        ("tensor-mass", |m, l, p| Box::new(TensorMassTet::new(&m.nodes, &m.tets, l, p))),
-        ("fem-linear", |m, l, p| Box::new(FemLinearTet::new(&m.nodes, &m.tets, l, p))),
-        ("tensor-mass-stvk", |m, l, p| Box::new(StvkTet::new(&m.nodes, &m.tets, l, p))),
+        ("tensor-mass", |m, l, p| {
+            Box::new(TensorMassTet::new(&m.nodes, &m.tets, l, p))
+        }),
+        ("fem-linear", |m, l, p| {
+            Box::new(FemLinearTet::new(&m.nodes, &m.tets, l, p))
+        }),
+        ("tensor-mass-stvk", |m, l, p| {
+            Box::new(StvkTet::new(&m.nodes, &m.tets, l, p))
+        }),
     ]
 }
 
@@ -50,15 +56,19 @@ fn force(ff: &dyn ForceField, x: &[Vec3]) -> Vec<Vec3> {
 /// wall cell size (0.4 mm) per node.
 fn deformed(m: &TetMesh, seed: u64, amount: Real) -> Vec<Vec3> {
     let mut rng = Rng::new(seed);
-    m.nodes.iter().map(|p| p + rng.vec3() * (amount * 4e-4)).collect()
+    m.nodes
+        .iter()
+        .map(|p| p + rng.vec3() * (amount * 4e-4))
+        .collect()
 }
 
 #[test]
 fn force_is_minus_energy_gradient() {
-    // Central differences with a step of 1e-5 × the perturbation direction
-    // (4e-9 m per node, against deformations of ~4e-5 m): the truncation
-    // error of the quartic StVK energy is ~1e-8 relative, round-off
-    // ~1e-12; 1e-6 leaves margin for both and still catches any wrong term.
+    // Central differences, Richardson-extrapolated from steps of 1e-3 and
+    // 5e-4 × the perturbation direction (4e-7 m per node, against
+    // deformations of ~4e-5 m): truncation is O(step⁴) ~ 1e-12 and the
+    // round-off of the large volumetric energy at ν = 0.49 stays ~1e-10;
+    // 1e-6 leaves margin for both and still catches any wrong term.
     for (name, build) in fields() {
         for (seed, nu) in [(1, 0.3), (2, 0.45), (3, 0.49)] {
             let m = perturbed_tube(seed, 0.2);
@@ -69,13 +79,18 @@ fn force_is_minus_energy_gradient() {
             let mut rng = Rng::new(seed + 20);
             for _ in 0..3 {
                 let d: Vec<Vec3> = x.iter().map(|_| rng.vec3() * 4e-4).collect();
-                let eps = 1e-5;
-                let xp: Vec<Vec3> = x.iter().zip(&d).map(|(a, b)| a + b * eps).collect();
-                let xm: Vec<Vec3> = x.iter().zip(&d).map(|(a, b)| a - b * eps).collect();
-                let fd = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * eps);
+                let central = |eps: Real| {
+                    let xp: Vec<Vec3> = x.iter().zip(&d).map(|(a, b)| a + b * eps).collect();
+                    let xm: Vec<Vec3> = x.iter().zip(&d).map(|(a, b)| a - b * eps).collect();
+                    (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * eps)
+                };
+                let fd = (4.0 * central(5e-4) - central(1e-3)) / 3.0;
                 let analytic: Real = -f.iter().zip(&d).map(|(a, b)| a.dot(b)).sum::<Real>();
                 let rel = (fd - analytic).abs() / analytic.abs().max(1e-300);
-                assert!(rel < 1e-6, "{name} ν={nu}: dE/dd = {fd:e}, −f·d = {analytic:e}, rel {rel:e}");
+                assert!(
+                    rel < 1e-6,
+                    "{name} ν={nu}: dE/dd = {fd:e}, −f·d = {analytic:e}, rel {rel:e}"
+                );
             }
         }
     }
@@ -101,7 +116,11 @@ fn stiffness_is_minus_force_derivative() {
             let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * eps).collect();
             let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * eps).collect();
             let (fp, fm) = (force(ff.as_ref(), &xp), force(ff.as_ref(), &xm));
-            let fd: Vec<Vec3> = fp.iter().zip(&fm).map(|(a, b)| -(a - b) / (2.0 * eps)).collect();
+            let fd: Vec<Vec3> = fp
+                .iter()
+                .zip(&fm)
+                .map(|(a, b)| -(a - b) / (2.0 * eps))
+                .collect();
             let diff: Vec<Vec3> = fd.iter().zip(&kv).map(|(a, b)| a - b).collect();
             let rel = norm(&diff) / norm(&kv);
             assert!(rel < 1e-6, "{name} ν={nu}: ‖Kv − FD‖/‖Kv‖ = {rel:e}");
@@ -111,7 +130,10 @@ fn stiffness_is_minus_force_derivative() {
             k.mul(&w, &mut kw);
             let a: Real = v.iter().zip(&kw).map(|(p, q)| p.dot(q)).sum();
             let b: Real = w.iter().zip(&kv).map(|(p, q)| p.dot(q)).sum();
-            assert!((a - b).abs() <= 1e-10 * a.abs().max(b.abs()), "{name}: asymmetric K");
+            assert!(
+                (a - b).abs() <= 1e-10 * a.abs().max(b.abs()),
+                "{name}: asymmetric K"
+            );
         }
     }
 }
@@ -130,8 +152,14 @@ fn zero_force_at_rest_and_under_rigid_translation() {
         let translated = norm(&force(ff.as_ref(), &moved));
         // Round-off: forces are sums of terms ~scale/ε_strain; 1e-9 of
         // the 1 % force is far above f64 noise and far below any real force.
-        assert!(at_rest < 1e-9 * scale, "{name}: {at_rest:e} at rest vs {scale:e}");
-        assert!(translated < 1e-9 * scale, "{name}: {translated:e} translated vs {scale:e}");
+        assert!(
+            at_rest < 1e-9 * scale,
+            "{name}: {at_rest:e} at rest vs {scale:e}"
+        );
+        assert!(
+            translated < 1e-9 * scale,
+            "{name}: {translated:e} translated vs {scale:e}"
+        );
         assert!(ff.energy(&m.nodes).abs() < 1e-20);
     }
 }
@@ -150,7 +178,10 @@ fn stvk_is_rotation_invariant_and_linear_strain_has_ghost_forces() {
     let stvk = StvkTet::new(&m.nodes, &m.tets, lame(0.45), &pattern);
     let scale = norm(&force(&stvk, &deformed(&m, 9, 0.01)));
     let f_rot = norm(&force(&stvk, &rotated));
-    assert!(f_rot < 1e-9 * scale, "StVK under rotation: {f_rot:e} vs {scale:e}");
+    assert!(
+        f_rot < 1e-9 * scale,
+        "StVK under rotation: {f_rot:e} vs {scale:e}"
+    );
     // Deformation plus rotation: forces rotate with the body.
     let x = deformed(&m, 10, 0.1);
     let xr: Vec<Vec3> = x.iter().map(|p| r * p + t).collect();
@@ -168,7 +199,11 @@ fn stvk_is_rotation_invariant_and_linear_strain_has_ghost_forces() {
     tm.tensors().mul(&u, &mut ku);
     let diff: Vec<Vec3> = ghost.iter().zip(&ku).map(|(g, k)| g + k).collect();
     assert!(norm(&diff) < 1e-9 * norm(&ku));
-    assert!(norm(&ghost) > 10.0 * scale, "ghost force {:e} vs 1 % strain force {scale:e}", norm(&ghost));
+    assert!(
+        norm(&ghost) > 10.0 * scale,
+        "ghost force {:e} vs 1 % strain force {scale:e}",
+        norm(&ghost)
+    );
 }
 
 #[test]
@@ -183,7 +218,11 @@ fn tensor_mass_equals_linear_fem_to_round_off() {
         let diff: Vec<Vec3> = a.iter().zip(&b).map(|(p, q)| p - q).collect();
         // Both sum the same products in a different order: 1e-12 relative
         // is a few hundred ulps of the largest term.
-        assert!(norm(&diff) < 1e-12 * norm(&b), "forces differ by {:e}", norm(&diff) / norm(&b));
+        assert!(
+            norm(&diff) < 1e-12 * norm(&b),
+            "forces differ by {:e}",
+            norm(&diff) / norm(&b)
+        );
         assert!((tm.energy(&x) - fem.energy(&x)).abs() < 1e-12 * fem.energy(&x));
     }
     let (mut ka, mut kb) = (pattern.clone(), pattern.clone());
@@ -198,7 +237,10 @@ fn tensor_mass_equals_linear_fem_to_round_off() {
         .zip(&kb.values)
         .map(|(p, q)| (p - q).amax())
         .fold(0.0, Real::max);
-    assert!(dmax < 1e-12 * kmax, "matrices differ by {dmax:e} of {kmax:e}");
+    assert!(
+        dmax < 1e-12 * kmax,
+        "matrices differ by {dmax:e} of {kmax:e}"
+    );
 }
 
 #[test]
@@ -221,7 +263,9 @@ fn patch_test_reproduces_a_linear_field() {
         let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
         let ff = build(&m, lame(0.4), &pattern);
         let mut fixed = FixedNodes::none(m.nodes.len());
-        let boundary: Vec<usize> = (0..m.nodes.len()).filter(|&i| on_boundary(&m.nodes[i])).collect();
+        let boundary: Vec<usize> = (0..m.nodes.len())
+            .filter(|&i| on_boundary(&m.nodes[i]))
+            .collect();
         fixed.fix(&boundary, [true; 3]);
         let sys = MechanicalSystem {
             mass: vec![1.0; m.nodes.len()],
@@ -241,11 +285,14 @@ fn patch_test_reproduces_a_linear_field() {
             tolerance: 1e-13,
         };
         solve_static(&sys, &mut x, 1e-12, 3, settings);
-        let mut worst: Real = 0.0;
-        for i in 0..m.nodes.len() {
-            let expected = g * m.nodes[i] + c;
-            worst = worst.max((x[i] - m.nodes[i] - expected).norm());
-        }
-        assert!(worst < 1e-8 * 1e-4, "{name}: interior off the linear field by {worst:e} m");
+        let worst = x
+            .iter()
+            .zip(&m.nodes)
+            .map(|(xi, p)| (xi - p - (g * p + c)).norm())
+            .fold(0.0, Real::max);
+        assert!(
+            worst < 1e-8 * 1e-4,
+            "{name}: interior off the linear field by {worst:e} m"
+        );
     }
 }

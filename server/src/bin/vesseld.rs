@@ -19,7 +19,11 @@ use vesselsim::sim::Simulation;
 const DEFAULT_SCENE: &str = include_str!("../../../config/scenes/default.toml");
 
 #[derive(Parser)]
-#[command(name = "vesseld", version, about = "Real-time blood-vessel deformation server")]
+#[command(
+    name = "vesseld",
+    version,
+    about = "Real-time blood-vessel deformation server"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -71,7 +75,15 @@ fn real_main() -> Result<ExitCode> {
         None => {
             let mut sim = scene::build("embedded default scene", DEFAULT_SCENE, Path::new("."))?;
             eprintln!("vesseld: no command given; running the embedded default scene for 2000 steps (see --help)");
-            let report = batch::run("embedded default scene", &mut sim, RunLimits { steps: 2000, until_static: None }, |_| {});
+            let report = batch::run(
+                "embedded default scene",
+                &mut sim,
+                RunLimits {
+                    steps: 2000,
+                    until_static: None,
+                },
+                |_| {},
+            );
             print_summary(&report);
             Ok(exit_for(&report))
         }
@@ -107,19 +119,37 @@ fn real_main() -> Result<ExitCode> {
         }) => {
             let mut sim = scene::load_scene(&path)?;
             if let Some(dt) = dt {
-                anyhow::ensure!(dt.is_finite() && dt > 0.0, "--dt {dt}: expected a finite number of seconds > 0");
+                anyhow::ensure!(
+                    dt.is_finite() && dt > 0.0,
+                    "--dt {dt}: expected a finite number of seconds > 0"
+                );
                 sim.dt = dt;
             }
             if let Some(tol) = until_static {
-                anyhow::ensure!(tol.is_finite() && tol > 0.0, "--until-static {tol}: expected a speed in m/s > 0");
+                anyhow::ensure!(
+                    tol.is_finite() && tol > 0.0,
+                    "--until-static {tol}: expected a speed in m/s > 0"
+                );
             }
-            let steps = steps.unwrap_or(if until_static.is_some() { 1_000_000 } else { 1000 });
-            let name = path.display().to_string();
-            let report = batch::run(&name, &mut sim, RunLimits { steps, until_static }, |n| {
-                if !json {
-                    eprintln!("… {n} steps");
-                }
+            let steps = steps.unwrap_or(if until_static.is_some() {
+                1_000_000
+            } else {
+                1000
             });
+            let name = path.display().to_string();
+            let report = batch::run(
+                &name,
+                &mut sim,
+                RunLimits {
+                    steps,
+                    until_static,
+                },
+                |n| {
+                    if !json {
+                        eprintln!("… {n} steps");
+                    }
+                },
+            );
             if let Some(out) = output {
                 write_output(&out, &sim)?;
             }
@@ -155,7 +185,10 @@ fn print_summary(r: &BatchReport) {
         r.max_displacement_m, if r.finite { "" } else { " — NON-FINITE" }
     );
     for (name, d) in &r.probes {
-        println!("  probe {name}: [{:.6e}, {:.6e}, {:.6e}] m", d[0], d[1], d[2]);
+        println!(
+            "  probe {name}: [{:.6e}, {:.6e}, {:.6e}] m",
+            d[0], d[1], d[2]
+        );
     }
 }
 
@@ -167,5 +200,5 @@ fn write_output(path: &Path, sim: &Simulation) -> Result<()> {
         vesselsim::mesh::io::CellsRef::of(&sim.mesh),
         &[("displacement", &disp)],
     )
-        .with_context(|| format!("writing {}", path.display()))
+    .with_context(|| format!("writing {}", path.display()))
 }

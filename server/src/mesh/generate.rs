@@ -6,13 +6,15 @@
 //! starting at the origin along +z and curving towards +x (centre of
 //! curvature at (R, 0, 0)); `length` is then the arc length.
 //!
-//! Tetrahedral wall: a structured grid of `around × (along + 1) × (through
-//! + 1)` nodes, each hexahedral cell split into 6 tetrahedra by the Kuhn
+//! Tetrahedral wall: a structured grid of `around × (along + 1) ×
+//! (through + 1)` nodes, each hexahedral cell split into 6 tetrahedra by the Kuhn
 //! (Freudenthal) subdivision, which is conforming across cells, including
-//! across the seam where the angle wraps. Triangular surface: the wall's
-//! mid-surface (radius `inner_radius + wall / 2`), each quad split in two,
-//! wound so the normal points into the lumen (the side the blood pressure
-//! acts from, like the inner face of a solid wall).
+//! across the seam where the angle wraps.
+//!
+//! Triangular surface: the wall's mid-surface (radius `inner_radius +
+//! wall / 2`), each quad split in two, wound so the normal points into the
+//! lumen (the side the blood pressure acts from, like the inner face of a
+//! solid wall).
 
 use super::{TetMesh, TriMesh};
 use crate::{Real, Vec3};

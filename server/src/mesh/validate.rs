@@ -128,7 +128,10 @@ fn nonmanifold_warning(tris: &[[usize; 3]], warnings: &mut Vec<MeshWarning>) {
 }
 
 /// Validates a tetrahedral mesh (see module docs).
-pub fn validate_tet(origin: &str, mut m: TetMesh) -> Result<(TetMesh, Vec<MeshWarning>), MeshError> {
+pub fn validate_tet(
+    origin: &str,
+    mut m: TetMesh,
+) -> Result<(TetMesh, Vec<MeshWarning>), MeshError> {
     let mut warnings = Vec::new();
     check_nodes(origin, &m.nodes, m.tets.len())?;
     let used = check_indices(origin, "tetrahedron", &m.tets, m.nodes.len())?;
@@ -167,7 +170,9 @@ pub fn validate_tet(origin: &str, mut m: TetMesh) -> Result<(TetMesh, Vec<MeshWa
             let e = if negative.len() * 2 < m.tets.len() {
                 negative[0]
             } else {
-                (0..m.tets.len()).find(|e| !negative.contains(e)).unwrap_or(0)
+                (0..m.tets.len())
+                    .find(|e| !negative.contains(e))
+                    .unwrap_or(0)
             };
             return Err(MeshError::invalid(
                 origin,

@@ -12,7 +12,10 @@ pub enum Load {
     /// normal `(b − a) × (c − a)` at the current positions), a third on
     /// each corner. On a solid's boundary face n points out of the solid,
     /// so pressure in a lumen pushes the wall away from the axis.
-    Pressure { faces: Vec<[usize; 3]>, pressure: Real },
+    Pressure {
+        faces: Vec<[usize; 3]>,
+        pressure: Real,
+    },
     /// Uniform acceleration (m/s²) times the lumped mass.
     Gravity { acceleration: Vec3 },
 }

@@ -64,7 +64,9 @@ impl Material {
         }
         if let Some(t) = self.thickness {
             if !(t.is_finite() && t > 0.0) {
-                return Err(format!("thickness = {t}: expected a finite number of metres > 0"));
+                return Err(format!(
+                    "thickness = {t}: expected a finite number of metres > 0"
+                ));
             }
         }
         Ok(())

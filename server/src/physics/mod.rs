@@ -12,6 +12,6 @@ pub mod integrate;
 pub mod linalg;
 pub mod load;
 pub mod mass;
-pub mod statics;
 pub mod material;
+pub mod statics;
 pub mod system;

@@ -104,7 +104,10 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         }
         (Some(file), None) => {
             let path = dir.join(file);
-            (io::read_mesh(&path).map_err(mesh_err)?, path.display().to_string())
+            (
+                io::read_mesh(&path).map_err(mesh_err)?,
+                path.display().to_string(),
+            )
         }
         (None, Some(g)) => {
             let (spec, kind) = match g {
@@ -147,9 +150,15 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             let pattern = BlockCsr::from_edges(n, &t.edges());
             let lame = material.lame();
             let field: Box<dyn ForceField> = match cfg.model.kind {
-                ModelKind::TensorMass => Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern)),
-                ModelKind::TensorMassStvk => Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern)),
-                ModelKind::FemLinear => Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::TensorMass => {
+                    Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
+                ModelKind::TensorMassStvk => {
+                    Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
+                ModelKind::FemLinear => {
+                    Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
             };
             (pattern, field, mass::lumped_tet(t, material.density))
         }
@@ -207,19 +216,37 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             LoadConfig::Force { value, select: sel } => {
                 let v = Vec3::new(value[0], value[1], value[2]);
                 if !v.iter().all(|c| c.is_finite()) {
-                    return Err(invalid(origin, format!("load[{k}].value"), format!("{value:?}: expected finite newtons")));
+                    return Err(invalid(
+                        origin,
+                        format!("load[{k}].value"),
+                        format!("{value:?}: expected finite newtons"),
+                    ));
                 }
                 let sel = sel.as_ref().unwrap_or(&all);
-                let nodes = non_empty(origin, &format!("load[{k}].select"), select(sel, &mesh, unit), sel)?;
+                let nodes = non_empty(
+                    origin,
+                    &format!("load[{k}].select"),
+                    select(sel, &mesh, unit),
+                    sel,
+                )?;
                 let per_node = v / nodes.len() as Real;
                 loads.push(Load::Force { nodes, per_node });
             }
             LoadConfig::Pressure { value, select: sel } => {
                 if !value.is_finite() {
-                    return Err(invalid(origin, format!("load[{k}].value"), format!("{value}: expected finite pascals")));
+                    return Err(invalid(
+                        origin,
+                        format!("load[{k}].value"),
+                        format!("{value}: expected finite pascals"),
+                    ));
                 }
                 let sel = sel.as_ref().unwrap_or(&all);
-                let nodes = non_empty(origin, &format!("load[{k}].select"), select(sel, &mesh, unit), sel)?;
+                let nodes = non_empty(
+                    origin,
+                    &format!("load[{k}].select"),
+                    select(sel, &mesh, unit),
+                    sel,
+                )?;
                 let surface = match &mesh {
                     Mesh::Tet(t) => t.boundary_faces(),
                     Mesh::Tri(t) => t.tris.clone(),
@@ -232,13 +259,20 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                         format!("{sel:?} selects {} nodes but no whole boundary face; pressure needs faces", nodes.len()),
                     ));
                 }
-                loads.push(Load::Pressure { faces, pressure: *value });
+                loads.push(Load::Pressure {
+                    faces,
+                    pressure: *value,
+                });
             }
             LoadConfig::Gravity { value } => {
                 let g = value.unwrap_or([0.0, 0.0, -9.81]);
                 let g = Vec3::new(g[0], g[1], g[2]);
                 if !g.iter().all(|c| c.is_finite()) {
-                    return Err(invalid(origin, format!("load[{k}].value"), format!("{g:?}: expected finite m/s^2")));
+                    return Err(invalid(
+                        origin,
+                        format!("load[{k}].value"),
+                        format!("{g:?}: expected finite m/s^2"),
+                    ));
                 }
                 loads.push(Load::Gravity { acceleration: g });
             }
@@ -249,9 +283,18 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     let mut probes = Vec::new();
     for (k, p) in cfg.probe.iter().enumerate() {
         if probes.iter().any(|q: &Probe| q.name == p.name) {
-            return Err(invalid(origin, format!("probe[{k}].name"), format!("'{}' is used twice; expected unique names", p.name)));
+            return Err(invalid(
+                origin,
+                format!("probe[{k}].name"),
+                format!("'{}' is used twice; expected unique names", p.name),
+            ));
         }
-        let nodes = non_empty(origin, &format!("probe[{k}].select"), select(&p.select, &mesh, unit), &p.select)?;
+        let nodes = non_empty(
+            origin,
+            &format!("probe[{k}].select"),
+            select(&p.select, &mesh, unit),
+            &p.select,
+        )?;
         probes.push(Probe {
             name: p.name.clone(),
             nodes,
@@ -261,20 +304,43 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     // Solver.
     let s = &cfg.solver;
     if !(s.dt.is_finite() && s.dt > 0.0) {
-        return Err(invalid(origin, "solver.dt", format!("{}: expected a finite number of seconds > 0", s.dt)));
+        return Err(invalid(
+            origin,
+            "solver.dt",
+            format!("{}: expected a finite number of seconds > 0", s.dt),
+        ));
     }
     if !(s.tolerance.is_finite() && s.tolerance >= 0.0) {
-        return Err(invalid(origin, "solver.tolerance", format!("{}: expected a relative residual >= 0", s.tolerance)));
+        return Err(invalid(
+            origin,
+            "solver.tolerance",
+            format!("{}: expected a relative residual >= 0", s.tolerance),
+        ));
     }
     if s.max_iterations == 0 {
-        return Err(invalid(origin, "solver.max_iterations", "0: expected at least 1"));
+        return Err(invalid(
+            origin,
+            "solver.max_iterations",
+            "0: expected at least 1",
+        ));
     }
     if s.newton_iterations > 100 {
-        return Err(invalid(origin, "solver.newton_iterations", format!("{}: expected at most 100", s.newton_iterations)));
+        return Err(invalid(
+            origin,
+            "solver.newton_iterations",
+            format!("{}: expected at most 100", s.newton_iterations),
+        ));
     }
-    for (name, v) in [("solver.rayleigh_mass", s.rayleigh_mass), ("solver.rayleigh_stiffness", s.rayleigh_stiffness)] {
+    for (name, v) in [
+        ("solver.rayleigh_mass", s.rayleigh_mass),
+        ("solver.rayleigh_stiffness", s.rayleigh_stiffness),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(invalid(origin, name, format!("{v}: expected a finite number >= 0")));
+            return Err(invalid(
+                origin,
+                name,
+                format!("{v}: expected a finite number >= 0"),
+            ));
         }
     }
 
@@ -303,7 +369,10 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         (IntegratorKind::ExplicitEuler, _) => "none",
         (_, LinearSolverKind::Cg) => "cg",
     };
-    if n > 0 && system.fixed.constrained().is_empty() && !warnings.iter().any(|w| w.contains("fixed")) {
+    if n > 0
+        && system.fixed.constrained().is_empty()
+        && !warnings.iter().any(|w| w.contains("fixed"))
+    {
         warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
     }
     let state = State {

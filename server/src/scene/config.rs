@@ -204,10 +204,7 @@ pub enum LoadConfig {
         select: Option<Select>,
     },
     /// A pressure (Pa) on the boundary faces whose nodes are all selected.
-    Pressure {
-        value: Real,
-        select: Option<Select>,
-    },
+    Pressure { value: Real, select: Option<Select> },
     /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
     Gravity { value: Option<[Real; 3]> },
 }

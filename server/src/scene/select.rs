@@ -44,7 +44,9 @@ pub fn select(sel: &Select, mesh: &Mesh, unit: Real) -> Result<Vec<usize>, Strin
         } => {
             let a = Vec3::new(axis[0], axis[1], axis[2]);
             if !(a.norm() > 0.0) {
-                return Err(format!("cylinder axis = {axis:?}: expected a non-zero vector"));
+                return Err(format!(
+                    "cylinder axis = {axis:?}: expected a non-zero vector"
+                ));
             }
             if !(*r_min >= 0.0 && r_max >= r_min) {
                 return Err(format!(

@@ -43,7 +43,8 @@ impl StvkTet {
     fn kinematics(&self, e: usize, x: &[Vec3]) -> (Mat3, Mat3, Mat3) {
         let f = self.shapes[e].gradient(self.tets[e].map(|i| x[i]));
         let green = (f.transpose() * f - Mat3::identity()) * 0.5;
-        let s = Mat3::identity() * (self.lame.lambda * green.trace()) + green * (2.0 * self.lame.mu);
+        let s =
+            Mat3::identity() * (self.lame.lambda * green.trace()) + green * (2.0 * self.lame.mu);
         (f, green, s)
     }
 }

@@ -8,9 +8,10 @@
 //! ```
 //!
 //! which costs what a spring network costs. Both `K_ij` and `K_ji = K_ijᵀ`
-//! are stored so that the walk reads memory in order. The walk is written
-//! as `f = K X − K x` with `K X` precomputed, saving the subtraction per
-//! edge. Linear strain is not rotation invariant: a rigidly rotated mesh
+//! are stored so that the walk reads memory in order. The walk uses the
+//! displacement `u = x − X`, not `K X − K x`: the latter cancels two large
+//! numbers and loses `|x| / |u|` of the forces' precision (1e-7 relative for
+//! a 0.4 mm deflection of a 10 cm beam). Linear strain is not rotation invariant: a rigidly rotated mesh
 //! feels ghost forces (see the tests).
 
 use super::{FemLinearTet, ForceField, TetShape};
@@ -22,8 +23,6 @@ pub struct TensorMassTet {
     /// Vertex and edge tensors, on the mesh's edge-graph pattern.
     tensors: BlockCsr,
     rest: Vec<Vec3>,
-    /// `K X`, the force offset of the rest shape.
-    k_rest: Vec<Vec3>,
 }
 
 impl TensorMassTet {
@@ -41,12 +40,9 @@ impl TensorMassTet {
                 }
             }
         }
-        let mut k_rest = vec![Vec3::zeros(); rest.len()];
-        tensors.mul(rest, &mut k_rest);
         TensorMassTet {
             tensors,
             rest: rest.to_vec(),
-            k_rest,
         }
     }
 
@@ -80,11 +76,12 @@ impl ForceField for TensorMassTet {
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
         let k = &self.tensors;
         for (i, fi) in f.iter_mut().enumerate() {
-            let mut kx = Vec3::zeros();
+            let mut ku = Vec3::zeros();
             for s in k.row(i) {
-                kx += k.values[s] * x[k.col(s)];
+                let j = k.col(s);
+                ku += k.values[s] * (x[j] - self.rest[j]);
             }
-            *fi += self.k_rest[i] - kx;
+            *fi -= ku;
         }
     }
 

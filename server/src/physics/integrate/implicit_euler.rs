@@ -129,7 +129,10 @@ impl ImplicitEuler {
             }
             sys.fixed.project(&mut self.b);
             self.delta.fill(Vec3::zeros());
-            report.absorb(self.cg.solve(&self.a, &self.b, &mut self.delta, self.settings));
+            report.absorb(
+                self.cg
+                    .solve(&self.a, &self.b, &mut self.delta, self.settings),
+            );
             for i in 0..n {
                 state.v[i] += self.delta[i];
                 self.dv[i] += self.delta[i];

@@ -31,7 +31,9 @@ impl StepReport {
     }
 }
 
-/// An integrator advances a state by one step of size `h`.
+/// An integrator advances a state by one step of size `h`. Built once per
+/// scene, so the size difference of the variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Integrator {
     Implicit(ImplicitEuler),
     Explicit(ExplicitEuler),

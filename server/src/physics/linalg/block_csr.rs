@@ -150,14 +150,19 @@ mod tests {
         assert_eq!(a.nnz_blocks(), 7);
         assert!(a.slot(0, 2).is_none());
         for i in 0..3 {
-            a.values[a.diag_slot(i)] = Mat3::identity() * 4.0;
+            let d = a.diag_slot(i);
+            a.values[d] = Mat3::identity() * 4.0;
         }
         for &[i, j] in &edges {
             let (s, t) = (a.slot(i, j).unwrap(), a.slot(j, i).unwrap());
             a.values[s] = Mat3::identity() * -1.0;
             a.values[t] = Mat3::identity() * -1.0;
         }
-        let x = vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.0, 1.0, 0.0), Vec3::zeros()];
+        let x = vec![
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::zeros(),
+        ];
         let mut y = vec![Vec3::zeros(); 3];
         a.mul(&x, &mut y);
         assert_eq!(y[0], Vec3::new(4.0, 7.0, 12.0));

@@ -146,7 +146,8 @@ mod tests {
         let mut a = BlockCsr::from_edges(n, &edges);
         for i in 0..n {
             let d = a.diag_slot(i);
-            a.values[d] = Mat3::identity() * (2.0 + 0.01) + Mat3::from_diagonal(&Vec3::new(0.0, 1.0, 2.0));
+            a.values[d] =
+                Mat3::identity() * (2.0 + 0.01) + Mat3::from_diagonal(&Vec3::new(0.0, 1.0, 2.0));
         }
         for &[i, j] in &edges {
             let (s, t) = (a.slot(i, j).unwrap(), a.slot(j, i).unwrap());
@@ -160,7 +161,9 @@ mod tests {
     fn converges_to_relative_tolerance_and_warm_start_helps() {
         let n = 50;
         let a = chain(n);
-        let b: Vec<Vec3> = (0..n).map(|i| Vec3::new(1.0, (i as Real).sin(), -0.5)).collect();
+        let b: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new(1.0, (i as Real).sin(), -0.5))
+            .collect();
         let mut cg = Cg::new(n);
         cg.update_preconditioner(&a);
         let settings = CgSettings {
@@ -172,7 +175,12 @@ mod tests {
         assert!(res.relative_residual <= 1e-10 && res.positive_definite);
         let mut ax = vec![Vec3::zeros(); n];
         a.mul(&x, &mut ax);
-        let err: Real = ax.iter().zip(&b).map(|(p, q)| (p - q).norm_squared()).sum::<Real>().sqrt();
+        let err: Real = ax
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).norm_squared())
+            .sum::<Real>()
+            .sqrt();
         let bn = dot(&b, &b).sqrt();
         // The true residual tracks the recursive one to round-off.
         assert!(err / bn < 1e-9, "true residual {}", err / bn);

@@ -1,0 +1,152 @@
+//! The `vesseld` binary as a user runs it: `run --json` reports what the
+//! engine-core issue names, `--output` writes a readable .vtu, `check`
+//! validates, bad input exits non-zero with a message, and a run that goes
+//! non-finite stops, says at which step, and exits 1.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn vesseld() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vesseld"))
+}
+
+fn config(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config")
+        .join(path)
+}
+
+fn temp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("vesselsim-cli-{}-{name}", std::process::id()))
+}
+
+#[test]
+fn run_json_reports_the_named_fields() {
+    let out_vtu = temp("out.vtu");
+    let out = vesseld()
+        .args(["run", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468.toml"))
+        .args(["--steps", "40", "--json", "--output"])
+        .arg(&out_vtu)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for key in [
+        "scene",
+        "model",
+        "element_kind",
+        "nodes",
+        "elements",
+        "dofs",
+        "steps",
+        "dt",
+        "wall_s",
+        "steps_per_s",
+        "step_us",
+        "cg_iterations",
+        "max_displacement_m",
+        "probes",
+        "kinetic_energy",
+        "elastic_energy",
+        "finite",
+        "linear_solver",
+    ] {
+        assert!(j.get(key).is_some(), "missing {key} in {j}");
+    }
+    assert_eq!(j["model"], "tensor-mass");
+    assert_eq!(j["element_kind"], "tetrahedron");
+    assert_eq!(j["nodes"], 468);
+    assert_eq!(j["elements"], 1296);
+    assert_eq!(j["steps"], 40);
+    assert_eq!(j["finite"], true);
+    assert!(j["step_us"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(j["step_us"]["p99"].as_f64().unwrap() >= j["step_us"]["p50"].as_f64().unwrap());
+    // 2 kPa pushes the inner wall outward: the probe at (+r, 0, L/2) moves +x.
+    let dx = j["probes"]["mid_inner"][0].as_f64().unwrap();
+    assert!(dx > 1e-6, "probe dx = {dx}");
+    assert!(j["max_displacement_m"].as_f64().unwrap() >= dx);
+    // The .vtu holds the rest mesh; ParaView warps it by `displacement`.
+    let mesh = vesselsim::mesh::io::read_mesh(&out_vtu).expect("written .vtu reads back");
+    assert_eq!(mesh.nodes().len(), 468);
+    let text = std::fs::read(&out_vtu).unwrap();
+    assert!(String::from_utf8_lossy(&text).contains("Name=\"displacement\""));
+}
+
+#[test]
+fn until_static_stops_when_the_wall_is_at_rest() {
+    let out = vesseld()
+        .args(["run", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468.toml"))
+        .args(["--until-static", "1e-4", "--steps", "5000", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["reached_static"], true, "{j}");
+    assert!(j["steps"].as_u64().unwrap() < 5000);
+}
+
+#[test]
+fn check_reports_what_would_be_built() {
+    let out = vesseld()
+        .args(["check", "--scene"])
+        .arg(config("scenes/default.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("468 nodes") && s.contains("tensor-mass") && s.contains("72 fixed"),
+        "{s}"
+    );
+}
+
+#[test]
+fn bad_scene_exits_with_a_named_error() {
+    let path = temp("bad.toml");
+    std::fs::write(&path, "[mesh]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.01, around = 12, along = 4 }\n[material]\nyoung_modulus = 5e5\npoisson_ratio = 0.45\ndensity = 1060\ncolour = 3\n[model]\nkind = \"tensor-mass\"\n").unwrap();
+    for cmd in ["check", "run"] {
+        let out = vesseld()
+            .args([cmd, "--scene"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains("bad.toml") && e.contains("colour"), "{e}");
+    }
+}
+
+#[test]
+fn a_run_that_blows_up_stops_and_says_where() {
+    // Symplectic Euler at 1 ms is far beyond its stability limit (~10 µs).
+    let path = temp("unstable.toml");
+    let scene = std::fs::read_to_string(config("scenes/tet_tensor_mass_468.toml"))
+        .unwrap()
+        .replace(
+            "integrator = \"implicit-euler\"",
+            "integrator = \"explicit-euler\"",
+        );
+    std::fs::write(&path, scene).unwrap();
+    let out = vesseld()
+        .args(["run", "--scene"])
+        .arg(&path)
+        .args(["--steps", "100000", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["finite"], false);
+    let at = j["failed_at_step"].as_u64().unwrap();
+    assert!(at > 0 && at < 100000 && j["steps"].as_u64().unwrap() == at);
+    assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("step {at}")));
+}

@@ -1,0 +1,196 @@
+//! Scene parsing and building: every mistake is an error that names the
+//! file, the field and the value; only what the scene names is built;
+//! selections select what they say.
+
+use std::path::{Path, PathBuf};
+use vesselsim::mesh::io::{write_vtu, CellsRef};
+use vesselsim::mesh::{generate, Mesh};
+use vesselsim::physics::load::Load;
+use vesselsim::scene::{self, SceneError};
+
+const BASE: &str = r#"
+[mesh]
+generate = { kind = "tube-tet", inner_radius = 0.003, wall = 0.0006, length = 0.01, around = 12, along = 4, through = 1 }
+[material]
+young_modulus = 5.0e5
+poisson_ratio = 0.45
+density = 1060.0
+[model]
+kind = "tensor-mass"
+"#;
+
+fn err(text: &str) -> String {
+    match scene::build("scene.toml", text, Path::new(".")) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vesselsim-scene-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn unknown_fields_are_rejected_by_name() {
+    let e = err(&BASE.replace("density = 1060.0", "density = 1060.0\nyoungs_modulus = 3"));
+    assert!(
+        e.contains("scene.toml") && e.contains("youngs_modulus"),
+        "{e}"
+    );
+    let e = err(&format!("{BASE}[solver]\ntolerence = 1e-6\n"));
+    assert!(e.contains("tolerence"), "{e}");
+    let e = err(&format!(
+        "{BASE}[[fixed]]\nselect = {{ boxx = {{ min = [0,0,0], max = [1,1,1] }} }}\n"
+    ));
+    assert!(e.contains("boxx"), "{e}");
+    let e = err(&BASE.replace("through = 1", "through = 1, thickness = 2"));
+    assert!(e.contains("thickness"), "{e}");
+}
+
+#[test]
+fn bad_values_name_field_and_value() {
+    let e = err(&BASE.replace("poisson_ratio = 0.45", "poisson_ratio = 0.5"));
+    assert!(e.contains("poisson_ratio") && e.contains("0.5"), "{e}");
+    let e = err(&format!("{BASE}[solver]\ndt = -1.0\n"));
+    assert!(e.contains("solver.dt") && e.contains("-1"), "{e}");
+    let e = err(&BASE.replace("around = 12", "around = 2"));
+    assert!(e.contains("around") && e.contains('2'), "{e}");
+    let e = err(&BASE
+        .replace("unit", "x")
+        .replace("[material]", "unit = \"inch\"\n[material]"));
+    assert!(e.contains("inch"), "{e}");
+    let e = err(&format!("{BASE}[model2]\n"));
+    assert!(e.contains("model2"), "{e}");
+}
+
+#[test]
+fn empty_or_wrong_unit_selections_are_errors() {
+    // A box written in mm on a mesh in m selects nothing: say so.
+    let e = err(&format!(
+        "{BASE}[[fixed]]\nselect = {{ box = {{ min = [-5, -5, 5], max = [5, 5, 9] }} }}\n"
+    ));
+    assert!(
+        e.contains("fixed[0].select") && e.contains("selects no nodes"),
+        "{e}"
+    );
+    let e = err(&format!(
+        "{BASE}[[probe]]\nname = \"p\"\nselect = {{ nodes = [0, 100000] }}\n"
+    ));
+    assert!(e.contains("probe[0].select") && e.contains("100000"), "{e}");
+}
+
+#[test]
+fn mesh_file_errors_name_the_file() {
+    let e = err(&BASE.replace("generate = {", "file = \"no/such/mesh.vtu\"\n#"));
+    assert!(e.contains("no/such/mesh.vtu"), "{e}");
+    let e = err(&BASE.replace("generate = {", "file = \"x.vtu\"\ngenerate = {"));
+    assert!(e.contains("both"), "{e}");
+}
+
+#[test]
+fn relative_mesh_paths_resolve_against_the_scene_folder() {
+    let dir = temp_dir("relative");
+    std::fs::create_dir_all(dir.join("meshes")).unwrap();
+    let spec = generate::TubeSpec {
+        inner_radius: 3.0,
+        wall: 0.6,
+        length: 10.0,
+        around: 12,
+        along: 4,
+        through: 1,
+        bend_radius: None,
+    };
+    let mesh = Mesh::Tet(generate::tube_tet(&spec));
+    write_vtu(
+        &dir.join("meshes/tube.vtu"),
+        mesh.nodes(),
+        CellsRef::of(&mesh),
+        &[],
+    )
+    .unwrap();
+    let text = BASE.replace(
+        "generate = {",
+        "file = \"meshes/tube.vtu\"\nunit = \"mm\"\n#",
+    );
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    let sim = scene::load_scene(&path).expect("scene with a relative mesh path");
+    assert_eq!(sim.mesh.nodes().len(), 12 * 5 * 2);
+    // mm → m on load.
+    let rmax = sim
+        .mesh
+        .nodes()
+        .iter()
+        .map(|p| (p.x * p.x + p.y * p.y).sqrt())
+        .fold(0.0, f64::max);
+    assert!((rmax - 0.0036).abs() < 1e-12, "{rmax}");
+    // A missing scene file names itself.
+    let e = scene::load_scene(&dir.join("missing.toml")).err().unwrap();
+    assert!(matches!(e, SceneError::Io { .. }) && e.to_string().contains("missing.toml"));
+}
+
+#[test]
+fn non_finite_mesh_coordinates_are_rejected_with_the_node() {
+    let dir = temp_dir("nan");
+    let text = "# vtk DataFile Version 3.0\nbad\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n0 0 0\n1 0 0\n0 1 0\n0 0 nan\nCELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\n";
+    std::fs::write(dir.join("bad.vtk"), text).unwrap();
+    let scene_text = BASE.replace("generate = {", "file = \"bad.vtk\"\n#");
+    std::fs::write(dir.join("s.toml"), scene_text).unwrap();
+    let e = scene::load_scene(&dir.join("s.toml"))
+        .err()
+        .expect("NaN must be rejected")
+        .to_string();
+    assert!(
+        e.contains("bad.vtk") && e.contains("node 3") && e.contains("non-finite"),
+        "{e}"
+    );
+}
+
+#[test]
+fn only_what_the_scene_names_is_built() {
+    let sim = scene::build("s", BASE, Path::new(".")).unwrap();
+    assert!(sim.system.loads.is_empty());
+    assert!(sim.probes.is_empty());
+    assert!(sim.system.fixed.constrained().is_empty());
+    let with = format!(
+        "{BASE}[[load]]\nkind = \"gravity\"\n[[fixed]]\nselect = {{ open_ends = true }}\naxes = [\"z\"]\n"
+    );
+    let sim = scene::build("s", &with, Path::new(".")).unwrap();
+    assert_eq!(sim.system.loads.len(), 1);
+    assert!(
+        matches!(sim.system.loads[0], Load::Gravity { acceleration } if acceleration.z == -9.81)
+    );
+    // open_ends on a tet tube: both end rims, inner and outer: 2 × 12 × 2.
+    assert_eq!(sim.system.fixed.constrained().len(), 48);
+    assert_eq!(sim.dofs(), 3 * sim.mesh.nodes().len() - 48);
+}
+
+#[test]
+fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
+    let bent = BASE.replace("through = 1 }", "through = 2, bend_radius = 0.02 }")
+        + "[[fixed]]\nselect = { open_ends = true }\n";
+    let sim = scene::build("s", &bent, Path::new(".")).unwrap();
+    assert_eq!(sim.system.fixed.constrained().len(), 2 * 12 * 3);
+    let spec = generate::TubeSpec {
+        inner_radius: 0.003,
+        wall: 0.0006,
+        length: 0.01,
+        around: 12,
+        along: 4,
+        through: 1,
+        bend_radius: None,
+    };
+    let tri = Mesh::Tri(generate::tube_tri(&spec));
+    let sel = vesselsim::scene::select::select(
+        &vesselsim::scene::config::Select::OpenEnds(true),
+        &tri,
+        1.0,
+    )
+    .unwrap();
+    assert_eq!(sel.len(), 24);
+    // Triangle models arrive later: a clear error, not a panic.
+    let e = err(&BASE.replace("tube-tet", "tube-tri"));
+    assert!(e.contains("model.kind") && e.contains("triangle"), "{e}");
+}

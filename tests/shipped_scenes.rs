@@ -1,0 +1,36 @@
+//! Every scene shipped in `config/scenes/` builds from a clean checkout and
+//! runs a few steps finitely: a newcomer's first command must work.
+
+use vesselsim::scene;
+
+#[test]
+fn every_shipped_scene_builds_and_steps() {
+    let dir = vesselsim_tests::workspace_root().join("config/scenes");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let mut sim = scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+        let steps = if sim.mesh.nodes().len() > 20_000 {
+            1
+        } else {
+            3
+        };
+        for _ in 0..steps {
+            sim.step();
+        }
+        assert!(sim.is_finite(), "{}", path.display());
+        assert!(
+            sim.max_displacement() > 0.0,
+            "{}: the load must move the wall",
+            path.display()
+        );
+        n += 1;
+    }
+    assert!(
+        n >= 7,
+        "expected the reference and refinement scenes, found {n}"
+    );
+}
