@@ -1,1 +1,63 @@
-fn main() {}
+//! `cargo bench -p vesselsim-server --bench step`: one implicit-Euler step
+//! of each tetrahedral model on the shipped reference-size scene (468
+//! nodes / 1296 tets) and the 2k refinement, CG at relative tolerance 1e-6,
+//! single thread. Each sample starts from the state the previous step
+//! left, as in a real run (warm start included).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::path::Path;
+use vesselsim::scene;
+
+fn scene_with(path: &str, model: &str, preconditioner: &str) -> vesselsim::sim::Simulation {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenes")
+        .join(path);
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("kind = \"tensor-mass\"", &format!("kind = \"{model}\""))
+        .replace(
+            "linear = \"cg\"",
+            &format!("linear = \"cg\"\npreconditioner = \"{preconditioner}\""),
+        );
+    let mut sim = scene::build(path, &text, file.parent().unwrap()).unwrap();
+    // Past the first transient, as a running simulation would be.
+    for _ in 0..20 {
+        sim.step();
+    }
+    sim
+}
+
+fn steps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("implicit_step");
+    g.sample_size(30);
+    for (scene, label) in [
+        ("tet_tensor_mass_468.toml", "468"),
+        ("tet_tensor_mass_2k.toml", "2k"),
+    ] {
+        for (model, pc) in [
+            ("tensor-mass", "ic0"),
+            ("tensor-mass", "block-jacobi"),
+            ("fem-linear", "ic0"),
+            ("tensor-mass-stvk", "block-jacobi"),
+        ] {
+            let mut sim = scene_with(scene, model, pc);
+            g.bench_function(format!("{model}/{pc}/{label}"), |b| b.iter(|| sim.step()));
+        }
+    }
+    g.finish();
+}
+
+fn force_walk(c: &mut Criterion) {
+    // The tensor-mass force walk alone (SOFA: ~16 ns per edge).
+    let sim = scene_with("tet_tensor_mass_468.toml", "tensor-mass", "ic0");
+    let mut f = vec![vesselsim::Vec3::zeros(); sim.system.n()];
+    c.bench_function("tensor_mass_force_walk/468", |b| {
+        b.iter(|| {
+            f.fill(vesselsim::Vec3::zeros());
+            sim.system.fields[0].add_force(&sim.state.x, &mut f);
+        })
+    });
+}
+
+criterion_group!(benches, steps, force_walk);
+criterion_main!(benches);

@@ -231,3 +231,41 @@ fn dynamic_run_settles_to_the_static_solution() {
         diff / scale
     );
 }
+
+#[test]
+fn ic0_and_block_jacobi_agree_and_ic0_needs_fewer_iterations() {
+    // On the shipped reference-size tube (thin wall: a stiff, badly
+    // conditioned system at 1 ms), solved to 1e-10.
+    let file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/tet_tensor_mass_468.toml");
+    let base = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("tolerance = 1e-6", "tolerance = 1e-10")
+        .replace("max_iterations = 1000", "max_iterations = 5000");
+    let run = |pc: &str| {
+        let text = base.replace("[solver]", &format!("[solver]\npreconditioner = \"{pc}\""));
+        let mut sim = scene::build(pc, &text, Path::new(".")).unwrap();
+        // Past the start-up transient: the steady regime a running
+        // simulation spends its life in.
+        for _ in 0..150 {
+            sim.step();
+        }
+        let iters: usize = (0..20).map(|_| sim.step().cg_iterations).sum();
+        (sim.displacements(), iters)
+    };
+    let (u_j, it_j) = run("block-jacobi");
+    let (u_i, it_i) = run("ic0");
+    let scale = u_j.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    let diff = u_j
+        .iter()
+        .zip(&u_i)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, Real::max);
+    // Both solve to 1e-10 relative: the answers agree to 1e-7 of the motion
+    // (170 steps of error accumulation allowed).
+    assert!(diff < 1e-7 * scale, "{:e}", diff / scale);
+    assert!(
+        it_i * 3 < it_j * 2,
+        "IC(0) {it_i} vs block-Jacobi {it_j} iterations"
+    );
+}

@@ -4,14 +4,15 @@
 //! names the scene file, the field and the value.
 
 use super::config::{
-    Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, SceneConfig, Select,
+    Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, PreconditionerKind,
+    SceneConfig, Select,
 };
 use super::select::{faces_within, select};
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
 use crate::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator};
-use crate::physics::linalg::{BlockCsr, CgSettings};
+use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
 use crate::physics::load::Load;
 use crate::physics::mass;
 use crate::physics::material::Material;
@@ -355,14 +356,22 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         pattern,
     };
     let integrator = match s.integrator {
-        IntegratorKind::ImplicitEuler => Integrator::Implicit(ImplicitEuler::new(
-            &system,
-            CgSettings {
-                max_iterations: s.max_iterations,
-                tolerance: s.tolerance,
-            },
-            s.newton_iterations,
-        )),
+        IntegratorKind::ImplicitEuler => {
+            let mut ie = ImplicitEuler::new(
+                &system,
+                CgSettings {
+                    max_iterations: s.max_iterations,
+                    tolerance: s.tolerance,
+                },
+                s.newton_iterations,
+            );
+            ie.preconditioner = match s.preconditioner {
+                PreconditionerKind::Auto => None,
+                PreconditionerKind::BlockJacobi => Some(Preconditioner::BlockJacobi),
+                PreconditionerKind::Ic0 => Some(Preconditioner::IncompleteCholesky),
+            };
+            Integrator::Implicit(ie)
+        }
         IntegratorKind::ExplicitEuler => Integrator::Explicit(ExplicitEuler::new(&system)),
     };
     let linear_solver = match (s.integrator, s.linear) {

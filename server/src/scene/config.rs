@@ -113,11 +113,23 @@ pub enum LinearSolverKind {
     Cg,
 }
 
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PreconditionerKind {
+    /// IC(0) for linear models (factored once), block-Jacobi otherwise.
+    #[default]
+    Auto,
+    BlockJacobi,
+    Ic0,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
     pub integrator: IntegratorKind,
     pub linear: LinearSolverKind,
+    /// CG preconditioner.
+    pub preconditioner: PreconditionerKind,
     /// CG iteration cap.
     pub max_iterations: usize,
     /// CG relative residual tolerance; 0 runs exactly `max_iterations`.
@@ -137,6 +149,7 @@ impl Default for SolverConfig {
         SolverConfig {
             integrator: IntegratorKind::ImplicitEuler,
             linear: LinearSolverKind::Cg,
+            preconditioner: PreconditionerKind::Auto,
             max_iterations: 200,
             tolerance: 1e-6,
             newton_iterations: 0,

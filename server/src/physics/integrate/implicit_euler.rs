@@ -16,13 +16,17 @@
 //! matrix–vector products plus CG. Everything is preallocated.
 
 use super::StepReport;
-use crate::physics::linalg::{BlockCsr, Cg, CgSettings};
+use crate::physics::linalg::{BlockCsr, Cg, CgSettings, Preconditioner};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Mat3, Real, Vec3};
 
 pub struct ImplicitEuler {
     pub settings: CgSettings,
     pub newton_iterations: usize,
+    /// The CG preconditioner; `None` picks IC(0) where the matrix is kept
+    /// (linear models: factored once) and block-Jacobi where it changes
+    /// every step.
+    pub preconditioner: Option<Preconditioner>,
     k: BlockCsr,
     a: BlockCsr,
     cg: Cg,
@@ -44,6 +48,7 @@ impl ImplicitEuler {
         ImplicitEuler {
             settings,
             newton_iterations,
+            preconditioner: None,
             k: sys.pattern.clone(),
             a: sys.pattern.clone(),
             cg: Cg::new(n),
@@ -56,6 +61,12 @@ impl ImplicitEuler {
             v0: z(),
             kept_for: None,
         }
+    }
+
+    /// The preconditioner actually in use (IC(0) falls back to block-Jacobi
+    /// if it breaks down).
+    pub fn preconditioner_in_use(&self) -> Preconditioner {
+        self.cg.preconditioner()
     }
 
     /// The system matrix of the last step (projected), for inspection.
@@ -81,7 +92,12 @@ impl ImplicitEuler {
             self.a.values[d] += Mat3::identity() * ((1.0 + h * alpha) * sys.mass[i]);
         }
         self.a.project(sys.fixed.free(), sys.fixed.constrained());
-        self.cg.update_preconditioner(&self.a);
+        let kind = self.preconditioner.unwrap_or(if linear {
+            Preconditioner::IncompleteCholesky
+        } else {
+            Preconditioner::BlockJacobi
+        });
+        self.cg.set_preconditioner(&self.a, kind);
         self.kept_for = if linear { Some(h) } else { None };
     }
 

@@ -1,6 +1,7 @@
 //! Preconditioned conjugate gradient for the implicit step's SPD system.
 //!
-//! Block-Jacobi preconditioner (the inverse of each 3×3 diagonal block),
+//! Block-Jacobi preconditioner (the inverse of each 3×3 diagonal block) or
+//! block incomplete Cholesky ([`Ic0`], for matrices that stay constant),
 //! warm start from the caller's initial guess (dropped when it is worse
 //! than zero), a *relative* residual
 //! tolerance `‖r‖ ≤ tol · ‖b‖` (so the answer does not depend on the unit
@@ -9,7 +10,7 @@
 //! like-for-like comparisons. Scratch vectors live in [`Cg`] so a solve
 //! never allocates.
 
-use super::{axpy, dot, BlockCsr};
+use super::{axpy, dot, BlockCsr, Ic0};
 use crate::{Mat3, Real, Vec3};
 
 /// What the scene's `[solver]` table sets for CG.
@@ -31,6 +32,14 @@ pub struct CgResult {
     pub positive_definite: bool,
 }
 
+/// Which preconditioner a solve uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preconditioner {
+    BlockJacobi,
+    /// Block IC(0); falls back to block-Jacobi if factoring breaks down.
+    IncompleteCholesky,
+}
+
 /// CG scratch space for systems of `n` nodes.
 #[derive(Debug, Clone)]
 pub struct Cg {
@@ -39,6 +48,7 @@ pub struct Cg {
     p: Vec<Vec3>,
     ap: Vec<Vec3>,
     precond: Vec<Mat3>,
+    ic0: Option<Ic0>,
 }
 
 impl Cg {
@@ -49,11 +59,34 @@ impl Cg {
             p: vec![Vec3::zeros(); n],
             ap: vec![Vec3::zeros(); n],
             precond: vec![Mat3::identity(); n],
+            ic0: None,
+        }
+    }
+
+    /// The preconditioner in use (IC(0) only if it factored).
+    pub fn preconditioner(&self) -> Preconditioner {
+        if self.ic0.is_some() {
+            Preconditioner::IncompleteCholesky
+        } else {
+            Preconditioner::BlockJacobi
+        }
+    }
+
+    /// Recomputes the preconditioner of kind `kind` from `a`.
+    pub fn set_preconditioner(&mut self, a: &BlockCsr, kind: Preconditioner) {
+        self.update_preconditioner(a);
+        self.ic0 = None;
+        if kind == Preconditioner::IncompleteCholesky {
+            let mut ic = Ic0::new(a.n(), a.nnz_blocks());
+            if ic.factor(a) {
+                self.ic0 = Some(ic);
+            }
         }
     }
 
     /// Recomputes the block-Jacobi preconditioner from `a`'s diagonal.
     pub fn update_preconditioner(&mut self, a: &BlockCsr) {
+        self.ic0 = None;
         for (i, pi) in self.precond.iter_mut().enumerate() {
             let d = a.values[a.diag_slot(i)];
             // A singular diagonal block cannot occur for an SPD matrix;
@@ -86,7 +119,16 @@ impl Cg {
             p,
             ap,
             precond,
+            ic0,
         } = self;
+        let precondition = |r: &[Vec3], z: &mut [Vec3]| match ic0.as_ref() {
+            Some(ic) => ic.apply(a, r, z),
+            None => {
+                for ((zi, ri), mi) in z.iter_mut().zip(r).zip(precond.iter()) {
+                    *zi = mi * ri;
+                }
+            }
+        };
         a.mul(x, r);
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
@@ -99,9 +141,7 @@ impl Cg {
             r.copy_from_slice(b);
             rnorm = bnorm;
         }
-        for ((zi, ri), mi) in z.iter_mut().zip(r.iter()).zip(precond.iter()) {
-            *zi = mi * ri;
-        }
+        precondition(r, z);
         p.copy_from_slice(z);
         let mut rz = dot(r, z);
         let mut it = 0;
@@ -118,9 +158,7 @@ impl Cg {
             axpy(-alpha, ap, r);
             it += 1;
             rnorm = dot(r, r).sqrt();
-            for ((zi, ri), mi) in z.iter_mut().zip(r.iter()).zip(precond.iter()) {
-                *zi = mi * ri;
-            }
+            precondition(r, z);
             let rz_new = dot(r, z);
             let beta = rz_new / rz;
             rz = rz_new;

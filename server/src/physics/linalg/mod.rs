@@ -4,9 +4,11 @@
 
 mod block_csr;
 mod cg;
+mod ic0;
 
 pub use block_csr::BlockCsr;
-pub use cg::{Cg, CgResult, CgSettings};
+pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
+pub use ic0::Ic0;
 
 use crate::{Real, Vec3};
 
