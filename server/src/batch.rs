@@ -38,6 +38,15 @@ pub struct BatchReport {
     pub element_kind: String,
     pub integrator: String,
     pub linear_solver: String,
+    /// The CG preconditioner in use at the end of the run.
+    pub preconditioner: String,
+    /// Last numeric Cholesky factorisation time (s), when there is one.
+    pub factor_s: Option<Real>,
+    /// Symbolic analysis time (s), once per run.
+    pub analyse_s: Option<Real>,
+    /// Non-zeros of the Cholesky factor L and of A's lower triangle.
+    pub factor_nnz_l: Option<usize>,
+    pub matrix_nnz_lower: Option<usize>,
     pub nodes: usize,
     pub elements: usize,
     pub dofs: usize,
@@ -118,8 +127,14 @@ pub fn run(
             (p.name.clone(), [v.x, v.y, v.z])
         })
         .collect();
+    let solver = sim.integrator.solver_stats();
     BatchReport {
         scene: scene.to_string(),
+        preconditioner: solver.preconditioner.to_string(),
+        factor_s: solver.factor_s,
+        analyse_s: solver.analyse_s,
+        factor_nnz_l: solver.factor_nnz_l,
+        matrix_nnz_lower: solver.matrix_nnz_lower,
         model: sim.info.model.to_string(),
         element_kind: sim.info.element_kind.name().to_string(),
         integrator: sim.info.integrator.to_string(),

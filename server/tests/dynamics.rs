@@ -269,3 +269,44 @@ fn ic0_and_block_jacobi_agree_and_ic0_needs_fewer_iterations() {
         "IC(0) {it_i} vs block-Jacobi {it_j} iterations"
     );
 }
+
+#[test]
+fn direct_cholesky_step_matches_cg_to_tight_tolerance() {
+    // The same steps solved by sparse Cholesky and by block-Jacobi CG at
+    // relative tolerance 1e-12: the two differ only by CG's residual and
+    // round-off, 1e-9 of the motion after 5 steps.
+    let file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/tet_tensor_mass_468.toml");
+    let base = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("tolerance = 1e-6", "tolerance = 1e-12")
+        .replace("max_iterations = 1000", "max_iterations = 20000");
+    for model in ["tensor-mass", "tensor-mass-stvk"] {
+        let text = base.replace("kind = \"tensor-mass\"", &format!("kind = \"{model}\""));
+        let run = |solver: &str| {
+            let t = text.replace("linear = \"cg\"", solver);
+            let mut sim = scene::build(solver, &t, Path::new(".")).unwrap();
+            for _ in 0..5 {
+                sim.step();
+            }
+            (sim.displacements(), sim.integrator.solver_stats())
+        };
+        let (u_cg, s_cg) = run("linear = \"cg\"\npreconditioner = \"block-jacobi\"");
+        let (u_ch, s_ch) = run("linear = \"cholesky\"");
+        assert_eq!(s_cg.preconditioner, "block-jacobi");
+        assert_eq!(s_ch.preconditioner, "none (direct)");
+        assert!(s_ch.factor_nnz_l.unwrap() >= s_ch.matrix_nnz_lower.unwrap());
+        let scale = u_cg.iter().map(|v| v.norm()).fold(0.0, Real::max);
+        let diff = u_cg
+            .iter()
+            .zip(&u_ch)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, Real::max);
+        assert!(scale > 1e-6);
+        assert!(
+            diff < 1e-9 * scale,
+            "{model}: direct vs CG differ by {:e}",
+            diff / scale
+        );
+    }
+}

@@ -11,7 +11,7 @@ use super::select::{faces_within, select};
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
 use crate::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
-use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator};
+use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
 use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
 use crate::physics::load::Load;
 use crate::physics::mass;
@@ -369,6 +369,11 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 PreconditionerKind::Auto => None,
                 PreconditionerKind::BlockJacobi => Some(Preconditioner::BlockJacobi),
                 PreconditionerKind::Ic0 => Some(Preconditioner::IncompleteCholesky),
+                PreconditionerKind::Cholesky => Some(Preconditioner::Cholesky),
+            };
+            ie.linear = match s.linear {
+                LinearSolverKind::Cg => LinearSolve::Cg,
+                LinearSolverKind::Cholesky => LinearSolve::Cholesky,
             };
             Integrator::Implicit(ie)
         }
@@ -377,6 +382,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     let linear_solver = match (s.integrator, s.linear) {
         (IntegratorKind::ExplicitEuler, _) => "none",
         (_, LinearSolverKind::Cg) => "cg",
+        (_, LinearSolverKind::Cholesky) => "cholesky",
     };
     if n > 0
         && system.fixed.constrained().is_empty()

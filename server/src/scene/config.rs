@@ -111,16 +111,22 @@ pub enum IntegratorKind {
 pub enum LinearSolverKind {
     #[default]
     Cg,
+    /// Sparse direct L Lᵀ: factored once for linear models at a fixed dt,
+    /// every step for non-linear ones.
+    Cholesky,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PreconditionerKind {
-    /// IC(0) for linear models (factored once), block-Jacobi otherwise.
+    /// A sparse Cholesky factor up to 100k unknowns (factored once for
+    /// linear models, frozen and refreshed on demand for non-linear ones);
+    /// above that IC(0) for linear models and block-Jacobi otherwise.
     #[default]
     Auto,
     BlockJacobi,
     Ic0,
+    Cholesky,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -13,14 +13,36 @@
 //!
 //! For linear models at a fixed `h` the matrix `A` never changes: it is
 //! built once (and rebuilt only when `h` changes), so a step is two
-//! matrix–vector products plus CG. Everything is preallocated.
+//! matrix–vector products plus the solve. The solve is CG (preconditioned;
+//! see [`Preconditioner`]) or a sparse Cholesky factorisation
+//! ([`LinearSolve::Cholesky`]), factored once for linear models and every
+//! step for non-linear ones. An expensive preconditioner (IC(0), Cholesky)
+//! of a non-linear model is frozen and refreshed only when CG starts to
+//! need more than [`REFRESH_ITERATIONS`] iterations. Everything is
+//! preallocated.
 
 use super::StepReport;
-use crate::physics::linalg::{BlockCsr, Cg, CgSettings, Preconditioner};
+use crate::physics::linalg::{BlockCsr, Cg, CgResult, CgSettings, Preconditioner, SparseCholesky};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Mat3, Real, Vec3};
 
+/// How the linear system of a step is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearSolve {
+    Cg,
+    Cholesky,
+}
+
+/// A frozen preconditioner is refreshed when a solve needs more than this.
+pub const REFRESH_ITERATIONS: usize = 20;
+
+/// Up to this many scalar unknowns the default preconditioner is a full
+/// sparse Cholesky factor (its fill and factor time stay small on vessel
+/// meshes); above it, IC(0) for linear models and block-Jacobi otherwise.
+pub const AUTO_CHOLESKY_MAX_DOFS: usize = 100_000;
+
 pub struct ImplicitEuler {
+    pub linear: LinearSolve,
     pub settings: CgSettings,
     pub newton_iterations: usize,
     /// The CG preconditioner; `None` picks IC(0) where the matrix is kept
@@ -39,6 +61,11 @@ pub struct ImplicitEuler {
     v0: Vec<Vec3>,
     /// The `h` the current `A` was built for, when it can be kept.
     kept_for: Option<Real>,
+    /// The `h` the current (expensive) preconditioner was built for.
+    precond_for: Option<Real>,
+    refresh_precond: bool,
+    direct: Option<SparseCholesky>,
+    direct_ok: bool,
 }
 
 impl ImplicitEuler {
@@ -46,6 +73,7 @@ impl ImplicitEuler {
         let n = sys.n();
         let z = || vec![Vec3::zeros(); n];
         ImplicitEuler {
+            linear: LinearSolve::Cg,
             settings,
             newton_iterations,
             preconditioner: None,
@@ -60,7 +88,21 @@ impl ImplicitEuler {
             x0: z(),
             v0: z(),
             kept_for: None,
+            precond_for: None,
+            refresh_precond: false,
+            direct: None,
+            direct_ok: false,
         }
+    }
+
+    /// The direct factorisation, when `linear = cholesky` made one.
+    pub fn direct(&self) -> Option<&SparseCholesky> {
+        self.direct.as_ref()
+    }
+
+    /// The CG solver (for its preconditioner's statistics).
+    pub fn cg(&self) -> &Cg {
+        &self.cg
     }
 
     /// The preconditioner actually in use (IC(0) falls back to block-Jacobi
@@ -92,18 +134,69 @@ impl ImplicitEuler {
             self.a.values[d] += Mat3::identity() * ((1.0 + h * alpha) * sys.mass[i]);
         }
         self.a.project(sys.fixed.free(), sys.fixed.constrained());
-        let kind = self.preconditioner.unwrap_or(if linear {
-            Preconditioner::IncompleteCholesky
+        if self.linear == LinearSolve::Cholesky {
+            if self.direct.is_none() {
+                self.direct = SparseCholesky::analyse(&self.a).ok();
+            }
+            self.direct_ok = match self.direct.as_mut() {
+                Some(d) => d.factor(&self.a).is_ok(),
+                None => false,
+            };
+            if !self.direct_ok {
+                // Not positive definite (an inverted StVK tangent): this
+                // step falls back to CG, which stops at the first
+                // non-positive curvature and reports it.
+                self.cg.update_preconditioner(&self.a);
+            }
         } else {
-            Preconditioner::BlockJacobi
-        });
-        self.cg.set_preconditioner(&self.a, kind);
+            let kind = self
+                .preconditioner
+                .unwrap_or(if 3 * sys.n() <= AUTO_CHOLESKY_MAX_DOFS {
+                    Preconditioner::Cholesky
+                } else if linear {
+                    Preconditioner::IncompleteCholesky
+                } else {
+                    Preconditioner::BlockJacobi
+                });
+            let cheap = kind == Preconditioner::BlockJacobi;
+            if cheap || linear || self.refresh_precond || self.precond_for != Some(h) {
+                self.cg.set_preconditioner(&self.a, kind);
+                self.precond_for = Some(h);
+                self.refresh_precond = false;
+            }
+        }
         self.kept_for = if linear { Some(h) } else { None };
     }
 
-    /// Forgets a kept matrix (material, constraints or model changed).
+    /// Forgets a kept matrix and preconditioner (material, constraints or
+    /// model changed).
     pub fn invalidate(&mut self) {
         self.kept_for = None;
+        self.precond_for = None;
+    }
+
+    /// Solves `A x = rhs` with the configured method (x holds the guess).
+    fn solve(&mut self, rhs_is_delta: bool) -> CgResult {
+        let (b, x) = if rhs_is_delta {
+            (&self.b, &mut self.delta)
+        } else {
+            (&self.b, &mut self.dv)
+        };
+        if self.linear == LinearSolve::Cholesky && self.direct_ok {
+            if let Some(d) = self.direct.as_mut() {
+                d.solve(b, x);
+                return CgResult {
+                    iterations: 0,
+                    relative_residual: 0.0,
+                    positive_definite: true,
+                };
+            }
+        }
+        let r = self.cg.solve(&self.a, b, x, self.settings);
+        if r.iterations > REFRESH_ITERATIONS {
+            self.refresh_precond = true;
+        }
+        r
     }
 
     pub fn step(&mut self, sys: &MechanicalSystem, state: &mut State, h: Real) -> StepReport {
@@ -126,7 +219,8 @@ impl ImplicitEuler {
         }
         sys.fixed.project(&mut self.b);
         sys.fixed.project(&mut self.dv);
-        report.absorb(self.cg.solve(&self.a, &self.b, &mut self.dv, self.settings));
+        let r = self.solve(false);
+        report.absorb(r);
         for i in 0..n {
             state.v[i] = self.v0[i] + self.dv[i];
             state.x[i] = self.x0[i] + state.v[i] * h;

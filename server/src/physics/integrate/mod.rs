@@ -6,7 +6,7 @@ mod explicit_euler;
 mod implicit_euler;
 
 pub use explicit_euler::ExplicitEuler;
-pub use implicit_euler::ImplicitEuler;
+pub use implicit_euler::{ImplicitEuler, LinearSolve};
 
 use super::linalg::CgResult;
 use super::system::{MechanicalSystem, State};
@@ -53,4 +53,43 @@ impl Integrator {
             Integrator::Explicit(_) => "explicit-euler",
         }
     }
+
+    /// What the linear solver is doing, for reports.
+    pub fn solver_stats(&self) -> SolverStats {
+        use crate::physics::linalg::Preconditioner;
+        match self {
+            Integrator::Explicit(_) => SolverStats::default(),
+            Integrator::Implicit(ie) => {
+                let chol = ie.direct().or(ie.cg().cholesky());
+                SolverStats {
+                    preconditioner: if ie.direct().is_some() {
+                        "none (direct)"
+                    } else {
+                        match ie.cg().preconditioner() {
+                            Preconditioner::BlockJacobi => "block-jacobi",
+                            Preconditioner::IncompleteCholesky => "ic0",
+                            Preconditioner::Cholesky => "cholesky",
+                        }
+                    },
+                    factor_s: chol.map(|c| c.factor_seconds),
+                    analyse_s: chol.map(|c| c.analyse_seconds),
+                    factor_nnz_l: chol.map(|c| c.nnz_l()),
+                    matrix_nnz_lower: chol.map(|c| c.nnz_lower()),
+                }
+            }
+        }
+    }
+}
+
+/// The linear solver's state: which preconditioner ended up in use, and
+/// for a Cholesky factor its last factor time and fill.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SolverStats {
+    pub preconditioner: &'static str,
+    pub factor_s: Option<Real>,
+    pub analyse_s: Option<Real>,
+    /// Non-zeros of L.
+    pub factor_nnz_l: Option<usize>,
+    /// Non-zeros of A's lower triangle (fill = factor_nnz_l / this).
+    pub matrix_nnz_lower: Option<usize>,
 }

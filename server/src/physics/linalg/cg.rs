@@ -1,7 +1,10 @@
 //! Preconditioned conjugate gradient for the implicit step's SPD system.
 //!
-//! Block-Jacobi preconditioner (the inverse of each 3×3 diagonal block) or
-//! block incomplete Cholesky ([`Ic0`], for matrices that stay constant),
+//! Preconditioners: block-Jacobi (the inverse of each 3×3 diagonal block),
+//! block incomplete Cholesky ([`Ic0`]) or a complete sparse Cholesky factor
+//! ([`SparseCholesky`]) of this or an earlier matrix (with the current
+//! matrix's factor CG converges in one iteration; with a frozen one, in a
+//! few while the tangent has not moved far),
 //! warm start from the caller's initial guess (dropped when it is worse
 //! than zero), a *relative* residual
 //! tolerance `‖r‖ ≤ tol · ‖b‖` (so the answer does not depend on the unit
@@ -10,7 +13,7 @@
 //! like-for-like comparisons. Scratch vectors live in [`Cg`] so a solve
 //! never allocates.
 
-use super::{axpy, dot, BlockCsr, Ic0};
+use super::{axpy, dot, BlockCsr, Ic0, SparseCholesky};
 use crate::{Mat3, Real, Vec3};
 
 /// What the scene's `[solver]` table sets for CG.
@@ -38,17 +41,48 @@ pub enum Preconditioner {
     BlockJacobi,
     /// Block IC(0); falls back to block-Jacobi if factoring breaks down.
     IncompleteCholesky,
+    /// Sparse Cholesky; falls back to block-Jacobi if `A` is not positive
+    /// definite.
+    Cholesky,
+}
+
+/// The preconditioner's data, apart from CG's vectors so both can be
+/// borrowed at once.
+#[derive(Debug)]
+struct Precond {
+    jacobi: Vec<Mat3>,
+    ic0: Option<Ic0>,
+    chol: Option<SparseCholesky>,
+    use_chol: bool,
+}
+
+impl Precond {
+    fn apply(&mut self, a: &BlockCsr, r: &[Vec3], z: &mut [Vec3]) {
+        if self.use_chol {
+            if let Some(ch) = self.chol.as_mut() {
+                ch.solve(r, z);
+                return;
+            }
+        }
+        match self.ic0.as_ref() {
+            Some(ic) => ic.apply(a, r, z),
+            None => {
+                for ((zi, ri), mi) in z.iter_mut().zip(r).zip(self.jacobi.iter()) {
+                    *zi = mi * ri;
+                }
+            }
+        }
+    }
 }
 
 /// CG scratch space for systems of `n` nodes.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Cg {
     r: Vec<Vec3>,
     z: Vec<Vec3>,
     p: Vec<Vec3>,
     ap: Vec<Vec3>,
-    precond: Vec<Mat3>,
-    ic0: Option<Ic0>,
+    precond: Precond,
 }
 
 impl Cg {
@@ -58,36 +92,59 @@ impl Cg {
             z: vec![Vec3::zeros(); n],
             p: vec![Vec3::zeros(); n],
             ap: vec![Vec3::zeros(); n],
-            precond: vec![Mat3::identity(); n],
-            ic0: None,
+            precond: Precond {
+                jacobi: vec![Mat3::identity(); n],
+                ic0: None,
+                chol: None,
+                use_chol: false,
+            },
         }
     }
 
-    /// The preconditioner in use (IC(0) only if it factored).
+    /// The preconditioner in use (after any fall-back).
     pub fn preconditioner(&self) -> Preconditioner {
-        if self.ic0.is_some() {
+        if self.precond.use_chol {
+            Preconditioner::Cholesky
+        } else if self.precond.ic0.is_some() {
             Preconditioner::IncompleteCholesky
         } else {
             Preconditioner::BlockJacobi
         }
     }
 
-    /// Recomputes the preconditioner of kind `kind` from `a`.
+    /// The Cholesky factor, when one was made (for fill and timing).
+    pub fn cholesky(&self) -> Option<&SparseCholesky> {
+        self.precond.chol.as_ref()
+    }
+
+    /// Recomputes the preconditioner of kind `kind` from `a`. The Cholesky
+    /// pattern is analysed once and reused.
     pub fn set_preconditioner(&mut self, a: &BlockCsr, kind: Preconditioner) {
         self.update_preconditioner(a);
-        self.ic0 = None;
-        if kind == Preconditioner::IncompleteCholesky {
-            let mut ic = Ic0::new(a.n(), a.nnz_blocks());
-            if ic.factor(a) {
-                self.ic0 = Some(ic);
+        match kind {
+            Preconditioner::BlockJacobi => {}
+            Preconditioner::IncompleteCholesky => {
+                let mut ic = Ic0::new(a.n(), a.nnz_blocks());
+                if ic.factor(a) {
+                    self.precond.ic0 = Some(ic);
+                }
+            }
+            Preconditioner::Cholesky => {
+                if self.precond.chol.is_none() {
+                    self.precond.chol = SparseCholesky::analyse(a).ok();
+                }
+                if let Some(ch) = self.precond.chol.as_mut() {
+                    self.precond.use_chol = ch.factor(a).is_ok();
+                }
             }
         }
     }
 
     /// Recomputes the block-Jacobi preconditioner from `a`'s diagonal.
     pub fn update_preconditioner(&mut self, a: &BlockCsr) {
-        self.ic0 = None;
-        for (i, pi) in self.precond.iter_mut().enumerate() {
+        self.precond.ic0 = None;
+        self.precond.use_chol = false;
+        for (i, pi) in self.precond.jacobi.iter_mut().enumerate() {
             let d = a.values[a.diag_slot(i)];
             // A singular diagonal block cannot occur for an SPD matrix;
             // fall back to the identity rather than poison the solve.
@@ -119,16 +176,8 @@ impl Cg {
             p,
             ap,
             precond,
-            ic0,
         } = self;
-        let precondition = |r: &[Vec3], z: &mut [Vec3]| match ic0.as_ref() {
-            Some(ic) => ic.apply(a, r, z),
-            None => {
-                for ((zi, ri), mi) in z.iter_mut().zip(r).zip(precond.iter()) {
-                    *zi = mi * ri;
-                }
-            }
-        };
+        let mut precondition = |r: &[Vec3], z: &mut [Vec3]| precond.apply(a, r, z);
         a.mul(x, r);
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
@@ -158,6 +207,11 @@ impl Cg {
             axpy(-alpha, ap, r);
             it += 1;
             rnorm = dot(r, r).sqrt();
+            if rnorm <= threshold || it >= settings.max_iterations {
+                // Converged or out of budget: skip the preconditioner
+                // (with a Cholesky factor it costs as much as the rest).
+                break;
+            }
             precondition(r, z);
             let rz_new = dot(r, z);
             let beta = rz_new / rz;

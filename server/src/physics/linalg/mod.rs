@@ -4,10 +4,12 @@
 
 mod block_csr;
 mod cg;
+mod cholesky;
 mod ic0;
 
 pub use block_csr::BlockCsr;
 pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
+pub use cholesky::SparseCholesky;
 pub use ic0::Ic0;
 
 use crate::{Real, Vec3};
