@@ -1,24 +1,22 @@
 //! `cargo bench -p vesselsim-server --bench step`: one implicit-Euler step
 //! of each tetrahedral model on the shipped reference-size scene (468
-//! nodes / 1296 tets) and the 2k refinement, CG at relative tolerance 1e-6,
-//! single thread. Each sample starts from the state the previous step
-//! left, as in a real run (warm start included).
+//! nodes / 1296 tets) and the 2k refinement, CG at relative tolerance 1e-6
+//! with each preconditioner, and the direct Cholesky solve; single thread.
+//! Each sample starts from the state the previous step left, as in a real
+//! run (warm start included).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use vesselsim::scene;
 
-fn scene_with(path: &str, model: &str, preconditioner: &str) -> vesselsim::sim::Simulation {
+fn scene_with(path: &str, model: &str, solver: &str) -> vesselsim::sim::Simulation {
     let file = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../config/scenes")
         .join(path);
     let text = std::fs::read_to_string(&file)
         .unwrap()
         .replace("kind = \"tensor-mass\"", &format!("kind = \"{model}\""))
-        .replace(
-            "linear = \"cg\"",
-            &format!("linear = \"cg\"\npreconditioner = \"{preconditioner}\""),
-        );
+        .replace("linear = \"cg\"", solver);
     let mut sim = scene::build(path, &text, file.parent().unwrap()).unwrap();
     // Past the first transient, as a running simulation would be.
     for _ in 0..20 {
@@ -29,19 +27,46 @@ fn scene_with(path: &str, model: &str, preconditioner: &str) -> vesselsim::sim::
 
 fn steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("implicit_step");
-    g.sample_size(30);
+    g.sample_size(10);
     for (scene, label) in [
         ("tet_tensor_mass_468.toml", "468"),
         ("tet_tensor_mass_2k.toml", "2k"),
     ] {
-        for (model, pc) in [
-            ("tensor-mass", "ic0"),
-            ("tensor-mass", "block-jacobi"),
-            ("fem-linear", "ic0"),
-            ("tensor-mass-stvk", "block-jacobi"),
+        for (model, solver, name) in [
+            (
+                "tensor-mass",
+                "linear = \"cg\"\npreconditioner = \"cholesky\"",
+                "cg+cholesky",
+            ),
+            ("tensor-mass", "linear = \"cholesky\"", "direct"),
+            (
+                "tensor-mass",
+                "linear = \"cg\"\npreconditioner = \"ic0\"",
+                "cg+ic0",
+            ),
+            (
+                "tensor-mass",
+                "linear = \"cg\"\npreconditioner = \"block-jacobi\"",
+                "cg+block-jacobi",
+            ),
+            (
+                "fem-linear",
+                "linear = \"cg\"\npreconditioner = \"cholesky\"",
+                "cg+cholesky",
+            ),
+            (
+                "tensor-mass-stvk",
+                "linear = \"cg\"\npreconditioner = \"cholesky\"",
+                "cg+frozen-cholesky",
+            ),
+            (
+                "tensor-mass-stvk",
+                "linear = \"cg\"\npreconditioner = \"block-jacobi\"",
+                "cg+block-jacobi",
+            ),
         ] {
-            let mut sim = scene_with(scene, model, pc);
-            g.bench_function(format!("{model}/{pc}/{label}"), |b| b.iter(|| sim.step()));
+            let mut sim = scene_with(scene, model, solver);
+            g.bench_function(format!("{model}/{name}/{label}"), |b| b.iter(|| sim.step()));
         }
     }
     g.finish();
@@ -49,7 +74,7 @@ fn steps(c: &mut Criterion) {
 
 fn force_walk(c: &mut Criterion) {
     // The tensor-mass force walk alone (SOFA: ~16 ns per edge).
-    let sim = scene_with("tet_tensor_mass_468.toml", "tensor-mass", "ic0");
+    let sim = scene_with("tet_tensor_mass_468.toml", "tensor-mass", "linear = \"cg\"");
     let mut f = vec![vesselsim::Vec3::zeros(); sim.system.n()];
     c.bench_function("tensor_mass_force_walk/468", |b| {
         b.iter(|| {

@@ -119,7 +119,7 @@ pub enum LinearSolverKind {
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PreconditionerKind {
-    /// A sparse Cholesky factor up to 100k unknowns (factored once for
+    /// A sparse Cholesky factor up to 400k unknowns (factored once for
     /// linear models, frozen and refreshed on demand for non-linear ones);
     /// above that IC(0) for linear models and block-Jacobi otherwise.
     #[default]

@@ -4,15 +4,15 @@
 //! block-sparse pattern of the mesh's edge graph. The solver never knows
 //! which model it runs.
 
-mod fem_linear_tet;
-mod stvk_tet;
-mod tensor_mass_tet;
-mod tet_shape;
+mod fem_linear;
+mod simplex;
+mod stvk;
+mod tensor_mass;
 
-pub use fem_linear_tet::FemLinearTet;
-pub use stvk_tet::StvkTet;
-pub use tensor_mass_tet::TensorMassTet;
-pub use tet_shape::TetShape;
+pub use fem_linear::{FemLinear, FemLinearTet, FemLinearTri};
+pub use simplex::{SimplexShape, TetShape, TriShape};
+pub use stvk::{Stvk, StvkTet, StvkTri};
+pub use tensor_mass::{TensorMass, TensorMassTet, TensorMassTri};
 
 use super::linalg::BlockCsr;
 use crate::{Real, Vec3};
@@ -37,15 +37,15 @@ pub trait ForceField: Send {
     fn is_linear(&self) -> bool;
 }
 
-/// Block slots of one tetrahedron's 4×4 node pairs in a [`BlockCsr`],
-/// looked up once at build time so that assembly is a scatter.
-pub(crate) fn tet_slots(pattern: &BlockCsr, t: [usize; 4]) -> [[usize; 4]; 4] {
-    let mut s = [[0usize; 4]; 4];
-    for a in 0..4 {
-        for b in 0..4 {
+/// Block slots of one element's node pairs in a [`BlockCsr`], looked up
+/// once at build time so that assembly is a scatter.
+pub(crate) fn simplex_slots<const N: usize>(pattern: &BlockCsr, t: [usize; N]) -> [[usize; N]; N] {
+    let mut s = [[0usize; N]; N];
+    for a in 0..N {
+        for b in 0..N {
             s[a][b] = pattern
                 .slot(t[a], t[b])
-                .expect("the pattern holds every edge of every tetrahedron");
+                .expect("the pattern holds every edge of every element");
         }
     }
     s

@@ -39,7 +39,7 @@ pub const REFRESH_ITERATIONS: usize = 20;
 /// Up to this many scalar unknowns the default preconditioner is a full
 /// sparse Cholesky factor (its fill and factor time stay small on vessel
 /// meshes); above it, IC(0) for linear models and block-Jacobi otherwise.
-pub const AUTO_CHOLESKY_MAX_DOFS: usize = 100_000;
+pub const AUTO_CHOLESKY_MAX_DOFS: usize = 400_000;
 
 pub struct ImplicitEuler {
     pub linear: LinearSolve,
