@@ -98,3 +98,74 @@ pub fn box_tet(n: [usize; 3], size: [Real; 3]) -> TetMesh {
     }
     TetMesh::new(nodes, tets)
 }
+
+use vesselsim::mesh::generate::tube_tri;
+use vesselsim::mesh::TriMesh;
+use vesselsim::physics::forcefield::ForceField;
+use vesselsim::physics::linalg::BlockCsr;
+
+pub fn norm(v: &[Vec3]) -> Real {
+    v.iter().map(|x| x.norm_squared()).sum::<Real>().sqrt()
+}
+
+pub fn force(ff: &dyn ForceField, x: &[Vec3]) -> Vec<Vec3> {
+    let mut f = vec![Vec3::zeros(); x.len()];
+    ff.add_force(x, &mut f);
+    f
+}
+
+/// A small triangular tube (8 × 4 quads), rest nodes randomly moved by up
+/// to `amount` of the 2.4 mm cell size.
+pub fn perturbed_tri_tube(seed: u64, amount: Real) -> TriMesh {
+    let mut spec = small_tube_spec();
+    spec.along = 4;
+    let mut m = tube_tri(&spec);
+    let mut rng = Rng::new(seed);
+    for p in m.nodes.iter_mut() {
+        *p += rng.vec3() * (amount * 2.4e-3);
+    }
+    m
+}
+
+/// `−f · d` against the Richardson-extrapolated central difference of the
+/// energy along `d`, relative. Steps of 1e-3 and 5e-4 × `d`: truncation
+/// O(step⁴), round-off ~1e-10 of the energy's scale.
+pub fn gradient_error(ff: &dyn ForceField, x: &[Vec3], d: &[Vec3]) -> Real {
+    let f = force(ff, x);
+    let central = |eps: Real| {
+        let xp: Vec<Vec3> = x.iter().zip(d).map(|(a, b)| a + b * eps).collect();
+        let xm: Vec<Vec3> = x.iter().zip(d).map(|(a, b)| a - b * eps).collect();
+        (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * eps)
+    };
+    let fd = (4.0 * central(5e-4) - central(1e-3)) / 3.0;
+    let analytic: Real = -f.iter().zip(d).map(|(a, b)| a.dot(b)).sum::<Real>();
+    (fd - analytic).abs() / analytic.abs().max(1e-300)
+}
+
+/// `‖K v − (−∂f/∂x · v)‖ / ‖K v‖` with the same Richardson central
+/// differences of the forces.
+pub fn stiffness_error(ff: &dyn ForceField, pattern: &BlockCsr, x: &[Vec3], v: &[Vec3]) -> Real {
+    let mut k = pattern.clone();
+    k.set_zero();
+    ff.add_stiffness(x, &mut k, 1.0);
+    let mut kv = vec![Vec3::zeros(); x.len()];
+    k.mul(v, &mut kv);
+    let central = |eps: Real| -> Vec<Vec3> {
+        let xp: Vec<Vec3> = x.iter().zip(v).map(|(a, b)| a + b * eps).collect();
+        let xm: Vec<Vec3> = x.iter().zip(v).map(|(a, b)| a - b * eps).collect();
+        let (fp, fm) = (force(ff, &xp), force(ff, &xm));
+        fp.iter().zip(&fm).map(|(a, b)| -(a - b) / (2.0 * eps)).collect()
+    };
+    let (c1, c2) = (central(1e-3), central(5e-4));
+    let diff: Vec<Vec3> = c1
+        .iter()
+        .zip(&c2)
+        .zip(&kv)
+        .map(|((a, b), k)| (b * 4.0 - a) / 3.0 - k)
+        .collect();
+    norm(&diff) / norm(&kv)
+}
+
+pub fn rotation(axis: Vec3, angle: Real) -> vesselsim::Mat3 {
+    *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix()
+}

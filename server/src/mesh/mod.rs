@@ -14,7 +14,7 @@ mod tet_mesh;
 mod tri_mesh;
 
 pub use error::MeshError;
-pub use tet_mesh::TetMesh;
+pub use tet_mesh::{signed_volume as tet_mesh_volume, TetMesh};
 pub use tri_mesh::TriMesh;
 
 use crate::{Real, Vec3};

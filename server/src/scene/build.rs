@@ -10,7 +10,10 @@ use super::config::{
 use super::select::{faces_within, select};
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
-use crate::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
+use crate::physics::forcefield::{
+    FemCorotationalTet, FemLinearTet, FemLinearTri, ForceField, HingeBending, MassSpring, StvkTet, StvkTri,
+    TensorMassTet, TensorMassTri,
+};
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
 use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
 use crate::physics::load::Load;
@@ -144,35 +147,83 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         .check()
         .map_err(|msg| invalid(origin, "material", msg))?;
 
-    // Force field (dispatch on the mesh's element type) and mass.
+    // Force fields (dispatch on the mesh's element type) and mass.
     let n = mesh.nodes().len();
-    let (pattern, field, masses): (BlockCsr, Box<dyn ForceField>, Vec<Real>) = match &mesh {
+    let kind = cfg.model.kind;
+    if cfg.model.frozen_matrix && kind != ModelKind::FemCorotational {
+        return Err(invalid(
+            origin,
+            "model.frozen_matrix",
+            format!("true with kind '{}': only fem-corotational has a matrix to freeze", kind.name()),
+        ));
+    }
+    let (pattern, fields, masses): (BlockCsr, Vec<Box<dyn ForceField>>, Vec<Real>) = match &mesh {
         Mesh::Tet(t) => {
+            if cfg.model.bending {
+                return Err(invalid(
+                    origin,
+                    "model.bending",
+                    "true on a tetrahedral mesh: a solid wall bends by itself; bending is for triangle (shell) meshes",
+                ));
+            }
             let pattern = BlockCsr::from_edges(n, &t.edges());
             let lame = material.lame();
-            let field: Box<dyn ForceField> = match cfg.model.kind {
-                ModelKind::TensorMass => {
-                    Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern))
-                }
-                ModelKind::TensorMassStvk => {
-                    Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern))
-                }
-                ModelKind::FemLinear => {
-                    Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern))
+            let field: Box<dyn ForceField> = match kind {
+                ModelKind::TensorMass => Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::TensorMassStvk => Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::FemLinear => Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::FemCorotational => Box::new(FemCorotationalTet::new(
+                    &t.nodes,
+                    &t.tets,
+                    lame,
+                    &pattern,
+                    cfg.model.frozen_matrix,
+                )),
+                ModelKind::MassSpring => Box::new(MassSpring::tet(&t.nodes, &t.tets, material.young_modulus, &pattern)),
+            };
+            (pattern, vec![field], mass::lumped_tet(t, material.density))
+        }
+        Mesh::Tri(t) => {
+            let Some(thickness) = material.thickness else {
+                return Err(invalid(
+                    origin,
+                    "material.thickness",
+                    "missing: a triangle (membrane) mesh needs the wall thickness in metres",
+                ));
+            };
+            let mut pairs = t.edges();
+            if cfg.model.bending {
+                pairs.extend(HingeBending::extra_pairs(&t.tris));
+            }
+            let pattern = BlockCsr::from_edges(n, &pairs);
+            let lame = material.lame_plane_stress();
+            let field: Box<dyn ForceField> = match kind {
+                ModelKind::TensorMass => Box::new(TensorMassTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
+                ModelKind::TensorMassStvk => Box::new(StvkTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
+                ModelKind::FemLinear => Box::new(FemLinearTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
+                ModelKind::MassSpring => Box::new(MassSpring::tri(
+                    &t.nodes,
+                    &t.tris,
+                    material.young_modulus,
+                    thickness,
+                    &pattern,
+                )),
+                ModelKind::FemCorotational => {
+                    return Err(invalid(
+                        origin,
+                        "model.kind",
+                        "'fem-corotational' on a triangle mesh is not available yet; expected a tetrahedral \
+                         mesh, or tensor-mass-stvk for a rotation-invariant membrane",
+                    ))
                 }
             };
-            (pattern, field, mass::lumped_tet(t, material.density))
-        }
-        Mesh::Tri(_) => {
-            return Err(invalid(
-                origin,
-                "model.kind",
-                format!(
-                    "'{}' on a triangle mesh: the triangular (membrane) models are not built yet; \
-                     expected a tetrahedral mesh",
-                    cfg.model.kind.name()
-                ),
-            ))
+            let mut fields = vec![field];
+            if cfg.model.bending {
+                let nu = material.poisson_ratio;
+                let rigidity = material.young_modulus * thickness.powi(3) / (12.0 * (1.0 - nu * nu));
+                fields.push(Box::new(HingeBending::new(&t.nodes, &t.tris, rigidity, &pattern)));
+            }
+            (pattern, fields, mass::lumped_tri(t, material.density, thickness))
         }
     };
 
@@ -345,10 +396,10 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         }
     }
 
-    let model = field.name();
+    let model = kind.name();
     let system = MechanicalSystem {
         mass: masses,
-        fields: vec![field],
+        fields,
         loads,
         fixed,
         rayleigh_mass: s.rayleigh_mass,

@@ -78,6 +78,14 @@ pub struct MaterialConfig {
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
     pub kind: ModelKind,
+    /// Triangle meshes: add discrete-shell hinge bending with the plate
+    /// rigidity `D = E t³ / (12 (1 − ν²))`.
+    #[serde(default)]
+    pub bending: bool,
+    /// `fem-corotational`: use the rest stiffness in the implicit matrix
+    /// (constant, factored once) instead of the exact tangent.
+    #[serde(default)]
+    pub frozen_matrix: bool,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
@@ -86,6 +94,8 @@ pub enum ModelKind {
     TensorMass,
     TensorMassStvk,
     FemLinear,
+    FemCorotational,
+    MassSpring,
 }
 
 impl ModelKind {
@@ -94,6 +104,8 @@ impl ModelKind {
             ModelKind::TensorMass => "tensor-mass",
             ModelKind::TensorMassStvk => "tensor-mass-stvk",
             ModelKind::FemLinear => "fem-linear",
+            ModelKind::FemCorotational => "fem-corotational",
+            ModelKind::MassSpring => "mass-spring",
         }
     }
 }

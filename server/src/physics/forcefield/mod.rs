@@ -4,12 +4,20 @@
 //! block-sparse pattern of the mesh's edge graph. The solver never knows
 //! which model it runs.
 
+mod bending;
+mod fem_corotational;
 mod fem_linear;
+mod mass_spring;
+mod polar;
 mod simplex;
 mod stvk;
 mod tensor_mass;
 
+pub use bending::HingeBending;
+pub use fem_corotational::FemCorotationalTet;
 pub use fem_linear::{FemLinear, FemLinearTet, FemLinearTri};
+pub use mass_spring::MassSpring;
+pub use polar::rotation;
 pub use simplex::{SimplexShape, TetShape, TriShape};
 pub use stvk::{Stvk, StvkTet, StvkTri};
 pub use tensor_mass::{TensorMass, TensorMassTet, TensorMassTri};
