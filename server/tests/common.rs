@@ -154,7 +154,10 @@ pub fn stiffness_error(ff: &dyn ForceField, pattern: &BlockCsr, x: &[Vec3], v: &
         let xp: Vec<Vec3> = x.iter().zip(v).map(|(a, b)| a + b * eps).collect();
         let xm: Vec<Vec3> = x.iter().zip(v).map(|(a, b)| a - b * eps).collect();
         let (fp, fm) = (force(ff, &xp), force(ff, &xm));
-        fp.iter().zip(&fm).map(|(a, b)| -(a - b) / (2.0 * eps)).collect()
+        fp.iter()
+            .zip(&fm)
+            .map(|(a, b)| -(a - b) / (2.0 * eps))
+            .collect()
     };
     let (c1, c2) = (central(1e-3), central(5e-4));
     let diff: Vec<Vec3> = c1

@@ -53,9 +53,11 @@ fn tri_fields(m: &TriMesh, nu: Real, p: &BlockCsr) -> Vec<Box<dyn ForceField>> {
 fn stretched(nodes: &[Vec3], seed: u64, cell: Real) -> Vec<Vec3> {
     let c: Vec3 = nodes.iter().sum::<Vec3>() / nodes.len() as Real;
     let mut rng = Rng::new(seed);
-    nodes.iter().map(|p| c + (p - c) * 1.05 + rng.vec3() * (0.01 * cell)).collect()
+    nodes
+        .iter()
+        .map(|p| c + (p - c) * 1.05 + rng.vec3() * (0.01 * cell))
+        .collect()
 }
-
 
 /// A flat `lx × ly` strip of `nx × ny` quads with alternating diagonals.
 fn strip(nx: usize, ny: usize, lx: Real, ly: Real) -> TriMesh {
@@ -63,7 +65,11 @@ fn strip(nx: usize, ny: usize, lx: Real, ly: Real) -> TriMesh {
     let mut nodes = Vec::new();
     for j in 0..=ny {
         for i in 0..=nx {
-            nodes.push(Vec3::new(lx * i as Real / nx as Real, ly * j as Real / ny as Real, 0.0));
+            nodes.push(Vec3::new(
+                lx * i as Real / nx as Real,
+                ly * j as Real / ny as Real,
+                0.0,
+            ));
         }
     }
     let mut tris = Vec::new();
@@ -138,13 +144,19 @@ fn rigid_rotation_costs_nothing_for_the_invariant_models() {
     let rotated: Vec<Vec3> = tet.nodes.iter().map(|q| r * q + t).collect();
     let tet_fields: Vec<Box<dyn ForceField>> = vec![
         Box::new(MassSpring::tet(&tet.nodes, &tet.tets, E, &pt)),
-        Box::new(FemCorotationalTet::new(&tet.nodes, &tet.tets, lame, &pt, false)),
+        Box::new(FemCorotationalTet::new(
+            &tet.nodes, &tet.tets, lame, &pt, false,
+        )),
     ];
     for ff in &tet_fields {
         let scale = norm(&force(ff.as_ref(), &stretched(&tet.nodes, 7, 4e-4)));
         let f = norm(&force(ff.as_ref(), &rotated));
         // Round-off of f64 on forces built from ~1e4 N/m × 1e-2 m terms.
-        assert!(f < 1e-8 * scale, "{}: {f:e} under rotation vs {scale:e}", ff.name());
+        assert!(
+            f < 1e-8 * scale,
+            "{}: {f:e} under rotation vs {scale:e}",
+            ff.name()
+        );
     }
     let tri = perturbed_tri_tube(8, 0.1);
     let p = tri_pattern(&tri, true);
@@ -155,11 +167,19 @@ fn rigid_rotation_costs_nothing_for_the_invariant_models() {
         let f = norm(&force(ff.as_ref(), &rotated));
         match ff.name() {
             "tensor-mass-stvk" | "mass-spring" => {
-                assert!(f < 1e-8 * scale, "{}: {f:e} under rotation vs {scale:e}", ff.name())
+                assert!(
+                    f < 1e-8 * scale,
+                    "{}: {f:e} under rotation vs {scale:e}",
+                    ff.name()
+                )
             }
             // Linear membrane and linearised bending: the documented ghost
             // force of a 1.1 rad rotation is as large as real loads.
-            _ => assert!(f > 0.1 * scale, "{}: expected a ghost force, got {f:e} vs {scale:e}", ff.name()),
+            _ => assert!(
+                f > 0.1 * scale,
+                "{}: expected a ghost force, got {f:e} vs {scale:e}",
+                ff.name()
+            ),
         }
     }
 }
@@ -196,8 +216,14 @@ fn sofa_identity_projector_adds_out_of_plane_stiffness() {
     let d = kg.diag_slot(i);
     let (good_nn, sofa_nn) = (kg.values[d][(2, 2)], ks.values[d][(2, 2)]);
     let in_plane = kg.values[d][(0, 0)];
-    assert!(good_nn.abs() < 1e-9 * in_plane, "membrane has no stiffness along its normal at a vertex: {good_nn:e}");
-    assert!(sofa_nn > 0.1 * in_plane, "identity variant adds {sofa_nn:e} against {in_plane:e}");
+    assert!(
+        good_nn.abs() < 1e-9 * in_plane,
+        "membrane has no stiffness along its normal at a vertex: {good_nn:e}"
+    );
+    assert!(
+        sofa_nn > 0.1 * in_plane,
+        "identity variant adds {sofa_nn:e} against {in_plane:e}"
+    );
 }
 
 #[test]
@@ -248,11 +274,19 @@ fn hinge_bending_of_a_flat_strip_matches_plate_energy() {
             .collect();
         let exact = 0.5 * d * lx * ly / (radius * radius);
         let e = hb.energy(&rolled);
-        eprintln!("hinge bending ({}): {e:.6e} J vs plate {exact:.6e} J ({:+.2} %)", if along_x { "x" } else { "y" }, (e / exact - 1.0) * 100.0);
+        eprintln!(
+            "hinge bending ({}): {e:.6e} J vs plate {exact:.6e} J ({:+.2} %)",
+            if along_x { "x" } else { "y" },
+            (e / exact - 1.0) * 100.0
+        );
         assert!((e / exact - 1.0).abs() < 0.05);
         // A rigid motion of the flat strip costs nothing (flat rest shape).
         let r = rotation(Vec3::new(1.0, 2.0, 0.5), 0.9);
-        let moved: Vec<Vec3> = m.nodes.iter().map(|q| r * q + Vec3::new(0.1, 0.0, -0.2)).collect();
+        let moved: Vec<Vec3> = m
+            .nodes
+            .iter()
+            .map(|q| r * q + Vec3::new(0.1, 0.0, -0.2))
+            .collect();
         assert!(hb.energy(&moved) < 1e-12 * exact);
     }
 }

@@ -192,13 +192,24 @@ fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
     assert_eq!(sel.len(), 24);
     // A membrane needs its thickness: a clear error, not a panic.
     let e = err(&BASE.replace("tube-tet", "tube-tri"));
-    assert!(e.contains("material.thickness") && e.contains("triangle"), "{e}");
-    let ok = BASE.replace("tube-tet", "tube-tri").replace("density = 1060.0", "density = 1060.0\nthickness = 0.0006");
+    assert!(
+        e.contains("material.thickness") && e.contains("triangle"),
+        "{e}"
+    );
+    let ok = BASE
+        .replace("tube-tet", "tube-tri")
+        .replace("density = 1060.0", "density = 1060.0\nthickness = 0.0006");
     let sim = scene::build("s", &ok, Path::new(".")).expect("membrane scene");
     assert_eq!(sim.mesh.nodes().len(), 12 * 5);
     // Options that do not fit the mesh are refused by name.
-    let e = err(&BASE.replace("kind = \"tensor-mass\"", "kind = \"tensor-mass\"\nbending = true"));
+    let e = err(&BASE.replace(
+        "kind = \"tensor-mass\"",
+        "kind = \"tensor-mass\"\nbending = true",
+    ));
     assert!(e.contains("model.bending"), "{e}");
-    let e = err(&BASE.replace("kind = \"tensor-mass\"", "kind = \"tensor-mass\"\nfrozen_matrix = true"));
+    let e = err(&BASE.replace(
+        "kind = \"tensor-mass\"",
+        "kind = \"tensor-mass\"\nfrozen_matrix = true",
+    ));
     assert!(e.contains("model.frozen_matrix"), "{e}");
 }

@@ -11,8 +11,8 @@ use super::select::{faces_within, select};
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
 use crate::physics::forcefield::{
-    FemCorotationalTet, FemLinearTet, FemLinearTri, ForceField, HingeBending, MassSpring, StvkTet, StvkTri,
-    TensorMassTet, TensorMassTri,
+    FemCorotationalTet, FemLinearTet, FemLinearTri, ForceField, HingeBending, MassSpring, StvkTet,
+    StvkTri, TensorMassTet, TensorMassTri,
 };
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
 use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
@@ -154,7 +154,10 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         return Err(invalid(
             origin,
             "model.frozen_matrix",
-            format!("true with kind '{}': only fem-corotational has a matrix to freeze", kind.name()),
+            format!(
+                "true with kind '{}': only fem-corotational has a matrix to freeze",
+                kind.name()
+            ),
         ));
     }
     let (pattern, fields, masses): (BlockCsr, Vec<Box<dyn ForceField>>, Vec<Real>) = match &mesh {
@@ -169,9 +172,15 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             let pattern = BlockCsr::from_edges(n, &t.edges());
             let lame = material.lame();
             let field: Box<dyn ForceField> = match kind {
-                ModelKind::TensorMass => Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern)),
-                ModelKind::TensorMassStvk => Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern)),
-                ModelKind::FemLinear => Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern)),
+                ModelKind::TensorMass => {
+                    Box::new(TensorMassTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
+                ModelKind::TensorMassStvk => {
+                    Box::new(StvkTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
+                ModelKind::FemLinear => {
+                    Box::new(FemLinearTet::new(&t.nodes, &t.tets, lame, &pattern))
+                }
                 ModelKind::FemCorotational => Box::new(FemCorotationalTet::new(
                     &t.nodes,
                     &t.tets,
@@ -179,7 +188,12 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                     &pattern,
                     cfg.model.frozen_matrix,
                 )),
-                ModelKind::MassSpring => Box::new(MassSpring::tet(&t.nodes, &t.tets, material.young_modulus, &pattern)),
+                ModelKind::MassSpring => Box::new(MassSpring::tet(
+                    &t.nodes,
+                    &t.tets,
+                    material.young_modulus,
+                    &pattern,
+                )),
             };
             (pattern, vec![field], mass::lumped_tet(t, material.density))
         }
@@ -220,10 +234,17 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             let mut fields = vec![field];
             if cfg.model.bending {
                 let nu = material.poisson_ratio;
-                let rigidity = material.young_modulus * thickness.powi(3) / (12.0 * (1.0 - nu * nu));
-                fields.push(Box::new(HingeBending::new(&t.nodes, &t.tris, rigidity, &pattern)));
+                let rigidity =
+                    material.young_modulus * thickness.powi(3) / (12.0 * (1.0 - nu * nu));
+                fields.push(Box::new(HingeBending::new(
+                    &t.nodes, &t.tris, rigidity, &pattern,
+                )));
             }
-            (pattern, fields, mass::lumped_tri(t, material.density, thickness))
+            (
+                pattern,
+                fields,
+                mass::lumped_tri(t, material.density, thickness),
+            )
         }
     };
 
@@ -284,7 +305,11 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 let per_node = v / nodes.len() as Real;
                 loads.push(Load::Force { nodes, per_node });
             }
-            LoadConfig::Pressure { value, select: sel } => {
+            LoadConfig::Pressure {
+                value,
+                select: sel,
+                follow,
+            } => {
                 if !value.is_finite() {
                     return Err(invalid(
                         origin,
@@ -311,9 +336,12 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                         format!("{sel:?} selects {} nodes but no whole boundary face; pressure needs faces", nodes.len()),
                     ));
                 }
+                let rest_area_normals =
+                    (!follow.unwrap_or(true)).then(|| Load::area_normals(&faces, mesh.nodes()));
                 loads.push(Load::Pressure {
                     faces,
                     pressure: *value,
+                    rest_area_normals,
                 });
             }
             LoadConfig::Gravity { value } => {

@@ -235,7 +235,13 @@ pub enum LoadConfig {
         select: Option<Select>,
     },
     /// A pressure (Pa) on the boundary faces whose nodes are all selected.
-    Pressure { value: Real, select: Option<Select> },
+    /// Following the deforming surface unless `follow = false` (a dead
+    /// load on the rest shape, the consistent choice for linear models).
+    Pressure {
+        value: Real,
+        select: Option<Select>,
+        follow: Option<bool>,
+    },
     /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
     Gravity { value: Option<[Real; 3]> },
 }

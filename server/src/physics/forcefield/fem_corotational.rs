@@ -29,10 +29,19 @@ pub struct FemCorotationalTet {
 }
 
 impl FemCorotationalTet {
-    pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr, frozen: bool) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tets: &[[usize; 4]],
+        lame: Lame,
+        pattern: &BlockCsr,
+        frozen: bool,
+    ) -> Self {
         FemCorotationalTet {
             tets: tets.to_vec(),
-            shapes: tets.iter().map(|t| SimplexShape::<4>::new(t.map(|i| rest[i]))).collect(),
+            shapes: tets
+                .iter()
+                .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
+                .collect(),
             slots: tets.iter().map(|&t| simplex_slots(pattern, t)).collect(),
             lame,
             frozen,
@@ -72,7 +81,8 @@ impl ForceField for FemCorotationalTet {
         let Lame { lambda, mu } = self.lame;
         for (e, t) in self.tets.iter().enumerate() {
             let (fm, r, s) = self.kinematics(e, x);
-            let p = ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * self.shapes[e].measure;
+            let p =
+                ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * self.shapes[e].measure;
             for a in 0..4 {
                 f[t[a]] -= p * self.shapes[e].grad[a];
             }
@@ -86,14 +96,17 @@ impl ForceField for FemCorotationalTet {
             if self.frozen {
                 for a in 0..4 {
                     for b in 0..4 {
-                        k.values[slots[a][b]] += FemLinear::<4>::element_block(shape, self.lame, a, b) * scale;
+                        k.values[slots[a][b]] +=
+                            FemLinear::<4>::element_block(shape, self.lame, a, b) * scale;
                     }
                 }
                 continue;
             }
             let (_, r, s) = self.kinematics(e, x);
             let tr_s = s.trace();
-            let inv = (Mat3::identity() * tr_s - s).try_inverse().unwrap_or_else(Mat3::zeros);
+            let inv = (Mat3::identity() * tr_s - s)
+                .try_inverse()
+                .unwrap_or_else(Mat3::zeros);
             let v = shape.measure * scale;
             for j in 0..4 {
                 let mj = shape.grad[j];
@@ -103,9 +116,16 @@ impl ForceField for FemCorotationalTet {
                     ec[c] = 1.0;
                     let df = ec * mj.transpose();
                     let g = r.transpose() * df;
-                    let w = inv * Vec3::new(g[(2, 1)] - g[(1, 2)], g[(0, 2)] - g[(2, 0)], g[(1, 0)] - g[(0, 1)]);
+                    let w = inv
+                        * Vec3::new(
+                            g[(2, 1)] - g[(1, 2)],
+                            g[(0, 2)] - g[(2, 0)],
+                            g[(1, 0)] - g[(0, 1)],
+                        );
                     let dr = r * skew(w);
-                    let dp = (df - dr) * (2.0 * mu) + r * (lambda * g.trace()) + dr * (lambda * (tr_s - 3.0));
+                    let dp = (df - dr) * (2.0 * mu)
+                        + r * (lambda * g.trace())
+                        + dr * (lambda * (tr_s - 3.0));
                     for i in 0..4 {
                         let col = dp * shape.grad[i] * v;
                         let blk = &mut k.values[slots[i][j]];

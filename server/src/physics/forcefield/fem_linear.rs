@@ -35,7 +35,10 @@ impl<const N: usize> FemLinear<N> {
             rest: rest.to_vec(),
             elements: elements.to_vec(),
             shapes,
-            slots: elements.iter().map(|&t| simplex_slots(pattern, t)).collect(),
+            slots: elements
+                .iter()
+                .map(|&t| simplex_slots(pattern, t))
+                .collect(),
             lame,
         }
     }
@@ -60,14 +63,23 @@ impl<const N: usize> FemLinear<N> {
 
 impl FemLinear<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes = tets.iter().map(|t| SimplexShape::<4>::new(t.map(|i| rest[i]))).collect();
+        let shapes = tets
+            .iter()
+            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
+            .collect();
         Self::from_shapes(rest, tets, shapes, lame, pattern)
     }
 }
 
 impl FemLinear<3> {
     /// `lame` must be the plane-stress pair.
-    pub fn new(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real, lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: Real,
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes = tris
             .iter()
             .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))

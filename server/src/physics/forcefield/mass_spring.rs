@@ -49,7 +49,10 @@ impl MassSpring {
         }
         let mut springs: Vec<[usize; 2]> = sum.keys().copied().collect();
         springs.sort_unstable();
-        let rest_length: Vec<Real> = springs.iter().map(|&[i, j]| (rest[j] - rest[i]).norm()).collect();
+        let rest_length: Vec<Real> = springs
+            .iter()
+            .map(|&[i, j]| (rest[j] - rest[i]).norm())
+            .collect();
         let stiffness = springs
             .iter()
             .zip(&rest_length)
@@ -77,7 +80,13 @@ impl MassSpring {
     }
 
     /// Springs on a membrane's edges: `k = E t Σ A / l²`.
-    pub fn tri(rest: &[Vec3], tris: &[[usize; 3]], young: Real, thickness: Real, pattern: &BlockCsr) -> Self {
+    pub fn tri(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        young: Real,
+        thickness: Real,
+        pattern: &BlockCsr,
+    ) -> Self {
         let area = |e: usize| {
             let [a, b, c] = tris[e].map(|i| rest[i]);
             0.5 * (b - a).cross(&(c - a)).norm() * thickness

@@ -51,8 +51,16 @@ impl SimplexShape<3> {
         let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
         let n = e1.cross(&e2);
         let twice_area = n.norm();
-        let nh = if twice_area > 0.0 { n / twice_area } else { Vec3::zeros() };
-        let s = if twice_area > 0.0 { 1.0 / twice_area } else { 0.0 };
+        let nh = if twice_area > 0.0 {
+            n / twice_area
+        } else {
+            Vec3::zeros()
+        };
+        let s = if twice_area > 0.0 {
+            1.0 / twice_area
+        } else {
+            0.0
+        };
         // ∇λ_1 ⊥ e2 with ∇λ_1 · e1 = 1, and likewise for λ_2.
         let g1 = e2.cross(&nh) * s;
         let g2 = nh.cross(&e1) * s;
@@ -98,7 +106,11 @@ mod tests {
 
     #[test]
     fn tri_gradients_reproduce_in_plane_part_of_linear_fields() {
-        let p = [Vec3::new(0.1, 0.0, 0.2), Vec3::new(1.0, 0.3, 0.0), Vec3::new(0.2, 0.9, 0.5)];
+        let p = [
+            Vec3::new(0.1, 0.0, 0.2),
+            Vec3::new(1.0, 0.3, 0.0),
+            Vec3::new(0.2, 0.9, 0.5),
+        ];
         let s = TriShape::new(p, 0.01);
         let g = Mat3::new(0.3, -1.0, 2.0, 0.5, 0.1, 0.0, -0.7, 0.4, 1.2);
         let w = p.map(|x| g * x + Vec3::new(1.0, 2.0, 3.0));
@@ -107,7 +119,10 @@ mod tests {
         let area = 0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
         assert!((s.measure - 0.01 * area).abs() < 1e-15);
         for m in s.grad {
-            assert!((s.proj * m - m).norm() < 1e-13, "gradients lie in the plane");
+            assert!(
+                (s.proj * m - m).norm() < 1e-13,
+                "gradients lie in the plane"
+            );
         }
     }
 }

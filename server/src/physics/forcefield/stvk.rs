@@ -31,14 +31,23 @@ pub type StvkTri = Stvk<3>;
 
 impl Stvk<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes = tets.iter().map(|t| SimplexShape::<4>::new(t.map(|i| rest[i]))).collect();
+        let shapes = tets
+            .iter()
+            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
+            .collect();
         Self::from_shapes(tets, shapes, lame, pattern)
     }
 }
 
 impl Stvk<3> {
     /// `lame` must be the plane-stress pair.
-    pub fn new(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real, lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: Real,
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes = tris
             .iter()
             .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
@@ -48,11 +57,19 @@ impl Stvk<3> {
 }
 
 impl<const N: usize> Stvk<N> {
-    fn from_shapes(elements: &[[usize; N]], shapes: Vec<SimplexShape<N>>, lame: Lame, pattern: &BlockCsr) -> Self {
+    fn from_shapes(
+        elements: &[[usize; N]],
+        shapes: Vec<SimplexShape<N>>,
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         Stvk {
             elements: elements.to_vec(),
             shapes,
-            slots: elements.iter().map(|&t| simplex_slots(pattern, t)).collect(),
+            slots: elements
+                .iter()
+                .map(|&t| simplex_slots(pattern, t))
+                .collect(),
             lame,
         }
     }

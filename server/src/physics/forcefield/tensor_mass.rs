@@ -40,7 +40,13 @@ pub type TensorMassTet = TensorMass<4>;
 pub type TensorMassTri = TensorMass<3>;
 
 impl<const N: usize> TensorMass<N> {
-    fn from_shapes(rest: &[Vec3], elements: &[[usize; N]], shapes: &[SimplexShape<N>], lame: Lame, pattern: &BlockCsr) -> Self {
+    fn from_shapes(
+        rest: &[Vec3],
+        elements: &[[usize; N]],
+        shapes: &[SimplexShape<N>],
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         let mut tensors = pattern.clone();
         tensors.set_zero();
         for (t, shape) in elements.iter().zip(shapes) {
@@ -67,14 +73,23 @@ impl<const N: usize> TensorMass<N> {
 
 impl TensorMass<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes: Vec<_> = tets.iter().map(|t| SimplexShape::<4>::new(t.map(|i| rest[i]))).collect();
+        let shapes: Vec<_> = tets
+            .iter()
+            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
+            .collect();
         Self::from_shapes(rest, tets, &shapes, lame, pattern)
     }
 }
 
 impl TensorMass<3> {
     /// `lame` must be the plane-stress pair.
-    pub fn new(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real, lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: Real,
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes: Vec<_> = tris
             .iter()
             .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
@@ -84,7 +99,13 @@ impl TensorMass<3> {
 
     /// SOFA's variant: the identity where the in-plane projector belongs.
     /// For measuring the difference only.
-    pub fn with_identity_projector(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real, lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn with_identity_projector(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: Real,
+        lame: Lame,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes: Vec<_> = tris
             .iter()
             .map(|t| SimplexShape {
