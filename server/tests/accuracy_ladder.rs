@@ -83,7 +83,12 @@ select = { open_ends = true }
 "#;
     let (p, r, e, t) = (500.0, 0.003, 5.0e5, 0.0006);
     let laplace = p * r * r / (e * t);
-    for model in ["tensor-mass", "fem-linear", "tensor-mass-stvk"] {
+    for model in [
+        "tensor-mass",
+        "fem-linear",
+        "tensor-mass-stvk",
+        "fem-corotational",
+    ] {
         let sim = scene::build(model, &membrane_tube(model, fixed), Path::new(".")).unwrap();
         let x = settle(&sim);
         let u = mid_radial(&sim, &x, 0.03);

@@ -10,7 +10,8 @@ mod common;
 use common::*;
 use vesselsim::mesh::TriMesh;
 use vesselsim::physics::forcefield::{
-    FemCorotationalTet, FemLinearTri, ForceField, HingeBending, MassSpring, StvkTri, TensorMassTri,
+    FemCorotationalTet, FemCorotationalTri, FemLinearTri, ForceField, HingeBending, MassSpring,
+    StvkTri, TensorMassTri,
 };
 use vesselsim::physics::linalg::BlockCsr;
 use vesselsim::physics::material::{Lame, Material};
@@ -45,6 +46,7 @@ fn tri_fields(m: &TriMesh, nu: Real, p: &BlockCsr) -> Vec<Box<dyn ForceField>> {
         Box::new(StvkTri::new(&m.nodes, &m.tris, T, ps, p)),
         Box::new(MassSpring::tri(&m.nodes, &m.tris, E, T, p)),
         Box::new(HingeBending::new(&m.nodes, &m.tris, d, p)),
+        Box::new(FemCorotationalTri::new(&m.nodes, &m.tris, T, ps, p, false)),
     ]
 }
 
@@ -166,7 +168,7 @@ fn rigid_rotation_costs_nothing_for_the_invariant_models() {
         let scale = norm(&force(ff.as_ref(), &stretched(&tri.nodes, 9, 2.4e-3)));
         let f = norm(&force(ff.as_ref(), &rotated));
         match ff.name() {
-            "tensor-mass-stvk" | "mass-spring" => {
+            "tensor-mass-stvk" | "mass-spring" | "fem-corotational" => {
                 assert!(
                     f < 1e-8 * scale,
                     "{}: {f:e} under rotation vs {scale:e}",

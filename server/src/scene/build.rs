@@ -11,8 +11,8 @@ use super::select::{faces_within, select};
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
 use crate::physics::forcefield::{
-    FemCorotationalTet, FemLinearTet, FemLinearTri, ForceField, HingeBending, MassSpring, StvkTet,
-    StvkTri, TensorMassTet, TensorMassTri,
+    FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
+    MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
 };
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
 use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
@@ -212,9 +212,15 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             let pattern = BlockCsr::from_edges(n, &pairs);
             let lame = material.lame_plane_stress();
             let field: Box<dyn ForceField> = match kind {
-                ModelKind::TensorMass => Box::new(TensorMassTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
-                ModelKind::TensorMassStvk => Box::new(StvkTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
-                ModelKind::FemLinear => Box::new(FemLinearTri::new(&t.nodes, &t.tris, thickness, lame, &pattern)),
+                ModelKind::TensorMass => Box::new(TensorMassTri::new(
+                    &t.nodes, &t.tris, thickness, lame, &pattern,
+                )),
+                ModelKind::TensorMassStvk => {
+                    Box::new(StvkTri::new(&t.nodes, &t.tris, thickness, lame, &pattern))
+                }
+                ModelKind::FemLinear => Box::new(FemLinearTri::new(
+                    &t.nodes, &t.tris, thickness, lame, &pattern,
+                )),
                 ModelKind::MassSpring => Box::new(MassSpring::tri(
                     &t.nodes,
                     &t.tris,
@@ -222,14 +228,14 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                     thickness,
                     &pattern,
                 )),
-                ModelKind::FemCorotational => {
-                    return Err(invalid(
-                        origin,
-                        "model.kind",
-                        "'fem-corotational' on a triangle mesh is not available yet; expected a tetrahedral \
-                         mesh, or tensor-mass-stvk for a rotation-invariant membrane",
-                    ))
-                }
+                ModelKind::FemCorotational => Box::new(FemCorotationalTri::new(
+                    &t.nodes,
+                    &t.tris,
+                    thickness,
+                    lame,
+                    &pattern,
+                    cfg.model.frozen_matrix,
+                )),
             };
             let mut fields = vec![field];
             if cfg.model.bending {

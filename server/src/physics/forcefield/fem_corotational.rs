@@ -1,18 +1,26 @@
-//! `FemCorotationalTet`: corotational linear FEM on tetrahedra. Each
-//! element's rotation `R` is the polar factor of its deformation gradient
-//! `F`; the element is linear in the rotated frame,
+//! `FemCorotational`: corotational linear FEM on tetrahedra
+//! (`FemCorotationalTet`) and membrane triangles (`FemCorotationalTri`).
+//! Each element's rotation `R` is the polar factor of its deformation
+//! gradient; the element is linear in the rotated frame,
 //! `f = −R K (Rᵀ x − X)`, hence rotation invariant where linear FEM has
 //! ghost forces.
 //!
 //! With `S = Rᵀ F` this is the first Piola stress
 //! `Π = 2 μ (F − R) + λ tr(S − I) R` of the energy
-//! `W = V [ μ ‖F − R‖² + λ/2 tr(S − I)² ]`, and `f_i = −V Π m_i`.
+//! `W = m [ μ ‖F − R‖² + λ/2 tr(S − I)² ]`, and `f_i = −m Π m_i`.
 //! The exact tangent differentiates `R` too: `dR = R [w]×` with
 //! `w = (tr(S) I − S)⁻¹ vee(Rᵀ dF − dFᵀ R)`, so
 //! `dΠ = 2 μ (dF − dR) + λ tr(Rᵀ dF) R + λ tr(S − I) dR`.
-//! `frozen = true` uses the rest stiffness `K` instead (constant, so the
-//! implicit matrix is factored once): cheaper steps, an approximate
-//! Newton direction under large rotations.
+//!
+//! Triangles use `F̂ = F + n n₀ᵀ` (current unit normal `n`, rest normal
+//! `n₀`): its polar factor maps `n₀` to `n`, so the 3D energy of `F̂` is
+//! the membrane's corotational energy with the plane-stress `λ*`. The
+//! normal's own variation does no work (`Π n₀ ∥ n ⊥ dn`) and drops out of
+//! the forces, but not out of the tangent, which carries `dn n₀ᵀ` in `dF̂`.
+//!
+//! `frozen = true` uses the rest stiffness `K` instead of the tangent
+//! (constant, so the implicit matrix is factored once): cheaper steps, an
+//! approximate Newton direction under large rotations.
 
 use super::polar::rotation;
 use super::{simplex_slots, FemLinear, ForceField, SimplexShape};
@@ -20,15 +28,20 @@ use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
 use crate::{Mat3, Real, Vec3};
 
-pub struct FemCorotationalTet {
-    tets: Vec<[usize; 4]>,
-    shapes: Vec<SimplexShape<4>>,
-    slots: Vec<[[usize; 4]; 4]>,
+pub struct FemCorotational<const N: usize> {
+    elements: Vec<[usize; N]>,
+    shapes: Vec<SimplexShape<N>>,
+    /// Rest unit normals (triangles only).
+    rest_normals: Vec<Vec3>,
+    slots: Vec<[[usize; N]; N]>,
     lame: Lame,
     frozen: bool,
 }
 
-impl FemCorotationalTet {
+pub type FemCorotationalTet = FemCorotational<4>;
+pub type FemCorotationalTri = FemCorotational<3>;
+
+impl FemCorotational<4> {
     pub fn new(
         rest: &[Vec3],
         tets: &[[usize; 4]],
@@ -36,41 +49,86 @@ impl FemCorotationalTet {
         pattern: &BlockCsr,
         frozen: bool,
     ) -> Self {
-        FemCorotationalTet {
-            tets: tets.to_vec(),
+        FemCorotational {
+            elements: tets.to_vec(),
             shapes: tets
                 .iter()
                 .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
                 .collect(),
+            rest_normals: Vec::new(),
             slots: tets.iter().map(|&t| simplex_slots(pattern, t)).collect(),
             lame,
             frozen,
         }
     }
+}
 
-    #[inline]
-    fn kinematics(&self, e: usize, x: &[Vec3]) -> (Mat3, Mat3, Mat3) {
-        let f = self.shapes[e].gradient(self.tets[e].map(|i| x[i]));
-        let r = rotation(&f);
-        let s = r.transpose() * f;
-        (f, r, s)
+impl FemCorotational<3> {
+    /// `lame` must be the plane-stress pair.
+    pub fn new(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: Real,
+        lame: Lame,
+        pattern: &BlockCsr,
+        frozen: bool,
+    ) -> Self {
+        FemCorotational {
+            elements: tris.to_vec(),
+            shapes: tris
+                .iter()
+                .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
+                .collect(),
+            rest_normals: tris
+                .iter()
+                .map(|t| unit_normal(t.map(|i| rest[i])).0)
+                .collect(),
+            slots: tris.iter().map(|&t| simplex_slots(pattern, t)).collect(),
+            lame,
+            frozen,
+        }
     }
+}
+
+/// Unit normal of a triangle and the length of `(b − a) × (c − a)`.
+fn unit_normal<const N: usize>(p: [Vec3; N]) -> (Vec3, Real) {
+    let nn = (p[1] - p[0]).cross(&(p[2] - p[0]));
+    let len = nn.norm();
+    (if len > 0.0 { nn / len } else { Vec3::zeros() }, len)
 }
 
 fn skew(w: Vec3) -> Mat3 {
     Mat3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 
-impl ForceField for FemCorotationalTet {
+impl<const N: usize> FemCorotational<N> {
+    /// `F̂`, `R`, `S` of element `e`, and (triangles) the current unit
+    /// normal and the length of the unnormalised one.
+    #[inline]
+    fn kinematics(&self, e: usize, x: &[Vec3]) -> (Mat3, Mat3, Mat3, Vec3, Real) {
+        let p = self.elements[e].map(|i| x[i]);
+        let mut f = self.shapes[e].gradient(p);
+        let (mut n, mut len) = (Vec3::zeros(), 0.0);
+        if N == 3 {
+            (n, len) = unit_normal(p);
+            f += n * self.rest_normals[e].transpose();
+        }
+        let r = rotation(&f);
+        let s = r.transpose() * f;
+        (f, r, s, n, len)
+    }
+}
+
+impl<const N: usize> ForceField for FemCorotational<N> {
     fn name(&self) -> &'static str {
         "fem-corotational"
     }
 
     fn energy(&self, x: &[Vec3]) -> Real {
         let Lame { lambda, mu } = self.lame;
-        (0..self.tets.len())
+        (0..self.elements.len())
             .map(|e| {
-                let (f, r, s) = self.kinematics(e, x);
+                let (f, r, s, _, _) = self.kinematics(e, x);
                 let tr = s.trace() - 3.0;
                 self.shapes[e].measure * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr)
             })
@@ -79,11 +137,11 @@ impl ForceField for FemCorotationalTet {
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
         let Lame { lambda, mu } = self.lame;
-        for (e, t) in self.tets.iter().enumerate() {
-            let (fm, r, s) = self.kinematics(e, x);
+        for (e, t) in self.elements.iter().enumerate() {
+            let (fm, r, s, _, _) = self.kinematics(e, x);
             let p =
                 ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * self.shapes[e].measure;
-            for a in 0..4 {
+            for a in 0..N {
                 f[t[a]] -= p * self.shapes[e].grad[a];
             }
         }
@@ -94,27 +152,43 @@ impl ForceField for FemCorotationalTet {
         for (e, slots) in self.slots.iter().enumerate() {
             let shape = &self.shapes[e];
             if self.frozen {
-                for a in 0..4 {
-                    for b in 0..4 {
+                for a in 0..N {
+                    for b in 0..N {
                         k.values[slots[a][b]] +=
-                            FemLinear::<4>::element_block(shape, self.lame, a, b) * scale;
+                            FemLinear::<N>::element_block(shape, self.lame, a, b) * scale;
                     }
                 }
                 continue;
             }
-            let (_, r, s) = self.kinematics(e, x);
+            let (_, r, s, n, len) = self.kinematics(e, x);
             let tr_s = s.trace();
             let inv = (Mat3::identity() * tr_s - s)
                 .try_inverse()
                 .unwrap_or_else(Mat3::zeros);
             let v = shape.measure * scale;
-            for j in 0..4 {
+            // Triangles: the normal's derivative, dn = (I − n nᵀ) dN / |N|,
+            // with dN = δ × (e1 − e2), δ × e2, e1 × δ for corners 0, 1, 2.
+            let (e1, e2) = if N == 3 {
+                let p = self.elements[e].map(|i| x[i]);
+                (p[1] - p[0], p[2] - p[0])
+            } else {
+                (Vec3::zeros(), Vec3::zeros())
+            };
+            let proj_n = Mat3::identity() - n * n.transpose();
+            for j in 0..N {
                 let mj = shape.grad[j];
                 for c in 0..3 {
-                    // dF = e_c m_jᵀ.
-                    let mut ec = Vec3::zeros();
-                    ec[c] = 1.0;
-                    let df = ec * mj.transpose();
+                    let mut delta = Vec3::zeros();
+                    delta[c] = 1.0;
+                    let mut df = delta * mj.transpose();
+                    if N == 3 && len > 0.0 {
+                        let dn_raw = match j {
+                            0 => delta.cross(&(e1 - e2)),
+                            1 => delta.cross(&e2),
+                            _ => e1.cross(&delta),
+                        };
+                        df += (proj_n * dn_raw / len) * self.rest_normals[e].transpose();
+                    }
                     let g = r.transpose() * df;
                     let w = inv
                         * Vec3::new(
@@ -126,7 +200,7 @@ impl ForceField for FemCorotationalTet {
                     let dp = (df - dr) * (2.0 * mu)
                         + r * (lambda * g.trace())
                         + dr * (lambda * (tr_s - 3.0));
-                    for i in 0..4 {
+                    for i in 0..N {
                         let col = dp * shape.grad[i] * v;
                         let blk = &mut k.values[slots[i][j]];
                         for row in 0..3 {

@@ -14,7 +14,7 @@ mod stvk;
 mod tensor_mass;
 
 pub use bending::HingeBending;
-pub use fem_corotational::FemCorotationalTet;
+pub use fem_corotational::{FemCorotational, FemCorotationalTet, FemCorotationalTri};
 pub use fem_linear::{FemLinear, FemLinearTet, FemLinearTri};
 pub use mass_spring::MassSpring;
 pub use polar::rotation;
