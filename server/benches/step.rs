@@ -84,5 +84,63 @@ fn force_walk(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, steps, force_walk);
+/// Every rung of the ladder at reference size, with the default solver
+/// (CG at 1e-6, Cholesky preconditioner) and the direct solve.
+fn ladder(c: &mut Criterion) {
+    let mut g = c.benchmark_group("ladder_step");
+    g.sample_size(10);
+    for scene in [
+        "tri_tensor_mass_252.toml",
+        "tri_tensor_mass_bending_252.toml",
+        "tri_fem_linear_252.toml",
+        "tri_stvk_252.toml",
+        "tri_fem_corotational_252.toml",
+        "tri_mass_spring_252.toml",
+        "tet_mass_spring_468.toml",
+        "tet_fem_corotational_468.toml",
+    ] {
+        for (solver, name) in [
+            ("linear = \"cg\"", "cg"),
+            ("linear = \"cholesky\"", "direct"),
+        ] {
+            let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../config/scenes")
+                .join(scene);
+            let text = std::fs::read_to_string(&file)
+                .unwrap()
+                .replace("linear = \"cg\"", solver);
+            let mut sim = vesselsim::scene::build(scene, &text, file.parent().unwrap()).unwrap();
+            for _ in 0..20 {
+                sim.step();
+            }
+            let label = scene.trim_end_matches(".toml");
+            g.bench_function(format!("{label}/{name}"), |b| b.iter(|| sim.step()));
+        }
+    }
+    // Corotational with the frozen rest matrix (factored once).
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenes/tet_fem_corotational_468.toml");
+    for (solver, name) in [
+        ("linear = \"cg\"", "cg"),
+        ("linear = \"cholesky\"", "direct"),
+    ] {
+        let text = std::fs::read_to_string(&file)
+            .unwrap()
+            .replace(
+                "kind = \"fem-corotational\"",
+                "kind = \"fem-corotational\"\nfrozen_matrix = true",
+            )
+            .replace("linear = \"cg\"", solver);
+        let mut sim = vesselsim::scene::build("frozen", &text, file.parent().unwrap()).unwrap();
+        for _ in 0..20 {
+            sim.step();
+        }
+        g.bench_function(format!("tet_fem_corotational_frozen_468/{name}"), |b| {
+            b.iter(|| sim.step())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, steps, force_walk, ladder);
 criterion_main!(benches);
