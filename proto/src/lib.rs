@@ -1,8 +1,16 @@
 //! The vesseld wire: what travels between the daemon and its clients.
 //!
-//! This crate holds messages, framing, protocol versions and the
-//! shared-memory payload types. It never holds simulation code and never
-//! names engine types: the server translates between the two.
+//! - [`messages`]: the handshake, the commands (named after CRTK:
+//!   `servo_cp`, `servo_cf`, …) and the outputs (displacement frames,
+//!   contact samples, state, statistics, errors);
+//! - [`codec`]: TCP framing (u32 little-endian length, bincode 2 body) —
+//!   the only module that names bincode.
+//!
+//! This crate never holds simulation code and never names engine types:
+//! the server translates between the two. See `proto/PROTOCOL.md`.
+
+pub mod codec;
+pub mod messages;
 
 /// Magic bytes that open every TCP handshake ("VSIM").
 pub const MAGIC: [u8; 4] = *b"VSIM";

@@ -12,7 +12,7 @@ fn vesseld() -> Command {
 
 fn config(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../config")
+        .join("../../config")
         .join(path)
 }
 

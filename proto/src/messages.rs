@@ -1,0 +1,205 @@
+//! Every message of the wire, as plain serde types. Units: metres,
+//! newtons, seconds; quaternions are `[w, x, y, z]`. Displacements travel
+//! as f32 (renderers need no more); poses and forces as f64.
+
+use serde::{Deserialize, Serialize};
+
+/// What a client is; the server enforces what each role may send.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Role {
+    /// Holds control of the tool: sends poses and forces.
+    Master,
+    /// Polls contact samples at haptic rate.
+    Haptic,
+    /// Subscribes to displacement frames.
+    Renderer,
+    /// Reads state and statistics.
+    Observer,
+}
+
+/// The first frame a client sends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    pub magic: [u8; 4],
+    pub version: u16,
+    pub role: Role,
+    pub token: Option<String>,
+    pub client_name: String,
+}
+
+/// The server's answer to an accepted [`Hello`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Welcome {
+    pub version: u16,
+    pub client_id: u64,
+    pub instance: String,
+    pub rate_hz: f64,
+    pub nodes: u32,
+}
+
+/// Commands from clients, applied at step boundaries in arrival order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Command {
+    /// Tool pose (CRTK servo_cp).
+    ServoCp(ServoCp),
+    /// A force on mesh nodes (CRTK servo_cf).
+    ServoCf(ServoCf),
+    /// Removes every force applied with `servo_cf`.
+    ClearForces,
+    Pause,
+    Resume,
+    /// Back to the rest shape, time zero.
+    Reset,
+    Subscribe(Subscribe),
+    /// Asks for the scene description (rest positions, surface).
+    GetScene,
+    /// Asks for the latest step statistics.
+    GetStats,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServoCp {
+    pub seq: u64,
+    /// The client's clock (s), echoed in statistics for latency.
+    pub client_time_s: f64,
+    pub position_m: [f64; 3],
+    /// Unit quaternion `[w, x, y, z]`.
+    pub orientation: [f64; 4],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServoCf {
+    pub seq: u64,
+    /// Total force (N), spread evenly over the target's nodes.
+    pub force_n: [f64; 3],
+    pub target: ForceTarget,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ForceTarget {
+    Node(u32),
+    Nodes(Vec<u32>),
+    /// The surface node nearest to a point (m).
+    NearestTo([f64; 3]),
+}
+
+/// Which streams a client wants; a new subscription replaces the old.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Subscribe {
+    pub displacements: Option<DisplacementStream>,
+    pub contact: bool,
+    pub state: bool,
+    pub stats: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisplacementStream {
+    /// Every `decimation`-th step (≥ 1).
+    pub decimation: u32,
+    pub nodes: NodeSet,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum NodeSet {
+    All,
+    Surface,
+    List(Vec<u32>),
+}
+
+/// Everything the server sends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Output {
+    Welcome(Welcome),
+    /// The handshake was refused; the connection closes.
+    Refused(ErrorReport),
+    Displacements(DisplacementFrame),
+    MeasuredCf(ContactSample),
+    Scene(SceneDescription),
+    State(StateReport),
+    Stats(StepStats),
+    Error(ErrorReport),
+    /// The server shuts down; the connection closes.
+    Bye,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisplacementFrame {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    /// Frames this client missed since the last one it got (slow reader).
+    pub dropped_before: u64,
+    /// Node indices, in the order of `displacements_m` (the subscribed set).
+    pub nodes: Vec<u32>,
+    pub displacements_m: Vec<[f32; 3]>,
+}
+
+/// What a haptic loop renders (contact arrives with the tool issue; until
+/// then `in_contact` is false and forces are zero).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ContactSample {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub force_n: [f64; 3],
+    pub torque_nm: [f64; 3],
+    pub point_m: [f64; 3],
+    pub normal: [f64; 3],
+    pub depth_m: f64,
+    pub in_contact: bool,
+    /// Local 3×3 stiffness (N/m), row-major.
+    pub stiffness_n_per_m: [f64; 9],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneDescription {
+    pub units: String,
+    pub element_kind: String,
+    pub rest_positions_m: Vec<[f64; 3]>,
+    pub surface_triangles: Vec<[u32; 3]>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ServerState {
+    Disabled,
+    Enabled,
+    Paused,
+    Fault,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateReport {
+    pub state: ServerState,
+    pub tick: u64,
+    pub sim_time_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepStats {
+    pub tick: u64,
+    pub step_us_p50: f64,
+    pub step_us_p99: f64,
+    pub step_us_max: f64,
+    pub overruns: u64,
+    pub cg_iterations_mean: f64,
+    pub clients: u32,
+    pub commands_applied: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ErrorCode {
+    BadMagic,
+    BadVersion,
+    BadFrame,
+    FrameTooLarge,
+    NotAllowed,
+    InvalidCommand,
+    Busy,
+    HandshakeExpected,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorReport {
+    /// The offending command's sequence number, when it had one.
+    pub seq: Option<u64>,
+    pub code: ErrorCode,
+    pub message: String,
+}
