@@ -46,6 +46,16 @@ impl Simulation {
         r
     }
 
+    /// Back to the rest shape at rest, time zero; applied forces cleared.
+    /// Allocates nothing.
+    pub fn reset(&mut self) {
+        self.state.x.copy_from_slice(self.mesh.nodes());
+        self.state.v.fill(Vec3::zeros());
+        self.system.applied.fill(Vec3::zeros());
+        self.time = 0.0;
+        self.steps = 0;
+    }
+
     /// Node displacements `x − X` (allocates; for reports and output).
     pub fn displacements(&self) -> Vec<Vec3> {
         self.state

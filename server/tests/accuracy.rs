@@ -181,6 +181,7 @@ fn cantilever_tip_deflection_matches_euler_bernoulli() {
         rayleigh_mass: 0.0,
         rayleigh_stiffness: 0.0,
         pattern,
+        applied: vec![Vec3::zeros(); n],
     };
     let mut x = mesh.nodes.clone();
     let r = solve_static(&sys, &mut x, 1e-9, 2, CG);

@@ -182,6 +182,7 @@ fn identity_projector_stiffens_a_point_load_on_the_membrane_tube() {
             rayleigh_mass: 0.0,
             rayleigh_stiffness: 0.0,
             pattern: pattern.clone(),
+            applied: vec![Vec3::zeros(); m.nodes.len()],
         };
         let mut x = m.nodes.clone();
         let r = solve_static(&sys, &mut x, 1e-10, 2, CG);

@@ -275,6 +275,7 @@ fn patch_test_reproduces_a_linear_field() {
             rayleigh_mass: 0.0,
             rayleigh_stiffness: 0.0,
             pattern,
+            applied: vec![Vec3::zeros(); m.nodes.len()],
         };
         let mut x = m.nodes.clone();
         for &i in &boundary {

@@ -4,8 +4,16 @@
 //!   [--output F.vtu] [--json]`: batch run, as fast as possible;
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
-//! - `vesseld` alone runs the embedded default scene as a batch demo (the
-//!   real-time `serve` arrives with the daemon).
+//! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
+//!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
+//! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
+
+mod config;
+mod publish;
+mod realtime;
+mod serve;
+mod stats;
+mod tcp;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -57,6 +65,21 @@ enum Command {
         #[arg(long)]
         scene: PathBuf,
     },
+    /// Serve a scene in real time to master consoles, haptic loops and renderers.
+    Serve {
+        /// Daemon configuration (see config/vesseld.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Scene file; the embedded default scene when absent.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// TCP address (default 127.0.0.1:7878).
+        #[arg(long)]
+        listen: Option<std::net::SocketAddr>,
+        /// Shared-memory service prefix.
+        #[arg(long)]
+        instance: Option<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -72,21 +95,13 @@ fn main() -> ExitCode {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        None => {
-            let mut sim = scene::build("embedded default scene", DEFAULT_SCENE, Path::new("."))?;
-            eprintln!("vesseld: no command given; running the embedded default scene for 2000 steps (see --help)");
-            let report = batch::run(
-                "embedded default scene",
-                &mut sim,
-                RunLimits {
-                    steps: 2000,
-                    until_static: None,
-                },
-                |_| {},
-            );
-            print_summary(&report);
-            Ok(exit_for(&report))
-        }
+        None => serve_cmd(None, None, None, None),
+        Some(Command::Serve {
+            config,
+            scene,
+            listen,
+            instance,
+        }) => serve_cmd(config, scene, listen, instance),
         Some(Command::Check { scene: path }) => {
             let sim = scene::load_scene(&path)?;
             for w in &sim.info.warnings {
@@ -164,6 +179,45 @@ fn real_main() -> Result<ExitCode> {
             Ok(exit_for(&report))
         }
     }
+}
+
+fn serve_cmd(
+    config: Option<PathBuf>,
+    scene_file: Option<PathBuf>,
+    listen: Option<std::net::SocketAddr>,
+    instance: Option<String>,
+) -> Result<ExitCode> {
+    let mut cfg = match &config {
+        Some(path) => config::DaemonConfig::load(path)?,
+        None => config::DaemonConfig::default(),
+    };
+    if let Some(s) = scene_file {
+        cfg.scene = Some(s);
+    }
+    if let Some(l) = listen {
+        cfg.listen = l;
+    }
+    if let Some(i) = instance {
+        cfg.instance = i;
+    }
+    cfg.check()
+        .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+    let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
+    let filter = tracing_subscriber::EnvFilter::try_new(&cfg.log)
+        .map_err(|e| anyhow::anyhow!("log = {:?}: {e}", cfg.log))?;
+    let _ = tracing_subscriber::fmt()
+        .with_writer(writer)
+        .with_env_filter(filter)
+        .try_init();
+    let sim = match &cfg.scene {
+        Some(path) => scene::load_scene(path)?,
+        None => scene::build("embedded default scene", DEFAULT_SCENE, Path::new("."))?,
+    };
+    for w in &sim.info.warnings {
+        tracing::warn!("{w}");
+    }
+    serve::serve(cfg, sim)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn exit_for(report: &BatchReport) -> ExitCode {

@@ -27,6 +27,9 @@ pub struct MechanicalSystem {
     pub rayleigh_stiffness: Real,
     /// The block pattern (diagonal + edges) every field assembles into.
     pub pattern: BlockCsr,
+    /// Forces applied from outside at run time (a console's `servo_cf`),
+    /// one per node, zero unless set; added to the loads every step.
+    pub applied: Vec<Vec3>,
 }
 
 impl MechanicalSystem {
@@ -47,6 +50,9 @@ impl MechanicalSystem {
         }
         for load in &self.loads {
             load.add_force(x, &self.mass, f);
+        }
+        for (fi, a) in f.iter_mut().zip(&self.applied) {
+            *fi += a;
         }
     }
 

@@ -439,6 +439,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         rayleigh_mass: s.rayleigh_mass,
         rayleigh_stiffness: s.rayleigh_stiffness,
         pattern,
+        applied: vec![Vec3::zeros(); n],
     };
     let integrator = match s.integrator {
         IntegratorKind::ImplicitEuler => {

@@ -1,0 +1,92 @@
+//! `vesseld serve` settings, from `config/vesseld.toml` (every setting
+//! documented there with its default) and the command line, which wins.
+
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonConfig {
+    /// Scene file; the embedded default scene when absent.
+    pub scene: Option<PathBuf>,
+    /// TCP address; loopback by default.
+    pub listen: SocketAddr,
+    /// Shared-memory service prefix (used by the shared-memory transport).
+    pub instance: String,
+    /// Simulation rate (Hz).
+    pub rate_hz: f64,
+    /// Largest frame body accepted or sent (bytes).
+    pub max_frame_bytes: usize,
+    /// Commands waiting for the next step, across all clients.
+    pub command_queue: usize,
+    /// Frames waiting for each client's socket; beyond it frames are dropped.
+    pub client_queue: usize,
+    /// Seconds a new connection has to send its Hello.
+    pub handshake_timeout_s: f64,
+    /// Log filter (tracing's env-filter syntax).
+    pub log: String,
+}
+
+impl Default for DaemonConfig {
+    fn default() -> Self {
+        DaemonConfig {
+            scene: None,
+            listen: "127.0.0.1:7878".parse().expect("valid literal"),
+            instance: "vesseld".to_string(),
+            rate_hz: 1000.0,
+            max_frame_bytes: vesselsim_proto::codec::DEFAULT_MAX_FRAME,
+            command_queue: 4096,
+            client_queue: 64,
+            handshake_timeout_s: 2.0,
+            log: "info".to_string(),
+        }
+    }
+}
+
+impl DaemonConfig {
+    /// Reads a config file; every error names the file and the field.
+    pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+        let mut cfg: DaemonConfig = toml::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+        if let Some(scene) = &cfg.scene {
+            if scene.is_relative() {
+                cfg.scene = Some(
+                    path.parent()
+                        .unwrap_or(std::path::Path::new("."))
+                        .join(scene),
+                );
+            }
+        }
+        cfg.check()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(cfg)
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0) {
+            return Err(format!(
+                "rate_hz = {}: expected a rate in (0, 100000] Hz",
+                self.rate_hz
+            ));
+        }
+        if self.max_frame_bytes < 1024 {
+            return Err(format!(
+                "max_frame_bytes = {}: expected at least 1024",
+                self.max_frame_bytes
+            ));
+        }
+        if self.command_queue == 0 || self.client_queue == 0 {
+            return Err("command_queue and client_queue: expected at least 1".to_string());
+        }
+        if self.handshake_timeout_s.is_nan() || self.handshake_timeout_s <= 0.0 {
+            return Err(format!(
+                "handshake_timeout_s = {}: expected > 0",
+                self.handshake_timeout_s
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,209 @@
+//! The simulation thread: a fixed-rate loop against absolute deadlines.
+//! Each tick it drains the command queue (arrival order), steps the
+//! simulation unless paused, and hands a snapshot to the publisher. A
+//! missed deadline is counted and skipped, never burst through.
+//!
+//! What it must never do: allocate, lock a mutex shared with the network,
+//! or log. Commands arrive already validated in fixed-size form;
+//! snapshots cycle between two bounded lock-free queues (free → ready →
+//! free), so the thread only ever copies into buffers made at start-up.
+
+use crate::stats::StepTimes;
+use crossbeam_queue::ArrayQueue;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::{self, JoinHandle, Thread};
+use std::time::{Duration, Instant};
+use vesselsim::sim::Simulation;
+use vesselsim::Vec3;
+use vesselsim_proto::messages::{ServerState, StepStats};
+
+/// Most nodes one `servo_cf` may name (fixed size: no allocation).
+pub const MAX_FORCE_NODES: usize = 64;
+
+/// A validated command, ready for the simulation thread. Fixed size on
+/// purpose (the queue's slots are preallocated; a boxed variant would
+/// allocate on the network side and free on the simulation thread).
+#[derive(Debug, Clone, Copy)]
+#[allow(clippy::large_enum_variant)]
+pub enum SimCommand {
+    Pose {
+        position: [f64; 3],
+        orientation: [f64; 4],
+    },
+    Force {
+        nodes: [u32; MAX_FORCE_NODES],
+        count: usize,
+        total: [f64; 3],
+    },
+    ClearForces,
+    Pause,
+    Resume,
+    Reset,
+}
+
+/// One tick's output, in a buffer that is reused.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub state: ServerState,
+    /// Displacements of every node (m).
+    pub displacements: Vec<[f32; 3]>,
+    /// Set once a second: the last second's step statistics.
+    pub stats: Option<StepStats>,
+    /// The last tool pose received (position, orientation).
+    pub pose: Option<([f64; 3], [f64; 4])>,
+}
+
+/// What the simulation thread shares with the rest of the daemon.
+pub struct Shared {
+    pub commands: ArrayQueue<SimCommand>,
+    pub ready: ArrayQueue<Box<Snapshot>>,
+    pub free: ArrayQueue<Box<Snapshot>>,
+    pub stop: AtomicBool,
+    pub clients: std::sync::atomic::AtomicU32,
+    /// Ticks whose snapshot could not be published (no free buffer).
+    pub snapshots_skipped: AtomicU64,
+    pub overruns: AtomicU64,
+    pub tick: AtomicU64,
+}
+
+impl Shared {
+    pub fn new(nodes: usize, command_queue: usize, snapshots: usize) -> Arc<Self> {
+        let free = ArrayQueue::new(snapshots);
+        for _ in 0..snapshots {
+            let _ = free.push(Box::new(Snapshot {
+                tick: 0,
+                sim_time_s: 0.0,
+                state: ServerState::Disabled,
+                displacements: vec![[0.0; 3]; nodes],
+                stats: None,
+                pose: None,
+            }));
+        }
+        Arc::new(Shared {
+            commands: ArrayQueue::new(command_queue),
+            ready: ArrayQueue::new(snapshots),
+            free,
+            stop: AtomicBool::new(false),
+            clients: Default::default(),
+            snapshots_skipped: AtomicU64::new(0),
+            overruns: AtomicU64::new(0),
+            tick: AtomicU64::new(0),
+        })
+    }
+}
+
+/// Starts the simulation thread; `publisher` is woken after each tick.
+pub fn spawn(
+    mut sim: Simulation,
+    shared: Arc<Shared>,
+    rate_hz: f64,
+    publisher: Thread,
+) -> std::io::Result<JoinHandle<Simulation>> {
+    thread::Builder::new()
+        .name("vesseld-sim".into())
+        .spawn(move || {
+            let period = Duration::from_secs_f64(1.0 / rate_hz);
+            let mut times = StepTimes::new(rate_hz.ceil() as usize);
+            let (mut paused, mut fault) = (false, false);
+            let mut pose = None;
+            let mut commands_applied = 0u64;
+            let mut tick = 0u64;
+            let mut last_stats = Instant::now();
+            let mut next = Instant::now() + period;
+            while !shared.stop.load(Ordering::Acquire) {
+                while let Some(cmd) = shared.commands.pop() {
+                    commands_applied += 1;
+                    match cmd {
+                        SimCommand::Pose {
+                            position,
+                            orientation,
+                        } => pose = Some((position, orientation)),
+                        SimCommand::Force {
+                            nodes,
+                            count,
+                            total,
+                        } => {
+                            let share =
+                                Vec3::new(total[0], total[1], total[2]) / count.max(1) as f64;
+                            for &i in &nodes[..count] {
+                                sim.system.applied[i as usize] += share;
+                            }
+                        }
+                        SimCommand::ClearForces => sim.system.applied.fill(Vec3::zeros()),
+                        SimCommand::Pause => paused = true,
+                        SimCommand::Resume => paused = false,
+                        SimCommand::Reset => {
+                            sim.reset();
+                            fault = false;
+                        }
+                    }
+                }
+                if !paused && !fault {
+                    let t0 = Instant::now();
+                    let r = sim.step();
+                    times.record(t0.elapsed().as_secs_f64() * 1e6, r.cg_iterations);
+                    // A non-finite state stops stepping (FAULT) until a reset.
+                    fault = !sim.is_finite();
+                }
+                tick += 1;
+                shared.tick.store(tick, Ordering::Release);
+                let state = if fault {
+                    ServerState::Fault
+                } else if paused {
+                    ServerState::Paused
+                } else {
+                    ServerState::Enabled
+                };
+                match shared.free.pop() {
+                    Some(mut snap) => {
+                        snap.tick = tick;
+                        snap.sim_time_s = sim.time;
+                        snap.state = state;
+                        snap.pose = pose;
+                        for ((d, x), r) in snap
+                            .displacements
+                            .iter_mut()
+                            .zip(&sim.state.x)
+                            .zip(sim.mesh.nodes())
+                        {
+                            let u = x - r;
+                            *d = [u.x as f32, u.y as f32, u.z as f32];
+                        }
+                        snap.stats = None;
+                        if last_stats.elapsed() >= Duration::from_secs(1) {
+                            last_stats = Instant::now();
+                            snap.stats = Some(times.summary(
+                                tick,
+                                shared.overruns.load(Ordering::Relaxed),
+                                shared.clients.load(Ordering::Relaxed),
+                                commands_applied,
+                            ));
+                        }
+                        if let Err(snap) = shared.ready.push(snap) {
+                            let _ = shared.free.push(snap);
+                            shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    None => {
+                        shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                publisher.unpark();
+                // Absolute deadlines: late by k periods → k ticks skipped.
+                let now = Instant::now();
+                if now >= next {
+                    let late = (now - next).as_secs_f64() / period.as_secs_f64();
+                    let missed = late.floor() as u32 + 1;
+                    shared.overruns.fetch_add(missed as u64, Ordering::Relaxed);
+                    next += period * missed;
+                }
+                thread::sleep(next.saturating_duration_since(Instant::now()));
+                next += period;
+            }
+            publisher.unpark();
+            sim
+        })
+}

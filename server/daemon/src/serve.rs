@@ -1,0 +1,137 @@
+//! `vesseld serve`: builds the scene, starts the simulation thread, the
+//! publisher thread and the TCP side, and shuts them down in order on
+//! SIGINT or SIGTERM: the loop finishes its step, clients are told `Bye`,
+//! sockets close, and the process exits 0.
+
+use crate::config::DaemonConfig;
+use crate::publish::{self, LatestStats, Registry};
+use crate::realtime::{self, Shared};
+use crate::tcp::{self, Context};
+use anyhow::{Context as _, Result};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use vesselsim::mesh::Mesh;
+use vesselsim::sim::Simulation;
+use vesselsim_proto::codec::encode;
+use vesselsim_proto::messages::{Output, SceneDescription};
+
+/// Snapshots in flight between the loop and the publisher.
+const SNAPSHOTS: usize = 8;
+
+fn scene_description(sim: &Simulation) -> SceneDescription {
+    let surface_triangles: Vec<[u32; 3]> = match &sim.mesh {
+        Mesh::Tet(m) => m.boundary_faces(),
+        Mesh::Tri(m) => m.tris.clone(),
+    }
+    .into_iter()
+    .map(|f| f.map(|i| i as u32))
+    .collect();
+    SceneDescription {
+        units: "m".into(),
+        element_kind: sim.info.element_kind.name().into(),
+        rest_positions_m: sim.mesh.nodes().iter().map(|p| [p.x, p.y, p.z]).collect(),
+        surface_triangles,
+    }
+}
+
+pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
+    let n = sim.mesh.nodes().len();
+    let shared = Shared::new(n, cfg.command_queue, SNAPSHOTS);
+    let registry: Registry = Arc::new(Mutex::new(Default::default()));
+    let latest: LatestStats = Arc::new(Mutex::new(None));
+    let desc = scene_description(&sim);
+    let ctx = Arc::new(Context {
+        shared: shared.clone(),
+        registry: registry.clone(),
+        latest_stats: latest.clone(),
+        instance: cfg.instance.clone(),
+        rate_hz: cfg.rate_hz,
+        max_frame: cfg.max_frame_bytes,
+        client_queue: cfg.client_queue,
+        handshake_timeout: Duration::from_secs_f64(cfg.handshake_timeout_s),
+        rest_positions: desc.rest_positions_m.clone(),
+        surface_nodes: sim
+            .mesh
+            .surface_nodes()
+            .into_iter()
+            .map(|i| i as u32)
+            .collect(),
+        scene_frame: Arc::new(
+            encode(&Output::Scene(desc), cfg.max_frame_bytes)
+                .context("scene too large for one frame")?,
+        ),
+        next_id: AtomicU64::new(1),
+    });
+
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(cfg.listen))
+        .with_context(|| format!("cannot listen on {}", cfg.listen))?;
+    let addr = listener.local_addr()?;
+
+    let publisher = {
+        let (shared, registry, latest, max) = (
+            shared.clone(),
+            registry.clone(),
+            latest.clone(),
+            cfg.max_frame_bytes,
+        );
+        std::thread::Builder::new()
+            .name("vesseld-publish".into())
+            .spawn(move || publish::run(shared, registry, latest, max))?
+    };
+    let sim_thread = realtime::spawn(sim, shared.clone(), cfg.rate_hz, publisher.thread().clone())?;
+    // The one line a supervisor (or a test) reads to learn the port.
+    println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
+    tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
+
+    let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
+    let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
+    runtime.block_on(wait_for_signal());
+    tracing::info!("shutting down");
+    // The loop finishes its step and stops; the publisher drains.
+    shared.stop.store(true, Ordering::Release);
+    let sim = sim_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("simulation thread panicked"))?;
+    publisher
+        .join()
+        .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
+    // Then every connection says Bye and closes.
+    let _ = stop_tx.send(());
+    runtime.block_on(async {
+        let _ = tokio::time::timeout(Duration::from_secs(1), server).await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    });
+    tracing::info!(
+        steps = sim.steps,
+        overruns = shared.overruns.load(Ordering::Relaxed),
+        "stopped"
+    );
+    Ok(())
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}

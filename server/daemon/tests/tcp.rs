@@ -1,0 +1,343 @@
+//! `vesseld serve` over real loopback TCP: a client connects, subscribes,
+//! sends forces and sees ticks increase and displacements respond; clients
+//! with a wrong version, an oversize frame, NaN in a pose or a command
+//! their role may not send get a clear error (or are dropped) while the
+//! server keeps serving everyone else; SIGTERM shuts down cleanly (exit 0,
+//! clients told Bye).
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+use vesselsim_proto::codec::{decode, encode, FrameBuffer, DEFAULT_MAX_FRAME};
+use vesselsim_proto::messages::*;
+use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
+
+struct Server {
+    child: Child,
+    addr: String,
+}
+
+impl Server {
+    fn start() -> Server {
+        let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
+            .args(["serve", "--listen", "127.0.0.1:0"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("vesseld starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let addr = line
+            .split_whitespace()
+            .find(|w| w.starts_with("127.0.0.1:"))
+            .unwrap_or_else(|| panic!("no address in {line:?}"))
+            .to_string();
+        Server { child, addr }
+    }
+
+    fn terminate(mut self) -> std::process::ExitStatus {
+        unsafe_kill(self.child.id(), 15);
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(Instant::now() < deadline, "vesseld did not stop on SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// SIGTERM through the `kill` command (no libc dependency for one call).
+fn unsafe_kill(pid: u32, sig: i32) {
+    let status = Process::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(pid.to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+struct Client {
+    stream: TcpStream,
+    frames: FrameBuffer,
+}
+
+impl Client {
+    fn connect(addr: &str) -> Client {
+        let stream = TcpStream::connect(addr).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        Client {
+            stream,
+            frames: FrameBuffer::default(),
+        }
+    }
+
+    fn hello(addr: &str, role: Role) -> (Client, Welcome) {
+        let mut c = Client::connect(addr);
+        c.send(&Hello {
+            magic: MAGIC,
+            version: PROTOCOL_VERSION,
+            role,
+            token: None,
+            client_name: "test".into(),
+        });
+        match c.recv() {
+            Some(Output::Welcome(w)) => (c, w),
+            other => panic!("expected Welcome, got {other:?}"),
+        }
+    }
+
+    fn send<T: serde::Serialize>(&mut self, msg: &T) {
+        self.stream
+            .write_all(&encode(msg, DEFAULT_MAX_FRAME).unwrap())
+            .unwrap();
+    }
+
+    /// The next output, or None when the server closed the connection.
+    fn recv(&mut self) -> Option<Output> {
+        let mut buf = [0u8; 65536];
+        loop {
+            if let Some(body) = self.frames.next_body(DEFAULT_MAX_FRAME).unwrap() {
+                return Some(decode(&body).expect("server frames decode"));
+            }
+            match self.stream.read(&mut buf) {
+                Ok(0) | Err(_) => return None,
+                Ok(n) => self.frames.push(&buf[..n]),
+            }
+        }
+    }
+
+    /// Reads until `pick` returns Some, within `limit` outputs.
+    fn until<T>(&mut self, limit: usize, mut pick: impl FnMut(Output) -> Option<T>) -> T {
+        for _ in 0..limit {
+            match self.recv() {
+                Some(o) => {
+                    if let Some(t) = pick(o) {
+                        return t;
+                    }
+                }
+                None => panic!("connection closed"),
+            }
+        }
+        panic!("not found within {limit} outputs");
+    }
+}
+
+fn subscribe_all(c: &mut Client, decimation: u32) {
+    c.send(&Command::Subscribe(Subscribe {
+        displacements: Some(DisplacementStream {
+            decimation,
+            nodes: NodeSet::All,
+        }),
+        contact: false,
+        state: true,
+        stats: false,
+    }));
+}
+
+#[test]
+fn a_master_pushes_the_wall_and_a_renderer_sees_it_move() {
+    let server = Server::start();
+    let (mut renderer, welcome) = Client::hello(&server.addr, Role::Renderer);
+    assert_eq!(welcome.version, PROTOCOL_VERSION);
+    assert_eq!(welcome.nodes, 468);
+    subscribe_all(&mut renderer, 10);
+    let first = renderer.until(50, |o| match o {
+        Output::Displacements(f) => Some(f),
+        _ => None,
+    });
+    assert_eq!(first.displacements_m.len(), 468);
+    assert_eq!(first.tick % 10, 0, "decimation 10");
+
+    // The scene, for renderers.
+    renderer.send(&Command::GetScene);
+    let scene = renderer.until(200, |o| match o {
+        Output::Scene(s) => Some(s),
+        _ => None,
+    });
+    assert_eq!(scene.rest_positions_m.len(), 468);
+    assert!(!scene.surface_triangles.is_empty());
+
+    // A renderer may not push.
+    renderer.send(&Command::ServoCf(ServoCf {
+        seq: 1,
+        force_n: [1.0, 0.0, 0.0],
+        target: ForceTarget::Node(216),
+    }));
+    let refused = renderer.until(200, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    });
+    assert_eq!(refused.code, ErrorCode::NotAllowed);
+
+    // A master pushes mid-wall node outward with 50 mN.
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    let node = scene
+        .rest_positions_m
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            let d = |p: &[f64; 3]| (p[0] - 0.0036).powi(2) + p[1].powi(2) + (p[2] - 0.015).powi(2);
+            d(a.1).total_cmp(&d(b.1))
+        })
+        .unwrap()
+        .0 as u32;
+    let before = renderer.until(200, |o| match o {
+        Output::Displacements(f) => Some(f.displacements_m[node as usize][0]),
+        _ => None,
+    });
+    master.send(&Command::ServoCf(ServoCf {
+        seq: 2,
+        force_n: [0.05, 0.0, 0.0],
+        target: ForceTarget::Node(node),
+    }));
+    // Within 300 ms of simulated time the node has moved outward by more
+    // than the 2 kPa baseline could explain (≥ 5 µm beyond it).
+    let mut last_tick = first.tick;
+    let moved = renderer.until(2000, |o| match o {
+        Output::Displacements(f) => {
+            assert!(f.tick > last_tick, "ticks increase");
+            last_tick = f.tick;
+            let dx = f.displacements_m[node as usize][0];
+            (dx > before + 5e-6).then_some(dx)
+        }
+        _ => None,
+    });
+    assert!(moved > before);
+
+    // Clearing the force lets it come back.
+    master.send(&Command::ClearForces);
+    renderer.until(3000, |o| match o {
+        Output::Displacements(f) => {
+            (f.displacements_m[node as usize][0] < before + 1e-6).then_some(())
+        }
+        _ => None,
+    });
+
+    // SIGTERM: clients get Bye, the server exits 0.
+    let status = server.terminate();
+    assert!(status.success(), "{status:?}");
+    let mut saw_bye = false;
+    while let Some(o) = renderer.recv() {
+        if o == Output::Bye {
+            saw_bye = true;
+        }
+    }
+    assert!(saw_bye, "renderer told Bye");
+}
+
+#[test]
+fn bad_clients_get_errors_and_everyone_else_keeps_being_served() {
+    let server = Server::start();
+    let (mut good, _) = Client::hello(&server.addr, Role::Renderer);
+    subscribe_all(&mut good, 5);
+
+    // Wrong version: refused with the versions named.
+    let mut old = Client::connect(&server.addr);
+    old.send(&Hello {
+        magic: MAGIC,
+        version: PROTOCOL_VERSION + 41,
+        role: Role::Master,
+        token: None,
+        client_name: "old".into(),
+    });
+    match old.recv() {
+        Some(Output::Refused(e)) => {
+            assert_eq!(e.code, ErrorCode::BadVersion);
+            assert!(
+                e.message.contains(&(PROTOCOL_VERSION + 41).to_string()),
+                "{}",
+                e.message
+            );
+        }
+        other => panic!("expected Refused, got {other:?}"),
+    }
+    assert!(old.recv().is_none(), "refused connection closes");
+
+    // Garbage instead of a Hello.
+    let mut junk = Client::connect(&server.addr);
+    junk.stream
+        .write_all(&[3, 0, 0, 0, 0xde, 0xad, 0xbe])
+        .unwrap();
+    assert!(matches!(junk.recv(), Some(Output::Refused(_))));
+
+    // NaN in a pose and a non-unit quaternion: errors naming the problem.
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    master.send(&Command::ServoCp(ServoCp {
+        seq: 9,
+        client_time_s: 0.0,
+        position_m: [f64::NAN, 0.0, 0.0],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    }));
+    let e = master.until(100, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    });
+    assert_eq!((e.code, e.seq), (ErrorCode::InvalidCommand, Some(9)));
+    assert!(e.message.contains("non-finite"));
+    master.send(&Command::ServoCp(ServoCp {
+        seq: 10,
+        client_time_s: 0.0,
+        position_m: [0.0; 3],
+        orientation: [2.0, 0.0, 0.0, 0.0],
+    }));
+    let e = master.until(100, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    });
+    assert!(e.message.contains("unit quaternion"), "{}", e.message);
+    // An out-of-range node.
+    master.send(&Command::ServoCf(ServoCf {
+        seq: 11,
+        force_n: [0.0; 3],
+        target: ForceTarget::Node(1_000_000),
+    }));
+    let e = master.until(100, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    });
+    assert!(e.message.contains("out of range"), "{}", e.message);
+    // A frame announcing 1 GiB: error, then dropped.
+    master
+        .stream
+        .write_all(&(1u32 << 30).to_le_bytes())
+        .unwrap();
+    let e = master.until(100, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    });
+    assert_eq!(e.code, ErrorCode::FrameTooLarge);
+    // A client that vanishes mid-frame.
+    let (mut vanishing, _) = Client::hello(&server.addr, Role::Master);
+    vanishing
+        .stream
+        .write_all(&[200, 0, 0, 0, 1, 2, 3])
+        .unwrap();
+    drop(vanishing);
+
+    // Through all of it the good client kept getting frames.
+    let mut ticks = Vec::new();
+    good.until(5000, |o| match o {
+        Output::Displacements(f) => {
+            ticks.push(f.tick);
+            (ticks.len() >= 20).then_some(())
+        }
+        _ => None,
+    });
+    assert!(ticks.windows(2).all(|w| w[1] > w[0]));
+    let status = server.terminate();
+    assert!(status.success());
+}
