@@ -55,6 +55,10 @@ pub enum Command {
     GetScene,
     /// Asks for the latest step statistics.
     GetStats,
+    /// Answered at once by the transport with `Pong` (round-trip latency).
+    Ping {
+        seq: u64,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,6 +122,10 @@ pub enum Output {
     State(StateReport),
     Stats(StepStats),
     Error(ErrorReport),
+    /// The answer to `Ping`.
+    Pong {
+        seq: u64,
+    },
     /// The server shuts down; the connection closes.
     Bye,
 }
@@ -128,6 +136,13 @@ pub struct DisplacementFrame {
     pub sim_time_s: f64,
     /// Frames this client missed since the last one it got (slow reader).
     pub dropped_before: u64,
+    /// Wall-clock time (ns since the Unix epoch) at which the step ended,
+    /// for step-end-to-client latency on the same host.
+    pub step_end_unix_ns: u64,
+    /// Commands the simulation had applied when this step ended (counts
+    /// every client's; a client that knows it is alone can time
+    /// command-to-effect latency with it).
+    pub commands_applied: u64,
     /// Node indices, in the order of `displacements_m` (the subscribed set).
     pub nodes: Vec<u32>,
     pub displacements_m: Vec<[f32; 3]>,
@@ -179,6 +194,10 @@ pub struct StepStats {
     pub step_us_p99: f64,
     pub step_us_max: f64,
     pub overruns: u64,
+    /// How late the loop woke for its ticks (µs past the deadline): the
+    /// loop's jitter.
+    pub wake_late_us_p50: f64,
+    pub wake_late_us_p99: f64,
     pub cg_iterations_mean: f64,
     pub clients: u32,
     pub commands_applied: u64,

@@ -43,6 +43,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
             p99_us = stats.step_us_p99,
             max_us = stats.step_us_max,
             overruns = stats.overruns,
+            wake_late_p99_us = stats.wake_late_us_p99,
             cg = stats.cg_iterations_mean,
             clients = stats.clients,
             "step statistics"
@@ -64,6 +65,8 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                     tick: snap.tick,
                     sim_time_s: snap.sim_time_s,
                     dropped_before: client.dropped,
+                    step_end_unix_ns: snap.step_end_unix_ns,
+                    commands_applied: snap.commands_applied,
                     nodes: client.nodes.clone(),
                     displacements_m: client
                         .nodes

@@ -54,6 +54,8 @@ pub struct Snapshot {
     pub stats: Option<StepStats>,
     /// The last tool pose received (position, orientation).
     pub pose: Option<([f64; 3], [f64; 4])>,
+    pub step_end_unix_ns: u64,
+    pub commands_applied: u64,
 }
 
 /// What the simulation thread shares with the rest of the daemon.
@@ -80,6 +82,8 @@ impl Shared {
                 displacements: vec![[0.0; 3]; nodes],
                 stats: None,
                 pose: None,
+                step_end_unix_ns: 0,
+                commands_applied: 0,
             }));
         }
         Arc::new(Shared {
@@ -107,13 +111,22 @@ pub fn spawn(
         .spawn(move || {
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
+            let mut late = StepTimes::new(rate_hz.ceil() as usize);
             let (mut paused, mut fault) = (false, false);
             let mut pose = None;
             let mut commands_applied = 0u64;
             let mut tick = 0u64;
             let mut last_stats = Instant::now();
             let mut next = Instant::now() + period;
+            let mut deadline = Instant::now();
             while !shared.stop.load(Ordering::Acquire) {
+                late.record(
+                    Instant::now()
+                        .saturating_duration_since(deadline)
+                        .as_secs_f64()
+                        * 1e6,
+                    0,
+                );
                 while let Some(cmd) = shared.commands.pop() {
                     commands_applied += 1;
                     match cmd {
@@ -163,6 +176,11 @@ pub fn spawn(
                         snap.sim_time_s = sim.time;
                         snap.state = state;
                         snap.pose = pose;
+                        snap.commands_applied = commands_applied;
+                        snap.step_end_unix_ns = std::time::SystemTime::now()
+                            .duration_since(std::time::UNIX_EPOCH)
+                            .map(|d| d.as_nanos() as u64)
+                            .unwrap_or(0);
                         for ((d, x), r) in snap
                             .displacements
                             .iter_mut()
@@ -175,12 +193,16 @@ pub fn spawn(
                         snap.stats = None;
                         if last_stats.elapsed() >= Duration::from_secs(1) {
                             last_stats = Instant::now();
-                            snap.stats = Some(times.summary(
+                            let mut stats = times.summary(
                                 tick,
                                 shared.overruns.load(Ordering::Relaxed),
                                 shared.clients.load(Ordering::Relaxed),
                                 commands_applied,
-                            ));
+                            );
+                            let wake = late.summary(tick, 0, 0, 0);
+                            stats.wake_late_us_p50 = wake.step_us_p50;
+                            stats.wake_late_us_p99 = wake.step_us_p99;
+                            snap.stats = Some(stats);
                         }
                         if let Err(snap) = shared.ready.push(snap) {
                             let _ = shared.free.push(snap);
@@ -201,6 +223,7 @@ pub fn spawn(
                     next += period * missed;
                 }
                 thread::sleep(next.saturating_duration_since(Instant::now()));
+                deadline = next;
                 next += period;
             }
             publisher.unpark();

@@ -56,6 +56,8 @@ impl StepTimes {
             step_us_p99: pick(0.99),
             step_us_max: s.last().copied().unwrap_or(0.0),
             overruns,
+            wake_late_us_p50: 0.0,
+            wake_late_us_p99: 0.0,
             cg_iterations_mean: if self.cg_count > 0 {
                 self.cg_sum as f64 / self.cg_count as f64
             } else {

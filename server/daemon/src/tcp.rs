@@ -416,6 +416,7 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
             }
             return None;
         }
+        Command::Ping { seq } => return Some(Output::Pong { seq }),
         Command::GetScene => {
             return Some(decode::<Output>(&ctx.scene_frame[4..]).unwrap_or(Output::Bye))
         }

@@ -157,13 +157,24 @@ fn shipped_daemon_config_parses_and_bad_settings_are_named() {
     // a bad value must be refused with the file and field named.
     let bad = temp("bad-vesseld.toml");
     std::fs::write(&bad, "rate_hz = -5.0\n").unwrap();
-    let out = vesseld().args(["serve", "--config"]).arg(&bad).output().unwrap();
+    let out = vesseld()
+        .args(["serve", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let e = String::from_utf8_lossy(&out.stderr);
-    assert!(e.contains("bad-vesseld.toml") && e.contains("rate_hz"), "{e}");
+    assert!(
+        e.contains("bad-vesseld.toml") && e.contains("rate_hz"),
+        "{e}"
+    );
     let unknown = temp("unknown-vesseld.toml");
     std::fs::write(&unknown, "listen_addr = \"127.0.0.1:1\"\n").unwrap();
-    let out = vesseld().args(["serve", "--config"]).arg(&unknown).output().unwrap();
+    let out = vesseld()
+        .args(["serve", "--config"])
+        .arg(&unknown)
+        .output()
+        .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("listen_addr"));
     let text = std::fs::read_to_string(config("vesseld.toml")).unwrap();
     let parsed: toml::Table = toml::from_str(&text).expect("shipped config is TOML");

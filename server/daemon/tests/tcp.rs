@@ -341,3 +341,66 @@ fn bad_clients_get_errors_and_everyone_else_keeps_being_served() {
     let status = server.terminate();
     assert!(status.success());
 }
+
+#[test]
+fn pause_resume_reset_state_and_statistics() {
+    let server = Server::start();
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    master.send(&Command::Ping { seq: 77 });
+    master.until(100, |o| (o == Output::Pong { seq: 77 }).then_some(()));
+    master.send(&Command::Subscribe(Subscribe {
+        displacements: Some(DisplacementStream {
+            decimation: 1,
+            nodes: NodeSet::List(vec![0, 5]),
+        }),
+        contact: true,
+        state: true,
+        stats: true,
+    }));
+    // State first arrives as Enabled; contact samples flow (no tool: none).
+    master.until(2000, |o| match o {
+        Output::State(s) => (s.state == ServerState::Enabled).then_some(()),
+        _ => None,
+    });
+    let sample = master.until(2000, |o| match o {
+        Output::MeasuredCf(c) => Some(c),
+        _ => None,
+    });
+    assert!(!sample.in_contact);
+    let frame = master.until(2000, |o| match o {
+        Output::Displacements(f) => Some(f),
+        _ => None,
+    });
+    assert_eq!(frame.nodes, vec![0, 5]);
+    assert_eq!(frame.displacements_m.len(), 2);
+    assert!(frame.step_end_unix_ns > 0);
+    // Pause: the state says so and simulated time stands still.
+    master.send(&Command::Pause);
+    master.until(2000, |o| match o {
+        Output::State(s) => (s.state == ServerState::Paused).then_some(()),
+        _ => None,
+    });
+    let t1 = master.until(100, |o| match o {
+        Output::Displacements(f) => Some(f.sim_time_s),
+        _ => None,
+    });
+    let t2 = master.until(100, |o| match o {
+        Output::Displacements(f) => Some(f.sim_time_s),
+        _ => None,
+    });
+    assert_eq!(t1, t2, "paused: time stands still");
+    master.send(&Command::Resume);
+    master.send(&Command::Reset);
+    master.until(2000, |o| match o {
+        Output::State(s) => (s.state == ServerState::Enabled).then_some(()),
+        _ => None,
+    });
+    // Statistics arrive once a second, with the loop's figures.
+    let stats = master.until(20_000, |o| match o {
+        Output::Stats(s) => Some(s),
+        _ => None,
+    });
+    assert!(stats.step_us_p50 > 0.0 && stats.step_us_max >= stats.step_us_p99);
+    assert_eq!(stats.clients, 1);
+    assert!(server.terminate().success());
+}
