@@ -16,6 +16,8 @@ pub struct DaemonConfig {
     pub instance: String,
     /// Simulation rate (Hz).
     pub rate_hz: f64,
+    /// Microseconds before each deadline the loop stops sleeping and spins.
+    pub spin_us: f64,
     /// Largest frame body accepted or sent (bytes).
     pub max_frame_bytes: usize,
     /// Commands waiting for the next step, across all clients.
@@ -35,6 +37,7 @@ impl Default for DaemonConfig {
             listen: "127.0.0.1:7878".parse().expect("valid literal"),
             instance: "vesseld".to_string(),
             rate_hz: 1000.0,
+            spin_us: 0.0,
             max_frame_bytes: vesselsim_proto::codec::DEFAULT_MAX_FRAME,
             command_queue: 4096,
             client_queue: 64,
@@ -70,6 +73,13 @@ impl DaemonConfig {
             return Err(format!(
                 "rate_hz = {}: expected a rate in (0, 100000] Hz",
                 self.rate_hz
+            ));
+        }
+        if !(self.spin_us >= 0.0 && self.spin_us <= 1e6 / self.rate_hz) {
+            return Err(format!(
+                "spin_us = {}: expected 0 to one period ({} µs)",
+                self.spin_us,
+                1e6 / self.rate_hz
             ));
         }
         if self.max_frame_bytes < 1024 {

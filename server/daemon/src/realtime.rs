@@ -99,11 +99,27 @@ impl Shared {
     }
 }
 
+/// Sleeps until `deadline`: the OS sleep for all but the last `spin`, then
+/// a spin on the clock (the OS oversleeps by ~100 µs here, which a 1 kHz
+/// haptic loop would feel as jitter).
+fn wait_until(deadline: Instant, spin: Duration) {
+    let now = Instant::now();
+    if deadline > now + spin {
+        thread::sleep(deadline - now - spin);
+    }
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
+    }
+}
+
 /// Starts the simulation thread; `publisher` is woken after each tick.
+/// `spin` is how long before each deadline the thread stops sleeping and
+/// spins (0: sleep only).
 pub fn spawn(
     mut sim: Simulation,
     shared: Arc<Shared>,
     rate_hz: f64,
+    spin: Duration,
     publisher: Thread,
 ) -> std::io::Result<JoinHandle<Simulation>> {
     thread::Builder::new()
@@ -222,7 +238,7 @@ pub fn spawn(
                     shared.overruns.fetch_add(missed as u64, Ordering::Relaxed);
                     next += period * missed;
                 }
-                thread::sleep(next.saturating_duration_since(Instant::now()));
+                wait_until(next, spin);
                 deadline = next;
                 next += period;
             }

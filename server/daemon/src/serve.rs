@@ -83,7 +83,13 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
             .name("vesseld-publish".into())
             .spawn(move || publish::run(shared, registry, latest, max))?
     };
-    let sim_thread = realtime::spawn(sim, shared.clone(), cfg.rate_hz, publisher.thread().clone())?;
+    let sim_thread = realtime::spawn(
+        sim,
+        shared.clone(),
+        cfg.rate_hz,
+        Duration::from_secs_f64(cfg.spin_us * 1e-6),
+        publisher.thread().clone(),
+    )?;
     // The one line a supervisor (or a test) reads to learn the port.
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
     tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
