@@ -4,13 +4,16 @@
 //!   `servo_cp`, `servo_cf`, …) and the outputs (displacement frames,
 //!   contact samples, state, statistics, errors);
 //! - [`codec`]: TCP framing (u32 little-endian length, bincode 2 body) —
-//!   the only module that names bincode.
+//!   the only module that names bincode;
+//! - [`shm`]: the shared-memory payloads (`#[repr(C)]`, zero-copy) and the
+//!   iceoryx2 service names, in one place.
 //!
 //! This crate never holds simulation code and never names engine types:
 //! the server translates between the two. See `proto/PROTOCOL.md`.
 
 pub mod codec;
 pub mod messages;
+pub mod shm;
 
 /// Magic bytes that open every TCP handshake ("VSIM").
 pub const MAGIC: [u8; 4] = *b"VSIM";

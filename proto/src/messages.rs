@@ -172,12 +172,14 @@ pub struct SceneDescription {
     pub surface_triangles: Vec<[u32; 3]>,
 }
 
+/// Also sent over shared memory as its discriminant (0–3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u32)]
 pub enum ServerState {
-    Disabled,
-    Enabled,
-    Paused,
-    Fault,
+    Disabled = 0,
+    Enabled = 1,
+    Paused = 2,
+    Fault = 3,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -91,16 +91,19 @@ fn stats_after(c: &mut Client, wait: Duration) -> StepStats {
 }
 
 fn main() {
+    let instance = format!("bench-{}", std::process::id());
     let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
-        .args(["serve", "--listen", "127.0.0.1:0"])
+        .args(["serve", "--listen", "127.0.0.1:0", "--instance", &instance])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
+    // Kept open until the end: a closed pipe would break the server's output.
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    out.read_line(&mut line).unwrap();
+    let mut shm_line = String::new();
+    out.read_line(&mut shm_line).unwrap();
     let addr = line
         .split_whitespace()
         .find(|w| w.starts_with("127.0.0.1:"))
@@ -118,6 +121,35 @@ fn main() {
     }
     let (l50, l99) = (pct(&mut lat, 0.5), pct(&mut lat, 0.99));
     drop(r);
+
+    // Step-end to client over shared memory (busy-polling subscriber).
+    let (s50, s99) = {
+        use iceoryx2::prelude::*;
+        use vesselsim_proto::shm::{ServiceNames, ShmDisplacement, ShmFrameHeader};
+        let names = ServiceNames::new(&instance);
+        let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+        let service = node
+            .service_builder(&names.displacements.as_str().try_into().unwrap())
+            .publish_subscribe::<[ShmDisplacement]>()
+            .user_header::<ShmFrameHeader>()
+            .open()
+            .unwrap();
+        let sub = service.subscriber_builder().create().unwrap();
+        let mut lat = Vec::new();
+        let mut last = 0;
+        while lat.len() < 3000 {
+            if let Some(sample) = sub.receive().unwrap() {
+                let h = *sample.user_header();
+                if h.tick > last {
+                    last = h.tick;
+                    lat.push(unix_ns().saturating_sub(h.step_end_unix_ns) as f64 / 1e3);
+                }
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        (pct(&mut lat, 0.5), pct(&mut lat, 0.99))
+    };
 
     // Round trip: Ping → Pong.
     let mut m = Client::connect(&addr, Role::Master);
@@ -199,6 +231,9 @@ fn main() {
 
     println!("transport (vesseld serve, default scene, 1 kHz, loopback TCP):");
     println!("  step-end -> client (1 renderer, 468 nodes): p50 {l50:.1} us, p99 {l99:.1} us");
+    println!(
+        "  step-end -> client over shared memory (busy poll): p50 {s50:.1} us, p99 {s99:.1} us"
+    );
     println!("  round trip Ping -> Pong:                    p50 {r50:.1} us, p99 {r99:.1} us");
     println!("  servo_cf -> first frame showing it:         p50 {c50:.1} us, p99 {c99:.1} us");
     println!(

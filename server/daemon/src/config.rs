@@ -12,8 +12,10 @@ pub struct DaemonConfig {
     pub scene: Option<PathBuf>,
     /// TCP address; loopback by default.
     pub listen: SocketAddr,
-    /// Shared-memory service prefix (used by the shared-memory transport).
+    /// Shared-memory service prefix: services are `vesselsim/<instance>/…`.
     pub instance: String,
+    /// Serve the shared-memory transport too.
+    pub shm: bool,
     /// Simulation rate (Hz).
     pub rate_hz: f64,
     /// Microseconds before each deadline the loop stops sleeping and spins.
@@ -36,6 +38,7 @@ impl Default for DaemonConfig {
             scene: None,
             listen: "127.0.0.1:7878".parse().expect("valid literal"),
             instance: "vesseld".to_string(),
+            shm: true,
             rate_hz: 1000.0,
             spin_us: 0.0,
             max_frame_bytes: vesselsim_proto::codec::DEFAULT_MAX_FRAME,
@@ -86,6 +89,17 @@ impl DaemonConfig {
             return Err(format!(
                 "max_frame_bytes = {}: expected at least 1024",
                 self.max_frame_bytes
+            ));
+        }
+        if self.instance.is_empty()
+            || !self
+                .instance
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(format!(
+                "instance = {:?}: expected letters, digits, '-' or '_'",
+                self.instance
             ));
         }
         if self.command_queue == 0 || self.client_queue == 0 {

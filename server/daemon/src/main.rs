@@ -12,6 +12,7 @@ mod config;
 mod publish;
 mod realtime;
 mod serve;
+mod shm;
 mod stats;
 mod tcp;
 
@@ -79,6 +80,9 @@ enum Command {
         /// Shared-memory service prefix.
         #[arg(long)]
         instance: Option<String>,
+        /// Serve TCP only (no shared-memory services).
+        #[arg(long)]
+        no_shm: bool,
     },
 }
 
@@ -95,13 +99,14 @@ fn main() -> ExitCode {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        None => serve_cmd(None, None, None, None),
+        None => serve_cmd(None, None, None, None, false),
         Some(Command::Serve {
             config,
             scene,
             listen,
             instance,
-        }) => serve_cmd(config, scene, listen, instance),
+            no_shm,
+        }) => serve_cmd(config, scene, listen, instance, no_shm),
         Some(Command::Check { scene: path }) => {
             let sim = scene::load_scene(&path)?;
             for w in &sim.info.warnings {
@@ -186,6 +191,7 @@ fn serve_cmd(
     scene_file: Option<PathBuf>,
     listen: Option<std::net::SocketAddr>,
     instance: Option<String>,
+    no_shm: bool,
 ) -> Result<ExitCode> {
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -199,6 +205,9 @@ fn serve_cmd(
     }
     if let Some(i) = instance {
         cfg.instance = i;
+    }
+    if no_shm {
+        cfg.shm = false;
     }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;

@@ -8,6 +8,7 @@
 //! snapshots cycle between two bounded lock-free queues (free → ready →
 //! free), so the thread only ever copies into buffers made at start-up.
 
+use crate::shm::ShmPorts;
 use crate::stats::StepTimes;
 use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -17,6 +18,7 @@ use std::time::{Duration, Instant};
 use vesselsim::sim::Simulation;
 use vesselsim::Vec3;
 use vesselsim_proto::messages::{ServerState, StepStats};
+use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
 /// Most nodes one `servo_cf` may name (fixed size: no allocation).
 pub const MAX_FORCE_NODES: usize = 64;
@@ -69,6 +71,10 @@ pub struct Shared {
     pub snapshots_skipped: AtomicU64,
     pub overruns: AtomicU64,
     pub tick: AtomicU64,
+    /// Set by the simulation thread once it tried to open shared memory.
+    pub shm_status: std::sync::OnceLock<Result<(), String>>,
+    /// Shared-memory commands refused (non-finite, bad node, unknown kind).
+    pub shm_rejected: AtomicU64,
 }
 
 impl Shared {
@@ -95,6 +101,8 @@ impl Shared {
             snapshots_skipped: AtomicU64::new(0),
             overruns: AtomicU64::new(0),
             tick: AtomicU64::new(0),
+            shm_status: std::sync::OnceLock::new(),
+            shm_rejected: AtomicU64::new(0),
         })
     }
 }
@@ -112,25 +120,80 @@ fn wait_until(deadline: Instant, spin: Duration) {
     }
 }
 
+/// What the loop tracks besides the simulation.
+struct LoopState {
+    paused: bool,
+    fault: bool,
+    pose: Option<([f64; 3], [f64; 4])>,
+    commands_applied: u64,
+}
+
+impl LoopState {
+    fn apply(&mut self, sim: &mut Simulation, cmd: SimCommand) {
+        self.commands_applied += 1;
+        match cmd {
+            SimCommand::Pose {
+                position,
+                orientation,
+            } => self.pose = Some((position, orientation)),
+            SimCommand::Force {
+                nodes,
+                count,
+                total,
+            } => {
+                let share = Vec3::new(total[0], total[1], total[2]) / count.max(1) as f64;
+                for &i in &nodes[..count] {
+                    sim.system.applied[i as usize] += share;
+                }
+            }
+            SimCommand::ClearForces => sim.system.applied.fill(Vec3::zeros()),
+            SimCommand::Pause => self.paused = true,
+            SimCommand::Resume => self.paused = false,
+            SimCommand::Reset => {
+                sim.reset();
+                self.fault = false;
+            }
+        }
+    }
+}
+
 /// Starts the simulation thread; `publisher` is woken after each tick.
 /// `spin` is how long before each deadline the thread stops sleeping and
-/// spins (0: sleep only).
+/// spins (0: sleep only). With `shm_instance` the thread also opens and
+/// serves the shared-memory services of that instance.
 pub fn spawn(
     mut sim: Simulation,
     shared: Arc<Shared>,
     rate_hz: f64,
     spin: Duration,
+    shm_instance: Option<String>,
     publisher: Thread,
 ) -> std::io::Result<JoinHandle<Simulation>> {
     thread::Builder::new()
         .name("vesseld-sim".into())
         .spawn(move || {
+            let shm = match shm_instance {
+                None => None,
+                Some(instance) => match ShmPorts::open(&instance, sim.mesh.nodes().len()) {
+                    Ok(p) => {
+                        let _ = shared.shm_status.set(Ok(()));
+                        Some(p)
+                    }
+                    Err(e) => {
+                        let _ = shared.shm_status.set(Err(e));
+                        None
+                    }
+                },
+            };
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
             let mut late = StepTimes::new(rate_hz.ceil() as usize);
-            let (mut paused, mut fault) = (false, false);
-            let mut pose = None;
-            let mut commands_applied = 0u64;
+            let mut st = LoopState {
+                paused: false,
+                fault: false,
+                pose: None,
+                commands_applied: 0,
+            };
             let mut tick = 0u64;
             let mut last_stats = Instant::now();
             let mut next = Instant::now() + period;
@@ -144,59 +207,61 @@ pub fn spawn(
                     0,
                 );
                 while let Some(cmd) = shared.commands.pop() {
-                    commands_applied += 1;
-                    match cmd {
-                        SimCommand::Pose {
-                            position,
-                            orientation,
-                        } => pose = Some((position, orientation)),
-                        SimCommand::Force {
-                            nodes,
-                            count,
-                            total,
-                        } => {
-                            let share =
-                                Vec3::new(total[0], total[1], total[2]) / count.max(1) as f64;
-                            for &i in &nodes[..count] {
-                                sim.system.applied[i as usize] += share;
-                            }
-                        }
-                        SimCommand::ClearForces => sim.system.applied.fill(Vec3::zeros()),
-                        SimCommand::Pause => paused = true,
-                        SimCommand::Resume => paused = false,
-                        SimCommand::Reset => {
-                            sim.reset();
-                            fault = false;
-                        }
-                    }
+                    st.apply(&mut sim, cmd);
                 }
+                if let Some(ports) = &shm {
+                    let rejected = ports.drain_commands(|cmd| st.apply(&mut sim, cmd));
+                    shared.shm_rejected.fetch_add(rejected, Ordering::Relaxed);
+                }
+                let (paused, fault) = (st.paused, st.fault);
                 if !paused && !fault {
                     let t0 = Instant::now();
                     let r = sim.step();
                     times.record(t0.elapsed().as_secs_f64() * 1e6, r.cg_iterations);
                     // A non-finite state stops stepping (FAULT) until a reset.
-                    fault = !sim.is_finite();
+                    st.fault = !sim.is_finite();
                 }
                 tick += 1;
                 shared.tick.store(tick, Ordering::Release);
-                let state = if fault {
+                let state = if st.fault {
                     ServerState::Fault
-                } else if paused {
+                } else if st.paused {
                     ServerState::Paused
                 } else {
                     ServerState::Enabled
                 };
+                let step_end_unix_ns = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_nanos() as u64)
+                    .unwrap_or(0);
+                if let Some(ports) = &shm {
+                    ports.publish(
+                        &sim,
+                        ShmFrameHeader {
+                            tick,
+                            sim_time_s: sim.time,
+                            step_end_unix_ns,
+                            commands_applied: st.commands_applied,
+                            state: state as u32,
+                            node_count: sim.mesh.nodes().len() as u32,
+                        },
+                    );
+                    // No contact model yet: the entry says "no contact".
+                    ports.update_contact(ShmContact {
+                        tick,
+                        sim_time_s: sim.time,
+                        point_m: st.pose.map(|p| p.0).unwrap_or([0.0; 3]),
+                        ..ShmContact::default()
+                    });
+                }
                 match shared.free.pop() {
                     Some(mut snap) => {
                         snap.tick = tick;
                         snap.sim_time_s = sim.time;
                         snap.state = state;
-                        snap.pose = pose;
-                        snap.commands_applied = commands_applied;
-                        snap.step_end_unix_ns = std::time::SystemTime::now()
-                            .duration_since(std::time::UNIX_EPOCH)
-                            .map(|d| d.as_nanos() as u64)
-                            .unwrap_or(0);
+                        snap.pose = st.pose;
+                        snap.commands_applied = st.commands_applied;
+                        snap.step_end_unix_ns = step_end_unix_ns;
                         for ((d, x), r) in snap
                             .displacements
                             .iter_mut()
@@ -213,7 +278,7 @@ pub fn spawn(
                                 tick,
                                 shared.overruns.load(Ordering::Relaxed),
                                 shared.clients.load(Ordering::Relaxed),
-                                commands_applied,
+                                st.commands_applied,
                             );
                             let wake = late.summary(tick, 0, 0, 0);
                             stats.wake_late_us_p50 = wake.step_us_p50;

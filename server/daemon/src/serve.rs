@@ -88,11 +88,29 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
         shared.clone(),
         cfg.rate_hz,
         Duration::from_secs_f64(cfg.spin_us * 1e-6),
+        cfg.shm.then(|| cfg.instance.clone()),
         publisher.thread().clone(),
     )?;
     // The one line a supervisor (or a test) reads to learn the port.
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
     tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
+    if cfg.shm {
+        let t0 = std::time::Instant::now();
+        while shared.shm_status.get().is_none() && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        match shared.shm_status.get() {
+            Some(Ok(())) => {
+                let names = vesselsim_proto::shm::ServiceNames::new(&cfg.instance);
+                println!(
+                    "vesseld: shared memory {} | {} | {}",
+                    names.displacements, names.contact, names.commands
+                );
+            }
+            Some(Err(e)) => tracing::error!("shared memory unavailable, serving TCP only: {e}"),
+            None => tracing::error!("shared memory did not come up within 10 s; serving TCP only"),
+        }
+    }
 
     let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));

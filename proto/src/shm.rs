@@ -1,0 +1,122 @@
+//! Shared-memory payloads and service names (iceoryx2 0.10): fixed-size
+//! `#[repr(C)]` types that travel with no serialisation, one service per
+//! stream, every name prefixed by the server's instance name.
+//!
+//! - `vesselsim/<instance>/displacements` — publish–subscribe of a slice
+//!   of [`ShmDisplacement`] (one per node, in node order) with a
+//!   [`ShmFrameHeader`] user header, every tick;
+//! - `vesselsim/<instance>/contact` — a blackboard with one entry (key
+//!   [`CONTACT_KEY`]) holding the latest [`ShmContact`], for a haptic loop
+//!   to read at any rate;
+//! - `vesselsim/<instance>/commands` — publish–subscribe of
+//!   [`ShmCommand`] into the server, applied at the next step boundary.
+//!
+//! Shared memory is trusted as same-host, same-user: it carries no token.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Blackboard key of the latest contact sample.
+pub const CONTACT_KEY: u64 = 0;
+
+/// Most nodes one shared-memory `servo_cf` may name.
+pub const SHM_MAX_FORCE_NODES: usize = 64;
+
+/// The names of an instance's services.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceNames {
+    pub displacements: String,
+    pub contact: String,
+    pub commands: String,
+}
+
+impl ServiceNames {
+    pub fn new(instance: &str) -> Self {
+        ServiceNames {
+            displacements: format!("vesselsim/{instance}/displacements"),
+            contact: format!("vesselsim/{instance}/contact"),
+            commands: format!("vesselsim/{instance}/commands"),
+        }
+    }
+}
+
+/// Header of a displacement frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmFrameHeader")]
+pub struct ShmFrameHeader {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    /// Wall-clock ns since the Unix epoch when the step ended.
+    pub step_end_unix_ns: u64,
+    pub commands_applied: u64,
+    /// 0 disabled, 1 enabled, 2 paused, 3 fault.
+    pub state: u32,
+    pub node_count: u32,
+}
+
+/// One node's displacement (m).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmDisplacement")]
+pub struct ShmDisplacement {
+    pub u: [f32; 3],
+}
+
+/// The latest contact sample (see `messages::ContactSample`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmContact")]
+pub struct ShmContact {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub force_n: [f64; 3],
+    pub torque_nm: [f64; 3],
+    pub point_m: [f64; 3],
+    pub normal: [f64; 3],
+    pub depth_m: f64,
+    pub stiffness_n_per_m: [f64; 9],
+    pub in_contact: u32,
+    pub _reserved: u32,
+}
+
+/// Command kinds of [`ShmCommand::kind`].
+pub mod kind {
+    pub const SERVO_CP: u32 = 1;
+    pub const SERVO_CF: u32 = 2;
+    pub const CLEAR_FORCES: u32 = 3;
+    pub const PAUSE: u32 = 4;
+    pub const RESUME: u32 = 5;
+    pub const RESET: u32 = 6;
+}
+
+/// A command into the server; which fields matter depends on `kind`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmCommand")]
+pub struct ShmCommand {
+    pub kind: u32,
+    /// `servo_cf`: how many of `nodes` are used.
+    pub node_count: u32,
+    pub seq: u64,
+    pub client_time_s: f64,
+    pub position_m: [f64; 3],
+    /// `[w, x, y, z]`.
+    pub orientation: [f64; 4],
+    pub force_n: [f64; 3],
+    pub nodes: [u32; SHM_MAX_FORCE_NODES],
+}
+
+impl Default for ShmCommand {
+    fn default() -> Self {
+        ShmCommand {
+            kind: 0,
+            node_count: 0,
+            seq: 0,
+            client_time_s: 0.0,
+            position_m: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            force_n: [0.0; 3],
+            nodes: [0; SHM_MAX_FORCE_NODES],
+        }
+    }
+}

@@ -1,0 +1,170 @@
+//! Helpers shared by the daemon's end-to-end tests: the real `vesseld`
+//! binary started on a free loopback port, and a blocking TCP client.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command as Process, Stdio};
+use std::time::{Duration, Instant};
+use vesselsim_proto::codec::{decode, encode, FrameBuffer, DEFAULT_MAX_FRAME};
+use vesselsim_proto::messages::*;
+use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
+
+pub struct Server {
+    pub child: Child,
+    pub addr: String,
+    /// Lines vesseld printed after the listening line (shared memory).
+    pub banner: Vec<String>,
+    _stdout: BufReader<std::process::ChildStdout>,
+}
+
+impl Server {
+    pub fn start() -> Server {
+        Server::start_with(&["--instance", &unique_instance()])
+    }
+
+    pub fn start_with(extra: &[&str]) -> Server {
+        let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
+            .args(["serve", "--listen", "127.0.0.1:0"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("vesseld starts");
+        // The reader stays open for the server's lifetime: closing it would
+        // turn the server's next println into a broken pipe.
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        let mut banner = Vec::new();
+        if extra.iter().all(|a| *a != "--no-shm") {
+            let mut shm_line = String::new();
+            out.read_line(&mut shm_line).unwrap();
+            banner.push(shm_line);
+        }
+        let addr = line
+            .split_whitespace()
+            .find(|w| w.starts_with("127.0.0.1:"))
+            .unwrap_or_else(|| panic!("no address in {line:?}"))
+            .to_string();
+        Server {
+            child,
+            addr,
+            banner,
+            _stdout: out,
+        }
+    }
+
+    pub fn terminate(mut self) -> std::process::ExitStatus {
+        unsafe_kill(self.child.id(), 15);
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(Instant::now() < deadline, "vesseld did not stop on SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// SIGTERM through the `kill` command (no libc dependency for one call).
+pub fn unsafe_kill(pid: u32, sig: i32) {
+    let status = Process::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(pid.to_string())
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+pub struct Client {
+    pub stream: TcpStream,
+    pub frames: FrameBuffer,
+}
+
+impl Client {
+    pub fn connect(addr: &str) -> Client {
+        let stream = TcpStream::connect(addr).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        Client {
+            stream,
+            frames: FrameBuffer::default(),
+        }
+    }
+
+    pub fn hello(addr: &str, role: Role) -> (Client, Welcome) {
+        let mut c = Client::connect(addr);
+        c.send(&Hello {
+            magic: MAGIC,
+            version: PROTOCOL_VERSION,
+            role,
+            token: None,
+            client_name: "test".into(),
+        });
+        match c.recv() {
+            Some(Output::Welcome(w)) => (c, w),
+            other => panic!("expected Welcome, got {other:?}"),
+        }
+    }
+
+    pub fn send<T: serde::Serialize>(&mut self, msg: &T) {
+        self.stream
+            .write_all(&encode(msg, DEFAULT_MAX_FRAME).unwrap())
+            .unwrap();
+    }
+
+    /// The next output, or None when the server closed the connection.
+    pub fn recv(&mut self) -> Option<Output> {
+        let mut buf = [0u8; 65536];
+        loop {
+            if let Some(body) = self.frames.next_body(DEFAULT_MAX_FRAME).unwrap() {
+                return Some(decode(&body).expect("server frames decode"));
+            }
+            match self.stream.read(&mut buf) {
+                Ok(0) | Err(_) => return None,
+                Ok(n) => self.frames.push(&buf[..n]),
+            }
+        }
+    }
+
+    /// Reads until `pick` returns Some, within `limit` outputs.
+    pub fn until<T>(&mut self, limit: usize, mut pick: impl FnMut(Output) -> Option<T>) -> T {
+        for _ in 0..limit {
+            match self.recv() {
+                Some(o) => {
+                    if let Some(t) = pick(o) {
+                        return t;
+                    }
+                }
+                None => panic!("connection closed"),
+            }
+        }
+        panic!("not found within {limit} outputs");
+    }
+}
+
+/// A service prefix no other test (or earlier run) uses.
+pub fn unique_instance() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    format!(
+        "t{}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed),
+        nanos
+    )
+}

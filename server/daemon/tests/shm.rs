@@ -1,0 +1,131 @@
+//! `vesseld serve` over real iceoryx2 services (a unique instance name per
+//! test): a subscriber sees displacement frames with increasing ticks, a
+//! force sent on the command service moves the wall, the contact
+//! blackboard is readable at any time, bad commands change nothing, and
+//! the server still shuts down cleanly.
+
+mod common;
+
+use common::{unique_instance, Server};
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+use vesselsim_proto::shm::{
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_KEY,
+};
+
+#[test]
+fn frames_commands_and_contact_over_shared_memory() {
+    let instance = unique_instance();
+    let server = Server::start_with(&["--instance", &instance]);
+    assert!(
+        server.banner[0].contains(&format!("vesselsim/{instance}/displacements")),
+        "{:?}",
+        server.banner
+    );
+    let names = ServiceNames::new(&instance);
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let frames = node
+        .service_builder(&names.displacements.as_str().try_into().unwrap())
+        .publish_subscribe::<[ShmDisplacement]>()
+        .user_header::<ShmFrameHeader>()
+        .open()
+        .expect("the server created the displacement service");
+    let sub = frames.subscriber_builder().create().unwrap();
+    let commands = node
+        .service_builder(&names.commands.as_str().try_into().unwrap())
+        .publish_subscribe::<ShmCommand>()
+        .open()
+        .expect("the server created the command service");
+    let publisher = commands.publisher_builder().create().unwrap();
+    let board = node
+        .service_builder(&names.contact.as_str().try_into().unwrap())
+        .blackboard_opener::<u64>()
+        .open()
+        .expect("the server created the contact blackboard");
+    let reader = board.reader_builder().create().unwrap();
+    let contact = reader.entry::<ShmContact>(&CONTACT_KEY).unwrap();
+
+    // Frames arrive with increasing ticks and one entry per node.
+    let next_frame = |min_tick: u64| -> (ShmFrameHeader, Vec<[f32; 3]>) {
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = sub.receive().unwrap() {
+                let h = *s.user_header();
+                if h.tick > min_tick {
+                    return (h, s.payload().iter().map(|d| d.u).collect());
+                }
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(5),
+                "no frame after tick {min_tick}"
+            );
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    };
+    let (h1, u1) = next_frame(0);
+    assert_eq!(u1.len(), 468);
+    assert_eq!(h1.node_count, 468);
+    assert_eq!(h1.state, 1, "enabled");
+    let (h2, _) = next_frame(h1.tick);
+    assert!(h2.tick > h1.tick && h2.sim_time_s > h1.sim_time_s);
+
+    // The contact entry updates every tick (no tool yet: no contact).
+    let c1 = contact.get();
+    std::thread::sleep(Duration::from_millis(20));
+    let c2 = contact.get();
+    assert!(
+        c2.tick > c1.tick,
+        "contact entry advances: {} → {}",
+        c1.tick,
+        c2.tick
+    );
+    assert_eq!(c2.in_contact, 0);
+
+    // A bad command (NaN force, node out of range) changes nothing; a good
+    // 50 mN push on a mid-length node (index 234 is in the middle ring of
+    // the generated tube, away from the clamped rims) moves it.
+    let target = 468 / 2;
+    let mut bad = ShmCommand {
+        kind: kind::SERVO_CF,
+        node_count: 1,
+        force_n: [f64::NAN, 0.0, 0.0],
+        ..ShmCommand::default()
+    };
+    bad.nodes[0] = target;
+    publisher.send_copy(bad).unwrap();
+    bad.force_n = [0.05, 0.0, 0.0];
+    bad.nodes[0] = 1_000_000;
+    publisher.send_copy(bad).unwrap();
+    let (h3, before) = next_frame(h2.tick + 20);
+    assert_eq!(
+        h3.commands_applied, h1.commands_applied,
+        "refused commands are not applied"
+    );
+    let mut push = ShmCommand {
+        kind: kind::SERVO_CF,
+        node_count: 1,
+        ..ShmCommand::default()
+    };
+    push.nodes[0] = target;
+    push.force_n = [0.05, 0.0, 0.0];
+    publisher.send_copy(push).unwrap();
+    let t0 = Instant::now();
+    let mut tick = h3.tick;
+    loop {
+        let (h, u) = next_frame(tick);
+        tick = h.tick;
+        if h.commands_applied > h3.commands_applied
+            && (u[target as usize][0] - before[target as usize][0]).abs() > 1e-6
+        {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the push never showed"
+        );
+    }
+    drop(publisher);
+    drop(sub);
+    let status = server.terminate();
+    assert!(status.success(), "{status:?}");
+}
