@@ -280,3 +280,54 @@ fn pause_resume_reset_state_and_statistics() {
     assert_eq!(stats.clients, 1);
     assert!(server.terminate().success());
 }
+
+#[test]
+fn a_stalled_subscriber_loses_its_own_frames_and_is_told() {
+    // Served from the shipped config file (the command line's --listen and
+    // --instance override its address and prefix).
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/vesseld.toml");
+    let instance = common::unique_instance();
+    let server = Server::start_with(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--instance",
+        &instance,
+    ]);
+    let (mut stalled, _) = Client::hello(&server.addr, Role::Renderer);
+    subscribe_all(&mut stalled, 1);
+    let (mut live, _) = Client::hello(&server.addr, Role::Renderer);
+    subscribe_all(&mut live, 1);
+    // The live client reads 1.5 s of frames while the stalled one reads none.
+    let t0 = std::time::Instant::now();
+    let mut last = 0;
+    let mut count = 0;
+    while t0.elapsed() < std::time::Duration::from_millis(1500) {
+        if let Some(Output::Displacements(f)) = live.recv() {
+            assert!(f.tick > last);
+            last = f.tick;
+            count += 1;
+        }
+    }
+    assert!(
+        count > 500,
+        "the live client kept its frames ({count} in 1.5 s)"
+    );
+    // Now the stalled client reads: somewhere in its stream it is told how
+    // many frames it lost (its queue holds 64; the kernel buffers some).
+    let mut told = 0;
+    for _ in 0..5000 {
+        match stalled.recv() {
+            Some(Output::Displacements(f)) if f.dropped_before > 0 => {
+                told = f.dropped_before;
+                break;
+            }
+            Some(_) => {}
+            None => break,
+        }
+    }
+    assert!(
+        told > 100,
+        "the stalled client was told it lost frames: {told}"
+    );
+    assert!(server.terminate().success());
+}
