@@ -51,10 +51,7 @@ impl FemCorotational<4> {
     ) -> Self {
         FemCorotational {
             elements: tets.to_vec(),
-            shapes: tets
-                .iter()
-                .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
-                .collect(),
+            shapes: SimplexShape::<4>::of_tets(rest, tets),
             rest_normals: Vec::new(),
             slots: tets.iter().map(|&t| simplex_slots(pattern, t)).collect(),
             lame,
@@ -75,10 +72,7 @@ impl FemCorotational<3> {
     ) -> Self {
         FemCorotational {
             elements: tris.to_vec(),
-            shapes: tris
-                .iter()
-                .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
-                .collect(),
+            shapes: SimplexShape::<3>::of_tris(rest, tris, thickness),
             rest_normals: tris
                 .iter()
                 .map(|t| unit_normal(t.map(|i| rest[i])).0)

@@ -63,10 +63,7 @@ impl<const N: usize> FemLinear<N> {
 
 impl FemLinear<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes = tets
-            .iter()
-            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
-            .collect();
+        let shapes = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(rest, tets, shapes, lame, pattern)
     }
 }
@@ -80,10 +77,7 @@ impl FemLinear<3> {
         lame: Lame,
         pattern: &BlockCsr,
     ) -> Self {
-        let shapes = tris
-            .iter()
-            .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
-            .collect();
+        let shapes = SimplexShape::<3>::of_tris(rest, tris, thickness);
         Self::from_shapes(rest, tris, shapes, lame, pattern)
     }
 }

@@ -45,7 +45,21 @@ impl SimplexShape<4> {
     }
 }
 
+impl SimplexShape<4> {
+    /// The rest shapes of every tetrahedron of a mesh.
+    pub fn of_tets(rest: &[Vec3], tets: &[[usize; 4]]) -> Vec<Self> {
+        tets.iter().map(|t| Self::new(t.map(|i| rest[i]))).collect()
+    }
+}
+
 impl SimplexShape<3> {
+    /// The rest shapes of every triangle of a membrane of `thickness`.
+    pub fn of_tris(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real) -> Vec<Self> {
+        tris.iter()
+            .map(|t| Self::new(t.map(|i| rest[i]), thickness))
+            .collect()
+    }
+
     /// From the rest positions of the three corners and the thickness.
     pub fn new(p: [Vec3; 3], thickness: Real) -> Self {
         let (e1, e2) = (p[1] - p[0], p[2] - p[0]);

@@ -31,10 +31,7 @@ pub type StvkTri = Stvk<3>;
 
 impl Stvk<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes = tets
-            .iter()
-            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
-            .collect();
+        let shapes = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(tets, shapes, lame, pattern)
     }
 }
@@ -48,10 +45,7 @@ impl Stvk<3> {
         lame: Lame,
         pattern: &BlockCsr,
     ) -> Self {
-        let shapes = tris
-            .iter()
-            .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
-            .collect();
+        let shapes = SimplexShape::<3>::of_tris(rest, tris, thickness);
         Self::from_shapes(tris, shapes, lame, pattern)
     }
 }

@@ -73,10 +73,7 @@ impl<const N: usize> TensorMass<N> {
 
 impl TensorMass<4> {
     pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
-        let shapes: Vec<_> = tets
-            .iter()
-            .map(|t| SimplexShape::<4>::new(t.map(|i| rest[i])))
-            .collect();
+        let shapes: Vec<_> = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(rest, tets, &shapes, lame, pattern)
     }
 }
@@ -90,10 +87,7 @@ impl TensorMass<3> {
         lame: Lame,
         pattern: &BlockCsr,
     ) -> Self {
-        let shapes: Vec<_> = tris
-            .iter()
-            .map(|t| SimplexShape::<3>::new(t.map(|i| rest[i]), thickness))
-            .collect();
+        let shapes: Vec<_> = SimplexShape::<3>::of_tris(rest, tris, thickness);
         Self::from_shapes(rest, tris, &shapes, lame, pattern)
     }
 
