@@ -38,6 +38,12 @@ pub struct Simulation {
 }
 
 impl Simulation {
+    /// Builds the solver's matrices and factorisations for the current
+    /// state, so that `step()` allocates nothing afterwards.
+    pub fn prepare(&mut self) {
+        self.integrator.prepare(&self.system, &self.state, self.dt);
+    }
+
     /// Advances one time step of `self.dt`.
     pub fn step(&mut self) -> StepReport {
         let r = self.integrator.step(&self.system, &mut self.state, self.dt);

@@ -185,6 +185,8 @@ pub fn spawn(
                     }
                 },
             };
+            // Matrices and factorisations now, not in the first tick.
+            sim.prepare();
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
             let mut late = StepTimes::new(rate_hz.ceil() as usize);

@@ -168,6 +168,13 @@ impl ImplicitEuler {
         self.kept_for = if linear { Some(h) } else { None };
     }
 
+    /// Builds the system matrix, the preconditioner and any factorisation
+    /// for the current state, so that the first step allocates nothing
+    /// (the real-time loop calls this before its first tick).
+    pub fn prepare(&mut self, sys: &MechanicalSystem, x: &[Vec3], h: Real) {
+        self.prepare_matrix(sys, x, h);
+    }
+
     /// Forgets a kept matrix and preconditioner (material, constraints or
     /// model changed).
     pub fn invalidate(&mut self) {

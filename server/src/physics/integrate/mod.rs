@@ -47,6 +47,14 @@ impl Integrator {
         }
     }
 
+    /// Builds what the first step would otherwise build (matrices,
+    /// factorisations), so that stepping allocates nothing.
+    pub fn prepare(&mut self, sys: &MechanicalSystem, state: &State, h: Real) {
+        if let Integrator::Implicit(i) = self {
+            i.prepare(sys, &state.x, h);
+        }
+    }
+
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Implicit(_) => "implicit-euler",

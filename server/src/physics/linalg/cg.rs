@@ -51,7 +51,10 @@ pub enum Preconditioner {
 #[derive(Debug)]
 struct Precond {
     jacobi: Vec<Mat3>,
+    /// Factor storage, made on first use and refilled after that (so a
+    /// refresh in the step never allocates).
     ic0: Option<Ic0>,
+    use_ic0: bool,
     chol: Option<SparseCholesky>,
     use_chol: bool,
 }
@@ -65,8 +68,8 @@ impl Precond {
             }
         }
         match self.ic0.as_ref() {
-            Some(ic) => ic.apply(a, r, z),
-            None => {
+            Some(ic) if self.use_ic0 => ic.apply(a, r, z),
+            _ => {
                 for ((zi, ri), mi) in z.iter_mut().zip(r).zip(self.jacobi.iter()) {
                     *zi = mi * ri;
                 }
@@ -95,6 +98,7 @@ impl Cg {
             precond: Precond {
                 jacobi: vec![Mat3::identity(); n],
                 ic0: None,
+                use_ic0: false,
                 chol: None,
                 use_chol: false,
             },
@@ -105,7 +109,7 @@ impl Cg {
     pub fn preconditioner(&self) -> Preconditioner {
         if self.precond.use_chol {
             Preconditioner::Cholesky
-        } else if self.precond.ic0.is_some() {
+        } else if self.precond.use_ic0 {
             Preconditioner::IncompleteCholesky
         } else {
             Preconditioner::BlockJacobi
@@ -124,10 +128,11 @@ impl Cg {
         match kind {
             Preconditioner::BlockJacobi => {}
             Preconditioner::IncompleteCholesky => {
-                let mut ic = Ic0::new(a.n(), a.nnz_blocks());
-                if ic.factor(a) {
-                    self.precond.ic0 = Some(ic);
-                }
+                let ic = self
+                    .precond
+                    .ic0
+                    .get_or_insert_with(|| Ic0::new(a.n(), a.nnz_blocks()));
+                self.precond.use_ic0 = ic.factor(a);
             }
             Preconditioner::Cholesky => {
                 if self.precond.chol.is_none() {
@@ -142,7 +147,7 @@ impl Cg {
 
     /// Recomputes the block-Jacobi preconditioner from `a`'s diagonal.
     pub fn update_preconditioner(&mut self, a: &BlockCsr) {
-        self.precond.ic0 = None;
+        self.precond.use_ic0 = false;
         self.precond.use_chol = false;
         for (i, pi) in self.precond.jacobi.iter_mut().enumerate() {
             let d = a.values[a.diag_slot(i)];

@@ -1,0 +1,82 @@
+//! A step allocates nothing once the simulation is prepared: the
+//! real-time loop depends on it. A counting global allocator watches the
+//! heap while each shipped reference scene steps.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+use vesselsim::scene;
+
+struct Counting;
+
+thread_local! {
+    static WATCH: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        // try_with: the thread-locals may be gone while a thread exits.
+        let _ = WATCH.try_with(|w| {
+            if w.get() {
+                let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            }
+        });
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+#[test]
+fn stepping_a_prepared_simulation_never_allocates() {
+    // The counter itself sees allocations.
+    COUNT.with(|c| c.set(0));
+    WATCH.with(|w| w.set(true));
+    let probe = std::hint::black_box(vec![1u8; 64]);
+    WATCH.with(|w| w.set(false));
+    drop(probe);
+    assert!(
+        COUNT.with(|c| c.get()) >= 1,
+        "the counting allocator must count"
+    );
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
+    for name in [
+        "tet_tensor_mass_468.toml",
+        "tet_fem_linear_468.toml",
+        "tet_stvk_468.toml",
+        "tet_fem_corotational_468.toml",
+        "tet_mass_spring_468.toml",
+        "tri_tensor_mass_bending_252.toml",
+        "tri_stvk_252.toml",
+    ] {
+        for solver in [
+            "linear = \"cg\"",
+            "linear = \"cholesky\"",
+            "preconditioner = \"ic0\"",
+        ] {
+            let text = std::fs::read_to_string(dir.join(name))
+                .unwrap()
+                .replace("linear = \"cg\"", solver);
+            let mut sim = scene::build(name, &text, &dir).unwrap();
+            sim.prepare();
+            // A few steps first: a frozen preconditioner refreshes in place.
+            for _ in 0..3 {
+                sim.step();
+            }
+            COUNT.with(|c| c.set(0));
+            WATCH.with(|w| w.set(true));
+            for _ in 0..30 {
+                sim.step();
+            }
+            WATCH.with(|w| w.set(false));
+            let n = COUNT.with(|c| c.get());
+            assert_eq!(n, 0, "{name} with {solver}: {n} allocations in 30 steps");
+            assert!(sim.is_finite());
+        }
+    }
+}
