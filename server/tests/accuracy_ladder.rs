@@ -105,8 +105,8 @@ select = { open_ends = true }
 fn mass_spring_lands_near_fem_and_the_distance_is_printed() {
     // The same clamped, pressurised tubes; the probe is the mid-length
     // radial displacement. Van Gelder's rule ignores ν, so the distance is
-    // a property of the rule: measured +16 % (tetrahedra, ν = 0.45) and
-    // −5 % (membrane). The bound, 25 %, is what BENCHMARKS.md documents.
+    // a property of the rule: measured +22.6 % (tetrahedra, ν = 0.45) and
+    // −5.6 % (membrane). The bound, 25 %, keeps a margin over both.
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
     let load = |name: &str| {
         let text = std::fs::read_to_string(dir.join(name))

@@ -3,7 +3,7 @@
 //! mesh fixtures.
 #![allow(dead_code)]
 
-use vesselsim::mesh::generate::{tube_tet, TubeSpec};
+use vesselsim::mesh::generate::{kuhn_cell, tube_tet, TubeSpec};
 use vesselsim::mesh::TetMesh;
 use vesselsim::{Real, Vec3};
 
@@ -68,31 +68,11 @@ pub fn box_tet(n: [usize; 3], size: [Real; 3]) -> TetMesh {
             }
         }
     }
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
     let mut tets = Vec::new();
     for k in 0..n[2] {
         for j in 0..n[1] {
             for i in 0..n[0] {
-                for p in PERMS {
-                    let mut d = [0usize; 3];
-                    let mut t = [idx(i, j, k); 4];
-                    for (s, &ax) in p.iter().enumerate() {
-                        d[ax] = 1;
-                        t[s + 1] = idx(i + d[0], j + d[1], k + d[2]);
-                    }
-                    let [a, b, c, e] = t.map(|q| nodes[q]);
-                    if (b - a).cross(&(c - a)).dot(&(e - a)) < 0.0 {
-                        t.swap(2, 3);
-                    }
-                    tets.push(t);
-                }
+                tets.extend(kuhn_cell(&nodes, |d| idx(i + d[0], j + d[1], k + d[2])));
             }
         }
     }

@@ -125,8 +125,23 @@ pub fn tube_tet(spec: &TubeSpec) -> TetMesh {
             }
         }
     }
-    // Kuhn subdivision: one tetrahedron per permutation of the three axes,
-    // along the path 000 → e_p0 → e_p0 + e_p1 → 111.
+    let mut tets = Vec::with_capacity(6 * na * nl * nt);
+    for j in 0..nl {
+        for k in 0..nt {
+            for i in 0..na {
+                tets.extend(kuhn_cell(&nodes, |d| idx(i + d[0], j + d[1], k + d[2])));
+            }
+        }
+    }
+    TetMesh::new(nodes, tets)
+}
+
+/// The 6 tetrahedra of one hexahedral cell by the Kuhn (Freudenthal)
+/// subdivision: one per permutation of the three axes, along the path
+/// 000 → e_p0 → e_p0 + e_p1 → 111. `corner(d)` gives the node at local
+/// offset `d ∈ {0,1}³`; each tetrahedron is oriented positively against
+/// `nodes`. Conforming across cells that share this local axis order.
+pub fn kuhn_cell(nodes: &[Vec3], corner: impl Fn([usize; 3]) -> usize) -> [[usize; 4]; 6] {
     const PERMS: [[usize; 3]; 6] = [
         [0, 1, 2],
         [0, 2, 1],
@@ -135,27 +150,18 @@ pub fn tube_tet(spec: &TubeSpec) -> TetMesh {
         [2, 0, 1],
         [2, 1, 0],
     ];
-    let mut tets = Vec::with_capacity(6 * na * nl * nt);
-    for j in 0..nl {
-        for k in 0..nt {
-            for i in 0..na {
-                for p in PERMS {
-                    let mut d = [0usize; 3];
-                    let mut t = [0usize; 4];
-                    t[0] = idx(i, j, k);
-                    for (step, &axis) in p.iter().enumerate() {
-                        d[axis] = 1;
-                        t[step + 1] = idx(i + d[0], j + d[1], k + d[2]);
-                    }
-                    if super::tet_mesh::signed_volume(&nodes, t) < 0.0 {
-                        t.swap(2, 3);
-                    }
-                    tets.push(t);
-                }
-            }
+    PERMS.map(|p| {
+        let mut d = [0usize; 3];
+        let mut t = [corner(d); 4];
+        for (step, &axis) in p.iter().enumerate() {
+            d[axis] = 1;
+            t[step + 1] = corner(d);
         }
-    }
-    TetMesh::new(nodes, tets)
+        if super::tet_mesh::signed_volume(nodes, t) < 0.0 {
+            t.swap(2, 3);
+        }
+        t
+    })
 }
 
 /// A triangular tube at the wall's mid-surface.

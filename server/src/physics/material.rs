@@ -23,6 +23,16 @@ pub struct Lame {
     pub mu: Real,
 }
 
+impl Lame {
+    /// Energy density `λ/2 tr(E)² + μ E:E` of a symmetric strain `E` (the
+    /// small strain of linear FEM, the Green strain of StVK).
+    #[inline]
+    pub fn energy_density(&self, strain: &crate::Mat3) -> Real {
+        let tr = strain.trace();
+        0.5 * self.lambda * tr * tr + self.mu * strain.norm_squared()
+    }
+}
+
 impl Material {
     /// λ = E ν / ((1 + ν)(1 − 2ν)),  μ = E / (2 (1 + ν)).
     pub fn lame(&self) -> Lame {

@@ -88,13 +88,8 @@ impl<const N: usize> ForceField for FemLinear<N> {
     }
 
     fn energy(&self, x: &[Vec3]) -> Real {
-        let Lame { lambda, mu } = self.lame;
         (0..self.elements.len())
-            .map(|e| {
-                let eps = self.strain(e, x);
-                let tr = eps.trace();
-                self.shapes[e].measure * (0.5 * lambda * tr * tr + mu * eps.norm_squared())
-            })
+            .map(|e| self.shapes[e].measure * self.lame.energy_density(&self.strain(e, x)))
             .sum()
     }
 

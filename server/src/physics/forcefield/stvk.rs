@@ -85,13 +85,8 @@ impl<const N: usize> ForceField for Stvk<N> {
     }
 
     fn energy(&self, x: &[Vec3]) -> Real {
-        let Lame { lambda, mu } = self.lame;
         (0..self.elements.len())
-            .map(|e| {
-                let (_, green, _) = self.kinematics(e, x);
-                let tr = green.trace();
-                self.shapes[e].measure * (0.5 * lambda * tr * tr + mu * green.norm_squared())
-            })
+            .map(|e| self.shapes[e].measure * self.lame.energy_density(&self.kinematics(e, x).1))
             .sum()
     }
 
