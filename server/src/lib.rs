@@ -3,8 +3,10 @@
 //! Modules are named for the physics, as in rapier:
 //! - [`mesh`]: tetrahedral and triangular meshes, their topology, generators,
 //!   readers/writers and validation;
-//! - [`physics`]: materials, mass, force fields, sparse linear algebra and
-//!   time integrators;
+//! - [`physics`]: materials, mass, force fields, sparse linear algebra,
+//!   penalty contact response and time integrators;
+//! - [`collision`]: the tool, collision surfaces, barycentric mappings
+//!   (collision and visual models), bounding-volume tree, narrow phase;
 //! - [`scene`]: the TOML scene schema, node selections and the builder that
 //!   turns a scene into a [`sim::Simulation`];
 //! - [`sim`]: the simulation state and its `step()`, the one entry point of
@@ -21,6 +23,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod batch;
+pub mod collision;
 pub mod mesh;
 pub mod physics;
 pub mod scene;

@@ -2,7 +2,9 @@
 //! entry point of the engine. Built by [`crate::scene::build`]; owned by
 //! whoever drives it (the batch runner, later the real-time thread).
 
+use crate::collision::{CollisionSurface, Pose, ToolContact, ToolSample, VisualModel};
 use crate::mesh::{ElementKind, Mesh};
+use crate::physics::contact::ContactPoint;
 use crate::physics::integrate::{Integrator, StepReport};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Real, Vec3};
@@ -35,6 +37,13 @@ pub struct Simulation {
     pub steps: u64,
     pub probes: Vec<Probe>,
     pub info: SceneInfo,
+    /// The tool and its contacts, when the scene has a `[tool]`.
+    pub contact: Option<ToolContact>,
+    /// The renderer's mapped surface, when the scene has a `[visual]`.
+    pub visual: Option<VisualModel>,
+    /// The rest surface used to place `servo_cf` forces in scenes without a
+    /// tool ([`Simulation::enable_surface_forces`]).
+    pub surface_locator: Option<(CollisionSurface, Vec<u32>)>,
 }
 
 impl Simulation {
@@ -44,12 +53,71 @@ impl Simulation {
         self.integrator.prepare(&self.system, &self.state, self.dt);
     }
 
-    /// Advances one time step of `self.dt`.
+    /// Advances one time step of `self.dt`: contacts of the tool at its
+    /// commanded pose, the implicit step with them, and the contact sample
+    /// the haptic loop renders.
     pub fn step(&mut self) -> StepReport {
-        let r = self.integrator.step(&self.system, &mut self.state, self.dt);
-        self.time += self.dt;
+        let h = self.dt;
+        let r = match self.contact.as_mut() {
+            None => self.integrator.step(&self.system, &mut self.state, h, None),
+            Some(tc) => {
+                tc.detect(&self.state.x, h);
+                let r =
+                    self.integrator
+                        .step(&self.system, &mut self.state, h, Some(&mut tc.contacts));
+                tc.sample = contact_sample(tc, &self.integrator, &self.state, h);
+                tc.tool.previous = tc.tool.pose;
+                r
+            }
+        };
+        self.time += h;
         self.steps += 1;
         r
+    }
+
+    /// Commands the tool's pose for the next step (position in m,
+    /// quaternion `[w, x, y, z]`, already checked finite and non-zero).
+    /// Without a `[tool]` this does nothing.
+    pub fn set_tool_pose(&mut self, position: [Real; 3], orientation: [Real; 4]) {
+        if let Some(tc) = self.contact.as_mut() {
+            tc.set_pose(Pose::from_wxyz(position, orientation));
+        }
+    }
+
+    /// The last step's contact sample (no contact without a tool).
+    pub fn tool_sample(&self) -> ToolSample {
+        self.contact
+            .as_ref()
+            .map(|c| c.sample)
+            .unwrap_or_else(ToolSample::none)
+    }
+
+    /// Builds the rest-shape surface that places `servo_cf` surface-point
+    /// forces in a scene without a tool (with a tool, its collision surface
+    /// at the current shape does).
+    pub fn enable_surface_forces(&mut self) {
+        if self.contact.is_none() && self.surface_locator.is_none() {
+            let thickness = 0.0;
+            let s = CollisionSurface::of_mesh(&self.mesh, thickness);
+            let scratch = Vec::with_capacity(s.triangles.len());
+            self.surface_locator = Some((s, scratch));
+        }
+    }
+
+    /// Adds a force (N) at the collision surface's point nearest to `p`
+    /// (m), spread barycentrically onto the nodes; kept until forces are
+    /// cleared. Returns the point it was applied at, or `None` when the
+    /// scene has no surface to place it on. Allocates nothing.
+    pub fn apply_force_at(&mut self, p: Vec3, force: Vec3) -> Option<Vec3> {
+        let at: ContactPoint = match (self.contact.as_mut(), self.surface_locator.as_mut()) {
+            (Some(tc), _) => tc.nearest_surface_point(p)?,
+            (None, Some((s, scratch))) => s.nearest(p, scratch)?,
+            (None, None) => return None,
+        };
+        for k in 0..at.count {
+            self.system.applied[at.nodes[k] as usize] += force * at.weights[k];
+        }
+        Some(at.point)
     }
 
     /// Back to the rest shape at rest, time zero; applied forces cleared.
@@ -60,6 +128,9 @@ impl Simulation {
         self.system.applied.fill(Vec3::zeros());
         self.time = 0.0;
         self.steps = 0;
+        if let Some(tc) = self.contact.as_mut() {
+            tc.reset();
+        }
     }
 
     /// Node displacements `x − X` (allocates; for reports and output).
@@ -113,5 +184,49 @@ impl Simulation {
     /// Free scalar degrees of freedom.
     pub fn dofs(&self) -> usize {
         3 * self.system.n() - self.system.fixed.fixed_dofs()
+    }
+}
+
+/// The haptic sample of a finished step: the contacts evaluated at the
+/// end-of-step state (what the vessel actually received), their reaction
+/// on the tool and the stiffness the tool felt.
+fn contact_sample(tc: &ToolContact, integrator: &Integrator, state: &State, h: Real) -> ToolSample {
+    let set = &tc.contacts;
+    if set.is_empty() {
+        return ToolSample::none();
+    }
+    let reaction = set.reaction(&state.v, tc.tool.pose.position, tc.tool.radius);
+    let mut weight = 0.0;
+    let mut point = Vec3::zeros();
+    let mut depth: Real = 0.0;
+    for (i, c) in set.contacts().iter().enumerate() {
+        let l = set.normal_force(i);
+        weight += l;
+        point += c.gather(&state.x) * l;
+        depth = depth.max(set.depth_now(i, &state.x));
+    }
+    let in_contact = weight > 0.0;
+    if !in_contact {
+        // Touching geometry but separating: no force, exactly.
+        return ToolSample {
+            contacts: set.len(),
+            ..ToolSample::none()
+        };
+    }
+    let f = reaction.force;
+    let fnorm = f.norm();
+    ToolSample {
+        in_contact,
+        force: f,
+        torque: reaction.torque,
+        point: point / weight,
+        normal: if fnorm > 0.0 {
+            f / fnorm
+        } else {
+            Vec3::zeros()
+        },
+        depth: depth.max(0.0),
+        stiffness: integrator.felt_stiffness(set, h),
+        contacts: set.len(),
     }
 }

@@ -1,12 +1,14 @@
 //! The physics of the vessel wall: materials, lumped mass, force fields
 //! (one file per model), block-sparse linear algebra, fixed-node
-//! constraints, external loads and time integrators.
+//! constraints, external loads, the penalty response of tool contacts and
+//! time integrators.
 //!
 //! Everything here is SI and f64. Nothing here allocates in a step once
 //! built: patterns, scratch vectors and element tables are made at build
 //! time.
 
 pub mod constraint;
+pub mod contact;
 pub mod forcefield;
 pub mod integrate;
 pub mod linalg;

@@ -5,11 +5,16 @@
 
 use super::config::{
     Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, PreconditionerKind,
-    SceneConfig, Select,
+    SceneConfig, Select, ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
 };
 use super::select::{faces_within, select};
+use crate::collision::{
+    Aabb, BarycentricMapping, CollisionSurface, Pose, Tool, ToolContact, ToolShape, VisualModel,
+};
+use crate::mesh::TriMesh;
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
+use crate::physics::contact::PenaltyLaw;
 use crate::physics::forcefield::{
     FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
@@ -480,6 +485,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         x: mesh.nodes().to_vec(),
         v: vec![Vec3::zeros(); n],
     };
+    let mut warnings_after = Vec::new();
     let info = SceneInfo {
         model,
         element_kind: mesh.element_kind(),
@@ -487,6 +493,48 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         linear_solver,
         warnings,
     };
+    let mut integrator = integrator;
+    let contact = match &cfg.tool {
+        None => None,
+        Some(t) => {
+            let tc = build_tool(
+                origin,
+                t,
+                &mesh,
+                material.thickness.unwrap_or(0.0),
+                dir,
+                unit,
+            )?;
+            if let Integrator::Implicit(ie) = &mut integrator {
+                ie.enable_contact(n);
+            }
+            Some(tc)
+        }
+    };
+    let visual = match &cfg.visual {
+        None => None,
+        Some(v) => {
+            let surface = read_surface(origin, "visual.mesh", &v.mesh, dir, unit)?;
+            let mapping = match &mesh {
+                Mesh::Tet(m) => BarycentricMapping::onto_tets(&surface.nodes, m),
+                Mesh::Tri(m) => BarycentricMapping::onto_tris(&surface.nodes, m),
+            };
+            let model = VisualModel {
+                mesh: surface,
+                mapping,
+            };
+            let tol = 1e-6_f64.max(1e-3 * bounding_diagonal(mesh.nodes()));
+            if model.max_outside() > tol {
+                warnings_after.push(format!(
+                    "{origin}: visual.mesh: a vertex lies {:.3e} m outside the mechanical mesh; its motion is extrapolated",
+                    model.max_outside()
+                ));
+            }
+            Some(model)
+        }
+    };
+    let mut info = info;
+    info.warnings.append(&mut warnings_after);
     Ok(Simulation {
         mesh,
         system,
@@ -497,7 +545,193 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         steps: 0,
         probes,
         info,
+        contact,
+        visual,
+        surface_locator: None,
     })
+}
+
+fn bounding_diagonal(nodes: &[Vec3]) -> Real {
+    let b = Aabb::of_points(nodes.iter().copied());
+    if nodes.is_empty() {
+        0.0
+    } else {
+        (b.max - b.min).norm()
+    }
+}
+
+/// Reads a surface file (a triangle mesh; a tetrahedral one gives its
+/// boundary), in the mesh's unit.
+fn read_surface(
+    origin: &str,
+    field: &str,
+    file: &Path,
+    dir: &Path,
+    unit: Real,
+) -> Result<TriMesh, SceneError> {
+    let path = dir.join(file);
+    let mesh = io::read_mesh(&path).map_err(|e| invalid(origin, field, e.to_string()))?;
+    let mut surface = match mesh {
+        Mesh::Tri(t) => t,
+        Mesh::Tet(t) => {
+            let faces = t.boundary_faces();
+            TriMesh::new(t.nodes, faces)
+        }
+    };
+    for p in &mut surface.nodes {
+        *p *= unit;
+    }
+    if surface.tris.is_empty() {
+        return Err(invalid(
+            origin,
+            field,
+            format!("{}: no triangles; expected a surface mesh", path.display()),
+        ));
+    }
+    if let Some(i) = surface
+        .nodes
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
+        return Err(invalid(
+            origin,
+            field,
+            format!("{}: node {i} is not finite", path.display()),
+        ));
+    }
+    if let Some((t, _)) = surface
+        .tris
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&i| i >= surface.nodes.len()))
+    {
+        return Err(invalid(
+            origin,
+            field,
+            format!(
+                "{}: triangle {t} names a node past the {} given",
+                path.display(),
+                surface.nodes.len()
+            ),
+        ));
+    }
+    Ok(surface)
+}
+
+fn positive_finite(origin: &str, field: &str, v: Real, what: &str) -> Result<(), SceneError> {
+    if !(v > 0.0) || !v.is_finite() {
+        return Err(invalid(origin, field, format!("{v}: expected {what}")));
+    }
+    Ok(())
+}
+
+/// The `[tool]` table → the tool, its collision surface and penalty law.
+fn build_tool(
+    origin: &str,
+    t: &ToolConfig,
+    mesh: &Mesh,
+    thickness: Real,
+    dir: &Path,
+    unit: Real,
+) -> Result<ToolContact, SceneError> {
+    positive_finite(origin, "tool.radius", t.radius, "a radius > 0 in metres")?;
+    let shape = match (t.shape, t.length) {
+        (ToolShapeKind::Sphere, None) => ToolShape::Sphere,
+        (ToolShapeKind::Sphere, Some(l)) => {
+            return Err(invalid(
+                origin,
+                "tool.length",
+                format!("{l}: a sphere has no length; expected it only with shape = \"capsule\""),
+            ))
+        }
+        (ToolShapeKind::Capsule, None) => {
+            return Err(invalid(
+                origin,
+                "tool.length",
+                "missing: a capsule needs its core length in metres",
+            ))
+        }
+        (ToolShapeKind::Capsule, Some(l)) => {
+            positive_finite(origin, "tool.length", l, "a length > 0 in metres")?;
+            ToolShape::Capsule { length: l }
+        }
+    };
+    if !(t.stiffness > 0.0) || !(t.stiffness <= MAX_CONTACT_STIFFNESS) {
+        return Err(invalid(
+            origin,
+            "tool.stiffness",
+            format!(
+                "{}: expected a stiffness in (0, {MAX_CONTACT_STIFFNESS:e}] N/m",
+                t.stiffness
+            ),
+        ));
+    }
+    if !(t.damping >= 0.0) || !t.damping.is_finite() {
+        return Err(invalid(
+            origin,
+            "tool.damping",
+            format!("{}: expected a damping >= 0 in N·s/m", t.damping),
+        ));
+    }
+    if !(t.friction >= 0.0) || !(t.friction <= 10.0) {
+        return Err(invalid(
+            origin,
+            "tool.friction",
+            format!("{}: expected a Coulomb coefficient in [0, 10]", t.friction),
+        ));
+    }
+    let surface = match &t.collision_mesh {
+        None => CollisionSurface::of_mesh(mesh, thickness),
+        Some(file) => {
+            let s = read_surface(origin, "tool.collision_mesh", file, dir, unit)?;
+            CollisionSurface::mapped(&s, mesh)
+        }
+    };
+    let mut pose = Pose::identity_at(Vec3::zeros());
+    if let Some(q) = t.orientation {
+        let norm = q.iter().map(|c| c * c).sum::<Real>().sqrt();
+        if !(norm > 1e-6) || !norm.is_finite() {
+            return Err(invalid(
+                origin,
+                "tool.orientation",
+                format!("{q:?}: expected a non-zero quaternion [w, x, y, z]"),
+            ));
+        }
+    }
+    let mut present = false;
+    if let Some(p) = t.position {
+        if !p.iter().all(|c| c.is_finite()) {
+            return Err(invalid(
+                origin,
+                "tool.position",
+                format!("{p:?}: expected finite metres"),
+            ));
+        }
+        pose = Pose::from_wxyz(p, t.orientation.unwrap_or([1.0, 0.0, 0.0, 0.0]));
+        present = true;
+    } else if t.orientation.is_some() {
+        return Err(invalid(
+            origin,
+            "tool.orientation",
+            "given without tool.position; expected both or neither",
+        ));
+    }
+    let tool = Tool {
+        shape,
+        radius: t.radius,
+        pose,
+        previous: pose,
+        present,
+    };
+    Ok(ToolContact::new(
+        tool,
+        surface,
+        PenaltyLaw {
+            stiffness: t.stiffness,
+            damping: t.damping,
+            friction: t.friction,
+        },
+    ))
 }
 
 /// A selection's nodes, or an error when it selects none (usually a unit

@@ -22,6 +22,57 @@ pub struct SceneConfig {
     pub load: Vec<LoadConfig>,
     #[serde(default)]
     pub probe: Vec<ProbeConfig>,
+    /// The rigid tool; no collision is built without it.
+    pub tool: Option<ToolConfig>,
+    /// A renderer's surface mapped onto the mechanical mesh.
+    pub visual: Option<VisualConfig>,
+}
+
+/// The largest contact stiffness a scene may ask for (N/m): 100 N/mm,
+/// ten times what haptic devices render; the implicit step is tested
+/// stable up to it at dt = 1 ms.
+pub const MAX_CONTACT_STIFFNESS: Real = 1.0e5;
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ToolShapeKind {
+    Sphere,
+    Capsule,
+}
+
+/// `[tool]`: lengths in metres whatever the mesh's unit (a tool is
+/// specified by its maker); `collision_mesh` in the mesh's unit and frame.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolConfig {
+    pub shape: ToolShapeKind,
+    /// m.
+    pub radius: Real,
+    /// m, capsules only: the core segment behind the tip.
+    pub length: Option<Real>,
+    /// Penalty stiffness (N/m).
+    pub stiffness: Real,
+    /// Penalty damping (N·s/m).
+    #[serde(default)]
+    pub damping: Real,
+    /// Coulomb coefficient.
+    #[serde(default)]
+    pub friction: Real,
+    /// A surface file mapped onto the mechanical mesh, used instead of its
+    /// own surface for contact.
+    pub collision_mesh: Option<PathBuf>,
+    /// Initial pose (m); the tool is absent until a pose is commanded
+    /// when this is not given.
+    pub position: Option<[Real; 3]>,
+    /// Initial orientation `[w, x, y, z]`.
+    pub orientation: Option<[Real; 4]>,
+}
+
+/// `[visual]`: a surface file (in the mesh's unit and frame).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisualConfig {
+    pub mesh: PathBuf,
 }
 
 /// Length unit of the mesh's coordinates and of selection geometry.

@@ -3,6 +3,7 @@
 //! the stability tests, not for the real-time loop.
 
 use super::StepReport;
+use crate::physics::contact::ContactSet;
 use crate::physics::linalg::BlockCsr;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Real, Vec3};
@@ -24,8 +25,18 @@ impl ExplicitEuler {
         }
     }
 
-    pub fn step(&mut self, sys: &MechanicalSystem, state: &mut State, h: Real) -> StepReport {
+    pub fn step(
+        &mut self,
+        sys: &MechanicalSystem,
+        state: &mut State,
+        h: Real,
+        contacts: Option<&mut ContactSet>,
+    ) -> StepReport {
         sys.forces(&state.x, &mut self.f);
+        let mut contacts = contacts;
+        if let Some(c) = contacts.as_deref_mut() {
+            c.add_forces(&state.x, &state.v, &mut self.f);
+        }
         let (alpha, beta) = (sys.rayleigh_mass, sys.rayleigh_stiffness);
         if beta != 0.0 {
             if !(self.k_valid && sys.is_linear()) {
@@ -48,6 +59,9 @@ impl ExplicitEuler {
         sys.fixed.project(&mut state.v);
         for (x, v) in state.x.iter_mut().zip(&state.v) {
             *x += v * h;
+        }
+        if let Some(c) = contacts {
+            c.evaluate(&state.x, &state.v);
         }
         StepReport {
             cg_iterations: 0,

@@ -22,6 +22,7 @@
 //! preallocated.
 
 use super::StepReport;
+use crate::physics::contact::{ContactSet, LowRankUpdate};
 use crate::physics::linalg::{BlockCsr, Cg, CgResult, CgSettings, Preconditioner, SparseCholesky};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Mat3, Real, Vec3};
@@ -66,6 +67,8 @@ pub struct ImplicitEuler {
     refresh_precond: bool,
     direct: Option<SparseCholesky>,
     direct_ok: bool,
+    /// Made when the scene has a tool ([`ImplicitEuler::enable_contact`]).
+    low_rank: Option<LowRankUpdate>,
 }
 
 impl ImplicitEuler {
@@ -92,6 +95,32 @@ impl ImplicitEuler {
             refresh_precond: false,
             direct: None,
             direct_ok: false,
+            low_rank: None,
+        }
+    }
+
+    /// Makes the storage a step with contacts needs (the scene has a tool),
+    /// so that such a step allocates nothing.
+    pub fn enable_contact(&mut self, n: usize) {
+        if self.low_rank.is_none() {
+            self.low_rank = Some(LowRankUpdate::new(n));
+        }
+    }
+
+    /// The 3×3 stiffness the tool felt in the last step's contacts
+    /// (`∂F_tool/∂x_tool`, negative semi-definite), through the vessel's
+    /// compliance as the step's preconditioner sees it.
+    pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
+        match &self.low_rank {
+            Some(lr) if !contacts.is_empty() => lr.felt_stiffness(contacts, h),
+            _ => {
+                let k = contacts.law.stiffness;
+                -contacts
+                    .contacts()
+                    .iter()
+                    .map(|c| c.normal * c.normal.transpose() * k)
+                    .sum::<Mat3>()
+            }
         }
     }
 
@@ -182,14 +211,49 @@ impl ImplicitEuler {
         self.precond_for = None;
     }
 
-    /// Solves `A x = rhs` with the configured method (x holds the guess).
-    fn solve(&mut self, rhs_is_delta: bool) -> CgResult {
+    /// Solves `A x = rhs` with the configured method (x holds the guess);
+    /// with contacts, `A` gains their part and the solve is CG
+    /// preconditioned by the factor or preconditioner of `A` updated by
+    /// the contact normals.
+    fn solve(
+        &mut self,
+        rhs_is_delta: bool,
+        contacts: Option<&ContactSet>,
+        free: &[Vec3],
+        h: Real,
+    ) -> CgResult {
         let (b, x) = if rhs_is_delta {
             (&self.b, &mut self.delta)
         } else {
             (&self.b, &mut self.dv)
         };
-        if self.linear == LinearSolve::Cholesky && self.direct_ok {
+        let direct_usable = self.linear == LinearSolve::Cholesky && self.direct_ok;
+        if let Some(contacts) = contacts.filter(|c| !c.is_empty()) {
+            let lr = self
+                .low_rank
+                .get_or_insert_with(|| LowRankUpdate::new(free.len()));
+            let direct = if direct_usable {
+                self.direct.as_mut()
+            } else {
+                None
+            };
+            let r = self.cg.solve_with_contacts(
+                &self.a,
+                contacts,
+                free,
+                h,
+                lr,
+                direct,
+                b,
+                x,
+                self.settings,
+            );
+            if r.iterations > REFRESH_ITERATIONS {
+                self.refresh_precond = true;
+            }
+            return r;
+        }
+        if direct_usable {
             if let Some(d) = self.direct.as_mut() {
                 d.solve(b, x);
                 return CgResult {
@@ -206,7 +270,16 @@ impl ImplicitEuler {
         r
     }
 
-    pub fn step(&mut self, sys: &MechanicalSystem, state: &mut State, h: Real) -> StepReport {
+    /// One step of size `h`; `contacts` (the tool's, detected for this
+    /// step) add their forces and their part of the implicit matrix, and
+    /// are left evaluated at the end-of-step state for the tool's reaction.
+    pub fn step(
+        &mut self,
+        sys: &MechanicalSystem,
+        state: &mut State,
+        h: Real,
+        mut contacts: Option<&mut ContactSet>,
+    ) -> StepReport {
         let n = sys.n();
         let (alpha, beta) = (sys.rayleigh_mass, sys.rayleigh_stiffness);
         let mut report = StepReport {
@@ -215,18 +288,30 @@ impl ImplicitEuler {
         };
         self.x0.copy_from_slice(&state.x);
         self.v0.copy_from_slice(&state.v);
+        let free = sys.fixed.free();
 
         // Linearised step at (x₀, v₀).
         sys.forces(&self.x0, &mut self.f);
+        if let Some(c) = contacts.as_deref_mut() {
+            c.add_forces(&self.x0, &self.v0, &mut self.f);
+        }
         self.prepare_matrix(sys, &state.x, h);
         self.k.mul(&self.v0, &mut self.kv);
         for i in 0..n {
             let m = sys.mass[i];
             self.b[i] = (self.f[i] - self.v0[i] * (alpha * m) - self.kv[i] * (beta + h)) * h;
         }
+        if let Some(c) = contacts.as_deref() {
+            // −h² K_c v₀ (the contacts carry no Rayleigh β).
+            self.kv.fill(Vec3::zeros());
+            c.stiffness_mul_add(&self.v0, &mut self.kv);
+            for i in 0..n {
+                self.b[i] -= self.kv[i] * (h * h);
+            }
+        }
         sys.fixed.project(&mut self.b);
         sys.fixed.project(&mut self.dv);
-        let r = self.solve(false);
+        let r = self.solve(false, contacts.as_deref(), free, h);
         report.absorb(r);
         for i in 0..n {
             state.v[i] = self.v0[i] + self.dv[i];
@@ -236,6 +321,9 @@ impl ImplicitEuler {
         // Extra Newton iterations on g(v₁) = M (v₁ − v₀) − h f(x₀ + h v₁, v₁).
         for _ in 0..self.newton_iterations {
             sys.forces(&state.x, &mut self.f);
+            if let Some(c) = contacts.as_deref_mut() {
+                c.add_forces(&state.x, &state.v, &mut self.f);
+            }
             self.prepare_matrix(sys, &state.x, h);
             self.k.mul(&state.v, &mut self.kv);
             for i in 0..n {
@@ -246,15 +334,21 @@ impl ImplicitEuler {
             }
             sys.fixed.project(&mut self.b);
             self.delta.fill(Vec3::zeros());
-            report.absorb(
+            let r = if contacts.as_deref().is_some_and(|c| !c.is_empty()) {
+                self.solve(true, contacts.as_deref(), free, h)
+            } else {
                 self.cg
-                    .solve(&self.a, &self.b, &mut self.delta, self.settings),
-            );
+                    .solve(&self.a, &self.b, &mut self.delta, self.settings)
+            };
+            report.absorb(r);
             for i in 0..n {
                 state.v[i] += self.delta[i];
                 self.dv[i] += self.delta[i];
                 state.x[i] = self.x0[i] + state.v[i] * h;
             }
+        }
+        if let Some(c) = contacts {
+            c.evaluate(&state.x, &state.v);
         }
         report
     }

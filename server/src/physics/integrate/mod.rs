@@ -8,6 +8,7 @@ mod implicit_euler;
 pub use explicit_euler::ExplicitEuler;
 pub use implicit_euler::{ImplicitEuler, LinearSolve};
 
+use super::contact::ContactSet;
 use super::linalg::CgResult;
 use super::system::{MechanicalSystem, State};
 use crate::Real;
@@ -40,10 +41,33 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub fn step(&mut self, sys: &MechanicalSystem, state: &mut State, h: Real) -> StepReport {
+    /// One step; `contacts`, when the scene has a tool, are the ones
+    /// detected for this step.
+    pub fn step(
+        &mut self,
+        sys: &MechanicalSystem,
+        state: &mut State,
+        h: Real,
+        contacts: Option<&mut ContactSet>,
+    ) -> StepReport {
         match self {
-            Integrator::Implicit(i) => i.step(sys, state, h),
-            Integrator::Explicit(e) => e.step(sys, state, h),
+            Integrator::Implicit(i) => i.step(sys, state, h, contacts),
+            Integrator::Explicit(e) => e.step(sys, state, h, contacts),
+        }
+    }
+
+    /// The stiffness the tool felt in `contacts` during the last step.
+    pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> crate::Mat3 {
+        match self {
+            Integrator::Implicit(i) => i.felt_stiffness(contacts, h),
+            Integrator::Explicit(_) => {
+                let k = contacts.law.stiffness;
+                -contacts
+                    .contacts()
+                    .iter()
+                    .map(|c| c.normal * c.normal.transpose() * k)
+                    .sum::<crate::Mat3>()
+            }
         }
     }
 

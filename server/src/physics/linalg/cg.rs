@@ -14,6 +14,7 @@
 //! never allocates.
 
 use super::{axpy, dot, BlockCsr, Ic0, SparseCholesky};
+use crate::physics::contact::{ContactSet, LowRankUpdate};
 use crate::{Mat3, Real, Vec3};
 
 /// What the scene's `[solver]` table sets for CG.
@@ -166,15 +167,6 @@ impl Cg {
         x: &mut [Vec3],
         settings: CgSettings,
     ) -> CgResult {
-        let bnorm = dot(b, b).sqrt();
-        if bnorm == 0.0 {
-            x.fill(Vec3::zeros());
-            return CgResult {
-                iterations: 0,
-                relative_residual: 0.0,
-                positive_definite: true,
-            };
-        }
         let Cg {
             r,
             z,
@@ -182,54 +174,128 @@ impl Cg {
             ap,
             precond,
         } = self;
-        let mut precondition = |r: &[Vec3], z: &mut [Vec3]| precond.apply(a, r, z);
-        a.mul(x, r);
-        for (ri, bi) in r.iter_mut().zip(b) {
-            *ri = bi - *ri;
+        pcg(
+            [r, z, p, ap],
+            |v, y| a.mul(v, y),
+            |r, z| precond.apply(a, r, z),
+            b,
+            x,
+            settings,
+        )
+    }
+
+    /// Solves `(a + Σ Jᵀ S_c J) x = b`: the implicit matrix plus the
+    /// contacts' part, applied matrix-free. The preconditioner is `direct`
+    /// (a factor of `a` or of an earlier matrix) when given, else this
+    /// solver's own, updated by the contacts' normal directions through
+    /// `low_rank` (set up here).
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_with_contacts(
+        &mut self,
+        a: &BlockCsr,
+        contacts: &ContactSet,
+        free: &[Vec3],
+        h: Real,
+        low_rank: &mut LowRankUpdate,
+        mut direct: Option<&mut SparseCholesky>,
+        b: &[Vec3],
+        x: &mut [Vec3],
+        settings: CgSettings,
+    ) -> CgResult {
+        let Cg {
+            r,
+            z,
+            p,
+            ap,
+            precond,
+        } = self;
+        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
+            Some(d) => d.solve(r, z),
+            None => precond.apply(a, r, z),
+        };
+        low_rank.setup(contacts, free, h, &mut base);
+        pcg(
+            [r, z, p, ap],
+            |v, y| {
+                a.mul(v, y);
+                contacts.mul_add(free, h, v, y);
+            },
+            |r, z| {
+                base(r, z);
+                low_rank.correct(contacts, free, z);
+            },
+            b,
+            x,
+            settings,
+        )
+    }
+}
+
+/// Preconditioned CG on the operator `op` (`y ← A v`) with the
+/// preconditioner `precondition` (`z ← P⁻¹ r`), scratch `[r, z, p, ap]`.
+fn pcg(
+    [r, z, p, ap]: [&mut Vec<Vec3>; 4],
+    mut op: impl FnMut(&[Vec3], &mut [Vec3]),
+    mut precondition: impl FnMut(&[Vec3], &mut [Vec3]),
+    b: &[Vec3],
+    x: &mut [Vec3],
+    settings: CgSettings,
+) -> CgResult {
+    let bnorm = dot(b, b).sqrt();
+    if bnorm == 0.0 {
+        x.fill(Vec3::zeros());
+        return CgResult {
+            iterations: 0,
+            relative_residual: 0.0,
+            positive_definite: true,
+        };
+    }
+    op(x, r);
+    for (ri, bi) in r.iter_mut().zip(b) {
+        *ri = bi - *ri;
+    }
+    let threshold = settings.tolerance * bnorm;
+    let mut rnorm = dot(r, r).sqrt();
+    // A warm start worse than none (the motion reversed) is dropped.
+    if rnorm > bnorm {
+        x.fill(Vec3::zeros());
+        r.copy_from_slice(b);
+        rnorm = bnorm;
+    }
+    precondition(r, z);
+    p.copy_from_slice(z);
+    let mut rz = dot(r, z);
+    let mut it = 0;
+    let mut positive_definite = true;
+    while it < settings.max_iterations && rnorm > threshold && rz != 0.0 {
+        op(p, ap);
+        let pap = dot(p, ap);
+        if pap <= 0.0 || !pap.is_finite() {
+            positive_definite = false;
+            break;
         }
-        let threshold = settings.tolerance * bnorm;
-        let mut rnorm = dot(r, r).sqrt();
-        // A warm start worse than none (the motion reversed) is dropped.
-        if rnorm > bnorm {
-            x.fill(Vec3::zeros());
-            r.copy_from_slice(b);
-            rnorm = bnorm;
+        let alpha = rz / pap;
+        axpy(alpha, p, x);
+        axpy(-alpha, ap, r);
+        it += 1;
+        rnorm = dot(r, r).sqrt();
+        if rnorm <= threshold || it >= settings.max_iterations {
+            // Converged or out of budget: skip the preconditioner
+            // (with a Cholesky factor it costs as much as the rest).
+            break;
         }
         precondition(r, z);
-        p.copy_from_slice(z);
-        let mut rz = dot(r, z);
-        let mut it = 0;
-        let mut positive_definite = true;
-        while it < settings.max_iterations && rnorm > threshold && rz != 0.0 {
-            a.mul(p, ap);
-            let pap = dot(p, ap);
-            if pap <= 0.0 || !pap.is_finite() {
-                positive_definite = false;
-                break;
-            }
-            let alpha = rz / pap;
-            axpy(alpha, p, x);
-            axpy(-alpha, ap, r);
-            it += 1;
-            rnorm = dot(r, r).sqrt();
-            if rnorm <= threshold || it >= settings.max_iterations {
-                // Converged or out of budget: skip the preconditioner
-                // (with a Cholesky factor it costs as much as the rest).
-                break;
-            }
-            precondition(r, z);
-            let rz_new = dot(r, z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            for (pi, zi) in p.iter_mut().zip(z.iter()) {
-                *pi = zi + *pi * beta;
-            }
+        let rz_new = dot(r, z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for (pi, zi) in p.iter_mut().zip(z.iter()) {
+            *pi = zi + *pi * beta;
         }
-        CgResult {
-            iterations: it,
-            relative_residual: rnorm / bnorm,
-            positive_definite,
-        }
+    }
+    CgResult {
+        iterations: it,
+        relative_residual: rnorm / bnorm,
+        positive_definite,
     }
 }
 

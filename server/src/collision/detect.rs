@@ -1,0 +1,305 @@
+//! `ToolContact`: the tool against the collision surface, step by step —
+//! broad phase (the swept tool's box against the refitted tree), exact
+//! narrow phase (closest points of the tool's core and each candidate
+//! triangle), one contact per local minimum of distance, and the sweep
+//! rule that stops tunnelling.
+//!
+//! **One contact per local minimum.** A sphere on a flat patch is nearest
+//! to one triangle's interior; its neighbours are nearest at shared edges
+//! or corners. Counting every triangle within reach would make the contact
+//! force grow with mesh density; so a triangle's report counts only when
+//! its closest point is inside the face, and an edge's (a corner's) only
+//! when *every* triangle sharing it reports that same edge (corner) — the
+//! distance is then locally minimal there.
+//!
+//! **The sweep rule.** A triangle is touched only from the side the tool
+//! came from: from its front when the tool's core was in front of it at
+//! the previous pose, or while it stays in contact. A tool that crosses the
+//! surface within one step (0.5 m/s at 1 kHz is 0.5 mm, a whole thin wall)
+//! therefore keeps pushing the wall along the surface normal, with a depth
+//! past its radius, instead of losing the contact or pushing the wall the
+//! wrong way.
+
+use super::closest::{segment_triangle, Feature, TrianglePoint};
+use super::mapping::triangle_normal;
+use super::surface::CollisionSurface;
+use super::tool::{Pose, Tool};
+use crate::physics::contact::{ContactPoint, ContactSet, PenaltyLaw};
+use crate::{Mat3, Real, Vec3};
+
+/// Candidate triangles and reports one step keeps at most.
+const MAX_REPORTS: usize = 4096;
+
+/// What the haptic loop needs from one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolSample {
+    pub in_contact: bool,
+    /// Force on the tool (N).
+    pub force: Vec3,
+    /// Torque on the tool about its origin (N·m).
+    pub torque: Vec3,
+    /// Force-weighted mean contact point on the vessel (m).
+    pub point: Vec3,
+    /// Unit direction of the force (from the wall towards the tool).
+    pub normal: Vec3,
+    /// Deepest penetration at the end of the step (m).
+    pub depth: Real,
+    /// `∂F/∂x` of the tool (N/m), for `F ≈ F₀ + K (x − x₀)`.
+    pub stiffness: Mat3,
+    pub contacts: usize,
+}
+
+impl ToolSample {
+    pub fn none() -> Self {
+        ToolSample {
+            in_contact: false,
+            force: Vec3::zeros(),
+            torque: Vec3::zeros(),
+            point: Vec3::zeros(),
+            normal: Vec3::zeros(),
+            depth: 0.0,
+            stiffness: Mat3::zeros(),
+            contacts: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Report {
+    /// Feature key: face, edge (sorted vertex pair) or vertex.
+    key: u64,
+    tri: u32,
+    core: Vec3,
+    tp: TrianglePoint,
+    normal: Vec3,
+    depth: Real,
+    /// Required reports for the feature to be a local minimum.
+    degree: u32,
+}
+
+pub struct ToolContact {
+    pub tool: Tool,
+    pub surface: CollisionSurface,
+    pub contacts: ContactSet,
+    /// Per triangle: the side (+1 front, −1 back) it was touched from in
+    /// the last step, 0 if untouched.
+    side: Vec<i8>,
+    touched: Vec<(u32, i8)>,
+    touched_before: Vec<(u32, i8)>,
+    candidates: Vec<u32>,
+    reports: Vec<Report>,
+    /// Candidates or reports left out for lack of room in the last step.
+    pub overflow: bool,
+    pub sample: ToolSample,
+}
+
+impl ToolContact {
+    pub fn new(tool: Tool, surface: CollisionSurface, law: PenaltyLaw) -> Self {
+        let t = surface.triangles.len();
+        ToolContact {
+            tool,
+            contacts: ContactSet::new(law),
+            side: vec![0; t],
+            touched: Vec::with_capacity(MAX_REPORTS),
+            touched_before: Vec::with_capacity(MAX_REPORTS),
+            candidates: Vec::with_capacity(t.max(1)),
+            reports: Vec::with_capacity(MAX_REPORTS),
+            overflow: false,
+            sample: ToolSample::none(),
+            surface,
+        }
+    }
+
+    /// Commands the tool's pose for the next step.
+    pub fn set_pose(&mut self, pose: Pose) {
+        if !self.tool.present {
+            // First pose: no sweep from wherever the tool was parked.
+            self.tool.previous = pose;
+        }
+        self.tool.pose = pose;
+        self.tool.present = true;
+    }
+
+    /// The surface point nearest to `p` at the last detected shape, as a
+    /// spread over the mechanical nodes (where a `servo_cf` lands).
+    pub fn nearest_surface_point(&mut self, p: Vec3) -> Option<ContactPoint> {
+        self.surface.nearest(p, &mut self.candidates)
+    }
+
+    /// Forgets the contact history (after a reset).
+    pub fn reset(&mut self) {
+        for &(t, _) in &self.touched_before {
+            self.side[t as usize] = 0;
+        }
+        self.touched_before.clear();
+        self.contacts.clear();
+        self.tool.previous = self.tool.pose;
+        self.sample = ToolSample::none();
+    }
+
+    /// Finds the contacts of the coming step, tool at its commanded pose
+    /// and the wall at `x`, and writes them (deepest first) into
+    /// `self.contacts`. Allocates nothing.
+    pub fn detect(&mut self, x: &[Vec3], h: Real) {
+        self.contacts.clear();
+        self.candidates.clear();
+        self.reports.clear();
+        self.touched.clear();
+        self.overflow = false;
+        if self.tool.present {
+            self.surface.update(x);
+            self.find(x, h);
+        }
+        // The side memory: this step's touched triangles replace the last.
+        for &(t, _) in &self.touched_before {
+            self.side[t as usize] = 0;
+        }
+        for &(t, sigma) in &self.touched {
+            self.side[t as usize] = sigma;
+        }
+        std::mem::swap(&mut self.touched, &mut self.touched_before);
+        self.contacts.sort_by_depth();
+    }
+
+    fn find(&mut self, x: &[Vec3], h: Real) {
+        let tool = self.tool;
+        let r = tool.radius + self.surface.offset;
+        let (a1, b1) = tool.core(&tool.pose);
+        let (a0, b0) = tool.core(&tool.previous);
+        let sweep = super::bvh::Aabb::of_points([a0, b0, a1, b1]).inflate(r);
+        self.overflow |= !self.surface.tree.query(&sweep, &mut self.candidates);
+        for &t in &self.candidates {
+            let tri = self.surface.triangles[t as usize];
+            let c = tri.map(|v| self.surface.positions[v]);
+            let n = triangle_normal(c);
+            if n == Vec3::zeros() {
+                continue;
+            }
+            let (p, tp) = segment_triangle(a1, b1, c[0], c[1], c[2]);
+            let offset = p - tp.point;
+            let dist = offset.norm();
+            if dist >= r {
+                // Out of reach, unless the core has crossed the face's
+                // plane close enough to the face (the in-plane offset of
+                // the crossing under r): decided below.
+                let plane = (p - c[0]).dot(&n);
+                if dist * dist - plane * plane >= r * r {
+                    continue;
+                }
+            }
+            // The side the tool is on: remembered while in contact, else
+            // where its core was at the previous pose.
+            let remembered = self.side[t as usize];
+            let sigma: Real = if remembered != 0 {
+                remembered as Real
+            } else {
+                let (p0, tp0) = segment_triangle(a0, b0, c[0], c[1], c[2]);
+                let s0 = (p0 - tp0.point).dot(&n);
+                if self.surface.one_sided {
+                    if s0 < 0.0 {
+                        continue;
+                    }
+                    1.0
+                } else if s0 >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                }
+            };
+            let s = sigma * offset.dot(&n);
+            let mut behind = false;
+            let (normal, depth) = if s >= 0.0 {
+                if dist >= r {
+                    continue;
+                }
+                let nrm = if dist > 1e-12 * r {
+                    offset / dist
+                } else {
+                    n * sigma
+                };
+                (nrm, r - dist)
+            } else {
+                // The core crossed the plane from the side it came from:
+                // push back along that side's normal, by the distance to
+                // the plane, while the crossing lies within reach of the
+                // face (its in-plane offset from the face under r).
+                let plane = sigma * (p - c[0]).dot(&n);
+                if plane >= 0.0 || dist * dist - plane * plane >= r * r {
+                    continue;
+                }
+                behind = true;
+                (n * sigma, r - plane)
+            };
+            if self.touched.len() < self.touched.capacity() {
+                self.touched.push((t, sigma as i8));
+            } else {
+                self.overflow = true;
+            }
+            let (key, degree) = match tp.feature {
+                // Behind the surface every face near the crossing resists
+                // on its own: no local-minimum test there.
+                _ if behind => (t as u64, 1),
+                Feature::Face => (t as u64, 1),
+                Feature::Edge(k) => {
+                    let (u, v) = (tri[k as usize], tri[(k as usize + 1) % 3]);
+                    let (u, v) = (u.min(v) as u64, u.max(v) as u64);
+                    (
+                        (1u64 << 62) | (u << 31) | v,
+                        self.surface.edge_degree[t as usize][k as usize] as u32,
+                    )
+                }
+                Feature::Vertex(k) => {
+                    let v = tri[k as usize];
+                    ((2u64 << 62) | v as u64, self.surface.vertex_degree[v])
+                }
+            };
+            if self.reports.len() == self.reports.capacity() {
+                self.overflow = true;
+                continue;
+            }
+            self.reports.push(Report {
+                key,
+                tri: t,
+                core: p,
+                tp,
+                normal,
+                depth,
+                degree,
+            });
+        }
+        // One contact per local minimum.
+        self.reports.sort_unstable_by_key(|r| (r.key, r.tri));
+        let mut i = 0;
+        while i < self.reports.len() {
+            let mut j = i + 1;
+            while j < self.reports.len() && self.reports[j].key == self.reports[i].key {
+                j += 1;
+            }
+            let rep = self.reports[i];
+            if (j - i) as u32 >= rep.degree {
+                let mut c = ContactPoint::empty();
+                let tri = self.surface.triangles[rep.tri as usize];
+                let mut ok = true;
+                for k in 0..3 {
+                    if rep.tp.bary[k] != 0.0 {
+                        ok &= self.surface.spread_vertex(tri[k], rep.tp.bary[k], &mut c);
+                    }
+                }
+                if ok {
+                    // The spread point at `x` (not the triangle point: a
+                    // mapped surface's point differs by its normal offset),
+                    // so that depth changes are linear in node motion.
+                    c.point = c.gather(x);
+                    c.normal = rep.normal;
+                    c.depth = rep.depth;
+                    c.tool_point = rep.core;
+                    c.tool_velocity = tool.velocity_at(rep.core, h);
+                    self.contacts.push(c);
+                } else {
+                    self.overflow = true;
+                }
+            }
+            i = j;
+        }
+    }
+}

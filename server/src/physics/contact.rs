@@ -1,0 +1,692 @@
+//! Penalty contact response: the active contacts of one step between the
+//! rigid tool and the vessel surface, each a point on the surface written
+//! as a weighted sum of mechanical nodes (`q = Σ w_j x_j`, the barycentric
+//! spread, through any collision-mesh mapping), with a unit normal `n`
+//! pointing from the surface towards the tool and a depth `d > 0`.
+//!
+//! Per contact (physics.md, "Contact"): normal force magnitude
+//! `λ = max(0, k d + c ḋ)` with `ḋ = n·(q̇ − v_tool)`, pushing the surface
+//! along `−n`; optional regularised Coulomb friction
+//! `f_t = −μ λ s / √(|s|² + ε²)` against the tangential slip `s`. The
+//! implicit step sees the stiffness `k Jᵀ n nᵀ J`, the damping
+//! `c Jᵀ n nᵀ J` and friction as a lagged viscosity `η Jᵀ (I − n nᵀ) J`
+//! with `η = μ λ / √(|s|² + ε²)` — all symmetric positive semi-definite,
+//! applied matrix-free so the mesh's sparsity pattern never changes.
+//!
+//! [`LowRankUpdate`] turns any preconditioner `P₀ ≈ A` into the exact
+//! inverse of `P₀ + Σ s_c u_c u_cᵀ` for the deepest contacts' normal
+//! directions `u_c = Jᵀ n` (Sherman–Morrison–Woodbury), so that with a
+//! kept Cholesky factor the contact step still converges in one or two CG
+//! iterations, and it gives the tool's felt stiffness at no extra solve.
+//!
+//! Storage is fixed at build time: a step with contacts allocates nothing.
+
+use crate::{Mat3, Real, Vec3};
+
+/// Most contacts one step keeps (the deepest, when there are more).
+pub const MAX_CONTACTS: usize = 64;
+/// Most mechanical nodes one contact point spreads onto (a collision
+/// triangle whose three vertices each map into a different tetrahedron).
+pub const MAX_CONTACT_NODES: usize = 12;
+/// Contacts whose normal directions enter the low-rank update.
+pub const LOW_RANK_MAX: usize = 16;
+/// Slip speed (m/s) below which friction is viscous rather than Coulomb:
+/// the regularisation that keeps friction smooth and the step stable.
+pub const FRICTION_SLIP_REGULARISATION: Real = 1e-3;
+
+/// One active contact.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactPoint {
+    /// The contact point on the vessel surface at the step's start (m).
+    pub point: Vec3,
+    /// The nearest point of the tool's core (sphere centre or capsule
+    /// axis point); the tool touches at `tool_point − radius · normal`.
+    pub tool_point: Vec3,
+    /// Unit normal from the surface towards the tool.
+    pub normal: Vec3,
+    /// Penetration depth (m), > 0.
+    pub depth: Real,
+    /// Velocity of the tool's material at the contact (m/s).
+    pub tool_velocity: Vec3,
+    pub nodes: [u32; MAX_CONTACT_NODES],
+    pub weights: [Real; MAX_CONTACT_NODES],
+    pub count: usize,
+}
+
+impl ContactPoint {
+    pub fn empty() -> Self {
+        ContactPoint {
+            point: Vec3::zeros(),
+            tool_point: Vec3::zeros(),
+            normal: Vec3::z(),
+            depth: 0.0,
+            tool_velocity: Vec3::zeros(),
+            nodes: [0; MAX_CONTACT_NODES],
+            weights: [0.0; MAX_CONTACT_NODES],
+            count: 0,
+        }
+    }
+
+    /// Adds weight `w` on node `j`, merging with an entry already there.
+    /// Returns false when the point already spreads onto the most nodes.
+    pub fn push_node(&mut self, j: u32, w: Real) -> bool {
+        for k in 0..self.count {
+            if self.nodes[k] == j {
+                self.weights[k] += w;
+                return true;
+            }
+        }
+        if self.count == MAX_CONTACT_NODES {
+            return false;
+        }
+        self.nodes[self.count] = j;
+        self.weights[self.count] = w;
+        self.count += 1;
+        true
+    }
+
+    /// `J v`: the velocity (or position) of the surface point.
+    #[inline]
+    pub fn gather(&self, v: &[Vec3]) -> Vec3 {
+        let mut s = Vec3::zeros();
+        for k in 0..self.count {
+            s += v[self.nodes[k] as usize] * self.weights[k];
+        }
+        s
+    }
+
+    /// `J v` with fixed components masked out (`free` as in
+    /// [`crate::physics::constraint::FixedNodes::free`]).
+    #[inline]
+    fn gather_free(&self, free: &[Vec3], v: &[Vec3]) -> Vec3 {
+        let mut s = Vec3::zeros();
+        for k in 0..self.count {
+            let j = self.nodes[k] as usize;
+            s += v[j].component_mul(&free[j]) * self.weights[k];
+        }
+        s
+    }
+
+    /// `y ← y + Jᵀ g`, fixed components masked out.
+    #[inline]
+    fn scatter_free(&self, free: &[Vec3], g: Vec3, y: &mut [Vec3]) {
+        for k in 0..self.count {
+            let j = self.nodes[k] as usize;
+            y[j] += g.component_mul(&free[j]) * self.weights[k];
+        }
+    }
+
+    /// `y ← y + Jᵀ g`.
+    #[inline]
+    fn scatter(&self, g: Vec3, y: &mut [Vec3]) {
+        for k in 0..self.count {
+            y[self.nodes[k] as usize] += g * self.weights[k];
+        }
+    }
+}
+
+/// The penalty law of a tool, from the scene's `[tool]` table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PenaltyLaw {
+    /// N/m.
+    pub stiffness: Real,
+    /// N·s/m.
+    pub damping: Real,
+    /// Coulomb coefficient (0: frictionless).
+    pub friction: Real,
+}
+
+/// What the tool feels from the current contacts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolReaction {
+    /// Force on the tool (N): minus the sum of the contact forces on the
+    /// vessel.
+    pub force: Vec3,
+    /// Torque on the tool about its origin (N·m).
+    pub torque: Vec3,
+}
+
+/// The step's active contacts and their linearisation.
+pub struct ContactSet {
+    pub law: PenaltyLaw,
+    contacts: Vec<ContactPoint>,
+    /// Normal force magnitude of each contact at the last force evaluation.
+    lambda: Vec<Real>,
+    /// Friction viscosity of each contact (lagged), N·s/m.
+    eta: Vec<Real>,
+    /// Contacts found beyond [`MAX_CONTACTS`] in the last detection.
+    pub dropped: usize,
+}
+
+impl ContactSet {
+    pub fn new(law: PenaltyLaw) -> Self {
+        ContactSet {
+            law,
+            contacts: Vec::with_capacity(MAX_CONTACTS),
+            lambda: vec![0.0; MAX_CONTACTS],
+            eta: vec![0.0; MAX_CONTACTS],
+            dropped: 0,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.contacts.is_empty()
+    }
+
+    pub fn len(&self) -> usize {
+        self.contacts.len()
+    }
+
+    pub fn contacts(&self) -> &[ContactPoint] {
+        &self.contacts
+    }
+
+    pub fn clear(&mut self) {
+        self.contacts.clear();
+        self.dropped = 0;
+    }
+
+    /// Adds a contact; past [`MAX_CONTACTS`] the shallowest one is
+    /// replaced (and counted in `dropped`). Never allocates.
+    pub fn push(&mut self, c: ContactPoint) {
+        if self.contacts.len() < MAX_CONTACTS {
+            self.contacts.push(c);
+            return;
+        }
+        self.dropped += 1;
+        let (k, shallowest) = self
+            .contacts
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.depth.total_cmp(&b.1.depth))
+            .map(|(k, c)| (k, c.depth))
+            .expect("full");
+        if c.depth > shallowest {
+            self.contacts[k] = c;
+        }
+    }
+
+    /// Sorts the contacts deepest first (the low-rank update takes the
+    /// first [`LOW_RANK_MAX`]). Allocation-free.
+    pub fn sort_by_depth(&mut self) {
+        self.contacts
+            .sort_unstable_by(|a, b| b.depth.total_cmp(&a.depth));
+    }
+
+    /// Depth of contact `c` after the nodes moved from `x0` to `x`
+    /// (linearised about the detection: the normal is kept).
+    #[inline]
+    fn depth_at(c: &ContactPoint, x: &[Vec3]) -> Real {
+        c.depth + c.normal.dot(&(c.gather(x) - c.point))
+    }
+
+    /// Depth of contact `i` at positions `x` (linearised about detection).
+    pub fn depth_now(&self, i: usize, x: &[Vec3]) -> Real {
+        Self::depth_at(&self.contacts[i], x)
+    }
+
+    /// The penalty energy `Σ ½ k d²` at positions `x` (linearised depths;
+    /// for tests).
+    pub fn energy(&self, x: &[Vec3]) -> Real {
+        self.contacts
+            .iter()
+            .map(|c| {
+                let d = Self::depth_at(c, x).max(0.0);
+                0.5 * self.law.stiffness * d * d
+            })
+            .sum()
+    }
+
+    /// Evaluates each contact's normal force and friction viscosity at
+    /// positions `x`, velocities `v` (kept for the implicit matrix and
+    /// the tool's reaction).
+    pub fn evaluate(&mut self, x: &[Vec3], v: &[Vec3]) {
+        let PenaltyLaw {
+            stiffness: k,
+            damping: cd,
+            friction: mu,
+        } = self.law;
+        for (i, c) in self.contacts.iter().enumerate() {
+            let d = Self::depth_at(c, x);
+            let rel = c.gather(v) - c.tool_velocity;
+            let ddot = c.normal.dot(&rel);
+            let lambda = if d > 0.0 {
+                (k * d + cd * ddot).max(0.0)
+            } else {
+                0.0
+            };
+            let mut eta = 0.0;
+            if mu > 0.0 && lambda > 0.0 {
+                let slip = rel - c.normal * ddot;
+                eta = mu * lambda
+                    / (slip.norm_squared()
+                        + FRICTION_SLIP_REGULARISATION * FRICTION_SLIP_REGULARISATION)
+                        .sqrt();
+            }
+            self.lambda[i] = lambda;
+            self.eta[i] = eta;
+        }
+    }
+
+    /// Evaluates the contacts at `x`, `v` (see [`ContactSet::evaluate`])
+    /// and adds their forces on the vessel to `f`.
+    pub fn add_forces(&mut self, x: &[Vec3], v: &[Vec3], f: &mut [Vec3]) {
+        self.evaluate(x, v);
+        for (i, c) in self.contacts.iter().enumerate() {
+            let rel = c.gather(v) - c.tool_velocity;
+            let slip = rel - c.normal * c.normal.dot(&rel);
+            let g = -c.normal * self.lambda[i] - slip * self.eta[i];
+            c.scatter(g, f);
+        }
+    }
+
+    /// The force and torque on the tool for the normal forces and friction
+    /// last evaluated by [`ContactSet::add_forces`], slip at velocities `v`; torque about
+    /// `origin`.
+    pub fn reaction(&self, v: &[Vec3], origin: Vec3, tool_radius: Real) -> ToolReaction {
+        let mut force = Vec3::zeros();
+        let mut torque = Vec3::zeros();
+        for (i, c) in self.contacts.iter().enumerate() {
+            let rel = c.gather(v) - c.tool_velocity;
+            let slip = rel - c.normal * c.normal.dot(&rel);
+            // Minus the force on the vessel: λ n + η s.
+            let fc = c.normal * self.lambda[i] + slip * self.eta[i];
+            let at = c.tool_point - c.normal * tool_radius;
+            force += fc;
+            torque += (at - origin).cross(&fc);
+        }
+        ToolReaction { force, torque }
+    }
+
+    /// Normal force magnitude of contact `i` at the last evaluation.
+    pub fn normal_force(&self, i: usize) -> Real {
+        self.lambda[i]
+    }
+
+    /// The 3×3 block `S_c` contact `i` adds to the implicit matrix
+    /// `A = … + Σ Jᵀ S_c J`, for a step `h`.
+    #[inline]
+    fn block(&self, i: usize, h: Real) -> Mat3 {
+        let c = &self.contacts[i];
+        let nn = c.normal * c.normal.transpose();
+        let damping = if self.lambda[i] > 0.0 {
+            self.law.damping
+        } else {
+            0.0
+        };
+        nn * (h * h * self.law.stiffness + h * damping)
+            + (Mat3::identity() - nn) * (h * self.eta[i])
+    }
+
+    /// `y ← y + Σ Jᵀ S_c J x`, fixed components projected out: the
+    /// contacts' part of the implicit matrix-vector product.
+    pub fn mul_add(&self, free: &[Vec3], h: Real, x: &[Vec3], y: &mut [Vec3]) {
+        for (i, c) in self.contacts.iter().enumerate() {
+            let s = self.block(i, h) * c.gather_free(free, x);
+            c.scatter_free(free, s, y);
+        }
+    }
+
+    /// `y ← y + K_c v` with `K_c = Σ k Jᵀ n nᵀ J` (the `h K v` term of the
+    /// right-hand side).
+    pub fn stiffness_mul_add(&self, v: &[Vec3], y: &mut [Vec3]) {
+        for c in &self.contacts {
+            let s = c.normal * (self.law.stiffness * c.normal.dot(&c.gather(v)));
+            c.scatter(s, y);
+        }
+    }
+
+    /// The contacts' diagonal blocks `Σ w_j² S_c` per node (for a
+    /// block-Jacobi preconditioner), added to `diag`.
+    pub fn add_diagonal(&self, h: Real, diag: &mut [Mat3]) {
+        for (i, c) in self.contacts.iter().enumerate() {
+            let s = self.block(i, h);
+            for k in 0..c.count {
+                diag[c.nodes[k] as usize] += s * (c.weights[k] * c.weights[k]);
+            }
+        }
+    }
+}
+
+/// A Sherman–Morrison–Woodbury update of a preconditioner by the normal
+/// directions of the deepest contacts (see the module doc).
+///
+/// With `U = [u_1 … u_m]`, `u_c = Jᵀ n_c` (projected), `S = diag(s_c)`,
+/// `s_c = h² k + h c`, and `Y = P₀⁻¹ U`:
+/// `(P₀ + U S Uᵀ)⁻¹ r = P₀⁻¹ r − Y (S⁻¹ + Uᵀ Y)⁻¹ Yᵀ r`.
+/// The `m × m` capacitance matrix is factored by a dense Cholesky written
+/// here because nalgebra's dynamic matrices would allocate in the step.
+pub struct LowRankUpdate {
+    m: usize,
+    /// `Y`'s columns, each a node vector.
+    y: Vec<Vec<Vec3>>,
+    /// Scratch: `u_c` as a node vector.
+    u: Vec<Vec3>,
+    /// `C₀ = Uᵀ Y` (row-major, LOW_RANK_MAX²).
+    c0: Vec<Real>,
+    /// Cholesky factor of `S⁻¹ + C₀` (lower, row-major).
+    l: Vec<Real>,
+    /// `s_c` per column.
+    s: [Real; LOW_RANK_MAX],
+    t: [Real; LOW_RANK_MAX],
+    ok: bool,
+}
+
+impl LowRankUpdate {
+    pub fn new(n: usize) -> Self {
+        LowRankUpdate {
+            m: 0,
+            y: (0..LOW_RANK_MAX).map(|_| vec![Vec3::zeros(); n]).collect(),
+            u: vec![Vec3::zeros(); n],
+            c0: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
+            l: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
+            s: [0.0; LOW_RANK_MAX],
+            t: [0.0; LOW_RANK_MAX],
+            ok: false,
+        }
+    }
+
+    /// Columns in use (0 when not set up or the update was refused).
+    pub fn rank(&self) -> usize {
+        if self.ok {
+            self.m
+        } else {
+            0
+        }
+    }
+
+    /// Builds the update for `contacts` (deepest first) against the base
+    /// preconditioner `base` (`z ← P₀⁻¹ r`).
+    pub fn setup(
+        &mut self,
+        contacts: &ContactSet,
+        free: &[Vec3],
+        h: Real,
+        mut base: impl FnMut(&[Vec3], &mut [Vec3]),
+    ) {
+        let m = contacts.len().min(LOW_RANK_MAX);
+        self.m = m;
+        self.ok = false;
+        if m == 0 {
+            return;
+        }
+        let law = contacts.law;
+        for a in 0..m {
+            let c = &contacts.contacts[a];
+            self.u.fill(Vec3::zeros());
+            c.scatter_free(free, c.normal, &mut self.u);
+            base(&self.u, &mut self.y[a]);
+            let damping = if contacts.lambda[a] > 0.0 {
+                law.damping
+            } else {
+                0.0
+            };
+            self.s[a] = h * h * law.stiffness + h * damping;
+        }
+        for a in 0..m {
+            let ca = &contacts.contacts[a];
+            for b in 0..m {
+                // u_aᵀ y_b
+                self.c0[a * LOW_RANK_MAX + b] = ca.normal.dot(&ca.gather_free(free, &self.y[b]));
+            }
+        }
+        // Symmetrise (P₀ is symmetric; round-off is not).
+        for a in 0..m {
+            for b in 0..a {
+                let v = 0.5 * (self.c0[a * LOW_RANK_MAX + b] + self.c0[b * LOW_RANK_MAX + a]);
+                self.c0[a * LOW_RANK_MAX + b] = v;
+                self.c0[b * LOW_RANK_MAX + a] = v;
+            }
+        }
+        for a in 0..m {
+            for b in 0..m {
+                let mut v = self.c0[a * LOW_RANK_MAX + b];
+                if a == b {
+                    v += 1.0 / self.s[a];
+                }
+                self.l[a * LOW_RANK_MAX + b] = v;
+            }
+        }
+        self.ok = dense_cholesky(&mut self.l, m);
+    }
+
+    /// `z ← (P₀ + U S Uᵀ)⁻¹ r`, given `z = P₀⁻¹ r` already.
+    pub fn correct(&mut self, contacts: &ContactSet, free: &[Vec3], z: &mut [Vec3]) {
+        if !self.ok {
+            return;
+        }
+        let m = self.m;
+        // t = Yᵀ r = Uᵀ P₀⁻¹ r = Uᵀ z.
+        for a in 0..m {
+            let c = &contacts.contacts[a];
+            self.t[a] = c.normal.dot(&c.gather_free(free, z));
+        }
+        dense_solve(&self.l, m, &mut self.t);
+        for a in 0..m {
+            let ta = self.t[a];
+            if ta != 0.0 {
+                for (zi, yi) in z.iter_mut().zip(&self.y[a]) {
+                    *zi -= yi * ta;
+                }
+            }
+        }
+    }
+
+    /// The 3×3 stiffness `∂F_tool/∂x_tool` the tool feels over one step:
+    /// `−(Σ k n nᵀ − h² Σ k² G_ab n_a n_bᵀ)` with `G = Uᵀ A⁻¹ U`, the
+    /// compliance of the contact normals through the vessel (exact when
+    /// `P₀ = A`). Contacts beyond the update count as against a rigid wall.
+    pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
+        let k = contacts.law.stiffness;
+        let mut kc = Mat3::zeros();
+        for c in contacts.contacts() {
+            kc += c.normal * c.normal.transpose() * k;
+        }
+        if !self.ok {
+            return -kc;
+        }
+        let m = self.m;
+        // G = C₀ − C₀ (S⁻¹ + C₀)⁻¹ C₀, column by column.
+        let mut col = [0.0; LOW_RANK_MAX];
+        let mut relief = Mat3::zeros();
+        for b in 0..m {
+            for a in 0..m {
+                col[a] = self.c0[a * LOW_RANK_MAX + b];
+            }
+            dense_solve(&self.l, m, &mut col);
+            for a in 0..m {
+                let mut g = self.c0[a * LOW_RANK_MAX + b];
+                for e in 0..m {
+                    g -= self.c0[a * LOW_RANK_MAX + e] * col[e];
+                }
+                relief += contacts.contacts[a].normal * contacts.contacts[b].normal.transpose() * g;
+            }
+        }
+        let felt = kc - relief * (h * h * k * k);
+        // Symmetric by construction up to round-off.
+        -(felt + felt.transpose()) * 0.5
+    }
+}
+
+/// In-place Cholesky of the leading `m × m` block of a row-major
+/// `LOW_RANK_MAX`-strided matrix; false if not positive definite.
+fn dense_cholesky(a: &mut [Real], m: usize) -> bool {
+    let s = LOW_RANK_MAX;
+    for j in 0..m {
+        let mut d = a[j * s + j];
+        for k in 0..j {
+            d -= a[j * s + k] * a[j * s + k];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * s + j] = d;
+        for i in j + 1..m {
+            let mut v = a[i * s + j];
+            for k in 0..j {
+                v -= a[i * s + k] * a[j * s + k];
+            }
+            a[i * s + j] = v / d;
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ t = t` with the factor from [`dense_cholesky`].
+fn dense_solve(l: &[Real], m: usize, t: &mut [Real]) {
+    let s = LOW_RANK_MAX;
+    for i in 0..m {
+        let mut v = t[i];
+        for k in 0..i {
+            v -= l[i * s + k] * t[k];
+        }
+        t[i] = v / l[i * s + i];
+    }
+    for i in (0..m).rev() {
+        let mut v = t[i];
+        for k in i + 1..m {
+            v -= l[k * s + i] * t[k];
+        }
+        t[i] = v / l[i * s + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(nodes: &[(u32, Real)], normal: Vec3, depth: Real, x: &[Vec3]) -> ContactPoint {
+        let mut c = ContactPoint::empty();
+        for &(j, w) in nodes {
+            assert!(c.push_node(j, w));
+        }
+        c.normal = normal.normalize();
+        c.depth = depth;
+        c.point = c.gather(x);
+        c.tool_point = c.point + c.normal * (0.001 - depth);
+        c
+    }
+
+    fn nodes4() -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.002, 0.0, 0.0),
+            Vec3::new(0.0, 0.002, 0.0),
+            Vec3::new(0.001, 0.001, 0.001),
+        ]
+    }
+
+    #[test]
+    fn force_is_minus_the_energy_gradient_and_stiffness_its_hessian() {
+        let x = nodes4();
+        let law = PenaltyLaw {
+            stiffness: 800.0,
+            damping: 0.0,
+            friction: 0.0,
+        };
+        let mut set = ContactSet::new(law);
+        set.push(point(
+            &[(0, 0.2), (1, 0.5), (2, 0.3)],
+            Vec3::new(0.1, 0.2, 1.0),
+            2e-4,
+            &x,
+        ));
+        set.push(point(
+            &[(1, 0.6), (3, 0.4)],
+            Vec3::new(-1.0, 0.0, 0.3),
+            1e-4,
+            &x,
+        ));
+        let v = vec![Vec3::zeros(); 4];
+        let mut f = vec![Vec3::zeros(); 4];
+        set.add_forces(&x, &v, &mut f);
+        // Central differences of a quadratic are exact up to round-off:
+        // relative 1e-6 leaves room for cancellation at step 1e-7 m.
+        let step = 1e-7;
+        let scale = f.iter().map(|g| g.norm()).fold(0.0, Real::max);
+        for j in 0..4 {
+            for a in 0..3 {
+                let mut xp = x.clone();
+                xp[j][a] += step;
+                let mut xm = x.clone();
+                xm[j][a] -= step;
+                let fd = -(set.energy(&xp) - set.energy(&xm)) / (2.0 * step);
+                assert!(
+                    (fd - f[j][a]).abs() <= 1e-6 * scale,
+                    "node {j} comp {a}: {fd} vs {}",
+                    f[j][a]
+                );
+            }
+        }
+        // K = −∂f/∂x: h = 1 with no damping makes mul_add apply K itself.
+        let free = vec![Vec3::repeat(1.0); 4];
+        for j in 0..4 {
+            for a in 0..3 {
+                let mut e = vec![Vec3::zeros(); 4];
+                e[j][a] = 1.0;
+                let mut ke = vec![Vec3::zeros(); 4];
+                set.mul_add(&free, 1.0, &e, &mut ke);
+                let mut xp = x.clone();
+                xp[j][a] += step;
+                let mut fp = vec![Vec3::zeros(); 4];
+                set.add_forces(&xp, &v, &mut fp);
+                for i in 0..4 {
+                    let fd = -(fp[i] - f[i]) / step;
+                    assert!((fd - ke[i]).norm() <= 1e-6 * 800.0, "K[{i}][{j},{a}]");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn low_rank_update_inverts_the_updated_matrix_and_felt_stiffness_is_series() {
+        // P₀ = diag(p) (a "vessel" of independent nodes), one contact on
+        // node 0 along z: the exact felt stiffness is the series spring
+        // k_eff = k − h² k² g, g = 1/(p/… ) — checked against the formula
+        // k_eff = k / (1 + h² k / p) for P₀ = p I (the step's response).
+        let n = 3;
+        let x = vec![Vec3::zeros(); n];
+        let p = 2.0e-3;
+        let h = 1e-3;
+        let law = PenaltyLaw {
+            stiffness: 1000.0,
+            damping: 0.0,
+            friction: 0.0,
+        };
+        let mut set = ContactSet::new(law);
+        set.push(point(&[(0, 1.0)], Vec3::z(), 1e-4, &x));
+        let free = vec![Vec3::repeat(1.0); n];
+        let mut lr = LowRankUpdate::new(n);
+        let base = |r: &[Vec3], z: &mut [Vec3]| {
+            for (zi, ri) in z.iter_mut().zip(r) {
+                *zi = ri / p;
+            }
+        };
+        lr.setup(&set, &free, h, base);
+        assert_eq!(lr.rank(), 1);
+        // Check (P₀ + U S Uᵀ) z = r.
+        let r = vec![
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(-1.0, 0.5, 0.0),
+            Vec3::zeros(),
+        ];
+        let mut z = vec![Vec3::zeros(); n];
+        base(&r, &mut z);
+        lr.correct(&set, &free, &mut z);
+        let mut az: Vec<Vec3> = z.iter().map(|v| v * p).collect();
+        set.mul_add(&free, h, &z, &mut az);
+        for (a, b) in az.iter().zip(&r) {
+            assert!((a - b).norm() < 1e-9, "{a} vs {b}");
+        }
+        let kf = lr.felt_stiffness(&set, h);
+        let expect = law.stiffness / (1.0 + h * h * law.stiffness / p);
+        assert!(
+            (kf[(2, 2)] + expect).abs() < 1e-9 * expect,
+            "{} vs {}",
+            kf[(2, 2)],
+            -expect
+        );
+        assert!(kf[(0, 0)].abs() < 1e-12 && kf[(1, 1)].abs() < 1e-12);
+    }
+}

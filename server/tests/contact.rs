@@ -1,0 +1,412 @@
+//! Tool contact: penalty force against indentation, force balance, the
+//! sweep against tunnelling, stability at the stiffest contact a scene may
+//! ask for, exact release, one contact per local minimum, the felt
+//! stiffness against finite differences, and a mapped collision surface.
+//!
+//! The vessel is the reference tube (3 mm lumen, 30 mm long, ends
+//! clamped); the tool works from inside the lumen, where a catheter is,
+//! pushing the inner wall outward along +x at mid-length (z = 15 mm).
+
+use std::path::Path;
+use vesselsim::scene::build;
+use vesselsim::sim::Simulation;
+use vesselsim::{Real, Vec3};
+
+const Z0: Real = 0.015;
+
+fn scene(wall: Real, tool: &str, extra: &str) -> String {
+    format!(
+        r#"
+[mesh]
+generate = {{ kind = "tube-tet", inner_radius = 0.003, wall = {wall}, length = 0.03, around = 18, along = 12, through = 1 }}
+
+[material]
+young_modulus = 5.0e5
+poisson_ratio = 0.45
+density = 1060.0
+
+[model]
+kind = "tensor-mass"
+
+[solver]
+tolerance = 1e-10
+max_iterations = 500
+dt = 1e-3
+rayleigh_mass = 20.0
+
+[[fixed]]
+select = {{ open_ends = true }}
+
+[tool]
+{tool}
+
+{extra}
+"#
+    )
+}
+
+fn sphere(radius: Real, stiffness: Real, damping: Real) -> String {
+    format!("shape = \"sphere\"\nradius = {radius}\nstiffness = {stiffness}\ndamping = {damping}")
+}
+
+fn sim(text: &str) -> Simulation {
+    build("contact-test", text, Path::new(".")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn pose(sim: &mut Simulation, x: Real, y: Real, z: Real) {
+    sim.set_tool_pose([x, y, z], [1.0, 0.0, 0.0, 0.0]);
+}
+
+/// Sphere of radius 1 mm centred on the axis side so that its surface
+/// reaches `indent` past the undeformed inner wall (radius 3 mm at a node
+/// angle) along +x.
+fn centre_for(indent: Real) -> Real {
+    0.003 - 0.001 + indent
+}
+
+#[test]
+fn force_grows_with_indentation_and_points_out_of_the_wall() {
+    let mut last = 0.0;
+    for k in 1..=6 {
+        let indent = 0.1e-3 * k as Real;
+        let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.0), ""));
+        pose(&mut s, centre_for(indent), 0.0, Z0);
+        for _ in 0..400 {
+            s.step();
+        }
+        let sample = s.tool_sample();
+        assert!(sample.in_contact, "indent {indent}: no contact");
+        let f = sample.force;
+        // Out of the wall: the inner wall's outward normal is −x here.
+        assert!(
+            f.x < 0.0 && f.x.abs() > 0.95 * f.norm(),
+            "indent {indent}: force {f} not along −x"
+        );
+        assert!(
+            f.norm() > last,
+            "indent {indent}: |F| = {} did not grow from {last}",
+            f.norm()
+        );
+        last = f.norm();
+        // The haptic stiffness is negative semi-definite and strongest
+        // along the normal.
+        let kx = sample.stiffness[(0, 0)];
+        assert!(kx < 0.0, "felt stiffness {kx}");
+        let eig = sample.stiffness.symmetric_eigenvalues();
+        assert!(eig.iter().all(|&e| e <= 1e-9 * kx.abs()), "{eig}");
+    }
+}
+
+#[test]
+fn forces_on_the_vessel_sum_to_minus_the_force_on_the_tool() {
+    // With damping and friction, the tool sliding along the wall.
+    let tool =
+        "shape = \"sphere\"\nradius = 0.001\nstiffness = 3000.0\ndamping = 0.2\nfriction = 0.4";
+    let mut s = sim(&scene(0.0006, tool, ""));
+    for step in 0..300 {
+        let t = step as Real * 1e-3;
+        pose(&mut s, centre_for(0.3e-3), 0.0, Z0 - 0.004 + 0.03 * t);
+        s.step();
+        let tc = s.contact.as_mut().unwrap();
+        if tc.contacts.is_empty() {
+            continue;
+        }
+        let sample = tc.sample;
+        let mut f = vec![Vec3::zeros(); s.state.x.len()];
+        tc.contacts.add_forces(&s.state.x, &s.state.v, &mut f);
+        let total: Vec3 = f.iter().sum();
+        let scale = sample.force.norm().max(1e-12);
+        // Round-off only: both are sums of the same terms.
+        assert!(
+            (total + sample.force).norm() <= 1e-12 * scale,
+            "step {step}: vessel {total} vs tool {}",
+            sample.force
+        );
+    }
+    // Sliding along +z with friction: the wall drags the tool back (−z).
+    let f = s.tool_sample().force;
+    assert!(f.z < -0.05 * f.norm(), "no friction drag: {f}");
+}
+
+#[test]
+fn a_fast_small_tool_does_not_tunnel_through_a_thin_wall() {
+    // 0.2 mm sphere at 0.5 m/s: 0.5 mm per 1 ms step, more than its
+    // diameter and as much as the 0.5 mm wall. Without the sweep it would
+    // pass through the wall between two steps.
+    let mut s = sim(&scene(0.0005, &sphere(0.0002, 5000.0, 0.0), ""));
+    let speed = 0.5;
+    let mut touched = false;
+    let mut x = 0.0;
+    for step in 0..14 {
+        x = speed * 1e-3 * step as Real;
+        pose(&mut s, x, 0.0, Z0);
+        s.step();
+        let sample = s.tool_sample();
+        if x + 0.0002 >= 0.003 {
+            touched |= sample.in_contact;
+        }
+        if touched {
+            assert!(sample.in_contact, "step {step}: contact lost at x = {x}");
+            assert!(sample.force.x < 0.0, "step {step}: force {}", sample.force);
+        }
+    }
+    assert!(touched);
+    // The tool ended 3.5 mm beyond the inner wall: the wall was carried
+    // ahead of it (the outer surface node on the tool's path is beyond the
+    // tool's centre minus its radius and the contact's give).
+    let outer = s
+        .mesh
+        .nodes()
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| {
+            (p.x - 0.0035).abs() < 1e-6 && p.y.abs() < 1e-6 && (p.z - Z0).abs() < 1.5e-3
+        })
+        .map(|(i, _)| i)
+        .next()
+        .expect("an outer node on the path");
+    let xo = s.state.x[outer].x;
+    assert!(
+        xo > x - 0.0005,
+        "outer wall at {xo} while the tool is at {x}: it tunnelled"
+    );
+}
+
+#[test]
+fn the_stiffest_allowed_contact_is_stable_at_one_millisecond() {
+    let kmax = vesselsim::scene::config::MAX_CONTACT_STIFFNESS;
+    let mut s = sim(&scene(0.0006, &sphere(0.001, kmax, 0.0), ""));
+    // Reference: the energy of the deepest indentation held still.
+    let mut r = sim(&scene(0.0006, &sphere(0.001, kmax, 0.0), ""));
+    pose(&mut r, centre_for(0.6e-3), 0.0, Z0);
+    for _ in 0..500 {
+        r.step();
+    }
+    let e_ref = r.elastic_energy();
+    assert!(e_ref > 0.0);
+    // A tool shaken in and out of the wall at 40 Hz, 0.6 mm deep, with
+    // steps of contact and release.
+    let mut e_max: Real = 0.0;
+    for step in 0..2000 {
+        let t = step as Real * 1e-3;
+        let indent = 0.3e-3 + 0.3e-3 * (2.0 * std::f64::consts::PI * 40.0 * t).sin();
+        pose(&mut s, centre_for(indent), 0.0, Z0);
+        s.step();
+        assert!(s.is_finite(), "non-finite at step {step}");
+        e_max = e_max.max(s.elastic_energy() + s.kinetic_energy());
+    }
+    // Bounded: the shaken wall never holds more than a few times the
+    // energy of the deepest static indentation (it is driven, so some
+    // overshoot is physical; a blow-up is orders of magnitude).
+    assert!(e_max < 3.0 * e_ref, "energy {e_max} vs static {e_ref}");
+}
+
+#[test]
+fn a_tool_that_leaves_contact_yields_exactly_zero_force() {
+    let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.05), ""));
+    pose(&mut s, centre_for(0.4e-3), 0.0, Z0);
+    for _ in 0..100 {
+        s.step();
+    }
+    assert!(s.tool_sample().in_contact);
+    pose(&mut s, 0.0, 0.0, Z0);
+    s.step();
+    let sample = s.tool_sample();
+    assert!(!sample.in_contact);
+    assert_eq!(sample.force, Vec3::zeros());
+    assert_eq!(sample.torque, Vec3::zeros());
+    assert_eq!(sample.stiffness, vesselsim::Mat3::zeros());
+    assert!(s.contact.as_ref().unwrap().contacts.is_empty());
+}
+
+#[test]
+fn a_sphere_on_the_wall_makes_one_contact_per_local_minimum() {
+    // Touching the convex outer wall (radius 3.6 mm) lightly from outside:
+    // the distance has one local minimum, so one contact, although
+    // several triangles are within reach — wherever the sphere is over a
+    // face, an edge or a node.
+    for (deg, z) in [
+        (0.0, Z0),
+        (4.0, Z0 + 0.0007),
+        (-7.0, Z0 - 0.0011),
+        (10.0, Z0 + 0.0012),
+    ] {
+        let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.0), ""));
+        let tc = s.contact.as_mut().unwrap();
+        // Centre 0.9 mm off the node radius: 0.1 mm deep at a node, 45 µm
+        // at mid-face (the 18-gon's faces lie up to 55 µm inside).
+        let (a, r) = ((deg as Real).to_radians(), 0.0036 + 0.0009);
+        tc.set_pose(vesselsim::collision::Pose::identity_at(Vec3::new(
+            r * a.cos(),
+            r * a.sin(),
+            z,
+        )));
+        let x = s.state.x.clone();
+        tc.detect(&x, 1e-3);
+        assert_eq!(tc.contacts.len(), 1, "at {deg}°, z = {z}");
+        assert!(tc.contacts.contacts()[0].normal.x > 0.9);
+    }
+    // From inside the lumen (a concave 18-gon), a sphere over a ridge
+    // between two faces touches both: two local minima.
+    let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.0), ""));
+    let tc = s.contact.as_mut().unwrap();
+    tc.set_pose(vesselsim::collision::Pose::identity_at(Vec3::new(
+        centre_for(0.1e-3),
+        0.0,
+        Z0,
+    )));
+    let x = s.state.x.clone();
+    tc.detect(&x, 1e-3);
+    assert_eq!(tc.contacts.len(), 2);
+}
+
+#[test]
+fn felt_stiffness_matches_finite_differences_of_the_tool_force() {
+    // Two identical runs; in the last step the second tool is 1 µm further
+    // in. The tool-force difference over the step is the felt stiffness
+    // times the offset (no damping or friction: position only).
+    let text = scene(0.0006, &sphere(0.001, 4000.0, 0.0), "");
+    let dx = 1e-6;
+    for (axis, e) in [(0, Vec3::x()), (1, Vec3::y())] {
+        let (mut a, mut b) = (sim(&text), sim(&text));
+        for _ in 0..50 {
+            pose(&mut a, centre_for(0.3e-3), 0.0, Z0);
+            pose(&mut b, centre_for(0.3e-3), 0.0, Z0);
+            a.step();
+            b.step();
+        }
+        let p = Vec3::new(centre_for(0.3e-3), 0.0, Z0);
+        let q = p + e * dx;
+        pose(&mut a, p.x, p.y, p.z);
+        pose(&mut b, q.x, q.y, q.z);
+        a.step();
+        b.step();
+        let (sa, sb) = (a.tool_sample(), b.tool_sample());
+        assert_eq!(sa.contacts, sb.contacts);
+        let fd = (sb.force - sa.force) / dx;
+        let k = sa.stiffness * e;
+        // The sample's K is exact for this linear step up to what it leaves
+        // out: under tangential motion the contact points slide along the
+        // faces and move the load (first order, a few per cent here), and
+        // edge normals turn with the tool. 5 % of the normal stiffness.
+        let scale = sa.stiffness[(0, 0)].abs();
+        assert!(
+            (fd - k).norm() <= 0.05 * scale,
+            "axis {axis}: finite difference {fd} vs K e {k} (scale {scale})"
+        );
+    }
+}
+
+#[test]
+fn a_mapped_collision_mesh_pushes_like_the_own_surface() {
+    // A finer triangulated cylinder on the inner wall (radius 3 mm), as an
+    // OBJ file, mapped into the tetrahedra.
+    let dir = std::env::temp_dir().join(format!("vesselsim-contact-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut obj = String::new();
+    let (around, along) = (36usize, 24usize);
+    for j in 0..=along {
+        for i in 0..around {
+            let a = 2.0 * std::f64::consts::PI * i as Real / around as Real;
+            let z = 0.03 * j as Real / along as Real;
+            obj += &format!("v {} {} {}\n", 0.003 * a.cos(), 0.003 * a.sin(), z);
+        }
+    }
+    let id = |i: usize, j: usize| j * around + (i % around) + 1;
+    for j in 0..along {
+        for i in 0..around {
+            // Wound so the normals point into the lumen (out of the wall).
+            obj += &format!("f {} {} {}\n", id(i, j), id(i, j + 1), id(i + 1, j));
+            obj += &format!("f {} {} {}\n", id(i + 1, j), id(i, j + 1), id(i + 1, j + 1));
+        }
+    }
+    std::fs::write(dir.join("inner.obj"), obj).unwrap();
+    let tool_own = sphere(0.001, 2000.0, 0.0);
+    let tool_mapped = format!("{tool_own}\ncollision_mesh = \"inner.obj\"");
+    let force = |tool: &str| {
+        let text = scene(0.0006, tool, "");
+        let mut s = build("contact-test", &text, &dir).unwrap_or_else(|e| panic!("{e}"));
+        pose(&mut s, centre_for(0.4e-3), 0.0, Z0);
+        for _ in 0..400 {
+            s.step();
+        }
+        s.tool_sample().force
+    };
+    let (own, mapped) = (force(&tool_own), force(&tool_mapped));
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(mapped.x < 0.0 && own.x < 0.0);
+    // Same wall, two discretisations of its surface (the mapped one is
+    // the true circle, the own one an 18-gon): within 25 %.
+    let ratio = mapped.norm() / own.norm();
+    assert!(
+        (0.75..1.33).contains(&ratio),
+        "mapped {mapped} vs own {own}"
+    );
+}
+
+#[test]
+fn bad_tool_tables_are_refused_with_the_field_and_value() {
+    let cases = [
+        (
+            "shape = \"sphere\"\nradius = -1.0\nstiffness = 100.0",
+            "tool.radius",
+        ),
+        (
+            "shape = \"capsule\"\nradius = 0.001\nstiffness = 100.0",
+            "tool.length",
+        ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nlength = 0.01\nstiffness = 100.0",
+            "tool.length",
+        ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nstiffness = 1e9",
+            "tool.stiffness",
+        ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nstiffness = 100.0\nfriction = -0.1",
+            "tool.friction",
+        ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nstiffness = 100.0\ncollision_mesh = \"nope.obj\"",
+            "tool.collision_mesh",
+        ),
+        (
+            "shape = \"cube\"\nradius = 0.001\nstiffness = 100.0",
+            "shape",
+        ),
+    ];
+    for (tool, field) in cases {
+        let err = build("contact-test", &scene(0.0006, tool, ""), Path::new("."))
+            .err()
+            .unwrap_or_else(|| panic!("accepted: {tool}"))
+            .to_string();
+        assert!(err.contains(field), "{err} does not name {field}");
+    }
+}
+
+#[test]
+fn a_capsule_reports_the_torque_of_a_side_contact() {
+    // A 10 mm capsule along z, tip at z = 20 mm, its body pressed
+    // sideways into the wall: the contact lies along the body, so the
+    // torque about the tip is r × F with a lever of up to 10 mm.
+    let tool = "shape = \"capsule\"\nradius = 0.0008\nlength = 0.01\nstiffness = 3000.0";
+    let mut s = sim(&scene(0.0006, tool, ""));
+    for _ in 0..300 {
+        s.set_tool_pose([0.003 - 0.0008 + 0.3e-3, 0.0, 0.020], [1.0, 0.0, 0.0, 0.0]);
+        s.step();
+    }
+    let sample = s.tool_sample();
+    assert!(sample.in_contact);
+    let (f, t) = (sample.force, sample.torque);
+    assert!(f.x < 0.0);
+    // Contacts behind the tip (z < 20 mm) with force −x: torque about the
+    // tip is (Δz ẑ) × (F_x x̂) = Δz F_x ŷ with Δz < 0 and F_x < 0: +y.
+    assert!(t.y > 0.0, "torque {t}");
+    assert!(
+        t.y < 0.0105 * f.norm(),
+        "lever beyond the capsule: {t} for {f}"
+    );
+    // Nearly parallel contact forces: the torque is nearly normal to F.
+    assert!(t.dot(&f).abs() < 0.1 * t.norm() * f.norm(), "{t} vs {f}");
+}
