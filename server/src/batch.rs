@@ -3,6 +3,7 @@
 //! object. A run that goes non-finite stops and says at which step.
 
 use crate::sim::Simulation;
+use crate::trace::ToolTrace;
 use crate::Real;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -68,6 +69,20 @@ pub struct BatchReport {
     /// True when `--until-static` was given and reached.
     pub reached_static: Option<bool>,
     pub warnings: Vec<String>,
+    /// Contact statistics, for scenes with a tool.
+    pub contact: Option<ContactReport>,
+}
+
+/// What the tool met over a run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ContactReport {
+    pub steps_in_contact: u64,
+    /// Largest force on the tool (N).
+    pub max_force_n: Real,
+    /// Mean force magnitude over the steps in contact (N).
+    pub mean_force_n: Real,
+    /// Deepest penetration (m).
+    pub max_depth_m: Real,
 }
 
 fn percentile(sorted: &[Real], q: Real) -> Real {
@@ -84,8 +99,28 @@ pub fn run(
     scene: &str,
     sim: &mut Simulation,
     limits: RunLimits,
+    progress: impl FnMut(u64),
+) -> BatchReport {
+    run_with_trace(scene, sim, limits, None, progress)
+}
+
+/// As [`run`], the tool following `trace` (its pose at the end time of
+/// each step); the trace's time starts at the simulation's zero.
+pub fn run_with_trace(
+    scene: &str,
+    sim: &mut Simulation,
+    limits: RunLimits,
+    trace: Option<&ToolTrace>,
     mut progress: impl FnMut(u64),
 ) -> BatchReport {
+    let mut hint = 0;
+    let mut contact = sim.contact.as_ref().map(|_| ContactReport {
+        steps_in_contact: 0,
+        max_force_n: 0.0,
+        mean_force_n: 0.0,
+        max_depth_m: 0.0,
+    });
+    let mut force_sum = 0.0;
     let mut times = Vec::with_capacity(limits.steps.min(10_000_000) as usize);
     let (mut cg_sum, mut cg_max) = (0usize, 0usize);
     let mut failed_at_step = None;
@@ -94,9 +129,24 @@ pub fn run(
     let mut last_progress = start;
     let mut done = 0u64;
     while done < limits.steps {
+        if let Some(tr) = trace {
+            let (p, q) = tr.pose_at(sim.time + sim.dt, &mut hint);
+            let q = q.into_inner();
+            sim.set_tool_pose([p.x, p.y, p.z], [q.w, q.i, q.j, q.k]);
+        }
         let t0 = Instant::now();
         let r = sim.step();
         times.push(t0.elapsed().as_secs_f64() * 1e6);
+        if let Some(c) = contact.as_mut() {
+            let s = sim.tool_sample();
+            if s.in_contact {
+                let f = s.force.norm();
+                c.steps_in_contact += 1;
+                c.max_force_n = c.max_force_n.max(f);
+                c.max_depth_m = c.max_depth_m.max(s.depth);
+                force_sum += f;
+            }
+        }
         done += 1;
         cg_sum += r.cg_iterations;
         cg_max = cg_max.max(r.cg_iterations);
@@ -173,5 +223,11 @@ pub fn run(
         failed_at_step,
         reached_static,
         warnings: sim.info.warnings.clone(),
+        contact: contact.map(|mut c| {
+            if c.steps_in_contact > 0 {
+                c.mean_force_n = force_sum / c.steps_in_contact as Real;
+            }
+            c
+        }),
     }
 }

@@ -11,7 +11,8 @@
 //!   turns a scene into a [`sim::Simulation`];
 //! - [`sim`]: the simulation state and its `step()`, the one entry point of
 //!   the engine;
-//! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`.
+//! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`;
+//! - [`trace`]: recorded tool trajectories the batch runner replays.
 //!
 //! The engine knows nothing of networks, clocks or threads: it never imports
 //! tokio or iceoryx2. Everything inside is SI and `f64`.
@@ -28,6 +29,7 @@ pub mod mesh;
 pub mod physics;
 pub mod scene;
 pub mod sim;
+pub mod trace;
 
 /// The engine's floating-point precision. Physics is f64 throughout.
 pub type Real = f64;

@@ -80,3 +80,45 @@ fn stepping_a_prepared_simulation_never_allocates() {
         }
     }
 }
+
+#[test]
+fn stepping_with_the_tool_in_contact_never_allocates() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
+    for name in [
+        "tet_tensor_mass_468_tool.toml",
+        "tri_tensor_mass_252_capsule.toml",
+    ] {
+        for solver in ["linear = \"cg\"", "linear = \"cholesky\""] {
+            let text = std::fs::read_to_string(dir.join(name))
+                .unwrap()
+                .replace("linear = \"cg\"", solver);
+            let mut sim = scene::build(name, &text, &dir).unwrap();
+            sim.prepare();
+            // Into the wall (x: 2.3 mm puts the 1 mm tool 0.3 mm past the
+            // lumen surface), then sliding along it.
+            let pose = |sim: &mut vesselsim::sim::Simulation, k: usize| {
+                let x = (0.0023 * k as f64 / 40.0).min(0.0023);
+                let z = 0.015 + 1e-5 * k as f64;
+                sim.set_tool_pose([x, 0.0, z], [1.0, 0.0, 0.0, 0.0]);
+            };
+            for k in 0..60 {
+                pose(&mut sim, k);
+                sim.step();
+            }
+            assert!(sim.tool_sample().in_contact, "{name}: not in contact");
+            COUNT.with(|c| c.set(0));
+            WATCH.with(|w| w.set(true));
+            for k in 60..100 {
+                pose(&mut sim, k);
+                sim.step();
+            }
+            WATCH.with(|w| w.set(false));
+            let n = COUNT.with(|c| c.get());
+            assert_eq!(
+                n, 0,
+                "{name} with {solver}: {n} allocations in 40 contact steps"
+            );
+            assert!(sim.tool_sample().in_contact && sim.is_finite());
+        }
+    }
+}

@@ -1,7 +1,8 @@
 //! `vesseld`: the vessel deformation server.
 //!
 //! - `vesseld run --scene FILE [--steps N] [--until-static TOL] [--dt S]
-//!   [--output F.vtu] [--json]`: batch run, as fast as possible;
+//!   [--output F.vtu] [--json] [--trace T.csv]`: batch run, as fast as
+//!   possible, the tool optionally driven by a recorded trace;
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
@@ -60,6 +61,10 @@ enum Command {
         /// Print the report as one JSON object (otherwise a summary).
         #[arg(long)]
         json: bool,
+        /// Drive the tool from a recorded trace (CSV `t,x,y,z,qw,qx,qy,qz`);
+        /// runs to the trace's end unless --steps is given.
+        #[arg(long, value_name = "T.csv")]
+        trace: Option<PathBuf>,
     },
     /// Validate a scene and its mesh and report what would be built.
     Check {
@@ -136,8 +141,21 @@ fn real_main() -> Result<ExitCode> {
             dt,
             output,
             json,
+            trace,
         }) => {
             let mut sim = scene::load_scene(&path)?;
+            let trace = match &trace {
+                None => None,
+                Some(t) => {
+                    anyhow::ensure!(
+                        sim.contact.is_some(),
+                        "--trace {}: the scene {} has no [tool] to drive",
+                        t.display(),
+                        path.display()
+                    );
+                    Some(vesselsim::trace::ToolTrace::read(t)?)
+                }
+            };
             if let Some(dt) = dt {
                 anyhow::ensure!(
                     dt.is_finite() && dt > 0.0,
@@ -151,19 +169,20 @@ fn real_main() -> Result<ExitCode> {
                     "--until-static {tol}: expected a speed in m/s > 0"
                 );
             }
-            let steps = steps.unwrap_or(if until_static.is_some() {
-                1_000_000
-            } else {
-                1000
+            let steps = steps.unwrap_or(match &trace {
+                Some(t) => (t.span().1 / sim.dt).ceil().max(1.0) as u64,
+                None if until_static.is_some() => 1_000_000,
+                None => 1000,
             });
             let name = path.display().to_string();
-            let report = batch::run(
+            let report = batch::run_with_trace(
                 &name,
                 &mut sim,
                 RunLimits {
                     steps,
                     until_static,
                 },
+                trace.as_ref(),
                 |n| {
                     if !json {
                         eprintln!("… {n} steps");
@@ -247,6 +266,12 @@ fn print_summary(r: &BatchReport) {
         r.steps_per_s, r.step_us.p50, r.step_us.p99, r.cg_iterations.mean, r.cg_iterations.max,
         r.max_displacement_m, if r.finite { "" } else { " — NON-FINITE" }
     );
+    if let Some(c) = &r.contact {
+        println!(
+            "  contact: {} steps in contact, force max {:.4} N mean {:.4} N, depth max {:.4e} m",
+            c.steps_in_contact, c.max_force_n, c.mean_force_n, c.max_depth_m
+        );
+    }
     for (name, d) in &r.probes {
         println!(
             "  probe {name}: [{:.6e}, {:.6e}, {:.6e}] m",

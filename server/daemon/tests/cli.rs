@@ -180,3 +180,82 @@ fn shipped_daemon_config_parses_and_bad_settings_are_named() {
     let parsed: toml::Table = toml::from_str(&text).expect("shipped config is TOML");
     assert_eq!(parsed["listen"].as_str(), Some("127.0.0.1:7878"));
 }
+
+#[test]
+fn run_with_a_trace_reports_contact_and_is_deterministic() {
+    let run = || {
+        let out = vesseld()
+            .args(["run", "--scene"])
+            .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
+            .arg("--trace")
+            .arg(config("traces/catheter_probe_468.csv"))
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("one JSON object")
+    };
+    let (a, b) = (run(), run());
+    // The trace lasts 2 s at dt = 1 ms.
+    assert_eq!(a["steps"], 2000);
+    let c = &a["contact"];
+    for key in [
+        "steps_in_contact",
+        "max_force_n",
+        "mean_force_n",
+        "max_depth_m",
+    ] {
+        assert!(c[key].is_number(), "contact.{key} missing: {c}");
+    }
+    // The probe touches the wall for part of the trace, not all of it.
+    let steps = c["steps_in_contact"].as_u64().unwrap();
+    assert!(steps > 200 && steps < 2000, "{steps} steps in contact");
+    let (max, mean) = (
+        c["max_force_n"].as_f64().unwrap(),
+        c["mean_force_n"].as_f64().unwrap(),
+    );
+    assert!(max > 0.0 && mean > 0.0 && mean <= max);
+    // Replay is deterministic: the same trace gives the same physics.
+    assert_eq!(a["contact"], b["contact"]);
+    assert_eq!(a["probes"], b["probes"]);
+
+    // A scene without a tool refuses a trace, naming both.
+    let out = vesseld()
+        .args(["run", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468.toml"))
+        .arg("--trace")
+        .arg(config("traces/catheter_probe_468.csv"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no [tool]") && err.contains("catheter_probe_468.csv"),
+        "{err}"
+    );
+    // A broken trace names its file, line and column.
+    let bad = temp("bad.csv");
+    std::fs::write(
+        &bad,
+        "t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0.001,0,zz,0,1,0,0,0\n",
+    )
+    .unwrap();
+    let out = vesseld()
+        .args(["run", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
+        .arg("--trace")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    std::fs::remove_file(&bad).ok();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.csv:3") && err.contains("column `y`"),
+        "{err}"
+    );
+}

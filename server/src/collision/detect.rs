@@ -291,6 +291,7 @@ impl ToolContact {
                     // so that depth changes are linear in node motion.
                     c.point = c.gather(x);
                     c.normal = rep.normal;
+                    c.key = rep.key;
                     c.depth = rep.depth;
                     c.tool_point = rep.core;
                     c.tool_velocity = tool.velocity_at(rep.core, h);

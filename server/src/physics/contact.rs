@@ -51,6 +51,9 @@ pub struct ContactPoint {
     pub nodes: [u32; MAX_CONTACT_NODES],
     pub weights: [Real; MAX_CONTACT_NODES],
     pub count: usize,
+    /// Identifies the contact from one step to the next (the surface
+    /// feature it lies on), so work done for it can be reused.
+    pub key: u64,
 }
 
 impl ContactPoint {
@@ -64,6 +67,7 @@ impl ContactPoint {
             nodes: [0; MAX_CONTACT_NODES],
             weights: [0.0; MAX_CONTACT_NODES],
             count: 0,
+            key: u64::MAX,
         }
     }
 
@@ -354,12 +358,33 @@ impl ContactSet {
 /// With `U = [u_1 … u_m]`, `u_c = Jᵀ n_c` (projected), `S = diag(s_c)`,
 /// `s_c = h² k + h c`, and `Y = P₀⁻¹ U`:
 /// `(P₀ + U S Uᵀ)⁻¹ r = P₀⁻¹ r − Y (S⁻¹ + Uᵀ Y)⁻¹ Yᵀ r`.
+///
+/// Each column of `Y` costs one application of `P₀` (a Cholesky solve), so
+/// columns are kept from step to step for contacts that persist (same
+/// surface feature, same `P₀`), and refreshed one per step once they are
+/// [`LOW_RANK_REFRESH_STEPS`] old: a held or sliding tool costs about one
+/// solve per step beyond the contact-free step. A column that drifted from
+/// its contact only makes the preconditioner less exact, never the answer:
+/// CG iterates on the exact operator.
+///
 /// The `m × m` capacitance matrix is factored by a dense Cholesky written
 /// here because nalgebra's dynamic matrices would allocate in the step.
 pub struct LowRankUpdate {
     m: usize,
-    /// `Y`'s columns, each a node vector.
+    /// Column slots, each a node vector `P₀⁻¹ u` for the contact `keys[slot]`.
     y: Vec<Vec<Vec3>>,
+    keys: [u64; LOW_RANK_MAX],
+    /// The contact each slot was computed for: `y[b] = P₀⁻¹ u(slot[b])`
+    /// exactly, so the update is the exact inverse of `P₀ + Σ s u uᵀ` over
+    /// these (slightly dated) contacts — symmetric positive definite, as
+    /// CG's preconditioner must be.
+    slot: [ContactPoint; LOW_RANK_MAX],
+    /// Steps since each slot was computed.
+    age: [u32; LOW_RANK_MAX],
+    /// The `P₀` generation the slots were computed with.
+    generation: Option<u64>,
+    /// Slot of each of the current contacts.
+    col: [usize; LOW_RANK_MAX],
     /// Scratch: `u_c` as a node vector.
     u: Vec<Vec3>,
     /// `C₀ = Uᵀ Y` (row-major, LOW_RANK_MAX²).
@@ -370,19 +395,30 @@ pub struct LowRankUpdate {
     s: [Real; LOW_RANK_MAX],
     t: [Real; LOW_RANK_MAX],
     ok: bool,
+    /// Columns computed in the last setup (for statistics and tests).
+    pub computed: usize,
 }
+
+/// A kept column is recomputed once it is this many steps old.
+pub const LOW_RANK_REFRESH_STEPS: u32 = 8;
 
 impl LowRankUpdate {
     pub fn new(n: usize) -> Self {
         LowRankUpdate {
             m: 0,
             y: (0..LOW_RANK_MAX).map(|_| vec![Vec3::zeros(); n]).collect(),
+            keys: [u64::MAX; LOW_RANK_MAX],
+            slot: [ContactPoint::empty(); LOW_RANK_MAX],
+            age: [0; LOW_RANK_MAX],
+            generation: None,
+            col: [0; LOW_RANK_MAX],
             u: vec![Vec3::zeros(); n],
             c0: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
             l: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
             s: [0.0; LOW_RANK_MAX],
             t: [0.0; LOW_RANK_MAX],
             ok: false,
+            computed: 0,
         }
     }
 
@@ -396,26 +432,76 @@ impl LowRankUpdate {
     }
 
     /// Builds the update for `contacts` (deepest first) against the base
-    /// preconditioner `base` (`z ← P₀⁻¹ r`).
+    /// preconditioner `base` (`z ← P₀⁻¹ r`) of generation `generation`
+    /// (a new generation discards every kept column).
     pub fn setup(
         &mut self,
         contacts: &ContactSet,
         free: &[Vec3],
         h: Real,
+        generation: u64,
         mut base: impl FnMut(&[Vec3], &mut [Vec3]),
     ) {
         let m = contacts.len().min(LOW_RANK_MAX);
         self.m = m;
         self.ok = false;
+        self.computed = 0;
+        if self.generation != Some(generation) {
+            self.keys = [u64::MAX; LOW_RANK_MAX];
+            self.generation = Some(generation);
+        }
+        for a in self.age.iter_mut() {
+            *a = a.saturating_add(1);
+        }
         if m == 0 {
             return;
         }
-        let law = contacts.law;
+        // Match contacts to kept slots by key; unmatched ones take slots
+        // no current contact needs.
+        let mut used = [false; LOW_RANK_MAX];
+        let mut fresh = [false; LOW_RANK_MAX];
         for a in 0..m {
+            let key = contacts.contacts[a].key;
+            let found =
+                (0..LOW_RANK_MAX).find(|&b| !used[b] && key != u64::MAX && self.keys[b] == key);
+            match found {
+                Some(b) => {
+                    used[b] = true;
+                    self.col[a] = b;
+                }
+                None => fresh[a] = true,
+            }
+        }
+        // The stalest matched column is refreshed (one per step).
+        let stalest = (0..m)
+            .filter(|&a| !fresh[a])
+            .max_by_key(|&a| self.age[self.col[a]])
+            .filter(|&a| self.age[self.col[a]] >= LOW_RANK_REFRESH_STEPS);
+        if let Some(a) = stalest {
+            fresh[a] = true;
+            used[self.col[a]] = false;
+        }
+        for a in 0..m {
+            if !fresh[a] {
+                continue;
+            }
+            let b = (0..LOW_RANK_MAX)
+                .filter(|&b| !used[b])
+                .max_by_key(|&b| (self.keys[b] == u64::MAX, self.age[b]))
+                .expect("more slots than contacts");
+            used[b] = true;
+            self.col[a] = b;
             let c = &contacts.contacts[a];
             self.u.fill(Vec3::zeros());
             c.scatter_free(free, c.normal, &mut self.u);
-            base(&self.u, &mut self.y[a]);
+            base(&self.u, &mut self.y[b]);
+            self.keys[b] = c.key;
+            self.slot[b] = *c;
+            self.age[b] = 0;
+            self.computed += 1;
+        }
+        let law = contacts.law;
+        for a in 0..m {
             let damping = if contacts.lambda[a] > 0.0 {
                 law.damping
             } else {
@@ -424,10 +510,11 @@ impl LowRankUpdate {
             self.s[a] = h * h * law.stiffness + h * damping;
         }
         for a in 0..m {
-            let ca = &contacts.contacts[a];
+            let ca = &self.slot[self.col[a]];
             for b in 0..m {
                 // u_aᵀ y_b
-                self.c0[a * LOW_RANK_MAX + b] = ca.normal.dot(&ca.gather_free(free, &self.y[b]));
+                self.c0[a * LOW_RANK_MAX + b] =
+                    ca.normal.dot(&ca.gather_free(free, &self.y[self.col[b]]));
             }
         }
         // Symmetrise (P₀ is symmetric; round-off is not).
@@ -451,21 +538,21 @@ impl LowRankUpdate {
     }
 
     /// `z ← (P₀ + U S Uᵀ)⁻¹ r`, given `z = P₀⁻¹ r` already.
-    pub fn correct(&mut self, contacts: &ContactSet, free: &[Vec3], z: &mut [Vec3]) {
+    pub fn correct(&mut self, free: &[Vec3], z: &mut [Vec3]) {
         if !self.ok {
             return;
         }
         let m = self.m;
         // t = Yᵀ r = Uᵀ P₀⁻¹ r = Uᵀ z.
         for a in 0..m {
-            let c = &contacts.contacts[a];
+            let c = &self.slot[self.col[a]];
             self.t[a] = c.normal.dot(&c.gather_free(free, z));
         }
         dense_solve(&self.l, m, &mut self.t);
         for a in 0..m {
             let ta = self.t[a];
             if ta != 0.0 {
-                for (zi, yi) in z.iter_mut().zip(&self.y[a]) {
+                for (zi, yi) in z.iter_mut().zip(&self.y[self.col[a]]) {
                     *zi -= yi * ta;
                 }
             }
@@ -499,7 +586,8 @@ impl LowRankUpdate {
                 for e in 0..m {
                     g -= self.c0[a * LOW_RANK_MAX + e] * col[e];
                 }
-                relief += contacts.contacts[a].normal * contacts.contacts[b].normal.transpose() * g;
+                relief +=
+                    self.slot[self.col[a]].normal * self.slot[self.col[b]].normal.transpose() * g;
             }
         }
         let felt = kc - relief * (h * h * k * k);
@@ -663,7 +751,7 @@ mod tests {
                 *zi = ri / p;
             }
         };
-        lr.setup(&set, &free, h, base);
+        lr.setup(&set, &free, h, 0, base);
         assert_eq!(lr.rank(), 1);
         // Check (P₀ + U S Uᵀ) z = r.
         let r = vec![
@@ -673,7 +761,7 @@ mod tests {
         ];
         let mut z = vec![Vec3::zeros(); n];
         base(&r, &mut z);
-        lr.correct(&set, &free, &mut z);
+        lr.correct(&free, &mut z);
         let mut az: Vec<Vec3> = z.iter().map(|v| v * p).collect();
         set.mul_add(&free, h, &z, &mut az);
         for (a, b) in az.iter().zip(&r) {
@@ -688,5 +776,73 @@ mod tests {
             -expect
         );
         assert!(kf[(0, 0)].abs() < 1e-12 && kf[(1, 1)].abs() < 1e-12);
+    }
+
+    #[test]
+    fn kept_columns_are_reused_and_keep_the_preconditioner_symmetric() {
+        let n = 4;
+        let x = nodes4();
+        let p = [2.0e-3, 3.0e-3, 1.5e-3, 2.5e-3];
+        let base = |r: &[Vec3], z: &mut [Vec3]| {
+            for ((zi, ri), pi) in z.iter_mut().zip(r).zip(p) {
+                *zi = ri / pi;
+            }
+        };
+        let law = PenaltyLaw {
+            stiffness: 1000.0,
+            damping: 0.0,
+            friction: 0.0,
+        };
+        let free = vec![Vec3::repeat(1.0); n];
+        let mut lr = LowRankUpdate::new(n);
+        let mut set = ContactSet::new(law);
+        let mut a = point(&[(0, 0.5), (1, 0.5)], Vec3::new(0.0, 0.2, 1.0), 1e-4, &x);
+        a.key = 7;
+        let mut b = point(&[(2, 0.3), (3, 0.7)], Vec3::new(1.0, 0.0, 0.1), 2e-4, &x);
+        b.key = 9;
+        set.push(a);
+        set.push(b);
+        lr.setup(&set, &free, 1e-3, 1, base);
+        assert_eq!(lr.computed, 2);
+        // The contacts slide (new weights, turned normals), same features:
+        // nothing is recomputed, and the update is still symmetric.
+        set.clear();
+        let mut a2 = point(&[(0, 0.4), (1, 0.6)], Vec3::new(0.0, 0.25, 1.0), 1.2e-4, &x);
+        a2.key = 7;
+        let mut b2 = point(&[(2, 0.35), (3, 0.65)], Vec3::new(1.0, 0.05, 0.1), 2e-4, &x);
+        b2.key = 9;
+        set.push(b2);
+        set.push(a2);
+        lr.setup(&set, &free, 1e-3, 1, base);
+        assert_eq!(lr.computed, 0);
+        assert_eq!(lr.rank(), 2);
+        let apply = |lr: &mut LowRankUpdate, r: &[Vec3]| {
+            let mut z = vec![Vec3::zeros(); n];
+            base(r, &mut z);
+            lr.correct(&free, &mut z);
+            z
+        };
+        let r1 = vec![
+            Vec3::new(1.0, 0.0, 2.0),
+            Vec3::new(0.0, -1.0, 0.5),
+            Vec3::new(0.3, 0.3, 0.3),
+            Vec3::new(-1.0, 2.0, 0.0),
+        ];
+        let r2 = vec![
+            Vec3::new(0.0, 1.0, -1.0),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(0.5, 0.5, -0.5),
+        ];
+        let (z1, z2) = (apply(&mut lr, &r1), apply(&mut lr, &r2));
+        let d12: Real = r2.iter().zip(&z1).map(|(a, b)| a.dot(b)).sum();
+        let d21: Real = r1.iter().zip(&z2).map(|(a, b)| a.dot(b)).sum();
+        assert!(
+            (d12 - d21).abs() < 1e-9 * d12.abs().max(1.0),
+            "{d12} vs {d21}"
+        );
+        // A new preconditioner generation drops every kept column.
+        lr.setup(&set, &free, 1e-3, 2, base);
+        assert_eq!(lr.computed, 2);
     }
 }

@@ -69,6 +69,9 @@ pub struct ImplicitEuler {
     direct_ok: bool,
     /// Made when the scene has a tool ([`ImplicitEuler::enable_contact`]).
     low_rank: Option<LowRankUpdate>,
+    /// Counts rebuilds of the matrix and its preconditioner or factor (the
+    /// contact update keeps work done against one generation).
+    generation: u64,
 }
 
 impl ImplicitEuler {
@@ -96,6 +99,7 @@ impl ImplicitEuler {
             direct: None,
             direct_ok: false,
             low_rank: None,
+            generation: 0,
         }
     }
 
@@ -164,6 +168,7 @@ impl ImplicitEuler {
         }
         self.a.project(sys.fixed.free(), sys.fixed.constrained());
         if self.linear == LinearSolve::Cholesky {
+            self.generation += 1;
             if self.direct.is_none() {
                 self.direct = SparseCholesky::analyse(&self.a).ok();
             }
@@ -190,6 +195,7 @@ impl ImplicitEuler {
             let cheap = kind == Preconditioner::BlockJacobi;
             if cheap || linear || self.refresh_precond || self.precond_for != Some(h) {
                 self.cg.set_preconditioner(&self.a, kind);
+                self.generation += 1;
                 self.precond_for = Some(h);
                 self.refresh_precond = false;
             }
@@ -243,6 +249,7 @@ impl ImplicitEuler {
                 free,
                 h,
                 lr,
+                self.generation,
                 direct,
                 b,
                 x,

@@ -188,7 +188,8 @@ impl Cg {
     /// contacts' part, applied matrix-free. The preconditioner is `direct`
     /// (a factor of `a` or of an earlier matrix) when given, else this
     /// solver's own, updated by the contacts' normal directions through
-    /// `low_rank` (set up here).
+    /// `low_rank` (set up here; `generation` names the preconditioner so
+    /// kept columns are dropped when it changes).
     #[allow(clippy::too_many_arguments)]
     pub fn solve_with_contacts(
         &mut self,
@@ -197,6 +198,7 @@ impl Cg {
         free: &[Vec3],
         h: Real,
         low_rank: &mut LowRankUpdate,
+        generation: u64,
         mut direct: Option<&mut SparseCholesky>,
         b: &[Vec3],
         x: &mut [Vec3],
@@ -213,7 +215,7 @@ impl Cg {
             Some(d) => d.solve(r, z),
             None => precond.apply(a, r, z),
         };
-        low_rank.setup(contacts, free, h, &mut base);
+        low_rank.setup(contacts, free, h, generation, &mut base);
         pcg(
             [r, z, p, ap],
             |v, y| {
@@ -222,7 +224,7 @@ impl Cg {
             },
             |r, z| {
                 base(r, z);
-                low_rank.correct(contacts, free, z);
+                low_rank.correct(free, z);
             },
             b,
             x,
