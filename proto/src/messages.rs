@@ -35,6 +35,8 @@ pub struct Welcome {
     pub instance: String,
     pub rate_hz: f64,
     pub nodes: u32,
+    /// Vertices of the visual model (0 without one).
+    pub visual_vertices: u32,
 }
 
 /// Commands from clients, applied at step boundaries in arrival order.
@@ -85,6 +87,10 @@ pub enum ForceTarget {
     Nodes(Vec<u32>),
     /// The surface node nearest to a point (m).
     NearestTo([f64; 3]),
+    /// The collision surface's point nearest to a point (m), the force
+    /// spread barycentrically onto the nodes around it (a mouse drag or an
+    /// instrument stab on the rendered surface).
+    SurfacePoint([f64; 3]),
 }
 
 /// Which streams a client wants; a new subscription replaces the old.
@@ -108,6 +114,9 @@ pub enum NodeSet {
     All,
     Surface,
     List(Vec<u32>),
+    /// Every vertex of the scene's visual model (`[visual]`), mapped onto
+    /// the mechanical nodes; `nodes` in the frames are vertex indices.
+    Visual,
 }
 
 /// Everything the server sends.
@@ -170,6 +179,27 @@ pub struct SceneDescription {
     pub element_kind: String,
     pub rest_positions_m: Vec<[f64; 3]>,
     pub surface_triangles: Vec<[u32; 3]>,
+    /// The visual model, when the scene has one.
+    pub visual: Option<VisualDescription>,
+    /// The tool, when the scene has one.
+    pub tool: Option<ToolDescription>,
+}
+
+/// A renderer's surface at rest, streamed with `NodeSet::Visual`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VisualDescription {
+    pub rest_positions_m: Vec<[f64; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The rigid tool the master drives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ToolDescription {
+    /// `sphere` or `capsule`.
+    pub shape: String,
+    pub radius_m: f64,
+    /// Capsules: the core length behind the tip, along the tool's −z.
+    pub length_m: f64,
 }
 
 /// Also sent over shared memory as its discriminant (0–3).

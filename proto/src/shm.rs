@@ -87,6 +87,8 @@ pub mod kind {
     pub const PAUSE: u32 = 4;
     pub const RESUME: u32 = 5;
     pub const RESET: u32 = 6;
+    /// `force_n` at the surface point nearest to `position_m`.
+    pub const SERVO_CF_AT: u32 = 7;
 }
 
 /// A command into the server; which fields matter depends on `kind`.

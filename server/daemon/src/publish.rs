@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use tokio::sync::mpsc;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{
-    ContactSample, DisplacementFrame, Output, ServerState, StateReport, StepStats, Subscribe,
+    DisplacementFrame, Output, ServerState, StateReport, StepStats, Subscribe,
 };
 
 /// One connected client, as the publisher sees it.
@@ -19,6 +19,8 @@ pub struct Client {
     pub subscription: Option<Subscribe>,
     /// Node indices of the displacement stream, resolved at subscribe time.
     pub nodes: Vec<u32>,
+    /// The stream is of the visual model's vertices, not the nodes.
+    pub visual: bool,
     pub tx: mpsc::Sender<Arc<Vec<u8>>>,
     pub dropped: u64,
     pub last_state: Option<ServerState>,
@@ -68,11 +70,14 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                     step_end_unix_ns: snap.step_end_unix_ns,
                     commands_applied: snap.commands_applied,
                     nodes: client.nodes.clone(),
-                    displacements_m: client
-                        .nodes
-                        .iter()
-                        .map(|&i| snap.displacements[i as usize])
-                        .collect(),
+                    displacements_m: {
+                        let from = if client.visual {
+                            &snap.visual
+                        } else {
+                            &snap.displacements
+                        };
+                        client.nodes.iter().map(|&i| from[i as usize]).collect()
+                    },
                 });
                 if let Ok(bytes) = encode(&frame, max_frame) {
                     let before = client.dropped;
@@ -84,19 +89,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
             }
         }
         if sub.contact {
-            // The contact model arrives with the tool; until then the
-            // sample says "no contact" at every tick.
-            let sample = Output::MeasuredCf(ContactSample {
-                tick: snap.tick,
-                sim_time_s: snap.sim_time_s,
-                force_n: [0.0; 3],
-                torque_nm: [0.0; 3],
-                point_m: snap.pose.map(|p| p.0).unwrap_or([0.0; 3]),
-                normal: [0.0; 3],
-                depth_m: 0.0,
-                in_contact: false,
-                stiffness_n_per_m: [0.0; 9],
-            });
+            let sample = Output::MeasuredCf(snap.contact.clone());
             if let Ok(bytes) = encode(&sample, max_frame) {
                 offer(client, Arc::new(bytes));
             }

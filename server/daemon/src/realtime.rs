@@ -15,9 +15,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
+use vesselsim::collision::ToolSample;
 use vesselsim::sim::Simulation;
 use vesselsim::Vec3;
-use vesselsim_proto::messages::{ServerState, StepStats};
+use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
 /// Most nodes one `servo_cf` may name (fixed size: no allocation).
@@ -38,6 +39,11 @@ pub enum SimCommand {
         count: usize,
         total: [f64; 3],
     },
+    /// A force at the collision surface's point nearest to `point`.
+    ForceAt {
+        point: [f64; 3],
+        total: [f64; 3],
+    },
     ClearForces,
     Pause,
     Resume,
@@ -52,6 +58,10 @@ pub struct Snapshot {
     pub state: ServerState,
     /// Displacements of every node (m).
     pub displacements: Vec<[f32; 3]>,
+    /// Displacements of every visual-model vertex (m); empty without one.
+    pub visual: Vec<[f32; 3]>,
+    /// The step's contact sample (force on the tool, felt stiffness).
+    pub contact: ContactSample,
     /// Set once a second: the last second's step statistics.
     pub stats: Option<StepStats>,
     /// The last tool pose received (position, orientation).
@@ -78,7 +88,12 @@ pub struct Shared {
 }
 
 impl Shared {
-    pub fn new(nodes: usize, command_queue: usize, snapshots: usize) -> Arc<Self> {
+    pub fn new(
+        nodes: usize,
+        visual_vertices: usize,
+        command_queue: usize,
+        snapshots: usize,
+    ) -> Arc<Self> {
         let free = ArrayQueue::new(snapshots);
         for _ in 0..snapshots {
             let _ = free.push(Box::new(Snapshot {
@@ -86,6 +101,8 @@ impl Shared {
                 sim_time_s: 0.0,
                 state: ServerState::Disabled,
                 displacements: vec![[0.0; 3]; nodes],
+                visual: vec![[0.0; 3]; visual_vertices],
+                contact: wire_sample(0, 0.0, &ToolSample::none()),
                 stats: None,
                 pose: None,
                 step_end_unix_ns: 0,
@@ -135,7 +152,15 @@ impl LoopState {
             SimCommand::Pose {
                 position,
                 orientation,
-            } => self.pose = Some((position, orientation)),
+            } => {
+                self.pose = Some((position, orientation));
+                sim.set_tool_pose(position, orientation);
+            }
+            SimCommand::ForceAt { point, total } => {
+                // No surface to place it on cannot happen: the loop built
+                // one at start-up (enable_surface_forces).
+                let _ = sim.apply_force_at(Vec3::from(point), Vec3::from(total));
+            }
             SimCommand::Force {
                 nodes,
                 count,
@@ -185,7 +210,9 @@ pub fn spawn(
                     }
                 },
             };
-            // Matrices and factorisations now, not in the first tick.
+            // Matrices, factorisations and the surface that places
+            // surface-point forces now, not in a tick.
+            sim.enable_surface_forces();
             sim.prepare();
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
@@ -232,6 +259,7 @@ pub fn spawn(
                 } else {
                     ServerState::Enabled
                 };
+                let sample = sim.tool_sample();
                 let step_end_unix_ns = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_nanos() as u64)
@@ -248,13 +276,7 @@ pub fn spawn(
                             node_count: sim.mesh.nodes().len() as u32,
                         },
                     );
-                    // No contact model yet: the entry says "no contact".
-                    ports.update_contact(ShmContact {
-                        tick,
-                        sim_time_s: sim.time,
-                        point_m: st.pose.map(|p| p.0).unwrap_or([0.0; 3]),
-                        ..ShmContact::default()
-                    });
+                    ports.update_contact(shm_sample(tick, sim.time, &sample));
                 }
                 match shared.free.pop() {
                     Some(mut snap) => {
@@ -273,6 +295,10 @@ pub fn spawn(
                             let u = x - r;
                             *d = [u.x as f32, u.y as f32, u.z as f32];
                         }
+                        if let Some(v) = &sim.visual {
+                            v.displacements(&sim.state.x, &mut snap.visual);
+                        }
+                        snap.contact = wire_sample(tick, sim.time, &sample);
                         snap.stats = None;
                         if last_stats.elapsed() >= Duration::from_secs(1) {
                             last_stats = Instant::now();
@@ -312,4 +338,49 @@ pub fn spawn(
             publisher.unpark();
             sim
         })
+}
+
+fn xyz(v: vesselsim::Vec3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn row_major(m: &vesselsim::Mat3) -> [f64; 9] {
+    let mut k = [0.0; 9];
+    for r in 0..3 {
+        for c in 0..3 {
+            k[3 * r + c] = m[(r, c)];
+        }
+    }
+    k
+}
+
+/// The engine's contact sample on the wire.
+pub fn wire_sample(tick: u64, time: f64, s: &ToolSample) -> ContactSample {
+    ContactSample {
+        tick,
+        sim_time_s: time,
+        force_n: xyz(s.force),
+        torque_nm: xyz(s.torque),
+        point_m: xyz(s.point),
+        normal: xyz(s.normal),
+        depth_m: s.depth,
+        in_contact: s.in_contact,
+        stiffness_n_per_m: row_major(&s.stiffness),
+    }
+}
+
+/// The engine's contact sample in shared memory.
+fn shm_sample(tick: u64, time: f64, s: &ToolSample) -> ShmContact {
+    ShmContact {
+        tick,
+        sim_time_s: time,
+        force_n: xyz(s.force),
+        torque_nm: xyz(s.torque),
+        point_m: xyz(s.point),
+        normal: xyz(s.normal),
+        depth_m: s.depth,
+        stiffness_n_per_m: row_major(&s.stiffness),
+        in_contact: s.in_contact as u32,
+        _reserved: 0,
+    }
 }

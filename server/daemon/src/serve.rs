@@ -11,10 +11,11 @@ use anyhow::{Context as _, Result};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use vesselsim::collision::ToolShape;
 use vesselsim::mesh::Mesh;
 use vesselsim::sim::Simulation;
 use vesselsim_proto::codec::encode;
-use vesselsim_proto::messages::{Output, SceneDescription};
+use vesselsim_proto::messages::{Output, SceneDescription, ToolDescription, VisualDescription};
 
 /// Snapshots in flight between the loop and the publisher.
 const SNAPSHOTS: usize = 8;
@@ -32,12 +33,28 @@ fn scene_description(sim: &Simulation) -> SceneDescription {
         element_kind: sim.info.element_kind.name().into(),
         rest_positions_m: sim.mesh.nodes().iter().map(|p| [p.x, p.y, p.z]).collect(),
         surface_triangles,
+        visual: sim.visual.as_ref().map(|v| VisualDescription {
+            rest_positions_m: v.mesh.nodes.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            triangles: v.mesh.tris.iter().map(|t| t.map(|i| i as u32)).collect(),
+        }),
+        tool: sim.contact.as_ref().map(|c| {
+            let (shape, length_m) = match c.tool.shape {
+                ToolShape::Sphere => ("sphere", 0.0),
+                ToolShape::Capsule { length } => ("capsule", length),
+            };
+            ToolDescription {
+                shape: shape.into(),
+                radius_m: c.tool.radius,
+                length_m,
+            }
+        }),
     }
 }
 
 pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
     let n = sim.mesh.nodes().len();
-    let shared = Shared::new(n, cfg.command_queue, SNAPSHOTS);
+    let visual_vertices = sim.visual.as_ref().map_or(0, |v| v.vertex_count());
+    let shared = Shared::new(n, visual_vertices, cfg.command_queue, SNAPSHOTS);
     let registry: Registry = Arc::new(Mutex::new(Default::default()));
     let latest: LatestStats = Arc::new(Mutex::new(None));
     let desc = scene_description(&sim);
@@ -57,6 +74,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
             .into_iter()
             .map(|i| i as u32)
             .collect(),
+        visual_vertices: visual_vertices as u32,
         scene_frame: Arc::new(
             encode(&Output::Scene(desc), cfg.max_frame_bytes)
                 .context("scene too large for one frame")?,

@@ -164,6 +164,15 @@ fn validate(c: &ShmCommand, nodes: usize) -> Option<SimCommand> {
                 total: c.force_n,
             }
         }
+        kind::SERVO_CF_AT => {
+            if !finite(&c.force_n) || !finite(&c.position_m) {
+                return None;
+            }
+            SimCommand::ForceAt {
+                point: c.position_m,
+                total: c.force_n,
+            }
+        }
         kind::CLEAR_FORCES => SimCommand::ClearForces,
         kind::PAUSE => SimCommand::Pause,
         kind::RESUME => SimCommand::Resume,

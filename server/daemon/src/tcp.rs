@@ -31,6 +31,8 @@ pub struct Context {
     pub handshake_timeout: Duration,
     pub rest_positions: Vec<[f64; 3]>,
     pub surface_nodes: Vec<u32>,
+    /// Vertices of the scene's visual model (0 without one).
+    pub visual_vertices: u32,
     /// The encoded `Output::Scene`, built once.
     pub scene_frame: Arc<Vec<u8>>,
     pub next_id: AtomicU64,
@@ -177,6 +179,7 @@ async fn connection(
         instance: ctx.instance.clone(),
         rate_hz: ctx.rate_hz,
         nodes: ctx.rest_positions.len() as u32,
+        visual_vertices: ctx.visual_vertices,
     });
     wr.write_all(&send_now(&welcome)).await?;
     ctx.registry
@@ -187,6 +190,7 @@ async fn connection(
             Client {
                 subscription: None,
                 nodes: Vec::new(),
+                visual: false,
                 tx: tx.clone(),
                 dropped: 0,
                 last_state: None,
@@ -323,7 +327,29 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
                     format!("servo_cf {}: non-finite force", f.seq),
                 ));
             }
+            if let ForceTarget::SurfacePoint(p) = &f.target {
+                if !finite(p) {
+                    return Some(error(
+                        seq,
+                        ErrorCode::InvalidCommand,
+                        format!("servo_cf {}: non-finite surface point", f.seq),
+                    ));
+                }
+                let cmd = SimCommand::ForceAt {
+                    point: *p,
+                    total: f.force_n,
+                };
+                return match ctx.shared.commands.push(cmd) {
+                    Ok(()) => None,
+                    Err(_) => Some(error(
+                        seq,
+                        ErrorCode::Busy,
+                        "command queue full; command dropped",
+                    )),
+                };
+            }
             let list: Vec<u32> = match &f.target {
+                ForceTarget::SurfacePoint(_) => unreachable!("handled above"),
                 ForceTarget::Node(i) => vec![*i],
                 ForceTarget::Nodes(v) => v.clone(),
                 ForceTarget::NearestTo(p) => {
@@ -380,8 +406,22 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
         Command::Resume => SimCommand::Resume,
         Command::Reset => SimCommand::Reset,
         Command::Subscribe(sub) => {
+            let visual = matches!(
+                sub.displacements.as_ref().map(|d| &d.nodes),
+                Some(NodeSet::Visual)
+            );
             let nodes: Vec<u32> = match sub.displacements.as_ref().map(|d| &d.nodes) {
                 None => Vec::new(),
+                Some(NodeSet::Visual) => {
+                    if ctx.visual_vertices == 0 {
+                        return Some(error(
+                            None,
+                            ErrorCode::InvalidCommand,
+                            "subscribe: nodes = Visual, but the scene has no [visual] model",
+                        ));
+                    }
+                    (0..ctx.visual_vertices).collect()
+                }
                 Some(NodeSet::All) => (0..n).collect(),
                 Some(NodeSet::Surface) => ctx.surface_nodes.clone(),
                 Some(NodeSet::List(v)) => {
@@ -411,6 +451,7 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
                 if let Some(c) = reg.get_mut(&id) {
                     c.subscription = Some(sub);
                     c.nodes = nodes;
+                    c.visual = visual;
                     c.last_state = None;
                 }
             }
