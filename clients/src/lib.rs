@@ -1,4 +1,14 @@
-//! Client library and tools for vesseld: master console, haptic loop,
-//! renderer and recorder. Speaks only the wire defined in `vesselsim-proto`.
+//! Client library and tools for vesseld: the haptic device loop (so far),
+//! then master console, renderer and recorder. Speaks the wire defined in
+//! `vesselsim-proto`; reads recorded traces with the engine's reader.
+//!
+//! - [`haptic`]: the multirate force renderer and its device configuration;
+//! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`).
+
+// `!(x > 0.0)` is deliberate in input checks: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod haptic;
+pub mod haptic_loop;
 
 pub use vesselsim_proto as proto;

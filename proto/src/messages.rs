@@ -171,6 +171,9 @@ pub struct ContactSample {
     pub in_contact: bool,
     /// Local 3×3 stiffness (N/m), row-major.
     pub stiffness_n_per_m: [f64; 9],
+    /// The tool position the sample was computed at (`x₀` of
+    /// `F = F₀ + K (x − x₀)`).
+    pub tool_position_m: [f64; 3],
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

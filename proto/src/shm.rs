@@ -75,6 +75,8 @@ pub struct ShmContact {
     pub normal: [f64; 3],
     pub depth_m: f64,
     pub stiffness_n_per_m: [f64; 9],
+    /// The tool position the sample was computed at.
+    pub tool_position_m: [f64; 3],
     pub in_contact: u32,
     pub _reserved: u32,
 }

@@ -102,7 +102,7 @@ impl Shared {
                 state: ServerState::Disabled,
                 displacements: vec![[0.0; 3]; nodes],
                 visual: vec![[0.0; 3]; visual_vertices],
-                contact: wire_sample(0, 0.0, &ToolSample::none()),
+                contact: wire_sample(0, 0.0, &ToolSample::none(), [0.0; 3]),
                 stats: None,
                 pose: None,
                 step_end_unix_ns: 0,
@@ -260,6 +260,11 @@ pub fn spawn(
                     ServerState::Enabled
                 };
                 let sample = sim.tool_sample();
+                let tool_at = sim
+                    .contact
+                    .as_ref()
+                    .map(|c| xyz(c.tool.pose.position))
+                    .unwrap_or([0.0; 3]);
                 let step_end_unix_ns = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_nanos() as u64)
@@ -276,7 +281,7 @@ pub fn spawn(
                             node_count: sim.mesh.nodes().len() as u32,
                         },
                     );
-                    ports.update_contact(shm_sample(tick, sim.time, &sample));
+                    ports.update_contact(shm_sample(tick, sim.time, &sample, tool_at));
                 }
                 match shared.free.pop() {
                     Some(mut snap) => {
@@ -298,7 +303,7 @@ pub fn spawn(
                         if let Some(v) = &sim.visual {
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }
-                        snap.contact = wire_sample(tick, sim.time, &sample);
+                        snap.contact = wire_sample(tick, sim.time, &sample, tool_at);
                         snap.stats = None;
                         if last_stats.elapsed() >= Duration::from_secs(1) {
                             last_stats = Instant::now();
@@ -355,7 +360,7 @@ fn row_major(m: &vesselsim::Mat3) -> [f64; 9] {
 }
 
 /// The engine's contact sample on the wire.
-pub fn wire_sample(tick: u64, time: f64, s: &ToolSample) -> ContactSample {
+pub fn wire_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> ContactSample {
     ContactSample {
         tick,
         sim_time_s: time,
@@ -366,11 +371,12 @@ pub fn wire_sample(tick: u64, time: f64, s: &ToolSample) -> ContactSample {
         depth_m: s.depth,
         in_contact: s.in_contact,
         stiffness_n_per_m: row_major(&s.stiffness),
+        tool_position_m: tool,
     }
 }
 
 /// The engine's contact sample in shared memory.
-fn shm_sample(tick: u64, time: f64, s: &ToolSample) -> ShmContact {
+fn shm_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> ShmContact {
     ShmContact {
         tick,
         sim_time_s: time,
@@ -380,6 +386,7 @@ fn shm_sample(tick: u64, time: f64, s: &ToolSample) -> ShmContact {
         normal: xyz(s.normal),
         depth_m: s.depth,
         stiffness_n_per_m: row_major(&s.stiffness),
+        tool_position_m: tool,
         in_contact: s.in_contact as u32,
         _reserved: 0,
     }
