@@ -1,159 +1,217 @@
-//! The haptic device loop over shared memory: at the device's rate it
-//! reads the latest contact sample from the server's blackboard (never
-//! blocking), renders the force at the device's position with the
-//! [`HapticRenderer`], and at the physics rate sends the device's pose to
-//! the server as `servo_cp`. The device here is a function of time (a
-//! recorded trace or a test's motion), so the loop runs the same way in CI
-//! as it would against hardware, minus the motors.
+//! The haptic device loop, over either transport: at the device's rate it
+//! reads the latest contact sample without blocking, renders the force at
+//! the device's position with the [`HapticRenderer`], and — when it drives
+//! the tool itself, as a haptic master does — sends the device's pose as
+//! `servo_cp` at the physics rate. It measures what a haptic engineer asks
+//! first: sample latency (step end → seen here), staleness of the sample
+//! each rendered force came from, and the loop's own wake-up jitter, as
+//! HDR histograms. Latency and staleness use the server's wall clock at
+//! step end, so they mean something on the same host only.
+//!
+//! The device is a function of time (a recorded trace or a test's motion):
+//! the loop runs the same way in CI as against hardware, minus the motors.
 
-use crate::haptic::{HapticConfig, HapticRenderer, LocalModel};
-use crate::proto::shm::{kind, ServiceNames, ShmCommand, ShmContact, CONTACT_KEY};
-use iceoryx2::prelude::*;
+use crate::connection::{ClientError, Connection};
+use crate::haptic::{DeviceConfig, HapticRenderer, LocalModel};
+use crate::proto::messages::{Command, ServoCp, Subscribe};
+use hdrhistogram::Histogram;
 use serde::Serialize;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-/// What a run of the loop did.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Quantiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+fn quantiles(h: &Histogram<u64>) -> Quantiles {
+    if h.is_empty() {
+        return Quantiles {
+            p50: 0.0,
+            p99: 0.0,
+            max: 0.0,
+        };
+    }
+    Quantiles {
+        p50: h.value_at_quantile(0.5) as f64,
+        p99: h.value_at_quantile(0.99) as f64,
+        max: h.max() as f64,
+    }
+}
+
+/// What a run of the loop did (`vessel-haptic --json`).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct HapticReport {
+    /// Distinct physics samples seen.
+    pub samples: u64,
     /// Device ticks rendered.
     pub ticks: u64,
     pub duration_s: f64,
-    /// Achieved device rate (Hz).
-    pub rate_hz: f64,
-    /// Distinct physics samples seen.
-    pub samples: u64,
-    /// Device ticks rendered in contact (non-zero force).
-    pub ticks_in_contact: u64,
+    pub achieved_rate_hz: f64,
+    /// Step end on the server → first seen here (µs).
+    pub latency_us: Quantiles,
+    /// Age of the sample each force was rendered from (µs).
+    pub staleness_us: Quantiles,
+    /// How late each device tick woke (µs).
+    pub jitter_us: Quantiles,
+    pub max_force_n: f64,
+    /// Fraction of device ticks rendering a non-zero force.
+    pub in_contact_fraction: f64,
     /// Ticks whose force was cut to the device maximum.
     pub ticks_clamped: u64,
-    /// Largest rendered force (N).
-    pub max_force_n: f64,
-    /// Largest change of rendered force between two device ticks (N): what
-    /// the hand feels as roughness.
+    /// Largest change of rendered force between two ticks (N).
     pub max_force_step_n: f64,
-    /// Poses sent to the server.
+    /// Poses sent (when the loop drives the tool).
     pub poses_sent: u64,
 }
 
-/// Runs the loop for `duration_s` against server instance `instance`;
-/// `device(t)` gives the device pose (position m, quaternion `[w,x,y,z]`)
-/// at `t` seconds into the run; `physics_hz` is how often poses are sent.
-pub fn run(
-    instance: &str,
-    cfg: &HapticConfig,
-    physics_hz: f64,
-    duration_s: f64,
-    mut device: impl FnMut(f64) -> ([f64; 3], [f64; 4]),
-    mut on_force: impl FnMut(f64, [f64; 3]),
-) -> Result<HapticReport, String> {
-    let names = ServiceNames::new(instance);
-    let node = NodeBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
-    let name = |s: &str| -> Result<ServiceName, String> {
-        s.try_into().map_err(|e| format!("service name {s}: {e:?}"))
-    };
-    let commands = node
-        .service_builder(&name(&names.commands)?)
-        .publish_subscribe::<ShmCommand>()
-        .open()
-        .map_err(|e| {
-            format!(
-                "{}: cannot open (is vesseld serving instance {instance}?): {e:?}",
-                names.commands
-            )
-        })?;
-    let publisher = commands
-        .publisher_builder()
-        .create()
-        .map_err(|e| format!("{}: publisher: {e:?}", names.commands))?;
-    let board = node
-        .service_builder(&name(&names.contact)?)
-        .blackboard_opener::<u64>()
-        .open()
-        .map_err(|e| format!("{}: cannot open: {e:?}", names.contact))?;
-    let reader = board
-        .reader_builder()
-        .create()
-        .map_err(|e| format!("{}: reader: {e:?}", names.contact))?;
-    let entry = reader
-        .entry::<ShmContact>(&CONTACT_KEY)
-        .map_err(|e| format!("{}: entry: {e:?}", names.contact))?;
+/// One rendered tick, for a CSV or a test.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    pub t: f64,
+    pub force: [f64; 3],
+    pub clamped: bool,
+    pub sample_tick: u64,
+    pub staleness_us: f64,
+}
 
-    let renderer = HapticRenderer::new(&cfg.device);
-    let period = Duration::from_secs_f64(1.0 / cfg.device.rate_hz);
-    let pose_period = 1.0 / physics_hz;
+/// A device's pose as a function of time: position (m), quaternion
+/// `[w, x, y, z]`.
+pub type DeviceMotion<'a> = &'a mut dyn FnMut(f64) -> ([f64; 3], [f64; 4]);
+
+pub struct LoopOptions {
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    /// How often poses are sent when the loop drives the tool.
+    pub physics_hz: f64,
+}
+
+fn unix_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// Runs the loop on `conn` (subscribing it to contact samples). With
+/// `device`, the device follows `device(t)` (position m, quaternion
+/// `[w,x,y,z]`) and its pose is sent; without, forces are rendered at the
+/// sample's own tool position (an observer).
+pub fn run(
+    conn: &mut Connection,
+    device_cfg: &DeviceConfig,
+    opts: &LoopOptions,
+    mut device: Option<DeviceMotion<'_>>,
+    mut on_tick: impl FnMut(&Tick),
+) -> Result<HapticReport, ClientError> {
+    conn.send(&Command::Subscribe(Subscribe {
+        displacements: None,
+        contact: true,
+        state: false,
+        stats: false,
+    }))?;
+    let renderer = HapticRenderer::new(device_cfg);
+    let hist = || Histogram::<u64>::new_with_bounds(1, 60_000_000, 3).expect("valid bounds");
+    let (mut latency, mut staleness, mut jitter) = (hist(), hist(), hist());
+    let period = Duration::from_secs_f64(1.0 / opts.rate_hz);
+    let pose_period = 1.0 / opts.physics_hz;
     let start = Instant::now();
-    let mut next = start;
+    let mut deadline = start;
     let mut next_pose = 0.0;
-    let mut last_tick = u64::MAX;
-    let mut seen_at: Option<Instant> = None;
+    let mut last_tick = None;
     let mut report = HapticReport {
+        samples: 0,
         ticks: 0,
         duration_s: 0.0,
-        rate_hz: 0.0,
-        samples: 0,
-        ticks_in_contact: 0,
-        ticks_clamped: 0,
+        achieved_rate_hz: 0.0,
+        latency_us: quantiles(&latency),
+        staleness_us: quantiles(&staleness),
+        jitter_us: quantiles(&jitter),
         max_force_n: 0.0,
+        in_contact_fraction: 0.0,
+        ticks_clamped: 0,
         max_force_step_n: 0.0,
         poses_sent: 0,
     };
+    let mut in_contact_ticks = 0u64;
     let mut last_force = [0.0; 3];
     let mut seq = 0u64;
     loop {
         let now = Instant::now();
+        let late = now.saturating_duration_since(deadline).as_micros() as u64;
+        jitter.saturating_record(late.max(1));
         let t = (now - start).as_secs_f64();
-        if t >= duration_s {
+        if t >= opts.duration_s {
             break;
         }
-        let (x, q) = device(t);
-        if t >= next_pose {
-            seq += 1;
-            let cmd = ShmCommand {
-                kind: kind::SERVO_CP,
-                seq,
-                client_time_s: t,
-                position_m: x,
-                orientation: q,
-                ..ShmCommand::default()
-            };
-            if publisher.send_copy(cmd).is_ok() {
+        let mut x = None;
+        if let Some(dev) = device.as_deref_mut() {
+            let (p, q) = dev(t);
+            x = Some(p);
+            if t >= next_pose {
+                seq += 1;
+                conn.send(&Command::ServoCp(ServoCp {
+                    seq,
+                    client_time_s: t,
+                    position_m: p,
+                    orientation: q,
+                }))?;
                 report.poses_sent += 1;
+                next_pose += pose_period;
             }
-            next_pose += pose_period;
         }
-        let sample = entry.get();
-        if sample.tick != last_tick {
-            last_tick = sample.tick;
-            seen_at = Some(now);
-            report.samples += 1;
-        }
-        let age = seen_at.map_or(f64::INFINITY, |s| (now - s).as_secs_f64());
-        let r = renderer.render(&LocalModel::from_shm(&sample), x, age);
-        let f = r.force;
-        let norm = f.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let sample = conn.latest_contact()?;
+        let now_ns = unix_ns();
+        let (force, clamped, sample_tick, stale_us) = match &sample {
+            Some(s) if s.step_end_unix_ns > 0 => {
+                if last_tick != Some(s.tick) {
+                    last_tick = Some(s.tick);
+                    report.samples += 1;
+                    latency.saturating_record(
+                        (now_ns.saturating_sub(s.step_end_unix_ns) / 1000).max(1),
+                    );
+                }
+                let age_us = now_ns.saturating_sub(s.step_end_unix_ns) as f64 * 1e-3;
+                staleness.saturating_record((age_us as u64).max(1));
+                let model = LocalModel::from_wire(s);
+                let r = renderer.render(&model, x.unwrap_or(model.tool_position), age_us * 1e-6);
+                (r.force, r.clamped, s.tick, age_us)
+            }
+            _ => ([0.0; 3], false, 0, f64::INFINITY),
+        };
+        let norm = force.iter().map(|c| c * c).sum::<f64>().sqrt();
         let step = (0..3)
-            .map(|i| (f[i] - last_force[i]).powi(2))
+            .map(|i| (force[i] - last_force[i]).powi(2))
             .sum::<f64>()
             .sqrt();
-        last_force = f;
+        last_force = force;
         report.ticks += 1;
-        report.ticks_in_contact += (norm > 0.0) as u64;
-        report.ticks_clamped += r.clamped as u64;
+        in_contact_ticks += (norm > 0.0) as u64;
+        report.ticks_clamped += clamped as u64;
         report.max_force_n = report.max_force_n.max(norm);
         report.max_force_step_n = report.max_force_step_n.max(step);
-        on_force(t, f);
-        next += period;
+        on_tick(&Tick {
+            t,
+            force,
+            clamped,
+            sample_tick,
+            staleness_us: stale_us,
+        });
+        deadline += period;
         let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else if now - next > period * 10 {
-            // Far behind (a descheduled process): skip rather than burst.
-            next = now;
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        } else if now - deadline > period * 10 {
+            // Far behind (descheduled): skip rather than burst.
+            deadline = now;
         }
     }
     report.duration_s = start.elapsed().as_secs_f64();
-    report.rate_hz = report.ticks as f64 / report.duration_s.max(1e-9);
+    report.achieved_rate_hz = report.ticks as f64 / report.duration_s.max(1e-9);
+    report.in_contact_fraction = in_contact_ticks as f64 / report.ticks.max(1) as f64;
+    report.latency_us = quantiles(&latency);
+    report.staleness_us = quantiles(&staleness);
+    report.jitter_us = quantiles(&jitter);
     Ok(report)
 }

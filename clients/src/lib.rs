@@ -2,12 +2,17 @@
 //! then master console, renderer and recorder. Speaks the wire defined in
 //! `vesselsim-proto`; reads recorded traces with the engine's reader.
 //!
+//! - [`connection`]: one client API over TCP and shared memory, by URL;
 //! - [`haptic`]: the multirate force renderer and its device configuration;
-//! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`).
+//! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`);
+//! - [`davinci`]: the converter of the real da Vinci recording to a trace
+//!   (`vessel-trace`).
 
 // `!(x > 0.0)` is deliberate in input checks: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod connection;
+pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
 

@@ -174,6 +174,9 @@ pub struct ContactSample {
     /// The tool position the sample was computed at (`x₀` of
     /// `F = F₀ + K (x − x₀)`).
     pub tool_position_m: [f64; 3],
+    /// Wall-clock time (ns since the Unix epoch) at which the step ended,
+    /// for sample latency and staleness on the same host.
+    pub step_end_unix_ns: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -77,6 +77,8 @@ pub struct ShmContact {
     pub stiffness_n_per_m: [f64; 9],
     /// The tool position the sample was computed at.
     pub tool_position_m: [f64; 3],
+    /// Wall-clock end of the step (ns since the Unix epoch).
+    pub step_end_unix_ns: u64,
     pub in_contact: u32,
     pub _reserved: u32,
 }

@@ -1,17 +1,30 @@
-//! `ToolTrace`: a recorded tool trajectory, read from CSV with the header
-//! `t,x,y,z,qw,qx,qy,qz` (time in s, position in m, orientation as a
-//! quaternion), and sampled at any time by linear interpolation of the
-//! position and normalised linear interpolation of the orientation (on the
-//! shorter arc). Blank lines and `#` comments are skipped; anything else
-//! that is not eight finite numbers with increasing time is refused with
-//! the file, line, column and value.
+//! `ToolTrace`: a recorded tool trajectory and its CSV format, read the way
+//! real recordings need:
+//!
+//! - comment lines start with `#` or `%` (blank lines are skipped); a
+//!   comment `# units: mm` (or `length=mm`, `time=ms`) sets the units;
+//! - the first other line is the header: column names, each optionally
+//!   with a unit in brackets (`t[ms]`, `x [mm]`, `x(mm)`), in any order —
+//!   `t` (or `time`), `x`, `y`, `z` required; `qw, qx, qy, qz` together or
+//!   not at all (identity orientation); optional `fx, fy, fz` (a force on
+//!   the tool tip, N) and `grip` (gripper opening, as recorded); other
+//!   columns are ignored and listed in the report;
+//! - units: time `s`, `ms`, `us`; length `m`, `cm`, `mm`; force `N`;
+//! - a row repeating the previous row's time (a stale sample re-sent) or
+//!   going back in time (clock jitter) is dropped and counted; a row with an
+//!   empty or `nan` field (a dropout) is skipped and counted; irregular
+//!   sample spacing is fine (the trace is interpolated);
+//! - anything else that does not parse — a word in a number column, a row
+//!   with too few or too many fields, a zero quaternion, an unknown unit — is
+//!   refused with the file, line, column and value.
+//!
+//! Times are shifted so the first sample is at 0; [`ToolTrace::pose_at`]
+//! interpolates position linearly and orientation by normalised linear
+//! interpolation on the shorter arc, holding the ends.
 
 use crate::{Real, Vec3};
 use nalgebra::{Quaternion, UnitQuaternion};
 use std::path::{Path, PathBuf};
-
-/// The expected header's columns.
-pub const TRACE_COLUMNS: [&str; 8] = ["t", "x", "y", "z", "qw", "qx", "qy", "qz"];
 
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {
@@ -31,14 +44,104 @@ pub enum TraceError {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TraceSample {
+    /// s since the first sample.
     pub t: Real,
+    /// m.
     pub position: Vec3,
     pub orientation: UnitQuaternion<Real>,
+    /// N, when the trace records one.
+    pub force: Option<Vec3>,
+    pub grip: Option<Real>,
+}
+
+/// What reading tolerated.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TraceReadReport {
+    pub rows: usize,
+    /// Rows repeating the previous row's time.
+    pub dropped_repeats: usize,
+    /// Rows going back in time.
+    pub dropped_backwards: usize,
+    /// Rows with an empty or `nan` field.
+    pub skipped_dropouts: usize,
+    /// Header columns that are not part of the format.
+    pub ignored_columns: Vec<String>,
+    /// Time of the first sample in the file's clock (s).
+    pub t0: Real,
 }
 
 #[derive(Debug, Clone)]
 pub struct ToolTrace {
     pub samples: Vec<TraceSample>,
+    pub report: TraceReadReport,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Col {
+    T,
+    X,
+    Y,
+    Z,
+    Qw,
+    Qx,
+    Qy,
+    Qz,
+    Fx,
+    Fy,
+    Fz,
+    Grip,
+}
+
+fn column(name: &str) -> Option<Col> {
+    Some(match name {
+        "t" | "time" => Col::T,
+        "x" => Col::X,
+        "y" => Col::Y,
+        "z" => Col::Z,
+        "qw" => Col::Qw,
+        "qx" => Col::Qx,
+        "qy" => Col::Qy,
+        "qz" => Col::Qz,
+        "fx" => Col::Fx,
+        "fy" => Col::Fy,
+        "fz" => Col::Fz,
+        "grip" | "gripper" => Col::Grip,
+        _ => return None,
+    })
+}
+
+fn time_unit(u: &str) -> Option<Real> {
+    Some(match u {
+        "s" => 1.0,
+        "ms" => 1e-3,
+        "us" | "µs" => 1e-6,
+        _ => return None,
+    })
+}
+
+fn length_unit(u: &str) -> Option<Real> {
+    Some(match u {
+        "m" => 1.0,
+        "cm" => 1e-2,
+        "mm" => 1e-3,
+        _ => return None,
+    })
+}
+
+/// `name[unit]`, `name (unit)` or `name` → (lower-case name, unit).
+fn split_unit(h: &str) -> (String, Option<String>) {
+    let h = h.trim();
+    for (open, close) in [('[', ']'), ('(', ')')] {
+        if let (Some(a), Some(b)) = (h.find(open), h.rfind(close)) {
+            if a < b {
+                return (
+                    h[..a].trim().to_lowercase(),
+                    Some(h[a + 1..b].trim().to_string()),
+                );
+            }
+        }
+    }
+    (h.to_lowercase(), None)
 }
 
 impl ToolTrace {
@@ -57,77 +160,226 @@ impl ToolTrace {
             line,
             message,
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let (hl, header) = lines
-            .next()
-            .ok_or_else(|| err(1, "empty; expected the header `t,x,y,z,qw,qx,qy,qz`".into()))?;
-        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-        if cols != TRACE_COLUMNS {
-            return Err(err(
-                hl,
-                format!("header `{header}`; expected `t,x,y,z,qw,qx,qy,qz`"),
-            ));
-        }
+        let mut default_length = 1.0;
+        let mut default_time = 1.0;
+        let mut header: Option<(usize, Vec<Option<Col>>, Vec<Real>)> = None;
+        let mut report = TraceReadReport::default();
         let mut samples: Vec<TraceSample> = Vec::new();
-        for (ln, line) in lines {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-            if fields.len() != 8 {
+        let mut last_t: Option<Real> = None;
+        for (i, raw) in text.lines().enumerate() {
+            let ln = i + 1;
+            let line = raw.trim().trim_start_matches('\u{feff}');
+            if line.is_empty() {
+                continue;
+            }
+            if let Some(c) = line.strip_prefix('#').or_else(|| line.strip_prefix('%')) {
+                // A units directive: `units: mm` or `units: length=mm, time=ms`.
+                let c = c.trim();
+                if let Some(rest) = c
+                    .strip_prefix("units:")
+                    .or_else(|| c.strip_prefix("units "))
+                {
+                    for item in rest.split([',', ' ']).filter(|s| !s.is_empty()) {
+                        let (key, val) = item.split_once('=').unwrap_or(("length", item));
+                        match key.trim() {
+                            "length" | "position" => {
+                                default_length = length_unit(val.trim()).ok_or_else(|| {
+                                    err(ln, format!("units: length `{val}`; expected m, cm or mm"))
+                                })?
+                            }
+                            "time" => {
+                                default_time = time_unit(val.trim()).ok_or_else(|| {
+                                    err(ln, format!("units: time `{val}`; expected s, ms or us"))
+                                })?
+                            }
+                            "force" => {
+                                if val.trim() != "N" {
+                                    return Err(err(
+                                        ln,
+                                        format!("units: force `{val}`; expected N"),
+                                    ));
+                                }
+                            }
+                            other => {
+                                return Err(err(
+                                    ln,
+                                    format!("units: `{other}`; expected length, time or force"),
+                                ))
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
+            let fields: Vec<&str> = line
+                .trim_end_matches(',')
+                .split(',')
+                .map(str::trim)
+                .collect();
+            let Some((_, cols, scale)) = &header else {
+                let mut cols = Vec::new();
+                let mut scale = Vec::new();
+                for f in &fields {
+                    let (name, unit) = split_unit(f);
+                    let col = column(&name);
+                    if col.is_none() {
+                        report.ignored_columns.push(f.to_string());
+                    }
+                    let s = match (col, unit.as_deref()) {
+                        (Some(Col::T), Some(u)) => time_unit(u).ok_or_else(|| {
+                            err(
+                                ln,
+                                format!("column `{f}`: unit `{u}`; expected s, ms or us"),
+                            )
+                        })?,
+                        (Some(Col::T), None) => default_time,
+                        (Some(Col::X | Col::Y | Col::Z), Some(u)) => {
+                            length_unit(u).ok_or_else(|| {
+                                err(
+                                    ln,
+                                    format!("column `{f}`: unit `{u}`; expected m, cm or mm"),
+                                )
+                            })?
+                        }
+                        (Some(Col::X | Col::Y | Col::Z), None) => default_length,
+                        (Some(Col::Fx | Col::Fy | Col::Fz), Some(u)) if u != "N" => {
+                            return Err(err(ln, format!("column `{f}`: unit `{u}`; expected N")))
+                        }
+                        _ => 1.0,
+                    };
+                    if col.is_some() && cols.contains(&col) {
+                        return Err(err(ln, format!("column `{f}` given twice")));
+                    }
+                    cols.push(col);
+                    scale.push(s);
+                }
+                for need in [Col::T, Col::X, Col::Y, Col::Z] {
+                    if !cols.contains(&Some(need)) {
+                        return Err(err(
+                            ln,
+                            format!(
+                                "header `{line}`: no `{}` column; expected at least t,x,y,z (then qw,qx,qy,qz, fx,fy,fz, grip)",
+                                format!("{need:?}").to_lowercase()
+                            ),
+                        ));
+                    }
+                }
+                let q = [Col::Qw, Col::Qx, Col::Qy, Col::Qz]
+                    .iter()
+                    .filter(|c| cols.contains(&Some(**c)))
+                    .count();
+                if q != 0 && q != 4 {
+                    return Err(err(
+                        ln,
+                        format!("header `{line}`: {q} of qw,qx,qy,qz; expected all four or none"),
+                    ));
+                }
+                header = Some((ln, cols, scale));
+                continue;
+            };
+            if fields.len() != cols.len() {
                 return Err(err(
                     ln,
-                    format!("{} fields; expected 8 (t,x,y,z,qw,qx,qy,qz)", fields.len()),
+                    format!(
+                        "{} fields; expected {} as in the header",
+                        fields.len(),
+                        cols.len()
+                    ),
                 ));
             }
-            let mut v = [0.0; 8];
+            report.rows += 1;
+            let mut v = [Real::NAN; 12];
+            let mut dropout = false;
             for (k, f) in fields.iter().enumerate() {
-                v[k] = f
-                    .parse::<Real>()
+                let Some(col) = cols[k] else { continue };
+                if f.is_empty() || f.eq_ignore_ascii_case("nan") {
+                    dropout = true;
+                    continue;
+                }
+                let x: Real = f
+                    .parse()
                     .ok()
-                    .filter(|x| x.is_finite())
+                    .filter(|x: &Real| x.is_finite())
                     .ok_or_else(|| {
                         err(
                             ln,
                             format!(
                                 "column `{}`: `{f}`; expected a finite number",
-                                TRACE_COLUMNS[k]
+                                split_unit(&header_name(text, k)).0
                             ),
                         )
                     })?;
+                v[col as usize] = x * scale[k];
             }
-            if let Some(last) = samples.last() {
-                if !(v[0] > last.t) {
-                    return Err(err(
-                        ln,
-                        format!(
-                            "column `t`: {} after {}; expected increasing time",
-                            v[0], last.t
-                        ),
-                    ));
+            if dropout {
+                report.skipped_dropouts += 1;
+                continue;
+            }
+            let t = v[Col::T as usize];
+            if let Some(last) = last_t {
+                if t == last {
+                    report.dropped_repeats += 1;
+                    continue;
+                }
+                if t < last {
+                    report.dropped_backwards += 1;
+                    continue;
                 }
             }
-            let q = Quaternion::new(v[4], v[5], v[6], v[7]);
-            if !(q.norm() > 1e-9) {
-                return Err(err(
-                    ln,
-                    "columns `qw..qz`: a zero quaternion; expected an orientation".into(),
-                ));
-            }
+            last_t = Some(t);
+            let orientation = if v[Col::Qw as usize].is_nan() && !cols.contains(&Some(Col::Qw)) {
+                UnitQuaternion::identity()
+            } else {
+                let q = Quaternion::new(
+                    v[Col::Qw as usize],
+                    v[Col::Qx as usize],
+                    v[Col::Qy as usize],
+                    v[Col::Qz as usize],
+                );
+                if !(q.norm() > 1e-9) {
+                    return Err(err(
+                        ln,
+                        "columns `qw..qz`: a zero quaternion; expected an orientation".into(),
+                    ));
+                }
+                UnitQuaternion::from_quaternion(q)
+            };
+            let force = cols.contains(&Some(Col::Fx)).then(|| {
+                Vec3::new(
+                    v[Col::Fx as usize],
+                    v[Col::Fy as usize],
+                    v[Col::Fz as usize],
+                )
+                .map(|c| if c.is_nan() { 0.0 } else { c })
+            });
             samples.push(TraceSample {
-                t: v[0],
-                position: Vec3::new(v[1], v[2], v[3]),
-                orientation: UnitQuaternion::from_quaternion(q),
+                t,
+                position: Vec3::new(v[Col::X as usize], v[Col::Y as usize], v[Col::Z as usize]),
+                orientation,
+                force,
+                grip: cols
+                    .contains(&Some(Col::Grip))
+                    .then(|| v[Col::Grip as usize]),
             });
         }
+        let Some((hl, _, _)) = header else {
+            return Err(err(
+                1,
+                "no header; expected a line of column names such as `t,x,y,z,qw,qx,qy,qz`".into(),
+            ));
+        };
         if samples.is_empty() {
             return Err(err(hl, "no samples after the header".into()));
         }
-        Ok(ToolTrace { samples })
+        let t0 = samples[0].t;
+        for s in &mut samples {
+            s.t -= t0;
+        }
+        report.t0 = t0;
+        Ok(ToolTrace { samples, report })
     }
 
-    /// First and last sample times (s).
+    /// First and last sample times (s; the first is 0).
     pub fn span(&self) -> (Real, Real) {
         (self.samples[0].t, self.samples[self.samples.len() - 1].t)
     }
@@ -135,15 +387,34 @@ impl ToolTrace {
     /// The pose at time `t` (held at the ends). `hint` is the index found
     /// last time (replay walks forward, so the search is amortised O(1)).
     pub fn pose_at(&self, t: Real, hint: &mut usize) -> (Vec3, UnitQuaternion<Real>) {
-        let s = &self.samples;
-        if t <= s[0].t {
-            *hint = 0;
-            return (s[0].position, s[0].orientation);
+        let (a, b, w) = self.bracket(t, hint);
+        let pos = a.position + (b.position - a.position) * w;
+        let (qa, mut qb) = (a.orientation.into_inner(), b.orientation.into_inner());
+        if qa.dot(&qb) < 0.0 {
+            qb = -qb;
         }
+        (
+            pos,
+            UnitQuaternion::from_quaternion(qa * (1.0 - w) + qb * w),
+        )
+    }
+
+    /// The recorded force at time `t` (linear), when the trace has one.
+    pub fn force_at(&self, t: Real, hint: &mut usize) -> Option<Vec3> {
+        let (a, b, w) = self.bracket(t, hint);
+        Some(a.force? * (1.0 - w) + b.force? * w)
+    }
+
+    fn bracket(&self, t: Real, hint: &mut usize) -> (&TraceSample, &TraceSample, Real) {
+        let s = &self.samples;
         let last = s.len() - 1;
+        if t <= s[0].t || last == 0 {
+            *hint = 0;
+            return (&s[0], &s[0], 0.0);
+        }
         if t >= s[last].t {
             *hint = last;
-            return (s[last].position, s[last].orientation);
+            return (&s[last], &s[last], 0.0);
         }
         let mut i = (*hint).min(last - 1);
         if s[i].t > t {
@@ -154,15 +425,19 @@ impl ToolTrace {
         }
         *hint = i;
         let (a, b) = (&s[i], &s[i + 1]);
-        let w = (t - a.t) / (b.t - a.t);
-        let pos = a.position + (b.position - a.position) * w;
-        let (qa, mut qb) = (a.orientation.into_inner(), b.orientation.into_inner());
-        if qa.dot(&qb) < 0.0 {
-            qb = -qb;
-        }
-        let q = UnitQuaternion::from_quaternion(qa * (1.0 - w) + qb * w);
-        (pos, q)
+        (a, b, (t - a.t) / (b.t - a.t))
     }
+}
+
+/// The `k`-th header field's text (for error messages).
+fn header_name(text: &str, k: usize) -> String {
+    text.lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#') && !l.starts_with('%'))
+        .and_then(|h| h.split(',').nth(k))
+        .unwrap_or("?")
+        .trim()
+        .to_string()
 }
 
 #[cfg(test)]
@@ -188,21 +463,59 @@ mod tests {
         );
         assert_eq!(tr.pose_at(1.0, &mut h).0, Vec3::new(0.001, 0.0, 0.0));
         for (text, needle) in [
-            ("t,x,y\n", "header"),
+            ("t,x,y\n", "no `z` column"),
+            ("t,x,y,z,qw,qx\n", "2 of qw,qx,qy,qz"),
             ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0\n", "7 fields"),
             (
                 "t,x,y,z,qw,qx,qy,qz\n0,0,abc,0,1,0,0,0\n",
                 "column `y`: `abc`",
             ),
-            (
-                "t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0,0,0,0,1,0,0,0\n",
-                "increasing",
-            ),
             ("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,0,0,0,0\n", "zero quaternion"),
-            ("t,x,y,z,qw,qx,qy,qz\n0,0,NaN,0,1,0,0,0\n", "finite"),
+            ("t[h],x,y,z\n0,0,0,0\n", "unit `h`"),
+            ("# units: furlong\nt,x,y,z\n", "length `furlong`"),
+            ("# only comments\n", "no header"),
+            ("t,x,y,z\n", "no samples"),
         ] {
             let e = ToolTrace::parse(p, text).unwrap_err().to_string();
             assert!(e.contains(needle) && e.starts_with("t.csv:"), "{e}");
         }
+    }
+
+    #[test]
+    fn tolerates_what_real_recordings_contain() {
+        // '%' comments, a units directive, units in the header, columns in
+        // another order, an extra column, a re-sent stale sample, a
+        // backwards jitter, a dropout, trailing commas, no orientation.
+        let text = "% recorded on the rig\n# units: mm\n\
+                    time[ms], z, x, y, temperature, fx, fy, fz, grip,\n\
+                    1000, 10, 1, 2, 36.6, 0.1, 0, 0, 0.5,\n\
+                    1000, 10, 1, 2, 36.6, 0.1, 0, 0, 0.5,\n\
+                    1001, 11, 1, 2, 36.6, 0.2, 0, 0, 0.5,\n\
+                    1000.5, 99, 9, 9, 36.6, 0.2, 0, 0, 0.5,\n\
+                    1002, , 1, 2, 36.6, 0.2, 0, 0, 0.5,\n\
+                    1003, 13, 1, 2, 36.6, 0.4, 0, 0, 0.5,\n";
+        let tr = ToolTrace::parse(Path::new("rig.csv"), text).unwrap();
+        let r = &tr.report;
+        assert_eq!(
+            (
+                r.rows,
+                r.dropped_repeats,
+                r.dropped_backwards,
+                r.skipped_dropouts
+            ),
+            (6, 1, 1, 1)
+        );
+        assert_eq!(r.ignored_columns, vec!["temperature".to_string()]);
+        assert!((r.t0 - 1.0).abs() < 1e-12);
+        assert_eq!(tr.samples.len(), 3);
+        let mut h = 0;
+        // t = 2 ms after the start: between 1001 ms (z 11 mm) and 1003 ms
+        // (z 13 mm): 12 mm; x, y in mm too.
+        let (p, q) = tr.pose_at(0.002, &mut h);
+        assert!((p - Vec3::new(0.001, 0.002, 0.012)).norm() < 1e-12, "{p}");
+        assert_eq!(q, UnitQuaternion::identity());
+        let f = tr.force_at(0.002, &mut h).unwrap();
+        assert!((f.x - 0.3).abs() < 1e-12);
+        assert_eq!(tr.samples[0].grip, Some(0.5));
     }
 }

@@ -1,45 +1,59 @@
-//! `vessel-haptic`: a haptic device loop against a running `vesseld` over
-//! shared memory. The device's motion comes from a recorded trace (CSV
-//! `t,x,y,z,qw,qx,qy,qz`); each device tick renders the contact force from
-//! the latest physics sample with the local model `F = F₀ + K (x − x₀)`,
-//! clamped to the device maximum of `--config` (config/haptic.toml), and
-//! the poses go to the server as `servo_cp` at the physics rate.
+//! `vessel-haptic`: a haptic loop against a running `vesseld`, over TCP or
+//! shared memory. It polls the contact sample at `--rate` (default 1 kHz),
+//! renders the multirate local model `F = F₀ + K (x − x₀)` between samples,
+//! clamped to the device maximum, and reports sample latency, staleness and
+//! loop jitter. With `--trace` the device follows a recorded motion and the
+//! loop sends its pose as `servo_cp` (a haptic master); without, it renders
+//! at the tool's own position (an observer of another master's tool).
 //!
-//! vessel-haptic --instance NAME --trace T.csv [--config F] [--json]
+//! vessel-haptic --server URL [--rate HZ] [--duration S] [--config F]
+//!               [--trace T.csv] [--csv OUT.csv] [--json]
 
 use clap::Parser;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vesselsim::trace::ToolTrace;
-use vesselsim_clients::haptic::HapticConfig;
+use vesselsim_clients::connection::Connection;
+use vesselsim_clients::haptic::{DeviceConfig, HapticConfig};
+use vesselsim_clients::haptic_loop::{self, DeviceMotion, LoopOptions};
+use vesselsim_clients::proto::messages::Role;
 
 #[derive(Parser)]
 #[command(
     name = "vessel-haptic",
     version,
-    about = "Haptic device loop for vesseld"
+    about = "Haptic loop for vesseld: multirate force rendering and timing statistics"
 )]
 struct Cli {
-    /// The server's shared-memory instance (vesseld serve --instance).
-    #[arg(long, default_value = "default")]
-    instance: String,
-    /// The device configuration.
-    #[arg(long, default_value = "config/haptic.toml")]
-    config: PathBuf,
-    /// The device motion.
+    /// tcp://127.0.0.1:7878 or shm://INSTANCE.
+    #[arg(long, default_value = "tcp://127.0.0.1:7878")]
+    server: String,
+    /// Device loop rate (Hz); default the config's, else 1000.
     #[arg(long)]
-    trace: PathBuf,
-    /// Poses sent per second (the server's physics rate).
+    rate: Option<f64>,
+    /// How long to run (s); default the trace's length, else 10.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Device configuration (max force, staleness limit), e.g. config/haptic.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Drive the tool along this trace (CSV t,x,y,z[,qw,qx,qy,qz]).
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Poses per second sent with --trace (the server's rate).
     #[arg(long, default_value_t = 1000.0)]
     physics_hz: f64,
-    /// Print the report as JSON.
+    /// Write every rendered tick (t, force, clamped, sample tick, staleness).
+    #[arg(long, value_name = "OUT.csv")]
+    csv: Option<PathBuf>,
+    /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(&cli) {
+    match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("vessel-haptic: error: {e}");
@@ -48,29 +62,104 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: &Cli) -> Result<(), String> {
-    let cfg = HapticConfig::load(&cli.config)?;
-    let trace = ToolTrace::read(&cli.trace).map_err(|e| e.to_string())?;
-    if !(cli.physics_hz > 0.0 && cli.physics_hz.is_finite()) {
-        return Err(format!(
-            "--physics-hz {}: expected a rate > 0",
-            cli.physics_hz
-        ));
-    }
-    let (t0, t1) = trace.span();
-    let mut hint = 0;
-    let report = vesselsim_clients::haptic_loop::run(
-        &cli.instance,
-        &cfg,
-        cli.physics_hz,
-        t1 - t0,
-        |t| {
-            let (p, q) = trace.pose_at(t0 + t, &mut hint);
-            let q = q.into_inner();
-            ([p.x, p.y, p.z], [q.w, q.i, q.j, q.k])
+fn run(cli: Cli) -> Result<(), String> {
+    let mut device = match &cli.config {
+        Some(p) => HapticConfig::load(p)?.device,
+        None => DeviceConfig {
+            max_force_n: 3.0,
+            rate_hz: 1000.0,
+            stale_after_ms: 50.0,
         },
-        |_, _| {},
-    )?;
+    };
+    if let Some(r) = cli.rate {
+        device.rate_hz = r;
+    }
+    HapticConfig {
+        device: device.clone(),
+    }
+    .check()
+    .map_err(|e| format!("--rate/--config: {e}"))?;
+    let trace = match &cli.trace {
+        Some(t) => Some(ToolTrace::read(t).map_err(|e| e.to_string())?),
+        None => None,
+    };
+    let duration = cli
+        .duration
+        .unwrap_or_else(|| trace.as_ref().map_or(10.0, |t| t.span().1));
+    if !(duration > 0.0 && duration.is_finite()) {
+        return Err(format!("--duration {duration}: expected seconds > 0"));
+    }
+    let role = if trace.is_some() {
+        Role::Master
+    } else {
+        Role::Haptic
+    };
+    let mut conn =
+        Connection::connect(&cli.server, role, "vessel-haptic").map_err(|e| e.to_string())?;
+    let mut csv = match &cli.csv {
+        Some(p) => {
+            let mut f = std::io::BufWriter::new(
+                std::fs::File::create(p)
+                    .map_err(|e| format!("{}: cannot create: {e}", p.display()))?,
+            );
+            writeln!(f, "t,fx,fy,fz,clamped,sample_tick,staleness_us")
+                .map_err(|e| e.to_string())?;
+            Some(f)
+        }
+        None => None,
+    };
+    let mut hint = 0;
+    let mut follow = |t: f64| {
+        let tr = trace.as_ref().expect("only called with a trace");
+        let (p, q) = tr.pose_at(t, &mut hint);
+        let q = q.into_inner();
+        ([p.x, p.y, p.z], [q.w, q.i, q.j, q.k])
+    };
+    let dev: Option<DeviceMotion<'_>> = if trace.is_some() {
+        Some(&mut follow)
+    } else {
+        None
+    };
+    let mut last_progress = std::time::Instant::now();
+    let mut write_err = None;
+    let report = haptic_loop::run(
+        &mut conn,
+        &device,
+        &LoopOptions {
+            rate_hz: device.rate_hz,
+            duration_s: duration,
+            physics_hz: cli.physics_hz,
+        },
+        dev,
+        |tick| {
+            if let Some(f) = csv.as_mut() {
+                if let Err(e) = writeln!(
+                    f,
+                    "{:.6},{:.9},{:.9},{:.9},{},{},{:.1}",
+                    tick.t,
+                    tick.force[0],
+                    tick.force[1],
+                    tick.force[2],
+                    tick.clamped as u8,
+                    tick.sample_tick,
+                    tick.staleness_us
+                ) {
+                    write_err.get_or_insert(e.to_string());
+                }
+            }
+            if last_progress.elapsed().as_secs_f64() >= 1.0 {
+                last_progress = std::time::Instant::now();
+                eprintln!("… {:.0} s of {duration:.0} s", tick.t);
+            }
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    if let Some(e) = write_err {
+        return Err(format!("--csv: {e}"));
+    }
+    if let Some(mut f) = csv {
+        f.flush().map_err(|e| format!("--csv: {e}"))?;
+    }
     if cli.json {
         println!(
             "{}",
@@ -78,15 +167,17 @@ fn run(cli: &Cli) -> Result<(), String> {
         );
     } else {
         println!(
-            "{} ticks in {:.3} s ({:.0} Hz), {} physics samples, {} ticks in contact ({} clamped), max force {:.4} N, max step {:.5} N",
+            "{} ticks at {:.0} Hz, {} samples; latency p50 {:.0} us p99 {:.0} us; staleness p50 {:.0} us p99 {:.0} us; jitter p99 {:.0} us; max force {:.4} N, in contact {:.1} %",
             report.ticks,
-            report.duration_s,
-            report.rate_hz,
+            report.achieved_rate_hz,
             report.samples,
-            report.ticks_in_contact,
-            report.ticks_clamped,
+            report.latency_us.p50,
+            report.latency_us.p99,
+            report.staleness_us.p50,
+            report.staleness_us.p99,
+            report.jitter_us.p99,
             report.max_force_n,
-            report.max_force_step_n
+            100.0 * report.in_contact_fraction
         );
     }
     Ok(())

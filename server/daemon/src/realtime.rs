@@ -102,7 +102,7 @@ impl Shared {
                 state: ServerState::Disabled,
                 displacements: vec![[0.0; 3]; nodes],
                 visual: vec![[0.0; 3]; visual_vertices],
-                contact: wire_sample(0, 0.0, &ToolSample::none(), [0.0; 3]),
+                contact: wire_sample(0, 0.0, &ToolSample::none(), [0.0; 3], 0),
                 stats: None,
                 pose: None,
                 step_end_unix_ns: 0,
@@ -281,7 +281,13 @@ pub fn spawn(
                             node_count: sim.mesh.nodes().len() as u32,
                         },
                     );
-                    ports.update_contact(shm_sample(tick, sim.time, &sample, tool_at));
+                    ports.update_contact(shm_sample(
+                        tick,
+                        sim.time,
+                        &sample,
+                        tool_at,
+                        step_end_unix_ns,
+                    ));
                 }
                 match shared.free.pop() {
                     Some(mut snap) => {
@@ -303,7 +309,8 @@ pub fn spawn(
                         if let Some(v) = &sim.visual {
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }
-                        snap.contact = wire_sample(tick, sim.time, &sample, tool_at);
+                        snap.contact =
+                            wire_sample(tick, sim.time, &sample, tool_at, step_end_unix_ns);
                         snap.stats = None;
                         if last_stats.elapsed() >= Duration::from_secs(1) {
                             last_stats = Instant::now();
@@ -360,7 +367,13 @@ fn row_major(m: &vesselsim::Mat3) -> [f64; 9] {
 }
 
 /// The engine's contact sample on the wire.
-pub fn wire_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> ContactSample {
+pub fn wire_sample(
+    tick: u64,
+    time: f64,
+    s: &ToolSample,
+    tool: [f64; 3],
+    step_end_unix_ns: u64,
+) -> ContactSample {
     ContactSample {
         tick,
         sim_time_s: time,
@@ -372,11 +385,18 @@ pub fn wire_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> Cont
         in_contact: s.in_contact,
         stiffness_n_per_m: row_major(&s.stiffness),
         tool_position_m: tool,
+        step_end_unix_ns,
     }
 }
 
 /// The engine's contact sample in shared memory.
-fn shm_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> ShmContact {
+fn shm_sample(
+    tick: u64,
+    time: f64,
+    s: &ToolSample,
+    tool: [f64; 3],
+    step_end_unix_ns: u64,
+) -> ShmContact {
     ShmContact {
         tick,
         sim_time_s: time,
@@ -387,6 +407,7 @@ fn shm_sample(tick: u64, time: f64, s: &ToolSample, tool: [f64; 3]) -> ShmContac
         depth_m: s.depth,
         stiffness_n_per_m: row_major(&s.stiffness),
         tool_position_m: tool,
+        step_end_unix_ns,
         in_contact: s.in_contact as u32,
         _reserved: 0,
     }

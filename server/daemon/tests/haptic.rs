@@ -8,17 +8,24 @@
 mod common;
 
 use common::{unique_instance, Server};
-use std::sync::{Arc, Mutex};
-use vesselsim_clients::haptic::{DeviceConfig, HapticConfig};
-use vesselsim_clients::haptic_loop;
+use vesselsim_clients::connection::Connection;
+use vesselsim_clients::haptic::DeviceConfig;
+use vesselsim_clients::haptic_loop::{self, LoopOptions};
+use vesselsim_proto::messages::Role;
 
-fn config(max_force_n: f64) -> HapticConfig {
-    HapticConfig {
-        device: DeviceConfig {
-            max_force_n,
-            rate_hz: 4000.0,
-            stale_after_ms: 50.0,
-        },
+fn config(max_force_n: f64) -> DeviceConfig {
+    DeviceConfig {
+        max_force_n,
+        rate_hz: 4000.0,
+        stale_after_ms: 50.0,
+    }
+}
+
+fn opts(duration_s: f64) -> LoopOptions {
+    LoopOptions {
+        rate_hz: 4000.0,
+        duration_s,
+        physics_hz: 1000.0,
     }
 }
 
@@ -36,46 +43,60 @@ fn device(t: f64) -> ([f64; 3], [f64; 4]) {
 
 #[test]
 fn the_device_loop_renders_the_wall_clamped_and_releases_it() {
-    let instance = unique_instance();
-    let server = Server::start_with(&["--instance", &instance]);
-    let forces = Arc::new(Mutex::new(Vec::new()));
-    let log = forces.clone();
-    // A 10 mN device: the wall pushes back harder, so the force is cut.
-    let report = haptic_loop::run(
-        &instance,
-        &config(0.01),
-        1000.0,
-        1.1,
-        device,
-        move |t, f| {
-            log.lock().unwrap().push((t, f));
-        },
-    )
-    .expect("the loop runs against the server");
-    assert!(report.samples > 10, "{report:?}");
-    assert!(report.ticks_in_contact > 0, "{report:?}");
-    assert!(report.ticks_clamped > 0, "{report:?}");
-    // Clamped: never beyond the device maximum (round-off only).
-    assert!(report.max_force_n <= 0.01 * (1.0 + 1e-12), "{report:?}");
-    let forces = forces.lock().unwrap();
-    // Held in the wall: pushed back along −x.
-    let held: Vec<_> = forces
-        .iter()
-        .filter(|(t, _)| (0.6..0.75).contains(t))
-        .collect();
-    assert!(!held.is_empty());
-    assert!(held.iter().all(|(_, f)| f[0] < 0.0), "{:?}", held.first());
-    // Withdrawn to the axis (from 0.9 s; a few physics steps of margin):
-    // exactly zero.
-    let after: Vec<_> = forces.iter().filter(|(t, _)| *t > 0.95).collect();
-    assert!(!after.is_empty());
-    assert!(
-        after.iter().all(|(_, f)| *f == [0.0; 3]),
-        "{:?}",
-        after.last()
-    );
-    let status = server.terminate();
-    assert!(status.success());
+    // Over both transports, the same loop and the same expectations.
+    for transport in ["shm", "tcp"] {
+        let instance = unique_instance();
+        let server = Server::start_with(&["--instance", &instance]);
+        let url = match transport {
+            "shm" => format!("shm://{instance}"),
+            _ => format!("tcp://{}", server.addr),
+        };
+        let mut conn = Connection::connect(&url, Role::Master, "test-haptic").unwrap();
+        let mut ticks = Vec::new();
+        let mut dev = device;
+        // A 10 mN device: the wall pushes back harder, so the force is cut.
+        let report = haptic_loop::run(&mut conn, &config(0.01), &opts(1.1), Some(&mut dev), |t| {
+            ticks.push(*t)
+        })
+        .expect("the loop runs against the server");
+        assert!(report.samples > 10, "{transport}: {report:?}");
+        assert!(report.in_contact_fraction > 0.1, "{transport}: {report:?}");
+        assert!(report.ticks_clamped > 0, "{transport}: {report:?}");
+        // Clamped: never beyond the device maximum (round-off only).
+        assert!(report.max_force_n <= 0.01 * (1.0 + 1e-12), "{report:?}");
+        // Latency and staleness are measured (same host: under a second).
+        assert!(
+            report.latency_us.p50 > 0.0 && report.latency_us.max < 1e6,
+            "{report:?}"
+        );
+        assert!(
+            report.staleness_us.p50 >= report.latency_us.p50 * 0.5,
+            "{report:?}"
+        );
+        // Held in the wall: pushed back along −x.
+        let held: Vec<_> = ticks
+            .iter()
+            .filter(|k| (0.6..0.75).contains(&k.t))
+            .collect();
+        assert!(!held.is_empty());
+        assert!(
+            held.iter().all(|k| k.force[0] < 0.0),
+            "{transport}: {:?}",
+            held.first()
+        );
+        // Withdrawn to the axis (from 0.9 s; a few physics steps of
+        // margin): exactly zero.
+        let after: Vec<_> = ticks.iter().filter(|k| k.t > 0.95).collect();
+        assert!(!after.is_empty());
+        assert!(
+            after.iter().all(|k| k.force == [0.0; 3]),
+            "{transport}: {:?}",
+            after.last()
+        );
+        drop(conn);
+        let status = server.terminate();
+        assert!(status.success());
+    }
 }
 
 #[test]
@@ -83,35 +104,33 @@ fn a_dead_server_drops_the_force_instead_of_freezing_it() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
     let pid = server.child.id();
-    let forces = Arc::new(Mutex::new(Vec::new()));
-    let log = forces.clone();
+    let mut conn = Connection::connect(&format!("shm://{instance}"), Role::Master, "test").unwrap();
     let killer = std::thread::spawn(move || {
         std::thread::sleep(std::time::Duration::from_millis(600));
         common::unsafe_kill(pid, 9);
-        std::time::Instant::now()
     });
     // Held in the wall for the whole second.
-    let held = |t: f64| device(t.min(0.5));
-    let run = haptic_loop::run(&instance, &config(3.0), 1000.0, 1.0, held, move |t, f| {
-        log.lock().unwrap().push((t, f));
+    let mut held = |t: f64| device(t.min(0.5));
+    let mut ticks = Vec::new();
+    let run = haptic_loop::run(&mut conn, &config(3.0), &opts(1.0), Some(&mut held), |t| {
+        ticks.push(*t)
     });
     killer.join().unwrap();
     drop(server);
     run.expect("the loop keeps running without the server");
-    let forces = forces.lock().unwrap();
-    let before: Vec<_> = forces
+    let before: Vec<_> = ticks
         .iter()
-        .filter(|(t, _)| (0.4..0.55).contains(t))
+        .filter(|k| (0.4..0.55).contains(&k.t))
         .collect();
     assert!(
-        before.iter().any(|(_, f)| f[0] < 0.0),
+        before.iter().any(|k| k.force[0] < 0.0),
         "no force before the kill"
     );
     // Killed at 0.6 s; stale after 50 ms; from 0.75 s on, zero.
-    let late: Vec<_> = forces.iter().filter(|(t, _)| *t > 0.75).collect();
+    let late: Vec<_> = ticks.iter().filter(|k| k.t > 0.75).collect();
     assert!(!late.is_empty());
     assert!(
-        late.iter().all(|(_, f)| *f == [0.0; 3]),
+        late.iter().all(|k| k.force == [0.0; 3]),
         "{:?}",
         late.first()
     );

@@ -1,0 +1,468 @@
+//! `Connection`: one client API over both transports, picked by URL —
+//! `tcp://127.0.0.1:7878` (the framed protocol of `proto/PROTOCOL.md`,
+//! blocking std sockets: a client has no use for an async runtime) or
+//! `shm://instance` (the server's iceoryx2 services on this host).
+//!
+//! Connect with a role, subscribe, send commands, receive outputs with a
+//! timeout, and read the latest contact sample without blocking. Over
+//! shared memory the roles are not checked (same host, same user), only
+//! the commands the command service carries can be sent, and a
+//! subscription maps onto the services (displacement frames of every node,
+//! the contact blackboard).
+
+use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
+use crate::proto::messages::{
+    Command, ContactSample, DisplacementFrame, ForceTarget, Hello, Output, Role, ServerState,
+    Subscribe, Welcome,
+};
+use crate::proto::shm::{
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_KEY,
+    SHM_MAX_FORCE_NODES,
+};
+use crate::proto::{MAGIC, PROTOCOL_VERSION};
+use iceoryx2::port::reader::Reader;
+use iceoryx2::prelude::*;
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::time::{Duration, Instant};
+
+/// Where the server is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Endpoint {
+    Tcp(SocketAddr),
+    Shm(String),
+}
+
+impl std::str::FromStr for Endpoint {
+    type Err = String;
+    fn from_str(url: &str) -> Result<Self, String> {
+        if let Some(addr) = url.strip_prefix("tcp://") {
+            return addr.parse().map(Endpoint::Tcp).map_err(|e| {
+                format!(
+                    "{url}: `{addr}`: {e}; expected tcp://HOST_IP:PORT, e.g. tcp://127.0.0.1:7878"
+                )
+            });
+        }
+        if let Some(name) = url.strip_prefix("shm://") {
+            if name.is_empty() || name.contains('/') {
+                return Err(format!(
+                    "{url}: expected shm://INSTANCE (the server's --instance, no '/')"
+                ));
+            }
+            return Ok(Endpoint::Shm(name.to_string()));
+        }
+        Err(format!(
+            "{url}: unknown scheme; expected tcp://127.0.0.1:7878 or shm://INSTANCE"
+        ))
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error("{0}")]
+    Url(String),
+    #[error("{endpoint}: {message}")]
+    Connect { endpoint: String, message: String },
+    #[error("refused by the server: {0}")]
+    Refused(String),
+    #[error("connection lost: {0}")]
+    Lost(String),
+    #[error("{0}: not carried over shared memory; use tcp://")]
+    Unsupported(String),
+    #[error("bad frame from the server: {0}")]
+    Frame(#[from] CodecError),
+}
+
+struct TcpLink {
+    stream: TcpStream,
+    frames: FrameBuffer,
+    latest_contact: Option<ContactSample>,
+    pending: std::collections::VecDeque<Output>,
+}
+
+struct ShmLink {
+    _node: Node<ipc::Service>,
+    commands: iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>,
+    frames: iceoryx2::port::subscriber::Subscriber<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
+    contact: Reader<ipc::Service, u64>,
+    subscription: Option<Subscribe>,
+    last_contact_tick: u64,
+}
+
+enum Link {
+    Tcp(Box<TcpLink>),
+    Shm(Box<ShmLink>),
+}
+
+/// A connected client.
+pub struct Connection {
+    link: Link,
+    pub endpoint: Endpoint,
+    /// The server's welcome (TCP); over shared memory, what the frames
+    /// tell (nodes) once the first arrives.
+    pub welcome: Option<Welcome>,
+}
+
+impl Connection {
+    /// Connects to `url` as `role`, named `client_name` in the server's log.
+    pub fn connect(url: &str, role: Role, client_name: &str) -> Result<Self, ClientError> {
+        let endpoint: Endpoint = url.parse().map_err(ClientError::Url)?;
+        match &endpoint {
+            Endpoint::Tcp(addr) => {
+                let fail = |m: String| ClientError::Connect {
+                    endpoint: url.to_string(),
+                    message: m,
+                };
+                let stream =
+                    TcpStream::connect_timeout(addr, Duration::from_secs(3)).map_err(|e| {
+                        fail(format!("cannot connect: {e} (is vesseld serving there?)"))
+                    })?;
+                stream.set_nodelay(true).ok();
+                let mut link = TcpLink {
+                    stream,
+                    frames: FrameBuffer::default(),
+                    latest_contact: None,
+                    pending: Default::default(),
+                };
+                link.write(&Hello {
+                    magic: MAGIC,
+                    version: PROTOCOL_VERSION,
+                    role,
+                    token: None,
+                    client_name: client_name.to_string(),
+                })?;
+                let welcome = match link.read(Some(Duration::from_secs(5)))? {
+                    Some(Output::Welcome(w)) => w,
+                    Some(Output::Refused(e)) => return Err(ClientError::Refused(e.message)),
+                    Some(other) => return Err(fail(format!("expected Welcome, got {other:?}"))),
+                    None => return Err(fail("no Welcome within 5 s".into())),
+                };
+                Ok(Connection {
+                    link: Link::Tcp(Box::new(link)),
+                    endpoint,
+                    welcome: Some(welcome),
+                })
+            }
+            Endpoint::Shm(instance) => {
+                let fail = |m: String| ClientError::Connect {
+                    endpoint: url.to_string(),
+                    message: m,
+                };
+                let names = ServiceNames::new(instance);
+                let node = NodeBuilder::new()
+                    .create::<ipc::Service>()
+                    .map_err(|e| fail(format!("iceoryx2 node: {e:?}")))?;
+                let svc = |s: &str| -> Result<ServiceName, ClientError> {
+                    s.try_into()
+                        .map_err(|e| fail(format!("service name {s}: {e:?}")))
+                };
+                let missing = |s: &str, e: &dyn std::fmt::Debug| {
+                    fail(format!("{s}: cannot open ({e:?}); is vesseld serving instance `{instance}` with shared memory?"))
+                };
+                let commands = node
+                    .service_builder(&svc(&names.commands)?)
+                    .publish_subscribe::<ShmCommand>()
+                    .open()
+                    .map_err(|e| missing(&names.commands, &e))?
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| fail(format!("{}: publisher: {e:?}", names.commands)))?;
+                let frames = node
+                    .service_builder(&svc(&names.displacements)?)
+                    .publish_subscribe::<[ShmDisplacement]>()
+                    .user_header::<ShmFrameHeader>()
+                    .open()
+                    .map_err(|e| missing(&names.displacements, &e))?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.displacements)))?;
+                let contact = node
+                    .service_builder(&svc(&names.contact)?)
+                    .blackboard_opener::<u64>()
+                    .open()
+                    .map_err(|e| missing(&names.contact, &e))?
+                    .reader_builder()
+                    .create()
+                    .map_err(|e| fail(format!("{}: reader: {e:?}", names.contact)))?;
+                let _ = role;
+                Ok(Connection {
+                    link: Link::Shm(Box::new(ShmLink {
+                        _node: node,
+                        commands,
+                        frames,
+                        contact,
+                        subscription: None,
+                        last_contact_tick: u64::MAX,
+                    })),
+                    endpoint,
+                    welcome: None,
+                })
+            }
+        }
+    }
+
+    /// Sends a command. Over shared memory only `ServoCp`, `ServoCf`,
+    /// `ClearForces`, `Pause`, `Resume`, `Reset` and `Subscribe` exist.
+    pub fn send(&mut self, cmd: &Command) -> Result<(), ClientError> {
+        match &mut self.link {
+            Link::Tcp(t) => t.write(cmd),
+            Link::Shm(s) => {
+                let c = match cmd {
+                    Command::Subscribe(sub) => {
+                        s.subscription = Some(sub.clone());
+                        return Ok(());
+                    }
+                    Command::ServoCp(p) => ShmCommand {
+                        kind: kind::SERVO_CP,
+                        seq: p.seq,
+                        client_time_s: p.client_time_s,
+                        position_m: p.position_m,
+                        orientation: p.orientation,
+                        ..ShmCommand::default()
+                    },
+                    Command::ServoCf(f) => {
+                        let mut c = ShmCommand {
+                            seq: f.seq,
+                            force_n: f.force_n,
+                            ..ShmCommand::default()
+                        };
+                        match &f.target {
+                            ForceTarget::SurfacePoint(p) => {
+                                c.kind = kind::SERVO_CF_AT;
+                                c.position_m = *p;
+                            }
+                            ForceTarget::Node(i) => {
+                                c.kind = kind::SERVO_CF;
+                                c.node_count = 1;
+                                c.nodes[0] = *i;
+                            }
+                            ForceTarget::Nodes(v) if v.len() <= SHM_MAX_FORCE_NODES => {
+                                c.kind = kind::SERVO_CF;
+                                c.node_count = v.len() as u32;
+                                c.nodes[..v.len()].copy_from_slice(v);
+                            }
+                            other => {
+                                return Err(ClientError::Unsupported(format!("servo_cf {other:?}")))
+                            }
+                        }
+                        c
+                    }
+                    Command::ClearForces => simple(kind::CLEAR_FORCES),
+                    Command::Pause => simple(kind::PAUSE),
+                    Command::Resume => simple(kind::RESUME),
+                    Command::Reset => simple(kind::RESET),
+                    other => return Err(ClientError::Unsupported(format!("{other:?}"))),
+                };
+                s.commands
+                    .send_copy(c)
+                    .map(|_| ())
+                    .map_err(|e| ClientError::Lost(format!("{e:?}")))
+            }
+        }
+    }
+
+    /// The next output within `timeout` (`None` if none came). Over shared
+    /// memory: displacement frames (all nodes) when subscribed, and a
+    /// `MeasuredCf` whenever the contact entry has a new tick, if subscribed.
+    pub fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<Output>, ClientError> {
+        match &mut self.link {
+            Link::Tcp(t) => t.read(Some(timeout)),
+            Link::Shm(s) => {
+                let deadline = Instant::now() + timeout;
+                loop {
+                    let sub = s.subscription.clone().unwrap_or(Subscribe {
+                        displacements: None,
+                        contact: false,
+                        state: false,
+                        stats: false,
+                    });
+                    if sub.contact {
+                        let c = read_contact(&s.contact)?;
+                        if c.tick != s.last_contact_tick {
+                            s.last_contact_tick = c.tick;
+                            return Ok(Some(Output::MeasuredCf(contact_from_shm(&c))));
+                        }
+                    }
+                    if sub.displacements.is_some() {
+                        if let Some(sample) = s
+                            .frames
+                            .receive()
+                            .map_err(|e| ClientError::Lost(format!("{e:?}")))?
+                        {
+                            let h = *sample.user_header();
+                            let u: Vec<[f32; 3]> = sample.payload().iter().map(|d| d.u).collect();
+                            return Ok(Some(Output::Displacements(DisplacementFrame {
+                                tick: h.tick,
+                                sim_time_s: h.sim_time_s,
+                                dropped_before: 0,
+                                step_end_unix_ns: h.step_end_unix_ns,
+                                commands_applied: h.commands_applied,
+                                nodes: (0..u.len() as u32).collect(),
+                                displacements_m: u,
+                            })));
+                        }
+                    }
+                    if Instant::now() >= deadline {
+                        return Ok(None);
+                    }
+                    std::thread::sleep(Duration::from_micros(100));
+                }
+            }
+        }
+    }
+
+    /// The latest contact sample, without blocking: over shared memory the
+    /// blackboard entry; over TCP the newest `MeasuredCf` read so far
+    /// (other outputs read on the way are kept for `recv_timeout`).
+    pub fn latest_contact(&mut self) -> Result<Option<ContactSample>, ClientError> {
+        match &mut self.link {
+            Link::Shm(s) => Ok(Some(contact_from_shm(&read_contact(&s.contact)?))),
+            Link::Tcp(t) => {
+                t.stream.set_nonblocking(true).ok();
+                let r = t.drain();
+                t.stream.set_nonblocking(false).ok();
+                r?;
+                Ok(t.latest_contact.clone())
+            }
+        }
+    }
+}
+
+fn simple(k: u32) -> ShmCommand {
+    ShmCommand {
+        kind: k,
+        ..ShmCommand::default()
+    }
+}
+
+fn read_contact(r: &Reader<ipc::Service, u64>) -> Result<ShmContact, ClientError> {
+    let entry = r
+        .entry::<ShmContact>(&CONTACT_KEY)
+        .map_err(|e| ClientError::Lost(format!("contact entry: {e:?}")))?;
+    Ok(*entry.get())
+}
+
+/// The shared-memory contact entry as the wire's sample.
+pub fn contact_from_shm(c: &ShmContact) -> ContactSample {
+    ContactSample {
+        tick: c.tick,
+        sim_time_s: c.sim_time_s,
+        force_n: c.force_n,
+        torque_nm: c.torque_nm,
+        point_m: c.point_m,
+        normal: c.normal,
+        depth_m: c.depth_m,
+        in_contact: c.in_contact != 0,
+        stiffness_n_per_m: c.stiffness_n_per_m,
+        tool_position_m: c.tool_position_m,
+        step_end_unix_ns: c.step_end_unix_ns,
+    }
+}
+
+impl TcpLink {
+    fn write<T: serde::Serialize>(&mut self, msg: &T) -> Result<(), ClientError> {
+        let bytes = encode(msg, DEFAULT_MAX_FRAME)?;
+        self.stream
+            .write_all(&bytes)
+            .map_err(|e| ClientError::Lost(e.to_string()))
+    }
+
+    fn decode_one(&mut self) -> Result<Option<Output>, ClientError> {
+        match self.frames.next_body(DEFAULT_MAX_FRAME)? {
+            Some(body) => {
+                let out: Output = decode(&body)?;
+                if let Output::MeasuredCf(c) = &out {
+                    self.latest_contact = Some(c.clone());
+                }
+                Ok(Some(out))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Reads whatever is there without blocking (socket non-blocking).
+    fn drain(&mut self) -> Result<(), ClientError> {
+        let mut buf = [0u8; 65536];
+        loop {
+            while let Some(out) = self.decode_one()? {
+                if !matches!(out, Output::MeasuredCf(_)) {
+                    self.pending.push_back(out);
+                }
+            }
+            match self.stream.read(&mut buf) {
+                Ok(0) => return Err(ClientError::Lost("the server closed the connection".into())),
+                Ok(n) => self.frames.push(&buf[..n]),
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return Ok(()),
+                Err(e) => return Err(ClientError::Lost(e.to_string())),
+            }
+        }
+    }
+
+    fn read(&mut self, timeout: Option<Duration>) -> Result<Option<Output>, ClientError> {
+        if let Some(o) = self.pending.pop_front() {
+            return Ok(Some(o));
+        }
+        let deadline = timeout.map(|t| Instant::now() + t);
+        let mut buf = [0u8; 65536];
+        loop {
+            if let Some(o) = self.decode_one()? {
+                return Ok(Some(o));
+            }
+            let left = match deadline {
+                Some(d) => {
+                    let now = Instant::now();
+                    if now >= d {
+                        return Ok(None);
+                    }
+                    Some(d - now)
+                }
+                None => None,
+            };
+            self.stream.set_read_timeout(left).ok();
+            match self.stream.read(&mut buf) {
+                Ok(0) => return Err(ClientError::Lost("the server closed the connection".into())),
+                Ok(n) => self.frames.push(&buf[..n]),
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    return Ok(None)
+                }
+                Err(e) => return Err(ClientError::Lost(e.to_string())),
+            }
+        }
+    }
+}
+
+/// A server state from the wire's numbering (shared-memory frame headers).
+pub fn state_from_u32(s: u32) -> Option<ServerState> {
+    Some(match s {
+        0 => ServerState::Disabled,
+        1 => ServerState::Enabled,
+        2 => ServerState::Paused,
+        3 => ServerState::Fault,
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn urls_pick_the_transport_or_say_what_was_expected() {
+        assert_eq!(
+            "tcp://127.0.0.1:7878".parse::<Endpoint>(),
+            Ok(Endpoint::Tcp("127.0.0.1:7878".parse().unwrap()))
+        );
+        assert_eq!(
+            "shm://lab".parse::<Endpoint>(),
+            Ok(Endpoint::Shm("lab".into()))
+        );
+        for (bad, needle) in [
+            ("http://x", "unknown scheme"),
+            ("tcp://localhost", "expected tcp://"),
+            ("shm://", "expected shm://INSTANCE"),
+        ] {
+            let e = bad.parse::<Endpoint>().unwrap_err();
+            assert!(e.contains(needle) && e.contains(bad), "{e}");
+        }
+    }
+}
