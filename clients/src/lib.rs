@@ -3,6 +3,7 @@
 //! `vesselsim-proto`; reads recorded traces with the engine's reader.
 //!
 //! - [`connection`]: one client API over TCP and shared memory, by URL;
+//! - [`console`]: the master console's trace replay (`vessel-console`);
 //! - [`haptic`]: the multirate force renderer and its device configuration;
 //! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`);
 //! - [`davinci`]: the converter of the real da Vinci recording to a trace
@@ -12,6 +13,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod connection;
+pub mod console;
 pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;

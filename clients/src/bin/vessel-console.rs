@@ -1,0 +1,117 @@
+//! `vessel-console`: the master console. Replays a device trace against a
+//! running `vesseld`, over TCP or shared memory, sending `servo_cp` (and
+//! `servo_cf` where the trace records a tip force), in real time or in
+//! lockstep with the server's steps; reports what it sent and, in
+//! lockstep, the contact force and displacement it saw.
+//!
+//! vessel-console --server URL --trace FILE [--lockstep] [--loop]
+//!                [--duration S] [--json]
+
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use vesselsim::trace::ToolTrace;
+use vesselsim_clients::connection::Connection;
+use vesselsim_clients::console::{self, Pacing, ReplayOptions};
+use vesselsim_clients::proto::messages::Role;
+
+#[derive(Parser)]
+#[command(
+    name = "vessel-console",
+    version,
+    about = "Master console for vesseld: replays a device trace"
+)]
+struct Cli {
+    /// tcp://127.0.0.1:7878 or shm://INSTANCE.
+    #[arg(long, default_value = "tcp://127.0.0.1:7878")]
+    server: String,
+    /// The device trace (CSV t,x,y,z[,qw,qx,qy,qz][,fx,fy,fz][,grip]).
+    #[arg(long)]
+    trace: PathBuf,
+    /// Send each pose for the server's next step when its frame arrives
+    /// (follows simulated time) instead of on the wall clock.
+    #[arg(long)]
+    lockstep: bool,
+    /// Start over at the end (needs --duration).
+    #[arg(long = "loop")]
+    repeat: bool,
+    /// Stop after this many seconds of trace time.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("vessel-console: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    if cli.repeat && cli.duration.is_none() {
+        return Err("--loop needs --duration S (otherwise it never ends)".into());
+    }
+    if let Some(d) = cli.duration {
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(format!("--duration {d}: expected seconds > 0"));
+        }
+    }
+    let trace = ToolTrace::read(&cli.trace).map_err(|e| e.to_string())?;
+    let mut conn = Connection::connect(&cli.server, Role::Master, "vessel-console")
+        .map_err(|e| e.to_string())?;
+    let dt = conn
+        .welcome
+        .as_ref()
+        .map(|w| 1.0 / w.rate_hz)
+        .unwrap_or(1e-3);
+    let report = console::replay(
+        &mut conn,
+        &trace,
+        &ReplayOptions {
+            pacing: if cli.lockstep {
+                Pacing::Lockstep
+            } else {
+                Pacing::RealTime
+            },
+            repeat: cli.repeat,
+            duration_s: cli.duration,
+            dt,
+        },
+        |t| eprintln!("… {t:.1} s"),
+    )
+    .map_err(|e| e.to_string())?;
+    if cli.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "sent {} poses and {} forces over {:.3} s of trace in {:.3} s ({} loops); {} errors{}",
+            report.poses_sent,
+            report.forces_sent,
+            report.trace_time_s,
+            report.wall_s,
+            report.loops,
+            report.errors.len(),
+            if report.contact_samples > 0 {
+                format!(
+                    "; {} steps in contact, force max {:.4} N mean {:.4} N",
+                    report.steps_in_contact, report.max_force_n, report.mean_force_n
+                )
+            } else {
+                String::new()
+            }
+        );
+        for e in &report.errors {
+            eprintln!("server: {e}");
+        }
+    }
+    Ok(())
+}

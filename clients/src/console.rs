@@ -1,0 +1,209 @@
+//! The master console's replay: a device trace (or a scripted motion)
+//! sent to the server as `servo_cp` — and, where the trace records a tip
+//! force, as a `servo_cf` at the surface point under the tool — paced in
+//! one of two ways:
+//!
+//! - **real time**: each pose at its trace time on the wall clock, as a
+//!   device would send it;
+//! - **lockstep**: each pose for the server's next step, sent when the
+//!   server's frame for the current step arrives. The motion then follows
+//!   simulated time, not the client's clock, so a replay over a live server
+//!   reproduces the batch run's physics up to the rare pose that misses its
+//!   step (it lands one step late).
+
+use crate::connection::{ClientError, Connection};
+use crate::proto::messages::{
+    Command, DisplacementStream, ForceTarget, NodeSet, Output, ServoCf, ServoCp, Subscribe,
+};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+use vesselsim::trace::ToolTrace;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    RealTime,
+    Lockstep,
+}
+
+pub struct ReplayOptions {
+    pub pacing: Pacing,
+    /// Start over at the end of the trace.
+    pub repeat: bool,
+    /// Stop after this long (trace time); the trace's length when absent
+    /// (with `repeat`, required).
+    pub duration_s: Option<f64>,
+    /// The server's step (s), for lockstep pacing.
+    pub dt: f64,
+}
+
+/// What the console did, and what the server told it.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct ConsoleReport {
+    pub poses_sent: u64,
+    pub forces_sent: u64,
+    /// Times the trace was started over.
+    pub loops: u64,
+    /// Trace time covered (s).
+    pub trace_time_s: f64,
+    pub wall_s: f64,
+    /// Errors the server answered with (refused commands).
+    pub errors: Vec<String>,
+    /// Contact samples seen (lockstep over TCP subscribes to them).
+    pub contact_samples: u64,
+    pub steps_in_contact: u64,
+    pub max_force_n: f64,
+    pub mean_force_n: f64,
+    /// Largest node displacement in the frames seen (m).
+    pub max_displacement_m: f64,
+}
+
+/// Replays `trace` on `conn`. `progress(trace_time)` is called about once
+/// a second.
+pub fn replay(
+    conn: &mut Connection,
+    trace: &ToolTrace,
+    opts: &ReplayOptions,
+    mut progress: impl FnMut(f64),
+) -> Result<ConsoleReport, ClientError> {
+    let span = trace.span().1;
+    let duration = opts.duration_s.unwrap_or(span);
+    let mut report = ConsoleReport::default();
+    let mut hint = 0;
+    let mut fhint = 0;
+    let mut seq = 0u64;
+    let start = Instant::now();
+    let mut last_progress = start;
+    let mut force_sum = 0.0;
+    // Trace time → (loop, time within the trace).
+    let at = |t: f64| -> (u64, f64) {
+        if opts.repeat && span > 0.0 {
+            ((t / span).floor() as u64, t % span)
+        } else {
+            (0, t.min(span))
+        }
+    };
+    let mut send_pose = |conn: &mut Connection, t: f64, report: &mut ConsoleReport| {
+        let (lp, tt) = at(t);
+        report.loops = lp;
+        let (p, q) = trace.pose_at(tt, &mut hint);
+        let q = q.into_inner();
+        seq += 1;
+        conn.send(&Command::ServoCp(ServoCp {
+            seq,
+            client_time_s: t,
+            position_m: [p.x, p.y, p.z],
+            orientation: [q.w, q.i, q.j, q.k],
+        }))?;
+        report.poses_sent += 1;
+        if let Some(f) = trace.force_at(tt, &mut fhint) {
+            // The recorded tip force replaces the previous one.
+            conn.send(&Command::ClearForces)?;
+            seq += 1;
+            conn.send(&Command::ServoCf(ServoCf {
+                seq,
+                force_n: [f.x, f.y, f.z],
+                target: ForceTarget::SurfacePoint([p.x, p.y, p.z]),
+            }))?;
+            report.forces_sent += 1;
+        }
+        report.trace_time_s = t;
+        Ok::<(), ClientError>(())
+    };
+    let mut absorb = |out: &Output, report: &mut ConsoleReport| match out {
+        Output::Error(e) => {
+            if report.errors.len() < 100 {
+                report.errors.push(e.message.clone());
+            }
+        }
+        Output::MeasuredCf(c) => {
+            report.contact_samples += 1;
+            if c.in_contact {
+                let f = c.force_n.iter().map(|v| v * v).sum::<f64>().sqrt();
+                report.steps_in_contact += 1;
+                report.max_force_n = report.max_force_n.max(f);
+                force_sum += f;
+            }
+        }
+        Output::Displacements(d) => {
+            for u in &d.displacements_m {
+                let n = ((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) as f64).sqrt();
+                report.max_displacement_m = report.max_displacement_m.max(n);
+            }
+        }
+        _ => {}
+    };
+    match opts.pacing {
+        Pacing::RealTime => {
+            let period = trace
+                .samples
+                .windows(2)
+                .map(|w| w[1].t - w[0].t)
+                .fold(f64::INFINITY, f64::min)
+                .clamp(1e-4, 0.1);
+            let mut t = 0.0;
+            while t <= duration {
+                send_pose(conn, t, &mut report)?;
+                while let Some(out) = conn.recv_timeout(Duration::ZERO)? {
+                    absorb(&out, &mut report);
+                }
+                t += period;
+                let due = start + Duration::from_secs_f64(t);
+                let now = Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+                if last_progress.elapsed() >= Duration::from_secs(1) {
+                    last_progress = Instant::now();
+                    progress(t);
+                }
+            }
+        }
+        Pacing::Lockstep => {
+            conn.send(&Command::Subscribe(Subscribe {
+                displacements: Some(DisplacementStream {
+                    decimation: 1,
+                    nodes: NodeSet::All,
+                }),
+                contact: true,
+                state: false,
+                stats: false,
+            }))?;
+            // The first pose before the run starts: the server's next step.
+            let mut base: Option<f64> = None;
+            loop {
+                let Some(out) = conn.recv_timeout(Duration::from_secs(5))? else {
+                    return Err(ClientError::Lost(
+                        "no frame from the server within 5 s".into(),
+                    ));
+                };
+                absorb(&out, &mut report);
+                if let Output::Displacements(d) = &out {
+                    // Trace time runs from the first frame seen.
+                    let b = *base.get_or_insert(d.sim_time_s);
+                    let t = d.sim_time_s - b + opts.dt;
+                    if t > duration + 1e-9 {
+                        break;
+                    }
+                    send_pose(conn, t, &mut report)?;
+                    if last_progress.elapsed() >= Duration::from_secs(1) {
+                        last_progress = Instant::now();
+                        progress(t);
+                    }
+                }
+            }
+        }
+    }
+    // Whatever the server still says about the last commands.
+    let drain_until = Instant::now() + Duration::from_millis(50);
+    while Instant::now() < drain_until {
+        match conn.recv_timeout(Duration::from_millis(5))? {
+            Some(out) => absorb(&out, &mut report),
+            None => break,
+        }
+    }
+    report.wall_s = start.elapsed().as_secs_f64();
+    if report.steps_in_contact > 0 {
+        report.mean_force_n = force_sum / report.steps_in_contact as f64;
+    }
+    Ok(report)
+}
