@@ -110,10 +110,8 @@ pub fn replay(
         Ok::<(), ClientError>(())
     };
     let mut absorb = |out: &Output, report: &mut ConsoleReport| match out {
-        Output::Error(e) => {
-            if report.errors.len() < 100 {
-                report.errors.push(e.message.clone());
-            }
+        Output::Error(e) if report.errors.len() < 100 => {
+            report.errors.push(e.message.clone());
         }
         Output::MeasuredCf(c) => {
             report.contact_samples += 1;
