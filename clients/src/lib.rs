@@ -6,6 +6,8 @@
 //! - [`console`]: the master console's trace replay (`vessel-console`);
 //! - [`haptic`]: the multirate force renderer and its device configuration;
 //! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`);
+//! - [`view`]: the renderer client's .vtu/.pvd series and PNG snapshots
+//!   (`vessel-view`);
 //! - [`davinci`]: the converter of the real da Vinci recording to a trace
 //!   (`vessel-trace`).
 
@@ -17,5 +19,6 @@ pub mod console;
 pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
+pub mod view;
 
 pub use vesselsim_proto as proto;
