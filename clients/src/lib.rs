@@ -8,6 +8,8 @@
 //! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`);
 //! - [`view`]: the renderer client's .vtu/.pvd series and PNG snapshots
 //!   (`vessel-view`);
+//! - [`record`]: the session recorder (a recording TCP proxy) and its
+//!   replay (`vessel-record`);
 //! - [`davinci`]: the converter of the real da Vinci recording to a trace
 //!   (`vessel-trace`).
 
@@ -19,6 +21,7 @@ pub mod console;
 pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
+pub mod record;
 pub mod view;
 
 pub use vesselsim_proto as proto;
