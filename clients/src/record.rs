@@ -279,7 +279,7 @@ pub fn replay(entries: &[Entry], server: SocketAddr) -> Result<Summary, String> 
         if let Some(wait) = due.checked_sub(start.elapsed()) {
             std::thread::sleep(wait);
         }
-        if !streams.contains_key(&e.connection) {
+        if let std::collections::btree_map::Entry::Vacant(slot) = streams.entry(e.connection) {
             let s = TcpStream::connect(server).map_err(|err| format!("{server}: {err}"))?;
             s.set_nodelay(true).ok();
             let mut r = s.try_clone().map_err(|err| err.to_string())?;
@@ -304,7 +304,7 @@ pub fn replay(entries: &[Entry], server: SocketAddr) -> Result<Summary, String> 
                     }
                 }
             }));
-            streams.insert(e.connection, s);
+            slot.insert(s);
         }
         let s = streams.get_mut(&e.connection).expect("inserted");
         let mut frame = (e.body.len() as u32).to_le_bytes().to_vec();
