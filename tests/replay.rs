@@ -11,7 +11,8 @@
 //! 2. The real server replays the same trace from `vessel-console`'s
 //!    lockstep replay over loopback TCP and over iceoryx2 shared memory; the
 //!    contact-force summary matches the golden batch values within 5 % of
-//!    the mean force and 2 % of the steps: a pose that misses its step over
+//!    the mean force and 2 % of the steps, and the final displacement
+//!    within 5 %: a pose that misses its step over
 //!    a live transport lands one step late, which shifts a few samples.
 //!
 //! `VESSELSIM_BLESS=1 cargo test -p vesselsim-tests --test replay` rewrites
@@ -225,6 +226,13 @@ fn live_replay_over_tcp_and_shared_memory_matches_the_batch_run() {
             "{transport}: mean force {} vs {mean}",
             r.mean_force_n
         );
-        assert!(r.max_displacement_m > 0.0);
+        // The wall at the end of the trace: the largest node displacement
+        // in the last frame against the batch run's final state, 5 %.
+        let d = g["final_max_displacement_m"].as_f64().unwrap();
+        assert!(
+            (r.final_max_displacement_m - d).abs() <= 0.05 * d,
+            "{transport}: final max displacement {} vs {d}",
+            r.final_max_displacement_m
+        );
     }
 }

@@ -55,6 +55,48 @@ pub struct ConsoleReport {
     pub mean_force_n: f64,
     /// Largest node displacement in the frames seen (m).
     pub max_displacement_m: f64,
+    /// Largest node displacement in the last frame seen (m).
+    pub final_max_displacement_m: f64,
+}
+
+/// The scripted motions `vessel-console --script NAME` knows, for a quick
+/// session without a recording.
+pub const SCRIPTS: [&str; 2] = ["poke", "slide"];
+
+/// A scripted motion as a trace (1 kHz samples): `poke` goes out from the
+/// tube's axis to 0.3 mm past the 3 mm lumen at mid-length and back
+/// (1 s each way); `slide` goes out, slides 10 mm along the wall and back.
+pub fn scripted(name: &str) -> Option<ToolTrace> {
+    let smooth = |u: f64| {
+        let u = u.clamp(0.0, 1.0);
+        u * u * (3.0 - 2.0 * u)
+    };
+    let (duration, f): (f64, Box<dyn Fn(f64) -> [f64; 3]>) = match name {
+        "poke" => (
+            2.0,
+            Box::new(move |t: f64| {
+                let x = if t < 1.0 { smooth(t) } else { smooth(2.0 - t) };
+                [0.0023 * x, 0.0, 0.015]
+            }),
+        ),
+        "slide" => (
+            4.0,
+            Box::new(move |t: f64| {
+                let out = smooth(t) - smooth(t - 3.0);
+                let along = smooth((t - 1.0) / 2.0);
+                [0.0023 * out, 0.0, 0.010 + 0.010 * along]
+            }),
+        ),
+        _ => return None,
+    };
+    let mut text = String::from("t,x,y,z\n");
+    let n = (duration * 1000.0) as usize;
+    for k in 0..=n {
+        let t = k as f64 * 1e-3;
+        let p = f(t);
+        text.push_str(&format!("{t:.3},{:.9},{:.9},{:.9}\n", p[0], p[1], p[2]));
+    }
+    ToolTrace::parse(std::path::Path::new(name), &text).ok()
 }
 
 /// Replays `trace` on `conn`. `progress(trace_time)` is called about once
@@ -123,10 +165,13 @@ pub fn replay(
             }
         }
         Output::Displacements(d) => {
+            let mut frame_max: f64 = 0.0;
             for u in &d.displacements_m {
                 let n = ((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) as f64).sqrt();
-                report.max_displacement_m = report.max_displacement_m.max(n);
+                frame_max = frame_max.max(n);
             }
+            report.max_displacement_m = report.max_displacement_m.max(frame_max);
+            report.final_max_displacement_m = frame_max;
         }
         _ => {}
     };
@@ -174,7 +219,6 @@ pub fn replay(
                         "no frame from the server within 5 s".into(),
                     ));
                 };
-                absorb(&out, &mut report);
                 if let Output::Displacements(d) = &out {
                     // Trace time runs from the first frame seen.
                     let b = *base.get_or_insert(d.sim_time_s);
@@ -182,20 +226,27 @@ pub fn replay(
                     if t > duration + 1e-9 {
                         break;
                     }
+                    absorb(&out, &mut report);
                     send_pose(conn, t, &mut report)?;
                     if last_progress.elapsed() >= Duration::from_secs(1) {
                         last_progress = Instant::now();
                         progress(t);
                     }
+                } else {
+                    absorb(&out, &mut report);
                 }
             }
         }
     }
-    // Whatever the server still says about the last commands.
+    // Whatever the server still says about the last commands (errors;
+    // in lockstep the frames after the trace's end are not counted).
+    let lockstep = opts.pacing == Pacing::Lockstep;
     let drain_until = Instant::now() + Duration::from_millis(50);
     while Instant::now() < drain_until {
         match conn.recv_timeout(Duration::from_millis(5))? {
-            Some(out) => absorb(&out, &mut report),
+            Some(Output::Error(e)) if report.errors.len() < 100 => report.errors.push(e.message),
+            Some(out) if !lockstep => absorb(&out, &mut report),
+            Some(_) => {}
             None => break,
         }
     }
@@ -204,4 +255,23 @@ pub fn replay(
         report.mean_force_n = force_sum / report.steps_in_contact as f64;
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripted_motions_reach_the_wall_and_come_back() {
+        for name in SCRIPTS {
+            let t = scripted(name).unwrap();
+            let (first, last) = (t.samples[0].position, t.samples[t.samples.len() - 1].position);
+            let peak = t.samples.iter().map(|s| s.position.x).fold(0.0, f64::max);
+            // Out to 2.3 mm (a 1 mm tool 0.3 mm past the 3 mm lumen), and
+            // back to the axis at the end.
+            assert!((peak - 0.0023).abs() < 1e-9, "{name}: peak {peak}");
+            assert!(first.x.abs() < 1e-12 && last.x.abs() < 1e-12, "{name}");
+        }
+        assert!(scripted("stab").is_none());
+    }
 }

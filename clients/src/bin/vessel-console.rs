@@ -4,7 +4,7 @@
 //! lockstep with the server's steps; reports what it sent and, in
 //! lockstep, the contact force and displacement it saw.
 //!
-//! vessel-console --server URL --trace FILE [--lockstep] [--loop]
+//! vessel-console --server URL (--trace FILE | --script poke|slide) [--lockstep] [--loop]
 //!                [--duration S] [--json]
 
 use clap::Parser;
@@ -26,8 +26,11 @@ struct Cli {
     #[arg(long, default_value = "tcp://127.0.0.1:7878")]
     server: String,
     /// The device trace (CSV t,x,y,z[,qw,qx,qy,qz][,fx,fy,fz][,grip]).
-    #[arg(long)]
-    trace: PathBuf,
+    #[arg(long, required_unless_present = "script")]
+    trace: Option<PathBuf>,
+    /// A scripted motion instead of a trace: poke or slide.
+    #[arg(long, conflicts_with = "trace")]
+    script: Option<String>,
     /// Send each pose for the server's next step when its frame arrives
     /// (follows simulated time) instead of on the wall clock.
     #[arg(long)]
@@ -62,7 +65,16 @@ fn run(cli: Cli) -> Result<(), String> {
             return Err(format!("--duration {d}: expected seconds > 0"));
         }
     }
-    let trace = ToolTrace::read(&cli.trace).map_err(|e| e.to_string())?;
+    let trace = match (&cli.trace, &cli.script) {
+        (Some(t), _) => ToolTrace::read(t).map_err(|e| e.to_string())?,
+        (None, Some(name)) => console::scripted(name).ok_or_else(|| {
+            format!(
+                "--script {name}: unknown; expected one of {:?}",
+                console::SCRIPTS
+            )
+        })?,
+        (None, None) => return Err("give --trace FILE or --script NAME".into()),
+    };
     let mut conn = Connection::connect(&cli.server, Role::Master, "vessel-console")
         .map_err(|e| e.to_string())?;
     let dt = conn
