@@ -265,7 +265,10 @@ mod tests {
     fn scripted_motions_reach_the_wall_and_come_back() {
         for name in SCRIPTS {
             let t = scripted(name).unwrap();
-            let (first, last) = (t.samples[0].position, t.samples[t.samples.len() - 1].position);
+            let (first, last) = (
+                t.samples[0].position,
+                t.samples[t.samples.len() - 1].position,
+            );
             let peak = t.samples.iter().map(|s| s.position.x).fold(0.0, f64::max);
             // Out to 2.3 mm (a 1 mm tool 0.3 mm past the 3 mm lumen), and
             // back to the axis at the end.

@@ -223,6 +223,9 @@ pub struct StateReport {
     pub state: ServerState,
     pub tick: u64,
     pub sim_time_s: f64,
+    /// Why, for `Fault` (the divergence caught and what recovery does);
+    /// empty otherwise.
+    pub reason: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -12,6 +12,7 @@
 //! - [`sim`]: the simulation state and its `step()`, the one entry point of
 //!   the engine;
 //! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`;
+//! - [`guard`]: divergence detection within the step and rollback;
 //! - [`trace`]: recorded tool trajectories the batch runner replays.
 //!
 //! The engine knows nothing of networks, clocks or threads: it never imports
@@ -25,6 +26,7 @@
 
 pub mod batch;
 pub mod collision;
+pub mod guard;
 pub mod mesh;
 pub mod physics;
 pub mod scene;

@@ -30,6 +30,48 @@ pub struct DaemonConfig {
     pub handshake_timeout_s: f64,
     /// Log filter (tracing's env-filter syntax).
     pub log: String,
+    /// What the loop does when a step diverges.
+    pub recovery: RecoveryConfig,
+}
+
+/// After a diverging step is rolled back.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecoveryPolicy {
+    /// Step with dt/2 (two sub-steps per tick), again on the next failure,
+    /// up to `max_halvings`; back to dt after `hold_s` without failure.
+    HalveDt,
+    /// Multiply Rayleigh α by `damping_factor` for `hold_s`.
+    Damp,
+    /// Stop stepping (FAULT) until a client resets.
+    Stop,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecoveryConfig {
+    pub policy: RecoveryPolicy,
+    /// A node faster than this (m/s) is divergence.
+    pub max_speed_m_s: f64,
+    /// An inverted tetrahedron is divergence.
+    pub check_inversion: bool,
+    /// How long a recovery measure stays after the last failure (s).
+    pub hold_s: f64,
+    pub max_halvings: u32,
+    pub damping_factor: f64,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        RecoveryConfig {
+            policy: RecoveryPolicy::HalveDt,
+            max_speed_m_s: 10.0,
+            check_inversion: true,
+            hold_s: 1.0,
+            max_halvings: 3,
+            damping_factor: 10.0,
+        }
+    }
 }
 
 impl Default for DaemonConfig {
@@ -46,6 +88,7 @@ impl Default for DaemonConfig {
             client_queue: 64,
             handshake_timeout_s: 2.0,
             log: "info".to_string(),
+            recovery: RecoveryConfig::default(),
         }
     }
 }
@@ -104,6 +147,31 @@ impl DaemonConfig {
         }
         if self.command_queue == 0 || self.client_queue == 0 {
             return Err("command_queue and client_queue: expected at least 1".to_string());
+        }
+        let r = &self.recovery;
+        if !(r.max_speed_m_s > 0.0 && r.max_speed_m_s.is_finite()) {
+            return Err(format!(
+                "recovery.max_speed_m_s = {}: expected a speed > 0 in m/s",
+                r.max_speed_m_s
+            ));
+        }
+        if !(r.hold_s >= 0.0 && r.hold_s.is_finite()) {
+            return Err(format!(
+                "recovery.hold_s = {}: expected seconds >= 0",
+                r.hold_s
+            ));
+        }
+        if r.max_halvings > 6 {
+            return Err(format!(
+                "recovery.max_halvings = {}: expected 0 to 6 (64 sub-steps a tick)",
+                r.max_halvings
+            ));
+        }
+        if !(r.damping_factor >= 1.0 && r.damping_factor.is_finite()) {
+            return Err(format!(
+                "recovery.damping_factor = {}: expected a factor >= 1",
+                r.damping_factor
+            ));
         }
         if self.handshake_timeout_s.is_nan() || self.handshake_timeout_s <= 0.0 {
             return Err(format!(

@@ -94,12 +94,15 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                 offer(client, Arc::new(bytes));
             }
         }
-        if sub.state && client.last_state != Some(snap.state) {
+        // A fault is reported at every tick that has one (each is a new
+        // divergence caught), other states on change.
+        if sub.state && (client.last_state != Some(snap.state) || snap.fault.is_some()) {
             client.last_state = Some(snap.state);
             let report = Output::State(StateReport {
                 state: snap.state,
                 tick: snap.tick,
                 sim_time_s: snap.sim_time_s,
+                reason: snap.fault.map(|f| f.to_string()).unwrap_or_default(),
             });
             if let Ok(bytes) = encode(&report, max_frame) {
                 offer(client, Arc::new(bytes));

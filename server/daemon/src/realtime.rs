@@ -8,6 +8,7 @@
 //! snapshots cycle between two bounded lock-free queues (free → ready →
 //! free), so the thread only ever copies into buffers made at start-up.
 
+use crate::config::{RecoveryConfig, RecoveryPolicy};
 use crate::shm::ShmPorts;
 use crate::stats::StepTimes;
 use crossbeam_queue::ArrayQueue;
@@ -16,6 +17,7 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 use vesselsim::collision::ToolSample;
+use vesselsim::guard::{Divergence, Guard, GuardSettings};
 use vesselsim::sim::Simulation;
 use vesselsim::Vec3;
 use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
@@ -62,6 +64,8 @@ pub struct Snapshot {
     pub visual: Vec<[f32; 3]>,
     /// The step's contact sample (force on the tool, felt stiffness).
     pub contact: ContactSample,
+    /// The divergence caught in this tick and what recovery does about it.
+    pub fault: Option<Fault>,
     /// Set once a second: the last second's step statistics.
     pub stats: Option<StepStats>,
     /// The last tool pose received (position, orientation).
@@ -103,6 +107,7 @@ impl Shared {
                 displacements: vec![[0.0; 3]; nodes],
                 visual: vec![[0.0; 3]; visual_vertices],
                 contact: wire_sample(0, 0.0, &ToolSample::none(), [0.0; 3], 0),
+                fault: None,
                 stats: None,
                 pose: None,
                 step_end_unix_ns: 0,
@@ -137,12 +142,105 @@ fn wait_until(deadline: Instant, spin: Duration) {
     }
 }
 
+/// A divergence caught in a tick, and the recovery it triggered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    pub divergence: Divergence,
+    pub action: RecoveryAction,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RecoveryAction {
+    /// Stepping with dt / 2^k from now on (for a while).
+    HalvedDt { substeps: u32 },
+    /// Damping raised (for a while).
+    Damped { rayleigh_mass: f64 },
+    /// Stopped until a reset.
+    Stopped,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}; rolled back to the last good state; ",
+            self.divergence
+        )?;
+        match self.action {
+            RecoveryAction::HalvedDt { substeps } => {
+                write!(f, "recovering with {substeps} sub-steps per tick")
+            }
+            RecoveryAction::Damped { rayleigh_mass } => {
+                write!(f, "recovering with Rayleigh alpha {rayleigh_mass} 1/s")
+            }
+            RecoveryAction::Stopped => write!(f, "stopped until reset"),
+        }
+    }
+}
+
+/// The recovery measure in force.
+struct Recovery {
+    cfg: RecoveryConfig,
+    base_dt: f64,
+    base_alpha: f64,
+    /// Sub-step halvings (halve-dt) or 1 when damped.
+    level: u32,
+    /// Tick until which the measure stays.
+    until: u64,
+    hold_ticks: u64,
+}
+
+impl Recovery {
+    fn escalate(&mut self, sim: &mut Simulation, tick: u64) -> RecoveryAction {
+        self.until = tick + self.hold_ticks;
+        match self.cfg.policy {
+            RecoveryPolicy::HalveDt if self.level < self.cfg.max_halvings => {
+                self.level += 1;
+                sim.dt = self.base_dt / (1u32 << self.level) as f64;
+                RecoveryAction::HalvedDt {
+                    substeps: 1 << self.level,
+                }
+            }
+            RecoveryPolicy::Damp if self.level == 0 => {
+                self.level = 1;
+                sim.system.rayleigh_mass = self.base_alpha * self.cfg.damping_factor;
+                sim.integrator.invalidate();
+                RecoveryAction::Damped {
+                    rayleigh_mass: sim.system.rayleigh_mass,
+                }
+            }
+            _ => RecoveryAction::Stopped,
+        }
+    }
+
+    /// Back to the scene's own step and damping once the hold is over.
+    fn relax(&mut self, sim: &mut Simulation, tick: u64) {
+        if self.level > 0 && tick >= self.until {
+            self.level = 0;
+            sim.dt = self.base_dt;
+            if sim.system.rayleigh_mass != self.base_alpha {
+                sim.system.rayleigh_mass = self.base_alpha;
+                sim.integrator.invalidate();
+            }
+        }
+    }
+
+    fn substeps(&self) -> u32 {
+        match self.cfg.policy {
+            RecoveryPolicy::HalveDt => 1 << self.level,
+            _ => 1,
+        }
+    }
+}
+
 /// What the loop tracks besides the simulation.
 struct LoopState {
     paused: bool,
     fault: bool,
     pose: Option<([f64; 3], [f64; 4])>,
     commands_applied: u64,
+    /// A reset arrived this tick: the guard takes the reset state.
+    reset_requested: bool,
 }
 
 impl LoopState {
@@ -177,6 +275,7 @@ impl LoopState {
             SimCommand::Reset => {
                 sim.reset();
                 self.fault = false;
+                self.reset_requested = true;
             }
         }
     }
@@ -186,10 +285,12 @@ impl LoopState {
 /// `spin` is how long before each deadline the thread stops sleeping and
 /// spins (0: sleep only). With `shm_instance` the thread also opens and
 /// serves the shared-memory services of that instance.
+#[allow(clippy::too_many_arguments)]
 pub fn spawn(
     mut sim: Simulation,
     shared: Arc<Shared>,
     rate_hz: f64,
+    recovery_cfg: RecoveryConfig,
     spin: Duration,
     shm_instance: Option<String>,
     publisher: Thread,
@@ -222,6 +323,22 @@ pub fn spawn(
                 fault: false,
                 pose: None,
                 commands_applied: 0,
+                reset_requested: false,
+            };
+            let mut guard = Guard::new(
+                &sim,
+                GuardSettings {
+                    max_speed: recovery_cfg.max_speed_m_s,
+                    check_inversion: recovery_cfg.check_inversion,
+                },
+            );
+            let mut recovery = Recovery {
+                cfg: recovery_cfg.clone(),
+                base_dt: sim.dt,
+                base_alpha: sim.system.rayleigh_mass,
+                level: 0,
+                until: 0,
+                hold_ticks: (recovery_cfg.hold_s * rate_hz).ceil() as u64,
             };
             let mut tick = 0u64;
             let mut last_stats = Instant::now();
@@ -242,17 +359,39 @@ pub fn spawn(
                     let rejected = ports.drain_commands(|cmd| st.apply(&mut sim, cmd));
                     shared.shm_rejected.fetch_add(rejected, Ordering::Relaxed);
                 }
+                if st.reset_requested {
+                    st.reset_requested = false;
+                    recovery.level = 1;
+                    recovery.until = 0;
+                    recovery.relax(&mut sim, 0);
+                    guard.accept(&sim);
+                }
                 let (paused, fault) = (st.paused, st.fault);
+                let mut caught = None;
                 if !paused && !fault {
                     let t0 = Instant::now();
-                    let r = sim.step();
-                    times.record(t0.elapsed().as_secs_f64() * 1e6, r.cg_iterations);
-                    // A non-finite state stops stepping (FAULT) until a reset.
-                    st.fault = !sim.is_finite();
+                    let mut cg = 0;
+                    for _ in 0..recovery.substeps() {
+                        match guard.step(&mut sim) {
+                            Ok(r) => cg += r.cg_iterations,
+                            Err(divergence) => {
+                                // Rolled back already; escalate the measure
+                                // and report. The next tick steps again.
+                                let action = recovery.escalate(&mut sim, tick);
+                                st.fault = action == RecoveryAction::Stopped;
+                                caught = Some(Fault { divergence, action });
+                                break;
+                            }
+                        }
+                    }
+                    times.record(t0.elapsed().as_secs_f64() * 1e6, cg);
+                    if caught.is_none() {
+                        recovery.relax(&mut sim, tick);
+                    }
                 }
                 tick += 1;
                 shared.tick.store(tick, Ordering::Release);
-                let state = if st.fault {
+                let state = if st.fault || caught.is_some() {
                     ServerState::Fault
                 } else if st.paused {
                     ServerState::Paused
@@ -309,6 +448,7 @@ pub fn spawn(
                         if let Some(v) = &sim.visual {
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }
+                        snap.fault = caught;
                         snap.contact =
                             wire_sample(tick, sim.time, &sample, tool_at, step_end_unix_ns);
                         snap.stats = None;

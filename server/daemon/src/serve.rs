@@ -105,6 +105,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
         sim,
         shared.clone(),
         cfg.rate_hz,
+        cfg.recovery.clone(),
         Duration::from_secs_f64(cfg.spin_us * 1e-6),
         cfg.shm.then(|| cfg.instance.clone()),
         publisher.thread().clone(),

@@ -79,6 +79,14 @@ impl Integrator {
         }
     }
 
+    /// Forgets kept matrices and factorisations (damping or constraints
+    /// changed; a change of step size is noticed on its own).
+    pub fn invalidate(&mut self) {
+        if let Integrator::Implicit(i) = self {
+            i.invalidate();
+        }
+    }
+
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Implicit(_) => "implicit-euler",

@@ -1,0 +1,62 @@
+//! Divergence in the running server: a scene that blows up (explicit Euler
+//! at ten times its stable step) is caught in the step it happens, rolled
+//! back, reported as FAULT with the reason, and recovered by halving the
+//! step — the process keeps running and the clients stay connected.
+
+mod common;
+
+use common::{Client, Server};
+use std::path::Path;
+use vesselsim_proto::messages::*;
+
+#[test]
+fn a_diverging_step_is_rolled_back_reported_and_recovered_from() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-recovery-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("unstable.toml");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenes/tet_tensor_mass_468.toml"),
+    )
+    .unwrap()
+    .replace(
+        "integrator = \"implicit-euler\"",
+        "integrator = \"explicit-euler\"",
+    )
+    .replace("dt = 1e-3", "dt = 1e-4");
+    std::fs::write(&scene, text).unwrap();
+    let server = Server::start_with(&["--no-shm", "--scene", scene.to_str().unwrap()]);
+    let (mut observer, _) = Client::hello(&server.addr, Role::Observer);
+    observer.send(&Command::Subscribe(Subscribe {
+        displacements: Some(DisplacementStream {
+            decimation: 10,
+            nodes: NodeSet::All,
+        }),
+        contact: false,
+        state: true,
+        stats: false,
+    }));
+    // FAULT with the reason, in the tick it happened.
+    let fault = observer.until(20_000, |o| match o {
+        Output::State(s) if s.state == ServerState::Fault => Some(s),
+        _ => None,
+    });
+    assert!(fault.reason.contains("rolled back"), "{fault:?}");
+    assert!(fault.reason.contains("sub-steps"), "{fault:?}");
+    // Then stepping again (Enabled), the state finite, the client still
+    // connected and frames still coming.
+    let back = observer.until(20_000, |o| match o {
+        Output::State(s) if s.state == ServerState::Enabled && s.tick > fault.tick => Some(s),
+        _ => None,
+    });
+    let frame = observer.until(20_000, |o| match o {
+        Output::Displacements(f) if f.tick > back.tick => Some(f),
+        _ => None,
+    });
+    assert!(frame
+        .displacements_m
+        .iter()
+        .all(|u| u.iter().all(|c| c.is_finite() && c.abs() < 0.01)));
+    let status = server.terminate();
+    assert!(status.success(), "{status:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
