@@ -13,6 +13,7 @@
 //!   the engine;
 //! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`;
 //! - [`guard`]: divergence detection within the step and rollback;
+//! - [`stability`]: the stability grid at the extremes and its report;
 //! - [`trace`]: recorded tool trajectories the batch runner replays.
 //!
 //! The engine knows nothing of networks, clocks or threads: it never imports
@@ -31,6 +32,7 @@ pub mod mesh;
 pub mod physics;
 pub mod scene;
 pub mod sim;
+pub mod stability;
 pub mod trace;
 
 /// The engine's floating-point precision. Physics is f64 throughout.

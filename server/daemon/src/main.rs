@@ -5,6 +5,7 @@
 //!   possible, the tool optionally driven by a recorded trace;
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
+//! - `vesseld stability [--steps N] [--out F.md]`: the stability grid;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
@@ -66,6 +67,16 @@ enum Command {
         #[arg(long, value_name = "T.csv")]
         trace: Option<PathBuf>,
     },
+    /// Run the stability grid (every model × element × integrator at the
+    /// extremes of dt, E, ν and load) and write its Markdown table.
+    Stability {
+        /// Steps per case.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Where to write the report (stdout when absent).
+        #[arg(long, value_name = "F.md")]
+        out: Option<PathBuf>,
+    },
     /// Validate a scene and its mesh and report what would be built.
     Check {
         #[arg(long)]
@@ -112,6 +123,37 @@ fn real_main() -> Result<ExitCode> {
             instance,
             no_shm,
         }) => serve_cmd(config, scene, listen, instance, no_shm),
+        Some(Command::Stability { steps, out }) => {
+            anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
+            let cases = vesselsim::stability::grid(steps, |i, n| {
+                if i % 20 == 0 {
+                    eprintln!("… case {i} of {n}");
+                }
+            });
+            let md = vesselsim::stability::report(&cases, steps);
+            match out {
+                Some(p) => {
+                    std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?
+                }
+                None => print!("{md}"),
+            }
+            let implicit_nan = cases
+                .iter()
+                .filter(|c| {
+                    c.integrator == "implicit-euler"
+                        && matches!(c.outcome, vesselsim::stability::Outcome::Diverged { .. })
+                })
+                .count();
+            eprintln!(
+                "{} cases; implicit cases that diverged: {implicit_nan}",
+                cases.len()
+            );
+            Ok(if implicit_nan == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
         Some(Command::Check { scene: path }) => {
             let sim = scene::load_scene(&path)?;
             for w in &sim.info.warnings {
