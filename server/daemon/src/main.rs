@@ -6,6 +6,7 @@
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
 //! - `vesseld stability [--steps N] [--out F.md]`: the stability grid;
+//! - `vesseld sweep [--out DIR] [--quick]`: the speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
@@ -16,6 +17,8 @@ mod realtime;
 mod serve;
 mod shm;
 mod stats;
+mod svg;
+mod sweep;
 mod tcp;
 
 use anyhow::{Context, Result};
@@ -66,6 +69,16 @@ enum Command {
         /// runs to the trace's end unless --steps is given.
         #[arg(long, value_name = "T.csv")]
         trace: Option<PathBuf>,
+    },
+    /// Measure the speed–accuracy trade: model × mesh × solver × dt on
+    /// three vessel problems; writes CSV, Markdown and SVG plots.
+    Sweep {
+        /// Output folder.
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// The small grid (under two minutes).
+        #[arg(long)]
+        quick: bool,
     },
     /// Run the stability grid (every model × element × integrator at the
     /// extremes of dt, E, ν and load) and write its Markdown table.
@@ -123,6 +136,177 @@ fn real_main() -> Result<ExitCode> {
             instance,
             no_shm,
         }) => serve_cmd(config, scene, listen, instance, no_shm),
+        Some(Command::Sweep { out, quick }) => {
+            let family = if quick {
+                sweep::Family::quick()
+            } else {
+                sweep::Family::full()
+            };
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let t0 = std::time::Instant::now();
+            let points = sweep::sweep(&family, |done, total| {
+                eprintln!(
+                    "… {done}/{total} points, {:.0} s",
+                    t0.elapsed().as_secs_f64()
+                );
+            })?;
+            let command = format!(
+                "vesseld sweep{} --out {}",
+                if quick { " --quick" } else { "" },
+                out.display()
+            );
+            let write = |name: &str, text: String| -> Result<()> {
+                let p = out.join(name);
+                std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+            };
+            write("tradeoff.csv", sweep::csv(&points))?;
+            let mut md = sweep::markdown(&points, &command);
+            for (name, svg) in sweep::plots(&points) {
+                write(&name, svg)?;
+            }
+            // Response curves and scaling.
+            let models = [
+                "tensor-mass",
+                "fem-linear",
+                "fem-corotational",
+                "tensor-mass-stvk",
+                "mass-spring",
+            ];
+            eprintln!("… response curves");
+            let forces: Vec<f64> = (1..=8).map(|k| 0.025 * k as f64).collect();
+            let youngs = if quick {
+                vec![5e5]
+            } else {
+                vec![2.5e5, 5e5, 1e6]
+            };
+            let curves = sweep::response_curves(&models, &youngs, &forces)?;
+            let series: Vec<svg::Series> = curves
+                .iter()
+                .map(|(name, pts)| svg::Series {
+                    name: name.clone(),
+                    points: pts.clone(),
+                    line: true,
+                })
+                .collect();
+            write(
+                "response.svg",
+                svg::plot_linear(
+                    "force against indentation at a wall node (static)",
+                    "indentation (mm)",
+                    "force (N)",
+                    &series,
+                ),
+            )?;
+            md.push_str(
+                "## Response curves
+
+![response](response.svg)
+
+The static force–indentation curve at the mid-length outer wall node of the reference tube
+(468 nodes), pushed inward, for each model",
+            );
+            md.push_str(if quick {
+                " (E = 500 kPa).
+"
+            } else {
+                " at E = 250, 500 and 1000 kPa.
+"
+            });
+            md.push_str("Linear models (tensor-mass, linear FEM) are straight lines; corotational FEM and StVK
+curve as the wall folds under the point load.
+
+| curve | indentation at 0.1 N (mm) | at 0.2 N (mm) |
+|---|---:|---:|
+");
+            for (name, pts) in &curves {
+                let at = |f: f64| {
+                    pts.iter()
+                        .find(|p| (p.1 - f).abs() < 1e-9)
+                        .map(|p| format!("{:.3}", p.0))
+                        .unwrap_or("–".into())
+                };
+                md.push_str(&format!(
+                    "| {name} | {} | {} |
+",
+                    at(0.1),
+                    at(0.2)
+                ));
+            }
+            eprintln!("… scaling");
+            let sizes: Vec<[usize; 3]> = if quick {
+                vec![[18, 12, 1], [24, 16, 2], [36, 24, 3]]
+            } else {
+                vec![
+                    [18, 12, 1],
+                    [24, 16, 2],
+                    [36, 24, 3],
+                    [48, 36, 4],
+                    [72, 48, 6],
+                ]
+            };
+            let scaling = sweep::scaling(&models, &sizes, if quick { 5 } else { 11 })?;
+            let series: Vec<svg::Series> = scaling
+                .iter()
+                .map(|((name, pts), p)| svg::Series {
+                    name: format!("{name} (p = {p:.2})"),
+                    points: pts.clone(),
+                    line: true,
+                })
+                .collect();
+            write(
+                "scaling.svg",
+                svg::plot(
+                    "step time against node count",
+                    "nodes",
+                    "step time (µs, median)",
+                    &series,
+                ),
+            )?;
+            md.push_str(
+                "
+## Scaling
+
+![scaling](scaling.svg)
+
+Median step time (one thread, implicit Euler at dt = 1 ms, CG with the default
+preconditioner: a sparse Cholesky factor) against node count, with the fitted exponent
+`time ∝ nodes^p`:
+
+| model |",
+            );
+            for s in &sizes {
+                md.push_str(&format!(" {}×{}×{} |", s[0], s[1], s[2]));
+            }
+            md.push_str(
+                " p |
+|---|",
+            );
+            for _ in &sizes {
+                md.push_str("---:|");
+            }
+            md.push_str(
+                "---:|
+",
+            );
+            for ((name, pts), p) in &scaling {
+                md.push_str(&format!("| {name} |"));
+                for (n, t) in pts {
+                    md.push_str(&format!(" {t:.0} µs ({n:.0} nodes) |"));
+                }
+                md.push_str(&format!(
+                    " {p:.2} |
+"
+                ));
+            }
+            write("tradeoff.md", md)?;
+            eprintln!(
+                "{} points in {:.0} s; wrote {}/tradeoff.md",
+                points.len(),
+                t0.elapsed().as_secs_f64(),
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Some(Command::Stability { steps, out }) => {
             anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
             let cases = vesselsim::stability::grid(steps, |i, n| {

@@ -1,0 +1,559 @@
+//! `vesseld sweep`: the speed–accuracy trade, measured. A grid of model ×
+//! mesh resolution × solver × time step on three standard vessel problems,
+//! each point's single-thread step rate and its error against a reference:
+//!
+//! - **pressure**: a thick tube (b = 2a, ten radii long, ends clamped) under
+//!   1 kPa inside, 0.1 s after the load with strong damping; error: the
+//!   inner wall's radial displacement at mid-length against Lamé's plane
+//!   strain solution (analytic);
+//! - **indent**: the reference tube pushed in by 50 mN at one spot of its
+//!   outer wall; error: the RMS over the first 50 ms of the spot's
+//!   displacement history against the reference run;
+//! - **drag**: the tube as a cantilever (one end clamped) dragged sideways
+//!   by 0.1 N on its free rim — a large deflection with large rotation;
+//!   error: the free rim's displacement history over 100 ms against the
+//!   reference run.
+//!
+//! The reference run is the most accurate configuration: a finer mesh than
+//! any grid point, corotational FEM with its exact tangent, CG to 1e-10,
+//! dt = 0.25 ms. Results: a CSV, a Markdown table and one SVG plot per
+//! problem (error against step rate, one series per model, and the Pareto
+//! front of all points).
+
+use crate::svg::{self, Series};
+use anyhow::{Context, Result};
+use std::path::Path;
+use std::time::Instant;
+use vesselsim::scene;
+use vesselsim::sim::Simulation;
+use vesselsim::{Real, Vec3};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Problem {
+    Pressure,
+    Indent,
+    Drag,
+}
+
+impl Problem {
+    pub fn name(self) -> &'static str {
+        match self {
+            Problem::Pressure => "pressure",
+            Problem::Indent => "indent",
+            Problem::Drag => "drag",
+        }
+    }
+    fn duration(self) -> Real {
+        match self {
+            Problem::Pressure => 0.1,
+            Problem::Indent => 0.05,
+            Problem::Drag => 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solver {
+    Cg(Real),
+    /// CG capped at this many iterations (tolerance 0).
+    CgCap(usize),
+    Direct,
+}
+
+impl Solver {
+    fn name(self) -> String {
+        match self {
+            Solver::Cg(t) => format!("cg tol {t:e}"),
+            Solver::CgCap(n) => format!("cg {n} it"),
+            Solver::Direct => "direct".into(),
+        }
+    }
+    fn toml(self) -> String {
+        match self {
+            Solver::Cg(t) => format!("linear = \"cg\"\ntolerance = {t:e}\nmax_iterations = 2000"),
+            Solver::CgCap(n) => format!("linear = \"cg\"\ntolerance = 0.0\nmax_iterations = {n}"),
+            Solver::Direct => "linear = \"cholesky\"".into(),
+        }
+    }
+}
+
+pub struct Family {
+    pub models: Vec<&'static str>,
+    /// (around, along, through) per problem size class.
+    pub meshes: Vec<[usize; 3]>,
+    pub solvers: Vec<Solver>,
+    pub dts: Vec<Real>,
+}
+
+impl Family {
+    pub fn quick() -> Self {
+        Family {
+            models: vec![
+                "tensor-mass",
+                "fem-linear",
+                "fem-corotational",
+                "tensor-mass-stvk",
+                "mass-spring",
+            ],
+            meshes: vec![[12, 8, 1], [18, 12, 1]],
+            solvers: vec![Solver::Cg(1e-3), Solver::Cg(1e-6), Solver::Direct],
+            dts: vec![1e-3],
+        }
+    }
+    pub fn full() -> Self {
+        Family {
+            meshes: vec![[12, 8, 1], [18, 12, 1], [24, 16, 2]],
+            solvers: vec![
+                Solver::CgCap(5),
+                Solver::Cg(1e-3),
+                Solver::Cg(1e-6),
+                Solver::Direct,
+            ],
+            dts: vec![5e-4, 1e-3, 2e-3],
+            ..Family::quick()
+        }
+    }
+}
+
+const REF_MESH: [usize; 3] = [30, 20, 2];
+
+fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> String {
+    let [around, along, through] = mesh;
+    let common = format!(
+        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{model}\"\n\n[solver]\n{}\ndt = {dt:e}\n",
+        solver.toml()
+    );
+    match p {
+        Problem::Pressure => format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.003, length = 0.06, around = {a}, along = {l}, through = {t} }}\n\n{common}rayleigh_mass = 100.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 }} }}\n",
+            a = around,
+            l = (along as f64 * 1.25) as usize,
+            t = 2 * through,
+        ),
+        Problem::Indent => format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = {{ sphere = {{ center = [0.0036, 0.0, 0.015], radius = 0.0012 }} }}\n"
+        ),
+        Problem::Drag => format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"force\"\nvalue = [0.1, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n"
+        ),
+    }
+}
+
+/// The nodes whose mean displacement the history follows.
+fn probe_nodes(p: Problem, sim: &Simulation) -> Vec<usize> {
+    let rest = sim.mesh.nodes();
+    let pick = |f: &dyn Fn(&Vec3) -> bool| -> Vec<usize> {
+        (0..rest.len()).filter(|&i| f(&rest[i])).collect()
+    };
+    match p {
+        Problem::Pressure => {
+            let n = pick(&|q| {
+                ((q.x * q.x + q.y * q.y).sqrt() - 0.003).abs() < 1e-9 && (q.z - 0.03).abs() < 1e-9
+            });
+            if n.is_empty() {
+                // Odd cell counts along: the ring nearest mid-length.
+                let zc = rest
+                    .iter()
+                    .map(|q| q.z)
+                    .min_by(|a, b| (a - 0.03).abs().total_cmp(&(b - 0.03).abs()))
+                    .unwrap_or(0.03);
+                pick(&|q| {
+                    ((q.x * q.x + q.y * q.y).sqrt() - 0.003).abs() < 1e-9 && (q.z - zc).abs() < 1e-9
+                })
+            } else {
+                n
+            }
+        }
+        Problem::Indent => pick(&|q| (q - Vec3::new(0.0036, 0.0, 0.015)).norm() < 0.0012),
+        Problem::Drag => pick(&|q| (q.z - 0.03).abs() < 1e-6),
+    }
+}
+
+struct Run {
+    steps_per_s: Real,
+    /// (t, mean probe displacement) every millisecond of simulated time.
+    history: Vec<(Real, Vec3)>,
+    /// Pressure: mean radial displacement of the probe at the end.
+    radial: Real,
+    nodes: usize,
+    finite: bool,
+}
+
+fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> Result<Run> {
+    let text = scene_text(p, model, mesh, solver, dt);
+    let mut sim = scene::build(
+        &format!("sweep {} {model}", p.name()),
+        &text,
+        Path::new("."),
+    )
+    .with_context(|| format!("sweep scene {} {model} {mesh:?}", p.name()))?;
+    let probe = probe_nodes(p, &sim);
+    anyhow::ensure!(
+        !probe.is_empty(),
+        "sweep {}: no probe nodes on mesh {mesh:?}",
+        p.name()
+    );
+    sim.prepare();
+    let steps = (p.duration() / dt).round() as u64;
+    let every = ((1e-3 / dt).round() as u64).max(1);
+    let mean = |sim: &Simulation| -> Vec3 {
+        probe
+            .iter()
+            .map(|&i| sim.state.x[i] - sim.mesh.nodes()[i])
+            .sum::<Vec3>()
+            / probe.len() as Real
+    };
+    let mut history = vec![(0.0, Vec3::zeros())];
+    let t0 = Instant::now();
+    let mut finite = true;
+    for k in 1..=steps {
+        sim.step();
+        if k % every == 0 {
+            if !sim.is_finite() {
+                finite = false;
+                break;
+            }
+            history.push((sim.time, mean(&sim)));
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let radial = probe
+        .iter()
+        .map(|&i| {
+            let q = sim.mesh.nodes()[i];
+            let rd = Vec3::new(q.x, q.y, 0.0).normalize();
+            (sim.state.x[i] - q).dot(&rd)
+        })
+        .sum::<Real>()
+        / probe.len() as Real;
+    Ok(Run {
+        steps_per_s: steps as Real / wall.max(1e-9),
+        history,
+        radial,
+        nodes: sim.mesh.nodes().len(),
+        finite: finite && sim.is_finite(),
+    })
+}
+
+/// RMS over time of the history's distance from the reference, relative to
+/// the reference's largest displacement.
+fn history_error(h: &[(Real, Vec3)], reference: &[(Real, Vec3)]) -> Real {
+    let scale = reference
+        .iter()
+        .map(|(_, u)| u.norm())
+        .fold(0.0, Real::max)
+        .max(1e-30);
+    let at = |t: Real| -> Vec3 {
+        let k = reference.partition_point(|(s, _)| *s < t);
+        if k == 0 {
+            return reference[0].1;
+        }
+        if k >= reference.len() {
+            return reference[reference.len() - 1].1;
+        }
+        let (a, b) = (&reference[k - 1], &reference[k]);
+        let w = (t - a.0) / (b.0 - a.0);
+        a.1 * (1.0 - w) + b.1 * w
+    };
+    let sum: Real = h.iter().map(|(t, u)| (u - at(*t)).norm_squared()).sum();
+    (sum / h.len().max(1) as Real).sqrt() / scale
+}
+
+pub struct Point {
+    pub problem: Problem,
+    pub model: &'static str,
+    pub mesh: [usize; 3],
+    pub nodes: usize,
+    pub solver: Solver,
+    pub dt: Real,
+    pub steps_per_s: Real,
+    pub error: Real,
+}
+
+/// Runs the family; `progress(done, total)` after each point.
+pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<Vec<Point>> {
+    let problems = [Problem::Pressure, Problem::Indent, Problem::Drag];
+    let total = problems.len()
+        * family.models.len()
+        * family.meshes.len()
+        * family.solvers.len()
+        * family.dts.len();
+    let mut done = 0;
+    let mut out = Vec::new();
+    // Lamé plane strain at r = a for the thick tube.
+    let (a, b, pr, e, nu) = (0.003, 0.006, 1.0e3, 5.0e5, 0.3);
+    let lame = pr * a * a / (b * b - a * a) * (1.0 + nu) / e * ((1.0 - 2.0 * nu) * a + b * b / a);
+    for p in problems {
+        let reference = match p {
+            Problem::Pressure => None,
+            _ => Some(run(p, "fem-corotational", REF_MESH, Solver::Cg(1e-10), 2.5e-4)?.history),
+        };
+        for &model in &family.models {
+            for &mesh in &family.meshes {
+                for &solver in &family.solvers {
+                    for &dt in &family.dts {
+                        let r = run(p, model, mesh, solver, dt)?;
+                        let error = if !r.finite {
+                            Real::INFINITY
+                        } else {
+                            match &reference {
+                                None => (r.radial - lame).abs() / lame,
+                                Some(h) => history_error(&r.history, h),
+                            }
+                        };
+                        out.push(Point {
+                            problem: p,
+                            model,
+                            mesh,
+                            nodes: r.nodes,
+                            solver,
+                            dt,
+                            steps_per_s: r.steps_per_s,
+                            error,
+                        });
+                        done += 1;
+                        progress(done, total);
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+pub fn csv(points: &[Point]) -> String {
+    let mut s =
+        String::from("problem,model,around,along,through,nodes,solver,dt_s,steps_per_s,error\n");
+    for p in points {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{:e},{:.1},{:.6e}\n",
+            p.problem.name(),
+            p.model,
+            p.mesh[0],
+            p.mesh[1],
+            p.mesh[2],
+            p.nodes,
+            p.solver.name(),
+            p.dt,
+            p.steps_per_s,
+            p.error
+        ));
+    }
+    s
+}
+
+/// One SVG per problem: error against step rate, a series per model and
+/// the Pareto front.
+pub fn plots(points: &[Point]) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+        let here: Vec<&Point> = points
+            .iter()
+            .filter(|q| q.problem == p && q.error.is_finite())
+            .collect();
+        let mut models: Vec<&str> = here.iter().map(|q| q.model).collect();
+        models.dedup();
+        models.sort_unstable();
+        models.dedup();
+        let mut series: Vec<Series> = models
+            .iter()
+            .map(|m| Series {
+                name: m.to_string(),
+                points: here
+                    .iter()
+                    .filter(|q| q.model == *m)
+                    .map(|q| (q.steps_per_s, q.error))
+                    .collect(),
+                line: false,
+            })
+            .collect();
+        let all: Vec<(f64, f64)> = here.iter().map(|q| (q.steps_per_s, q.error)).collect();
+        series.push(Series {
+            name: "Pareto front".into(),
+            points: svg::pareto(&all),
+            line: true,
+        });
+        out.push((
+            format!("tradeoff_{}.svg", p.name()),
+            svg::plot(
+                &format!("{}: error against step rate", p.name()),
+                "steps per second (single thread)",
+                "relative error",
+                &series,
+            ),
+        ));
+    }
+    out
+}
+
+pub fn markdown(points: &[Point], command: &str) -> String {
+    let mut s = String::new();
+    s.push_str("# The speed–accuracy trade\n\n");
+    s.push_str(&format!(
+        "Generated on 2026-12-12 by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg` (error against step rate, one colour per model, the dashed line the\nPareto front); the numbers: `tradeoff.csv`.\n\n"
+    ));
+    for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+        s.push_str(&format!("## {}\n\n![{0}](tradeoff_{0}.svg)\n\n", p.name()));
+        s.push_str("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error |\n|---|---|---:|---|---:|---:|---:|\n");
+        let here: Vec<&Point> = points.iter().filter(|q| q.problem == p).collect();
+        let front: Vec<(f64, f64)> = svg::pareto(
+            &here
+                .iter()
+                .map(|q| (q.steps_per_s, q.error))
+                .collect::<Vec<_>>(),
+        );
+        for q in here {
+            let on_front = front.contains(&(q.steps_per_s, q.error));
+            s.push_str(&format!(
+                "| {} | {}×{}×{} | {} | {} | {:e} | {:.0} | {}{:.2e}{} |\n",
+                q.model,
+                q.mesh[0],
+                q.mesh[1],
+                q.mesh[2],
+                q.nodes,
+                q.solver.name(),
+                q.dt,
+                q.steps_per_s,
+                if on_front { "**" } else { "" },
+                q.error,
+                if on_front { "**" } else { "" }
+            ));
+        }
+        s.push_str("\nBold: on the Pareto front (no faster configuration is more accurate).\n\n");
+    }
+    s
+}
+
+/// A named curve of (x, y) points.
+pub type Curve = (String, Vec<(Real, Real)>);
+
+/// Response curves, as the reference design measured them: the static
+/// force–indentation curve at a wall node (the mid-length outer node at
+/// +x, pushed inward) for each model and several Young's moduli. Linear
+/// models give straight lines; non-linear ones curve.
+pub fn response_curves(models: &[&str], youngs: &[Real], forces: &[Real]) -> Result<Vec<Curve>> {
+    use vesselsim::physics::linalg::CgSettings;
+    use vesselsim::physics::statics::solve_static;
+    let mut out = Vec::new();
+    for &model in models {
+        for &e in youngs {
+            let mut curve = vec![(0.0, 0.0)];
+            for &f in forces {
+                let text = format!(
+                    "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 18, along = 12, through = 1 }}\n[material]\nyoung_modulus = {e:e}\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"force\"\nvalue = [{:e}, 0.0, 0.0]\nselect = {{ nodes = [0] }}\n",
+                    -f
+                );
+                let mut sim = scene::build("response", &text, Path::new("."))?;
+                // The outer node at +x, mid-length: move the load there.
+                let node = sim
+                    .mesh
+                    .nodes()
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| {
+                        let d = |p: &Vec3| (p - Vec3::new(0.0036, 0.0, 0.015)).norm();
+                        d(a.1).total_cmp(&d(b.1))
+                    })
+                    .map(|(i, _)| i)
+                    .unwrap_or(0);
+                sim.system.loads.clear();
+                sim.system.applied[node] = Vec3::new(-f, 0.0, 0.0);
+                let mut x = sim.state.x.clone();
+                let r = solve_static(
+                    &sim.system,
+                    &mut x,
+                    1e-8,
+                    30,
+                    CgSettings {
+                        max_iterations: 20_000,
+                        tolerance: 1e-10,
+                    },
+                );
+                let indent = -(x[node] - sim.mesh.nodes()[node]).x;
+                if r.relative_residual.is_finite() && indent.is_finite() {
+                    curve.push((indent * 1e3, f));
+                }
+            }
+            out.push((format!("{model}, E = {:.0} kPa", e * 1e-3), curve));
+        }
+    }
+    Ok(out)
+}
+
+/// Step time against node count for each model (single thread, CG with the
+/// default preconditioner), and the fitted exponent of `time ∝ nodes^p`.
+pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<(Curve, Real)>> {
+    let mut out = Vec::new();
+    for &model in models {
+        let mut pts = Vec::new();
+        for &[around, along, through] in sizes {
+            let text = format!(
+                "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\ndt = 1e-3\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\nfollow = false\n"
+            );
+            let mut sim = scene::build("scaling", &text, Path::new("."))?;
+            sim.prepare();
+            sim.step();
+            let mut times: Vec<Real> = (0..steps)
+                .map(|_| {
+                    let t0 = Instant::now();
+                    sim.step();
+                    t0.elapsed().as_secs_f64()
+                })
+                .collect();
+            times.sort_by(|a, b| a.total_cmp(b));
+            pts.push((sim.mesh.nodes().len() as Real, times[times.len() / 2] * 1e6));
+        }
+        // Least squares on the logs.
+        let n = pts.len() as Real;
+        let (sx, sy) = pts
+            .iter()
+            .fold((0.0, 0.0), |(a, b), p| (a + p.0.ln(), b + p.1.ln()));
+        let (mx, my) = (sx / n, sy / n);
+        let (num, den) = pts.iter().fold((0.0, 0.0), |(a, b), p| {
+            (
+                a + (p.0.ln() - mx) * (p.1.ln() - my),
+                b + (p.0.ln() - mx).powi(2),
+            )
+        });
+        let exponent = if den > 0.0 { num / den } else { 0.0 };
+        out.push(((model.to_string(), pts), exponent));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_fall_with_refinement_and_the_reports_name_every_point() {
+        let family = Family {
+            models: vec!["fem-corotational"],
+            meshes: vec![[12, 8, 1], [18, 12, 1]],
+            solvers: vec![Solver::Direct],
+            dts: vec![1e-3],
+        };
+        let points = sweep(&family, |_, _| {}).unwrap();
+        assert_eq!(points.len(), 6);
+        for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+            let e: Vec<Real> = points
+                .iter()
+                .filter(|q| q.problem == p)
+                .map(|q| q.error)
+                .collect();
+            // The finer mesh is closer to the reference (Lamé, or the
+            // finer-still corotational run): the measure can tell.
+            assert!(e[1] < e[0], "{}: errors {e:?}", p.name());
+            assert!(e.iter().all(|x| x.is_finite() && *x > 0.0));
+        }
+        let csv = csv(&points);
+        assert_eq!(csv.lines().count(), 7);
+        let md = markdown(&points, "test");
+        assert!(md.contains("## indent") && md.matches("| fem-corotational |").count() == 6);
+        let plots = plots(&points);
+        assert_eq!(plots.len(), 3);
+        assert!(plots
+            .iter()
+            .all(|(_, s)| s.starts_with("<svg") && s.contains("Pareto front")));
+    }
+}
