@@ -106,6 +106,17 @@ pub struct Connection {
 impl Connection {
     /// Connects to `url` as `role`, named `client_name` in the server's log.
     pub fn connect(url: &str, role: Role, client_name: &str) -> Result<Self, ClientError> {
+        Self::connect_with_token(url, role, client_name, None)
+    }
+
+    /// As [`Connection::connect`], presenting `token` to a server that
+    /// requires one (TCP; shared memory is trusted as same-host, same-user).
+    pub fn connect_with_token(
+        url: &str,
+        role: Role,
+        client_name: &str,
+        token: Option<&str>,
+    ) -> Result<Self, ClientError> {
         let endpoint: Endpoint = url.parse().map_err(ClientError::Url)?;
         match &endpoint {
             Endpoint::Tcp(addr) => {
@@ -128,7 +139,7 @@ impl Connection {
                     magic: MAGIC,
                     version: PROTOCOL_VERSION,
                     role,
-                    token: None,
+                    token: token.map(str::to_string),
                     client_name: client_name.to_string(),
                 })?;
                 let welcome = match link.read(Some(Duration::from_secs(5)))? {
@@ -184,7 +195,7 @@ impl Connection {
                     .reader_builder()
                     .create()
                     .map_err(|e| fail(format!("{}: reader: {e:?}", names.contact)))?;
-                let _ = role;
+                let _ = (role, token);
                 Ok(Connection {
                     link: Link::Shm(Box::new(ShmLink {
                         _node: node,

@@ -254,6 +254,10 @@ pub enum ErrorCode {
     InvalidCommand,
     Busy,
     HandshakeExpected,
+    /// The server requires a token and the one given (or none) is wrong.
+    Unauthorized,
+    /// Another master holds control of the tool.
+    MasterTaken,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

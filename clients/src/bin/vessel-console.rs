@@ -25,6 +25,9 @@ struct Cli {
     /// tcp://127.0.0.1:7878 or shm://INSTANCE.
     #[arg(long, default_value = "tcp://127.0.0.1:7878")]
     server: String,
+    /// The token a server started with --token-file requires.
+    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// The device trace (CSV t,x,y,z[,qw,qx,qy,qz][,fx,fy,fz][,grip]).
     #[arg(long, required_unless_present = "script")]
     trace: Option<PathBuf>,
@@ -75,8 +78,13 @@ fn run(cli: Cli) -> Result<(), String> {
         })?,
         (None, None) => return Err("give --trace FILE or --script NAME".into()),
     };
-    let mut conn = Connection::connect(&cli.server, Role::Master, "vessel-console")
-        .map_err(|e| e.to_string())?;
+    let mut conn = Connection::connect_with_token(
+        &cli.server,
+        Role::Master,
+        "vessel-console",
+        cli.token.as_deref(),
+    )
+    .map_err(|e| e.to_string())?;
     let dt = conn
         .welcome
         .as_ref()

@@ -29,6 +29,9 @@ struct Cli {
     /// tcp://127.0.0.1:7878 or shm://INSTANCE.
     #[arg(long, default_value = "tcp://127.0.0.1:7878")]
     server: String,
+    /// The token a server started with --token-file requires.
+    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Device loop rate (Hz); default the config's, else 1000.
     #[arg(long)]
     rate: Option<f64>,
@@ -95,7 +98,8 @@ fn run(cli: Cli) -> Result<(), String> {
         Role::Haptic
     };
     let mut conn =
-        Connection::connect(&cli.server, role, "vessel-haptic").map_err(|e| e.to_string())?;
+        Connection::connect_with_token(&cli.server, role, "vessel-haptic", cli.token.as_deref())
+            .map_err(|e| e.to_string())?;
     let mut csv = match &cli.csv {
         Some(p) => {
             let mut f = std::io::BufWriter::new(

@@ -23,6 +23,9 @@ use vesselsim_clients::view::{record, ViewOptions};
 struct Cli {
     #[arg(long, default_value = "tcp://127.0.0.1:7878")]
     server: String,
+    /// The token a server started with --token-file requires.
+    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Output folder (frame_*.vtu and series.pvd).
     #[arg(long)]
     out: PathBuf,
@@ -63,8 +66,13 @@ fn run(cli: Cli) -> Result<(), String> {
     if !(cli.duration > 0.0 && cli.duration.is_finite()) || cli.every == 0 {
         return Err("--duration must be > 0 s and --every ≥ 1".into());
     }
-    let mut conn = Connection::connect(&cli.server, Role::Renderer, "vessel-view")
-        .map_err(|e| e.to_string())?;
+    let mut conn = Connection::connect_with_token(
+        &cli.server,
+        Role::Renderer,
+        "vessel-view",
+        cli.token.as_deref(),
+    )
+    .map_err(|e| e.to_string())?;
     let mut last = std::time::Instant::now();
     let report = record(
         &mut conn,

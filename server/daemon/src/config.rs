@@ -32,6 +32,21 @@ pub struct DaemonConfig {
     pub log: String,
     /// What the loop does when a step diverges.
     pub recovery: RecoveryConfig,
+    /// A file holding the token clients must present (first line, trimmed);
+    /// no token is required when absent.
+    pub token_file: Option<PathBuf>,
+    /// A second master: "refuse" it, or let it "take-over" (the first is
+    /// told and becomes read-only).
+    pub master_policy: MasterPolicy,
+    /// Connected TCP clients at most; more are refused (Busy).
+    pub max_clients: usize,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum MasterPolicy {
+    Refuse,
+    TakeOver,
 }
 
 /// After a diverging step is rolled back.
@@ -89,17 +104,44 @@ impl Default for DaemonConfig {
             handshake_timeout_s: 2.0,
             log: "info".to_string(),
             recovery: RecoveryConfig::default(),
+            token_file: None,
+            master_policy: MasterPolicy::Refuse,
+            max_clients: 64,
         }
     }
 }
 
 impl DaemonConfig {
+    /// The token clients must present, read from `token_file`: its first
+    /// line, trimmed; an empty or unreadable file is an error (never "no
+    /// token", which would silently open the server).
+    pub fn token(&self) -> anyhow::Result<Option<String>> {
+        let Some(path) = &self.token_file else {
+            return Ok(None);
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("token_file {}: cannot read: {e}", path.display()))?;
+        let token = text.lines().next().unwrap_or("").trim().to_string();
+        anyhow::ensure!(
+            token.len() >= 16,
+            "token_file {}: the token is {} characters; expected at least 16",
+            path.display(),
+            token.len()
+        );
+        Ok(Some(token))
+    }
+
     /// Reads a config file; every error names the file and the field.
     pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
         let mut cfg: DaemonConfig = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+        if let Some(t) = &cfg.token_file {
+            if t.is_relative() {
+                cfg.token_file = Some(path.parent().unwrap_or(std::path::Path::new(".")).join(t));
+            }
+        }
         if let Some(scene) = &cfg.scene {
             if scene.is_relative() {
                 cfg.scene = Some(
@@ -143,6 +185,12 @@ impl DaemonConfig {
             return Err(format!(
                 "instance = {:?}: expected letters, digits, '-' or '_'",
                 self.instance
+            ));
+        }
+        if self.max_clients == 0 || self.max_clients > 10_000 {
+            return Err(format!(
+                "max_clients = {}: expected 1 to 10000",
+                self.max_clients
             ));
         }
         if self.command_queue == 0 || self.client_queue == 0 {

@@ -6,7 +6,8 @@
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
 //! - `vesseld stability [--steps N] [--out F.md]`: the stability grid;
-//! - `vesseld sweep [--out DIR] [--quick]`: the speed–accuracy trade;
+//! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]`: the
+//!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
@@ -79,6 +80,9 @@ enum Command {
         /// The small grid (under two minutes).
         #[arg(long)]
         quick: bool,
+        /// The grid from a TOML file (models, meshes, solvers, dts).
+        #[arg(long, value_name = "F.toml")]
+        family: Option<PathBuf>,
     },
     /// Run the stability grid (every model × element × integrator at the
     /// extremes of dt, E, ν and load) and write its Markdown table.
@@ -112,6 +116,9 @@ enum Command {
         /// Serve TCP only (no shared-memory services).
         #[arg(long)]
         no_shm: bool,
+        /// Require clients to present the token in this file (first line).
+        #[arg(long, value_name = "F")]
+        token_file: Option<PathBuf>,
     },
 }
 
@@ -128,19 +135,20 @@ fn main() -> ExitCode {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        None => serve_cmd(None, None, None, None, false),
+        None => serve_cmd(None, None, None, None, false, None),
         Some(Command::Serve {
             config,
             scene,
             listen,
             instance,
             no_shm,
-        }) => serve_cmd(config, scene, listen, instance, no_shm),
-        Some(Command::Sweep { out, quick }) => {
-            let family = if quick {
-                sweep::Family::quick()
-            } else {
-                sweep::Family::full()
+            token_file,
+        }) => serve_cmd(config, scene, listen, instance, no_shm, token_file),
+        Some(Command::Sweep { out, quick, family }) => {
+            let family = match &family {
+                Some(f) => sweep::Family::load(f)?,
+                None if quick => sweep::Family::quick(),
+                None => sweep::Family::full(),
             };
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let t0 = std::time::Instant::now();
@@ -437,6 +445,7 @@ fn serve_cmd(
     listen: Option<std::net::SocketAddr>,
     instance: Option<String>,
     no_shm: bool,
+    token_file: Option<PathBuf>,
 ) -> Result<ExitCode> {
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -453,6 +462,9 @@ fn serve_cmd(
     }
     if no_shm {
         cfg.shm = false;
+    }
+    if let Some(t) = token_file {
+        cfg.token_file = Some(t);
     }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;

@@ -75,6 +75,10 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
             .map(|i| i as u32)
             .collect(),
         visual_vertices: visual_vertices as u32,
+        token: cfg.token()?,
+        master_policy: cfg.master_policy,
+        max_clients: cfg.max_clients,
+        master: Mutex::new(None),
         scene_frame: Arc::new(
             encode(&Output::Scene(desc), cfg.max_frame_bytes)
                 .context("scene too large for one frame")?,

@@ -77,6 +77,7 @@ impl Solver {
     }
 }
 
+#[derive(Debug)]
 pub struct Family {
     pub models: Vec<&'static str>,
     /// (around, along, through) per problem size class.
@@ -85,7 +86,95 @@ pub struct Family {
     pub dts: Vec<Real>,
 }
 
+/// A family file (`vesseld sweep --family F.toml`):
+///
+/// ```toml
+/// models = ["tensor-mass", "fem-corotational"]
+/// meshes = [[12, 8, 1], [18, 12, 1]]      # around, along, through
+/// solvers = ["cg:1e-6", "cap:5", "direct"] # CG to a tolerance, CG capped, direct
+/// dts = [1e-3, 5e-4]
+/// ```
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FamilyFile {
+    models: Vec<String>,
+    meshes: Vec<[usize; 3]>,
+    solvers: Vec<String>,
+    dts: Vec<Real>,
+}
+
 impl Family {
+    /// Reads a family file; errors name the file, the field and the value.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let f: FamilyFile = toml::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+        let known = [
+            "tensor-mass",
+            "tensor-mass-stvk",
+            "fem-linear",
+            "fem-corotational",
+            "mass-spring",
+        ];
+        let mut models = Vec::new();
+        for m in &f.models {
+            let k = known.iter().find(|k| *k == m).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: models: {m:?}; expected one of {known:?}",
+                    path.display()
+                )
+            })?;
+            models.push(*k);
+        }
+        let mut solvers = Vec::new();
+        for s in &f.solvers {
+            let parsed = if s == "direct" {
+                Some(Solver::Direct)
+            } else if let Some(t) = s.strip_prefix("cg:") {
+                t.parse::<Real>()
+                    .ok()
+                    .filter(|t| *t > 0.0 && *t < 1.0)
+                    .map(Solver::Cg)
+            } else if let Some(n) = s.strip_prefix("cap:") {
+                n.parse::<usize>()
+                    .ok()
+                    .filter(|n| *n > 0)
+                    .map(Solver::CgCap)
+            } else {
+                None
+            };
+            solvers.push(parsed.ok_or_else(|| {
+                anyhow::anyhow!("{}: solvers: {s:?}; expected \"direct\", \"cg:TOL\" (0 < TOL < 1) or \"cap:N\"", path.display())
+            })?);
+        }
+        for m in &f.meshes {
+            anyhow::ensure!(
+                m[0] >= 6 && m[1] >= 2 && m[2] >= 1 && m[0] * m[1] * m[2] <= 200_000,
+                "{}: meshes: {m:?}; expected around >= 6, along >= 2, through >= 1",
+                path.display()
+            );
+        }
+        for &dt in &f.dts {
+            anyhow::ensure!(
+                dt > 0.0 && dt <= 0.01,
+                "{}: dts: {dt}; expected 0 < dt <= 0.01 s",
+                path.display()
+            );
+        }
+        anyhow::ensure!(
+            !(models.is_empty() || f.meshes.is_empty() || solvers.is_empty() || f.dts.is_empty()),
+            "{}: every list (models, meshes, solvers, dts) needs at least one entry",
+            path.display()
+        );
+        Ok(Family {
+            models,
+            meshes: f.meshes,
+            solvers,
+            dts: f.dts,
+        })
+    }
+
     pub fn quick() -> Self {
         Family {
             models: vec![
@@ -555,5 +644,29 @@ mod tests {
         assert!(plots
             .iter()
             .all(|(_, s)| s.starts_with("<svg") && s.contains("Pareto front")));
+    }
+
+    #[test]
+    fn family_files_are_read_and_bad_entries_named() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sweep_family.toml");
+        let f = Family::load(&shipped).unwrap();
+        assert_eq!(f.models, vec!["tensor-mass", "fem-corotational"]);
+        assert_eq!(
+            f.solvers,
+            vec![Solver::CgCap(5), Solver::Cg(1e-6), Solver::Direct]
+        );
+        let bad =
+            std::env::temp_dir().join(format!("vesselsim-family-{}.toml", std::process::id()));
+        for (text, needle) in [
+            ("models = [\"jelly\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "\"jelly\""),
+            ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"cg:2\"]\ndts = [1e-3]\n", "\"cg:2\""),
+            ("models = [\"fem-linear\"]\nmeshes = [[3, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "meshes"),
+            ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1.0]\n", "dts: 1"),
+        ] {
+            std::fs::write(&bad, text).unwrap();
+            let e = Family::load(&bad).unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("vesselsim-family"), "{e}");
+        }
+        std::fs::remove_file(&bad).ok();
     }
 }

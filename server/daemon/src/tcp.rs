@@ -5,11 +5,13 @@
 //! A client that misbehaves gets an error (or is dropped); nothing it
 //! does reaches another client or the loop.
 
+use crate::config::MasterPolicy;
 use crate::publish::{Client, LatestStats, Registry};
 use crate::realtime::{Shared, SimCommand, MAX_FORCE_NODES};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
+use subtle::ConstantTimeEq;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{broadcast, mpsc};
@@ -33,6 +35,12 @@ pub struct Context {
     pub surface_nodes: Vec<u32>,
     /// Vertices of the scene's visual model (0 without one).
     pub visual_vertices: u32,
+    /// The token clients must present, when one is configured.
+    pub token: Option<String>,
+    pub master_policy: MasterPolicy,
+    pub max_clients: usize,
+    /// The client holding control of the tool.
+    pub master: std::sync::Mutex<Option<u64>>,
     /// The encoded `Output::Scene`, built once.
     pub scene_frame: Arc<Vec<u8>>,
     pub next_id: AtomicU64,
@@ -171,7 +179,82 @@ async fn connection(
         .await?;
         anyhow::bail!("bad version {}", hello.version);
     }
+    // The token, compared in constant time; never logged.
+    if let Some(expected) = &ctx.token {
+        let given = hello.token.as_deref().unwrap_or("");
+        let ok: bool = given.len() == expected.len()
+            && bool::from(given.as_bytes().ct_eq(expected.as_bytes()));
+        if !ok {
+            wr.write_all(&send_now(&refuse(
+                ErrorCode::Unauthorized,
+                if hello.token.is_none() {
+                    "this server requires a token; none was given".to_string()
+                } else {
+                    "the token given is not the one this server requires".to_string()
+                },
+            )))
+            .await?;
+            tracing::warn!(name = %hello.client_name, role = ?hello.role, "refused: bad or missing token");
+            anyhow::bail!("unauthorized");
+        }
+    }
+    let connected = ctx.registry.lock().map(|r| r.len()).unwrap_or(0);
+    if connected >= ctx.max_clients {
+        wr.write_all(&send_now(&refuse(
+            ErrorCode::Busy,
+            format!(
+                "{connected} clients connected, the most this server takes (max_clients = {})",
+                ctx.max_clients
+            ),
+        )))
+        .await?;
+        anyhow::bail!("too many clients");
+    }
     let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
+    // One master at a time (the lock is released before any await).
+    let decision = if hello.role == Role::Master {
+        let mut master = ctx
+            .master
+            .lock()
+            .map_err(|_| anyhow::anyhow!("master slot poisoned"))?;
+        match (*master, ctx.master_policy) {
+            (Some(holder), MasterPolicy::Refuse) => Err(holder),
+            (Some(holder), MasterPolicy::TakeOver) => {
+                *master = Some(id);
+                Ok(Some(holder))
+            }
+            (None, _) => {
+                *master = Some(id);
+                Ok(None)
+            }
+        }
+    } else {
+        Ok(None)
+    };
+    match decision {
+        Err(holder) => {
+            wr.write_all(&send_now(&refuse(
+                ErrorCode::MasterTaken,
+                format!("client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"),
+            )))
+            .await?;
+            anyhow::bail!("second master refused");
+        }
+        Ok(Some(holder)) => {
+            let told = Arc::new(send_now(&error(
+                None,
+                ErrorCode::MasterTaken,
+                format!("client {id} took over control of the tool; you are read-only now"),
+            )));
+            if let Ok(reg) = ctx.registry.lock() {
+                if let Some(c) = reg.get(&holder) {
+                    let _ = c.tx.try_send(told);
+                }
+            }
+            tracing::info!(old = holder, new = id, "master taken over");
+        }
+        Ok(None) => {}
+    }
     let (tx, mut rx) = mpsc::channel::<Arc<Vec<u8>>>(ctx.client_queue);
     let welcome = Output::Welcome(Welcome {
         version: PROTOCOL_VERSION,
@@ -181,7 +264,15 @@ async fn connection(
         nodes: ctx.rest_positions.len() as u32,
         visual_vertices: ctx.visual_vertices,
     });
-    wr.write_all(&send_now(&welcome)).await?;
+    if let Err(e) = wr.write_all(&send_now(&welcome)).await {
+        // Gone before it was welcomed: it must not keep the master slot.
+        if let Ok(mut m) = ctx.master.lock() {
+            if *m == Some(id) {
+                *m = None;
+            }
+        }
+        return Err(e.into());
+    }
     ctx.registry
         .lock()
         .map_err(|_| anyhow::anyhow!("registry poisoned"))?
@@ -259,6 +350,11 @@ async fn connection(
     if let Ok(mut reg) = ctx.registry.lock() {
         reg.remove(&id);
     }
+    if let Ok(mut m) = ctx.master.lock() {
+        if *m == Some(id) {
+            *m = None;
+        }
+    }
     ctx.shared.clients.fetch_sub(1, Ordering::Relaxed);
     drop(tx);
     let _ = tokio::time::timeout(Duration::from_millis(200), writer).await;
@@ -292,6 +388,19 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
             ErrorCode::NotAllowed,
             format!("a {role:?} client may not send control commands; only a Master may"),
         ));
+    }
+    if controls {
+        let holder = ctx.master.lock().ok().and_then(|m| *m);
+        if holder != Some(id) {
+            return Some(error(
+                seq,
+                ErrorCode::MasterTaken,
+                format!(
+                    "client {} holds control of the tool; this client is read-only",
+                    holder.map_or("none".to_string(), |h| h.to_string())
+                ),
+            ));
+        }
     }
     let n = ctx.rest_positions.len() as u32;
     let sim_cmd = match cmd {

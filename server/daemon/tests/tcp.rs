@@ -197,7 +197,7 @@ fn bad_clients_get_errors_and_everyone_else_keeps_being_served() {
     });
     assert_eq!(e.code, ErrorCode::FrameTooLarge);
     // A client that vanishes mid-frame.
-    let (mut vanishing, _) = Client::hello(&server.addr, Role::Master);
+    let (mut vanishing, _) = Client::hello(&server.addr, Role::Observer);
     vanishing
         .stream
         .write_all(&[200, 0, 0, 0, 1, 2, 3])

@@ -1,0 +1,174 @@
+//! Trust and roles over real loopback TCP: a server started with
+//! `--token-file` refuses a missing or wrong token with a clear error and
+//! never writes the token to its log; exactly one master holds the tool
+//! (a second is refused, or takes over under `master_policy =
+//! "take-over"` and the first is told and becomes read-only); the client
+//! limit refuses the client past it.
+
+mod common;
+
+use common::{Client, Server};
+use std::io::{BufRead, BufReader};
+use std::process::{Command as Process, Stdio};
+use std::time::{Duration, Instant};
+use vesselsim_proto::messages::*;
+use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
+
+const TOKEN: &str = "a-long-enough-secret-0123456789";
+
+fn temp(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("vesselsim-sec-{}-{name}", std::process::id()))
+}
+
+/// A Hello with `token`, and the server's first answer.
+fn hello(addr: &str, role: Role, token: Option<&str>) -> (Client, Output) {
+    let mut c = Client::connect(addr);
+    c.send(&Hello {
+        magic: MAGIC,
+        version: PROTOCOL_VERSION,
+        role,
+        token: token.map(str::to_string),
+        client_name: "security-test".into(),
+    });
+    let out = c.recv().expect("an answer");
+    (c, out)
+}
+
+#[test]
+fn a_token_is_required_compared_and_never_logged() {
+    let token_file = temp("token");
+    std::fs::write(&token_file, format!("{TOKEN}\n")).unwrap();
+    let log = temp("log");
+    let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--no-shm",
+            "--token-file",
+        ])
+        .arg(&token_file)
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let addr = line
+        .split_whitespace()
+        .find(|w| w.starts_with("127.0.0.1:"))
+        .unwrap()
+        .to_string();
+    for (token, needle) in [
+        (None, "requires a token; none was given"),
+        (Some("a-long-enough-secret-0123456780"), "not the one"),
+        (Some("short"), "not the one"),
+    ] {
+        let (_, answer) = hello(&addr, Role::Master, token);
+        match answer {
+            Output::Refused(e) => {
+                assert_eq!(e.code, ErrorCode::Unauthorized);
+                assert!(e.message.contains(needle), "{}", e.message);
+            }
+            other => panic!("{token:?}: expected Refused, got {other:?}"),
+        }
+    }
+    let (_, answer) = hello(&addr, Role::Observer, Some(TOKEN));
+    assert!(matches!(answer, Output::Welcome(_)), "{answer:?}");
+    common::unsafe_kill(child.id(), 15);
+    let _ = child.wait();
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("bad or missing token"), "{text}");
+    assert!(
+        !text.contains(TOKEN) && !text.contains("0123456780"),
+        "the log holds a token"
+    );
+    std::fs::remove_file(&token_file).ok();
+    std::fs::remove_file(&log).ok();
+}
+
+#[test]
+fn one_master_at_a_time_is_refused_by_default() {
+    let server = Server::start_with(&["--no-shm"]);
+    let (mut first, _) = Client::hello(&server.addr, Role::Master);
+    let (_, answer) = hello(&server.addr, Role::Master, None);
+    match answer {
+        Output::Refused(e) => {
+            assert_eq!(e.code, ErrorCode::MasterTaken);
+            assert!(e.message.contains("only one master"), "{}", e.message);
+        }
+        other => panic!("expected Refused, got {other:?}"),
+    }
+    // The first still controls the tool.
+    first.send(&Command::Pause);
+    first.send(&Command::Ping { seq: 1 });
+    let pong = first.until(100, |o| match o {
+        Output::Pong { seq } => Some(seq),
+        Output::Error(e) => panic!("{e:?}"),
+        _ => None,
+    });
+    assert_eq!(pong, 1);
+    // Once it leaves, a new master is accepted.
+    drop(first);
+    let t0 = Instant::now();
+    loop {
+        let (_, answer) = hello(&server.addr, Role::Master, None);
+        if matches!(answer, Output::Welcome(_)) {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(3), "{answer:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn take_over_tells_the_first_master_and_makes_it_read_only_and_limits_hold() {
+    let cfg = temp("takeover.toml");
+    std::fs::write(
+        &cfg,
+        "master_policy = \"take-over\"\nmax_clients = 3\nshm = false\n",
+    )
+    .unwrap();
+    let server = Server::start_with(&["--no-shm", "--config", cfg.to_str().unwrap()]);
+    let (mut first, _) = Client::hello(&server.addr, Role::Master);
+    let (mut second, w) = Client::hello(&server.addr, Role::Master);
+    let told = first.until(200, |o| match o {
+        Output::Error(e) if e.code == ErrorCode::MasterTaken => Some(e),
+        _ => None,
+    });
+    assert!(
+        told.message.contains(&format!("client {}", w.client_id)),
+        "{told:?}"
+    );
+    // The first is read-only now; the second controls.
+    first.send(&Command::ServoCf(ServoCf {
+        seq: 7,
+        force_n: [0.01, 0.0, 0.0],
+        target: ForceTarget::Node(200),
+    }));
+    let e = first.until(200, |o| match o {
+        Output::Error(e) if e.seq == Some(7) => Some(e),
+        _ => None,
+    });
+    assert_eq!(e.code, ErrorCode::MasterTaken);
+    second.send(&Command::ClearForces);
+    second.send(&Command::Ping { seq: 2 });
+    let ok = second.until(200, |o| match o {
+        Output::Pong { seq } => Some(seq),
+        Output::Error(e) => panic!("{e:?}"),
+        _ => None,
+    });
+    assert_eq!(ok, 2);
+    // max_clients = 3: a third is accepted, a fourth refused (Busy).
+    let (_third, _) = Client::hello(&server.addr, Role::Observer);
+    let (_, answer) = hello(&server.addr, Role::Observer, None);
+    match answer {
+        Output::Refused(e) => {
+            assert_eq!(e.code, ErrorCode::Busy);
+            assert!(e.message.contains("max_clients = 3"), "{}", e.message);
+        }
+        other => panic!("expected Refused, got {other:?}"),
+    }
+    std::fs::remove_file(&cfg).ok();
+}
