@@ -10,7 +10,7 @@ use vesselsim_proto::messages::*;
 use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
 
 fn samples() -> Vec<Vec<u8>> {
-    let cmds = vec![
+    let cmds = [
         Command::ServoCp(ServoCp {
             seq: 3,
             client_time_s: 0.5,
