@@ -40,6 +40,19 @@ pub struct DaemonConfig {
     pub master_policy: MasterPolicy,
     /// Connected TCP clients at most; more are refused (Busy).
     pub max_clients: usize,
+    /// Commands one client may send per second; the excess is dropped,
+    /// counted and the client told (Busy).
+    pub max_commands_per_s: f64,
+    /// Where `servo_cp` may put the tool (m); the scene's bounding box
+    /// grown by 50 mm when absent.
+    pub workspace: Option<Workspace>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Workspace {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
@@ -107,6 +120,8 @@ impl Default for DaemonConfig {
             token_file: None,
             master_policy: MasterPolicy::Refuse,
             max_clients: 64,
+            max_commands_per_s: 5000.0,
+            workspace: None,
         }
     }
 }
@@ -192,6 +207,21 @@ impl DaemonConfig {
                 "max_clients = {}: expected 1 to 10000",
                 self.max_clients
             ));
+        }
+        if !(self.max_commands_per_s >= 1.0 && self.max_commands_per_s.is_finite()) {
+            return Err(format!(
+                "max_commands_per_s = {}: expected at least 1",
+                self.max_commands_per_s
+            ));
+        }
+        if let Some(w) = &self.workspace {
+            if !(0..3).all(|k| w.min[k].is_finite() && w.max[k].is_finite() && w.min[k] < w.max[k])
+            {
+                return Err(format!(
+                    "workspace = {{ min = {:?}, max = {:?} }}: expected finite corners with min < max on every axis (m)",
+                    w.min, w.max
+                ));
+            }
         }
         if self.command_queue == 0 || self.client_queue == 0 {
             return Err("command_queue and client_queue: expected at least 1".to_string());

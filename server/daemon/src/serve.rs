@@ -78,6 +78,20 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
         token: cfg.token()?,
         master_policy: cfg.master_policy,
         max_clients: cfg.max_clients,
+        max_commands_per_s: cfg.max_commands_per_s,
+        workspace: match cfg.workspace {
+            Some(w) => (w.min, w.max),
+            None => {
+                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+                for p in sim.mesh.nodes() {
+                    for k in 0..3 {
+                        lo[k] = lo[k].min(p[k] - 0.05);
+                        hi[k] = hi[k].max(p[k] + 0.05);
+                    }
+                }
+                (lo, hi)
+            }
+        },
         master: Mutex::new(None),
         scene_frame: Arc::new(
             encode(&Output::Scene(desc), cfg.max_frame_bytes)

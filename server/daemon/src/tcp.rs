@@ -39,6 +39,10 @@ pub struct Context {
     pub token: Option<String>,
     pub master_policy: MasterPolicy,
     pub max_clients: usize,
+    /// Commands a client may send per second (a one-second burst).
+    pub max_commands_per_s: f64,
+    /// Where the tool may be commanded (m): `(min, max)` corners.
+    pub workspace: ([f64; 3], [f64; 3]),
     /// The client holding control of the tool.
     pub master: std::sync::Mutex<Option<u64>>,
     /// The encoded `Output::Scene`, built once.
@@ -307,6 +311,12 @@ async fn connection(
         let _ = wr.shutdown().await;
     });
 
+    // Per-client command rate: a token bucket holding one second's worth.
+    let rate = ctx.max_commands_per_s;
+    let mut bucket = rate;
+    let mut refilled = tokio::time::Instant::now();
+    let mut dropped_commands = 0u64;
+    let mut last_told: Option<tokio::time::Instant> = None;
     let result = loop {
         let frame = tokio::select! {
             _ = shutdown.recv() => {
@@ -333,6 +343,28 @@ async fn connection(
             }
             Err(FrameError::Io(e)) => break Err(e.into()),
         };
+        let now = tokio::time::Instant::now();
+        bucket = (bucket + (now - refilled).as_secs_f64() * rate).min(rate);
+        refilled = now;
+        if bucket < 1.0 {
+            // Over the rate: dropped and counted; told at most once a second.
+            dropped_commands += 1;
+            if last_told.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                last_told = Some(now);
+                let told = error(
+                    None,
+                    ErrorCode::Busy,
+                    format!(
+                        "command rate above max_commands_per_s = {rate}: {dropped_commands} commands dropped so far"
+                    ),
+                );
+                if tx.send(Arc::new(send_now(&told))).await.is_err() {
+                    break Ok(());
+                }
+            }
+            continue;
+        }
+        bucket -= 1.0;
         let reply = match decode::<Command>(&body) {
             Err(e) => Some(error(
                 None,
@@ -410,6 +442,17 @@ fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
                     seq,
                     ErrorCode::InvalidCommand,
                     format!("servo_cp {}: non-finite pose", p.seq),
+                ));
+            }
+            let (lo, hi) = ctx.workspace;
+            if (0..3).any(|k| p.position_m[k] < lo[k] || p.position_m[k] > hi[k]) {
+                return Some(error(
+                    seq,
+                    ErrorCode::InvalidCommand,
+                    format!(
+                        "servo_cp {}: position {:?} m outside the workspace {:?}..{:?} m",
+                        p.seq, p.position_m, lo, hi
+                    ),
                 ));
             }
             let qn = p.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();

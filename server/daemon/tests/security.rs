@@ -172,3 +172,62 @@ fn take_over_tells_the_first_master_and_makes_it_read_only_and_limits_hold() {
     }
     std::fs::remove_file(&cfg).ok();
 }
+
+#[test]
+fn a_flooding_client_is_rate_limited_and_poses_outside_the_workspace_refused() {
+    let cfg = temp("limits.toml");
+    std::fs::write(
+        &cfg,
+        "max_commands_per_s = 200.0\nshm = false\nworkspace = { min = [-0.01, -0.01, -0.01], max = [0.01, 0.01, 0.04] }\n",
+    )
+    .unwrap();
+    let server = Server::start_with(&["--no-shm", "--config", cfg.to_str().unwrap()]);
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    // Outside the workspace (0.5 m away): refused, naming the bounds.
+    master.send(&Command::ServoCp(ServoCp {
+        seq: 1,
+        client_time_s: 0.0,
+        position_m: [0.5, 0.0, 0.015],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    }));
+    let e = master.until(100, |o| match o {
+        Output::Error(e) if e.seq == Some(1) => Some(e),
+        _ => None,
+    });
+    assert_eq!(e.code, ErrorCode::InvalidCommand);
+    assert!(e.message.contains("outside the workspace"), "{}", e.message);
+    // 1000 pings at once against 200 per second: most dropped, the client
+    // told (Busy, with the count), and it still gets answers.
+    for k in 0..1000 {
+        master.send(&Command::Ping { seq: 100 + k });
+    }
+    let mut pongs = 0;
+    let mut told = None;
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(1500) {
+        master
+            .stream
+            .set_read_timeout(Some(Duration::from_millis(300)))
+            .unwrap();
+        match master.recv() {
+            Some(Output::Pong { .. }) => pongs += 1,
+            Some(Output::Error(e)) if e.code == ErrorCode::Busy => told = Some(e),
+            Some(_) => {}
+            None => break,
+        }
+        if told.is_some() && pongs > 0 && t0.elapsed() > Duration::from_millis(500) {
+            break;
+        }
+    }
+    let told = told.expect("the client is told it was rate limited");
+    assert!(
+        told.message.contains("max_commands_per_s = 200"),
+        "{}",
+        told.message
+    );
+    assert!(
+        pongs > 0 && pongs < 1000,
+        "{pongs} pongs for 1000 pings at 200/s"
+    );
+    std::fs::remove_file(&cfg).ok();
+}
