@@ -231,3 +231,30 @@ fn a_flooding_client_is_rate_limited_and_poses_outside_the_workspace_refused() {
     );
     std::fs::remove_file(&cfg).ok();
 }
+
+#[test]
+fn subscription_decimation_outside_its_bounds_is_refused() {
+    let server = Server::start_with(&["--no-shm"]);
+    let (mut r, _) = Client::hello(&server.addr, Role::Renderer);
+    for bad in [0u32, 100_001] {
+        r.send(&Command::Subscribe(Subscribe {
+            displacements: Some(DisplacementStream {
+                decimation: bad,
+                nodes: NodeSet::All,
+            }),
+            contact: false,
+            state: false,
+            stats: false,
+        }));
+        let e = r.until(200, |o| match o {
+            Output::Error(e) => Some(e),
+            _ => None,
+        });
+        assert_eq!(e.code, ErrorCode::InvalidCommand);
+        assert!(
+            e.message.contains(&format!("decimation {bad}")) && e.message.contains("1 to 100000"),
+            "{}",
+            e.message
+        );
+    }
+}
