@@ -302,6 +302,17 @@ impl ContactSet {
         ToolReaction { force, torque }
     }
 
+    /// `Σ k n nᵀ`: the contacts' stiffness against the tool if the wall
+    /// were rigid (the felt stiffness is minus this, less what the wall's
+    /// give relieves).
+    pub fn rigid_stiffness(&self) -> Mat3 {
+        let k = self.law.stiffness;
+        self.contacts
+            .iter()
+            .map(|c| c.normal * c.normal.transpose() * k)
+            .sum()
+    }
+
     /// Normal force magnitude of contact `i` at the last evaluation.
     pub fn normal_force(&self, i: usize) -> Real {
         self.lambda[i]
@@ -565,10 +576,7 @@ impl LowRankUpdate {
     /// `P₀ = A`). Contacts beyond the update count as against a rigid wall.
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
         let k = contacts.law.stiffness;
-        let mut kc = Mat3::zeros();
-        for c in contacts.contacts() {
-            kc += c.normal * c.normal.transpose() * k;
-        }
+        let kc = contacts.rigid_stiffness();
         if !self.ok {
             return -kc;
         }

@@ -117,14 +117,7 @@ impl ImplicitEuler {
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
         match &self.low_rank {
             Some(lr) if !contacts.is_empty() => lr.felt_stiffness(contacts, h),
-            _ => {
-                let k = contacts.law.stiffness;
-                -contacts
-                    .contacts()
-                    .iter()
-                    .map(|c| c.normal * c.normal.transpose() * k)
-                    .sum::<Mat3>()
-            }
+            _ => -contacts.rigid_stiffness(),
         }
     }
 

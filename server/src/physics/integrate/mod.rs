@@ -60,14 +60,7 @@ impl Integrator {
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> crate::Mat3 {
         match self {
             Integrator::Implicit(i) => i.felt_stiffness(contacts, h),
-            Integrator::Explicit(_) => {
-                let k = contacts.law.stiffness;
-                -contacts
-                    .contacts()
-                    .iter()
-                    .map(|c| c.normal * c.normal.transpose() * k)
-                    .sum::<crate::Mat3>()
-            }
+            Integrator::Explicit(_) => -contacts.rigid_stiffness(),
         }
     }
 
