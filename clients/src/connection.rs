@@ -291,7 +291,7 @@ impl Connection {
                         let c = read_contact(&s.contact)?;
                         if c.tick != s.last_contact_tick {
                             s.last_contact_tick = c.tick;
-                            return Ok(Some(Output::MeasuredCf(contact_from_shm(&c))));
+                            return Ok(Some(Output::MeasuredCf(ContactSample::from(&c))));
                         }
                     }
                     if sub.displacements.is_some() {
@@ -327,7 +327,7 @@ impl Connection {
     /// (other outputs read on the way are kept for `recv_timeout`).
     pub fn latest_contact(&mut self) -> Result<Option<ContactSample>, ClientError> {
         match &mut self.link {
-            Link::Shm(s) => Ok(Some(contact_from_shm(&read_contact(&s.contact)?))),
+            Link::Shm(s) => Ok(Some(ContactSample::from(&read_contact(&s.contact)?))),
             Link::Tcp(t) => {
                 t.stream.set_nonblocking(true).ok();
                 let r = t.drain();
@@ -351,23 +351,6 @@ fn read_contact(r: &Reader<ipc::Service, u64>) -> Result<ShmContact, ClientError
         .entry::<ShmContact>(&CONTACT_KEY)
         .map_err(|e| ClientError::Lost(format!("contact entry: {e:?}")))?;
     Ok(*entry.get())
-}
-
-/// The shared-memory contact entry as the wire's sample.
-pub fn contact_from_shm(c: &ShmContact) -> ContactSample {
-    ContactSample {
-        tick: c.tick,
-        sim_time_s: c.sim_time_s,
-        force_n: c.force_n,
-        torque_nm: c.torque_nm,
-        point_m: c.point_m,
-        normal: c.normal,
-        depth_m: c.depth_m,
-        in_contact: c.in_contact != 0,
-        stiffness_n_per_m: c.stiffness_n_per_m,
-        tool_position_m: c.tool_position_m,
-        step_end_unix_ns: c.step_end_unix_ns,
-    }
 }
 
 impl TcpLink {

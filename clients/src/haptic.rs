@@ -101,16 +101,6 @@ impl LocalModel {
             tick: s.tick,
         }
     }
-
-    pub fn from_shm(s: &crate::proto::shm::ShmContact) -> Self {
-        LocalModel {
-            in_contact: s.in_contact != 0,
-            force: s.force_n,
-            tool_position: s.tool_position_m,
-            stiffness: s.stiffness_n_per_m,
-            tick: s.tick,
-        }
-    }
 }
 
 /// What one render produced.

@@ -126,3 +126,69 @@ impl Default for ShmCommand {
         }
     }
 }
+
+impl From<&crate::messages::ContactSample> for ShmContact {
+    fn from(c: &crate::messages::ContactSample) -> Self {
+        ShmContact {
+            tick: c.tick,
+            sim_time_s: c.sim_time_s,
+            force_n: c.force_n,
+            torque_nm: c.torque_nm,
+            point_m: c.point_m,
+            normal: c.normal,
+            depth_m: c.depth_m,
+            stiffness_n_per_m: c.stiffness_n_per_m,
+            tool_position_m: c.tool_position_m,
+            step_end_unix_ns: c.step_end_unix_ns,
+            in_contact: c.in_contact as u32,
+            _reserved: 0,
+        }
+    }
+}
+
+impl From<&ShmContact> for crate::messages::ContactSample {
+    fn from(c: &ShmContact) -> Self {
+        crate::messages::ContactSample {
+            tick: c.tick,
+            sim_time_s: c.sim_time_s,
+            force_n: c.force_n,
+            torque_nm: c.torque_nm,
+            point_m: c.point_m,
+            normal: c.normal,
+            depth_m: c.depth_m,
+            in_contact: c.in_contact != 0,
+            stiffness_n_per_m: c.stiffness_n_per_m,
+            tool_position_m: c.tool_position_m,
+            step_end_unix_ns: c.step_end_unix_ns,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::ContactSample;
+
+    #[test]
+    fn contact_samples_cross_between_the_transports_unchanged() {
+        let c = ContactSample {
+            tick: 7,
+            sim_time_s: 0.007,
+            force_n: [-0.1, 0.02, 0.0],
+            torque_nm: [0.0, 1e-4, 0.0],
+            point_m: [0.003, 0.0, 0.015],
+            normal: [-1.0, 0.0, 0.0],
+            depth_m: 1e-5,
+            in_contact: true,
+            stiffness_n_per_m: [-200.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0],
+            tool_position_m: [0.0023, 0.0, 0.015],
+            step_end_unix_ns: 123,
+        };
+        assert_eq!(ContactSample::from(&ShmContact::from(&c)), c);
+        let off = ContactSample {
+            in_contact: false,
+            ..c
+        };
+        assert_eq!(ShmContact::from(&off).in_contact, 0);
+    }
+}

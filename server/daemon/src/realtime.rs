@@ -408,6 +408,8 @@ pub fn spawn(
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_nanos() as u64)
                     .unwrap_or(0);
+                // One wire sample a tick; shared memory gets the same one.
+                let contact = wire_sample(tick, sim.time, &sample, tool_at, step_end_unix_ns);
                 if let Some(ports) = &shm {
                     ports.publish(
                         &sim,
@@ -420,13 +422,7 @@ pub fn spawn(
                             node_count: sim.mesh.nodes().len() as u32,
                         },
                     );
-                    ports.update_contact(shm_sample(
-                        tick,
-                        sim.time,
-                        &sample,
-                        tool_at,
-                        step_end_unix_ns,
-                    ));
+                    ports.update_contact(ShmContact::from(&contact));
                 }
                 match shared.free.pop() {
                     Some(mut snap) => {
@@ -449,8 +445,7 @@ pub fn spawn(
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }
                         snap.fault = caught;
-                        snap.contact =
-                            wire_sample(tick, sim.time, &sample, tool_at, step_end_unix_ns);
+                        snap.contact = contact;
                         snap.stats = None;
                         if last_stats.elapsed() >= Duration::from_secs(1) {
                             last_stats = Instant::now();
@@ -526,29 +521,5 @@ pub fn wire_sample(
         stiffness_n_per_m: row_major(&s.stiffness),
         tool_position_m: tool,
         step_end_unix_ns,
-    }
-}
-
-/// The engine's contact sample in shared memory.
-fn shm_sample(
-    tick: u64,
-    time: f64,
-    s: &ToolSample,
-    tool: [f64; 3],
-    step_end_unix_ns: u64,
-) -> ShmContact {
-    ShmContact {
-        tick,
-        sim_time_s: time,
-        force_n: xyz(s.force),
-        torque_nm: xyz(s.torque),
-        point_m: xyz(s.point),
-        normal: xyz(s.normal),
-        depth_m: s.depth,
-        stiffness_n_per_m: row_major(&s.stiffness),
-        tool_position_m: tool,
-        step_end_unix_ns,
-        in_contact: s.in_contact as u32,
-        _reserved: 0,
     }
 }
