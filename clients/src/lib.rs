@@ -2,6 +2,7 @@
 //! then master console, renderer and recorder. Speaks the wire defined in
 //! `vesselsim-proto`; reads recorded traces with the engine's reader.
 //!
+//! - [`cli`]: what the tools' command lines share;
 //! - [`connection`]: one client API over TCP and shared memory, by URL;
 //! - [`console`]: the master console's trace replay (`vessel-console`);
 //! - [`haptic`]: the multirate force renderer and its device configuration;
@@ -16,6 +17,7 @@
 // `!(x > 0.0)` is deliberate in input checks: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cli;
 pub mod connection;
 pub mod console;
 pub mod davinci;

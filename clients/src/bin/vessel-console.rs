@@ -22,12 +22,8 @@ use vesselsim_clients::proto::messages::Role;
     about = "Master console for vesseld: replays a device trace"
 )]
 struct Cli {
-    /// tcp://127.0.0.1:7878 or shm://INSTANCE.
-    #[arg(long, default_value = "tcp://127.0.0.1:7878")]
-    server: String,
-    /// The token a server started with --token-file requires.
-    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
-    token: Option<String>,
+    #[command(flatten)]
+    server: vesselsim_clients::cli::ServerArgs,
     /// The device trace (CSV t,x,y,z[,qw,qx,qy,qz][,fx,fy,fz][,grip]).
     #[arg(long, required_unless_present = "script")]
     trace: Option<PathBuf>,
@@ -50,13 +46,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vessel-console: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    vesselsim_clients::cli::finish("vessel-console", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<(), String> {
@@ -79,10 +69,10 @@ fn run(cli: Cli) -> Result<(), String> {
         (None, None) => return Err("give --trace FILE or --script NAME".into()),
     };
     let mut conn = Connection::connect_with_token(
-        &cli.server,
+        &cli.server.server,
         Role::Master,
         "vessel-console",
-        cli.token.as_deref(),
+        cli.server.token.as_deref(),
     )
     .map_err(|e| e.to_string())?;
     let dt = conn

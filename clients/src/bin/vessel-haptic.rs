@@ -26,12 +26,8 @@ use vesselsim_clients::proto::messages::Role;
     about = "Haptic loop for vesseld: multirate force rendering and timing statistics"
 )]
 struct Cli {
-    /// tcp://127.0.0.1:7878 or shm://INSTANCE.
-    #[arg(long, default_value = "tcp://127.0.0.1:7878")]
-    server: String,
-    /// The token a server started with --token-file requires.
-    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
-    token: Option<String>,
+    #[command(flatten)]
+    server: vesselsim_clients::cli::ServerArgs,
     /// Device loop rate (Hz); default the config's, else 1000.
     #[arg(long)]
     rate: Option<f64>,
@@ -56,13 +52,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vessel-haptic: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    vesselsim_clients::cli::finish("vessel-haptic", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<(), String> {
@@ -97,9 +87,13 @@ fn run(cli: Cli) -> Result<(), String> {
     } else {
         Role::Haptic
     };
-    let mut conn =
-        Connection::connect_with_token(&cli.server, role, "vessel-haptic", cli.token.as_deref())
-            .map_err(|e| e.to_string())?;
+    let mut conn = Connection::connect_with_token(
+        &cli.server.server,
+        role,
+        "vessel-haptic",
+        cli.server.token.as_deref(),
+    )
+    .map_err(|e| e.to_string())?;
     let mut csv = match &cli.csv {
         Some(p) => {
             let mut f = std::io::BufWriter::new(

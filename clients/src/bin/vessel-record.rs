@@ -56,13 +56,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vessel-record: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    vesselsim_clients::cli::finish("vessel-record", run(Cli::parse()))
 }
 
 fn tcp(url: &str) -> Result<SocketAddr, String> {

@@ -38,13 +38,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vessel-trace: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    vesselsim_clients::cli::finish("vessel-trace", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<(), String> {

@@ -21,11 +21,8 @@ use vesselsim_clients::view::{record, ViewOptions};
     about = "Renderer client for vesseld: .vtu series and PNG snapshots"
 )]
 struct Cli {
-    #[arg(long, default_value = "tcp://127.0.0.1:7878")]
-    server: String,
-    /// The token a server started with --token-file requires.
-    #[arg(long, env = "VESSELSIM_TOKEN", hide_env_values = true)]
-    token: Option<String>,
+    #[command(flatten)]
+    server: vesselsim_clients::cli::ServerArgs,
     /// Output folder (frame_*.vtu and series.pvd).
     #[arg(long)]
     out: PathBuf,
@@ -47,30 +44,24 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vessel-view: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    vesselsim_clients::cli::finish("vessel-view", run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<(), String> {
-    if !cli.server.starts_with("tcp://") {
+    if !cli.server.server.starts_with("tcp://") {
         return Err(format!(
             "--server {}: vessel-view needs tcp:// (the scene description travels over TCP)",
-            cli.server
+            cli.server.server
         ));
     }
     if !(cli.duration > 0.0 && cli.duration.is_finite()) || cli.every == 0 {
         return Err("--duration must be > 0 s and --every ≥ 1".into());
     }
     let mut conn = Connection::connect_with_token(
-        &cli.server,
+        &cli.server.server,
         Role::Renderer,
         "vessel-view",
-        cli.token.as_deref(),
+        cli.server.token.as_deref(),
     )
     .map_err(|e| e.to_string())?;
     let mut last = std::time::Instant::now();
