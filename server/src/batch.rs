@@ -48,6 +48,8 @@ pub struct BatchReport {
     /// Non-zeros of the Cholesky factor L and of A's lower triangle.
     pub factor_nnz_l: Option<usize>,
     pub matrix_nnz_lower: Option<usize>,
+    /// The factor's fill-reducing ordering (`amd` or `nested-dissection`).
+    pub factor_ordering: Option<String>,
     pub nodes: usize,
     pub elements: usize,
     pub dofs: usize,
@@ -185,6 +187,7 @@ pub fn run_with_trace(
         analyse_s: solver.analyse_s,
         factor_nnz_l: solver.factor_nnz_l,
         matrix_nnz_lower: solver.matrix_nnz_lower,
+        factor_ordering: solver.ordering.map(str::to_string),
         model: sim.info.model.to_string(),
         element_kind: sim.info.element_kind.name().to_string(),
         integrator: sim.info.integrator.to_string(),

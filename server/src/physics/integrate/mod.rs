@@ -107,6 +107,7 @@ impl Integrator {
                     factor_s: chol.map(|c| c.factor_seconds),
                     analyse_s: chol.map(|c| c.analyse_seconds),
                     factor_nnz_l: chol.map(|c| c.nnz_l()),
+                    ordering: chol.map(|c| c.ordering),
                     matrix_nnz_lower: chol.map(|c| c.nnz_lower()),
                 }
             }
@@ -125,4 +126,6 @@ pub struct SolverStats {
     pub factor_nnz_l: Option<usize>,
     /// Non-zeros of A's lower triangle (fill = factor_nnz_l / this).
     pub matrix_nnz_lower: Option<usize>,
+    /// The factor's fill-reducing ordering (`amd` or `nested-dissection`).
+    pub ordering: Option<&'static str>,
 }

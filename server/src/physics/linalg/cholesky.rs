@@ -1,6 +1,7 @@
 //! `SparseCholesky`: a sparse direct `L Lᵀ` factorisation of the implicit
-//! system (faer: approximate-minimum-degree ordering, supernodal or
-//! simplicial as faer chooses). The symbolic analysis is done once for the
+//! system (faer, supernodal or simplicial as faer chooses), ordered by
+//! whichever of faer's approximate minimum degree and our nested
+//! dissection (`ordering.rs`) fills less for the mesh. The symbolic analysis is done once for the
 //! mesh's pattern; a numeric factorisation reuses it, and a solve is two
 //! triangular sweeps into preallocated scratch — no allocation per step.
 //!
@@ -13,7 +14,10 @@
 use super::BlockCsr;
 use crate::{Real, Vec3};
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::perm::PermRef;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 use std::time::Instant;
@@ -34,6 +38,8 @@ pub struct SparseCholesky {
     pub factor_seconds: Real,
     /// Wall time of the symbolic analysis (s).
     pub analyse_seconds: Real,
+    /// The fill-reducing ordering kept: `"amd"` or `"nested-dissection"`.
+    pub ordering: &'static str,
 }
 
 impl std::fmt::Debug for SparseCholesky {
@@ -73,9 +79,34 @@ impl SparseCholesky {
         }
         let values = vec![0.0; row_idx.len()];
         let sym = SymbolicSparseColMatRef::new_checked(n3, n3, &col_ptr, None, &row_idx);
-        let symbolic =
+        let failed = |e| format!("sparse Cholesky analysis failed: {e:?}");
+        let amd =
             factorize_symbolic_cholesky(sym, Side::Lower, Default::default(), Default::default())
-                .map_err(|e| format!("sparse Cholesky analysis failed: {e:?}"))?;
+                .map_err(failed)?;
+        // Nested dissection of the node graph, each node's three dofs kept
+        // together; kept when it fills less than AMD (it does on large
+        // shell-like meshes, see `ordering.rs`).
+        let order = super::ordering::nested_dissection(a);
+        let forward: Vec<usize> = order
+            .iter()
+            .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
+            .collect();
+        let mut inverse = vec![0; n3];
+        for (k, &i) in forward.iter().enumerate() {
+            inverse[i] = k;
+        }
+        let nd = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, n3)),
+            Default::default(),
+        )
+        .map_err(failed)?;
+        let (symbolic, ordering) = if nd.len_val() < amd.len_val() {
+            (nd, "nested-dissection")
+        } else {
+            (amd, "amd")
+        };
         let factor_scratch = MemBuffer::try_new(
             symbolic.factorize_numeric_llt_scratch::<Real>(Par::Seq, Default::default()),
         )
@@ -100,6 +131,7 @@ impl SparseCholesky {
             factored: false,
             factor_seconds: 0.0,
             analyse_seconds: t0.elapsed().as_secs_f64(),
+            ordering,
         })
     }
 
@@ -218,5 +250,52 @@ mod tests {
         a.values[d] = -Mat3::identity();
         assert!(ch.factor(&a).is_err());
         assert!(!ch.is_factored());
+    }
+
+    #[test]
+    fn nested_dissection_is_kept_on_a_long_tube_and_solves_exactly() {
+        // The shipped 8k-node tube's graph (48 around, 56 along, 2 through
+        // the wall): nested dissection fills less than AMD here (on a flat
+        // membrane graph of this size AMD still wins, and is kept), and
+        // the factor under that ordering must still be exact.
+        let mesh = crate::mesh::generate::tube_tet(&crate::mesh::generate::TubeSpec {
+            inner_radius: 0.003,
+            wall: 0.0006,
+            length: 0.03,
+            around: 48,
+            along: 56,
+            through: 2,
+            bend_radius: None,
+        });
+        let edges = mesh.edges();
+        let n = mesh.nodes.len();
+        let mut a = BlockCsr::from_edges(n, &edges);
+        for i in 0..n {
+            // Diagonally dominant whatever the node's degree.
+            let degree = a.row(i).len() as Real;
+            let d = a.diag_slot(i);
+            a.values[d] = Mat3::new(2.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 1.0)
+                + Mat3::identity() * (2.0 * degree);
+        }
+        for &[i, j] in &edges {
+            let blk = Mat3::new(-1.0, 0.3, 0.0, 0.1, -1.2, 0.4, 0.0, 0.2, -0.9);
+            let (s, t) = (a.slot(i, j).unwrap(), a.slot(j, i).unwrap());
+            a.values[s] = blk;
+            a.values[t] = blk.transpose();
+        }
+        let mut ch = SparseCholesky::analyse(&a).unwrap();
+        assert_eq!(ch.ordering, "nested-dissection");
+        ch.factor(&a).unwrap();
+        let x: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new((i % 7) as Real, -1.0, 0.01 * i as Real))
+            .collect();
+        let mut b = vec![Vec3::zeros(); n];
+        a.mul(&x, &mut b);
+        let mut y = vec![Vec3::zeros(); n];
+        ch.solve(&b, &mut y);
+        // Diagonally dominant, condition number ~10: round-off stays near 1e-12.
+        for (p, q) in x.iter().zip(&y) {
+            assert!((p - q).norm() < 1e-9, "{p} vs {q}");
+        }
     }
 }

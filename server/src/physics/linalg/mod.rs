@@ -6,6 +6,7 @@ mod block_csr;
 mod cg;
 mod cholesky;
 mod ic0;
+mod ordering;
 
 pub use block_csr::BlockCsr;
 pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
