@@ -70,7 +70,7 @@ fn run(cli: Cli) -> Result<(), String> {
     };
     let mut conn = Connection::connect_with_token(
         &cli.server.server,
-        Role::Master,
+        cli.server.role_or(Role::Master),
         "vessel-console",
         cli.server.token.as_deref(),
     )

@@ -82,11 +82,11 @@ fn run(cli: Cli) -> Result<(), String> {
     if !(duration > 0.0 && duration.is_finite()) {
         return Err(format!("--duration {duration}: expected seconds > 0"));
     }
-    let role = if trace.is_some() {
+    let role = cli.server.role_or(if trace.is_some() {
         Role::Master
     } else {
         Role::Haptic
-    };
+    });
     let mut conn = Connection::connect_with_token(
         &cli.server.server,
         role,

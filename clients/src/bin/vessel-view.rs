@@ -59,7 +59,7 @@ fn run(cli: Cli) -> Result<(), String> {
     }
     let mut conn = Connection::connect_with_token(
         &cli.server.server,
-        Role::Renderer,
+        cli.server.role_or(Role::Renderer),
         "vessel-view",
         cli.server.token.as_deref(),
     )
