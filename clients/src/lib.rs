@@ -11,6 +11,8 @@
 //!   (`vessel-view`);
 //! - [`record`]: the session recorder (a recording TCP proxy) and its
 //!   replay (`vessel-record`);
+//! - [`session`]: deterministic replay of a server session recording
+//!   (`vesseld serve --record`, `vessel-record replay`);
 //! - [`davinci`]: the converter of the real da Vinci recording to a trace
 //!   (`vessel-trace`).
 
@@ -24,6 +26,7 @@ pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
 pub mod record;
+pub mod session;
 pub mod view;
 
 pub use vesselsim_proto as proto;

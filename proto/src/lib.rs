@@ -5,6 +5,8 @@
 //!   contact samples, state, statistics, errors);
 //! - [`codec`]: TCP framing (u32 little-endian length, bincode 2 body) —
 //!   the only module that names bincode;
+//! - [`session`]: the session recording `vesseld serve --record` writes
+//!   (length-framed, checksummed records; torn tails detected);
 //! - [`shm`]: the shared-memory payloads (`#[repr(C)]`, zero-copy) and the
 //!   iceoryx2 service names, in one place.
 //!
@@ -13,6 +15,7 @@
 
 pub mod codec;
 pub mod messages;
+pub mod session;
 pub mod shm;
 
 /// Magic bytes that open every TCP handshake ("VSIM").

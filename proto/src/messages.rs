@@ -159,7 +159,7 @@ pub struct DisplacementFrame {
 
 /// What a haptic loop renders (contact arrives with the tool issue; until
 /// then `in_contact` is false and forces are zero).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ContactSample {
     pub tick: u64,
     pub sim_time_s: f64,

@@ -13,6 +13,8 @@
 //!   the engine;
 //! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`;
 //! - [`guard`]: divergence detection within the step and rollback;
+//! - [`tick`]: one tick of a served simulation (commands, guarded step,
+//!   recovery), shared by the daemon's loop and session replay;
 //! - [`stability`]: the stability grid at the extremes and its report;
 //! - [`trace`]: recorded tool trajectories the batch runner replays.
 //!
@@ -33,6 +35,7 @@ pub mod physics;
 pub mod scene;
 pub mod sim;
 pub mod stability;
+pub mod tick;
 pub mod trace;
 
 /// The engine's floating-point precision. Physics is f64 throughout.

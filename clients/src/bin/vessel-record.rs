@@ -5,13 +5,21 @@
 //! vessel-record record --listen 127.0.0.1:7879 --server tcp://127.0.0.1:7878 --out S.vrec [--duration S]
 //! vessel-record show S.vrec [--json]
 //! vessel-record replay S.vrec --server tcp://127.0.0.1:7878 [--json]
+//! vessel-record replay S.vsession [--tolerance T] [--json]
+//!
+//! A file written by `vesseld serve --record` (a server session) is
+//! replayed offline and deterministically: the recorded commands re-run
+//! through the engine and every tick's outputs checked against the
+//! recorded ones (exit 1 on the first difference beyond the tolerance,
+//! or on a damaged file; a torn tail from a crash is reported, not an
+//! error).
 
 use clap::{Parser, Subcommand};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vesselsim_clients::connection::Endpoint;
-use vesselsim_clients::record;
+use vesselsim_clients::{record, session};
 
 #[derive(Parser)]
 #[command(
@@ -45,11 +53,15 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
-    /// Re-send a recording's client frames at their times.
+    /// Re-send a proxy recording's client frames at their times, or
+    /// re-run a server session recording and check its outputs.
     Replay {
         file: PathBuf,
         #[arg(long, default_value = "tcp://127.0.0.1:7878")]
         server: String,
+        /// Session replay: largest accepted difference (m, N); 0 = bit-identical.
+        #[arg(long, default_value_t = 0.0)]
+        tolerance: f64,
         #[arg(long)]
         json: bool,
     },
@@ -109,9 +121,83 @@ fn run(cli: Cli) -> Result<(), String> {
             rec.stop()
         }
         Cmd::Show { file, json } => print(&record::summarize(&record::read(&file)?), json),
-        Cmd::Replay { file, server, json } => {
+        Cmd::Replay {
+            file,
+            server,
+            tolerance,
+            json,
+        } => {
+            if is_session(&file) {
+                return replay_session(&file, tolerance, json);
+            }
             let entries = record::read(&file)?;
             print(&record::replay(&entries, tcp(&server)?)?, json)
         }
+    }
+}
+
+/// Whether `file` is a server session recording (by its magic).
+fn is_session(file: &std::path::Path) -> bool {
+    use std::io::Read;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(file)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok()
+        && &magic == vesselsim_clients::proto::session::SESSION_MAGIC
+}
+
+fn replay_session(file: &std::path::Path, tolerance: f64, json: bool) -> Result<(), String> {
+    use vesselsim_clients::proto::session::SessionTail;
+    if !(tolerance >= 0.0 && tolerance.is_finite()) {
+        return Err(format!(
+            "--tolerance {tolerance}: expected a finite value >= 0"
+        ));
+    }
+    let r = session::replay(file, tolerance)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "{}: {} of {} recorded ticks replayed ({} commands); largest difference {:e} m, {:e} N",
+            r.file,
+            r.ticks_replayed,
+            r.ticks_recorded,
+            r.commands,
+            r.max_displacement_diff_m,
+            r.max_force_diff_n
+        );
+        println!(
+            "recorded: {} ticks in contact, largest displacement {:.3e} m",
+            r.ticks_in_contact, r.max_recorded_displacement_m
+        );
+        match &r.tail {
+            SessionTail::Clean if r.clean_shutdown => println!("ends with the server's clean shutdown"),
+            SessionTail::Clean => println!("ends at a record boundary, without the shutdown record"),
+            SessionTail::Torn { offset, bytes } => println!(
+                "torn tail: {bytes} bytes at offset {offset} after the last whole record (the server stopped before syncing them); ignored"
+            ),
+            SessionTail::Corrupt { .. } => {}
+        }
+        if let Some(t) = r.gap_at_tick {
+            println!("the server lost ticks before tick {t}: replay checked up to there");
+        }
+    }
+    if let SessionTail::Corrupt { offset, reason } = &r.tail {
+        return Err(format!(
+            "{}: damaged record at offset {offset}: {reason}; replayed up to there",
+            file.display()
+        ));
+    }
+    match &r.first_mismatch {
+        Some(m) => Err(format!(
+            "{}: tick {} differs from the recording: {}",
+            file.display(),
+            m.tick,
+            m.what
+        )),
+        None => Ok(()),
     }
 }

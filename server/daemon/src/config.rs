@@ -46,6 +46,12 @@ pub struct DaemonConfig {
     /// Where `servo_cp` may put the tool (m); the scene's bounding box
     /// grown by 50 mm when absent.
     pub workspace: Option<Workspace>,
+    /// Session recording: every applied command and every tick's outputs
+    /// appended to this file (`vessel-record replay` reads it back).
+    pub record: Option<PathBuf>,
+    /// Milliseconds between flush-and-sync of the recording; after a crash
+    /// the file is whole up to the last sync.
+    pub record_sync_ms: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -62,45 +68,7 @@ pub enum MasterPolicy {
     TakeOver,
 }
 
-/// After a diverging step is rolled back.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum RecoveryPolicy {
-    /// Step with dt/2 (two sub-steps per tick), again on the next failure,
-    /// up to `max_halvings`; back to dt after `hold_s` without failure.
-    HalveDt,
-    /// Multiply Rayleigh α by `damping_factor` for `hold_s`.
-    Damp,
-    /// Stop stepping (FAULT) until a client resets.
-    Stop,
-}
-
-#[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct RecoveryConfig {
-    pub policy: RecoveryPolicy,
-    /// A node faster than this (m/s) is divergence.
-    pub max_speed_m_s: f64,
-    /// An inverted tetrahedron is divergence.
-    pub check_inversion: bool,
-    /// How long a recovery measure stays after the last failure (s).
-    pub hold_s: f64,
-    pub max_halvings: u32,
-    pub damping_factor: f64,
-}
-
-impl Default for RecoveryConfig {
-    fn default() -> Self {
-        RecoveryConfig {
-            policy: RecoveryPolicy::HalveDt,
-            max_speed_m_s: 10.0,
-            check_inversion: true,
-            hold_s: 1.0,
-            max_halvings: 3,
-            damping_factor: 10.0,
-        }
-    }
-}
+pub use vesselsim::tick::RecoveryConfig;
 
 impl Default for DaemonConfig {
     fn default() -> Self {
@@ -122,6 +90,8 @@ impl Default for DaemonConfig {
             max_clients: 64,
             max_commands_per_s: 5000.0,
             workspace: None,
+            record: None,
+            record_sync_ms: 100.0,
         }
     }
 }
@@ -222,6 +192,12 @@ impl DaemonConfig {
                     w.min, w.max
                 ));
             }
+        }
+        if !(self.record_sync_ms >= 1.0 && self.record_sync_ms <= 60_000.0) {
+            return Err(format!(
+                "record_sync_ms = {}: expected 1 to 60000 ms",
+                self.record_sync_ms
+            ));
         }
         if self.command_queue == 0 || self.client_queue == 0 {
             return Err("command_queue and client_queue: expected at least 1".to_string());

@@ -15,6 +15,7 @@
 mod config;
 mod publish;
 mod realtime;
+mod recorder;
 mod serve;
 mod shm;
 mod stats;
@@ -119,6 +120,12 @@ enum Command {
         /// Require clients to present the token in this file (first line).
         #[arg(long, value_name = "F")]
         token_file: Option<PathBuf>,
+        /// Record the session (every applied command and tick output) to F.
+        #[arg(long, value_name = "F")]
+        record: Option<PathBuf>,
+        /// Milliseconds between flush-and-sync of the recording.
+        #[arg(long, value_name = "MS")]
+        record_sync_ms: Option<f64>,
     },
 }
 
@@ -135,7 +142,7 @@ fn main() -> ExitCode {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        None => serve_cmd(None, None, None, None, false, None),
+        None => serve_cmd(None, None, None, None, false, None, None, None),
         Some(Command::Serve {
             config,
             scene,
@@ -143,7 +150,18 @@ fn real_main() -> Result<ExitCode> {
             instance,
             no_shm,
             token_file,
-        }) => serve_cmd(config, scene, listen, instance, no_shm, token_file),
+            record,
+            record_sync_ms,
+        }) => serve_cmd(
+            config,
+            scene,
+            listen,
+            instance,
+            no_shm,
+            token_file,
+            record,
+            record_sync_ms,
+        ),
         Some(Command::Sweep { out, quick, family }) => {
             let family = match &family {
                 Some(f) => sweep::Family::load(f)?,
@@ -439,6 +457,7 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn serve_cmd(
     config: Option<PathBuf>,
     scene_file: Option<PathBuf>,
@@ -446,6 +465,8 @@ fn serve_cmd(
     instance: Option<String>,
     no_shm: bool,
     token_file: Option<PathBuf>,
+    record: Option<PathBuf>,
+    record_sync_ms: Option<f64>,
 ) -> Result<ExitCode> {
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -466,6 +487,12 @@ fn serve_cmd(
     if let Some(t) = token_file {
         cfg.token_file = Some(t);
     }
+    if let Some(r) = record {
+        cfg.record = Some(r);
+    }
+    if let Some(ms) = record_sync_ms {
+        cfg.record_sync_ms = ms;
+    }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
     let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
@@ -475,14 +502,26 @@ fn serve_cmd(
         .with_writer(writer)
         .with_env_filter(filter)
         .try_init();
-    let sim = match &cfg.scene {
-        Some(path) => scene::load_scene(path)?,
-        None => scene::build("embedded default scene", DEFAULT_SCENE, Path::new("."))?,
+    // The scene's text is kept: a session recording embeds it.
+    let source = match &cfg.scene {
+        Some(path) => serve::SceneSource {
+            origin: path.display().to_string(),
+            text: std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read the scene {}", path.display()))?,
+            dir: std::path::absolute(path.parent().unwrap_or(Path::new(".")))
+                .unwrap_or_else(|_| PathBuf::from(".")),
+        },
+        None => serve::SceneSource {
+            origin: "embedded default scene".into(),
+            text: DEFAULT_SCENE.into(),
+            dir: PathBuf::from("."),
+        },
     };
+    let sim = scene::build(&source.origin, &source.text, &source.dir)?;
     for w in &sim.info.warnings {
         tracing::warn!("{w}");
     }
-    serve::serve(cfg, sim)?;
+    serve::serve(cfg, sim, source)?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -8,7 +8,8 @@
 //! snapshots cycle between two bounded lock-free queues (free → ready →
 //! free), so the thread only ever copies into buffers made at start-up.
 
-use crate::config::{RecoveryConfig, RecoveryPolicy};
+use crate::config::RecoveryConfig;
+use crate::recorder::RecordQueue;
 use crate::shm::ShmPorts;
 use crate::stats::StepTimes;
 use crossbeam_queue::ArrayQueue;
@@ -17,40 +18,12 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 use vesselsim::collision::ToolSample;
-use vesselsim::guard::{Divergence, Guard, GuardSettings};
 use vesselsim::sim::Simulation;
-use vesselsim::Vec3;
+use vesselsim::tick::{RunState, TickLoop};
 use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
-/// Most nodes one `servo_cf` may name (fixed size: no allocation).
-pub const MAX_FORCE_NODES: usize = 64;
-
-/// A validated command, ready for the simulation thread. Fixed size on
-/// purpose (the queue's slots are preallocated; a boxed variant would
-/// allocate on the network side and free on the simulation thread).
-#[derive(Debug, Clone, Copy)]
-#[allow(clippy::large_enum_variant)]
-pub enum SimCommand {
-    Pose {
-        position: [f64; 3],
-        orientation: [f64; 4],
-    },
-    Force {
-        nodes: [u32; MAX_FORCE_NODES],
-        count: usize,
-        total: [f64; 3],
-    },
-    /// A force at the collision surface's point nearest to `point`.
-    ForceAt {
-        point: [f64; 3],
-        total: [f64; 3],
-    },
-    ClearForces,
-    Pause,
-    Resume,
-    Reset,
-}
+pub use vesselsim::tick::{Fault, SimCommand, MAX_FORCE_NODES};
 
 /// One tick's output, in a buffer that is reused.
 #[derive(Debug, Clone)]
@@ -142,149 +115,16 @@ fn wait_until(deadline: Instant, spin: Duration) {
     }
 }
 
-/// A divergence caught in a tick, and the recovery it triggered.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fault {
-    pub divergence: Divergence,
-    pub action: RecoveryAction,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum RecoveryAction {
-    /// Stepping with dt / 2^k from now on (for a while).
-    HalvedDt { substeps: u32 },
-    /// Damping raised (for a while).
-    Damped { rayleigh_mass: f64 },
-    /// Stopped until a reset.
-    Stopped,
-}
-
-impl std::fmt::Display for Fault {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}; rolled back to the last good state; ",
-            self.divergence
-        )?;
-        match self.action {
-            RecoveryAction::HalvedDt { substeps } => {
-                write!(f, "recovering with {substeps} sub-steps per tick")
-            }
-            RecoveryAction::Damped { rayleigh_mass } => {
-                write!(f, "recovering with Rayleigh alpha {rayleigh_mass} 1/s")
-            }
-            RecoveryAction::Stopped => write!(f, "stopped until reset"),
-        }
-    }
-}
-
-/// The recovery measure in force.
-struct Recovery {
-    cfg: RecoveryConfig,
-    base_dt: f64,
-    base_alpha: f64,
-    /// Sub-step halvings (halve-dt) or 1 when damped.
-    level: u32,
-    /// Tick until which the measure stays.
-    until: u64,
-    hold_ticks: u64,
-}
-
-impl Recovery {
-    fn escalate(&mut self, sim: &mut Simulation, tick: u64) -> RecoveryAction {
-        self.until = tick + self.hold_ticks;
-        match self.cfg.policy {
-            RecoveryPolicy::HalveDt if self.level < self.cfg.max_halvings => {
-                self.level += 1;
-                sim.dt = self.base_dt / (1u32 << self.level) as f64;
-                RecoveryAction::HalvedDt {
-                    substeps: 1 << self.level,
-                }
-            }
-            RecoveryPolicy::Damp if self.level == 0 => {
-                self.level = 1;
-                sim.system.rayleigh_mass = self.base_alpha * self.cfg.damping_factor;
-                sim.integrator.invalidate();
-                RecoveryAction::Damped {
-                    rayleigh_mass: sim.system.rayleigh_mass,
-                }
-            }
-            _ => RecoveryAction::Stopped,
-        }
-    }
-
-    /// Back to the scene's own step and damping once the hold is over.
-    fn relax(&mut self, sim: &mut Simulation, tick: u64) {
-        if self.level > 0 && tick >= self.until {
-            self.level = 0;
-            sim.dt = self.base_dt;
-            if sim.system.rayleigh_mass != self.base_alpha {
-                sim.system.rayleigh_mass = self.base_alpha;
-                sim.integrator.invalidate();
-            }
-        }
-    }
-
-    fn substeps(&self) -> u32 {
-        match self.cfg.policy {
-            RecoveryPolicy::HalveDt => 1 << self.level,
-            _ => 1,
-        }
-    }
-}
-
-/// What the loop tracks besides the simulation.
-struct LoopState {
-    paused: bool,
-    fault: bool,
-    pose: Option<([f64; 3], [f64; 4])>,
-    commands_applied: u64,
-    /// A reset arrived this tick: the guard takes the reset state.
-    reset_requested: bool,
-}
-
-impl LoopState {
-    fn apply(&mut self, sim: &mut Simulation, cmd: SimCommand) {
-        self.commands_applied += 1;
-        match cmd {
-            SimCommand::Pose {
-                position,
-                orientation,
-            } => {
-                self.pose = Some((position, orientation));
-                sim.set_tool_pose(position, orientation);
-            }
-            SimCommand::ForceAt { point, total } => {
-                // No surface to place it on cannot happen: the loop built
-                // one at start-up (enable_surface_forces).
-                let _ = sim.apply_force_at(Vec3::from(point), Vec3::from(total));
-            }
-            SimCommand::Force {
-                nodes,
-                count,
-                total,
-            } => {
-                let share = Vec3::new(total[0], total[1], total[2]) / count.max(1) as f64;
-                for &i in &nodes[..count] {
-                    sim.system.applied[i as usize] += share;
-                }
-            }
-            SimCommand::ClearForces => sim.system.applied.fill(Vec3::zeros()),
-            SimCommand::Pause => self.paused = true,
-            SimCommand::Resume => self.paused = false,
-            SimCommand::Reset => {
-                sim.reset();
-                self.fault = false;
-                self.reset_requested = true;
-            }
-        }
-    }
-}
+/// Most commands applied in one tick (TCP and shared memory together);
+/// the rest wait for the next tick. Bounds a tick's work and the session
+/// recording's per-tick command log, which is preallocated.
+pub const MAX_COMMANDS_PER_TICK: usize = 64;
 
 /// Starts the simulation thread; `publisher` is woken after each tick.
 /// `spin` is how long before each deadline the thread stops sleeping and
 /// spins (0: sleep only). With `shm_instance` the thread also opens and
-/// serves the shared-memory services of that instance.
+/// serves the shared-memory services of that instance; with `recorder`
+/// it logs every tick's commands and outputs for the session recording.
 #[allow(clippy::too_many_arguments)]
 pub fn spawn(
     mut sim: Simulation,
@@ -294,6 +134,7 @@ pub fn spawn(
     spin: Duration,
     shm_instance: Option<String>,
     publisher: Thread,
+    recorder: Option<(Arc<RecordQueue>, Thread)>,
 ) -> std::io::Result<JoinHandle<Simulation>> {
     thread::Builder::new()
         .name("vesseld-sim".into())
@@ -312,35 +153,12 @@ pub fn spawn(
                 },
             };
             // Matrices, factorisations and the surface that places
-            // surface-point forces now, not in a tick.
-            sim.enable_surface_forces();
-            sim.prepare();
+            // surface-point forces are made here, not in a tick.
+            let mut tl = TickLoop::new(&mut sim, recovery_cfg, rate_hz);
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
             let mut late = StepTimes::new(rate_hz.ceil() as usize);
-            let mut st = LoopState {
-                paused: false,
-                fault: false,
-                pose: None,
-                commands_applied: 0,
-                reset_requested: false,
-            };
-            let mut guard = Guard::new(
-                &sim,
-                GuardSettings {
-                    max_speed: recovery_cfg.max_speed_m_s,
-                    check_inversion: recovery_cfg.check_inversion,
-                },
-            );
-            let mut recovery = Recovery {
-                cfg: recovery_cfg.clone(),
-                base_dt: sim.dt,
-                base_alpha: sim.system.rayleigh_mass,
-                level: 0,
-                until: 0,
-                hold_ticks: (recovery_cfg.hold_s * rate_hz).ceil() as u64,
-            };
-            let mut tick = 0u64;
+            let mut lost_records = 0u64;
             let mut last_stats = Instant::now();
             let mut next = Instant::now() + period;
             let mut deadline = Instant::now();
@@ -352,52 +170,54 @@ pub fn spawn(
                         * 1e6,
                     0,
                 );
-                while let Some(cmd) = shared.commands.pop() {
-                    st.apply(&mut sim, cmd);
+                let mut log = match &recorder {
+                    Some((q, _)) => match q.free.pop() {
+                        Some(mut log) => {
+                            log.commands.clear();
+                            log.lost_before = std::mem::take(&mut lost_records);
+                            Some(log)
+                        }
+                        None => {
+                            lost_records += 1;
+                            q.lost.fetch_add(1, Ordering::Relaxed);
+                            None
+                        }
+                    },
+                    None => None,
+                };
+                let mut apply = |sim: &mut Simulation, cmd: SimCommand| {
+                    tl.apply(sim, cmd);
+                    if let Some(log) = log.as_mut() {
+                        // Capacity MAX_COMMANDS_PER_TICK: never reallocates.
+                        log.commands.push(cmd);
+                    }
+                };
+                let mut taken = 0;
+                while taken < MAX_COMMANDS_PER_TICK {
+                    let Some(cmd) = shared.commands.pop() else {
+                        break;
+                    };
+                    apply(&mut sim, cmd);
+                    taken += 1;
                 }
                 if let Some(ports) = &shm {
-                    let rejected = ports.drain_commands(|cmd| st.apply(&mut sim, cmd));
+                    let rejected = ports
+                        .drain_commands(MAX_COMMANDS_PER_TICK - taken, |cmd| apply(&mut sim, cmd));
                     shared.shm_rejected.fetch_add(rejected, Ordering::Relaxed);
                 }
-                if st.reset_requested {
-                    st.reset_requested = false;
-                    recovery.level = 1;
-                    recovery.until = 0;
-                    recovery.relax(&mut sim, 0);
-                    guard.accept(&sim);
+                let t0 = Instant::now();
+                let out = tl.step(&mut sim);
+                if out.stepped {
+                    times.record(t0.elapsed().as_secs_f64() * 1e6, out.cg_iterations);
                 }
-                let (paused, fault) = (st.paused, st.fault);
-                let mut caught = None;
-                if !paused && !fault {
-                    let t0 = Instant::now();
-                    let mut cg = 0;
-                    for _ in 0..recovery.substeps() {
-                        match guard.step(&mut sim) {
-                            Ok(r) => cg += r.cg_iterations,
-                            Err(divergence) => {
-                                // Rolled back already; escalate the measure
-                                // and report. The next tick steps again.
-                                let action = recovery.escalate(&mut sim, tick);
-                                st.fault = action == RecoveryAction::Stopped;
-                                caught = Some(Fault { divergence, action });
-                                break;
-                            }
-                        }
-                    }
-                    times.record(t0.elapsed().as_secs_f64() * 1e6, cg);
-                    if caught.is_none() {
-                        recovery.relax(&mut sim, tick);
-                    }
-                }
-                tick += 1;
+                let tick = out.tick;
                 shared.tick.store(tick, Ordering::Release);
-                let state = if st.fault || caught.is_some() {
-                    ServerState::Fault
-                } else if st.paused {
-                    ServerState::Paused
-                } else {
-                    ServerState::Enabled
+                let state = match out.state {
+                    RunState::Enabled => ServerState::Enabled,
+                    RunState::Paused => ServerState::Paused,
+                    RunState::Fault => ServerState::Fault,
                 };
+                let caught = out.fault;
                 let sample = sim.tool_sample();
                 let tool_at = sim
                     .contact
@@ -417,30 +237,37 @@ pub fn spawn(
                             tick,
                             sim_time_s: sim.time,
                             step_end_unix_ns,
-                            commands_applied: st.commands_applied,
+                            commands_applied: tl.commands_applied(),
                             state: state as u32,
                             node_count: sim.mesh.nodes().len() as u32,
                         },
                     );
                     ports.update_contact(ShmContact::from(&contact));
                 }
+                if let (Some(mut log), Some((q, thread))) = (log, &recorder) {
+                    log.tick = tick;
+                    log.sim_time_s = sim.time;
+                    log.step_end_unix_ns = step_end_unix_ns;
+                    log.state = state;
+                    log.contact = contact.clone();
+                    log.fault = caught;
+                    displacements_into(&sim, &mut log.displacements);
+                    if let Err(log) = q.ready.push(log) {
+                        let _ = q.free.push(log);
+                        lost_records += 1;
+                        q.lost.fetch_add(1, Ordering::Relaxed);
+                    }
+                    thread.unpark();
+                }
                 match shared.free.pop() {
                     Some(mut snap) => {
                         snap.tick = tick;
                         snap.sim_time_s = sim.time;
                         snap.state = state;
-                        snap.pose = st.pose;
-                        snap.commands_applied = st.commands_applied;
+                        snap.pose = tl.pose();
+                        snap.commands_applied = tl.commands_applied();
                         snap.step_end_unix_ns = step_end_unix_ns;
-                        for ((d, x), r) in snap
-                            .displacements
-                            .iter_mut()
-                            .zip(&sim.state.x)
-                            .zip(sim.mesh.nodes())
-                        {
-                            let u = x - r;
-                            *d = [u.x as f32, u.y as f32, u.z as f32];
-                        }
+                        displacements_into(&sim, &mut snap.displacements);
                         if let Some(v) = &sim.visual {
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }
@@ -453,7 +280,7 @@ pub fn spawn(
                                 tick,
                                 shared.overruns.load(Ordering::Relaxed),
                                 shared.clients.load(Ordering::Relaxed),
-                                st.commands_applied,
+                                tl.commands_applied(),
                             );
                             let wake = late.summary(tick, 0, 0, 0);
                             stats.wake_late_us_p50 = wake.step_us_p50;
@@ -483,8 +310,19 @@ pub fn spawn(
                 next += period;
             }
             publisher.unpark();
+            if let Some((_, thread)) = &recorder {
+                thread.unpark();
+            }
             sim
         })
+}
+
+/// Every node's displacement (m) into `out`, as streamed (f32).
+pub fn displacements_into(sim: &Simulation, out: &mut [[f32; 3]]) {
+    for ((d, x), r) in out.iter_mut().zip(&sim.state.x).zip(sim.mesh.nodes()) {
+        let u = x - r;
+        *d = [u.x as f32, u.y as f32, u.z as f32];
+    }
 }
 
 fn xyz(v: vesselsim::Vec3) -> [f64; 3] {

@@ -6,6 +6,7 @@
 use crate::config::DaemonConfig;
 use crate::publish::{self, LatestStats, Registry};
 use crate::realtime::{self, Shared};
+use crate::recorder::{self, RecordQueue};
 use crate::tcp::{self, Context};
 use anyhow::{Context as _, Result};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -16,6 +17,7 @@ use vesselsim::mesh::Mesh;
 use vesselsim::sim::Simulation;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{Output, SceneDescription, ToolDescription, VisualDescription};
+use vesselsim_proto::session::{SessionHeader, SessionWriter};
 
 /// Snapshots in flight between the loop and the publisher.
 const SNAPSHOTS: usize = 8;
@@ -51,8 +53,54 @@ fn scene_description(sim: &Simulation) -> SceneDescription {
     }
 }
 
-pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
+/// Where the served scene came from: a session recording embeds it.
+pub struct SceneSource {
+    pub origin: String,
+    pub text: String,
+    /// The folder relative mesh paths resolve against.
+    pub dir: std::path::PathBuf,
+}
+
+/// Opens the session recording and starts its thread.
+fn start_recorder(
+    cfg: &DaemonConfig,
+    source: &SceneSource,
+    nodes: usize,
+) -> Result<
+    Option<(
+        Arc<RecordQueue>,
+        std::thread::JoinHandle<recorder::RecordSummary>,
+    )>,
+> {
+    let Some(path) = &cfg.record else {
+        return Ok(None);
+    };
+    let header = SessionHeader {
+        server_version: env!("CARGO_PKG_VERSION").to_string(),
+        scene_origin: source.origin.clone(),
+        scene_toml: source.text.clone(),
+        scene_dir: source.dir.display().to_string(),
+        rate_hz: cfg.rate_hz,
+        recovery_toml: toml::to_string(&cfg.recovery).context("recovery settings")?,
+        started_unix_ns: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0),
+    };
+    let writer = SessionWriter::create(path, &header).context("session recording")?;
+    let queue = RecordQueue::new(nodes, cfg.rate_hz);
+    let handle = recorder::spawn(
+        queue.clone(),
+        writer,
+        Duration::from_secs_f64(cfg.record_sync_ms * 1e-3),
+    )?;
+    tracing::info!(file = %path.display(), sync_ms = cfg.record_sync_ms, "recording the session");
+    Ok(Some((queue, handle)))
+}
+
+pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<()> {
     let n = sim.mesh.nodes().len();
+    let recording = start_recorder(&cfg, &source, n)?;
     let visual_vertices = sim.visual.as_ref().map_or(0, |v| v.vertex_count());
     let shared = Shared::new(n, visual_vertices, cfg.command_queue, SNAPSHOTS);
     let registry: Registry = Arc::new(Mutex::new(Default::default()));
@@ -127,6 +175,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
         Duration::from_secs_f64(cfg.spin_us * 1e-6),
         cfg.shm.then(|| cfg.instance.clone()),
         publisher.thread().clone(),
+        recording
+            .as_ref()
+            .map(|(q, h)| (q.clone(), h.thread().clone())),
     )?;
     // The one line a supervisor (or a test) reads to learn the port.
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
@@ -161,6 +212,19 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation) -> Result<()> {
     publisher
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
+    if let Some((queue, handle)) = recording {
+        queue.stop.store(true, Ordering::Release);
+        handle.thread().unpark();
+        let summary = handle
+            .join()
+            .map_err(|_| anyhow::anyhow!("recorder thread panicked"))?;
+        tracing::info!(
+            ticks = summary.ticks,
+            bytes = summary.bytes,
+            lost = queue.lost.load(Ordering::Relaxed),
+            "session recording closed"
+        );
+    }
     // Then every connection says Bye and closes.
     let _ = stop_tx.send(());
     runtime.block_on(async {

@@ -121,11 +121,17 @@ impl ShmPorts {
         self.contact.update_with_copy(c);
     }
 
-    /// Takes every waiting command, validated (finite values, unit
-    /// quaternion, nodes in range); returns how many were rejected.
-    pub fn drain_commands(&self, mut apply: impl FnMut(SimCommand)) -> u64 {
+    /// Takes up to `limit` waiting commands, validated (finite values,
+    /// unit quaternion, nodes in range); returns how many were rejected.
+    /// The rest stay in the service's buffer for the next tick.
+    pub fn drain_commands(&self, limit: usize, mut apply: impl FnMut(SimCommand)) -> u64 {
         let mut rejected = 0;
-        while let Ok(Some(sample)) = self.commands.receive() {
+        let mut taken = 0;
+        while taken < limit {
+            let Ok(Some(sample)) = self.commands.receive() else {
+                break;
+            };
+            taken += 1;
             match validate(sample.payload(), self.nodes) {
                 Some(cmd) => apply(cmd),
                 None => rejected += 1,
