@@ -8,7 +8,7 @@
 //! shared memory the roles are not checked (same host, same user), only
 //! the commands the command service carries can be sent, and a
 //! subscription maps onto the services (displacement frames of every node,
-//! the contact blackboard).
+//! the queued contact samples).
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
@@ -16,11 +16,10 @@ use crate::proto::messages::{
     Subscribe, Welcome,
 };
 use crate::proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_KEY,
-    SHM_MAX_FORCE_NODES,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
+    CONTACT_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
 };
 use crate::proto::{MAGIC, PROTOCOL_VERSION};
-use iceoryx2::port::reader::Reader;
 use iceoryx2::prelude::*;
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -84,7 +83,11 @@ struct ShmLink {
     _node: Node<ipc::Service>,
     commands: iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>,
     frames: iceoryx2::port::subscriber::Subscriber<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
-    contact: Reader<ipc::Service, u64>,
+    contact: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
+    /// Samples taken from the service by `latest_contact` and not yet
+    /// handed out by `contact_samples` (at most a queue's depth).
+    unread: std::collections::VecDeque<ContactSample>,
+    latest: Option<ContactSample>,
     subscription: Option<Subscribe>,
     last_contact_tick: u64,
 }
@@ -189,12 +192,13 @@ impl Connection {
                     .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.displacements)))?;
                 let contact = node
                     .service_builder(&svc(&names.contact)?)
-                    .blackboard_opener::<u64>()
+                    .publish_subscribe::<ShmContact>()
                     .open()
                     .map_err(|e| missing(&names.contact, &e))?
-                    .reader_builder()
+                    .subscriber_builder()
+                    .buffer_size(CONTACT_QUEUE_DEPTH)
                     .create()
-                    .map_err(|e| fail(format!("{}: reader: {e:?}", names.contact)))?;
+                    .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.contact)))?;
                 let _ = (role, token);
                 Ok(Connection {
                     link: Link::Shm(Box::new(ShmLink {
@@ -202,6 +206,8 @@ impl Connection {
                         commands,
                         frames,
                         contact,
+                        unread: Default::default(),
+                        latest: None,
                         subscription: None,
                         last_contact_tick: u64::MAX,
                     })),
@@ -288,10 +294,12 @@ impl Connection {
                         stats: false,
                     });
                     if sub.contact {
-                        let c = read_contact(&s.contact)?;
-                        if c.tick != s.last_contact_tick {
-                            s.last_contact_tick = c.tick;
-                            return Ok(Some(Output::MeasuredCf(ContactSample::from(&c))));
+                        s.take_contacts()?;
+                        if let Some(c) = &s.latest {
+                            if c.tick != s.last_contact_tick {
+                                s.last_contact_tick = c.tick;
+                                return Ok(Some(Output::MeasuredCf(c.clone())));
+                            }
                         }
                     }
                     if sub.displacements.is_some() {
@@ -323,11 +331,14 @@ impl Connection {
     }
 
     /// The latest contact sample, without blocking: over shared memory the
-    /// blackboard entry; over TCP the newest `MeasuredCf` read so far
+    /// newest queued sample; over TCP the newest `MeasuredCf` read so far
     /// (other outputs read on the way are kept for `recv_timeout`).
     pub fn latest_contact(&mut self) -> Result<Option<ContactSample>, ClientError> {
         match &mut self.link {
-            Link::Shm(s) => Ok(Some(ContactSample::from(&read_contact(&s.contact)?))),
+            Link::Shm(s) => {
+                s.take_contacts()?;
+                Ok(s.latest.clone())
+            }
             Link::Tcp(t) => {
                 t.stream.set_nonblocking(true).ok();
                 let r = t.drain();
@@ -339,18 +350,51 @@ impl Connection {
     }
 }
 
+impl Connection {
+    /// Every contact sample queued since the last call, oldest first
+    /// (shared memory only: the server queues one per tick, up to
+    /// `CONTACT_QUEUE_DEPTH` per reader). For a loop that must see every
+    /// sample, not just the latest.
+    pub fn contact_samples(&mut self, out: &mut Vec<ContactSample>) -> Result<usize, ClientError> {
+        match &mut self.link {
+            Link::Shm(s) => {
+                s.take_contacts()?;
+                let n = s.unread.len();
+                out.extend(s.unread.drain(..));
+                Ok(n)
+            }
+            Link::Tcp(_) => Err(ClientError::Lost(
+                "the queued contact samples are a shared-memory service; over TCP read MeasuredCf outputs".into(),
+            )),
+        }
+    }
+}
+
+impl ShmLink {
+    /// Moves what the contact service queued into `unread` and `latest`.
+    fn take_contacts(&mut self) -> Result<(), ClientError> {
+        loop {
+            match self.contact.receive() {
+                Ok(Some(sample)) => {
+                    let c = ContactSample::from(sample.payload());
+                    if self.unread.len() == CONTACT_QUEUE_DEPTH {
+                        self.unread.pop_front();
+                    }
+                    self.unread.push_back(c.clone());
+                    self.latest = Some(c);
+                }
+                Ok(None) => return Ok(()),
+                Err(e) => return Err(ClientError::Lost(format!("contact samples: {e:?}"))),
+            }
+        }
+    }
+}
+
 fn simple(k: u32) -> ShmCommand {
     ShmCommand {
         kind: k,
         ..ShmCommand::default()
     }
-}
-
-fn read_contact(r: &Reader<ipc::Service, u64>) -> Result<ShmContact, ClientError> {
-    let entry = r
-        .entry::<ShmContact>(&CONTACT_KEY)
-        .map_err(|e| ClientError::Lost(format!("contact entry: {e:?}")))?;
-    Ok(*entry.get())
 }
 
 impl TcpLink {

@@ -5,18 +5,19 @@
 //! - `vesselsim/<instance>/displacements` — publish–subscribe of a slice
 //!   of [`ShmDisplacement`] (one per node, in node order) with a
 //!   [`ShmFrameHeader`] user header, every tick;
-//! - `vesselsim/<instance>/contact` — a blackboard with one entry (key
-//!   [`CONTACT_KEY`]) holding the latest [`ShmContact`], for a haptic loop
-//!   to read at any rate;
+//! - `vesselsim/<instance>/contact` — publish–subscribe of every tick's
+//!   [`ShmContact`], queued [`CONTACT_QUEUE_DEPTH`] deep per subscriber
+//!   with a history of one: a haptic loop takes the latest at any rate, a
+//!   logger drains them all and misses none. (Not an iceoryx2 blackboard:
+//!   a blackboard entry whose writer was killed cannot be written again
+//!   while any reader holds the service — iceoryx2 issue #2008 — so a
+//!   restarted server could not publish to a surviving haptic loop.)
 //! - `vesselsim/<instance>/commands` — publish–subscribe of
 //!   [`ShmCommand`] into the server, applied at the next step boundary.
 //!
 //! Shared memory is trusted as same-host, same-user: it carries no token.
 
 use iceoryx2::prelude::ZeroCopySend;
-
-/// Blackboard key of the latest contact sample.
-pub const CONTACT_KEY: u64 = 0;
 
 /// Most nodes one shared-memory `servo_cf` may name.
 pub const SHM_MAX_FORCE_NODES: usize = 64;
@@ -38,6 +39,10 @@ impl ServiceNames {
         }
     }
 }
+
+/// How many contact samples the contact service holds per subscriber
+/// (one second at 1 kHz): a reader stalled for less than this misses none.
+pub const CONTACT_QUEUE_DEPTH: usize = 1024;
 
 /// Header of a displacement frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -62,7 +67,7 @@ pub struct ShmDisplacement {
     pub u: [f32; 3],
 }
 
-/// The latest contact sample (see `messages::ContactSample`).
+/// A tick's contact sample (see `messages::ContactSample`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("vesselsim::ShmContact")]

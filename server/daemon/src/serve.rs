@@ -179,6 +179,11 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             .as_ref()
             .map(|(q, h)| (q.clone(), h.thread().clone())),
     )?;
+    let janitor = if cfg.shm {
+        Some(crate::shm::spawn_janitor(shared.clone())?)
+    } else {
+        None
+    };
     // The one line a supervisor (or a test) reads to learn the port.
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
     tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
@@ -195,8 +200,16 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
                     names.displacements, names.contact, names.commands
                 );
             }
-            Some(Err(e)) => tracing::error!("shared memory unavailable, serving TCP only: {e}"),
-            None => tracing::error!("shared memory did not come up within 10 s; serving TCP only"),
+            // Said on stdout too: a supervisor reading the banner learns
+            // it without parsing the log.
+            Some(Err(e)) => {
+                println!("vesseld: shared memory unavailable, serving TCP only: {e}");
+                tracing::error!("shared memory unavailable, serving TCP only: {e}")
+            }
+            None => {
+                println!("vesseld: shared memory did not come up within 10 s; serving TCP only");
+                tracing::error!("shared memory did not come up within 10 s; serving TCP only")
+            }
         }
     }
 
@@ -212,6 +225,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     publisher
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
+    if let Some(j) = janitor {
+        let _ = j.join();
+    }
     if let Some((queue, handle)) = recording {
         queue.stop.store(true, Ordering::Release);
         handle.thread().unpark();

@@ -1,19 +1,18 @@
 //! The shared-memory transport (iceoryx2 0.10). Its ports live on the
 //! simulation thread, which created them (an `ipc::Service` port is not
 //! `Send`): each tick the thread writes the displacements straight into a
-//! loaned shared-memory slice, stores the latest contact sample in the
-//! blackboard entry and takes the commands waiting in the command service.
+//! loaned shared-memory slice, sends the contact sample and takes the commands waiting in the command service.
 //! None of that allocates or locks: iceoryx2's memory is set up here, at
 //! start-up. Service names come from `vesselsim_proto::shm::ServiceNames`.
 
 use crate::realtime::{SimCommand, MAX_FORCE_NODES};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::writer::EntryHandleMut;
 use iceoryx2::prelude::*;
 use vesselsim::sim::Simulation;
 use vesselsim_proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_KEY,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
+    CONTACT_QUEUE_DEPTH,
 };
 
 type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
@@ -21,17 +20,17 @@ type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFac
     [ShmDisplacement],
     ShmFrameHeader,
 >;
-type ContactService = iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u64>;
 type CommandService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmCommand, ()>;
+type ContactService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmContact, ()>;
 
 pub struct ShmPorts {
     frames: Publisher<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
-    contact: EntryHandleMut<ipc::Service, u64, ShmContact>,
+    contact: Publisher<ipc::Service, ShmContact, ()>,
     commands: Subscriber<ipc::Service, ShmCommand, ()>,
     nodes: usize,
     // Kept alive for the ports above.
-    _writer: iceoryx2::port::writer::Writer<ipc::Service, u64>,
     _services: (FramesService, ContactService, CommandService),
     _node: Node<ipc::Service>,
 }
@@ -46,6 +45,15 @@ impl ShmPorts {
     /// server with the same name left them behind).
     pub fn open(instance: &str, nodes: usize) -> Result<Self, String> {
         let names = ServiceNames::new(instance);
+        // A previous server or client killed without cleaning up leaves its
+        // node and ports behind; free them before opening anything.
+        let freed = remove_dead_nodes();
+        if freed > 0 {
+            tracing::info!(
+                freed,
+                "removed the shared-memory resources of dead processes"
+            );
+        }
         let node = NodeBuilder::new()
             .create::<ipc::Service>()
             .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
@@ -64,19 +72,6 @@ impl ShmPorts {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| format!("{} publisher: {e:?}", names.displacements))?;
-        let board = node
-            .service_builder(&name(&names.contact)?)
-            .blackboard_creator::<u64>()
-            .add::<ShmContact>(CONTACT_KEY, ShmContact::default())
-            .create()
-            .map_err(|e| format!("{}: {e:?}", names.contact))?;
-        let writer = board
-            .writer_builder()
-            .create()
-            .map_err(|e| format!("{} writer: {e:?}", names.contact))?;
-        let contact = writer
-            .entry::<ShmContact>(&CONTACT_KEY)
-            .map_err(|e| format!("{} entry: {e:?}", names.contact))?;
         let command_service = node
             .service_builder(&name(&names.commands)?)
             .publish_subscribe::<ShmCommand>()
@@ -89,13 +84,25 @@ impl ShmPorts {
             .buffer_size(256)
             .create()
             .map_err(|e| format!("{} subscriber: {e:?}", names.commands))?;
+        let contact_service = node
+            .service_builder(&name(&names.contact)?)
+            .publish_subscribe::<ShmContact>()
+            .subscriber_max_buffer_size(CONTACT_QUEUE_DEPTH)
+            .history_size(1)
+            .max_subscribers(64)
+            .open_or_create()
+            .map_err(|e| format!("{}: {e:?}", names.contact))?;
+        let contact = contact_service
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| format!("{} publisher: {e:?}", names.contact))?;
         Ok(ShmPorts {
             frames,
             contact,
             commands,
             nodes,
-            _writer: writer,
-            _services: (frames_service, board, command_service),
+            _services: (frames_service, contact_service, command_service),
             _node: node,
         })
     }
@@ -117,8 +124,10 @@ impl ShmPorts {
         sample.send().is_ok()
     }
 
+    /// The tick's contact sample, queued for every contact subscriber (a
+    /// full queue loses its oldest sample, never blocks).
     pub fn update_contact(&self, c: ShmContact) {
-        self.contact.update_with_copy(c);
+        let _ = self.contact.send_copy(c);
     }
 
     /// Takes up to `limit` waiting commands, validated (finite values,
@@ -185,4 +194,43 @@ fn validate(c: &ShmCommand, nodes: usize) -> Option<SimCommand> {
         kind::RESET => SimCommand::Reset,
         _ => return None,
     })
+}
+
+/// Frees the iceoryx2 resources of every dead process (a client or server
+/// killed with SIGKILL: its ports, loaned samples and its node); returns
+/// how many dead nodes were cleaned. Cheap enough to run once a second.
+pub fn remove_dead_nodes() -> usize {
+    let mut freed = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::<ipc::Service>::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                freed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    freed
+}
+
+/// A thread that frees dead processes' shared-memory resources once a
+/// second until `stop` is set: a killed subscriber no longer holds its
+/// buffer slots, a killed publisher its loaned samples.
+pub fn spawn_janitor(
+    stop: std::sync::Arc<crate::realtime::Shared>,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("vesseld-shm-janitor".into())
+        .spawn(move || {
+            let mut last = std::time::Instant::now();
+            while !stop.stop.load(std::sync::atomic::Ordering::Acquire) {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                if last.elapsed() >= std::time::Duration::from_secs(1) {
+                    last = std::time::Instant::now();
+                    let freed = remove_dead_nodes();
+                    if freed > 0 {
+                        tracing::info!(freed, "freed the shared memory of dead clients");
+                    }
+                }
+            }
+        })
 }

@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use vesselsim_proto::messages::*;
-use vesselsim_proto::shm::{kind, ServiceNames, ShmCommand, ShmContact, CONTACT_KEY};
+use vesselsim_proto::shm::{kind, ServiceNames, ShmCommand, ShmContact};
 
 fn pose(seq: u64, x: f64, z: f64) -> Command {
     Command::ServoCp(ServoCp {
@@ -188,7 +188,7 @@ fn a_scene_without_a_visual_model_refuses_a_visual_stream() {
 }
 
 #[test]
-fn the_contact_blackboard_carries_the_force_of_a_shared_memory_master() {
+fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
     let names = ServiceNames::new(&instance);
@@ -199,13 +199,21 @@ fn the_contact_blackboard_carries_the_force_of_a_shared_memory_master() {
         .open()
         .unwrap();
     let publisher = commands.publisher_builder().create().unwrap();
-    let board = node
+    let contacts = node
         .service_builder(&names.contact.as_str().try_into().unwrap())
-        .blackboard_opener::<u64>()
+        .publish_subscribe::<ShmContact>()
         .open()
+        .unwrap()
+        .subscriber_builder()
+        .create()
         .unwrap();
-    let reader = board.reader_builder().create().unwrap();
-    let entry = reader.entry::<ShmContact>(&CONTACT_KEY).unwrap();
+    let mut last = ShmContact::default();
+    let mut latest = || {
+        while let Some(s) = contacts.receive().unwrap() {
+            last = *s.payload();
+        }
+        last
+    };
     for k in 0..=50 {
         publisher
             .send_copy(ShmCommand {
@@ -218,7 +226,7 @@ fn the_contact_blackboard_carries_the_force_of_a_shared_memory_master() {
     }
     let t0 = Instant::now();
     let pressed = loop {
-        let c = entry.get();
+        let c = latest();
         if c.in_contact == 1 && c.force_n[0] < 0.0 {
             break c;
         }
@@ -246,7 +254,7 @@ fn the_contact_blackboard_carries_the_force_of_a_shared_memory_master() {
         .unwrap();
     let t0 = Instant::now();
     loop {
-        let c = entry.get();
+        let c = latest();
         if c.in_contact == 0 && c.tick > pressed.tick {
             assert_eq!(c.force_n, [0.0; 3]);
             break;

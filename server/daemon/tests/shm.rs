@@ -1,7 +1,7 @@
 //! `vesseld serve` over real iceoryx2 services (a unique instance name per
 //! test): a subscriber sees displacement frames with increasing ticks, a
-//! force sent on the command service moves the wall, the contact
-//! blackboard is readable at any time, bad commands change nothing, and
+//! force sent on the command service moves the wall, contact samples
+//! arrive every tick, bad commands change nothing, and
 //! the server still shuts down cleanly.
 
 mod common;
@@ -10,7 +10,7 @@ use common::{unique_instance, Server};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 use vesselsim_proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_KEY,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
 };
 
 #[test]
@@ -37,13 +37,27 @@ fn frames_commands_and_contact_over_shared_memory() {
         .open()
         .expect("the server created the command service");
     let publisher = commands.publisher_builder().create().unwrap();
-    let board = node
+    let contacts = node
         .service_builder(&names.contact.as_str().try_into().unwrap())
-        .blackboard_opener::<u64>()
+        .publish_subscribe::<ShmContact>()
         .open()
-        .expect("the server created the contact blackboard");
-    let reader = board.reader_builder().create().unwrap();
-    let contact = reader.entry::<ShmContact>(&CONTACT_KEY).unwrap();
+        .expect("the server created the contact service")
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    // The newest queued sample (the history of one gives one at once).
+    let latest_contact = || {
+        let t0 = Instant::now();
+        let mut last = None;
+        while last.is_none() {
+            while let Some(s) = contacts.receive().unwrap() {
+                last = Some(*s.payload());
+            }
+            assert!(t0.elapsed() < Duration::from_secs(5), "no contact sample");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        last.unwrap()
+    };
 
     // Frames arrive with increasing ticks and one entry per node.
     let next_frame = |min_tick: u64| -> (ShmFrameHeader, Vec<[f32; 3]>) {
@@ -69,13 +83,13 @@ fn frames_commands_and_contact_over_shared_memory() {
     let (h2, _) = next_frame(h1.tick);
     assert!(h2.tick > h1.tick && h2.sim_time_s > h1.sim_time_s);
 
-    // The contact entry updates every tick (no tool yet: no contact).
-    let c1 = contact.get();
+    // A contact sample comes every tick (no tool yet: no contact).
+    let c1 = latest_contact();
     std::thread::sleep(Duration::from_millis(20));
-    let c2 = contact.get();
+    let c2 = latest_contact();
     assert!(
         c2.tick > c1.tick,
-        "contact entry advances: {} → {}",
+        "contact samples advance: {} → {}",
         c1.tick,
         c2.tick
     );
