@@ -1,0 +1,250 @@
+//! The load test of issue 8, on loopback and bounded in time: the default
+//! scene served at 1 kHz to a master (TCP, a poke repeated), a haptic loop
+//! (shared memory, draining every contact sample) and an observer of the
+//! server's statistics — first alone, then with 32 renderers subscribed to
+//! every node's displacement at every tick (TCP, full rate).
+//!
+//! What it asserts does not depend on the machine's speed: the haptic loop
+//! misses no contact sample, the master's commands are all applied, every
+//! renderer keeps receiving frames, and the server's resident memory stays
+//! flat under load. The step-time medians, loaded against unloaded, are
+//! measured and printed (JSON on stderr) for `docs/reliability.md`: speed
+//! lives in reports, not in assertions.
+//!
+//! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
+
+mod common;
+
+use common::{unique_instance, Client, Server};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vesselsim_clients::connection::Connection;
+use vesselsim_clients::console::{replay, scripted, Pacing, ReplayOptions};
+use vesselsim_proto::messages::*;
+
+const RENDERERS: usize = 32;
+const BASELINE: Duration = Duration::from_secs(10);
+
+fn rss_kib(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .expect("VmRSS in /proc/PID/status")
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    assert!(!v.is_empty());
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+#[test]
+fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
+    let loaded_for = Duration::from_secs(
+        std::env::var("VESSELSIM_LOAD_SECONDS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(60),
+    );
+    let instance = unique_instance();
+    let server = Server::start_with(&["--instance", &instance]);
+    let pid = server.child.id();
+    let stop = Arc::new(AtomicBool::new(false));
+    let t0 = Instant::now();
+
+    // Statistics once a second, with the time they came.
+    let stats: Arc<Mutex<Vec<(f64, StepStats)>>> = Default::default();
+    let observer = {
+        let (stats, stop, addr) = (stats.clone(), stop.clone(), server.addr.clone());
+        std::thread::spawn(move || {
+            let (mut c, _) = Client::hello(&addr, Role::Observer);
+            c.send(&Command::Subscribe(Subscribe {
+                displacements: None,
+                contact: false,
+                state: false,
+                stats: true,
+            }));
+            while !stop.load(Ordering::Relaxed) {
+                if let Some(Output::Stats(s)) = c.recv() {
+                    stats.lock().unwrap().push((t0.elapsed().as_secs_f64(), s));
+                }
+            }
+        })
+    };
+
+    // The master pokes the wall over and over for the whole run.
+    let total = BASELINE + loaded_for + Duration::from_secs(1);
+    let master = {
+        let addr = server.addr.clone();
+        std::thread::spawn(move || {
+            let mut conn = Connection::connect(&format!("tcp://{addr}"), Role::Master, "load")
+                .expect("master connects");
+            replay(
+                &mut conn,
+                &scripted("poke").unwrap(),
+                &ReplayOptions {
+                    pacing: Pacing::RealTime,
+                    repeat: true,
+                    duration_s: Some(total.as_secs_f64()),
+                    dt: 1e-3,
+                },
+                |_| {},
+            )
+            .expect("the master runs")
+        })
+    };
+
+    // The haptic loop drains the queued contact samples at ~1 kHz and
+    // checks that ticks follow one another with no gap.
+    let haptic = {
+        let (stop, instance) = (stop.clone(), instance.clone());
+        std::thread::spawn(move || {
+            let mut conn = Connection::connect(&format!("shm://{instance}"), Role::Haptic, "load")
+                .expect("haptic connects");
+            let mut buf = Vec::new();
+            let (mut last, mut samples, mut gaps, mut in_contact) = (None::<u64>, 0u64, 0u64, 0u64);
+            while !stop.load(Ordering::Relaxed) {
+                buf.clear();
+                conn.contact_samples(&mut buf).unwrap();
+                for s in &buf {
+                    if let Some(l) = last {
+                        if s.tick != l + 1 {
+                            gaps += 1;
+                        }
+                    }
+                    last = Some(s.tick);
+                    samples += 1;
+                    in_contact += s.in_contact as u64;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            (samples, gaps, in_contact)
+        })
+    };
+
+    std::thread::sleep(BASELINE);
+    let rss_start = rss_kib(pid);
+
+    // 32 renderers, every node at every tick; each counts its frames per
+    // five-second window.
+    let loaded_at = t0.elapsed().as_secs_f64();
+    let windows = (loaded_for.as_secs() / 5).max(1) as usize;
+    let renderers: Vec<_> = (0..RENDERERS)
+        .map(|_| {
+            let (stop, addr) = (stop.clone(), server.addr.clone());
+            let counts: Arc<Vec<AtomicU64>> =
+                Arc::new((0..windows + 1).map(|_| AtomicU64::new(0)).collect());
+            let c2 = counts.clone();
+            let h = std::thread::spawn(move || {
+                let (mut c, _) = Client::hello(&addr, Role::Renderer);
+                c.send(&Command::Subscribe(Subscribe {
+                    displacements: Some(DisplacementStream {
+                        decimation: 1,
+                        nodes: NodeSet::All,
+                    }),
+                    contact: false,
+                    state: false,
+                    stats: false,
+                }));
+                let started = Instant::now();
+                let mut nodes = 0;
+                while !stop.load(Ordering::Relaxed) {
+                    match c.recv() {
+                        Some(Output::Displacements(f)) => {
+                            nodes = f.displacements_m.len();
+                            let w = ((started.elapsed().as_secs() / 5) as usize).min(windows);
+                            c2[w].fetch_add(1, Ordering::Relaxed);
+                        }
+                        Some(_) => {}
+                        None => panic!("a renderer was disconnected"),
+                    }
+                }
+                nodes
+            });
+            (h, counts)
+        })
+        .collect();
+    let mut rss = vec![];
+    let loaded_start = Instant::now();
+    while loaded_start.elapsed() < loaded_for {
+        std::thread::sleep(Duration::from_secs(5).min(loaded_for));
+        rss.push(rss_kib(pid));
+    }
+    let loaded_end = t0.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    let console = master.join().expect("the master thread");
+    let (samples, gaps, in_contact) = haptic.join().expect("the haptic thread");
+    let mut frames_per_renderer = vec![];
+    for (h, counts) in renderers {
+        let nodes = h.join().expect("a renderer thread");
+        assert_eq!(nodes, 468, "renderers get every node");
+        let c: Vec<u64> = counts.iter().map(|a| a.load(Ordering::Relaxed)).collect();
+        // Every complete five-second window had frames: no renderer starved.
+        assert!(
+            c[..windows].iter().all(|&n| n > 0),
+            "a renderer went without frames for five seconds: {c:?}"
+        );
+        frames_per_renderer.push(c.iter().sum::<u64>() as f64);
+    }
+    observer.join().unwrap();
+
+    // No contact sample missed on shared memory, and the wall was touched.
+    assert!(samples > 1000, "{samples} contact samples");
+    assert_eq!(gaps, 0, "the haptic loop missed contact samples");
+    assert!(in_contact > 0, "the poke never touched the wall");
+    // Every pose was sent without an error from the server.
+    assert!(console.errors.is_empty(), "{:?}", console.errors);
+    // Resident memory flat under load. Taken before the renderers came:
+    // each may fill its bounded frame queue (64 frames of 468 nodes,
+    // ~360 KiB), so 32 × 400 KiB plus 5 % and 2 MiB of allocator slack;
+    // and no growth from the first half of the loaded phase to the second
+    // beyond 4 MiB: the allocator grows in steps of ~1-2 MiB once or
+    // twice, while a leak of even 100 bytes per frame sent would be
+    // ~3 MiB every second here.
+    let rss_max = *rss.iter().max().unwrap();
+    assert!(
+        (rss_max as f64) < rss_start as f64 * 1.05 + 2048.0 + RENDERERS as f64 * 400.0,
+        "RSS grew under load: {rss_start} KiB → {rss:?}"
+    );
+    if rss.len() >= 4 {
+        let half = rss.len() / 2;
+        let (first, second) = (rss[..half].iter().max(), rss[half..].iter().max());
+        assert!(
+            *second.unwrap() <= *first.unwrap() + 4096,
+            "RSS still growing in the second half: {rss:?}"
+        );
+    }
+
+    let stats = stats.lock().unwrap();
+    let p50 = |from: f64, to: f64| {
+        median(
+            stats
+                .iter()
+                .filter(|(t, _)| *t > from + 1.0 && *t <= to)
+                .map(|(_, s)| s.step_us_p50)
+                .collect(),
+        )
+    };
+    let unloaded = p50(1.0, loaded_at);
+    let loaded = p50(loaded_at + 2.0, loaded_end);
+    let overruns = stats.last().map(|(_, s)| s.overruns).unwrap_or(0);
+    let report = serde_json::json!({
+        "loaded_seconds": loaded_for.as_secs(),
+        "renderers": RENDERERS,
+        "step_us_p50_unloaded": unloaded,
+        "step_us_p50_loaded": loaded,
+        "loaded_over_unloaded": loaded / unloaded,
+        "overruns_total": overruns,
+        "frames_per_renderer_per_s_median": median(frames_per_renderer) / loaded_for.as_secs_f64(),
+        "contact_samples": samples,
+        "contact_gaps": gaps,
+        "poses_sent": console.poses_sent,
+        "rss_kib_at_load_start": rss_start,
+        "rss_kib_every_5_s": rss,
+    });
+    eprintln!("load report: {report}");
+}
