@@ -52,6 +52,9 @@ pub struct DaemonConfig {
     /// Milliseconds between flush-and-sync of the recording; after a crash
     /// the file is whole up to the last sync.
     pub record_sync_ms: f64,
+    /// How much lower than the simulation thread the helper threads run
+    /// (nice steps, 0 to 19; 0: the same).
+    pub helper_nice: i32,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -92,6 +95,7 @@ impl Default for DaemonConfig {
             workspace: None,
             record: None,
             record_sync_ms: 100.0,
+            helper_nice: 5,
         }
     }
 }
@@ -197,6 +201,12 @@ impl DaemonConfig {
             return Err(format!(
                 "record_sync_ms = {}: expected 1 to 60000 ms",
                 self.record_sync_ms
+            ));
+        }
+        if !(0..=19).contains(&self.helper_nice) {
+            return Err(format!(
+                "helper_nice = {}: expected 0 to 19 (nice steps below the simulation thread)",
+                self.helper_nice
             ));
         }
         if self.command_queue == 0 || self.client_queue == 0 {

@@ -13,6 +13,7 @@
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
 
 mod config;
+mod priority;
 mod publish;
 mod realtime;
 mod recorder;
@@ -268,6 +269,8 @@ curve as the wall folds under the point load.
                     [36, 24, 3],
                     [48, 36, 4],
                     [72, 48, 6],
+                    // The shipped 100k-node tube (tet_tensor_mass_100k).
+                    [128, 200, 3],
                 ]
             };
             let scaling = sweep::scaling(&models, &sizes, if quick { 5 } else { 11 })?;

@@ -134,10 +134,12 @@ pub fn spawn(
     queue: Arc<RecordQueue>,
     mut writer: SessionWriter,
     sync_every: Duration,
+    nice: i32,
 ) -> std::io::Result<JoinHandle<RecordSummary>> {
     std::thread::Builder::new()
         .name("vesseld-record".into())
         .spawn(move || {
+            crate::priority::lower_this_thread(nice);
             let mut summary = RecordSummary::default();
             let mut failed = false;
             let mut last_sync = Instant::now();

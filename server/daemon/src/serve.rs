@@ -93,6 +93,7 @@ fn start_recorder(
         queue.clone(),
         writer,
         Duration::from_secs_f64(cfg.record_sync_ms * 1e-3),
+        cfg.helper_nice,
     )?;
     tracing::info!(file = %path.display(), sync_ms = cfg.record_sync_ms, "recording the session");
     Ok(Some((queue, handle)))
@@ -163,9 +164,13 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             latest.clone(),
             cfg.max_frame_bytes,
         );
+        let nice = cfg.helper_nice;
         std::thread::Builder::new()
             .name("vesseld-publish".into())
-            .spawn(move || publish::run(shared, registry, latest, max))?
+            .spawn(move || {
+                crate::priority::lower_this_thread(nice);
+                publish::run(shared, registry, latest, max)
+            })?
     };
     let sim_thread = realtime::spawn(
         sim,
@@ -180,10 +185,13 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             .map(|(q, h)| (q.clone(), h.thread().clone())),
     )?;
     let janitor = if cfg.shm {
-        Some(crate::shm::spawn_janitor(shared.clone())?)
+        Some(crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?)
     } else {
         None
     };
+    // This thread runs the network from here on; the simulation thread,
+    // spawned above, keeps the priority it inherited.
+    crate::priority::lower_this_thread(cfg.helper_nice);
     // The one line a supervisor (or a test) reads to learn the port.
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
     tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");

@@ -217,10 +217,12 @@ pub fn remove_dead_nodes() -> usize {
 /// buffer slots, a killed publisher its loaned samples.
 pub fn spawn_janitor(
     stop: std::sync::Arc<crate::realtime::Shared>,
+    nice: i32,
 ) -> std::io::Result<std::thread::JoinHandle<()>> {
     std::thread::Builder::new()
         .name("vesseld-shm-janitor".into())
         .spawn(move || {
+            crate::priority::lower_this_thread(nice);
             let mut last = std::time::Instant::now();
             while !stop.stop.load(std::sync::atomic::Ordering::Acquire) {
                 std::thread::sleep(std::time::Duration::from_millis(50));

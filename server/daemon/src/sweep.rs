@@ -293,10 +293,14 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
             / probe.len() as Real
     };
     let mut history = vec![(0.0, Vec3::zeros())];
-    let t0 = Instant::now();
+    // Each step timed on its own: the rate reported is one over the median
+    // step, which a burst of noise on this shared machine does not move.
+    let mut times = Vec::with_capacity(steps as usize);
     let mut finite = true;
     for k in 1..=steps {
+        let t0 = Instant::now();
         sim.step();
+        times.push(t0.elapsed().as_secs_f64());
         if k % every == 0 {
             if !sim.is_finite() {
                 finite = false;
@@ -305,7 +309,8 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
             history.push((sim.time, mean(&sim)));
         }
     }
-    let wall = t0.elapsed().as_secs_f64();
+    times.sort_by(|a, b| a.total_cmp(b));
+    let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
     let radial = probe
         .iter()
         .map(|&i| {
@@ -316,7 +321,7 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
         .sum::<Real>()
         / probe.len() as Real;
     Ok(Run {
-        steps_per_s: steps as Real / wall.max(1e-9),
+        steps_per_s: 1.0 / median.max(1e-9),
         history,
         radial,
         nodes: sim.mesh.nodes().len(),
@@ -580,8 +585,16 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
                 "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\ndt = 1e-3\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\nfollow = false\n"
             );
             let mut sim = scene::build("scaling", &text, Path::new("."))?;
+            eprintln!("… scaling {model}: {} nodes", sim.mesh.nodes().len());
             sim.prepare();
             sim.step();
+            // The 100k-node tube takes seconds a step for the non-linear
+            // models: fewer samples there keep the run within minutes.
+            let steps = if sim.mesh.nodes().len() > 50_000 {
+                steps.min(5)
+            } else {
+                steps
+            };
             let mut times: Vec<Real> = (0..steps)
                 .map(|_| {
                     let t0 = Instant::now();
