@@ -480,11 +480,32 @@ pub fn plots(points: &[Point]) -> Vec<(String, String)> {
     out
 }
 
+/// Today's date (UTC) as YYYY-MM-DD, from the system clock (the civil
+/// calendar from days since 1970, Hinnant's algorithm: no date crate for
+/// one line of a report).
+fn today() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0) as i64;
+    let z = secs.div_euclid(86_400) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
 pub fn markdown(points: &[Point], command: &str) -> String {
     let mut s = String::new();
     s.push_str("# The speed–accuracy trade\n\n");
     s.push_str(&format!(
-        "Generated on 2026-12-12 by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg` (error against step rate, one colour per model, the dashed line the\nPareto front); the numbers: `tradeoff.csv`.\n\n"
+        "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg` (error against step rate, one colour per model, the dashed line the\nPareto front); the numbers: `tradeoff.csv`.\n\n",
+        today()
     ));
     for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
         s.push_str(&format!("## {}\n\n![{0}](tradeoff_{0}.svg)\n\n", p.name()));
@@ -626,6 +647,21 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_report_is_dated_today_by_the_system_clock() {
+        // Against `date -u +%F` (a real clock, not a constant); a run across
+        // midnight UTC may see the two differ, so both are read twice.
+        let date = || {
+            let out = std::process::Command::new("date")
+                .args(["-u", "+%F"])
+                .output()
+                .expect("date runs");
+            String::from_utf8(out.stdout).unwrap().trim().to_string()
+        };
+        let (a, ours, b) = (date(), today(), date());
+        assert!(ours == a || ours == b, "{ours} vs {a} / {b}");
+    }
 
     #[test]
     fn errors_fall_with_refinement_and_the_reports_name_every_point() {
