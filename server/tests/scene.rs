@@ -213,3 +213,55 @@ fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
     ));
     assert!(e.contains("model.frozen_matrix"), "{e}");
 }
+
+#[test]
+fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
+    // The 2k-node tube under pressure, direct Cholesky solve, 20 steps with
+    // each ordering: the factor differs, the physics must not. The solve is
+    // exact up to round-off in a system of condition ~1e4 (h²K against M),
+    // so 1e-9 of the largest displacement is far above round-off and far
+    // below any real difference.
+    let run = |ordering: &str| {
+        let text = format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 32, along = 22, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\nlinear = \"cholesky\"\nordering = \"{ordering}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
+        );
+        let mut sim = scene::build("ordering.toml", &text, Path::new(".")).unwrap();
+        let report = vesselsim::batch::run(
+            "ordering",
+            &mut sim,
+            vesselsim::batch::RunLimits {
+                steps: 20,
+                until_static: None,
+            },
+            |_| {},
+        );
+        (report, sim.state.x.clone(), sim.mesh.nodes().to_vec())
+    };
+    let (amd, xa, rest) = run("amd");
+    let (nd, xn, _) = run("nested-dissection");
+    let (auto, _, _) = run("auto");
+    assert_eq!(amd.factor_ordering.as_deref(), Some("amd"));
+    assert_eq!(nd.factor_ordering.as_deref(), Some("nested-dissection"));
+    // Auto keeps the smaller factor of the two.
+    assert_eq!(
+        auto.factor_nnz_l,
+        amd.factor_nnz_l.min(nd.factor_nnz_l),
+        "auto kept {:?}",
+        auto.factor_ordering
+    );
+    let umax = xa
+        .iter()
+        .zip(&rest)
+        .map(|(x, r)| (x - r).norm())
+        .fold(0.0, f64::max);
+    assert!(umax > 1e-6, "the tube moved: {umax}");
+    let diff = xa
+        .iter()
+        .zip(&xn)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(diff <= 1e-9 * umax, "orderings disagree by {diff} m of {umax} m");
+
+    let e = err(&format!("{BASE}[solver]\nordering = \"metis\"\n"));
+    assert!(e.contains("metis") && e.contains("nested-dissection"), "{e}");
+}

@@ -4,8 +4,8 @@
 //! names the scene file, the field and the value.
 
 use super::config::{
-    Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, PreconditionerKind,
-    SceneConfig, Select, ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
+    Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, OrderingKind,
+    PreconditionerKind, SceneConfig, Select, ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
 };
 use super::select::{faces_within, select};
 use crate::collision::{
@@ -20,7 +20,7 @@ use crate::physics::forcefield::{
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
 };
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
-use crate::physics::linalg::{BlockCsr, CgSettings, Preconditioner};
+use crate::physics::linalg::{BlockCsr, CgSettings, FillOrdering, Preconditioner};
 use crate::physics::load::Load;
 use crate::physics::mass;
 use crate::physics::material::Material;
@@ -462,6 +462,11 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 PreconditionerKind::Ic0 => Some(Preconditioner::IncompleteCholesky),
                 PreconditionerKind::Cholesky => Some(Preconditioner::Cholesky),
             };
+            ie.set_ordering(match s.ordering {
+                OrderingKind::Auto => FillOrdering::Auto,
+                OrderingKind::Amd => FillOrdering::Amd,
+                OrderingKind::NestedDissection => FillOrdering::NestedDissection,
+            });
             ie.linear = match s.linear {
                 LinearSolverKind::Cg => LinearSolve::Cg,
                 LinearSolverKind::Cholesky => LinearSolve::Cholesky,

@@ -192,6 +192,14 @@ pub enum PreconditionerKind {
     Cholesky,
 }
 
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrderingKind {
+    Auto,
+    Amd,
+    NestedDissection,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
@@ -199,6 +207,9 @@ pub struct SolverConfig {
     pub linear: LinearSolverKind,
     /// CG preconditioner.
     pub preconditioner: PreconditionerKind,
+    /// The sparse Cholesky factor's fill-reducing ordering: "auto" (both
+    /// tried, the smaller factor kept), "amd" or "nested-dissection".
+    pub ordering: OrderingKind,
     /// CG iteration cap.
     pub max_iterations: usize,
     /// CG relative residual tolerance; 0 runs exactly `max_iterations`.
@@ -219,6 +230,7 @@ impl Default for SolverConfig {
             integrator: IntegratorKind::ImplicitEuler,
             linear: LinearSolverKind::Cg,
             preconditioner: PreconditionerKind::Auto,
+            ordering: OrderingKind::Auto,
             max_iterations: 200,
             tolerance: 1e-6,
             newton_iterations: 0,

@@ -127,6 +127,12 @@ impl ImplicitEuler {
     }
 
     /// The CG solver (for its preconditioner's statistics).
+    /// The fill-reducing ordering of the Cholesky factor (direct solve
+    /// and preconditioner); set before the first step.
+    pub fn set_ordering(&mut self, ordering: crate::physics::linalg::FillOrdering) {
+        self.cg.ordering = ordering;
+    }
+
     pub fn cg(&self) -> &Cg {
         &self.cg
     }
@@ -163,7 +169,7 @@ impl ImplicitEuler {
         if self.linear == LinearSolve::Cholesky {
             self.generation += 1;
             if self.direct.is_none() {
-                self.direct = SparseCholesky::analyse(&self.a).ok();
+                self.direct = SparseCholesky::analyse_with(&self.a, self.cg.ordering).ok();
             }
             self.direct_ok = match self.direct.as_mut() {
                 Some(d) => d.factor(&self.a).is_ok(),

@@ -13,7 +13,7 @@
 //! like-for-like comparisons. Scratch vectors live in [`Cg`] so a solve
 //! never allocates.
 
-use super::{axpy, dot, BlockCsr, Ic0, SparseCholesky};
+use super::{axpy, dot, BlockCsr, FillOrdering, Ic0, SparseCholesky};
 use crate::physics::contact::{ContactSet, LowRankUpdate};
 use crate::{Mat3, Real, Vec3};
 
@@ -82,6 +82,8 @@ impl Precond {
 /// CG scratch space for systems of `n` nodes.
 #[derive(Debug)]
 pub struct Cg {
+    /// The Cholesky preconditioner's fill-reducing ordering.
+    pub ordering: FillOrdering,
     r: Vec<Vec3>,
     z: Vec<Vec3>,
     p: Vec<Vec3>,
@@ -92,6 +94,7 @@ pub struct Cg {
 impl Cg {
     pub fn new(n: usize) -> Self {
         Cg {
+            ordering: FillOrdering::Auto,
             r: vec![Vec3::zeros(); n],
             z: vec![Vec3::zeros(); n],
             p: vec![Vec3::zeros(); n],
@@ -137,7 +140,7 @@ impl Cg {
             }
             Preconditioner::Cholesky => {
                 if self.precond.chol.is_none() {
-                    self.precond.chol = SparseCholesky::analyse(a).ok();
+                    self.precond.chol = SparseCholesky::analyse_with(a, self.ordering).ok();
                 }
                 if let Some(ch) = self.precond.chol.as_mut() {
                     self.precond.use_chol = ch.factor(a).is_ok();
@@ -173,6 +176,7 @@ impl Cg {
             p,
             ap,
             precond,
+            ..
         } = self;
         pcg(
             [r, z, p, ap],
@@ -210,6 +214,7 @@ impl Cg {
             p,
             ap,
             precond,
+            ..
         } = self;
         let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
             Some(d) => d.solve(r, z),

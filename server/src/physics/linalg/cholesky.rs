@@ -11,7 +11,7 @@
 //! current or an earlier matrix makes CG converge in one or a few
 //! iterations.
 
-use super::BlockCsr;
+use super::{BlockCsr, FillOrdering};
 use crate::{Real, Vec3};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
@@ -53,8 +53,14 @@ impl std::fmt::Debug for SparseCholesky {
 }
 
 impl SparseCholesky {
-    /// Analyses `a`'s pattern (the lower triangle of the scalar matrix).
+    /// Analyses `a`'s pattern (the lower triangle of the scalar matrix),
+    /// keeping whichever ordering fills less.
     pub fn analyse(a: &BlockCsr) -> Result<Self, String> {
+        Self::analyse_with(a, FillOrdering::Auto)
+    }
+
+    /// Analyses `a`'s pattern with the given fill-reducing ordering.
+    pub fn analyse_with(a: &BlockCsr, choice: FillOrdering) -> Result<Self, String> {
         let t0 = Instant::now();
         let n = a.n();
         let n3 = 3 * n;
@@ -80,32 +86,43 @@ impl SparseCholesky {
         let values = vec![0.0; row_idx.len()];
         let sym = SymbolicSparseColMatRef::new_checked(n3, n3, &col_ptr, None, &row_idx);
         let failed = |e| format!("sparse Cholesky analysis failed: {e:?}");
-        let amd =
+        let amd = || {
             factorize_symbolic_cholesky(sym, Side::Lower, Default::default(), Default::default())
-                .map_err(failed)?;
+                .map_err(failed)
+        };
         // Nested dissection of the node graph, each node's three dofs kept
-        // together; kept when it fills less than AMD (it does on large
-        // shell-like meshes, see `ordering.rs`).
-        let order = super::ordering::nested_dissection(a);
-        let forward: Vec<usize> = order
-            .iter()
-            .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
-            .collect();
-        let mut inverse = vec![0; n3];
-        for (k, &i) in forward.iter().enumerate() {
-            inverse[i] = k;
-        }
-        let nd = factorize_symbolic_cholesky(
-            sym,
-            Side::Lower,
-            SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, n3)),
-            Default::default(),
-        )
-        .map_err(failed)?;
-        let (symbolic, ordering) = if nd.len_val() < amd.len_val() {
-            (nd, "nested-dissection")
-        } else {
-            (amd, "amd")
+        // together (see `ordering.rs`).
+        let nd = || {
+            let order = super::ordering::nested_dissection(a);
+            let forward: Vec<usize> = order
+                .iter()
+                .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
+                .collect();
+            let mut inverse = vec![0; n3];
+            for (k, &i) in forward.iter().enumerate() {
+                inverse[i] = k;
+            }
+            factorize_symbolic_cholesky(
+                sym,
+                Side::Lower,
+                SymmetricOrdering::Custom(PermRef::new_checked(&forward, &inverse, n3)),
+                Default::default(),
+            )
+            .map_err(failed)
+        };
+        let (symbolic, ordering) = match choice {
+            FillOrdering::Amd => (amd()?, "amd"),
+            FillOrdering::NestedDissection => (nd()?, "nested-dissection"),
+            // Kept when it fills less than AMD (it does on large shell-like
+            // meshes, not on the reference tube).
+            FillOrdering::Auto => {
+                let (amd, nd) = (amd()?, nd()?);
+                if nd.len_val() < amd.len_val() {
+                    (nd, "nested-dissection")
+                } else {
+                    (amd, "amd")
+                }
+            }
         };
         let factor_scratch = MemBuffer::try_new(
             symbolic.factorize_numeric_llt_scratch::<Real>(Par::Seq, Default::default()),

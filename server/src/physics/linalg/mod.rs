@@ -12,6 +12,7 @@ pub use block_csr::BlockCsr;
 pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
 pub use cholesky::SparseCholesky;
 pub use ic0::Ic0;
+pub use ordering::FillOrdering;
 
 use crate::{Real, Vec3};
 

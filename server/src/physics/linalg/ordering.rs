@@ -18,6 +18,19 @@
 
 use super::BlockCsr;
 
+/// Which fill-reducing ordering a sparse Cholesky factor uses (`[solver]
+/// ordering` in a scene).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum FillOrdering {
+    /// Both analysed, the one with the smaller factor kept.
+    #[default]
+    Auto,
+    /// faer's approximate minimum degree.
+    Amd,
+    /// [`nested_dissection`] of the node graph.
+    NestedDissection,
+}
+
 /// Parts of at most this many nodes are not dissected further. Tuned on
 /// the shipped tubes (8k and 100k nodes; 8 to 128 tried): smaller leaves
 /// fill a little less.
