@@ -260,8 +260,14 @@ fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
         .zip(&xn)
         .map(|(a, b)| (a - b).norm())
         .fold(0.0, f64::max);
-    assert!(diff <= 1e-9 * umax, "orderings disagree by {diff} m of {umax} m");
+    assert!(
+        diff <= 1e-9 * umax,
+        "orderings disagree by {diff} m of {umax} m"
+    );
 
     let e = err(&format!("{BASE}[solver]\nordering = \"metis\"\n"));
-    assert!(e.contains("metis") && e.contains("nested-dissection"), "{e}");
+    assert!(
+        e.contains("metis") && e.contains("nested-dissection"),
+        "{e}"
+    );
 }

@@ -102,32 +102,37 @@ enum Command {
         scene: PathBuf,
     },
     /// Serve a scene in real time to master consoles, haptic loops and renderers.
-    Serve {
-        /// Daemon configuration (see config/vesseld.toml).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Scene file; the embedded default scene when absent.
-        #[arg(long)]
-        scene: Option<PathBuf>,
-        /// TCP address (default 127.0.0.1:7878).
-        #[arg(long)]
-        listen: Option<std::net::SocketAddr>,
-        /// Shared-memory service prefix.
-        #[arg(long)]
-        instance: Option<String>,
-        /// Serve TCP only (no shared-memory services).
-        #[arg(long)]
-        no_shm: bool,
-        /// Require clients to present the token in this file (first line).
-        #[arg(long, value_name = "F")]
-        token_file: Option<PathBuf>,
-        /// Record the session (every applied command and tick output) to F.
-        #[arg(long, value_name = "F")]
-        record: Option<PathBuf>,
-        /// Milliseconds between flush-and-sync of the recording.
-        #[arg(long, value_name = "MS")]
-        record_sync_ms: Option<f64>,
-    },
+    Serve(ServeArgs),
+}
+
+/// `vesseld serve`'s command line; each option, when given, overrides the
+/// configuration file.
+#[derive(clap::Args, Debug, Default)]
+struct ServeArgs {
+    /// Daemon configuration (see config/vesseld.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Scene file; the embedded default scene when absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// TCP address (default 127.0.0.1:7878).
+    #[arg(long)]
+    listen: Option<std::net::SocketAddr>,
+    /// Shared-memory service prefix.
+    #[arg(long)]
+    instance: Option<String>,
+    /// Serve TCP only (no shared-memory services).
+    #[arg(long)]
+    no_shm: bool,
+    /// Require clients to present the token in this file (first line).
+    #[arg(long, value_name = "F")]
+    token_file: Option<PathBuf>,
+    /// Record the session (every applied command and tick output) to F.
+    #[arg(long, value_name = "F")]
+    record: Option<PathBuf>,
+    /// Milliseconds between flush-and-sync of the recording.
+    #[arg(long, value_name = "MS")]
+    record_sync_ms: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -143,26 +148,8 @@ fn main() -> ExitCode {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        None => serve_cmd(None, None, None, None, false, None, None, None),
-        Some(Command::Serve {
-            config,
-            scene,
-            listen,
-            instance,
-            no_shm,
-            token_file,
-            record,
-            record_sync_ms,
-        }) => serve_cmd(
-            config,
-            scene,
-            listen,
-            instance,
-            no_shm,
-            token_file,
-            record,
-            record_sync_ms,
-        ),
+        None => serve_cmd(ServeArgs::default()),
+        Some(Command::Serve(args)) => serve_cmd(args),
         Some(Command::Sweep { out, quick, family }) => {
             let family = match &family {
                 Some(f) => sweep::Family::load(f)?,
@@ -460,17 +447,17 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn serve_cmd(
-    config: Option<PathBuf>,
-    scene_file: Option<PathBuf>,
-    listen: Option<std::net::SocketAddr>,
-    instance: Option<String>,
-    no_shm: bool,
-    token_file: Option<PathBuf>,
-    record: Option<PathBuf>,
-    record_sync_ms: Option<f64>,
-) -> Result<ExitCode> {
+fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
+    let ServeArgs {
+        config,
+        scene: scene_file,
+        listen,
+        instance,
+        no_shm,
+        token_file,
+        record,
+        record_sync_ms,
+    } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
         None => config::DaemonConfig::default(),

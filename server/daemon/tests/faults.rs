@@ -187,16 +187,8 @@ fn a_shared_memory_client_killed_mid_frame_is_freed_and_the_next_served() {
     let t0 = Instant::now();
     let mut conn = Connection::connect(&format!("shm://{instance}"), Role::Renderer, "next")
         .expect("a new shared-memory client connects");
-    conn.send(&Command::Subscribe(Subscribe {
-        displacements: Some(DisplacementStream {
-            decimation: 1,
-            nodes: NodeSet::All,
-        }),
-        contact: false,
-        state: false,
-        stats: false,
-    }))
-    .unwrap();
+    conn.send(&Command::Subscribe(common::every_frame()))
+        .unwrap();
     let frame = conn.recv_timeout(WITHIN).unwrap();
     assert!(
         matches!(frame, Some(Output::Displacements(_))),
@@ -236,16 +228,8 @@ fn a_killed_server_starts_again_on_the_same_instance_with_a_client_still_attache
     // A new client is served by the new server (its ticks start again).
     let mut conn = Connection::connect(&format!("shm://{instance}"), Role::Renderer, "new")
         .expect("a client connects to the second server");
-    conn.send(&Command::Subscribe(Subscribe {
-        displacements: Some(DisplacementStream {
-            decimation: 1,
-            nodes: NodeSet::All,
-        }),
-        contact: false,
-        state: false,
-        stats: false,
-    }))
-    .unwrap();
+    conn.send(&Command::Subscribe(common::every_frame()))
+        .unwrap();
     let t0 = Instant::now();
     let tick = loop {
         match conn.recv_timeout(WITHIN).unwrap() {

@@ -141,15 +141,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
             let c2 = counts.clone();
             let h = std::thread::spawn(move || {
                 let (mut c, _) = Client::hello(&addr, Role::Renderer);
-                c.send(&Command::Subscribe(Subscribe {
-                    displacements: Some(DisplacementStream {
-                        decimation: 1,
-                        nodes: NodeSet::All,
-                    }),
-                    contact: false,
-                    state: false,
-                    stats: false,
-                }));
+                c.send(&Command::Subscribe(common::every_frame()));
                 let started = Instant::now();
                 let mut nodes = 0;
                 while !stop.load(Ordering::Relaxed) {

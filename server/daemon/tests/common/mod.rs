@@ -153,6 +153,19 @@ impl Client {
     }
 }
 
+/// A subscription to every node's displacement at every tick, nothing else.
+pub fn every_frame() -> Subscribe {
+    Subscribe {
+        displacements: Some(DisplacementStream {
+            decimation: 1,
+            nodes: NodeSet::All,
+        }),
+        contact: false,
+        state: false,
+        stats: false,
+    }
+}
+
 /// A service prefix no other test (or earlier run) uses.
 pub fn unique_instance() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
