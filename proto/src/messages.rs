@@ -239,6 +239,12 @@ pub struct StepStats {
     /// loop's jitter.
     pub wake_late_us_p50: f64,
     pub wake_late_us_p99: f64,
+    /// The step's CPU time on its own thread (µs), p50 and p99: the
+    /// computation without the time the OS gave the core to others, so
+    /// load on a shared machine shows here only as cache and memory
+    /// effects, and in `step_us_*` as preemption too.
+    pub step_cpu_us_p50: f64,
+    pub step_cpu_us_p99: f64,
     pub cg_iterations_mean: f64,
     pub clients: u32,
     pub commands_applied: u64,

@@ -55,6 +55,8 @@ pub struct DaemonConfig {
     /// How much lower than the simulation thread the helper threads run
     /// (nice steps, 0 to 19; 0: the same).
     pub helper_nice: i32,
+    /// CPUs the daemon runs on (all its threads); every CPU when absent.
+    pub cpu_affinity: Option<Vec<usize>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -96,6 +98,7 @@ impl Default for DaemonConfig {
             record: None,
             record_sync_ms: 100.0,
             helper_nice: 5,
+            cpu_affinity: None,
         }
     }
 }
@@ -202,6 +205,13 @@ impl DaemonConfig {
                 "record_sync_ms = {}: expected 1 to 60000 ms",
                 self.record_sync_ms
             ));
+        }
+        if let Some(cpus) = &self.cpu_affinity {
+            if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
+                return Err(format!(
+                    "cpu_affinity = {cpus:?}: expected a non-empty list of CPU numbers (0 to 1023)"
+                ));
+            }
         }
         if !(0..=19).contains(&self.helper_nice) {
             return Err(format!(

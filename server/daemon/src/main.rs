@@ -133,6 +133,9 @@ struct ServeArgs {
     /// Milliseconds between flush-and-sync of the recording.
     #[arg(long, value_name = "MS")]
     record_sync_ms: Option<f64>,
+    /// Run on these CPUs only (comma-separated numbers), e.g. `--cpus 2,3`.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    cpus: Option<Vec<usize>>,
 }
 
 fn main() -> ExitCode {
@@ -457,6 +460,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         token_file,
         record,
         record_sync_ms,
+        cpus,
     } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -483,8 +487,15 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     if let Some(ms) = record_sync_ms {
         cfg.record_sync_ms = ms;
     }
+    if let Some(c) = cpus {
+        cfg.cpu_affinity = Some(c);
+    }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+    // Before any thread starts: they all inherit it.
+    if let Some(cpus) = &cfg.cpu_affinity {
+        priority::pin_this_thread(cpus).map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+    }
     let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
     let filter = tracing_subscriber::EnvFilter::try_new(&cfg.log)
         .map_err(|e| anyhow::anyhow!("log = {:?}: {e}", cfg.log))?;

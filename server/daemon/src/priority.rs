@@ -1,4 +1,4 @@
-//! Thread priorities: the simulation thread keeps the process's priority,
+//! Thread priorities and the thread's own CPU clock: the simulation thread keeps the process's priority,
 //! and the daemon's helper threads (network, publisher, recorder, shared
 //! memory sweep) lower their own by `helper_nice`. On a machine with few
 //! cores, a burst of renderer traffic then delays frames to renderers —
@@ -23,6 +23,58 @@ pub fn lower_this_thread(nice: i32) {
     }
 }
 
+/// Pins the calling thread — and every thread it starts afterwards — to
+/// `cpus` (Linux; elsewhere an error). For a deployment that keeps the
+/// loop on cores of its own, away from clients and other work.
+pub fn pin_this_thread(cpus: &[usize]) -> Result<(), String> {
+    #[cfg(target_os = "linux")]
+    {
+        let online = std::thread::available_parallelism().map_or(1, |n| n.get());
+        // SAFETY: the cpu_set_t is ours and zeroed; the CPU_SET index is
+        // checked against the set's size first.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            for &c in cpus {
+                if c >= 8 * std::mem::size_of::<libc::cpu_set_t>() {
+                    return Err(format!(
+                        "cpu_affinity: CPU {c} is beyond the kernel's CPU set"
+                    ));
+                }
+                libc::CPU_SET(c, &mut set);
+            }
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                return Err(format!(
+                    "cpu_affinity = {cpus:?}: the kernel refused ({}); this machine has {online} CPUs (0 to {})",
+                    std::io::Error::last_os_error(),
+                    online.saturating_sub(1)
+                ));
+            }
+        }
+        Ok(())
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        Err(format!("cpu_affinity = {cpus:?}: supported on Linux only"))
+    }
+}
+
+/// CPU time the calling thread has used (s), from the thread's own clock
+/// (a vDSO call, no allocation); 0 where there is none.
+pub fn thread_cpu_s() -> f64 {
+    #[cfg(unix)]
+    // SAFETY: clock_gettime writes only into the timespec we own.
+    unsafe {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        if libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) == 0 {
+            return t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9;
+        }
+    }
+    0.0
+}
+
 #[cfg(all(test, target_os = "linux"))]
 mod tests {
     #[test]
@@ -43,5 +95,44 @@ mod tests {
         .unwrap();
         assert_eq!(helper, (before + 5).min(19));
         assert_eq!(nice_of(), before, "the calling thread is untouched");
+    }
+
+    #[test]
+    fn pinning_applies_to_the_thread_and_a_missing_cpu_is_refused_by_number() {
+        std::thread::spawn(|| {
+            super::pin_this_thread(&[0]).unwrap();
+            // SAFETY: reading our own affinity into a zeroed set.
+            let on = unsafe {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set);
+                (0..64)
+                    .filter(|&c| libc::CPU_ISSET(c, &set))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(on, vec![0]);
+            let e = super::pin_this_thread(&[1000]).unwrap_err();
+            assert!(e.contains("1000"), "{e}");
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn the_thread_clock_counts_work_not_sleep() {
+        let t0 = super::thread_cpu_s();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let slept = super::thread_cpu_s() - t0;
+        let t1 = super::thread_cpu_s();
+        let mut x = 0u64;
+        let start = std::time::Instant::now();
+        while start.elapsed() < std::time::Duration::from_millis(50) {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        let busy = super::thread_cpu_s() - t1;
+        // Sleeping costs almost no CPU; 50 ms of spinning costs most of
+        // 50 ms even on a shared machine (a quarter is a loose floor).
+        assert!(slept < 0.01, "slept {slept} s of CPU");
+        assert!(busy > 0.0125, "spun {busy} s of CPU");
     }
 }

@@ -158,6 +158,7 @@ pub fn spawn(
             let period = Duration::from_secs_f64(1.0 / rate_hz);
             let mut times = StepTimes::new(rate_hz.ceil() as usize);
             let mut late = StepTimes::new(rate_hz.ceil() as usize);
+            let mut cpu = StepTimes::new(rate_hz.ceil() as usize);
             let mut lost_records = 0u64;
             let mut last_stats = Instant::now();
             let mut next = Instant::now() + period;
@@ -205,10 +206,11 @@ pub fn spawn(
                         .drain_commands(MAX_COMMANDS_PER_TICK - taken, |cmd| apply(&mut sim, cmd));
                     shared.shm_rejected.fetch_add(rejected, Ordering::Relaxed);
                 }
-                let t0 = Instant::now();
+                let (t0, c0) = (Instant::now(), crate::priority::thread_cpu_s());
                 let out = tl.step(&mut sim);
                 if out.stepped {
                     times.record(t0.elapsed().as_secs_f64() * 1e6, out.cg_iterations);
+                    cpu.record((crate::priority::thread_cpu_s() - c0) * 1e6, 0);
                 }
                 let tick = out.tick;
                 shared.tick.store(tick, Ordering::Release);
@@ -285,6 +287,9 @@ pub fn spawn(
                             let wake = late.summary(tick, 0, 0, 0);
                             stats.wake_late_us_p50 = wake.step_us_p50;
                             stats.wake_late_us_p99 = wake.step_us_p99;
+                            let on_cpu = cpu.summary(tick, 0, 0, 0);
+                            stats.step_cpu_us_p50 = on_cpu.step_us_p50;
+                            stats.step_cpu_us_p99 = on_cpu.step_us_p99;
                             snap.stats = Some(stats);
                         }
                         if let Err(snap) = shared.ready.push(snap) {

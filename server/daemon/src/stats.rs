@@ -58,6 +58,8 @@ impl StepTimes {
             overruns,
             wake_late_us_p50: 0.0,
             wake_late_us_p99: 0.0,
+            step_cpu_us_p50: 0.0,
+            step_cpu_us_p99: 0.0,
             cg_iterations_mean: if self.cg_count > 0 {
                 self.cg_sum as f64 / self.cg_count as f64
             } else {

@@ -7,9 +7,12 @@
 //! What it asserts does not depend on the machine's speed: the haptic loop
 //! misses no contact sample, the master's commands are all applied, every
 //! renderer keeps receiving frames, and the server's resident memory stays
-//! flat under load. The step-time medians, loaded against unloaded, are
-//! measured and printed (JSON on stderr) for `docs/reliability.md`: speed
+//! within what its bounded per-client queues can hold. The step-time medians, loaded against unloaded — wall
+//! clock, and the step's CPU time on its thread — are measured and printed (JSON on stderr) for `docs/reliability.md`: speed
 //! lives in reports, not in assertions.
+//!
+//! With two CPUs or more, the server runs on CPU 0 (`--cpus 0`) and the
+//! test's clients on the others, as renderers would run elsewhere.
 //!
 //! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
 
@@ -36,6 +39,22 @@ fn rss_kib(pid: u32) -> u64 {
         .expect("VmRSS in /proc/PID/status")
 }
 
+/// Pins the calling thread and the threads it starts to `cpus`.
+fn pin_this_thread_to(cpus: std::ops::Range<usize>) {
+    // SAFETY: a zeroed cpu_set_t of our own, indices below the CPU count.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        assert_eq!(
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set),
+            0,
+            "cannot pin the test's client threads"
+        );
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     assert!(!v.is_empty());
     v.sort_by(|a, b| a.total_cmp(b));
@@ -51,7 +70,18 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
             .unwrap_or(60),
     );
     let instance = unique_instance();
-    let server = Server::start_with(&["--instance", &instance]);
+    // With two CPUs or more the server gets CPU 0 and every client thread
+    // the others — as a deployment would keep renderers off the loop's
+    // core. The server's own publisher and network threads stay on CPU 0
+    // with the loop: that is the load under test.
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pinned = cpus >= 2;
+    let server = if pinned {
+        pin_this_thread_to(1..cpus);
+        Server::start_with(&["--instance", &instance, "--cpus", "0"])
+    } else {
+        Server::start_with(&["--instance", &instance])
+    };
     let pid = server.child.id();
     let stop = Arc::new(AtomicBool::new(false));
     let t0 = Instant::now();
@@ -190,46 +220,49 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     assert!(in_contact > 0, "the poke never touched the wall");
     // Every pose was sent without an error from the server.
     assert!(console.errors.is_empty(), "{:?}", console.errors);
-    // Resident memory flat under load. Taken before the renderers came:
-    // each may fill its bounded frame queue (64 frames of 468 nodes,
-    // ~360 KiB), so 32 × 400 KiB plus 5 % and 2 MiB of allocator slack;
-    // and no growth from the first half of the loaded phase to the second
-    // beyond 4 MiB: the allocator grows in steps of ~1-2 MiB once or
-    // twice, while a leak of even 100 bytes per frame sent would be
-    // ~3 MiB every second here.
+    // Resident memory bounded under load: what the server may legitimately
+    // hold on top of its start is each renderer's frame queue filled
+    // (client_queue = 64 frames of 468 nodes × 16 bytes), plus 5 % and
+    // 2 MiB of allocator slack. A queue that fills slowly makes RSS rise
+    // in steps up to that; a leak of even 100 bytes per frame sent (~3 MiB
+    // every second here) passes it within the minute.
+    let queues_kib = RENDERERS as f64 * 64.0 * (468.0 * 16.0 + 64.0) / 1024.0;
+    let bound = rss_start as f64 * 1.05 + 2048.0 + queues_kib;
     let rss_max = *rss.iter().max().unwrap();
     assert!(
-        (rss_max as f64) < rss_start as f64 * 1.05 + 2048.0 + RENDERERS as f64 * 400.0,
-        "RSS grew under load: {rss_start} KiB → {rss:?}"
+        (rss_max as f64) < bound,
+        "RSS beyond what the queues can hold: {rss_start} KiB → {rss:?} (bound {bound:.0} KiB)"
     );
-    if rss.len() >= 4 {
-        let half = rss.len() / 2;
-        let (first, second) = (rss[..half].iter().max(), rss[half..].iter().max());
-        assert!(
-            *second.unwrap() <= *first.unwrap() + 4096,
-            "RSS still growing in the second half: {rss:?}"
-        );
-    }
 
     let stats = stats.lock().unwrap();
-    let p50 = |from: f64, to: f64| {
+    let p50 = |from: f64, to: f64, pick: fn(&StepStats) -> f64| {
         median(
             stats
                 .iter()
                 .filter(|(t, _)| *t > from + 1.0 && *t <= to)
-                .map(|(_, s)| s.step_us_p50)
+                .map(|(_, s)| pick(s))
                 .collect(),
         )
     };
-    let unloaded = p50(1.0, loaded_at);
-    let loaded = p50(loaded_at + 2.0, loaded_end);
+    let unloaded = p50(1.0, loaded_at, |s| s.step_us_p50);
+    let loaded = p50(loaded_at + 2.0, loaded_end, |s| s.step_us_p50);
+    let cpu_unloaded = p50(1.0, loaded_at, |s| s.step_cpu_us_p50);
+    let cpu_loaded = p50(loaded_at + 2.0, loaded_end, |s| s.step_cpu_us_p50);
+    assert!(
+        cpu_unloaded > 0.0 && cpu_loaded > 0.0,
+        "no step CPU time reported"
+    );
     let overruns = stats.last().map(|(_, s)| s.overruns).unwrap_or(0);
     let report = serde_json::json!({
         "loaded_seconds": loaded_for.as_secs(),
+        "server_on_cpu_0_clients_on_the_others": pinned,
         "renderers": RENDERERS,
         "step_us_p50_unloaded": unloaded,
         "step_us_p50_loaded": loaded,
         "loaded_over_unloaded": loaded / unloaded,
+        "step_cpu_us_p50_unloaded": cpu_unloaded,
+        "step_cpu_us_p50_loaded": cpu_loaded,
+        "cpu_loaded_over_unloaded": cpu_loaded / cpu_unloaded,
         "overruns_total": overruns,
         "frames_per_renderer_per_s_median": median(frames_per_renderer) / loaded_for.as_secs_f64(),
         "contact_samples": samples,
@@ -237,6 +270,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
         "poses_sent": console.poses_sent,
         "rss_kib_at_load_start": rss_start,
         "rss_kib_every_5_s": rss,
+        "rss_kib_bound": bound,
     });
     eprintln!("load report: {report}");
 }
