@@ -57,31 +57,64 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     let Ok(mut clients) = registry.lock() else {
         return;
     };
+    // Frames are encoded once per tick for every client that would get the
+    // same bytes (same node set, nothing dropped before), not once per
+    // client: with many renderers on one stream that is most of the
+    // publisher's work. The contact sample, state and statistics are the
+    // same for everyone and encoded at most once.
+    let mut frames: Vec<(bool, Vec<u32>, Arc<Vec<u8>>)> = Vec::new();
+    let mut contact: Option<Option<Arc<Vec<u8>>>> = None;
+    let mut state: Option<Option<Arc<Vec<u8>>>> = None;
+    let mut stats: Option<Option<Arc<Vec<u8>>>> = None;
+    let once = |slot: &mut Option<Option<Arc<Vec<u8>>>>, make: &dyn Fn() -> Output| {
+        slot.get_or_insert_with(|| encode(&make(), max_frame).ok().map(Arc::new))
+            .clone()
+    };
     for client in clients.values_mut() {
         let Some(sub) = client.subscription.clone() else {
             continue;
         };
         if let Some(stream) = &sub.displacements {
             if snap.tick % stream.decimation.max(1) as u64 == 0 {
-                let frame = Output::Displacements(DisplacementFrame {
-                    tick: snap.tick,
-                    sim_time_s: snap.sim_time_s,
-                    dropped_before: client.dropped,
-                    step_end_unix_ns: snap.step_end_unix_ns,
-                    commands_applied: snap.commands_applied,
-                    nodes: client.nodes.clone(),
-                    displacements_m: {
-                        let from = if client.visual {
-                            &snap.visual
-                        } else {
-                            &snap.displacements
-                        };
-                        client.nodes.iter().map(|&i| from[i as usize]).collect()
-                    },
-                });
-                if let Ok(bytes) = encode(&frame, max_frame) {
+                // Same stream (nodes or visual vertices) over the same index
+                // list, nothing dropped before: byte-identical frames.
+                let cached = (client.dropped == 0)
+                    .then(|| {
+                        frames
+                            .iter()
+                            .find(|(v, n, _)| *v == client.visual && *n == client.nodes)
+                            .map(|(_, _, f)| f.clone())
+                    })
+                    .flatten();
+                let bytes = match cached {
+                    Some(f) => Some(f),
+                    None => {
+                        let frame = Output::Displacements(DisplacementFrame {
+                            tick: snap.tick,
+                            sim_time_s: snap.sim_time_s,
+                            dropped_before: client.dropped,
+                            step_end_unix_ns: snap.step_end_unix_ns,
+                            commands_applied: snap.commands_applied,
+                            nodes: client.nodes.clone(),
+                            displacements_m: {
+                                let from = if client.visual {
+                                    &snap.visual
+                                } else {
+                                    &snap.displacements
+                                };
+                                client.nodes.iter().map(|&i| from[i as usize]).collect()
+                            },
+                        });
+                        let f = encode(&frame, max_frame).ok().map(Arc::new);
+                        if let (Some(f), 0) = (&f, client.dropped) {
+                            frames.push((client.visual, client.nodes.clone(), f.clone()));
+                        }
+                        f
+                    }
+                };
+                if let Some(bytes) = bytes {
                     let before = client.dropped;
-                    offer(client, Arc::new(bytes));
+                    offer(client, bytes);
                     if client.dropped == before {
                         client.dropped = 0;
                     }
@@ -89,29 +122,30 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
             }
         }
         if sub.contact {
-            let sample = Output::MeasuredCf(snap.contact.clone());
-            if let Ok(bytes) = encode(&sample, max_frame) {
-                offer(client, Arc::new(bytes));
+            if let Some(bytes) = once(&mut contact, &|| Output::MeasuredCf(snap.contact.clone())) {
+                offer(client, bytes);
             }
         }
         // A fault is reported at every tick that has one (each is a new
         // divergence caught), other states on change.
         if sub.state && (client.last_state != Some(snap.state) || snap.fault.is_some()) {
             client.last_state = Some(snap.state);
-            let report = Output::State(StateReport {
-                state: snap.state,
-                tick: snap.tick,
-                sim_time_s: snap.sim_time_s,
-                reason: snap.fault.map(|f| f.to_string()).unwrap_or_default(),
-            });
-            if let Ok(bytes) = encode(&report, max_frame) {
-                offer(client, Arc::new(bytes));
+            let report = || {
+                Output::State(StateReport {
+                    state: snap.state,
+                    tick: snap.tick,
+                    sim_time_s: snap.sim_time_s,
+                    reason: snap.fault.map(|f| f.to_string()).unwrap_or_default(),
+                })
+            };
+            if let Some(bytes) = once(&mut state, &report) {
+                offer(client, bytes);
             }
         }
         if sub.stats {
-            if let Some(stats) = &snap.stats {
-                if let Ok(bytes) = encode(&Output::Stats(stats.clone()), max_frame) {
-                    offer(client, Arc::new(bytes));
+            if let Some(s) = &snap.stats {
+                if let Some(bytes) = once(&mut stats, &|| Output::Stats(s.clone())) {
+                    offer(client, bytes);
                 }
             }
         }

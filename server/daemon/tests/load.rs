@@ -253,6 +253,14 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
         "no step CPU time reported"
     );
     let overruns = stats.last().map(|(_, s)| s.overruns).unwrap_or(0);
+    // Cumulative in the statistics: the count when the renderers came.
+    let overruns_unloaded = stats
+        .iter()
+        .filter(|(t, _)| *t <= loaded_at)
+        .map(|(_, s)| s.overruns)
+        .max()
+        .unwrap_or(0);
+    let seconds_unloaded = stats.iter().filter(|(t, _)| *t <= loaded_at).count();
     let report = serde_json::json!({
         "loaded_seconds": loaded_for.as_secs(),
         "server_on_cpu_0_clients_on_the_others": pinned,
@@ -264,6 +272,8 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
         "step_cpu_us_p50_loaded": cpu_loaded,
         "cpu_loaded_over_unloaded": cpu_loaded / cpu_unloaded,
         "overruns_total": overruns,
+        "overruns_before_load": overruns_unloaded,
+        "seconds_before_load": seconds_unloaded,
         "frames_per_renderer_per_s_median": median(frames_per_renderer) / loaded_for.as_secs_f64(),
         "contact_samples": samples,
         "contact_gaps": gaps,

@@ -331,3 +331,45 @@ fn a_stalled_subscriber_loses_its_own_frames_and_is_told() {
     );
     assert!(server.terminate().success());
 }
+
+#[test]
+fn renderers_sharing_a_stream_get_the_same_frame_and_others_their_own() {
+    // Frames are encoded once per distinct stream per tick; each client
+    // must still get exactly the nodes it asked for.
+    let server = Server::start();
+    let (mut a, _) = Client::hello(&server.addr, Role::Renderer);
+    let (mut b, _) = Client::hello(&server.addr, Role::Renderer);
+    let (mut c, _) = Client::hello(&server.addr, Role::Renderer);
+    let list = |nodes: NodeSet| {
+        Command::Subscribe(Subscribe {
+            displacements: Some(DisplacementStream {
+                decimation: 50,
+                nodes,
+            }),
+            contact: false,
+            state: false,
+            stats: false,
+        })
+    };
+    a.send(&list(NodeSet::All));
+    b.send(&list(NodeSet::All));
+    c.send(&list(NodeSet::List(vec![7, 3, 200])));
+    let frame_at = |cl: &mut Client, tick: u64| {
+        cl.until(500, |o| match o {
+            Output::Displacements(f) if f.tick >= tick => Some(f),
+            _ => None,
+        })
+    };
+    let fa = frame_at(&mut a, 200);
+    let fb = frame_at(&mut b, fa.tick);
+    let fc = frame_at(&mut c, fa.tick);
+    assert_eq!(fb.tick, fa.tick, "both All renderers get every 50th tick");
+    assert_eq!(fa, fb, "the same stream, the same frame");
+    assert_eq!(fa.nodes.len(), 468);
+    assert_eq!(fc.nodes, vec![7, 3, 200]);
+    if fc.tick == fa.tick {
+        for (k, &i) in fc.nodes.iter().enumerate() {
+            assert_eq!(fc.displacements_m[k], fa.displacements_m[i as usize]);
+        }
+    }
+}
