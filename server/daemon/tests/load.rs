@@ -1,15 +1,20 @@
 //! The load test of issue 8, on loopback and bounded in time: the default
 //! scene served at 1 kHz to a master (TCP, a poke repeated), a haptic loop
 //! (shared memory, draining every contact sample) and an observer of the
-//! server's statistics — first alone, then with 32 renderers subscribed to
-//! every node's displacement at every tick (TCP, full rate).
+//! server's statistics — alone for 10 s, then with 32 renderers subscribed
+//! to every node's displacement at every tick (TCP, full rate), then alone
+//! again for 10 s once the renderers have gone. The unloaded baseline is
+//! both quiet phases: on a shared VM the step time drifts within a run, and
+//! a baseline taken only before the load would charge that drift to it.
 //!
 //! What it asserts does not depend on the machine's speed: the haptic loop
 //! misses no contact sample, the master's commands are all applied, every
 //! renderer keeps receiving frames, and the server's resident memory stays
-//! within what its bounded per-client queues can hold. The step-time medians, loaded against unloaded — wall
-//! clock, and the step's CPU time on its thread — are measured and printed (JSON on stderr) for `docs/reliability.md`: speed
-//! lives in reports, not in assertions.
+//! within what its bounded per-client queues can hold. The step-time
+//! medians (before, under and after the load; wall clock, and the step's CPU
+//! time on its thread) and the overrun rates are measured and printed (JSON
+//! on stderr) for `docs/reliability.md`: speed lives in reports, not in
+//! assertions.
 //!
 //! With two CPUs or more, the server runs on CPU 0 (`--cpus 0`) and the
 //! test's clients on the others, as renderers would run elsewhere.
@@ -28,6 +33,8 @@ use vesselsim_proto::messages::*;
 
 const RENDERERS: usize = 32;
 const BASELINE: Duration = Duration::from_secs(10);
+/// The quiet phase after the renderers have gone.
+const AFTER: Duration = Duration::from_secs(10);
 
 fn rss_kib(pid: u32) -> u64 {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
@@ -107,7 +114,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     };
 
     // The master pokes the wall over and over for the whole run.
-    let total = BASELINE + loaded_for + Duration::from_secs(1);
+    let total = BASELINE + loaded_for + AFTER + Duration::from_secs(2);
     let master = {
         let addr = server.addr.clone();
         std::thread::spawn(move || {
@@ -163,9 +170,10 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     // five-second window.
     let loaded_at = t0.elapsed().as_secs_f64();
     let windows = (loaded_for.as_secs() / 5).max(1) as usize;
+    let renderers_stop = Arc::new(AtomicBool::new(false));
     let renderers: Vec<_> = (0..RENDERERS)
         .map(|_| {
-            let (stop, addr) = (stop.clone(), server.addr.clone());
+            let (stop, addr) = (renderers_stop.clone(), server.addr.clone());
             let counts: Arc<Vec<AtomicU64>> =
                 Arc::new((0..windows + 1).map(|_| AtomicU64::new(0)).collect());
             let c2 = counts.clone();
@@ -197,9 +205,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
         rss.push(rss_kib(pid));
     }
     let loaded_end = t0.elapsed().as_secs_f64();
-    stop.store(true, Ordering::Relaxed);
-    let console = master.join().expect("the master thread");
-    let (samples, gaps, in_contact) = haptic.join().expect("the haptic thread");
+    renderers_stop.store(true, Ordering::Relaxed);
     let mut frames_per_renderer = vec![];
     for (h, counts) in renderers {
         let nodes = h.join().expect("a renderer thread");
@@ -212,6 +218,13 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
         );
         frames_per_renderer.push(c.iter().sum::<u64>() as f64);
     }
+    // Renderers gone (their sockets closed with their threads): quiet again.
+    let after_from = t0.elapsed().as_secs_f64();
+    std::thread::sleep(AFTER);
+    let after_to = t0.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    let console = master.join().expect("the master thread");
+    let (samples, gaps, in_contact) = haptic.join().expect("the haptic thread");
     observer.join().unwrap();
 
     // No contact sample missed on shared memory, and the wall was touched.
@@ -244,36 +257,38 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
                 .collect(),
         )
     };
-    let unloaded = p50(1.0, loaded_at, |s| s.step_us_p50);
-    let loaded = p50(loaded_at + 2.0, loaded_end, |s| s.step_us_p50);
-    let cpu_unloaded = p50(1.0, loaded_at, |s| s.step_cpu_us_p50);
-    let cpu_loaded = p50(loaded_at + 2.0, loaded_end, |s| s.step_cpu_us_p50);
+    let before = |pick| p50(1.0, loaded_at, pick);
+    let loaded = |pick| p50(loaded_at + 2.0, loaded_end, pick);
+    let after = |pick| p50(after_from, after_to, pick);
+    let wall = |s: &StepStats| s.step_us_p50;
+    let cpu = |s: &StepStats| s.step_cpu_us_p50;
+    let wall_p99 = |s: &StepStats| s.step_us_p99;
+    let (wall_before, wall_loaded, wall_after) = (before(wall), loaded(wall), after(wall));
+    let (cpu_before, cpu_loaded, cpu_after) = (before(cpu), loaded(cpu), after(cpu));
     assert!(
-        cpu_unloaded > 0.0 && cpu_loaded > 0.0,
+        cpu_before > 0.0 && cpu_loaded > 0.0 && cpu_after > 0.0,
         "no step CPU time reported"
     );
-    let overruns = stats.last().map(|(_, s)| s.overruns).unwrap_or(0);
-    // Cumulative in the statistics: the count when the renderers came.
-    let overruns_unloaded = stats
-        .iter()
-        .filter(|(t, _)| *t <= loaded_at)
-        .map(|(_, s)| s.overruns)
-        .max()
-        .unwrap_or(0);
-    let seconds_unloaded = stats.iter().filter(|(t, _)| *t <= loaded_at).count();
+    // Overruns are cumulative in the statistics: per second, phase by phase.
+    let overruns_at = |t: f64| {
+        stats
+            .iter()
+            .filter(|(at, _)| *at <= t)
+            .map(|(_, s)| s.overruns)
+            .max()
+            .unwrap_or(0) as f64
+    };
+    let rate = |from: f64, to: f64| (overruns_at(to) - overruns_at(from)) / (to - from);
     let report = serde_json::json!({
         "loaded_seconds": loaded_for.as_secs(),
         "server_on_cpu_0_clients_on_the_others": pinned,
         "renderers": RENDERERS,
-        "step_us_p50_unloaded": unloaded,
-        "step_us_p50_loaded": loaded,
-        "loaded_over_unloaded": loaded / unloaded,
-        "step_cpu_us_p50_unloaded": cpu_unloaded,
-        "step_cpu_us_p50_loaded": cpu_loaded,
-        "cpu_loaded_over_unloaded": cpu_loaded / cpu_unloaded,
-        "overruns_total": overruns,
-        "overruns_before_load": overruns_unloaded,
-        "seconds_before_load": seconds_unloaded,
+        "step_us_p50": [wall_before, wall_loaded, wall_after],
+        "step_us_p99": [before(wall_p99), loaded(wall_p99), after(wall_p99)],
+        "step_cpu_us_p50": [cpu_before, cpu_loaded, cpu_after],
+        "loaded_over_unloaded": 2.0 * wall_loaded / (wall_before + wall_after),
+        "cpu_loaded_over_unloaded": 2.0 * cpu_loaded / (cpu_before + cpu_after),
+        "overruns_per_s": [rate(1.0, loaded_at), rate(loaded_at, loaded_end), rate(after_from, after_to)],
         "frames_per_renderer_per_s_median": median(frames_per_renderer) / loaded_for.as_secs_f64(),
         "contact_samples": samples,
         "contact_gaps": gaps,
