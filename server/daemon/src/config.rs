@@ -57,6 +57,9 @@ pub struct DaemonConfig {
     pub helper_nice: i32,
     /// CPUs the daemon runs on (all its threads); every CPU when absent.
     pub cpu_affinity: Option<Vec<usize>>,
+    /// A CPU for the simulation thread alone; the daemon's other threads
+    /// run on the rest of `cpu_affinity` (or of every CPU).
+    pub loop_cpu: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -99,6 +102,7 @@ impl Default for DaemonConfig {
             record_sync_ms: 100.0,
             helper_nice: 5,
             cpu_affinity: None,
+            loop_cpu: None,
         }
     }
 }
@@ -210,6 +214,16 @@ impl DaemonConfig {
             if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
                 return Err(format!(
                     "cpu_affinity = {cpus:?}: expected a non-empty list of CPU numbers (0 to 1023)"
+                ));
+            }
+        }
+        if let Some(c) = self.loop_cpu {
+            if c >= 1024 {
+                return Err(format!("loop_cpu = {c}: expected a CPU number (0 to 1023)"));
+            }
+            if let Some(cpus) = self.cpu_affinity.as_ref().filter(|v| !v.contains(&c)) {
+                return Err(format!(
+                    "loop_cpu = {c}: not in cpu_affinity = {cpus:?}; the loop's CPU must be one of the daemon's"
                 ));
             }
         }

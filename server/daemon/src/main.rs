@@ -136,6 +136,10 @@ struct ServeArgs {
     /// Run on these CPUs only (comma-separated numbers), e.g. `--cpus 2,3`.
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     cpus: Option<Vec<usize>>,
+    /// Give the simulation thread this CPU to itself; the daemon's other
+    /// threads run on the rest.
+    #[arg(long, value_name = "N")]
+    loop_cpu: Option<usize>,
 }
 
 fn main() -> ExitCode {
@@ -461,6 +465,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         record,
         record_sync_ms,
         cpus,
+        loop_cpu,
     } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -490,11 +495,24 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     if let Some(c) = cpus {
         cfg.cpu_affinity = Some(c);
     }
+    if let Some(c) = loop_cpu {
+        cfg.loop_cpu = Some(c);
+    }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
-    // Before any thread starts: they all inherit it.
-    if let Some(cpus) = &cfg.cpu_affinity {
-        priority::pin_this_thread(cpus).map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
+    // Before any thread starts: they all inherit it. With a loop CPU, the
+    // pinning to it is tried here first, so that a CPU the kernel refuses
+    // is a configuration error and not a failure inside the running loop.
+    // (The helpers' set is read first: pinning to the loop's CPU narrows
+    // what this thread is allowed.)
+    let helper_cpus = priority::helper_cpus(cfg.cpu_affinity.as_deref(), cfg.loop_cpu);
+    if let Some(c) = cfg.loop_cpu {
+        priority::pin_this_thread(&[c])
+            .map_err(|e| anyhow::anyhow!("configuration: loop_cpu = {c}: {e}"))?;
+    }
+    if let Some(cpus) = &helper_cpus {
+        priority::pin_this_thread(cpus)
+            .map_err(|e| anyhow::anyhow!("configuration: cpu_affinity: {e}"))?;
     }
     let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
     let filter = tracing_subscriber::EnvFilter::try_new(&cfg.log)

@@ -5,7 +5,8 @@
 //! which drop and count them — instead of delaying the physics step a
 //! haptic loop depends on. Raising one's own nice value needs no
 //! privilege; a real-time class for the loop would (and is left to the
-//! deployment: `chrt`).
+//! deployment: `chrt`). `loop_cpu` gives the loop a CPU of its own and
+//! keeps every other thread of the daemon off it.
 
 /// Lowers the calling thread's priority by `nice` (0 leaves it). Linux
 /// only: elsewhere, and on failure, nothing changes.
@@ -36,15 +37,13 @@ pub fn pin_this_thread(cpus: &[usize]) -> Result<(), String> {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
             for &c in cpus {
                 if c >= 8 * std::mem::size_of::<libc::cpu_set_t>() {
-                    return Err(format!(
-                        "cpu_affinity: CPU {c} is beyond the kernel's CPU set"
-                    ));
+                    return Err(format!("CPU {c} is beyond the kernel's CPU set"));
                 }
                 libc::CPU_SET(c, &mut set);
             }
             if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
                 return Err(format!(
-                    "cpu_affinity = {cpus:?}: the kernel refused ({}); this machine has {online} CPUs (0 to {})",
+                    "CPUs {cpus:?}: the kernel refused ({}); this machine has {online} CPUs (0 to {})",
                     std::io::Error::last_os_error(),
                     online.saturating_sub(1)
                 ));
@@ -54,8 +53,37 @@ pub fn pin_this_thread(cpus: &[usize]) -> Result<(), String> {
     }
     #[cfg(not(target_os = "linux"))]
     {
-        Err(format!("cpu_affinity = {cpus:?}: supported on Linux only"))
+        Err(format!("CPUs {cpus:?}: pinning is supported on Linux only"))
     }
+}
+
+/// The CPUs the calling thread may run on now (Linux; elsewhere none).
+pub fn allowed_cpus() -> Vec<usize> {
+    #[cfg(target_os = "linux")]
+    // SAFETY: sched_getaffinity writes only into the cpu_set_t we own, of
+    // the size we pass; CPU_ISSET reads it within that size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0 {
+            return (0..8 * std::mem::size_of::<libc::cpu_set_t>())
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect();
+        }
+    }
+    Vec::new()
+}
+
+/// The CPUs for every thread but the simulation loop's: `cpu_affinity`
+/// (or every CPU allowed now) without `loop_cpu`, so the loop has its CPU
+/// to itself. None when nothing is to be pinned; when the loop's CPU is
+/// the only one, the helpers share it (there is nowhere else).
+pub fn helper_cpus(cpu_affinity: Option<&[usize]>, loop_cpu: Option<usize>) -> Option<Vec<usize>> {
+    let Some(l) = loop_cpu else {
+        return cpu_affinity.map(<[usize]>::to_vec);
+    };
+    let base = cpu_affinity.map_or_else(allowed_cpus, <[usize]>::to_vec);
+    let rest: Vec<usize> = base.iter().copied().filter(|&c| c != l).collect();
+    Some(if rest.is_empty() { base } else { rest })
 }
 
 /// CPU time the calling thread has used (s), from the thread's own clock
@@ -115,6 +143,25 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    #[test]
+    fn helpers_keep_off_the_loop_cpu_unless_it_is_the_only_one() {
+        use super::helper_cpus;
+        assert_eq!(helper_cpus(None, None), None);
+        assert_eq!(helper_cpus(Some(&[0, 1]), None), Some(vec![0, 1]));
+        assert_eq!(helper_cpus(Some(&[0, 1, 3]), Some(1)), Some(vec![0, 3]));
+        assert_eq!(helper_cpus(Some(&[2]), Some(2)), Some(vec![2]));
+        // Without cpu_affinity: every CPU this thread may use, less the loop's.
+        let allowed = super::allowed_cpus();
+        assert!(!allowed.is_empty());
+        let l = allowed[0];
+        let rest = helper_cpus(None, Some(l)).unwrap();
+        if allowed.len() > 1 {
+            assert!(!rest.contains(&l) && rest.len() == allowed.len() - 1);
+        } else {
+            assert_eq!(rest, allowed);
+        }
     }
 
     #[test]

@@ -135,10 +135,18 @@ pub fn spawn(
     shm_instance: Option<String>,
     publisher: Thread,
     recorder: Option<(Arc<RecordQueue>, Thread)>,
+    loop_cpu: Option<usize>,
 ) -> std::io::Result<JoinHandle<Simulation>> {
     thread::Builder::new()
         .name("vesseld-sim".into())
         .spawn(move || {
+            // The daemon's other threads were kept off this CPU; the
+            // pinning itself was checked before any thread started.
+            if let Some(c) = loop_cpu {
+                if let Err(e) = crate::priority::pin_this_thread(&[c]) {
+                    tracing::warn!("loop_cpu: {e}");
+                }
+            }
             let shm = match shm_instance {
                 None => None,
                 Some(instance) => match ShmPorts::open(&instance, sim.mesh.nodes().len()) {

@@ -183,6 +183,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         recording
             .as_ref()
             .map(|(q, h)| (q.clone(), h.thread().clone())),
+        cfg.loop_cpu,
     )?;
     let janitor = if cfg.shm {
         Some(crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?)

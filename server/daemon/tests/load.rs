@@ -16,8 +16,9 @@
 //! on stderr) for `docs/reliability.md`: speed lives in reports, not in
 //! assertions.
 //!
-//! With two CPUs or more, the server runs on CPU 0 (`--cpus 0`) and the
-//! test's clients on the others, as renderers would run elsewhere.
+//! With two CPUs or more, the server's simulation thread runs alone on
+//! CPU 0 (`--loop-cpu 0`); its other threads and the test's clients run on
+//! the others.
 //!
 //! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
 
@@ -77,15 +78,19 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
             .unwrap_or(60),
     );
     let instance = unique_instance();
-    // With two CPUs or more the server gets CPU 0 and every client thread
-    // the others — as a deployment would keep renderers off the loop's
-    // core. The server's own publisher and network threads stay on CPU 0
-    // with the loop: that is the load under test.
+    // With two CPUs or more the server's simulation thread gets CPU 0 to
+    // itself (`--loop-cpu 0`) and everything else — the server's publisher,
+    // network and recorder threads, and every client thread — the others:
+    // the deployment docs/reliability.md recommends.
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let pinned = cpus >= 2;
     let server = if pinned {
         pin_this_thread_to(1..cpus);
-        Server::start_with(&["--instance", &instance, "--cpus", "0"])
+        let all = (0..cpus)
+            .map(|c| c.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        Server::start_with(&["--instance", &instance, "--cpus", &all, "--loop-cpu", "0"])
     } else {
         Server::start_with(&["--instance", &instance])
     };
@@ -281,7 +286,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     let rate = |from: f64, to: f64| (overruns_at(to) - overruns_at(from)) / (to - from);
     let report = serde_json::json!({
         "loaded_seconds": loaded_for.as_secs(),
-        "server_on_cpu_0_clients_on_the_others": pinned,
+        "loop_alone_on_cpu_0": pinned,
         "renderers": RENDERERS,
         "step_us_p50": [wall_before, wall_loaded, wall_after],
         "step_us_p99": [before(wall_p99), loaded(wall_p99), after(wall_p99)],

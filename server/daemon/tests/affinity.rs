@@ -1,0 +1,76 @@
+//! `loop_cpu`: the simulation thread gets a CPU to itself and every other
+//! thread of the daemon keeps off it — read back from the kernel
+//! (`/proc/PID/task/*/status`) of a real `vesseld serve`.
+
+mod common;
+
+use common::{unique_instance, Server};
+use std::process::Command;
+
+/// (thread name, CPUs it may run on) for every thread of `pid`.
+fn threads(pid: u32) -> Vec<(String, Vec<usize>)> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let dir = task.unwrap().path();
+        let name = std::fs::read_to_string(dir.join("comm")).unwrap_or_default();
+        let status = std::fs::read_to_string(dir.join("status")).unwrap_or_default();
+        let Some(list) = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        else {
+            continue;
+        };
+        let mut cpus = Vec::new();
+        for part in list.trim().split(',') {
+            match part.split_once('-') {
+                Some((a, b)) => cpus.extend(a.parse::<usize>().unwrap()..=b.parse().unwrap()),
+                None => cpus.push(part.parse().unwrap()),
+            }
+        }
+        out.push((name.trim().to_string(), cpus));
+    }
+    out
+}
+
+#[test]
+fn the_loop_gets_its_cpu_and_every_other_thread_keeps_off_it() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cpus < 2 {
+        eprintln!("one CPU: nothing to keep apart");
+        return;
+    }
+    let last = (cpus - 1).to_string();
+    let server = Server::start_with(&["--instance", &unique_instance(), "--loop-cpu", &last]);
+    // The banner is printed once every thread has started.
+    let all = threads(server.child.id());
+    let sim: Vec<_> = all.iter().filter(|(n, _)| n == "vesseld-sim").collect();
+    assert_eq!(sim.len(), 1, "{all:?}");
+    assert_eq!(
+        sim[0].1,
+        vec![cpus - 1],
+        "the loop on its CPU alone: {all:?}"
+    );
+    let others: Vec<_> = all.iter().filter(|(n, _)| n != "vesseld-sim").collect();
+    assert!(others.len() >= 2, "{all:?}");
+    for (name, on) in others {
+        assert!(
+            !on.contains(&(cpus - 1)) && !on.is_empty(),
+            "{name} may run on the loop's CPU: {on:?}"
+        );
+    }
+}
+
+#[test]
+fn a_loop_cpu_outside_cpu_affinity_is_refused_by_name() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm"])
+        .args(["--cpus", "0", "--loop-cpu", "5"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("loop_cpu = 5") && e.contains("cpu_affinity = [0]"),
+        "{e}"
+    );
+}
