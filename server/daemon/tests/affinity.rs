@@ -34,27 +34,31 @@ fn threads(pid: u32) -> Vec<(String, Vec<usize>)> {
 
 #[test]
 fn the_loop_gets_its_cpu_and_every_other_thread_keeps_off_it() {
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if cpus < 2 {
+    // The CPUs this process may use (a container's cpuset need not start
+    // at 0), read the way the server's will be.
+    let mine = threads(std::process::id());
+    let allowed = &mine.iter().find(|(n, _)| !n.is_empty()).unwrap().1;
+    if allowed.len() < 2 {
         eprintln!("one CPU: nothing to keep apart");
         return;
     }
-    let last = (cpus - 1).to_string();
-    let server = Server::start_with(&["--instance", &unique_instance(), "--loop-cpu", &last]);
+    let l = *allowed.last().unwrap();
+    let server = Server::start_with(&[
+        "--instance",
+        &unique_instance(),
+        "--loop-cpu",
+        &l.to_string(),
+    ]);
     // The banner is printed once every thread has started.
     let all = threads(server.child.id());
     let sim: Vec<_> = all.iter().filter(|(n, _)| n == "vesseld-sim").collect();
     assert_eq!(sim.len(), 1, "{all:?}");
-    assert_eq!(
-        sim[0].1,
-        vec![cpus - 1],
-        "the loop on its CPU alone: {all:?}"
-    );
+    assert_eq!(sim[0].1, vec![l], "the loop on its CPU alone: {all:?}");
     let others: Vec<_> = all.iter().filter(|(n, _)| n != "vesseld-sim").collect();
     assert!(others.len() >= 2, "{all:?}");
     for (name, on) in others {
         assert!(
-            !on.contains(&(cpus - 1)) && !on.is_empty(),
+            !on.contains(&l) && !on.is_empty(),
             "{name} may run on the loop's CPU: {on:?}"
         );
     }
