@@ -521,6 +521,14 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         .with_writer(writer)
         .with_env_filter(filter)
         .try_init();
+    if let (Some(l), Some(h)) = (cfg.loop_cpu, &helper_cpus) {
+        if h.contains(&l) {
+            tracing::warn!(
+                loop_cpu = l,
+                "loop_cpu is the daemon's only CPU: the other threads share it"
+            );
+        }
+    }
     // The scene's text is kept: a session recording embeds it.
     let source = match &cfg.scene {
         Some(path) => serve::SceneSource {
