@@ -271,3 +271,44 @@ fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
         "{e}"
     );
 }
+
+#[test]
+fn a_membrane_without_bending_is_warned_about_and_the_warning_is_true() {
+    // The shipped carotid surface (mm) under a 1 kPa dead pressure, its
+    // open ends clamped, 100 steps of 1 ms with strong mass damping (near
+    // static by then: with bending it settles in ~90 steps).
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/beamadapter_vessels");
+    let text = |bending: bool| {
+        format!(
+            "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"tensor-mass\"\nbending = {bending}\n[solver]\ndt = 1e-3\nrayleigh_mass = 200.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\n"
+        )
+    };
+    let median_displacement = |bending: bool| {
+        let mut sim = scene::build("carotid.toml", &text(bending), &dir).unwrap();
+        let warned = sim
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("model.bending = false") && w.contains("carotid.toml"));
+        for _ in 0..100 {
+            sim.step();
+        }
+        let mut u: Vec<f64> = sim.displacements().iter().map(|v| v.norm()).collect();
+        u.sort_by(|a, b| a.total_cmp(b));
+        (warned, u[u.len() / 2])
+    };
+    let (warned_membrane, membrane) = median_displacement(false);
+    let (warned_shell, shell) = median_displacement(true);
+    eprintln!("median displacement: membrane {membrane:e} m, with bending {shell:e} m");
+    assert!(warned_membrane && !warned_shell);
+    // A carotid-sized tube (R ≈ 3.5 mm, 0.5 mm wall, E = 500 kPa) under
+    // 1 kPa: ~0.05 mm of hoop stretch, plus the bending the open ends'
+    // unbalanced load and the wall's own bending allow — under a
+    // millimetre (0.59 mm median, measured). Without bending the same
+    // load folds the surface freely: tens of millimetres.
+    assert!(shell < 1.5e-3, "with bending: {shell:e} m");
+    assert!(
+        membrane > 20.0 * shell,
+        "membrane {membrane:e} m vs shell {shell:e} m"
+    );
+}

@@ -486,6 +486,20 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     {
         warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
     }
+    if matches!(mesh, Mesh::Tri(_))
+        && !cfg.model.bending
+        && (!cfg.load.is_empty() || cfg.tool.is_some())
+    {
+        // A membrane resists stretching only: a tube can ovalise and a flat
+        // patch fold without stretching (inextensional modes), so a load
+        // that is not perfectly symmetric — any real vessel's surface under
+        // pressure — moves them without bound. Measured on the shipped
+        // carotid surface under 1 kPa: a static median displacement of
+        // 88 mm without bending.
+        warnings.push(format!(
+            "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
+        ));
+    }
     let state = State {
         x: mesh.nodes().to_vec(),
         v: vec![Vec3::zeros(); n],
