@@ -312,3 +312,48 @@ fn a_membrane_without_bending_is_warned_about_and_the_warning_is_true() {
         "membrane {membrane:e} m vs shell {shell:e} m"
     );
 }
+
+#[test]
+fn a_following_pressure_on_a_linear_shell_is_warned_about_and_the_warning_is_true() {
+    // The shipped carotid surface with hinge bending under 1 kPa that
+    // follows the surface, 300 steps of 1 ms: the linear model has no
+    // geometric stiffness from the wall's tension and its wrinkles grow
+    // without bound; StVK has it and stays put.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/beamadapter_vessels");
+    let run = |model: &str, follow: bool| {
+        let text = format!(
+            "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"{model}\"\nbending = true\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = {follow}\n"
+        );
+        let mut sim = scene::build("carotid.toml", &text, &dir).unwrap();
+        let warned = sim
+            .info
+            .warnings
+            .iter()
+            .any(|w| w.contains("following pressure on a linear triangle model"));
+        for _ in 0..300 {
+            sim.step();
+        }
+        let max = sim
+            .displacements()
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        (warned, max)
+    };
+    let (warned_linear, linear) = run("tensor-mass", true);
+    let (warned_dead, dead) = run("tensor-mass", false);
+    let (warned_stvk, stvk) = run("tensor-mass-stvk", true);
+    eprintln!("largest displacement: linear following {linear:e} m, linear dead {dead:e} m, StVK following {stvk:e} m");
+    assert!(warned_linear && !warned_dead && !warned_stvk);
+    // Bounded: a few millimetres on a 55 mm vessel (measured 2.1 mm static
+    // for the dead load, 0.85 mm for StVK); the linear following load is
+    // past a metre (1e106 m measured) or not finite.
+    assert!(
+        dead < 5e-3 && stvk < 5e-3,
+        "dead {dead:e} m, StVK {stvk:e} m"
+    );
+    assert!(
+        linear.is_nan() || linear > 1.0,
+        "linear following: {linear:e} m"
+    );
+}

@@ -486,6 +486,25 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     {
         warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
     }
+    let following = system.loads.iter().any(|l| {
+        matches!(
+            l,
+            Load::Pressure {
+                rest_area_normals: None,
+                ..
+            }
+        )
+    });
+    if matches!(mesh, Mesh::Tri(_)) && system.is_linear() && following {
+        // A following pressure turns with every wrinkle of the surface; a
+        // real wall holds it by the geometric stiffness of its tension,
+        // which a linear model does not have. Measured on the shipped
+        // carotid surface with bending: 1e106 m after 0.3 s; 0.85 mm with
+        // the same load on tensor-mass-stvk, bounded with follow = false.
+        warnings.push(format!(
+            "{origin}: a following pressure on a linear triangle model ({model}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; set follow = false on the [[load]] (the consistent load for linear models) or use tensor-mass-stvk"
+        ));
+    }
     if matches!(mesh, Mesh::Tri(_))
         && !cfg.model.bending
         && (!cfg.load.is_empty() || cfg.tool.is_some())
