@@ -272,24 +272,30 @@ fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
     );
 }
 
+/// The shipped carotid surface (mm, 0.5 mm wall, E = 500 kPa), its open
+/// ends clamped, under 1 kPa in the lumen: `extra` goes into `[solver]`.
+fn carotid(model: &str, bending: bool, follow: bool, extra: &str) -> vesselsim::sim::Simulation {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/beamadapter_vessels");
+    let text = format!(
+        "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"{model}\"\nbending = {bending}\n[solver]\ndt = 1e-3\n{extra}\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = {follow}\n"
+    );
+    scene::build("carotid.toml", &text, &dir).unwrap()
+}
+
+fn warned(sim: &vesselsim::sim::Simulation, about: &str) -> bool {
+    sim.info
+        .warnings
+        .iter()
+        .any(|w| w.contains(about) && w.contains("carotid.toml"))
+}
+
 #[test]
 fn a_membrane_without_bending_is_warned_about_and_the_warning_is_true() {
-    // The shipped carotid surface (mm) under a 1 kPa dead pressure, its
-    // open ends clamped, 100 steps of 1 ms with strong mass damping (near
+    // A dead pressure, 100 steps of 1 ms with strong mass damping (near
     // static by then: with bending it settles in ~90 steps).
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/beamadapter_vessels");
-    let text = |bending: bool| {
-        format!(
-            "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"tensor-mass\"\nbending = {bending}\n[solver]\ndt = 1e-3\nrayleigh_mass = 200.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\n"
-        )
-    };
     let median_displacement = |bending: bool| {
-        let mut sim = scene::build("carotid.toml", &text(bending), &dir).unwrap();
-        let warned = sim
-            .info
-            .warnings
-            .iter()
-            .any(|w| w.contains("model.bending = false") && w.contains("carotid.toml"));
+        let mut sim = carotid("tensor-mass", bending, false, "rayleigh_mass = 200.0");
+        let warned = warned(&sim, "model.bending = false");
         for _ in 0..100 {
             sim.step();
         }
@@ -315,21 +321,13 @@ fn a_membrane_without_bending_is_warned_about_and_the_warning_is_true() {
 
 #[test]
 fn a_following_pressure_on_a_linear_shell_is_warned_about_and_the_warning_is_true() {
-    // The shipped carotid surface with hinge bending under 1 kPa that
-    // follows the surface, 300 steps of 1 ms: the linear model has no
+    // With hinge bending, 300 steps of 1 ms: the linear model has no
     // geometric stiffness from the wall's tension and its wrinkles grow
-    // without bound; StVK has it and stays put.
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/beamadapter_vessels");
+    // without bound under a pressure that follows the surface; StVK has it
+    // and stays put.
     let run = |model: &str, follow: bool| {
-        let text = format!(
-            "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"{model}\"\nbending = true\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = {follow}\n"
-        );
-        let mut sim = scene::build("carotid.toml", &text, &dir).unwrap();
-        let warned = sim
-            .info
-            .warnings
-            .iter()
-            .any(|w| w.contains("following pressure on a linear triangle model"));
+        let mut sim = carotid(model, true, follow, "");
+        let warned = warned(&sim, "following pressure on a linear triangle model");
         for _ in 0..300 {
             sim.step();
         }

@@ -129,15 +129,7 @@ mod tests {
     fn pinning_applies_to_the_thread_and_a_missing_cpu_is_refused_by_number() {
         std::thread::spawn(|| {
             super::pin_this_thread(&[0]).unwrap();
-            // SAFETY: reading our own affinity into a zeroed set.
-            let on = unsafe {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set);
-                (0..64)
-                    .filter(|&c| libc::CPU_ISSET(c, &set))
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(on, vec![0]);
+            assert_eq!(super::allowed_cpus(), vec![0]);
             let e = super::pin_this_thread(&[1000]).unwrap_err();
             assert!(e.contains("1000"), "{e}");
         })

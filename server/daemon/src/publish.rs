@@ -31,6 +31,28 @@ pub type Registry = Arc<Mutex<HashMap<u64, Client>>>;
 /// Latest statistics, for `get_stats`.
 pub type LatestStats = Arc<Mutex<Option<StepStats>>>;
 
+/// An encoded frame, or none when it could not be (too large).
+type Encoded = Option<Arc<Vec<u8>>>;
+
+/// `client`'s displacement frame of this tick: its nodes (or visual
+/// vertices), and how many frames it lost before.
+fn displacement_frame(snap: &Snapshot, client: &Client) -> Output {
+    let from = if client.visual {
+        &snap.visual
+    } else {
+        &snap.displacements
+    };
+    Output::Displacements(DisplacementFrame {
+        tick: snap.tick,
+        sim_time_s: snap.sim_time_s,
+        dropped_before: client.dropped,
+        step_end_unix_ns: snap.step_end_unix_ns,
+        commands_applied: snap.commands_applied,
+        nodes: client.nodes.clone(),
+        displacements_m: client.nodes.iter().map(|&i| from[i as usize]).collect(),
+    })
+}
+
 fn offer(client: &mut Client, frame: Arc<Vec<u8>>) {
     if client.tx.try_send(frame).is_err() {
         client.dropped += 1;
@@ -63,10 +85,10 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     // publisher's work. The contact sample, state and statistics are the
     // same for everyone and encoded at most once.
     let mut frames: Vec<(bool, Vec<u32>, Arc<Vec<u8>>)> = Vec::new();
-    let mut contact: Option<Option<Arc<Vec<u8>>>> = None;
-    let mut state: Option<Option<Arc<Vec<u8>>>> = None;
-    let mut stats: Option<Option<Arc<Vec<u8>>>> = None;
-    let once = |slot: &mut Option<Option<Arc<Vec<u8>>>>, make: &dyn Fn() -> Output| {
+    let mut contact: Option<Encoded> = None;
+    let mut state: Option<Encoded> = None;
+    let mut stats: Option<Encoded> = None;
+    let once = |slot: &mut Option<Encoded>, make: &dyn Fn() -> Output| {
         slot.get_or_insert_with(|| encode(&make(), max_frame).ok().map(Arc::new))
             .clone()
     };
@@ -76,42 +98,22 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
         };
         if let Some(stream) = &sub.displacements {
             if snap.tick % stream.decimation.max(1) as u64 == 0 {
-                // Same stream (nodes or visual vertices) over the same index
-                // list, nothing dropped before: byte-identical frames.
-                let cached = (client.dropped == 0)
-                    .then(|| {
-                        frames
-                            .iter()
-                            .find(|(v, n, _)| *v == client.visual && *n == client.nodes)
-                            .map(|(_, _, f)| f.clone())
-                    })
-                    .flatten();
-                let bytes = match cached {
-                    Some(f) => Some(f),
-                    None => {
-                        let frame = Output::Displacements(DisplacementFrame {
-                            tick: snap.tick,
-                            sim_time_s: snap.sim_time_s,
-                            dropped_before: client.dropped,
-                            step_end_unix_ns: snap.step_end_unix_ns,
-                            commands_applied: snap.commands_applied,
-                            nodes: client.nodes.clone(),
-                            displacements_m: {
-                                let from = if client.visual {
-                                    &snap.visual
-                                } else {
-                                    &snap.displacements
-                                };
-                                client.nodes.iter().map(|&i| from[i as usize]).collect()
-                            },
-                        });
-                        let f = encode(&frame, max_frame).ok().map(Arc::new);
-                        if let (Some(f), 0) = (&f, client.dropped) {
-                            frames.push((client.visual, client.nodes.clone(), f.clone()));
-                        }
-                        f
+                // A client that lost frames is told how many in its own
+                // frame, so only the others share one.
+                let shared = client.dropped == 0;
+                let cached = frames
+                    .iter()
+                    .find(|(v, n, _)| shared && *v == client.visual && *n == client.nodes)
+                    .map(|(_, _, f)| f.clone());
+                let bytes = cached.or_else(|| {
+                    let f = encode(&displacement_frame(snap, client), max_frame)
+                        .ok()
+                        .map(Arc::new);
+                    if let (true, Some(f)) = (shared, &f) {
+                        frames.push((client.visual, client.nodes.clone(), f.clone()));
                     }
-                };
+                    f
+                });
                 if let Some(bytes) = bytes {
                     let before = client.dropped;
                     offer(client, bytes);

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{unique_instance, Server};
+use common::{cpus_allowed, unique_instance, Server};
 use std::process::Command;
 
 /// (thread name, CPUs it may run on) for every thread of `pid`.
@@ -13,21 +13,10 @@ fn threads(pid: u32) -> Vec<(String, Vec<usize>)> {
     for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
         let dir = task.unwrap().path();
         let name = std::fs::read_to_string(dir.join("comm")).unwrap_or_default();
-        let status = std::fs::read_to_string(dir.join("status")).unwrap_or_default();
-        let Some(list) = status
-            .lines()
-            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
-        else {
-            continue;
-        };
-        let mut cpus = Vec::new();
-        for part in list.trim().split(',') {
-            match part.split_once('-') {
-                Some((a, b)) => cpus.extend(a.parse::<usize>().unwrap()..=b.parse().unwrap()),
-                None => cpus.push(part.parse().unwrap()),
-            }
+        let cpus = cpus_allowed(&dir.join("status").to_string_lossy());
+        if !cpus.is_empty() {
+            out.push((name.trim().to_string(), cpus));
         }
-        out.push((name.trim().to_string(), cpus));
     }
     out
 }
@@ -36,8 +25,7 @@ fn threads(pid: u32) -> Vec<(String, Vec<usize>)> {
 fn the_loop_gets_its_cpu_and_every_other_thread_keeps_off_it() {
     // The CPUs this process may use (a container's cpuset need not start
     // at 0), read the way the server's will be.
-    let mine = threads(std::process::id());
-    let allowed = &mine.iter().find(|(n, _)| !n.is_empty()).unwrap().1;
+    let allowed = cpus_allowed("/proc/self/status");
     if allowed.len() < 2 {
         eprintln!("one CPU: nothing to keep apart");
         return;

@@ -16,15 +16,15 @@
 //! on stderr) for `docs/reliability.md`: speed lives in reports, not in
 //! assertions.
 //!
-//! With two CPUs or more, the server's simulation thread runs alone on
-//! CPU 0 (`--loop-cpu 0`); its other threads and the test's clients run on
-//! the others.
+//! With two CPUs or more, the server's simulation thread runs alone on the
+//! first CPU this process may use (`--loop-cpu`); its other threads and the
+//! test's clients run on the others.
 //!
 //! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
 
 mod common;
 
-use common::{unique_instance, Client, Server};
+use common::{cpus_allowed, unique_instance, Client, Server};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -48,11 +48,11 @@ fn rss_kib(pid: u32) -> u64 {
 }
 
 /// Pins the calling thread and the threads it starts to `cpus`.
-fn pin_this_thread_to(cpus: std::ops::Range<usize>) {
-    // SAFETY: a zeroed cpu_set_t of our own, indices below the CPU count.
+fn pin_this_thread_to(cpus: &[usize]) {
+    // SAFETY: a zeroed cpu_set_t of our own, indices the kernel listed.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for c in cpus {
+        for &c in cpus {
             libc::CPU_SET(c, &mut set);
         }
         assert_eq!(
@@ -78,19 +78,30 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
             .unwrap_or(60),
     );
     let instance = unique_instance();
-    // With two CPUs or more the server's simulation thread gets CPU 0 to
-    // itself (`--loop-cpu 0`) and everything else — the server's publisher,
+    // With two CPUs or more the server's simulation thread gets the first
+    // to itself (`--loop-cpu`) and everything else — the server's publisher,
     // network and recorder threads, and every client thread — the others:
     // the deployment docs/reliability.md recommends.
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let pinned = cpus >= 2;
+    // The CPUs the kernel lets this process use (a container's cpuset
+    // need not start at 0): the first for the loop, the rest for the rest.
+    let cpus = cpus_allowed("/proc/self/status");
+    let pinned = cpus.len() >= 2;
     let server = if pinned {
-        pin_this_thread_to(1..cpus);
-        let all = (0..cpus)
+        pin_this_thread_to(&cpus[1..]);
+        let all = cpus
+            .iter()
             .map(|c| c.to_string())
             .collect::<Vec<_>>()
             .join(",");
-        Server::start_with(&["--instance", &instance, "--cpus", &all, "--loop-cpu", "0"])
+        let loop_cpu = cpus[0].to_string();
+        Server::start_with(&[
+            "--instance",
+            &instance,
+            "--cpus",
+            &all,
+            "--loop-cpu",
+            &loop_cpu,
+        ])
     } else {
         Server::start_with(&["--instance", &instance])
     };
@@ -286,7 +297,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     let rate = |from: f64, to: f64| (overruns_at(to) - overruns_at(from)) / (to - from);
     let report = serde_json::json!({
         "loaded_seconds": loaded_for.as_secs(),
-        "loop_alone_on_cpu_0": pinned,
+        "loop_alone_on_its_cpu": pinned,
         "renderers": RENDERERS,
         "step_us_p50": [wall_before, wall_loaded, wall_after],
         "step_us_p99": [before(wall_p99), loaded(wall_p99), after(wall_p99)],

@@ -365,11 +365,17 @@ fn renderers_sharing_a_stream_get_the_same_frame_and_others_their_own() {
     let fc = frame_at(&mut c, fa.tick);
     assert_eq!(fb.tick, fa.tick, "both All renderers get every 50th tick");
     assert_eq!(fa, fb, "the same stream, the same frame");
-    assert_eq!(fa.nodes.len(), 468);
+    assert_eq!(fa.nodes, (0..468).collect::<Vec<u32>>());
     assert_eq!(fc.nodes, vec![7, 3, 200]);
-    if fc.tick == fa.tick {
-        for (k, &i) in fc.nodes.iter().enumerate() {
-            assert_eq!(fc.displacements_m[k], fa.displacements_m[i as usize]);
-        }
+    // The list client's values are the All frame's at the same tick (a
+    // queues every 50th tick, so it has the one c got first).
+    let same_tick = if fc.tick == fa.tick {
+        fa
+    } else {
+        frame_at(&mut a, fc.tick)
+    };
+    assert_eq!(same_tick.tick, fc.tick);
+    for (k, &i) in fc.nodes.iter().enumerate() {
+        assert_eq!(fc.displacements_m[k], same_tick.displacements_m[i as usize]);
     }
 }

@@ -486,38 +486,39 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     {
         warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
     }
-    let following = system.loads.iter().any(|l| {
-        matches!(
-            l,
-            Load::Pressure {
-                rest_area_normals: None,
-                ..
-            }
-        )
-    });
-    if matches!(mesh, Mesh::Tri(_)) && system.is_linear() && following {
-        // A following pressure turns with every wrinkle of the surface; a
-        // real wall holds it by the geometric stiffness of its tension,
-        // which a linear model does not have. Measured on the shipped
-        // carotid surface with bending: 1e106 m after 0.3 s; 0.85 mm with
-        // the same load on tensor-mass-stvk, bounded with follow = false.
-        warnings.push(format!(
-            "{origin}: a following pressure on a linear triangle model ({model}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; set follow = false on the [[load]] (the consistent load for linear models) or use tensor-mass-stvk"
-        ));
-    }
-    if matches!(mesh, Mesh::Tri(_))
-        && !cfg.model.bending
-        && (!cfg.load.is_empty() || cfg.tool.is_some())
-    {
-        // A membrane resists stretching only: a tube can ovalise and a flat
-        // patch fold without stretching (inextensional modes), so a load
-        // that is not perfectly symmetric — any real vessel's surface under
-        // pressure — moves them without bound. Measured on the shipped
-        // carotid surface under 1 kPa: a static median displacement of
-        // 88 mm without bending.
-        warnings.push(format!(
-            "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
-        ));
+    if matches!(mesh, Mesh::Tri(_)) {
+        let following = system.loads.iter().any(|l| {
+            matches!(
+                l,
+                Load::Pressure {
+                    rest_area_normals: None,
+                    ..
+                }
+            )
+        });
+        if system.is_linear() && following {
+            // A following pressure turns with every wrinkle of the surface;
+            // a real wall holds it by the geometric stiffness of its
+            // tension, which a linear model does not have. Measured on the
+            // shipped carotid surface with bending: 1e106 m after 0.3 s;
+            // 0.85 mm with the same load on tensor-mass-stvk, bounded with
+            // follow = false (server/tests/scene.rs).
+            warnings.push(format!(
+                "{origin}: a following pressure on a linear triangle model ({model}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; set follow = false on the [[load]] (the consistent load for linear models) or use tensor-mass-stvk"
+            ));
+        }
+        if !cfg.model.bending && (!cfg.load.is_empty() || cfg.tool.is_some()) {
+            // A membrane resists stretching only: a tube can ovalise and a
+            // flat patch fold without stretching (inextensional modes), so
+            // a load that is not perfectly symmetric — any real vessel's
+            // surface under pressure — moves them without bound. Measured
+            // on the shipped carotid surface under 1 kPa: a median
+            // displacement of 28 mm after 0.1 s without bending, 0.59 mm
+            // with it (server/tests/scene.rs).
+            warnings.push(format!(
+                "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
+            ));
+        }
     }
     let state = State {
         x: mesh.nodes().to_vec(),

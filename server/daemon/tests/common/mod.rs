@@ -181,3 +181,23 @@ pub fn unique_instance() -> String {
         nanos
     )
 }
+
+/// The CPUs a thread may run on, from its `/proc/…/status`
+/// (`Cpus_allowed_list`, e.g. `0-3,6`): the kernel's view, not ours.
+pub fn cpus_allowed(status_file: &str) -> Vec<usize> {
+    let status = std::fs::read_to_string(status_file).unwrap_or_default();
+    let Some(list) = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+    else {
+        return Vec::new();
+    };
+    let mut cpus = Vec::new();
+    for part in list.trim().split(',') {
+        match part.split_once('-') {
+            Some((a, b)) => cpus.extend(a.parse::<usize>().unwrap()..=b.parse().unwrap()),
+            None => cpus.push(part.parse().unwrap()),
+        }
+    }
+    cpus
+}
