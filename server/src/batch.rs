@@ -50,6 +50,12 @@ pub struct BatchReport {
     pub matrix_nnz_lower: Option<usize>,
     /// The factor's fill-reducing ordering (`amd` or `nested-dissection`).
     pub factor_ordering: Option<String>,
+    /// With the multigrid preconditioner: its grids (around, along,
+    /// through), fine first, the stored blocks of all levels over the fine
+    /// matrix's, and the hierarchy's build time (s).
+    pub multigrid_levels: Option<Vec<[usize; 3]>>,
+    pub multigrid_operator_complexity: Option<Real>,
+    pub multigrid_setup_s: Option<Real>,
     pub nodes: usize,
     pub elements: usize,
     pub dofs: usize,
@@ -188,6 +194,9 @@ pub fn run_with_trace(
         factor_nnz_l: solver.factor_nnz_l,
         matrix_nnz_lower: solver.matrix_nnz_lower,
         factor_ordering: solver.ordering.map(str::to_string),
+        multigrid_levels: solver.multigrid_levels,
+        multigrid_operator_complexity: solver.multigrid_operator_complexity,
+        multigrid_setup_s: solver.multigrid_setup_s,
         model: sim.info.model.to_string(),
         element_kind: sim.info.element_kind.name().to_string(),
         integrator: sim.info.integrator.to_string(),

@@ -355,3 +355,90 @@ fn a_following_pressure_on_a_linear_shell_is_warned_about_and_the_warning_is_tru
         "linear following: {linear:e} m"
     );
 }
+
+#[test]
+fn multigrid_moves_the_tube_as_the_factor_does_and_reports_its_levels() {
+    // The 4.8k-node tube under pressure, 10 steps of CG to 1e-6 with each
+    // preconditioner. Both stop at the same relative residual, so the
+    // motions differ by what that residual leaves in each step's
+    // solution: ~1e-6 of a step's change in the worst direction, summed
+    // over 10 steps (measured: 4e-8 of the largest displacement). 1e-5
+    // of it bounds that, and is far below a real difference (a wrong coarse space or a smoother
+    // that moved a fixed node would show at the 1e-2 level or above).
+    let run = |preconditioner: &str| {
+        let text = format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 48, along = 32, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"{preconditioner}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
+        );
+        let mut sim = scene::build("multigrid.toml", &text, Path::new(".")).unwrap();
+        let report = vesselsim::batch::run(
+            "multigrid",
+            &mut sim,
+            vesselsim::batch::RunLimits {
+                steps: 10,
+                until_static: None,
+            },
+            |_| {},
+        );
+        (report, sim.state.x.clone(), sim.mesh.nodes().to_vec())
+    };
+    let (ch, xc, rest) = run("cholesky");
+    let (mg, xm, _) = run("multigrid");
+    assert_eq!(ch.preconditioner, "cholesky");
+    assert_eq!(mg.preconditioner, "multigrid");
+    let levels = mg.multigrid_levels.as_ref().expect("levels reported");
+    assert_eq!(levels[0], [48, 32, 2], "{levels:?}");
+    assert!(levels.len() >= 2, "{levels:?}");
+    let complexity = mg.multigrid_operator_complexity.unwrap();
+    assert!(complexity > 1.0 && complexity < 3.0, "{complexity}");
+    assert!(ch.multigrid_levels.is_none());
+    // Not a direct solve in disguise: it iterates, within a bound that
+    // block-Jacobi (hundreds of iterations here) would break.
+    assert!(
+        mg.cg_iterations.mean > 1.0 && mg.cg_iterations.max <= 25,
+        "{:?}",
+        mg.cg_iterations
+    );
+    let umax = xc
+        .iter()
+        .zip(&rest)
+        .map(|(x, r)| (x - r).norm())
+        .fold(0.0, f64::max);
+    assert!(umax > 1e-6, "the tube moved: {umax}");
+    let diff = xc
+        .iter()
+        .zip(&xm)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "multigrid against Cholesky: {:.1e} of the largest displacement",
+        diff / umax
+    );
+    assert!(
+        diff <= 1e-5 * umax,
+        "multigrid and Cholesky disagree by {diff} m of {umax} m"
+    );
+}
+
+#[test]
+fn multigrid_on_a_mesh_without_a_tube_grid_is_refused_by_name() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/svfsi_pipe_wall_tet");
+    let text = "[mesh]\nfile = \"mesh-complete.mesh.vtu\"\nunit = \"cm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"multigrid\"\n";
+    let e = match scene::build("pipe.toml", text, &dir) {
+        Ok(_) => panic!("a file mesh has no tube grid"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("pipe.toml") && e.contains("solver.preconditioner") && e.contains("tube-tet"),
+        "{e}"
+    );
+    // A generated surface is not a wall grid either.
+    let e = err(&format!(
+        "{}[solver]\npreconditioner = \"multigrid\"\n",
+        BASE.replace("tube-tet", "tube-tri")
+            .replace("density = 1060.0", "density = 1060.0\nthickness = 0.0006")
+    ));
+    assert!(e.contains("solver.preconditioner"), "{e}");
+    // The same tetrahedral tube generated is accepted.
+    let ok = format!("{BASE}[solver]\npreconditioner = \"multigrid\"\n");
+    assert!(scene::build("scene.toml", &ok, Path::new(".")).is_ok());
+}

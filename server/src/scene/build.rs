@@ -20,7 +20,7 @@ use crate::physics::forcefield::{
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
 };
 use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, LinearSolve};
-use crate::physics::linalg::{BlockCsr, CgSettings, FillOrdering, Preconditioner};
+use crate::physics::linalg::{BlockCsr, CgSettings, FillOrdering, Preconditioner, TubeGrid};
 use crate::physics::load::Load;
 use crate::physics::mass;
 use crate::physics::material::Material;
@@ -461,7 +461,28 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 PreconditionerKind::BlockJacobi => Some(Preconditioner::BlockJacobi),
                 PreconditionerKind::Ic0 => Some(Preconditioner::IncompleteCholesky),
                 PreconditionerKind::Cholesky => Some(Preconditioner::Cholesky),
+                PreconditionerKind::Multigrid => Some(Preconditioner::Multigrid),
             };
+            match (&cfg.mesh.generate, &mesh) {
+                (Some(Generate::TubeTet(t)), Mesh::Tet(m)) if m.nodes.len() == n => {
+                    ie.set_tube_grid(
+                        TubeGrid {
+                            around: t.around,
+                            along: t.along,
+                            through: t.through,
+                        },
+                        &m.nodes,
+                    );
+                }
+                _ if s.preconditioner == PreconditionerKind::Multigrid => {
+                    return Err(invalid(
+                        origin,
+                        "solver.preconditioner",
+                        "\"multigrid\": coarsens a generated tube's grid; expected `[mesh] generate = { kind = \"tube-tet\", .. }` (or another preconditioner for this mesh)",
+                    ));
+                }
+                _ => {}
+            }
             ie.set_ordering(match s.ordering {
                 OrderingKind::Auto => FillOrdering::Auto,
                 OrderingKind::Amd => FillOrdering::Amd,

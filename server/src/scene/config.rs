@@ -190,6 +190,10 @@ pub enum PreconditionerKind {
     BlockJacobi,
     Ic0,
     Cholesky,
+    /// Geometric multigrid on a generated tube-tet grid: time and memory
+    /// linear in the nodes, at a few times the factor's step on the sizes
+    /// measured (BENCHMARKS.md, *Scaling*).
+    Multigrid,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]

@@ -133,6 +133,11 @@ impl ImplicitEuler {
         self.cg.ordering = ordering;
     }
 
+    /// The mesh is a generated tube on `grid` (for multigrid).
+    pub fn set_tube_grid(&mut self, grid: crate::physics::linalg::TubeGrid, points: &[Vec3]) {
+        self.cg.set_tube_grid(grid, points);
+    }
+
     pub fn cg(&self) -> &Cg {
         &self.cg
     }

@@ -94,6 +94,7 @@ impl Integrator {
             Integrator::Explicit(_) => SolverStats::default(),
             Integrator::Implicit(ie) => {
                 let chol = ie.direct().or(ie.cg().cholesky());
+                let mg = ie.cg().multigrid().filter(|_| ie.direct().is_none());
                 SolverStats {
                     preconditioner: if ie.direct().is_some() {
                         "none (direct)"
@@ -102,6 +103,7 @@ impl Integrator {
                             Preconditioner::BlockJacobi => "block-jacobi",
                             Preconditioner::IncompleteCholesky => "ic0",
                             Preconditioner::Cholesky => "cholesky",
+                            Preconditioner::Multigrid => "multigrid",
                         }
                     },
                     factor_s: chol.map(|c| c.factor_seconds),
@@ -109,6 +111,14 @@ impl Integrator {
                     factor_nnz_l: chol.map(|c| c.nnz_l()),
                     ordering: chol.map(|c| c.ordering),
                     matrix_nnz_lower: chol.map(|c| c.nnz_lower()),
+                    multigrid_levels: mg.map(|m| {
+                        m.grids()
+                            .iter()
+                            .map(|g| [g.around, g.along, g.through])
+                            .collect()
+                    }),
+                    multigrid_operator_complexity: mg.map(|m| m.operator_complexity()),
+                    multigrid_setup_s: mg.map(|m| m.setup_seconds),
                 }
             }
         }
@@ -128,4 +138,10 @@ pub struct SolverStats {
     pub matrix_nnz_lower: Option<usize>,
     /// The factor's fill-reducing ordering (`amd` or `nested-dissection`).
     pub ordering: Option<&'static str>,
+    /// The multigrid hierarchy's grids (around, along, through), fine
+    /// first, and its operator complexity, when multigrid is in use.
+    pub multigrid_levels: Option<Vec<[usize; 3]>>,
+    pub multigrid_operator_complexity: Option<Real>,
+    /// Wall time of the last hierarchy build (s).
+    pub multigrid_setup_s: Option<Real>,
 }

@@ -4,7 +4,9 @@
 //! block incomplete Cholesky ([`Ic0`]) or a complete sparse Cholesky factor
 //! ([`SparseCholesky`]) of this or an earlier matrix (with the current
 //! matrix's factor CG converges in one iteration; with a frozen one, in a
-//! few while the tangent has not moved far),
+//! few while the tangent has not moved far), or one V-cycle of geometric
+//! multigrid on a generated tube's grid ([`TubeMultigrid`]: cost linear in
+//! the nodes, a flat ~10 iterations),
 //! warm start from the caller's initial guess (dropped when it is worse
 //! than zero), a *relative* residual
 //! tolerance `‖r‖ ≤ tol · ‖b‖` (so the answer does not depend on the unit
@@ -13,7 +15,7 @@
 //! like-for-like comparisons. Scratch vectors live in [`Cg`] so a solve
 //! never allocates.
 
-use super::{axpy, dot, BlockCsr, FillOrdering, Ic0, SparseCholesky};
+use super::{axpy, dot, BlockCsr, FillOrdering, Ic0, SparseCholesky, TubeGrid, TubeMultigrid};
 use crate::physics::contact::{ContactSet, LowRankUpdate};
 use crate::{Mat3, Real, Vec3};
 
@@ -45,6 +47,9 @@ pub enum Preconditioner {
     /// Sparse Cholesky; falls back to block-Jacobi if `A` is not positive
     /// definite.
     Cholesky,
+    /// One V-cycle of geometric multigrid on a generated tube's grid
+    /// ([`TubeMultigrid`]); falls back to block-Jacobi without a grid.
+    Multigrid,
 }
 
 /// The preconditioner's data, apart from CG's vectors so both can be
@@ -58,6 +63,8 @@ struct Precond {
     use_ic0: bool,
     chol: Option<SparseCholesky>,
     use_chol: bool,
+    mg: Option<TubeMultigrid>,
+    use_mg: bool,
 }
 
 impl Precond {
@@ -65,6 +72,12 @@ impl Precond {
         if self.use_chol {
             if let Some(ch) = self.chol.as_mut() {
                 ch.solve(r, z);
+                return;
+            }
+        }
+        if self.use_mg {
+            if let Some(mg) = self.mg.as_mut() {
+                mg.apply(r, z);
                 return;
             }
         }
@@ -84,6 +97,8 @@ impl Precond {
 pub struct Cg {
     /// The Cholesky preconditioner's fill-reducing ordering.
     pub ordering: FillOrdering,
+    /// The generated tube's grid and rest positions, for multigrid.
+    tube: Option<(TubeGrid, Vec<Vec3>)>,
     r: Vec<Vec3>,
     z: Vec<Vec3>,
     p: Vec<Vec3>,
@@ -95,6 +110,7 @@ impl Cg {
     pub fn new(n: usize) -> Self {
         Cg {
             ordering: FillOrdering::Auto,
+            tube: None,
             r: vec![Vec3::zeros(); n],
             z: vec![Vec3::zeros(); n],
             p: vec![Vec3::zeros(); n],
@@ -105,6 +121,8 @@ impl Cg {
                 use_ic0: false,
                 chol: None,
                 use_chol: false,
+                mg: None,
+                use_mg: false,
             },
         }
     }
@@ -113,6 +131,8 @@ impl Cg {
     pub fn preconditioner(&self) -> Preconditioner {
         if self.precond.use_chol {
             Preconditioner::Cholesky
+        } else if self.precond.use_mg {
+            Preconditioner::Multigrid
         } else if self.precond.use_ic0 {
             Preconditioner::IncompleteCholesky
         } else {
@@ -120,9 +140,20 @@ impl Cg {
         }
     }
 
+    /// The multigrid hierarchy in use, if any (for its levels and timing).
+    pub fn multigrid(&self) -> Option<&TubeMultigrid> {
+        self.precond.mg.as_ref().filter(|_| self.precond.use_mg)
+    }
+
     /// The Cholesky factor, when one was made (for fill and timing).
     pub fn cholesky(&self) -> Option<&SparseCholesky> {
         self.precond.chol.as_ref()
+    }
+
+    /// The mesh is a generated tube on `grid` with nodes at `points`
+    /// (what [`Preconditioner::Multigrid`] coarsens).
+    pub fn set_tube_grid(&mut self, grid: TubeGrid, points: &[Vec3]) {
+        self.tube = Some((grid, points.to_vec()));
     }
 
     /// Recomputes the preconditioner of kind `kind` from `a`. The Cholesky
@@ -146,6 +177,13 @@ impl Cg {
                     self.precond.use_chol = ch.factor(a).is_ok();
                 }
             }
+            Preconditioner::Multigrid => {
+                self.precond.mg = self
+                    .tube
+                    .as_ref()
+                    .and_then(|(grid, points)| TubeMultigrid::build(a, *grid, points).ok());
+                self.precond.use_mg = self.precond.mg.is_some();
+            }
         }
     }
 
@@ -153,6 +191,7 @@ impl Cg {
     pub fn update_preconditioner(&mut self, a: &BlockCsr) {
         self.precond.use_ic0 = false;
         self.precond.use_chol = false;
+        self.precond.use_mg = false;
         for (i, pi) in self.precond.jacobi.iter_mut().enumerate() {
             let d = a.values[a.diag_slot(i)];
             // A singular diagonal block cannot occur for an SPD matrix;

@@ -7,12 +7,14 @@ mod cg;
 mod cholesky;
 mod ic0;
 mod ordering;
+mod tube_multigrid;
 
 pub use block_csr::BlockCsr;
 pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
 pub use cholesky::SparseCholesky;
 pub use ic0::Ic0;
 pub use ordering::FillOrdering;
+pub use tube_multigrid::{TubeGrid, TubeMultigrid};
 
 use crate::{Real, Vec3};
 
