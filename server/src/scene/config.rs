@@ -184,7 +184,8 @@ pub enum LinearSolverKind {
 pub enum PreconditionerKind {
     /// A sparse Cholesky factor up to 400k unknowns (factored once for
     /// linear models, frozen and refreshed on demand for non-linear ones);
-    /// above that IC(0) for linear models and block-Jacobi otherwise.
+    /// above that multigrid on a generated tube-tet, else IC(0) for linear
+    /// models and block-Jacobi otherwise.
     #[default]
     Auto,
     BlockJacobi,

@@ -16,10 +16,11 @@
 //! matrix–vector products plus the solve. The solve is CG (preconditioned;
 //! see [`Preconditioner`]) or a sparse Cholesky factorisation
 //! ([`LinearSolve::Cholesky`]), factored once for linear models and every
-//! step for non-linear ones. An expensive preconditioner (IC(0), Cholesky)
-//! of a non-linear model is frozen and refreshed only when CG starts to
-//! need more than [`REFRESH_ITERATIONS`] iterations. Everything is
-//! preallocated.
+//! step for non-linear ones. An expensive preconditioner (IC(0), Cholesky,
+//! multigrid) of a non-linear model is frozen and refreshed only when CG
+//! starts to need more than [`REFRESH_ITERATIONS`] iterations, or twice
+//! what the first solve after the last refresh needed if that is more (a
+//! fresh V-cycle already takes ~10–20). Everything is preallocated.
 
 use super::StepReport;
 use crate::physics::contact::{ContactSet, LowRankUpdate};
@@ -39,8 +40,25 @@ pub const REFRESH_ITERATIONS: usize = 20;
 
 /// Up to this many scalar unknowns the default preconditioner is a full
 /// sparse Cholesky factor (its fill and factor time stay small on vessel
-/// meshes); above it, IC(0) for linear models and block-Jacobi otherwise.
+/// meshes); above it, multigrid on a generated tube (whose memory stays
+/// linear: 2.4 GB at 296k nodes against the factor's 5.6 GB, and 20× IC(0)'s
+/// speed at 74k–148k), else IC(0) for linear models and block-Jacobi
+/// otherwise.
 pub const AUTO_CHOLESKY_MAX_DOFS: usize = 400_000;
+
+/// The preconditioner `preconditioner = "auto"` picks for `dofs` scalar
+/// unknowns.
+pub fn auto_preconditioner(dofs: usize, linear: bool, tube_grid: bool) -> Preconditioner {
+    if dofs <= AUTO_CHOLESKY_MAX_DOFS {
+        Preconditioner::Cholesky
+    } else if tube_grid {
+        Preconditioner::Multigrid
+    } else if linear {
+        Preconditioner::IncompleteCholesky
+    } else {
+        Preconditioner::BlockJacobi
+    }
+}
 
 pub struct ImplicitEuler {
     pub linear: LinearSolve,
@@ -65,6 +83,9 @@ pub struct ImplicitEuler {
     /// The `h` the current (expensive) preconditioner was built for.
     precond_for: Option<Real>,
     refresh_precond: bool,
+    /// CG iterations of the first solve after the last preconditioner
+    /// build (what "fresh" costs, against which a frozen one is judged).
+    fresh_iterations: Option<usize>,
     direct: Option<SparseCholesky>,
     direct_ok: bool,
     /// Made when the scene has a tool ([`ImplicitEuler::enable_contact`]).
@@ -96,6 +117,7 @@ impl ImplicitEuler {
             kept_for: None,
             precond_for: None,
             refresh_precond: false,
+            fresh_iterations: None,
             direct: None,
             direct_ok: false,
             low_rank: None,
@@ -187,21 +209,16 @@ impl ImplicitEuler {
                 self.cg.update_preconditioner(&self.a);
             }
         } else {
-            let kind = self
-                .preconditioner
-                .unwrap_or(if 3 * sys.n() <= AUTO_CHOLESKY_MAX_DOFS {
-                    Preconditioner::Cholesky
-                } else if linear {
-                    Preconditioner::IncompleteCholesky
-                } else {
-                    Preconditioner::BlockJacobi
-                });
+            let kind = self.preconditioner.unwrap_or_else(|| {
+                auto_preconditioner(3 * sys.n(), linear, self.cg.has_tube_grid())
+            });
             let cheap = kind == Preconditioner::BlockJacobi;
             if cheap || linear || self.refresh_precond || self.precond_for != Some(h) {
                 self.cg.set_preconditioner(&self.a, kind);
                 self.generation += 1;
                 self.precond_for = Some(h);
                 self.refresh_precond = false;
+                self.fresh_iterations = None;
             }
         }
         self.kept_for = if linear { Some(h) } else { None };
@@ -259,9 +276,7 @@ impl ImplicitEuler {
                 x,
                 self.settings,
             );
-            if r.iterations > REFRESH_ITERATIONS {
-                self.refresh_precond = true;
-            }
+            self.judge_preconditioner(r.iterations);
             return r;
         }
         if direct_usable {
@@ -275,10 +290,18 @@ impl ImplicitEuler {
             }
         }
         let r = self.cg.solve(&self.a, b, x, self.settings);
-        if r.iterations > REFRESH_ITERATIONS {
+        self.judge_preconditioner(r.iterations);
+        r
+    }
+
+    /// Marks a frozen preconditioner for refreshing when a solve took more
+    /// than [`REFRESH_ITERATIONS`] and twice the first solve after it was
+    /// built.
+    fn judge_preconditioner(&mut self, iterations: usize) {
+        let fresh = *self.fresh_iterations.get_or_insert(iterations);
+        if iterations > REFRESH_ITERATIONS.max(2 * fresh) {
             self.refresh_precond = true;
         }
-        r
     }
 
     /// One step of size `h`; `contacts` (the tool's, detected for this
@@ -362,5 +385,35 @@ impl ImplicitEuler {
             c.evaluate(&state.x, &state.v);
         }
         report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_keeps_the_factor_to_its_limit_then_multigrid_where_there_is_a_grid() {
+        let limit = AUTO_CHOLESKY_MAX_DOFS;
+        for linear in [true, false] {
+            for grid in [true, false] {
+                assert_eq!(
+                    auto_preconditioner(limit, linear, grid),
+                    Preconditioner::Cholesky
+                );
+            }
+            assert_eq!(
+                auto_preconditioner(limit + 3, linear, true),
+                Preconditioner::Multigrid
+            );
+        }
+        assert_eq!(
+            auto_preconditioner(limit + 3, true, false),
+            Preconditioner::IncompleteCholesky
+        );
+        assert_eq!(
+            auto_preconditioner(limit + 3, false, false),
+            Preconditioner::BlockJacobi
+        );
     }
 }

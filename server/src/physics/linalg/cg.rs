@@ -156,6 +156,11 @@ impl Cg {
         self.tube = Some((grid, points.to_vec()));
     }
 
+    /// Whether [`Cg::set_tube_grid`] gave a grid (multigrid can be built).
+    pub fn has_tube_grid(&self) -> bool {
+        self.tube.is_some()
+    }
+
     /// Recomputes the preconditioner of kind `kind` from `a`. The Cholesky
     /// pattern is analysed once and reused.
     pub fn set_preconditioner(&mut self, a: &BlockCsr, kind: Preconditioner) {
