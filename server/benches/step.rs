@@ -72,6 +72,22 @@ fn steps(c: &mut Criterion) {
     g.finish();
 }
 
+/// Geometric multigrid against the Cholesky preconditioner on the 8k
+/// refinement (a hierarchy of several levels; below 1.5k nodes multigrid
+/// is the coarsest factor alone), linear and non-linear models.
+fn multigrid(c: &mut Criterion) {
+    let mut g = c.benchmark_group("multigrid_step");
+    g.sample_size(10);
+    for model in ["tensor-mass", "tensor-mass-stvk"] {
+        for pc in ["cholesky", "multigrid"] {
+            let solver = format!("linear = \"cg\"\npreconditioner = \"{pc}\"");
+            let mut sim = scene_with("tet_tensor_mass_8k.toml", model, &solver);
+            g.bench_function(format!("{model}/cg+{pc}/8k"), |b| b.iter(|| sim.step()));
+        }
+    }
+    g.finish();
+}
+
 fn force_walk(c: &mut Criterion) {
     // The tensor-mass force walk alone (SOFA: ~16 ns per edge).
     let sim = scene_with("tet_tensor_mass_468.toml", "tensor-mass", "linear = \"cg\"");
@@ -142,5 +158,5 @@ fn ladder(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, steps, force_walk, ladder);
+criterion_group!(benches, steps, multigrid, force_walk, ladder);
 criterion_main!(benches);

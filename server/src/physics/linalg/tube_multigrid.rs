@@ -31,11 +31,13 @@
 //! backward sweep, from zero) is symmetric positive definite, so CG
 //! applies.
 //!
-//! Measured (BENCHMARKS.md, *Scaling*): ~11 CG iterations a step at 1e-6
-//! from 4.7k to 296k nodes, and time ∝ n^0.98 from 74k up, but each
-//! iteration streams ~5 fine matrices, so on a two-layer wall the step
-//! is 3.5–4.4× the Cholesky-preconditioned one at every size measured;
-//! it takes half the memory. It is offered, not the default.
+//! Measured (BENCHMARKS.md, *Multigrid on the tube grid*): 11–12 CG
+//! iterations a step at 1e-6 from 4.7k to 296k nodes, time ∝ n^0.96 and
+//! memory ∝ n^0.99 from 74k up. Each iteration reads the fine matrix about
+//! five times, so on linear models the step is 2.2–5.7× the one with the
+//! Cholesky factor at every size measured (in half the memory); on
+//! non-linear models, whose frozen factor needs ~4 iterations, 0.63–1.35×.
+//! `auto` picks it above the factor's size limit.
 
 use super::{BlockCsr, SparseCholesky};
 use crate::{Mat3, Real, Vec3};
