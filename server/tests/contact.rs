@@ -410,3 +410,57 @@ fn a_capsule_reports_the_torque_of_a_side_contact() {
     // Nearly parallel contact forces: the torque is nearly normal to F.
     assert!(t.dot(&f).abs() < 0.1 * t.norm() * f.norm(), "{t} vs {f}");
 }
+
+#[test]
+fn multigrid_feels_the_wall_as_the_factor_does() {
+    // A 2.7k-node tube (multigrid: a V-cycle over two levels), the tool
+    // pressed 0.3 mm in for 100 steps, once with each preconditioner.
+    let run = |preconditioner: &str| {
+        let text = scene(0.0006, &sphere(0.001, 3000.0, 0.0), "")
+            .replace(
+                "around = 18, along = 12, through = 1",
+                "around = 36, along = 24, through = 2",
+            )
+            .replace(
+                "[solver]\n",
+                &format!("[solver]\npreconditioner = \"{preconditioner}\"\n"),
+            );
+        let mut s = sim(&text);
+        for _ in 0..100 {
+            pose(&mut s, centre_for(0.3e-3), 0.0, Z0);
+            s.step();
+        }
+        assert_eq!(
+            s.integrator.solver_stats().preconditioner,
+            preconditioner,
+            "the preconditioner asked for is the one used"
+        );
+        s.tool_sample()
+    };
+    let (ch, mg) = (run("cholesky"), run("multigrid"));
+    assert!(ch.in_contact && mg.in_contact);
+    // The force is the solution of the same system to CG's 1e-10: equal
+    // to 1e-6 of itself (the condition number, ~1e4, times that).
+    let f = ch.force.norm();
+    assert!(
+        (ch.force - mg.force).norm() <= 1e-6 * f,
+        "force {} vs {}",
+        ch.force,
+        mg.force
+    );
+    // The felt stiffness needs the wall's compliance along the contact
+    // normals: exact with the factor; with multigrid one V-cycle's is
+    // ~13 % stiffer here, so its columns are solved to 1e-4 first. What
+    // the haptic loop is handed agrees to 1e-3 (the columns' 1e-4 times
+    // the condition of the small contact system).
+    let (kc, km) = (ch.stiffness, mg.stiffness);
+    eprintln!(
+        "felt normal stiffness: factor {:.2} N/m, multigrid {:.2} N/m",
+        kc[(0, 0)],
+        km[(0, 0)]
+    );
+    assert!(
+        (kc - km).norm() <= 1e-3 * kc.norm(),
+        "felt stiffness {kc} vs {km}"
+    );
+}

@@ -103,10 +103,27 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
         "tet_tensor_mass_468_tool.toml",
         "tri_tensor_mass_252_capsule.toml",
     ] {
-        for solver in ["linear = \"cg\"", "linear = \"cholesky\""] {
+        for solver in [
+            "linear = \"cg\"",
+            "linear = \"cholesky\"",
+            "preconditioner = \"multigrid\"",
+        ] {
+            // Multigrid needs a generated tube with a hierarchy (2.7k
+            // nodes); the capsule scene is a surface.
+            if solver.contains("multigrid") && name.starts_with("tri") {
+                continue;
+            }
             let text = std::fs::read_to_string(dir.join(name))
                 .unwrap()
-                .replace("linear = \"cg\"", solver);
+                .replace("linear = \"cg\"", solver)
+                .replace(
+                    "around = 18, along = 12, through = 1",
+                    if solver.contains("multigrid") {
+                        "around = 36, along = 24, through = 2"
+                    } else {
+                        "around = 18, along = 12, through = 1"
+                    },
+                );
             let mut sim = scene::build(name, &text, &dir).unwrap();
             sim.prepare();
             // Into the wall (x: 2.3 mm puts the 1 mm tool 0.3 mm past the
@@ -121,6 +138,9 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
                 sim.step();
             }
             assert!(sim.tool_sample().in_contact, "{name}: not in contact");
+            if solver.contains("multigrid") {
+                assert_eq!(sim.integrator.solver_stats().preconditioner, "multigrid");
+            }
             COUNT.with(|c| c.set(0));
             WATCH.with(|w| w.set(true));
             for k in 60..100 {

@@ -408,7 +408,21 @@ pub struct LowRankUpdate {
     ok: bool,
     /// Columns computed in the last setup (for statistics and tests).
     pub computed: usize,
+    /// `A⁻¹ u` per slot, solved to [`FELT_TOLERANCE`], for the felt
+    /// stiffness when `P₀` is not a factor of `A` ([`Self::refine_felt`]);
+    /// `exact_for[b]` is the key slot `b`'s column was solved for.
+    exact: Vec<Vec<Vec3>>,
+    exact_for: [u64; LOW_RANK_MAX],
+    /// `Uᵀ A⁻¹ U` over the current contacts from those columns, when
+    /// every one of them has its column.
+    g_exact: Vec<Real>,
+    exact_ok: bool,
 }
+
+/// Relative residual to which [`LowRankUpdate::refine_felt`] solves each
+/// contact's column: the felt stiffness to ~1e-4 (a haptic loop's local
+/// model needs per cent, not round-off), in a few V-cycles.
+pub const FELT_TOLERANCE: Real = 1e-4;
 
 /// A kept column is recomputed once it is this many steps old.
 pub const LOW_RANK_REFRESH_STEPS: u32 = 8;
@@ -430,6 +444,10 @@ impl LowRankUpdate {
             t: [0.0; LOW_RANK_MAX],
             ok: false,
             computed: 0,
+            exact: (0..LOW_RANK_MAX).map(|_| vec![Vec3::zeros(); n]).collect(),
+            exact_for: [u64::MAX; LOW_RANK_MAX],
+            g_exact: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
+            exact_ok: false,
         }
     }
 
@@ -456,9 +474,11 @@ impl LowRankUpdate {
         let m = contacts.len().min(LOW_RANK_MAX);
         self.m = m;
         self.ok = false;
+        self.exact_ok = false;
         self.computed = 0;
         if self.generation != Some(generation) {
             self.keys = [u64::MAX; LOW_RANK_MAX];
+            self.exact_for = [u64::MAX; LOW_RANK_MAX];
             self.generation = Some(generation);
         }
         for a in self.age.iter_mut() {
@@ -506,6 +526,7 @@ impl LowRankUpdate {
             self.u.fill(Vec3::zeros());
             c.scatter_free(free, c.normal, &mut self.u);
             base(&self.u, &mut self.y[b]);
+            self.exact_for[b] = u64::MAX;
             self.keys[b] = c.key;
             self.slot[b] = *c;
             self.age[b] = 0;
@@ -548,6 +569,49 @@ impl LowRankUpdate {
         self.ok = dense_cholesky(&mut self.l, m);
     }
 
+    /// Solves `A z = u` for every current contact's slot that lacks it
+    /// (`solve(u, z)`, `z` holding the preconditioner's column as a
+    /// starting guess), so that [`Self::felt_stiffness`] uses the vessel's
+    /// true compliance rather than the preconditioner's. Call after
+    /// [`Self::setup`] when `P₀` is not a factor of `A` (multigrid: one
+    /// V-cycle's compliance is ~10 % stiffer than the wall's).
+    pub fn refine_felt(&mut self, free: &[Vec3], mut solve: impl FnMut(&[Vec3], &mut [Vec3])) {
+        let m = self.m;
+        if !self.ok {
+            return;
+        }
+        for a in 0..m {
+            let b = self.col[a];
+            let key = self.keys[b];
+            if self.exact_for[b] == key && key != u64::MAX {
+                continue;
+            }
+            let c = &self.slot[b];
+            self.u.fill(Vec3::zeros());
+            c.scatter_free(free, c.normal, &mut self.u);
+            self.exact[b].copy_from_slice(&self.y[b]);
+            solve(&self.u, &mut self.exact[b]);
+            self.exact_for[b] = key;
+        }
+        for a in 0..m {
+            let ca = &self.slot[self.col[a]];
+            for b in 0..m {
+                self.g_exact[a * LOW_RANK_MAX + b] = ca
+                    .normal
+                    .dot(&ca.gather_free(free, &self.exact[self.col[b]]));
+            }
+        }
+        for a in 0..m {
+            for b in 0..a {
+                let v =
+                    0.5 * (self.g_exact[a * LOW_RANK_MAX + b] + self.g_exact[b * LOW_RANK_MAX + a]);
+                self.g_exact[a * LOW_RANK_MAX + b] = v;
+                self.g_exact[b * LOW_RANK_MAX + a] = v;
+            }
+        }
+        self.exact_ok = true;
+    }
+
     /// `z ← (P₀ + U S Uᵀ)⁻¹ r`, given `z = P₀⁻¹ r` already.
     pub fn correct(&mut self, free: &[Vec3], z: &mut [Vec3]) {
         if !self.ok {
@@ -573,7 +637,9 @@ impl LowRankUpdate {
     /// The 3×3 stiffness `∂F_tool/∂x_tool` the tool feels over one step:
     /// `−(Σ k n nᵀ − h² Σ k² G_ab n_a n_bᵀ)` with `G = Uᵀ A⁻¹ U`, the
     /// compliance of the contact normals through the vessel (exact when
-    /// `P₀ = A`). Contacts beyond the update count as against a rigid wall.
+    /// `P₀ = A`, or to [`FELT_TOLERANCE`] after [`Self::refine_felt`]; a
+    /// frozen factor's otherwise). Contacts beyond the update count as
+    /// against a rigid wall.
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
         let k = contacts.law.stiffness;
         let kc = contacts.rigid_stiffness();
@@ -581,18 +647,36 @@ impl LowRankUpdate {
             return -kc;
         }
         let m = self.m;
+        // The compliance: the refined columns' when made, else P₀'s.
+        let (c0, l) = if self.exact_ok {
+            let mut l = [0.0; LOW_RANK_MAX * LOW_RANK_MAX];
+            for a in 0..m {
+                for b in 0..m {
+                    l[a * LOW_RANK_MAX + b] = self.g_exact[a * LOW_RANK_MAX + b]
+                        + if a == b { 1.0 / self.s[a] } else { 0.0 };
+                }
+            }
+            if !dense_cholesky(&mut l, m) {
+                return -kc;
+            }
+            (&self.g_exact[..], l)
+        } else {
+            let mut l = [0.0; LOW_RANK_MAX * LOW_RANK_MAX];
+            l.copy_from_slice(&self.l);
+            (&self.c0[..], l)
+        };
         // G = C₀ − C₀ (S⁻¹ + C₀)⁻¹ C₀, column by column.
         let mut col = [0.0; LOW_RANK_MAX];
         let mut relief = Mat3::zeros();
         for b in 0..m {
             for a in 0..m {
-                col[a] = self.c0[a * LOW_RANK_MAX + b];
+                col[a] = c0[a * LOW_RANK_MAX + b];
             }
-            dense_solve(&self.l, m, &mut col);
+            dense_solve(&l, m, &mut col);
             for a in 0..m {
-                let mut g = self.c0[a * LOW_RANK_MAX + b];
+                let mut g = c0[a * LOW_RANK_MAX + b];
                 for e in 0..m {
-                    g -= self.c0[a * LOW_RANK_MAX + e] * col[e];
+                    g -= c0[a * LOW_RANK_MAX + e] * col[e];
                 }
                 relief +=
                     self.slot[self.col[a]].normal * self.slot[self.col[b]].normal.transpose() * g;

@@ -135,7 +135,8 @@ impl ImplicitEuler {
 
     /// The 3×3 stiffness the tool felt in the last step's contacts
     /// (`∂F_tool/∂x_tool`, negative semi-definite), through the vessel's
-    /// compliance as the step's preconditioner sees it.
+    /// compliance as the step's factor sees it (solved to 1e-4 per contact
+    /// with multigrid, whose single V-cycle would feel ~13 % too stiff).
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
         match &self.low_rank {
             Some(lr) if !contacts.is_empty() => lr.felt_stiffness(contacts, h),

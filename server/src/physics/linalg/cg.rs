@@ -16,8 +16,11 @@
 //! never allocates.
 
 use super::{axpy, dot, BlockCsr, FillOrdering, Ic0, SparseCholesky, TubeGrid, TubeMultigrid};
-use crate::physics::contact::{ContactSet, LowRankUpdate};
+use crate::physics::contact::{ContactSet, LowRankUpdate, FELT_TOLERANCE};
 use crate::{Mat3, Real, Vec3};
+
+/// Cap on the iterations of one felt-stiffness column's solve.
+const FELT_MAX_ITERATIONS: usize = 100;
 
 /// What the scene's `[solver]` table sets for CG.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -260,11 +263,34 @@ impl Cg {
             precond,
             ..
         } = self;
+        {
+            let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
+                Some(d) => d.solve(r, z),
+                None => precond.apply(a, r, z),
+            };
+            low_rank.setup(contacts, free, h, generation, &mut base);
+        }
+        if direct.is_none() && precond.use_mg {
+            // One V-cycle's compliance is not the wall's: the felt
+            // stiffness gets columns solved with it as CG's preconditioner.
+            low_rank.refine_felt(free, |u, y| {
+                pcg(
+                    [&mut *r, &mut *z, &mut *p, &mut *ap],
+                    |v, w| a.mul(v, w),
+                    |q, t| precond.apply(a, q, t),
+                    u,
+                    y,
+                    CgSettings {
+                        max_iterations: FELT_MAX_ITERATIONS,
+                        tolerance: FELT_TOLERANCE,
+                    },
+                );
+            });
+        }
         let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
             Some(d) => d.solve(r, z),
             None => precond.apply(a, r, z),
         };
-        low_rank.setup(contacts, free, h, generation, &mut base);
         pcg(
             [r, z, p, ap],
             |v, y| {
