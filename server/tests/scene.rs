@@ -442,3 +442,35 @@ fn multigrid_on_a_mesh_without_a_tube_grid_is_refused_by_name() {
     let ok = format!("{BASE}[solver]\npreconditioner = \"multigrid\"\n");
     assert!(scene::build("scene.toml", &ok, Path::new(".")).is_ok());
 }
+
+#[test]
+fn multigrid_on_a_bent_tube_in_millimetres_matches_the_factor() {
+    // The grid is read in index space and its spacings off the nodes, so
+    // a curved centreline and a scene in mm change nothing: the same
+    // agreement as on the straight tube in m (see above for the bound).
+    let run = |preconditioner: &str| {
+        let text = format!(
+            "[mesh]\nunit = \"mm\"\ngenerate = {{ kind = \"tube-tet\", inner_radius = 3.0, wall = 0.6, length = 30.0, around = 36, along = 30, through = 2, bend_radius = 40.0 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"{preconditioner}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
+        );
+        let mut sim = scene::build("bent.toml", &text, Path::new(".")).unwrap();
+        for _ in 0..10 {
+            sim.step();
+        }
+        assert_eq!(sim.integrator.solver_stats().preconditioner, preconditioner);
+        (sim.state.x.clone(), sim.mesh.nodes().to_vec())
+    };
+    let (xc, rest) = run("cholesky");
+    let (xm, _) = run("multigrid");
+    let umax = xc
+        .iter()
+        .zip(&rest)
+        .map(|(x, r)| (x - r).norm())
+        .fold(0.0, f64::max);
+    assert!(umax > 1e-6, "the tube moved: {umax}");
+    let diff = xc
+        .iter()
+        .zip(&xm)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(diff <= 1e-5 * umax, "{diff} m of {umax} m");
+}
