@@ -52,7 +52,7 @@ pub struct BatchReport {
     pub factor_ordering: Option<String>,
     /// With the multigrid preconditioner: its grids (around, along,
     /// through), fine first, the stored blocks of all levels over the fine
-    /// matrix's, and the hierarchy's build time (s).
+    /// matrix's, and the time of its last build or refresh (s).
     pub multigrid_levels: Option<Vec<[usize; 3]>>,
     pub multigrid_operator_complexity: Option<Real>,
     pub multigrid_setup_s: Option<Real>,

@@ -80,20 +80,34 @@ fn stepping_a_prepared_simulation_never_allocates() {
         }
     }
     // Multigrid on a generated tube big enough for a hierarchy (2.7k
-    // nodes: a V-cycle over two levels, not just the coarsest factor).
-    let text = "[mesh]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"multigrid\"\n[[fixed]]\nselect = { open_ends = true }\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n";
-    let mut sim = scene::build("multigrid.toml", text, Path::new(".")).unwrap();
-    sim.prepare();
-    sim.step();
-    COUNT.with(|c| c.set(0));
-    WATCH.with(|w| w.set(true));
-    for _ in 0..10 {
+    // nodes: a V-cycle over two levels, not just the coarsest factor),
+    // linear and non-linear; halfway the step changes, which makes the
+    // non-linear model refresh its hierarchy in place.
+    for model in ["tensor-mass", "tensor-mass-stvk"] {
+        let text = format!("[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\npreconditioner = \"multigrid\"\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n");
+        let mut sim = scene::build("multigrid.toml", &text, Path::new(".")).unwrap();
+        sim.prepare();
         sim.step();
+        let setup = sim.integrator.solver_stats().multigrid_setup_s;
+        COUNT.with(|c| c.set(0));
+        WATCH.with(|w| w.set(true));
+        for k in 0..10 {
+            if k == 5 {
+                sim.dt *= 0.5;
+            }
+            sim.step();
+        }
+        WATCH.with(|w| w.set(false));
+        let n = COUNT.with(|c| c.get());
+        assert_eq!(n, 0, "{model} with multigrid: {n} allocations in 10 steps");
+        assert!(sim.is_finite());
+        let stats = sim.integrator.solver_stats();
+        assert_eq!(stats.preconditioner, "multigrid");
+        if model != "tensor-mass" {
+            // The hierarchy was refreshed (a new setup time), in place.
+            assert_ne!(stats.multigrid_setup_s, setup, "{model}: no refresh");
+        }
     }
-    WATCH.with(|w| w.set(false));
-    let n = COUNT.with(|c| c.get());
-    assert_eq!(n, 0, "multigrid: {n} allocations in 10 steps");
-    assert!(sim.is_finite());
 }
 
 #[test]

@@ -571,11 +571,15 @@ impl LowRankUpdate {
 
     /// Solves `A z = u` for every current contact's slot that lacks it
     /// (`solve(u, z)`, `z` holding the preconditioner's column as a
-    /// starting guess), so that [`Self::felt_stiffness`] uses the vessel's
+    /// starting guess, true when it converged), so that [`Self::felt_stiffness`] uses the vessel's
     /// true compliance rather than the preconditioner's. Call after
     /// [`Self::setup`] when `P₀` is not a factor of `A` (multigrid: one
     /// V-cycle's compliance is ~10 % stiffer than the wall's).
-    pub fn refine_felt(&mut self, free: &[Vec3], mut solve: impl FnMut(&[Vec3], &mut [Vec3])) {
+    pub fn refine_felt(
+        &mut self,
+        free: &[Vec3],
+        mut solve: impl FnMut(&[Vec3], &mut [Vec3]) -> bool,
+    ) {
         let m = self.m;
         if !self.ok {
             return;
@@ -590,7 +594,12 @@ impl LowRankUpdate {
             self.u.fill(Vec3::zeros());
             c.scatter_free(free, c.normal, &mut self.u);
             self.exact[b].copy_from_slice(&self.y[b]);
-            solve(&self.u, &mut self.exact[b]);
+            if !solve(&self.u, &mut self.exact[b]) {
+                // Not converged: the felt stiffness keeps P₀'s compliance
+                // this step, and the column is solved again next time.
+                self.exact_for[b] = u64::MAX;
+                return;
+            }
             self.exact_for[b] = key;
         }
         for a in 0..m {
@@ -637,8 +646,9 @@ impl LowRankUpdate {
     /// The 3×3 stiffness `∂F_tool/∂x_tool` the tool feels over one step:
     /// `−(Σ k n nᵀ − h² Σ k² G_ab n_a n_bᵀ)` with `G = Uᵀ A⁻¹ U`, the
     /// compliance of the contact normals through the vessel (exact when
-    /// `P₀ = A`, or to [`FELT_TOLERANCE`] after [`Self::refine_felt`]; a
-    /// frozen factor's otherwise). Contacts beyond the update count as
+    /// `P₀ = A`, or to [`FELT_TOLERANCE`] after [`Self::refine_felt`] —
+    /// of the matrix of its generation, for a non-linear model the last
+    /// refreshed tangent, as with a frozen factor). Contacts beyond the update count as
     /// against a rigid wall.
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
         let k = contacts.law.stiffness;

@@ -464,7 +464,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 PreconditionerKind::Multigrid => Some(Preconditioner::Multigrid),
             };
             match (&cfg.mesh.generate, &mesh) {
-                (Some(Generate::TubeTet(t)), Mesh::Tet(m)) if m.nodes.len() == n => {
+                (Some(Generate::TubeTet(t)), Mesh::Tet(m)) => {
                     ie.set_tube_grid(
                         TubeGrid {
                             around: t.around,

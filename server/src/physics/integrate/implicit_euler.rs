@@ -18,9 +18,10 @@
 //! ([`LinearSolve::Cholesky`]), factored once for linear models and every
 //! step for non-linear ones. An expensive preconditioner (IC(0), Cholesky,
 //! multigrid) of a non-linear model is frozen and refreshed only when CG
-//! starts to need more than [`REFRESH_ITERATIONS`] iterations, or twice
-//! what the first solve after the last refresh needed if that is more (a
-//! fresh V-cycle already takes ~10–20). Everything is preallocated.
+//! starts to need more than [`REFRESH_ITERATIONS`] iterations (multigrid:
+//! or twice what the first solve after its last refresh needed, if that
+//! is more; a fresh V-cycle already takes ~10–20). Everything is
+//! preallocated, and a refresh refills the existing storage.
 
 use super::StepReport;
 use crate::physics::contact::{ContactSet, LowRankUpdate};
@@ -296,11 +297,19 @@ impl ImplicitEuler {
     }
 
     /// Marks a frozen preconditioner for refreshing when a solve took more
-    /// than [`REFRESH_ITERATIONS`] and twice the first solve after it was
-    /// built.
+    /// than [`REFRESH_ITERATIONS`] (multigrid: and twice the first solve
+    /// after it was built).
     fn judge_preconditioner(&mut self, iterations: usize) {
         let fresh = *self.fresh_iterations.get_or_insert(iterations);
-        if iterations > REFRESH_ITERATIONS.max(2 * fresh) {
+        // Only a V-cycle is judged against its fresh count: the factors
+        // converge in one or two when fresh, and IC(0) or a fall-back to
+        // block-Jacobi keep the rule they always had.
+        let limit = if self.cg.preconditioner() == Preconditioner::Multigrid {
+            REFRESH_ITERATIONS.max(2 * fresh)
+        } else {
+            REFRESH_ITERATIONS
+        };
+        if iterations > limit {
             self.refresh_precond = true;
         }
     }

@@ -142,6 +142,6 @@ pub struct SolverStats {
     /// first, and its operator complexity, when multigrid is in use.
     pub multigrid_levels: Option<Vec<[usize; 3]>>,
     pub multigrid_operator_complexity: Option<Real>,
-    /// Wall time of the last hierarchy build (s).
+    /// Wall time of the hierarchy's last build or refresh (s).
     pub multigrid_setup_s: Option<Real>,
 }

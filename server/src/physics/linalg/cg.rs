@@ -186,11 +186,18 @@ impl Cg {
                 }
             }
             Preconditioner::Multigrid => {
-                self.precond.mg = self
-                    .tube
-                    .as_ref()
-                    .and_then(|(grid, points)| TubeMultigrid::build(a, *grid, points).ok());
-                self.precond.use_mg = self.precond.mg.is_some();
+                // Built once; a new matrix on the same pattern (a
+                // non-linear model's refresh) is refilled in place.
+                self.precond.use_mg = match self.precond.mg.as_mut() {
+                    Some(mg) => mg.refresh(a).is_ok(),
+                    None => {
+                        self.precond.mg = self
+                            .tube
+                            .as_ref()
+                            .and_then(|(grid, points)| TubeMultigrid::build(a, *grid, points).ok());
+                        self.precond.mg.is_some()
+                    }
+                };
             }
         }
     }
@@ -274,7 +281,7 @@ impl Cg {
             // One V-cycle's compliance is not the wall's: the felt
             // stiffness gets columns solved with it as CG's preconditioner.
             low_rank.refine_felt(free, |u, y| {
-                pcg(
+                let r = pcg(
                     [&mut *r, &mut *z, &mut *p, &mut *ap],
                     |v, w| a.mul(v, w),
                     |q, t| precond.apply(a, q, t),
@@ -285,6 +292,7 @@ impl Cg {
                         tolerance: FELT_TOLERANCE,
                     },
                 );
+                r.positive_definite && r.relative_residual <= FELT_TOLERANCE
             });
         }
         let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {

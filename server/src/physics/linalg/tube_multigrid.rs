@@ -41,7 +41,6 @@
 
 use super::{BlockCsr, SparseCholesky};
 use crate::{Mat3, Real, Vec3};
-use nalgebra::{Cholesky, DMatrix, Dyn};
 
 /// Levels stop coarsening at or below this many nodes (factored there).
 const COARSEST_NODES: usize = 1500;
@@ -84,13 +83,15 @@ struct Transfer {
 /// A level's matrix for the sweeps: each row's blocks split by where
 /// their node lies in the sweep order — earlier columns, the row's own
 /// column, later columns — so the sweeps below take a segment without a
-/// test per block.
+/// test per block. `src` maps each entry back to its block in the level's
+/// [`BlockCsr`], so a refresh only gathers values.
 #[derive(Debug)]
 struct SweepMatrix {
     start: Vec<usize>,
     own: Vec<usize>,
     later: Vec<usize>,
     cols: Vec<u32>,
+    src: Vec<usize>,
     vals: Vec<Mat3>,
 }
 
@@ -102,32 +103,38 @@ impl SweepMatrix {
             own: Vec::with_capacity(n),
             later: Vec::with_capacity(n),
             cols: Vec::with_capacity(a.nnz_blocks()),
-            vals: Vec::with_capacity(a.nnz_blocks()),
+            src: Vec::with_capacity(a.nnz_blocks()),
+            vals: vec![Mat3::zeros(); a.nnz_blocks()],
         };
+        let mut row = Vec::new();
         for node in 0..n {
             let c = column_of[node];
             m.start.push(m.cols.len());
-            let mut row: Vec<usize> = a.row(node).collect();
+            row.clear();
+            row.extend(a.row(node));
             // Stable: earlier columns, own column, later columns.
             row.sort_by_key(|&s| column_of[a.col(s)].cmp(&c));
+            let first = |pred: &dyn Fn(u32) -> bool| {
+                row.iter()
+                    .position(|&s| pred(column_of[a.col(s)]))
+                    .unwrap_or(row.len())
+            };
+            m.own.push(m.start[node] + first(&|q| q >= c));
+            m.later.push(m.start[node] + first(&|q| q > c));
             for &s in &row {
                 m.cols.push(a.col(s) as u32);
-                m.vals.push(a.values[s]);
+                m.src.push(s);
             }
-            let first = |pred: &dyn Fn(u32) -> bool| {
-                m.start[node]
-                    + row
-                        .iter()
-                        .position(|&s| pred(column_of[a.col(s)]))
-                        .unwrap_or(row.len())
-            };
-            let own = first(&|q| q >= c);
-            let later = first(&|q| q > c);
-            m.own.push(own);
-            m.later.push(later);
         }
         m.start.push(m.cols.len());
         m
+    }
+
+    /// Takes the values of `a` (the pattern it was made from).
+    fn refill(&mut self, a: &BlockCsr) {
+        for (v, &s) in self.vals.iter_mut().zip(&self.src) {
+            *v = a.values[s];
+        }
     }
 
     /// `Σ A_ij x_j` over the blocks `range` of one row.
@@ -144,15 +151,19 @@ impl SweepMatrix {
 #[derive(Debug)]
 struct Level {
     grid: TubeGrid,
+    /// This level's matrix (the fine one copied in; coarse ones Galerkin
+    /// products), fixed components projected out.
+    a: BlockCsr,
     /// 1 for a free component, 0 for a fixed one.
     free: Vec<Vec3>,
-    /// The sweeps' matrix (empty on the coarsest level).
+    /// The sweeps' matrix (none on the coarsest level).
     sweep: Option<SweepMatrix>,
     /// The inverse of each `(i, j)` column's `3 (through + 1)` square
     /// diagonal block, row-major, one after the other.
     column_inverse: Vec<Real>,
     /// To the next coarser level (none on the coarsest).
     down: Option<Transfer>,
+    /// The coarsest level's factor.
     direct: Option<SparseCholesky>,
     b: Vec<Vec3>,
     x: Vec<Vec3>,
@@ -160,13 +171,25 @@ struct Level {
     local: Vec<Real>,
 }
 
-/// The hierarchy and its scratch space; applying it allocates nothing.
+/// Scratch for a refresh, sized at build so that a refresh allocates
+/// nothing.
+#[derive(Debug)]
+struct RefreshScratch {
+    /// Per coarse node: the slot of block `(row, node)` in the row being
+    /// accumulated.
+    slot_of: Vec<usize>,
+    constrained: Vec<usize>,
+    dense: Vec<Real>,
+    inverse: Vec<Real>,
+}
+
+/// The hierarchy and its scratch space; applying or refreshing it
+/// allocates nothing.
 #[derive(Debug)]
 pub struct TubeMultigrid {
     levels: Vec<Level>,
-    /// Stored blocks of each level's matrix, fine first.
-    blocks: Vec<usize>,
-    /// Wall time of [`TubeMultigrid::build`] (s).
+    scratch: RefreshScratch,
+    /// Wall time of the last build or refresh (s).
     pub setup_seconds: Real,
 }
 
@@ -255,7 +278,9 @@ impl Transfer {
 /// smoother, and keeping the layers keeps the wall's bending in the
 /// coarse spaces.
 fn coarsen(g: TubeGrid, h: [Real; 3]) -> Option<(TubeGrid, [Real; 3])> {
-    let can = [g.around >= 8, g.along >= 2, g.through >= 2];
+    // Along, at least 2 coarse cells: from fewer, a tube with fixed ends
+    // has more coarse rings than free fine ones (a singular product).
+    let can = [g.around >= 8, g.along >= 4, g.through >= 2];
     let around = can[0] && (!can[1] || h[0] <= 2.0 * h[1]);
     let along = can[1] && (!can[0] || h[1] <= 2.0 * h[0]);
     let in_plane = match (around, along) {
@@ -282,25 +307,23 @@ fn coarsen(g: TubeGrid, h: [Real; 3]) -> Option<(TubeGrid, [Real; 3])> {
     Some((c, hc))
 }
 
-/// 1 for a free component of `a`, 0 for a projected-out one (unit
-/// diagonal, nothing else in its row).
-fn fixed_components(a: &BlockCsr) -> Vec<Vec3> {
-    (0..a.n())
-        .map(|i| {
-            Vec3::from_fn(|c, _| {
-                let lone = a.row(i).all(|k| {
-                    let v = a.values[k];
-                    (0..3).all(|d| (a.col(k) == i && d == c) || v[(c, d)] == 0.0)
-                });
-                let d = a.values[a.diag_slot(i)][(c, c)];
-                if lone && d == 1.0 {
-                    0.0
-                } else {
-                    1.0
-                }
-            })
-        })
-        .collect()
+/// `free[i][c] ← 1` for a free component of `a`, 0 for a projected-out
+/// one (unit diagonal, nothing else in its row).
+fn read_fixed_components(a: &BlockCsr, free: &mut [Vec3]) {
+    for (i, fi) in free.iter_mut().enumerate() {
+        *fi = Vec3::from_fn(|c, _| {
+            let lone = a.row(i).all(|k| {
+                let v = a.values[k];
+                (0..3).all(|d| (a.col(k) == i && d == c) || v[(c, d)] == 0.0)
+            });
+            let d = a.values[a.diag_slot(i)][(c, c)];
+            if lone && d == 1.0 {
+                0.0
+            } else {
+                1.0
+            }
+        });
+    }
 }
 
 /// `a` with the unit diagonal of fixed components removed.
@@ -313,101 +336,167 @@ fn without_fixed(a: &BlockCsr, free: &[Vec3], k: usize, i: usize) -> Mat3 {
     }
 }
 
-/// `Pᵀ A P` over block rows, with fixed components' unit diagonal left
-/// out, and unit diagonals where a coarse component has no stiffness.
-fn galerkin(a: &BlockCsr, free: &[Vec3], p: &Transfer, nc: usize) -> (BlockCsr, Vec<Vec3>) {
-    let mut rows: Vec<Vec<(usize, Mat3)>> = Vec::with_capacity(nc);
-    let mut acc = vec![Mat3::zeros(); nc];
+/// The block pattern of `Pᵀ A P` (`nc` coarse nodes).
+fn galerkin_pattern(a: &BlockCsr, p: &Transfer, nc: usize) -> BlockCsr {
     let mut seen = vec![usize::MAX; nc];
-    let mut touched = Vec::new();
+    let mut edges = Vec::new();
     for ci in 0..nc {
-        touched.clear();
+        for t in p.t_start[ci]..p.t_start[ci + 1] {
+            for k in a.row(p.t_fine[t]) {
+                let g = a.col(k);
+                for s in p.start[g]..p.start[g + 1] {
+                    let cj = p.coarse[s];
+                    if cj > ci && seen[cj] != ci {
+                        seen[cj] = ci;
+                        edges.push([ci, cj]);
+                    }
+                }
+            }
+        }
+    }
+    BlockCsr::from_edges(nc, &edges)
+}
+
+/// `ac ← Pᵀ A P` on `ac`'s pattern, with the fixed components' unit
+/// diagonal of `a` left out; coarse components with no stiffness of their
+/// own (every fine node they reach is fixed) become fixed in `free_c`.
+fn galerkin_into(
+    a: &BlockCsr,
+    free: &[Vec3],
+    p: &Transfer,
+    ac: &mut BlockCsr,
+    free_c: &mut [Vec3],
+    scratch: &mut RefreshScratch,
+) {
+    ac.set_zero();
+    let slot_of = &mut scratch.slot_of;
+    for ci in 0..ac.n() {
+        for k in ac.row(ci) {
+            slot_of[ac.col(k)] = k;
+        }
         for t in p.t_start[ci]..p.t_start[ci + 1] {
             let (f, wf) = (p.t_fine[t], p.t_weight[t]);
             for k in a.row(f) {
                 let g = a.col(k);
                 let blk = without_fixed(a, free, k, f) * wf;
                 for s in p.start[g]..p.start[g + 1] {
-                    let cj = p.coarse[s];
-                    if seen[cj] != ci {
-                        seen[cj] = ci;
-                        acc[cj] = Mat3::zeros();
-                        touched.push(cj);
-                    }
-                    acc[cj] += blk * p.weight[s];
+                    ac.values[slot_of[p.coarse[s]]] += blk * p.weight[s];
                 }
             }
         }
-        touched.sort_unstable();
-        rows.push(touched.iter().map(|&cj| (cj, acc[cj])).collect());
     }
-    let edges: Vec<[usize; 2]> = rows
-        .iter()
-        .enumerate()
-        .flat_map(|(i, r)| {
-            r.iter()
-                .filter(move |(j, _)| *j > i)
-                .map(move |(j, _)| [i, *j])
-        })
-        .collect();
-    let mut ac = BlockCsr::from_edges(nc, &edges);
-    for (i, r) in rows.iter().enumerate() {
-        for &(j, v) in r {
-            let s = ac.slot(i, j).expect("pattern made from these rows");
-            ac.values[s] = v;
-        }
-    }
-    let mut free_c = vec![Vec3::repeat(1.0); nc];
+    scratch.constrained.clear();
     for (i, fc) in free_c.iter_mut().enumerate() {
-        let d = ac.diag_slot(i);
-        let scale = ac.values[d].diagonal().amax();
-        for c in 0..3 {
-            if ac.values[d][(c, c)] <= 1e-14 * scale || scale == 0.0 {
-                fc[c] = 0.0;
+        let d = ac.values[ac.diag_slot(i)];
+        let scale = d.diagonal().amax();
+        *fc = Vec3::from_fn(|c, _| {
+            if scale == 0.0 || d[(c, c)] <= 1e-14 * scale {
+                0.0
+            } else {
+                1.0
             }
+        });
+        if *fc != Vec3::repeat(1.0) {
+            scratch.constrained.push(i);
         }
     }
-    // Components with no stiffness of their own: every fine node they
-    // reach is fixed; make them fixed here too.
-    let constrained: Vec<usize> = (0..nc)
-        .filter(|&i| free_c[i] != Vec3::repeat(1.0))
-        .collect();
-    ac.project(&free_c, &constrained);
-    (ac, free_c)
+    ac.project(free_c, &scratch.constrained);
 }
 
-/// The inverses of the columns' diagonal blocks (dense: a column is a
-/// few nodes through the wall).
-fn column_inverses(a: &BlockCsr, g: TubeGrid) -> Result<Vec<Real>, String> {
+/// `out ← m⁻¹` for the symmetric positive definite `w × w` row-major `m`
+/// (overwritten by its Cholesky factor); false if not positive definite.
+fn spd_inverse(m: &mut [Real], w: usize, out: &mut [Real]) -> bool {
+    for j in 0..w {
+        let mut d = m[j * w + j];
+        for k in 0..j {
+            d -= m[j * w + k] * m[j * w + k];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        m[j * w + j] = d;
+        for i in j + 1..w {
+            let mut v = m[i * w + j];
+            for k in 0..j {
+                v -= m[i * w + k] * m[j * w + k];
+            }
+            m[i * w + j] = v / d;
+        }
+    }
+    for c in 0..w {
+        for i in 0..w {
+            let mut v = if i == c { 1.0 } else { 0.0 };
+            for k in 0..i {
+                v -= m[i * w + k] * out[k * w + c];
+            }
+            out[i * w + c] = v / m[i * w + i];
+        }
+        for i in (0..w).rev() {
+            let mut v = out[i * w + c];
+            for k in i + 1..w {
+                v -= m[k * w + i] * out[k * w + c];
+            }
+            out[i * w + c] = v / m[i * w + i];
+        }
+    }
+    true
+}
+
+/// Relative diagonal shifts tried in turn when a block that is positive
+/// definite in exact arithmetic is only semi-definite in floating point
+/// (a Galerkin product over a direction with a few cells and fixed ends).
+const SHIFTS: [Real; 3] = [0.0, 1e-12, 1e-9];
+
+/// The inverses of the columns' diagonal blocks, into `out` (dense: a
+/// column is a few nodes through the wall).
+fn column_inverses_into(
+    a: &BlockCsr,
+    g: TubeGrid,
+    out: &mut [Real],
+    scratch: &mut RefreshScratch,
+) -> Result<(), String> {
     let m = g.through + 1;
     let w = 3 * m;
-    let mut out = Vec::with_capacity(g.around * (g.along + 1) * w * w);
-    for j in 0..=g.along {
-        for i in 0..g.around {
-            let mut d = DMatrix::zeros(w, w);
+    let (dense, inverse) = (&mut scratch.dense[..w * w], &mut scratch.inverse[..w * w]);
+    for (c, target) in out.chunks_exact_mut(w * w).enumerate() {
+        let (i, j) = (c % g.around, c / g.around);
+        let mut scale: Real = 0.0;
+        let fill = |dense: &mut [Real], shift: Real| {
+            dense.fill(0.0);
             for k1 in 0..m {
                 for k2 in 0..m {
                     if let Some(s) = a.slot(g.index(i, j, k1), g.index(i, j, k2)) {
-                        d.view_mut((3 * k1, 3 * k2), (3, 3)).copy_from(&a.values[s]);
+                        let v = a.values[s];
+                        for r in 0..3 {
+                            for q in 0..3 {
+                                dense[(3 * k1 + r) * w + 3 * k2 + q] += 0.5 * v[(r, q)];
+                                dense[(3 * k2 + q) * w + 3 * k1 + r] += 0.5 * v[(r, q)];
+                            }
+                        }
                     }
                 }
             }
-            let d = (&d + d.transpose()) * 0.5;
-            let inv = Cholesky::<Real, Dyn>::new(d)
-                .ok_or_else(|| {
-                    format!(
-                        "multigrid: column ({i}, {j}) of a {g:?} level is not positive definite"
-                    )
-                })?
-                .inverse();
-            for r in 0..w {
-                for c in 0..w {
-                    out.push(inv[(r, c)]);
-                }
+            for d in 0..w {
+                dense[d * w + d] += shift;
             }
+        };
+        fill(dense, 0.0);
+        for d in 0..w {
+            scale = scale.max(dense[d * w + d]);
         }
+        let ok = SHIFTS.iter().any(|&s| {
+            fill(dense, s * scale);
+            spd_inverse(dense, w, inverse)
+        });
+        if !ok {
+            return Err(format!(
+                "multigrid: column ({i}, {j}) of a {g:?} level is not positive definite"
+            ));
+        }
+        target.copy_from_slice(inverse);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// `x_col ← (x_col or 0) + D_col⁻¹ acc` for the column's nodes.
@@ -438,27 +527,30 @@ fn column_update(
 }
 
 impl Level {
-    fn new(grid: TubeGrid, a: &BlockCsr, free: Vec<Vec3>, coarsest: bool) -> Result<Self, String> {
+    /// The storage of a level on `grid` with matrix `a` (values filled by
+    /// [`TubeMultigrid::refresh`]).
+    fn new(grid: TubeGrid, a: BlockCsr, coarsest: bool) -> Result<Self, String> {
         let n = a.n();
         let column_of: Vec<u32> = (0..n)
             .map(|q| {
                 ((q / (grid.around * (grid.through + 1))) * grid.around + q % grid.around) as u32
             })
             .collect();
+        let w = 3 * (grid.through + 1);
         let (sweep, column_inverse, direct) = if coarsest {
-            let mut ch = SparseCholesky::analyse(a)?;
-            ch.factor(a)?;
-            (None, Vec::new(), Some(ch))
+            (None, Vec::new(), Some(SparseCholesky::analyse(&a)?))
         } else {
+            let columns = grid.around * (grid.along + 1);
             (
-                Some(SweepMatrix::new(a, &column_of)),
-                column_inverses(a, grid)?,
+                Some(SweepMatrix::new(&a, &column_of)),
+                vec![0.0; columns * w * w],
                 None,
             )
         };
         Ok(Level {
             grid,
-            free,
+            a,
+            free: vec![Vec3::repeat(1.0); n],
             sweep,
             column_inverse,
             down: None,
@@ -466,7 +558,7 @@ impl Level {
             b: vec![Vec3::zeros(); n],
             x: vec![Vec3::zeros(); n],
             r: vec![Vec3::zeros(); n],
-            local: vec![0.0; 3 * (grid.through + 1)],
+            local: vec![0.0; w],
         })
     }
 
@@ -542,7 +634,6 @@ impl TubeMultigrid {
                 a.n()
             ));
         }
-        let t0 = std::time::Instant::now();
         let (jm, km) = (grid.along / 2, grid.through / 2);
         let dist = |p: usize, q: usize| (points[p] - points[q]).norm();
         let mut h = [
@@ -550,37 +641,114 @@ impl TubeMultigrid {
             dist(grid.index(0, jm, km), grid.index(0, jm + 1, km)),
             dist(grid.index(0, jm, km), grid.index(0, jm, km + 1)),
         ];
-        let mut free = fixed_components(a);
+        // Symbolic: the grids, transfers and patterns of every level.
         let mut cur_grid = grid;
         let mut cur_a = a.clone();
         let mut levels: Vec<Level> = Vec::new();
-        let mut blocks = Vec::new();
         loop {
             let next = if cur_grid.nodes() <= COARSEST_NODES || levels.len() + 1 >= MAX_LEVELS {
                 None
             } else {
                 coarsen(cur_grid, h)
             };
-            blocks.push(cur_a.nnz_blocks());
             let Some((cg, hc)) = next else {
-                levels.push(Level::new(cur_grid, &cur_a, free, true)?);
+                levels.push(Level::new(cur_grid, cur_a, true)?);
                 break;
             };
             h = hc;
             let p = Transfer::new(cur_grid, cg);
-            let (ac, free_c) = galerkin(&cur_a, &free, &p, cg.nodes());
-            let mut level = Level::new(cur_grid, &cur_a, free, false)?;
+            let coarse_a = galerkin_pattern(&cur_a, &p, cg.nodes());
+            let mut level = Level::new(cur_grid, cur_a, false)?;
             level.down = Some(p);
             levels.push(level);
             cur_grid = cg;
-            cur_a = ac;
-            free = free_c;
+            cur_a = coarse_a;
         }
-        Ok(TubeMultigrid {
+        let widest = levels
+            .iter()
+            .map(|l| 3 * (l.grid.through + 1))
+            .max()
+            .unwrap_or(3);
+        let most = levels.iter().map(|l| l.a.n()).max().unwrap_or(0);
+        let mut mg = TubeMultigrid {
             levels,
-            blocks,
-            setup_seconds: t0.elapsed().as_secs_f64(),
-        })
+            scratch: RefreshScratch {
+                slot_of: vec![0; most],
+                constrained: Vec::with_capacity(most),
+                dense: vec![0.0; widest * widest],
+                inverse: vec![0.0; widest * widest],
+            },
+            setup_seconds: 0.0,
+        };
+        let t0 = std::time::Instant::now();
+        mg.refresh(a)?;
+        mg.setup_seconds += t0.elapsed().as_secs_f64();
+        Ok(mg)
+    }
+
+    /// Recomputes every level's numbers for `a` (the pattern it was built
+    /// for; a non-linear model's new tangent), allocating nothing: the
+    /// fixed components, the Galerkin products, the column inverses and
+    /// the coarsest factor.
+    pub fn refresh(&mut self, a: &BlockCsr) -> Result<(), String> {
+        let t0 = std::time::Instant::now();
+        let fine = &mut self.levels[0];
+        if a.n() != fine.a.n() || a.nnz_blocks() != fine.a.nnz_blocks() {
+            return Err(format!(
+                "multigrid: refreshed with a matrix of {} nodes and {} blocks, built for {} and {}",
+                a.n(),
+                a.nnz_blocks(),
+                fine.a.n(),
+                fine.a.nnz_blocks()
+            ));
+        }
+        fine.a.values.copy_from_slice(&a.values);
+        read_fixed_components(&fine.a, &mut fine.free);
+        for l in 0..self.levels.len() {
+            let (done, rest) = self.levels.split_at_mut(l + 1);
+            let cur = &mut done[l];
+            if let Some(ch) = cur.direct.as_mut() {
+                let scale = (0..cur.a.n())
+                    .map(|i| cur.a.values[cur.a.diag_slot(i)].diagonal().amax())
+                    .fold(0.0, Real::max);
+                let mut added = 0.0;
+                let mut ok = false;
+                for &s in &SHIFTS {
+                    for i in 0..cur.a.n() {
+                        let d = cur.a.diag_slot(i);
+                        cur.a.values[d] += Mat3::identity() * (s * scale - added);
+                    }
+                    added = s * scale;
+                    if ch.factor(&cur.a).is_ok() {
+                        ok = true;
+                        break;
+                    }
+                }
+                if !ok {
+                    return Err(format!(
+                        "multigrid: the coarsest level ({:?}) is not positive definite",
+                        cur.grid
+                    ));
+                }
+                continue;
+            }
+            cur.sweep
+                .as_mut()
+                .expect("a level above the coarsest")
+                .refill(&cur.a);
+            column_inverses_into(&cur.a, cur.grid, &mut cur.column_inverse, &mut self.scratch)?;
+            let next = &mut rest[0];
+            galerkin_into(
+                &cur.a,
+                &cur.free,
+                cur.down.as_ref().expect("a level above the coarsest"),
+                &mut next.a,
+                &mut next.free,
+                &mut self.scratch,
+            );
+        }
+        self.setup_seconds = t0.elapsed().as_secs_f64();
+        Ok(())
     }
 
     /// Grids, fine first.
@@ -591,7 +759,8 @@ impl TubeMultigrid {
     /// Stored 3×3 blocks of every level's matrix over the fine one's
     /// (what a cycle streams, against one matrix product).
     pub fn operator_complexity(&self) -> Real {
-        self.blocks.iter().sum::<usize>() as Real / self.blocks[0] as Real
+        let blocks: usize = self.levels.iter().map(|l| l.a.nnz_blocks()).sum();
+        blocks as Real / self.levels[0].a.nnz_blocks() as Real
     }
 
     /// `z ← M⁻¹ r`: one V-cycle from zero.
@@ -733,17 +902,18 @@ mod tests {
         // Now within 2:1 of each other: both halved; the wall kept.
         assert_eq!(c2, grid(48, 64, 2));
         // Down to the end: nodes fall at every level, the grid stays a
-        // tube (at least 4 around, 1 along, 1 through) and the walk stops.
+        // tube (at least 4 around, 2 along, 1 through) and the walk stops
+        // where nothing can be halved.
         let mut levels = 0;
         while let Some((c, hc)) = coarsen(g, h) {
             assert!(c.nodes() < g.nodes(), "{g:?} -> {c:?}");
-            assert!(c.around >= 4 && c.along >= 1 && c.through >= 1, "{c:?}");
+            assert!(c.around >= 4 && c.along >= 2 && c.through >= 1, "{c:?}");
             (g, h) = (c, hc);
             levels += 1;
             assert!(levels < 40);
         }
         assert!(
-            g.around < 8 && g.along < 2 && g.through < 2,
+            g.around < 8 && g.along < 4 && g.through < 2,
             "stopped at {g:?}"
         );
         // A thick wall of fine layers: through is coarsened first.
@@ -882,5 +1052,54 @@ mod tests {
         cg.set_tube_grid(grid(36, 23, 2), &x);
         cg.set_preconditioner(&a, Preconditioner::Multigrid);
         assert_eq!(cg.preconditioner(), Preconditioner::BlockJacobi);
+    }
+
+    #[test]
+    fn a_refresh_in_place_equals_a_fresh_build() {
+        // A non-linear model's new tangent on the same pattern: here the
+        // same tube stiffened 3×. Refilling the hierarchy must give the
+        // cycle a fresh build gives (same operations, same order: equal
+        // to round-off), and must not allocate (no_alloc tests a
+        // non-linear model stepping with multigrid).
+        let (a, free, x) = tube_system(36, 24, 2, ENDS);
+        let g = grid(36, 24, 2);
+        let mut stiffer = a.clone();
+        for v in &mut stiffer.values {
+            *v *= 3.0;
+        }
+        // Keep the fixed components' unit diagonal.
+        stiffer.project(
+            &free,
+            &(0..a.n())
+                .filter(|&i| free[i] != Vec3::repeat(1.0))
+                .collect::<Vec<_>>(),
+        );
+        let mut refreshed = TubeMultigrid::build(&a, g, &x).unwrap();
+        refreshed.refresh(&stiffer).unwrap();
+        let mut fresh = TubeMultigrid::build(&stiffer, g, &x).unwrap();
+        let r = pseudo_random(&free, 5);
+        let (mut z1, mut z2) = (vec![Vec3::zeros(); a.n()], vec![Vec3::zeros(); a.n()]);
+        refreshed.apply(&r, &mut z1);
+        fresh.apply(&r, &mut z2);
+        let big = z2.iter().map(|v| v.norm()).fold(0.0, Real::max);
+        for (p, q) in z1.iter().zip(&z2) {
+            assert!((p - q).norm() <= 1e-13 * big, "{p} vs {q}");
+        }
+        // A matrix of another pattern is refused, not misread.
+        let (other, _, _) = tube_system(36, 24, 1, ENDS);
+        assert!(refreshed.refresh(&other).is_err());
+    }
+
+    #[test]
+    fn few_cells_along_with_fixed_ends_still_give_a_working_hierarchy() {
+        // 384 around and 3 cells along (the review's degenerate case):
+        // along is not halved below 2 coarse cells, and CG converges.
+        let (a, free, x) = tube_system(384, 3, 1, ENDS);
+        let g = grid(384, 3, 1);
+        let b = pseudo_random(&free, 7);
+        let (_, it, res) = solve(&a, &x, g, Preconditioner::Multigrid, &b, 1e-10, 200);
+        assert!(res <= 1e-10, "{it} iterations, residual {res:e}");
+        let mg = TubeMultigrid::build(&a, g, &x).unwrap();
+        assert!(mg.grids().iter().all(|l| l.along == 3), "{:?}", mg.grids());
     }
 }
