@@ -32,6 +32,38 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
+/// Builds `text` and runs it `steps` steps in the batch runner: the
+/// report, the end positions and the rest positions.
+fn run_steps(
+    name: &str,
+    text: &str,
+    steps: u64,
+) -> (
+    vesselsim::batch::BatchReport,
+    Vec<vesselsim::Vec3>,
+    Vec<vesselsim::Vec3>,
+) {
+    let mut sim = scene::build(name, text, Path::new(".")).unwrap();
+    let report = vesselsim::batch::run(
+        name,
+        &mut sim,
+        vesselsim::batch::RunLimits {
+            steps,
+            until_static: None,
+        },
+        |_| {},
+    );
+    (report, sim.state.x.clone(), sim.mesh.nodes().to_vec())
+}
+
+/// The largest distance between corresponding nodes of two lists (m).
+fn largest_gap(a: &[vesselsim::Vec3], b: &[vesselsim::Vec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn unknown_fields_are_rejected_by_name() {
     let e = err(&BASE.replace("density = 1060.0", "density = 1060.0\nyoungs_modulus = 3"));
@@ -225,17 +257,7 @@ fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
         let text = format!(
             "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 32, along = 22, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\nlinear = \"cholesky\"\nordering = \"{ordering}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
         );
-        let mut sim = scene::build("ordering.toml", &text, Path::new(".")).unwrap();
-        let report = vesselsim::batch::run(
-            "ordering",
-            &mut sim,
-            vesselsim::batch::RunLimits {
-                steps: 20,
-                until_static: None,
-            },
-            |_| {},
-        );
-        (report, sim.state.x.clone(), sim.mesh.nodes().to_vec())
+        run_steps("ordering.toml", &text, 20)
     };
     let (amd, xa, rest) = run("amd");
     let (nd, xn, _) = run("nested-dissection");
@@ -249,17 +271,9 @@ fn every_fill_ordering_gives_the_same_motion_and_a_bad_one_is_named() {
         "auto kept {:?}",
         auto.factor_ordering
     );
-    let umax = xa
-        .iter()
-        .zip(&rest)
-        .map(|(x, r)| (x - r).norm())
-        .fold(0.0, f64::max);
+    let umax = largest_gap(&xa, &rest);
     assert!(umax > 1e-6, "the tube moved: {umax}");
-    let diff = xa
-        .iter()
-        .zip(&xn)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
+    let diff = largest_gap(&xa, &xn);
     assert!(
         diff <= 1e-9 * umax,
         "orderings disagree by {diff} m of {umax} m"
@@ -363,23 +377,14 @@ fn multigrid_moves_the_tube_as_the_factor_does_and_reports_its_levels() {
     // motions differ by what that residual leaves in each step's
     // solution: ~1e-6 of a step's change in the worst direction, summed
     // over 10 steps (measured: 4e-8 of the largest displacement). 1e-5
-    // of it bounds that, and is far below a real difference (a wrong coarse space or a smoother
-    // that moved a fixed node would show at the 1e-2 level or above).
+    // of it bounds that, and is far below a real difference (a wrong
+    // coarse space or a smoother that moved a fixed node would show at
+    // the 1e-2 level or above).
     let run = |preconditioner: &str| {
         let text = format!(
             "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 48, along = 32, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"{preconditioner}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
         );
-        let mut sim = scene::build("multigrid.toml", &text, Path::new(".")).unwrap();
-        let report = vesselsim::batch::run(
-            "multigrid",
-            &mut sim,
-            vesselsim::batch::RunLimits {
-                steps: 10,
-                until_static: None,
-            },
-            |_| {},
-        );
-        (report, sim.state.x.clone(), sim.mesh.nodes().to_vec())
+        run_steps("multigrid.toml", &text, 10)
     };
     let (ch, xc, rest) = run("cholesky");
     let (mg, xm, _) = run("multigrid");
@@ -398,17 +403,9 @@ fn multigrid_moves_the_tube_as_the_factor_does_and_reports_its_levels() {
         "{:?}",
         mg.cg_iterations
     );
-    let umax = xc
-        .iter()
-        .zip(&rest)
-        .map(|(x, r)| (x - r).norm())
-        .fold(0.0, f64::max);
+    let umax = largest_gap(&xc, &rest);
     assert!(umax > 1e-6, "the tube moved: {umax}");
-    let diff = xc
-        .iter()
-        .zip(&xm)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
+    let diff = largest_gap(&xc, &xm);
     eprintln!(
         "multigrid against Cholesky: {:.1e} of the largest displacement",
         diff / umax
@@ -452,25 +449,14 @@ fn multigrid_on_a_bent_tube_in_millimetres_matches_the_factor() {
         let text = format!(
             "[mesh]\nunit = \"mm\"\ngenerate = {{ kind = \"tube-tet\", inner_radius = 3.0, wall = 0.6, length = 30.0, around = 36, along = 30, through = 2, bend_radius = 40.0 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"{preconditioner}\"\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n"
         );
-        let mut sim = scene::build("bent.toml", &text, Path::new(".")).unwrap();
-        for _ in 0..10 {
-            sim.step();
-        }
-        assert_eq!(sim.integrator.solver_stats().preconditioner, preconditioner);
-        (sim.state.x.clone(), sim.mesh.nodes().to_vec())
+        let (report, x, rest) = run_steps("bent.toml", &text, 10);
+        assert_eq!(report.preconditioner, preconditioner);
+        (x, rest)
     };
     let (xc, rest) = run("cholesky");
     let (xm, _) = run("multigrid");
-    let umax = xc
-        .iter()
-        .zip(&rest)
-        .map(|(x, r)| (x - r).norm())
-        .fold(0.0, f64::max);
+    let umax = largest_gap(&xc, &rest);
     assert!(umax > 1e-6, "the tube moved: {umax}");
-    let diff = xc
-        .iter()
-        .zip(&xm)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
+    let diff = largest_gap(&xc, &xm);
     assert!(diff <= 1e-5 * umax, "{diff} m of {umax} m");
 }

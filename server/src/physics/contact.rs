@@ -701,45 +701,12 @@ impl LowRankUpdate {
 /// In-place Cholesky of the leading `m × m` block of a row-major
 /// `LOW_RANK_MAX`-strided matrix; false if not positive definite.
 fn dense_cholesky(a: &mut [Real], m: usize) -> bool {
-    let s = LOW_RANK_MAX;
-    for j in 0..m {
-        let mut d = a[j * s + j];
-        for k in 0..j {
-            d -= a[j * s + k] * a[j * s + k];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        a[j * s + j] = d;
-        for i in j + 1..m {
-            let mut v = a[i * s + j];
-            for k in 0..j {
-                v -= a[i * s + k] * a[j * s + k];
-            }
-            a[i * s + j] = v / d;
-        }
-    }
-    true
+    crate::physics::linalg::dense::cholesky(a, m, LOW_RANK_MAX)
 }
 
 /// Solves `L Lᵀ t = t` with the factor from [`dense_cholesky`].
 fn dense_solve(l: &[Real], m: usize, t: &mut [Real]) {
-    let s = LOW_RANK_MAX;
-    for i in 0..m {
-        let mut v = t[i];
-        for k in 0..i {
-            v -= l[i * s + k] * t[k];
-        }
-        t[i] = v / l[i * s + i];
-    }
-    for i in (0..m).rev() {
-        let mut v = t[i];
-        for k in i + 1..m {
-            v -= l[k * s + i] * t[k];
-        }
-        t[i] = v / l[i * s + i];
-    }
+    crate::physics::linalg::dense::solve(l, m, LOW_RANK_MAX, t, 1);
 }
 
 #[cfg(test)]

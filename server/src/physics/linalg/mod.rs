@@ -5,6 +5,7 @@
 mod block_csr;
 mod cg;
 mod cholesky;
+pub mod dense;
 mod ic0;
 mod ordering;
 mod tube_multigrid;

@@ -39,7 +39,7 @@
 //! non-linear models, whose frozen factor needs ~4 iterations, 0.63–1.35×.
 //! `auto` picks it above the factor's size limit.
 
-use super::{BlockCsr, SparseCholesky};
+use super::{dense, BlockCsr, SparseCholesky};
 use crate::{Mat3, Real, Vec3};
 
 /// Levels stop coarsening at or below this many nodes (factored there).
@@ -233,34 +233,30 @@ impl Transfer {
                 }
             }
         }
-        let mut start = vec![0];
-        let (mut cidx, mut weight) = (Vec::new(), Vec::new());
-        for row in &rows {
-            for &(c, w) in row {
-                cidx.push(c);
-                weight.push(w);
-            }
-            start.push(cidx.len());
-        }
-        let nc = coarse.nodes();
-        let mut t_rows: Vec<Vec<(usize, Real)>> = vec![Vec::new(); nc];
+        let mut t_rows: Vec<Vec<(usize, Real)>> = vec![Vec::new(); coarse.nodes()];
         for (f, row) in rows.iter().enumerate() {
             for &(c, w) in row {
                 t_rows[c].push((f, w));
             }
         }
-        let mut t_start = vec![0];
-        let (mut t_fine, mut t_weight) = (Vec::new(), Vec::new());
-        for row in &t_rows {
-            for &(f, w) in row {
-                t_fine.push(f);
-                t_weight.push(w);
+        // Compressed rows: start offsets, indices, weights.
+        let compress = |rows: &[Vec<(usize, Real)>]| {
+            let mut start = vec![0];
+            let (mut idx, mut weight) = (Vec::new(), Vec::new());
+            for row in rows {
+                for &(c, w) in row {
+                    idx.push(c);
+                    weight.push(w);
+                }
+                start.push(idx.len());
             }
-            t_start.push(t_fine.len());
-        }
+            (start, idx, weight)
+        };
+        let (start, coarse, weight) = compress(&rows);
+        let (t_start, t_fine, t_weight) = compress(&t_rows);
         Transfer {
             start,
-            coarse: cidx,
+            coarse,
             weight,
             t_start,
             t_fine,
@@ -406,39 +402,13 @@ fn galerkin_into(
 /// `out ← m⁻¹` for the symmetric positive definite `w × w` row-major `m`
 /// (overwritten by its Cholesky factor); false if not positive definite.
 fn spd_inverse(m: &mut [Real], w: usize, out: &mut [Real]) -> bool {
-    for j in 0..w {
-        let mut d = m[j * w + j];
-        for k in 0..j {
-            d -= m[j * w + k] * m[j * w + k];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        m[j * w + j] = d;
-        for i in j + 1..w {
-            let mut v = m[i * w + j];
-            for k in 0..j {
-                v -= m[i * w + k] * m[j * w + k];
-            }
-            m[i * w + j] = v / d;
-        }
+    if !dense::cholesky(m, w, w) {
+        return false;
     }
+    out.fill(0.0);
     for c in 0..w {
-        for i in 0..w {
-            let mut v = if i == c { 1.0 } else { 0.0 };
-            for k in 0..i {
-                v -= m[i * w + k] * out[k * w + c];
-            }
-            out[i * w + c] = v / m[i * w + i];
-        }
-        for i in (0..w).rev() {
-            let mut v = out[i * w + c];
-            for k in i + 1..w {
-                v -= m[k * w + i] * out[k * w + c];
-            }
-            out[i * w + c] = v / m[i * w + i];
-        }
+        out[c * w + c] = 1.0;
+        dense::solve(m, w, w, &mut out[c..], w);
     }
     true
 }
@@ -569,35 +539,17 @@ impl Level {
     /// later columns, so `r = −(those blocks) x`: together one matrix
     /// product's traffic instead of two.
     fn forward_from_zero(&mut self) {
-        let Level {
-            grid,
-            sweep,
-            column_inverse,
-            b,
-            x,
-            r,
-            local,
-            ..
-        } = self;
-        let g = *grid;
-        let a = sweep.as_ref().expect("a level above the coarsest");
-        let w = local.len();
-        for (c, inv) in column_inverse.chunks_exact(w * w).enumerate() {
-            let (i, j) = (c % g.around, c / g.around);
-            for k in 0..=g.through {
-                let node = g.index(i, j, k);
-                let acc = b[node] - a.partial(a.start[node]..a.own[node], x);
-                local[3 * k..3 * k + 3].copy_from_slice(acc.as_slice());
-            }
-            column_update(inv, local, g, i, j, x, false);
-        }
-        for (node, rn) in r.iter_mut().enumerate() {
-            *rn = -a.partial(a.later[node]..a.start[node + 1], x);
+        self.sweep_columns(true);
+        let a = self.sweep.as_ref().expect("a level above the coarsest");
+        for (node, rn) in self.r.iter_mut().enumerate() {
+            *rn = -a.partial(a.later[node]..a.start[node + 1], &self.x);
         }
     }
 
-    /// One backward block Gauss–Seidel sweep over the columns.
-    fn backward(&mut self) {
+    /// One block Gauss–Seidel sweep over the columns: forward from zero
+    /// (blocks towards earlier columns only, `x_col` set), or backward
+    /// over whole rows (`x_col` corrected).
+    fn sweep_columns(&mut self, from_zero: bool) {
         let Level {
             grid,
             sweep,
@@ -610,14 +562,25 @@ impl Level {
         let g = *grid;
         let a = sweep.as_ref().expect("a level above the coarsest");
         let w = local.len();
-        for (c, inv) in column_inverse.chunks_exact(w * w).enumerate().rev() {
+        let columns = column_inverse.chunks_exact(w * w).enumerate();
+        let mut one = |(c, inv): (usize, &[Real])| {
             let (i, j) = (c % g.around, c / g.around);
             for k in 0..=g.through {
                 let node = g.index(i, j, k);
-                let acc = b[node] - a.partial(a.start[node]..a.start[node + 1], x);
+                let end = if from_zero {
+                    a.own[node]
+                } else {
+                    a.start[node + 1]
+                };
+                let acc = b[node] - a.partial(a.start[node]..end, x);
                 local[3 * k..3 * k + 3].copy_from_slice(acc.as_slice());
             }
-            column_update(inv, local, g, i, j, x, true);
+            column_update(inv, local, g, i, j, x, !from_zero);
+        };
+        if from_zero {
+            columns.for_each(&mut one);
+        } else {
+            columns.rev().for_each(&mut one);
         }
     }
 }
@@ -800,7 +763,7 @@ fn cycle(levels: &mut [Level]) {
         }
         *xf += acc.component_mul(&cur.free[f]);
     }
-    cur.backward();
+    cur.sweep_columns(false);
 }
 
 #[cfg(test)]
