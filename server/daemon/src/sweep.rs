@@ -58,6 +58,8 @@ pub enum Solver {
     /// CG capped at this many iterations (tolerance 0).
     CgCap(usize),
     Direct,
+    /// CG to a tolerance, preconditioned by multigrid on the tube's grid.
+    Multigrid(Real),
 }
 
 impl Solver {
@@ -66,6 +68,7 @@ impl Solver {
             Solver::Cg(t) => format!("cg tol {t:e}"),
             Solver::CgCap(n) => format!("cg {n} it"),
             Solver::Direct => "direct".into(),
+            Solver::Multigrid(t) => format!("cg+multigrid tol {t:e}"),
         }
     }
     fn toml(self) -> String {
@@ -73,6 +76,9 @@ impl Solver {
             Solver::Cg(t) => format!("linear = \"cg\"\ntolerance = {t:e}\nmax_iterations = 2000"),
             Solver::CgCap(n) => format!("linear = \"cg\"\ntolerance = 0.0\nmax_iterations = {n}"),
             Solver::Direct => "linear = \"cholesky\"".into(),
+            Solver::Multigrid(t) => format!(
+                "linear = \"cg\"\npreconditioner = \"multigrid\"\ntolerance = {t:e}\nmax_iterations = 2000"
+            ),
         }
     }
 }
@@ -91,7 +97,8 @@ pub struct Family {
 /// ```toml
 /// models = ["tensor-mass", "fem-corotational"]
 /// meshes = [[12, 8, 1], [18, 12, 1]]      # around, along, through
-/// solvers = ["cg:1e-6", "cap:5", "direct"] # CG to a tolerance, CG capped, direct
+/// solvers = ["cg:1e-6", "cap:5", "direct", "multigrid:1e-6"] # CG to a tolerance, CG capped,
+///                                        # direct, CG with multigrid to a tolerance
 /// dts = [1e-3, 5e-4]
 /// ```
 #[derive(Debug, serde::Deserialize)]
@@ -136,6 +143,11 @@ impl Family {
                     .ok()
                     .filter(|t| *t > 0.0 && *t < 1.0)
                     .map(Solver::Cg)
+            } else if let Some(t) = s.strip_prefix("multigrid:") {
+                t.parse::<Real>()
+                    .ok()
+                    .filter(|t| *t > 0.0 && *t < 1.0)
+                    .map(Solver::Multigrid)
             } else if let Some(n) = s.strip_prefix("cap:") {
                 n.parse::<usize>()
                     .ok()
@@ -145,7 +157,7 @@ impl Family {
                 None
             };
             solvers.push(parsed.ok_or_else(|| {
-                anyhow::anyhow!("{}: solvers: {s:?}; expected \"direct\", \"cg:TOL\" (0 < TOL < 1) or \"cap:N\"", path.display())
+                anyhow::anyhow!("{}: solvers: {s:?}; expected \"direct\", \"cg:TOL\", \"multigrid:TOL\" (0 < TOL < 1) or \"cap:N\"", path.display())
             })?);
         }
         for m in &f.meshes {
@@ -709,6 +721,7 @@ mod tests {
         for (text, needle) in [
             ("models = [\"jelly\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "\"jelly\""),
             ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"cg:2\"]\ndts = [1e-3]\n", "\"cg:2\""),
+            ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"multigrid:0\"]\ndts = [1e-3]\n", "\"multigrid:0\""),
             ("models = [\"fem-linear\"]\nmeshes = [[3, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "meshes"),
             ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1.0]\n", "dts: 1"),
         ] {
@@ -716,6 +729,23 @@ mod tests {
             let e = Family::load(&bad).unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("vesselsim-family"), "{e}");
         }
+        // Multigrid as a grid entry: read, and the scene it writes builds
+        // with multigrid in use.
+        std::fs::write(
+            &bad,
+            "models = [\"tensor-mass\"]\nmeshes = [[36, 24, 2]]\nsolvers = [\"multigrid:1e-6\"]\ndts = [1e-3]\n",
+        )
+        .unwrap();
+        let f = Family::load(&bad).unwrap();
+        assert_eq!(f.solvers, vec![Solver::Multigrid(1e-6)]);
         std::fs::remove_file(&bad).ok();
+        let text = format!(
+            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\n{}\n[[fixed]]\nselect = {{ open_ends = true }}\n",
+            Solver::Multigrid(1e-6).toml()
+        );
+        let mut sim = scene::build("family", &text, Path::new(".")).unwrap();
+        sim.prepare();
+        sim.step();
+        assert_eq!(sim.integrator.solver_stats().preconditioner, "multigrid");
     }
 }
