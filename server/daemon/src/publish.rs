@@ -34,6 +34,10 @@ pub type LatestStats = Arc<Mutex<Option<StepStats>>>;
 /// An encoded frame, or none when it could not be (too large).
 type Encoded = Option<Arc<Vec<u8>>>;
 
+/// A displacement frame encoded this tick, by what makes it differ: visual
+/// vertices or nodes, frames lost before, the node list.
+type StreamFrame = (bool, u64, Vec<u32>, Arc<Vec<u8>>);
+
 /// `client`'s displacement frame of this tick: its nodes (or visual
 /// vertices), and how many frames it lost before.
 fn displacement_frame(snap: &Snapshot, client: &Client) -> Output {
@@ -80,11 +84,12 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
         return;
     };
     // Frames are encoded once per tick for every client that would get the
-    // same bytes (same node set, nothing dropped before), not once per
-    // client: with many renderers on one stream that is most of the
-    // publisher's work. The contact sample, state and statistics are the
-    // same for everyone and encoded at most once.
-    let mut frames: Vec<(bool, Vec<u32>, Arc<Vec<u8>>)> = Vec::new();
+    // same bytes (same node set, same count of frames lost before), not
+    // once per client: with many renderers on one stream that is most of
+    // the publisher's work. A client whose queue is full loses the frame
+    // without it being encoded. The contact sample, state and statistics
+    // are the same for everyone and encoded at most once.
+    let mut frames: Vec<StreamFrame> = Vec::new();
     let mut contact: Option<Encoded> = None;
     let mut state: Option<Encoded> = None;
     let mut stats: Option<Encoded> = None;
@@ -93,26 +98,37 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
             .clone()
     };
     for client in clients.values_mut() {
-        let Some(sub) = client.subscription.clone() else {
+        let Some(sub) = client.subscription.as_ref() else {
             continue;
         };
-        if let Some(stream) = &sub.displacements {
-            if snap.tick % stream.decimation.max(1) as u64 == 0 {
+        let due = sub
+            .displacements
+            .as_ref()
+            .is_some_and(|d| snap.tick % d.decimation.max(1) as u64 == 0);
+        let (want_contact, want_state, want_stats) = (sub.contact, sub.state, sub.stats);
+        if due {
+            if client.tx.capacity() == 0 {
+                client.dropped += 1;
+            } else {
                 // A client that lost frames is told how many in its own
-                // frame, so only the others share one.
-                let shared = client.dropped == 0;
+                // frame: it shares with those that lost as many.
                 let cached = frames
                     .iter()
-                    .find(|(v, n, _)| shared && *v == client.visual && *n == client.nodes)
-                    .map(|(_, _, f)| f.clone());
+                    .find(|(v, d, n, _)| {
+                        *v == client.visual && *d == client.dropped && *n == client.nodes
+                    })
+                    .map(|(_, _, _, f)| f.clone());
                 let bytes = cached.or_else(|| {
                     let f = encode(&displacement_frame(snap, client), max_frame)
                         .ok()
-                        .map(Arc::new);
-                    if let (true, Some(f)) = (shared, &f) {
-                        frames.push((client.visual, client.nodes.clone(), f.clone()));
-                    }
-                    f
+                        .map(Arc::new)?;
+                    frames.push((
+                        client.visual,
+                        client.dropped,
+                        client.nodes.clone(),
+                        f.clone(),
+                    ));
+                    Some(f)
                 });
                 if let Some(bytes) = bytes {
                     let before = client.dropped;
@@ -123,14 +139,14 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                 }
             }
         }
-        if sub.contact {
+        if want_contact {
             if let Some(bytes) = once(&mut contact, &|| Output::MeasuredCf(snap.contact.clone())) {
                 offer(client, bytes);
             }
         }
         // A fault is reported at every tick that has one (each is a new
         // divergence caught), other states on change.
-        if sub.state && (client.last_state != Some(snap.state) || snap.fault.is_some()) {
+        if want_state && (client.last_state != Some(snap.state) || snap.fault.is_some()) {
             client.last_state = Some(snap.state);
             let report = || {
                 Output::State(StateReport {
@@ -144,7 +160,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                 offer(client, bytes);
             }
         }
-        if sub.stats {
+        if want_stats {
             if let Some(s) = &snap.stats {
                 if let Some(bytes) = once(&mut stats, &|| Output::Stats(s.clone())) {
                     offer(client, bytes);

@@ -135,19 +135,15 @@ impl Family {
             models.push(*k);
         }
         let mut solvers = Vec::new();
+        // A relative tolerance: 0 < TOL < 1.
+        let tolerance = |t: &str| t.parse::<Real>().ok().filter(|t| *t > 0.0 && *t < 1.0);
         for s in &f.solvers {
             let parsed = if s == "direct" {
                 Some(Solver::Direct)
             } else if let Some(t) = s.strip_prefix("cg:") {
-                t.parse::<Real>()
-                    .ok()
-                    .filter(|t| *t > 0.0 && *t < 1.0)
-                    .map(Solver::Cg)
+                tolerance(t).map(Solver::Cg)
             } else if let Some(t) = s.strip_prefix("multigrid:") {
-                t.parse::<Real>()
-                    .ok()
-                    .filter(|t| *t > 0.0 && *t < 1.0)
-                    .map(Solver::Multigrid)
+                tolerance(t).map(Solver::Multigrid)
             } else if let Some(n) = s.strip_prefix("cap:") {
                 n.parse::<usize>()
                     .ok()
@@ -739,9 +735,12 @@ mod tests {
         let f = Family::load(&bad).unwrap();
         assert_eq!(f.solvers, vec![Solver::Multigrid(1e-6)]);
         std::fs::remove_file(&bad).ok();
-        let text = format!(
-            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\n{}\n[[fixed]]\nselect = {{ open_ends = true }}\n",
-            Solver::Multigrid(1e-6).toml()
+        let text = scene_text(
+            Problem::Indent,
+            "tensor-mass",
+            [36, 24, 2],
+            Solver::Multigrid(1e-6),
+            1e-3,
         );
         let mut sim = scene::build("family", &text, Path::new(".")).unwrap();
         sim.prepare();

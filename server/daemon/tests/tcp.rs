@@ -353,7 +353,9 @@ fn renderers_sharing_a_stream_get_the_same_frame_and_others_their_own() {
     };
     a.send(&list(NodeSet::All));
     b.send(&list(NodeSet::All));
-    c.send(&list(NodeSet::List(vec![7, 3, 200])));
+    // Nodes off the clamped ends (the first and last 36 nodes are the end
+    // rings), out of order: their values must be the moving ones.
+    c.send(&list(NodeSet::List(vec![250, 130, 200])));
     let frame_at = |cl: &mut Client, tick: u64| {
         cl.until(500, |o| match o {
             Output::Displacements(f) if f.tick >= tick => Some(f),
@@ -366,7 +368,7 @@ fn renderers_sharing_a_stream_get_the_same_frame_and_others_their_own() {
     assert_eq!(fb.tick, fa.tick, "both All renderers get every 50th tick");
     assert_eq!(fa, fb, "the same stream, the same frame");
     assert_eq!(fa.nodes, (0..468).collect::<Vec<u32>>());
-    assert_eq!(fc.nodes, vec![7, 3, 200]);
+    assert_eq!(fc.nodes, vec![250, 130, 200]);
     // The list client's values are the All frame's at the same tick (a
     // queues every 50th tick, so it has the one c got first).
     let same_tick = if fc.tick == fa.tick {
@@ -378,4 +380,11 @@ fn renderers_sharing_a_stream_get_the_same_frame_and_others_their_own() {
     for (k, &i) in fc.nodes.iter().enumerate() {
         assert_eq!(fc.displacements_m[k], same_tick.displacements_m[i as usize]);
     }
+    assert!(
+        fc.displacements_m
+            .iter()
+            .all(|d| d.iter().any(|&c| c != 0.0)),
+        "the chosen nodes move: {:?}",
+        fc.displacements_m
+    );
 }

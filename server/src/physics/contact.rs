@@ -413,9 +413,10 @@ pub struct LowRankUpdate {
     /// `exact_for[b]` is the key slot `b`'s column was solved for.
     exact: Vec<Vec<Vec3>>,
     exact_for: [u64; LOW_RANK_MAX],
-    /// `Uᵀ A⁻¹ U` over the current contacts from those columns, when
-    /// every one of them has its column.
+    /// `Uᵀ A⁻¹ U` over the current contacts from those columns, and the
+    /// Cholesky factor of `S⁻¹ +` it, when every contact has its column.
     g_exact: Vec<Real>,
+    l_exact: Vec<Real>,
     exact_ok: bool,
 }
 
@@ -447,6 +448,7 @@ impl LowRankUpdate {
             exact: (0..LOW_RANK_MAX).map(|_| vec![Vec3::zeros(); n]).collect(),
             exact_for: [u64::MAX; LOW_RANK_MAX],
             g_exact: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
+            l_exact: vec![0.0; LOW_RANK_MAX * LOW_RANK_MAX],
             exact_ok: false,
         }
     }
@@ -541,32 +543,8 @@ impl LowRankUpdate {
             };
             self.s[a] = h * h * law.stiffness + h * damping;
         }
-        for a in 0..m {
-            let ca = &self.slot[self.col[a]];
-            for b in 0..m {
-                // u_aᵀ y_b
-                self.c0[a * LOW_RANK_MAX + b] =
-                    ca.normal.dot(&ca.gather_free(free, &self.y[self.col[b]]));
-            }
-        }
-        // Symmetrise (P₀ is symmetric; round-off is not).
-        for a in 0..m {
-            for b in 0..a {
-                let v = 0.5 * (self.c0[a * LOW_RANK_MAX + b] + self.c0[b * LOW_RANK_MAX + a]);
-                self.c0[a * LOW_RANK_MAX + b] = v;
-                self.c0[b * LOW_RANK_MAX + a] = v;
-            }
-        }
-        for a in 0..m {
-            for b in 0..m {
-                let mut v = self.c0[a * LOW_RANK_MAX + b];
-                if a == b {
-                    v += 1.0 / self.s[a];
-                }
-                self.l[a * LOW_RANK_MAX + b] = v;
-            }
-        }
-        self.ok = dense_cholesky(&mut self.l, m);
+        capacitance(&self.slot, &self.col, m, free, &self.y, &mut self.c0);
+        self.ok = factor_shifted(&self.c0, &self.s, m, &mut self.l);
     }
 
     /// Solves `A z = u` for every current contact's slot that lacks it
@@ -602,23 +580,15 @@ impl LowRankUpdate {
             }
             self.exact_for[b] = key;
         }
-        for a in 0..m {
-            let ca = &self.slot[self.col[a]];
-            for b in 0..m {
-                self.g_exact[a * LOW_RANK_MAX + b] = ca
-                    .normal
-                    .dot(&ca.gather_free(free, &self.exact[self.col[b]]));
-            }
-        }
-        for a in 0..m {
-            for b in 0..a {
-                let v =
-                    0.5 * (self.g_exact[a * LOW_RANK_MAX + b] + self.g_exact[b * LOW_RANK_MAX + a]);
-                self.g_exact[a * LOW_RANK_MAX + b] = v;
-                self.g_exact[b * LOW_RANK_MAX + a] = v;
-            }
-        }
-        self.exact_ok = true;
+        capacitance(
+            &self.slot,
+            &self.col,
+            m,
+            free,
+            &self.exact,
+            &mut self.g_exact,
+        );
+        self.exact_ok = factor_shifted(&self.g_exact, &self.s, m, &mut self.l_exact);
     }
 
     /// `z ← (P₀ + U S Uᵀ)⁻¹ r`, given `z = P₀⁻¹ r` already.
@@ -659,21 +629,9 @@ impl LowRankUpdate {
         let m = self.m;
         // The compliance: the refined columns' when made, else P₀'s.
         let (c0, l) = if self.exact_ok {
-            let mut l = [0.0; LOW_RANK_MAX * LOW_RANK_MAX];
-            for a in 0..m {
-                for b in 0..m {
-                    l[a * LOW_RANK_MAX + b] = self.g_exact[a * LOW_RANK_MAX + b]
-                        + if a == b { 1.0 / self.s[a] } else { 0.0 };
-                }
-            }
-            if !dense_cholesky(&mut l, m) {
-                return -kc;
-            }
-            (&self.g_exact[..], l)
+            (&self.g_exact, &self.l_exact)
         } else {
-            let mut l = [0.0; LOW_RANK_MAX * LOW_RANK_MAX];
-            l.copy_from_slice(&self.l);
-            (&self.c0[..], l)
+            (&self.c0, &self.l)
         };
         // G = C₀ − C₀ (S⁻¹ + C₀)⁻¹ C₀, column by column.
         let mut col = [0.0; LOW_RANK_MAX];
@@ -682,7 +640,7 @@ impl LowRankUpdate {
             for a in 0..m {
                 col[a] = c0[a * LOW_RANK_MAX + b];
             }
-            dense_solve(&l, m, &mut col);
+            dense_solve(l, m, &mut col);
             for a in 0..m {
                 let mut g = c0[a * LOW_RANK_MAX + b];
                 for e in 0..m {
@@ -696,6 +654,44 @@ impl LowRankUpdate {
         // Symmetric by construction up to round-off.
         -(felt + felt.transpose()) * 0.5
     }
+}
+
+/// `out ← Uᵀ Y` over the first `m` contacts (`u_a` the normal of the
+/// contact in slot `col[a]`, `Y` the node vectors `columns[col[b]]`),
+/// symmetrised (the operator behind `Y` is symmetric; round-off is not).
+fn capacitance(
+    slot: &[ContactPoint],
+    col: &[usize],
+    m: usize,
+    free: &[Vec3],
+    columns: &[Vec<Vec3>],
+    out: &mut [Real],
+) {
+    for a in 0..m {
+        let ca = &slot[col[a]];
+        for b in 0..m {
+            out[a * LOW_RANK_MAX + b] = ca.normal.dot(&ca.gather_free(free, &columns[col[b]]));
+        }
+    }
+    for a in 0..m {
+        for b in 0..a {
+            let v = 0.5 * (out[a * LOW_RANK_MAX + b] + out[b * LOW_RANK_MAX + a]);
+            out[a * LOW_RANK_MAX + b] = v;
+            out[b * LOW_RANK_MAX + a] = v;
+        }
+    }
+}
+
+/// `l ← chol(S⁻¹ + c)` over the first `m` contacts (`s` their `s_c`);
+/// false if not positive definite.
+fn factor_shifted(c: &[Real], s: &[Real], m: usize, l: &mut [Real]) -> bool {
+    for a in 0..m {
+        for b in 0..m {
+            l[a * LOW_RANK_MAX + b] =
+                c[a * LOW_RANK_MAX + b] + if a == b { 1.0 / s[a] } else { 0.0 };
+        }
+    }
+    dense_cholesky(l, m)
 }
 
 /// In-place Cholesky of the leading `m × m` block of a row-major

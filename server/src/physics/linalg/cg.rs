@@ -100,8 +100,8 @@ impl Precond {
 pub struct Cg {
     /// The Cholesky preconditioner's fill-reducing ordering.
     pub ordering: FillOrdering,
-    /// The generated tube's grid and rest positions, for multigrid.
-    tube: Option<(TubeGrid, Vec<Vec3>)>,
+    /// The generated tube's grid and its spacings, for multigrid.
+    tube: Option<(TubeGrid, [Real; 3])>,
     r: Vec<Vec3>,
     z: Vec<Vec3>,
     p: Vec<Vec3>,
@@ -154,9 +154,10 @@ impl Cg {
     }
 
     /// The mesh is a generated tube on `grid` with nodes at `points`
-    /// (what [`Preconditioner::Multigrid`] coarsens).
+    /// (what [`Preconditioner::Multigrid`] coarsens); points that are not
+    /// the grid's leave multigrid unavailable (block-Jacobi instead).
     pub fn set_tube_grid(&mut self, grid: TubeGrid, points: &[Vec3]) {
-        self.tube = Some((grid, points.to_vec()));
+        self.tube = grid.spacings(points).ok().map(|h| (grid, h));
     }
 
     /// Whether [`Cg::set_tube_grid`] gave a grid (multigrid can be built).
@@ -194,7 +195,7 @@ impl Cg {
                         self.precond.mg = self
                             .tube
                             .as_ref()
-                            .and_then(|(grid, points)| TubeMultigrid::build(a, *grid, points).ok());
+                            .and_then(|&(grid, h)| TubeMultigrid::build(a, grid, h).ok());
                         self.precond.mg.is_some()
                     }
                 };
@@ -270,21 +271,20 @@ impl Cg {
             precond,
             ..
         } = self;
-        {
-            let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
-                Some(d) => d.solve(r, z),
-                None => precond.apply(a, r, z),
-            };
-            low_rank.setup(contacts, free, h, generation, &mut base);
-        }
-        if direct.is_none() && precond.use_mg {
-            // One V-cycle's compliance is not the wall's: the felt
-            // stiffness gets columns solved with it as CG's preconditioner.
+        // One V-cycle's compliance is not the wall's: with multigrid the
+        // felt stiffness gets columns solved by CG, preconditioned by it.
+        let refine = direct.is_none() && precond.use_mg;
+        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
+            Some(d) => d.solve(r, z),
+            None => precond.apply(a, r, z),
+        };
+        low_rank.setup(contacts, free, h, generation, &mut base);
+        if refine {
             low_rank.refine_felt(free, |u, y| {
                 let r = pcg(
                     [&mut *r, &mut *z, &mut *p, &mut *ap],
                     |v, w| a.mul(v, w),
-                    |q, t| precond.apply(a, q, t),
+                    &mut base,
                     u,
                     y,
                     CgSettings {
@@ -295,10 +295,6 @@ impl Cg {
                 r.positive_definite && r.relative_residual <= FELT_TOLERANCE
             });
         }
-        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
-            Some(d) => d.solve(r, z),
-            None => precond.apply(a, r, z),
-        };
         pcg(
             [r, z, p, ap],
             |v, y| {

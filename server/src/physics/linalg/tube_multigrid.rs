@@ -66,6 +66,34 @@ impl TubeGrid {
     fn index(&self, i: usize, j: usize, k: usize) -> usize {
         (j * (self.through + 1) + k) * self.around + i % self.around
     }
+
+    /// The column through the wall node `q` lies on, `j around + i` (the
+    /// sweeps' order).
+    #[inline]
+    fn column(&self, q: usize) -> usize {
+        (q / (self.around * (self.through + 1))) * self.around + q % self.around
+    }
+
+    /// The grid's spacings around, along and through the wall, measured
+    /// at mid-length and mid-wall on `points` (the nodes' positions; what
+    /// coarsening compares). Fails when `points` are not this grid's.
+    pub fn spacings(&self, points: &[Vec3]) -> Result<[Real; 3], String> {
+        if points.len() != self.nodes() {
+            return Err(format!(
+                "multigrid: a tube grid of {} nodes for a mesh of {}",
+                self.nodes(),
+                points.len()
+            ));
+        }
+        let (jm, km) = (self.along / 2, self.through / 2);
+        let dist = |p: usize, q: usize| (points[p] - points[q]).norm();
+        let o = self.index(0, jm, km);
+        Ok([
+            dist(o, self.index(1, jm, km)),
+            dist(o, self.index(0, jm + 1, km)),
+            dist(o, self.index(0, jm, km + 1)),
+        ])
+    }
 }
 
 /// Prolongation from a coarser level: per fine node, the coarse nodes and
@@ -501,11 +529,7 @@ impl Level {
     /// [`TubeMultigrid::refresh`]).
     fn new(grid: TubeGrid, a: BlockCsr, coarsest: bool) -> Result<Self, String> {
         let n = a.n();
-        let column_of: Vec<u32> = (0..n)
-            .map(|q| {
-                ((q / (grid.around * (grid.through + 1))) * grid.around + q % grid.around) as u32
-            })
-            .collect();
+        let column_of: Vec<u32> = (0..n).map(|q| grid.column(q) as u32).collect();
         let w = 3 * (grid.through + 1);
         let (sweep, column_inverse, direct) = if coarsest {
             (None, Vec::new(), Some(SparseCholesky::analyse(&a)?))
@@ -586,24 +610,17 @@ impl Level {
 }
 
 impl TubeMultigrid {
-    /// Builds the hierarchy for `a` on the tube grid `grid`, with `points`
-    /// the nodes' positions (for the grid spacings). Fixed components are
-    /// read off `a`: a unit diagonal and nothing else in row and column.
-    pub fn build(a: &BlockCsr, grid: TubeGrid, points: &[Vec3]) -> Result<Self, String> {
-        if grid.nodes() != a.n() || points.len() != a.n() {
+    /// Builds the hierarchy for `a` on the tube grid `grid` with spacings
+    /// `h` ([`TubeGrid::spacings`]). Fixed components are read off `a`: a
+    /// unit diagonal and nothing else in row and column.
+    pub fn build(a: &BlockCsr, grid: TubeGrid, mut h: [Real; 3]) -> Result<Self, String> {
+        if grid.nodes() != a.n() {
             return Err(format!(
                 "multigrid: a tube grid of {} nodes for a system of {}",
                 grid.nodes(),
                 a.n()
             ));
         }
-        let (jm, km) = (grid.along / 2, grid.through / 2);
-        let dist = |p: usize, q: usize| (points[p] - points[q]).norm();
-        let mut h = [
-            dist(grid.index(0, jm, km), grid.index(1, jm, km)),
-            dist(grid.index(0, jm, km), grid.index(0, jm + 1, km)),
-            dist(grid.index(0, jm, km), grid.index(0, jm, km + 1)),
-        ];
         // Symbolic: the grids, transfers and patterns of every level.
         let mut cur_grid = grid;
         let mut cur_a = a.clone();
@@ -892,14 +909,17 @@ mod tests {
         let (a, free, x) = tube_system(36, 24, 2, fixed);
         assert!(free.iter().any(|f| *f == Vec3::new(0.0, 0.0, 1.0)));
         assert!(free.iter().any(|f| *f == Vec3::zeros()));
-        let mg = TubeMultigrid::build(&a, grid(36, 24, 2), &x).unwrap();
+        let mg = TubeMultigrid::build(&a, grid(36, 24, 2), grid(36, 24, 2).spacings(&x).unwrap())
+            .unwrap();
         assert_eq!(mg.levels[0].free, free);
     }
 
     #[test]
     fn the_v_cycle_is_symmetric_positive_definite_and_linear() {
         let (a, free, x) = tube_system(36, 24, 2, ENDS);
-        let mut mg = TubeMultigrid::build(&a, grid(36, 24, 2), &x).unwrap();
+        let mut mg =
+            TubeMultigrid::build(&a, grid(36, 24, 2), grid(36, 24, 2).spacings(&x).unwrap())
+                .unwrap();
         assert!(mg.grids().len() >= 2, "{:?}", mg.grids());
         let n = a.n();
         let (u, v) = (pseudo_random(&free, 1), pseudo_random(&free, 2));
@@ -1008,8 +1028,11 @@ mod tests {
     #[test]
     fn a_grid_that_is_not_the_mesh_is_refused() {
         let (a, _, x) = tube_system(36, 24, 2, ENDS);
-        let err = TubeMultigrid::build(&a, grid(36, 23, 2), &x).unwrap_err();
-        assert!(err.contains("36") || err.contains("nodes"), "{err}");
+        let err = grid(36, 23, 2).spacings(&x).unwrap_err();
+        assert!(err.contains("nodes"), "{err}");
+        let h = grid(36, 24, 2).spacings(&x).unwrap();
+        let err = TubeMultigrid::build(&a, grid(36, 23, 2), h).unwrap_err();
+        assert!(err.contains("nodes"), "{err}");
         // And CG falls back to block-Jacobi rather than fail.
         let mut cg = Cg::new(a.n());
         cg.set_tube_grid(grid(36, 23, 2), &x);
@@ -1037,9 +1060,9 @@ mod tests {
                 .filter(|&i| free[i] != Vec3::repeat(1.0))
                 .collect::<Vec<_>>(),
         );
-        let mut refreshed = TubeMultigrid::build(&a, g, &x).unwrap();
+        let mut refreshed = TubeMultigrid::build(&a, g, g.spacings(&x).unwrap()).unwrap();
         refreshed.refresh(&stiffer).unwrap();
-        let mut fresh = TubeMultigrid::build(&stiffer, g, &x).unwrap();
+        let mut fresh = TubeMultigrid::build(&stiffer, g, g.spacings(&x).unwrap()).unwrap();
         let r = pseudo_random(&free, 5);
         let (mut z1, mut z2) = (vec![Vec3::zeros(); a.n()], vec![Vec3::zeros(); a.n()]);
         refreshed.apply(&r, &mut z1);
@@ -1062,7 +1085,7 @@ mod tests {
         let b = pseudo_random(&free, 7);
         let (_, it, res) = solve(&a, &x, g, Preconditioner::Multigrid, &b, 1e-10, 200);
         assert!(res <= 1e-10, "{it} iterations, residual {res:e}");
-        let mg = TubeMultigrid::build(&a, g, &x).unwrap();
+        let mg = TubeMultigrid::build(&a, g, g.spacings(&x).unwrap()).unwrap();
         assert!(mg.grids().iter().all(|l| l.along == 3), "{:?}", mg.grids());
     }
 }
