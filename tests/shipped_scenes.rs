@@ -19,7 +19,7 @@ fn every_shipped_scene_builds_and_steps() {
             3
         };
         for _ in 0..steps {
-            sim.step();
+            sim.step().expect("step refused");
         }
         assert!(sim.is_finite(), "{}", path.display());
         assert!(

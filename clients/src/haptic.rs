@@ -9,9 +9,10 @@
 //! What keeps the device safe: the force is clamped to the device's
 //! maximum (keeping its direction); the extrapolation may only push, never
 //! pull the hand into the wall (a penalty contact cannot pull); no contact
-//! renders exactly zero; and a sample older than `stale_after` renders zero,
-//! so a stopped server or a cut connection drops the force instead of
-//! freezing it on the surgeon's hand.
+//! renders exactly zero; a sample the server sent in fault renders zero;
+//! and a sample older than `stale_after` renders zero, so a stopped or
+//! paused server or a cut connection drops the force instead of freezing
+//! it on the surgeon's hand.
 
 use serde::Deserialize;
 use std::path::Path;
@@ -89,11 +90,14 @@ pub struct LocalModel {
     pub stiffness: [f64; 9],
     /// The simulation tick it came from.
     pub tick: u64,
+    /// The server was in fault when it sent the sample: render zero.
+    pub fault: bool,
 }
 
 impl LocalModel {
     pub fn from_wire(s: &crate::proto::messages::ContactSample) -> Self {
         LocalModel {
+            fault: s.state == crate::proto::messages::ServerState::Fault,
             in_contact: s.in_contact,
             force: s.force_n,
             tool_position: s.tool_position_m,
@@ -132,7 +136,10 @@ impl HapticRenderer {
             force: [0.0; 3],
             clamped: false,
         };
-        if !model.in_contact || !(age_s <= self.stale_after_s) {
+        // A server in fault has rejected the step: whatever the sample
+        // holds is not a force to put on a hand (the server sends zero
+        // then; this makes sure even of a sample that says otherwise).
+        if model.fault || !model.in_contact || !(age_s <= self.stale_after_s) {
             return zero;
         }
         let dx = [
@@ -181,6 +188,7 @@ mod tests {
             tool_position: [0.0023, 0.0, 0.015],
             stiffness: k,
             tick: 7,
+            fault: false,
         }
     }
 
@@ -227,6 +235,9 @@ mod tests {
         assert_eq!(r.render(&free, [0.01, 0.0, 0.0], 0.0).force, [0.0; 3]);
         // A sample older than 50 ms (server gone): zero.
         assert_eq!(r.render(&m, m.tool_position, 0.051).force, [0.0; 3]);
+        // A sample sent in fault: zero, even one that carries a force.
+        let fault = LocalModel { fault: true, ..m };
+        assert_eq!(r.render(&fault, m.tool_position, 0.0).force, [0.0; 3]);
         assert_eq!(r.render(&m, m.tool_position, f64::NAN).force, [0.0; 3]);
     }
 

@@ -228,7 +228,8 @@ pub fn replay(path: &Path, tolerance: f64) -> Result<ReplayReport, String> {
                 format!("displacements differ by up to {du:e} m"),
             );
         }
-        let s = sim.tool_sample();
+        // What the server published: zero in fault, as recorded.
+        let s = tl.published_sample(&sim).sample;
         let f = [s.force.x, s.force.y, s.force.z];
         let df = max_diff(&f, &t.contact.force_n);
         report.max_force_diff_n = report.max_force_diff_n.max(df);

@@ -174,9 +174,15 @@ pub struct ContactSample {
     /// The tool position the sample was computed at (`x₀` of
     /// `F = F₀ + K (x − x₀)`).
     pub tool_position_m: [f64; 3],
-    /// Wall-clock time (ns since the Unix epoch) at which the step ended,
-    /// for sample latency and staleness on the same host.
+    /// Wall-clock time (ns since the Unix epoch) at which the step that
+    /// computed this sample ended (never re-stamped: a paused server's
+    /// sample ages), for sample latency and staleness on the same host.
     pub step_end_unix_ns: u64,
+    /// The server's state when it sent the sample. In `Fault` the force,
+    /// torque and stiffness are zero and `in_contact` is false: a force
+    /// from a rejected step never leaves the server, and a haptic loop
+    /// renders zero on a `Fault` sample whatever it holds.
+    pub state: ServerState,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -209,13 +215,27 @@ pub struct ToolDescription {
 }
 
 /// Also sent over shared memory as its discriminant (0–3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[repr(u32)]
 pub enum ServerState {
+    #[default]
     Disabled = 0,
     Enabled = 1,
     Paused = 2,
     Fault = 3,
+}
+
+impl ServerState {
+    /// From the `u32` of a shared-memory payload; an unknown value is
+    /// taken as `Fault` (what cannot be read is not trusted).
+    pub fn from_u32(v: u32) -> Self {
+        match v {
+            0 => ServerState::Disabled,
+            1 => ServerState::Enabled,
+            2 => ServerState::Paused,
+            _ => ServerState::Fault,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -85,7 +85,9 @@ pub struct ShmContact {
     /// Wall-clock end of the step (ns since the Unix epoch).
     pub step_end_unix_ns: u64,
     pub in_contact: u32,
-    pub _reserved: u32,
+    /// The server's state (`ServerState as u32`); in fault the force is
+    /// zero and a haptic loop renders zero.
+    pub state: u32,
 }
 
 /// Command kinds of [`ShmCommand::kind`].
@@ -146,7 +148,7 @@ impl From<&crate::messages::ContactSample> for ShmContact {
             tool_position_m: c.tool_position_m,
             step_end_unix_ns: c.step_end_unix_ns,
             in_contact: c.in_contact as u32,
-            _reserved: 0,
+            state: c.state as u32,
         }
     }
 }
@@ -165,6 +167,7 @@ impl From<&ShmContact> for crate::messages::ContactSample {
             stiffness_n_per_m: c.stiffness_n_per_m,
             tool_position_m: c.tool_position_m,
             step_end_unix_ns: c.step_end_unix_ns,
+            state: crate::messages::ServerState::from_u32(c.state),
         }
     }
 }
@@ -188,6 +191,7 @@ mod tests {
             stiffness_n_per_m: [-200.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0],
             tool_position_m: [0.0023, 0.0, 0.015],
             step_end_unix_ns: 123,
+            state: crate::messages::ServerState::Enabled,
         };
         assert_eq!(ContactSample::from(&ShmContact::from(&c)), c);
         let off = ContactSample {
@@ -195,5 +199,10 @@ mod tests {
             ..c
         };
         assert_eq!(ShmContact::from(&off).in_contact, 0);
+        let fault = ContactSample {
+            state: crate::messages::ServerState::Fault,
+            ..c
+        };
+        assert_eq!(ContactSample::from(&ShmContact::from(&fault)), fault);
     }
 }

@@ -44,7 +44,7 @@ fn steps(c: &mut Criterion) {
         let mut sim = tool_scene(solver);
         sim.set_tool_pose([0.0, 0.0, 0.015], [1.0, 0.0, 0.0, 0.0]);
         for _ in 0..20 {
-            sim.step();
+            sim.step().expect("step refused");
         }
         g.bench_function(format!("free/{name}/468"), |b| b.iter(|| sim.step()));
         // Held 0.3 mm into the wall.
@@ -54,7 +54,7 @@ fn steps(c: &mut Criterion) {
                 [0.0023 * k as f64 / 100.0, 0.0, 0.015],
                 [1.0, 0.0, 0.0, 0.0],
             );
-            sim.step();
+            sim.step().expect("step refused");
         }
         assert!(sim.tool_sample().in_contact);
         g.bench_function(format!("held/{name}/468"), |b| b.iter(|| sim.step()));

@@ -20,7 +20,7 @@ fn scene_with(path: &str, model: &str, solver: &str) -> vesselsim::sim::Simulati
     let mut sim = scene::build(path, &text, file.parent().unwrap()).unwrap();
     // Past the first transient, as a running simulation would be.
     for _ in 0..20 {
-        sim.step();
+        sim.step().expect("step refused");
     }
     sim
 }
@@ -127,7 +127,7 @@ fn ladder(c: &mut Criterion) {
                 .replace("linear = \"cg\"", solver);
             let mut sim = vesselsim::scene::build(scene, &text, file.parent().unwrap()).unwrap();
             for _ in 0..20 {
-                sim.step();
+                sim.step().expect("step refused");
             }
             let label = scene.trim_end_matches(".toml");
             g.bench_function(format!("{label}/{name}"), |b| b.iter(|| sim.step()));
@@ -149,7 +149,7 @@ fn ladder(c: &mut Criterion) {
             .replace("linear = \"cg\"", solver);
         let mut sim = vesselsim::scene::build("frozen", &text, file.parent().unwrap()).unwrap();
         for _ in 0..20 {
-            sim.step();
+            sim.step().expect("step refused");
         }
         g.bench_function(format!("tet_fem_corotational_frozen_468/{name}"), |b| {
             b.iter(|| sim.step())

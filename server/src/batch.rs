@@ -1,6 +1,9 @@
 //! The batch runner behind `vesseld run`: steps a simulation as fast as it
 //! can (no real-time pacing), times every step, and reports one JSON
-//! object. A run that goes non-finite stops and says at which step.
+//! object. A step the guard refuses (non-finite, too fast, inverted, a
+//! failed solve, an implausible contact) stops the run, which says at
+//! which step and why; `finite` is true only for a run that did not stop
+//! so and whose every reported number is finite.
 
 use crate::sim::Simulation;
 use crate::trace::ToolTrace;
@@ -71,9 +74,14 @@ pub struct BatchReport {
     pub probes: BTreeMap<String, [Real; 3]>,
     pub kinetic_energy: Real,
     pub elastic_energy: Real,
+    /// The run reached its end without a refused step, and every number in
+    /// this report is finite.
     pub finite: bool,
-    /// The step at which the state became non-finite, if it did.
+    /// The step the guard refused, if one was (the run stops there; the
+    /// values above are those of the last good step).
     pub failed_at_step: Option<u64>,
+    /// Why that step was refused.
+    pub failure: Option<String>,
     /// True when `--until-static` was given and reached.
     pub reached_static: Option<bool>,
     pub warnings: Vec<String>,
@@ -132,6 +140,7 @@ pub fn run_with_trace(
     let mut times = Vec::with_capacity(limits.steps.min(10_000_000) as usize);
     let (mut cg_sum, mut cg_max) = (0usize, 0usize);
     let mut failed_at_step = None;
+    let mut failure = None;
     let mut reached_static = limits.until_static.map(|_| false);
     let start = Instant::now();
     let mut last_progress = start;
@@ -143,8 +152,16 @@ pub fn run_with_trace(
             sim.set_tool_pose([p.x, p.y, p.z], [q.w, q.i, q.j, q.k]);
         }
         let t0 = Instant::now();
-        let r = sim.step();
+        let stepped = sim.step();
         times.push(t0.elapsed().as_secs_f64() * 1e6);
+        let r = match stepped {
+            Ok(r) => r,
+            Err(d) => {
+                failed_at_step = Some(sim.steps + 1);
+                failure = Some(d.to_string());
+                break;
+            }
+        };
         if let Some(c) = contact.as_mut() {
             let s = sim.tool_sample();
             if s.in_contact {
@@ -158,10 +175,6 @@ pub fn run_with_trace(
         done += 1;
         cg_sum += r.cg_iterations;
         cg_max = cg_max.max(r.cg_iterations);
-        if !sim.is_finite() {
-            failed_at_step = Some(sim.steps);
-            break;
-        }
         if let Some(tol) = limits.until_static {
             if sim.max_speed() < tol {
                 reached_static = Some(true);
@@ -176,7 +189,6 @@ pub fn run_with_trace(
     let wall_s = start.elapsed().as_secs_f64();
     let mut sorted = times.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
-    let finite = failed_at_step.is_none();
     let probes = sim
         .probes
         .iter()
@@ -186,7 +198,7 @@ pub fn run_with_trace(
         })
         .collect();
     let solver = sim.integrator.solver_stats();
-    BatchReport {
+    let mut report = BatchReport {
         scene: scene.to_string(),
         preconditioner: solver.preconditioner.to_string(),
         factor_s: solver.factor_s,
@@ -231,8 +243,9 @@ pub fn run_with_trace(
         probes,
         kinetic_energy: sim.kinetic_energy(),
         elastic_energy: sim.elastic_energy(),
-        finite,
+        finite: false,
         failed_at_step,
+        failure,
         reached_static,
         warnings: sim.info.warnings.clone(),
         contact: contact.map(|mut c| {
@@ -241,5 +254,33 @@ pub fn run_with_trace(
             }
             c
         }),
+    };
+    report.finite = report.failed_at_step.is_none() && report.numbers_finite();
+    report
+}
+
+impl BatchReport {
+    /// Every number the report states is finite (serde_json would write a
+    /// non-finite one as `null`, which reads as "absent", not "infinite").
+    pub fn numbers_finite(&self) -> bool {
+        let mut values = vec![
+            self.dt,
+            self.sim_time_s,
+            self.wall_s,
+            self.steps_per_s,
+            self.step_us.p50,
+            self.step_us.p99,
+            self.step_us.max,
+            self.cg_iterations.mean,
+            self.max_displacement_m,
+            self.max_speed_m_s,
+            self.kinetic_energy,
+            self.elastic_energy,
+        ];
+        values.extend(self.probes.values().flatten());
+        if let Some(c) = &self.contact {
+            values.extend([c.max_force_n, c.mean_force_n, c.max_depth_m]);
+        }
+        values.iter().all(|v| v.is_finite())
     }
 }

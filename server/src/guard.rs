@@ -1,17 +1,37 @@
-//! `Guard`: divergence detection within the step it happens, and rollback.
-//! After each guarded step the state is checked — every position and
-//! velocity finite, no node faster than a bound (a vessel wall does not
-//! move at metres per second; an unstable integration does, within a few
-//! steps), optionally no inverted tetrahedron — and a failing step is
-//! undone: positions, velocities and time go back to the last good state
-//! (kept in buffers made at build time, so a guarded step allocates
-//! nothing). What to do next — halve the step, add damping, stop — is the
-//! caller's policy (the real-time loop's `[recovery]`).
+//! `Guard`: the one judge of whether a step may stand. Every
+//! [`crate::sim::Simulation::step`] is checked by it before anything the
+//! step computed is kept — whoever drives the simulation (`vesseld run`,
+//! `sweep`, `stability`, the server's loop, session replay) — and a step
+//! that fails is undone whole: positions, velocities, time, the tool's
+//! pose and side memory and its contact sample go back to the last good
+//! step (kept in buffers made at build time, so a checked step allocates
+//! nothing).
+//!
+//! What fails a step:
+//! - a position or velocity that is NaN or infinite;
+//! - a node faster than a bound (a vessel wall does not move at metres per
+//!   second; an unstable integration does, within a few steps, long before
+//!   it overflows);
+//! - an inverted tetrahedron (optional);
+//! - a linear solve that did not produce a finite answer or ended with a
+//!   residual larger than the right side it started from (CG "converging"
+//!   on a non-finite system, or diverging);
+//! - a contact sample that is not finite, or a penetration deeper than the
+//!   tool is wide: no motion of the wall can push the tool that far into
+//!   it, so the force is not a contact force any input can produce.
+//!
+//! What to do after a failure — halve the step, add damping, stop, end the
+//! run — is the caller's policy (the real-time loop's `[recovery]`).
 
+use crate::collision::ToolContact;
 use crate::mesh::Mesh;
 use crate::physics::integrate::StepReport;
-use crate::sim::Simulation;
+use crate::physics::system::State;
 use crate::{Real, Vec3};
+
+/// A linear solve that ends with `‖r‖ > this · ‖b‖` made the step worse
+/// than not solving at all: the system or the iteration diverged.
+pub const MAX_RELATIVE_RESIDUAL: Real = 1.0;
 
 /// Why a step was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,6 +46,25 @@ pub enum Divergence {
     },
     /// A tetrahedron turned inside out.
     Inverted { element: usize },
+    /// The linear solve's relative residual at exit (infinite: not finite).
+    Solver { residual: Real },
+    /// The tool's contact sample has a value that is not finite.
+    NonFiniteContact,
+    /// The tool is deeper in the wall than it is wide (m).
+    ImplausibleContact { depth: Real, limit: Real },
+}
+
+impl Divergence {
+    /// A word or two for a table cell.
+    pub fn short(&self) -> &'static str {
+        match self {
+            Divergence::NonFinite { .. } => "non-finite",
+            Divergence::TooFast { .. } => "too fast",
+            Divergence::Inverted { .. } => "inverted",
+            Divergence::Solver { .. } => "solve failed",
+            Divergence::NonFiniteContact | Divergence::ImplausibleContact { .. } => "contact",
+        }
+    }
 }
 
 impl std::fmt::Display for Divergence {
@@ -37,6 +76,21 @@ impl std::fmt::Display for Divergence {
                 "node {node} at {speed:.3e} m/s, beyond the {limit} m/s bound (energy growth)"
             ),
             Divergence::Inverted { element } => write!(f, "tetrahedron {element} inverted"),
+            Divergence::Solver { residual } if residual.is_finite() => write!(
+                f,
+                "the linear solve diverged (relative residual {residual:.3e} > {MAX_RELATIVE_RESIDUAL})"
+            ),
+            Divergence::Solver { .. } => {
+                write!(f, "the linear solve met a non-finite system or residual")
+            }
+            Divergence::NonFiniteContact => write!(f, "non-finite contact force or stiffness"),
+            Divergence::ImplausibleContact { depth, limit } => write!(
+                f,
+                "the tool is {:.3} mm deep in the wall, more than its width ({:.3} mm): \
+                 not a contact force any motion can produce",
+                depth * 1e3,
+                limit * 1e3
+            ),
         }
     }
 }
@@ -59,38 +113,58 @@ impl Default for GuardSettings {
     }
 }
 
-/// The last good state and the checks.
+/// The checks and the last good state's buffers.
+#[derive(Debug, Clone)]
 pub struct Guard {
     pub settings: GuardSettings,
     x: Vec<Vec3>,
     v: Vec<Vec3>,
-    time: Real,
-    steps: u64,
 }
 
 impl Guard {
-    pub fn new(sim: &Simulation, settings: GuardSettings) -> Self {
+    pub fn new(state: &State, settings: GuardSettings) -> Self {
         Guard {
             settings,
-            x: sim.state.x.clone(),
-            v: sim.state.v.clone(),
-            time: sim.time,
-            steps: sim.steps,
+            x: state.x.clone(),
+            v: state.v.clone(),
         }
     }
 
-    /// Takes the current state as the last good one (after a reset).
-    pub fn accept(&mut self, sim: &Simulation) {
-        self.x.copy_from_slice(&sim.state.x);
-        self.v.copy_from_slice(&sim.state.v);
-        self.time = sim.time;
-        self.steps = sim.steps;
+    /// Keeps `state` as the one to go back to.
+    pub fn save(&mut self, state: &State) {
+        self.x.copy_from_slice(&state.x);
+        self.v.copy_from_slice(&state.v);
     }
 
-    /// Checks the simulation's current state.
-    pub fn check(&self, sim: &Simulation) -> Result<(), Divergence> {
+    /// Puts the saved state back.
+    pub fn restore(&self, state: &mut State) {
+        state.x.copy_from_slice(&self.x);
+        state.v.copy_from_slice(&self.v);
+    }
+
+    /// Judges a finished step: its state, its solve and its contact sample.
+    pub fn check(
+        &self,
+        mesh: &Mesh,
+        state: &State,
+        report: &StepReport,
+        contact: Option<&ToolContact>,
+    ) -> Result<(), Divergence> {
+        self.check_state(mesh, state)?;
+        if !(report.worst_residual <= MAX_RELATIVE_RESIDUAL) {
+            return Err(Divergence::Solver {
+                residual: report.worst_residual,
+            });
+        }
+        if let Some(tc) = contact {
+            check_contact(tc)?;
+        }
+        Ok(())
+    }
+
+    fn check_state(&self, mesh: &Mesh, state: &State) -> Result<(), Divergence> {
         let limit2 = self.settings.max_speed * self.settings.max_speed;
-        for (i, (x, v)) in sim.state.x.iter().zip(&sim.state.v).enumerate() {
+        for (i, (x, v)) in state.x.iter().zip(&state.v).enumerate() {
             if !(x.iter().all(|c| c.is_finite()) && v.iter().all(|c| c.is_finite())) {
                 return Err(Divergence::NonFinite { node: i });
             }
@@ -104,11 +178,10 @@ impl Guard {
             }
         }
         if self.settings.check_inversion {
-            if let Mesh::Tet(m) = &sim.mesh {
-                let x = &sim.state.x;
+            if let Mesh::Tet(m) = mesh {
                 for (e, t) in m.tets.iter().enumerate() {
                     let rest = m.signed_volume(e);
-                    let now = crate::mesh::tet_mesh_volume(x, *t);
+                    let now = crate::mesh::tet_mesh_volume(&state.x, *t);
                     if now * rest.signum() <= 0.0 {
                         return Err(Divergence::Inverted { element: e });
                     }
@@ -117,35 +190,31 @@ impl Guard {
         }
         Ok(())
     }
+}
 
-    /// One step, checked: on divergence the state, time and step count go
-    /// back to before it and the reason is returned.
-    pub fn step(&mut self, sim: &mut Simulation) -> Result<StepReport, Divergence> {
-        let r = sim.step();
-        match self.check(sim) {
-            Ok(()) => {
-                self.accept(sim);
-                Ok(r)
-            }
-            Err(d) => {
-                self.roll_back(sim);
-                Err(d)
-            }
-        }
+/// The contact sample is finite and its depth one a tool can have.
+fn check_contact(tc: &ToolContact) -> Result<(), Divergence> {
+    let s = &tc.sample;
+    let finite = s.force.iter().all(|c| c.is_finite())
+        && s.torque.iter().all(|c| c.is_finite())
+        && s.point.iter().all(|c| c.is_finite())
+        && s.stiffness.iter().all(|c| c.is_finite())
+        && s.depth.is_finite();
+    if !finite {
+        return Err(Divergence::NonFiniteContact);
     }
-
-    /// Restores the last good state.
-    pub fn roll_back(&self, sim: &mut Simulation) {
-        sim.state.x.copy_from_slice(&self.x);
-        sim.state.v.copy_from_slice(&self.v);
-        sim.time = self.time;
-        sim.steps = self.steps;
+    let limit = 2.0 * (tc.tool.radius + tc.surface.offset);
+    if s.in_contact && s.depth > limit {
+        return Err(Divergence::ImplausibleContact {
+            depth: s.depth,
+            limit,
+        });
     }
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::*;
     use std::path::Path;
 
     /// Explicit Euler above its stability limit: it must blow up, and the
@@ -161,15 +230,20 @@ mod tests {
             )
             .replace("dt = 1e-3", "dt = 1e-4");
         let mut sim = crate::scene::build("guard-test", &text, &dir).unwrap();
-        let mut guard = Guard::new(&sim, GuardSettings::default());
         let mut caught = None;
         for _ in 0..2000 {
-            let before = (sim.state.x.clone(), sim.time, sim.steps);
-            match guard.step(&mut sim) {
+            let before = (
+                sim.state.x.clone(),
+                sim.state.v.clone(),
+                sim.time,
+                sim.steps,
+            );
+            match sim.step() {
                 Ok(_) => {}
                 Err(d) => {
-                    assert_eq!(sim.state.x, before.0, "rolled back exactly");
-                    assert_eq!((sim.time, sim.steps), (before.1, before.2));
+                    assert_eq!(sim.state.x, before.0, "positions rolled back exactly");
+                    assert_eq!(sim.state.v, before.1, "velocities rolled back exactly");
+                    assert_eq!((sim.time, sim.steps), (before.2, before.3));
                     caught = Some(d);
                     break;
                 }
@@ -179,6 +253,6 @@ mod tests {
         assert!(sim.is_finite());
         // Caught by the speed bound or an inversion before any NaN: the
         // bound is what makes the check "within the step it happens".
-        assert!(!matches!(d, Divergence::NonFinite { .. }), "{d}");
+        assert!(!matches!(d, super::Divergence::NonFinite { .. }), "{d}");
     }
 }

@@ -3,6 +3,7 @@
 //! whoever drives it (the batch runner, later the real-time thread).
 
 use crate::collision::{CollisionSurface, Pose, ToolContact, ToolSample, VisualModel};
+use crate::guard::{Divergence, Guard, GuardSettings};
 use crate::mesh::{ElementKind, Mesh};
 use crate::physics::contact::ContactPoint;
 use crate::physics::integrate::{Integrator, StepReport};
@@ -44,6 +45,8 @@ pub struct Simulation {
     /// The rest surface used to place `servo_cf` forces in scenes without a
     /// tool ([`Simulation::enable_surface_forces`]).
     pub surface_locator: Option<(CollisionSurface, Vec<u32>)>,
+    /// Judges every step and keeps the state to go back to.
+    pub(crate) guard: Guard,
 }
 
 impl Simulation {
@@ -53,26 +56,59 @@ impl Simulation {
         self.integrator.prepare(&self.system, &self.state, self.dt);
     }
 
-    /// Advances one time step of `self.dt`: contacts of the tool at its
-    /// commanded pose, the implicit step with them, and the contact sample
-    /// the haptic loop renders.
-    pub fn step(&mut self) -> StepReport {
+    /// Advances one time step of `self.dt` — the tool one stretch towards
+    /// its commanded pose, its contacts, the implicit step with them and
+    /// the contact sample the haptic loop renders — and keeps it only if
+    /// the [`Guard`] accepts it. A refused step leaves nothing behind: the
+    /// state, time, step count, tool pose, contact memory and sample are
+    /// those before it, and the reason is returned. Allocates nothing.
+    pub fn step(&mut self) -> Result<StepReport, Divergence> {
         let h = self.dt;
+        self.guard.save(&self.state);
         let r = match self.contact.as_mut() {
             None => self.integrator.step(&self.system, &mut self.state, h, None),
             Some(tc) => {
+                tc.save();
+                tc.advance();
                 tc.detect(&self.state.x, h);
                 let r =
                     self.integrator
                         .step(&self.system, &mut self.state, h, Some(&mut tc.contacts));
                 tc.sample = contact_sample(tc, &self.integrator, &self.state, h);
-                tc.tool.previous = tc.tool.pose;
                 r
             }
         };
-        self.time += h;
-        self.steps += 1;
-        r
+        let verdict = self
+            .guard
+            .check(&self.mesh, &self.state, &r, self.contact.as_ref());
+        match verdict {
+            Ok(()) => {
+                if let Some(tc) = self.contact.as_mut() {
+                    tc.commit();
+                }
+                self.time += h;
+                self.steps += 1;
+                Ok(r)
+            }
+            Err(d) => {
+                self.guard.restore(&mut self.state);
+                if let Some(tc) = self.contact.as_mut() {
+                    tc.restore();
+                }
+                self.integrator.discard_step();
+                Err(d)
+            }
+        }
+    }
+
+    /// What the guard checks after every step (the server's `[recovery]`
+    /// sets the speed bound and the inversion check).
+    pub fn set_guard(&mut self, settings: GuardSettings) {
+        self.guard.settings = settings;
+    }
+
+    pub fn guard_settings(&self) -> GuardSettings {
+        self.guard.settings
     }
 
     /// Commands the tool's pose for the next step (position in m,

@@ -21,17 +21,22 @@
 //! (`docs/stability.md`); the tests assert that every implicit case stays
 //! finite and that the grid does find where explicit Euler fails.
 
+use crate::guard::Divergence;
 use crate::scene::build;
 use crate::Real;
 use std::path::Path;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Outcome {
     Stable,
     /// Finite but beyond the bounds.
     Unbounded,
-    Diverged {
+    /// The guard refused step `step` (the one check every driver of the
+    /// engine runs: non-finite, too fast, inverted, failed solve,
+    /// implausible contact); the case stops there.
+    Refused {
         step: u64,
+        why: Divergence,
     },
 }
 
@@ -61,6 +66,11 @@ pub const DTS: [Real; 5] = [1e-5, 1e-4, 1e-3, 1e-2, 0.1];
 pub const YOUNGS: [Real; 4] = [1e3, 1e5, 1e7, 1e9];
 pub const POISSONS: [Real; 5] = [0.0, 0.3, 0.45, 0.49, 0.499];
 
+/// The default load of every case but the pressure rows: 2 kPa on every
+/// boundary face, dead.
+const BASE_LOAD: &str = "[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\nfollow = false\n";
+
+#[allow(clippy::too_many_arguments)]
 fn scene(
     element: &str,
     model: &str,
@@ -68,6 +78,7 @@ fn scene(
     dt: Real,
     e: Real,
     nu: Real,
+    load: &str,
     extra: &str,
 ) -> String {
     let mesh = match element {
@@ -102,11 +113,7 @@ rayleigh_mass = 20.0
 [[fixed]]
 select = {{ open_ends = true }}
 
-[[load]]
-kind = "pressure"
-value = 2.0e3
-follow = false
-
+{load}
 {extra}
 "#
     )
@@ -117,6 +124,36 @@ fn push(newtons: Real) -> String {
     format!(
         "[[load]]\nkind = \"force\"\nvalue = [{newtons:e}, 0.0, 0.0]\nselect = {{ sphere = {{ center = [0.0033, 0.0, 0.015], radius = 0.0008 }} }}\n"
     )
+}
+
+/// The physiological rows: lumen pressures (Pa) from none through
+/// systolic (16 kPa = 120 mmHg) to severe hypertension and beyond (40 kPa
+/// = 300 mmHg).
+pub const PRESSURES: [Real; 6] = [0.0, 2e3, 8e3, 16e3, 24e3, 40e3];
+/// The load options of a pressure: as shipped (no `follow`: the model
+/// kind's default), following, dead.
+pub const PRESSURE_OPTIONS: [(&str, Option<bool>); 3] = [
+    ("default", None),
+    ("follow", Some(true)),
+    ("dead", Some(false)),
+];
+pub const PRESSURE_AXIS: &str = "lumen pressure";
+/// Simulated time of a pressure case (s): the wall settles in ~0.1 s at
+/// the grid's damping, and an unstable load has long grown by then.
+pub const PRESSURE_DURATION_S: Real = 0.3;
+
+/// A pressure `p` on the lumen: the inner faces of the solid tube, every
+/// face of the membrane (wound towards the lumen).
+fn lumen_pressure(element: &str, p: Real, follow: Option<bool>) -> String {
+    let select = match element {
+        "tetrahedron" => "select = { cylinder = { point = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], r_min = 0.0, r_max = 0.00301 } }\n",
+        _ => "",
+    };
+    let follow = match follow {
+        None => String::new(),
+        Some(f) => format!("follow = {f}\n"),
+    };
+    format!("[[load]]\nkind = \"pressure\"\nvalue = {p:e}\n{follow}{select}")
 }
 
 fn tool() -> String {
@@ -139,12 +176,11 @@ fn run(text: &str, steps: u64, with_tool: bool) -> (Outcome, Real, Real) {
             let x = (0.5 * sim.time).min(0.006);
             sim.set_tool_pose([x, 0.0, 0.015], [1.0, 0.0, 0.0, 0.0]);
         }
-        sim.step();
-        if !sim.is_finite() {
+        if let Err(why) = sim.step() {
             return (
-                Outcome::Diverged { step: k + 1 },
-                Real::INFINITY,
-                Real::INFINITY,
+                Outcome::Refused { step: k + 1, why },
+                max_d.max(sim.max_displacement()),
+                sim.max_speed(),
             );
         }
         max_d = max_d.max(sim.max_displacement());
@@ -183,7 +219,7 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
         for model in MODELS {
             for integrator in INTEGRATORS {
                 let base = |dt: Real, e: Real, nu: Real, extra: &str| {
-                    scene(element, model, integrator, dt, e, nu, extra)
+                    scene(element, model, integrator, dt, e, nu, BASE_LOAD, extra)
                 };
                 for dt in DTS {
                     specs.push((
@@ -241,6 +277,35 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
                     1e-3,
                     true,
                 ));
+                if integrator != "implicit-euler" {
+                    // Explicit Euler fails at dt = 1 ms already (the dt
+                    // rows): the physiological rows are for the real-time
+                    // integrator.
+                    continue;
+                }
+                for p in PRESSURES {
+                    for (option, follow) in PRESSURE_OPTIONS {
+                        specs.push((
+                            element,
+                            model,
+                            integrator,
+                            PRESSURE_AXIS,
+                            format!("{:.0} kPa, {option}", p * 1e-3),
+                            scene(
+                                element,
+                                model,
+                                integrator,
+                                1e-3,
+                                5e5,
+                                0.45,
+                                &lumen_pressure(element, p, follow),
+                                "",
+                            ),
+                            1e-3,
+                            false,
+                        ));
+                    }
+                }
             }
         }
     }
@@ -253,6 +318,8 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
                 progress(i, total);
                 let n = if with_tool {
                     steps.max((0.02 / dt).ceil() as u64)
+                } else if axis == PRESSURE_AXIS {
+                    steps.max((PRESSURE_DURATION_S / dt).ceil() as u64)
                 } else {
                     steps
                 };
@@ -272,12 +339,26 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
         .collect()
 }
 
-/// The Markdown report of a grid.
-pub fn report(cases: &[Case], steps: u64) -> String {
+/// The Markdown report of a grid, dated `date`.
+pub fn report(cases: &[Case], steps: u64, date: &str) -> String {
     let mut s = String::new();
     s.push_str("# Stability at the extremes\n\n");
     s.push_str(&format!(
-        "Generated on 2026-12-12 by `vesseld stability --steps {steps} --out docs/stability.md` (see\n`server/src/stability.rs` for the cases). Each case: the reference tube (ends clamped,\n2 kPa dead-load pressure, a 50 mN push at mid-wall unless the row says otherwise), one\nparameter pushed to an extreme, {steps} steps. **ok**: finite and bounded (no node more\nthan 30 mm from rest, none faster than 10 m/s at the end); **unbounded**: finite but beyond\nthat, with the largest displacement and the final speed; **NaN@k**: non-finite at\nstep k.\n\n"
+        "Generated on {date} by `vesseld stability --steps {steps} --out docs/stability.md` (see\n\
+         `server/src/stability.rs` for the cases). Each case: the reference tube (468-node solid,\n\
+         252-node membrane with bending; ends clamped, 2 kPa dead-load pressure on every boundary\n\
+         face, a 50 mN push at mid-wall unless the row says otherwise), one parameter pushed to an\n\
+         extreme, {steps} steps. The *lumen pressure* rows (implicit Euler) instead load only the\n\
+         lumen, at 0 to 40 kPa (120 mmHg is 16 kPa), with the pressure as shipped (`default`: no\n\
+         `follow` given, which is a dead load on the linear models and a following one on the\n\
+         others), following (`follow`) or dead (`dead`), for {PRESSURE_DURATION_S} s of simulated time.\n\
+         Every step is judged by the guard that every driver of the engine runs (`vesseld run`,\n\
+         `sweep`, this grid, the server). **ok**: every step kept, and bounded (no node more than\n\
+         30 mm from rest, none faster than 10 m/s at the end); **unbounded**: every step kept but\n\
+         beyond that, with the largest displacement and the final speed; **refused@k (why)**: the\n\
+         guard refused step k — a non-finite value, a node faster than 10 m/s, an inverted\n\
+         tetrahedron, a failed linear solve or an implausible contact — and the case stopped there\n\
+         (in the server that step is rolled back and reported as FAULT).\n\n"
     ));
     for element in ["tetrahedron", "triangle"] {
         for integrator in INTEGRATORS {
@@ -321,7 +402,9 @@ pub fn report(cases: &[Case], steps: u64) -> String {
                                 "unbounded ({:.1e} m, {:.1e} m/s)",
                                 c.max_displacement_m, c.final_speed_m_s
                             ),
-                            Outcome::Diverged { step } => format!("NaN@{step}"),
+                            Outcome::Refused { step, why } => {
+                                format!("refused@{step} ({})", why.short())
+                            }
                         })
                         .unwrap_or_default();
                     s.push_str(&format!(" {cell} |"));
@@ -337,27 +420,70 @@ pub fn report(cases: &[Case], steps: u64) -> String {
             .iter()
             .filter(|c| c.integrator == integrator)
             .collect();
-        let finite = all
+        let kept = all
             .iter()
-            .filter(|c| !matches!(c.outcome, Outcome::Diverged { .. }))
+            .filter(|c| !matches!(c.outcome, Outcome::Refused { .. }))
             .count();
         let ok = all.iter().filter(|c| c.outcome == Outcome::Stable).count();
         s.push_str(&format!(
-            "- {integrator}: {finite} of {} cases finite, {ok} finite and bounded.\n",
+            "- {integrator}: {kept} of {} cases had every step kept, {ok} of them bounded.\n",
             all.len()
         ));
     }
+    let pressure: Vec<&Case> = cases.iter().filter(|c| c.axis == PRESSURE_AXIS).collect();
+    let shipped_ok = pressure
+        .iter()
+        .filter(|c| c.value.ends_with("default") && c.outcome == Outcome::Stable)
+        .count();
+    let shipped = pressure
+        .iter()
+        .filter(|c| c.value.ends_with("default"))
+        .count();
+    s.push_str(&format!(
+        "- lumen pressure 0–40 kPa as shipped (pressure `default`): {shipped_ok} of {shipped} cases ok.\n"
+    ));
     s.push_str(
-        "\nReading the table. Implicit Euler stays finite on the whole grid, every model and element\n\
-         kind (a test asserts it). Where it is *unbounded* the model, not the integrator, has left\n\
-         its range: at E = 1 kPa the 2 kPa pressure is twice the modulus, and linear models\n\
-         (tensor-mass, linear FEM) have no bound on small-strain displacement; 50 N on one spot\n\
-         turns elements inside out (in the server the divergence guard catches that step, rolls\n\
-         it back and reports FAULT). Explicit Euler is conditionally stable: it survives only the\n\
-         smallest steps (and fails faster for stiffer or less compressible material, as its limit\n\
-         ~2/ω_max says); it is kept for comparison, never for the real-time loop. The tool driven\n\
-         through the wall at 0.5 m/s at the stiffest allowed contact stays bounded with implicit\n\
-         Euler on every model.\n",
+        "\nReading the table. Implicit Euler never produces a non-finite value on the grid (a test\n\
+         asserts it): where a case is refused, the model has left its range and the guard stops it\n\
+         before anything overflows. 50 N on one spot drives the wall past 10 m/s in the first step.\n\
+         A *following*\n\
+         pressure on a linear model (tensor-mass, linear FEM) is refused from ordinary pressures up:\n\
+         the load turns with every wrinkle of the wall while the model lacks the geometric stiffness\n\
+         of the wall's tension that holds it physically, so the wrinkles grow without bound; that is\n\
+         why a pressure on a linear model is a dead load unless `follow = true` is asked for (and\n\
+         the build warns then). On the non-linear models (StVK, corotational, mass-spring) the\n\
+         following pressure is their default; StVK and corotational FEM hold it without a\n\
+         load-stiffness term over the whole range, 0–40 kPa, on both element kinds. Mass-spring on\n\
+         the one-layer solid tube has no stiffness against a change of volume and inverts elements\n\
+         from 24 kPa (180 mmHg), followed or dead: past ordinary pressures it is out of its range\n\
+         there, and the guard says so. At E = 1 kPa the 2 kPa pressure is twice the\n\
+         modulus. Explicit Euler is conditionally stable: it survives only the smallest steps (and\n\
+         fails faster for stiffer or less compressible material, as its limit ~2/ω_max says); it is\n\
+         kept for comparison, never for the real-time loop. The tool driven through the wall at\n\
+         0.5 m/s at the stiffest allowed contact stays bounded with implicit Euler on every model\n\
+         but mass-spring on the solid tube, whose elements invert under the tip.\n",
     );
     s
+}
+
+/// The implicit cases where the integrator itself broke down — a value
+/// that became non-finite or a linear solve that failed — as opposed to a
+/// model leaving its range (too fast, inverted), which the guard refuses
+/// before anything overflows.
+pub fn implicit_breakdowns(cases: &[Case]) -> Vec<&Case> {
+    cases
+        .iter()
+        .filter(|c| {
+            c.integrator == "implicit-euler"
+                && matches!(
+                    c.outcome,
+                    Outcome::Refused {
+                        why: Divergence::NonFinite { .. }
+                            | Divergence::Solver { .. }
+                            | Divergence::NonFiniteContact,
+                        ..
+                    }
+                )
+        })
+        .collect()
 }

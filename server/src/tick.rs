@@ -8,7 +8,8 @@
 //! commands tick by tick reproduces the recorded outputs bit for bit.
 //! Nothing here allocates after [`TickLoop::new`].
 
-use crate::guard::{Divergence, Guard, GuardSettings};
+use crate::collision::ToolSample;
+use crate::guard::{Divergence, GuardSettings};
 use crate::sim::Simulation;
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -194,6 +195,21 @@ pub struct TickOutcome {
     pub cg_iterations: usize,
     /// The divergence caught in this tick, rolled back.
     pub fault: Option<Fault>,
+    /// A step was kept this tick (so its contact sample is new).
+    pub committed: bool,
+}
+
+/// The contact sample a tick publishes, with the tick and simulated time
+/// of the step that computed it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PublishedSample {
+    pub sample: ToolSample,
+    pub tick: u64,
+    pub sim_time_s: f64,
+    /// Computed in this tick (a kept step, or a fault's zero sample): the
+    /// publisher stamps it with this tick's clock; otherwise it keeps the
+    /// stamp it had (a paused server's sample ages, never re-stamped).
+    pub fresh: bool,
 }
 
 /// The served simulation's loop state: pause, fault, the last pose, the
@@ -203,11 +219,15 @@ pub struct TickLoop {
     fault: bool,
     pose: Option<([f64; 3], [f64; 4])>,
     commands_applied: u64,
-    /// A reset arrived this tick: the guard takes the reset state.
+    /// A reset arrived this tick: the recovery measure is dropped.
     reset_requested: bool,
-    guard: Guard,
     recovery: Recovery,
     tick: u64,
+    /// The tick and simulated time of the last kept step's sample.
+    sample_tick: u64,
+    sample_time: f64,
+    /// The last tick's outcome: what [`Self::published_sample`] reports.
+    last: Option<TickOutcome>,
 }
 
 impl TickLoop {
@@ -217,13 +237,10 @@ impl TickLoop {
     pub fn new(sim: &mut Simulation, recovery: RecoveryConfig, rate_hz: f64) -> Self {
         sim.enable_surface_forces();
         sim.prepare();
-        let guard = Guard::new(
-            sim,
-            GuardSettings {
-                max_speed: recovery.max_speed_m_s,
-                check_inversion: recovery.check_inversion,
-            },
-        );
+        sim.set_guard(GuardSettings {
+            max_speed: recovery.max_speed_m_s,
+            check_inversion: recovery.check_inversion,
+        });
         let hold_ticks = (recovery.hold_s * rate_hz).ceil() as u64;
         TickLoop {
             paused: false,
@@ -231,7 +248,6 @@ impl TickLoop {
             pose: None,
             commands_applied: 0,
             reset_requested: false,
-            guard,
             recovery: Recovery {
                 cfg: recovery,
                 base_dt: sim.dt,
@@ -241,6 +257,9 @@ impl TickLoop {
                 hold_ticks,
             },
             tick: 0,
+            sample_tick: 0,
+            sample_time: sim.time,
+            last: None,
         }
     }
 
@@ -305,15 +324,20 @@ impl TickLoop {
             self.recovery.level = 1;
             self.recovery.until = 0;
             self.recovery.relax(sim, 0);
-            self.guard.accept(sim);
+            self.sample_tick = self.tick;
+            self.sample_time = sim.time;
         }
         let stepped = !self.paused && !self.fault;
         let mut caught = None;
         let mut cg = 0;
+        let mut committed = false;
         if stepped {
             for _ in 0..self.recovery.substeps() {
-                match self.guard.step(sim) {
-                    Ok(r) => cg += r.cg_iterations,
+                match sim.step() {
+                    Ok(r) => {
+                        cg += r.cg_iterations;
+                        committed = true;
+                    }
                     Err(divergence) => {
                         // Rolled back already; escalate the measure and
                         // report. The next tick steps again.
@@ -329,6 +353,10 @@ impl TickLoop {
             }
         }
         self.tick += 1;
+        if committed && caught.is_none() {
+            self.sample_tick = self.tick;
+            self.sample_time = sim.time;
+        }
         let state = if self.fault || caught.is_some() {
             RunState::Fault
         } else if self.paused {
@@ -336,12 +364,37 @@ impl TickLoop {
         } else {
             RunState::Enabled
         };
-        TickOutcome {
+        let out = TickOutcome {
             tick: self.tick,
             state,
             stepped,
             cg_iterations: cg,
             fault: caught,
+            committed: committed && caught.is_none(),
+        };
+        self.last = Some(out);
+        out
+    }
+
+    /// The contact sample this tick publishes. In fault — the tick that
+    /// caught a divergence, and every tick while stopped — it is zero (no
+    /// force from a rejected step, nor a frozen one from before it, may
+    /// reach a haptic device); otherwise the last kept step's sample.
+    pub fn published_sample(&self, sim: &Simulation) -> PublishedSample {
+        let fault = self.last.is_some_and(|o| o.state == RunState::Fault);
+        if fault {
+            return PublishedSample {
+                sample: ToolSample::none(),
+                tick: self.tick,
+                sim_time_s: sim.time,
+                fresh: true,
+            };
+        }
+        PublishedSample {
+            sample: sim.tool_sample(),
+            tick: self.sample_tick,
+            sim_time_s: self.sample_time,
+            fresh: self.last.is_some_and(|o| o.committed),
         }
     }
 }

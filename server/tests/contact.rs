@@ -72,7 +72,7 @@ fn force_grows_with_indentation_and_points_out_of_the_wall() {
         let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.0), ""));
         pose(&mut s, centre_for(indent), 0.0, Z0);
         for _ in 0..400 {
-            s.step();
+            s.step().expect("step refused");
         }
         let sample = s.tool_sample();
         assert!(sample.in_contact, "indent {indent}: no contact");
@@ -106,7 +106,7 @@ fn forces_on_the_vessel_sum_to_minus_the_force_on_the_tool() {
     for step in 0..300 {
         let t = step as Real * 1e-3;
         pose(&mut s, centre_for(0.3e-3), 0.0, Z0 - 0.004 + 0.03 * t);
-        s.step();
+        s.step().expect("step refused");
         let tc = s.contact.as_mut().unwrap();
         if tc.contacts.is_empty() {
             continue;
@@ -133,14 +133,26 @@ fn a_fast_small_tool_does_not_tunnel_through_a_thin_wall() {
     // 0.2 mm sphere at 0.5 m/s: 0.5 mm per 1 ms step, more than its
     // diameter and as much as the 0.5 mm wall. Without the sweep it would
     // pass through the wall between two steps.
+    // The commanded pose runs ahead at 0.5 mm a step; the tool follows at
+    // most half its radius (0.1 mm) a step, and reaches the last pose
+    // (6.5 mm out, 3 mm past the undeformed outer wall) 52 steps after it
+    // was sent, pushing the wall ahead of it all the way.
     let mut s = sim(&scene(0.0005, &sphere(0.0002, 5000.0, 0.0), ""));
     let speed = 0.5;
     let mut touched = false;
+    let x_end = speed * 1e-3 * 13.0;
     let mut x = 0.0;
-    for step in 0..14 {
-        x = speed * 1e-3 * step as Real;
-        pose(&mut s, x, 0.0, Z0);
-        s.step();
+    for step in 0..80 {
+        let commanded = (speed * 1e-3 * step as Real).min(x_end);
+        pose(&mut s, commanded, 0.0, Z0);
+        s.step().expect("step refused");
+        let before = x;
+        x = s.contact.as_ref().unwrap().tool.pose.position.x;
+        assert!(
+            x - before <= 0.0001 * (1.0 + 1e-12),
+            "step {step}: the tool moved {} m, more than its radius",
+            x - before
+        );
         let sample = s.tool_sample();
         if x + 0.0002 >= 0.003 {
             touched |= sample.in_contact;
@@ -150,6 +162,7 @@ fn a_fast_small_tool_does_not_tunnel_through_a_thin_wall() {
             assert!(sample.force.x < 0.0, "step {step}: force {}", sample.force);
         }
     }
+    assert!((x - x_end).abs() < 1e-12, "the tool arrived: {x} m");
     assert!(touched);
     // The tool ended 3.5 mm beyond the inner wall: the wall was carried
     // ahead of it (the outer surface node on the tool's path is beyond the
@@ -180,7 +193,7 @@ fn the_stiffest_allowed_contact_is_stable_at_one_millisecond() {
     let mut r = sim(&scene(0.0006, &sphere(0.001, kmax, 0.0), ""));
     pose(&mut r, centre_for(0.6e-3), 0.0, Z0);
     for _ in 0..500 {
-        r.step();
+        r.step().expect("step refused");
     }
     let e_ref = r.elastic_energy();
     assert!(e_ref > 0.0);
@@ -191,7 +204,7 @@ fn the_stiffest_allowed_contact_is_stable_at_one_millisecond() {
         let t = step as Real * 1e-3;
         let indent = 0.3e-3 + 0.3e-3 * (2.0 * std::f64::consts::PI * 40.0 * t).sin();
         pose(&mut s, centre_for(indent), 0.0, Z0);
-        s.step();
+        s.step().expect("step refused");
         assert!(s.is_finite(), "non-finite at step {step}");
         e_max = e_max.max(s.elastic_energy() + s.kinetic_energy());
     }
@@ -206,11 +219,11 @@ fn a_tool_that_leaves_contact_yields_exactly_zero_force() {
     let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.05), ""));
     pose(&mut s, centre_for(0.4e-3), 0.0, Z0);
     for _ in 0..100 {
-        s.step();
+        s.step().expect("step refused");
     }
     assert!(s.tool_sample().in_contact);
     pose(&mut s, 0.0, 0.0, Z0);
-    s.step();
+    s.step().expect("step refused");
     let sample = s.tool_sample();
     assert!(!sample.in_contact);
     assert_eq!(sample.force, Vec3::zeros());
@@ -272,15 +285,15 @@ fn felt_stiffness_matches_finite_differences_of_the_tool_force() {
         for _ in 0..50 {
             pose(&mut a, centre_for(0.3e-3), 0.0, Z0);
             pose(&mut b, centre_for(0.3e-3), 0.0, Z0);
-            a.step();
-            b.step();
+            a.step().expect("step refused");
+            b.step().expect("step refused");
         }
         let p = Vec3::new(centre_for(0.3e-3), 0.0, Z0);
         let q = p + e * dx;
         pose(&mut a, p.x, p.y, p.z);
         pose(&mut b, q.x, q.y, q.z);
-        a.step();
-        b.step();
+        a.step().expect("step refused");
+        b.step().expect("step refused");
         let (sa, sb) = (a.tool_sample(), b.tool_sample());
         assert_eq!(sa.contacts, sb.contacts);
         let fd = (sb.force - sa.force) / dx;
@@ -328,7 +341,7 @@ fn a_mapped_collision_mesh_pushes_like_the_own_surface() {
         let mut s = build("contact-test", &text, &dir).unwrap_or_else(|e| panic!("{e}"));
         pose(&mut s, centre_for(0.4e-3), 0.0, Z0);
         for _ in 0..400 {
-            s.step();
+            s.step().expect("step refused");
         }
         s.tool_sample().force
     };
@@ -394,7 +407,7 @@ fn a_capsule_reports_the_torque_of_a_side_contact() {
     let mut s = sim(&scene(0.0006, tool, ""));
     for _ in 0..300 {
         s.set_tool_pose([0.003 - 0.0008 + 0.3e-3, 0.0, 0.020], [1.0, 0.0, 0.0, 0.0]);
-        s.step();
+        s.step().expect("step refused");
     }
     let sample = s.tool_sample();
     assert!(sample.in_contact);
@@ -428,7 +441,7 @@ fn multigrid_feels_the_wall_as_the_factor_does() {
         let mut s = sim(&text);
         for _ in 0..100 {
             pose(&mut s, centre_for(0.3e-3), 0.0, Z0);
-            s.step();
+            s.step().expect("step refused");
         }
         assert_eq!(
             s.integrator.solver_stats().preconditioner,
@@ -463,4 +476,46 @@ fn multigrid_feels_the_wall_as_the_factor_does() {
         (kc - km).norm() <= 1e-3 * kc.norm(),
         "felt stiffness {kc} vs {km}"
     );
+}
+
+/// Issue 14's reproduction on the shipped tool scene: one 7.7 mm pose jump
+/// inside the workspace, from the axis out past the outer wall (3.6 mm).
+/// Before the tool travelled at a bounded pace, the jump passed through the
+/// wall with no contact.
+#[test]
+fn a_pose_jump_pushes_the_wall_instead_of_passing_through_it() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenes/tet_tensor_mass_468_tool.toml");
+    let mut s = vesselsim::scene::load_scene(&path).unwrap();
+    let outer = s
+        .mesh
+        .nodes()
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            let d = |p: &Vec3| (p - Vec3::new(0.0036, 0.0, Z0)).norm();
+            d(a.1).total_cmp(&d(b.1))
+        })
+        .map(|(i, _)| i)
+        .unwrap();
+    pose(&mut s, 0.0, 0.0, Z0);
+    for _ in 0..10 {
+        s.step().expect("step refused");
+    }
+    pose(&mut s, 0.0077, 0.0, Z0);
+    let mut pushed = 0.0_f64;
+    for _ in 0..100 {
+        s.step().expect("step refused");
+        pushed = pushed.max(-s.tool_sample().force.x);
+    }
+    // The tool (1 mm radius) arrived 7.7 mm out, carrying the outer wall
+    // ahead of it: past its centre (measured 9.34 mm).
+    let tool_x = s.contact.as_ref().unwrap().tool.pose.position.x;
+    assert!((tool_x - 0.0077).abs() < 1e-12, "tool at {tool_x}");
+    assert!(
+        s.state.x[outer].x > 0.0077,
+        "outer wall at {} m with the tool at 7.7 mm: it tunnelled",
+        s.state.x[outer].x
+    );
+    assert!(pushed > 0.1, "the wall pushed back {pushed} N at most");
 }

@@ -57,7 +57,7 @@ fn implicit_euler_never_gains_energy_without_loads() {
         let e0 = total_energy(&sim);
         let mut prev = e0;
         for step in 0..200 {
-            sim.step();
+            sim.step().expect("step refused");
             let e = total_energy(&sim);
             // Backward Euler dissipates; CG at 1e-10 and round-off may add
             // at most ~1e-9 of the energy per step, or 1e-15 of the initial
@@ -90,7 +90,7 @@ fn symplectic_euler_with_a_small_step_conserves_energy() {
         let e0 = total_energy(&sim);
         let mut worst: Real = 0.0;
         for _ in 0..4000 {
-            sim.step();
+            sim.step().expect("step refused");
             worst = worst.max((total_energy(&sim) - e0).abs() / e0);
         }
         // Symplectic Euler keeps a modified energy within O(h ω) of the
@@ -148,7 +148,7 @@ select = {{ box = {{ min = [{bmin}, -1e9, {zmin}], max = [{bmax}, 1e9, {zmax}] }
         let mut sim = scene::build(unit, &scene_in(unit, s), Path::new(".")).unwrap();
         let mut iters = Vec::new();
         for _ in 0..30 {
-            iters.push(sim.step().cg_iterations);
+            iters.push(sim.step().expect("step refused").cg_iterations);
         }
         (sim.displacements(), sim.probe_value(&sim.probes[0]), iters)
     };
@@ -203,7 +203,7 @@ fn dynamic_run_settles_to_the_static_solution() {
         },
     );
     for _ in 0..3000 {
-        sim.step();
+        sim.step().expect("step refused");
         if sim.max_speed() < 1e-9 {
             break;
         }
@@ -248,9 +248,11 @@ fn ic0_and_block_jacobi_agree_and_ic0_needs_fewer_iterations() {
         // Past the start-up transient: the steady regime a running
         // simulation spends its life in.
         for _ in 0..150 {
-            sim.step();
+            sim.step().expect("step refused");
         }
-        let iters: usize = (0..20).map(|_| sim.step().cg_iterations).sum();
+        let iters: usize = (0..20)
+            .map(|_| sim.step().expect("step refused").cg_iterations)
+            .sum();
         (sim.displacements(), iters)
     };
     let (u_j, it_j) = run("block-jacobi");
@@ -287,7 +289,7 @@ fn direct_cholesky_step_matches_cg_to_tight_tolerance() {
             let t = text.replace("linear = \"cg\"", solver);
             let mut sim = scene::build(solver, &t, Path::new(".")).unwrap();
             for _ in 0..5 {
-                sim.step();
+                sim.step().expect("step refused");
             }
             (sim.displacements(), sim.integrator.solver_stats())
         };

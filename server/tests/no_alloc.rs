@@ -66,12 +66,12 @@ fn stepping_a_prepared_simulation_never_allocates() {
             sim.prepare();
             // A few steps first: a frozen preconditioner refreshes in place.
             for _ in 0..3 {
-                sim.step();
+                sim.step().expect("step refused");
             }
             COUNT.with(|c| c.set(0));
             WATCH.with(|w| w.set(true));
             for _ in 0..30 {
-                sim.step();
+                sim.step().expect("step refused");
             }
             WATCH.with(|w| w.set(false));
             let n = COUNT.with(|c| c.get());
@@ -87,7 +87,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
         let text = format!("[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\npreconditioner = \"multigrid\"\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n");
         let mut sim = scene::build("multigrid.toml", &text, Path::new(".")).unwrap();
         sim.prepare();
-        sim.step();
+        sim.step().expect("step refused");
         let setup = sim.integrator.solver_stats().multigrid_setup_s;
         COUNT.with(|c| c.set(0));
         WATCH.with(|w| w.set(true));
@@ -95,7 +95,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
             if k == 5 {
                 sim.dt *= 0.5;
             }
-            sim.step();
+            sim.step().expect("step refused");
         }
         WATCH.with(|w| w.set(false));
         let n = COUNT.with(|c| c.get());
@@ -149,7 +149,7 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
             };
             for k in 0..60 {
                 pose(&mut sim, k);
-                sim.step();
+                sim.step().expect("step refused");
             }
             assert!(sim.tool_sample().in_contact, "{name}: not in contact");
             if solver.contains("multigrid") {
@@ -159,7 +159,7 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
             WATCH.with(|w| w.set(true));
             for k in 60..100 {
                 pose(&mut sim, k);
-                sim.step();
+                sim.step().expect("step refused");
             }
             WATCH.with(|w| w.set(false));
             let n = COUNT.with(|c| c.get());

@@ -3,6 +3,7 @@
 //! selections select what they say.
 
 use std::path::{Path, PathBuf};
+use vesselsim::guard::Divergence;
 use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::{generate, Mesh};
 use vesselsim::physics::load::Load;
@@ -311,7 +312,7 @@ fn a_membrane_without_bending_is_warned_about_and_the_warning_is_true() {
         let mut sim = carotid("tensor-mass", bending, false, "rayleigh_mass = 200.0");
         let warned = warned(&sim, "model.bending = false");
         for _ in 0..100 {
-            sim.step();
+            sim.step().expect("step refused");
         }
         let mut u: Vec<f64> = sim.displacements().iter().map(|v| v.norm()).collect();
         u.sort_by(|a, b| a.total_cmp(b));
@@ -341,32 +342,41 @@ fn a_following_pressure_on_a_linear_shell_is_warned_about_and_the_warning_is_tru
     // and stays put.
     let run = |model: &str, follow: bool| {
         let mut sim = carotid(model, true, follow, "");
-        let warned = warned(&sim, "following pressure on a linear triangle model");
+        let warned = warned(&sim, "following pressure (follow = true) on a linear");
+        let mut refused = None;
         for _ in 0..300 {
-            sim.step();
+            if let Err(d) = sim.step() {
+                refused = Some(d);
+                break;
+            }
         }
         let max = sim
             .displacements()
             .iter()
             .map(|v| v.norm())
             .fold(0.0, f64::max);
-        (warned, max)
+        (warned, max, refused)
     };
-    let (warned_linear, linear) = run("tensor-mass", true);
-    let (warned_dead, dead) = run("tensor-mass", false);
-    let (warned_stvk, stvk) = run("tensor-mass-stvk", true);
-    eprintln!("largest displacement: linear following {linear:e} m, linear dead {dead:e} m, StVK following {stvk:e} m");
+    let (warned_linear, linear, refused_linear) = run("tensor-mass", true);
+    let (warned_dead, dead, refused_dead) = run("tensor-mass", false);
+    let (warned_stvk, stvk, refused_stvk) = run("tensor-mass-stvk", true);
+    eprintln!("largest displacement: linear following {linear:e} m ({refused_linear:?}), linear dead {dead:e} m, StVK following {stvk:e} m");
     assert!(warned_linear && !warned_dead && !warned_stvk);
+    assert!(refused_dead.is_none() && refused_stvk.is_none());
+    // The guard stops the linear following load before anything overflows
+    // (a node past the speed bound), and the state it leaves is the last
+    // good one: finite.
+    assert!(
+        matches!(refused_linear, Some(Divergence::TooFast { .. })),
+        "{refused_linear:?}"
+    );
+    assert!(linear.is_finite());
     // Bounded: a few millimetres on a 55 mm vessel (measured 2.1 mm static
-    // for the dead load, 0.85 mm for StVK); the linear following load is
-    // past a metre (1e106 m measured) or not finite.
+    // for the dead load, 0.85 mm for StVK); unguarded, the linear
+    // following load went past a metre (1e106 m measured).
     assert!(
         dead < 5e-3 && stvk < 5e-3,
         "dead {dead:e} m, StVK {stvk:e} m"
-    );
-    assert!(
-        linear.is_nan() || linear > 1.0,
-        "linear following: {linear:e} m"
     );
 }
 
@@ -459,4 +469,36 @@ fn multigrid_on_a_bent_tube_in_millimetres_matches_the_factor() {
     assert!(umax > 1e-6, "the tube moved: {umax}");
     let diff = largest_gap(&xc, &xm);
     assert!(diff <= 1e-5 * umax, "{diff} m of {umax} m");
+}
+
+/// Issue 14: numbers that parse but cannot run are refused at build time,
+/// naming the field, the value and the range (`vesselsim::scene::limits`).
+#[test]
+fn numbers_outside_what_can_run_are_refused_with_field_value_and_range() {
+    for (table, line, field) in [
+        ("[solver]", "dt = 1e-300", "solver.dt"),
+        ("[solver]", "dt = 1e6", "solver.dt"),
+        (
+            "[solver]",
+            "max_iterations = 18446744073709551615",
+            "solver.max_iterations",
+        ),
+        ("[solver]", "tolerance = 2.0", "solver.tolerance"),
+        ("[solver]", "rayleigh_mass = 1e300", "solver.rayleigh_mass"),
+    ] {
+        let e = err(&format!("{BASE}{table}\n{line}\n"));
+        let value = line.split(" = ").nth(1).unwrap();
+        assert!(e.contains("scene.toml") && e.contains(field), "{line}: {e}");
+        assert!(e.contains("expected"), "{line}: {e}");
+        // The value as given (integers and floats print as written here
+        // except for exponents, which Rust prints in full or as 1e300).
+        let shown = value.parse::<f64>().map(|v| v.to_string()).unwrap();
+        assert!(e.contains(value) || e.contains(&shown), "{line}: {e}");
+    }
+    let e = err(&BASE.replace("young_modulus = 5.0e5", "young_modulus = 1e300"));
+    assert!(e.contains("young_modulus") && e.contains("1e12"), "{e}");
+    let e = err(&format!(
+        "{BASE}[[load]]\nkind = \"pressure\"\nvalue = 1e300\n"
+    ));
+    assert!(e.contains("load[0].value") && e.contains("Pa"), "{e}");
 }

@@ -60,6 +60,9 @@ pub struct DaemonConfig {
     /// A CPU for the simulation thread alone; the daemon's other threads
     /// run on the rest of `cpu_affinity` (or of every CPU).
     pub loop_cpu: Option<usize>,
+    /// A second in which more than this share of ticks (%) was skipped is
+    /// logged at WARN.
+    pub overrun_warn_percent: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -103,6 +106,7 @@ impl Default for DaemonConfig {
             helper_nice: 5,
             cpu_affinity: None,
             loop_cpu: None,
+            overrun_warn_percent: 1.0,
         }
     }
 }
@@ -187,6 +191,12 @@ impl DaemonConfig {
             return Err(format!(
                 "max_clients = {}: expected 1 to 10000",
                 self.max_clients
+            ));
+        }
+        if !(self.overrun_warn_percent > 0.0 && self.overrun_warn_percent <= 100.0) {
+            return Err(format!(
+                "overrun_warn_percent = {}: expected a share in (0, 100] %",
+                self.overrun_warn_percent
             ));
         }
         if !(self.max_commands_per_s >= 1.0 && self.max_commands_per_s.is_finite()) {

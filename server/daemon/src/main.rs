@@ -96,10 +96,18 @@ enum Command {
         #[arg(long, value_name = "F.md")]
         out: Option<PathBuf>,
     },
-    /// Validate a scene and its mesh and report what would be built.
+    /// Validate a scene and its mesh, report what would be built, and time
+    /// a few steps against the rate it is to be served at (warns when it
+    /// cannot keep it; exits 1 when a step is refused).
     Check {
         #[arg(long)]
         scene: PathBuf,
+        /// The serving rate to judge the step time against (Hz).
+        #[arg(long, default_value_t = 1000.0)]
+        rate_hz: f64,
+        /// Steps timed (free of contact: a step in contact costs more).
+        #[arg(long, default_value_t = 50)]
+        steps: u64,
     },
     /// Serve a scene in real time to master consoles, haptic loops and renderers.
     Serve(ServeArgs),
@@ -337,32 +345,42 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
                     eprintln!("… case {i} of {n}");
                 }
             });
-            let md = vesselsim::stability::report(&cases, steps);
+            let md = vesselsim::stability::report(&cases, steps, &sweep::today());
             match out {
                 Some(p) => {
                     std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?
                 }
                 None => print!("{md}"),
             }
-            let implicit_nan = cases
-                .iter()
-                .filter(|c| {
-                    c.integrator == "implicit-euler"
-                        && matches!(c.outcome, vesselsim::stability::Outcome::Diverged { .. })
-                })
-                .count();
+            let broken = vesselsim::stability::implicit_breakdowns(&cases);
+            for c in &broken {
+                eprintln!("vesseld: {c:?}");
+            }
             eprintln!(
-                "{} cases; implicit cases that diverged: {implicit_nan}",
-                cases.len()
+                "{} cases; implicit cases where the integrator broke down (non-finite or failed solve): {}",
+                cases.len(),
+                broken.len()
             );
-            Ok(if implicit_nan == 0 {
+            Ok(if broken.is_empty() {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(1)
             })
         }
-        Some(Command::Check { scene: path }) => {
-            let sim = scene::load_scene(&path)?;
+        Some(Command::Check {
+            scene: path,
+            rate_hz,
+            steps,
+        }) => {
+            anyhow::ensure!(
+                rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0,
+                "--rate-hz {rate_hz}: expected a rate in (0, 100000] Hz"
+            );
+            anyhow::ensure!(
+                (1..=100_000).contains(&steps),
+                "--steps {steps}: expected 1 to 100000"
+            );
+            let mut sim = scene::load_scene(&path)?;
             for w in &sim.info.warnings {
                 eprintln!("warning: {w}");
             }
@@ -381,7 +399,7 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
                 sim.system.loads.len(),
                 sim.probes.len()
             );
-            Ok(ExitCode::SUCCESS)
+            check_rate(&mut sim, steps, rate_hz)
         }
         Some(Command::Run {
             scene: path,
@@ -406,10 +424,9 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
                 }
             };
             if let Some(dt) = dt {
-                anyhow::ensure!(
-                    dt.is_finite() && dt > 0.0,
-                    "--dt {dt}: expected a finite number of seconds > 0"
-                );
+                vesselsim::scene::limits::DT
+                    .check(dt)
+                    .map_err(|m| anyhow::anyhow!("--dt {m}"))?;
                 sim.dt = dt;
             }
             if let Some(tol) = until_static {
@@ -446,8 +463,14 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
             } else {
                 print_summary(&report);
             }
-            if let Some(s) = report.failed_at_step {
-                eprintln!("vesseld: the state became non-finite (NaN/inf) at step {s}; stopped");
+            match (report.failed_at_step, &report.failure) {
+                (Some(s), Some(why)) => {
+                    eprintln!("vesseld: step {s} refused: {why}; the run stopped there")
+                }
+                _ if !report.finite => {
+                    eprintln!("vesseld: the report holds a non-finite value; see the JSON")
+                }
+                _ => {}
             }
             Ok(exit_for(&report))
         }
@@ -552,6 +575,46 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Times `steps` steps of `sim` (after one untimed, which builds the
+/// solver's factors) and says whether the median keeps `rate_hz`.
+fn check_rate(sim: &mut Simulation, steps: u64, rate_hz: f64) -> Result<ExitCode> {
+    sim.prepare();
+    let mut times = Vec::with_capacity(steps as usize + 1);
+    for k in 0..=steps {
+        let t0 = std::time::Instant::now();
+        if let Err(d) = sim.step() {
+            eprintln!("vesseld check: step {} refused: {d}", k + 1);
+            return Ok(ExitCode::from(1));
+        }
+        if k > 0 {
+            times.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    times.sort_by(|a, b| a.total_cmp(b));
+    let median = times[times.len() / 2];
+    let period = 1.0 / rate_hz;
+    println!(
+        "timing: {steps} free steps, median {:.0} µs ({:.0} steps/s) against a {:.0} µs period at {rate_hz} Hz",
+        median * 1e6,
+        1.0 / median,
+        period * 1e6
+    );
+    if median > period {
+        eprintln!(
+            "warning: the median step ({:.0} µs) is longer than the period at {rate_hz} Hz ({:.0} µs): served at that rate the scene skips ticks; use a coarser mesh, a larger dt or a lower rate_hz",
+            median * 1e6,
+            period * 1e6
+        );
+    } else if median > 0.7 * period {
+        eprintln!(
+            "warning: the median step ({:.0} µs) uses {:.0} % of the period at {rate_hz} Hz: contact steps and a loaded machine will skip ticks",
+            median * 1e6,
+            100.0 * median / period
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn exit_for(report: &BatchReport) -> ExitCode {
     if report.finite {
         ExitCode::SUCCESS
@@ -568,7 +631,7 @@ fn print_summary(r: &BatchReport) {
         "{}: {} on {} nodes / {} {}s ({} dofs), {} steps of {} s in {:.3} s: {:.0} steps/s, step p50 {:.1} us p99 {:.1} us, CG {:.1} it/step (max {}), max displacement {:.4e} m{}",
         r.scene, r.model, r.nodes, r.elements, r.element_kind, r.dofs, r.steps, r.dt, r.wall_s,
         r.steps_per_s, r.step_us.p50, r.step_us.p99, r.cg_iterations.mean, r.cg_iterations.max,
-        r.max_displacement_m, if r.finite { "" } else { " — NON-FINITE" }
+        r.max_displacement_m, if r.finite { "" } else if r.failure.is_some() { " — DIVERGED" } else { " — NON-FINITE" }
     );
     if let Some(c) = &r.contact {
         println!(

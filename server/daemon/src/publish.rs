@@ -170,10 +170,67 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     }
 }
 
+/// The log's account of faults, recoveries and sustained overruns, kept
+/// by the publisher (the simulation thread never logs).
+pub struct Watch {
+    /// Overruns over a second above this share of its ticks are warned of.
+    pub overrun_warn_fraction: f64,
+    fault: bool,
+    last_stats: Option<(u64, u64)>,
+}
+
+impl Watch {
+    pub fn new(overrun_warn_fraction: f64) -> Self {
+        Watch {
+            overrun_warn_fraction,
+            fault: false,
+            last_stats: None,
+        }
+    }
+
+    /// Logs at WARN every divergence caught (with its reason and what
+    /// recovery does), the return to stepping, and a second whose
+    /// overruns exceed the configured share of its ticks.
+    fn observe(&mut self, snap: &Snapshot) {
+        if let Some(f) = &snap.fault {
+            tracing::warn!(tick = snap.tick, sim_time_s = snap.sim_time_s, "FAULT: {f}");
+        }
+        let fault = snap.state == ServerState::Fault;
+        if self.fault && !fault {
+            tracing::warn!(tick = snap.tick, state = ?snap.state, "recovered from FAULT");
+        }
+        self.fault = fault;
+        if let Some(stats) = &snap.stats {
+            if let Some((tick, overruns)) = self.last_stats {
+                let ticks =
+                    stats.tick.saturating_sub(tick) + stats.overruns.saturating_sub(overruns);
+                let missed = stats.overruns.saturating_sub(overruns);
+                if ticks > 0 && missed as f64 > self.overrun_warn_fraction * ticks as f64 {
+                    tracing::warn!(
+                        tick = stats.tick,
+                        missed,
+                        of = ticks,
+                        "sustained overruns: {:.1} % of the last second's ticks were skipped (the scene does not keep the rate on this machine; see vesseld check)",
+                        100.0 * missed as f64 / ticks as f64
+                    );
+                }
+            }
+            self.last_stats = Some((stats.tick, stats.overruns));
+        }
+    }
+}
+
 /// Runs until `shared.stop` is set and the ready queue is empty.
-pub fn run(shared: Arc<Shared>, registry: Registry, latest: LatestStats, max_frame: usize) {
+pub fn run(
+    shared: Arc<Shared>,
+    registry: Registry,
+    latest: LatestStats,
+    max_frame: usize,
+    mut watch: Watch,
+) {
     loop {
         while let Some(snap) = shared.ready.pop() {
+            watch.observe(&snap);
             publish(&snap, &registry, &latest, max_frame);
             let _ = shared.free.push(snap);
         }

@@ -17,9 +17,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
-use vesselsim::collision::ToolSample;
 use vesselsim::sim::Simulation;
-use vesselsim::tick::{RunState, TickLoop};
+use vesselsim::tick::{PublishedSample, RunState, TickLoop};
 use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
@@ -79,7 +78,7 @@ impl Shared {
                 state: ServerState::Disabled,
                 displacements: vec![[0.0; 3]; nodes],
                 visual: vec![[0.0; 3]; visual_vertices],
-                contact: wire_sample(0, 0.0, &ToolSample::none(), [0.0; 3], 0),
+                contact: ContactSample::default(),
                 fault: None,
                 stats: None,
                 pose: None,
@@ -171,6 +170,9 @@ pub fn spawn(
             let mut last_stats = Instant::now();
             let mut next = Instant::now() + period;
             let mut deadline = Instant::now();
+            // The wall clock at the end of the step that computed the
+            // sample being published (kept while paused: never re-stamped).
+            let mut sample_stamp_ns = 0u64;
             while !shared.stop.load(Ordering::Acquire) {
                 late.record(
                     Instant::now()
@@ -216,7 +218,7 @@ pub fn spawn(
                 }
                 let (t0, c0) = (Instant::now(), crate::priority::thread_cpu_s());
                 let out = tl.step(&mut sim);
-                if out.stepped {
+                if out.committed {
                     times.record(t0.elapsed().as_secs_f64() * 1e6, out.cg_iterations);
                     cpu.record((crate::priority::thread_cpu_s() - c0) * 1e6, 0);
                 }
@@ -228,7 +230,7 @@ pub fn spawn(
                     RunState::Fault => ServerState::Fault,
                 };
                 let caught = out.fault;
-                let sample = sim.tool_sample();
+                let published = tl.published_sample(&sim);
                 let tool_at = sim
                     .contact
                     .as_ref()
@@ -238,8 +240,11 @@ pub fn spawn(
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_nanos() as u64)
                     .unwrap_or(0);
+                if published.fresh {
+                    sample_stamp_ns = step_end_unix_ns;
+                }
                 // One wire sample a tick; shared memory gets the same one.
-                let contact = wire_sample(tick, sim.time, &sample, tool_at, step_end_unix_ns);
+                let contact = wire_sample(&published, tool_at, sample_stamp_ns, state);
                 if let Some(ports) = &shm {
                     ports.publish(
                         &sim,
@@ -352,17 +357,17 @@ fn row_major(m: &vesselsim::Mat3) -> [f64; 9] {
     k
 }
 
-/// The engine's contact sample on the wire.
+/// The tick's published contact sample on the wire.
 pub fn wire_sample(
-    tick: u64,
-    time: f64,
-    s: &ToolSample,
+    published: &PublishedSample,
     tool: [f64; 3],
     step_end_unix_ns: u64,
+    state: ServerState,
 ) -> ContactSample {
+    let s = &published.sample;
     ContactSample {
-        tick,
-        sim_time_s: time,
+        tick: published.tick,
+        sim_time_s: published.sim_time_s,
         force_n: xyz(s.force),
         torque_nm: xyz(s.torque),
         point_m: xyz(s.point),
@@ -372,5 +377,6 @@ pub fn wire_sample(
         stiffness_n_per_m: row_major(&s.stiffness),
         tool_position_m: tool,
         step_end_unix_ns,
+        state,
     }
 }

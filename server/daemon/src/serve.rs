@@ -165,11 +165,12 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             cfg.max_frame_bytes,
         );
         let nice = cfg.helper_nice;
+        let watch = publish::Watch::new(cfg.overrun_warn_percent / 100.0);
         std::thread::Builder::new()
             .name("vesseld-publish".into())
             .spawn(move || {
                 crate::priority::lower_this_thread(nice);
-                publish::run(shared, registry, latest, max)
+                publish::run(shared, registry, latest, max, watch)
             })?
     };
     let sim_thread = realtime::spawn(

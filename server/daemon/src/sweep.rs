@@ -307,13 +307,20 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
     let mut finite = true;
     for k in 1..=steps {
         let t0 = Instant::now();
-        sim.step();
+        let stepped = sim.step();
         times.push(t0.elapsed().as_secs_f64());
+        if let Err(d) = stepped {
+            // The guard refused a step: the point diverged (its error is
+            // infinite), and the reason goes to the log.
+            eprintln!(
+                "… {model} {mesh:?} {} dt {dt:e} on {}: step {k} refused: {d}",
+                solver.name(),
+                p.name()
+            );
+            finite = false;
+            break;
+        }
         if k % every == 0 {
-            if !sim.is_finite() {
-                finite = false;
-                break;
-            }
             history.push((sim.time, mean(&sim)));
         }
     }
@@ -491,7 +498,7 @@ pub fn plots(points: &[Point]) -> Vec<(String, String)> {
 /// Today's date (UTC) as YYYY-MM-DD, from the system clock (the civil
 /// calendar from days since 1970, Hinnant's algorithm: no date crate for
 /// one line of a report).
-fn today() -> String {
+pub fn today() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
@@ -616,7 +623,8 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
             let mut sim = scene::build("scaling", &text, Path::new("."))?;
             eprintln!("… scaling {model}: {} nodes", sim.mesh.nodes().len());
             sim.prepare();
-            sim.step();
+            sim.step()
+                .map_err(|d| anyhow::anyhow!("scaling {model}: step refused: {d}"))?;
             // The 100k-node tube takes seconds a step for the non-linear
             // models: fewer samples there keep the run within minutes.
             let steps = if sim.mesh.nodes().len() > 50_000 {
@@ -624,13 +632,13 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
             } else {
                 steps
             };
-            let mut times: Vec<Real> = (0..steps)
-                .map(|_| {
-                    let t0 = Instant::now();
-                    sim.step();
-                    t0.elapsed().as_secs_f64()
-                })
-                .collect();
+            let mut times = Vec::with_capacity(steps as usize);
+            for _ in 0..steps {
+                let t0 = Instant::now();
+                sim.step()
+                    .map_err(|d| anyhow::anyhow!("scaling {model}: step refused: {d}"))?;
+                times.push(t0.elapsed().as_secs_f64());
+            }
             times.sort_by(|a, b| a.total_cmp(b));
             pts.push((sim.mesh.nodes().len() as Real, times[times.len() / 2] * 1e6));
         }
@@ -744,7 +752,7 @@ mod tests {
         );
         let mut sim = scene::build("family", &text, Path::new(".")).unwrap();
         sim.prepare();
-        sim.step();
+        sim.step().unwrap();
         assert_eq!(sim.integrator.solver_stats().preconditioner, "multigrid");
     }
 }

@@ -147,8 +147,18 @@ fn a_run_that_blows_up_stops_and_says_where() {
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["finite"], false);
     let at = j["failed_at_step"].as_u64().unwrap();
-    assert!(at > 0 && at < 100000 && j["steps"].as_u64().unwrap() == at);
-    assert!(String::from_utf8_lossy(&out.stderr).contains(&format!("step {at}")));
+    // `steps` counts the steps kept; the refused one is the next.
+    assert!(at > 0 && at < 100000 && j["steps"].as_u64().unwrap() + 1 == at);
+    let why = j["failure"].as_str().expect("the reason, in the report");
+    assert!(why.contains("m/s") || why.contains("inverted"), "{why}");
+    // Every value the report states is the last good step's: finite, so
+    // none is written as null.
+    assert!(j["max_displacement_m"].as_f64().is_some_and(f64::is_finite));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains(&format!("step {at} refused")) && e.contains(why),
+        "{e}"
+    );
 }
 
 #[test]

@@ -23,7 +23,7 @@
 use super::closest::{segment_triangle, Feature, TrianglePoint};
 use super::mapping::triangle_normal;
 use super::surface::CollisionSurface;
-use super::tool::{Pose, Tool};
+use super::tool::{Pose, Tool, ToolShape};
 use crate::physics::contact::{ContactPoint, ContactSet, PenaltyLaw};
 use crate::{Mat3, Real, Vec3};
 
@@ -91,6 +91,19 @@ pub struct ToolContact {
     /// Candidates or reports left out for lack of room in the last step.
     pub overflow: bool,
     pub sample: ToolSample,
+    /// The commanded pose the tool travels towards ([`Self::advance`]).
+    target: Pose,
+    /// What a rejected step must give back ([`Self::save`], [`Self::restore`]).
+    saved: Saved,
+}
+
+/// The tool's state between steps, as it was before the step in progress.
+#[derive(Debug, Clone)]
+struct Saved {
+    pose: Pose,
+    previous: Pose,
+    sample: ToolSample,
+    touched_before: Vec<(u32, i8)>,
 }
 
 impl ToolContact {
@@ -106,18 +119,110 @@ impl ToolContact {
             reports: Vec::with_capacity(MAX_REPORTS),
             overflow: false,
             sample: ToolSample::none(),
+            target: tool.pose,
+            saved: Saved {
+                pose: tool.pose,
+                previous: tool.previous,
+                sample: ToolSample::none(),
+                touched_before: Vec::with_capacity(MAX_REPORTS),
+            },
             surface,
         }
     }
 
-    /// Commands the tool's pose for the next step.
+    /// Commands the tool's pose: the tool travels there over the coming
+    /// steps ([`Self::advance`]). The first pose places it at once.
     pub fn set_pose(&mut self, pose: Pose) {
         if !self.tool.present {
             // First pose: no sweep from wherever the tool was parked.
             self.tool.previous = pose;
+            self.tool.pose = pose;
         }
-        self.tool.pose = pose;
+        self.target = pose;
         self.tool.present = true;
+    }
+
+    /// The pose last commanded (where the tool is going).
+    pub fn target(&self) -> Pose {
+        self.target
+    }
+
+    /// Moves the tool from its last pose towards the commanded one by at
+    /// most half its radius (and, turning, by an angle that moves no core
+    /// point further): the pose of the coming step.
+    ///
+    /// Why: a tool that moves a whole radius in one step can go from out
+    /// of reach of a surface to behind it, and one already touching it
+    /// puts its core past the surface — through a tented wall, measured
+    /// (`a_fast_small_tool_does_not_tunnel_through_a_thin_wall`). Half a
+    /// radius keeps the core in front of any surface it touches less than
+    /// half a radius deep, for any pose jump: a jump across the workspace
+    /// slides the tool there (at 0.5 m/s for a 1 mm tip at 1 kHz) instead
+    /// of teleporting it through the wall and leaving a force behind. The
+    /// haptic sample's `x₀` is this pose.
+    pub fn advance(&mut self) {
+        if !self.tool.present {
+            return;
+        }
+        let from = self.tool.previous;
+        let reach = 0.5 * self.tool.radius;
+        let d = self.target.position - from.position;
+        let dist = d.norm();
+        let position = if dist > reach {
+            from.position + d * (reach / dist)
+        } else {
+            self.target.position
+        };
+        let length = match self.tool.shape {
+            ToolShape::Sphere => 0.0,
+            ToolShape::Capsule { length } => length,
+        };
+        let max_angle = reach / (length + reach);
+        let turn = from.orientation.rotation_to(&self.target.orientation);
+        let orientation = if turn.angle() > max_angle {
+            turn.powf(max_angle / turn.angle()) * from.orientation
+        } else {
+            self.target.orientation
+        };
+        self.tool.pose = Pose {
+            position,
+            orientation,
+        };
+    }
+
+    /// Keeps the state a step changes (the pose, the sweep's start, the
+    /// side memory, the sample) so that [`Self::restore`] can undo the
+    /// step. Allocates nothing.
+    pub fn save(&mut self) {
+        self.saved.pose = self.tool.pose;
+        self.saved.previous = self.tool.previous;
+        self.saved.sample = self.sample;
+        self.saved.touched_before.clear();
+        self.saved
+            .touched_before
+            .extend_from_slice(&self.touched_before);
+    }
+
+    /// Undoes everything the step since [`Self::save`] changed.
+    pub fn restore(&mut self) {
+        for &(t, _) in &self.touched_before {
+            self.side[t as usize] = 0;
+        }
+        for &(t, sigma) in &self.saved.touched_before {
+            self.side[t as usize] = sigma;
+        }
+        self.touched_before.clear();
+        self.touched_before
+            .extend_from_slice(&self.saved.touched_before);
+        self.tool.pose = self.saved.pose;
+        self.tool.previous = self.saved.previous;
+        self.sample = self.saved.sample;
+        self.contacts.clear();
+    }
+
+    /// Makes the step's tool pose the start of the next step's sweep.
+    pub fn commit(&mut self) {
+        self.tool.previous = self.tool.pose;
     }
 
     /// The surface point nearest to `p` at the last detected shape, as a
@@ -133,7 +238,8 @@ impl ToolContact {
         }
         self.touched_before.clear();
         self.contacts.clear();
-        self.tool.previous = self.tool.pose;
+        self.tool.pose = self.target;
+        self.tool.previous = self.target;
         self.sample = ToolSample::none();
     }
 

@@ -7,6 +7,7 @@
 pub mod error;
 pub mod generate;
 pub mod io;
+pub mod orient;
 pub mod topology;
 pub mod validate;
 

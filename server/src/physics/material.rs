@@ -53,31 +53,23 @@ impl Material {
     }
 
     /// Checks the constants, naming the field that is wrong.
+    /// The ranges are [`crate::scene::limits`]'s: what can run.
     pub fn check(&self) -> Result<(), String> {
-        if !(self.young_modulus.is_finite() && self.young_modulus > 0.0) {
-            return Err(format!(
-                "young_modulus = {}: expected a finite number of pascals > 0",
-                self.young_modulus
-            ));
-        }
+        use crate::scene::limits::{DENSITY, THICKNESS, YOUNG_MODULUS};
+        YOUNG_MODULUS
+            .check(self.young_modulus)
+            .map_err(|e| format!("young_modulus = {e}"))?;
         if !(self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5) {
             return Err(format!(
                 "poisson_ratio = {}: expected a number in (-1, 0.5)",
                 self.poisson_ratio
             ));
         }
-        if !(self.density.is_finite() && self.density > 0.0) {
-            return Err(format!(
-                "density = {}: expected a finite number of kg/m^3 > 0",
-                self.density
-            ));
-        }
+        DENSITY
+            .check(self.density)
+            .map_err(|e| format!("density = {e}"))?;
         if let Some(t) = self.thickness {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(format!(
-                    "thickness = {t}: expected a finite number of metres > 0"
-                ));
-            }
+            THICKNESS.check(t).map_err(|e| format!("thickness = {e}"))?;
         }
         Ok(())
     }

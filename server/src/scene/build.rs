@@ -5,12 +5,15 @@
 
 use super::config::{
     Axis, Generate, IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, OrderingKind,
-    PreconditionerKind, SceneConfig, Select, ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
+    PreconditionerKind, PressureSide, SceneConfig, Select, ToolConfig, ToolShapeKind,
+    MAX_CONTACT_STIFFNESS,
 };
+use super::limits;
 use super::select::{faces_within, select};
 use crate::collision::{
     Aabb, BarycentricMapping, CollisionSurface, Pose, Tool, ToolContact, ToolShape, VisualModel,
 };
+use crate::guard::{Guard, GuardSettings};
 use crate::mesh::TriMesh;
 use crate::mesh::{generate, io, validate, Mesh, MeshError};
 use crate::physics::constraint::FixedNodes;
@@ -299,12 +302,10 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         match l {
             LoadConfig::Force { value, select: sel } => {
                 let v = Vec3::new(value[0], value[1], value[2]);
-                if !v.iter().all(|c| c.is_finite()) {
-                    return Err(invalid(
-                        origin,
-                        format!("load[{k}].value"),
-                        format!("{value:?}: expected finite newtons"),
-                    ));
+                for c in value {
+                    limits::FORCE
+                        .check(*c)
+                        .map_err(|m| invalid(origin, format!("load[{k}].value"), m))?;
                 }
                 let sel = sel.as_ref().unwrap_or(&all);
                 let nodes = non_empty(
@@ -320,14 +321,11 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                 value,
                 select: sel,
                 follow,
+                side,
             } => {
-                if !value.is_finite() {
-                    return Err(invalid(
-                        origin,
-                        format!("load[{k}].value"),
-                        format!("{value}: expected finite pascals"),
-                    ));
-                }
+                limits::PRESSURE
+                    .check(*value)
+                    .map_err(|m| invalid(origin, format!("load[{k}].value"), m))?;
                 let sel = sel.as_ref().unwrap_or(&all);
                 let nodes = non_empty(
                     origin,
@@ -335,9 +333,21 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                     select(sel, &mesh, unit),
                     sel,
                 )?;
-                let surface = match &mesh {
-                    Mesh::Tet(t) => t.boundary_faces(),
-                    Mesh::Tri(t) => t.tris.clone(),
+                let surface = match (&mesh, side) {
+                    (Mesh::Tet(_), Some(s)) => {
+                        return Err(invalid(
+                            origin,
+                            format!("load[{k}].side"),
+                            format!("{s:?}: a solid's pressure acts on the faces selected, from outside the material; expected side only on a triangle surface"),
+                        ))
+                    }
+                    (Mesh::Tet(t), None) => t.boundary_faces(),
+                    (Mesh::Tri(t), side) => {
+                        let (tris, notes) =
+                            lumen_faces(t, side.unwrap_or(PressureSide::Inner));
+                        warnings.extend(notes.into_iter().map(|n| format!("{origin}: load[{k}]: {n}")));
+                        tris
+                    }
                 };
                 let faces = faces_within(&surface, &nodes, n);
                 if faces.is_empty() {
@@ -347,8 +357,14 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
                         format!("{sel:?} selects {} nodes but no whole boundary face; pressure needs faces", nodes.len()),
                     ));
                 }
+                // Linear-strain models get the load of linear theory, a
+                // dead one on the rest shape, unless asked otherwise:
+                // following the surface they lack the geometric stiffness
+                // that holds it (tensor-mass at 16 kPa on the default tube
+                // went to 1e109 m).
+                let follows = follow.unwrap_or(!kind.linear_strain());
                 let rest_area_normals =
-                    (!follow.unwrap_or(true)).then(|| Load::area_normals(&faces, mesh.nodes()));
+                    (!follows).then(|| Load::area_normals(&faces, mesh.nodes()));
                 loads.push(Load::Pressure {
                     faces,
                     pressure: *value,
@@ -357,14 +373,12 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             }
             LoadConfig::Gravity { value } => {
                 let g = value.unwrap_or([0.0, 0.0, -9.81]);
-                let g = Vec3::new(g[0], g[1], g[2]);
-                if !g.iter().all(|c| c.is_finite()) {
-                    return Err(invalid(
-                        origin,
-                        format!("load[{k}].value"),
-                        format!("{g:?}: expected finite m/s^2"),
-                    ));
+                for c in g {
+                    limits::ACCELERATION
+                        .check(c)
+                        .map_err(|m| invalid(origin, format!("load[{k}].value"), m))?;
                 }
+                let g = Vec3::new(g[0], g[1], g[2]);
                 loads.push(Load::Gravity { acceleration: g });
             }
         }
@@ -394,25 +408,25 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
 
     // Solver.
     let s = &cfg.solver;
-    if !(s.dt.is_finite() && s.dt > 0.0) {
-        return Err(invalid(
-            origin,
-            "solver.dt",
-            format!("{}: expected a finite number of seconds > 0", s.dt),
-        ));
-    }
-    if !(s.tolerance.is_finite() && s.tolerance >= 0.0) {
+    limits::DT
+        .check(s.dt)
+        .map_err(|m| invalid(origin, "solver.dt", m))?;
+    if !(s.tolerance >= 0.0 && s.tolerance < 1.0) {
         return Err(invalid(
             origin,
             "solver.tolerance",
-            format!("{}: expected a relative residual >= 0", s.tolerance),
+            format!("{}: expected a relative residual in [0, 1)", s.tolerance),
         ));
     }
-    if s.max_iterations == 0 {
+    if !(1..=limits::MAX_ITERATIONS).contains(&s.max_iterations) {
         return Err(invalid(
             origin,
             "solver.max_iterations",
-            "0: expected at least 1",
+            format!(
+                "{}: expected 1 to {} iterations",
+                s.max_iterations,
+                limits::MAX_ITERATIONS
+            ),
         ));
     }
     if s.newton_iterations > 100 {
@@ -422,17 +436,19 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             format!("{}: expected at most 100", s.newton_iterations),
         ));
     }
-    for (name, v) in [
-        ("solver.rayleigh_mass", s.rayleigh_mass),
-        ("solver.rayleigh_stiffness", s.rayleigh_stiffness),
+    for (name, v, range) in [
+        (
+            "solver.rayleigh_mass",
+            s.rayleigh_mass,
+            limits::RAYLEIGH_MASS,
+        ),
+        (
+            "solver.rayleigh_stiffness",
+            s.rayleigh_stiffness,
+            limits::RAYLEIGH_STIFFNESS,
+        ),
     ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(invalid(
-                origin,
-                name,
-                format!("{v}: expected a finite number >= 0"),
-            ));
-        }
+        range.check(v).map_err(|m| invalid(origin, name, m))?;
     }
 
     let model = kind.name();
@@ -507,39 +523,41 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     {
         warnings.push(format!("{origin}: no [[fixed]] nodes: the vessel floats free (rigid motions are unconstrained)"));
     }
-    if matches!(mesh, Mesh::Tri(_)) {
-        let following = system.loads.iter().any(|l| {
-            matches!(
-                l,
-                Load::Pressure {
-                    rest_area_normals: None,
-                    ..
-                }
-            )
-        });
-        if system.is_linear() && following {
-            // A following pressure turns with every wrinkle of the surface;
-            // a real wall holds it by the geometric stiffness of its
-            // tension, which a linear model does not have. Measured on the
-            // shipped carotid surface with bending: 1e106 m after 0.3 s;
-            // 0.85 mm with the same load on tensor-mass-stvk, bounded with
-            // follow = false (server/tests/scene.rs).
-            warnings.push(format!(
-                "{origin}: a following pressure on a linear triangle model ({model}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; set follow = false on the [[load]] (the consistent load for linear models) or use tensor-mass-stvk"
-            ));
-        }
-        if !cfg.model.bending && (!cfg.load.is_empty() || cfg.tool.is_some()) {
-            // A membrane resists stretching only: a tube can ovalise and a
-            // flat patch fold without stretching (inextensional modes), so
-            // a load that is not perfectly symmetric — any real vessel's
-            // surface under pressure — moves them without bound. Measured
-            // on the shipped carotid surface under 1 kPa: a median
-            // displacement of 28 mm after 0.1 s without bending, 0.59 mm
-            // with it (server/tests/scene.rs).
-            warnings.push(format!(
-                "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
-            ));
-        }
+    let following = system.loads.iter().any(|l| {
+        matches!(
+            l,
+            Load::Pressure {
+                rest_area_normals: None,
+                ..
+            }
+        )
+    });
+    if kind.linear_strain() && following {
+        // A following pressure turns with every wrinkle of the surface;
+        // a real wall holds it by the geometric stiffness of its tension,
+        // which a linear model does not have. Measured on the shipped
+        // carotid surface with bending: 1e106 m after 0.3 s; 0.85 mm with
+        // the same load on tensor-mass-stvk, bounded with follow = false
+        // (server/tests/scene.rs); on the default solid tube at 16 kPa,
+        // 2.2e109 m after 0.5 s (docs/stability.md).
+        warnings.push(format!(
+            "{origin}: a following pressure (follow = true) on a linear model ({model}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; leave follow unset (a dead load, the consistent one for linear models) or use a non-linear model (tensor-mass-stvk, fem-corotational)"
+        ));
+    }
+    if matches!(mesh, Mesh::Tri(_))
+        && !cfg.model.bending
+        && (!cfg.load.is_empty() || cfg.tool.is_some())
+    {
+        // A membrane resists stretching only: a tube can ovalise and a
+        // flat patch fold without stretching (inextensional modes), so
+        // a load that is not perfectly symmetric — any real vessel's
+        // surface under pressure — moves them without bound. Measured
+        // on the shipped carotid surface under 1 kPa: a median
+        // displacement of 28 mm after 0.1 s without bending, 0.59 mm
+        // with it (server/tests/scene.rs).
+        warnings.push(format!(
+            "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
+        ));
     }
     let state = State {
         x: mesh.nodes().to_vec(),
@@ -595,6 +613,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     };
     let mut info = info;
     info.warnings.append(&mut warnings_after);
+    let guard = Guard::new(&state, GuardSettings::default());
     Ok(Simulation {
         mesh,
         system,
@@ -608,6 +627,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         contact,
         visual,
         surface_locator: None,
+        guard,
     })
 }
 
@@ -678,6 +698,40 @@ fn read_surface(
     Ok(surface)
 }
 
+/// A triangle surface's faces wound so that `−p A n` pushes from `side`
+/// (towards the lumen for `Inner`), and what was found doing it.
+fn lumen_faces(t: &TriMesh, side: PressureSide) -> (Vec<[usize; 3]>, Vec<String>) {
+    let w = crate::mesh::orient::lumen_winding(&t.nodes, &t.tris);
+    let outer = side == PressureSide::Outer;
+    let tris = t
+        .tris
+        .iter()
+        .zip(&w.flip)
+        .map(|(&[a, b, c], &f)| if f != outer { [a, c, b] } else { [a, b, c] })
+        .collect();
+    let mut notes = Vec::new();
+    if w.inconsistent > 0 {
+        notes.push(format!(
+            "{} of {} triangles were wound against their neighbours; the pressure uses a consistent winding",
+            w.inconsistent,
+            t.tris.len()
+        ));
+    }
+    if w.undecided_parts > 0 {
+        notes.push(format!(
+            "{} part(s) of the surface enclose no volume once capped, so the lumen's side cannot be told; the pressure pushes against their winding as given",
+            w.undecided_parts
+        ));
+    }
+    if w.non_manifold_edges > 0 {
+        notes.push(format!(
+            "{} edges are shared by more than two triangles; the winding was not carried across them",
+            w.non_manifold_edges
+        ));
+    }
+    (tris, notes)
+}
+
 fn positive_finite(origin: &str, field: &str, v: Real, what: &str) -> Result<(), SceneError> {
     if !(v > 0.0) || !v.is_finite() {
         return Err(invalid(origin, field, format!("{v}: expected {what}")));
@@ -726,13 +780,9 @@ fn build_tool(
             ),
         ));
     }
-    if !(t.damping >= 0.0) || !t.damping.is_finite() {
-        return Err(invalid(
-            origin,
-            "tool.damping",
-            format!("{}: expected a damping >= 0 in N·s/m", t.damping),
-        ));
-    }
+    limits::TOOL_DAMPING
+        .check(t.damping)
+        .map_err(|m| invalid(origin, "tool.damping", m))?;
     if !(t.friction >= 0.0) || !(t.friction <= 10.0) {
         return Err(invalid(
             origin,

@@ -159,6 +159,12 @@ impl ModelKind {
             ModelKind::MassSpring => "mass-spring",
         }
     }
+
+    /// Linear strain: the model of small displacements on the rest shape
+    /// (tensor-mass, linear FEM). Its consistent pressure is a dead load.
+    pub fn linear_strain(self) -> bool {
+        matches!(self, ModelKind::TensorMass | ModelKind::FemLinear)
+    }
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
@@ -294,6 +300,16 @@ pub struct FixedConfig {
     pub axes: Option<Vec<Axis>>,
 }
 
+/// The side of a triangle surface a pressure acts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureSide {
+    /// From the lumen: a positive pressure inflates the vessel.
+    Inner,
+    /// From outside: a positive pressure squeezes it.
+    Outer,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LoadConfig {
@@ -303,12 +319,17 @@ pub enum LoadConfig {
         select: Option<Select>,
     },
     /// A pressure (Pa) on the boundary faces whose nodes are all selected.
-    /// Following the deforming surface unless `follow = false` (a dead
-    /// load on the rest shape, the consistent choice for linear models).
+    /// Following the deforming surface, except on linear-strain models
+    /// (tensor-mass, linear FEM), where it is a dead load on the rest
+    /// shape (the consistent one for linear theory) unless `follow = true`.
+    /// On a triangle surface it acts from the lumen (`side = "inner"`, the
+    /// default: the side the surface encloses once its rims are capped,
+    /// whatever its winding) or from outside (`side = "outer"`).
     Pressure {
         value: Real,
         select: Option<Select>,
         follow: Option<bool>,
+        side: Option<PressureSide>,
     },
     /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
     Gravity { value: Option<[Real; 3]> },

@@ -9,6 +9,7 @@
 
 pub mod build;
 pub mod config;
+pub mod limits;
 pub mod select;
 
 pub use build::{build, load_scene, SceneError};

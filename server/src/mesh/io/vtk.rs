@@ -733,6 +733,12 @@ fn base64_decode(text: &[u8]) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
+/// zlib's largest expansion (deflate's limit is about 1032:1).
+const MAX_ZLIB_RATIO: u64 = 1032;
+/// The largest inflated array read (256 MiB: ten million nodes' f64
+/// coordinates; a larger one is refused rather than allocated).
+const MAX_INFLATED_BYTES: u64 = 256 << 20;
+
 /// How a file's binary arrays are laid out.
 struct Layout {
     little: bool,
@@ -789,6 +795,24 @@ impl Layout {
             .ok_or_else(|| {
                 format!("compressed array header announces {nb} blocks, more than the data holds")
             })?;
+        // Bounded before anything is inflated: what the header announces
+        // must be what zlib can make of the bytes that follow (its ratio
+        // is at most 1032:1) and under a cap no mesh array reaches (a
+        // 262 KB bomb used to take 1 GB before its error).
+        let last = if np != 0 { np } else { nu };
+        let announced = match nb {
+            0 => 0,
+            _ => (nb as u64 - 1).saturating_mul(nu).saturating_add(last),
+        };
+        let compressed = b.len().saturating_sub(hdr) as u64;
+        let limit = compressed
+            .saturating_mul(MAX_ZLIB_RATIO)
+            .min(MAX_INFLATED_BYTES);
+        if announced > limit {
+            return Err(format!(
+                "compressed array announces {announced} bytes from {compressed} compressed; expected at most {limit} (zlib inflates at most {MAX_ZLIB_RATIO}:1; arrays above {MAX_INFLATED_BYTES} bytes are refused)"
+            ));
+        }
         let mut out = Vec::new();
         let mut at = hdr;
         for k in 0..nb {

@@ -67,6 +67,7 @@ impl ExplicitEuler {
             cg_iterations: 0,
             relative_residual: 0.0,
             positive_definite: true,
+            worst_residual: 0.0,
         }
     }
 }

@@ -240,6 +240,16 @@ impl ImplicitEuler {
         self.precond_for = None;
     }
 
+    /// After a rejected step: no warm start from its velocities (they may
+    /// be NaN), and a non-linear model's frozen preconditioner, possibly
+    /// refreshed at the rejected state, is rebuilt at the next one. A
+    /// linear model's matrix does not depend on the state and is kept.
+    pub fn discard_step(&mut self) {
+        self.dv.fill(Vec3::zeros());
+        self.delta.fill(Vec3::zeros());
+        self.refresh_precond = true;
+    }
+
     /// Solves `A x = rhs` with the configured method (x holds the guess);
     /// with contacts, `A` gains their part and the solve is CG
     /// preconditioned by the factor or preconditioner of `A` updated by

@@ -22,6 +22,9 @@ pub struct StepReport {
     pub relative_residual: Real,
     /// False when a tangent showed non-positive curvature.
     pub positive_definite: bool,
+    /// The largest relative residual of the step's solves (infinite when
+    /// one was not finite): what the guard judges the solve by.
+    pub worst_residual: Real,
 }
 
 impl StepReport {
@@ -29,6 +32,11 @@ impl StepReport {
         self.cg_iterations += r.iterations;
         self.relative_residual = r.relative_residual;
         self.positive_definite &= r.positive_definite;
+        self.worst_residual = if r.relative_residual.is_finite() {
+            self.worst_residual.max(r.relative_residual)
+        } else {
+            Real::INFINITY
+        };
     }
 }
 
@@ -77,6 +85,14 @@ impl Integrator {
     pub fn invalidate(&mut self) {
         if let Integrator::Implicit(i) = self {
             i.invalidate();
+        }
+    }
+
+    /// Forgets what a rejected step left behind: its warm start and any
+    /// preconditioner rebuilt at its (bad) state.
+    pub fn discard_step(&mut self) {
+        if let Integrator::Implicit(i) = self {
+            i.discard_step();
         }
     }
 

@@ -33,7 +33,8 @@ pub struct CgSettings {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CgResult {
     pub iterations: usize,
-    /// `‖r‖ / ‖b‖` at exit (0 when b = 0).
+    /// `‖r‖ / ‖b‖` at exit (0 when b = 0; infinite when `b` or the
+    /// residual is not finite: the solve failed).
     pub relative_residual: Real,
     /// False when the matrix showed a non-positive curvature `pᵀAp ≤ 0`
     /// (an indefinite tangent, e.g. StVK under strong compression); the
@@ -323,6 +324,16 @@ fn pcg(
     settings: CgSettings,
 ) -> CgResult {
     let bnorm = dot(b, b).sqrt();
+    if !bnorm.is_finite() {
+        // A right side that is not finite (a diverged state, or a force
+        // past f64's range) has no answer: say so instead of "converging"
+        // on it in zero iterations. The caller's guard fails the step.
+        return CgResult {
+            iterations: 0,
+            relative_residual: Real::INFINITY,
+            positive_definite: true,
+        };
+    }
     if bnorm == 0.0 {
         x.fill(Vec3::zeros());
         return CgResult {
@@ -337,8 +348,9 @@ fn pcg(
     }
     let threshold = settings.tolerance * bnorm;
     let mut rnorm = dot(r, r).sqrt();
-    // A warm start worse than none (the motion reversed) is dropped.
-    if rnorm > bnorm {
+    // A warm start worse than none (the motion reversed), or one left
+    // non-finite by a rejected step, is dropped.
+    if !(rnorm <= bnorm) {
         x.fill(Vec3::zeros());
         r.copy_from_slice(b);
         rnorm = bnorm;
@@ -375,7 +387,13 @@ fn pcg(
     }
     CgResult {
         iterations: it,
-        relative_residual: rnorm / bnorm,
+        // NaN (an operator or preconditioner that produced one) is
+        // reported as an infinite residual: never as converged.
+        relative_residual: if rnorm.is_finite() {
+            rnorm / bnorm
+        } else {
+            Real::INFINITY
+        },
         positive_definite,
     }
 }

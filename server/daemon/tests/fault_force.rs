@@ -1,0 +1,226 @@
+//! No rejected or frozen force at the haptic device (issue 14), end to end:
+//! the real `vesseld` on the shipped tool scene, a master over TCP that
+//! presses the tool into the wall and then sends a force no wall survives,
+//! and two real haptic loops (`vesselsim_clients::haptic_loop`, the code
+//! behind `vessel-haptic`) watching over TCP and over shared memory, plus
+//! a shared-memory reader that sees every sample the server publishes.
+//!
+//! Before the fix, `Simulation::step` had written the contact sample before
+//! the guard rolled the step back, the stopped server re-sent the last
+//! sample every tick with a fresh stamp, and the haptic loops rendered the
+//! device maximum for seconds while the hand had already pulled back.
+
+mod common;
+
+use common::{unique_instance, Server};
+use std::path::Path;
+use std::sync::{Arc, Barrier};
+use std::time::Duration;
+use vesselsim_clients::connection::Connection;
+use vesselsim_clients::haptic::DeviceConfig;
+use vesselsim_clients::haptic_loop::{self, LoopOptions, Tick};
+use vesselsim_proto::messages::*;
+
+const RUN_S: f64 = 2.0;
+
+fn pose(seq: u64, x: f64) -> Command {
+    Command::ServoCp(ServoCp {
+        seq,
+        client_time_s: 0.0,
+        position_m: [x, 0.0, 0.015],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    })
+}
+
+/// A haptic loop observing over `url` for [`RUN_S`]: every rendered tick.
+fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<Vec<Tick>> {
+    std::thread::spawn(move || {
+        let mut conn = Connection::connect(&url, Role::Haptic, "test-haptic").unwrap();
+        let device = DeviceConfig {
+            max_force_n: 3.0,
+            rate_hz: 2000.0,
+            stale_after_ms: 50.0,
+        };
+        let opts = LoopOptions {
+            rate_hz: 2000.0,
+            duration_s: RUN_S,
+            physics_hz: 1000.0,
+        };
+        start.wait();
+        let mut ticks = Vec::new();
+        haptic_loop::run(&mut conn, &device, &opts, None, |t| ticks.push(*t))
+            .expect("the haptic loop runs");
+        ticks
+    })
+}
+
+#[test]
+fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
+    let instance = unique_instance();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../config/scenes/tet_tensor_mass_468_tool.toml");
+    let server = Server::start_with(&["--instance", &instance, "--scene", scene.to_str().unwrap()]);
+    let start = Arc::new(Barrier::new(3));
+    let tcp = haptic_observer(format!("tcp://{}", server.addr), start.clone());
+    let shm = haptic_observer(format!("shm://{instance}"), start.clone());
+    let mut every =
+        Connection::connect(&format!("shm://{instance}"), Role::Observer, "all").unwrap();
+    every
+        .send(&Command::Subscribe(Subscribe {
+            displacements: None,
+            contact: true,
+            state: false,
+            stats: false,
+        }))
+        .unwrap();
+    let mut master =
+        Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
+    master
+        .send(&Command::Subscribe(Subscribe {
+            displacements: None,
+            contact: false,
+            state: true,
+            stats: false,
+        }))
+        .unwrap();
+    start.wait();
+    // Into the wall: the 1 mm tip 0.3 mm past the 3 mm lumen wall (the
+    // wall pushes back with ~0.03 N).
+    master.send(&pose(1, 0.0)).unwrap();
+    master.send(&pose(2, 0.0023)).unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    // A force no wall survives at the node under the tool: the step that
+    // takes it is refused (a node far past the speed bound), and so is
+    // every retry of the recovery, until the server stops in FAULT.
+    master
+        .send(&Command::ServoCf(ServoCf {
+            seq: 3,
+            force_n: [1e6, 0.0, 0.0],
+            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
+        }))
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    // The hand pulls back to the axis, as in the report: a frozen force
+    // would follow it.
+    master.send(&pose(4, 0.0)).unwrap();
+    let mut samples = Vec::new();
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs_f64(RUN_S) {
+        every.contact_samples(&mut samples).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let ticks = [("tcp", tcp.join().unwrap()), ("shm", shm.join().unwrap())];
+    // The master was told: FAULT, with what was caught and what was done.
+    let mut reasons = Vec::new();
+    while let Ok(Some(o)) = master.recv_timeout(Duration::from_millis(10)) {
+        if let Output::State(s) = o {
+            if s.state == ServerState::Fault {
+                reasons.push(s.reason);
+            }
+        }
+    }
+    assert!(
+        reasons
+            .iter()
+            .any(|r| r.contains("m/s") && r.contains("rolled back")),
+        "{reasons:?}"
+    );
+    drop((master, every));
+    assert!(server.terminate().success());
+
+    // What the server published, every sample: in contact before the
+    // fault, then FAULT with zero force and nothing but zero after it.
+    let fault_at = samples
+        .iter()
+        .find(|s| s.state == ServerState::Fault)
+        .map(|s| s.tick)
+        .expect("the server reported FAULT in its contact samples");
+    assert!(
+        samples
+            .iter()
+            .any(|s| s.tick < fault_at && s.in_contact && s.force_n[0] < -0.01),
+        "the tool was pressing the wall before the fault"
+    );
+    for s in samples.iter().filter(|s| s.tick >= fault_at) {
+        assert_eq!(s.state, ServerState::Fault, "{s:?}");
+        assert!(
+            !s.in_contact && s.force_n == [0.0; 3] && s.stiffness_n_per_m == [0.0; 9],
+            "{s:?}"
+        );
+    }
+    // Nothing the rejected steps computed left the server: no sample is
+    // beyond the forces a wall pressed 0.3 mm can give (0.03 N measured).
+    let largest = samples
+        .iter()
+        .map(|s| s.force_n.iter().map(|c| c * c).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    assert!(largest < 2.0, "a sample of {largest} N left the server");
+
+    for (transport, ticks) in &ticks {
+        // The device felt the wall before the fault …
+        assert!(
+            ticks
+                .iter()
+                .any(|k| k.sample_tick < fault_at && k.force[0] < -0.01),
+            "{transport}: no force before the fault"
+        );
+        // … and from the first tick rendered from a FAULT sample on (the
+        // haptic period after it arrived), exactly zero.
+        let after: Vec<&Tick> = ticks.iter().filter(|k| k.sample_tick >= fault_at).collect();
+        assert!(
+            after.len() > 100,
+            "{transport}: {} ticks after the fault",
+            after.len()
+        );
+        assert!(
+            after.iter().all(|k| k.force == [0.0; 3]),
+            "{transport}: {:?}",
+            after.iter().find(|k| k.force != [0.0; 3])
+        );
+        // Never the device maximum: the rejected force never appeared.
+        assert!(
+            ticks.iter().all(|k| !k.clamped),
+            "{transport}: a force was cut to the device maximum"
+        );
+    }
+}
+
+#[test]
+fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
+    // servo_cf of 1e300 N is finite, so it passes the command check, but
+    // the step's right side overflows: CG used to "converge" on it in zero
+    // iterations, freezing the wall while the server said Enabled.
+    let server = Server::start_with(&["--no-shm"]);
+    let mut master =
+        Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
+    master
+        .send(&Command::Subscribe(Subscribe {
+            displacements: None,
+            contact: false,
+            state: true,
+            stats: false,
+        }))
+        .unwrap();
+    master
+        .send(&Command::ServoCf(ServoCf {
+            seq: 1,
+            force_n: [1e300, 0.0, 0.0],
+            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
+        }))
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let fault = loop {
+        assert!(std::time::Instant::now() < deadline, "no FAULT reported");
+        if let Some(Output::State(s)) = master.recv_timeout(Duration::from_millis(100)).unwrap() {
+            if s.state == ServerState::Fault {
+                break s;
+            }
+        }
+    };
+    assert!(
+        fault.reason.contains("linear solve") || fault.reason.contains("m/s"),
+        "{fault:?}"
+    );
+    drop(master);
+    assert!(server.terminate().success());
+}
