@@ -91,7 +91,10 @@ fn a_killed_server_leaves_a_recording_that_replays_bit_for_bit() {
 
     let r = session::replay(&file, 0.0).unwrap();
     assert_eq!(r.ticks_replayed, ticks.len() as u64);
-    assert!(r.ticks_in_contact > 50, "the poke reached the wall: {r:?}");
+    // The poke reached the wall: tens of ticks in contact (50 measured on
+    // a loaded machine, where the loop skips ticks and the tool travels
+    // at most half its radius a tick; 20 is past any brush of the wall).
+    assert!(r.ticks_in_contact > 20, "the poke reached the wall: {r:?}");
     assert!(r.max_recorded_displacement_m > 1e-5, "{r:?}");
     // Same binary build, same machine: bit-identical.
     assert!(r.identical(), "{:?}", r.first_mismatch);
