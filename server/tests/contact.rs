@@ -148,11 +148,15 @@ fn a_fast_small_tool_does_not_tunnel_through_a_thin_wall() {
         s.step().expect("step refused");
         let before = x;
         x = s.contact.as_ref().unwrap().tool.pose.position.x;
-        assert!(
-            x - before <= 0.0001 * (1.0 + 1e-12),
-            "step {step}: the tool moved {} m, more than its radius",
-            x - before
-        );
+        // Near the wall (within two tool widths of it), at most half a
+        // radius a step; in the free lumen the tool goes at once.
+        if x + 0.0002 + 0.0008 >= 0.003 {
+            assert!(
+                x - before <= 0.0001 * (1.0 + 1e-12),
+                "step {step}: the tool moved {} m near the wall, more than half its radius",
+                x - before
+            );
+        }
         let sample = s.tool_sample();
         if x + 0.0002 >= 0.003 {
             touched |= sample.in_contact;
@@ -518,4 +522,40 @@ fn a_pose_jump_pushes_the_wall_instead_of_passing_through_it() {
         s.state.x[outer].x
     );
     assert!(pushed > 0.1, "the wall pushed back {pushed} N at most");
+}
+
+/// A pose far outside any workspace (1e200 m: shared memory had no bound)
+/// gave one "in contact" sample of infinite force (an inf − inf in the
+/// in-plane test). Now: no step refused, nothing non-finite in any sample,
+/// and a tool commanded on from there (its way clear of the vessel) goes
+/// there at once, while one commanded across the vessel crawls.
+#[test]
+fn a_pose_at_the_edge_of_floating_point_gives_no_infinite_force() {
+    let mut s = sim(&scene(0.0006, &sphere(0.001, 2000.0, 0.05), ""));
+    let finite = |s: &Simulation| {
+        let f = s.tool_sample();
+        f.force
+            .iter()
+            .chain(f.torque.iter())
+            .chain(f.stiffness.iter())
+            .all(|c| c.is_finite())
+    };
+    let at = |s: &Simulation| s.contact.as_ref().unwrap().tool.pose.position;
+    pose(&mut s, 1e200, 0.0, Z0);
+    s.step().expect("step refused");
+    assert!(finite(&s) && !s.tool_sample().in_contact);
+    // On to another far point, nothing of the vessel near the way: at once.
+    pose(&mut s, 1e200, 1e200, Z0);
+    s.step().expect("step refused");
+    assert_eq!(at(&s), Vec3::new(1e200, 1e200, Z0));
+    assert!(finite(&s) && !s.tool_sample().in_contact);
+    // Across the vessel to the far side: half a radius a step, and every
+    // sample finite on the way.
+    pose(&mut s, -1e200, -1e200, Z0);
+    for _ in 0..20 {
+        s.step().expect("step refused");
+        assert!(finite(&s));
+    }
+    let moved = (at(&s) - Vec3::new(1e200, 1e200, Z0)).norm();
+    assert!(moved <= 20.0 * 0.0005 * (1.0 + 1e-9), "moved {moved:e} m");
 }

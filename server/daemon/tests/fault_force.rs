@@ -32,6 +32,17 @@ fn pose(seq: u64, x: f64) -> Command {
     })
 }
 
+/// Subscribes `conn` to contact samples or to state changes.
+fn subscribe(conn: &mut Connection, contact: bool, state: bool) {
+    conn.send(&Command::Subscribe(Subscribe {
+        displacements: None,
+        contact,
+        state,
+        stats: false,
+    }))
+    .unwrap();
+}
+
 /// A haptic loop observing over `url` for [`RUN_S`]: every rendered tick.
 fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<Vec<Tick>> {
     std::thread::spawn(move || {
@@ -65,24 +76,10 @@ fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
     let shm = haptic_observer(format!("shm://{instance}"), start.clone());
     let mut every =
         Connection::connect(&format!("shm://{instance}"), Role::Observer, "all").unwrap();
-    every
-        .send(&Command::Subscribe(Subscribe {
-            displacements: None,
-            contact: true,
-            state: false,
-            stats: false,
-        }))
-        .unwrap();
+    subscribe(&mut every, true, false);
     let mut master =
         Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
-    master
-        .send(&Command::Subscribe(Subscribe {
-            displacements: None,
-            contact: false,
-            state: true,
-            stats: false,
-        }))
-        .unwrap();
+    subscribe(&mut master, false, true);
     start.wait();
     // Into the wall: the 1 mm tip 0.3 mm past the 3 mm lumen wall (the
     // wall pushes back with ~0.03 N).
@@ -193,14 +190,7 @@ fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
     let server = Server::start_with(&["--no-shm"]);
     let mut master =
         Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
-    master
-        .send(&Command::Subscribe(Subscribe {
-            displacements: None,
-            contact: false,
-            state: true,
-            stats: false,
-        }))
-        .unwrap();
+    subscribe(&mut master, false, true);
     master
         .send(&Command::ServoCf(ServoCf {
             seq: 1,

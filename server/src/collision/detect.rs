@@ -151,6 +151,8 @@ impl ToolContact {
     /// most half its radius (and, turning, by an angle that moves no core
     /// point further): the pose of the coming step.
     ///
+    /// Where nothing of the surface is near the way, it goes there at once.
+    ///
     /// Why: a tool that moves a whole radius in one step can go from out
     /// of reach of a surface to behind it, and one already touching it
     /// puts its core past the surface — through a tented wall, measured
@@ -166,6 +168,13 @@ impl ToolContact {
         }
         let from = self.tool.previous;
         let reach = 0.5 * self.tool.radius;
+        if self.path_is_clear(&from) {
+            // Nothing within reach of the whole way (one step old, with a
+            // tool's width of margin): no contact to miss, so no need to
+            // crawl — a tool parked far away comes back at once.
+            self.tool.pose = self.target;
+            return;
+        }
         let d = self.target.position - from.position;
         let dist = d.norm();
         let position = if dist > reach {
@@ -188,6 +197,20 @@ impl ToolContact {
             position,
             orientation,
         };
+    }
+
+    /// Whether no triangle (as of the last step) comes within a tool's
+    /// width of the tool swept from `from` to the target pose.
+    fn path_is_clear(&mut self, from: &Pose) -> bool {
+        let (a0, b0) = self.tool.core(from);
+        let (a1, b1) = self.tool.core(&self.target);
+        let margin = 2.0 * (self.tool.radius + self.surface.offset);
+        let sweep = super::bvh::Aabb::of_points([a0, b0, a1, b1]).inflate(margin);
+        self.candidates.clear();
+        let complete = self.surface.tree.query(&sweep, &mut self.candidates);
+        let clear = complete && self.candidates.is_empty();
+        self.candidates.clear();
+        clear
     }
 
     /// Keeps the state a step changes (the pose, the sweep's start, the
