@@ -12,8 +12,7 @@
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
-    Command, ContactSample, DisplacementFrame, ForceTarget, Hello, Output, Role, ServerState,
-    Subscribe, Welcome,
+    Command, ContactSample, DisplacementFrame, ForceTarget, Hello, Output, Role, Subscribe, Welcome,
 };
 use crate::proto::shm::{
     kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
@@ -467,17 +466,6 @@ impl TcpLink {
             }
         }
     }
-}
-
-/// A server state from the wire's numbering (shared-memory frame headers).
-pub fn state_from_u32(s: u32) -> Option<ServerState> {
-    Some(match s {
-        0 => ServerState::Disabled,
-        1 => ServerState::Enabled,
-        2 => ServerState::Paused,
-        3 => ServerState::Fault,
-        _ => return None,
-    })
 }
 
 #[cfg(test)]
