@@ -7,7 +7,7 @@
 
 use crate::connection::{ClientError, Connection};
 use crate::proto::messages::{
-    Command, DisplacementStream, NodeSet, Output, SceneDescription, Subscribe,
+    Command, DisplacementStream, NodeSet, Output, SceneDescription, ServerState, Subscribe,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -36,6 +36,9 @@ pub struct ViewReport {
     pub triangles: usize,
     pub max_displacement_m: f64,
     pub dropped_frames: u64,
+    /// Every FAULT the server reported while recording, with its reason:
+    /// the frames after one show the last good state, not the physics.
+    pub faults: Vec<String>,
 }
 
 /// The surface a renderer draws: positions at rest and triangles.
@@ -98,7 +101,7 @@ pub fn record(
             },
         }),
         contact: false,
-        state: false,
+        state: true,
         stats: false,
     }))
     .map_err(e)?;
@@ -112,6 +115,7 @@ pub fn record(
         triangles: surface.tris.len(),
         max_displacement_m: 0.0,
         dropped_frames: 0,
+        faults: Vec::new(),
     };
     while start.elapsed().as_secs_f64() < opts.duration_s && report.frames < opts.max_frames {
         let Some(out) = conn.recv_timeout(Duration::from_millis(200)).map_err(e)? else {
@@ -144,6 +148,11 @@ pub fn record(
                     write_index(&report.pvd, &entries)?;
                 }
                 progress(report.frames);
+            }
+            Output::State(st) if st.state == ServerState::Fault => {
+                report
+                    .faults
+                    .push(format!("tick {}: {}", st.tick, st.reason));
             }
             Output::Error(err) => return Err(format!("server: {}", err.message)),
             Output::Bye => break,

@@ -82,6 +82,11 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         },
     )?;
+    for f in &report.faults {
+        eprintln!(
+            "warning: the server reported FAULT at {f}; later frames show the last good state"
+        );
+    }
     if cli.json {
         println!(
             "{}",

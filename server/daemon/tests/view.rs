@@ -42,6 +42,7 @@ fn the_renderer_writes_a_series_paraview_can_open_and_a_snapshot() {
     .unwrap();
     assert_eq!(report.frames, 8);
     assert!(report.max_displacement_m > 1e-6, "{report:?}");
+    assert!(report.faults.is_empty(), "{report:?}");
     // The index names every frame, and each frame reads back as a mesh
     // of the surface with its displacement array.
     let pvd = std::fs::read_to_string(&report.pvd).unwrap();
@@ -66,4 +67,47 @@ fn the_renderer_writes_a_series_paraview_can_open_and_a_snapshot() {
     std::fs::remove_dir_all(&dir).ok();
     let status = server.terminate();
     assert!(status.success());
+}
+
+/// Issue 14: a renderer watching a server whose step diverged used to keep
+/// writing frames of the frozen state without a word. It now reports every
+/// FAULT with its reason (and `vessel-view` warns on stderr).
+#[test]
+fn the_renderer_reports_a_fault_of_the_server() {
+    let server = Server::start_with(&["--no-shm"]);
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    let dir = std::env::temp_dir().join(format!("vesselsim-view-fault-{}", std::process::id()));
+    let (url, out_dir) = (format!("tcp://{}", server.addr), dir.clone());
+    let viewer = std::thread::spawn(move || {
+        let mut conn = Connection::connect(&url, Role::Renderer, "test-view").unwrap();
+        record(
+            &mut conn,
+            &ViewOptions {
+                out_dir,
+                visual: false,
+                decimation: 50,
+                duration_s: 2.0,
+                max_frames: 1000,
+                png: None,
+            },
+            |_| {},
+        )
+        .unwrap()
+    });
+    // Once the renderer is watching: a force no wall survives, so every
+    // step is refused until the server stops.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    master.send(&Command::ServoCf(ServoCf {
+        seq: 1,
+        force_n: [1e6, 0.0, 0.0],
+        target: ForceTarget::SurfacePoint([0.0036, 0.0, 0.015]),
+    }));
+    let report = viewer.join().unwrap();
+    assert!(!report.faults.is_empty(), "{report:?}");
+    assert!(
+        report.faults.iter().any(|f| f.contains("rolled back")),
+        "{report:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(server.terminate().success());
 }
