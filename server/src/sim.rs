@@ -71,9 +71,20 @@ impl Simulation {
                 tc.save();
                 tc.advance();
                 tc.detect(&self.state.x, h);
-                let r =
+                let mut r =
                     self.integrator
                         .step(&self.system, &mut self.state, h, Some(&mut tc.contacts));
+                if tc.ran_into(&self.state.x, h) {
+                    // The wall ran into the tool within the step: solve the
+                    // step again from its start with those contacts.
+                    self.guard.restore(&mut self.state);
+                    r = self.integrator.step(
+                        &self.system,
+                        &mut self.state,
+                        h,
+                        Some(&mut tc.contacts),
+                    );
+                }
                 tc.sample = contact_sample(tc, &self.integrator, &self.state, h);
                 r
             }

@@ -487,7 +487,7 @@ fn multigrid_feels_the_wall_as_the_factor_does() {
 /// Before the tool travelled at a bounded pace, the jump passed through the
 /// wall with no contact.
 #[test]
-fn a_pose_jump_pushes_the_wall_instead_of_passing_through_it() {
+fn a_pose_jump_pushes_the_wall_and_the_release_leaves_no_force() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../config/scenes/tet_tensor_mass_468_tool.toml");
     let mut s = vesselsim::scene::load_scene(&path).unwrap();
@@ -522,6 +522,21 @@ fn a_pose_jump_pushes_the_wall_instead_of_passing_through_it() {
         s.state.x[outer].x
     );
     assert!(pushed > 0.1, "the wall pushed back {pushed} N at most");
+    // Back to the axis. The stretched wall springs back as the tool
+    // leaves; it must not pass through the tool (it did, in one implicit
+    // step, and then wrapped it from outside: 0.43 N left at the axis).
+    pose(&mut s, 0.0, 0.0, Z0);
+    for _ in 0..300 {
+        s.step().expect("step refused");
+    }
+    let sample = s.tool_sample();
+    assert!(
+        !sample.in_contact && sample.force == Vec3::zeros(),
+        "force left behind at the axis: {sample:?}"
+    );
+    // And the wall is back near its rest place, on the outside.
+    let xo = s.state.x[outer].x;
+    assert!((xo - 0.0036).abs() < 2e-4, "outer wall at {xo} m");
 }
 
 /// A pose far outside any workspace (1e200 m: shared memory had no bound)

@@ -269,3 +269,41 @@ fn run_with_a_trace_reports_contact_and_is_deterministic() {
         "{err}"
     );
 }
+
+/// `vesseld check` times a few steps against the serving rate: the
+/// 468-node scene's step (hundreds of µs) cannot keep 100 kHz, and is
+/// warned about; at 1 Hz it is not.
+#[test]
+fn check_times_the_scene_against_the_rate_it_is_to_be_served_at() {
+    let scene = config("scenes/tet_tensor_mass_468.toml");
+    let run = |rate: &str| {
+        let out = vesseld()
+            .args(["check", "--scene"])
+            .arg(&scene)
+            .args(["--rate-hz", rate, "--steps", "20"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        (
+            String::from_utf8_lossy(&out.stdout).to_string(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let (stdout, stderr) = run("100000");
+    assert!(stdout.contains("timing: 20 free steps, median"), "{stdout}");
+    assert!(
+        stderr.contains("longer than the period at 100000 Hz"),
+        "{stderr}"
+    );
+    let (_, stderr) = run("1");
+    assert!(!stderr.contains("period"), "{stderr}");
+    // A rate that cannot be served is refused, naming it.
+    let out = vesseld()
+        .args(["check", "--scene"])
+        .arg(&scene)
+        .args(["--rate-hz", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--rate-hz 0"));
+}

@@ -214,3 +214,61 @@ fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
     drop(master);
     assert!(server.terminate().success());
 }
+
+/// The server's log says what happened: every FAULT at WARN with its
+/// reason. Before, a diverged served scene logged only `overruns=108` at
+/// shutdown.
+#[test]
+fn a_fault_is_logged_at_warn_with_its_reason() {
+    use std::io::BufRead;
+    let log = std::env::temp_dir().join(format!("vesselsim-fault-log-{}", std::process::id()));
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let addr = line
+        .split_whitespace()
+        .find(|w| w.starts_with("127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    let mut master = Connection::connect(&format!("tcp://{addr}"), Role::Master, "m").unwrap();
+    subscribe(&mut master, false, true);
+    master
+        .send(&Command::ServoCf(ServoCf {
+            seq: 1,
+            force_n: [1e6, 0.0, 0.0],
+            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
+        }))
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        assert!(std::time::Instant::now() < deadline, "no FAULT reported");
+        if let Some(Output::State(s)) = master.recv_timeout(Duration::from_millis(100)).unwrap() {
+            if s.state == ServerState::Fault {
+                break;
+            }
+        }
+    }
+    drop(master);
+    common::unsafe_kill(child.id(), 15);
+    child.wait().unwrap();
+    drop(out);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let warned: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("WARN") && l.contains("FAULT:"))
+        .collect();
+    assert!(!warned.is_empty(), "{text}");
+    assert!(
+        warned
+            .iter()
+            .any(|l| l.contains("m/s") && l.contains("rolled back")),
+        "{warned:?}"
+    );
+    std::fs::remove_file(&log).ok();
+}

@@ -95,6 +95,9 @@ pub struct ToolContact {
     target: Pose,
     /// What a rejected step must give back ([`Self::save`], [`Self::restore`]).
     saved: Saved,
+    /// The surface at the start of the step, for the end-of-step pass.
+    positions_start: Vec<Vec3>,
+    side_from_start: bool,
 }
 
 /// The tool's state between steps, as it was before the step in progress.
@@ -115,7 +118,9 @@ impl ToolContact {
             side: vec![0; t],
             touched: Vec::with_capacity(MAX_REPORTS),
             touched_before: Vec::with_capacity(MAX_REPORTS),
-            candidates: Vec::with_capacity(t.max(1)),
+            // Twice the triangles: the end-of-step pass (`ran_into`) queries
+            // the tree at both shapes before removing duplicates.
+            candidates: Vec::with_capacity(2 * t.max(1)),
             reports: Vec::with_capacity(MAX_REPORTS),
             overflow: false,
             sample: ToolSample::none(),
@@ -126,8 +131,72 @@ impl ToolContact {
                 sample: ToolSample::none(),
                 touched_before: Vec::with_capacity(MAX_REPORTS),
             },
+            positions_start: vec![Vec3::zeros(); surface.positions.len()],
+            side_from_start: false,
             surface,
         }
+    }
+
+    /// After the step's solve, with the wall at `x`: adds the contacts the
+    /// wall ran into during the step — triangles on the tool's side at the
+    /// start that now reach more than a quarter of its radius into it,
+    /// which the start-of-step detection could not see (a stretched wall
+    /// the tool just left springs back in one implicit step, through the
+    /// tool). Returns whether it added any: the step must then be solved
+    /// again with them. Allocates nothing.
+    pub fn ran_into(&mut self, x: &[Vec3], h: Real) -> bool {
+        if !self.tool.present {
+            return false;
+        }
+        let before = self.contacts.len();
+        // Candidates where the wall was at the start of the step and where
+        // it is now: a wall that sprang back may have left the tool's box.
+        let sweep = self.sweep_box();
+        self.candidates.clear();
+        let mut complete = self.surface.tree.query(&sweep, &mut self.candidates);
+        self.positions_start
+            .copy_from_slice(&self.surface.positions);
+        self.surface.update(x);
+        complete &= self.surface.tree.query(&sweep, &mut self.candidates);
+        self.overflow |= !complete;
+        self.candidates.sort_unstable();
+        self.candidates.dedup();
+        self.reports.clear();
+        self.touched.clear();
+        self.side_from_start = true;
+        self.narrow(x, h);
+        self.side_from_start = false;
+        // Keep only new, deep contacts: a feature already in the set is
+        // linearised from the start of the step already.
+        let min_depth = 0.25 * self.tool.radius;
+        let mut k = before;
+        while k < self.contacts.len() {
+            let c = self.contacts.contacts()[k];
+            let known = self.contacts.contacts()[..before]
+                .iter()
+                .any(|o| o.key == c.key);
+            if known || c.depth <= min_depth {
+                self.contacts.swap_remove(k);
+            } else {
+                k += 1;
+            }
+        }
+        let added = self.contacts.len() > before;
+        if added {
+            for &(t, sigma) in &self.touched {
+                if self.side[t as usize] == 0
+                    && self.touched_before.len() < self.touched_before.capacity()
+                {
+                    self.side[t as usize] = sigma;
+                    self.touched_before.push((t, sigma));
+                }
+            }
+            self.contacts.sort_by_depth();
+        }
+        self.touched.clear();
+        // The surface stays at the end-of-step shape (where a servo_cf
+        // lands until the next detection), its tree refitted to it.
+        added
     }
 
     /// Commands the tool's pose: the tool travels there over the coming
@@ -290,13 +359,26 @@ impl ToolContact {
         self.contacts.sort_by_depth();
     }
 
+    /// The box the tool sweeps this step, grown by its reach.
+    fn sweep_box(&self) -> super::bvh::Aabb {
+        let tool = self.tool;
+        let (a1, b1) = tool.core(&tool.pose);
+        let (a0, b0) = tool.core(&tool.previous);
+        super::bvh::Aabb::of_points([a0, b0, a1, b1]).inflate(tool.radius + self.surface.offset)
+    }
+
     fn find(&mut self, x: &[Vec3], h: Real) {
+        let sweep = self.sweep_box();
+        self.overflow |= !self.surface.tree.query(&sweep, &mut self.candidates);
+        self.narrow(x, h);
+    }
+
+    /// The narrow phase over `self.candidates`, the wall at `x`.
+    fn narrow(&mut self, x: &[Vec3], h: Real) {
         let tool = self.tool;
         let r = tool.radius + self.surface.offset;
         let (a1, b1) = tool.core(&tool.pose);
         let (a0, b0) = tool.core(&tool.previous);
-        let sweep = super::bvh::Aabb::of_points([a0, b0, a1, b1]).inflate(r);
-        self.overflow |= !self.surface.tree.query(&sweep, &mut self.candidates);
         for &t in &self.candidates {
             let tri = self.surface.triangles[t as usize];
             let c = tri.map(|v| self.surface.positions[v]);
@@ -322,8 +404,17 @@ impl ToolContact {
             let sigma: Real = if remembered != 0 {
                 remembered as Real
             } else {
-                let (p0, tp0) = segment_triangle(a0, b0, c[0], c[1], c[2]);
-                let s0 = (p0 - tp0.point).dot(&n);
+                // The side the core was on at the previous pose — against
+                // the triangle where it was then, when the wall has moved
+                // since (the end-of-step pass of `ran_into`).
+                let c0 = if self.side_from_start {
+                    tri.map(|v| self.positions_start[v])
+                } else {
+                    c
+                };
+                let n0 = triangle_normal(c0);
+                let (p0, tp0) = segment_triangle(a0, b0, c0[0], c0[1], c0[2]);
+                let s0 = (p0 - tp0.point).dot(&n0);
                 if self.surface.one_sided {
                     if s0 < 0.0 {
                         continue;

@@ -210,6 +210,11 @@ impl ContactSet {
         }
     }
 
+    /// Removes contact `k` (the last takes its place).
+    pub fn swap_remove(&mut self, k: usize) {
+        self.contacts.swap_remove(k);
+    }
+
     /// Sorts the contacts deepest first (the low-rank update takes the
     /// first [`LOW_RANK_MAX`]). Allocation-free.
     pub fn sort_by_depth(&mut self) {
