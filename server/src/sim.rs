@@ -118,10 +118,6 @@ impl Simulation {
         self.guard.settings = settings;
     }
 
-    pub fn guard_settings(&self) -> GuardSettings {
-        self.guard.settings
-    }
-
     /// Commands the tool's pose for the next step (position in m,
     /// quaternion `[w, x, y, z]`, already checked finite and non-zero).
     /// Without a `[tool]` this does nothing.

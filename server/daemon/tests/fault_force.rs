@@ -43,6 +43,29 @@ fn subscribe(conn: &mut Connection, contact: bool, state: bool) {
     .unwrap();
 }
 
+/// `newtons` along +x at the surface node under the tool's path.
+fn push_at_wall(conn: &mut Connection, seq: u64, newtons: f64) {
+    conn.send(&Command::ServoCf(ServoCf {
+        seq,
+        force_n: [newtons, 0.0, 0.0],
+        target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
+    }))
+    .unwrap();
+}
+
+/// The first FAULT state report `conn` (subscribed to state) receives.
+fn wait_for_fault(conn: &mut Connection) -> StateReport {
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        assert!(std::time::Instant::now() < deadline, "no FAULT reported");
+        if let Some(Output::State(s)) = conn.recv_timeout(Duration::from_millis(100)).unwrap() {
+            if s.state == ServerState::Fault {
+                return s;
+            }
+        }
+    }
+}
+
 /// A haptic loop observing over `url` for [`RUN_S`]: every rendered tick.
 fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<Vec<Tick>> {
     std::thread::spawn(move || {
@@ -89,13 +112,7 @@ fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
     // A force no wall survives at the node under the tool: the step that
     // takes it is refused (a node far past the speed bound), and so is
     // every retry of the recovery, until the server stops in FAULT.
-    master
-        .send(&Command::ServoCf(ServoCf {
-            seq: 3,
-            force_n: [1e6, 0.0, 0.0],
-            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
-        }))
-        .unwrap();
+    push_at_wall(&mut master, 3, 1e6);
     std::thread::sleep(Duration::from_millis(300));
     // The hand pulls back to the axis, as in the report: a frozen force
     // would follow it.
@@ -191,22 +208,8 @@ fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
     let mut master =
         Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
     subscribe(&mut master, false, true);
-    master
-        .send(&Command::ServoCf(ServoCf {
-            seq: 1,
-            force_n: [1e300, 0.0, 0.0],
-            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
-        }))
-        .unwrap();
-    let deadline = std::time::Instant::now() + Duration::from_secs(10);
-    let fault = loop {
-        assert!(std::time::Instant::now() < deadline, "no FAULT reported");
-        if let Some(Output::State(s)) = master.recv_timeout(Duration::from_millis(100)).unwrap() {
-            if s.state == ServerState::Fault {
-                break s;
-            }
-        }
-    };
+    push_at_wall(&mut master, 1, 1e300);
+    let fault = wait_for_fault(&mut master);
     assert!(
         fault.reason.contains("linear solve") || fault.reason.contains("m/s"),
         "{fault:?}"
@@ -220,44 +223,15 @@ fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
 /// shutdown.
 #[test]
 fn a_fault_is_logged_at_warn_with_its_reason() {
-    use std::io::BufRead;
     let log = std::env::temp_dir().join(format!("vesselsim-fault-log-{}", std::process::id()));
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_vesseld"))
-        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::fs::File::create(&log).unwrap())
-        .spawn()
-        .unwrap();
-    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let addr = line
-        .split_whitespace()
-        .find(|w| w.starts_with("127.0.0.1:"))
-        .unwrap_or_else(|| panic!("no address in {line:?}"))
-        .to_string();
-    let mut master = Connection::connect(&format!("tcp://{addr}"), Role::Master, "m").unwrap();
+    let server = Server::start_logged(&["--no-shm"], &log);
+    let mut master =
+        Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "m").unwrap();
     subscribe(&mut master, false, true);
-    master
-        .send(&Command::ServoCf(ServoCf {
-            seq: 1,
-            force_n: [1e6, 0.0, 0.0],
-            target: ForceTarget::NearestTo([0.0036, 0.0, 0.015]),
-        }))
-        .unwrap();
-    let deadline = std::time::Instant::now() + Duration::from_secs(10);
-    loop {
-        assert!(std::time::Instant::now() < deadline, "no FAULT reported");
-        if let Some(Output::State(s)) = master.recv_timeout(Duration::from_millis(100)).unwrap() {
-            if s.state == ServerState::Fault {
-                break;
-            }
-        }
-    }
+    push_at_wall(&mut master, 1, 1e6);
+    wait_for_fault(&mut master);
     drop(master);
-    common::unsafe_kill(child.id(), 15);
-    child.wait().unwrap();
-    drop(out);
+    assert!(server.terminate().success());
     let text = std::fs::read_to_string(&log).unwrap();
     let warned: Vec<&str> = text
         .lines()

@@ -211,11 +211,6 @@ impl ToolContact {
         self.tool.present = true;
     }
 
-    /// The pose last commanded (where the tool is going).
-    pub fn target(&self) -> Pose {
-        self.target
-    }
-
     /// Moves the tool from its last pose towards the commanded one by at
     /// most half its radius (and, turning, by an angle that moves no core
     /// point further): the pose of the coming step.

@@ -22,11 +22,11 @@ pub struct Range {
 }
 
 impl Range {
-    /// `v` itself when it lies in the range (NaN never does), else the
-    /// message naming the value and the range.
-    pub fn check(&self, v: Real) -> Result<Real, String> {
+    /// Whether `v` lies in the range (NaN never does); the message names
+    /// the value and the range.
+    pub fn check(&self, v: Real) -> Result<(), String> {
         if v >= self.lo && v <= self.hi {
-            Ok(v)
+            Ok(())
         } else {
             Err(format!(
                 "{v}: expected {:e} to {:e} {}",

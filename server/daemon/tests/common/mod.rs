@@ -24,11 +24,20 @@ impl Server {
     }
 
     pub fn start_with(extra: &[&str]) -> Server {
+        Server::spawn(extra, Stdio::null())
+    }
+
+    /// As [`Server::start_with`], its log (stderr) written to `log`.
+    pub fn start_logged(extra: &[&str], log: &std::path::Path) -> Server {
+        Server::spawn(extra, std::fs::File::create(log).expect("log file").into())
+    }
+
+    fn spawn(extra: &[&str], stderr: Stdio) -> Server {
         let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
             .args(["serve", "--listen", "127.0.0.1:0"])
             .args(extra)
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(stderr)
             .spawn()
             .expect("vesseld starts");
         // The reader stays open for the server's lifetime: closing it would
