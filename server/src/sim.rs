@@ -10,6 +10,11 @@ use crate::physics::integrate::{Integrator, StepReport};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Real, Vec3};
 
+/// Solves of one step with contacts found at its end before those still
+/// unsettled fall back to the clamped law (each pass drops at least one
+/// contact; two settle every release seen in the tests).
+const MAX_ACTIVE_SET_PASSES: usize = 4;
+
 /// A named node set whose mean displacement is reported.
 #[derive(Debug, Clone)]
 pub struct Probe {
@@ -74,16 +79,29 @@ impl Simulation {
                 let mut r =
                     self.integrator
                         .step(&self.system, &mut self.state, h, Some(&mut tc.contacts));
-                if tc.ran_into(&self.state.x, h) {
+                let predict = self.integrator.is_implicit();
+                if tc.ran_into(&self.state.x, h, predict) {
                     // The wall ran into the tool within the step: solve the
-                    // step again from its start with those contacts.
-                    self.guard.restore(&mut self.state);
-                    r = self.integrator.step(
-                        &self.system,
-                        &mut self.state,
-                        h,
-                        Some(&mut tc.contacts),
-                    );
+                    // step again from its start with those contacts, until
+                    // none of them pulls (an active set on the contacts the
+                    // end of the step found).
+                    let mut passes = 0;
+                    loop {
+                        self.guard.restore(&mut self.state);
+                        r = self.integrator.step(
+                            &self.system,
+                            &mut self.state,
+                            h,
+                            Some(&mut tc.contacts),
+                        );
+                        passes += 1;
+                        if !tc.contacts.drop_pulling() {
+                            break;
+                        }
+                        if passes == MAX_ACTIVE_SET_PASSES {
+                            tc.contacts.clamp_predicted();
+                        }
+                    }
                 }
                 tc.sample = contact_sample(tc, &self.integrator, &self.state, h);
                 r

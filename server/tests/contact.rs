@@ -574,3 +574,62 @@ fn a_pose_at_the_edge_of_floating_point_gives_no_infinite_force() {
     let moved = (at(&s) - Vec3::new(1e200, 1e200, Z0)).norm();
     assert!(moved <= 20.0 * 0.0005 * (1.0 + 1e-9), "moved {moved:e} m");
 }
+
+/// Newton's third law over whole steps, through a press and a release:
+/// on a linear model the momentum the vessel's free nodes gained in a step,
+/// less what their elastic forces and mass damping gave them, is the impulse
+/// of the contacts; it must be minus the force the tool was told it felt.
+/// When the stretched wall springs back into a retracting tool, the step is
+/// solved again with the contacts it ran into: those used to act as springs
+/// anchored at the step's start (slowing the recoil before any touch) while
+/// the sample said zero force — a force the vessel got and the hand never
+/// felt.
+#[test]
+fn the_release_recoil_is_felt_as_the_wall_receives_it() {
+    let tool = "shape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\ndamping = 0.0";
+    let mut s = sim(&scene(0.0006, tool, ""));
+    let h = s.dt;
+    let alpha = s.system.rayleigh_mass;
+    let n = s.state.x.len();
+    let mut f = vec![Vec3::zeros(); n];
+    let mut worst: Real = 0.0;
+    let mut recoil_felt: Real = 0.0;
+    pose(&mut s, 0.0, 0.0, Z0);
+    s.step().expect("step refused");
+    let mut targets = vec![0.0077; 60];
+    targets.extend(std::iter::repeat_n(0.0, 80));
+    for (k, target) in targets.into_iter().enumerate() {
+        pose(&mut s, target, 0.0, Z0);
+        let v0 = s.state.v.clone();
+        s.step().expect("step refused");
+        s.system.forces(&s.state.x, &mut f);
+        let free = s.system.fixed.free();
+        let mut vessel = Vec3::zeros();
+        for i in 0..n {
+            let m = s.system.mass[i];
+            let g = (s.state.v[i] - v0[i]) * (m / h) - f[i] + s.state.v[i] * (alpha * m);
+            vessel += g.component_mul(&free[i]);
+        }
+        let tool_force = s.tool_sample().force;
+        let miss = (vessel + tool_force).norm();
+        worst = worst.max(miss);
+        if target == 0.0 && tool_force.norm() > 0.0 {
+            recoil_felt = recoil_felt.max(tool_force.norm());
+        }
+        // 1e-8 N: the solve's relative tolerance (1e-10) on momentum terms
+        // of ~1 N per step, with a margin of 100 (measured: 1.2e-11 N);
+        // the forces here are 0.1–1 N, the old miss 0.45 N.
+        assert!(
+            miss < 1e-8,
+            "step {k} (target {target}): vessel got {:?} N, tool told {:?} N",
+            vessel.as_slice(),
+            tool_force.as_slice()
+        );
+    }
+    // The wall, stretched 6 mm by the tool, springs back onto the
+    // retracting tool: the hand feels it.
+    assert!(
+        recoil_felt > 0.01,
+        "no recoil felt: {recoil_felt} N (worst miss {worst})"
+    );
+}

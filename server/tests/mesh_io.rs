@@ -690,10 +690,11 @@ fn corrupted_real_files_do_not_panic() {
     }
 }
 
-/// Issue 14: a zlib array whose header announces far more than its bytes
-/// can inflate to (a "zip bomb") is refused before anything is inflated,
-/// naming the file and the sizes; before, a 262 KB file took 1 GB of
-/// memory on its way to an error.
+/// Issue 14: a zlib array whose header announces more than the mesh it
+/// describes holds, or more than its bytes can inflate to (a "zip bomb"),
+/// is refused before anything is inflated, naming the file and the sizes;
+/// before, a 262 KB file took 1 GB of memory on its way to an error, and
+/// an honest 1000:1 bomb could still take 1000× its size.
 #[test]
 fn a_zlib_array_announcing_more_than_it_can_inflate_is_refused_before_inflating() {
     use std::io::Write;
@@ -701,27 +702,43 @@ fn a_zlib_array_announcing_more_than_it_can_inflate_is_refused_before_inflating(
     let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());
     z.write_all(&[0u8; 65536]).unwrap();
     let block = z.finish().unwrap();
-    // One block announcing 1 GiB (UInt32 header: blocks, block size,
-    // last block size, compressed size).
-    let mut b = Vec::new();
-    for w in [1u32, 1 << 30, 1 << 30, block.len() as u32] {
-        b.extend(w.to_le_bytes());
-    }
-    b.extend(&block);
-    let s = format!(
-        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" compressor="vtkZLibDataCompressor">
-<UnstructuredGrid><Piece NumberOfPoints="5" NumberOfCells="2">
+    let file = |name: &str, announced: u32, points: u64| {
+        // One block (UInt32 header: blocks, block size, last block size,
+        // compressed size).
+        let mut b = Vec::new();
+        for w in [1u32, announced, announced, block.len() as u32] {
+            b.extend(w.to_le_bytes());
+        }
+        b.extend(&block);
+        let s = format!(
+            r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" compressor="vtkZLibDataCompressor">
+<UnstructuredGrid><Piece NumberOfPoints="{points}" NumberOfCells="2">
 <Points><DataArray type="Float64" NumberOfComponents="3" format="binary">{}</DataArray></Points>
 <Cells>
 <DataArray type="Int64" Name="connectivity" format="ascii">0 1 2 3 1 2 3 4</DataArray>
 <DataArray type="Int64" Name="offsets" format="ascii">4 8</DataArray>
 <DataArray type="UInt8" Name="types" format="ascii">10 10</DataArray>
 </Cells></Piece></UnstructuredGrid></VTKFile>"#,
-        b64(&b)
-    );
-    let path = write("bomb.vtu", s);
-    let e = read_mesh(&path).unwrap_err().to_string();
+            b64(&b)
+        );
+        let path = write(name, s);
+        read_mesh(&path).unwrap_err().to_string()
+    };
+    // 1 GiB announced for 5 points (120 bytes of Float64 × 3).
+    let e = file("bomb.vtu", 1 << 30, 5);
     assert!(e.contains("bomb.vtu"), "{e}");
-    assert!(e.contains("announces 1073741824 bytes"), "{e}");
+    assert!(
+        e.contains("announces 1073741824 bytes, expected 120"),
+        "{e}"
+    );
+    // What the block really inflates to (650:1, within zlib's ratio), but
+    // still more than 5 points.
+    let e = file("honest_bomb.vtu", 65536, 5);
+    assert!(e.contains("announces 65536 bytes, expected 120"), "{e}");
+    // A header and a point count that agree on 1 GiB, from 100 bytes: past
+    // what zlib can make of them.
+    let points = (1u64 << 30) / 24;
+    let e = file("big_bomb.vtu", (points * 24) as u32, points);
+    assert!(e.contains("big_bomb.vtu"), "{e}");
     assert!(e.contains("1032:1"), "{e}");
 }

@@ -142,9 +142,11 @@ impl ToolContact {
     /// start that now reach more than a quarter of its radius into it,
     /// which the start-of-step detection could not see (a stretched wall
     /// the tool just left springs back in one implicit step, through the
-    /// tool). Returns whether it added any: the step must then be solved
-    /// again with them. Allocates nothing.
-    pub fn ran_into(&mut self, x: &[Vec3], h: Real) -> bool {
+    /// tool). With `predict` (an implicit step) they are marked
+    /// [`ContactPoint::predicted`](crate::physics::contact::ContactPoint::predicted).
+    /// Returns whether it added any: the step must then be solved again
+    /// with them. Allocates nothing.
+    pub fn ran_into(&mut self, x: &[Vec3], h: Real, predict: bool) -> bool {
         if !self.tool.present {
             return false;
         }
@@ -178,6 +180,7 @@ impl ToolContact {
             if known || c.depth <= min_depth {
                 self.contacts.swap_remove(k);
             } else {
+                self.contacts.mark_predicted(k, predict);
                 k += 1;
             }
         }

@@ -54,6 +54,13 @@ pub struct ContactPoint {
     /// Identifies the contact from one step to the next (the surface
     /// feature it lies on), so work done for it can be reused.
     pub key: u64,
+    /// Found only at the end of the step (the wall ran into the tool
+    /// within it), not touching at its start: its force follows the
+    /// unclamped linear law `k d + c ḋ` so that the implicit step's
+    /// linearisation about the start is exact, and the step is solved
+    /// again without it if that force comes out pulling
+    /// ([`ContactSet::drop_pulling`]).
+    pub predicted: bool,
 }
 
 impl ContactPoint {
@@ -68,6 +75,7 @@ impl ContactPoint {
             weights: [0.0; MAX_CONTACT_NODES],
             count: 0,
             key: u64::MAX,
+            predicted: false,
         }
     }
 
@@ -215,6 +223,44 @@ impl ContactSet {
         self.contacts.swap_remove(k);
     }
 
+    /// The active-set test after a solve with predicted contacts (their
+    /// forces last evaluated at the step's end): removes those whose force
+    /// came out pulling — the wall did not reach the tool there — and
+    /// returns whether any was removed (the step must be solved again).
+    pub fn drop_pulling(&mut self) -> bool {
+        let before = self.contacts.len();
+        let mut k = 0;
+        while k < self.contacts.len() {
+            if self.contacts[k].predicted && self.lambda[k] < 0.0 {
+                let last = self.contacts.len() - 1;
+                self.contacts.swap_remove(k);
+                self.lambda.swap(k, last);
+                self.eta.swap(k, last);
+            } else {
+                k += 1;
+            }
+        }
+        let dropped = self.contacts.len() < before;
+        if dropped {
+            self.sort_by_depth();
+        }
+        dropped
+    }
+
+    /// Marks contact `k` as predicted (or not).
+    pub fn mark_predicted(&mut self, k: usize, predicted: bool) {
+        self.contacts[k].predicted = predicted;
+    }
+
+    /// Gives every predicted contact the clamped law of the others (the
+    /// conservative fall-back when the active set does not settle: a
+    /// spring that only pushes, engaged from the step's start).
+    pub fn clamp_predicted(&mut self) {
+        for c in &mut self.contacts {
+            c.predicted = false;
+        }
+    }
+
     /// Sorts the contacts deepest first (the low-rank update takes the
     /// first [`LOW_RANK_MAX`]). Allocation-free.
     pub fn sort_by_depth(&mut self) {
@@ -234,13 +280,14 @@ impl ContactSet {
         Self::depth_at(&self.contacts[i], x)
     }
 
-    /// The penalty energy `Σ ½ k d²` at positions `x` (linearised depths;
-    /// for tests).
+    /// The penalty energy `Σ ½ k d²` at positions `x` (linearised depths,
+    /// clamped at zero but for predicted contacts; for tests).
     pub fn energy(&self, x: &[Vec3]) -> Real {
         self.contacts
             .iter()
             .map(|c| {
-                let d = Self::depth_at(c, x).max(0.0);
+                let d = Self::depth_at(c, x);
+                let d = if c.predicted { d } else { d.max(0.0) };
                 0.5 * self.law.stiffness * d * d
             })
             .sum()
@@ -259,7 +306,13 @@ impl ContactSet {
             let d = Self::depth_at(c, x);
             let rel = c.gather(v) - c.tool_velocity;
             let ddot = c.normal.dot(&rel);
-            let lambda = if d > 0.0 {
+            let lambda = if c.predicted {
+                // Negative (pulling) at the step's start, where the wall
+                // has not reached the tool yet: the solve then sees the
+                // force `k d₁ + c ḋ₁` of the end of the step, not a spring
+                // anchored at the start.
+                k * d + cd * ddot
+            } else if d > 0.0 {
                 (k * d + cd * ddot).max(0.0)
             } else {
                 0.0
@@ -329,7 +382,7 @@ impl ContactSet {
     fn block(&self, i: usize, h: Real) -> Mat3 {
         let c = &self.contacts[i];
         let nn = c.normal * c.normal.transpose();
-        let damping = if self.lambda[i] > 0.0 {
+        let damping = if self.lambda[i] > 0.0 || c.predicted {
             self.law.damping
         } else {
             0.0

@@ -768,12 +768,15 @@ impl Layout {
     }
 
     /// Extracts the payload of one binary array starting at `b[0]` (header
-    /// then data, possibly compressed).
-    fn payload(&self, b: &[u8]) -> Result<Vec<u8>, String> {
+    /// then data, possibly compressed); `expected` is its size in bytes
+    /// when the file's counts say it, checked before anything is copied or
+    /// inflated.
+    fn payload(&self, b: &[u8], expected: Option<u64>) -> Result<Vec<u8>, String> {
         let w: usize = if self.header8 { 8 } else { 4 };
         let short = || "binary data ends inside the array header".to_string();
         if !self.zlib {
             let n = self.word(b, 0).ok_or_else(short)?;
+            check_expected(n, expected)?;
             let n = usize::try_from(n).map_err(|_| format!("array byte count {n} too large"))?;
             return b
                 .get(w..w.saturating_add(n))
@@ -804,6 +807,7 @@ impl Layout {
             0 => 0,
             _ => (nb as u64 - 1).saturating_mul(nu).saturating_add(last),
         };
+        check_expected(announced, expected)?;
         let compressed = b.len().saturating_sub(hdr) as u64;
         let limit = compressed
             .saturating_mul(MAX_ZLIB_RATIO)
@@ -838,6 +842,18 @@ impl Layout {
             at += cs;
         }
         Ok(out)
+    }
+}
+
+/// An array's announced byte count against the one its element's counts
+/// imply (a bomb announcing more than the mesh it describes is refused
+/// before inflating).
+fn check_expected(announced: u64, expected: Option<u64>) -> Result<(), String> {
+    match expected {
+        Some(want) if want != announced => Err(format!(
+            "array announces {announced} bytes, expected {want} from the element's counts"
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -906,13 +922,18 @@ struct XmlFile<'a> {
 }
 
 impl<'a> XmlFile<'a> {
-    /// Reads the numbers of `<DataArray>` `da`, described as `what`.
-    fn array(&self, da: &Elem, what: &str) -> Result<Nums, MeshError> {
+    /// Reads the numbers of `<DataArray>` `da`, described as `what`;
+    /// `count` is how many values the element's counts say it holds.
+    fn array(&self, da: &Elem, what: &str, count: Option<usize>) -> Result<Nums, MeshError> {
         let e = |m: String| self.s.err_at(da.pos, format!("{what} <DataArray>: {m}"));
         let ty = da
             .attr("type")
             .ok_or_else(|| e("no 'type' attribute".into()))?;
         let text = da.text.map(|(a, b)| &self.s.data[a..b]).unwrap_or(&[]);
+        let expected = match (count, scalar_size(ty)) {
+            (Some(n), Some(size)) => Some((n as u64).saturating_mul(size as u64)),
+            _ => None,
+        };
         match da.attr("format").unwrap_or("ascii") {
             "ascii" => {
                 let txt = std::str::from_utf8(text).map_err(|_| e("non-UTF-8 text".into()))?;
@@ -937,7 +958,7 @@ impl<'a> XmlFile<'a> {
             }
             "binary" => {
                 let bytes = base64_decode(text).map_err(e)?;
-                let payload = self.layout.payload(&bytes).map_err(e)?;
+                let payload = self.layout.payload(&bytes, expected).map_err(e)?;
                 decode_scalars(&payload, ty, self.layout.little).map_err(e)
             }
             "appended" => {
@@ -953,14 +974,14 @@ impl<'a> XmlFile<'a> {
                         ))
                     })?;
                     self.layout
-                        .payload(b)
+                        .payload(b, expected)
                         .map_err(|m| e(format!("at appended offset {off}: {m}")))?
                 } else if let Some(t) = self.b64 {
                     let t = t.get(off..).ok_or_else(|| {
                         e(format!("offset {off} is past the end of the appended data"))
                     })?;
                     let bytes = base64_decode(t).map_err(&e)?;
-                    self.layout.payload(&bytes).map_err(&e)?
+                    self.layout.payload(&bytes, expected).map_err(&e)?
                 } else {
                     return Err(e(
                         "format=\"appended\" but the file has no <AppendedData>".into()
@@ -972,8 +993,8 @@ impl<'a> XmlFile<'a> {
         }
     }
 
-    fn ints(&self, da: &Elem, what: &str) -> Result<Vec<i64>, MeshError> {
-        match self.array(da, what)? {
+    fn ints(&self, da: &Elem, what: &str, count: Option<usize>) -> Result<Vec<i64>, MeshError> {
+        match self.array(da, what, count)? {
             Nums::I(v) => Ok(v),
             Nums::F(_) => Err(self.s.err_at(
                 da.pos,
@@ -1022,7 +1043,7 @@ impl<'a> XmlFile<'a> {
                 format!("points must have 3 components, found {ncomp}"),
             ));
         }
-        let v: Vec<f64> = match self.array(pts, "points")? {
+        let v: Vec<f64> = match self.array(pts, "points", n.checked_mul(3))? {
             Nums::F(v) => v,
             Nums::I(v) => v.into_iter().map(|x| x as f64).collect(),
         };
@@ -1040,6 +1061,12 @@ impl<'a> XmlFile<'a> {
             .map(|c| Vec3::new(c[0], c[1], c[2]))
             .collect())
     }
+}
+
+/// The connectivity length the offsets imply (their last value), when it
+/// is a plausible count; a bad one is reported by the cell walk.
+fn connectivity_len(offsets: &[i64]) -> Option<usize> {
+    offsets.last().and_then(|&o| usize::try_from(o).ok())
 }
 
 /// Parses the bytes of a `.vtu` / `.vtp` file; `path` is used in errors.
@@ -1116,10 +1143,14 @@ pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
             let ce = piece
                 .child("Cells")
                 .ok_or_else(|| x.s.err_at(piece.pos, format!("piece {p}: no <Cells>")))?;
-            let conn = x.ints(x.named(ce, "connectivity", "Cells")?, "connectivity")?;
-            let offsets = x.ints(x.named(ce, "offsets", "Cells")?, "offsets")?;
+            let offsets = x.ints(x.named(ce, "offsets", "Cells")?, "offsets", Some(n_cells))?;
+            let conn = x.ints(
+                x.named(ce, "connectivity", "Cells")?,
+                "connectivity",
+                connectivity_len(&offsets),
+            )?;
             let te = x.named(ce, "types", "Cells")?;
-            let types = x.ints(te, "types")?;
+            let types = x.ints(te, "types", Some(n_cells))?;
             if types.len() != n_cells {
                 return Err(x.s.err_at(
                     te.pos,
@@ -1156,11 +1187,16 @@ pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
                         format!("piece {p}: {count_attr} = {n} but no <{tag}>"),
                     )
                 })?;
+                let offsets = x.ints(
+                    x.named(te, "offsets", tag)?,
+                    &format!("{tag} offsets"),
+                    Some(n),
+                )?;
                 let conn = x.ints(
                     x.named(te, "connectivity", tag)?,
                     &format!("{tag} connectivity"),
+                    connectivity_len(&offsets),
                 )?;
-                let offsets = x.ints(x.named(te, "offsets", tag)?, &format!("{tag} offsets"))?;
                 for_each_cell(&conn, &offsets, n, |c, rawids| {
                     let ids = point_ids(rawids, n_points, base, c)?;
                     add_vtk_cell(&mut cells, ctype, &ids, c)

@@ -96,6 +96,12 @@ impl Integrator {
         }
     }
 
+    /// True when the step solves a system linearised about its start (so
+    /// contacts found at its end can be given their force at the end).
+    pub fn is_implicit(&self) -> bool {
+        matches!(self, Integrator::Implicit(_))
+    }
+
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Implicit(_) => "implicit-euler",
