@@ -4,6 +4,13 @@
 //!   scene (468 nodes) with the 1 mm tool held 0.3 mm into the wall,
 //!   sliding along it, and out of contact (the same scene, for the
 //!   difference), CG with the Cholesky preconditioner and the direct solve;
+//! - `guard/…`: what the step guard adds to every step (saving x and v,
+//!   then the finiteness, speed, inversion, residual and contact checks)
+//!   beside the step it guards, on the 468-node tool scene in contact and
+//!   on the 30k-node tube;
+//! - `release/…`: a press 7.7 mm out through the wall and the release
+//!   back to the axis (140 steps), where the stretched wall springs back
+//!   onto the tool and the end-of-step contact pass solves steps again;
 //! - `contact_detect/…`: the collision work of one step alone (vertex
 //!   update, tree refit, broad and narrow phase, contact spread) on membrane
 //!   tubes of 2k to 100k surface triangles, the tool pressing the wall.
@@ -121,5 +128,55 @@ fn detect(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, steps, detect);
+fn guard(c: &mut Criterion) {
+    use vesselsim::guard::{Guard, GuardSettings};
+    let mut g = c.benchmark_group("guard");
+    g.sample_size(20);
+    let mut held = tool_scene("linear = \"cg\"\npreconditioner = \"cholesky\"");
+    for k in 0..=100 {
+        held.set_tool_pose(
+            [0.0023 * k as f64 / 100.0, 0.0, 0.015],
+            [1.0, 0.0, 0.0, 0.0],
+        );
+        held.step().expect("step refused");
+    }
+    let file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/tet_tensor_mass_30k.toml");
+    let mut big = scene::load_scene(&file).unwrap();
+    big.prepare();
+    big.step().expect("step refused");
+    for (name, sim) in [("held/468", &mut held), ("free/30k", &mut big)] {
+        let report = sim.step().expect("step refused");
+        let mut guard = Guard::new(&sim.state, GuardSettings::default());
+        g.bench_function(format!("step/{name}"), |b| b.iter(|| sim.step()));
+        g.bench_function(format!("save+check/{name}"), |b| {
+            b.iter(|| {
+                guard.save(&sim.state);
+                guard.check(&sim.mesh, &sim.state, &report, sim.contact.as_ref())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn release(c: &mut Criterion) {
+    let mut g = c.benchmark_group("release");
+    g.sample_size(10);
+    let mut sim = tool_scene("linear = \"cg\"\npreconditioner = \"cholesky\"");
+    g.bench_function("press_and_release_140_steps/468", |b| {
+        b.iter(|| {
+            sim.reset();
+            sim.set_tool_pose([0.0, 0.0, 0.015], [1.0, 0.0, 0.0, 0.0]);
+            sim.step().expect("step refused");
+            for k in 0..140 {
+                let x = if k < 60 { 0.0077 } else { 0.0 };
+                sim.set_tool_pose([x, 0.0, 0.015], [1.0, 0.0, 0.0, 0.0]);
+                sim.step().expect("step refused");
+            }
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, steps, guard, release, detect);
 criterion_main!(benches);
