@@ -145,6 +145,16 @@ impl Simulation {
         }
     }
 
+    /// Takes the tool out of contact and clears every applied force: the
+    /// vessel is left to itself until the next pose places the tool again.
+    /// Allocates nothing.
+    pub fn release_tool(&mut self) {
+        if let Some(tc) = self.contact.as_mut() {
+            tc.release();
+        }
+        self.system.applied.fill(Vec3::zeros());
+    }
+
     /// The last step's contact sample (no contact without a tool).
     pub fn tool_sample(&self) -> ToolSample {
         self.contact

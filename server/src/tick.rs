@@ -41,6 +41,9 @@ pub enum SimCommand {
     Pause,
     Resume,
     Reset,
+    /// The master is gone: the tool leaves the vessel and every applied
+    /// force is cleared (never left pressing).
+    ReleaseTool,
 }
 
 /// After a diverging step is rolled back.
@@ -307,6 +310,10 @@ impl TickLoop {
             SimCommand::ClearForces => sim.system.applied.fill(Vec3::zeros()),
             SimCommand::Pause => self.paused = true,
             SimCommand::Resume => self.paused = false,
+            SimCommand::ReleaseTool => {
+                self.pose = None;
+                sim.release_tool();
+            }
             SimCommand::Reset => {
                 sim.reset();
                 self.fault = false;

@@ -321,6 +321,14 @@ impl ToolContact {
         self.surface.nearest(p, &mut self.candidates)
     }
 
+    /// Takes the tool out of the scene: no contact from the next step, the
+    /// contact history forgotten; the next pose places it anew (what
+    /// happens when the master that held it is gone).
+    pub fn release(&mut self) {
+        self.reset();
+        self.tool.present = false;
+    }
+
     /// Forgets the contact history (after a reset).
     pub fn reset(&mut self) {
         for &(t, _) in &self.touched_before {
