@@ -88,6 +88,7 @@ pub fn sim_command(c: &SessionCommand) -> Result<SimCommand, String> {
         SessionCommand::Pause => SimCommand::Pause,
         SessionCommand::Resume => SimCommand::Resume,
         SessionCommand::Reset => SimCommand::Reset,
+        SessionCommand::ReleaseTool => SimCommand::ReleaseTool,
     })
 }
 

@@ -37,6 +37,11 @@ pub struct Welcome {
     pub nodes: u32,
     /// Vertices of the visual model (0 without one).
     pub visual_vertices: u32,
+    /// For the master only, while it holds the tool: the key its
+    /// shared-memory commands must carry (`ShmCommand::key`) to be taken
+    /// as the master's; 0 for every other client. A new master gets a new
+    /// key, and the old one stops working.
+    pub shm_key: u64,
 }
 
 /// Commands from clients, applied at step boundaries in arrival order.

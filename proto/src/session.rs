@@ -19,7 +19,7 @@ use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
 pub const SESSION_MAGIC: &[u8; 8] = b"VSESSION";
-pub const SESSION_VERSION: u16 = 2;
+pub const SESSION_VERSION: u16 = 3;
 /// Largest record accepted when reading (a length beyond it is damage,
 /// not a record: a tick of a 1M-node mesh is ~12 MB).
 pub const MAX_RECORD: usize = 64 * 1024 * 1024;
@@ -63,6 +63,8 @@ pub enum SessionCommand {
     Pause,
     Resume,
     Reset,
+    /// The master was gone: the tool left the vessel, forces cleared.
+    ReleaseTool,
 }
 
 /// One tick: the commands applied before its step, and what it produced.

@@ -15,7 +15,11 @@
 //! - `vesselsim/<instance>/commands` — publish–subscribe of
 //!   [`ShmCommand`] into the server, applied at the next step boundary.
 //!
-//! Shared memory is trusted as same-host, same-user: it carries no token.
+//! Shared memory carries no token: a command controls the tool only when it
+//! carries the key the master was given in its TCP `Welcome` (`shm_key`),
+//! so the role, the token and the one-master rule are those of TCP. The
+//! key keeps other local programs out by API, not against a process of the
+//! same user that reads the server's memory (the OS boundary).
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -107,6 +111,8 @@ pub mod kind {
 #[repr(C)]
 #[type_name("vesselsim::ShmCommand")]
 pub struct ShmCommand {
+    /// The master's `Welcome::shm_key`; without it the command is refused.
+    pub key: u64,
     pub kind: u32,
     /// `servo_cf`: how many of `nodes` are used.
     pub node_count: u32,
@@ -122,6 +128,7 @@ pub struct ShmCommand {
 impl Default for ShmCommand {
     fn default() -> Self {
         ShmCommand {
+            key: 0,
             kind: 0,
             node_count: 0,
             seq: 0,
