@@ -197,7 +197,7 @@ fn live_replay_over_tcp_and_shared_memory_matches_the_batch_run() {
         let server = Server::start(&instance);
         let url = match transport {
             "tcp" => format!("tcp://{}", server.addr),
-            _ => format!("shm://{instance}"),
+            _ => format!("shm://{instance}@{}", server.addr),
         };
         let mut conn = Connection::connect(&url, Role::Master, "replay-test").unwrap();
         let r = replay(

@@ -1,6 +1,7 @@
 //! What every client tool's command line shares: where the server is and
-//! the token it may require, and how a tool ends (exit 0, or the error on
-//! stderr prefixed by the tool's name and exit 2).
+//! the token it may require, and how a tool ends: its exit status says
+//! what happened ([`EXIT_STATUS`], in every tool's `--help`), the reason on
+//! stderr prefixed by the tool's name.
 
 use crate::proto::messages::Role;
 use std::process::ExitCode;
@@ -8,7 +9,8 @@ use std::process::ExitCode;
 /// `--server URL`, `--token T` (or `VESSELSIM_TOKEN`) and `--role R`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ServerArgs {
-    /// tcp://127.0.0.1:7878 or shm://INSTANCE.
+    /// tcp://127.0.0.1:7878, shm://INSTANCE, or shm://INSTANCE@HOST:PORT
+    /// for a master over shared memory (the role is taken over TCP there).
     #[arg(long, default_value = "tcp://127.0.0.1:7878")]
     pub server: String,
     /// The token a server started with --token-file requires.
@@ -41,13 +43,66 @@ pub fn parse_role(s: &str) -> Result<Role, String> {
     }
 }
 
-/// The tool's exit: success, or `TOOL: error: …` and status 2.
-pub fn finish(tool: &str, result: Result<(), String>) -> ExitCode {
+/// The exit statuses of every client tool, for `--help`.
+pub const EXIT_STATUS: &str = "Exit status: 0 done; 2 bad arguments, input or connection; \
+3 the server refused commands; 4 the server went away; 5 the server reported FAULT.";
+
+/// How a tool's run ended other than well.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Ending {
+    /// Bad arguments or input, no connection (status 2).
+    Failed(String),
+    /// The server refused commands the tool sent (status 3).
+    Refused(String),
+    /// The server went away mid-run (status 4).
+    Gone(String),
+    /// The server reported FAULT (status 5).
+    Fault(String),
+}
+
+impl Ending {
+    pub fn status(&self) -> u8 {
+        match self {
+            Ending::Failed(_) => 2,
+            Ending::Refused(_) => 3,
+            Ending::Gone(_) => 4,
+            Ending::Fault(_) => 5,
+        }
+    }
+}
+
+impl From<String> for Ending {
+    fn from(s: String) -> Self {
+        Ending::Failed(s)
+    }
+}
+
+impl From<&str> for Ending {
+    fn from(s: &str) -> Self {
+        Ending::Failed(s.to_string())
+    }
+}
+
+impl From<crate::connection::ClientError> for Ending {
+    fn from(e: crate::connection::ClientError) -> Self {
+        use crate::connection::ClientError;
+        match e {
+            ClientError::Lost(_) => Ending::Gone(e.to_string()),
+            ClientError::Refused(_) => Ending::Refused(e.to_string()),
+            other => Ending::Failed(other.to_string()),
+        }
+    }
+}
+
+/// The tool's exit: success, or `TOOL: error: …` and the status of how
+/// it ended.
+pub fn finish(tool: &str, result: Result<(), Ending>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{tool}: error: {e}");
-            ExitCode::from(2)
+            let (Ending::Failed(m) | Ending::Refused(m) | Ending::Gone(m) | Ending::Fault(m)) = &e;
+            eprintln!("{tool}: error: {m}");
+            ExitCode::from(e.status())
         }
     }
 }

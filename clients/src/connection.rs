@@ -5,10 +5,13 @@
 //!
 //! Connect with a role, subscribe, send commands, receive outputs with a
 //! timeout, and read the latest contact sample without blocking. Over
-//! shared memory the roles are not checked (same host, same user), only
-//! the commands the command service carries can be sent, and a
-//! subscription maps onto the services (displacement frames of every node,
-//! the queued contact samples).
+//! shared memory a subscription maps onto the services (displacement
+//! frames of every node, the queued contact samples), and only the master
+//! may send commands: `shm://instance@127.0.0.1:7878` takes the master role
+//! over TCP at that address (token and one-master rule as for any TCP
+//! client), keeps that connection as its lease, and sends its commands
+//! over shared memory with the key the server gave it; the server's
+//! refusals come back over the lease.
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
@@ -28,7 +31,12 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Endpoint {
     Tcp(SocketAddr),
-    Shm(String),
+    /// A server's shared-memory instance; `control` is its TCP address,
+    /// through which a master takes the tool (`shm://INSTANCE@HOST:PORT`).
+    Shm {
+        instance: String,
+        control: Option<SocketAddr>,
+    },
 }
 
 impl std::str::FromStr for Endpoint {
@@ -41,13 +49,25 @@ impl std::str::FromStr for Endpoint {
                 )
             });
         }
-        if let Some(name) = url.strip_prefix("shm://") {
+        if let Some(rest) = url.strip_prefix("shm://") {
+            let (name, control) = match rest.split_once('@') {
+                None => (rest, None),
+                Some((name, addr)) => (
+                    name,
+                    Some(addr.parse::<SocketAddr>().map_err(|e| {
+                        format!("{url}: `{addr}`: {e}; expected shm://INSTANCE@HOST_IP:PORT, e.g. shm://vesseld@127.0.0.1:7878")
+                    })?),
+                ),
+            };
             if name.is_empty() || name.contains('/') {
                 return Err(format!(
-                    "{url}: expected shm://INSTANCE (the server's --instance, no '/')"
+                    "{url}: expected shm://INSTANCE (the server's --instance, no '/'), or shm://INSTANCE@HOST:PORT for a master"
                 ));
             }
-            return Ok(Endpoint::Shm(name.to_string()));
+            return Ok(Endpoint::Shm {
+                instance: name.to_string(),
+                control,
+            });
         }
         Err(format!(
             "{url}: unknown scheme; expected tcp://127.0.0.1:7878 or shm://INSTANCE"
@@ -89,6 +109,11 @@ struct ShmLink {
     latest: Option<ContactSample>,
     subscription: Option<Subscribe>,
     last_contact_tick: u64,
+    /// A master's TCP connection: its hold on the tool, and where the
+    /// server's refusals of its shared-memory commands arrive.
+    lease: Option<Box<TcpLink>>,
+    /// The key its commands carry (`Welcome::shm_key`; 0 without a lease).
+    key: u64,
 }
 
 enum Link {
@@ -122,44 +147,26 @@ impl Connection {
         let endpoint: Endpoint = url.parse().map_err(ClientError::Url)?;
         match &endpoint {
             Endpoint::Tcp(addr) => {
-                let fail = |m: String| ClientError::Connect {
-                    endpoint: url.to_string(),
-                    message: m,
-                };
-                let stream =
-                    TcpStream::connect_timeout(addr, Duration::from_secs(3)).map_err(|e| {
-                        fail(format!("cannot connect: {e} (is vesseld serving there?)"))
-                    })?;
-                stream.set_nodelay(true).ok();
-                let mut link = TcpLink {
-                    stream,
-                    frames: FrameBuffer::default(),
-                    latest_contact: None,
-                    pending: Default::default(),
-                };
-                link.write(&Hello {
-                    magic: MAGIC,
-                    version: PROTOCOL_VERSION,
-                    role,
-                    token: token.map(str::to_string),
-                    client_name: client_name.to_string(),
-                })?;
-                let welcome = match link.read(Some(Duration::from_secs(5)))? {
-                    Some(Output::Welcome(w)) => w,
-                    Some(Output::Refused(e)) => return Err(ClientError::Refused(e.message)),
-                    Some(other) => return Err(fail(format!("expected Welcome, got {other:?}"))),
-                    None => return Err(fail("no Welcome within 5 s".into())),
-                };
+                let (link, welcome) = tcp_handshake(url, addr, role, client_name, token)?;
                 Ok(Connection {
                     link: Link::Tcp(Box::new(link)),
                     endpoint,
                     welcome: Some(welcome),
                 })
             }
-            Endpoint::Shm(instance) => {
+            Endpoint::Shm { instance, control } => {
                 let fail = |m: String| ClientError::Connect {
                     endpoint: url.to_string(),
                     message: m,
+                };
+                let lease = match (role, control) {
+                    (Role::Master, Some(addr)) => {
+                        Some(tcp_handshake(url, addr, role, client_name, token)?)
+                    }
+                    (Role::Master, None) => return Err(fail(format!(
+                        "a shared-memory master takes the master role over TCP: use shm://{instance}@HOST:PORT (the server's TCP address)"
+                    ))),
+                    _ => None,
                 };
                 let names = ServiceNames::new(instance);
                 let node = NodeBuilder::new()
@@ -198,7 +205,11 @@ impl Connection {
                     .buffer_size(CONTACT_QUEUE_DEPTH)
                     .create()
                     .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.contact)))?;
-                let _ = (role, token);
+                let key = lease.as_ref().map_or(0, |(_, w)| w.shm_key);
+                let (lease, welcome) = match lease {
+                    Some((link, w)) => (Some(Box::new(link)), Some(w)),
+                    None => (None, None),
+                };
                 Ok(Connection {
                     link: Link::Shm(Box::new(ShmLink {
                         _node: node,
@@ -209,9 +220,11 @@ impl Connection {
                         latest: None,
                         subscription: None,
                         last_contact_tick: u64::MAX,
+                        lease,
+                        key,
                     })),
                     endpoint,
-                    welcome: None,
+                    welcome,
                 })
             }
         }
@@ -227,6 +240,11 @@ impl Connection {
                     Command::Subscribe(sub) => {
                         s.subscription = Some(sub.clone());
                         return Ok(());
+                    }
+                    _ if s.lease.is_none() => {
+                        return Err(ClientError::Refused(
+                            "over shared memory only the master may send commands: connect to shm://INSTANCE@HOST:PORT as a master".into(),
+                        ))
                     }
                     Command::ServoCp(p) => ShmCommand {
                         kind: kind::SERVO_CP,
@@ -270,7 +288,7 @@ impl Connection {
                     other => return Err(ClientError::Unsupported(format!("{other:?}"))),
                 };
                 s.commands
-                    .send_copy(c)
+                    .send_copy(ShmCommand { key: s.key, ..c })
                     .map(|_| ())
                     .map_err(|e| ClientError::Lost(format!("{e:?}")))
             }
@@ -286,6 +304,9 @@ impl Connection {
             Link::Shm(s) => {
                 let deadline = Instant::now() + timeout;
                 loop {
+                    if let Some(out) = s.lease_output()? {
+                        return Ok(Some(out));
+                    }
                     let sub = s.subscription.clone().unwrap_or(Subscribe {
                         displacements: None,
                         contact: false,
@@ -370,6 +391,19 @@ impl Connection {
 }
 
 impl ShmLink {
+    /// What the server said over the master's lease (a refusal of one of
+    /// its commands, a take-over), without blocking.
+    fn lease_output(&mut self) -> Result<Option<Output>, ClientError> {
+        let Some(l) = self.lease.as_mut() else {
+            return Ok(None);
+        };
+        l.stream.set_nonblocking(true).ok();
+        let r = l.drain();
+        l.stream.set_nonblocking(false).ok();
+        r?;
+        Ok(l.pending.pop_front())
+    }
+
     /// Moves what the contact service queued into `unread` and `latest`.
     fn take_contacts(&mut self) -> Result<(), ClientError> {
         loop {
@@ -393,6 +427,45 @@ fn simple(k: u32) -> ShmCommand {
     ShmCommand {
         kind: k,
         ..ShmCommand::default()
+    }
+}
+
+/// Connects over TCP and shakes hands as `role`.
+fn tcp_handshake(
+    url: &str,
+    addr: &SocketAddr,
+    role: Role,
+    client_name: &str,
+    token: Option<&str>,
+) -> Result<(TcpLink, Welcome), ClientError> {
+    let fail = |m: String| ClientError::Connect {
+        endpoint: url.to_string(),
+        message: m,
+    };
+    let stream = TcpStream::connect_timeout(addr, Duration::from_secs(3)).map_err(|e| {
+        fail(format!(
+            "cannot connect to {addr}: {e} (is vesseld serving there?)"
+        ))
+    })?;
+    stream.set_nodelay(true).ok();
+    let mut link = TcpLink {
+        stream,
+        frames: FrameBuffer::default(),
+        latest_contact: None,
+        pending: Default::default(),
+    };
+    link.write(&Hello {
+        magic: MAGIC,
+        version: PROTOCOL_VERSION,
+        role,
+        token: token.map(str::to_string),
+        client_name: client_name.to_string(),
+    })?;
+    match link.read(Some(Duration::from_secs(5)))? {
+        Some(Output::Welcome(w)) => Ok((link, w)),
+        Some(Output::Refused(e)) => Err(ClientError::Refused(e.message)),
+        Some(other) => Err(fail(format!("expected Welcome, got {other:?}"))),
+        None => Err(fail("no Welcome within 5 s".into())),
     }
 }
 
@@ -480,12 +553,23 @@ mod tests {
         );
         assert_eq!(
             "shm://lab".parse::<Endpoint>(),
-            Ok(Endpoint::Shm("lab".into()))
+            Ok(Endpoint::Shm {
+                instance: "lab".into(),
+                control: None
+            })
+        );
+        assert_eq!(
+            "shm://lab@127.0.0.1:7878".parse::<Endpoint>(),
+            Ok(Endpoint::Shm {
+                instance: "lab".into(),
+                control: Some("127.0.0.1:7878".parse().unwrap())
+            })
         );
         for (bad, needle) in [
             ("http://x", "unknown scheme"),
             ("tcp://localhost", "expected tcp://"),
             ("shm://", "expected shm://INSTANCE"),
+            ("shm://lab@nowhere", "expected shm://INSTANCE@HOST_IP:PORT"),
         ] {
             let e = bad.parse::<Endpoint>().unwrap_err();
             assert!(e.contains(needle) && e.contains(bad), "{e}");

@@ -13,7 +13,8 @@
 
 use crate::connection::{ClientError, Connection};
 use crate::proto::messages::{
-    Command, DisplacementStream, ForceTarget, NodeSet, Output, ServoCf, ServoCp, Subscribe,
+    Command, DisplacementStream, ForceTarget, NodeSet, Output, ServerState, ServoCf, ServoCp,
+    Subscribe,
 };
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -48,6 +49,8 @@ pub struct ConsoleReport {
     pub wall_s: f64,
     /// Errors the server answered with (refused commands).
     pub errors: Vec<String>,
+    /// The reasons of the FAULTs the server reported (over TCP).
+    pub faults: Vec<String>,
     /// Contact samples seen (lockstep over TCP subscribes to them).
     pub contact_samples: u64,
     pub steps_in_contact: u64,
@@ -57,6 +60,24 @@ pub struct ConsoleReport {
     pub max_displacement_m: f64,
     /// Largest node displacement in the last frame seen (m).
     pub final_max_displacement_m: f64,
+}
+
+impl ConsoleReport {
+    /// How the run ended for the exit status: a FAULT the server reported
+    /// first, then any command it refused.
+    pub fn ending(&self) -> Result<(), crate::cli::Ending> {
+        use crate::cli::Ending;
+        if let Some(f) = self.faults.first() {
+            return Err(Ending::Fault(format!("the server reported FAULT: {f}")));
+        }
+        match self.errors.first() {
+            Some(e) => Err(Ending::Refused(format!(
+                "the server refused {} commands, the first: {e}",
+                self.errors.len()
+            ))),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The scripted motions `vessel-console --script NAME` knows, for a quick
@@ -155,6 +176,9 @@ pub fn replay(
         Output::Error(e) if report.errors.len() < 100 => {
             report.errors.push(e.message.clone());
         }
+        Output::State(s) if s.state == ServerState::Fault && report.faults.len() < 100 => {
+            report.faults.push(s.reason.clone());
+        }
         Output::MeasuredCf(c) => {
             report.contact_samples += 1;
             if c.in_contact {
@@ -177,6 +201,14 @@ pub fn replay(
     };
     match opts.pacing {
         Pacing::RealTime => {
+            // The server's state, to know of a FAULT (shared memory has
+            // no state reports: there the frames' header says it).
+            conn.send(&Command::Subscribe(Subscribe {
+                displacements: None,
+                contact: false,
+                state: true,
+                stats: false,
+            }))?;
             let period = trace
                 .samples
                 .windows(2)
@@ -208,7 +240,7 @@ pub fn replay(
                     nodes: NodeSet::All,
                 }),
                 contact: true,
-                state: false,
+                state: true,
                 stats: false,
             }))?;
             // The first pose before the run starts: the server's next step.
@@ -245,6 +277,7 @@ pub fn replay(
     while Instant::now() < drain_until {
         match conn.recv_timeout(Duration::from_millis(5))? {
             Some(Output::Error(e)) if report.errors.len() < 100 => report.errors.push(e.message),
+            Some(out @ Output::State(_)) => absorb(&out, &mut report),
             Some(out) if !lockstep => absorb(&out, &mut report),
             Some(_) => {}
             None => break,

@@ -11,6 +11,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vesselsim::trace::ToolTrace;
+use vesselsim_clients::cli::{Ending, EXIT_STATUS};
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::console::{self, Pacing, ReplayOptions};
 use vesselsim_clients::proto::messages::Role;
@@ -19,7 +20,8 @@ use vesselsim_clients::proto::messages::Role;
 #[command(
     name = "vessel-console",
     version,
-    about = "Master console for vesseld: replays a device trace"
+    about = "Master console for vesseld: replays a device trace",
+    after_help = EXIT_STATUS
 )]
 struct Cli {
     #[command(flatten)]
@@ -49,13 +51,13 @@ fn main() -> ExitCode {
     vesselsim_clients::cli::finish("vessel-console", run(Cli::parse()))
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Ending> {
     if cli.repeat && cli.duration.is_none() {
         return Err("--loop needs --duration S (otherwise it never ends)".into());
     }
     if let Some(d) = cli.duration {
         if !(d > 0.0 && d.is_finite()) {
-            return Err(format!("--duration {d}: expected seconds > 0"));
+            return Err(format!("--duration {d}: expected seconds > 0").into());
         }
     }
     let trace = match (&cli.trace, &cli.script) {
@@ -73,8 +75,7 @@ fn run(cli: Cli) -> Result<(), String> {
         cli.server.role_or(Role::Master),
         "vessel-console",
         cli.server.token.as_deref(),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let dt = conn
         .welcome
         .as_ref()
@@ -94,8 +95,7 @@ fn run(cli: Cli) -> Result<(), String> {
             dt,
         },
         |t| eprintln!("… {t:.1} s"),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     if cli.json {
         println!(
             "{}",
@@ -123,5 +123,5 @@ fn run(cli: Cli) -> Result<(), String> {
             eprintln!("server: {e}");
         }
     }
-    Ok(())
+    report.ending()
 }

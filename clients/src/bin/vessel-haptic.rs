@@ -23,7 +23,8 @@ use vesselsim_clients::proto::messages::Role;
 #[command(
     name = "vessel-haptic",
     version,
-    about = "Haptic loop for vesseld: multirate force rendering and timing statistics"
+    about = "Haptic loop for vesseld: multirate force rendering and timing statistics",
+    after_help = vesselsim_clients::cli::EXIT_STATUS
 )]
 struct Cli {
     #[command(flatten)]
@@ -52,7 +53,10 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    vesselsim_clients::cli::finish("vessel-haptic", run(Cli::parse()))
+    vesselsim_clients::cli::finish(
+        "vessel-haptic",
+        run(Cli::parse()).map_err(vesselsim_clients::cli::Ending::from),
+    )
 }
 
 fn run(cli: Cli) -> Result<(), String> {

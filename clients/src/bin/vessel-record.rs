@@ -25,7 +25,8 @@ use vesselsim_clients::{record, session};
 #[command(
     name = "vessel-record",
     version,
-    about = "Record and replay vesseld sessions"
+    about = "Record and replay vesseld sessions",
+    after_help = vesselsim_clients::cli::EXIT_STATUS
 )]
 struct Cli {
     #[command(subcommand)]
@@ -68,13 +69,16 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    vesselsim_clients::cli::finish("vessel-record", run(Cli::parse()))
+    vesselsim_clients::cli::finish(
+        "vessel-record",
+        run(Cli::parse()).map_err(vesselsim_clients::cli::Ending::from),
+    )
 }
 
 fn tcp(url: &str) -> Result<SocketAddr, String> {
     match url.parse::<Endpoint>()? {
         Endpoint::Tcp(a) => Ok(a),
-        Endpoint::Shm(_) => Err(format!(
+        Endpoint::Shm { .. } => Err(format!(
             "{url}: sessions are recorded over TCP; expected tcp://"
         )),
     }

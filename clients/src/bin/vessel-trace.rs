@@ -14,7 +14,8 @@ use std::process::ExitCode;
 #[command(
     name = "vessel-trace",
     version,
-    about = "Check and convert device traces"
+    about = "Check and convert device traces",
+    after_help = vesselsim_clients::cli::EXIT_STATUS
 )]
 struct Cli {
     #[command(subcommand)]
@@ -38,7 +39,10 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    vesselsim_clients::cli::finish("vessel-trace", run(Cli::parse()))
+    vesselsim_clients::cli::finish(
+        "vessel-trace",
+        run(Cli::parse()).map_err(vesselsim_clients::cli::Ending::from),
+    )
 }
 
 fn run(cli: Cli) -> Result<(), String> {

@@ -10,6 +10,7 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use vesselsim_clients::cli::Ending;
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::proto::messages::Role;
 use vesselsim_clients::view::{record, ViewOptions};
@@ -18,7 +19,8 @@ use vesselsim_clients::view::{record, ViewOptions};
 #[command(
     name = "vessel-view",
     version,
-    about = "Renderer client for vesseld: .vtu series and PNG snapshots"
+    about = "Renderer client for vesseld: .vtu series and PNG snapshots",
+    after_help = vesselsim_clients::cli::EXIT_STATUS
 )]
 struct Cli {
     #[command(flatten)]
@@ -47,12 +49,12 @@ fn main() -> ExitCode {
     vesselsim_clients::cli::finish("vessel-view", run(Cli::parse()))
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Ending> {
     if !cli.server.server.starts_with("tcp://") {
-        return Err(format!(
+        return Err(Ending::Failed(format!(
             "--server {}: vessel-view needs tcp:// (the scene description travels over TCP)",
             cli.server.server
-        ));
+        )));
     }
     if !(cli.duration > 0.0 && cli.duration.is_finite()) || cli.every == 0 {
         return Err("--duration must be > 0 s and --every ≥ 1".into());
@@ -62,8 +64,7 @@ fn run(cli: Cli) -> Result<(), String> {
         cli.server.role_or(Role::Renderer),
         "vessel-view",
         cli.server.token.as_deref(),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let mut last = std::time::Instant::now();
     let report = record(
         &mut conn,
@@ -103,5 +104,11 @@ fn run(cli: Cli) -> Result<(), String> {
             cli.png.map(|p| format!("; snapshot {}", p.display())).unwrap_or_default()
         );
     }
-    Ok(())
+    match report.faults.first() {
+        Some(f) => Err(Ending::Fault(format!(
+            "the server reported FAULT at {f} ({} in all)",
+            report.faults.len()
+        ))),
+        None => Ok(()),
+    }
 }

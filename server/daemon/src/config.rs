@@ -1,6 +1,7 @@
 //! `vesseld serve` settings, from `config/vesseld.toml` (every setting
 //! documented there with its default) and the command line, which wins.
 
+use crate::command::number;
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -28,6 +29,11 @@ pub struct DaemonConfig {
     pub client_queue: usize,
     /// Seconds a new connection has to send its Hello.
     pub handshake_timeout_s: f64,
+    /// Seconds after which a client with no subscription that sent
+    /// nothing, or whose socket took nothing, is closed.
+    pub idle_timeout_s: f64,
+    /// The largest `servo_cf` force (N) a command may ask for.
+    pub max_force_n: f64,
     /// Log filter (tracing's env-filter syntax).
     pub log: String,
     /// What the loop does when a step diverges.
@@ -94,6 +100,8 @@ impl Default for DaemonConfig {
             command_queue: 4096,
             client_queue: 64,
             handshake_timeout_s: 2.0,
+            idle_timeout_s: 30.0,
+            max_force_n: 100.0,
             log: "info".to_string(),
             recovery: RecoveryConfig::default(),
             token_file: None,
@@ -157,23 +165,12 @@ impl DaemonConfig {
     }
 
     pub fn check(&self) -> Result<(), String> {
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0) {
-            return Err(format!(
-                "rate_hz = {}: expected a rate in (0, 100000] Hz",
-                self.rate_hz
-            ));
-        }
+        self.check_bounds()?;
         if !(self.spin_us >= 0.0 && self.spin_us <= 1e6 / self.rate_hz) {
             return Err(format!(
                 "spin_us = {}: expected 0 to one period ({} µs)",
                 self.spin_us,
                 1e6 / self.rate_hz
-            ));
-        }
-        if self.max_frame_bytes < 1024 {
-            return Err(format!(
-                "max_frame_bytes = {}: expected at least 1024",
-                self.max_frame_bytes
             ));
         }
         if self.instance.is_empty()
@@ -187,22 +184,10 @@ impl DaemonConfig {
                 self.instance
             ));
         }
-        if self.max_clients == 0 || self.max_clients > 10_000 {
-            return Err(format!(
-                "max_clients = {}: expected 1 to 10000",
-                self.max_clients
-            ));
-        }
         if !(self.overrun_warn_percent > 0.0 && self.overrun_warn_percent <= 100.0) {
             return Err(format!(
                 "overrun_warn_percent = {}: expected a share in (0, 100] %",
                 self.overrun_warn_percent
-            ));
-        }
-        if !(self.max_commands_per_s >= 1.0 && self.max_commands_per_s.is_finite()) {
-            return Err(format!(
-                "max_commands_per_s = {}: expected at least 1",
-                self.max_commands_per_s
             ));
         }
         if let Some(w) = &self.workspace {
@@ -243,9 +228,6 @@ impl DaemonConfig {
                 self.helper_nice
             ));
         }
-        if self.command_queue == 0 || self.client_queue == 0 {
-            return Err("command_queue and client_queue: expected at least 1".to_string());
-        }
         let r = &self.recovery;
         if !(r.max_speed_m_s > 0.0 && r.max_speed_m_s.is_finite()) {
             return Err(format!(
@@ -271,12 +253,70 @@ impl DaemonConfig {
                 r.damping_factor
             ));
         }
-        if self.handshake_timeout_s.is_nan() || self.handshake_timeout_s <= 0.0 {
-            return Err(format!(
-                "handshake_timeout_s = {}: expected > 0",
-                self.handshake_timeout_s
-            ));
-        }
+        Ok(())
+    }
+}
+
+/// A setting's range: what the daemon can run with. Every number of the
+/// config is checked against one, by name, before anything starts.
+fn within(name: &str, value: f64, lo: f64, hi: f64, what: &str) -> Result<(), String> {
+    // `!(..)` so that NaN is out of every range.
+    if !(value >= lo && value <= hi) {
+        return Err(format!(
+            "{name} = {}: expected {} to {} {what}",
+            number(value),
+            number(lo),
+            number(hi)
+        ));
+    }
+    Ok(())
+}
+
+/// [`within`] for counts.
+fn count_within(name: &str, value: usize, lo: usize, hi: usize, what: &str) -> Result<(), String> {
+    if !(lo..=hi).contains(&value) {
+        return Err(format!("{name} = {value}: expected {lo} to {hi} {what}"));
+    }
+    Ok(())
+}
+
+impl DaemonConfig {
+    /// The numbers whose extremes abort, hang or exhaust memory: each kept
+    /// to a range that can run.
+    fn check_bounds(&self) -> Result<(), String> {
+        within("rate_hz", self.rate_hz, 1.0, 100_000.0, "Hz")?;
+        within(
+            "handshake_timeout_s",
+            self.handshake_timeout_s,
+            0.01,
+            60.0,
+            "s",
+        )?;
+        within("idle_timeout_s", self.idle_timeout_s, 1.0, 3600.0, "s")?;
+        count_within(
+            "max_frame_bytes",
+            self.max_frame_bytes,
+            1024,
+            256 << 20,
+            "bytes",
+        )?;
+        count_within("command_queue", self.command_queue, 1, 65_536, "commands")?;
+        count_within("client_queue", self.client_queue, 1, 4096, "frames")?;
+        count_within(
+            "max_clients",
+            self.max_clients,
+            1 + crate::tcp::RESERVED_SLOTS,
+            10_000,
+            "clients (two slots are kept for a master and a haptic loop)",
+        )?;
+        within(
+            "max_commands_per_s",
+            self.max_commands_per_s,
+            1.0,
+            1e6,
+            "commands/s",
+        )?;
+        within("max_force_n", self.max_force_n, 1e-3, 1e4, "N")?;
         Ok(())
     }
 }

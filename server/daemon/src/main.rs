@@ -12,12 +12,16 @@
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
 
+mod command;
 mod config;
+mod control;
+mod convert;
 mod priority;
 mod publish;
 mod realtime;
 mod recorder;
 mod serve;
+mod shared;
 mod shm;
 mod stats;
 mod svg;
@@ -540,9 +544,12 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
     let filter = tracing_subscriber::EnvFilter::try_new(&cfg.log)
         .map_err(|e| anyhow::anyhow!("log = {:?}: {e}", cfg.log))?;
+    // Colour only on a terminal: a log file or a journal gets plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let _ = tracing_subscriber::fmt()
         .with_writer(writer)
         .with_env_filter(filter)
+        .with_ansi(ansi)
         .try_init();
     if let (Some(l), Some(h)) = (cfg.loop_cpu, &helper_cpus) {
         if h.contains(&l) {

@@ -4,18 +4,21 @@
 //! reported in its next frame); the simulation never waits for anyone.
 //! Statistics go to the log once a second from here, not from the loop.
 
-use crate::realtime::{Shared, Snapshot};
+use crate::shared::{Shared, Snapshot};
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use tokio::sync::mpsc;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{
-    DisplacementFrame, Output, ServerState, StateReport, StepStats, Subscribe,
+    DisplacementFrame, ErrorCode, ErrorReport, Output, ServerState, StateReport, StepStats,
+    Subscribe,
 };
 
 /// One connected client, as the publisher sees it.
 pub struct Client {
+    /// The role of its handshake (slots are kept by role).
+    pub role: vesselsim_proto::messages::Role,
     pub subscription: Option<Subscribe>,
     /// Node indices of the displacement stream, resolved at subscribe time.
     pub nodes: Vec<u32>,
@@ -60,6 +63,31 @@ fn displacement_frame(snap: &Snapshot, client: &Client) -> Output {
 fn offer(client: &mut Client, frame: Arc<Vec<u8>>) {
     if client.tx.try_send(frame).is_err() {
         client.dropped += 1;
+    }
+}
+
+/// A displacement frame that cannot be encoded (larger than
+/// `max_frame_bytes`) ends that client's displacement stream, and the
+/// client is told why, instead of failing silently every tick.
+fn end_stream(client: &mut Client, max_frame: usize) {
+    let nodes = client.nodes.len();
+    if let Some(sub) = client.subscription.as_mut() {
+        sub.displacements = None;
+    }
+    let told = Output::Error(ErrorReport {
+        seq: None,
+        code: ErrorCode::FrameTooLarge,
+        message: format!(
+            "a displacement frame of {nodes} nodes is larger than max_frame_bytes = {max_frame}; the displacement stream is ended (subscribe to fewer nodes or raise max_frame_bytes)"
+        ),
+    });
+    tracing::warn!(
+        nodes,
+        max_frame,
+        "a client's displacement frame cannot be encoded; its stream is ended"
+    );
+    if let Ok(bytes) = encode(&told, max_frame) {
+        offer(client, Arc::new(bytes));
     }
 }
 
@@ -130,12 +158,15 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
                     ));
                     Some(f)
                 });
-                if let Some(bytes) = bytes {
-                    let before = client.dropped;
-                    offer(client, bytes);
-                    if client.dropped == before {
-                        client.dropped = 0;
+                match bytes {
+                    Some(bytes) => {
+                        let before = client.dropped;
+                        offer(client, bytes);
+                        if client.dropped == before {
+                            client.dropped = 0;
+                        }
                     }
+                    None => end_stream(client, max_frame),
                 }
             }
         }

@@ -4,120 +4,43 @@
 //! missed deadline is counted and skipped, never burst through.
 //!
 //! What it must never do: allocate, lock a mutex shared with the network,
-//! or log. Commands arrive already validated in fixed-size form;
+//! or log. Commands arrive already checked (`crate::command`), from every
+//! transport through one queue, in fixed-size form;
 //! snapshots cycle between two bounded lock-free queues (free → ready →
 //! free), so the thread only ever copies into buffers made at start-up.
 
 use crate::config::RecoveryConfig;
+use crate::convert::{displacements_into, wire_sample, xyz};
 use crate::recorder::RecordQueue;
+use crate::shared::{Shared, MAX_COMMANDS_PER_TICK};
 use crate::shm::ShmPorts;
 use crate::stats::StepTimes;
-use crossbeam_queue::ArrayQueue;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 use vesselsim::sim::Simulation;
-use vesselsim::tick::{PublishedSample, RunState, TickLoop};
-use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
+use vesselsim::tick::{RunState, SimCommand, TickLoop};
+use vesselsim_proto::messages::ServerState;
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
-
-pub use vesselsim::tick::{Fault, SimCommand, MAX_FORCE_NODES};
-
-/// One tick's output, in a buffer that is reused.
-#[derive(Debug, Clone)]
-pub struct Snapshot {
-    pub tick: u64,
-    pub sim_time_s: f64,
-    pub state: ServerState,
-    /// Displacements of every node (m).
-    pub displacements: Vec<[f32; 3]>,
-    /// Displacements of every visual-model vertex (m); empty without one.
-    pub visual: Vec<[f32; 3]>,
-    /// The step's contact sample (force on the tool, felt stiffness).
-    pub contact: ContactSample,
-    /// The divergence caught in this tick and what recovery does about it.
-    pub fault: Option<Fault>,
-    /// Set once a second: the last second's step statistics.
-    pub stats: Option<StepStats>,
-    /// The last tool pose received (position, orientation).
-    pub pose: Option<([f64; 3], [f64; 4])>,
-    pub step_end_unix_ns: u64,
-    pub commands_applied: u64,
-}
-
-/// What the simulation thread shares with the rest of the daemon.
-pub struct Shared {
-    pub commands: ArrayQueue<SimCommand>,
-    pub ready: ArrayQueue<Box<Snapshot>>,
-    pub free: ArrayQueue<Box<Snapshot>>,
-    pub stop: AtomicBool,
-    pub clients: std::sync::atomic::AtomicU32,
-    /// Ticks whose snapshot could not be published (no free buffer).
-    pub snapshots_skipped: AtomicU64,
-    pub overruns: AtomicU64,
-    pub tick: AtomicU64,
-    /// Set by the simulation thread once it tried to open shared memory.
-    pub shm_status: std::sync::OnceLock<Result<(), String>>,
-    /// Shared-memory commands refused (non-finite, bad node, unknown kind).
-    pub shm_rejected: AtomicU64,
-}
-
-impl Shared {
-    pub fn new(
-        nodes: usize,
-        visual_vertices: usize,
-        command_queue: usize,
-        snapshots: usize,
-    ) -> Arc<Self> {
-        let free = ArrayQueue::new(snapshots);
-        for _ in 0..snapshots {
-            let _ = free.push(Box::new(Snapshot {
-                tick: 0,
-                sim_time_s: 0.0,
-                state: ServerState::Disabled,
-                displacements: vec![[0.0; 3]; nodes],
-                visual: vec![[0.0; 3]; visual_vertices],
-                contact: ContactSample::default(),
-                fault: None,
-                stats: None,
-                pose: None,
-                step_end_unix_ns: 0,
-                commands_applied: 0,
-            }));
-        }
-        Arc::new(Shared {
-            commands: ArrayQueue::new(command_queue),
-            ready: ArrayQueue::new(snapshots),
-            free,
-            stop: AtomicBool::new(false),
-            clients: Default::default(),
-            snapshots_skipped: AtomicU64::new(0),
-            overruns: AtomicU64::new(0),
-            tick: AtomicU64::new(0),
-            shm_status: std::sync::OnceLock::new(),
-            shm_rejected: AtomicU64::new(0),
-        })
-    }
-}
 
 /// Sleeps until `deadline`: the OS sleep for all but the last `spin`, then
 /// a spin on the clock (the OS oversleeps by ~100 µs here, which a 1 kHz
-/// haptic loop would feel as jitter).
-fn wait_until(deadline: Instant, spin: Duration) {
-    let now = Instant::now();
-    if deadline > now + spin {
-        thread::sleep(deadline - now - spin);
+/// haptic loop would feel as jitter). The sleep wakes every 50 ms to see
+/// `stop`, so a slow rate never holds up a shutdown.
+fn wait_until(deadline: Instant, spin: Duration, stop: &AtomicBool) {
+    const SLICE: Duration = Duration::from_millis(50);
+    loop {
+        let now = Instant::now();
+        if deadline <= now + spin || stop.load(Ordering::Acquire) {
+            break;
+        }
+        thread::sleep((deadline - now - spin).min(SLICE));
     }
-    while Instant::now() < deadline {
+    while Instant::now() < deadline && !stop.load(Ordering::Acquire) {
         std::hint::spin_loop();
     }
 }
-
-/// Most commands applied in one tick (TCP and shared memory together);
-/// the rest wait for the next tick. Bounds a tick's work and the session
-/// recording's per-tick command log, which is preallocated.
-pub const MAX_COMMANDS_PER_TICK: usize = 64;
 
 /// Starts the simulation thread; `publisher` is woken after each tick.
 /// `spin` is how long before each deadline the thread stops sleeping and
@@ -203,18 +126,20 @@ pub fn spawn(
                         log.commands.push(cmd);
                     }
                 };
-                let mut taken = 0;
-                while taken < MAX_COMMANDS_PER_TICK {
+                // Every transport's commands, checked and in arrival order
+                // (one slot of the tick's log kept for a release).
+                let mut drained = false;
+                for _ in 1..MAX_COMMANDS_PER_TICK {
                     let Some(cmd) = shared.commands.pop() else {
+                        drained = true;
                         break;
                     };
                     apply(&mut sim, cmd);
-                    taken += 1;
                 }
-                if let Some(ports) = &shm {
-                    let rejected = ports
-                        .drain_commands(MAX_COMMANDS_PER_TICK - taken, |cmd| apply(&mut sim, cmd));
-                    shared.shm_rejected.fetch_add(rejected, Ordering::Relaxed);
+                // A release the full queue could not take comes after
+                // everything the departed master had queued.
+                if drained && shared.release_tool.swap(false, Ordering::AcqRel) {
+                    apply(&mut sim, SimCommand::ReleaseTool);
                 }
                 let (t0, c0) = (Instant::now(), crate::priority::thread_cpu_s());
                 let out = tl.step(&mut sim);
@@ -323,7 +248,7 @@ pub fn spawn(
                     shared.overruns.fetch_add(missed as u64, Ordering::Relaxed);
                     next += period * missed;
                 }
-                wait_until(next, spin);
+                wait_until(next, spin, &shared.stop);
                 deadline = next;
                 next += period;
             }
@@ -333,50 +258,4 @@ pub fn spawn(
             }
             sim
         })
-}
-
-/// Every node's displacement (m) into `out`, as streamed (f32).
-pub fn displacements_into(sim: &Simulation, out: &mut [[f32; 3]]) {
-    for ((d, x), r) in out.iter_mut().zip(&sim.state.x).zip(sim.mesh.nodes()) {
-        let u = x - r;
-        *d = [u.x as f32, u.y as f32, u.z as f32];
-    }
-}
-
-fn xyz(v: vesselsim::Vec3) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-fn row_major(m: &vesselsim::Mat3) -> [f64; 9] {
-    let mut k = [0.0; 9];
-    for r in 0..3 {
-        for c in 0..3 {
-            k[3 * r + c] = m[(r, c)];
-        }
-    }
-    k
-}
-
-/// The tick's published contact sample on the wire.
-pub fn wire_sample(
-    published: &PublishedSample,
-    tool: [f64; 3],
-    step_end_unix_ns: u64,
-    state: ServerState,
-) -> ContactSample {
-    let s = &published.sample;
-    ContactSample {
-        tick: published.tick,
-        sim_time_s: published.sim_time_s,
-        force_n: xyz(s.force),
-        torque_nm: xyz(s.torque),
-        point_m: xyz(s.point),
-        normal: xyz(s.normal),
-        depth_m: s.depth,
-        in_contact: s.in_contact,
-        stiffness_n_per_m: row_major(&s.stiffness),
-        tool_position_m: tool,
-        step_end_unix_ns,
-        state,
-    }
 }

@@ -11,15 +11,17 @@
 //! waits for storage. A write error (disk full) stops the recording, is
 //! logged, and leaves the server running.
 
-use crate::realtime::{SimCommand, MAX_COMMANDS_PER_TICK};
+use crate::convert::session_command;
+use crate::shared::MAX_COMMANDS_PER_TICK;
 use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use vesselsim::tick::Fault;
+use vesselsim::tick::SimCommand;
 use vesselsim_proto::messages::{ContactSample, ServerState};
-use vesselsim_proto::session::{SessionCommand, SessionRecord, SessionTick, SessionWriter};
+use vesselsim_proto::session::{SessionRecord, SessionTick, SessionWriter};
 
 /// Memory the pool of tick logs may take; at most one second of ticks.
 const POOL_BYTES: usize = 64 << 20;
@@ -74,35 +76,6 @@ impl RecordQueue {
             lost: AtomicU64::new(0),
             stop: AtomicBool::new(false),
         })
-    }
-}
-
-/// The command as the session file stores it.
-pub fn session_command(c: &SimCommand) -> SessionCommand {
-    match *c {
-        SimCommand::Pose {
-            position,
-            orientation,
-        } => SessionCommand::Pose {
-            position_m: position,
-            orientation,
-        },
-        SimCommand::Force {
-            nodes,
-            count,
-            total,
-        } => SessionCommand::Force {
-            nodes: nodes[..count].to_vec(),
-            force_n: total,
-        },
-        SimCommand::ForceAt { point, total } => SessionCommand::ForceAt {
-            point_m: point,
-            force_n: total,
-        },
-        SimCommand::ClearForces => SessionCommand::ClearForces,
-        SimCommand::Pause => SessionCommand::Pause,
-        SimCommand::Resume => SessionCommand::Resume,
-        SimCommand::Reset => SessionCommand::Reset,
     }
 }
 

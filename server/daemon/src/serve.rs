@@ -3,10 +3,14 @@
 //! SIGINT or SIGTERM: the loop finishes its step, clients are told `Bye`,
 //! sockets close, and the process exits 0.
 
+use crate::command::{CommandLimits, CommandPath};
 use crate::config::DaemonConfig;
+use crate::control::Control;
+use crate::convert::SceneIndex;
 use crate::publish::{self, LatestStats, Registry};
-use crate::realtime::{self, Shared};
+use crate::realtime;
 use crate::recorder::{self, RecordQueue};
+use crate::shared::Shared;
 use crate::tcp::{self, Context};
 use anyhow::{Context as _, Result};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -51,6 +55,48 @@ fn scene_description(sim: &Simulation) -> SceneDescription {
             }
         }),
     }
+}
+
+/// The one path every transport's commands take: the limits from the
+/// config (the workspace: the scene's bounding box grown by 50 mm unless
+/// given), the scene's nodes, the master's lease.
+fn command_path(
+    cfg: &DaemonConfig,
+    sim: &Simulation,
+    desc: &SceneDescription,
+    visual_vertices: usize,
+    shared: Arc<Shared>,
+) -> CommandPath {
+    let workspace = match cfg.workspace {
+        Some(w) => (w.min, w.max),
+        None => {
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for p in sim.mesh.nodes() {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k] - 0.05);
+                    hi[k] = hi[k].max(p[k] + 0.05);
+                }
+            }
+            (lo, hi)
+        }
+    };
+    let limits = CommandLimits {
+        workspace,
+        quaternion_tolerance: 1e-3,
+        max_force_n: cfg.max_force_n,
+        nodes: desc.rest_positions_m.len() as u32,
+        visual_vertices: visual_vertices as u32,
+    };
+    let scene = SceneIndex {
+        rest_positions: desc.rest_positions_m.clone(),
+        surface_nodes: sim
+            .mesh
+            .surface_nodes()
+            .into_iter()
+            .map(|i| i as u32)
+            .collect(),
+    };
+    CommandPath::new(limits, scene, Control::new(cfg.master_policy), shared)
 }
 
 /// Where the served scene came from: a session recording embeds it.
@@ -107,45 +153,35 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     let registry: Registry = Arc::new(Mutex::new(Default::default()));
     let latest: LatestStats = Arc::new(Mutex::new(None));
     let desc = scene_description(&sim);
+    let path = Arc::new(command_path(
+        &cfg,
+        &sim,
+        &desc,
+        visual_vertices,
+        shared.clone(),
+    ));
     let ctx = Arc::new(Context {
         shared: shared.clone(),
+        path: path.clone(),
         registry: registry.clone(),
         latest_stats: latest.clone(),
         instance: cfg.instance.clone(),
         rate_hz: cfg.rate_hz,
         max_frame: cfg.max_frame_bytes,
+        // A subscription listing every node (at most 5 bytes an index),
+        // and room for the rest of the command.
+        max_command_frame: (1024 + 5 * n).min(cfg.max_frame_bytes),
         client_queue: cfg.client_queue,
         handshake_timeout: Duration::from_secs_f64(cfg.handshake_timeout_s),
-        rest_positions: desc.rest_positions_m.clone(),
-        surface_nodes: sim
-            .mesh
-            .surface_nodes()
-            .into_iter()
-            .map(|i| i as u32)
-            .collect(),
-        visual_vertices: visual_vertices as u32,
+        idle_timeout: Duration::from_secs_f64(cfg.idle_timeout_s),
         token: cfg.token()?,
-        master_policy: cfg.master_policy,
         max_clients: cfg.max_clients,
         max_commands_per_s: cfg.max_commands_per_s,
-        workspace: match cfg.workspace {
-            Some(w) => (w.min, w.max),
-            None => {
-                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-                for p in sim.mesh.nodes() {
-                    for k in 0..3 {
-                        lo[k] = lo[k].min(p[k] - 0.05);
-                        hi[k] = hi[k].max(p[k] + 0.05);
-                    }
-                }
-                (lo, hi)
-            }
-        },
-        master: Mutex::new(None),
         scene_frame: Arc::new(
             encode(&Output::Scene(desc), cfg.max_frame_bytes)
                 .context("scene too large for one frame")?,
         ),
+        bye_frame: Arc::new(encode(&Output::Bye, cfg.max_frame_bytes)?),
         next_id: AtomicU64::new(1),
     });
 
@@ -188,6 +224,26 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     )?;
     let janitor = if cfg.shm {
         Some(crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?)
+    } else {
+        None
+    };
+    let command_port = if cfg.shm {
+        match crate::shm::spawn_command_port(
+            &cfg.instance,
+            path,
+            registry.clone(),
+            shared.clone(),
+            cfg.max_frame_bytes,
+            cfg.max_commands_per_s,
+            cfg.helper_nice,
+        ) {
+            Ok(h) => Some(h),
+            Err(e) => {
+                println!("vesseld: shared-memory commands unavailable: {e}");
+                tracing::error!("shared-memory commands unavailable: {e}");
+                None
+            }
+        }
     } else {
         None
     };
@@ -236,6 +292,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
     if let Some(j) = janitor {
+        let _ = j.join();
+    }
+    if let Some(j) = command_port {
         let _ = j.join();
     }
     if let Some((queue, handle)) = recording {

@@ -1,18 +1,26 @@
-//! The shared-memory transport (iceoryx2 0.10). Its ports live on the
+//! The shared-memory transport (iceoryx2 0.10). The output ports live on the
 //! simulation thread, which created them (an `ipc::Service` port is not
 //! `Send`): each tick the thread writes the displacements straight into a
-//! loaned shared-memory slice, sends the contact sample and takes the commands waiting in the command service.
-//! None of that allocates or locks: iceoryx2's memory is set up here, at
-//! start-up. Service names come from `vesselsim_proto::shm::ServiceNames`.
+//! loaned shared-memory slice and sends the contact sample, neither of
+//! which allocates or locks. The command port lives on a thread of its own
+//! ([`spawn_command_port`]), which hands every command to the same
+//! [`CommandPath`] TCP uses: the simulation thread never sees an unchecked
+//! command. Service names come from `vesselsim_proto::shm::ServiceNames`.
 
-use crate::realtime::{SimCommand, MAX_FORCE_NODES};
+use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::publish::Registry;
+use crate::shared::Shared;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
 use vesselsim::sim::Simulation;
+use vesselsim_proto::codec::encode;
+use vesselsim_proto::messages::{ErrorCode, ErrorReport, Output, Role};
 use vesselsim_proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
-    CONTACT_QUEUE_DEPTH,
+    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_QUEUE_DEPTH,
 };
 
 type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
@@ -20,18 +28,15 @@ type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFac
     [ShmDisplacement],
     ShmFrameHeader,
 >;
-type CommandService =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmCommand, ()>;
 type ContactService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmContact, ()>;
 
 pub struct ShmPorts {
     frames: Publisher<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
     contact: Publisher<ipc::Service, ShmContact, ()>,
-    commands: Subscriber<ipc::Service, ShmCommand, ()>,
     nodes: usize,
     // Kept alive for the ports above.
-    _services: (FramesService, ContactService, CommandService),
+    _services: (FramesService, ContactService),
     _node: Node<ipc::Service>,
 }
 
@@ -72,18 +77,6 @@ impl ShmPorts {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| format!("{} publisher: {e:?}", names.displacements))?;
-        let command_service = node
-            .service_builder(&name(&names.commands)?)
-            .publish_subscribe::<ShmCommand>()
-            .subscriber_max_buffer_size(256)
-            .max_publishers(16)
-            .open_or_create()
-            .map_err(|e| format!("{}: {e:?}", names.commands))?;
-        let commands = command_service
-            .subscriber_builder()
-            .buffer_size(256)
-            .create()
-            .map_err(|e| format!("{} subscriber: {e:?}", names.commands))?;
         let contact_service = node
             .service_builder(&name(&names.contact)?)
             .publish_subscribe::<ShmContact>()
@@ -100,9 +93,8 @@ impl ShmPorts {
         Ok(ShmPorts {
             frames,
             contact,
-            commands,
             nodes,
-            _services: (frames_service, contact_service, command_service),
+            _services: (frames_service, contact_service),
             _node: node,
         })
     }
@@ -129,71 +121,6 @@ impl ShmPorts {
     pub fn update_contact(&self, c: ShmContact) {
         let _ = self.contact.send_copy(c);
     }
-
-    /// Takes up to `limit` waiting commands, validated (finite values,
-    /// unit quaternion, nodes in range); returns how many were rejected.
-    /// The rest stay in the service's buffer for the next tick.
-    pub fn drain_commands(&self, limit: usize, mut apply: impl FnMut(SimCommand)) -> u64 {
-        let mut rejected = 0;
-        let mut taken = 0;
-        while taken < limit {
-            let Ok(Some(sample)) = self.commands.receive() else {
-                break;
-            };
-            taken += 1;
-            match validate(sample.payload(), self.nodes) {
-                Some(cmd) => apply(cmd),
-                None => rejected += 1,
-            }
-        }
-        rejected
-    }
-}
-
-fn validate(c: &ShmCommand, nodes: usize) -> Option<SimCommand> {
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    Some(match c.kind {
-        kind::SERVO_CP => {
-            let qn = c.orientation.iter().map(|q| q * q).sum::<f64>().sqrt();
-            if !finite(&c.position_m) || !finite(&c.orientation) || (qn - 1.0).abs() > 1e-3 {
-                return None;
-            }
-            SimCommand::Pose {
-                position: c.position_m,
-                orientation: c.orientation,
-            }
-        }
-        kind::SERVO_CF => {
-            let count = c.node_count as usize;
-            if !finite(&c.force_n) || count == 0 || count > MAX_FORCE_NODES {
-                return None;
-            }
-            if c.nodes[..count].iter().any(|&i| i as usize >= nodes) {
-                return None;
-            }
-            let mut list = [0u32; MAX_FORCE_NODES];
-            list[..count].copy_from_slice(&c.nodes[..count]);
-            SimCommand::Force {
-                nodes: list,
-                count,
-                total: c.force_n,
-            }
-        }
-        kind::SERVO_CF_AT => {
-            if !finite(&c.force_n) || !finite(&c.position_m) {
-                return None;
-            }
-            SimCommand::ForceAt {
-                point: c.position_m,
-                total: c.force_n,
-            }
-        }
-        kind::CLEAR_FORCES => SimCommand::ClearForces,
-        kind::PAUSE => SimCommand::Pause,
-        kind::RESUME => SimCommand::Resume,
-        kind::RESET => SimCommand::Reset,
-        _ => return None,
-    })
 }
 
 /// Frees the iceoryx2 resources of every dead process (a client or server
@@ -215,10 +142,7 @@ pub fn remove_dead_nodes() -> usize {
 /// A thread that frees dead processes' shared-memory resources once a
 /// second until `stop` is set: a killed subscriber no longer holds its
 /// buffer slots, a killed publisher its loaned samples.
-pub fn spawn_janitor(
-    stop: std::sync::Arc<crate::realtime::Shared>,
-    nice: i32,
-) -> std::io::Result<std::thread::JoinHandle<()>> {
+pub fn spawn_janitor(stop: Arc<Shared>, nice: i32) -> std::io::Result<std::thread::JoinHandle<()>> {
     std::thread::Builder::new()
         .name("vesseld-shm-janitor".into())
         .spawn(move || {
@@ -235,4 +159,133 @@ pub fn spawn_janitor(
                 }
             }
         })
+}
+
+/// Most shared-memory commands waiting in the service at once.
+const COMMAND_BUFFER: usize = 256;
+/// How often the command port looks for commands: a tenth of a 1 kHz tick,
+/// so a shared-memory pose waits no longer for the step than a TCP one.
+const COMMAND_POLL: Duration = Duration::from_micros(100);
+
+/// Starts the thread that owns the command service: every command it
+/// takes is converted to the wire's form and submitted through `path`, as
+/// the master (the TCP client whose `shm_key` it carries) or as nobody;
+/// the master is told of a refusal over its TCP connection. The port is
+/// bounded by `max_commands_per_s` like one TCP client. Returns once the
+/// service is open (or failed to open).
+pub fn spawn_command_port(
+    instance: &str,
+    path: Arc<CommandPath>,
+    registry: Registry,
+    shared: Arc<Shared>,
+    max_frame: usize,
+    max_commands_per_s: f64,
+    nice: i32,
+) -> Result<std::thread::JoinHandle<()>, String> {
+    let names = ServiceNames::new(instance);
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let handle = std::thread::Builder::new()
+        .name("vesseld-shm-commands".into())
+        .spawn(move || {
+            crate::priority::lower_this_thread(nice);
+            let port = match open_command_port(&names.commands) {
+                Ok(p) => {
+                    let _ = ready_tx.send(Ok(()));
+                    p
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return;
+                }
+            };
+            let mut bucket = TokenBucket::new(max_commands_per_s);
+            while !shared.stop.load(Ordering::Acquire) {
+                while let Ok(Some(sample)) = port.1.receive() {
+                    submit(&path, &registry, sample.payload(), &mut bucket, max_frame);
+                }
+                std::thread::sleep(COMMAND_POLL);
+            }
+        })
+        .map_err(|e| format!("command port thread: {e}"))?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(handle),
+        Ok(Err(e)) => Err(e),
+        Err(_) => Err("the command port thread stopped before opening its service".into()),
+    }
+}
+
+type CommandPort = (
+    Node<ipc::Service>,
+    Subscriber<ipc::Service, ShmCommand, ()>,
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmCommand, ()>,
+);
+
+/// The command service, with this server as its only possible subscriber:
+/// no other process can read the master's key from its commands.
+fn open_command_port(service: &str) -> Result<CommandPort, String> {
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
+    let factory = node
+        .service_builder(&name(service)?)
+        .publish_subscribe::<ShmCommand>()
+        .subscriber_max_buffer_size(COMMAND_BUFFER)
+        .max_subscribers(1)
+        .max_publishers(16)
+        .open_or_create()
+        .map_err(|e| format!("{service}: {e:?}"))?;
+    let sub = factory
+        .subscriber_builder()
+        .buffer_size(COMMAND_BUFFER)
+        .create()
+        .map_err(|e| format!("{service} subscriber: {e:?}"))?;
+    Ok((node, sub, factory))
+}
+
+/// One shared-memory command through the command path; a refusal goes to
+/// the master it claimed to be from, over TCP.
+fn submit(
+    path: &CommandPath,
+    registry: &Registry,
+    c: &ShmCommand,
+    bucket: &mut TokenBucket,
+    max_frame: usize,
+) {
+    let master = path.control.by_key(c.key);
+    let caller = Caller {
+        transport: Transport::Shm,
+        client: master,
+        role: if master.is_some() {
+            Role::Master
+        } else {
+            Role::Observer
+        },
+    };
+    let refusal = if !bucket.take() {
+        Some(path.refused(&caller, over_rate(Some(c.seq), bucket.rate)))
+    } else {
+        match crate::convert::command_from_shm(c) {
+            Ok(cmd) => path.submit(&caller, &cmd).err(),
+            Err(message) => Some(path.refused(
+                &caller,
+                Refusal {
+                    seq: Some(c.seq),
+                    code: ErrorCode::InvalidCommand,
+                    message,
+                },
+            )),
+        }
+    };
+    if let (Some(r), Some(id)) = (refusal, master) {
+        let out = Output::Error(ErrorReport {
+            seq: r.seq,
+            code: r.code,
+            message: r.message,
+        });
+        if let (Ok(frame), Ok(reg)) = (encode(&out, max_frame), registry.lock()) {
+            if let Some(client) = reg.get(&id) {
+                let _ = client.tx.try_send(Arc::new(frame));
+            }
+        }
+    }
 }

@@ -191,6 +191,11 @@ fn a_scene_without_a_visual_model_refuses_a_visual_stream() {
 fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
+    // The master role is taken over TCP; its commands then travel over
+    // shared memory with the key it was given.
+    let (_lease, welcome) = Client::hello(&server.addr, Role::Master);
+    let key = welcome.shm_key;
+    assert_ne!(key, 0, "a master was given no shared-memory key");
     let names = ServiceNames::new(&instance);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let commands = node
@@ -217,6 +222,7 @@ fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     for k in 0..=50 {
         publisher
             .send_copy(ShmCommand {
+                key,
                 kind: kind::SERVO_CP,
                 position_m: [0.0023 * k as f64 / 50.0, 0.0, 0.015],
                 ..ShmCommand::default()
@@ -239,6 +245,7 @@ fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     // simply not disturb the contact sample's validity).
     publisher
         .send_copy(ShmCommand {
+            key,
             kind: kind::SERVO_CF_AT,
             position_m: [0.0, 0.003, 0.01],
             force_n: [0.0, 0.01, 0.0],
@@ -247,6 +254,7 @@ fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
         .unwrap();
     publisher
         .send_copy(ShmCommand {
+            key,
             kind: kind::SERVO_CP,
             position_m: [0.0, 0.0, 0.015],
             ..ShmCommand::default()

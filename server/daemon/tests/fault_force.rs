@@ -109,10 +109,11 @@ fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
     master.send(&pose(1, 0.0)).unwrap();
     master.send(&pose(2, 0.0023)).unwrap();
     std::thread::sleep(Duration::from_millis(600));
-    // A force no wall survives at the node under the tool: the step that
-    // takes it is refused (a node far past the speed bound), and so is
-    // every retry of the recovery, until the server stops in FAULT.
-    push_at_wall(&mut master, 3, 1e6);
+    // A force no wall survives at the node under the tool (within
+    // max_force_n = 100 N, on a node of a milligram): the step that takes
+    // it is refused (a node far past the speed bound), and so is every
+    // retry of the recovery, until the server stops in FAULT.
+    push_at_wall(&mut master, 3, 99.0);
     std::thread::sleep(Duration::from_millis(300));
     // The hand pulls back to the axis, as in the report: a frozen force
     // would follow it.
@@ -199,21 +200,40 @@ fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
     }
 }
 
+/// servo_cf of 1e300 N is finite: it used to pass the command check, and
+/// CG "converged" on the overflowing step in zero iterations, freezing the
+/// wall while the server said Enabled (the guard now refuses such a step
+/// too). It is now refused before it reaches the simulation, naming the
+/// value and the bound, and the wall keeps stepping.
 #[test]
-fn a_force_beyond_floating_point_range_faults_instead_of_freezing_the_wall() {
-    // servo_cf of 1e300 N is finite, so it passes the command check, but
-    // the step's right side overflows: CG used to "converge" on it in zero
-    // iterations, freezing the wall while the server said Enabled.
+fn a_force_past_max_force_n_is_refused_and_the_wall_keeps_stepping() {
     let server = Server::start_with(&["--no-shm"]);
     let mut master =
         Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "master").unwrap();
     subscribe(&mut master, false, true);
     push_at_wall(&mut master, 1, 1e300);
-    let fault = wait_for_fault(&mut master);
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    let refusal = loop {
+        assert!(std::time::Instant::now() < deadline, "no refusal");
+        match master.recv_timeout(Duration::from_millis(100)).unwrap() {
+            Some(Output::Error(e)) => break e,
+            Some(Output::State(s)) => assert_ne!(s.state, ServerState::Fault, "{s:?}"),
+            _ => {}
+        }
+    };
+    assert_eq!(refusal.code, ErrorCode::InvalidCommand, "{refusal:?}");
+    assert_eq!(refusal.seq, Some(1));
     assert!(
-        fault.reason.contains("linear solve") || fault.reason.contains("m/s"),
-        "{fault:?}"
+        refusal.message.contains("1e300 N") && refusal.message.contains("max_force_n = 100 N"),
+        "{refusal:?}"
     );
+    // Still stepping: a ping answers and no FAULT comes.
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_millis(300) {
+        if let Some(Output::State(s)) = master.recv_timeout(Duration::from_millis(50)).unwrap() {
+            assert_ne!(s.state, ServerState::Fault, "{s:?}");
+        }
+    }
     drop(master);
     assert!(server.terminate().success());
 }
@@ -228,7 +248,7 @@ fn a_fault_is_logged_at_warn_with_its_reason() {
     let mut master =
         Connection::connect(&format!("tcp://{}", server.addr), Role::Master, "m").unwrap();
     subscribe(&mut master, false, true);
-    push_at_wall(&mut master, 1, 1e6);
+    push_at_wall(&mut master, 1, 99.0);
     wait_for_fault(&mut master);
     drop(master);
     assert!(server.terminate().success());

@@ -48,7 +48,7 @@ fn the_device_loop_renders_the_wall_clamped_and_releases_it() {
         let instance = unique_instance();
         let server = Server::start_with(&["--instance", &instance]);
         let url = match transport {
-            "shm" => format!("shm://{instance}"),
+            "shm" => format!("shm://{instance}@{}", server.addr),
             _ => format!("tcp://{}", server.addr),
         };
         let mut conn = Connection::connect(&url, Role::Master, "test-haptic").unwrap();
@@ -104,7 +104,12 @@ fn a_dead_server_drops_the_force_instead_of_freezing_it() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
     let pid = server.child.id();
-    let mut conn = Connection::connect(&format!("shm://{instance}"), Role::Master, "test").unwrap();
+    let mut conn = Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "test",
+    )
+    .unwrap();
     let killer = std::thread::spawn(move || {
         std::thread::sleep(std::time::Duration::from_millis(600));
         common::unsafe_kill(pid, 9);

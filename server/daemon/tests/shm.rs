@@ -6,9 +6,10 @@
 
 mod common;
 
-use common::{unique_instance, Server};
+use common::{unique_instance, Client, Server};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
+use vesselsim_proto::messages::Role;
 use vesselsim_proto::shm::{
     kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
 };
@@ -17,6 +18,10 @@ use vesselsim_proto::shm::{
 fn frames_commands_and_contact_over_shared_memory() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
+    // Commands over shared memory are the master's: its key comes from
+    // its TCP Welcome.
+    let (_lease, welcome) = Client::hello(&server.addr, Role::Master);
+    let key = welcome.shm_key;
     assert!(
         server.banner[0].contains(&format!("vesselsim/{instance}/displacements")),
         "{:?}",
@@ -100,6 +105,7 @@ fn frames_commands_and_contact_over_shared_memory() {
     // the generated tube, away from the clamped rims) moves it.
     let target = 468 / 2;
     let mut bad = ShmCommand {
+        key,
         kind: kind::SERVO_CF,
         node_count: 1,
         force_n: [f64::NAN, 0.0, 0.0],
@@ -116,6 +122,7 @@ fn frames_commands_and_contact_over_shared_memory() {
         "refused commands are not applied"
     );
     let mut push = ShmCommand {
+        key,
         kind: kind::SERVO_CF,
         node_count: 1,
         ..ShmCommand::default()

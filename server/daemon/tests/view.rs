@@ -99,7 +99,7 @@ fn the_renderer_reports_a_fault_of_the_server() {
     std::thread::sleep(std::time::Duration::from_millis(500));
     master.send(&Command::ServoCf(ServoCf {
         seq: 1,
-        force_n: [1e6, 0.0, 0.0],
+        force_n: [99.0, 0.0, 0.0],
         target: ForceTarget::SurfacePoint([0.0036, 0.0, 0.015]),
     }));
     let report = viewer.join().unwrap();

@@ -1,52 +1,59 @@
 //! The TCP transport (tokio): the accept loop and one task pair per client
-//! — a reader that checks the handshake, decodes frames, enforces roles,
-//! validates commands and queues them for the simulation thread, and a
-//! writer that drains the client's bounded frame queue into its socket.
-//! A client that misbehaves gets an error (or is dropped); nothing it
-//! does reaches another client or the loop.
+//! — a reader that runs the handshake ([`handshake`]), reads frames
+//! ([`frame`]) and hands each command to [`cmd::handle`], and a writer that
+//! drains the client's bounded frame queue into its socket. A client that
+//! misbehaves gets an error (or is dropped); nothing it does reaches
+//! another client or the loop. What one client can hold is bounded: a
+//! `Hello` of [`handshake::MAX_HELLO_BYTES`] before the handshake, one
+//! command frame of `max_command_frame` bytes after it, `client_queue`
+//! frames on the way out.
 
-use crate::config::MasterPolicy;
+mod cmd;
+mod frame;
+mod handshake;
+
+pub use handshake::RESERVED_SLOTS;
+
+use crate::command::{over_rate, Caller, CommandPath, TokenBucket, Transport};
 use crate::publish::{Client, LatestStats, Registry};
-use crate::realtime::{Shared, SimCommand, MAX_FORCE_NODES};
+use crate::shared::Shared;
+use frame::{FrameError, FrameReader};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use subtle::ConstantTimeEq;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::io::AsyncWriteExt;
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{broadcast, mpsc};
-use vesselsim_proto::codec::{body_len, decode, encode, CodecError};
-use vesselsim_proto::messages::{
-    Command, ErrorCode, ErrorReport, ForceTarget, Hello, NodeSet, Output, Role, Welcome,
-};
-use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
+use vesselsim_proto::codec::{decode, encode};
+use vesselsim_proto::messages::{Command, ErrorCode, ErrorReport, Output, Role};
 
 /// What every connection needs to know.
 pub struct Context {
     pub shared: Arc<Shared>,
+    pub path: Arc<CommandPath>,
     pub registry: Registry,
     pub latest_stats: LatestStats,
     pub instance: String,
     pub rate_hz: f64,
+    /// The largest frame sent (the scene is the largest).
     pub max_frame: usize,
+    /// The largest command frame read: a subscription listing every node.
+    pub max_command_frame: usize,
     pub client_queue: usize,
     pub handshake_timeout: Duration,
-    pub rest_positions: Vec<[f64; 3]>,
-    pub surface_nodes: Vec<u32>,
-    /// Vertices of the scene's visual model (0 without one).
-    pub visual_vertices: u32,
+    /// A client with no subscription that sends nothing for this long, or
+    /// whose socket takes nothing for this long, is closed.
+    pub idle_timeout: Duration,
     /// The token clients must present, when one is configured.
     pub token: Option<String>,
-    pub master_policy: MasterPolicy,
     pub max_clients: usize,
     /// Commands a client may send per second (a one-second burst).
     pub max_commands_per_s: f64,
-    /// Where the tool may be commanded (m): `(min, max)` corners.
-    pub workspace: ([f64; 3], [f64; 3]),
-    /// The client holding control of the tool.
-    pub master: std::sync::Mutex<Option<u64>>,
-    /// The encoded `Output::Scene`, built once.
+    /// The encoded `Output::Scene`, built once and sent as it is.
     pub scene_frame: Arc<Vec<u8>>,
+    /// The encoded `Output::Bye`: the writer stops after sending this very
+    /// frame, without decoding what it sends.
+    pub bye_frame: Arc<Vec<u8>>,
     pub next_id: AtomicU64,
 }
 
@@ -75,214 +82,22 @@ pub async fn serve(
     }
 }
 
-fn error(seq: Option<u64>, code: ErrorCode, message: impl Into<String>) -> Output {
-    Output::Error(ErrorReport {
-        seq,
-        code,
-        message: message.into(),
-    })
-}
-
-/// Reads one frame body; `Ok(None)` at a clean end of stream.
-async fn read_frame(
-    stream: &mut tokio::net::tcp::OwnedReadHalf,
-    max: usize,
-) -> Result<Option<Vec<u8>>, FrameError> {
-    let mut header = [0u8; 4];
-    match stream.read_exact(&mut header).await {
-        Ok(_) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(None),
-        Err(e) => return Err(FrameError::Io(e)),
-    }
-    let len = body_len(header, max).map_err(FrameError::Codec)?;
-    let mut body = vec![0u8; len];
-    stream.read_exact(&mut body).await.map_err(FrameError::Io)?;
-    Ok(Some(body))
-}
-
-#[derive(Debug)]
-enum FrameError {
-    Io(std::io::Error),
-    Codec(CodecError),
-}
-
-impl std::fmt::Display for FrameError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            FrameError::Io(e) => write!(f, "{e}"),
-            FrameError::Codec(e) => write!(f, "{e}"),
-        }
-    }
-}
-
 async fn connection(
     stream: TcpStream,
     ctx: Arc<Context>,
-    mut shutdown: broadcast::Receiver<()>,
+    shutdown: broadcast::Receiver<()>,
 ) -> anyhow::Result<()> {
     stream.set_nodelay(true)?;
-    let (mut rd, mut wr) = stream.into_split();
-    let send_now = |out: &Output| encode(out, ctx.max_frame).unwrap_or_default();
-
-    // Handshake: a Hello within the timeout, right magic and version.
-    let hello =
-        tokio::time::timeout(ctx.handshake_timeout, read_frame(&mut rd, ctx.max_frame)).await;
-    let refuse = |code, msg: String| {
-        Output::Refused(ErrorReport {
-            seq: None,
-            code,
-            message: msg,
-        })
-    };
-    let hello: Hello = match hello {
-        Err(_) => {
-            wr.write_all(&send_now(&refuse(
-                ErrorCode::HandshakeExpected,
-                "no Hello within the handshake timeout".into(),
-            )))
-            .await?;
-            anyhow::bail!("handshake timeout");
-        }
-        Ok(Err(e)) => {
-            wr.write_all(&send_now(&refuse(
-                ErrorCode::FrameTooLarge,
-                format!("handshake: {e}"),
-            )))
-            .await?;
-            anyhow::bail!("handshake: {e}");
-        }
-        Ok(Ok(None)) => anyhow::bail!("closed before the handshake"),
-        Ok(Ok(Some(body))) => match decode::<Hello>(&body) {
-            Ok(h) => h,
-            Err(e) => {
-                wr.write_all(&send_now(&refuse(
-                    ErrorCode::HandshakeExpected,
-                    format!("expected a Hello frame: {e}"),
-                )))
-                .await?;
-                anyhow::bail!("bad hello: {e}");
-            }
-        },
-    };
-    if hello.magic != MAGIC {
-        wr.write_all(&send_now(&refuse(
-            ErrorCode::BadMagic,
-            format!("magic {:?}: expected {:?}", hello.magic, MAGIC),
-        )))
-        .await?;
-        anyhow::bail!("bad magic");
-    }
-    if hello.version != PROTOCOL_VERSION {
-        wr.write_all(&send_now(&refuse(
-            ErrorCode::BadVersion,
-            format!(
-                "protocol version {}: this server speaks {}",
-                hello.version, PROTOCOL_VERSION
-            ),
-        )))
-        .await?;
-        anyhow::bail!("bad version {}", hello.version);
-    }
-    // The token, compared in constant time; never logged.
-    if let Some(expected) = &ctx.token {
-        let given = hello.token.as_deref().unwrap_or("");
-        let ok: bool = given.len() == expected.len()
-            && bool::from(given.as_bytes().ct_eq(expected.as_bytes()));
-        if !ok {
-            wr.write_all(&send_now(&refuse(
-                ErrorCode::Unauthorized,
-                if hello.token.is_none() {
-                    "this server requires a token; none was given".to_string()
-                } else {
-                    "the token given is not the one this server requires".to_string()
-                },
-            )))
-            .await?;
-            tracing::warn!(name = %hello.client_name, role = ?hello.role, "refused: bad or missing token");
-            anyhow::bail!("unauthorized");
-        }
-    }
-    let connected = ctx.registry.lock().map(|r| r.len()).unwrap_or(0);
-    if connected >= ctx.max_clients {
-        wr.write_all(&send_now(&refuse(
-            ErrorCode::Busy,
-            format!(
-                "{connected} clients connected, the most this server takes (max_clients = {})",
-                ctx.max_clients
-            ),
-        )))
-        .await?;
-        anyhow::bail!("too many clients");
-    }
-    let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
-    // One master at a time (the lock is released before any await).
-    let decision = if hello.role == Role::Master {
-        let mut master = ctx
-            .master
-            .lock()
-            .map_err(|_| anyhow::anyhow!("master slot poisoned"))?;
-        match (*master, ctx.master_policy) {
-            (Some(holder), MasterPolicy::Refuse) => Err(holder),
-            (Some(holder), MasterPolicy::TakeOver) => {
-                *master = Some(id);
-                Ok(Some(holder))
-            }
-            (None, _) => {
-                *master = Some(id);
-                Ok(None)
-            }
-        }
-    } else {
-        Ok(None)
-    };
-    match decision {
-        Err(holder) => {
-            wr.write_all(&send_now(&refuse(
-                ErrorCode::MasterTaken,
-                format!("client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"),
-            )))
-            .await?;
-            anyhow::bail!("second master refused");
-        }
-        Ok(Some(holder)) => {
-            let told = Arc::new(send_now(&error(
-                None,
-                ErrorCode::MasterTaken,
-                format!("client {id} took over control of the tool; you are read-only now"),
-            )));
-            if let Ok(reg) = ctx.registry.lock() {
-                if let Some(c) = reg.get(&holder) {
-                    let _ = c.tx.try_send(told);
-                }
-            }
-            tracing::info!(old = holder, new = id, "master taken over");
-        }
-        Ok(None) => {}
-    }
-    let (tx, mut rx) = mpsc::channel::<Arc<Vec<u8>>>(ctx.client_queue);
-    let welcome = Output::Welcome(Welcome {
-        version: PROTOCOL_VERSION,
-        client_id: id,
-        instance: ctx.instance.clone(),
-        rate_hz: ctx.rate_hz,
-        nodes: ctx.rest_positions.len() as u32,
-        visual_vertices: ctx.visual_vertices,
-    });
-    if let Err(e) = wr.write_all(&send_now(&welcome)).await {
-        // Gone before it was welcomed: it must not keep the master slot.
-        if let Ok(mut m) = ctx.master.lock() {
-            if *m == Some(id) {
-                *m = None;
-            }
-        }
-        return Err(e.into());
-    }
-    ctx.registry
-        .lock()
-        .map_err(|_| anyhow::anyhow!("registry poisoned"))?
-        .insert(
+    let (rd, mut wr) = stream.into_split();
+    let mut rd = FrameReader::new(rd);
+    let admitted = handshake::handshake(&mut rd, &mut wr, &ctx).await?;
+    let (id, role) = (admitted.id, admitted.hello.role);
+    let (tx, rx) = mpsc::channel::<Arc<Vec<u8>>>(ctx.client_queue);
+    if let Ok(mut reg) = ctx.registry.lock() {
+        reg.insert(
             id,
             Client {
+                role,
                 subscription: None,
                 nodes: Vec::new(),
                 visual: false,
@@ -291,102 +106,25 @@ async fn connection(
                 last_state: None,
             },
         );
+    }
     ctx.shared.clients.fetch_add(1, Ordering::Relaxed);
-    tracing::info!(id, role = ?hello.role, name = %hello.client_name, "client connected");
-
-    let writer = tokio::spawn(async move {
-        while let Some(frame) = rx.recv().await {
-            if wr.write_all(&frame).await.is_err() {
-                break;
-            }
-            // Bye is the last frame a client gets.
-            if frame.len() >= 5
-                && decode::<Output>(&frame[4..])
-                    .map(|o| o == Output::Bye)
-                    .unwrap_or(false)
-            {
-                break;
-            }
-        }
-        let _ = wr.shutdown().await;
-    });
-
-    // Per-client command rate: a token bucket holding one second's worth.
-    let rate = ctx.max_commands_per_s;
-    let mut bucket = rate;
-    let mut refilled = tokio::time::Instant::now();
-    let mut dropped_commands = 0u64;
-    let mut last_told: Option<tokio::time::Instant> = None;
-    let result = loop {
-        let frame = tokio::select! {
-            _ = shutdown.recv() => {
-                // Bye is the last frame; wait a little for queue room.
-                let bye = Arc::new(send_now(&Output::Bye));
-                let _ = tokio::time::timeout(Duration::from_millis(200), tx.send(bye)).await;
-                break Ok(());
-            }
-            f = read_frame(&mut rd, ctx.max_frame) => f,
-        };
-        let body = match frame {
-            Ok(Some(b)) => b,
-            Ok(None) => break Ok(()),
-            Err(FrameError::Codec(e)) => {
-                // The stream cannot be resynchronised past an oversize frame.
-                let _ = tx
-                    .send(Arc::new(send_now(&error(
-                        None,
-                        ErrorCode::FrameTooLarge,
-                        e.to_string(),
-                    ))))
-                    .await;
-                break Err(anyhow::anyhow!("{e}"));
-            }
-            Err(FrameError::Io(e)) => break Err(e.into()),
-        };
-        let now = tokio::time::Instant::now();
-        bucket = (bucket + (now - refilled).as_secs_f64() * rate).min(rate);
-        refilled = now;
-        if bucket < 1.0 {
-            // Over the rate: dropped and counted; told at most once a second.
-            dropped_commands += 1;
-            if last_told.is_none_or(|t| now - t >= Duration::from_secs(1)) {
-                last_told = Some(now);
-                let told = error(
-                    None,
-                    ErrorCode::Busy,
-                    format!(
-                        "command rate above max_commands_per_s = {rate}: {dropped_commands} commands dropped so far"
-                    ),
-                );
-                if tx.send(Arc::new(send_now(&told))).await.is_err() {
-                    break Ok(());
-                }
-            }
-            continue;
-        }
-        bucket -= 1.0;
-        let reply = match decode::<Command>(&body) {
-            Err(e) => Some(error(
-                None,
-                ErrorCode::BadFrame,
-                format!("cannot decode command: {e}"),
-            )),
-            Ok(cmd) => handle(&ctx, id, hello.role, cmd),
-        };
-        if let Some(out) = reply {
-            if tx.send(Arc::new(send_now(&out))).await.is_err() {
-                break Ok(());
-            }
-        }
+    tracing::info!(id, role = ?role, name = %admitted.hello.client_name, "client connected");
+    let writer = tokio::spawn(write_frames(
+        wr,
+        rx,
+        ctx.bye_frame.clone(),
+        ctx.idle_timeout,
+    ));
+    let caller = Caller {
+        transport: Transport::Tcp,
+        client: Some(id),
+        role,
     };
+    let result = read_commands(&mut rd, &ctx, &caller, &tx, shutdown).await;
     if let Ok(mut reg) = ctx.registry.lock() {
         reg.remove(&id);
     }
-    if let Ok(mut m) = ctx.master.lock() {
-        if *m == Some(id) {
-            *m = None;
-        }
-    }
+    ctx.path.client_gone(id);
     ctx.shared.clients.fetch_sub(1, Ordering::Relaxed);
     drop(tx);
     let _ = tokio::time::timeout(Duration::from_millis(200), writer).await;
@@ -394,240 +132,130 @@ async fn connection(
     result
 }
 
-fn finite(v: &[f64]) -> bool {
-    v.iter().all(|c| c.is_finite())
+/// The writer: frames from the client's queue into its socket, until the
+/// queue closes, the `Bye` frame went out, or the socket took nothing for
+/// `stall` (a client that stopped reading).
+async fn write_frames(
+    mut wr: tokio::net::tcp::OwnedWriteHalf,
+    mut rx: mpsc::Receiver<Arc<Vec<u8>>>,
+    bye: Arc<Vec<u8>>,
+    stall: Duration,
+) {
+    while let Some(frame) = rx.recv().await {
+        match tokio::time::timeout(stall, wr.write_all(&frame)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => break,
+            Err(_) => {
+                tracing::info!("a client's socket took nothing for {stall:?}: closed");
+                break;
+            }
+        }
+        if Arc::ptr_eq(&frame, &bye) {
+            break;
+        }
+    }
+    let _ = wr.shutdown().await;
 }
 
-/// Validates a command and queues it, or answers it directly.
-fn handle(ctx: &Context, id: u64, role: Role, cmd: Command) -> Option<Output> {
-    let controls = matches!(
-        cmd,
-        Command::ServoCp(_)
-            | Command::ServoCf(_)
-            | Command::ClearForces
-            | Command::Pause
-            | Command::Resume
-            | Command::Reset
-    );
-    let seq = match &cmd {
-        Command::ServoCp(c) => Some(c.seq),
-        Command::ServoCf(c) => Some(c.seq),
-        _ => None,
+fn error_frame(ctx: &Context, seq: Option<u64>, code: ErrorCode, message: String) -> Arc<Vec<u8>> {
+    let out = Output::Error(ErrorReport { seq, code, message });
+    Arc::new(encode(&out, ctx.max_frame).unwrap_or_default())
+}
+
+/// The reader: one frame at a time, each command handled in turn, until
+/// the client leaves, errs, idles or the server shuts down.
+async fn read_commands(
+    rd: &mut FrameReader,
+    ctx: &Context,
+    caller: &Caller,
+    tx: &mpsc::Sender<Arc<Vec<u8>>>,
+    mut shutdown: broadcast::Receiver<()>,
+) -> anyhow::Result<()> {
+    let mut bucket = TokenBucket::new(ctx.max_commands_per_s);
+    let mut dropped_commands = 0u64;
+    let mut last_told: Option<tokio::time::Instant> = None;
+    loop {
+        let frame = tokio::select! {
+            _ = shutdown.recv() => {
+                // Bye is the last frame; wait a little for queue room.
+                let _ = tokio::time::timeout(Duration::from_millis(200), tx.send(ctx.bye_frame.clone())).await;
+                return Ok(());
+            }
+            f = tokio::time::timeout(ctx.idle_timeout, rd.next(ctx.max_command_frame)) => f,
+        };
+        let body = match frame {
+            Err(_) if is_idle(ctx, caller) => {
+                let told = format!(
+                    "idle: nothing sent for {:?} and no subscription (idle_timeout_s); closed",
+                    ctx.idle_timeout
+                );
+                let _ = tx
+                    .send(error_frame(ctx, None, ErrorCode::Busy, told.clone()))
+                    .await;
+                anyhow::bail!("{told}");
+            }
+            Err(_) => continue,
+            Ok(Ok(Some(b))) => b,
+            Ok(Ok(None)) => return Ok(()),
+            Ok(Err(FrameError::Codec(e))) => {
+                // The stream cannot be resynchronised past an oversize frame.
+                let r = ctx.path.refused(
+                    caller,
+                    crate::command::Refusal {
+                        seq: None,
+                        code: ErrorCode::FrameTooLarge,
+                        message: e.to_string(),
+                    },
+                );
+                let _ = tx.send(error_frame(ctx, None, r.code, r.message)).await;
+                anyhow::bail!("{e}");
+            }
+            Ok(Err(FrameError::Io(e))) => return Err(e.into()),
+        };
+        if !bucket.take() {
+            // Over the rate: dropped, logged, told at most once a second.
+            dropped_commands += 1;
+            let r = ctx.path.refused(caller, over_rate(None, bucket.rate));
+            let now = tokio::time::Instant::now();
+            if last_told.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                last_told = Some(now);
+                let told = format!("{}; {dropped_commands} commands dropped so far", r.message);
+                if tx.send(error_frame(ctx, None, r.code, told)).await.is_err() {
+                    return Ok(());
+                }
+            }
+            continue;
+        }
+        let reply = match decode::<Command>(&body) {
+            Err(e) => Some(cmd::error(ctx.path.refused(
+                caller,
+                crate::command::Refusal {
+                    seq: None,
+                    code: ErrorCode::BadFrame,
+                    message: format!("cannot decode command: {e}"),
+                },
+            ))),
+            Ok(c) => cmd::handle(ctx, caller, c),
+        };
+        if let Some(reply) = reply {
+            if tx.send(reply.encode(ctx.max_frame)).await.is_err() {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// A client is idle when it has no subscription: it neither commands nor
+/// listens (a master holding still keeps its slot).
+fn is_idle(ctx: &Context, caller: &Caller) -> bool {
+    if caller.role == Role::Master {
+        return false;
+    }
+    let Some(id) = caller.client else {
+        return true;
     };
-    if controls && role != Role::Master {
-        return Some(error(
-            seq,
-            ErrorCode::NotAllowed,
-            format!("a {role:?} client may not send control commands; only a Master may"),
-        ));
-    }
-    if controls {
-        let holder = ctx.master.lock().ok().and_then(|m| *m);
-        if holder != Some(id) {
-            return Some(error(
-                seq,
-                ErrorCode::MasterTaken,
-                format!(
-                    "client {} holds control of the tool; this client is read-only",
-                    holder.map_or("none".to_string(), |h| h.to_string())
-                ),
-            ));
-        }
-    }
-    let n = ctx.rest_positions.len() as u32;
-    let sim_cmd = match cmd {
-        Command::ServoCp(p) => {
-            if !finite(&p.position_m) || !finite(&p.orientation) {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!("servo_cp {}: non-finite pose", p.seq),
-                ));
-            }
-            let (lo, hi) = ctx.workspace;
-            if (0..3).any(|k| p.position_m[k] < lo[k] || p.position_m[k] > hi[k]) {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!(
-                        "servo_cp {}: position {:?} m outside the workspace {:?}..{:?} m",
-                        p.seq, p.position_m, lo, hi
-                    ),
-                ));
-            }
-            let qn = p.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();
-            if (qn - 1.0).abs() > 1e-3 {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!(
-                        "servo_cp {}: quaternion norm {qn}: expected a unit quaternion",
-                        p.seq
-                    ),
-                ));
-            }
-            SimCommand::Pose {
-                position: p.position_m,
-                orientation: p.orientation,
-            }
-        }
-        Command::ServoCf(f) => {
-            if !finite(&f.force_n) {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!("servo_cf {}: non-finite force", f.seq),
-                ));
-            }
-            if let ForceTarget::SurfacePoint(p) = &f.target {
-                if !finite(p) {
-                    return Some(error(
-                        seq,
-                        ErrorCode::InvalidCommand,
-                        format!("servo_cf {}: non-finite surface point", f.seq),
-                    ));
-                }
-                let cmd = SimCommand::ForceAt {
-                    point: *p,
-                    total: f.force_n,
-                };
-                return match ctx.shared.commands.push(cmd) {
-                    Ok(()) => None,
-                    Err(_) => Some(error(
-                        seq,
-                        ErrorCode::Busy,
-                        "command queue full; command dropped",
-                    )),
-                };
-            }
-            let list: Vec<u32> = match &f.target {
-                ForceTarget::SurfacePoint(_) => unreachable!("handled above"),
-                ForceTarget::Node(i) => vec![*i],
-                ForceTarget::Nodes(v) => v.clone(),
-                ForceTarget::NearestTo(p) => {
-                    if !finite(p) {
-                        return Some(error(
-                            seq,
-                            ErrorCode::InvalidCommand,
-                            format!("servo_cf {}: non-finite point", f.seq),
-                        ));
-                    }
-                    let d = |i: u32| {
-                        let q = ctx.rest_positions[i as usize];
-                        (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)
-                    };
-                    ctx.surface_nodes
-                        .iter()
-                        .copied()
-                        .min_by(|&a, &b| d(a).total_cmp(&d(b)))
-                        .into_iter()
-                        .collect()
-                }
-            };
-            if list.is_empty() || list.len() > MAX_FORCE_NODES {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!(
-                        "servo_cf {}: {} target nodes: expected 1 to {MAX_FORCE_NODES}",
-                        f.seq,
-                        list.len()
-                    ),
-                ));
-            }
-            if let Some(&bad) = list.iter().find(|&&i| i >= n) {
-                return Some(error(
-                    seq,
-                    ErrorCode::InvalidCommand,
-                    format!(
-                        "servo_cf {}: node {bad} out of range; the mesh has {n} nodes",
-                        f.seq
-                    ),
-                ));
-            }
-            let mut nodes = [0u32; MAX_FORCE_NODES];
-            nodes[..list.len()].copy_from_slice(&list);
-            SimCommand::Force {
-                nodes,
-                count: list.len(),
-                total: f.force_n,
-            }
-        }
-        Command::ClearForces => SimCommand::ClearForces,
-        Command::Pause => SimCommand::Pause,
-        Command::Resume => SimCommand::Resume,
-        Command::Reset => SimCommand::Reset,
-        Command::Subscribe(sub) => {
-            let visual = matches!(
-                sub.displacements.as_ref().map(|d| &d.nodes),
-                Some(NodeSet::Visual)
-            );
-            let nodes: Vec<u32> = match sub.displacements.as_ref().map(|d| &d.nodes) {
-                None => Vec::new(),
-                Some(NodeSet::Visual) => {
-                    if ctx.visual_vertices == 0 {
-                        return Some(error(
-                            None,
-                            ErrorCode::InvalidCommand,
-                            "subscribe: nodes = Visual, but the scene has no [visual] model",
-                        ));
-                    }
-                    (0..ctx.visual_vertices).collect()
-                }
-                Some(NodeSet::All) => (0..n).collect(),
-                Some(NodeSet::Surface) => ctx.surface_nodes.clone(),
-                Some(NodeSet::List(v)) => {
-                    if let Some(&bad) = v.iter().find(|&&i| i >= n) {
-                        return Some(error(
-                            None,
-                            ErrorCode::InvalidCommand,
-                            format!("subscribe: node {bad} out of range; the mesh has {n} nodes"),
-                        ));
-                    }
-                    v.clone()
-                }
-            };
-            if let Some(d) = &sub.displacements {
-                if d.decimation == 0 || d.decimation > 100_000 {
-                    return Some(error(
-                        None,
-                        ErrorCode::InvalidCommand,
-                        format!(
-                            "subscribe: decimation {}: expected 1 to 100000",
-                            d.decimation
-                        ),
-                    ));
-                }
-            }
-            if let Ok(mut reg) = ctx.registry.lock() {
-                if let Some(c) = reg.get_mut(&id) {
-                    c.subscription = Some(sub);
-                    c.nodes = nodes;
-                    c.visual = visual;
-                    c.last_state = None;
-                }
-            }
-            return None;
-        }
-        Command::Ping { seq } => return Some(Output::Pong { seq }),
-        Command::GetScene => {
-            return Some(decode::<Output>(&ctx.scene_frame[4..]).unwrap_or(Output::Bye))
-        }
-        Command::GetStats => {
-            let latest = ctx.latest_stats.lock().ok().and_then(|s| s.clone());
-            return latest.map(Output::Stats).or(Some(error(
-                None,
-                ErrorCode::Busy,
-                "no statistics yet (the first second is not over)",
-            )));
-        }
-    };
-    match ctx.shared.commands.push(sim_cmd) {
-        Ok(()) => None,
-        Err(_) => Some(error(
-            seq,
-            ErrorCode::Busy,
-            "command queue full; command dropped",
-        )),
-    }
+    ctx.registry
+        .lock()
+        .map(|r| r.get(&id).is_none_or(|c| c.subscription.is_none()))
+        .unwrap_or(true)
 }
