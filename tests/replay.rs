@@ -46,7 +46,7 @@ fn golden_path() -> PathBuf {
 fn batch(trace: &str) -> Value {
     let mut sim = scene::load_scene(&config(&format!("scenes/{SCENE}"))).unwrap();
     let tr = ToolTrace::read(&config(&format!("traces/{trace}"))).unwrap();
-    let steps = (tr.span().1 / sim.dt).ceil() as u64;
+    let steps = (tr.span().1 / sim.dt()).ceil() as u64;
     let r = run_with_trace(
         SCENE,
         &mut sim,

@@ -147,7 +147,7 @@ pub fn run_with_trace(
     let mut done = 0u64;
     while done < limits.steps {
         if let Some(tr) = trace {
-            let (p, q) = tr.pose_at(sim.time + sim.dt, &mut hint);
+            let (p, q) = tr.pose_at(sim.time + sim.dt(), &mut hint);
             let q = q.into_inner();
             sim.set_tool_pose([p.x, p.y, p.z], [q.w, q.i, q.j, q.k]);
         }
@@ -217,7 +217,7 @@ pub fn run_with_trace(
         elements: sim.mesh.num_elements(),
         dofs: sim.dofs(),
         steps: done,
-        dt: sim.dt,
+        dt: sim.dt(),
         sim_time_s: sim.time,
         wall_s,
         steps_per_s: if wall_s > 0.0 {

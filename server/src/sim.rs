@@ -38,7 +38,8 @@ pub struct Simulation {
     pub system: MechanicalSystem,
     pub state: State,
     pub integrator: Integrator,
-    pub dt: Real,
+    /// The step size (s): changed only through [`Simulation::set_dt`].
+    pub(crate) dt: Real,
     pub time: Real,
     pub steps: u64,
     pub probes: Vec<Probe>,
@@ -128,6 +129,23 @@ impl Simulation {
                 Err(d)
             }
         }
+    }
+
+    /// The step size (s).
+    pub fn dt(&self) -> Real {
+        self.dt
+    }
+
+    /// Changes the step size, the one way it changes: checked against the
+    /// range a scene may ask for, and the integrator's kept matrices and
+    /// factors dropped so that the next step builds them for the new size.
+    pub fn set_dt(&mut self, dt: Real) -> Result<(), String> {
+        crate::scene::limits::DT.check(dt)?;
+        if dt != self.dt {
+            self.dt = dt;
+            self.integrator.invalidate();
+        }
+        Ok(())
     }
 
     /// What the guard checks after every step (the server's `[recovery]`

@@ -142,7 +142,7 @@ impl Recovery {
         match self.cfg.policy {
             RecoveryPolicy::HalveDt if self.level < self.cfg.max_halvings => {
                 self.level += 1;
-                sim.dt = self.base_dt / (1u32 << self.level) as f64;
+                let _ = sim.set_dt(self.base_dt / (1u32 << self.level) as f64);
                 RecoveryAction::HalvedDt {
                     substeps: 1 << self.level,
                 }
@@ -163,7 +163,7 @@ impl Recovery {
     fn relax(&mut self, sim: &mut Simulation, tick: u64) {
         if self.level > 0 && tick >= self.until {
             self.level = 0;
-            sim.dt = self.base_dt;
+            let _ = sim.set_dt(self.base_dt);
             if sim.system.rayleigh_mass != self.base_alpha {
                 sim.system.rayleigh_mass = self.base_alpha;
                 sim.integrator.invalidate();
@@ -253,7 +253,7 @@ impl TickLoop {
             reset_requested: false,
             recovery: Recovery {
                 cfg: recovery,
-                base_dt: sim.dt,
+                base_dt: sim.dt(),
                 base_alpha: sim.system.rayleigh_mass,
                 level: 0,
                 until: 0,

@@ -588,7 +588,7 @@ fn a_pose_at_the_edge_of_floating_point_gives_no_infinite_force() {
 fn the_release_recoil_is_felt_as_the_wall_receives_it() {
     let tool = "shape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\ndamping = 0.0";
     let mut s = sim(&scene(0.0006, tool, ""));
-    let h = s.dt;
+    let h = s.dt();
     let alpha = s.system.rayleigh_mass;
     let n = s.state.x.len();
     let mut f = vec![Vec3::zeros(); n];

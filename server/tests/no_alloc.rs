@@ -93,7 +93,8 @@ fn stepping_a_prepared_simulation_never_allocates() {
         WATCH.with(|w| w.set(true));
         for k in 0..10 {
             if k == 5 {
-                sim.dt *= 0.5;
+                let half = 0.5 * sim.dt();
+                sim.set_dt(half).unwrap();
             }
             sim.step().expect("step refused");
         }

@@ -169,136 +169,169 @@ fn real_main() -> Result<ExitCode> {
     match cli.command {
         None => serve_cmd(ServeArgs::default()),
         Some(Command::Serve(args)) => serve_cmd(args),
-        Some(Command::Sweep { out, quick, family }) => {
-            let family = match &family {
-                Some(f) => sweep::Family::load(f)?,
-                None if quick => sweep::Family::quick(),
-                None => sweep::Family::full(),
-            };
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let t0 = std::time::Instant::now();
-            let points = sweep::sweep(&family, |done, total| {
-                eprintln!(
-                    "… {done}/{total} points, {:.0} s",
-                    t0.elapsed().as_secs_f64()
-                );
-            })?;
-            let command = format!(
-                "vesseld sweep{} --out {}",
-                if quick { " --quick" } else { "" },
-                out.display()
-            );
-            let write = |name: &str, text: String| -> Result<()> {
-                let p = out.join(name);
-                std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
-            };
-            write("tradeoff.csv", sweep::csv(&points))?;
-            let mut md = sweep::markdown(&points, &command);
-            for (name, svg) in sweep::plots(&points) {
-                write(&name, svg)?;
-            }
-            // Response curves and scaling.
-            let models = [
-                "tensor-mass",
-                "fem-linear",
-                "fem-corotational",
-                "tensor-mass-stvk",
-                "mass-spring",
-            ];
-            eprintln!("… response curves");
-            let forces: Vec<f64> = (1..=8).map(|k| 0.025 * k as f64).collect();
-            let youngs = if quick {
-                vec![5e5]
-            } else {
-                vec![2.5e5, 5e5, 1e6]
-            };
-            let curves = sweep::response_curves(&models, &youngs, &forces)?;
-            let series: Vec<svg::Series> = curves
-                .iter()
-                .map(|(name, pts)| svg::Series {
-                    name: name.clone(),
-                    points: pts.clone(),
-                    line: true,
-                })
-                .collect();
-            write(
-                "response.svg",
-                svg::plot_linear(
-                    "force against indentation at a wall node (static)",
-                    "indentation (mm)",
-                    "force (N)",
-                    &series,
-                ),
-            )?;
-            md.push_str(
-                "## Response curves
+        Some(Command::Sweep { out, quick, family }) => sweep_cmd(&out, quick, family.as_deref()),
+        Some(Command::Stability { steps, out }) => stability_cmd(steps, out),
+        Some(Command::Check {
+            scene: path,
+            rate_hz,
+            steps,
+        }) => check_cmd(&path, rate_hz, steps),
+        Some(Command::Run {
+            scene: path,
+            steps,
+            until_static,
+            dt,
+            output,
+            json,
+            trace,
+        }) => run_cmd(
+            &path,
+            RunArgs {
+                steps,
+                until_static,
+                dt,
+                output,
+                json,
+                trace,
+            },
+        ),
+    }
+}
+
+/// `vesseld sweep`: the speed–accuracy trade-off, response curves and
+/// scaling, written to `out`.
+fn sweep_cmd(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
+    let family = match &family {
+        Some(f) => sweep::Family::load(f)?,
+        None if quick => sweep::Family::quick(),
+        None => sweep::Family::full(),
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let t0 = std::time::Instant::now();
+    let points = sweep::sweep(&family, |done, total| {
+        eprintln!(
+            "… {done}/{total} points, {:.0} s",
+            t0.elapsed().as_secs_f64()
+        );
+    })?;
+    let command = format!(
+        "vesseld sweep{} --out {}",
+        if quick { " --quick" } else { "" },
+        out.display()
+    );
+    let write = |name: &str, text: String| -> Result<()> {
+        let p = out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    write("tradeoff.csv", sweep::csv(&points))?;
+    let mut md = sweep::markdown(&points, &command);
+    for (name, svg) in sweep::plots(&points) {
+        write(&name, svg)?;
+    }
+    // Response curves and scaling.
+    let models = [
+        "tensor-mass",
+        "fem-linear",
+        "fem-corotational",
+        "tensor-mass-stvk",
+        "mass-spring",
+    ];
+    eprintln!("… response curves");
+    let forces: Vec<f64> = (1..=8).map(|k| 0.025 * k as f64).collect();
+    let youngs = if quick {
+        vec![5e5]
+    } else {
+        vec![2.5e5, 5e5, 1e6]
+    };
+    let curves = sweep::response_curves(&models, &youngs, &forces)?;
+    let series: Vec<svg::Series> = curves
+        .iter()
+        .map(|(name, pts)| svg::Series {
+            name: name.clone(),
+            points: pts.clone(),
+            line: true,
+        })
+        .collect();
+    write(
+        "response.svg",
+        svg::plot_linear(
+            "force against indentation at a wall node (static)",
+            "indentation (mm)",
+            "force (N)",
+            &series,
+        ),
+    )?;
+    md.push_str(
+        "## Response curves
 
 ![response](response.svg)
 
 The static force–indentation curve at the mid-length outer wall node of the reference tube
 (468 nodes), pushed inward, for each model",
-            );
-            md.push_str(if quick {
-                " (E = 500 kPa).
+    );
+    md.push_str(if quick {
+        " (E = 500 kPa).
 "
-            } else {
-                " at E = 250, 500 and 1000 kPa.
+    } else {
+        " at E = 250, 500 and 1000 kPa.
 "
-            });
-            md.push_str("Linear models (tensor-mass, linear FEM) are straight lines; corotational FEM and StVK
+    });
+    md.push_str(
+        "Linear models (tensor-mass, linear FEM) are straight lines; corotational FEM and StVK
 curve as the wall folds under the point load.
 
 | curve | indentation at 0.1 N (mm) | at 0.2 N (mm) |
 |---|---:|---:|
-");
-            for (name, pts) in &curves {
-                let at = |f: f64| {
-                    pts.iter()
-                        .find(|p| (p.1 - f).abs() < 1e-9)
-                        .map(|p| format!("{:.3}", p.0))
-                        .unwrap_or("–".into())
-                };
-                md.push_str(&format!(
-                    "| {name} | {} | {} |
 ",
-                    at(0.1),
-                    at(0.2)
-                ));
-            }
-            eprintln!("… scaling");
-            let sizes: Vec<[usize; 3]> = if quick {
-                vec![[18, 12, 1], [24, 16, 2], [36, 24, 3]]
-            } else {
-                vec![
-                    [18, 12, 1],
-                    [24, 16, 2],
-                    [36, 24, 3],
-                    [48, 36, 4],
-                    [72, 48, 6],
-                    // The shipped 100k-node tube (tet_tensor_mass_100k).
-                    [128, 200, 3],
-                ]
-            };
-            let scaling = sweep::scaling(&models, &sizes, if quick { 5 } else { 11 })?;
-            let series: Vec<svg::Series> = scaling
-                .iter()
-                .map(|((name, pts), p)| svg::Series {
-                    name: format!("{name} (p = {p:.2})"),
-                    points: pts.clone(),
-                    line: true,
-                })
-                .collect();
-            write(
-                "scaling.svg",
-                svg::plot(
-                    "step time against node count",
-                    "nodes",
-                    "step time (µs, median)",
-                    &series,
-                ),
-            )?;
-            md.push_str(
-                "
+    );
+    for (name, pts) in &curves {
+        let at = |f: f64| {
+            pts.iter()
+                .find(|p| (p.1 - f).abs() < 1e-9)
+                .map(|p| format!("{:.3}", p.0))
+                .unwrap_or("–".into())
+        };
+        md.push_str(&format!(
+            "| {name} | {} | {} |
+",
+            at(0.1),
+            at(0.2)
+        ));
+    }
+    eprintln!("… scaling");
+    let sizes: Vec<[usize; 3]> = if quick {
+        vec![[18, 12, 1], [24, 16, 2], [36, 24, 3]]
+    } else {
+        vec![
+            [18, 12, 1],
+            [24, 16, 2],
+            [36, 24, 3],
+            [48, 36, 4],
+            [72, 48, 6],
+            // The shipped 100k-node tube (tet_tensor_mass_100k).
+            [128, 200, 3],
+        ]
+    };
+    let scaling = sweep::scaling(&models, &sizes, if quick { 5 } else { 11 })?;
+    let series: Vec<svg::Series> = scaling
+        .iter()
+        .map(|((name, pts), p)| svg::Series {
+            name: format!("{name} (p = {p:.2})"),
+            points: pts.clone(),
+            line: true,
+        })
+        .collect();
+    write(
+        "scaling.svg",
+        svg::plot(
+            "step time against node count",
+            "nodes",
+            "step time (µs, median)",
+            &series,
+        ),
+    )?;
+    md.push_str(
+        "
 ## Scaling
 
 ![scaling](scaling.svg)
@@ -308,177 +341,184 @@ preconditioner: a sparse Cholesky factor) against node count, with the fitted ex
 `time ∝ nodes^p`:
 
 | model |",
-            );
-            for s in &sizes {
-                md.push_str(&format!(" {}×{}×{} |", s[0], s[1], s[2]));
-            }
-            md.push_str(
-                " p |
+    );
+    for s in &sizes {
+        md.push_str(&format!(" {}×{}×{} |", s[0], s[1], s[2]));
+    }
+    md.push_str(
+        " p |
 |---|",
-            );
-            for _ in &sizes {
-                md.push_str("---:|");
-            }
-            md.push_str(
-                "---:|
+    );
+    for _ in &sizes {
+        md.push_str("---:|");
+    }
+    md.push_str(
+        "---:|
 ",
-            );
-            for ((name, pts), p) in &scaling {
-                md.push_str(&format!("| {name} |"));
-                for (n, t) in pts {
-                    md.push_str(&format!(" {t:.0} µs ({n:.0} nodes) |"));
-                }
-                md.push_str(&format!(
-                    " {p:.2} |
+    );
+    for ((name, pts), p) in &scaling {
+        md.push_str(&format!("| {name} |"));
+        for (n, t) in pts {
+            md.push_str(&format!(" {t:.0} µs ({n:.0} nodes) |"));
+        }
+        md.push_str(&format!(
+            " {p:.2} |
 "
-                ));
-            }
-            write("tradeoff.md", md)?;
-            eprintln!(
-                "{} points in {:.0} s; wrote {}/tradeoff.md",
-                points.len(),
-                t0.elapsed().as_secs_f64(),
-                out.display()
-            );
-            Ok(ExitCode::SUCCESS)
+        ));
+    }
+    write("tradeoff.md", md)?;
+    eprintln!(
+        "{} points in {:.0} s; wrote {}/tradeoff.md",
+        points.len(),
+        t0.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `vesseld stability`: the stability grid; exit 1 when an implicit case
+/// broke down.
+fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
+    anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
+    let cases = vesselsim::stability::grid(steps, |i, n| {
+        if i % 20 == 0 {
+            eprintln!("… case {i} of {n}");
         }
-        Some(Command::Stability { steps, out }) => {
-            anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
-            let cases = vesselsim::stability::grid(steps, |i, n| {
-                if i % 20 == 0 {
-                    eprintln!("… case {i} of {n}");
-                }
-            });
-            let md = vesselsim::stability::report(&cases, steps, &sweep::today());
-            match out {
-                Some(p) => {
-                    std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?
-                }
-                None => print!("{md}"),
-            }
-            let broken = vesselsim::stability::implicit_breakdowns(&cases);
-            for c in &broken {
-                eprintln!("vesseld: {c:?}");
-            }
-            eprintln!(
-                "{} cases; implicit cases where the integrator broke down (non-finite or failed solve): {}",
-                cases.len(),
-                broken.len()
-            );
-            Ok(if broken.is_empty() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            })
-        }
-        Some(Command::Check {
-            scene: path,
-            rate_hz,
-            steps,
-        }) => {
+    });
+    let md = vesselsim::stability::report(&cases, steps, &sweep::today());
+    match out {
+        Some(p) => std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?,
+        None => print!("{md}"),
+    }
+    let broken = vesselsim::stability::implicit_breakdowns(&cases);
+    for c in &broken {
+        eprintln!("vesseld: {c:?}");
+    }
+    eprintln!(
+        "{} cases; implicit cases where the integrator broke down (non-finite or failed solve): {}",
+        cases.len(),
+        broken.len()
+    );
+    Ok(if broken.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// `vesseld check`: the scene builds, and whether it keeps `rate_hz`.
+fn check_cmd(path: &Path, rate_hz: f64, steps: u64) -> Result<ExitCode> {
+    anyhow::ensure!(
+        rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0,
+        "--rate-hz {rate_hz}: expected a rate in (0, 100000] Hz"
+    );
+    anyhow::ensure!(
+        (1..=100_000).contains(&steps),
+        "--steps {steps}: expected 1 to 100000"
+    );
+    let mut sim = scene::load_scene(path)?;
+    for w in &sim.info.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+            "{}: ok: {} nodes, {} {}s, {} free dofs, model {}, {} with {}, dt {} s, {} fixed nodes, {} loads, {} probes",
+            path.display(),
+            sim.mesh.nodes().len(),
+            sim.mesh.num_elements(),
+            sim.info.element_kind.name(),
+            sim.dofs(),
+            sim.info.model,
+            sim.info.integrator,
+            sim.info.linear_solver,
+            sim.dt(),
+            sim.system.fixed.constrained().len(),
+            sim.system.loads.len(),
+            sim.probes.len()
+        );
+    check_rate(&mut sim, steps, rate_hz)
+}
+
+/// `vesseld run`'s options beside the scene.
+struct RunArgs {
+    steps: Option<u64>,
+    until_static: Option<f64>,
+    dt: Option<f64>,
+    output: Option<PathBuf>,
+    json: bool,
+    trace: Option<PathBuf>,
+}
+
+/// `vesseld run`: the batch runner; exit non-zero when a step was refused
+/// or a value is not finite.
+fn run_cmd(path: &Path, args: RunArgs) -> Result<ExitCode> {
+    let RunArgs {
+        steps,
+        until_static,
+        dt,
+        output,
+        json,
+        trace,
+    } = args;
+    let mut sim = scene::load_scene(path)?;
+    let trace = match &trace {
+        None => None,
+        Some(t) => {
             anyhow::ensure!(
-                rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0,
-                "--rate-hz {rate_hz}: expected a rate in (0, 100000] Hz"
+                sim.contact.is_some(),
+                "--trace {}: the scene {} has no [tool] to drive",
+                t.display(),
+                path.display()
             );
-            anyhow::ensure!(
-                (1..=100_000).contains(&steps),
-                "--steps {steps}: expected 1 to 100000"
-            );
-            let mut sim = scene::load_scene(&path)?;
-            for w in &sim.info.warnings {
-                eprintln!("warning: {w}");
-            }
-            println!(
-                "{}: ok: {} nodes, {} {}s, {} free dofs, model {}, {} with {}, dt {} s, {} fixed nodes, {} loads, {} probes",
-                path.display(),
-                sim.mesh.nodes().len(),
-                sim.mesh.num_elements(),
-                sim.info.element_kind.name(),
-                sim.dofs(),
-                sim.info.model,
-                sim.info.integrator,
-                sim.info.linear_solver,
-                sim.dt,
-                sim.system.fixed.constrained().len(),
-                sim.system.loads.len(),
-                sim.probes.len()
-            );
-            check_rate(&mut sim, steps, rate_hz)
+            Some(vesselsim::trace::ToolTrace::read(t)?)
         }
-        Some(Command::Run {
-            scene: path,
+    };
+    if let Some(dt) = dt {
+        sim.set_dt(dt).map_err(|m| anyhow::anyhow!("--dt {m}"))?;
+    }
+    if let Some(tol) = until_static {
+        anyhow::ensure!(
+            tol.is_finite() && tol > 0.0,
+            "--until-static {tol}: expected a speed in m/s > 0"
+        );
+    }
+    let steps = steps.unwrap_or(match &trace {
+        Some(t) => (t.span().1 / sim.dt()).ceil().max(1.0) as u64,
+        None if until_static.is_some() => 1_000_000,
+        None => 1000,
+    });
+    let name = path.display().to_string();
+    let report = batch::run_with_trace(
+        &name,
+        &mut sim,
+        RunLimits {
             steps,
             until_static,
-            dt,
-            output,
-            json,
-            trace,
-        }) => {
-            let mut sim = scene::load_scene(&path)?;
-            let trace = match &trace {
-                None => None,
-                Some(t) => {
-                    anyhow::ensure!(
-                        sim.contact.is_some(),
-                        "--trace {}: the scene {} has no [tool] to drive",
-                        t.display(),
-                        path.display()
-                    );
-                    Some(vesselsim::trace::ToolTrace::read(t)?)
-                }
-            };
-            if let Some(dt) = dt {
-                vesselsim::scene::limits::DT
-                    .check(dt)
-                    .map_err(|m| anyhow::anyhow!("--dt {m}"))?;
-                sim.dt = dt;
+        },
+        trace.as_ref(),
+        |n| {
+            if !json {
+                eprintln!("… {n} steps");
             }
-            if let Some(tol) = until_static {
-                anyhow::ensure!(
-                    tol.is_finite() && tol > 0.0,
-                    "--until-static {tol}: expected a speed in m/s > 0"
-                );
-            }
-            let steps = steps.unwrap_or(match &trace {
-                Some(t) => (t.span().1 / sim.dt).ceil().max(1.0) as u64,
-                None if until_static.is_some() => 1_000_000,
-                None => 1000,
-            });
-            let name = path.display().to_string();
-            let report = batch::run_with_trace(
-                &name,
-                &mut sim,
-                RunLimits {
-                    steps,
-                    until_static,
-                },
-                trace.as_ref(),
-                |n| {
-                    if !json {
-                        eprintln!("… {n} steps");
-                    }
-                },
-            );
-            if let Some(out) = output {
-                write_output(&out, &sim)?;
-            }
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print_summary(&report);
-            }
-            match (report.failed_at_step, &report.failure) {
-                (Some(s), Some(why)) => {
-                    eprintln!("vesseld: step {s} refused: {why}; the run stopped there")
-                }
-                _ if !report.finite => {
-                    eprintln!("vesseld: the report holds a non-finite value; see the JSON")
-                }
-                _ => {}
-            }
-            Ok(exit_for(&report))
-        }
+        },
+    );
+    if let Some(out) = output {
+        write_output(&out, &sim)?;
     }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_summary(&report);
+    }
+    match (report.failed_at_step, &report.failure) {
+        (Some(s), Some(why)) => {
+            eprintln!("vesseld: step {s} refused: {why}; the run stopped there")
+        }
+        _ if !report.finite => {
+            eprintln!("vesseld: the report holds a non-finite value; see the JSON")
+        }
+        _ => {}
+    }
+    Ok(exit_for(&report))
 }
 
 fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {

@@ -42,23 +42,47 @@ fn wait_until(deadline: Instant, spin: Duration, stop: &AtomicBool) {
     }
 }
 
+/// How the simulation thread runs.
+pub struct LoopSettings {
+    pub rate_hz: f64,
+    pub recovery: RecoveryConfig,
+    /// How long before each deadline the loop stops sleeping and spins.
+    pub spin: Duration,
+    /// The shared-memory instance whose output services it serves.
+    pub shm_instance: Option<String>,
+    /// The CPU it is pinned to.
+    pub loop_cpu: Option<usize>,
+}
+
+/// Who the simulation thread wakes after each tick.
+pub struct LoopOutputs {
+    pub publisher: Thread,
+    /// The session recorder's queue and thread.
+    pub recorder: Option<(Arc<RecordQueue>, Thread)>,
+}
+
 /// Starts the simulation thread; `publisher` is woken after each tick.
 /// `spin` is how long before each deadline the thread stops sleeping and
 /// spins (0: sleep only). With `shm_instance` the thread also opens and
 /// serves the shared-memory services of that instance; with `recorder`
 /// it logs every tick's commands and outputs for the session recording.
-#[allow(clippy::too_many_arguments)]
 pub fn spawn(
     mut sim: Simulation,
     shared: Arc<Shared>,
-    rate_hz: f64,
-    recovery_cfg: RecoveryConfig,
-    spin: Duration,
-    shm_instance: Option<String>,
-    publisher: Thread,
-    recorder: Option<(Arc<RecordQueue>, Thread)>,
-    loop_cpu: Option<usize>,
+    settings: LoopSettings,
+    outputs: LoopOutputs,
 ) -> std::io::Result<JoinHandle<Simulation>> {
+    let LoopSettings {
+        rate_hz,
+        recovery: recovery_cfg,
+        spin,
+        shm_instance,
+        loop_cpu,
+    } = settings;
+    let LoopOutputs {
+        publisher,
+        recorder,
+    } = outputs;
     thread::Builder::new()
         .name("vesseld-sim".into())
         .spawn(move || {
@@ -96,6 +120,9 @@ pub fn spawn(
             // The wall clock at the end of the step that computed the
             // sample being published (kept while paused: never re-stamped).
             let mut sample_stamp_ns = 0u64;
+            // The tick's displacements as streamed (f32), converted once
+            // and copied to shared memory, the recording and the snapshot.
+            let mut frame = vec![[0.0f32; 3]; sim.mesh.nodes().len()];
             while !shared.stop.load(Ordering::Acquire) {
                 late.record(
                     Instant::now()
@@ -170,9 +197,10 @@ pub fn spawn(
                 }
                 // One wire sample a tick; shared memory gets the same one.
                 let contact = wire_sample(&published, tool_at, sample_stamp_ns, state);
+                displacements_into(&sim, &mut frame);
                 if let Some(ports) = &shm {
                     ports.publish(
-                        &sim,
+                        &frame,
                         ShmFrameHeader {
                             tick,
                             sim_time_s: sim.time,
@@ -191,7 +219,7 @@ pub fn spawn(
                     log.state = state;
                     log.contact = contact.clone();
                     log.fault = caught;
-                    displacements_into(&sim, &mut log.displacements);
+                    log.displacements.copy_from_slice(&frame);
                     if let Err(log) = q.ready.push(log) {
                         let _ = q.free.push(log);
                         lost_records += 1;
@@ -207,7 +235,7 @@ pub fn spawn(
                         snap.pose = tl.pose();
                         snap.commands_applied = tl.commands_applied();
                         snap.step_end_unix_ns = step_end_unix_ns;
-                        displacements_into(&sim, &mut snap.displacements);
+                        snap.displacements.copy_from_slice(&frame);
                         if let Some(v) = &sim.visual {
                             v.displacements(&sim.state.x, &mut snap.visual);
                         }

@@ -212,15 +212,19 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     let sim_thread = realtime::spawn(
         sim,
         shared.clone(),
-        cfg.rate_hz,
-        cfg.recovery.clone(),
-        Duration::from_secs_f64(cfg.spin_us * 1e-6),
-        cfg.shm.then(|| cfg.instance.clone()),
-        publisher.thread().clone(),
-        recording
-            .as_ref()
-            .map(|(q, h)| (q.clone(), h.thread().clone())),
-        cfg.loop_cpu,
+        realtime::LoopSettings {
+            rate_hz: cfg.rate_hz,
+            recovery: cfg.recovery.clone(),
+            spin: Duration::from_secs_f64(cfg.spin_us * 1e-6),
+            shm_instance: cfg.shm.then(|| cfg.instance.clone()),
+            loop_cpu: cfg.loop_cpu,
+        },
+        realtime::LoopOutputs {
+            publisher: publisher.thread().clone(),
+            recorder: recording
+                .as_ref()
+                .map(|(q, h)| (q.clone(), h.thread().clone())),
+        },
     )?;
     let janitor = if cfg.shm {
         Some(crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?)

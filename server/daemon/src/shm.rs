@@ -16,7 +16,6 @@ use iceoryx2::prelude::*;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
-use vesselsim::sim::Simulation;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{ErrorCode, ErrorReport, Output, Role};
 use vesselsim_proto::shm::{
@@ -99,20 +98,14 @@ impl ShmPorts {
         })
     }
 
-    /// Publishes this tick's displacements; a failed loan (every buffer
-    /// held by slow subscribers) drops the frame.
-    pub fn publish(&self, sim: &Simulation, header: ShmFrameHeader) -> bool {
+    /// Publishes this tick's displacements (as streamed, f32); a failed
+    /// loan (every buffer held by slow subscribers) drops the frame.
+    pub fn publish(&self, frame: &[[f32; 3]], header: ShmFrameHeader) -> bool {
         let Ok(mut sample) = self.frames.loan_slice_uninit(self.nodes) else {
             return false;
         };
         *sample.user_header_mut() = header;
-        let (x, rest) = (&sim.state.x, sim.mesh.nodes());
-        let sample = sample.write_from_fn(|i| {
-            let u = x[i] - rest[i];
-            ShmDisplacement {
-                u: [u.x as f32, u.y as f32, u.z as f32],
-            }
-        });
+        let sample = sample.write_from_fn(|i| ShmDisplacement { u: frame[i] });
         sample.send().is_ok()
     }
 

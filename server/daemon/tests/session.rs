@@ -128,15 +128,19 @@ fn replay_finds_a_recorded_output_that_does_not_follow_from_the_inputs() {
     let r = session::replay(&file, 0.0).unwrap();
     assert!(r.clean_shutdown && r.identical(), "{r:?}");
 
-    // Rewrite the file with one displacement off by 1 µm at tick 150
-    // (checksums recomputed, so only the replay can tell).
+    // Rewrite the file with one displacement off by 1 µm at a tick in the
+    // middle of the recording (checksums recomputed, so only the replay can
+    // tell). The middle of what was recorded, not a fixed tick: a loaded
+    // machine steps fewer ticks in the poke's 0.4 s.
+    assert!(ticks.len() > 10, "only {} ticks recorded", ticks.len());
+    let target = ticks[ticks.len() / 2].tick;
     let mut reader = SessionReader::open(&file).unwrap();
     let header = reader.header.clone();
     let tampered = temp("tampered.vsession");
     let mut w = SessionWriter::create(&tampered, &header).unwrap();
     for rec in reader.by_ref() {
         let rec = match rec {
-            SessionRecord::Tick(mut t) if t.tick == 150 => {
+            SessionRecord::Tick(mut t) if t.tick == target => {
                 t.displacements[7][2] += 1e-6;
                 SessionRecord::Tick(t)
             }
@@ -145,10 +149,9 @@ fn replay_finds_a_recorded_output_that_does_not_follow_from_the_inputs() {
         w.append(&rec).unwrap();
     }
     w.sync().unwrap();
-    assert!(ticks.len() > 150);
     let r = session::replay(&tampered, 0.0).unwrap();
     let m = r.first_mismatch.expect("the change is found");
-    assert_eq!(m.tick, 150, "{m:?}");
+    assert_eq!(m.tick, target, "{m:?}");
     assert!(m.what.contains("displacements"), "{m:?}");
     // Within a tolerance above the change it passes: the tolerance is real.
     let r = session::replay(&tampered, 2e-6).unwrap();

@@ -297,11 +297,15 @@ fn a_stalled_subscriber_loses_its_own_frames_and_is_told() {
     subscribe_all(&mut stalled, 1);
     let (mut live, _) = Client::hello(&server.addr, Role::Renderer);
     subscribe_all(&mut live, 1);
-    // The live client reads 1.5 s of frames while the stalled one reads none.
+    // The live client reads 1500 frames (1.5 s at 1 kHz; longer on a
+    // loaded machine, which steps fewer ticks a second) while the stalled
+    // one reads none. Counted in frames, not seconds, so that the
+    // test does not depend on the machine keeping the rate; bounded well
+    // under the idle timeout that would close the stalled client.
     let t0 = std::time::Instant::now();
     let mut last = 0;
     let mut count = 0;
-    while t0.elapsed() < std::time::Duration::from_millis(1500) {
+    while count < 1500 && t0.elapsed() < std::time::Duration::from_secs(20) {
         if let Some(Output::Displacements(f)) = live.recv() {
             assert!(f.tick > last);
             last = f.tick;
@@ -309,8 +313,9 @@ fn a_stalled_subscriber_loses_its_own_frames_and_is_told() {
         }
     }
     assert!(
-        count > 500,
-        "the live client kept its frames ({count} in 1.5 s)"
+        count == 1500,
+        "the live client kept its frames ({count} in {:?})",
+        t0.elapsed()
     );
     // Now the stalled client reads: somewhere in its stream it is told how
     // many frames it lost (its queue holds 64; the kernel buffers some).
