@@ -2,7 +2,8 @@
 //! TCP transport against the real `vesseld` binary on loopback, and the
 //! loop's step time and jitter with 0 and with 8 renderer subscribers.
 //! Prints medians and p99 (this machine is shared and noisy); bounded in
-//! time (about 20 s) and traffic (loopback only).
+//! time (about 20 s) and traffic (loopback only). `VESSELD=path` runs it
+//! against another server binary.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -92,7 +93,11 @@ fn stats_after(c: &mut Client, wait: Duration) -> StepStats {
 
 fn main() {
     let instance = format!("bench-{}", std::process::id());
-    let mut child = Process::new(env!("CARGO_BIN_EXE_vesseld"))
+    // VESSELD names another server binary (an earlier build, for a before
+    // and after in the same hour); this build's by default.
+    let server =
+        std::env::var("VESSELD").unwrap_or_else(|_| env!("CARGO_BIN_EXE_vesseld").to_string());
+    let mut child = Process::new(server)
         .args(["serve", "--listen", "127.0.0.1:0", "--instance", &instance])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
