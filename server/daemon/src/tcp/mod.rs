@@ -142,12 +142,22 @@ async fn write_frames(
     stall: Duration,
 ) {
     while let Some(frame) = rx.recv().await {
-        match tokio::time::timeout(stall, wr.write_all(&frame)).await {
-            Ok(Ok(())) => {}
-            Ok(Err(_)) => break,
-            Err(_) => {
-                tracing::info!("a client's socket took nothing for {stall:?}: closed");
-                break;
+        // Most frames fit the socket's buffer at once: written without a
+        // timer. Only a frame the socket cannot take now waits, and no
+        // longer than `stall`.
+        let sent = match wr.try_write(&frame) {
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => 0,
+            Err(_) => break,
+        };
+        if sent < frame.len() {
+            match tokio::time::timeout(stall, wr.write_all(&frame[sent..])).await {
+                Ok(Ok(())) => {}
+                Ok(Err(_)) => break,
+                Err(_) => {
+                    tracing::info!("a client's socket took nothing for {stall:?}: closed");
+                    break;
+                }
             }
         }
         if Arc::ptr_eq(&frame, &bye) {
