@@ -313,8 +313,14 @@ fn subscriptions_with_repeated_or_too_many_nodes_are_refused() {
         "{e:?}"
     );
     // A list beyond what any subscription can need is refused at the
-    // frame, before it is decoded or held.
-    r.send(&subscribe_list(vec![0; 1_200_000]));
+    // frame, before it is decoded or held: the server answers and closes
+    // while the client is still writing (a broken pipe is expected).
+    {
+        use std::io::Write;
+        let frame =
+            vesselsim_proto::codec::encode(&subscribe_list(vec![0; 1_200_000]), 64 << 20).unwrap();
+        let _ = r.stream.write_all(&frame);
+    }
     let e = r.until(100, |o| match o {
         Output::Error(e) => Some(e),
         _ => None,

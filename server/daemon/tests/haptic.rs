@@ -73,16 +73,19 @@ fn the_device_loop_renders_the_wall_clamped_and_releases_it() {
             report.staleness_us.p50 >= report.latency_us.p50 * 0.5,
             "{report:?}"
         );
-        // Held in the wall: pushed back along −x.
+        // Held in the wall: pushed back along −x, at every tick whose
+        // sample was fresh (a sample older than the device's 50 ms is
+        // rendered as zero by design, as the dead-server test checks; on a
+        // loaded machine the server can fall that far behind).
         let held: Vec<_> = ticks
             .iter()
-            .filter(|k| (0.6..0.75).contains(&k.t))
+            .filter(|k| (0.6..0.75).contains(&k.t) && k.staleness_us < 50e3)
             .collect();
         assert!(!held.is_empty());
         assert!(
             held.iter().all(|k| k.force[0] < 0.0),
             "{transport}: {:?}",
-            held.first()
+            held.iter().find(|k| k.force[0] >= 0.0)
         );
         // Withdrawn to the axis (from 0.9 s; a few physics steps of
         // margin): exactly zero.
