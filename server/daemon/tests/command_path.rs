@@ -242,12 +242,7 @@ fn the_masters_death_releases_the_tool() {
     let log = log_path("master-death");
     let server = Server::start_logged(&["--no-shm"], &log);
     let (mut watcher, _) = Client::hello(&server.addr, Role::Haptic);
-    watcher.send(&Command::Subscribe(Subscribe {
-        displacements: None,
-        contact: true,
-        state: false,
-        stats: false,
-    }));
+    watcher.send(&common::contact_only());
     let (mut master, _) = Client::hello(&server.addr, Role::Master);
     for k in 0..=40 {
         master.send(&pose(k, [0.0023 * k as f64 / 40.0, 0.0, 0.015], UNIT));
@@ -288,6 +283,14 @@ fn subscribe_list(nodes: Vec<u32>) -> Command {
     })
 }
 
+/// The next `Error` the client is sent.
+fn next_error(c: &mut Client) -> ErrorReport {
+    c.until(100, |o| match o {
+        Output::Error(e) => Some(e),
+        _ => None,
+    })
+}
+
 /// Before, a renderer could subscribe to 1.2M duplicate indices and grow
 /// the server to a gigabyte. Duplicates and lists longer than the mesh
 /// are refused.
@@ -297,16 +300,10 @@ fn subscriptions_with_repeated_or_too_many_nodes_are_refused() {
     let (mut r, welcome) = Client::hello(&server.addr, Role::Renderer);
     let n = welcome.nodes;
     r.send(&subscribe_list(vec![3, 4, 3]));
-    let e = r.until(100, |o| match o {
-        Output::Error(e) => Some(e),
-        _ => None,
-    });
+    let e = next_error(&mut r);
     assert!(e.message.contains("node 3 listed twice"), "{e:?}");
     r.send(&subscribe_list((0..n).chain(0..1).collect()));
-    let e = r.until(100, |o| match o {
-        Output::Error(e) => Some(e),
-        _ => None,
-    });
+    let e = next_error(&mut r);
     assert!(
         e.message
             .contains(&format!("{} nodes listed; the mesh has {n}", n + 1)),
@@ -321,10 +318,7 @@ fn subscriptions_with_repeated_or_too_many_nodes_are_refused() {
             vesselsim_proto::codec::encode(&subscribe_list(vec![0; 1_200_000]), 64 << 20).unwrap();
         let _ = r.stream.write_all(&frame);
     }
-    let e = r.until(100, |o| match o {
-        Output::Error(e) => Some(e),
-        _ => None,
-    });
+    let e = next_error(&mut r);
     assert_eq!(e.code, ErrorCode::FrameTooLarge, "{e:?}");
     assert!(server.terminate().success());
 }

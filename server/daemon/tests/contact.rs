@@ -23,21 +23,12 @@ fn pose(seq: u64, x: f64, z: f64) -> Command {
     })
 }
 
-fn contact_sub() -> Command {
-    Command::Subscribe(Subscribe {
-        displacements: None,
-        contact: true,
-        state: false,
-        stats: false,
-    })
-}
-
 #[test]
 fn the_haptic_loop_feels_the_wall_the_master_pushes_and_nothing_after() {
     // The embedded default scene has a 1 mm sphere tool.
     let server = Server::start_with(&["--no-shm"]);
     let (mut haptic, _) = Client::hello(&server.addr, Role::Haptic);
-    haptic.send(&contact_sub());
+    haptic.send(&common::contact_only());
     let (mut master, _) = Client::hello(&server.addr, Role::Master);
     // Absent until posed: no contact.
     let s0 = haptic.until(200, |o| match o {

@@ -175,6 +175,16 @@ pub fn every_frame() -> Subscribe {
     }
 }
 
+/// A subscription to the contact samples alone.
+pub fn contact_only() -> Command {
+    Command::Subscribe(Subscribe {
+        displacements: None,
+        contact: true,
+        state: false,
+        stats: false,
+    })
+}
+
 /// A service prefix no other test (or earlier run) uses.
 pub fn unique_instance() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
