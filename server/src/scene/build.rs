@@ -26,7 +26,6 @@ use crate::physics::integrate::{ExplicitEuler, ImplicitEuler, Integrator, Linear
 use crate::physics::linalg::{BlockCsr, CgSettings, FillOrdering, Preconditioner, TubeGrid};
 use crate::physics::load::Load;
 use crate::physics::mass;
-use crate::physics::material::Material;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::sim::{Probe, SceneInfo, Simulation};
 use crate::{Real, Vec3};
@@ -82,7 +81,11 @@ pub fn build(origin: &str, text: &str, dir: &Path) -> Result<Simulation, SceneEr
     build_config(origin, &cfg, dir)
 }
 
-fn invalid(origin: &str, field: impl Into<String>, message: impl Into<String>) -> SceneError {
+pub(super) fn invalid(
+    origin: &str,
+    field: impl Into<String>,
+    message: impl Into<String>,
+) -> SceneError {
     SceneError::Invalid {
         origin: origin.to_string(),
         field: field.into(),
@@ -92,6 +95,9 @@ fn invalid(origin: &str, field: impl Into<String>, message: impl Into<String>) -
 
 /// Builds from a parsed scene.
 pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simulation, SceneError> {
+    // Every number the scene gives, checked before anything is loaded or
+    // assembled.
+    super::check::numbers(origin, cfg)?;
     let unit = cfg.mesh.unit.to_metres();
     let mesh_err = |source| SceneError::Mesh {
         origin: origin.to_string(),
@@ -143,17 +149,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         .map(|w| format!("{mesh_origin}: {w}"))
         .collect();
 
-    // Material.
-    let m = &cfg.material;
-    let material = Material {
-        young_modulus: m.young_modulus,
-        poisson_ratio: m.poisson_ratio,
-        density: m.density,
-        thickness: m.thickness,
-    };
-    material
-        .check()
-        .map_err(|msg| invalid(origin, "material", msg))?;
+    let material = super::check::material(cfg);
 
     // Force fields (dispatch on the mesh's element type) and mass.
     let n = mesh.nodes().len();
@@ -406,51 +402,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         });
     }
 
-    // Solver.
     let s = &cfg.solver;
-    limits::DT
-        .check(s.dt)
-        .map_err(|m| invalid(origin, "solver.dt", m))?;
-    if !(s.tolerance >= 0.0 && s.tolerance < 1.0) {
-        return Err(invalid(
-            origin,
-            "solver.tolerance",
-            format!("{}: expected a relative residual in [0, 1)", s.tolerance),
-        ));
-    }
-    if !(1..=limits::MAX_ITERATIONS).contains(&s.max_iterations) {
-        return Err(invalid(
-            origin,
-            "solver.max_iterations",
-            format!(
-                "{}: expected 1 to {} iterations",
-                s.max_iterations,
-                limits::MAX_ITERATIONS
-            ),
-        ));
-    }
-    if s.newton_iterations > 100 {
-        return Err(invalid(
-            origin,
-            "solver.newton_iterations",
-            format!("{}: expected at most 100", s.newton_iterations),
-        ));
-    }
-    for (name, v, range) in [
-        (
-            "solver.rayleigh_mass",
-            s.rayleigh_mass,
-            limits::RAYLEIGH_MASS,
-        ),
-        (
-            "solver.rayleigh_stiffness",
-            s.rayleigh_stiffness,
-            limits::RAYLEIGH_STIFFNESS,
-        ),
-    ] {
-        range.check(v).map_err(|m| invalid(origin, name, m))?;
-    }
-
     let model = kind.name();
     let system = MechanicalSystem {
         mass: masses,

@@ -8,6 +8,7 @@
 //! pascals, kg/m³, newtons, seconds, and the membrane `thickness` in metres.
 
 pub mod build;
+pub mod check;
 pub mod config;
 pub mod limits;
 pub mod select;
