@@ -43,6 +43,22 @@ fn bad_commands() -> Vec<Command> {
     ]
 }
 
+/// Connects as the master once the server has let the previous one go
+/// (its disconnect is handled on the server's own time).
+fn master_when_free(url: &str) -> Connection {
+    let t0 = Instant::now();
+    loop {
+        match Connection::connect(url, Role::Master, "master") {
+            Ok(c) => return c,
+            Err(e) if t0.elapsed() < Duration::from_secs(10) => {
+                assert!(e.to_string().contains("holds the tool"), "{e}");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => panic!("the master's place never came free: {e}"),
+        }
+    }
+}
+
 /// Every `Error` the connection receives within `wait`.
 fn errors(conn: &mut Connection, wait: Duration) -> Vec<ErrorReport> {
     let mut out = Vec::new();
@@ -84,16 +100,14 @@ fn the_same_bad_command_is_refused_and_logged_alike_over_tcp_and_shared_memory()
         format!("tcp://{}", server.addr),
         format!("shm://{instance}@{}", server.addr),
     ] {
-        let mut master = Connection::connect(&url, Role::Master, "master").unwrap();
+        let mut master = master_when_free(&url);
         for c in bad_commands() {
             master.send(&c).unwrap();
         }
         let got = errors(&mut master, Duration::from_millis(800));
         assert_eq!(got.len(), 5, "{url}: {got:?}");
         refused.push(got);
-        // The next master may take the tool once this one has left.
         drop(master);
-        std::thread::sleep(Duration::from_millis(200));
     }
     assert_eq!(refused[0], refused[1], "TCP and shared memory disagree");
     let seqs: Vec<_> = refused[0].iter().map(|e| e.seq).collect();
@@ -198,9 +212,10 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
         [0.0, 0.0, 0.015],
         "an intruder moved the tool"
     );
-    // The master leaves: its key ends with it.
+    // The master leaves: its key ends with it (a new master, once the
+    // server has let the old one go, proves it has).
     drop(lease);
-    std::thread::sleep(Duration::from_millis(200));
+    let _next = master_when_free(&format!("tcp://{}", server.addr));
     intruder
         .send_copy(ShmCommand {
             key: stale,
