@@ -13,7 +13,7 @@
 
 use crate::connection::{ClientError, Connection};
 use crate::haptic::{DeviceConfig, HapticRenderer, LocalModel};
-use crate::proto::messages::{Command, ServoCp, Subscribe};
+use crate::proto::messages::{Command, ServerState, ServoCp, Subscribe};
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -64,6 +64,8 @@ pub struct HapticReport {
     pub max_force_step_n: f64,
     /// Poses sent (when the loop drives the tool).
     pub poses_sent: u64,
+    /// Distinct samples the server sent in FAULT (rendered as zero).
+    pub fault_samples: u64,
 }
 
 /// One rendered tick, for a CSV or a test.
@@ -133,6 +135,7 @@ pub fn run(
         ticks_clamped: 0,
         max_force_step_n: 0.0,
         poses_sent: 0,
+        fault_samples: 0,
     };
     let mut in_contact_ticks = 0u64;
     let mut last_force = [0.0; 3];
@@ -168,6 +171,7 @@ pub fn run(
                 if last_tick != Some(s.tick) {
                     last_tick = Some(s.tick);
                     report.samples += 1;
+                    report.fault_samples += (s.state == ServerState::Fault) as u64;
                     latency.saturating_record(
                         (now_ns.saturating_sub(s.step_end_unix_ns) / 1000).max(1),
                     );

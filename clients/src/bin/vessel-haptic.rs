@@ -14,6 +14,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vesselsim::trace::ToolTrace;
+use vesselsim_clients::cli::Ending;
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::haptic::{DeviceConfig, HapticConfig};
 use vesselsim_clients::haptic_loop::{self, DeviceMotion, LoopOptions};
@@ -53,13 +54,10 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    vesselsim_clients::cli::finish(
-        "vessel-haptic",
-        run(Cli::parse()).map_err(vesselsim_clients::cli::Ending::from),
-    )
+    vesselsim_clients::cli::finish("vessel-haptic", run(Cli::parse()))
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Ending> {
     let mut device = match &cli.config {
         Some(p) => HapticConfig::load(p)?.device,
         None => DeviceConfig {
@@ -84,7 +82,7 @@ fn run(cli: Cli) -> Result<(), String> {
         .duration
         .unwrap_or_else(|| trace.as_ref().map_or(10.0, |t| t.span().1));
     if !(duration > 0.0 && duration.is_finite()) {
-        return Err(format!("--duration {duration}: expected seconds > 0"));
+        return Err(format!("--duration {duration}: expected seconds > 0").into());
     }
     let role = cli.server.role_or(if trace.is_some() {
         Role::Master
@@ -154,10 +152,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 eprintln!("… {:.0} s of {duration:.0} s", tick.t);
             }
         },
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     if let Some(e) = write_err {
-        return Err(format!("--csv: {e}"));
+        return Err(format!("--csv: {e}").into());
     }
     if let Some(mut f) = csv {
         f.flush().map_err(|e| format!("--csv: {e}"))?;
@@ -181,6 +178,12 @@ fn run(cli: Cli) -> Result<(), String> {
             report.max_force_n,
             100.0 * report.in_contact_fraction
         );
+    }
+    if report.fault_samples > 0 {
+        return Err(Ending::Fault(format!(
+            "the server sent {} samples in FAULT (rendered as zero)",
+            report.fault_samples
+        )));
     }
     Ok(())
 }

@@ -82,8 +82,10 @@ fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<
         };
         start.wait();
         let mut ticks = Vec::new();
-        haptic_loop::run(&mut conn, &device, &opts, None, |t| ticks.push(*t))
+        let report = haptic_loop::run(&mut conn, &device, &opts, None, |t| ticks.push(*t))
             .expect("the haptic loop runs");
+        // It knows it saw the FAULT: vessel-haptic exits with status 5.
+        assert!(report.fault_samples > 0, "{url}: {report:?}");
         ticks
     })
 }
