@@ -74,8 +74,10 @@ fn a_killed_server_leaves_a_recording_that_replays_bit_for_bit() {
         !matches!(tail, SessionTail::Corrupt { .. }),
         "a crash leaves a whole or torn tail, not damage: {tail:?}"
     );
-    // Every tick from the first, none lost, none twice.
-    assert!(ticks.len() > 300, "only {} ticks recorded", ticks.len());
+    // Every tick from the first, none lost, none twice. (How many ticks
+    // 1.3 s holds depends on the machine's load: 1300 at full rate, 238
+    // seen under the full suite on two cores; 50 is a recording.)
+    assert!(ticks.len() > 50, "only {} ticks recorded", ticks.len());
     for (k, t) in ticks.iter().enumerate() {
         assert_eq!(t.tick, k as u64 + 1, "ticks out of order or missing");
         assert_eq!(t.lost_before, 0, "tick {} lost records before it", t.tick);
