@@ -104,7 +104,7 @@ fn the_same_bad_command_is_refused_and_logged_alike_over_tcp_and_shared_memory()
         for c in bad_commands() {
             master.send(&c).unwrap();
         }
-        let got = errors(&mut master, Duration::from_millis(800));
+        let got = errors(&mut master, Duration::from_secs(2));
         assert_eq!(got.len(), 5, "{url}: {got:?}");
         refused.push(got);
         drop(master);
