@@ -133,20 +133,28 @@ fn the_same_bad_command_is_refused_and_logged_alike_over_tcp_and_shared_memory()
     std::fs::remove_file(&log).ok();
 }
 
-/// A raw iceoryx2 publisher on the command service, as any local process
-/// could open one.
-fn publisher(
-    node: &Node<ipc::Service>,
-    instance: &str,
-) -> iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()> {
-    let names = ServiceNames::new(instance);
-    node.service_builder(&names.commands.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmCommand>()
-        .open()
-        .unwrap()
-        .publisher_builder()
-        .create()
-        .unwrap()
+/// The tool position of every contact sample, in order, up to and
+/// including the first at `target` (within 5 s).
+fn positions_until(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
+    target: [f64; 3],
+) -> Vec<[f64; 3]> {
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    loop {
+        while let Some(s) = sub.receive().unwrap() {
+            seen.push(s.payload().tool_position_m);
+            if s.payload().tool_position_m == target {
+                return seen;
+            }
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the tool never reached {target:?}: {:?}",
+            seen.last()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
 }
 
 fn latest_contact(
@@ -170,19 +178,12 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
     let server = Server::start_logged(&["--instance", &instance], &log);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let names = ServiceNames::new(&instance);
-    let contacts = node
-        .service_builder(&names.contact.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmContact>()
-        .open()
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let contacts = common::shm_contact_subscriber(&node, &instance);
     // The TCP master places the tool on the axis and holds it there.
     let (mut lease, welcome) = Client::hello(&server.addr, Role::Master);
     lease.send(&pose(1, [0.0, 0.0, 0.015], UNIT));
     let stale = welcome.shm_key;
-    let intruder = publisher(&node, &instance);
+    let intruder = common::shm_command_publisher(&node, &instance);
     let mut last = ShmContact::default();
     let placed = Instant::now();
     while latest_contact(&contacts, &mut last).tool_position_m != [0.0, 0.0, 0.015] {
@@ -205,17 +206,30 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
                 .unwrap();
         }
     }
-    std::thread::sleep(Duration::from_millis(300));
-    let c = latest_contact(&contacts, &mut last);
-    assert_eq!(
-        c.tool_position_m,
-        [0.0, 0.0, 0.015],
-        "an intruder moved the tool"
+    // Then the master itself, over shared memory with its key, 1 mm along
+    // y, off the intruders' way along x: once that shows, every sample
+    // before it was seen, and none may have left the axis along x
+    // (commands apply in arrival order; the pause gives an accepted
+    // intrusion ticks of its own to show in).
+    std::thread::sleep(Duration::from_millis(50));
+    intruder
+        .send_copy(ShmCommand {
+            key: stale,
+            kind: kind::SERVO_CP,
+            seq: 50,
+            position_m: [0.0, 0.001, 0.015],
+            ..ShmCommand::default()
+        })
+        .unwrap();
+    let seen = positions_until(&contacts, [0.0, 0.001, 0.015]);
+    assert!(
+        seen.iter().all(|p| p[0] == 0.0),
+        "an intruder moved the tool: {seen:?}"
     );
     // The master leaves: its key ends with it (a new master, once the
     // server has let the old one go, proves it has).
     drop(lease);
-    let _next = master_when_free(&format!("tcp://{}", server.addr));
+    let mut next = master_when_free(&format!("tcp://{}", server.addr));
     intruder
         .send_copy(ShmCommand {
             key: stale,
@@ -225,11 +239,14 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
             ..ShmCommand::default()
         })
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    assert_ne!(
-        latest_contact(&contacts, &mut last).tool_position_m,
-        [0.0023, 0.0, 0.015],
-        "a departed master's key still moved the tool"
+    std::thread::sleep(Duration::from_millis(50));
+    // The new master places the released tool 0.5 mm along y: nothing
+    // before that may have gone the stale key's way along x.
+    next.send(&pose(100, [0.0, 0.0005, 0.015], UNIT)).unwrap();
+    let seen = positions_until(&contacts, [0.0, 0.0005, 0.015]);
+    assert!(
+        seen.iter().all(|p| p[0] == 0.0),
+        "a departed master's key still moved the tool: {seen:?}"
     );
     // Nobody else may subscribe to the commands (and read a key).
     let spy = node

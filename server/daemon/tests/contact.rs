@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use vesselsim_proto::messages::*;
-use vesselsim_proto::shm::{kind, ServiceNames, ShmCommand, ShmContact};
+use vesselsim_proto::shm::{kind, ShmCommand, ShmContact};
 
 fn pose(seq: u64, x: f64, z: f64) -> Command {
     Command::ServoCp(ServoCp {
@@ -187,22 +187,9 @@ fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     let (_lease, welcome) = Client::hello(&server.addr, Role::Master);
     let key = welcome.shm_key;
     assert_ne!(key, 0, "a master was given no shared-memory key");
-    let names = ServiceNames::new(&instance);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let commands = node
-        .service_builder(&names.commands.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmCommand>()
-        .open()
-        .unwrap();
-    let publisher = commands.publisher_builder().create().unwrap();
-    let contacts = node
-        .service_builder(&names.contact.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmContact>()
-        .open()
-        .unwrap()
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let publisher = common::shm_command_publisher(&node, &instance);
+    let contacts = common::shm_contact_subscriber(&node, &instance);
     let mut last = ShmContact::default();
     let mut latest = || {
         while let Some(s) = contacts.receive().unwrap() {

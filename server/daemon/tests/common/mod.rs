@@ -220,3 +220,42 @@ pub fn cpus_allowed(status_file: &str) -> Vec<usize> {
     }
     cpus
 }
+
+/// A raw iceoryx2 publisher on `instance`'s command service, as any local
+/// process could open one.
+pub fn shm_command_publisher(
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    instance: &str,
+) -> iceoryx2::port::publisher::Publisher<
+    iceoryx2::prelude::ipc::Service,
+    vesselsim_proto::shm::ShmCommand,
+    (),
+> {
+    let names = vesselsim_proto::shm::ServiceNames::new(instance);
+    node.service_builder(&names.commands.as_str().try_into().unwrap())
+        .publish_subscribe::<vesselsim_proto::shm::ShmCommand>()
+        .open()
+        .unwrap()
+        .publisher_builder()
+        .create()
+        .unwrap()
+}
+
+/// A subscriber to `instance`'s contact samples.
+pub fn shm_contact_subscriber(
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    instance: &str,
+) -> iceoryx2::port::subscriber::Subscriber<
+    iceoryx2::prelude::ipc::Service,
+    vesselsim_proto::shm::ShmContact,
+    (),
+> {
+    let names = vesselsim_proto::shm::ServiceNames::new(instance);
+    node.service_builder(&names.contact.as_str().try_into().unwrap())
+        .publish_subscribe::<vesselsim_proto::shm::ShmContact>()
+        .open()
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap()
+}
