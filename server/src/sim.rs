@@ -38,8 +38,6 @@ pub struct Simulation {
     pub system: MechanicalSystem,
     pub state: State,
     pub integrator: Integrator,
-    /// The step size (s): changed only through [`Simulation::set_dt`].
-    pub(crate) dt: Real,
     pub time: Real,
     pub steps: u64,
     pub probes: Vec<Probe>,
@@ -59,27 +57,27 @@ impl Simulation {
     /// Builds the solver's matrices and factorisations for the current
     /// state, so that `step()` allocates nothing afterwards.
     pub fn prepare(&mut self) {
-        self.integrator.prepare(&self.system, &self.state, self.dt);
+        self.integrator.prepare(&self.system, &self.state);
     }
 
-    /// Advances one time step of `self.dt` — the tool one stretch towards
+    /// Advances one time step of [`Self::dt`] — the tool one stretch towards
     /// its commanded pose, its contacts, the implicit step with them and
     /// the contact sample the haptic loop renders — and keeps it only if
     /// the [`Guard`] accepts it. A refused step leaves nothing behind: the
     /// state, time, step count, tool pose, contact memory and sample are
     /// those before it, and the reason is returned. Allocates nothing.
     pub fn step(&mut self) -> Result<StepReport, Divergence> {
-        let h = self.dt;
+        let h = self.dt();
         self.guard.save(&self.state);
         let r = match self.contact.as_mut() {
-            None => self.integrator.step(&self.system, &mut self.state, h, None),
+            None => self.integrator.step(&self.system, &mut self.state, None),
             Some(tc) => {
                 tc.save();
                 tc.advance();
                 tc.detect(&self.state.x, h);
                 let mut r =
                     self.integrator
-                        .step(&self.system, &mut self.state, h, Some(&mut tc.contacts));
+                        .step(&self.system, &mut self.state, Some(&mut tc.contacts));
                 let predict = self.integrator.is_implicit();
                 if tc.ran_into(&self.state.x, h, predict) {
                     // The wall ran into the tool within the step: solve the
@@ -92,7 +90,6 @@ impl Simulation {
                         r = self.integrator.step(
                             &self.system,
                             &mut self.state,
-                            h,
                             Some(&mut tc.contacts),
                         );
                         passes += 1;
@@ -104,7 +101,7 @@ impl Simulation {
                         }
                     }
                 }
-                tc.sample = contact_sample(tc, &self.integrator, &self.state, h);
+                tc.sample = contact_sample(tc, &self.integrator, &self.state);
                 r
             }
         };
@@ -133,7 +130,7 @@ impl Simulation {
 
     /// The step size (s).
     pub fn dt(&self) -> Real {
-        self.dt
+        self.integrator.step_size()
     }
 
     /// Changes the step size, the one way it changes: checked against the
@@ -141,10 +138,7 @@ impl Simulation {
     /// factors dropped so that the next step builds them for the new size.
     pub fn set_dt(&mut self, dt: Real) -> Result<(), String> {
         crate::scene::limits::DT.check(dt)?;
-        if dt != self.dt {
-            self.dt = dt;
-            self.integrator.invalidate();
-        }
+        self.integrator.set_step_size(dt);
         Ok(())
     }
 
@@ -279,7 +273,7 @@ impl Simulation {
 /// The haptic sample of a finished step: the contacts evaluated at the
 /// end-of-step state (what the vessel actually received), their reaction
 /// on the tool and the stiffness the tool felt.
-fn contact_sample(tc: &ToolContact, integrator: &Integrator, state: &State, h: Real) -> ToolSample {
+fn contact_sample(tc: &ToolContact, integrator: &Integrator, state: &State) -> ToolSample {
     let set = &tc.contacts;
     if set.is_empty() {
         return ToolSample::none();
@@ -315,7 +309,7 @@ fn contact_sample(tc: &ToolContact, integrator: &Integrator, state: &State, h: R
             Vec3::zeros()
         },
         depth: depth.max(0.0),
-        stiffness: integrator.felt_stiffness(set, h),
+        stiffness: integrator.felt_stiffness(set),
         contacts: set.len(),
     }
 }

@@ -1,12 +1,18 @@
-//! The checks of a scene's numbers that need no mesh: the material and the
-//! solver's settings against the ranges a scene can run with
-//! ([`super::limits`]). Run before the mesh is loaded, so a bad number is
-//! reported at once, and apart from the assembly in [`super::build`].
+//! The checks of a scene that need no mesh: every number against the range
+//! a scene can run with ([`super::limits`]), and every combination of
+//! fields that cannot be built. Run before the mesh is loaded, so a bad
+//! scene is reported at once and the builder ([`super::build`]) only
+//! assembles. The checks that need the mesh (a selection that selects
+//! nothing, bending on a solid) stay with the part they concern.
 
 use super::build::{invalid, SceneError};
-use super::config::SceneConfig;
+use super::config::{
+    Generate, LoadConfig, ModelKind, PreconditionerKind, SceneConfig, ToolConfig, ToolShapeKind,
+    MAX_CONTACT_STIFFNESS,
+};
 use super::limits;
 use crate::physics::material::Material;
+use crate::Real;
 
 /// The scene's material as the force fields take it.
 pub fn material(cfg: &SceneConfig) -> Material {
@@ -19,12 +25,61 @@ pub fn material(cfg: &SceneConfig) -> Material {
     }
 }
 
-/// Checks the material and the solver's numbers; the error names the
-/// field, the value and the range.
-pub fn numbers(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+/// Every check that needs no mesh, in the order of the scene's tables.
+pub fn scene(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    mesh_source(origin, cfg)?;
     material(cfg)
         .check()
         .map_err(|msg| invalid(origin, "material", msg))?;
+    model(origin, cfg)?;
+    solver(origin, cfg)?;
+    fixed(origin, cfg)?;
+    loads(origin, cfg)?;
+    probes(origin, cfg)?;
+    if let Some(t) = &cfg.tool {
+        tool(origin, t)?;
+    }
+    Ok(())
+}
+
+/// Exactly one of `file` and `generate`, and a generator's numbers.
+fn mesh_source(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    match (&cfg.mesh.file, &cfg.mesh.generate) {
+        (Some(_), Some(_)) => Err(invalid(
+            origin,
+            "mesh",
+            "both `file` and `generate` given; expected exactly one",
+        )),
+        (None, None) => Err(invalid(
+            origin,
+            "mesh",
+            "neither `file` nor `generate` given; expected exactly one",
+        )),
+        (Some(_), None) => Ok(()),
+        (None, Some(Generate::TubeTet(s) | Generate::TubeTri(s))) => {
+            s.check().map_err(|m| invalid(origin, "mesh.generate", m))
+        }
+    }
+}
+
+fn model(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    let kind = cfg.model.kind;
+    if cfg.model.frozen_matrix && kind != ModelKind::FemCorotational {
+        return Err(invalid(
+            origin,
+            "model.frozen_matrix",
+            format!(
+                "true with kind '{}': only fem-corotational has a matrix to freeze",
+                kind.name()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The solver's numbers; the error names the field, the value and the
+/// range.
+fn solver(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     let s = &cfg.solver;
     limits::DT
         .check(s.dt)
@@ -68,6 +123,145 @@ pub fn numbers(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     ] {
         range.check(v).map_err(|m| invalid(origin, name, m))?;
     }
+    // The multigrid coarsens the generator's structured grid; no other
+    // mesh has one.
+    if s.preconditioner == PreconditionerKind::Multigrid
+        && !matches!(cfg.mesh.generate, Some(Generate::TubeTet(_)))
+    {
+        return Err(invalid(
+            origin,
+            "solver.preconditioner",
+            "\"multigrid\": coarsens a generated tube's grid; expected `[mesh] generate = { kind = \"tube-tet\", .. }` (or another preconditioner for this mesh)",
+        ));
+    }
+    Ok(())
+}
 
+fn fixed(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    for (k, f) in cfg.fixed.iter().enumerate() {
+        if f.axes.as_ref().is_some_and(|a| a.is_empty()) {
+            return Err(invalid(
+                origin,
+                format!("fixed[{k}].axes"),
+                "empty list; expected some of \"x\", \"y\", \"z\" (or omit for all)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn loads(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    for (k, l) in cfg.load.iter().enumerate() {
+        let field = format!("load[{k}].value");
+        let bad = |m| invalid(origin, &field, m);
+        match l {
+            LoadConfig::Force { value, .. } => {
+                for c in value {
+                    limits::FORCE.check(*c).map_err(bad)?;
+                }
+            }
+            LoadConfig::Pressure { value, .. } => limits::PRESSURE.check(*value).map_err(bad)?,
+            LoadConfig::Gravity { value } => {
+                for c in value.unwrap_or(DEFAULT_GRAVITY) {
+                    limits::ACCELERATION.check(c).map_err(bad)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Gravity when `[[load]] kind = "gravity"` gives no value (m/s², −z).
+pub const DEFAULT_GRAVITY: [Real; 3] = [0.0, 0.0, -9.81];
+
+fn probes(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    for (k, p) in cfg.probe.iter().enumerate() {
+        if cfg.probe[..k].iter().any(|q| q.name == p.name) {
+            return Err(invalid(
+                origin,
+                format!("probe[{k}].name"),
+                format!("'{}' is used twice; expected unique names", p.name),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn positive_finite(origin: &str, field: &str, v: Real, what: &str) -> Result<(), SceneError> {
+    if !(v > 0.0) || !v.is_finite() {
+        return Err(invalid(origin, field, format!("{v}: expected {what}")));
+    }
+    Ok(())
+}
+
+/// The `[tool]` table: its shape, penalty law and initial pose.
+fn tool(origin: &str, t: &ToolConfig) -> Result<(), SceneError> {
+    positive_finite(origin, "tool.radius", t.radius, "a radius > 0 in metres")?;
+    match (t.shape, t.length) {
+        (ToolShapeKind::Sphere, None) => {}
+        (ToolShapeKind::Sphere, Some(l)) => {
+            return Err(invalid(
+                origin,
+                "tool.length",
+                format!("{l}: a sphere has no length; expected it only with shape = \"capsule\""),
+            ))
+        }
+        (ToolShapeKind::Capsule, None) => {
+            return Err(invalid(
+                origin,
+                "tool.length",
+                "missing: a capsule needs its core length in metres",
+            ))
+        }
+        (ToolShapeKind::Capsule, Some(l)) => {
+            positive_finite(origin, "tool.length", l, "a length > 0 in metres")?
+        }
+    }
+    if !(t.stiffness > 0.0) || !(t.stiffness <= MAX_CONTACT_STIFFNESS) {
+        return Err(invalid(
+            origin,
+            "tool.stiffness",
+            format!(
+                "{}: expected a stiffness in (0, {MAX_CONTACT_STIFFNESS:e}] N/m",
+                t.stiffness
+            ),
+        ));
+    }
+    limits::TOOL_DAMPING
+        .check(t.damping)
+        .map_err(|m| invalid(origin, "tool.damping", m))?;
+    if !(t.friction >= 0.0) || !(t.friction <= 10.0) {
+        return Err(invalid(
+            origin,
+            "tool.friction",
+            format!("{}: expected a Coulomb coefficient in [0, 10]", t.friction),
+        ));
+    }
+    if let Some(q) = t.orientation {
+        let norm = q.iter().map(|c| c * c).sum::<Real>().sqrt();
+        if !(norm > 1e-6) || !norm.is_finite() {
+            return Err(invalid(
+                origin,
+                "tool.orientation",
+                format!("{q:?}: expected a non-zero quaternion [w, x, y, z]"),
+            ));
+        }
+        if t.position.is_none() {
+            return Err(invalid(
+                origin,
+                "tool.orientation",
+                "given without tool.position; expected both or neither",
+            ));
+        }
+    }
+    if let Some(p) = t.position {
+        if !p.iter().all(|c| c.is_finite()) {
+            return Err(invalid(
+                origin,
+                "tool.position",
+                format!("{p:?}: expected finite metres"),
+            ));
+        }
+    }
     Ok(())
 }

@@ -13,25 +13,37 @@ pub struct ExplicitEuler {
     kv: Vec<Vec3>,
     k: BlockCsr,
     k_valid: bool,
+    /// The step size (s).
+    h: Real,
 }
 
 impl ExplicitEuler {
-    pub fn new(sys: &MechanicalSystem) -> Self {
+    /// An integrator stepping `sys` by `h` seconds.
+    pub fn new(sys: &MechanicalSystem, h: Real) -> Self {
         ExplicitEuler {
             f: vec![Vec3::zeros(); sys.n()],
             kv: vec![Vec3::zeros(); sys.n()],
             k: sys.pattern.clone(),
             k_valid: false,
+            h,
         }
+    }
+
+    pub fn step_size(&self) -> Real {
+        self.h
+    }
+
+    pub fn set_step_size(&mut self, h: Real) {
+        self.h = h;
     }
 
     pub fn step(
         &mut self,
         sys: &MechanicalSystem,
         state: &mut State,
-        h: Real,
         contacts: Option<&mut ContactSet>,
     ) -> StepReport {
+        let h = self.h;
         sys.forces(&state.x, &mut self.f);
         let mut contacts = contacts;
         if let Some(c) = contacts.as_deref_mut() {

@@ -79,10 +79,15 @@ pub struct ImplicitEuler {
     delta: Vec<Vec3>,
     x0: Vec<Vec3>,
     v0: Vec<Vec3>,
-    /// The `h` the current `A` was built for, when it can be kept.
-    kept_for: Option<Real>,
-    /// The `h` the current (expensive) preconditioner was built for.
-    precond_for: Option<Real>,
+    /// The step size (s), owned here so that the kept matrix, factor and
+    /// preconditioner are always those of the size stepped with: it
+    /// changes only through [`ImplicitEuler::set_step_size`], which drops
+    /// them.
+    h: Real,
+    /// The current `A` can be kept (a linear system, built for `h`).
+    matrix_kept: bool,
+    /// The current (expensive) preconditioner was built for `h`.
+    precond_kept: bool,
     refresh_precond: bool,
     /// CG iterations of the first solve after the last preconditioner
     /// build (what "fresh" costs, against which a frozen one is judged).
@@ -97,7 +102,13 @@ pub struct ImplicitEuler {
 }
 
 impl ImplicitEuler {
-    pub fn new(sys: &MechanicalSystem, settings: CgSettings, newton_iterations: usize) -> Self {
+    /// An integrator stepping `sys` by `h` seconds.
+    pub fn new(
+        sys: &MechanicalSystem,
+        settings: CgSettings,
+        newton_iterations: usize,
+        h: Real,
+    ) -> Self {
         let n = sys.n();
         let z = || vec![Vec3::zeros(); n];
         ImplicitEuler {
@@ -115,8 +126,9 @@ impl ImplicitEuler {
             delta: z(),
             x0: z(),
             v0: z(),
-            kept_for: None,
-            precond_for: None,
+            h,
+            matrix_kept: false,
+            precond_kept: false,
             refresh_precond: false,
             fresh_iterations: None,
             direct: None,
@@ -138,7 +150,8 @@ impl ImplicitEuler {
     /// (`∂F_tool/∂x_tool`, negative semi-definite), through the vessel's
     /// compliance as the step's factor sees it (solved to 1e-4 per contact
     /// with multigrid, whose single V-cycle would feel ~13 % too stiff).
-    pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
+    pub fn felt_stiffness(&self, contacts: &ContactSet) -> Mat3 {
+        let h = self.h;
         match &self.low_rank {
             Some(lr) if !contacts.is_empty() => lr.felt_stiffness(contacts, h),
             _ => -contacts.rigid_stiffness(),
@@ -177,13 +190,13 @@ impl ImplicitEuler {
         &self.a
     }
 
-    /// Assembles `K(x)` and `A` unless a linear system already has them
-    /// for this `h`.
-    fn prepare_matrix(&mut self, sys: &MechanicalSystem, x: &[Vec3], h: Real) {
+    /// Assembles `K(x)` and `A` unless a linear system already has them.
+    fn prepare_matrix(&mut self, sys: &MechanicalSystem, x: &[Vec3]) {
         let linear = sys.is_linear();
-        if linear && self.kept_for == Some(h) {
+        if linear && self.matrix_kept {
             return;
         }
+        let h = self.h;
         sys.stiffness(x, &mut self.k);
         let (alpha, beta) = (sys.rayleigh_mass, sys.rayleigh_stiffness);
         let ck = h * (h + beta);
@@ -215,29 +228,42 @@ impl ImplicitEuler {
                 auto_preconditioner(3 * sys.n(), linear, self.cg.has_tube_grid())
             });
             let cheap = kind == Preconditioner::BlockJacobi;
-            if cheap || linear || self.refresh_precond || self.precond_for != Some(h) {
+            if cheap || linear || self.refresh_precond || !self.precond_kept {
                 self.cg.set_preconditioner(&self.a, kind);
                 self.generation += 1;
-                self.precond_for = Some(h);
+                self.precond_kept = true;
                 self.refresh_precond = false;
                 self.fresh_iterations = None;
             }
         }
-        self.kept_for = if linear { Some(h) } else { None };
+        self.matrix_kept = linear;
     }
 
     /// Builds the system matrix, the preconditioner and any factorisation
     /// for the current state, so that the first step allocates nothing
     /// (the real-time loop calls this before its first tick).
-    pub fn prepare(&mut self, sys: &MechanicalSystem, x: &[Vec3], h: Real) {
-        self.prepare_matrix(sys, x, h);
+    pub fn prepare(&mut self, sys: &MechanicalSystem, x: &[Vec3]) {
+        self.prepare_matrix(sys, x);
+    }
+
+    /// The step size (s).
+    pub fn step_size(&self) -> Real {
+        self.h
+    }
+
+    /// Steps by `h` from now on; the kept matrix, factor and
+    /// preconditioner are dropped so that the next step builds them for
+    /// it.
+    pub fn set_step_size(&mut self, h: Real) {
+        self.h = h;
+        self.invalidate();
     }
 
     /// Forgets a kept matrix and preconditioner (material, constraints or
     /// model changed).
     pub fn invalidate(&mut self) {
-        self.kept_for = None;
-        self.precond_for = None;
+        self.matrix_kept = false;
+        self.precond_kept = false;
     }
 
     /// After a rejected step: no warm start from its velocities (they may
@@ -324,17 +350,17 @@ impl ImplicitEuler {
         }
     }
 
-    /// One step of size `h`; `contacts` (the tool's, detected for this
+    /// One step of [`Self::step_size`]; `contacts` (the tool's, detected for this
     /// step) add their forces and their part of the implicit matrix, and
     /// are left evaluated at the end-of-step state for the tool's reaction.
     pub fn step(
         &mut self,
         sys: &MechanicalSystem,
         state: &mut State,
-        h: Real,
         mut contacts: Option<&mut ContactSet>,
     ) -> StepReport {
         let n = sys.n();
+        let h = self.h;
         let (alpha, beta) = (sys.rayleigh_mass, sys.rayleigh_stiffness);
         let mut report = StepReport {
             positive_definite: true,
@@ -349,7 +375,7 @@ impl ImplicitEuler {
         if let Some(c) = contacts.as_deref_mut() {
             c.add_forces(&self.x0, &self.v0, &mut self.f);
         }
-        self.prepare_matrix(sys, &state.x, h);
+        self.prepare_matrix(sys, &state.x);
         self.k.mul(&self.v0, &mut self.kv);
         for i in 0..n {
             let m = sys.mass[i];
@@ -378,7 +404,7 @@ impl ImplicitEuler {
             if let Some(c) = contacts.as_deref_mut() {
                 c.add_forces(&state.x, &state.v, &mut self.f);
             }
-            self.prepare_matrix(sys, &state.x, h);
+            self.prepare_matrix(sys, &state.x);
             self.k.mul(&state.v, &mut self.kv);
             for i in 0..n {
                 let m = sys.mass[i];

@@ -40,8 +40,10 @@ impl StepReport {
     }
 }
 
-/// An integrator advances a state by one step of size `h`. Built once per
-/// scene, so the size difference of the variants costs nothing.
+/// An integrator advances a state by one step of its step size, which it
+/// owns so that what it keeps (matrices, factors) always matches it.
+/// Built once per scene, so the size difference of the variants costs
+/// nothing.
 #[allow(clippy::large_enum_variant)]
 pub enum Integrator {
     Implicit(ImplicitEuler),
@@ -55,33 +57,50 @@ impl Integrator {
         &mut self,
         sys: &MechanicalSystem,
         state: &mut State,
-        h: Real,
         contacts: Option<&mut ContactSet>,
     ) -> StepReport {
         match self {
-            Integrator::Implicit(i) => i.step(sys, state, h, contacts),
-            Integrator::Explicit(e) => e.step(sys, state, h, contacts),
+            Integrator::Implicit(i) => i.step(sys, state, contacts),
+            Integrator::Explicit(e) => e.step(sys, state, contacts),
+        }
+    }
+
+    /// The step size (s).
+    pub fn step_size(&self) -> Real {
+        match self {
+            Integrator::Implicit(i) => i.step_size(),
+            Integrator::Explicit(e) => e.step_size(),
+        }
+    }
+
+    /// Steps by `h` from now on, dropping whatever was kept for the old
+    /// size.
+    pub fn set_step_size(&mut self, h: Real) {
+        match self {
+            Integrator::Implicit(i) => i.set_step_size(h),
+            Integrator::Explicit(e) => e.set_step_size(h),
         }
     }
 
     /// The stiffness the tool felt in `contacts` during the last step.
-    pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> crate::Mat3 {
+    pub fn felt_stiffness(&self, contacts: &ContactSet) -> crate::Mat3 {
         match self {
-            Integrator::Implicit(i) => i.felt_stiffness(contacts, h),
+            Integrator::Implicit(i) => i.felt_stiffness(contacts),
             Integrator::Explicit(_) => -contacts.rigid_stiffness(),
         }
     }
 
     /// Builds what the first step would otherwise build (matrices,
     /// factorisations), so that stepping allocates nothing.
-    pub fn prepare(&mut self, sys: &MechanicalSystem, state: &State, h: Real) {
+    pub fn prepare(&mut self, sys: &MechanicalSystem, state: &State) {
         if let Integrator::Implicit(i) = self {
-            i.prepare(sys, &state.x, h);
+            i.prepare(sys, &state.x);
         }
     }
 
     /// Forgets kept matrices and factorisations (damping or constraints
-    /// changed; a change of step size is noticed on its own).
+    /// changed; a change of step size goes through
+    /// [`Self::set_step_size`]).
     pub fn invalidate(&mut self) {
         if let Integrator::Implicit(i) = self {
             i.invalidate();

@@ -1,0 +1,131 @@
+//! `[[load]]` tables → loads on the mesh: forces spread over nodes,
+//! pressures on the boundary faces a selection covers, gravity. The
+//! numbers were checked by `check::scene`; what is left here needs the
+//! mesh.
+
+use super::{invalid, non_empty, SceneError};
+use crate::mesh::{Mesh, TriMesh};
+use crate::physics::load::Load;
+use crate::scene::check::DEFAULT_GRAVITY;
+use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select};
+use crate::scene::select::{faces_within, select};
+use crate::{Real, Vec3};
+
+/// The loads, and notes about the surfaces they act on (each naming its
+/// `load[k]`).
+pub(super) fn build(
+    origin: &str,
+    loads: &[LoadConfig],
+    mesh: &Mesh,
+    unit: Real,
+    kind: ModelKind,
+) -> Result<(Vec<Load>, Vec<String>), SceneError> {
+    let mut out = Vec::new();
+    let mut notes = Vec::new();
+    let all = Select::All(true);
+    for (k, l) in loads.iter().enumerate() {
+        let selected = |sel: &Option<Select>| {
+            let sel = sel.as_ref().unwrap_or(&all);
+            let field = format!("load[{k}].select");
+            non_empty(origin, &field, select(sel, mesh, unit), sel)
+        };
+        out.push(match l {
+            LoadConfig::Force { value, select } => {
+                let nodes = selected(select)?;
+                let per_node = Vec3::from(*value) / nodes.len() as Real;
+                Load::Force { nodes, per_node }
+            }
+            LoadConfig::Pressure {
+                value,
+                select,
+                follow,
+                side,
+            } => {
+                let nodes = selected(select)?;
+                let (surface, found) = pressure_surface(origin, k, mesh, *side)?;
+                notes.extend(found.into_iter().map(|n| format!("{origin}: load[{k}]: {n}")));
+                let faces = faces_within(&surface, &nodes, mesh.nodes().len());
+                if faces.is_empty() {
+                    return Err(invalid(
+                        origin,
+                        format!("load[{k}].select"),
+                        format!(
+                            "{:?} selects {} nodes but no whole boundary face; pressure needs faces",
+                            select.as_ref().unwrap_or(&all),
+                            nodes.len()
+                        ),
+                    ));
+                }
+                // Linear-strain models get the load of linear theory, a
+                // dead one on the rest shape, unless asked otherwise:
+                // following the surface they lack the geometric stiffness
+                // that holds it (tensor-mass at 16 kPa on the default tube
+                // went to 1e109 m).
+                let follows = follow.unwrap_or(!kind.linear_strain());
+                let rest_area_normals = (!follows).then(|| Load::area_normals(&faces, mesh.nodes()));
+                Load::Pressure {
+                    faces,
+                    pressure: *value,
+                    rest_area_normals,
+                }
+            }
+            LoadConfig::Gravity { value } => Load::Gravity {
+                acceleration: Vec3::from(value.unwrap_or(DEFAULT_GRAVITY)),
+            },
+        });
+    }
+    Ok((out, notes))
+}
+
+/// The faces a pressure may act on: a solid's boundary (from outside the
+/// material), or a surface's triangles wound to push from `side`.
+fn pressure_surface(
+    origin: &str,
+    k: usize,
+    mesh: &Mesh,
+    side: Option<PressureSide>,
+) -> Result<(Vec<[usize; 3]>, Vec<String>), SceneError> {
+    match (mesh, side) {
+        (Mesh::Tet(_), Some(s)) => Err(invalid(
+            origin,
+            format!("load[{k}].side"),
+            format!("{s:?}: a solid's pressure acts on the faces selected, from outside the material; expected side only on a triangle surface"),
+        )),
+        (Mesh::Tet(t), None) => Ok((t.boundary_faces(), Vec::new())),
+        (Mesh::Tri(t), side) => Ok(lumen_faces(t, side.unwrap_or(PressureSide::Inner))),
+    }
+}
+
+/// A triangle surface's faces wound so that `−p A n` pushes from `side`
+/// (towards the lumen for `Inner`), and what was found doing it.
+fn lumen_faces(t: &TriMesh, side: PressureSide) -> (Vec<[usize; 3]>, Vec<String>) {
+    let w = crate::mesh::orient::lumen_winding(&t.nodes, &t.tris);
+    let outer = side == PressureSide::Outer;
+    let tris = t
+        .tris
+        .iter()
+        .zip(&w.flip)
+        .map(|(&[a, b, c], &f)| if f != outer { [a, c, b] } else { [a, b, c] })
+        .collect();
+    let mut notes = Vec::new();
+    if w.inconsistent > 0 {
+        notes.push(format!(
+            "{} of {} triangles were wound against their neighbours; the pressure uses a consistent winding",
+            w.inconsistent,
+            t.tris.len()
+        ));
+    }
+    if w.undecided_parts > 0 {
+        notes.push(format!(
+            "{} part(s) of the surface enclose no volume once capped, so the lumen's side cannot be told; the pressure pushes against their winding as given",
+            w.undecided_parts
+        ));
+    }
+    if w.non_manifold_edges > 0 {
+        notes.push(format!(
+            "{} edges are shared by more than two triangles; the winding was not carried across them",
+            w.non_manifold_edges
+        ));
+    }
+    (tris, notes)
+}

@@ -1,0 +1,199 @@
+//! The scene builder: TOML text → [`Simulation`]. The scene is checked
+//! first without its mesh ([`super::check`]); then each part is assembled
+//! by its own module (mesh, model, fixed sets, loads, probes, solver,
+//! tool, visual) and the warnings are decided apart ([`warnings`]). Only
+//! what the scene names is built (no gravity, loads or probes unless
+//! declared). Every error names the scene file, the field and the value.
+
+mod fixed;
+mod loads;
+mod mesh;
+mod model;
+mod solver;
+mod tool;
+mod visual;
+mod warnings;
+
+use super::config::{SceneConfig, Select};
+use super::select::select;
+use crate::guard::{Guard, GuardSettings};
+use crate::mesh::{Mesh, MeshError};
+use crate::physics::integrate::Integrator;
+use crate::physics::system::{MechanicalSystem, State};
+use crate::sim::{Probe, SceneInfo, Simulation};
+use crate::{Real, Vec3};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{path}: cannot read scene: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{origin}: {message}")]
+    Toml { origin: String, message: String },
+    #[error("{origin}: {field}: {message}")]
+    Invalid {
+        origin: String,
+        field: String,
+        message: String,
+    },
+    #[error("{origin}: [mesh]: {source}")]
+    Mesh {
+        origin: String,
+        #[source]
+        source: MeshError,
+    },
+}
+
+/// Reads a scene file and builds it (relative mesh paths resolve against
+/// the scene's folder).
+pub fn load_scene(path: &Path) -> Result<Simulation, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    build(&path.display().to_string(), &text, dir)
+}
+
+/// Parses TOML text only (no mesh work), naming `origin` in errors.
+pub fn parse(origin: &str, text: &str) -> Result<SceneConfig, SceneError> {
+    toml::from_str(text).map_err(|e| SceneError::Toml {
+        origin: origin.to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
+
+/// Builds a simulation from scene text. `origin` names the scene in errors;
+/// `dir` is where relative mesh files are looked up.
+pub fn build(origin: &str, text: &str, dir: &Path) -> Result<Simulation, SceneError> {
+    let cfg = parse(origin, text)?;
+    build_config(origin, &cfg, dir)
+}
+
+pub(super) fn invalid(
+    origin: &str,
+    field: impl Into<String>,
+    message: impl Into<String>,
+) -> SceneError {
+    SceneError::Invalid {
+        origin: origin.to_string(),
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Builds from a parsed scene.
+pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simulation, SceneError> {
+    super::check::scene(origin, cfg)?;
+    let unit = cfg.mesh.unit.to_metres();
+    let material = super::check::material(cfg);
+    let (mesh, mut notes) = mesh::mechanical(origin, cfg, dir)?;
+    let model = model::build(origin, &cfg.model, &material, &mesh)?;
+    let fixed = fixed::build(origin, &cfg.fixed, &mesh, unit, &model.masses)?;
+    let (loads, load_notes) = loads::build(origin, &cfg.load, &mesh, unit, cfg.model.kind)?;
+    notes.extend(load_notes);
+    let probes = probes(origin, cfg, &mesh, unit)?;
+    let n = mesh.nodes().len();
+    let system = MechanicalSystem {
+        mass: model.masses,
+        fields: model.fields,
+        loads,
+        fixed,
+        rayleigh_mass: cfg.solver.rayleigh_mass,
+        rayleigh_stiffness: cfg.solver.rayleigh_stiffness,
+        pattern: model.pattern,
+        applied: vec![Vec3::zeros(); n],
+    };
+    let mut integrator = solver::integrator(cfg, &system, &mesh);
+    notes.extend(warnings::scene(origin, cfg, &mesh, &system));
+    let contact = match &cfg.tool {
+        None => None,
+        Some(t) => {
+            let thickness = material.thickness.unwrap_or(0.0);
+            let contact = tool::build(origin, t, &mesh, thickness, dir, unit)?;
+            if let Integrator::Implicit(ie) = &mut integrator {
+                ie.enable_contact(n);
+            }
+            Some(contact)
+        }
+    };
+    let visual = match &cfg.visual {
+        None => None,
+        Some(v) => {
+            let (model, note) = visual::build(origin, v, &mesh, dir, unit)?;
+            notes.extend(note);
+            Some(model)
+        }
+    };
+    let info = SceneInfo {
+        model: cfg.model.kind.name(),
+        element_kind: mesh.element_kind(),
+        integrator: integrator.name(),
+        linear_solver: solver::linear_solver_name(cfg),
+        warnings: notes,
+    };
+    let state = State {
+        x: mesh.nodes().to_vec(),
+        v: vec![Vec3::zeros(); n],
+    };
+    let guard = Guard::new(&state, GuardSettings::default());
+    Ok(Simulation {
+        mesh,
+        system,
+        state,
+        integrator,
+        time: 0.0,
+        steps: 0,
+        probes,
+        info,
+        contact,
+        visual,
+        surface_locator: None,
+        guard,
+    })
+}
+
+/// `[[probe]]` tables → named node sets (names checked unique by
+/// `check::scene`).
+fn probes(
+    origin: &str,
+    cfg: &SceneConfig,
+    mesh: &Mesh,
+    unit: Real,
+) -> Result<Vec<Probe>, SceneError> {
+    cfg.probe
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let field = format!("probe[{k}].select");
+            let nodes = non_empty(origin, &field, select(&p.select, mesh, unit), &p.select)?;
+            Ok(Probe {
+                name: p.name.clone(),
+                nodes,
+            })
+        })
+        .collect()
+}
+
+/// A selection's nodes, or an error when it selects none (usually a unit
+/// mistake: a box in mm on a mesh in m).
+fn non_empty(
+    origin: &str,
+    field: &str,
+    nodes: Result<Vec<usize>, String>,
+    sel: &Select,
+) -> Result<Vec<usize>, SceneError> {
+    let nodes = nodes.map_err(|m| invalid(origin, field, m))?;
+    if nodes.is_empty() {
+        return Err(invalid(
+            origin,
+            field,
+            format!("{sel:?} selects no nodes; expected at least one (selection geometry is in the mesh's unit)"),
+        ));
+    }
+    Ok(nodes)
+}

@@ -1,0 +1,124 @@
+//! The model the scene names, on the mesh it has: the matrix pattern, the
+//! force fields and the lumped masses. Tetrahedra and triangles take
+//! different fields and different Lamé parameters (3-D against plane
+//! stress), so each has its own function.
+
+use super::{invalid, SceneError};
+use crate::mesh::{Mesh, TetMesh, TriMesh};
+use crate::physics::forcefield::{
+    FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
+    MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
+};
+use crate::physics::linalg::BlockCsr;
+use crate::physics::mass;
+use crate::physics::material::Material;
+use crate::scene::config::{ModelConfig, ModelKind};
+use crate::Real;
+
+/// What the mechanical system is assembled from.
+pub(super) struct Model {
+    pub pattern: BlockCsr,
+    pub fields: Vec<Box<dyn ForceField>>,
+    pub masses: Vec<Real>,
+}
+
+pub(super) fn build(
+    origin: &str,
+    cfg: &ModelConfig,
+    material: &Material,
+    mesh: &Mesh,
+) -> Result<Model, SceneError> {
+    match mesh {
+        Mesh::Tet(t) => solid(origin, cfg, material, t),
+        Mesh::Tri(t) => membrane(origin, cfg, material, t),
+    }
+}
+
+fn solid(
+    origin: &str,
+    cfg: &ModelConfig,
+    material: &Material,
+    t: &TetMesh,
+) -> Result<Model, SceneError> {
+    if cfg.bending {
+        return Err(invalid(
+            origin,
+            "model.bending",
+            "true on a tetrahedral mesh: a solid wall bends by itself; bending is for triangle (shell) meshes",
+        ));
+    }
+    let pattern = BlockCsr::from_edges(t.nodes.len(), &t.edges());
+    let lame = material.lame();
+    let (x, e) = (&t.nodes, &t.tets);
+    let field: Box<dyn ForceField> = match cfg.kind {
+        ModelKind::TensorMass => Box::new(TensorMassTet::new(x, e, lame, &pattern)),
+        ModelKind::TensorMassStvk => Box::new(StvkTet::new(x, e, lame, &pattern)),
+        ModelKind::FemLinear => Box::new(FemLinearTet::new(x, e, lame, &pattern)),
+        ModelKind::FemCorotational => Box::new(FemCorotationalTet::new(
+            x,
+            e,
+            lame,
+            &pattern,
+            cfg.frozen_matrix,
+        )),
+        ModelKind::MassSpring => Box::new(MassSpring::tet(x, e, material.young_modulus, &pattern)),
+    };
+    Ok(Model {
+        pattern,
+        fields: vec![field],
+        masses: mass::lumped_tet(t, material.density),
+    })
+}
+
+fn membrane(
+    origin: &str,
+    cfg: &ModelConfig,
+    material: &Material,
+    t: &TriMesh,
+) -> Result<Model, SceneError> {
+    let Some(thickness) = material.thickness else {
+        return Err(invalid(
+            origin,
+            "material.thickness",
+            "missing: a triangle (membrane) mesh needs the wall thickness in metres",
+        ));
+    };
+    let mut pairs = t.edges();
+    if cfg.bending {
+        pairs.extend(HingeBending::extra_pairs(&t.tris));
+    }
+    let pattern = BlockCsr::from_edges(t.nodes.len(), &pairs);
+    let lame = material.lame_plane_stress();
+    let (x, e) = (&t.nodes, &t.tris);
+    let field: Box<dyn ForceField> = match cfg.kind {
+        ModelKind::TensorMass => Box::new(TensorMassTri::new(x, e, thickness, lame, &pattern)),
+        ModelKind::TensorMassStvk => Box::new(StvkTri::new(x, e, thickness, lame, &pattern)),
+        ModelKind::FemLinear => Box::new(FemLinearTri::new(x, e, thickness, lame, &pattern)),
+        ModelKind::MassSpring => Box::new(MassSpring::tri(
+            x,
+            e,
+            material.young_modulus,
+            thickness,
+            &pattern,
+        )),
+        ModelKind::FemCorotational => Box::new(FemCorotationalTri::new(
+            x,
+            e,
+            thickness,
+            lame,
+            &pattern,
+            cfg.frozen_matrix,
+        )),
+    };
+    let mut fields = vec![field];
+    if cfg.bending {
+        let nu = material.poisson_ratio;
+        let rigidity = material.young_modulus * thickness.powi(3) / (12.0 * (1.0 - nu * nu));
+        fields.push(Box::new(HingeBending::new(x, e, rigidity, &pattern)));
+    }
+    Ok(Model {
+        pattern,
+        fields,
+        masses: mass::lumped_tri(t, material.density, thickness),
+    })
+}

@@ -1,0 +1,55 @@
+//! `[tool]` → the rigid tool, the surface it collides with and its penalty
+//! law. The table's numbers were checked by `check::scene`.
+
+use super::{mesh::surface, SceneError};
+use crate::collision::{CollisionSurface, Pose, Tool, ToolContact, ToolShape};
+use crate::mesh::Mesh;
+use crate::physics::contact::PenaltyLaw;
+use crate::scene::config::{ToolConfig, ToolShapeKind};
+use crate::{Real, Vec3};
+use std::path::Path;
+
+pub(super) fn build(
+    origin: &str,
+    t: &ToolConfig,
+    mesh: &Mesh,
+    thickness: Real,
+    dir: &Path,
+    unit: Real,
+) -> Result<ToolContact, SceneError> {
+    let shape = match (t.shape, t.length) {
+        (ToolShapeKind::Capsule, Some(length)) => ToolShape::Capsule { length },
+        _ => ToolShape::Sphere,
+    };
+    let surface = match &t.collision_mesh {
+        None => CollisionSurface::of_mesh(mesh, thickness),
+        Some(file) => {
+            let s = surface(origin, "tool.collision_mesh", file, dir, unit)?;
+            CollisionSurface::mapped(&s, mesh)
+        }
+    };
+    // Without a position the tool is absent until a pose is commanded.
+    let (pose, present) = match t.position {
+        Some(p) => (
+            Pose::from_wxyz(p, t.orientation.unwrap_or([1.0, 0.0, 0.0, 0.0])),
+            true,
+        ),
+        None => (Pose::identity_at(Vec3::zeros()), false),
+    };
+    let tool = Tool {
+        shape,
+        radius: t.radius,
+        pose,
+        previous: pose,
+        present,
+    };
+    Ok(ToolContact::new(
+        tool,
+        surface,
+        PenaltyLaw {
+            stiffness: t.stiffness,
+            damping: t.damping,
+            friction: t.friction,
+        },
+    ))
+}
