@@ -15,7 +15,8 @@
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
-    Command, ContactSample, DisplacementFrame, ForceTarget, Hello, Output, Role, Subscribe, Welcome,
+    Command, ContactSample, DisplacementFrame, ErrorReport, ForceTarget, Hello, Output, Role,
+    ServerState, StateReport, Subscribe, Welcome,
 };
 use crate::proto::shm::{
     kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
@@ -109,6 +110,9 @@ struct ShmLink {
     latest: Option<ContactSample>,
     subscription: Option<Subscribe>,
     last_contact_tick: u64,
+    /// The server state last reported (from the contact samples, for an
+    /// observer without a lease).
+    last_state: Option<ServerState>,
     /// A master's TCP connection: its hold on the tool, and where the
     /// server's refusals of its shared-memory commands arrive.
     lease: Option<Box<TcpLink>>,
@@ -220,6 +224,7 @@ impl Connection {
                         latest: None,
                         subscription: None,
                         last_contact_tick: u64::MAX,
+                        last_state: None,
                         lease,
                         key,
                     })),
@@ -239,6 +244,19 @@ impl Connection {
                 let c = match cmd {
                     Command::Subscribe(sub) => {
                         s.subscription = Some(sub.clone());
+                        // A master hears the state reports (with the
+                        // fault's reason) and the statistics over its
+                        // lease; the streams stay on shared memory.
+                        if let Some(l) = s.lease.as_mut() {
+                            if sub.state || sub.stats {
+                                l.write(&Command::Subscribe(Subscribe {
+                                    displacements: None,
+                                    contact: false,
+                                    state: sub.state,
+                                    stats: sub.stats,
+                                }))?;
+                            }
+                        }
                         return Ok(());
                     }
                     _ if s.lease.is_none() => {
@@ -313,6 +331,11 @@ impl Connection {
                         state: false,
                         stats: false,
                     });
+                    if sub.state && s.lease.is_none() {
+                        if let Some(report) = s.state_change()? {
+                            return Ok(Some(Output::State(report)));
+                        }
+                    }
                     if sub.contact {
                         s.take_contacts()?;
                         if let Some(c) = &s.latest {
@@ -371,6 +394,40 @@ impl Connection {
 }
 
 impl Connection {
+    /// The errors the server sent since the last call (refused commands),
+    /// without blocking; other outputs stay queued for `recv_timeout`.
+    /// Over shared memory they come over the master's lease.
+    pub fn take_errors(&mut self) -> Result<Vec<ErrorReport>, ClientError> {
+        let pending = match &mut self.link {
+            Link::Tcp(t) => {
+                t.stream.set_nonblocking(true).ok();
+                let r = t.drain();
+                t.stream.set_nonblocking(false).ok();
+                r?;
+                &mut t.pending
+            }
+            Link::Shm(s) => match s.lease.as_mut() {
+                None => return Ok(Vec::new()),
+                Some(l) => {
+                    l.stream.set_nonblocking(true).ok();
+                    let r = l.drain();
+                    l.stream.set_nonblocking(false).ok();
+                    r?;
+                    &mut l.pending
+                }
+            },
+        };
+        let mut errors = Vec::new();
+        pending.retain(|o| match o {
+            Output::Error(e) => {
+                errors.push(e.clone());
+                false
+            }
+            _ => true,
+        });
+        Ok(errors)
+    }
+
     /// Every contact sample queued since the last call, oldest first
     /// (shared memory only: the server queues one per tick, up to
     /// `CONTACT_QUEUE_DEPTH` per reader). For a loop that must see every
@@ -402,6 +459,33 @@ impl ShmLink {
         l.stream.set_nonblocking(false).ok();
         r?;
         Ok(l.pending.pop_front())
+    }
+
+    /// A change of the server's state as the contact samples carry it
+    /// (every tick's sample says the state it was published in). The
+    /// fault's reason is told over TCP only.
+    fn state_change(&mut self) -> Result<Option<StateReport>, ClientError> {
+        self.take_contacts()?;
+        let Some(c) = &self.latest else {
+            return Ok(None);
+        };
+        if self.last_state == Some(c.state) {
+            return Ok(None);
+        }
+        self.last_state = Some(c.state);
+        Ok(Some(StateReport {
+            state: c.state,
+            tick: c.tick,
+            sim_time_s: c.sim_time_s,
+            reason: if c.state == ServerState::Fault {
+                format!(
+                    "the contact sample of tick {} is in FAULT (the reason is reported over TCP)",
+                    c.tick
+                )
+            } else {
+                String::new()
+            },
+        }))
     }
 
     /// Moves what the contact service queued into `unread` and `latest`.

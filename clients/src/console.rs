@@ -201,8 +201,9 @@ pub fn replay(
     };
     match opts.pacing {
         Pacing::RealTime => {
-            // The server's state, to know of a FAULT (shared memory has
-            // no state reports: there the frames' header says it).
+            // The server's state, to know of a FAULT (over shared memory
+            // a master hears it over its lease, an observer from the
+            // contact samples).
             conn.send(&Command::Subscribe(Subscribe {
                 displacements: None,
                 contact: false,

@@ -66,6 +66,10 @@ pub struct HapticReport {
     pub poses_sent: u64,
     /// Distinct samples the server sent in FAULT (rendered as zero).
     pub fault_samples: u64,
+    /// Commands (poses) the server refused.
+    pub refused: u64,
+    /// The first refusal's code and message.
+    pub first_refusal: Option<String>,
 }
 
 /// One rendered tick, for a CSV or a test.
@@ -136,6 +140,8 @@ pub fn run(
         max_force_step_n: 0.0,
         poses_sent: 0,
         fault_samples: 0,
+        refused: 0,
+        first_refusal: None,
     };
     let mut in_contact_ticks = 0u64;
     let mut last_force = [0.0; 3];
@@ -165,6 +171,7 @@ pub fn run(
             }
         }
         let sample = conn.latest_contact()?;
+        note_refusals(conn, &mut report)?;
         let now_ns = unix_ns();
         let (force, clamped, sample_tick, stale_us) = match &sample {
             Some(s) if s.step_end_unix_ns > 0 => {
@@ -213,9 +220,26 @@ pub fn run(
     }
     report.duration_s = start.elapsed().as_secs_f64();
     report.achieved_rate_hz = report.ticks as f64 / report.duration_s.max(1e-9);
+    if report.poses_sent > 0 {
+        // Refusals of the last poses may still be on their way back.
+        std::thread::sleep(Duration::from_millis(50));
+        note_refusals(conn, &mut report)?;
+    }
     report.in_contact_fraction = in_contact_ticks as f64 / report.ticks.max(1) as f64;
     report.latency_us = quantiles(&latency);
     report.staleness_us = quantiles(&staleness);
     report.jitter_us = quantiles(&jitter);
     Ok(report)
+}
+
+/// Counts the errors the server sent back (refused poses), keeping the
+/// first one's reason for the exit message.
+fn note_refusals(conn: &mut Connection, report: &mut HapticReport) -> Result<(), ClientError> {
+    for e in conn.take_errors()? {
+        report.refused += 1;
+        report
+            .first_refusal
+            .get_or_insert_with(|| format!("{:?}: {}", e.code, e.message));
+    }
+    Ok(())
 }

@@ -179,6 +179,14 @@ fn run(cli: Cli) -> Result<(), Ending> {
             100.0 * report.in_contact_fraction
         );
     }
+    if report.refused > 0 {
+        return Err(Ending::Refused(format!(
+            "the server refused {} of {} poses sent (first: {})",
+            report.refused,
+            report.poses_sent,
+            report.first_refusal.as_deref().unwrap_or("?")
+        )));
+    }
     if report.fault_samples > 0 {
         return Err(Ending::Fault(format!(
             "the server sent {} samples in FAULT (rendered as zero)",

@@ -53,30 +53,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene as fast as possible and report step rate and results.
-    Run {
-        /// Scene file (TOML).
-        #[arg(long)]
-        scene: PathBuf,
-        /// Number of steps (a cap when --until-static is given).
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Stop when the largest node speed falls below TOL (m/s).
-        #[arg(long, value_name = "TOL")]
-        until_static: Option<f64>,
-        /// Override the scene's time step (s).
-        #[arg(long, value_name = "S")]
-        dt: Option<f64>,
-        /// Write rest positions, elements and `displacement` to a .vtu file.
-        #[arg(long, value_name = "F.vtu")]
-        output: Option<PathBuf>,
-        /// Print the report as one JSON object (otherwise a summary).
-        #[arg(long)]
-        json: bool,
-        /// Drive the tool from a recorded trace (CSV `t,x,y,z,qw,qx,qy,qz`);
-        /// runs to the trace's end unless --steps is given.
-        #[arg(long, value_name = "T.csv")]
-        trace: Option<PathBuf>,
-    },
+    Run(RunArgs),
     /// Measure the speed–accuracy trade: model × mesh × solver × dt on
     /// three vessel problems; writes CSV, Markdown and SVG plots.
     Sweep {
@@ -103,16 +80,7 @@ enum Command {
     /// Validate a scene and its mesh, report what would be built, and time
     /// a few steps against the rate it is to be served at (warns when it
     /// cannot keep it; exits 1 when a step is refused).
-    Check {
-        #[arg(long)]
-        scene: PathBuf,
-        /// The serving rate to judge the step time against (Hz).
-        #[arg(long, default_value_t = 1000.0)]
-        rate_hz: f64,
-        /// Steps timed (free of contact: a step in contact costs more).
-        #[arg(long, default_value_t = 50)]
-        steps: u64,
-    },
+    Check(CheckArgs),
     /// Serve a scene in real time to master consoles, haptic loops and renderers.
     Serve(ServeArgs),
 }
@@ -171,30 +139,8 @@ fn real_main() -> Result<ExitCode> {
         Some(Command::Serve(args)) => serve_cmd(args),
         Some(Command::Sweep { out, quick, family }) => sweep_cmd(&out, quick, family.as_deref()),
         Some(Command::Stability { steps, out }) => stability_cmd(steps, out),
-        Some(Command::Check {
-            scene: path,
-            rate_hz,
-            steps,
-        }) => check_cmd(&path, rate_hz, steps),
-        Some(Command::Run {
-            scene: path,
-            steps,
-            until_static,
-            dt,
-            output,
-            json,
-            trace,
-        }) => run_cmd(
-            &path,
-            RunArgs {
-                steps,
-                until_static,
-                dt,
-                output,
-                json,
-                trace,
-            },
-        ),
+        Some(Command::Check(args)) => check_cmd(args),
+        Some(Command::Run(args)) => run_cmd(args),
     }
 }
 
@@ -406,8 +352,27 @@ fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
     })
 }
 
+/// `vesseld check`'s command line.
+#[derive(clap::Args, Debug)]
+struct CheckArgs {
+    #[arg(long)]
+    scene: PathBuf,
+    /// The serving rate to judge the step time against (Hz).
+    #[arg(long, default_value_t = 1000.0)]
+    rate_hz: f64,
+    /// Steps timed (free of contact: a step in contact costs more).
+    #[arg(long, default_value_t = 50)]
+    steps: u64,
+}
+
 /// `vesseld check`: the scene builds, and whether it keeps `rate_hz`.
-fn check_cmd(path: &Path, rate_hz: f64, steps: u64) -> Result<ExitCode> {
+fn check_cmd(args: CheckArgs) -> Result<ExitCode> {
+    let CheckArgs {
+        scene: path,
+        rate_hz,
+        steps,
+    } = args;
+    let path = path.as_path();
     anyhow::ensure!(
         rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0,
         "--rate-hz {rate_hz}: expected a rate in (0, 100000] Hz"
@@ -438,20 +403,38 @@ fn check_cmd(path: &Path, rate_hz: f64, steps: u64) -> Result<ExitCode> {
     check_rate(&mut sim, steps, rate_hz)
 }
 
-/// `vesseld run`'s options beside the scene.
+/// `vesseld run`'s command line.
+#[derive(clap::Args, Debug)]
 struct RunArgs {
+    /// Scene file (TOML).
+    #[arg(long)]
+    scene: PathBuf,
+    /// Number of steps (a cap when --until-static is given).
+    #[arg(long)]
     steps: Option<u64>,
+    /// Stop when the largest node speed falls below TOL (m/s).
+    #[arg(long, value_name = "TOL")]
     until_static: Option<f64>,
+    /// Override the scene's time step (s).
+    #[arg(long, value_name = "S")]
     dt: Option<f64>,
+    /// Write rest positions, elements and `displacement` to a .vtu file.
+    #[arg(long, value_name = "F.vtu")]
     output: Option<PathBuf>,
+    /// Print the report as one JSON object (otherwise a summary).
+    #[arg(long)]
     json: bool,
+    /// Drive the tool from a recorded trace (CSV `t,x,y,z,qw,qx,qy,qz`);
+    /// runs to the trace's end unless --steps is given.
+    #[arg(long, value_name = "T.csv")]
     trace: Option<PathBuf>,
 }
 
 /// `vesseld run`: the batch runner; exit non-zero when a step was refused
 /// or a value is not finite.
-fn run_cmd(path: &Path, args: RunArgs) -> Result<ExitCode> {
+fn run_cmd(args: RunArgs) -> Result<ExitCode> {
     let RunArgs {
+        scene: path,
         steps,
         until_static,
         dt,
@@ -459,6 +442,7 @@ fn run_cmd(path: &Path, args: RunArgs) -> Result<ExitCode> {
         json,
         trace,
     } = args;
+    let path = path.as_path();
     let mut sim = scene::load_scene(path)?;
     let trace = match &trace {
         None => None,

@@ -11,7 +11,7 @@
 
 use crate::config::RecoveryConfig;
 use crate::convert::{displacements_into, wire_sample, xyz};
-use crate::recorder::RecordQueue;
+use crate::recorder::{RecordQueue, TickLog};
 use crate::shared::{Shared, MAX_COMMANDS_PER_TICK};
 use crate::shm::ShmPorts;
 use crate::stats::StepTimes;
@@ -20,8 +20,8 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 use vesselsim::sim::Simulation;
-use vesselsim::tick::{RunState, SimCommand, TickLoop};
-use vesselsim_proto::messages::ServerState;
+use vesselsim::tick::{Fault, RunState, SimCommand, TickLoop};
+use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
 /// Sleeps until `deadline`: the OS sleep for all but the last `spin`, then
@@ -72,202 +72,25 @@ pub fn spawn(
     settings: LoopSettings,
     outputs: LoopOutputs,
 ) -> std::io::Result<JoinHandle<Simulation>> {
-    let LoopSettings {
-        rate_hz,
-        recovery: recovery_cfg,
-        spin,
-        shm_instance,
-        loop_cpu,
-    } = settings;
-    let LoopOutputs {
-        publisher,
-        recorder,
-    } = outputs;
     thread::Builder::new()
         .name("vesseld-sim".into())
         .spawn(move || {
             // The daemon's other threads were kept off this CPU; the
             // pinning itself was checked before any thread started.
-            if let Some(c) = loop_cpu {
+            if let Some(c) = settings.loop_cpu {
                 if let Err(e) = crate::priority::pin_this_thread(&[c]) {
                     tracing::warn!("loop_cpu: {e}");
                 }
             }
-            let shm = match shm_instance {
-                None => None,
-                Some(instance) => match ShmPorts::open(&instance, sim.mesh.nodes().len()) {
-                    Ok(p) => {
-                        let _ = shared.shm_status.set(Ok(()));
-                        Some(p)
-                    }
-                    Err(e) => {
-                        let _ = shared.shm_status.set(Err(e));
-                        None
-                    }
-                },
-            };
+            let shm = open_shm(&shared, settings.shm_instance.as_deref(), &sim);
+            let period = Duration::from_secs_f64(1.0 / settings.rate_hz);
+            let spin = settings.spin;
             // Matrices, factorisations and the surface that places
             // surface-point forces are made here, not in a tick.
-            let mut tl = TickLoop::new(&mut sim, recovery_cfg, rate_hz);
-            let period = Duration::from_secs_f64(1.0 / rate_hz);
-            let mut times = StepTimes::new(rate_hz.ceil() as usize);
-            let mut late = StepTimes::new(rate_hz.ceil() as usize);
-            let mut cpu = StepTimes::new(rate_hz.ceil() as usize);
-            let mut lost_records = 0u64;
-            let mut last_stats = Instant::now();
+            let mut ticks = Ticks::new(&mut sim, settings, outputs, shm);
             let mut next = Instant::now() + period;
-            let mut deadline = Instant::now();
-            // The wall clock at the end of the step that computed the
-            // sample being published (kept while paused: never re-stamped).
-            let mut sample_stamp_ns = 0u64;
-            // The tick's displacements as streamed (f32), converted once
-            // and copied to shared memory, the recording and the snapshot.
-            let mut frame = vec![[0.0f32; 3]; sim.mesh.nodes().len()];
             while !shared.stop.load(Ordering::Acquire) {
-                late.record(
-                    Instant::now()
-                        .saturating_duration_since(deadline)
-                        .as_secs_f64()
-                        * 1e6,
-                    0,
-                );
-                let mut log = match &recorder {
-                    Some((q, _)) => match q.free.pop() {
-                        Some(mut log) => {
-                            log.commands.clear();
-                            log.lost_before = std::mem::take(&mut lost_records);
-                            Some(log)
-                        }
-                        None => {
-                            lost_records += 1;
-                            q.lost.fetch_add(1, Ordering::Relaxed);
-                            None
-                        }
-                    },
-                    None => None,
-                };
-                let mut apply = |sim: &mut Simulation, cmd: SimCommand| {
-                    tl.apply(sim, cmd);
-                    if let Some(log) = log.as_mut() {
-                        // Capacity MAX_COMMANDS_PER_TICK: never reallocates.
-                        log.commands.push(cmd);
-                    }
-                };
-                // Every transport's commands, checked and in arrival order
-                // (one slot of the tick's log kept for a release).
-                let mut drained = false;
-                for _ in 1..MAX_COMMANDS_PER_TICK {
-                    let Some(cmd) = shared.commands.pop() else {
-                        drained = true;
-                        break;
-                    };
-                    apply(&mut sim, cmd);
-                }
-                // A release the full queue could not take comes after
-                // everything the departed master had queued.
-                if drained && shared.release_tool.swap(false, Ordering::AcqRel) {
-                    apply(&mut sim, SimCommand::ReleaseTool);
-                }
-                let (t0, c0) = (Instant::now(), crate::priority::thread_cpu_s());
-                let out = tl.step(&mut sim);
-                if out.committed {
-                    times.record(t0.elapsed().as_secs_f64() * 1e6, out.cg_iterations);
-                    cpu.record((crate::priority::thread_cpu_s() - c0) * 1e6, 0);
-                }
-                let tick = out.tick;
-                shared.tick.store(tick, Ordering::Release);
-                let state = match out.state {
-                    RunState::Enabled => ServerState::Enabled,
-                    RunState::Paused => ServerState::Paused,
-                    RunState::Fault => ServerState::Fault,
-                };
-                let caught = out.fault;
-                let published = tl.published_sample(&sim);
-                let tool_at = sim
-                    .contact
-                    .as_ref()
-                    .map(|c| xyz(c.tool.pose.position))
-                    .unwrap_or([0.0; 3]);
-                let step_end_unix_ns = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_nanos() as u64)
-                    .unwrap_or(0);
-                if published.fresh {
-                    sample_stamp_ns = step_end_unix_ns;
-                }
-                // One wire sample a tick; shared memory gets the same one.
-                let contact = wire_sample(&published, tool_at, sample_stamp_ns, state);
-                displacements_into(&sim, &mut frame);
-                if let Some(ports) = &shm {
-                    ports.publish(
-                        &frame,
-                        ShmFrameHeader {
-                            tick,
-                            sim_time_s: sim.time,
-                            step_end_unix_ns,
-                            commands_applied: tl.commands_applied(),
-                            state: state as u32,
-                            node_count: sim.mesh.nodes().len() as u32,
-                        },
-                    );
-                    ports.update_contact(ShmContact::from(&contact));
-                }
-                if let (Some(mut log), Some((q, thread))) = (log, &recorder) {
-                    log.tick = tick;
-                    log.sim_time_s = sim.time;
-                    log.step_end_unix_ns = step_end_unix_ns;
-                    log.state = state;
-                    log.contact = contact.clone();
-                    log.fault = caught;
-                    log.displacements.copy_from_slice(&frame);
-                    if let Err(log) = q.ready.push(log) {
-                        let _ = q.free.push(log);
-                        lost_records += 1;
-                        q.lost.fetch_add(1, Ordering::Relaxed);
-                    }
-                    thread.unpark();
-                }
-                match shared.free.pop() {
-                    Some(mut snap) => {
-                        snap.tick = tick;
-                        snap.sim_time_s = sim.time;
-                        snap.state = state;
-                        snap.pose = tl.pose();
-                        snap.commands_applied = tl.commands_applied();
-                        snap.step_end_unix_ns = step_end_unix_ns;
-                        snap.displacements.copy_from_slice(&frame);
-                        if let Some(v) = &sim.visual {
-                            v.displacements(&sim.state.x, &mut snap.visual);
-                        }
-                        snap.fault = caught;
-                        snap.contact = contact;
-                        snap.stats = None;
-                        if last_stats.elapsed() >= Duration::from_secs(1) {
-                            last_stats = Instant::now();
-                            let mut stats = times.summary(
-                                tick,
-                                shared.overruns.load(Ordering::Relaxed),
-                                shared.clients.load(Ordering::Relaxed),
-                                tl.commands_applied(),
-                            );
-                            let wake = late.summary(tick, 0, 0, 0);
-                            stats.wake_late_us_p50 = wake.step_us_p50;
-                            stats.wake_late_us_p99 = wake.step_us_p99;
-                            let on_cpu = cpu.summary(tick, 0, 0, 0);
-                            stats.step_cpu_us_p50 = on_cpu.step_us_p50;
-                            stats.step_cpu_us_p99 = on_cpu.step_us_p99;
-                            snap.stats = Some(stats);
-                        }
-                        if let Err(snap) = shared.ready.push(snap) {
-                            let _ = shared.free.push(snap);
-                            shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
-                        }
-                    }
-                    None => {
-                        shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
-                publisher.unpark();
+                ticks.tick(&mut sim, &shared);
                 // Absolute deadlines: late by k periods → k ticks skipped.
                 let now = Instant::now();
                 if now >= next {
@@ -277,13 +100,271 @@ pub fn spawn(
                     next += period * missed;
                 }
                 wait_until(next, spin, &shared.stop);
-                deadline = next;
+                ticks.deadline = next;
                 next += period;
             }
-            publisher.unpark();
-            if let Some((_, thread)) = &recorder {
+            ticks.outputs.publisher.unpark();
+            if let Some((_, thread)) = &ticks.outputs.recorder {
                 thread.unpark();
             }
             sim
         })
+}
+
+/// The shared-memory output services, opened on this thread (their ports
+/// stay on it); the outcome is told to `serve` through `shm_status`.
+fn open_shm(shared: &Shared, instance: Option<&str>, sim: &Simulation) -> Option<ShmPorts> {
+    let instance = instance?;
+    match ShmPorts::open(instance, sim.mesh.nodes().len()) {
+        Ok(p) => {
+            let _ = shared.shm_status.set(Ok(()));
+            Some(p)
+        }
+        Err(e) => {
+            let _ = shared.shm_status.set(Err(e));
+            None
+        }
+    }
+}
+
+/// What one tick produced, as every output takes it.
+struct TickOutput {
+    tick: u64,
+    state: ServerState,
+    fault: Option<Fault>,
+    step_end_unix_ns: u64,
+    contact: ContactSample,
+}
+
+/// The simulation thread's state between ticks: the tick loop, the step
+/// timings, and the buffers made at start-up that every tick reuses.
+struct Ticks {
+    tl: TickLoop,
+    outputs: LoopOutputs,
+    shm: Option<ShmPorts>,
+    times: StepTimes,
+    late: StepTimes,
+    cpu: StepTimes,
+    lost_records: u64,
+    last_stats: Instant,
+    /// The deadline the loop last waited for (how late it woke is timed
+    /// against it).
+    deadline: Instant,
+    /// The wall clock at the end of the step that computed the sample
+    /// being published (kept while paused: never re-stamped).
+    sample_stamp_ns: u64,
+    /// The tick's displacements as streamed (f32), converted once and
+    /// copied to shared memory, the recording and the snapshot.
+    frame: Vec<[f32; 3]>,
+}
+
+impl Ticks {
+    fn new(
+        sim: &mut Simulation,
+        settings: LoopSettings,
+        outputs: LoopOutputs,
+        shm: Option<ShmPorts>,
+    ) -> Self {
+        let window = settings.rate_hz.ceil() as usize;
+        Ticks {
+            tl: TickLoop::new(sim, settings.recovery, settings.rate_hz),
+            outputs,
+            shm,
+            times: StepTimes::new(window),
+            late: StepTimes::new(window),
+            cpu: StepTimes::new(window),
+            lost_records: 0,
+            last_stats: Instant::now(),
+            deadline: Instant::now(),
+            sample_stamp_ns: 0,
+            frame: vec![[0.0f32; 3]; sim.mesh.nodes().len()],
+        }
+    }
+
+    /// One tick: the queued commands, the step, and every output.
+    fn tick(&mut self, sim: &mut Simulation, shared: &Shared) {
+        let woke_late = Instant::now().saturating_duration_since(self.deadline);
+        self.late.record(woke_late.as_secs_f64() * 1e6, 0);
+        let mut log = self.take_log();
+        self.apply_commands(sim, shared, &mut log);
+        let out = self.step(sim, shared);
+        displacements_into(sim, &mut self.frame);
+        self.publish_shm(sim, &out);
+        if let Some(log) = log {
+            self.record(sim, &out, log);
+        }
+        self.hand_snapshot(sim, shared, out);
+        self.outputs.publisher.unpark();
+    }
+
+    /// A free record of the tick for the session recording, or a count of
+    /// one lost when the recorder is behind.
+    fn take_log(&mut self) -> Option<Box<TickLog>> {
+        let (q, _) = self.outputs.recorder.as_ref()?;
+        match q.free.pop() {
+            Some(mut log) => {
+                log.commands.clear();
+                log.lost_before = std::mem::take(&mut self.lost_records);
+                Some(log)
+            }
+            None => {
+                self.lost_records += 1;
+                q.lost.fetch_add(1, Ordering::Relaxed);
+                None
+            }
+        }
+    }
+
+    /// Every transport's commands, checked and in arrival order (one slot
+    /// of the tick's log kept for a release).
+    fn apply_commands(
+        &mut self,
+        sim: &mut Simulation,
+        shared: &Shared,
+        log: &mut Option<Box<TickLog>>,
+    ) {
+        let mut apply = |sim: &mut Simulation, cmd: SimCommand| {
+            self.tl.apply(sim, cmd);
+            if let Some(log) = log.as_mut() {
+                // Capacity MAX_COMMANDS_PER_TICK: never reallocates.
+                log.commands.push(cmd);
+            }
+        };
+        let mut drained = false;
+        for _ in 1..MAX_COMMANDS_PER_TICK {
+            let Some(cmd) = shared.commands.pop() else {
+                drained = true;
+                break;
+            };
+            apply(sim, cmd);
+        }
+        // A release the full queue could not take comes after everything
+        // the departed master had queued.
+        if drained && shared.release_tool.swap(false, Ordering::AcqRel) {
+            apply(sim, SimCommand::ReleaseTool);
+        }
+    }
+
+    /// The step, timed when it was kept, and the sample it leaves.
+    fn step(&mut self, sim: &mut Simulation, shared: &Shared) -> TickOutput {
+        let (t0, c0) = (Instant::now(), crate::priority::thread_cpu_s());
+        let out = self.tl.step(sim);
+        if out.committed {
+            self.times
+                .record(t0.elapsed().as_secs_f64() * 1e6, out.cg_iterations);
+            self.cpu
+                .record((crate::priority::thread_cpu_s() - c0) * 1e6, 0);
+        }
+        shared.tick.store(out.tick, Ordering::Release);
+        let state = match out.state {
+            RunState::Enabled => ServerState::Enabled,
+            RunState::Paused => ServerState::Paused,
+            RunState::Fault => ServerState::Fault,
+        };
+        let published = self.tl.published_sample(sim);
+        let tool_at = sim
+            .contact
+            .as_ref()
+            .map(|c| xyz(c.tool.pose.position))
+            .unwrap_or([0.0; 3]);
+        let step_end_unix_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        if published.fresh {
+            self.sample_stamp_ns = step_end_unix_ns;
+        }
+        TickOutput {
+            tick: out.tick,
+            state,
+            fault: out.fault,
+            step_end_unix_ns,
+            // One wire sample a tick; every output gets the same one.
+            contact: wire_sample(&published, tool_at, self.sample_stamp_ns, state),
+        }
+    }
+
+    fn publish_shm(&self, sim: &Simulation, out: &TickOutput) {
+        let Some(ports) = &self.shm else {
+            return;
+        };
+        ports.publish(
+            &self.frame,
+            ShmFrameHeader {
+                tick: out.tick,
+                sim_time_s: sim.time,
+                step_end_unix_ns: out.step_end_unix_ns,
+                commands_applied: self.tl.commands_applied(),
+                state: out.state as u32,
+                node_count: sim.mesh.nodes().len() as u32,
+            },
+        );
+        ports.update_contact(ShmContact::from(&out.contact));
+    }
+
+    fn record(&mut self, sim: &Simulation, out: &TickOutput, mut log: Box<TickLog>) {
+        let Some((q, thread)) = &self.outputs.recorder else {
+            return;
+        };
+        log.tick = out.tick;
+        log.sim_time_s = sim.time;
+        log.step_end_unix_ns = out.step_end_unix_ns;
+        log.state = out.state;
+        log.contact = out.contact.clone();
+        log.fault = out.fault;
+        log.displacements.copy_from_slice(&self.frame);
+        if let Err(log) = q.ready.push(log) {
+            let _ = q.free.push(log);
+            self.lost_records += 1;
+            q.lost.fetch_add(1, Ordering::Relaxed);
+        }
+        thread.unpark();
+    }
+
+    /// The tick's snapshot for the publisher (skipped, and counted, when
+    /// it has none free).
+    fn hand_snapshot(&mut self, sim: &Simulation, shared: &Shared, out: TickOutput) {
+        let Some(mut snap) = shared.free.pop() else {
+            shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        snap.tick = out.tick;
+        snap.sim_time_s = sim.time;
+        snap.state = out.state;
+        snap.pose = self.tl.pose();
+        snap.commands_applied = self.tl.commands_applied();
+        snap.step_end_unix_ns = out.step_end_unix_ns;
+        snap.displacements.copy_from_slice(&self.frame);
+        if let Some(v) = &sim.visual {
+            v.displacements(&sim.state.x, &mut snap.visual);
+        }
+        snap.fault = out.fault;
+        snap.contact = out.contact;
+        snap.stats = self.stats_due(shared, out.tick);
+        if let Err(snap) = shared.ready.push(snap) {
+            let _ = shared.free.push(snap);
+            shared.snapshots_skipped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Once a second: the step, wake-up and CPU time percentiles.
+    fn stats_due(&mut self, shared: &Shared, tick: u64) -> Option<StepStats> {
+        if self.last_stats.elapsed() < Duration::from_secs(1) {
+            return None;
+        }
+        self.last_stats = Instant::now();
+        let mut stats = self.times.summary(
+            tick,
+            shared.overruns.load(Ordering::Relaxed),
+            shared.clients.load(Ordering::Relaxed),
+            self.tl.commands_applied(),
+        );
+        let wake = self.late.summary(tick, 0, 0, 0);
+        stats.wake_late_us_p50 = wake.step_us_p50;
+        stats.wake_late_us_p99 = wake.step_us_p99;
+        let on_cpu = self.cpu.summary(tick, 0, 0, 0);
+        stats.step_cpu_us_p50 = on_cpu.step_us_p50;
+        stats.step_cpu_us_p99 = on_cpu.step_us_p99;
+        Some(stats)
+    }
 }

@@ -160,30 +160,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         visual_vertices,
         shared.clone(),
     ));
-    let ctx = Arc::new(Context {
-        shared: shared.clone(),
-        path: path.clone(),
-        registry: registry.clone(),
-        latest_stats: latest.clone(),
-        instance: cfg.instance.clone(),
-        rate_hz: cfg.rate_hz,
-        max_frame: cfg.max_frame_bytes,
-        // A subscription listing every node (at most 5 bytes an index),
-        // and room for the rest of the command.
-        max_command_frame: (1024 + 5 * n).min(cfg.max_frame_bytes),
-        client_queue: cfg.client_queue,
-        handshake_timeout: Duration::from_secs_f64(cfg.handshake_timeout_s),
-        idle_timeout: Duration::from_secs_f64(cfg.idle_timeout_s),
-        token: cfg.token()?,
-        max_clients: cfg.max_clients,
-        max_commands_per_s: cfg.max_commands_per_s,
-        scene_frame: Arc::new(
-            encode(&Output::Scene(desc), cfg.max_frame_bytes)
-                .context("scene too large for one frame")?,
-        ),
-        bye_frame: Arc::new(encode(&Output::Bye, cfg.max_frame_bytes)?),
-        next_id: AtomicU64::new(1),
-    });
+    let ctx = tcp_context(&cfg, &shared, &path, &registry, &latest, desc, n)?;
 
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -193,22 +170,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         .with_context(|| format!("cannot listen on {}", cfg.listen))?;
     let addr = listener.local_addr()?;
 
-    let publisher = {
-        let (shared, registry, latest, max) = (
-            shared.clone(),
-            registry.clone(),
-            latest.clone(),
-            cfg.max_frame_bytes,
-        );
-        let nice = cfg.helper_nice;
-        let watch = publish::Watch::new(cfg.overrun_warn_percent / 100.0);
-        std::thread::Builder::new()
-            .name("vesseld-publish".into())
-            .spawn(move || {
-                crate::priority::lower_this_thread(nice);
-                publish::run(shared, registry, latest, max, watch)
-            })?
-    };
+    let publisher = spawn_publisher(&cfg, &shared, &registry, &latest)?;
     let sim_thread = realtime::spawn(
         sim,
         shared.clone(),
@@ -226,31 +188,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
                 .map(|(q, h)| (q.clone(), h.thread().clone())),
         },
     )?;
-    let janitor = if cfg.shm {
-        Some(crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?)
-    } else {
-        None
-    };
-    let command_port = if cfg.shm {
-        match crate::shm::spawn_command_port(
-            &cfg.instance,
-            path,
-            registry.clone(),
-            shared.clone(),
-            cfg.max_frame_bytes,
-            cfg.max_commands_per_s,
-            cfg.helper_nice,
-        ) {
-            Ok(h) => Some(h),
-            Err(e) => {
-                println!("vesseld: shared-memory commands unavailable: {e}");
-                tracing::error!("shared-memory commands unavailable: {e}");
-                None
-            }
-        }
-    } else {
-        None
-    };
+    let shm_threads = spawn_shm_threads(&cfg, &shared, path, &registry)?;
     // This thread runs the network from here on; the simulation thread,
     // spawned above, keeps the priority it inherited.
     crate::priority::lower_this_thread(cfg.helper_nice);
@@ -258,29 +196,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
     tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
     if cfg.shm {
-        let t0 = std::time::Instant::now();
-        while shared.shm_status.get().is_none() && t0.elapsed() < Duration::from_secs(10) {
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        match shared.shm_status.get() {
-            Some(Ok(())) => {
-                let names = vesselsim_proto::shm::ServiceNames::new(&cfg.instance);
-                println!(
-                    "vesseld: shared memory {} | {} | {}",
-                    names.displacements, names.contact, names.commands
-                );
-            }
-            // Said on stdout too: a supervisor reading the banner learns
-            // it without parsing the log.
-            Some(Err(e)) => {
-                println!("vesseld: shared memory unavailable, serving TCP only: {e}");
-                tracing::error!("shared memory unavailable, serving TCP only: {e}")
-            }
-            None => {
-                println!("vesseld: shared memory did not come up within 10 s; serving TCP only");
-                tracing::error!("shared memory did not come up within 10 s; serving TCP only")
-            }
-        }
+        announce_shm(&cfg, &shared);
     }
 
     let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
@@ -295,24 +211,11 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     publisher
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
-    if let Some(j) = janitor {
+    for j in shm_threads {
         let _ = j.join();
     }
-    if let Some(j) = command_port {
-        let _ = j.join();
-    }
-    if let Some((queue, handle)) = recording {
-        queue.stop.store(true, Ordering::Release);
-        handle.thread().unpark();
-        let summary = handle
-            .join()
-            .map_err(|_| anyhow::anyhow!("recorder thread panicked"))?;
-        tracing::info!(
-            ticks = summary.ticks,
-            bytes = summary.bytes,
-            lost = queue.lost.load(Ordering::Relaxed),
-            "session recording closed"
-        );
+    if let Some(recording) = recording {
+        close_recording(recording)?;
     }
     // Then every connection says Bye and closes.
     let _ = stop_tx.send(());
@@ -324,6 +227,144 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         steps = sim.steps,
         overruns = shared.overruns.load(Ordering::Relaxed),
         "stopped"
+    );
+    Ok(())
+}
+
+/// What every TCP connection shares: the config's bounds, the command
+/// path, and the frames sent as they are (the scene, `Bye`).
+fn tcp_context(
+    cfg: &DaemonConfig,
+    shared: &Arc<Shared>,
+    path: &Arc<CommandPath>,
+    registry: &Registry,
+    latest: &LatestStats,
+    desc: SceneDescription,
+    nodes: usize,
+) -> Result<Arc<Context>> {
+    Ok(Arc::new(Context {
+        shared: shared.clone(),
+        path: path.clone(),
+        registry: registry.clone(),
+        latest_stats: latest.clone(),
+        instance: cfg.instance.clone(),
+        rate_hz: cfg.rate_hz,
+        max_frame: cfg.max_frame_bytes,
+        // A subscription listing every node (at most 5 bytes an index),
+        // and room for the rest of the command.
+        max_command_frame: (1024 + 5 * nodes).min(cfg.max_frame_bytes),
+        client_queue: cfg.client_queue,
+        handshake_timeout: Duration::from_secs_f64(cfg.handshake_timeout_s),
+        idle_timeout: Duration::from_secs_f64(cfg.idle_timeout_s),
+        token: cfg.token()?,
+        max_clients: cfg.max_clients,
+        max_commands_per_s: cfg.max_commands_per_s,
+        scene_frame: Arc::new(
+            encode(&Output::Scene(desc), cfg.max_frame_bytes)
+                .context("scene too large for one frame")?,
+        ),
+        bye_frame: Arc::new(encode(&Output::Bye, cfg.max_frame_bytes)?),
+        next_id: AtomicU64::new(1),
+    }))
+}
+
+/// The publisher thread: snapshots → every subscriber's frames.
+fn spawn_publisher(
+    cfg: &DaemonConfig,
+    shared: &Arc<Shared>,
+    registry: &Registry,
+    latest: &LatestStats,
+) -> Result<std::thread::JoinHandle<()>> {
+    let (shared, registry, latest, max) = (
+        shared.clone(),
+        registry.clone(),
+        latest.clone(),
+        cfg.max_frame_bytes,
+    );
+    let nice = cfg.helper_nice;
+    let watch = publish::Watch::new(cfg.overrun_warn_percent / 100.0);
+    Ok(std::thread::Builder::new()
+        .name("vesseld-publish".into())
+        .spawn(move || {
+            crate::priority::lower_this_thread(nice);
+            publish::run(shared, registry, latest, max, watch)
+        })?)
+}
+
+/// The shared-memory helpers: the janitor (dead nodes' resources) and the
+/// command port. The command port failing leaves TCP served, and says so.
+fn spawn_shm_threads(
+    cfg: &DaemonConfig,
+    shared: &Arc<Shared>,
+    path: Arc<CommandPath>,
+    registry: &Registry,
+) -> Result<Vec<std::thread::JoinHandle<()>>> {
+    if !cfg.shm {
+        return Ok(Vec::new());
+    }
+    let mut threads = vec![crate::shm::spawn_janitor(shared.clone(), cfg.helper_nice)?];
+    match crate::shm::spawn_command_port(
+        &cfg.instance,
+        path,
+        registry.clone(),
+        shared.clone(),
+        cfg.max_frame_bytes,
+        cfg.max_commands_per_s,
+        cfg.helper_nice,
+    ) {
+        Ok(h) => threads.push(h),
+        Err(e) => {
+            println!("vesseld: shared-memory commands unavailable: {e}");
+            tracing::error!("shared-memory commands unavailable: {e}");
+        }
+    }
+    Ok(threads)
+}
+
+/// Waits (10 s at most) for the simulation thread to open the shared-memory
+/// services and says on stdout and in the log whether it did: a supervisor
+/// reading the banner learns it without parsing the log.
+fn announce_shm(cfg: &DaemonConfig, shared: &Shared) {
+    let t0 = std::time::Instant::now();
+    while shared.shm_status.get().is_none() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    match shared.shm_status.get() {
+        Some(Ok(())) => {
+            let names = vesselsim_proto::shm::ServiceNames::new(&cfg.instance);
+            println!(
+                "vesseld: shared memory {} | {} | {}",
+                names.displacements, names.contact, names.commands
+            );
+        }
+        Some(Err(e)) => {
+            println!("vesseld: shared memory unavailable, serving TCP only: {e}");
+            tracing::error!("shared memory unavailable, serving TCP only: {e}")
+        }
+        None => {
+            println!("vesseld: shared memory did not come up within 10 s; serving TCP only");
+            tracing::error!("shared memory did not come up within 10 s; serving TCP only")
+        }
+    }
+}
+
+/// Stops the recorder once the loop has stopped, and logs what it wrote.
+fn close_recording(
+    (queue, handle): (
+        Arc<RecordQueue>,
+        std::thread::JoinHandle<recorder::RecordSummary>,
+    ),
+) -> Result<()> {
+    queue.stop.store(true, Ordering::Release);
+    handle.thread().unpark();
+    let summary = handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("recorder thread panicked"))?;
+    tracing::info!(
+        ticks = summary.ticks,
+        bytes = summary.bytes,
+        lost = queue.lost.load(Ordering::Relaxed),
+        "session recording closed"
     );
     Ok(())
 }

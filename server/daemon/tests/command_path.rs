@@ -504,3 +504,49 @@ fn daemon_settings_beyond_what_can_run_are_refused_at_start() {
         );
     }
 }
+
+/// Before, `vessel-haptic --trace` whose every pose was refused (here: out
+/// of the workspace) exited 0. The haptic loop now counts the refusals the
+/// server sent back, over TCP and over the master's shared-memory lease,
+/// and `vessel-haptic` ends as "refused" (status 3) on them. Poses inside
+/// the workspace are not counted (the control).
+#[test]
+fn a_haptic_loop_whose_poses_are_refused_counts_them() {
+    use vesselsim_clients::haptic::DeviceConfig;
+    use vesselsim_clients::haptic_loop::{self, LoopOptions};
+    let device = DeviceConfig {
+        max_force_n: 3.0,
+        rate_hz: 1000.0,
+        stale_after_ms: 50.0,
+    };
+    let opts = LoopOptions {
+        rate_hz: 1000.0,
+        duration_s: 0.3,
+        physics_hz: 200.0,
+    };
+    let instance = unique_instance();
+    let server = Server::start_with(&["--instance", &instance]);
+    for url in [
+        format!("tcp://{}", server.addr),
+        format!("shm://{instance}@{}", server.addr),
+    ] {
+        for (x, refused) in [(5.0, true), (0.0, false)] {
+            let mut conn = master_when_free(&url);
+            let mut at = |_t: f64| ([x, 0.0, 0.015], UNIT);
+            let report =
+                haptic_loop::run(&mut conn, &device, &opts, Some(&mut at), |_| {}).unwrap();
+            assert!(report.poses_sent > 10, "{url}: {report:?}");
+            if refused {
+                // Every pose is refused; the last ones' refusals may still
+                // be in flight when the loop stops.
+                assert!(report.refused >= report.poses_sent / 2, "{url}: {report:?}");
+                let first = report.first_refusal.as_deref().unwrap_or("");
+                assert!(first.contains("workspace"), "{url}: {first}");
+            } else {
+                assert_eq!(report.refused, 0, "{url}: {report:?}");
+            }
+            drop(conn);
+        }
+    }
+    assert!(server.terminate().success());
+}

@@ -268,3 +268,52 @@ fn a_fault_is_logged_at_warn_with_its_reason() {
     );
     std::fs::remove_file(&log).ok();
 }
+
+/// Before, a client over shared memory subscribed to the server's state
+/// never heard of a FAULT (state reports were TCP only), so
+/// `vessel-console --server shm://…` exited 0 through one. Now a master
+/// over shared memory hears the state reports, with the reason, over its
+/// lease; an observer without one gets the state from the contact
+/// samples. Both are told once the master's force throws the step out.
+#[test]
+fn a_fault_reaches_state_subscribers_over_shared_memory() {
+    let instance = unique_instance();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../config/scenes/tet_tensor_mass_468_tool.toml");
+    let server = Server::start_with(&["--instance", &instance, "--scene", scene.to_str().unwrap()]);
+    let mut observer =
+        Connection::connect(&format!("shm://{instance}"), Role::Observer, "observer").unwrap();
+    subscribe(&mut observer, false, true);
+    let mut master = Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "master",
+    )
+    .unwrap();
+    subscribe(&mut master, false, true);
+    // The observer hears the state the server runs in first: Enabled.
+    match observer.recv_timeout(Duration::from_secs(5)).unwrap() {
+        Some(Output::State(s)) => assert_eq!(s.state, ServerState::Enabled, "{s:?}"),
+        other => panic!("expected the running state, got {other:?}"),
+    }
+    master.send(&pose(1, 0.0)).unwrap();
+    master.send(&pose(2, 0.0023)).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    // Over shared memory a force is placed at a surface point.
+    master
+        .send(&Command::ServoCf(ServoCf {
+            seq: 3,
+            force_n: [99.0, 0.0, 0.0],
+            target: ForceTarget::SurfacePoint([0.0036, 0.0, 0.015]),
+        }))
+        .unwrap();
+    let told = wait_for_fault(&mut master);
+    assert!(
+        told.reason.contains("m/s") && told.reason.contains("rolled back"),
+        "{told:?}"
+    );
+    let seen = wait_for_fault(&mut observer);
+    assert!(seen.reason.contains("FAULT"), "{seen:?}");
+    drop((master, observer));
+    assert!(server.terminate().success());
+}

@@ -7,7 +7,6 @@
 use super::Context;
 use crate::command::{self, Caller, Refusal};
 use std::sync::Arc;
-use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{Command, ErrorCode, ErrorReport, NodeSet, Output, Subscribe};
 
 /// What the client is sent back, if anything.
@@ -21,7 +20,7 @@ impl Reply {
     pub fn encode(self, max_frame: usize) -> Arc<Vec<u8>> {
         match self {
             Reply::Frame(f) => f,
-            Reply::Output(out) => Arc::new(encode(&*out, max_frame).unwrap_or_default()),
+            Reply::Output(out) => Arc::new(super::reply_frame(&out, max_frame)),
         }
     }
 }

@@ -79,8 +79,7 @@ pub async fn handshake(
 }
 
 async fn write(wr: &mut OwnedWriteHalf, out: &Output, ctx: &Context) -> std::io::Result<()> {
-    wr.write_all(&encode(out, ctx.max_frame).unwrap_or_default())
-        .await
+    wr.write_all(&super::reply_frame(out, ctx.max_frame)).await
 }
 
 async fn read_hello(rd: &mut FrameReader, ctx: &Context) -> Result<Hello, (ErrorCode, String)> {

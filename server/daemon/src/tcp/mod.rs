@@ -169,7 +169,29 @@ async fn write_frames(
 
 fn error_frame(ctx: &Context, seq: Option<u64>, code: ErrorCode, message: String) -> Arc<Vec<u8>> {
     let out = Output::Error(ErrorReport { seq, code, message });
-    Arc::new(encode(&out, ctx.max_frame).unwrap_or_default())
+    Arc::new(reply_frame(&out, ctx.max_frame))
+}
+
+/// A reply as one frame. A reply that cannot be encoded (larger than the
+/// frame limit) is logged with its cause and replaced by an error saying
+/// so, never sent as an empty or partial frame.
+pub(crate) fn reply_frame(out: &Output, max_frame: usize) -> Vec<u8> {
+    match encode(out, max_frame) {
+        Ok(frame) => frame,
+        Err(e) => {
+            tracing::error!("a reply could not be encoded: {e}");
+            let report = Output::Error(ErrorReport {
+                seq: None,
+                code: ErrorCode::FrameTooLarge,
+                message: format!("the server's reply could not be encoded: {e}"),
+            });
+            // A short report, under any frame limit a config may set.
+            encode(&report, usize::MAX).unwrap_or_else(|e| {
+                tracing::error!("an error report could not be encoded: {e}");
+                Vec::new()
+            })
+        }
+    }
 }
 
 /// The reader: one frame at a time, each command handled in turn, until
