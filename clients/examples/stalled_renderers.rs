@@ -17,7 +17,9 @@ fn main() -> Result<(), String> {
     let n: usize = n.parse().map_err(|e| format!("N {n}: {e}"))?;
     let secs: f64 = secs.parse().map_err(|e| format!("SECONDS {secs}: {e}"))?;
     if !url.starts_with("tcp://127.0.0.1:") {
-        return Err(format!("{url}: a load test stays on loopback (tcp://127.0.0.1:PORT)"));
+        return Err(format!(
+            "{url}: a load test stays on loopback (tcp://127.0.0.1:PORT)"
+        ));
     }
     let mut held = Vec::new();
     for i in 0..n {
