@@ -26,6 +26,7 @@ mod shm;
 mod stats;
 mod svg;
 mod sweep;
+mod sweep_cmd;
 mod tcp;
 
 use anyhow::{Context, Result};
@@ -137,189 +138,13 @@ fn real_main() -> Result<ExitCode> {
     match cli.command {
         None => serve_cmd(ServeArgs::default()),
         Some(Command::Serve(args)) => serve_cmd(args),
-        Some(Command::Sweep { out, quick, family }) => sweep_cmd(&out, quick, family.as_deref()),
+        Some(Command::Sweep { out, quick, family }) => {
+            sweep_cmd::run(&out, quick, family.as_deref())
+        }
         Some(Command::Stability { steps, out }) => stability_cmd(steps, out),
         Some(Command::Check(args)) => check_cmd(args),
         Some(Command::Run(args)) => run_cmd(args),
     }
-}
-
-/// `vesseld sweep`: the speed–accuracy trade-off, response curves and
-/// scaling, written to `out`.
-fn sweep_cmd(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
-    let family = match &family {
-        Some(f) => sweep::Family::load(f)?,
-        None if quick => sweep::Family::quick(),
-        None => sweep::Family::full(),
-    };
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let t0 = std::time::Instant::now();
-    let points = sweep::sweep(&family, |done, total| {
-        eprintln!(
-            "… {done}/{total} points, {:.0} s",
-            t0.elapsed().as_secs_f64()
-        );
-    })?;
-    let command = format!(
-        "vesseld sweep{} --out {}",
-        if quick { " --quick" } else { "" },
-        out.display()
-    );
-    let write = |name: &str, text: String| -> Result<()> {
-        let p = out.join(name);
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
-    };
-    write("tradeoff.csv", sweep::csv(&points))?;
-    let mut md = sweep::markdown(&points, &command);
-    for (name, svg) in sweep::plots(&points) {
-        write(&name, svg)?;
-    }
-    // Response curves and scaling.
-    let models = [
-        "tensor-mass",
-        "fem-linear",
-        "fem-corotational",
-        "tensor-mass-stvk",
-        "mass-spring",
-    ];
-    eprintln!("… response curves");
-    let forces: Vec<f64> = (1..=8).map(|k| 0.025 * k as f64).collect();
-    let youngs = if quick {
-        vec![5e5]
-    } else {
-        vec![2.5e5, 5e5, 1e6]
-    };
-    let curves = sweep::response_curves(&models, &youngs, &forces)?;
-    let series: Vec<svg::Series> = curves
-        .iter()
-        .map(|(name, pts)| svg::Series {
-            name: name.clone(),
-            points: pts.clone(),
-            line: true,
-        })
-        .collect();
-    write(
-        "response.svg",
-        svg::plot_linear(
-            "force against indentation at a wall node (static)",
-            "indentation (mm)",
-            "force (N)",
-            &series,
-        ),
-    )?;
-    md.push_str(
-        "## Response curves
-
-![response](response.svg)
-
-The static force–indentation curve at the mid-length outer wall node of the reference tube
-(468 nodes), pushed inward, for each model",
-    );
-    md.push_str(if quick {
-        " (E = 500 kPa).
-"
-    } else {
-        " at E = 250, 500 and 1000 kPa.
-"
-    });
-    md.push_str(
-        "Linear models (tensor-mass, linear FEM) are straight lines; corotational FEM and StVK
-curve as the wall folds under the point load.
-
-| curve | indentation at 0.1 N (mm) | at 0.2 N (mm) |
-|---|---:|---:|
-",
-    );
-    for (name, pts) in &curves {
-        let at = |f: f64| {
-            pts.iter()
-                .find(|p| (p.1 - f).abs() < 1e-9)
-                .map(|p| format!("{:.3}", p.0))
-                .unwrap_or("–".into())
-        };
-        md.push_str(&format!(
-            "| {name} | {} | {} |
-",
-            at(0.1),
-            at(0.2)
-        ));
-    }
-    eprintln!("… scaling");
-    let sizes: Vec<[usize; 3]> = if quick {
-        vec![[18, 12, 1], [24, 16, 2], [36, 24, 3]]
-    } else {
-        vec![
-            [18, 12, 1],
-            [24, 16, 2],
-            [36, 24, 3],
-            [48, 36, 4],
-            [72, 48, 6],
-            // The shipped 100k-node tube (tet_tensor_mass_100k).
-            [128, 200, 3],
-        ]
-    };
-    let scaling = sweep::scaling(&models, &sizes, if quick { 5 } else { 11 })?;
-    let series: Vec<svg::Series> = scaling
-        .iter()
-        .map(|((name, pts), p)| svg::Series {
-            name: format!("{name} (p = {p:.2})"),
-            points: pts.clone(),
-            line: true,
-        })
-        .collect();
-    write(
-        "scaling.svg",
-        svg::plot(
-            "step time against node count",
-            "nodes",
-            "step time (µs, median)",
-            &series,
-        ),
-    )?;
-    md.push_str(
-        "
-## Scaling
-
-![scaling](scaling.svg)
-
-Median step time (one thread, implicit Euler at dt = 1 ms, CG with the default
-preconditioner: a sparse Cholesky factor) against node count, with the fitted exponent
-`time ∝ nodes^p`:
-
-| model |",
-    );
-    for s in &sizes {
-        md.push_str(&format!(" {}×{}×{} |", s[0], s[1], s[2]));
-    }
-    md.push_str(
-        " p |
-|---|",
-    );
-    for _ in &sizes {
-        md.push_str("---:|");
-    }
-    md.push_str(
-        "---:|
-",
-    );
-    for ((name, pts), p) in &scaling {
-        md.push_str(&format!("| {name} |"));
-        for (n, t) in pts {
-            md.push_str(&format!(" {t:.0} µs ({n:.0} nodes) |"));
-        }
-        md.push_str(&format!(
-            " {p:.2} |
-"
-        ));
-    }
-    write("tradeoff.md", md)?;
-    eprintln!(
-        "{} points in {:.0} s; wrote {}/tradeoff.md",
-        points.len(),
-        t0.elapsed().as_secs_f64(),
-        out.display()
-    );
-    Ok(ExitCode::SUCCESS)
 }
 
 /// `vesseld stability`: the stability grid; exit 1 when an implicit case
