@@ -233,9 +233,16 @@ pub fn run(
 }
 
 /// Counts the errors the server sent back (refused poses), keeping the
-/// first one's reason for the exit message.
+/// first one's reason for the exit message. A connection that is gone
+/// ends nothing here: the loop renders until its own end, and a sample
+/// gone stale is rendered as zero.
 fn note_refusals(conn: &mut Connection, report: &mut HapticReport) -> Result<(), ClientError> {
-    for e in conn.take_errors()? {
+    let errors = match conn.take_errors() {
+        Ok(e) => e,
+        Err(ClientError::Lost(_)) => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    for e in errors {
         report.refused += 1;
         report
             .first_refusal

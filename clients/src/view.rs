@@ -275,6 +275,7 @@ mod tests {
             along: 12,
             through: 1,
             bend_radius: None,
+            order: 1,
         });
         let u: Vec<Vec3> = m
             .nodes

@@ -95,6 +95,7 @@ fn detect(c: &mut Criterion) {
             along,
             through: 1,
             bend_radius: None,
+            order: 1,
         };
         let m = tube_tri(&spec);
         let tris = m.tris.len();

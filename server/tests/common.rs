@@ -36,6 +36,7 @@ pub fn small_tube_spec() -> TubeSpec {
         along: 3,
         through: 2,
         bend_radius: None,
+        order: 1,
     }
 }
 

@@ -48,6 +48,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
     for name in [
         "tet_tensor_mass_468.toml",
         "tet_fem_linear_468.toml",
+        "tet_fem_linear_p2_468.toml",
         "tet_stvk_468.toml",
         "tet_fem_corotational_468.toml",
         "tet_mass_spring_468.toml",

@@ -134,6 +134,7 @@ fn relative_mesh_paths_resolve_against_the_scene_folder() {
         along: 4,
         through: 1,
         bend_radius: None,
+        order: 1,
     };
     let mesh = Mesh::Tet(generate::tube_tet(&spec));
     write_vtu(
@@ -214,6 +215,7 @@ fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
         along: 4,
         through: 1,
         bend_radius: None,
+        order: 1,
     };
     let tri = Mesh::Tri(generate::tube_tri(&spec));
     let sel = vesselsim::scene::select::select(

@@ -219,6 +219,7 @@ mod tests {
             along: 20,
             through: 1,
             bend_radius: None,
+            order: 1,
         };
         let m = tube_tri(&spec);
         let mut pts = m.nodes.clone();

@@ -242,6 +242,7 @@ mod tests {
             along: 8,
             through: 1,
             bend_radius: None,
+            order: 1,
         }
     }
 

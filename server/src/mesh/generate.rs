@@ -41,6 +41,14 @@ pub struct TubeSpec {
     /// Radius of the centreline's bend in the x–z plane; straight when absent.
     #[serde(default)]
     pub bend_radius: Option<Real>,
+    /// Element order of a tetrahedral tube: 1 (4-node) or 2 (10-node, the
+    /// mid-edge nodes on the true curved wall).
+    #[serde(default = "one_u8")]
+    pub order: u8,
+}
+
+fn one_u8() -> u8 {
+    1
 }
 
 fn one() -> usize {
@@ -65,6 +73,12 @@ impl TubeSpec {
         }
         if self.along < 1 {
             return Err(format!("along = {}: expected at least 1", self.along));
+        }
+        if !(1..=2).contains(&self.order) {
+            return Err(format!(
+                "order = {}: expected 1 (linear) or 2 (quadratic tetrahedra)",
+                self.order
+            ));
         }
         if self.through < 1 {
             return Err(format!("through = {}: expected at least 1", self.through));
@@ -132,6 +146,29 @@ pub fn tube_tet(spec: &TubeSpec) -> TetMesh {
                 tets.extend(kuhn_cell(&nodes, |d| idx(i + d[0], j + d[1], k + d[2])));
             }
         }
+    }
+    if spec.order == 2 {
+        // Each mid-edge node at the middle of its edge in the grid's
+        // (angle, radius, arc length) coordinates: on the true circle and
+        // the true bend, not on the chord.
+        let grid = |n: usize| (n % na, n / na / (nt + 1), (n / na) % (nt + 1));
+        let mut nodes = nodes;
+        let mids = super::quadratic::elevate(&mut nodes, &tets, |a, b| {
+            let ((ia, ja, ka), (ib, jb, kb)) = (grid(a), grid(b));
+            // Across the seam (i = na − 1 to 0) the angle goes on to na.
+            let (ia, ib) = match (ia, ib) {
+                (0, i) if i == na - 1 => (na, i),
+                (i, 0) if i == na - 1 => (i, na),
+                p => p,
+            };
+            let half = |p: usize, q: usize| (p + q) as Real * 0.5;
+            let theta = 2.0 * PI * half(ia, ib) / na as Real;
+            let r = spec.inner_radius + spec.wall * half(ka, kb) / nt as Real;
+            let s = spec.length * half(ja, jb) / nl as Real;
+            spec.point(theta, r, s)
+        });
+        let elements = super::quadratic::elements10(&tets, &mids);
+        return TetMesh::quadratic(nodes, &elements);
     }
     TetMesh::new(nodes, tets)
 }
@@ -202,6 +239,7 @@ mod tests {
             along,
             through,
             bend_radius: None,
+            order: 1,
         }
     }
 

@@ -8,6 +8,7 @@ pub mod error;
 pub mod generate;
 pub mod io;
 pub mod orient;
+pub mod quadratic;
 pub mod topology;
 pub mod validate;
 
@@ -24,6 +25,8 @@ use crate::{Real, Vec3};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ElementKind {
     Tetrahedron,
+    /// The quadratic, 10-node tetrahedron.
+    Tetrahedron10,
     Triangle,
 }
 
@@ -31,6 +34,7 @@ impl ElementKind {
     pub fn name(self) -> &'static str {
         match self {
             ElementKind::Tetrahedron => "tetrahedron",
+            ElementKind::Tetrahedron10 => "tetrahedron10",
             ElementKind::Triangle => "triangle",
         }
     }
@@ -53,6 +57,7 @@ impl Mesh {
 
     pub fn element_kind(&self) -> ElementKind {
         match self {
+            Mesh::Tet(m) if m.order() == 2 => ElementKind::Tetrahedron10,
             Mesh::Tet(_) => ElementKind::Tetrahedron,
             Mesh::Tri(_) => ElementKind::Triangle,
         }

@@ -134,7 +134,11 @@ pub fn validate_tet(
 ) -> Result<(TetMesh, Vec<MeshWarning>), MeshError> {
     let mut warnings = Vec::new();
     check_nodes(origin, &m.nodes, m.tets.len())?;
-    let used = check_indices(origin, "tetrahedron", &m.tets, m.nodes.len())?;
+    let mut used = check_indices(origin, "tetrahedron", &m.tets, m.nodes.len())?;
+    if m.order() == 2 {
+        let used10 = check_indices(origin, "tetrahedron", &m.elements10(), m.nodes.len())?;
+        used.iter_mut().zip(used10).for_each(|(u, v)| *u |= v);
+    }
     let mut negative = Vec::new();
     for (e, &t) in m.tets.iter().enumerate() {
         let p = t.map(|i| m.nodes[i]);
@@ -163,6 +167,11 @@ pub fn validate_tet(
             for t in m.tets.iter_mut() {
                 t.swap(2, 3);
             }
+            // Corners 2 and 3 swapped: edges 12 ↔ 13 and 02 ↔ 03.
+            for mid in m.mid_edges.iter_mut().flatten() {
+                mid.swap(1, 4);
+                mid.swap(2, 3);
+            }
             warnings.push(MeshWarning::Reoriented {
                 elements: negative.len(),
             });
@@ -187,9 +196,29 @@ pub fn validate_tet(
             ));
         }
     }
+    check_curved(origin, &m)?;
     unused_warning(&used, &mut warnings);
     nonmanifold_warning(&m.boundary_faces(), &mut warnings);
     Ok((m, warnings))
+}
+
+/// A quadratic element must map onto its shape without folding: `det J`
+/// positive at every quadrature point (a mid-edge node moved too far off
+/// its edge folds the element even when its corners are well oriented).
+fn check_curved(origin: &str, m: &TetMesh) -> Result<(), MeshError> {
+    for (e, el) in m.elements10().iter().enumerate() {
+        let p = el.map(|i| m.nodes[i]);
+        if let Err(det) = crate::physics::forcefield::tet10::quadrature(&p) {
+            return Err(MeshError::invalid(
+                origin,
+                format!(
+                    "quadratic tetrahedron {e} {el:?} folds: det J = {det:.3e} at a quadrature point \
+                     (expected > 0; a mid-edge node lies too far off its edge)"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Validates a triangle mesh (see module docs).

@@ -56,6 +56,14 @@ fn mesh_source(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
             "neither `file` nor `generate` given; expected exactly one",
         )),
         (Some(_), None) => Ok(()),
+        (None, Some(Generate::TubeTri(s))) if s.order != 1 => Err(invalid(
+            origin,
+            "mesh.generate.order",
+            format!(
+                "{}: a tube-tri is a membrane of linear triangles; expected order = 1 (or kind = \"tube-tet\" for quadratic tetrahedra)",
+                s.order
+            ),
+        )),
         (None, Some(Generate::TubeTet(s) | Generate::TubeTri(s))) => {
             s.check().map_err(|m| invalid(origin, "mesh.generate", m))
         }
@@ -126,12 +134,12 @@ fn solver(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     // The multigrid coarsens the generator's structured grid; no other
     // mesh has one.
     if s.preconditioner == PreconditionerKind::Multigrid
-        && !matches!(cfg.mesh.generate, Some(Generate::TubeTet(_)))
+        && !matches!(&cfg.mesh.generate, Some(Generate::TubeTet(t)) if t.order == 1)
     {
         return Err(invalid(
             origin,
             "solver.preconditioner",
-            "\"multigrid\": coarsens a generated tube's grid; expected `[mesh] generate = { kind = \"tube-tet\", .. }` (or another preconditioner for this mesh)",
+            "\"multigrid\": coarsens a generated linear tube's grid; expected `[mesh] generate = { kind = \"tube-tet\", .. }` with order 1 (or another preconditioner for this mesh)",
         ));
     }
     Ok(())

@@ -320,6 +320,7 @@ impl<'a> Reader<'a> {
         let want = match etype {
             4 => 4,
             2 => 3,
+            11 => 10,
             _ => {
                 self.cells.ignore(gmsh_type_name(etype));
                 return Ok(());
@@ -335,11 +336,16 @@ impl<'a> Reader<'a> {
                 ),
             ));
         }
-        let mut idx = [0usize; 4];
+        let mut idx = [0usize; 10];
         for (k, &t) in tags.iter().enumerate() {
             idx[k] = self.node_index(t, e, pos)?;
         }
-        if want == 4 {
+        if want == 10 {
+            // Gmsh lists edge 23 before edge 13; the mesh keeps VTK's order.
+            idx.swap(8, 9);
+            self.cells.tets10.push(idx);
+        } else if want == 4 {
+            let idx = [idx[0], idx[1], idx[2], idx[3]];
             self.cells.tets.push(idx);
         } else {
             self.cells.tris.push([idx[0], idx[1], idx[2]]);

@@ -65,6 +65,9 @@ pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, MeshError> {
 #[derive(Debug, Default)]
 pub(crate) struct Cells {
     pub tets: Vec<[usize; 4]>,
+    /// Quadratic tetrahedra, corners then mid-edge nodes in
+    /// [`crate::mesh::quadratic::MID_EDGES`] order.
+    pub tets10: Vec<[usize; 10]>,
     pub tris: Vec<[usize; 3]>,
     ignored: BTreeMap<&'static str, usize>,
 }
@@ -104,7 +107,19 @@ impl Cells {
 
     /// Applies the tetrahedra-else-triangles rule.
     pub fn finish(self, path: &Path, nodes: Vec<Vec3>) -> Result<Mesh, MeshError> {
-        if !self.tets.is_empty() {
+        if !self.tets10.is_empty() {
+            if !self.tets.is_empty() {
+                return Err(MeshError::parse(
+                    path,
+                    format!(
+                        "{} linear and {} quadratic tetrahedra in one file; expected one order",
+                        self.tets.len(),
+                        self.tets10.len()
+                    ),
+                ));
+            }
+            Ok(Mesh::Tet(TetMesh::quadratic(nodes, &self.tets10)))
+        } else if !self.tets.is_empty() {
             Ok(Mesh::Tet(TetMesh::new(nodes, self.tets)))
         } else if !self.tris.is_empty() {
             Ok(Mesh::Tri(TriMesh::new(nodes, self.tris)))

@@ -63,7 +63,12 @@ fn add_vtk_cell(cells: &mut Cells, ctype: i64, ids: &[usize], cell: usize) -> Re
         12 => cells.ignore("hexahedron"),
         13 => cells.ignore("wedge"),
         14 => cells.ignore("pyramid"),
-        24 => cells.ignore("quadratic tetra"),
+        24 => {
+            need(10, "quadratic tetra")?;
+            let mut e = [0usize; 10];
+            e.copy_from_slice(ids);
+            cells.tets10.push(e);
+        }
         _ => cells.ignore("other VTK cell"),
     }
     Ok(())

@@ -15,9 +15,11 @@ use std::io::Write;
 use std::path::Path;
 
 /// The cells to write: tetrahedra (VTK type 10) or triangles (type 5).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum CellsRef<'a> {
     Tets(&'a [[usize; 4]]),
+    /// Quadratic tetrahedra (VTK type 24, VTK's node order).
+    Tets10(Vec<[usize; 10]>),
     Tris(&'a [[usize; 3]]),
 }
 
@@ -25,6 +27,7 @@ impl<'a> CellsRef<'a> {
     /// The cells of a mesh.
     pub fn of(mesh: &'a Mesh) -> Self {
         match mesh {
+            Mesh::Tet(m) if m.order() == 2 => CellsRef::Tets10(m.elements10()),
             Mesh::Tet(m) => CellsRef::Tets(&m.tets),
             Mesh::Tri(m) => CellsRef::Tris(&m.tris),
         }
@@ -33,6 +36,7 @@ impl<'a> CellsRef<'a> {
     fn len(&self) -> usize {
         match self {
             CellsRef::Tets(t) => t.len(),
+            CellsRef::Tets10(t) => t.len(),
             CellsRef::Tris(t) => t.len(),
         }
     }
@@ -40,6 +44,7 @@ impl<'a> CellsRef<'a> {
     fn per_cell(&self) -> usize {
         match self {
             CellsRef::Tets(_) => 4,
+            CellsRef::Tets10(_) => 10,
             CellsRef::Tris(_) => 3,
         }
     }
@@ -47,13 +52,15 @@ impl<'a> CellsRef<'a> {
     fn vtk_type(&self) -> u8 {
         match self {
             CellsRef::Tets(_) => 10,
+            CellsRef::Tets10(_) => 24,
             CellsRef::Tris(_) => 5,
         }
     }
 
-    fn flat(&self) -> Box<dyn Iterator<Item = usize> + 'a> {
-        match *self {
+    fn flat(&self) -> Box<dyn Iterator<Item = usize> + '_> {
+        match self {
             CellsRef::Tets(t) => Box::new(t.iter().flatten().copied()),
+            CellsRef::Tets10(t) => Box::new(t.iter().flatten().copied()),
             CellsRef::Tris(t) => Box::new(t.iter().flatten().copied()),
         }
     }

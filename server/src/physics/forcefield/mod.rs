@@ -12,6 +12,7 @@ mod polar;
 mod simplex;
 mod stvk;
 mod tensor_mass;
+pub mod tet10;
 
 pub use bending::HingeBending;
 pub use fem_corotational::{FemCorotational, FemCorotationalTet, FemCorotationalTri};

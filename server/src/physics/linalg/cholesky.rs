@@ -283,6 +283,7 @@ mod tests {
             along: 56,
             through: 2,
             bend_radius: None,
+            order: 1,
         });
         let edges = mesh.edges();
         let n = mesh.nodes.len();

@@ -5,6 +5,7 @@
 
 use super::{invalid, SceneError};
 use crate::mesh::{Mesh, TetMesh, TriMesh};
+use crate::physics::forcefield::tet10::FemLinearTet10;
 use crate::physics::forcefield::{
     FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
@@ -49,6 +50,14 @@ fn solid(
     }
     let pattern = BlockCsr::from_edges(t.nodes.len(), &t.edges());
     let lame = material.lame();
+    if t.order() == 2 {
+        let field = quadratic(origin, cfg, lame, t, &pattern)?;
+        return Ok(Model {
+            pattern,
+            fields: vec![field],
+            masses: mass::lumped_tet(t, material.density),
+        });
+    }
     let (x, e) = (&t.nodes, &t.tets);
     let field: Box<dyn ForceField> = match cfg.kind {
         ModelKind::TensorMass => Box::new(TensorMassTet::new(x, e, lame, &pattern)),
@@ -68,6 +77,33 @@ fn solid(
         fields: vec![field],
         masses: mass::lumped_tet(t, material.density),
     })
+}
+
+/// The models that run on quadratic (10-node) tetrahedra; the others are
+/// refused by name.
+fn quadratic(
+    origin: &str,
+    cfg: &ModelConfig,
+    lame: crate::physics::material::Lame,
+    t: &TetMesh,
+    pattern: &BlockCsr,
+) -> Result<Box<dyn ForceField>, SceneError> {
+    match cfg.kind {
+        ModelKind::FemLinear => Ok(Box::new(FemLinearTet10::new(
+            &t.nodes,
+            &t.elements10(),
+            lame,
+            pattern,
+        ))),
+        other => Err(invalid(
+            origin,
+            "model.kind",
+            format!(
+                "'{}' on a quadratic (10-node) tetrahedral mesh: tensor-mass, its StVK variant and mass-spring are defined on the edges of linear tetrahedra only, and fem-corotational on quadratic elements is not built yet; expected kind = \"fem-linear\" for this mesh, or a linear mesh (order = 1)",
+                other.name()
+            ),
+        )),
+    }
 }
 
 fn membrane(

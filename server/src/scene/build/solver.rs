@@ -33,6 +33,9 @@ pub(super) fn integrator(cfg: &SceneConfig, system: &MechanicalSystem, mesh: &Me
     };
     // A generated tube's structured grid lets the multigrid coarsen it.
     if let (Some(Generate::TubeTet(t)), Mesh::Tet(m)) = (&cfg.mesh.generate, mesh) {
+        if m.order() != 1 {
+            return Integrator::Implicit(finish(ie, cfg));
+        }
         ie.set_tube_grid(
             TubeGrid {
                 around: t.around,
@@ -42,6 +45,12 @@ pub(super) fn integrator(cfg: &SceneConfig, system: &MechanicalSystem, mesh: &Me
             &m.nodes,
         );
     }
+    Integrator::Implicit(finish(ie, cfg))
+}
+
+/// The fill ordering and the linear solve, for every mesh.
+fn finish(mut ie: ImplicitEuler, cfg: &SceneConfig) -> ImplicitEuler {
+    let s = &cfg.solver;
     ie.set_ordering(match s.ordering {
         OrderingKind::Auto => FillOrdering::Auto,
         OrderingKind::Amd => FillOrdering::Amd,
@@ -51,7 +60,7 @@ pub(super) fn integrator(cfg: &SceneConfig, system: &MechanicalSystem, mesh: &Me
         LinearSolverKind::Cg => LinearSolve::Cg,
         LinearSolverKind::Cholesky => LinearSolve::Cholesky,
     };
-    Integrator::Implicit(ie)
+    ie
 }
 
 /// The linear solve's name, as reported in the scene's info.

@@ -1,0 +1,73 @@
+//! Quadratic tetrahedral meshes: mid-edge nodes added to a linear mesh
+//! ([`elevate`]) and the boundary of a quadratic mesh as flat triangles
+//! (each 6-node face split in four at its mid-edge nodes, what collision,
+//! pressure and rendering see).
+
+use super::topology;
+use crate::Vec3;
+use std::collections::HashMap;
+
+/// The corners each mid-edge node sits between, in node order 4–9 (VTK's
+/// quadratic tetra, type 24; Gmsh's type 11 lists the last two the other
+/// way round).
+pub const MID_EDGES: [[usize; 2]; 6] = [[0, 1], [1, 2], [0, 2], [0, 3], [1, 3], [2, 3]];
+
+/// The mid-edge nodes of `tets`, one per edge shared by every element on
+/// it, appended to `nodes` at the positions `place(a, b)` gives for the
+/// edge between nodes `a` and `b` (its middle, or a point on the true
+/// curved geometry). Returns each element's six mid-edge node indices in
+/// [`MID_EDGES`] order.
+pub fn elevate(
+    nodes: &mut Vec<Vec3>,
+    tets: &[[usize; 4]],
+    mut place: impl FnMut(usize, usize) -> Vec3,
+) -> Vec<[usize; 6]> {
+    let mut mid: HashMap<[usize; 2], usize> = HashMap::with_capacity(tets.len() * 2);
+    tets.iter()
+        .map(|t| {
+            MID_EDGES.map(|[i, j]| {
+                let key = [t[i].min(t[j]), t[i].max(t[j])];
+                *mid.entry(key).or_insert_with(|| {
+                    nodes.push(place(key[0], key[1]));
+                    nodes.len() - 1
+                })
+            })
+        })
+        .collect()
+}
+
+/// The 10 node indices of every element: corners then mid-edge nodes.
+pub fn elements10(tets: &[[usize; 4]], mids: &[[usize; 6]]) -> Vec<[usize; 10]> {
+    tets.iter()
+        .zip(mids)
+        .map(|(c, m)| {
+            let mut e = [0; 10];
+            e[..4].copy_from_slice(c);
+            e[4..].copy_from_slice(m);
+            e
+        })
+        .collect()
+}
+
+/// The boundary of a quadratic mesh as triangles wound outward: each
+/// boundary face `(a, b, c)` with mid-edge nodes `ab, bc, ca` becomes
+/// `(a, ab, ca)`, `(ab, b, bc)`, `(ca, bc, c)` and `(ab, bc, ca)`.
+pub fn split_boundary_faces(
+    nodes: &[Vec3],
+    tets: &[[usize; 4]],
+    mids: &[[usize; 6]],
+) -> Vec<[usize; 3]> {
+    let mut mid: HashMap<[usize; 2], usize> = HashMap::with_capacity(tets.len() * 2);
+    for (t, m) in tets.iter().zip(mids) {
+        for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+            mid.insert([t[*i].min(t[*j]), t[*i].max(t[*j])], m[k]);
+        }
+    }
+    let at = |a: usize, b: usize| mid[&[a.min(b), a.max(b)]];
+    let mut out = Vec::new();
+    for [a, b, c] in topology::tet_boundary_faces(nodes, tets) {
+        let (ab, bc, ca) = (at(a, b), at(b, c), at(c, a));
+        out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+    }
+    out
+}

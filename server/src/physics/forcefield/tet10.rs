@@ -1,0 +1,378 @@
+//! Quadratic (10-node) tetrahedra: the shape functions, their quadrature
+//! and the linear-elastic model on them (`FemLinearTet10`).
+//!
+//! Node order (VTK's quadratic tetra, type 24): corners 0–3, then the
+//! mid-edge nodes of edges 01, 12, 02, 03, 13, 23 ([`MID_EDGES`]). Gmsh's
+//! 10-node tetrahedron (type 11) lists the last two the other way round;
+//! its reader swaps them. The element is isoparametric: a mid-edge node
+//! off the straight edge (a tube's wall placed on the true circle) curves
+//! the element, and every integral is taken over the curved shape.
+//!
+//! Quadrature: the 14-point rule of degree 5 with positive weights
+//! (Walkington 2000; libMesh's fifth-order tetrahedral rule). On a curved
+//! element `det J · J⁻ᵀ ∇_ξ N` is cubic in the reference coordinates, so
+//! a rule of degree 3 or more is what integrates `∫ ∇N dV` exactly and
+//! passes the patch test: the 4-point rule of degree 2 (Abaqus' C3D10),
+//! enough for straight elements, left a linear field 1e-5 of its size off
+//! on the generator's curved tube (`server/tests/quadratic.rs`). The cost
+//! is paid once, when the linear model's stiffness is integrated.
+
+use super::ForceField;
+use crate::physics::linalg::BlockCsr;
+use crate::physics::material::Lame;
+use crate::{Mat3, Real, Vec3};
+
+pub use crate::mesh::quadratic::MID_EDGES;
+
+/// Points of the rule.
+pub const POINTS: usize = 14;
+
+/// The 14-point rule: barycentric coordinates `(L0, L1, L2, L3)` of the
+/// points and their weights as fractions of the reference volume (they
+/// sum to one). Orbits: 4 points `(a, a, a, 1 − 3a)` for each of two `a`,
+/// and 6 points `(b, b, ½ − b, ½ − b)`.
+pub fn gauss_points() -> [([Real; 4], Real); POINTS] {
+    const A1: Real = 0.092_735_250_310_891_22;
+    const W1: Real = 0.073_493_043_116_361_96;
+    const A2: Real = 0.310_885_919_263_300_6;
+    const W2: Real = 0.112_687_925_718_015_85;
+    const B: Real = 0.045_503_704_125_649_65;
+    const W3: Real = 0.042_546_020_777_081_467;
+    let mut out = [([0.0; 4], 0.0); POINTS];
+    let mut k = 0;
+    for (a, w) in [(A1, W1), (A2, W2)] {
+        for i in 0..4 {
+            let mut l = [a; 4];
+            l[i] = 1.0 - 3.0 * a;
+            out[k] = (l, w);
+            k += 1;
+        }
+    }
+    let c = 0.5 - B;
+    for [i, j] in MID_EDGES {
+        let mut l = [c; 4];
+        l[i] = B;
+        l[j] = B;
+        out[k] = (l, W3);
+        k += 1;
+    }
+    out
+}
+
+/// Values of the ten shape functions at barycentric point `l`.
+pub fn shape_values(l: [Real; 4]) -> [Real; 10] {
+    let mut n = [0.0; 10];
+    for i in 0..4 {
+        n[i] = l[i] * (2.0 * l[i] - 1.0);
+    }
+    for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+        n[4 + k] = 4.0 * l[*i] * l[*j];
+    }
+    n
+}
+
+/// Derivatives of the ten shape functions with respect to the reference
+/// coordinates `ξ = (L1, L2, L3)` (so `L0 = 1 − ξ₁ − ξ₂ − ξ₃`).
+pub fn shape_derivatives(l: [Real; 4]) -> [Vec3; 10] {
+    // ∂L_m/∂ξ: L0 → (−1, −1, −1), L1..3 → unit vectors.
+    let dl = |m: usize| -> Vec3 {
+        match m {
+            0 => Vec3::new(-1.0, -1.0, -1.0),
+            1 => Vec3::x(),
+            2 => Vec3::y(),
+            _ => Vec3::z(),
+        }
+    };
+    let mut d = [Vec3::zeros(); 10];
+    for (i, di) in d.iter_mut().enumerate().take(4) {
+        *di = dl(i) * (4.0 * l[i] - 1.0);
+    }
+    for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+        d[4 + k] = (dl(*i) * l[*j] + dl(*j) * l[*i]) * 4.0;
+    }
+    d
+}
+
+/// One quadrature point of an element at rest: its weight (the volume it
+/// stands for, `w det J`) and the gradients `∇N_a` of the shape functions
+/// in rest coordinates.
+#[derive(Debug, Clone, Copy)]
+pub struct Tet10Point {
+    pub weight: Real,
+    pub grad: [Vec3; 10],
+}
+
+/// The element's quadrature points at rest, or the smallest `det J` when
+/// the element is inverted or degenerate at one of them (`det J ≤ 0`).
+pub fn quadrature(p: &[Vec3; 10]) -> Result<[Tet10Point; POINTS], Real> {
+    let mut out = [Tet10Point {
+        weight: 0.0,
+        grad: [Vec3::zeros(); 10],
+    }; POINTS];
+    let mut worst = Real::INFINITY;
+    for (q, (l, w)) in gauss_points().into_iter().enumerate() {
+        let d = shape_derivatives(l);
+        // J = Σ_a X_a ⊗ ∂N_a/∂ξ.
+        let mut j = Mat3::zeros();
+        for a in 0..10 {
+            j += p[a] * d[a].transpose();
+        }
+        let det = j.determinant();
+        worst = worst.min(det);
+        let Some(inv) = j.try_inverse() else {
+            continue;
+        };
+        let inv_t = inv.transpose();
+        let mut grad = [Vec3::zeros(); 10];
+        for a in 0..10 {
+            grad[a] = inv_t * d[a];
+        }
+        // The reference tetrahedron's volume is 1/6.
+        out[q] = Tet10Point {
+            weight: det * w / 6.0,
+            grad,
+        };
+    }
+    if !(worst > 0.0) {
+        return Err(worst);
+    }
+    Ok(out)
+}
+
+/// The volume of a 10-node element by its quadrature.
+pub fn volume(p: &[Vec3; 10]) -> Real {
+    match quadrature(p) {
+        Ok(q) => q.iter().map(|g| g.weight).sum(),
+        Err(_) => 0.0,
+    }
+}
+
+/// Block slots of one element's node pairs (as [`super::simplex_slots`]).
+fn slots10(pattern: &BlockCsr, t: &[usize; 10]) -> [[usize; 10]; 10] {
+    super::simplex_slots(pattern, *t)
+}
+
+/// Linear-elastic FEM on 10-node tetrahedra (`fem-linear` on a quadratic
+/// mesh): `f = −K (x − X)` with each element's stiffness integrated once
+/// at build time.
+pub struct FemLinearTet10 {
+    rest: Vec<Vec3>,
+    elements: Vec<[usize; 10]>,
+    /// Each element's 10 × 10 stiffness blocks `K_ab`.
+    blocks: Vec<[[Mat3; 10]; 10]>,
+    slots: Vec<[[usize; 10]; 10]>,
+}
+
+impl FemLinearTet10 {
+    /// From rest positions, the 10-node elements (validated: positive
+    /// `det J` at every quadrature point), the Lamé pair and the pattern
+    /// (which must hold every node pair of every element).
+    pub fn new(rest: &[Vec3], elements: &[[usize; 10]], lame: Lame, pattern: &BlockCsr) -> Self {
+        let blocks = elements
+            .iter()
+            .map(|t| element_stiffness(&t.map(|i| rest[i]), lame))
+            .collect();
+        FemLinearTet10 {
+            rest: rest.to_vec(),
+            elements: elements.to_vec(),
+            blocks,
+            slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
+        }
+    }
+}
+
+/// `K_ab = Σ_q w_q (λ g_a g_bᵀ + μ g_b g_aᵀ + μ (g_a · g_b) I)`, the
+/// blocks of `∫ ε(u) : C : ε(v)`, with `g = ∇N` at the point.
+pub fn element_stiffness(p: &[Vec3; 10], lame: Lame) -> [[Mat3; 10]; 10] {
+    let mut k = [[Mat3::zeros(); 10]; 10];
+    let Ok(points) = quadrature(p) else {
+        return k;
+    };
+    for q in &points {
+        for a in 0..10 {
+            let ga = q.grad[a];
+            for b in 0..10 {
+                let gb = q.grad[b];
+                k[a][b] += (ga * gb.transpose() * lame.lambda
+                    + gb * ga.transpose() * lame.mu
+                    + Mat3::identity() * (lame.mu * ga.dot(&gb)))
+                    * q.weight;
+            }
+        }
+    }
+    k
+}
+
+impl ForceField for FemLinearTet10 {
+    fn name(&self) -> &'static str {
+        "fem-linear"
+    }
+
+    fn energy(&self, x: &[Vec3]) -> Real {
+        let mut e = 0.0;
+        for (t, k) in self.elements.iter().zip(&self.blocks) {
+            let u = t.map(|i| x[i] - self.rest[i]);
+            for a in 0..10 {
+                for b in 0..10 {
+                    e += 0.5 * u[a].dot(&(k[a][b] * u[b]));
+                }
+            }
+        }
+        e
+    }
+
+    fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
+        for (t, k) in self.elements.iter().zip(&self.blocks) {
+            let u = t.map(|i| x[i] - self.rest[i]);
+            for a in 0..10 {
+                let mut fa = Vec3::zeros();
+                for b in 0..10 {
+                    fa -= k[a][b] * u[b];
+                }
+                f[t[a]] += fa;
+            }
+        }
+    }
+
+    fn add_stiffness(&self, _x: &[Vec3], k: &mut BlockCsr, scale: Real) {
+        for (slots, blocks) in self.slots.iter().zip(&self.blocks) {
+            for a in 0..10 {
+                for b in 0..10 {
+                    k.values[slots[a][b]] += blocks[a][b] * scale;
+                }
+            }
+        }
+    }
+
+    fn is_linear(&self) -> bool {
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A straight element with its mid-edge nodes at the edges' middles.
+    fn straight(c: [Vec3; 4]) -> [Vec3; 10] {
+        let mut p = [Vec3::zeros(); 10];
+        p[..4].copy_from_slice(&c);
+        for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+            p[4 + k] = (c[*i] + c[*j]) * 0.5;
+        }
+        p
+    }
+
+    #[test]
+    fn shape_functions_are_a_partition_of_unity_and_interpolate_their_nodes() {
+        // At node a (barycentric corner or edge middle) N_a = 1, others 0;
+        // everywhere Σ N = 1 and Σ ∂N/∂ξ = 0 (to round-off).
+        let mut nodes: Vec<[Real; 4]> = (0..4)
+            .map(|i| {
+                let mut l = [0.0; 4];
+                l[i] = 1.0;
+                l
+            })
+            .collect();
+        for [i, j] in MID_EDGES {
+            let mut l = [0.0; 4];
+            l[i] = 0.5;
+            l[j] = 0.5;
+            nodes.push(l);
+        }
+        for (a, l) in nodes.iter().enumerate() {
+            let n = shape_values(*l);
+            for (b, v) in n.iter().enumerate() {
+                let want = if a == b { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-14, "N_{b} at node {a} = {v}");
+            }
+        }
+        for (l, _) in gauss_points() {
+            assert!((shape_values(l).iter().sum::<Real>() - 1.0).abs() < 1e-14);
+            let d: Vec3 = shape_derivatives(l).iter().sum();
+            assert!(d.norm() < 1e-13, "{d:?}");
+        }
+    }
+
+    #[test]
+    fn the_rule_integrates_every_polynomial_of_degree_five_exactly() {
+        // ∫ L0^a L1^b L2^c L3^d over a tetrahedron of volume V is
+        // a! b! c! d! 3! / (a + b + c + d + 3)! · V: the rule must give it
+        // to round-off for every a + b + c + d ≤ 5 (and miss at 6).
+        let fact = |n: u32| (1..=n).map(|k| k as Real).product::<Real>();
+        let mut worst_6: Real = 0.0;
+        for a in 0..=6u32 {
+            for b in 0..=6 - a {
+                for c in 0..=6 - a - b {
+                    for d in 0..=6 - a - b - c {
+                        let exact =
+                            fact(a) * fact(b) * fact(c) * fact(d) * 6.0 / fact(a + b + c + d + 3);
+                        let got: Real = gauss_points()
+                            .iter()
+                            .map(|(l, w)| {
+                                w * l[0].powi(a as i32)
+                                    * l[1].powi(b as i32)
+                                    * l[2].powi(c as i32)
+                                    * l[3].powi(d as i32)
+                            })
+                            .sum();
+                        let err = (got - exact).abs() / exact;
+                        if a + b + c + d <= 5 {
+                            assert!(err < 1e-13, "L^({a},{b},{c},{d}): {got} against {exact}");
+                        } else {
+                            worst_6 = worst_6.max(err);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            worst_6 > 1e-6,
+            "degree 6 integrated exactly: not a degree-5 rule?"
+        );
+    }
+
+    #[test]
+    fn a_straight_element_has_its_volume_and_a_rigid_kernel() {
+        let c = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.1, 0.0),
+            Vec3::new(0.3, 1.5, 0.2),
+            Vec3::new(0.1, 0.2, 1.1),
+        ];
+        let p = straight(c);
+        let v = crate::mesh::tet_mesh_volume(&c, [0, 1, 2, 3]);
+        assert!((volume(&p) - v).abs() < 1e-14 * v.abs().max(1.0));
+        // Rigid motions are in the kernel: translations exactly, and
+        // the linearised rotation u = ω × X too.
+        let lame = Lame {
+            lambda: 2.0,
+            mu: 1.0,
+        };
+        let k = element_stiffness(&p, lame);
+        let w = Vec3::new(0.3, -0.2, 0.5);
+        for u in [p.map(|_| Vec3::new(1.0, 2.0, 3.0)), p.map(|x| w.cross(&x))] {
+            for a in 0..10 {
+                let f: Vec3 = (0..10).map(|b| k[a][b] * u[b]).sum();
+                assert!(f.norm() < 1e-12, "node {a}: {f:?}");
+            }
+        }
+        // Symmetric.
+        for a in 0..10 {
+            for b in 0..10 {
+                assert!((k[a][b] - k[b][a].transpose()).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn an_inverted_element_is_refused() {
+        let c = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        ];
+        assert!(quadrature(&straight(c)).is_err());
+    }
+}

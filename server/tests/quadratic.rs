@@ -1,0 +1,374 @@
+//! Quadratic (10-node) tetrahedra (issue 16): the patch test, forces and
+//! stiffness against finite differences, and the measured convergence
+//! order on the Lamé tube against its analytic solution — a reference we
+//! did not write — with linear tetrahedra on the same meshes beside it.
+
+mod common;
+
+use common::Rng;
+use vesselsim::mesh::generate::{tube_tet, TubeSpec};
+use vesselsim::mesh::TetMesh;
+use vesselsim::physics::constraint::FixedNodes;
+use vesselsim::physics::forcefield::tet10::FemLinearTet10;
+use vesselsim::physics::forcefield::{FemLinearTet, ForceField};
+use vesselsim::physics::linalg::{BlockCsr, CgSettings};
+use vesselsim::physics::material::{Lame, Material};
+use vesselsim::physics::statics::solve_static;
+use vesselsim::physics::system::MechanicalSystem;
+use vesselsim::{Mat3, Real, Vec3};
+
+const INNER: Real = 0.003;
+const WALL: Real = 0.001;
+
+fn lame(nu: Real) -> Lame {
+    Material {
+        young_modulus: 5.0e5,
+        poisson_ratio: nu,
+        density: 1060.0,
+        thickness: None,
+    }
+    .lame()
+}
+
+/// A straight tube of `around × along × through` cells, of cells about as
+/// long as they are wide at the lumen.
+fn tube(around: usize, through: usize, order: u8) -> TetMesh {
+    let along = (through * 2).max(2);
+    let cell = 2.0 * std::f64::consts::PI * INNER / around as Real;
+    tube_tet(&TubeSpec {
+        inner_radius: INNER,
+        wall: WALL,
+        length: cell * along as Real,
+        around,
+        along,
+        through,
+        bend_radius: None,
+        order,
+    })
+}
+
+fn field(m: &TetMesh, l: Lame) -> (Box<dyn ForceField>, BlockCsr) {
+    let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
+    let ff: Box<dyn ForceField> = match m.order() {
+        2 => Box::new(FemLinearTet10::new(&m.nodes, &m.elements10(), l, &pattern)),
+        _ => Box::new(FemLinearTet::new(&m.nodes, &m.tets, l, &pattern)),
+    };
+    (ff, pattern)
+}
+
+fn force(ff: &dyn ForceField, x: &[Vec3]) -> Vec<Vec3> {
+    let mut f = vec![Vec3::zeros(); x.len()];
+    ff.add_force(x, &mut f);
+    f
+}
+
+/// Every node on the tube's boundary (lumen, outer wall, end caps).
+fn boundary_nodes(m: &TetMesh) -> Vec<usize> {
+    let mut on = vec![false; m.nodes.len()];
+    for f in m.boundary_faces() {
+        for i in f {
+            on[i] = true;
+        }
+    }
+    (0..m.nodes.len()).filter(|&i| on[i]).collect()
+}
+
+#[test]
+fn the_generator_places_mid_edge_nodes_on_the_true_wall() {
+    // Every mid-edge node of a lumen or outer-wall edge lies on its
+    // circle (the element is curved with the wall), not on the chord.
+    let m = tube(8, 1, 2);
+    assert_eq!(m.order(), 2);
+    let mids = m.mid_edges.as_ref().unwrap();
+    let mut on_circle = 0;
+    for (t, mid) in m.tets.iter().zip(mids) {
+        for (k, [i, j]) in vesselsim::mesh::quadratic::MID_EDGES.iter().enumerate() {
+            let (a, b) = (m.nodes[t[*i]], m.nodes[t[*j]]);
+            let r = |p: Vec3| p.x.hypot(p.y);
+            for radius in [INNER, INNER + WALL] {
+                if (r(a) - radius).abs() < 1e-12 && (r(b) - radius).abs() < 1e-12 {
+                    let p = m.nodes[mid[k]];
+                    assert!((r(p) - radius).abs() < 1e-12, "{p:?} off r = {radius}");
+                    // An edge that turns round the axis is curved with the
+                    // wall (an axial one is straight on the cylinder).
+                    if (a.xy() - b.xy()).norm() > 1e-9 {
+                        assert!((p - (a + b) * 0.5).norm() > 1e-6, "on the chord");
+                        on_circle += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(on_circle > 0);
+    // A mid-edge node per edge: nodes = corners + edges.
+    let corners = 8 * 3 * 2;
+    assert_eq!(
+        m.nodes.len(),
+        corners + vesselsim::mesh::topology::element_edges(&m.tets).len()
+    );
+}
+
+#[test]
+fn force_is_minus_energy_gradient_and_stiffness_its_derivative() {
+    // Central differences of the energy and of the force on a randomly
+    // deformed curved mesh. The model is linear, so the differences are
+    // exact up to round-off: tolerance 1e-6 of the force's scale.
+    let m = tube(8, 1, 2);
+    let (ff, pattern) = field(&m, lame(0.45));
+    let mut rng = Rng::new(7);
+    let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 4e-5).collect();
+    let f = force(&*ff, &x);
+    let scale = f.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    let h = 1e-8;
+    let mut worst: Real = 0.0;
+    for i in (0..x.len()).step_by(7) {
+        for c in 0..3 {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[i][c] += h;
+            xm[i][c] -= h;
+            let g = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * h);
+            worst = worst.max((f[i][c] + g).abs());
+        }
+    }
+    assert!(
+        worst < 1e-6 * scale,
+        "force off −∇E by {worst:e} (scale {scale:e})"
+    );
+    // K v against (f(x + h v) − f(x − h v)) / 2h for a random v.
+    let mut k = pattern.clone();
+    k.values.iter_mut().for_each(|b| *b = Mat3::zeros());
+    ff.add_stiffness(&x, &mut k, 1.0);
+    let v: Vec<Vec3> = (0..x.len()).map(|_| rng.vec3()).collect();
+    let mut kv = vec![Vec3::zeros(); x.len()];
+    k.mul(&v, &mut kv);
+    let hv = 1e-7;
+    let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * hv).collect();
+    let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * hv).collect();
+    let (fp, fm) = (force(&*ff, &xp), force(&*ff, &xm));
+    let kmax = kv.iter().map(|a| a.norm()).fold(0.0, Real::max);
+    for i in 0..x.len() {
+        let d = -(fp[i] - fm[i]) / (2.0 * hv);
+        assert!(
+            (d - kv[i]).norm() < 1e-6 * kmax,
+            "node {i}: {d:?} against {:?}",
+            kv[i]
+        );
+    }
+}
+
+#[test]
+fn patch_test_reproduces_a_linear_field_on_curved_elements() {
+    // Isoparametric elements reproduce a linear field whatever their
+    // curvature: boundary nodes given u = G X + c, the interior solved
+    // for, must carry the same field. Tolerance 1e-8 of the imposed
+    // displacement: what CG at 1e-13 leaves after round-off.
+    let m = tube(12, 2, 2);
+    let (ff, pattern) = field(&m, lame(0.4));
+    let boundary = boundary_nodes(&m);
+    assert!(boundary.len() < m.nodes.len(), "no interior node");
+    let g = Mat3::new(0.01, -0.004, 0.002, 0.003, -0.006, 0.001, 0.0, 0.002, 0.008);
+    let c = Vec3::new(1e-4, -2e-4, 5e-5);
+    let mut fixed = FixedNodes::none(m.nodes.len());
+    fixed.fix(&boundary, [true; 3]);
+    let sys = system(ff, pattern, fixed, m.nodes.len());
+    let mut x = m.nodes.clone();
+    for &i in &boundary {
+        x[i] += g * m.nodes[i] + c;
+    }
+    solve_static(&sys, &mut x, 1e-12, 3, cg());
+    let worst = x
+        .iter()
+        .zip(&m.nodes)
+        .map(|(xi, p)| (xi - p - (g * p + c)).norm())
+        .fold(0.0, Real::max);
+    assert!(
+        worst < 1e-8 * 1e-4,
+        "interior off the linear field by {worst:e} m"
+    );
+}
+
+fn system(
+    ff: Box<dyn ForceField>,
+    pattern: BlockCsr,
+    fixed: FixedNodes,
+    n: usize,
+) -> MechanicalSystem {
+    MechanicalSystem {
+        mass: vec![1.0; n],
+        fields: vec![ff],
+        loads: vec![],
+        fixed,
+        rayleigh_mass: 0.0,
+        rayleigh_stiffness: 0.0,
+        pattern,
+        applied: vec![Vec3::zeros(); n],
+    }
+}
+
+fn cg() -> CgSettings {
+    CgSettings {
+        max_iterations: 20_000,
+        tolerance: 1e-13,
+    }
+}
+
+/// The Lamé solution of a thick tube without body force: `u = (A r + B/r)
+/// e_r`, `u_z = 0` (plane strain). Any A, B solve the Navier equations.
+fn lame_displacement(p: Vec3) -> Vec3 {
+    let (a, b) = (1e-3, 1e-3 * INNER * INNER);
+    let r = p.x.hypot(p.y);
+    let ur = a * r + b / r;
+    Vec3::new(p.x / r * ur, p.y / r * ur, 0.0)
+}
+
+/// The largest nodal error (m) of the solved interior, the boundary given
+/// the exact displacement; and the node count.
+fn lame_error(around: usize, through: usize, order: u8) -> (Real, usize) {
+    let m = tube(around, through, order);
+    let (ff, pattern) = field(&m, lame(0.45));
+    let boundary = boundary_nodes(&m);
+    let mut fixed = FixedNodes::none(m.nodes.len());
+    fixed.fix(&boundary, [true; 3]);
+    let sys = system(ff, pattern, fixed, m.nodes.len());
+    let mut x = m.nodes.clone();
+    for &i in &boundary {
+        x[i] += lame_displacement(m.nodes[i]);
+    }
+    solve_static(&sys, &mut x, 1e-12, 3, cg());
+    let err = x
+        .iter()
+        .zip(&m.nodes)
+        .map(|(xi, p)| (xi - p - lame_displacement(*p)).norm())
+        .fold(0.0, Real::max);
+    (err, m.nodes.len())
+}
+
+#[test]
+fn quadratic_tetrahedra_converge_at_third_order_on_the_lame_tube() {
+    // Three meshes, each halving the cell size. The measured order of
+    // the largest nodal error is ≥ 2.5 for P2 (theory: h³ in the L²
+    // norm, as fast or faster at the nodes; measured 3.4–3.7), and from
+    // the second mesh on P2 is more accurate than P1 with as many nodes
+    // (P1 on the next finer mesh; on the coarsest, 12 cells round, it is
+    // not: measured 7.5e-9 against 4.1e-9 m).
+    let levels = [(12, 1), (24, 2), (48, 4)];
+    let p2: Vec<(Real, usize)> = levels.iter().map(|&(a, t)| lame_error(a, t, 2)).collect();
+    let p1: Vec<(Real, usize)> = levels.iter().map(|&(a, t)| lame_error(a, t, 1)).collect();
+    let order = |e: &[(Real, usize)], k: usize| (e[k].0 / e[k + 1].0).log2();
+    eprintln!(
+        "P2 (error m, nodes): {p2:?}, orders {:.2} {:.2}",
+        order(&p2, 0),
+        order(&p2, 1)
+    );
+    eprintln!(
+        "P1 (error m, nodes): {p1:?}, orders {:.2} {:.2}",
+        order(&p1, 0),
+        order(&p1, 1)
+    );
+    let scale = 1e-3 * (INNER + WALL);
+    assert!(p2[2].0 < 1e-3 * scale, "P2 finest error {:e} m", p2[2].0);
+    assert!(order(&p2, 1) >= 2.5, "P2 order {:.2}", order(&p2, 1));
+    for k in 1..2 {
+        assert_eq!(p2[k].1, p1[k + 1].1, "as many nodes");
+        assert!(
+            p2[k].0 < p1[k + 1].0,
+            "P2 level {k} ({:e} m, {} nodes) not better than P1 level {} ({:e} m, {} nodes)",
+            p2[k].0,
+            p2[k].1,
+            k + 1,
+            p1[k + 1].0,
+            p1[k + 1].1
+        );
+    }
+}
+
+/// A quadratic tube written as Gmsh 2.2 (type 11, Gmsh's node order) and
+/// as legacy VTK (type 24, VTK's), read back: the same elements.
+#[test]
+fn gmsh_and_vtk_quadratic_tetrahedra_read_back_in_one_node_order() {
+    let m = tube(6, 1, 2);
+    let elements = m.elements10();
+    let dir = std::env::temp_dir().join(format!("vesselsim-p2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut msh = String::from("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n");
+    msh += &format!("{}\n", m.nodes.len());
+    for (i, p) in m.nodes.iter().enumerate() {
+        msh += &format!("{} {:.17e} {:.17e} {:.17e}\n", i + 1, p.x, p.y, p.z);
+    }
+    msh += &format!("$EndNodes\n$Elements\n{}\n", elements.len());
+    for (e, el) in elements.iter().enumerate() {
+        // Gmsh lists edge 23 (VTK's node 9) before edge 13 (VTK's 8).
+        let mut g = *el;
+        g.swap(8, 9);
+        let ids: Vec<String> = g.iter().map(|i| (i + 1).to_string()).collect();
+        msh += &format!("{} 11 2 0 1 {}\n", e + 1, ids.join(" "));
+    }
+    msh += "$EndElements\n";
+    let mut vtk =
+        String::from("# vtk DataFile Version 3.0\np2\nASCII\nDATASET UNSTRUCTURED_GRID\n");
+    vtk += &format!("POINTS {} double\n", m.nodes.len());
+    for p in &m.nodes {
+        vtk += &format!("{:.17e} {:.17e} {:.17e}\n", p.x, p.y, p.z);
+    }
+    vtk += &format!("CELLS {} {}\n", elements.len(), 11 * elements.len());
+    for el in &elements {
+        let ids: Vec<String> = el.iter().map(|i| i.to_string()).collect();
+        vtk += &format!("10 {}\n", ids.join(" "));
+    }
+    vtk += &format!("CELL_TYPES {}\n", elements.len());
+    vtk += &"24\n".repeat(elements.len());
+    for (name, text) in [("p2.msh", msh), ("p2.vtk", vtk)] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let read = match vesselsim::mesh::io::read_mesh(&path).unwrap() {
+            vesselsim::mesh::Mesh::Tet(t) => t,
+            other => panic!("{name}: {other:?}"),
+        };
+        assert_eq!(read.order(), 2, "{name}");
+        assert_eq!(read.elements10(), elements, "{name}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The shipped quadratic scene builds as fem-linear on 10-node
+/// tetrahedra, its mass positive at every node and summing to the wall's
+/// (HRZ lumping), and steps; the edge-based models are refused by name.
+#[test]
+fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenes/tet_fem_linear_p2_468.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let dir = path.parent().unwrap();
+    let mut sim = vesselsim::scene::build("p2.toml", &text, dir).unwrap();
+    assert_eq!(sim.info.element_kind.name(), "tetrahedron10");
+    let mass: Real = sim.system.mass.iter().sum();
+    assert!(sim.system.mass.iter().all(|&m| m > 0.0));
+    // ρ π (b² − a²) L of the tube, to the faceting of the 18-gon: the
+    // curved elements hold the true volume to 0.1 %.
+    let (a, b, l) = (0.003, 0.0036, 0.03);
+    let exact = 1060.0 * std::f64::consts::PI * (b * b - a * a) * l;
+    assert!(
+        (mass / exact - 1.0).abs() < 1e-3,
+        "mass {mass} against {exact}"
+    );
+    for _ in 0..5 {
+        sim.step().expect("step refused");
+    }
+    assert!(sim.is_finite() && sim.max_displacement() > 0.0);
+    for kind in [
+        "tensor-mass",
+        "mass-spring",
+        "tensor-mass-stvk",
+        "fem-corotational",
+    ] {
+        let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
+        let err = vesselsim::scene::build("p2.toml", &t, dir)
+            .err()
+            .expect(kind)
+            .to_string();
+        assert!(
+            err.contains("model.kind") && err.contains("quadratic") && err.contains(kind),
+            "{kind}: {err}"
+        );
+    }
+}
