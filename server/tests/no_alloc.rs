@@ -51,6 +51,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
         "tet_fem_linear_p2_468.toml",
         "tet_stvk_468.toml",
         "tet_fem_corotational_468.toml",
+        "tet_fem_corotational_p2_468.toml",
         "tet_mass_spring_468.toml",
         "tri_tensor_mass_bending_252.toml",
         "tri_stvk_252.toml",

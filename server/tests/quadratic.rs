@@ -332,7 +332,8 @@ fn gmsh_and_vtk_quadratic_tetrahedra_read_back_in_one_node_order() {
 
 /// The shipped quadratic scene builds as fem-linear on 10-node
 /// tetrahedra, its mass positive at every node and summing to the wall's
-/// (HRZ lumping), and steps; the edge-based models are refused by name.
+/// (HRZ lumping), and steps, as does fem-corotational; the edge-based
+/// models are refused by name.
 #[test]
 fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -355,12 +356,19 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
         sim.step().expect("step refused");
     }
     assert!(sim.is_finite() && sim.max_displacement() > 0.0);
-    for kind in [
-        "tensor-mass",
-        "mass-spring",
-        "tensor-mass-stvk",
-        "fem-corotational",
-    ] {
+    let t = text.replace("kind = \"fem-linear\"", "kind = \"fem-corotational\"");
+    let mut corot = vesselsim::scene::build("p2.toml", &t, dir).unwrap();
+    for _ in 0..5 {
+        corot.step().expect("corotational step refused");
+    }
+    // Small strains: the corotational wall moves as the linear one, to
+    // the geometric non-linearity of a 2 kPa load (a few percent).
+    let (a, b) = (sim.max_displacement(), corot.max_displacement());
+    assert!(
+        (a - b).abs() < 0.05 * a,
+        "linear {a:e} m, corotational {b:e} m"
+    );
+    for kind in ["tensor-mass", "mass-spring", "tensor-mass-stvk"] {
         let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
         let err = vesselsim::scene::build("p2.toml", &t, dir)
             .err()
@@ -371,4 +379,75 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
             "{kind}: {err}"
         );
     }
+}
+
+#[test]
+fn corotational_quadratic_forces_and_tangent_match_finite_differences_and_ignore_rotation() {
+    // The non-linear model: central differences of the energy and of the
+    // force at a large random deformation (1e-4 m on 0.5 mm cells),
+    // tolerance 1e-5 of the scale (the differences' truncation, h² of
+    // a smooth field, is far below it); and a rigid rotation of the rest
+    // shape by 60° gives zero force (to 1e-9 of the force of a 1 % strain).
+    use vesselsim::physics::forcefield::tet10::FemCorotationalTet10;
+    let m = tube(8, 1, 2);
+    let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
+    let ff = FemCorotationalTet10::new(&m.nodes, &m.elements10(), lame(0.45), &pattern, false);
+    let mut rng = Rng::new(11);
+    let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 1e-4).collect();
+    let f = force(&ff, &x);
+    let scale = f.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    let h = 1e-8;
+    let mut worst: Real = 0.0;
+    for i in (0..x.len()).step_by(5) {
+        for c in 0..3 {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[i][c] += h;
+            xm[i][c] -= h;
+            let g = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * h);
+            worst = worst.max((f[i][c] + g).abs());
+        }
+    }
+    assert!(
+        worst < 1e-5 * scale,
+        "force off −∇E by {worst:e} (scale {scale:e})"
+    );
+    let mut k = pattern.clone();
+    k.values.iter_mut().for_each(|b| *b = Mat3::zeros());
+    ff.add_stiffness(&x, &mut k, 1.0);
+    let v: Vec<Vec3> = (0..x.len()).map(|_| rng.vec3()).collect();
+    let mut kv = vec![Vec3::zeros(); x.len()];
+    k.mul(&v, &mut kv);
+    let hv = 1e-8;
+    let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * hv).collect();
+    let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * hv).collect();
+    let (fp, fm) = (force(&ff, &xp), force(&ff, &xm));
+    let kmax = kv.iter().map(|a| a.norm()).fold(0.0, Real::max);
+    for i in 0..x.len() {
+        let d = -(fp[i] - fm[i]) / (2.0 * hv);
+        assert!(
+            (d - kv[i]).norm() < 1e-5 * kmax,
+            "node {i}: {d:?} against {:?}",
+            kv[i]
+        );
+    }
+    // Rotation invariance, against the force of a 1 % stretch along z.
+    let rot = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::FRAC_PI_3);
+    let turned: Vec<Vec3> = m.nodes.iter().map(|p| rot * p).collect();
+    let stretched: Vec<Vec3> = m
+        .nodes
+        .iter()
+        .map(|p| Vec3::new(p.x, p.y, 1.01 * p.z))
+        .collect();
+    let ref_force = force(&ff, &stretched)
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, Real::max);
+    let ghost = force(&ff, &turned)
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, Real::max);
+    assert!(
+        ghost < 1e-9 * ref_force,
+        "a rotation pulls with {ghost:e} N (1 % strain: {ref_force:e} N)"
+    );
 }

@@ -1,5 +1,6 @@
 //! Quadratic (10-node) tetrahedra: the shape functions, their quadrature
-//! and the linear-elastic model on them (`FemLinearTet10`).
+//! and the models on them: linear-elastic (`FemLinearTet10`) and
+//! corotational (`FemCorotationalTet10`).
 //!
 //! Node order (VTK's quadratic tetra, type 24): corners 0–3, then the
 //! mid-edge nodes of edges 01, 12, 02, 03, 13, 23 ([`MID_EDGES`]). Gmsh's
@@ -246,6 +247,169 @@ impl ForceField for FemLinearTet10 {
 
     fn is_linear(&self) -> bool {
         true
+    }
+}
+
+/// Corotational linear FEM on 10-node tetrahedra (`fem-corotational` on a
+/// quadratic mesh): at each quadrature point the rotation `R` is the polar
+/// factor of the deformation gradient `F = Σ_a x_a ⊗ ∇N_a`, and the stress
+/// is that of [`super::FemCorotational`], `Π = 2 μ (F − R) + λ tr(S − I) R`
+/// with `S = Rᵀ F`, whose energy `μ ‖F − R‖² + λ/2 tr(S − I)²` is rotation
+/// invariant. The tangent differentiates `R` too (see
+/// [`super::FemCorotational`]); `frozen` uses the rest stiffness instead.
+pub struct FemCorotationalTet10 {
+    elements: Vec<[usize; 10]>,
+    points: Vec<[Tet10Point; POINTS]>,
+    /// The rest stiffness (the frozen matrix), kept only when frozen.
+    rest_blocks: Vec<[[Mat3; 10]; 10]>,
+    slots: Vec<[[usize; 10]; 10]>,
+    lame: Lame,
+    frozen: bool,
+}
+
+impl FemCorotationalTet10 {
+    /// As [`FemLinearTet10::new`], with `frozen` for the rest stiffness
+    /// in the implicit matrix.
+    pub fn new(
+        rest: &[Vec3],
+        elements: &[[usize; 10]],
+        lame: Lame,
+        pattern: &BlockCsr,
+        frozen: bool,
+    ) -> Self {
+        let points = elements
+            .iter()
+            .map(|t| {
+                quadrature(&t.map(|i| rest[i])).unwrap_or(
+                    [Tet10Point {
+                        weight: 0.0,
+                        grad: [Vec3::zeros(); 10],
+                    }; POINTS],
+                )
+            })
+            .collect();
+        let rest_blocks = if frozen {
+            elements
+                .iter()
+                .map(|t| element_stiffness(&t.map(|i| rest[i]), lame))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        FemCorotationalTet10 {
+            elements: elements.to_vec(),
+            points,
+            rest_blocks,
+            slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
+            lame,
+            frozen,
+        }
+    }
+
+    /// `F`, `R` and `S = Rᵀ F` at quadrature point `q` of positions `p`.
+    #[inline]
+    fn kinematics(q: &Tet10Point, p: &[Vec3; 10]) -> (Mat3, Mat3, Mat3) {
+        let mut f = Mat3::zeros();
+        for a in 0..10 {
+            f += p[a] * q.grad[a].transpose();
+        }
+        let r = super::rotation(&f);
+        let s = r.transpose() * f;
+        (f, r, s)
+    }
+}
+
+fn skew(w: Vec3) -> Mat3 {
+    Mat3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
+}
+
+impl ForceField for FemCorotationalTet10 {
+    fn name(&self) -> &'static str {
+        "fem-corotational"
+    }
+
+    fn energy(&self, x: &[Vec3]) -> Real {
+        let Lame { lambda, mu } = self.lame;
+        let mut e = 0.0;
+        for (t, points) in self.elements.iter().zip(&self.points) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (f, r, s) = Self::kinematics(q, &p);
+                let tr = s.trace() - 3.0;
+                e += q.weight * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr);
+            }
+        }
+        e
+    }
+
+    fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
+        let Lame { lambda, mu } = self.lame;
+        for (t, points) in self.elements.iter().zip(&self.points) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (fm, r, s) = Self::kinematics(q, &p);
+                let pk = ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * q.weight;
+                for a in 0..10 {
+                    f[t[a]] -= pk * q.grad[a];
+                }
+            }
+        }
+    }
+
+    fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
+        if self.frozen {
+            for (slots, blocks) in self.slots.iter().zip(&self.rest_blocks) {
+                for a in 0..10 {
+                    for b in 0..10 {
+                        k.values[slots[a][b]] += blocks[a][b] * scale;
+                    }
+                }
+            }
+            return;
+        }
+        let Lame { lambda, mu } = self.lame;
+        for ((t, points), slots) in self.elements.iter().zip(&self.points).zip(&self.slots) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (_, r, s) = Self::kinematics(q, &p);
+                let tr_s = s.trace();
+                let inv = (Mat3::identity() * tr_s - s)
+                    .try_inverse()
+                    .unwrap_or_else(Mat3::zeros);
+                let v = q.weight * scale;
+                for j in 0..10 {
+                    let gj = q.grad[j];
+                    for c in 0..3 {
+                        // dF = e_c ⊗ ∇N_j; g = Rᵀ dF is row c of Rᵀ times ∇N_jᵀ.
+                        let rc = r.row(c).transpose();
+                        let g = rc * gj.transpose();
+                        let w = inv
+                            * Vec3::new(
+                                g[(2, 1)] - g[(1, 2)],
+                                g[(0, 2)] - g[(2, 0)],
+                                g[(1, 0)] - g[(0, 1)],
+                            );
+                        let dr = r * skew(w);
+                        let mut df = Mat3::zeros();
+                        df.set_row(c, &gj.transpose());
+                        let dp = (df - dr) * (2.0 * mu)
+                            + r * (lambda * g.trace())
+                            + dr * (lambda * (tr_s - 3.0));
+                        for i in 0..10 {
+                            let col = dp * q.grad[i] * v;
+                            let blk = &mut k.values[slots[i][j]];
+                            for row in 0..3 {
+                                blk[(row, c)] += col[row];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn is_linear(&self) -> bool {
+        self.frozen
     }
 }
 

@@ -5,7 +5,7 @@
 
 use super::{invalid, SceneError};
 use crate::mesh::{Mesh, TetMesh, TriMesh};
-use crate::physics::forcefield::tet10::FemLinearTet10;
+use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10};
 use crate::physics::forcefield::{
     FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
@@ -95,11 +95,18 @@ fn quadratic(
             lame,
             pattern,
         ))),
+        ModelKind::FemCorotational => Ok(Box::new(FemCorotationalTet10::new(
+            &t.nodes,
+            &t.elements10(),
+            lame,
+            pattern,
+            cfg.frozen_matrix,
+        ))),
         other => Err(invalid(
             origin,
             "model.kind",
             format!(
-                "'{}' on a quadratic (10-node) tetrahedral mesh: tensor-mass, its StVK variant and mass-spring are defined on the edges of linear tetrahedra only, and fem-corotational on quadratic elements is not built yet; expected kind = \"fem-linear\" for this mesh, or a linear mesh (order = 1)",
+                "'{}' on a quadratic (10-node) tetrahedral mesh: tensor-mass, its StVK variant and mass-spring are defined on the edges of linear tetrahedra only; expected kind = \"fem-linear\" or \"fem-corotational\" for this mesh, or a linear mesh (order = 1)",
                 other.name()
             ),
         )),
