@@ -158,5 +158,31 @@ fn ladder(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, steps, multigrid, force_walk, ladder);
+/// Quadratic (10-node) against linear tetrahedra on the same reference
+/// grid (468 corner nodes, 1296 elements), linear and corotational FEM,
+/// CG with the Cholesky preconditioner and the direct solve.
+fn quadratic(c: &mut Criterion) {
+    let mut g = c.benchmark_group("quadratic_step");
+    g.sample_size(10);
+    for (scene, label) in [
+        ("tet_fem_linear_468.toml", "fem-linear/P1"),
+        ("tet_fem_linear_p2_468.toml", "fem-linear/P2"),
+        ("tet_fem_corotational_468.toml", "fem-corotational/P1"),
+        ("tet_fem_corotational_p2_468.toml", "fem-corotational/P2"),
+    ] {
+        for (solver, name) in [
+            (
+                "linear = \"cg\"\npreconditioner = \"cholesky\"",
+                "cg+cholesky",
+            ),
+            ("linear = \"cholesky\"", "direct"),
+        ] {
+            let mut sim = scene_with(scene, "unused", solver);
+            g.bench_function(format!("{label}/{name}/468"), |b| b.iter(|| sim.step()));
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, steps, multigrid, force_walk, ladder, quadratic);
 criterion_main!(benches);

@@ -451,3 +451,114 @@ fn corotational_quadratic_forces_and_tangent_match_finite_differences_and_ignore
         "a rotation pulls with {ghost:e} N (1 % strain: {ref_force:e} N)"
     );
 }
+
+/// The Lamé tube under internal pressure `p`, plane strain: `u_r = A r +
+/// B / r` with `A = p a² (1 + ν)(1 − 2ν) / (E (b² − a²))` and
+/// `B = p a² b² (1 + ν) / (E (b² − a²))`.
+fn lame_under_pressure(p: Vec3, pressure: Real, e: Real, nu: Real) -> Vec3 {
+    let (a, b) = (INNER, INNER + WALL);
+    let d = e * (b * b - a * a);
+    let ca = pressure * a * a * (1.0 + nu) * (1.0 - 2.0 * nu) / d;
+    let cb = pressure * a * a * b * b * (1.0 + nu) / d;
+    let r = p.x.hypot(p.y);
+    let ur = ca * r + cb / r;
+    Vec3::new(p.x / r * ur, p.y / r * ur, 0.0)
+}
+
+/// The largest nodal error of a P2 tube under 2 kPa in the lumen, its
+/// end caps held at the analytic displacement; `consistent` loads the
+/// 6-node faces through their shape functions, otherwise each face's
+/// four flat triangles get a third of their `A n` per corner.
+fn pressure_error(around: usize, through: usize, consistent: bool) -> Real {
+    use vesselsim::physics::load::{quadratic_face_loads, Load};
+    let (pressure, e, nu) = (2.0e3, 5.0e5, 0.45);
+    let m = tube(around, through, 2);
+    let (ff, pattern) = field(&m, lame(nu));
+    let r = |i: usize| m.nodes[i].x.hypot(m.nodes[i].y);
+    let length = m.nodes.iter().map(|p| p.z).fold(0.0, Real::max);
+    let ends: Vec<usize> = (0..m.nodes.len())
+        .filter(|&i| m.nodes[i].z < 1e-12 || m.nodes[i].z > length - 1e-12)
+        .collect();
+    let mut fixed = FixedNodes::none(m.nodes.len());
+    fixed.fix(&ends, [true; 3]);
+    let mids = m.mid_edges.as_ref().unwrap();
+    let inner6: Vec<[usize; 6]> =
+        vesselsim::mesh::quadratic::boundary_faces6(&m.nodes, &m.tets, mids)
+            .into_iter()
+            .filter(|f| f.iter().all(|&i| (r(i) - INNER).abs() < 1e-9))
+            .collect();
+    let load = if consistent {
+        let rest = inner6
+            .iter()
+            .map(|f| quadratic_face_loads(&f.map(|i| m.nodes[i])))
+            .collect();
+        Load::QuadraticPressure {
+            faces: inner6,
+            pressure,
+            rest_loads: Some(rest),
+        }
+    } else {
+        let faces: Vec<[usize; 3]> = inner6
+            .iter()
+            .flat_map(|&[a, b, c, ab, bc, ca]| {
+                [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
+            })
+            .collect();
+        Load::Pressure {
+            rest_area_normals: Some(Load::area_normals(&faces, &m.nodes)),
+            faces,
+            pressure,
+        }
+    };
+    let mut sys = system(ff, pattern, fixed, m.nodes.len());
+    sys.loads.push(load);
+    let mut x = m.nodes.clone();
+    for &i in &ends {
+        x[i] += lame_under_pressure(m.nodes[i], pressure, e, nu);
+    }
+    solve_static(&sys, &mut x, 1e-12, 3, cg());
+    x.iter()
+        .zip(&m.nodes)
+        .map(|(xi, p)| (xi - p - lame_under_pressure(*p, pressure, e, nu)).norm())
+        .fold(0.0, Real::max)
+}
+
+#[test]
+fn a_pressure_on_quadratic_faces_keeps_third_order_on_the_lame_tube() {
+    // The load consistent with the quadratic shape functions keeps the
+    // order of the element (≥ 2.5 between the two finer meshes, measured
+    // 2.62; the lumen moves 42 µm, the finest error is below a thousandth
+    // of it, measured 1.3e-4); the lumped load on the split faces, what
+    // collision sees, does not (measured order 0.81, 70× further off on
+    // the finest mesh).
+    let levels = [(12, 1), (24, 2), (48, 4)];
+    let exact = lame_under_pressure(Vec3::new(INNER, 0.0, 0.0), 2.0e3, 5.0e5, 0.45).norm();
+    let good: Vec<Real> = levels
+        .iter()
+        .map(|&(a, t)| pressure_error(a, t, true))
+        .collect();
+    let split: Vec<Real> = levels
+        .iter()
+        .map(|&(a, t)| pressure_error(a, t, false))
+        .collect();
+    let order = |e: &[Real]| (e[1] / e[2]).log2();
+    eprintln!(
+        "u_r(a) = {exact:e} m; consistent {good:?} (order {:.2}), split {split:?} (order {:.2})",
+        order(&good),
+        order(&split)
+    );
+    assert!(
+        order(&good) >= 2.5,
+        "consistent load: order {:.2}",
+        order(&good)
+    );
+    assert!(
+        good[2] < 1e-3 * exact,
+        "consistent load: {:e} m of {exact:e}",
+        good[2]
+    );
+    assert!(
+        split[2] > good[2],
+        "the split load is no worse: {split:?} against {good:?}"
+    );
+}

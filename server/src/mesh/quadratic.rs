@@ -49,6 +49,32 @@ pub fn elements10(tets: &[[usize; 4]], mids: &[[usize; 6]]) -> Vec<[usize; 10]> 
         .collect()
 }
 
+/// The boundary faces of a quadratic mesh with their six nodes, wound
+/// outward: corners `a, b, c`, then the mid-edge nodes of `ab, bc, ca`.
+pub fn boundary_faces6(
+    nodes: &[Vec3],
+    tets: &[[usize; 4]],
+    mids: &[[usize; 6]],
+) -> Vec<[usize; 6]> {
+    let mid = mid_edge_index(tets, mids);
+    let at = |a: usize, b: usize| mid[&[a.min(b), a.max(b)]];
+    topology::tet_boundary_faces(nodes, tets)
+        .into_iter()
+        .map(|[a, b, c]| [a, b, c, at(a, b), at(b, c), at(c, a)])
+        .collect()
+}
+
+/// The mid-edge node of every edge, by its corner pair (smaller first).
+fn mid_edge_index(tets: &[[usize; 4]], mids: &[[usize; 6]]) -> HashMap<[usize; 2], usize> {
+    let mut mid = HashMap::with_capacity(tets.len() * 2);
+    for (t, m) in tets.iter().zip(mids) {
+        for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+            mid.insert([t[*i].min(t[*j]), t[*i].max(t[*j])], m[k]);
+        }
+    }
+    mid
+}
+
 /// The boundary of a quadratic mesh as triangles wound outward: each
 /// boundary face `(a, b, c)` with mid-edge nodes `ab, bc, ca` becomes
 /// `(a, ab, ca)`, `(ab, b, bc)`, `(ca, bc, c)` and `(ab, bc, ca)`.
@@ -57,17 +83,8 @@ pub fn split_boundary_faces(
     tets: &[[usize; 4]],
     mids: &[[usize; 6]],
 ) -> Vec<[usize; 3]> {
-    let mut mid: HashMap<[usize; 2], usize> = HashMap::with_capacity(tets.len() * 2);
-    for (t, m) in tets.iter().zip(mids) {
-        for (k, [i, j]) in MID_EDGES.iter().enumerate() {
-            mid.insert([t[*i].min(t[*j]), t[*i].max(t[*j])], m[k]);
-        }
-    }
-    let at = |a: usize, b: usize| mid[&[a.min(b), a.max(b)]];
-    let mut out = Vec::new();
-    for [a, b, c] in topology::tet_boundary_faces(nodes, tets) {
-        let (ab, bc, ca) = (at(a, b), at(b, c), at(c, a));
-        out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-    }
-    out
+    boundary_faces6(nodes, tets, mids)
+        .into_iter()
+        .flat_map(|[a, b, c, ab, bc, ca]| [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]])
+        .collect()
 }

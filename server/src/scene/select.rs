@@ -141,7 +141,11 @@ fn tet_end_nodes(m: &TetMesh) -> Vec<usize> {
 }
 
 /// The faces of `faces` whose nodes are all in the sorted `selected`.
-pub fn faces_within(faces: &[[usize; 3]], selected: &[usize], n_nodes: usize) -> Vec<[usize; 3]> {
+pub fn faces_within<const N: usize>(
+    faces: &[[usize; N]],
+    selected: &[usize],
+    n_nodes: usize,
+) -> Vec<[usize; N]> {
     let mut mark = vec![false; n_nodes];
     for &i in selected {
         mark[i] = true;

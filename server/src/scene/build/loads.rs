@@ -5,7 +5,7 @@
 
 use super::{invalid, non_empty, SceneError};
 use crate::mesh::{Mesh, TriMesh};
-use crate::physics::load::Load;
+use crate::physics::load::{quadratic_face_loads, Load};
 use crate::scene::check::DEFAULT_GRAVITY;
 use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select};
 use crate::scene::select::{faces_within, select};
@@ -42,32 +42,27 @@ pub(super) fn build(
                 side,
             } => {
                 let nodes = selected(select)?;
-                let (surface, found) = pressure_surface(origin, k, mesh, *side)?;
-                notes.extend(found.into_iter().map(|n| format!("{origin}: load[{k}]: {n}")));
-                let faces = faces_within(&surface, &nodes, mesh.nodes().len());
-                if faces.is_empty() {
-                    return Err(invalid(
-                        origin,
-                        format!("load[{k}].select"),
-                        format!(
-                            "{:?} selects {} nodes but no whole boundary face; pressure needs faces",
-                            select.as_ref().unwrap_or(&all),
-                            nodes.len()
-                        ),
-                    ));
-                }
+                let sel = select.as_ref().unwrap_or(&all);
                 // Linear-strain models get the load of linear theory, a
                 // dead one on the rest shape, unless asked otherwise:
                 // following the surface they lack the geometric stiffness
                 // that holds it (tensor-mass at 16 kPa on the default tube
                 // went to 1e109 m).
                 let follows = follow.unwrap_or(!kind.linear_strain());
-                let rest_area_normals = (!follows).then(|| Load::area_normals(&faces, mesh.nodes()));
-                Load::Pressure {
-                    faces,
-                    pressure: *value,
-                    rest_area_normals,
-                }
+                let pressure = Pressure {
+                    origin,
+                    k,
+                    value: *value,
+                    follows,
+                    side: *side,
+                };
+                let (load, found) = pressure.build(mesh, &nodes, sel)?;
+                notes.extend(
+                    found
+                        .into_iter()
+                        .map(|n| format!("{origin}: load[{k}]: {n}")),
+                );
+                load
             }
             LoadConfig::Gravity { value } => Load::Gravity {
                 acceleration: Vec3::from(value.unwrap_or(DEFAULT_GRAVITY)),
@@ -75,6 +70,72 @@ pub(super) fn build(
         });
     }
     Ok((out, notes))
+}
+
+/// One `[[load]] kind = "pressure"`, checked, to be put on a mesh.
+struct Pressure<'a> {
+    origin: &'a str,
+    k: usize,
+    value: Real,
+    follows: bool,
+    side: Option<PressureSide>,
+}
+
+impl Pressure<'_> {
+    /// The load on the boundary faces whose nodes are all in `nodes`, and
+    /// what was found about the surface; a quadratic mesh's 6-node faces
+    /// take the load consistent with their shape functions.
+    fn build(
+        &self,
+        mesh: &Mesh,
+        nodes: &[usize],
+        sel: &Select,
+    ) -> Result<(Load, Vec<String>), SceneError> {
+        let n = mesh.nodes().len();
+        let none = || {
+            invalid(
+                self.origin,
+                format!("load[{}].select", self.k),
+                format!(
+                    "{sel:?} selects {} nodes but no whole boundary face; pressure needs faces",
+                    nodes.len()
+                ),
+            )
+        };
+        if let (Mesh::Tet(t), None) = (mesh, self.side) {
+            if let Some(mids) = &t.mid_edges {
+                let all = crate::mesh::quadratic::boundary_faces6(&t.nodes, &t.tets, mids);
+                let faces = faces_within(&all, nodes, n);
+                if faces.is_empty() {
+                    return Err(none());
+                }
+                let rest_loads = (!self.follows).then(|| {
+                    faces
+                        .iter()
+                        .map(|f| quadratic_face_loads(&f.map(|i| t.nodes[i])))
+                        .collect()
+                });
+                let load = Load::QuadraticPressure {
+                    faces,
+                    pressure: self.value,
+                    rest_loads,
+                };
+                return Ok((load, Vec::new()));
+            }
+        }
+        let (surface, found) = pressure_surface(self.origin, self.k, mesh, self.side)?;
+        let faces = faces_within(&surface, nodes, n);
+        if faces.is_empty() {
+            return Err(none());
+        }
+        let rest_area_normals = (!self.follows).then(|| Load::area_normals(&faces, mesh.nodes()));
+        let load = Load::Pressure {
+            faces,
+            pressure: self.value,
+            rest_area_normals,
+        };
+        Ok((load, found))
+    }
 }
 
 /// The faces a pressure may act on: a solid's boundary (from outside the

@@ -25,6 +25,9 @@ pub(super) fn scene(
             Load::Pressure {
                 rest_area_normals: None,
                 ..
+            } | Load::QuadraticPressure {
+                rest_loads: None,
+                ..
             }
         )
     });
