@@ -5,6 +5,7 @@
 
 use vesselsim::mesh::generate::{kuhn_cell, tube_tet, TubeSpec};
 use vesselsim::mesh::TetMesh;
+use vesselsim::physics::material::{Lame, Material};
 use vesselsim::{Real, Vec3};
 
 /// xorshift64*: deterministic, good enough to perturb meshes.
@@ -152,4 +153,16 @@ pub fn stiffness_error(ff: &dyn ForceField, pattern: &BlockCsr, x: &[Vec3], v: &
 
 pub fn rotation(axis: Vec3, angle: Real) -> vesselsim::Mat3 {
     *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix()
+}
+
+/// The Lamé pair of the tests' vessel wall (E = 500 kPa) at Poisson
+/// ratio `nu`.
+pub fn lame(nu: Real) -> Lame {
+    Material {
+        young_modulus: 5.0e5,
+        poisson_ratio: nu,
+        density: 1060.0,
+        thickness: None,
+    }
+    .lame()
 }

@@ -6,25 +6,15 @@
 
 mod common;
 
-use common::{box_tet, perturbed_tube, Rng};
+use common::{box_tet, lame, perturbed_tube, Rng};
 use vesselsim::mesh::TetMesh;
 use vesselsim::physics::constraint::FixedNodes;
 use vesselsim::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
 use vesselsim::physics::linalg::{BlockCsr, CgSettings};
-use vesselsim::physics::material::{Lame, Material};
+use vesselsim::physics::material::Lame;
 use vesselsim::physics::statics::solve_static;
 use vesselsim::physics::system::MechanicalSystem;
 use vesselsim::{Mat3, Real, Vec3};
-
-fn lame(nu: Real) -> Lame {
-    Material {
-        young_modulus: 5.0e5,
-        poisson_ratio: nu,
-        density: 1060.0,
-        thickness: None,
-    }
-    .lame()
-}
 
 type Build = fn(&TetMesh, Lame, &BlockCsr) -> Box<dyn ForceField>;
 

@@ -5,30 +5,20 @@
 
 mod common;
 
-use common::Rng;
+use common::{lame, Rng};
 use vesselsim::mesh::generate::{tube_tet, TubeSpec};
 use vesselsim::mesh::TetMesh;
 use vesselsim::physics::constraint::FixedNodes;
 use vesselsim::physics::forcefield::tet10::FemLinearTet10;
 use vesselsim::physics::forcefield::{FemLinearTet, ForceField};
 use vesselsim::physics::linalg::{BlockCsr, CgSettings};
-use vesselsim::physics::material::{Lame, Material};
+use vesselsim::physics::material::Lame;
 use vesselsim::physics::statics::solve_static;
 use vesselsim::physics::system::MechanicalSystem;
 use vesselsim::{Mat3, Real, Vec3};
 
 const INNER: Real = 0.003;
 const WALL: Real = 0.001;
-
-fn lame(nu: Real) -> Lame {
-    Material {
-        young_modulus: 5.0e5,
-        poisson_ratio: nu,
-        density: 1060.0,
-        thickness: None,
-    }
-    .lame()
-}
 
 /// A straight tube of `around × along × through` cells, of cells about as
 /// long as they are wide at the lumen.
@@ -71,6 +61,54 @@ fn boundary_nodes(m: &TetMesh) -> Vec<usize> {
         }
     }
     (0..m.nodes.len()).filter(|&i| on[i]).collect()
+}
+
+/// Checks `ff` at `x` against central differences: the force against
+/// `−∇E` (every `stride`-th node, step `h`) and `K v` against the force's
+/// derivative along a random `v` (step `hv`), each to `tol` of its scale.
+fn check_differences(
+    ff: &dyn ForceField,
+    pattern: &BlockCsr,
+    x: &[Vec3],
+    rng: &mut Rng,
+    stride: usize,
+    (h, hv): (Real, Real),
+    tol: Real,
+) {
+    let f = force(ff, x);
+    let scale = f.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    let mut worst: Real = 0.0;
+    for i in (0..x.len()).step_by(stride) {
+        for c in 0..3 {
+            let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+            xp[i][c] += h;
+            xm[i][c] -= h;
+            let g = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * h);
+            worst = worst.max((f[i][c] + g).abs());
+        }
+    }
+    assert!(
+        worst < tol * scale,
+        "force off −∇E by {worst:e} (scale {scale:e})"
+    );
+    let mut k = pattern.clone();
+    k.values.iter_mut().for_each(|b| *b = Mat3::zeros());
+    ff.add_stiffness(x, &mut k, 1.0);
+    let v: Vec<Vec3> = (0..x.len()).map(|_| rng.vec3()).collect();
+    let mut kv = vec![Vec3::zeros(); x.len()];
+    k.mul(&v, &mut kv);
+    let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * hv).collect();
+    let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * hv).collect();
+    let (fp, fm) = (force(ff, &xp), force(ff, &xm));
+    let kmax = kv.iter().map(|a| a.norm()).fold(0.0, Real::max);
+    for i in 0..x.len() {
+        let d = -(fp[i] - fm[i]) / (2.0 * hv);
+        assert!(
+            (d - kv[i]).norm() < tol * kmax,
+            "node {i}: {d:?} against {:?}",
+            kv[i]
+        );
+    }
 }
 
 #[test]
@@ -117,43 +155,7 @@ fn force_is_minus_energy_gradient_and_stiffness_its_derivative() {
     let (ff, pattern) = field(&m, lame(0.45));
     let mut rng = Rng::new(7);
     let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 4e-5).collect();
-    let f = force(&*ff, &x);
-    let scale = f.iter().map(|v| v.norm()).fold(0.0, Real::max);
-    let h = 1e-8;
-    let mut worst: Real = 0.0;
-    for i in (0..x.len()).step_by(7) {
-        for c in 0..3 {
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[i][c] += h;
-            xm[i][c] -= h;
-            let g = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * h);
-            worst = worst.max((f[i][c] + g).abs());
-        }
-    }
-    assert!(
-        worst < 1e-6 * scale,
-        "force off −∇E by {worst:e} (scale {scale:e})"
-    );
-    // K v against (f(x + h v) − f(x − h v)) / 2h for a random v.
-    let mut k = pattern.clone();
-    k.values.iter_mut().for_each(|b| *b = Mat3::zeros());
-    ff.add_stiffness(&x, &mut k, 1.0);
-    let v: Vec<Vec3> = (0..x.len()).map(|_| rng.vec3()).collect();
-    let mut kv = vec![Vec3::zeros(); x.len()];
-    k.mul(&v, &mut kv);
-    let hv = 1e-7;
-    let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * hv).collect();
-    let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * hv).collect();
-    let (fp, fm) = (force(&*ff, &xp), force(&*ff, &xm));
-    let kmax = kv.iter().map(|a| a.norm()).fold(0.0, Real::max);
-    for i in 0..x.len() {
-        let d = -(fp[i] - fm[i]) / (2.0 * hv);
-        assert!(
-            (d - kv[i]).norm() < 1e-6 * kmax,
-            "node {i}: {d:?} against {:?}",
-            kv[i]
-        );
-    }
+    check_differences(&*ff, &pattern, &x, &mut rng, 7, (1e-8, 1e-7), 1e-6);
 }
 
 #[test]
@@ -394,42 +396,7 @@ fn corotational_quadratic_forces_and_tangent_match_finite_differences_and_ignore
     let ff = FemCorotationalTet10::new(&m.nodes, &m.elements10(), lame(0.45), &pattern, false);
     let mut rng = Rng::new(11);
     let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 1e-4).collect();
-    let f = force(&ff, &x);
-    let scale = f.iter().map(|v| v.norm()).fold(0.0, Real::max);
-    let h = 1e-8;
-    let mut worst: Real = 0.0;
-    for i in (0..x.len()).step_by(5) {
-        for c in 0..3 {
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[i][c] += h;
-            xm[i][c] -= h;
-            let g = (ff.energy(&xp) - ff.energy(&xm)) / (2.0 * h);
-            worst = worst.max((f[i][c] + g).abs());
-        }
-    }
-    assert!(
-        worst < 1e-5 * scale,
-        "force off −∇E by {worst:e} (scale {scale:e})"
-    );
-    let mut k = pattern.clone();
-    k.values.iter_mut().for_each(|b| *b = Mat3::zeros());
-    ff.add_stiffness(&x, &mut k, 1.0);
-    let v: Vec<Vec3> = (0..x.len()).map(|_| rng.vec3()).collect();
-    let mut kv = vec![Vec3::zeros(); x.len()];
-    k.mul(&v, &mut kv);
-    let hv = 1e-8;
-    let xp: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a + b * hv).collect();
-    let xm: Vec<Vec3> = x.iter().zip(&v).map(|(a, b)| a - b * hv).collect();
-    let (fp, fm) = (force(&ff, &xp), force(&ff, &xm));
-    let kmax = kv.iter().map(|a| a.norm()).fold(0.0, Real::max);
-    for i in 0..x.len() {
-        let d = -(fp[i] - fm[i]) / (2.0 * hv);
-        assert!(
-            (d - kv[i]).norm() < 1e-5 * kmax,
-            "node {i}: {d:?} against {:?}",
-            kv[i]
-        );
-    }
+    check_differences(&ff, &pattern, &x, &mut rng, 5, (1e-8, 1e-8), 1e-5);
     // Rotation invariance, against the force of a 1 % stretch along z.
     let rot = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::FRAC_PI_3);
     let turned: Vec<Vec3> = m.nodes.iter().map(|p| rot * p).collect();
