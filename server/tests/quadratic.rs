@@ -334,8 +334,8 @@ fn gmsh_and_vtk_quadratic_tetrahedra_read_back_in_one_node_order() {
 
 /// The shipped quadratic scene builds as fem-linear on 10-node
 /// tetrahedra, its mass positive at every node and summing to the wall's
-/// (HRZ lumping), and steps, as does fem-corotational; the edge-based
-/// models are refused by name.
+/// (HRZ lumping), and steps, as do fem-corotational and fem-stvk; the
+/// edge-based models are refused by name.
 #[test]
 fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -358,18 +358,18 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
         sim.step().expect("step refused");
     }
     assert!(sim.is_finite() && sim.max_displacement() > 0.0);
-    let t = text.replace("kind = \"fem-linear\"", "kind = \"fem-corotational\"");
-    let mut corot = vesselsim::scene::build("p2.toml", &t, dir).unwrap();
-    for _ in 0..5 {
-        corot.step().expect("corotational step refused");
+    for kind in ["fem-corotational", "fem-stvk"] {
+        let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
+        let mut other = vesselsim::scene::build("p2.toml", &t, dir).unwrap();
+        assert_eq!(other.info.model, kind);
+        for _ in 0..5 {
+            other.step().expect(kind);
+        }
+        // Small strains: the non-linear wall moves as the linear one, to
+        // the geometric non-linearity of a 2 kPa load (a few percent).
+        let (a, b) = (sim.max_displacement(), other.max_displacement());
+        assert!((a - b).abs() < 0.05 * a, "linear {a:e} m, {kind} {b:e} m");
     }
-    // Small strains: the corotational wall moves as the linear one, to
-    // the geometric non-linearity of a 2 kPa load (a few percent).
-    let (a, b) = (sim.max_displacement(), corot.max_displacement());
-    assert!(
-        (a - b).abs() < 0.05 * a,
-        "linear {a:e} m, corotational {b:e} m"
-    );
     for kind in ["tensor-mass", "mass-spring", "tensor-mass-stvk"] {
         let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
         let err = vesselsim::scene::build("p2.toml", &t, dir)
@@ -384,20 +384,33 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
 }
 
 #[test]
-fn corotational_quadratic_forces_and_tangent_match_finite_differences_and_ignore_rotation() {
-    // The non-linear model: central differences of the energy and of the
-    // force at a large random deformation (1e-4 m on 0.5 mm cells),
-    // tolerance 1e-5 of the scale (the differences' truncation, h² of
-    // a smooth field, is far below it); and a rigid rotation of the rest
-    // shape by 60° gives zero force (to 1e-9 of the force of a 1 % strain).
-    use vesselsim::physics::forcefield::tet10::FemCorotationalTet10;
+fn non_linear_quadratic_forces_and_tangents_match_finite_differences_and_ignore_rotation() {
+    // The non-linear models, corotational and St Venant–Kirchhoff:
+    // central differences of the energy and of the force at a large
+    // random deformation (1e-4 m on 0.5 mm cells), tolerance 1e-5 of the
+    // scale (the differences' truncation, h² of a smooth field, is far
+    // below it); and a rigid rotation of the rest shape by 60° gives zero
+    // force (to 1e-9 of the force of a 1 % strain).
+    use vesselsim::physics::forcefield::tet10::{FemCorotationalTet10, StvkTet10};
     let m = tube(8, 1, 2);
     let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
-    let ff = FemCorotationalTet10::new(&m.nodes, &m.elements10(), lame(0.45), &pattern, false);
-    let mut rng = Rng::new(11);
-    let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 1e-4).collect();
-    check_differences(&ff, &pattern, &x, &mut rng, 5, (1e-8, 1e-8), 1e-5);
-    // Rotation invariance, against the force of a 1 % stretch along z.
+    let e10 = m.elements10();
+    let models: [(&str, Box<dyn ForceField>); 2] = [
+        (
+            "fem-corotational",
+            Box::new(FemCorotationalTet10::new(
+                &m.nodes,
+                &e10,
+                lame(0.45),
+                &pattern,
+                false,
+            )),
+        ),
+        (
+            "fem-stvk",
+            Box::new(StvkTet10::new(&m.nodes, &e10, lame(0.45), &pattern)),
+        ),
+    ];
     let rot = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::FRAC_PI_3);
     let turned: Vec<Vec3> = m.nodes.iter().map(|p| rot * p).collect();
     let stretched: Vec<Vec3> = m
@@ -405,18 +418,18 @@ fn corotational_quadratic_forces_and_tangent_match_finite_differences_and_ignore
         .iter()
         .map(|p| Vec3::new(p.x, p.y, 1.01 * p.z))
         .collect();
-    let ref_force = force(&ff, &stretched)
-        .iter()
-        .map(|v| v.norm())
-        .fold(0.0, Real::max);
-    let ghost = force(&ff, &turned)
-        .iter()
-        .map(|v| v.norm())
-        .fold(0.0, Real::max);
-    assert!(
-        ghost < 1e-9 * ref_force,
-        "a rotation pulls with {ghost:e} N (1 % strain: {ref_force:e} N)"
-    );
+    let largest = |f: Vec<Vec3>| f.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    for (name, ff) in &models {
+        let mut rng = Rng::new(11);
+        let x: Vec<Vec3> = m.nodes.iter().map(|p| p + rng.vec3() * 1e-4).collect();
+        check_differences(&**ff, &pattern, &x, &mut rng, 5, (1e-8, 1e-8), 1e-5);
+        let ref_force = largest(force(&**ff, &stretched));
+        let ghost = largest(force(&**ff, &turned));
+        assert!(
+            ghost < 1e-9 * ref_force,
+            "{name}: a rotation pulls with {ghost:e} N (1 % strain: {ref_force:e} N)"
+        );
+    }
 }
 
 /// The Lamé tube under internal pressure `p`, plane strain: `u_r = A r +
@@ -528,4 +541,25 @@ fn a_pressure_on_quadratic_faces_keeps_third_order_on_the_lame_tube() {
         split[2] > good[2],
         "the split load is no worse: {split:?} against {good:?}"
     );
+}
+
+/// `fem-stvk` on linear tetrahedra is the energy of `tensor-mass-stvk`
+/// evaluated the same way: the two scenes step to the same state, bit for
+/// bit.
+#[test]
+fn fem_stvk_on_linear_tetrahedra_is_tensor_mass_stvk() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/scenes/tet_fem_linear_468.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let dir = path.parent().unwrap();
+    let run = |kind: &str| {
+        let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
+        let mut sim = vesselsim::scene::build("p1.toml", &t, dir).unwrap();
+        for _ in 0..5 {
+            sim.step().expect(kind);
+        }
+        sim.state.x
+    };
+    let (a, b) = (run("fem-stvk"), run("tensor-mass-stvk"));
+    assert!(a.iter().zip(&b).all(|(p, q)| p == q));
 }

@@ -146,6 +146,10 @@ pub enum ModelKind {
     TensorMassStvk,
     FemLinear,
     FemCorotational,
+    /// St Venant–Kirchhoff FEM: on linear elements the energy of
+    /// `tensor-mass-stvk` (the same element-by-element evaluation), on
+    /// quadratic tetrahedra its integral over the 10-node element.
+    FemStvk,
     MassSpring,
 }
 
@@ -156,6 +160,7 @@ impl ModelKind {
             ModelKind::TensorMassStvk => "tensor-mass-stvk",
             ModelKind::FemLinear => "fem-linear",
             ModelKind::FemCorotational => "fem-corotational",
+            ModelKind::FemStvk => "fem-stvk",
             ModelKind::MassSpring => "mass-spring",
         }
     }

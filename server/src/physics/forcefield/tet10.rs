@@ -1,6 +1,7 @@
 //! Quadratic (10-node) tetrahedra: the shape functions, their quadrature
-//! and the models on them: linear-elastic (`FemLinearTet10`) and
-//! corotational (`FemCorotationalTet10`).
+//! and the models on them: linear-elastic (`FemLinearTet10`),
+//! corotational (`FemCorotationalTet10`) and St Venant–Kirchhoff
+//! (`StvkTet10`).
 //!
 //! Node order (VTK's quadratic tetra, type 24): corners 0–3, then the
 //! mid-edge nodes of edges 01, 12, 02, 03, 13, 23 ([`MID_EDGES`]). Gmsh's
@@ -410,6 +411,124 @@ impl ForceField for FemCorotationalTet10 {
 
     fn is_linear(&self) -> bool {
         self.frozen
+    }
+}
+
+/// St Venant–Kirchhoff FEM on 10-node tetrahedra (`fem-stvk` on a
+/// quadratic mesh): at each quadrature point the Green strain
+/// `E = (FᵀF − I)/2`, `S = λ tr(E) I + 2 μ E`, `Π = F S`, and the tangent
+/// block between nodes `i` and `j` (with `a_k = F ∇N_k`)
+/// `w [ (∇N_j · S ∇N_i) I + λ a_i a_jᵀ + μ a_j a_iᵀ + μ (∇N_i · ∇N_j) F Fᵀ ]`,
+/// as [`super::Stvk`] on linear tetrahedra.
+pub struct StvkTet10 {
+    elements: Vec<[usize; 10]>,
+    points: Vec<[Tet10Point; POINTS]>,
+    slots: Vec<[[usize; 10]; 10]>,
+    lame: Lame,
+}
+
+impl StvkTet10 {
+    /// As [`FemLinearTet10::new`].
+    pub fn new(rest: &[Vec3], elements: &[[usize; 10]], lame: Lame, pattern: &BlockCsr) -> Self {
+        StvkTet10 {
+            elements: elements.to_vec(),
+            points: rest_points(rest, elements),
+            slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
+            lame,
+        }
+    }
+
+    /// `F`, the Green strain and the second Piola stress at a point.
+    #[inline]
+    fn stress(&self, q: &Tet10Point, p: &[Vec3; 10]) -> (Mat3, Mat3, Mat3) {
+        let f = deformation_gradient(q, p);
+        let e = (f.transpose() * f - Mat3::identity()) * 0.5;
+        let s = Mat3::identity() * (self.lame.lambda * e.trace()) + e * (2.0 * self.lame.mu);
+        (f, e, s)
+    }
+}
+
+/// Every element's quadrature points at rest (validated meshes only: an
+/// element that folds gets zero weights rather than a panic).
+fn rest_points(rest: &[Vec3], elements: &[[usize; 10]]) -> Vec<[Tet10Point; POINTS]> {
+    elements
+        .iter()
+        .map(|t| {
+            quadrature(&t.map(|i| rest[i])).unwrap_or(
+                [Tet10Point {
+                    weight: 0.0,
+                    grad: [Vec3::zeros(); 10],
+                }; POINTS],
+            )
+        })
+        .collect()
+}
+
+/// `F = Σ_a x_a ⊗ ∇N_a` at a point.
+#[inline]
+fn deformation_gradient(q: &Tet10Point, p: &[Vec3; 10]) -> Mat3 {
+    let mut f = Mat3::zeros();
+    for a in 0..10 {
+        f += p[a] * q.grad[a].transpose();
+    }
+    f
+}
+
+impl ForceField for StvkTet10 {
+    fn name(&self) -> &'static str {
+        "fem-stvk"
+    }
+
+    fn energy(&self, x: &[Vec3]) -> Real {
+        let mut total = 0.0;
+        for (t, points) in self.elements.iter().zip(&self.points) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (_, e, _) = self.stress(q, &p);
+                total += q.weight * self.lame.energy_density(&e);
+            }
+        }
+        total
+    }
+
+    fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
+        for (t, points) in self.elements.iter().zip(&self.points) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (fm, _, s) = self.stress(q, &p);
+                let pk = fm * s * q.weight;
+                for a in 0..10 {
+                    f[t[a]] -= pk * q.grad[a];
+                }
+            }
+        }
+    }
+
+    fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
+        let Lame { lambda, mu } = self.lame;
+        for ((t, points), slots) in self.elements.iter().zip(&self.points).zip(&self.slots) {
+            let p = t.map(|i| x[i]);
+            for q in points {
+                let (fm, _, s) = self.stress(q, &p);
+                let f_ft = fm * fm.transpose();
+                let a: [Vec3; 10] = std::array::from_fn(|i| fm * q.grad[i]);
+                let sg: [Vec3; 10] = std::array::from_fn(|i| s * q.grad[i]);
+                let w = q.weight * scale;
+                for i in 0..10 {
+                    for j in 0..10 {
+                        let blk = Mat3::identity() * q.grad[j].dot(&sg[i])
+                            + a[i] * a[j].transpose() * lambda
+                            + a[j] * a[i].transpose() * mu
+                            + f_ft * (mu * q.grad[i].dot(&q.grad[j]));
+                        k.values[slots[i][j]] += blk * w;
+                    }
+                }
+            }
+        }
+    }
+
+    fn is_linear(&self) -> bool {
+        false
     }
 }
 

@@ -5,7 +5,7 @@
 
 use super::{invalid, SceneError};
 use crate::mesh::{Mesh, TetMesh, TriMesh};
-use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10};
+use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10, StvkTet10};
 use crate::physics::forcefield::{
     FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
     MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
@@ -61,7 +61,9 @@ fn solid(
     let (x, e) = (&t.nodes, &t.tets);
     let field: Box<dyn ForceField> = match cfg.kind {
         ModelKind::TensorMass => Box::new(TensorMassTet::new(x, e, lame, &pattern)),
-        ModelKind::TensorMassStvk => Box::new(StvkTet::new(x, e, lame, &pattern)),
+        ModelKind::TensorMassStvk | ModelKind::FemStvk => {
+            Box::new(StvkTet::new(x, e, lame, &pattern))
+        }
         ModelKind::FemLinear => Box::new(FemLinearTet::new(x, e, lame, &pattern)),
         ModelKind::FemCorotational => Box::new(FemCorotationalTet::new(
             x,
@@ -95,6 +97,12 @@ fn quadratic(
             lame,
             pattern,
         ))),
+        ModelKind::FemStvk => Ok(Box::new(StvkTet10::new(
+            &t.nodes,
+            &t.elements10(),
+            lame,
+            pattern,
+        ))),
         ModelKind::FemCorotational => Ok(Box::new(FemCorotationalTet10::new(
             &t.nodes,
             &t.elements10(),
@@ -106,7 +114,7 @@ fn quadratic(
             origin,
             "model.kind",
             format!(
-                "'{}' on a quadratic (10-node) tetrahedral mesh: tensor-mass, its StVK variant and mass-spring are defined on the edges of linear tetrahedra only; expected kind = \"fem-linear\" or \"fem-corotational\" for this mesh, or a linear mesh (order = 1)",
+                "'{}' on a quadratic (10-node) tetrahedral mesh: tensor-mass, its StVK variant and mass-spring are defined on the edges of linear tetrahedra only; expected kind = \"fem-linear\", \"fem-corotational\" or \"fem-stvk\" for this mesh, or a linear mesh (order = 1)",
                 other.name()
             ),
         )),
@@ -135,7 +143,9 @@ fn membrane(
     let (x, e) = (&t.nodes, &t.tris);
     let field: Box<dyn ForceField> = match cfg.kind {
         ModelKind::TensorMass => Box::new(TensorMassTri::new(x, e, thickness, lame, &pattern)),
-        ModelKind::TensorMassStvk => Box::new(StvkTri::new(x, e, thickness, lame, &pattern)),
+        ModelKind::TensorMassStvk | ModelKind::FemStvk => {
+            Box::new(StvkTri::new(x, e, thickness, lame, &pattern))
+        }
         ModelKind::FemLinear => Box::new(FemLinearTri::new(x, e, thickness, lame, &pattern)),
         ModelKind::MassSpring => Box::new(MassSpring::tri(
             x,
