@@ -1,7 +1,7 @@
 //! Quadratic tetrahedral meshes: mid-edge nodes added to a linear mesh
-//! ([`elevate`]) and the boundary of a quadratic mesh as flat triangles
-//! (each 6-node face split in four at its mid-edge nodes, what collision,
-//! pressure and rendering see).
+//! ([`elevate`]), the 6-node boundary faces (what a pressure load is
+//! integrated over), and the boundary as flat triangles (each 6-node face
+//! split in four at its mid-edge nodes: what collision and rendering see).
 
 use super::topology;
 use crate::Vec3;

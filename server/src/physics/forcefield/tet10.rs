@@ -149,6 +149,22 @@ pub fn volume(p: &[Vec3; 10]) -> Real {
     }
 }
 
+/// `k ← k + scale · Σ_e K_e`: each element's 10 × 10 blocks into its slots.
+fn scatter(
+    slots: &[[[usize; 10]; 10]],
+    blocks: &[[[Mat3; 10]; 10]],
+    k: &mut BlockCsr,
+    scale: Real,
+) {
+    for (slots, blocks) in slots.iter().zip(blocks) {
+        for a in 0..10 {
+            for b in 0..10 {
+                k.values[slots[a][b]] += blocks[a][b] * scale;
+            }
+        }
+    }
+}
+
 /// Block slots of one element's node pairs (as [`super::simplex_slots`]).
 fn slots10(pattern: &BlockCsr, t: &[usize; 10]) -> [[usize; 10]; 10] {
     super::simplex_slots(pattern, *t)
@@ -237,13 +253,7 @@ impl ForceField for FemLinearTet10 {
     }
 
     fn add_stiffness(&self, _x: &[Vec3], k: &mut BlockCsr, scale: Real) {
-        for (slots, blocks) in self.slots.iter().zip(&self.blocks) {
-            for a in 0..10 {
-                for b in 0..10 {
-                    k.values[slots[a][b]] += blocks[a][b] * scale;
-                }
-            }
-        }
+        scatter(&self.slots, &self.blocks, k, scale);
     }
 
     fn is_linear(&self) -> bool {
@@ -278,17 +288,7 @@ impl FemCorotationalTet10 {
         pattern: &BlockCsr,
         frozen: bool,
     ) -> Self {
-        let points = elements
-            .iter()
-            .map(|t| {
-                quadrature(&t.map(|i| rest[i])).unwrap_or(
-                    [Tet10Point {
-                        weight: 0.0,
-                        grad: [Vec3::zeros(); 10],
-                    }; POINTS],
-                )
-            })
-            .collect();
+        let points = rest_points(rest, elements);
         let rest_blocks = if frozen {
             elements
                 .iter()
@@ -310,10 +310,7 @@ impl FemCorotationalTet10 {
     /// `F`, `R` and `S = Rᵀ F` at quadrature point `q` of positions `p`.
     #[inline]
     fn kinematics(q: &Tet10Point, p: &[Vec3; 10]) -> (Mat3, Mat3, Mat3) {
-        let mut f = Mat3::zeros();
-        for a in 0..10 {
-            f += p[a] * q.grad[a].transpose();
-        }
+        let f = deformation_gradient(q, p);
         let r = super::rotation(&f);
         let s = r.transpose() * f;
         (f, r, s)
@@ -359,13 +356,7 @@ impl ForceField for FemCorotationalTet10 {
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
         if self.frozen {
-            for (slots, blocks) in self.slots.iter().zip(&self.rest_blocks) {
-                for a in 0..10 {
-                    for b in 0..10 {
-                        k.values[slots[a][b]] += blocks[a][b] * scale;
-                    }
-                }
-            }
+            scatter(&self.slots, &self.rest_blocks, k, scale);
             return;
         }
         let Lame { lambda, mu } = self.lame;
