@@ -5,7 +5,13 @@
 
 use vesselsim::mesh::generate::{kuhn_cell, tube_tet, TubeSpec};
 use vesselsim::mesh::TetMesh;
+use vesselsim::physics::constraint::FixedNodes;
+use vesselsim::physics::forcefield::ForceField;
+use vesselsim::physics::linalg::{BlockCsr, CgSettings};
 use vesselsim::physics::material::{Lame, Material};
+use vesselsim::physics::statics::solve_static;
+use vesselsim::physics::system::MechanicalSystem;
+use vesselsim::Mat3;
 use vesselsim::{Real, Vec3};
 
 /// xorshift64*: deterministic, good enough to perturb meshes.
@@ -83,8 +89,6 @@ pub fn box_tet(n: [usize; 3], size: [Real; 3]) -> TetMesh {
 
 use vesselsim::mesh::generate::tube_tri;
 use vesselsim::mesh::TriMesh;
-use vesselsim::physics::forcefield::ForceField;
-use vesselsim::physics::linalg::BlockCsr;
 
 pub fn norm(v: &[Vec3]) -> Real {
     v.iter().map(|x| x.norm_squared()).sum::<Real>().sqrt()
@@ -165,4 +169,52 @@ pub fn lame(nu: Real) -> Lame {
         thickness: None,
     }
     .lame()
+}
+
+/// A static system of one field with the `boundary` nodes held (unit
+/// masses, no loads, no damping).
+pub fn held_system(
+    ff: Box<dyn ForceField>,
+    pattern: BlockCsr,
+    boundary: &[usize],
+    n: usize,
+) -> MechanicalSystem {
+    let mut fixed = FixedNodes::none(n);
+    fixed.fix(boundary, [true; 3]);
+    MechanicalSystem {
+        mass: vec![1.0; n],
+        fields: vec![ff],
+        loads: vec![],
+        fixed,
+        rayleigh_mass: 0.0,
+        rayleigh_stiffness: 0.0,
+        pattern,
+        applied: vec![Vec3::zeros(); n],
+    }
+}
+
+/// The patch test: the `boundary` nodes of `rest` given `u = G X + c`,
+/// the interior solved for equilibrium (CG at 1e-13); returns how far
+/// (m) the worst node is from that linear field.
+pub fn patch_error(
+    ff: Box<dyn ForceField>,
+    pattern: BlockCsr,
+    rest: &[Vec3],
+    boundary: &[usize],
+    (g, c): (Mat3, Vec3),
+) -> Real {
+    let sys = held_system(ff, pattern, boundary, rest.len());
+    let mut x = rest.to_vec();
+    for &i in boundary {
+        x[i] += g * rest[i] + c;
+    }
+    let settings = CgSettings {
+        max_iterations: 20_000,
+        tolerance: 1e-13,
+    };
+    solve_static(&sys, &mut x, 1e-12, 3, settings);
+    x.iter()
+        .zip(rest)
+        .map(|(xi, p)| (xi - p - (g * p + c)).norm())
+        .fold(0.0, Real::max)
 }

@@ -6,14 +6,11 @@
 
 mod common;
 
-use common::{box_tet, lame, perturbed_tube, Rng};
+use common::{box_tet, lame, patch_error, perturbed_tube, Rng};
 use vesselsim::mesh::TetMesh;
-use vesselsim::physics::constraint::FixedNodes;
 use vesselsim::physics::forcefield::{FemLinearTet, ForceField, StvkTet, TensorMassTet};
-use vesselsim::physics::linalg::{BlockCsr, CgSettings};
+use vesselsim::physics::linalg::BlockCsr;
 use vesselsim::physics::material::Lame;
-use vesselsim::physics::statics::solve_static;
-use vesselsim::physics::system::MechanicalSystem;
 use vesselsim::{Mat3, Real, Vec3};
 
 type Build = fn(&TetMesh, Lame, &BlockCsr) -> Box<dyn ForceField>;
@@ -252,35 +249,10 @@ fn patch_test_reproduces_a_linear_field() {
     for (name, build) in &fields()[..2] {
         let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
         let ff = build(&m, lame(0.4), &pattern);
-        let mut fixed = FixedNodes::none(m.nodes.len());
         let boundary: Vec<usize> = (0..m.nodes.len())
             .filter(|&i| on_boundary(&m.nodes[i]))
             .collect();
-        fixed.fix(&boundary, [true; 3]);
-        let sys = MechanicalSystem {
-            mass: vec![1.0; m.nodes.len()],
-            fields: vec![ff],
-            loads: vec![],
-            fixed,
-            rayleigh_mass: 0.0,
-            rayleigh_stiffness: 0.0,
-            pattern,
-            applied: vec![Vec3::zeros(); m.nodes.len()],
-        };
-        let mut x = m.nodes.clone();
-        for &i in &boundary {
-            x[i] += g * m.nodes[i] + c;
-        }
-        let settings = CgSettings {
-            max_iterations: 2000,
-            tolerance: 1e-13,
-        };
-        solve_static(&sys, &mut x, 1e-12, 3, settings);
-        let worst = x
-            .iter()
-            .zip(&m.nodes)
-            .map(|(xi, p)| (xi - p - (g * p + c)).norm())
-            .fold(0.0, Real::max);
+        let worst = patch_error(ff, pattern, &m.nodes, &boundary, (g, c));
         assert!(
             worst < 1e-8 * 1e-4,
             "{name}: interior off the linear field by {worst:e} m"

@@ -5,16 +5,14 @@
 
 mod common;
 
-use common::{lame, Rng};
+use common::{held_system, lame, patch_error, Rng};
 use vesselsim::mesh::generate::{tube_tet, TubeSpec};
 use vesselsim::mesh::TetMesh;
-use vesselsim::physics::constraint::FixedNodes;
 use vesselsim::physics::forcefield::tet10::FemLinearTet10;
 use vesselsim::physics::forcefield::{FemLinearTet, ForceField};
 use vesselsim::physics::linalg::{BlockCsr, CgSettings};
 use vesselsim::physics::material::Lame;
 use vesselsim::physics::statics::solve_static;
-use vesselsim::physics::system::MechanicalSystem;
 use vesselsim::{Mat3, Real, Vec3};
 
 const INNER: Real = 0.003;
@@ -170,41 +168,11 @@ fn patch_test_reproduces_a_linear_field_on_curved_elements() {
     assert!(boundary.len() < m.nodes.len(), "no interior node");
     let g = Mat3::new(0.01, -0.004, 0.002, 0.003, -0.006, 0.001, 0.0, 0.002, 0.008);
     let c = Vec3::new(1e-4, -2e-4, 5e-5);
-    let mut fixed = FixedNodes::none(m.nodes.len());
-    fixed.fix(&boundary, [true; 3]);
-    let sys = system(ff, pattern, fixed, m.nodes.len());
-    let mut x = m.nodes.clone();
-    for &i in &boundary {
-        x[i] += g * m.nodes[i] + c;
-    }
-    solve_static(&sys, &mut x, 1e-12, 3, cg());
-    let worst = x
-        .iter()
-        .zip(&m.nodes)
-        .map(|(xi, p)| (xi - p - (g * p + c)).norm())
-        .fold(0.0, Real::max);
+    let worst = patch_error(ff, pattern, &m.nodes, &boundary, (g, c));
     assert!(
         worst < 1e-8 * 1e-4,
         "interior off the linear field by {worst:e} m"
     );
-}
-
-fn system(
-    ff: Box<dyn ForceField>,
-    pattern: BlockCsr,
-    fixed: FixedNodes,
-    n: usize,
-) -> MechanicalSystem {
-    MechanicalSystem {
-        mass: vec![1.0; n],
-        fields: vec![ff],
-        loads: vec![],
-        fixed,
-        rayleigh_mass: 0.0,
-        rayleigh_stiffness: 0.0,
-        pattern,
-        applied: vec![Vec3::zeros(); n],
-    }
 }
 
 fn cg() -> CgSettings {
@@ -229,9 +197,7 @@ fn lame_error(around: usize, through: usize, order: u8) -> (Real, usize) {
     let m = tube(around, through, order);
     let (ff, pattern) = field(&m, lame(0.45));
     let boundary = boundary_nodes(&m);
-    let mut fixed = FixedNodes::none(m.nodes.len());
-    fixed.fix(&boundary, [true; 3]);
-    let sys = system(ff, pattern, fixed, m.nodes.len());
+    let sys = held_system(ff, pattern, &boundary, m.nodes.len());
     let mut x = m.nodes.clone();
     for &i in &boundary {
         x[i] += lame_displacement(m.nodes[i]);
@@ -459,8 +425,7 @@ fn pressure_error(around: usize, through: usize, consistent: bool) -> Real {
     let ends: Vec<usize> = (0..m.nodes.len())
         .filter(|&i| m.nodes[i].z < 1e-12 || m.nodes[i].z > length - 1e-12)
         .collect();
-    let mut fixed = FixedNodes::none(m.nodes.len());
-    fixed.fix(&ends, [true; 3]);
+
     let mids = m.mid_edges.as_ref().unwrap();
     let inner6: Vec<[usize; 6]> =
         vesselsim::mesh::quadratic::boundary_faces6(&m.nodes, &m.tets, mids)
@@ -490,7 +455,7 @@ fn pressure_error(around: usize, through: usize, consistent: bool) -> Real {
             pressure,
         }
     };
-    let mut sys = system(ff, pattern, fixed, m.nodes.len());
+    let mut sys = held_system(ff, pattern, &ends, m.nodes.len());
     sys.loads.push(load);
     let mut x = m.nodes.clone();
     for &i in &ends {
