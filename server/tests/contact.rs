@@ -633,3 +633,74 @@ fn the_release_recoil_is_felt_as_the_wall_receives_it() {
         "no recoil felt: {recoil_felt} N (worst miss {worst})"
     );
 }
+
+#[test]
+fn a_step_in_contact_with_the_kept_compliance_is_the_exact_solve() {
+    // The linear wall with its complete factor keeps the columns of A⁻¹ at
+    // every surface node, so a step in contact — the tool pressed in and
+    // sliding with friction, its contacts changing weights, normals and
+    // count — is preconditioned by the exact inverse: one CG iteration.
+    // The same steps solved by CG on IC(0) (no kept columns: the
+    // per-contact update) to the same 1e-10 must give the same wall.
+    let tool = format!("{}\nfriction = 0.3", sphere(0.001, 2000.0, 0.05));
+    let exact_text = scene(0.0006, &tool, "").replace(
+        "tolerance = 1e-10",
+        "preconditioner = \"cholesky\"\ntolerance = 1e-10",
+    );
+    let ic0_text = scene(0.0006, &tool, "").replace(
+        "tolerance = 1e-10",
+        "preconditioner = \"ic0\"\ntolerance = 1e-10",
+    );
+    let (mut a, mut b) = (sim(&exact_text), sim(&ic0_text));
+    a.prepare();
+    b.prepare();
+    let cache = match &a.integrator {
+        vesselsim::physics::integrate::Integrator::Implicit(ie) => {
+            ie.compliance().map(|c| c.holds_all())
+        }
+        _ => None,
+    };
+    assert_eq!(cache, Some(true), "every surface node's columns are kept");
+    let mut max_iterations = 0;
+    let mut in_contact = 0;
+    for k in 0..160 {
+        let z = Z0 + 0.004 * ((k as Real - 60.0).max(0.0) / 100.0);
+        let x = centre_for(0.3e-3 * (k as Real / 60.0).min(1.0));
+        pose(&mut a, x, 0.0, z);
+        pose(&mut b, x, 0.0, z);
+        let ra = a.step().expect("step refused");
+        b.step().expect("step refused");
+        if a.tool_sample().in_contact {
+            in_contact += 1;
+            max_iterations = max_iterations.max(ra.cg_iterations);
+            let used = match &a.integrator {
+                vesselsim::physics::integrate::Integrator::Implicit(ie) => ie.exact_contact_used(),
+                _ => false,
+            };
+            assert!(used, "step {k}: the exact update was not used");
+        }
+    }
+    assert!(in_contact > 100, "only {in_contact} steps in contact");
+    // Exact preconditioner: the first iteration already meets 1e-10 (the
+    // residual is round-off), where the per-contact update needs several.
+    assert!(
+        max_iterations <= 1,
+        "{max_iterations} CG iterations in contact"
+    );
+    // Both solved to 1e-10 relative; the wall's displacement agrees to
+    // 1e-6 of its largest value (the two tolerances over 160 steps).
+    let scale = a.max_displacement();
+    let diff = a
+        .state
+        .x
+        .iter()
+        .zip(&b.state.x)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, Real::max);
+    assert!(
+        diff <= 1e-6 * scale,
+        "walls differ by {diff} m (scale {scale} m)"
+    );
+    let (fa, fb) = (a.tool_sample().force, b.tool_sample().force);
+    assert!((fa - fb).norm() <= 1e-6 * fa.norm(), "{fa} vs {fb}");
+}

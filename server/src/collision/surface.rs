@@ -147,6 +147,20 @@ impl CollisionSurface {
         )
     }
 
+    /// The mechanical nodes a contact on this surface can spread onto
+    /// (sorted, distinct).
+    pub fn mechanical_nodes(&self) -> Vec<usize> {
+        let mut nodes: Vec<usize> = match &self.source {
+            VertexSource::Nodes(nodes) => nodes.clone(),
+            VertexSource::Mapped(map) => (0..map.len())
+                .flat_map(|v| map.entries(v).map(|(j, _)| j as usize))
+                .collect(),
+        };
+        nodes.sort_unstable();
+        nodes.dedup();
+        nodes
+    }
+
     pub fn vertex_count(&self) -> usize {
         self.positions.len()
     }

@@ -382,13 +382,21 @@ impl ContactSet {
     fn block(&self, i: usize, h: Real) -> Mat3 {
         let c = &self.contacts[i];
         let nn = c.normal * c.normal.transpose();
-        let damping = if self.lambda[i] > 0.0 || c.predicted {
+        let (s_n, s_t) = self.block_scales(i, h);
+        nn * s_n + (Mat3::identity() - nn) * s_t
+    }
+
+    /// The scales of contact `i`'s block `S_c = s_n n nᵀ + s_t (I − n nᵀ)`:
+    /// `s_n = h² k + h c` (damping while it pushes or is predicted),
+    /// `s_t = h η` (friction's lagged viscosity).
+    #[inline]
+    pub fn block_scales(&self, i: usize, h: Real) -> (Real, Real) {
+        let damping = if self.lambda[i] > 0.0 || self.contacts[i].predicted {
             self.law.damping
         } else {
             0.0
         };
-        nn * (h * h * self.law.stiffness + h * damping)
-            + (Mat3::identity() - nn) * (h * self.eta[i])
+        (h * h * self.law.stiffness + h * damping, h * self.eta[i])
     }
 
     /// `y ← y + Σ Jᵀ S_c J x`, fixed components projected out: the

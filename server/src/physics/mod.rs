@@ -7,8 +7,10 @@
 //! built: patterns, scratch vectors and element tables are made at build
 //! time.
 
+pub mod compliance;
 pub mod constraint;
 pub mod contact;
+pub mod exact_contact;
 pub mod forcefield;
 pub mod integrate;
 pub mod linalg;

@@ -24,7 +24,9 @@
 //! preallocated, and a refresh refills the existing storage.
 
 use super::StepReport;
+use crate::physics::compliance::NodeCompliance;
 use crate::physics::contact::{ContactSet, LowRankUpdate};
+use crate::physics::exact_contact::ExactContactUpdate;
 use crate::physics::linalg::{BlockCsr, Cg, CgResult, CgSettings, Preconditioner, SparseCholesky};
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Mat3, Real, Vec3};
@@ -96,6 +98,15 @@ pub struct ImplicitEuler {
     direct_ok: bool,
     /// Made when the scene has a tool ([`ImplicitEuler::enable_contact`]).
     low_rank: Option<LowRankUpdate>,
+    /// The kept columns of `A⁻¹` at the nodes the tool can touch, and the
+    /// exact contact update built from them (linear models with a complete
+    /// factor: the matrix never changes, so neither do the columns).
+    compliance: Option<NodeCompliance>,
+    exact: ExactContactUpdate,
+    /// The last contact solve used [`ExactContactUpdate`].
+    exact_used: bool,
+    /// The model is linear (its matrix is kept).
+    model_linear: bool,
     /// Counts rebuilds of the matrix and its preconditioner or factor (the
     /// contact update keeps work done against one generation).
     generation: u64,
@@ -134,16 +145,48 @@ impl ImplicitEuler {
             direct: None,
             direct_ok: false,
             low_rank: None,
+            compliance: None,
+            exact: ExactContactUpdate::new(),
+            exact_used: false,
+            model_linear: false,
             generation: 0,
         }
     }
 
-    /// Makes the storage a step with contacts needs (the scene has a tool),
-    /// so that such a step allocates nothing.
-    pub fn enable_contact(&mut self, n: usize) {
+    /// Makes the storage a step with contacts needs (the scene has a tool
+    /// that can touch the nodes `touchable`), so that such a step
+    /// allocates nothing.
+    pub fn enable_contact(&mut self, n: usize, touchable: &[usize]) {
         if self.low_rank.is_none() {
             self.low_rank = Some(LowRankUpdate::new(n));
         }
+        if self.compliance.is_none() {
+            self.compliance = Some(NodeCompliance::new(n, touchable));
+        }
+    }
+
+    /// The kept columns of `A⁻¹` at the touchable nodes, when the scene
+    /// has a tool (for statistics and tests).
+    pub fn compliance(&self) -> Option<&NodeCompliance> {
+        self.compliance.as_ref()
+    }
+
+    /// Whether the last step in contact was preconditioned by the exact
+    /// inverse ([`ExactContactUpdate`]) rather than the per-contact update.
+    pub fn exact_contact_used(&self) -> bool {
+        self.exact_used
+    }
+
+    /// Whether contacts can use the kept columns: the matrix is kept (a
+    /// linear model) and solved by a complete factor of it.
+    fn exact_base(&self) -> bool {
+        self.model_linear
+            && self.matrix_kept
+            && if self.linear == LinearSolve::Cholesky {
+                self.direct_ok
+            } else {
+                self.cg.is_complete_factor()
+            }
     }
 
     /// The 3×3 stiffness the tool felt in the last step's contacts
@@ -153,6 +196,7 @@ impl ImplicitEuler {
     pub fn felt_stiffness(&self, contacts: &ContactSet) -> Mat3 {
         let h = self.h;
         match &self.low_rank {
+            _ if self.exact_used && !contacts.is_empty() => self.exact.felt_stiffness(contacts, h),
             Some(lr) if !contacts.is_empty() => lr.felt_stiffness(contacts, h),
             _ => -contacts.rigid_stiffness(),
         }
@@ -237,6 +281,7 @@ impl ImplicitEuler {
             }
         }
         self.matrix_kept = linear;
+        self.model_linear = linear;
     }
 
     /// Builds the system matrix, the preconditioner and any factorisation
@@ -244,6 +289,30 @@ impl ImplicitEuler {
     /// (the real-time loop calls this before its first tick).
     pub fn prepare(&mut self, sys: &MechanicalSystem, x: &[Vec3]) {
         self.prepare_matrix(sys, x);
+        self.fill_compliance();
+    }
+
+    /// Solves for the columns of every touchable node when the contacts
+    /// can use them and they fit: no contact then waits for a solve.
+    fn fill_compliance(&mut self) {
+        if !self.exact_base() {
+            return;
+        }
+        let Some(cache) = self.compliance.as_mut() else {
+            return;
+        };
+        let generation = self.generation;
+        match self
+            .direct
+            .as_mut()
+            .filter(|_| self.linear == LinearSolve::Cholesky)
+        {
+            Some(d) => cache.fill(generation, |r, z| d.solve(r, z)),
+            None => {
+                let (cg, a) = (&mut self.cg, &self.a);
+                cache.fill(generation, |r, z| cg.precondition(a, r, z));
+            }
+        }
     }
 
     /// The step size (s).
@@ -287,13 +356,40 @@ impl ImplicitEuler {
         free: &[Vec3],
         h: Real,
     ) -> CgResult {
+        let exact_base = self.exact_base();
         let (b, x) = if rhs_is_delta {
             (&self.b, &mut self.delta)
         } else {
             (&self.b, &mut self.dv)
         };
         let direct_usable = self.linear == LinearSolve::Cholesky && self.direct_ok;
+        self.exact_used = false;
         if let Some(contacts) = contacts.filter(|c| !c.is_empty()) {
+            if exact_base {
+                if let Some(cache) = self.compliance.as_mut() {
+                    let direct = if direct_usable {
+                        self.direct.as_mut()
+                    } else {
+                        None
+                    };
+                    if let Some(r) = self.cg.solve_with_exact_contacts(
+                        &self.a,
+                        contacts,
+                        free,
+                        h,
+                        &mut self.exact,
+                        cache,
+                        self.generation,
+                        direct,
+                        b,
+                        x,
+                        self.settings,
+                    ) {
+                        self.exact_used = true;
+                        return r;
+                    }
+                }
+            }
             let lr = self
                 .low_rank
                 .get_or_insert_with(|| LowRankUpdate::new(free.len()));

@@ -16,7 +16,9 @@
 //! never allocates.
 
 use super::{axpy, dot, BlockCsr, FillOrdering, Ic0, SparseCholesky, TubeGrid, TubeMultigrid};
+use crate::physics::compliance::NodeCompliance;
 use crate::physics::contact::{ContactSet, LowRankUpdate, FELT_TOLERANCE};
+use crate::physics::exact_contact::ExactContactUpdate;
 use crate::{Mat3, Real, Vec3};
 
 /// Cap on the iterations of one felt-stiffness column's solve.
@@ -204,6 +206,17 @@ impl Cg {
         }
     }
 
+    /// Whether the preconditioner is a complete factor (of `a` when it was
+    /// built for the current matrix: one CG iteration).
+    pub fn is_complete_factor(&self) -> bool {
+        self.precond.use_chol && self.precond.chol.is_some()
+    }
+
+    /// `z ← P⁻¹ r` with the current preconditioner.
+    pub fn precondition(&mut self, a: &BlockCsr, r: &[Vec3], z: &mut [Vec3]) {
+        self.precond.apply(a, r, z);
+    }
+
     /// Recomputes the block-Jacobi preconditioner from `a`'s diagonal.
     pub fn update_preconditioner(&mut self, a: &BlockCsr) {
         self.precond.use_ic0 = false;
@@ -310,6 +323,74 @@ impl Cg {
             x,
             settings,
         )
+    }
+}
+
+impl Cg {
+    /// Solves `(a + Σ Jᵀ S_c J) x = b` preconditioned by the exact inverse
+    /// of that matrix ([`ExactContactUpdate`] over `direct`, or this
+    /// solver's complete factor, both of `a` itself, with the columns kept
+    /// in `cache` for generation `generation`): one iteration. `None` when
+    /// the contacts reach more nodes than the update or the cache holds,
+    /// and nothing was solved.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_with_exact_contacts(
+        &mut self,
+        a: &BlockCsr,
+        contacts: &ContactSet,
+        free: &[Vec3],
+        h: Real,
+        update: &mut ExactContactUpdate,
+        cache: &mut NodeCompliance,
+        generation: u64,
+        mut direct: Option<&mut SparseCholesky>,
+        b: &[Vec3],
+        x: &mut [Vec3],
+        settings: CgSettings,
+    ) -> Option<CgResult> {
+        let Cg {
+            r,
+            z,
+            p,
+            ap,
+            precond,
+            ..
+        } = self;
+        let is_direct = direct.is_some();
+        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
+            Some(d) => d.solve(r, z),
+            None => precond.apply(a, r, z),
+        };
+        if !update.setup(contacts, free, h, cache, generation, &mut base) {
+            return None;
+        }
+        let cache = &*cache;
+        if is_direct && update.covers_all(contacts) {
+            // A direct solve stays direct: the factor and the update are the
+            // exact inverse of the whole matrix, as the factor alone is of a
+            // free step's.
+            base(b, x);
+            update.correct(cache, x);
+            return Some(CgResult {
+                iterations: 0,
+                relative_residual: 0.0,
+                positive_definite: true,
+            });
+        }
+        Some(pcg(
+            [r, z, p, ap],
+            |v, y| {
+                a.mul(v, y);
+                contacts.mul_add(free, h, v, y);
+            },
+            |r, z| {
+                base(r, z);
+                update.correct(cache, z);
+            },
+            b,
+            x,
+            settings,
+        ))
     }
 }
 

@@ -116,7 +116,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
             let thickness = material.thickness.unwrap_or(0.0);
             let contact = tool::build(origin, t, &mesh, thickness, dir, unit)?;
             if let Integrator::Implicit(ie) = &mut integrator {
-                ie.enable_contact(n);
+                ie.enable_contact(n, &contact.surface.mechanical_nodes());
             }
             Some(contact)
         }
