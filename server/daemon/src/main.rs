@@ -16,6 +16,7 @@ mod command;
 mod config;
 mod control;
 mod convert;
+mod multirate;
 mod priority;
 mod publish;
 mod realtime;
@@ -68,6 +69,10 @@ enum Command {
         #[arg(long, value_name = "F.toml")]
         family: Option<PathBuf>,
     },
+    /// Replay a tool trace with the physics at several rates under a 1 kHz
+    /// haptic loop rendering F₀ + K (x − x₀); writes the rendered force's
+    /// error against 1 kHz physics (Markdown, CSV, SVG).
+    Multirate(multirate::MultirateArgs),
     /// Run the stability grid (every model × element × integrator at the
     /// extremes of dt, E, ν and load) and write its Markdown table.
     Stability {
@@ -144,6 +149,7 @@ fn real_main() -> Result<ExitCode> {
         Some(Command::Stability { steps, out }) => stability_cmd(steps, out),
         Some(Command::Check(args)) => check_cmd(args),
         Some(Command::Run(args)) => run_cmd(args),
+        Some(Command::Multirate(args)) => multirate::run(&args),
     }
 }
 

@@ -307,3 +307,72 @@ fn check_times_the_scene_against_the_rate_it_is_to_be_served_at() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rate-hz 0"));
 }
+
+#[test]
+fn multirate_replays_a_trace_and_reports_each_rate_against_one_kilohertz() {
+    let out_dir = temp("multirate");
+    let out = vesseld()
+        .args(["multirate", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
+        .arg("--trace")
+        .arg(config("traces/catheter_probe_468.csv"))
+        .args(["--rates", "1000,250", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(out_dir.join("multirate.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    let rms = |r: &Vec<&str>| r[7].parse::<f64>().unwrap();
+    // 1 kHz physics is the reference replayed again: the same force at
+    // every instant (replay is deterministic), so exactly zero error.
+    assert_eq!(rows[0][2], "1000");
+    assert_eq!(rms(&rows[0]), 0.0, "{csv}");
+    // At 250 Hz the rendered force differs, but stays a force of the same
+    // contact: more than nothing, less than the reference's peak.
+    assert_eq!(rows[1][2], "250");
+    assert!(rms(&rows[1]) > 1e-4 && rms(&rows[1]) < 1.0, "{csv}");
+    // Every instant is written: 2 000 of them, and the plot.
+    let history = std::fs::read_to_string(out_dir.join("multirate_0.csv")).unwrap();
+    assert_eq!(history.lines().count(), 2001);
+    assert!(std::fs::read_to_string(out_dir.join("multirate_0.svg"))
+        .unwrap()
+        .starts_with("<svg"));
+    let _ = std::fs::remove_dir_all(&out_dir);
+
+    // A rate that does not divide the haptic loop's is refused by name.
+    let out = vesseld()
+        .args(["multirate", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
+        .arg("--trace")
+        .arg(config("traces/catheter_probe_468.csv"))
+        .args(["--rates", "300"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--rates 300") && err.contains("divides"),
+        "{err}"
+    );
+    // A scene without a tool has no force to render.
+    let out = vesseld()
+        .args(["multirate", "--scene"])
+        .arg(config("scenes/tet_tensor_mass_468.toml"))
+        .arg("--trace")
+        .arg(config("traces/catheter_probe_468.csv"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no [tool]"), "{err}");
+}

@@ -1,0 +1,390 @@
+//! `vesseld multirate`: what a slower physics costs the hand. A recorded
+//! tool trace is replayed through a scene with the physics at several rates
+//! (1 000, 500, 200, 100 Hz by default) while a haptic loop at 1 kHz
+//! renders the multirate local model `F = F₀ + K (x − x₀)` of the latest
+//! physics sample at the trace's position (the client library's
+//! [`HapticRenderer`], as `vessel-haptic` runs it), and the rendered force
+//! is compared with the force of the same scene stepped at 1 kHz.
+//!
+//! Ideal transport: a physics step ending at `t` sees the trace's pose at
+//! `t` and its sample is rendered from `t` on. What is measured is the
+//! physics rate and the local model alone; the server's tick latency adds
+//! one tick to every row alike. Each row also gives the zero-order hold
+//! (rendering `F₀` alone), to show what the stiffness `K` buys, and the
+//! physics' median step, to show what the rate saves.
+
+use crate::svg::{self, Series};
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use vesselsim::trace::ToolTrace;
+use vesselsim::{scene, Real, Vec3};
+use vesselsim_clients::haptic::{HapticRenderer, LocalModel};
+
+/// The haptic loop's rate and the reference physics rate (Hz).
+const HAPTIC_HZ: Real = 1000.0;
+
+#[derive(clap::Args)]
+pub struct MultirateArgs {
+    /// Scene file(s) with a tool (repeat for several).
+    #[arg(long, required = true)]
+    pub scene: Vec<PathBuf>,
+    /// The tool trace to replay (CSV, as `vesseld run --trace`).
+    #[arg(long)]
+    pub trace: PathBuf,
+    /// Physics rates (Hz), each dividing 1 000.
+    #[arg(long, value_delimiter = ',', default_value = "1000,500,200,100")]
+    pub rates: Vec<Real>,
+    /// Output folder (multirate.md and .csv; per scene an SVG and the
+    /// rendered force at every instant, multirate_K.csv).
+    #[arg(long, default_value = "docs")]
+    pub out: PathBuf,
+}
+
+/// One replay at one physics rate.
+struct Replay {
+    /// Rendered force at each haptic instant (local model of the latest sample).
+    rendered: Vec<Vec3>,
+    /// The latest sample's `F₀` alone at each haptic instant.
+    held: Vec<Vec3>,
+    /// Median physics step (µs).
+    step_us: Real,
+    nodes: usize,
+}
+
+/// The error of a rendered history against the reference.
+struct Error {
+    /// RMS over the instants where either is in contact, relative to the
+    /// reference's largest force.
+    rms: Real,
+    /// Largest error (N).
+    max_n: Real,
+}
+
+fn error(rendered: &[Vec3], reference: &[Vec3], counted: impl Fn(usize) -> bool) -> Error {
+    let scale = reference
+        .iter()
+        .map(|f| f.norm())
+        .fold(0.0, Real::max)
+        .max(1e-30);
+    let (mut sum, mut count, mut max_n) = (0.0, 0usize, 0.0f64);
+    for (i, (r, f)) in rendered.iter().zip(reference).enumerate() {
+        if (r.norm() == 0.0 && f.norm() == 0.0) || !counted(i) {
+            continue;
+        }
+        let e = (r - f).norm();
+        sum += e * e;
+        count += 1;
+        max_n = max_n.max(e);
+    }
+    Error {
+        rms: (sum / count.max(1) as Real).sqrt() / scale,
+        max_n,
+    }
+}
+
+/// The haptic instants within `window` instants of a change of the
+/// reference's contact (touch or release): there the reference itself
+/// jumps from one millisecond to the next, and a slower physics cannot
+/// follow within its period.
+fn near_contact_changes(reference: &[Vec3], window: usize) -> Vec<bool> {
+    let on: Vec<bool> = reference.iter().map(|f| f.norm() > 0.0).collect();
+    let mut near = vec![false; on.len()];
+    for i in 1..on.len() {
+        if on[i] != on[i - 1] {
+            let (a, b) = (i.saturating_sub(window), (i + window).min(on.len()));
+            near[a..b].fill(true);
+        }
+    }
+    near
+}
+
+/// Replays `trace` through the scene at `rate` Hz physics under a 1 kHz
+/// haptic loop; a refused step ends the study with its reason.
+fn replay(file: &Path, trace: &ToolTrace, rate: Real, instants: usize) -> Result<Replay> {
+    let text = std::fs::read_to_string(file)
+        .with_context(|| format!("{}: cannot read", file.display()))?;
+    let dir = file.parent().unwrap_or(Path::new("."));
+    let mut sim = scene::build(&file.display().to_string(), &text, dir)
+        .with_context(|| format!("{}", file.display()))?;
+    anyhow::ensure!(
+        sim.contact.is_some(),
+        "{}: the scene has no [tool]; the study renders the tool's force",
+        file.display()
+    );
+    let dt = 1.0 / rate;
+    sim.set_dt(dt)
+        .map_err(|e| anyhow::anyhow!("{}: --rates {rate}: {e}", file.display()))?;
+    sim.prepare();
+    let renderer = HapticRenderer {
+        max_force_n: Real::INFINITY,
+        stale_after_s: Real::INFINITY,
+    };
+    let per = (HAPTIC_HZ / rate).round() as usize;
+    let (mut rendered, mut held) = (Vec::with_capacity(instants), Vec::with_capacity(instants));
+    let mut times = Vec::new();
+    let mut hint = 0;
+    let mut model = None;
+    for i in 1..=instants {
+        if i % per == 0 {
+            let t = i as Real / HAPTIC_HZ;
+            let (p, q) = trace.pose_at(t, &mut hint);
+            let q = q.into_inner();
+            sim.set_tool_pose([p.x, p.y, p.z], [q.w, q.i, q.j, q.k]);
+            let t0 = Instant::now();
+            let stepped = sim.step();
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+            stepped.map_err(|d| {
+                anyhow::anyhow!(
+                    "{}: physics at {rate} Hz: step {} refused: {d}",
+                    file.display(),
+                    sim.steps + 1
+                )
+            })?;
+            let s = sim.tool_sample();
+            let x0 = sim.contact.as_ref().map(|c| c.tool.pose.position);
+            let x0 = x0.unwrap_or_else(Vec3::zeros);
+            model = Some(LocalModel {
+                in_contact: s.in_contact,
+                force: [s.force.x, s.force.y, s.force.z],
+                tool_position: [x0.x, x0.y, x0.z],
+                stiffness: std::array::from_fn(|k| s.stiffness[(k / 3, k % 3)]),
+                tick: sim.steps,
+                fault: false,
+            });
+        }
+        let x = trace.pose_at(i as Real / HAPTIC_HZ, &mut hint).0;
+        let (f, f0) = match &model {
+            Some(m) => (
+                renderer.render(m, [x.x, x.y, x.z], 0.0).force,
+                if m.in_contact { m.force } else { [0.0; 3] },
+            ),
+            None => ([0.0; 3], [0.0; 3]),
+        };
+        rendered.push(Vec3::from(f));
+        held.push(Vec3::from(f0));
+    }
+    times.sort_by(|a, b| a.total_cmp(b));
+    Ok(Replay {
+        rendered,
+        held,
+        step_us: times.get(times.len() / 2).copied().unwrap_or(0.0),
+        nodes: sim.mesh.nodes().len(),
+    })
+}
+
+/// `vesseld multirate`.
+pub fn run(args: &MultirateArgs) -> Result<ExitCode> {
+    for &r in &args.rates {
+        let per = HAPTIC_HZ / r;
+        anyhow::ensure!(
+            r > 0.0 && r <= HAPTIC_HZ && (per - per.round()).abs() < 1e-9,
+            "--rates {r}: expected a rate in Hz that divides {HAPTIC_HZ}"
+        );
+    }
+    let trace = ToolTrace::read(&args.trace).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (t0, t1) = trace.span();
+    anyhow::ensure!(
+        t0 <= 0.0 && t1 >= 0.01,
+        "{}: the trace spans {t0} to {t1} s; expected it to start at 0 and last at least 10 ms",
+        args.trace.display()
+    );
+    let instants = (t1 * HAPTIC_HZ).floor() as usize;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut md = format!(
+        "# Multirate haptics: the physics rate against the rendered force\n\n\
+         `vesseld multirate --trace {} --rates {} {}` ({}). The haptic loop renders \
+         `F₀ + K (x − x₀)` at 1 kHz from the latest physics sample; the reference is the \
+         same scene stepped at 1 kHz. Error: RMS over the instants in contact, relative to the \
+         reference's largest force; max in mN. *Hold* renders `F₀` alone. Step: median physics \
+         step on this machine, single thread; CPU: step × rate.\n\n",
+        args.trace.display(),
+        args.rates
+            .iter()
+            .map(|r| r.to_string())
+            .collect::<Vec<_>>()
+            .join(","),
+        args.scene
+            .iter()
+            .map(|s| format!("--scene {}", s.display()))
+            .collect::<Vec<_>>()
+            .join(" "),
+        crate::sweep::today(),
+    );
+    let mut csv = String::from(
+        "scene,nodes,rate_hz,step_us,sustained_rms_error,sustained_max_error_n,sustained_hold_rms_error,rms_error,max_error_n,hold_rms_error\n",
+    );
+    for (si, file) in args.scene.iter().enumerate() {
+        eprintln!("… {}: reference at 1 kHz", file.display());
+        let reference = replay(file, &trace, HAPTIC_HZ, instants)?;
+        let fmax = reference
+            .rendered
+            .iter()
+            .map(|f| f.norm())
+            .fold(0.0, Real::max);
+        let window = args
+            .rates
+            .iter()
+            .map(|r| (HAPTIC_HZ / r).round() as usize)
+            .max()
+            .unwrap_or(1);
+        let near = near_contact_changes(&reference.rendered, window);
+        let changes = near.iter().filter(|&&b| b).count();
+        md.push_str(&format!(
+            "## {} ({} nodes; largest reference force {:.1} mN)\n\n\
+             {changes} of {instants} instants lie within {window} ms (the slowest physics \
+             period) of a touch or a release of the reference; *sustained* leaves them out.\n\n\
+             | physics rate | step | CPU | sustained: F₀ + K dx (max) | sustained: hold F₀ (max) \
+             | all: F₀ + K dx (max) | all: hold F₀ |\n\
+             |---:|---:|---:|---:|---:|---:|---:|\n",
+            file.display(),
+            reference.nodes,
+            fmax * 1e3
+        ));
+        let mut series = vec![Series {
+            name: "1 kHz physics (reference)".into(),
+            points: magnitude(&reference.rendered),
+            line: true,
+        }];
+        let mut histories = Vec::new();
+        for &rate in &args.rates {
+            eprintln!("… {}: physics at {rate} Hz", file.display());
+            let r = replay(file, &trace, rate, instants)?;
+            let all = |_| true;
+            let sustained = |i: usize| !near[i];
+            let (e, h) = (
+                error(&r.rendered, &reference.rendered, all),
+                error(&r.held, &reference.rendered, all),
+            );
+            let (es, hs) = (
+                error(&r.rendered, &reference.rendered, sustained),
+                error(&r.held, &reference.rendered, sustained),
+            );
+            md.push_str(&format!(
+                "| {rate} Hz | {:.0} µs | {:.0} % | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % |\n",
+                r.step_us,
+                r.step_us * rate * 1e-4,
+                es.rms * 100.0,
+                es.max_n * 1e3,
+                hs.rms * 100.0,
+                hs.max_n * 1e3,
+                e.rms * 100.0,
+                e.max_n * 1e3,
+                h.rms * 100.0,
+            ));
+            csv.push_str(&format!(
+                "{},{},{rate},{:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
+                file.display(),
+                r.nodes,
+                r.step_us,
+                es.rms,
+                es.max_n,
+                hs.rms,
+                e.rms,
+                e.max_n,
+                h.rms
+            ));
+            if rate < HAPTIC_HZ {
+                series.push(Series {
+                    name: format!("{rate} Hz physics, F₀ + K dx"),
+                    points: magnitude(&r.rendered),
+                    line: true,
+                });
+            }
+            histories.push((rate, r.rendered));
+        }
+        let history = history_csv(&reference.rendered, &histories);
+        let path = args.out.join(format!("multirate_{si}.csv"));
+        std::fs::write(&path, history).with_context(|| format!("writing {}", path.display()))?;
+        let name = format!("multirate_{si}.svg");
+        let plot = svg::plot_linear(
+            &format!("Rendered force at 1 kHz, {}", file.display()),
+            "time (s)",
+            "|F| (mN)",
+            &series,
+        );
+        std::fs::write(args.out.join(&name), plot)
+            .with_context(|| format!("writing {}", args.out.join(&name).display()))?;
+        md.push_str(&format!("\n![rendered force]({name})\n\n"));
+    }
+    for (name, text) in [("multirate.md", md), ("multirate.csv", csv)] {
+        let p = args.out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    eprintln!("wrote {}/multirate.md", args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The rendered forces at every haptic instant: the reference's, then
+/// each rate's (N).
+fn history_csv(reference: &[Vec3], rates: &[(Real, Vec<Vec3>)]) -> String {
+    let mut s = String::from("t_s,ref_fx,ref_fy,ref_fz");
+    for (rate, _) in rates {
+        s.push_str(&format!(",fx_{rate}hz,fy_{rate}hz,fz_{rate}hz"));
+    }
+    s.push('\n');
+    for (i, f) in reference.iter().enumerate() {
+        s.push_str(&format!(
+            "{:.3},{:e},{:e},{:e}",
+            (i + 1) as Real / HAPTIC_HZ,
+            f.x,
+            f.y,
+            f.z
+        ));
+        for (_, h) in rates {
+            let g = h[i];
+            s.push_str(&format!(",{:e},{:e},{:e}", g.x, g.y, g.z));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// `(t, |F| in mN)` at every haptic instant.
+fn magnitude(f: &[Vec3]) -> Vec<(Real, Real)> {
+    f.iter()
+        .enumerate()
+        .map(|(i, v)| ((i + 1) as Real / HAPTIC_HZ, v.norm() * 1e3))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_error_counts_only_instants_in_contact_and_is_relative_to_the_peak() {
+        let reference = [
+            Vec3::zeros(),
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        ];
+        let rendered = [
+            Vec3::zeros(),
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(0.0, 0.0, 0.0),
+        ];
+        let e = error(&rendered, &reference, |_| true);
+        // Two instants counted (one exact, one 1 N off): RMS √(1/2) N over a 2 N peak.
+        assert!((e.rms - (0.5f64).sqrt() / 2.0).abs() < 1e-12, "{}", e.rms);
+        assert_eq!(e.max_n, 1.0);
+        // Leaving out the last instant leaves only the exact one.
+        let e = error(&rendered, &reference, |i| i < 2);
+        assert_eq!((e.rms, e.max_n), (0.0, 0.0));
+    }
+
+    #[test]
+    fn instants_near_a_touch_or_a_release_are_marked() {
+        let z = Vec3::zeros();
+        let f = Vec3::x();
+        let reference = [z, z, z, f, f, f, f, f, z, z];
+        let near = near_contact_changes(&reference, 1);
+        // Touch between 2 and 3, release between 7 and 8.
+        let expect = [
+            false, false, true, true, false, false, false, true, true, false,
+        ];
+        assert_eq!(near, expect);
+    }
+}
