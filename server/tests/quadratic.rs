@@ -528,3 +528,61 @@ fn fem_stvk_on_linear_tetrahedra_is_tensor_mass_stvk() {
     let (a, b) = (run("fem-stvk"), run("tensor-mass-stvk"));
     assert!(a.iter().zip(&b).all(|(p, q)| p == q));
 }
+
+#[test]
+fn a_visual_surface_follows_the_curved_wall_through_the_quadratic_shape_functions() {
+    // Points on the true lumen (radius INNER) between the mesh's nodes,
+    // mapped into the P2 tube and into the P1 tube of the same corners.
+    use vesselsim::collision::BarycentricMapping;
+    let (p1, p2) = (tube(12, 1, 1), tube(12, 1, 2));
+    let length = p1.nodes.iter().map(|q| q.z).fold(0.0, Real::max);
+    let points: Vec<Vec3> = (0..40)
+        .map(|k| {
+            let a = 0.37 + k as Real * 0.61;
+            let z = length * (0.1 + 0.8 * ((k * 7) % 40) as Real / 40.0);
+            Vec3::new(INNER * a.cos(), INNER * a.sin(), z)
+        })
+        .collect();
+    let (m1, m2) = (
+        BarycentricMapping::onto_tets(&points, &p1),
+        BarycentricMapping::onto_tets(&points, &p2),
+    );
+    assert_eq!((m1.corners, m2.corners), (4, 10));
+    // On the curved wall, in a curved element (the host is the one that
+    // holds the point, not the straight tetrahedron that does): nothing
+    // extrapolated beyond the quadratic face's distance from the circle.
+    assert!(
+        m2.max_outside < 1e-3 * INNER,
+        "P2 outside by {}",
+        m2.max_outside
+    );
+    // Both reproduce the rest positions (an affine field) to round-off.
+    let mut out = vec![Vec3::zeros(); points.len()];
+    for (m, x) in [(&m1, &p1.nodes), (&m2, &p2.nodes)] {
+        m.apply(x, &mut out);
+        for (o, p) in out.iter().zip(&points) {
+            assert!((o - p).norm() < 1e-12 * INNER, "{o} vs {p}");
+        }
+    }
+    // A smooth non-affine field (an ovalising, bending-like displacement):
+    // P2 interpolates it to third order, P1 to second. At 12 around the
+    // P2 error must be at least ten times smaller (measured 22×).
+    let u = |q: &Vec3| {
+        Vec3::new(
+            0.1 * q.x * q.x / INNER,
+            0.05 * q.x * q.y / INNER,
+            0.2 * q.y * q.z / INNER,
+        )
+    };
+    let moved = |m: &TetMesh| -> Vec<Vec3> { m.nodes.iter().map(|q| q + u(q)).collect() };
+    let error = |m: &BarycentricMapping, x: &[Vec3]| -> Real {
+        let mut out = vec![Vec3::zeros(); points.len()];
+        m.apply(x, &mut out);
+        out.iter()
+            .zip(&points)
+            .map(|(o, p)| (o - (p + u(p))).norm())
+            .fold(0.0, Real::max)
+    };
+    let (e1, e2) = (error(&m1, &moved(&p1)), error(&m2, &moved(&p2)));
+    assert!(e2 * 10.0 < e1, "P2 {e2:e} m against P1 {e1:e} m");
+}

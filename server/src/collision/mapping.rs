@@ -3,7 +3,11 @@
 //! that the mechanical, collision and visual models stay consistent as the
 //! wall deforms (SOFA's multi-model idea). Onto a tetrahedral mesh a point
 //! takes the barycentric coordinates of the tetrahedron holding it (or,
-//! outside the mesh, the least-outside nearby one, extrapolated); onto a
+//! outside the mesh, the least-outside nearby one, extrapolated); onto
+//! quadratic tetrahedra, the ten shape functions at the point's reference
+//! coordinates in the curved element (found by Newton's method from the
+//! straight tetrahedron's), so a point on the curved wall stays on it and
+//! follows the quadratic displacement field exactly; onto a
 //! triangle mesh, those of its nearest point plus an offset along the
 //! triangle's current normal, so a point off a membrane follows its turn.
 //! Built once at load; applying it allocates nothing.
@@ -11,14 +15,19 @@
 use super::bvh::{Aabb, AabbTree};
 use super::closest::point_triangle;
 use crate::mesh::{TetMesh, TriMesh};
+use crate::physics::forcefield::tet10;
 use crate::{Mat3, Real, Vec3};
+
+/// Most nodes a mapped point is a weighted sum of (a quadratic tetrahedron's).
+pub const MAX_MAPPED_NODES: usize = 10;
 
 #[derive(Debug, Clone)]
 pub struct BarycentricMapping {
-    /// Per point: its nodes (4 for a tetrahedron, 3 + unused for a triangle).
-    pub nodes: Vec<[u32; 4]>,
-    pub weights: Vec<[Real; 4]>,
-    /// Corners per point: 4 (tetrahedra) or 3 (triangles).
+    /// Per point: its nodes (10 for a quadratic tetrahedron, 4 for a
+    /// linear one, 3 for a triangle; unused entries after them).
+    pub nodes: Vec<[u32; MAX_MAPPED_NODES]>,
+    pub weights: Vec<[Real; MAX_MAPPED_NODES]>,
+    /// Nodes per point: 10, 4 or 3.
     pub corners: usize,
     /// Triangle meshes: offset (m) along the host triangle's normal.
     pub offset: Vec<Real>,
@@ -44,6 +53,7 @@ impl BarycentricMapping {
         let mut nodes = Vec::with_capacity(points.len());
         let mut weights = Vec::with_capacity(points.len());
         let mut max_outside: Real = 0.0;
+        let elements10 = mesh.elements10();
         for &p in points {
             let mut half = 0.0;
             let mut best: Option<(Real, usize, [Real; 4])> = None;
@@ -67,26 +77,29 @@ impl BarycentricMapping {
             }
             let (_, t, b) = best.expect("a non-empty mesh hosts every point");
             let tet = mesh.tets[t];
+            if !elements10.is_empty() {
+                // Curved elements: their faces are not the straight ones
+                // (inner faces too, where mid-edge nodes sit on arcs), so the
+                // host is the candidate whose curved element holds p best.
+                let (e, l, x) = curved_host(p, &candidates, mesh, &elements10, (t, b));
+                if l.iter().any(|&w| w < -1e-9) {
+                    max_outside = max_outside.max(curved_outside_distance(p, &x, l));
+                }
+                nodes.push(e.map(|i| i as u32));
+                weights.push(tet10::shape_values(l));
+                continue;
+            }
             // Distance outside: how far p is from the host tetrahedron.
             if b.iter().any(|&w| w < -1e-9) {
-                let faces = crate::mesh::topology::tet_faces(tet);
-                let d = faces
-                    .iter()
-                    .map(|f| {
-                        let tp =
-                            point_triangle(p, mesh.nodes[f[0]], mesh.nodes[f[1]], mesh.nodes[f[2]]);
-                        (tp.point - p).norm()
-                    })
-                    .fold(Real::INFINITY, Real::min);
-                max_outside = max_outside.max(d);
+                max_outside = max_outside.max(outside_distance(p, tet, mesh));
             }
-            nodes.push(tet.map(|i| i as u32));
-            weights.push(b);
+            nodes.push(pad(tet.map(|i| i as u32), 0));
+            weights.push(pad(b, 0.0));
         }
         BarycentricMapping {
             nodes,
             weights,
-            corners: 4,
+            corners: if elements10.is_empty() { 4 } else { 10 },
             offset: Vec::new(),
             max_outside,
         }
@@ -116,8 +129,8 @@ impl BarycentricMapping {
             let b = plane_barycentric(p - n * off, c);
             // How far the projection falls outside the host triangle.
             max_outside = max_outside.max((p - n * off - tp.point).norm());
-            nodes.push([tri[0] as u32, tri[1] as u32, tri[2] as u32, tri[0] as u32]);
-            weights.push([b[0], b[1], b[2], 0.0]);
+            nodes.push(pad([tri[0] as u32, tri[1] as u32, tri[2] as u32], 0));
+            weights.push(pad(b, 0.0));
             offset.push(off);
         }
         BarycentricMapping {
@@ -155,6 +168,103 @@ impl BarycentricMapping {
     pub fn entries(&self, i: usize) -> impl Iterator<Item = (u32, Real)> + '_ {
         (0..self.corners).map(move |k| (self.nodes[i][k], self.weights[i][k]))
     }
+}
+
+/// `a` followed by `fill` up to [`MAX_MAPPED_NODES`] entries.
+fn pad<T: Copy, const N: usize>(a: [T; N], fill: T) -> [T; MAX_MAPPED_NODES] {
+    let mut out = [fill; MAX_MAPPED_NODES];
+    out[..N].copy_from_slice(&a);
+    out
+}
+
+/// How far `p` lies outside the straight tetrahedron `tet`.
+fn outside_distance(p: Vec3, tet: [usize; 4], mesh: &TetMesh) -> Real {
+    crate::mesh::topology::tet_faces(tet)
+        .iter()
+        .map(|f| {
+            let tp = point_triangle(p, mesh.nodes[f[0]], mesh.nodes[f[1]], mesh.nodes[f[2]]);
+            (tp.point - p).norm()
+        })
+        .fold(Real::INFINITY, Real::min)
+}
+
+/// Among the straight host `best` and the query's `candidates` near `p`,
+/// the 10-node element whose curved shape holds `p` best (largest least
+/// coordinate), with `p`'s coordinates in it and its nodes' positions.
+fn curved_host(
+    p: Vec3,
+    candidates: &[u32],
+    mesh: &TetMesh,
+    elements10: &[[usize; 10]],
+    best: (usize, [Real; 4]),
+) -> ([usize; 10], [Real; 4], [Vec3; 10]) {
+    let solve = |t: usize, start: [Real; 4]| {
+        let x = elements10[t].map(|i| mesh.nodes[i]);
+        (t, curved_coordinates(p, &x, start), x)
+    };
+    let least = |l: &[Real; 4]| l.iter().copied().fold(Real::INFINITY, Real::min);
+    let mut host = solve(best.0, best.1);
+    for &c in candidates {
+        if least(&host.1) >= -1e-12 {
+            break;
+        }
+        let t = c as usize;
+        let Some(b) = tet_barycentric(p, mesh.tets[t].map(|i| mesh.nodes[i])) else {
+            continue;
+        };
+        // Only near neighbours: a curved face moves a fraction of a cell.
+        if t == best.0 || least(&b) < -0.5 {
+            continue;
+        }
+        let other = solve(t, b);
+        if least(&other.1) > least(&host.1) {
+            host = other;
+        }
+    }
+    (elements10[host.0], host.1, host.2)
+}
+
+/// About how far `p` (at coordinates `l`, some negative) lies outside the
+/// curved element `x`: its distance from the element's point at `l`
+/// clamped into the simplex.
+fn curved_outside_distance(p: Vec3, x: &[Vec3; 10], l: [Real; 4]) -> Real {
+    let c = l.map(|v| v.max(0.0));
+    let sum: Real = c.iter().sum();
+    let c = c.map(|v| v / sum.max(1e-300));
+    let n = tet10::shape_values(c);
+    let q: Vec3 = (0..10).map(|a| x[a] * n[a]).sum();
+    (p - q).norm()
+}
+
+/// The barycentric coordinates `L` of `p` in the curved 10-node element
+/// with nodes `x` (`Σ N_a(L) x_a = p`), by Newton's method from the
+/// straight tetrahedron's coordinates `start`. The map is smooth and close
+/// to affine on any element the validator accepts (det J > 0 at its
+/// quadrature points), so a few iterations reach round-off; the iterate is
+/// kept if they do not (a point far outside, extrapolated).
+fn curved_coordinates(p: Vec3, x: &[Vec3; 10], start: [Real; 4]) -> [Real; 4] {
+    let mut xi = Vec3::new(start[1], start[2], start[3]);
+    let scale = (x[1] - x[0]).norm().max((x[2] - x[0]).norm()).max(1e-300);
+    let coords = |xi: Vec3| [1.0 - xi.x - xi.y - xi.z, xi.x, xi.y, xi.z];
+    for _ in 0..20 {
+        let l = coords(xi);
+        let n = tet10::shape_values(l);
+        let dn = tet10::shape_derivatives(l);
+        let mut r = -p;
+        let mut j = Mat3::zeros();
+        for a in 0..10 {
+            r += x[a] * n[a];
+            j += x[a] * dn[a].transpose();
+        }
+        if r.norm() <= 1e-13 * scale {
+            break;
+        }
+        let Some(step) = j.try_inverse().map(|ji| ji * r) else {
+            break;
+        };
+        xi -= step;
+    }
+    coords(xi)
 }
 
 /// The nearest triangle to `p`: `(index, closest point, distance)`, found

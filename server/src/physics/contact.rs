@@ -26,8 +26,9 @@ use crate::{Mat3, Real, Vec3};
 /// Most contacts one step keeps (the deepest, when there are more).
 pub const MAX_CONTACTS: usize = 64;
 /// Most mechanical nodes one contact point spreads onto (a collision
-/// triangle whose three vertices each map into a different tetrahedron).
-pub const MAX_CONTACT_NODES: usize = 12;
+/// triangle whose three vertices each map into a different quadratic
+/// tetrahedron: 3 × 10).
+pub const MAX_CONTACT_NODES: usize = 30;
 /// Contacts whose normal directions enter the low-rank update.
 pub const LOW_RANK_MAX: usize = 16;
 /// Slip speed (m/s) below which friction is viscous rather than Coulomb:
