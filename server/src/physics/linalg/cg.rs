@@ -309,12 +309,14 @@ impl Cg {
                 r.positive_definite && r.relative_residual <= FELT_TOLERANCE
             });
         }
-        pcg(
+        let on = ContactOperator {
+            a,
+            contacts,
+            free,
+            h,
+        };
+        on.pcg(
             [r, z, p, ap],
-            |v, y| {
-                a.mul(v, y);
-                contacts.mul_add(free, h, v, y);
-            },
             |r, z| {
                 base(r, z);
                 low_rank.correct(free, z);
@@ -377,12 +379,14 @@ impl Cg {
                 positive_definite: true,
             });
         }
-        Some(pcg(
+        let on = ContactOperator {
+            a,
+            contacts,
+            free,
+            h,
+        };
+        Some(on.pcg(
             [r, z, p, ap],
-            |v, y| {
-                a.mul(v, y);
-                contacts.mul_add(free, h, v, y);
-            },
             |r, z| {
                 base(r, z);
                 update.correct(cache, z);
@@ -391,6 +395,32 @@ impl Cg {
             x,
             settings,
         ))
+    }
+}
+
+/// The step's matrix with the contacts in it, `a + Σ Jᵀ S_c J` (their part
+/// applied matrix-free), as both contact solves iterate on it.
+struct ContactOperator<'a> {
+    a: &'a BlockCsr,
+    contacts: &'a ContactSet,
+    free: &'a [Vec3],
+    h: Real,
+}
+
+impl ContactOperator<'_> {
+    fn pcg(
+        &self,
+        scratch: [&mut Vec<Vec3>; 4],
+        precondition: impl FnMut(&[Vec3], &mut [Vec3]),
+        b: &[Vec3],
+        x: &mut [Vec3],
+        settings: CgSettings,
+    ) -> CgResult {
+        let op = |v: &[Vec3], y: &mut [Vec3]| {
+            self.a.mul(v, y);
+            self.contacts.mul_add(self.free, self.h, v, y);
+        };
+        pcg(scratch, op, precondition, b, x, settings)
     }
 }
 
