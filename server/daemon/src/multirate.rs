@@ -36,6 +36,10 @@ pub struct MultirateArgs {
     /// Physics rates (Hz), each dividing 1 000.
     #[arg(long, value_delimiter = ',', default_value = "1000,500,200,100")]
     pub rates: Vec<Real>,
+    /// Times (s) that split the trace into phases reported apart (e.g.
+    /// press, slide, release: `0.5,1.0,1.5`).
+    #[arg(long, value_delimiter = ',')]
+    pub phases: Vec<Real>,
     /// Output folder (multirate.md and .csv; per scene an SVG and the
     /// rendered force at every instant, multirate_K.csv).
     #[arg(long, default_value = "docs")]
@@ -190,124 +194,25 @@ pub fn run(args: &MultirateArgs) -> Result<ExitCode> {
         "{}: the trace spans {t0} to {t1} s; expected it to start at 0 and last at least 10 ms",
         args.trace.display()
     );
+    let mut last = 0.0;
+    for &t in &args.phases {
+        anyhow::ensure!(
+            t > last && t < t1,
+            "--phases {t}: expected increasing times inside the trace (0 to {t1} s)"
+        );
+        last = t;
+    }
     let instants = (t1 * HAPTIC_HZ).floor() as usize;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let mut md = format!(
-        "# Multirate haptics: the physics rate against the rendered force\n\n\
-         `vesseld multirate --trace {} --rates {} {}` ({}). The haptic loop renders \
-         `F₀ + K (x − x₀)` at 1 kHz from the latest physics sample; the reference is the \
-         same scene stepped at 1 kHz. Error: RMS over the instants in contact, relative to the \
-         reference's largest force; max in mN. *Hold* renders `F₀` alone. Step: median physics \
-         step on this machine, single thread; CPU: step × rate.\n\n",
-        args.trace.display(),
-        args.rates
-            .iter()
-            .map(|r| r.to_string())
-            .collect::<Vec<_>>()
-            .join(","),
-        args.scene
-            .iter()
-            .map(|s| format!("--scene {}", s.display()))
-            .collect::<Vec<_>>()
-            .join(" "),
-        crate::sweep::today(),
-    );
+    let mut md = header(args);
     let mut csv = String::from(
         "scene,nodes,rate_hz,step_us,sustained_rms_error,sustained_max_error_n,sustained_hold_rms_error,rms_error,max_error_n,hold_rms_error\n",
     );
     for (si, file) in args.scene.iter().enumerate() {
-        eprintln!("… {}: reference at 1 kHz", file.display());
-        let reference = replay(file, &trace, HAPTIC_HZ, instants)?;
-        let fmax = reference
-            .rendered
-            .iter()
-            .map(|f| f.norm())
-            .fold(0.0, Real::max);
-        let window = args
-            .rates
-            .iter()
-            .map(|r| (HAPTIC_HZ / r).round() as usize)
-            .max()
-            .unwrap_or(1);
-        let near = near_contact_changes(&reference.rendered, window);
-        let changes = near.iter().filter(|&&b| b).count();
-        md.push_str(&format!(
-            "## {} ({} nodes; largest reference force {:.1} mN)\n\n\
-             {changes} of {instants} instants lie within {window} ms (the slowest physics \
-             period) of a touch or a release of the reference; *sustained* leaves them out.\n\n\
-             | physics rate | step | CPU | sustained: F₀ + K dx (max) | sustained: hold F₀ (max) \
-             | all: F₀ + K dx (max) | all: hold F₀ |\n\
-             |---:|---:|---:|---:|---:|---:|---:|\n",
-            file.display(),
-            reference.nodes,
-            fmax * 1e3
-        ));
-        let mut series = vec![Series {
-            name: "1 kHz physics (reference)".into(),
-            points: magnitude(&reference.rendered),
-            line: true,
-        }];
-        let mut histories = Vec::new();
-        for &rate in &args.rates {
-            eprintln!("… {}: physics at {rate} Hz", file.display());
-            let r = replay(file, &trace, rate, instants)?;
-            let all = |_| true;
-            let sustained = |i: usize| !near[i];
-            let (e, h) = (
-                error(&r.rendered, &reference.rendered, all),
-                error(&r.held, &reference.rendered, all),
-            );
-            let (es, hs) = (
-                error(&r.rendered, &reference.rendered, sustained),
-                error(&r.held, &reference.rendered, sustained),
-            );
-            md.push_str(&format!(
-                "| {rate} Hz | {:.0} µs | {:.0} % | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % |\n",
-                r.step_us,
-                r.step_us * rate * 1e-4,
-                es.rms * 100.0,
-                es.max_n * 1e3,
-                hs.rms * 100.0,
-                hs.max_n * 1e3,
-                e.rms * 100.0,
-                e.max_n * 1e3,
-                h.rms * 100.0,
-            ));
-            csv.push_str(&format!(
-                "{},{},{rate},{:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
-                file.display(),
-                r.nodes,
-                r.step_us,
-                es.rms,
-                es.max_n,
-                hs.rms,
-                e.rms,
-                e.max_n,
-                h.rms
-            ));
-            if rate < HAPTIC_HZ {
-                series.push(Series {
-                    name: format!("{rate} Hz physics, F₀ + K dx"),
-                    points: magnitude(&r.rendered),
-                    line: true,
-                });
-            }
-            histories.push((rate, r.rendered));
-        }
-        let history = history_csv(&reference.rendered, &histories);
-        let path = args.out.join(format!("multirate_{si}.csv"));
-        std::fs::write(&path, history).with_context(|| format!("writing {}", path.display()))?;
-        let name = format!("multirate_{si}.svg");
-        let plot = svg::plot_linear(
-            &format!("Rendered force at 1 kHz, {}", file.display()),
-            "time (s)",
-            "|F| (mN)",
-            &series,
-        );
-        std::fs::write(args.out.join(&name), plot)
-            .with_context(|| format!("writing {}", args.out.join(&name).display()))?;
-        md.push_str(&format!("\n![rendered force]({name})\n\n"));
+        let (text, rows) = scene_section(args, si, file, &trace, instants)?;
+        md.push_str(&text);
+        csv.push_str(&rows);
     }
     for (name, text) in [("multirate.md", md), ("multirate.csv", csv)] {
         let p = args.out.join(name);
@@ -315,6 +220,195 @@ pub fn run(args: &MultirateArgs) -> Result<ExitCode> {
     }
     eprintln!("wrote {}/multirate.md", args.out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The report's title and the command that made it.
+fn header(args: &MultirateArgs) -> String {
+    let list = |v: &[Real]| {
+        v.iter()
+            .map(|r| r.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let phases = if args.phases.is_empty() {
+        String::new()
+    } else {
+        format!(" --phases {}", list(&args.phases))
+    };
+    format!(
+        "# Multirate haptics: the physics rate against the rendered force\n\n\
+         `vesseld multirate --trace {} --rates {}{phases} {}` ({}). The haptic loop renders \
+         `F₀ + K (x − x₀)` at 1 kHz from the latest physics sample; the reference is the \
+         same scene stepped at 1 kHz. Error: RMS over the instants in contact, relative to the \
+         reference's largest force; max in mN. *Hold* renders `F₀` alone. Step: median physics \
+         step on this machine, single thread; CPU: step × rate.\n\n",
+        args.trace.display(),
+        list(&args.rates),
+        args.scene
+            .iter()
+            .map(|s| format!("--scene {}", s.display()))
+            .collect::<Vec<_>>()
+            .join(" "),
+        crate::sweep::today(),
+    )
+}
+
+/// One scene: its reference, each rate's replay, the tables (overall and
+/// per phase), the plot and the history; returns the Markdown and the
+/// summary CSV rows.
+fn scene_section(
+    args: &MultirateArgs,
+    si: usize,
+    file: &Path,
+    trace: &ToolTrace,
+    instants: usize,
+) -> Result<(String, String)> {
+    eprintln!("… {}: reference at 1 kHz", file.display());
+    let reference = replay(file, trace, HAPTIC_HZ, instants)?;
+    let fmax = reference
+        .rendered
+        .iter()
+        .map(|f| f.norm())
+        .fold(0.0, Real::max);
+    let window = args
+        .rates
+        .iter()
+        .map(|r| (HAPTIC_HZ / r).round() as usize)
+        .max()
+        .unwrap_or(1);
+    let near = near_contact_changes(&reference.rendered, window);
+    let changes = near.iter().filter(|&&b| b).count();
+    let mut md = format!(
+        "## {} ({} nodes; largest reference force {:.1} mN)\n\n\
+         {changes} of {instants} instants lie within {window} ms (the slowest physics \
+         period) of a touch or a release of the reference; *sustained* leaves them out.\n\n\
+         | physics rate | step | CPU | sustained: F₀ + K dx (max) | sustained: hold F₀ (max) \
+         | all: F₀ + K dx (max) | all: hold F₀ |\n\
+         |---:|---:|---:|---:|---:|---:|---:|\n",
+        file.display(),
+        reference.nodes,
+        fmax * 1e3
+    );
+    let mut csv = String::new();
+    let mut phases = phase_header(&args.phases, instants);
+    let mut series = vec![Series {
+        name: "1 kHz physics (reference)".into(),
+        points: magnitude(&reference.rendered),
+        line: true,
+    }];
+    let mut histories = Vec::new();
+    for &rate in &args.rates {
+        eprintln!("… {}: physics at {rate} Hz", file.display());
+        let r = replay(file, trace, rate, instants)?;
+        let f = &reference.rendered;
+        let sustained = |i: usize| !near[i];
+        let (e, h) = (error(&r.rendered, f, |_| true), error(&r.held, f, |_| true));
+        let (es, hs) = (
+            error(&r.rendered, f, sustained),
+            error(&r.held, f, sustained),
+        );
+        md.push_str(&format!(
+            "| {rate} Hz | {:.0} µs | {:.0} % | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % ({:.2} mN) | {:.2} % |\n",
+            r.step_us,
+            r.step_us * rate * 1e-4,
+            es.rms * 100.0,
+            es.max_n * 1e3,
+            hs.rms * 100.0,
+            hs.max_n * 1e3,
+            e.rms * 100.0,
+            e.max_n * 1e3,
+            h.rms * 100.0,
+        ));
+        csv.push_str(&format!(
+            "{},{},{rate},{:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
+            file.display(),
+            r.nodes,
+            r.step_us,
+            es.rms,
+            es.max_n,
+            hs.rms,
+            e.rms,
+            e.max_n,
+            h.rms
+        ));
+        phases.push_str(&phase_row(rate, &args.phases, &r, f));
+        if rate < HAPTIC_HZ {
+            series.push(Series {
+                name: format!("{rate} Hz physics, F₀ + K dx"),
+                points: magnitude(&r.rendered),
+                line: true,
+            });
+        }
+        histories.push((rate, r.rendered));
+    }
+    if !args.phases.is_empty() {
+        md.push('\n');
+        md.push_str(&phases);
+    }
+    let write = |name: String, text: String| {
+        let p = args.out.join(&name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    write(
+        format!("multirate_{si}.csv"),
+        history_csv(&reference.rendered, &histories),
+    )?;
+    let name = format!("multirate_{si}.svg");
+    write(
+        name.clone(),
+        svg::plot_linear(
+            &format!("Rendered force at 1 kHz, {}", file.display()),
+            "time (s)",
+            "|F| (mN)",
+            &series,
+        ),
+    )?;
+    md.push_str(&format!("\n![rendered force]({name})\n\n"));
+    Ok((md, csv))
+}
+
+/// The haptic instants of phase `k` of `bounds` (times in s).
+fn phase_range(bounds: &[Real], k: usize, instants: usize) -> std::ops::Range<usize> {
+    let at = |t: Real| ((t * HAPTIC_HZ).round() as usize).min(instants);
+    let start = if k == 0 { 0 } else { at(bounds[k - 1]) };
+    let end = bounds.get(k).map_or(instants, |&t| at(t));
+    start..end
+}
+
+/// The per-phase table's head: one column per phase, both renderings.
+fn phase_header(bounds: &[Real], instants: usize) -> String {
+    let mut s = String::from("Per phase of the trace, error with K / hold F₀:\n\n| physics rate |");
+    for k in 0..=bounds.len() {
+        let r = phase_range(bounds, k, instants);
+        s.push_str(&format!(
+            " {:.2}–{:.2} s |",
+            r.start as Real / HAPTIC_HZ,
+            r.end as Real / HAPTIC_HZ
+        ));
+    }
+    s.push_str("\n|---:|");
+    s.push_str(&"---:|".repeat(bounds.len() + 1));
+    s.push('\n');
+    s
+}
+
+fn phase_row(rate: Real, bounds: &[Real], r: &Replay, reference: &[Vec3]) -> String {
+    let mut s = format!("| {rate} Hz |");
+    for k in 0..=bounds.len() {
+        let range = phase_range(bounds, k, reference.len());
+        let inside = |i: usize| range.contains(&i);
+        let (e, h) = (
+            error(&r.rendered, reference, inside),
+            error(&r.held, reference, inside),
+        );
+        s.push_str(&format!(
+            " {:.2} % / {:.2} % |",
+            e.rms * 100.0,
+            h.rms * 100.0
+        ));
+    }
+    s.push('\n');
+    s
 }
 
 /// The rendered forces at every haptic instant: the reference's, then
@@ -373,6 +467,15 @@ mod tests {
         // Leaving out the last instant leaves only the exact one.
         let e = error(&rendered, &reference, |i| i < 2);
         assert_eq!((e.rms, e.max_n), (0.0, 0.0));
+    }
+
+    #[test]
+    fn phases_cover_the_trace_once() {
+        // 2 000 instants split at 0.5, 1.0 and 1.5 s: four phases end to end.
+        let b = [0.5, 1.0, 1.5];
+        let r: Vec<_> = (0..4).map(|k| phase_range(&b, k, 2000)).collect();
+        assert_eq!(r, vec![0..500, 500..1000, 1000..1500, 1500..2000]);
+        assert_eq!(phase_range(&[], 0, 2000), 0..2000);
     }
 
     #[test]
