@@ -704,3 +704,54 @@ fn a_step_in_contact_with_the_kept_compliance_is_the_exact_solve() {
     let (fa, fb) = (a.tool_sample().force, b.tool_sample().force);
     assert!((fa - fb).norm() <= 1e-6 * fa.norm(), "{fa} vs {fb}");
 }
+
+#[test]
+fn a_wall_following_the_retracting_tool_does_not_chatter_at_a_slower_physics() {
+    // The shipped probe: press 0.3 mm into the wall, slide, retract. As the
+    // tool withdraws, the wall springs after it and reaches it a few µm
+    // within a step; left to the next step's detection, that penetration
+    // threw the wall off again and the force jumped 0 ↔ 48 mN from step to
+    // step at dt = 2 ms. Solved in the step it happens, the force falls as
+    // the tool withdraws: never back above the hold's force, and never a
+    // zero between two pushes.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let file = root.join("config/scenes/tet_tensor_mass_468_tool.toml");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let trace =
+        vesselsim::trace::ToolTrace::read(&root.join("config/traces/catheter_probe_468.csv"))
+            .unwrap();
+    for dt in [1e-3, 2e-3, 5e-3] {
+        let mut s = build("probe", &text, file.parent().unwrap()).unwrap();
+        s.set_dt(dt).unwrap();
+        let mut hint = 0;
+        let (mut held, mut release) = (0.0f64, Vec::new());
+        for k in 1..=(2.0 / dt).round() as usize {
+            let t = k as Real * dt;
+            let (p, _) = trace.pose_at(t, &mut hint);
+            pose(&mut s, p.x, p.y, p.z);
+            s.step().expect("step refused");
+            let f = s.tool_sample().force.norm();
+            if (1.2..1.5).contains(&t) {
+                held = held.max(f);
+            } else if t >= 1.5 {
+                release.push(f);
+            }
+        }
+        assert!(held > 0.01, "dt {dt}: the hold pushes ({held} N)");
+        let peak = release.iter().copied().fold(0.0, Real::max);
+        // 5 %: the release starts slowly (a smooth step), the wall may push
+        // a little harder for a step while it turns, not twice as hard.
+        assert!(
+            peak <= 1.05 * held,
+            "dt {dt}: release peak {peak} N against the hold's {held} N"
+        );
+        let gaps = release
+            .windows(3)
+            .filter(|w| w[1] == 0.0 && w[0] > 0.1 * held && w[2] > 0.1 * held)
+            .count();
+        assert_eq!(
+            gaps, 0,
+            "dt {dt}: the force dropped to zero between two pushes {gaps} times"
+        );
+    }
+}

@@ -139,10 +139,10 @@ impl ToolContact {
 
     /// After the step's solve, with the wall at `x`: adds the contacts the
     /// wall ran into during the step — triangles on the tool's side at the
-    /// start that now reach more than a quarter of its radius into it,
-    /// which the start-of-step detection could not see (a stretched wall
-    /// the tool just left springs back in one implicit step, through the
-    /// tool). With `predict` (an implicit step) they are marked
+    /// start that now reach into it, which the start-of-step detection
+    /// could not see (a wall following the retracting tool, or a stretched
+    /// wall the tool just left springing back in one implicit step, through
+    /// the tool). With `predict` (an implicit step) they are marked
     /// [`ContactPoint::predicted`](crate::physics::contact::ContactPoint::predicted).
     /// Returns whether it added any: the step must then be solved again
     /// with them. Allocates nothing.
@@ -168,16 +168,20 @@ impl ToolContact {
         self.side_from_start = true;
         self.narrow(x, h);
         self.side_from_start = false;
-        // Keep only new, deep contacts: a feature already in the set is
-        // linearised from the start of the step already.
-        let min_depth = 0.25 * self.tool.radius;
+        // Keep only new contacts: a feature already in the set is
+        // linearised from the start of the step already. Every depth
+        // counts, not only a spring-back through the tool: a wall that
+        // follows a retracting tool reaches it a few µm within a step, and
+        // left to the next step's detection that penetration throws it off
+        // again (a limit cycle of touch, push-off and free step that made
+        // the force jump 0 ↔ 48 mN at dt = 2 ms, and now and then at 1 ms).
         let mut k = before;
         while k < self.contacts.len() {
             let c = self.contacts.contacts()[k];
             let known = self.contacts.contacts()[..before]
                 .iter()
                 .any(|o| o.key == c.key);
-            if known || c.depth <= min_depth {
+            if known || c.depth <= 0.0 {
                 self.contacts.swap_remove(k);
             } else {
                 self.contacts.mark_predicted(k, predict);
