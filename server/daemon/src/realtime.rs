@@ -72,7 +72,12 @@ pub fn spawn(
     settings: LoopSettings,
     outputs: LoopOutputs,
 ) -> std::io::Result<JoinHandle<Simulation>> {
-    thread::Builder::new()
+    // The caller announces the server only once the loop is about to tick:
+    // building the matrices, factors and kept contact columns takes tens
+    // of milliseconds, and a client told "serving" before that would wait
+    // for its first frame.
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<()>();
+    let handle = thread::Builder::new()
         .name("vesseld-sim".into())
         .spawn(move || {
             // The daemon's other threads were kept off this CPU; the
@@ -88,6 +93,7 @@ pub fn spawn(
             // Matrices, factorisations and the surface that places
             // surface-point forces are made here, not in a tick.
             let mut ticks = Ticks::new(&mut sim, settings, outputs, shm);
+            let _ = ready_tx.send(());
             let mut next = Instant::now() + period;
             while !shared.stop.load(Ordering::Acquire) {
                 ticks.tick(&mut sim, &shared);
@@ -108,7 +114,11 @@ pub fn spawn(
                 thread.unpark();
             }
             sim
-        })
+        })?;
+    // A loop that died while preparing drops the sender: the join below
+    // (by the caller) reports how.
+    let _ = ready_rx.recv();
+    Ok(handle)
 }
 
 /// The shared-memory output services, opened on this thread (their ports
