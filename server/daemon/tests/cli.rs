@@ -308,18 +308,25 @@ fn check_times_the_scene_against_the_rate_it_is_to_be_served_at() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rate-hz 0"));
 }
 
+/// `vesseld multirate --scene SCENE --trace <the probe trace> EXTRA…`.
+fn multirate(scene: &str, extra: &[&str]) -> std::process::Output {
+    vesseld()
+        .args(["multirate", "--scene"])
+        .arg(config(scene))
+        .arg("--trace")
+        .arg(config("traces/catheter_probe_468.csv"))
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn multirate_replays_a_trace_and_reports_each_rate_against_one_kilohertz() {
     let out_dir = temp("multirate");
-    let out = vesseld()
-        .args(["multirate", "--scene"])
-        .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
-        .arg("--trace")
-        .arg(config("traces/catheter_probe_468.csv"))
-        .args(["--rates", "1000,250", "--out"])
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let out = multirate(
+        "scenes/tet_tensor_mass_468_tool.toml",
+        &["--rates", "1000,250", "--out", out_dir.to_str().unwrap()],
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -350,14 +357,7 @@ fn multirate_replays_a_trace_and_reports_each_rate_against_one_kilohertz() {
     let _ = std::fs::remove_dir_all(&out_dir);
 
     // A rate that does not divide the haptic loop's is refused by name.
-    let out = vesseld()
-        .args(["multirate", "--scene"])
-        .arg(config("scenes/tet_tensor_mass_468_tool.toml"))
-        .arg("--trace")
-        .arg(config("traces/catheter_probe_468.csv"))
-        .args(["--rates", "300"])
-        .output()
-        .unwrap();
+    let out = multirate("scenes/tet_tensor_mass_468_tool.toml", &["--rates", "300"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -365,13 +365,7 @@ fn multirate_replays_a_trace_and_reports_each_rate_against_one_kilohertz() {
         "{err}"
     );
     // A scene without a tool has no force to render.
-    let out = vesseld()
-        .args(["multirate", "--scene"])
-        .arg(config("scenes/tet_tensor_mass_468.toml"))
-        .arg("--trace")
-        .arg(config("traces/catheter_probe_468.csv"))
-        .output()
-        .unwrap();
+    let out = multirate("scenes/tet_tensor_mass_468.toml", &[]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no [tool]"), "{err}");
