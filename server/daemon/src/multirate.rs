@@ -121,6 +121,9 @@ fn replay(file: &Path, trace: &ToolTrace, rate: Real, instants: usize) -> Result
     sim.set_dt(dt)
         .map_err(|e| anyhow::anyhow!("{}: --rates {rate}: {e}", file.display()))?;
     sim.prepare();
+    // No device limit and no staleness cut: the study measures the local
+    // model itself, and a clamp would hide its error (a slow physics'
+    // samples are up to 10 ms old by design, not stale).
     let renderer = HapticRenderer {
         max_force_n: Real::INFINITY,
         stale_after_s: Real::INFINITY,

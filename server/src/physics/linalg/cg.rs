@@ -272,7 +272,7 @@ impl Cg {
         h: Real,
         low_rank: &mut LowRankUpdate,
         generation: u64,
-        mut direct: Option<&mut SparseCholesky>,
+        direct: Option<&mut SparseCholesky>,
         b: &[Vec3],
         x: &mut [Vec3],
         settings: CgSettings,
@@ -288,10 +288,7 @@ impl Cg {
         // One V-cycle's compliance is not the wall's: with multigrid the
         // felt stiffness gets columns solved by CG, preconditioned by it.
         let refine = direct.is_none() && precond.use_mg;
-        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
-            Some(d) => d.solve(r, z),
-            None => precond.apply(a, r, z),
-        };
+        let mut base = base_solve(precond, a, direct);
         low_rank.setup(contacts, free, h, generation, &mut base);
         if refine {
             low_rank.refine_felt(free, |u, y| {
@@ -345,7 +342,7 @@ impl Cg {
         update: &mut ExactContactUpdate,
         cache: &mut NodeCompliance,
         generation: u64,
-        mut direct: Option<&mut SparseCholesky>,
+        direct: Option<&mut SparseCholesky>,
         b: &[Vec3],
         x: &mut [Vec3],
         settings: CgSettings,
@@ -359,10 +356,7 @@ impl Cg {
             ..
         } = self;
         let is_direct = direct.is_some();
-        let mut base = |r: &[Vec3], z: &mut [Vec3]| match direct.as_deref_mut() {
-            Some(d) => d.solve(r, z),
-            None => precond.apply(a, r, z),
-        };
+        let mut base = base_solve(precond, a, direct);
         if !update.setup(contacts, free, h, cache, generation, &mut base) {
             return None;
         }
@@ -395,6 +389,19 @@ impl Cg {
             x,
             settings,
         ))
+    }
+}
+
+/// `z ← P₀⁻¹ r` for a contact solve: the direct factor when there is one,
+/// else the solver's own preconditioner.
+fn base_solve<'a>(
+    precond: &'a mut Precond,
+    a: &'a BlockCsr,
+    mut direct: Option<&'a mut SparseCholesky>,
+) -> impl FnMut(&[Vec3], &mut [Vec3]) + 'a {
+    move |r, z| match direct.as_deref_mut() {
+        Some(d) => d.solve(r, z),
+        None => precond.apply(a, r, z),
     }
 }
 
