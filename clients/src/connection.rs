@@ -109,7 +109,8 @@ struct ShmLink {
     unread: std::collections::VecDeque<ContactSample>,
     latest: Option<ContactSample>,
     subscription: Option<Subscribe>,
-    last_contact_tick: u64,
+    /// The tick of the last contact sample `recv_timeout` handed out.
+    last_contact_tick: Option<u64>,
     /// The server state last reported (from the contact samples, for an
     /// observer without a lease).
     last_state: Option<ServerState>,
@@ -223,7 +224,7 @@ impl Connection {
                         unread: Default::default(),
                         latest: None,
                         subscription: None,
-                        last_contact_tick: u64::MAX,
+                        last_contact_tick: None,
                         last_state: None,
                         lease,
                         key,
@@ -338,11 +339,8 @@ impl Connection {
                     }
                     if sub.contact {
                         s.take_contacts()?;
-                        if let Some(c) = &s.latest {
-                            if c.tick != s.last_contact_tick {
-                                s.last_contact_tick = c.tick;
-                                return Ok(Some(Output::MeasuredCf(c.clone())));
-                            }
+                        if let Some(c) = s.next_contact() {
+                            return Ok(Some(Output::MeasuredCf(c)));
                         }
                     }
                     if sub.displacements.is_some() {
@@ -486,6 +484,23 @@ impl ShmLink {
                 String::new()
             },
         }))
+    }
+
+    /// The oldest contact sample not yet handed out by `recv_timeout`:
+    /// every queued tick in order, as TCP delivers them, so a reader that
+    /// fell a few ticks behind (a busy machine, a debug build) still counts
+    /// every step; the latest sample when `contact_samples` took the queue.
+    fn next_contact(&mut self) -> Option<ContactSample> {
+        let after = self.last_contact_tick;
+        let newer = |c: &&ContactSample| after.is_none_or(|t| c.tick > t);
+        let c = self
+            .unread
+            .iter()
+            .find(newer)
+            .or(self.latest.as_ref().filter(newer))?
+            .clone();
+        self.last_contact_tick = Some(c.tick);
+        Some(c)
     }
 
     /// Moves what the contact service queued into `unread` and `latest`.

@@ -199,6 +199,16 @@ pub fn replay(
         }
         _ => {}
     };
+    // In lockstep, the simulated time of the frame the trace started
+    // from: a contact sample counts if its step carried one of the
+    // trace's poses (after that frame, up to the trace's end).
+    let mut trace_start: Option<f64> = None;
+    let is_outside_trace = |out: &Output, start: Option<f64>| match out {
+        Output::MeasuredCf(c) => {
+            start.is_none_or(|b| c.sim_time_s <= b + 1e-12 || c.sim_time_s - b > duration + 1e-9)
+        }
+        _ => false,
+    };
     match opts.pacing {
         Pacing::RealTime => {
             // The server's state, to know of a FAULT (over shared memory
@@ -265,20 +275,27 @@ pub fn replay(
                         last_progress = Instant::now();
                         progress(t);
                     }
-                } else {
+                } else if !is_outside_trace(&out, base) {
                     absorb(&out, &mut report);
                 }
             }
+            trace_start = base;
         }
     }
     // Whatever the server still says about the last commands (errors;
-    // in lockstep the frames after the trace's end are not counted).
+    // in lockstep the frames after the trace's end are not counted, but
+    // the last steps' contact samples may come after their frames).
     let lockstep = opts.pacing == Pacing::Lockstep;
     let drain_until = Instant::now() + Duration::from_millis(50);
     while Instant::now() < drain_until {
         match conn.recv_timeout(Duration::from_millis(5))? {
             Some(Output::Error(e)) if report.errors.len() < 100 => report.errors.push(e.message),
             Some(out @ Output::State(_)) => absorb(&out, &mut report),
+            Some(out @ Output::MeasuredCf(_)) if lockstep => {
+                if !is_outside_trace(&out, trace_start) {
+                    absorb(&out, &mut report)
+                }
+            }
             Some(out) if !lockstep => absorb(&out, &mut report),
             Some(_) => {}
             None => break,

@@ -550,3 +550,40 @@ fn a_haptic_loop_whose_poses_are_refused_counts_them() {
     }
     assert!(server.terminate().success());
 }
+
+/// A shared-memory reader that falls behind (here it sleeps 30 ms between
+/// reads, as a loaded machine or a debug build does) still gets every
+/// tick's contact sample from `recv_timeout`, oldest first, as over TCP:
+/// before, it got only the newest and a lockstep replay undercounted the
+/// steps in contact.
+#[test]
+fn a_slow_shared_memory_reader_gets_every_contact_sample_in_order() {
+    let instance = unique_instance();
+    let server = Server::start_with(&["--instance", &instance]);
+    let url = format!("shm://{instance}");
+    let mut conn = Connection::connect(&url, Role::Observer, "slow-reader").unwrap();
+    conn.send(&Command::Subscribe(Subscribe {
+        displacements: None,
+        contact: true,
+        state: false,
+        stats: false,
+    }))
+    .unwrap();
+    let mut ticks = Vec::new();
+    let until = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(30));
+        while let Some(out) = conn.recv_timeout(Duration::ZERO).unwrap() {
+            if let Output::MeasuredCf(c) = out {
+                ticks.push(c.tick);
+            }
+        }
+    }
+    // 300 ms at 1 kHz: well over a hundred samples even on a loaded
+    // machine, and not one tick skipped or repeated among them.
+    assert!(ticks.len() > 100, "{} samples", ticks.len());
+    for w in ticks.windows(2) {
+        assert_eq!(w[1], w[0] + 1, "a gap or repeat in {ticks:?}");
+    }
+    assert!(server.terminate().success());
+}
