@@ -174,3 +174,36 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
         }
     }
 }
+
+/// The reduced model (`[reduced]`, issue 16 part 2) in contact: its fine
+/// model here linear tetrahedra, to keep the offline stage to seconds.
+#[test]
+fn stepping_the_reduced_model_in_contact_never_allocates() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
+    let name = "tet_reduced_p2_468_tool.toml";
+    let text = std::fs::read_to_string(dir.join(name))
+        .unwrap()
+        .replace("through = 2, order = 2", "through = 2, order = 1");
+    let mut sim = scene::build(name, &text, &dir).unwrap();
+    sim.prepare();
+    assert_eq!(sim.info.integrator, "modal-euler");
+    let pose = |sim: &mut vesselsim::sim::Simulation, k: usize| {
+        let x = (0.0023 * k as f64 / 40.0).min(0.0023);
+        sim.set_tool_pose([x, 0.0, 0.015 + 1e-5 * k as f64], [1.0, 0.0, 0.0, 0.0]);
+    };
+    for k in 0..60 {
+        pose(&mut sim, k);
+        sim.step().expect("step refused");
+    }
+    assert!(sim.tool_sample().in_contact, "not in contact");
+    COUNT.with(|c| c.set(0));
+    WATCH.with(|w| w.set(true));
+    for k in 60..100 {
+        pose(&mut sim, k);
+        sim.step().expect("step refused");
+    }
+    WATCH.with(|w| w.set(false));
+    let n = COUNT.with(|c| c.get());
+    assert_eq!(n, 0, "{n} allocations in 40 contact steps");
+    assert!(sim.tool_sample().in_contact && sim.is_finite());
+}

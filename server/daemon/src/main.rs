@@ -21,6 +21,7 @@ mod priority;
 mod publish;
 mod realtime;
 mod recorder;
+mod reduce_cmd;
 mod serve;
 mod shared;
 mod shm;
@@ -73,6 +74,14 @@ enum Command {
     /// haptic loop rendering F₀ + K (x − x₀); writes the rendered force's
     /// error against 1 kHz physics (Markdown, CSV, SVG).
     Multirate(multirate::MultirateArgs),
+    /// Build a `[reduced]` scene's model offline (the fine model's modes
+    /// and static corrections), with a progress bar, into the cache that
+    /// later builds of the scene read.
+    Reduce {
+        /// The scene with `[reduced]`.
+        #[arg(long)]
+        scene: PathBuf,
+    },
     /// Run the stability grid (every model × element × integrator at the
     /// extremes of dt, E, ν and load) and write its Markdown table.
     Stability {
@@ -150,6 +159,7 @@ fn real_main() -> Result<ExitCode> {
         Some(Command::Check(args)) => check_cmd(args),
         Some(Command::Run(args)) => run_cmd(args),
         Some(Command::Multirate(args)) => multirate::run(&args),
+        Some(Command::Reduce { scene }) => reduce_cmd::run(&scene),
     }
 }
 

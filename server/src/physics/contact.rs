@@ -380,7 +380,7 @@ impl ContactSet {
     /// The 3×3 block `S_c` contact `i` adds to the implicit matrix
     /// `A = … + Σ Jᵀ S_c J`, for a step `h`.
     #[inline]
-    fn block(&self, i: usize, h: Real) -> Mat3 {
+    pub fn block(&self, i: usize, h: Real) -> Mat3 {
         let c = &self.contacts[i];
         let nn = c.normal * c.normal.transpose();
         let (s_n, s_t) = self.block_scales(i, h);

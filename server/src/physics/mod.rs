@@ -17,5 +17,6 @@ pub mod linalg;
 pub mod load;
 pub mod mass;
 pub mod material;
+pub mod reduced;
 pub mod statics;
 pub mod system;

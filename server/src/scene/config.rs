@@ -26,6 +26,20 @@ pub struct SceneConfig {
     pub tool: Option<ToolConfig>,
     /// A renderer's surface mapped onto the mechanical mesh.
     pub visual: Option<VisualConfig>,
+    /// A reduced model of a fine mesh, shown on `[mesh]`.
+    pub reduced: Option<ReducedConfig>,
+}
+
+/// `[reduced]`: the scene's `[model]` on the fine mesh `[reduced.fine]`
+/// (same material, fixed sets and loads, selected on the fine mesh),
+/// reduced to its lowest `modes` vibration modes plus one static
+/// correction per load, and stepped on the coarse `[mesh]`, whose nodes
+/// it moves and where the tool touches.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReducedConfig {
+    pub modes: usize,
+    pub fine: MeshConfig,
 }
 
 /// The largest contact stiffness a scene may ask for (N/m): 100 N/mm,

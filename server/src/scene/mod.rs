@@ -13,5 +13,5 @@ pub mod config;
 pub mod limits;
 pub mod select;
 
-pub use build::{build, load_scene, SceneError};
+pub use build::{build, load_scene, load_scene_with_progress, SceneError};
 pub use config::SceneConfig;

@@ -10,6 +10,7 @@ pub use implicit_euler::{ImplicitEuler, LinearSolve};
 
 use super::contact::ContactSet;
 use super::linalg::CgResult;
+use super::reduced::ModalEuler;
 use super::system::{MechanicalSystem, State};
 use crate::Real;
 
@@ -48,6 +49,9 @@ impl StepReport {
 pub enum Integrator {
     Implicit(ImplicitEuler),
     Explicit(ExplicitEuler),
+    /// Implicit Euler in a fine model's reduced basis
+    /// ([`crate::physics::reduced`]).
+    Modal(Box<ModalEuler>),
 }
 
 impl Integrator {
@@ -62,6 +66,7 @@ impl Integrator {
         match self {
             Integrator::Implicit(i) => i.step(sys, state, contacts),
             Integrator::Explicit(e) => e.step(sys, state, contacts),
+            Integrator::Modal(m) => m.step(sys, state, contacts),
         }
     }
 
@@ -70,6 +75,7 @@ impl Integrator {
         match self {
             Integrator::Implicit(i) => i.step_size(),
             Integrator::Explicit(e) => e.step_size(),
+            Integrator::Modal(m) => m.step_size(),
         }
     }
 
@@ -79,6 +85,7 @@ impl Integrator {
         match self {
             Integrator::Implicit(i) => i.set_step_size(h),
             Integrator::Explicit(e) => e.set_step_size(h),
+            Integrator::Modal(m) => m.set_step_size(h),
         }
     }
 
@@ -87,6 +94,7 @@ impl Integrator {
         match self {
             Integrator::Implicit(i) => i.felt_stiffness(contacts),
             Integrator::Explicit(_) => -contacts.rigid_stiffness(),
+            Integrator::Modal(m) => m.felt_stiffness(contacts),
         }
     }
 
@@ -110,21 +118,24 @@ impl Integrator {
     /// Forgets what a rejected step left behind: its warm start and any
     /// preconditioner rebuilt at its (bad) state.
     pub fn discard_step(&mut self) {
-        if let Integrator::Implicit(i) = self {
-            i.discard_step();
+        match self {
+            Integrator::Implicit(i) => i.discard_step(),
+            Integrator::Modal(m) => m.discard_step(),
+            Integrator::Explicit(_) => {}
         }
     }
 
     /// True when the step solves a system linearised about its start (so
     /// contacts found at its end can be given their force at the end).
     pub fn is_implicit(&self) -> bool {
-        matches!(self, Integrator::Implicit(_))
+        matches!(self, Integrator::Implicit(_) | Integrator::Modal(_))
     }
 
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Implicit(_) => "implicit-euler",
             Integrator::Explicit(_) => "explicit-euler",
+            Integrator::Modal(_) => "modal-euler",
         }
     }
 
@@ -133,6 +144,10 @@ impl Integrator {
         use crate::physics::linalg::Preconditioner;
         match self {
             Integrator::Explicit(_) => SolverStats::default(),
+            Integrator::Modal(_) => SolverStats {
+                preconditioner: "none (reduced)",
+                ..SolverStats::default()
+            },
             Integrator::Implicit(ie) => {
                 let chol = ie.direct().or(ie.cg().cholesky());
                 let mg = ie.cg().multigrid().filter(|_| ie.direct().is_none());

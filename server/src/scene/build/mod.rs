@@ -9,6 +9,7 @@ mod fixed;
 mod loads;
 mod mesh;
 mod model;
+mod reduced;
 mod solver;
 mod tool;
 mod visual;
@@ -88,6 +89,36 @@ pub(super) fn invalid(
 
 /// Builds from a parsed scene.
 pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simulation, SceneError> {
+    build_config_with(origin, cfg, dir, &mut |_, _| {})
+}
+
+/// Reads a scene file and builds it, telling `progress(fraction, stage)`
+/// how an offline stage (a `[reduced]` model not yet cached) advances.
+pub fn load_scene_with_progress(
+    path: &Path,
+    progress: &mut dyn FnMut(Real, &str),
+) -> Result<Simulation, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let origin = path.display().to_string();
+    let cfg = parse(&origin, &text)?;
+    build_config_with(
+        &origin,
+        &cfg,
+        path.parent().unwrap_or(Path::new(".")),
+        progress,
+    )
+}
+
+/// [`build_config`], with an offline stage's progress told to `progress`.
+pub fn build_config_with(
+    origin: &str,
+    cfg: &SceneConfig,
+    dir: &Path,
+    progress: &mut dyn FnMut(Real, &str),
+) -> Result<Simulation, SceneError> {
     super::check::scene(origin, cfg)?;
     let unit = cfg.mesh.unit.to_metres();
     let material = super::check::material(cfg);
@@ -98,7 +129,7 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
     notes.extend(load_notes);
     let probes = probes(origin, cfg, &mesh, unit)?;
     let n = mesh.nodes().len();
-    let system = MechanicalSystem {
+    let mut system = MechanicalSystem {
         mass: model.masses,
         fields: model.fields,
         loads,
@@ -108,8 +139,21 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         pattern: model.pattern,
         applied: vec![Vec3::zeros(); n],
     };
-    let mut integrator = solver::integrator(cfg, &system, &mesh);
-    notes.extend(warnings::scene(origin, cfg, &mesh, &system));
+    let mut integrator = match &cfg.reduced {
+        None => {
+            notes.extend(warnings::scene(origin, cfg, &mesh, &system));
+            solver::integrator(cfg, &system, &mesh)
+        }
+        Some(r) => {
+            let (modal, more) = reduced::build(origin, cfg, r, dir, &mesh, &system, progress)?;
+            notes.extend(more);
+            // The fine model carries the elasticity and the loads; the
+            // coarse system keeps its masses (for reports) and fixed nodes.
+            system.fields.clear();
+            system.loads.clear();
+            Integrator::Modal(Box::new(modal))
+        }
+    };
     let contact = match &cfg.tool {
         None => None,
         Some(t) => {
@@ -133,7 +177,11 @@ pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simul
         model: cfg.model.kind.name(),
         element_kind: mesh.element_kind(),
         integrator: integrator.name(),
-        linear_solver: solver::linear_solver_name(cfg),
+        linear_solver: if cfg.reduced.is_some() {
+            "dense (reduced)"
+        } else {
+            solver::linear_solver_name(cfg)
+        },
         warnings: notes,
     };
     let state = State {

@@ -1,0 +1,146 @@
+//! The reduced model on disk: one file per scene content, named by the
+//! SHA-256 of what the model depends on (the meshes, material, model,
+//! fixed sets, loads and `[reduced]` settings, and the bytes of any mesh
+//! file they name). A file that does not read back whole, or does not
+//! fit the scene, is ignored and rebuilt — never half-used.
+//!
+//! Where: `$VESSELSIM_CACHE_DIR`, else `$XDG_CACHE_HOME/vesselsim`, else
+//! `$HOME/.cache/vesselsim`, else the system's temporary folder.
+//!
+//! Format (little-endian): the magic `VSRM0001`, then `u64` rank, coarse
+//! values, modes, corrections, fine nodes, then the eigenvalues, the
+//! generalised load and `Ψ` as `f64`.
+
+use super::ModalModel;
+use crate::Real;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"VSRM0001";
+
+/// The cache folder (see the module's documentation).
+pub fn dir() -> PathBuf {
+    let env = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    if let Some(d) = env("VESSELSIM_CACHE_DIR") {
+        return PathBuf::from(d);
+    }
+    if let Some(d) = env("XDG_CACHE_HOME") {
+        return PathBuf::from(d).join("vesselsim");
+    }
+    if let Some(h) = env("HOME") {
+        return PathBuf::from(h).join(".cache").join("vesselsim");
+    }
+    std::env::temp_dir().join("vesselsim")
+}
+
+/// The key of a model built from `parts` (text and file contents).
+pub fn key(parts: &[&[u8]]) -> String {
+    let mut h = Sha256::new();
+    for p in parts {
+        h.update((p.len() as u64).to_le_bytes());
+        h.update(p);
+    }
+    h.finalize()
+        .iter()
+        .take(16)
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+pub fn path_for(key: &str) -> PathBuf {
+    dir().join(format!("reduced-{key}.bin"))
+}
+
+/// The model kept under `path`, if it reads back whole.
+pub fn read(path: &Path) -> Option<ModalModel> {
+    let bytes = std::fs::read(path).ok()?;
+    let (head, rest) = bytes.split_at_checked(8)?;
+    if head != MAGIC {
+        return None;
+    }
+    let mut words = rest
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")));
+    let mut next = || words.next();
+    let (rank, values, modes, corrections, fine_nodes) = (
+        next()? as usize,
+        next()? as usize,
+        next()? as usize,
+        next()? as usize,
+        next()? as usize,
+    );
+    let floats = rank.checked_mul(2)?.checked_add(values)?;
+    if rest.len() != 8 * (5 + floats) {
+        return None;
+    }
+    let f: Vec<Real> = rest[40..]
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect();
+    if f.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    Some(ModalModel {
+        eigenvalues: f[..rank].to_vec(),
+        load: f[rank..2 * rank].to_vec(),
+        coarse: f[2 * rank..].to_vec(),
+        modes,
+        corrections,
+        fine_nodes,
+    })
+}
+
+/// Writes `model` under `path` (a temporary file renamed into place, so
+/// a reader never sees half of it).
+pub fn write(path: &Path, model: &ModalModel) -> std::io::Result<()> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)?;
+    }
+    let mut out = Vec::with_capacity(8 * (6 + 2 * model.rank() + model.coarse.len()));
+    out.extend_from_slice(MAGIC);
+    for w in [
+        model.rank(),
+        model.coarse.len(),
+        model.modes,
+        model.corrections,
+        model.fine_nodes,
+    ] {
+        out.extend_from_slice(&(w as u64).to_le_bytes());
+    }
+    for v in model
+        .eigenvalues
+        .iter()
+        .chain(&model.load)
+        .chain(&model.coarse)
+    {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, out)?;
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_reads_back_whole_and_a_truncated_file_is_refused() {
+        let m = ModalModel {
+            eigenvalues: vec![1.0, 4.0],
+            load: vec![0.5, -0.25],
+            coarse: (0..12).map(|i| i as Real * 0.1).collect(),
+            modes: 1,
+            corrections: 1,
+            fine_nodes: 99,
+        };
+        let p = std::env::temp_dir().join(format!("vsrm-test-{}.bin", std::process::id()));
+        write(&p, &m).unwrap();
+        assert_eq!(read(&p), Some(m));
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() - 8]).unwrap();
+        assert_eq!(read(&p), None);
+        std::fs::remove_file(&p).ok();
+        assert_ne!(key(&[b"a", b"bc"]), key(&[b"ab", b"c"]));
+    }
+}

@@ -1,0 +1,267 @@
+//! `RitzBasis`: the lowest vibration modes of a fine linear model, found by
+//! subspace iteration on its sparse Cholesky factor (Bathe, *Finite
+//! Element Procedures*, §11.6), with the static response to each of the
+//! scene's loads added and the whole span diagonalised again
+//! (Rayleigh–Ritz). The vectors are `M`-orthonormal and `K`-orthogonal:
+//! `Φᵀ M Φ = I`, `Φᵀ K Φ = Λ`, so in their coordinates the implicit step
+//! is diagonal.
+//!
+//! Why subspace iteration and not a crate: the Rust eigensolvers for
+//! sparse generalised problems are bindings to ARPACK (Fortran, a system
+//! library CI would have to build) or dense-only (nalgebra, faer). The
+//! factor we already keep for direct solves makes inverse iteration on a
+//! block of `p = m + max(8, m/2)` vectors converge in tens of iterations,
+//! and Rayleigh–Ritz on the small dense block is nalgebra's.
+//!
+//! Why static corrections: a truncated modal basis answers a load with
+//! the modes it excites only; the static shape `K⁻¹ f` of each of the
+//! scene's loads carries its local deformation (the dent under a pushed
+//! patch), which the lowest modes miss. With it in the basis, the
+//! reduced model's static answer to that load is the fine model's,
+//! exactly.
+
+use crate::physics::linalg::SparseCholesky;
+use crate::physics::system::MechanicalSystem;
+use crate::{Real, Vec3};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+
+/// Relative change of every kept eigenvalue between iterations below
+/// which subspace iteration stops (the eigenvectors are then accurate to
+/// about its square root, ~1e-5, far below the model's discretisation
+/// error).
+const EIGEN_TOLERANCE: Real = 1e-10;
+const MAX_ITERATIONS: usize = 200;
+/// A static correction whose part outside the modes is smaller than this
+/// (relative, in the mass norm) adds nothing the modes cannot carry.
+const CORRECTION_FLOOR: Real = 1e-8;
+
+/// The reduced basis on the fine model's dofs.
+pub struct RitzBasis {
+    /// `3 n × r`, column-major: one Ritz vector per column, node-major.
+    pub vectors: DMatrix<Real>,
+    /// `φᵢᵀ K φᵢ` (1/s²), ascending.
+    pub eigenvalues: Vec<Real>,
+    /// Vibration modes asked for.
+    pub modes: usize,
+    /// Static corrections kept (one per load at most).
+    pub corrections: usize,
+    pub iterations: usize,
+}
+
+/// Computes `modes` modes of `sys` at rest (its stiffness at `rest`, its
+/// lumped mass, its fixed nodes) and one static correction per load in
+/// `loads` (node forces). `progress(fraction, stage)` is called as the
+/// work advances.
+pub fn compute(
+    sys: &MechanicalSystem,
+    rest: &[Vec3],
+    modes: usize,
+    loads: &[Vec<Vec3>],
+    mut progress: impl FnMut(Real, &str),
+) -> Result<RitzBasis, String> {
+    let n = sys.n();
+    if sys.fixed.constrained().is_empty() {
+        return Err("a reduced model needs fixed nodes: a floating vessel has rigid-body modes of zero stiffness".into());
+    }
+    if !sys.is_linear() {
+        return Err(
+            "a reduced model is built from a linear model (fem-linear or tensor-mass)".into(),
+        );
+    }
+    let free = sys.fixed.free();
+    let dofs = 3 * n - sys.fixed.fixed_dofs();
+    if modes == 0 || modes >= dofs {
+        return Err(format!(
+            "modes = {modes}: expected between 1 and {} (the fine model's free dofs)",
+            dofs - 1
+        ));
+    }
+    progress(0.0, "factoring the fine stiffness");
+    let mut k = sys.pattern.clone();
+    sys.stiffness(rest, &mut k);
+    k.project(free, sys.fixed.constrained());
+    let mut chol = SparseCholesky::analyse(&k)?;
+    chol.factor(&k)?;
+    // Lumped mass per scalar dof, zero on fixed components.
+    let mass: Vec<Real> = (0..3 * n)
+        .map(|d| sys.mass[d / 3] * free[d / 3][d % 3])
+        .collect();
+    let p = (modes + (modes / 2).max(8)).min(dofs);
+    let mut x = initial_block(&mass, p);
+    let mut solve = |rhs: &DMatrix<Real>, out: &mut DMatrix<Real>| {
+        let (mut b, mut y) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+        for j in 0..rhs.ncols() {
+            let c = rhs.column(j);
+            for i in 0..n {
+                b[i] = Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
+            }
+            chol.solve(&b, &mut y);
+            let mut o = out.column_mut(j);
+            for i in 0..n {
+                for a in 0..3 {
+                    o[3 * i + a] = y[i][a] * free[i][a];
+                }
+            }
+        }
+    };
+    let mut previous = vec![Real::INFINITY; modes];
+    let mut y = DMatrix::zeros(3 * n, p);
+    let mut iterations = 0;
+    let mut eig = Vec::new();
+    while iterations < MAX_ITERATIONS {
+        iterations += 1;
+        // Y = K⁻¹ M X; then Yᵀ K Y = Yᵀ M X needs no product with K.
+        let mx = scale_rows(&x, &mass);
+        solve(&mx, &mut y);
+        let kr = y.transpose() * &mx;
+        let my = scale_rows(&y, &mass);
+        let mr = y.transpose() * &my;
+        let (vals, z) = generalised_eigen(kr, mr)?;
+        x = &y * z;
+        let change = vals
+            .iter()
+            .zip(&previous)
+            .take(modes)
+            .map(|(v, p)| ((v - p) / v).abs())
+            .fold(0.0, Real::max);
+        previous.copy_from_slice(&vals[..modes]);
+        eig = vals;
+        // Progress as the digits gained towards the tolerance.
+        let digits = change.max(EIGEN_TOLERANCE).log10() / EIGEN_TOLERANCE.log10();
+        progress(0.9 * digits.clamp(0.0, 1.0), "subspace iteration");
+        if change < EIGEN_TOLERANCE {
+            break;
+        }
+    }
+    if previous.iter().any(|v| !v.is_finite()) || eig.len() < modes {
+        return Err(format!(
+            "subspace iteration did not converge in {MAX_ITERATIONS} iterations"
+        ));
+    }
+    progress(0.9, "static corrections");
+    let mut basis: Vec<DVector<Real>> = (0..modes).map(|j| x.column(j).into_owned()).collect();
+    let mut corrections = 0;
+    for f in loads {
+        let mut rhs = DMatrix::zeros(3 * n, 1);
+        for i in 0..n {
+            for a in 0..3 {
+                rhs[(3 * i + a, 0)] = f[i][a] * free[i][a];
+            }
+        }
+        let mut s = DMatrix::zeros(3 * n, 1);
+        solve(&rhs, &mut s);
+        let mut s = s.column(0).into_owned();
+        let whole = mass_norm(&s, &mass);
+        if whole == 0.0 {
+            continue;
+        }
+        // Mass-orthogonal to what the basis holds already.
+        for b in &basis {
+            let c = mass_dot(b, &s, &mass);
+            s.axpy(-c, b, 1.0);
+        }
+        let rest_norm = mass_norm(&s, &mass);
+        if rest_norm > CORRECTION_FLOOR * whole {
+            s /= rest_norm;
+            basis.push(s);
+            corrections += 1;
+        }
+    }
+    // Rayleigh–Ritz on modes + corrections: K-diagonal again.
+    let b = DMatrix::from_columns(&basis);
+    let mut kb = DMatrix::zeros(3 * n, b.ncols());
+    let (mut v, mut kv) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+    for j in 0..b.ncols() {
+        let c = b.column(j);
+        for i in 0..n {
+            v[i] = Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
+        }
+        k.mul(&v, &mut kv);
+        let mut o = kb.column_mut(j);
+        for i in 0..n {
+            for a in 0..3 {
+                o[3 * i + a] = kv[i][a] * free[i][a];
+            }
+        }
+    }
+    let kr = b.transpose() * &kb;
+    let mr = b.transpose() * scale_rows(&b, &mass);
+    let (eigenvalues, z) = generalised_eigen(kr, mr)?;
+    progress(1.0, "done");
+    Ok(RitzBasis {
+        vectors: b * z,
+        eigenvalues,
+        modes,
+        corrections,
+        iterations,
+    })
+}
+
+/// A deterministic start block (splitmix64 values), zero on fixed dofs.
+fn initial_block(mass: &[Real], p: usize) -> DMatrix<Real> {
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    DMatrix::from_fn(mass.len(), p, |d, _| {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        let u = (z >> 11) as Real / (1u64 << 53) as Real - 0.5;
+        if mass[d] > 0.0 {
+            u
+        } else {
+            0.0
+        }
+    })
+}
+
+fn scale_rows(x: &DMatrix<Real>, s: &[Real]) -> DMatrix<Real> {
+    let mut y = x.clone();
+    for mut c in y.column_iter_mut() {
+        for (v, w) in c.iter_mut().zip(s) {
+            *v *= w;
+        }
+    }
+    y
+}
+
+fn mass_dot(a: &DVector<Real>, b: &DVector<Real>, mass: &[Real]) -> Real {
+    a.iter()
+        .zip(b.iter())
+        .zip(mass)
+        .map(|((x, y), m)| x * y * m)
+        .sum()
+}
+
+fn mass_norm(a: &DVector<Real>, mass: &[Real]) -> Real {
+    mass_dot(a, a, mass).sqrt()
+}
+
+/// `K z = λ M z` for small dense symmetric `K`, positive definite `M`:
+/// eigenvalues ascending and `Z` with `Zᵀ M Z = I`.
+fn generalised_eigen(
+    kr: DMatrix<Real>,
+    mr: DMatrix<Real>,
+) -> Result<(Vec<Real>, DMatrix<Real>), String> {
+    let mr = (&mr + mr.transpose()) * 0.5;
+    let l = nalgebra::Cholesky::new(mr)
+        .ok_or("the reduced mass is not positive definite (a degenerate basis)")?
+        .unpack();
+    let linv = l
+        .clone()
+        .try_inverse()
+        .ok_or("the reduced mass factor is singular")?;
+    let c = &linv * kr * linv.transpose();
+    let c = (&c + c.transpose()) * 0.5;
+    let e = SymmetricEigen::new(c);
+    let mut order: Vec<usize> = (0..e.eigenvalues.len()).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let vals = order.iter().map(|&i| e.eigenvalues[i]).collect();
+    let q = DMatrix::from_columns(
+        &order
+            .iter()
+            .map(|&i| e.eigenvectors.column(i).into_owned())
+            .collect::<Vec<_>>(),
+    );
+    Ok((vals, linv.transpose() * q))
+}

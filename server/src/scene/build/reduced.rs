@@ -1,0 +1,209 @@
+//! `[reduced]` → the reduced model of the scene's `[model]` on the fine
+//! mesh `[reduced.fine]`, shown on the coarse `[mesh]`
+//! ([`crate::physics::reduced`]). The fine scene is the same scene with
+//! the fine mesh (its fixed sets and loads selected on it), built by the
+//! same builder; its basis is interpolated at the coarse nodes through
+//! the fine elements' shape functions. Kept on disk by content
+//! ([`cache`]): the first build of a scene pays the offline stage, later
+//! ones read it back.
+
+use super::{build_config_with, invalid, SceneError};
+use crate::collision::BarycentricMapping;
+use crate::mesh::Mesh;
+use crate::physics::reduced::{cache, ritz, ModalEuler, ModalModel};
+use crate::physics::system::MechanicalSystem;
+use crate::scene::config::{LinearSolverKind, ReducedConfig, SceneConfig};
+use crate::{Real, Vec3};
+use std::path::Path;
+
+/// A coarse node farther than this outside the fine mesh (relative to the
+/// fine mesh's size) is reported: it moves with the nearest fine element.
+const OUTSIDE_NOTE: Real = 1e-3;
+
+/// The integrator of a reduced scene on the coarse `mesh` (with its
+/// `system`'s fixed nodes), and notes for the scene's report.
+pub(super) fn build(
+    origin: &str,
+    cfg: &SceneConfig,
+    r: &ReducedConfig,
+    dir: &Path,
+    mesh: &Mesh,
+    system: &MechanicalSystem,
+    progress: &mut dyn FnMut(Real, &str),
+) -> Result<(ModalEuler, Vec<String>), SceneError> {
+    if !cfg.model.kind.linear_strain() {
+        return Err(invalid(
+            origin,
+            "model.kind",
+            format!(
+                "\"{}\" with [reduced]: expected \"fem-linear\" or \"tensor-mass\" (the reduced model is linear; corotation is not implemented)",
+                cfg.model.kind.name()
+            ),
+        ));
+    }
+    let key = cache_key(cfg, r, dir);
+    let path = cache::path_for(&key);
+    let mut notes = Vec::new();
+    let fits = |m: &ModalModel| m.coarse.len() == 3 * mesh.nodes().len() * m.rank();
+    let model = match cache::read(&path).filter(fits) {
+        Some(m) => {
+            progress(1.0, "read from the cache");
+            m
+        }
+        None => {
+            let t0 = std::time::Instant::now();
+            let m = compute(origin, cfg, r, dir, mesh, system, progress)?;
+            match cache::write(&path, &m) {
+                Ok(()) => notes.push(format!(
+                    "{origin}: [reduced]: built in {:.1} s and kept in {}",
+                    t0.elapsed().as_secs_f64(),
+                    path.display()
+                )),
+                Err(e) => notes.push(format!(
+                    "{origin}: [reduced]: built in {:.1} s; not kept ({}: {e})",
+                    t0.elapsed().as_secs_f64(),
+                    path.display()
+                )),
+            }
+            m
+        }
+    };
+    notes.push(format!(
+        "{origin}: [reduced]: {} modes and {} static corrections of a {}-node fine model (linear: small rotations only)",
+        model.modes, model.corrections, model.fine_nodes
+    ));
+    let integrator = ModalEuler::new(model, mesh.nodes(), cfg.solver.dt)
+        .map_err(|m| invalid(origin, "reduced", m))?;
+    Ok((integrator, notes))
+}
+
+/// What the model depends on: the meshes, material, model, fixed sets,
+/// loads and `[reduced]` (not the tool, solver or probes), and the bytes
+/// of the mesh files they name.
+fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path) -> String {
+    let text = format!(
+        "{}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}",
+        env!("CARGO_PKG_VERSION"),
+        cfg.mesh,
+        cfg.material,
+        cfg.model,
+        cfg.fixed,
+        cfg.load,
+        r
+    );
+    let files: Vec<Vec<u8>> = [&cfg.mesh.file, &r.fine.file]
+        .into_iter()
+        .flatten()
+        .map(|f| std::fs::read(dir.join(f)).unwrap_or_default())
+        .collect();
+    let mut parts: Vec<&[u8]> = vec![text.as_bytes()];
+    parts.extend(files.iter().map(|f| f.as_slice()));
+    cache::key(&parts)
+}
+
+/// The offline stage: the fine model, its basis, and the basis at the
+/// coarse nodes.
+fn compute(
+    origin: &str,
+    cfg: &SceneConfig,
+    r: &ReducedConfig,
+    dir: &Path,
+    mesh: &Mesh,
+    system: &MechanicalSystem,
+    progress: &mut dyn FnMut(Real, &str),
+) -> Result<ModalModel, SceneError> {
+    let fine_origin = format!("{origin}: [reduced.fine]");
+    let mut fine_cfg = cfg.clone();
+    fine_cfg.mesh = r.fine.clone();
+    fine_cfg.reduced = None;
+    fine_cfg.tool = None;
+    fine_cfg.visual = None;
+    fine_cfg.probe.clear();
+    fine_cfg.solver.linear = LinearSolverKind::Cholesky;
+    let fine = build_config_with(&fine_origin, &fine_cfg, dir, &mut |_, _| {})?;
+    let Mesh::Tet(fine_mesh) = &fine.mesh else {
+        return Err(invalid(
+            origin,
+            "reduced.fine",
+            "a triangle mesh: expected a tetrahedral fine mesh (the reduced model is of a solid wall)",
+        ));
+    };
+    let rest = fine.mesh.nodes();
+    let loads: Vec<Vec<Vec3>> = fine
+        .system
+        .loads
+        .iter()
+        .map(|l| {
+            let mut f = vec![Vec3::zeros(); rest.len()];
+            l.add_force(rest, &fine.system.mass, &mut f);
+            f
+        })
+        .collect();
+    let basis = ritz::compute(&fine.system, rest, r.modes, &loads, |x, stage| {
+        progress(0.95 * x, stage)
+    })
+    .map_err(|m| invalid(origin, "reduced", m))?;
+    progress(0.95, "the basis at the coarse nodes");
+    let map = BarycentricMapping::onto_tets(mesh.nodes(), fine_mesh);
+    let extent = bounds_diagonal(rest);
+    if map.max_outside > OUTSIDE_NOTE * extent {
+        return Err(invalid(
+            origin,
+            "reduced.fine",
+            format!(
+                "a coarse node lies {:.3e} m outside the fine mesh; expected the fine mesh to cover the coarse one (same geometry, finer)",
+                map.max_outside
+            ),
+        ));
+    }
+    let rank = basis.eigenvalues.len();
+    let nc = mesh.nodes().len();
+    let free = system.fixed.free();
+    let mut coarse = vec![0.0; 3 * nc * rank];
+    for j in 0..rank {
+        let col = basis.vectors.column(j);
+        let out = &mut coarse[3 * nc * j..3 * nc * (j + 1)];
+        for i in 0..nc {
+            let mut u = Vec3::zeros();
+            for (node, w) in map.entries(i) {
+                let n = node as usize;
+                u += Vec3::new(col[3 * n], col[3 * n + 1], col[3 * n + 2]) * w;
+            }
+            let u = u.component_mul(&free[i]);
+            out[3 * i..3 * i + 3].copy_from_slice(u.as_slice());
+        }
+    }
+    let total: Vec<Vec3> = (0..rest.len())
+        .map(|i| loads.iter().map(|f| f[i]).sum::<Vec3>())
+        .collect();
+    let load = (0..rank)
+        .map(|j| {
+            let col = basis.vectors.column(j);
+            (0..rest.len())
+                .map(|i| {
+                    (0..3)
+                        .map(|a| col[3 * i + a] * total[i][a] * fine.system.fixed.free()[i][a])
+                        .sum::<Real>()
+                })
+                .sum()
+        })
+        .collect();
+    progress(1.0, "done");
+    Ok(ModalModel {
+        eigenvalues: basis.eigenvalues,
+        coarse,
+        load,
+        modes: basis.modes,
+        corrections: basis.corrections,
+        fine_nodes: rest.len(),
+    })
+}
+
+fn bounds_diagonal(x: &[Vec3]) -> Real {
+    let (mut lo, mut hi) = (Vec3::repeat(Real::INFINITY), Vec3::repeat(-Real::INFINITY));
+    for p in x {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (hi - lo).norm()
+}

@@ -1,0 +1,150 @@
+//! Issue 16, part 2: the reduced model of a fine mesh, stepped on a coarse
+//! one. Checked against the fine model it reduces (run in full, its
+//! displacement read at the same points) and against Lamé's thick tube
+//! (analytic, independent of all our code).
+
+use vesselsim::collision::BarycentricMapping;
+use vesselsim::mesh::Mesh;
+use vesselsim::scene;
+use vesselsim::sim::Simulation;
+use vesselsim::{Real, Vec3};
+
+const INDENT_COMMON: &str = "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"fem-linear\"\n\n[solver]\nlinear = \"cholesky\"\ndt = 1e-3\nrayleigh_mass = 20.0\n\n[[fixed]]\nselect = { open_ends = true }\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n";
+
+fn tube(around: usize, along: usize, through: usize, order: u8) -> String {
+    format!("{{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through}, order = {order} }}")
+}
+
+fn indent_reduced(modes: usize, fine: &str) -> String {
+    format!(
+        "[mesh]\ngenerate = {}\n\n{INDENT_COMMON}\n[reduced]\nmodes = {modes}\n[reduced.fine]\ngenerate = {fine}\n",
+        tube(18, 12, 1, 1)
+    )
+}
+
+fn indent_full(mesh: &str) -> String {
+    format!("[mesh]\ngenerate = {mesh}\n\n{INDENT_COMMON}")
+}
+
+fn build(name: &str, text: &str) -> Simulation {
+    let mut sim = scene::build(name, text, std::path::Path::new("."))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    sim.prepare();
+    sim
+}
+
+/// The mean displacement of `points` (rest positions) under `sim`'s field.
+fn mean_at(sim: &Simulation, map: &BarycentricMapping) -> Vec3 {
+    let mut sum = Vec3::zeros();
+    for i in 0..map.len() {
+        let mut u = Vec3::zeros();
+        for (n, w) in map.entries(i) {
+            let n = n as usize;
+            u += (sim.state.x[n] - sim.mesh.nodes()[n]) * w;
+        }
+        sum += u;
+    }
+    sum / map.len() as Real
+}
+
+fn probe_points(sim: &Simulation) -> Vec<Vec3> {
+    sim.mesh
+        .nodes()
+        .iter()
+        .filter(|q| (*q - Vec3::new(0.0036, 0.0, 0.015)).norm() < 0.0012)
+        .copied()
+        .collect()
+}
+
+/// RMS over 50 ms of the distance between the two histories, relative to
+/// the fine model's largest.
+fn history_error(a: &[Vec3], b: &[Vec3]) -> Real {
+    let scale = b.iter().map(|u| u.norm()).fold(0.0, Real::max);
+    let sum: Real = a.iter().zip(b).map(|(x, y)| (x - y).norm_squared()).sum();
+    (sum / a.len() as Real).sqrt() / scale
+}
+
+#[test]
+fn the_reduced_model_follows_the_fine_model_it_reduces() {
+    let fine_mesh = tube(36, 24, 2, 1);
+    let mut fine = build("fine", &indent_full(&fine_mesh));
+    let mut reduced = build("reduced", &indent_reduced(40, &fine_mesh));
+    let points = probe_points(&reduced);
+    let Mesh::Tet(fm) = &fine.mesh else {
+        unreachable!()
+    };
+    let on_fine = BarycentricMapping::onto_tets(&points, fm);
+    let on_coarse = BarycentricMapping::onto_tets(&points, {
+        let Mesh::Tet(cm) = &reduced.mesh else {
+            unreachable!()
+        };
+        cm
+    });
+    let (mut hf, mut hr) = (Vec::new(), Vec::new());
+    let t0 = std::time::Instant::now();
+    for _ in 0..50 {
+        fine.step().unwrap();
+        hf.push(mean_at(&fine, &on_fine));
+    }
+    let tf = t0.elapsed();
+    let t0 = std::time::Instant::now();
+    for _ in 0..50 {
+        reduced.step().unwrap();
+        hr.push(mean_at(&reduced, &on_coarse));
+    }
+    let tr = t0.elapsed();
+    let e = history_error(&hr, &hf);
+    eprintln!(
+        "reduced vs fine: {e:.4} (fine {} nodes {:?}, reduced {:?}) {:?} {:?}",
+        fine.mesh.nodes().len(),
+        tf,
+        tr,
+        hf[49],
+        hr[49]
+    );
+    eprintln!("{:?}", reduced.info.warnings);
+    assert!(e < 0.02, "{e}");
+}
+
+/// The pressurised thick tube (the sweep's pressure problem: 3 mm lumen,
+/// 3 mm wall, 60 mm long, ends clamped, 1 kPa), reduced from quadratic
+/// tetrahedra and shown on a coarse linear mesh, settles to Lamé's
+/// plane-strain radial displacement at the lumen, mid-length, within 2 %
+/// (the issue's pressure target; the clamped ends are ten radii away, and
+/// the fine P2 mesh's own error is well under it).
+#[test]
+fn the_reduced_tube_settles_to_lames_thick_tube() {
+    let text = "[mesh]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.003, length = 0.06, around = 12, along = 10, through = 2 }\n\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"fem-linear\"\n\n[solver]\ndt = 1e-3\nrayleigh_mass = 100.0\n\n[[fixed]]\nselect = { open_ends = true }\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = { cylinder = { point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 } }\n\n[reduced]\nmodes = 24\n[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.003, length = 0.06, around = 16, along = 12, through = 2, order = 2 }\n";
+    let mut sim = build("lame", text);
+    for _ in 0..2000 {
+        sim.step().unwrap();
+    }
+    assert!(
+        sim.max_speed() < 1e-9,
+        "not settled: {} m/s",
+        sim.max_speed()
+    );
+    let probe: Vec<usize> = (0..sim.mesh.nodes().len())
+        .filter(|&i| {
+            let q = sim.mesh.nodes()[i];
+            ((q.x * q.x + q.y * q.y).sqrt() - 0.003).abs() < 1e-9 && (q.z - 0.03).abs() < 1e-9
+        })
+        .collect();
+    assert!(!probe.is_empty());
+    let radial = probe
+        .iter()
+        .map(|&i| {
+            let q = sim.mesh.nodes()[i];
+            (sim.state.x[i] - q).dot(&Vec3::new(q.x, q.y, 0.0).normalize())
+        })
+        .sum::<Real>()
+        / probe.len() as Real;
+    let (a, b, p, e, nu) = (0.003, 0.006, 1.0e3, 5.0e5, 0.3);
+    let lame = p * a * a / (b * b - a * a) * (1.0 + nu) / e * ((1.0 - 2.0 * nu) * a + b * b / a);
+    let err = (radial - lame).abs() / lame;
+    eprintln!("reduced Lamé: {radial:e} vs {lame:e}: {err:.4}");
+    assert!(
+        err < 0.02,
+        "radial {radial:e} m vs Lamé {lame:e} m: {err:.4}"
+    );
+}
