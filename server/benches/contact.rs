@@ -27,8 +27,14 @@ use vesselsim::scene;
 use vesselsim::Vec3;
 
 fn tool_scene(solver: &str) -> vesselsim::sim::Simulation {
+    let scene = if solver == REDUCED {
+        "tet_reduced_p2_468_tool.toml"
+    } else {
+        "tet_tensor_mass_468_tool.toml"
+    };
     let file = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../config/scenes/tet_tensor_mass_468_tool.toml");
+        .join("../config/scenes")
+        .join(scene);
     let text = std::fs::read_to_string(&file)
         .unwrap()
         .replace("linear = \"cg\"", solver);
@@ -36,6 +42,10 @@ fn tool_scene(solver: &str) -> vesselsim::sim::Simulation {
     sim.prepare();
     sim
 }
+
+/// The reduced model of the same scene (a 17.6k-node P2 fine model, built
+/// offline on first use and then read from the cache).
+const REDUCED: &str = "reduced";
 
 fn steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("contact_step");
@@ -46,6 +56,7 @@ fn steps(c: &mut Criterion) {
             "cg+cholesky",
         ),
         ("linear = \"cholesky\"", "direct"),
+        (REDUCED, "reduced-p2"),
     ] {
         // Out of contact (the tool on the axis).
         let mut sim = tool_scene(solver);

@@ -252,7 +252,11 @@ impl Simulation {
     }
 
     pub fn elastic_energy(&self) -> Real {
-        self.system.elastic_energy(&self.state.x)
+        match &self.integrator {
+            // The elasticity lives in the fine model the basis reduces.
+            Integrator::Modal(m) => m.elastic_energy(),
+            _ => self.system.elastic_energy(&self.state.x),
+        }
     }
 
     /// False once any position or velocity is NaN or infinite.

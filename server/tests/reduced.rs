@@ -81,29 +81,25 @@ fn the_reduced_model_follows_the_fine_model_it_reduces() {
         cm
     });
     let (mut hf, mut hr) = (Vec::new(), Vec::new());
-    let t0 = std::time::Instant::now();
     for _ in 0..50 {
         fine.step().unwrap();
         hf.push(mean_at(&fine, &on_fine));
-    }
-    let tf = t0.elapsed();
-    let t0 = std::time::Instant::now();
-    for _ in 0..50 {
         reduced.step().unwrap();
         hr.push(mean_at(&reduced, &on_coarse));
     }
-    let tr = t0.elapsed();
+    // The load's static shape is in the basis, and at 1 ms the modes above
+    // the 40 kept answer it almost quasi-statically (h²λ ≫ 1), which that
+    // shape holds: measured 1.5e-5 relative RMS over the history (the
+    // first steps' transient in those modes), the end state to 1e-13.
+    // 1e-4 fails at once if a mode, the load's projection or the
+    // interpolation is wrong (each moves it to percents).
     let e = history_error(&hr, &hf);
-    eprintln!(
-        "reduced vs fine: {e:.4} (fine {} nodes {:?}, reduced {:?}) {:?} {:?}",
-        fine.mesh.nodes().len(),
-        tf,
-        tr,
-        hf[49],
-        hr[49]
+    assert!(e < 1e-4, "reduced against fine: {e:e} (relative RMS)");
+    assert!(
+        hf[49].norm() > 1e-4,
+        "the load moved the wall: {:?}",
+        hf[49]
     );
-    eprintln!("{:?}", reduced.info.warnings);
-    assert!(e < 0.02, "{e}");
 }
 
 /// The pressurised thick tube (the sweep's pressure problem: 3 mm lumen,
@@ -146,5 +142,37 @@ fn the_reduced_tube_settles_to_lames_thick_tube() {
     assert!(
         err < 0.02,
         "radial {radial:e} m vs Lamé {lame:e} m: {err:.4}"
+    );
+}
+
+/// The energy a reduced scene reports is the fine model's in the basis,
+/// `½ qᵀ Λ q` (before, the emptied coarse system reported zero): settled
+/// under a dead load, where `λᵢ qᵢ = gᵢ`, it is half the load's work
+/// `½ Σ gᵢ² / λᵢ` (Clapeyron).
+#[test]
+fn a_settled_reduced_scene_reports_the_fine_models_elastic_energy() {
+    let fine_mesh = tube(24, 16, 2, 1);
+    let mut sim = build("energy", &indent_reduced(20, &fine_mesh));
+    for _ in 0..3000 {
+        sim.step().unwrap();
+    }
+    let vesselsim::physics::integrate::Integrator::Modal(m) = &sim.integrator else {
+        panic!("not a reduced scene: {}", sim.info.integrator)
+    };
+    let model = m.model();
+    let x = sim.displacements();
+    let work: Real = model
+        .load
+        .iter()
+        .zip(&model.eigenvalues)
+        .map(|(g, l)| g * g / l)
+        .sum();
+    let e = sim.elastic_energy();
+    assert!(e > 0.0 && x.iter().any(|u| u.norm() > 0.0));
+    // Settled to 1e-6 (3 s at α = 20/s damps the slowest mode by e⁻⁶⁰).
+    assert!(
+        (e - 0.5 * work).abs() <= 1e-6 * e,
+        "energy {e:e} J vs half the load's work {:e} J",
+        0.5 * work
     );
 }

@@ -142,6 +142,16 @@ impl ModalEuler {
         &self.model
     }
 
+    /// `½ qᵀ Λ q`: the fine model's elastic energy in the basis (J).
+    pub fn elastic_energy(&self) -> Real {
+        0.5 * self
+            .q
+            .iter()
+            .zip(&self.model.eigenvalues)
+            .map(|(q, l)| l * q * q)
+            .sum::<Real>()
+    }
+
     pub fn step_size(&self) -> Real {
         self.h
     }
