@@ -89,20 +89,7 @@ pub fn compute(
     let p = (modes + (modes / 2).max(8)).min(dofs);
     let mut x = initial_block(&mass, p);
     let mut solve = |rhs: &DMatrix<Real>, out: &mut DMatrix<Real>| {
-        let (mut b, mut y) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
-        for j in 0..rhs.ncols() {
-            let c = rhs.column(j);
-            for i in 0..n {
-                b[i] = Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
-            }
-            chol.solve(&b, &mut y);
-            let mut o = out.column_mut(j);
-            for i in 0..n {
-                for a in 0..3 {
-                    o[3 * i + a] = y[i][a] * free[i][a];
-                }
-            }
-        }
+        apply_columns(rhs, free, out, |b, y| chol.solve(b, y))
     };
     let mut previous = vec![Real::INFINITY; modes];
     let mut y = DMatrix::zeros(3 * n, p);
@@ -170,20 +157,7 @@ pub fn compute(
     // Rayleigh–Ritz on modes + corrections: K-diagonal again.
     let b = DMatrix::from_columns(&basis);
     let mut kb = DMatrix::zeros(3 * n, b.ncols());
-    let (mut v, mut kv) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
-    for j in 0..b.ncols() {
-        let c = b.column(j);
-        for i in 0..n {
-            v[i] = Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
-        }
-        k.mul(&v, &mut kv);
-        let mut o = kb.column_mut(j);
-        for i in 0..n {
-            for a in 0..3 {
-                o[3 * i + a] = kv[i][a] * free[i][a];
-            }
-        }
-    }
+    apply_columns(&b, free, &mut kb, |v, kv| k.mul(v, kv));
     let kr = b.transpose() * &kb;
     let mr = b.transpose() * scale_rows(&b, &mass);
     let (eigenvalues, z) = generalised_eigen(kr, mr)?;
@@ -195,6 +169,31 @@ pub fn compute(
         corrections,
         iterations,
     })
+}
+
+/// `out[:, j] ← op(x[:, j])` for a node-space operator, fixed components
+/// zeroed.
+fn apply_columns(
+    x: &DMatrix<Real>,
+    free: &[Vec3],
+    out: &mut DMatrix<Real>,
+    mut op: impl FnMut(&[Vec3], &mut [Vec3]),
+) {
+    let n = free.len();
+    let (mut v, mut y) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+    for j in 0..x.ncols() {
+        let c = x.column(j);
+        for (i, vi) in v.iter_mut().enumerate() {
+            *vi = Vec3::new(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
+        }
+        op(&v, &mut y);
+        let mut o = out.column_mut(j);
+        for i in 0..n {
+            for a in 0..3 {
+                o[3 * i + a] = y[i][a] * free[i][a];
+            }
+        }
+    }
 }
 
 /// A deterministic start block (splitmix64 values), zero on fixed dofs.
