@@ -176,3 +176,125 @@ fn a_settled_reduced_scene_reports_the_fine_models_elastic_energy() {
         0.5 * work
     );
 }
+
+/// With the tool's nodes' residual compliance, the reduced model's
+/// static compliance at a touchable node is the fine model's, whatever
+/// the number of modes: `Ψⱼ Λ⁻¹ Ψⱼᵀ + Rⱼⱼ = Pⱼ K⁻¹ Pⱼᵀ`. The fine side is
+/// solved here apart, by CG to 1e-12 on the fine model's own scene;
+/// 1e-6 relative leaves that solve's error and nothing else. Without the
+/// residual the basis alone is tens of percent too stiff (asserted too),
+/// which is what the tool felt before it.
+#[test]
+fn at_a_touchable_node_the_reduced_compliance_is_the_fine_models() {
+    let fine_mesh = tube(36, 24, 2, 1);
+    let tool = "\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\n";
+    let no_load = |t: String| {
+        t.replace("[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n", "")
+    };
+    let reduced = build(
+        "reduced-tool",
+        &(no_load(indent_reduced(20, &fine_mesh)) + tool),
+    );
+    let mut fine = build("fine", &no_load(indent_full(&fine_mesh)));
+    let vesselsim::physics::integrate::Integrator::Modal(m) = &reduced.integrator else {
+        panic!("not reduced")
+    };
+    let model = m.model();
+    let nc = reduced.mesh.nodes().len();
+    // The touchable node nearest the lumen at mid-length, facing +x.
+    let target = Vec3::new(0.003, 0.0, 0.015);
+    let (t, &j) = model
+        .touchable
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            let d = |j: u32| (reduced.mesh.nodes()[j as usize] - target).norm();
+            d(*a.1).total_cmp(&d(*b.1))
+        })
+        .unwrap();
+    let j = j as usize;
+    let f = Vec3::new(0.01, 0.0, 0.0);
+    let t3 = 3 * model.touchable.len();
+    let (mut modal, mut with_residual) = (Vec3::zeros(), Vec3::zeros());
+    for a in 0..3 {
+        for b in 0..3 {
+            let psi = |i: usize, c: usize| model.coarse[i * 3 * nc + 3 * j + c];
+            let g: Real = (0..model.rank())
+                .map(|i| psi(i, a) * psi(i, b) / model.eigenvalues[i])
+                .sum();
+            modal[a] += g * f[b];
+            with_residual[a] += (g + model.residual[(3 * t + a) * t3 + 3 * t + b]) * f[b];
+        }
+    }
+    // The fine model's static answer to the same force, spread on its
+    // nodes by the shape functions at the coarse node.
+    let Mesh::Tet(fm) = &fine.mesh else {
+        unreachable!()
+    };
+    let at = BarycentricMapping::onto_tets(&[reduced.mesh.nodes()[j]], fm);
+    for (n, w) in at.entries(0) {
+        fine.system.applied[n as usize] += f * w;
+    }
+    let mut x = fine.mesh.nodes().to_vec();
+    let r = vesselsim::physics::statics::solve_static(
+        &fine.system,
+        &mut x,
+        1e-12,
+        3,
+        vesselsim::physics::linalg::CgSettings {
+            max_iterations: 50_000,
+            tolerance: 1e-13,
+        },
+    );
+    assert!(r.relative_residual < 1e-10, "{r:?}");
+    let u_fine: Vec3 = at
+        .entries(0)
+        .map(|(n, w)| (x[n as usize] - fine.mesh.nodes()[n as usize]) * w)
+        .sum();
+    let rel = |u: Vec3| (u - u_fine).norm() / u_fine.norm();
+    assert!(
+        rel(with_residual) < 1e-6,
+        "with the residual: {with_residual:?} vs fine {u_fine:?}"
+    );
+    assert!(
+        rel(modal) > 0.1,
+        "the basis alone already holds the dent? {modal:?} vs {u_fine:?}"
+    );
+}
+
+/// End to end through the contact path: the reduced model stepped on
+/// the fine model's own mesh, the tool pushed 0.1 mm into the lumen wall
+/// and held, feels the force the full model feels. The dent under the
+/// tool is the residual compliance in series with the penalty, shared
+/// among the contacts around one node; without the sharing it was 17 %
+/// too stiff (measured), without the residual altogether far more.
+/// Measured 1.0 %; 3 % because the two detect different contact sets
+/// (the reduced surface does not show the dent: 2 contacts against 4).
+#[test]
+fn held_in_the_wall_the_reduced_model_feels_the_full_models_force() {
+    let mesh = tube(36, 24, 2, 1);
+    let tool = "\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\n";
+    let no_load = |t: String| {
+        t.replace("[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n", "")
+    };
+    let reduced_text =
+        no_load(indent_reduced(48, &mesh)).replace(&tube(18, 12, 1, 1), &mesh) + tool;
+    let full_text = no_load(indent_full(&mesh)) + tool;
+    let held = |name: &str, text: &str| {
+        let mut sim = build(name, text);
+        for k in 0..=400 {
+            let x = 0.0021 * (k as Real / 200.0).min(1.0);
+            sim.set_tool_pose([x, 0.0, 0.015], [1.0, 0.0, 0.0, 0.0]);
+            sim.step().unwrap();
+        }
+        assert!(sim.max_speed() < 1e-6, "{name}: not held still");
+        sim.tool_sample().force
+    };
+    let (fr, ff) = (held("reduced", &reduced_text), held("full", &full_text));
+    assert!(ff.norm() > 1e-3, "the full model felt {ff:?}");
+    let rel = (fr - ff).norm() / ff.norm();
+    assert!(
+        rel < 0.03,
+        "reduced {fr:?} N against full {ff:?} N: {rel:.4}"
+    );
+}

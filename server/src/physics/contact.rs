@@ -62,6 +62,10 @@ pub struct ContactPoint {
     /// again without it if that force comes out pulling
     /// ([`ContactSet::drop_pulling`]).
     pub predicted: bool,
+    /// The wall's compliance at the contact along its normal (m/N) that
+    /// the model does not resolve itself, in series with the penalty: a
+    /// reduced model's residual flexibility there. Zero for full models.
+    pub wall_compliance: Real,
 }
 
 impl ContactPoint {
@@ -77,6 +81,19 @@ impl ContactPoint {
             count: 0,
             key: u64::MAX,
             predicted: false,
+            wall_compliance: 0.0,
+        }
+    }
+
+    /// What a penalty `k` (stiffness or damping) becomes in series with
+    /// the wall's compliance `c` here: `k / (1 + k c)`, `k` itself when
+    /// `c = 0`.
+    #[inline]
+    fn in_series(&self, k: Real, stiffness: Real) -> Real {
+        if self.wall_compliance == 0.0 {
+            k
+        } else {
+            k / (1.0 + stiffness * self.wall_compliance)
         }
     }
 
@@ -289,7 +306,7 @@ impl ContactSet {
             .map(|c| {
                 let d = Self::depth_at(c, x);
                 let d = if c.predicted { d } else { d.max(0.0) };
-                0.5 * self.law.stiffness * d * d
+                0.5 * self.stiffness_of(c) * d * d
             })
             .sum()
     }
@@ -298,12 +315,9 @@ impl ContactSet {
     /// positions `x`, velocities `v` (kept for the implicit matrix and
     /// the tool's reaction).
     pub fn evaluate(&mut self, x: &[Vec3], v: &[Vec3]) {
-        let PenaltyLaw {
-            stiffness: k,
-            damping: cd,
-            friction: mu,
-        } = self.law;
+        let mu = self.law.friction;
         for (i, c) in self.contacts.iter().enumerate() {
+            let (k, cd) = (self.stiffness_of(c), self.damping_of(c));
             let d = Self::depth_at(c, x);
             let rel = c.gather(v) - c.tool_velocity;
             let ddot = c.normal.dot(&rel);
@@ -365,11 +379,28 @@ impl ContactSet {
     /// were rigid (the felt stiffness is minus this, less what the wall's
     /// give relieves).
     pub fn rigid_stiffness(&self) -> Mat3 {
-        let k = self.law.stiffness;
         self.contacts
             .iter()
-            .map(|c| c.normal * c.normal.transpose() * k)
+            .map(|c| c.normal * c.normal.transpose() * self.stiffness_of(c))
             .sum()
+    }
+
+    /// Contact `c`'s penalty stiffness (N/m): the law's, in series with
+    /// the wall's compliance the model does not resolve.
+    #[inline]
+    pub fn stiffness_of(&self, c: &ContactPoint) -> Real {
+        c.in_series(self.law.stiffness, self.law.stiffness)
+    }
+
+    /// Contact `c`'s penalty damping (N·s/m), scaled as its stiffness.
+    #[inline]
+    fn damping_of(&self, c: &ContactPoint) -> Real {
+        c.in_series(self.law.damping, self.law.stiffness)
+    }
+
+    /// Sets contact `i`'s unresolved wall compliance (m/N, ≥ 0).
+    pub fn set_wall_compliance(&mut self, i: usize, compliance: Real) {
+        self.contacts[i].wall_compliance = compliance.max(0.0);
     }
 
     /// Normal force magnitude of contact `i` at the last evaluation.
@@ -392,12 +423,13 @@ impl ContactSet {
     /// `s_t = h η` (friction's lagged viscosity).
     #[inline]
     pub fn block_scales(&self, i: usize, h: Real) -> (Real, Real) {
-        let damping = if self.lambda[i] > 0.0 || self.contacts[i].predicted {
-            self.law.damping
+        let c = &self.contacts[i];
+        let damping = if self.lambda[i] > 0.0 || c.predicted {
+            self.damping_of(c)
         } else {
             0.0
         };
-        (h * h * self.law.stiffness + h * damping, h * self.eta[i])
+        (h * h * self.stiffness_of(c) + h * damping, h * self.eta[i])
     }
 
     /// `y ← y + Σ Jᵀ S_c J x`, fixed components projected out: the
@@ -413,7 +445,7 @@ impl ContactSet {
     /// right-hand side).
     pub fn stiffness_mul_add(&self, v: &[Vec3], y: &mut [Vec3]) {
         for c in &self.contacts {
-            let s = c.normal * (self.law.stiffness * c.normal.dot(&c.gather(v)));
+            let s = c.normal * (self.stiffness_of(c) * c.normal.dot(&c.gather(v)));
             c.scatter(s, y);
         }
     }

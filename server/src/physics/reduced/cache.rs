@@ -7,16 +7,18 @@
 //! Where: `$VESSELSIM_CACHE_DIR`, else `$XDG_CACHE_HOME/vesselsim`, else
 //! `$HOME/.cache/vesselsim`, else the system's temporary folder.
 //!
-//! Format (little-endian): the magic `VSRM0001`, then `u64` rank, coarse
-//! values, modes, corrections, fine nodes, then the eigenvalues, the
-//! generalised load and `Ψ` as `f64`.
+//! Format (little-endian): the magic `VSRM0002`, then `u64` rank, coarse
+//! values, modes, corrections, fine nodes, touchable nodes `t`, then the
+//! `t` touchable node indices (`u64`), then as `f64` the eigenvalues, the
+//! generalised load, `Ψ` and the `3t × 3t` residual compliance. Bump the
+//! magic when what is computed changes: older files are then rebuilt.
 
 use super::ModalModel;
 use crate::Real;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
-const MAGIC: &[u8; 8] = b"VSRM0001";
+const MAGIC: &[u8; 8] = b"VSRM0002";
 
 /// The cache folder (see the module's documentation).
 pub fn dir() -> PathBuf {
@@ -62,31 +64,43 @@ pub fn read(path: &Path) -> Option<ModalModel> {
         .chunks_exact(8)
         .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")));
     let mut next = || words.next();
-    let (rank, values, modes, corrections, fine_nodes) = (
+    let (rank, values, modes, corrections, fine_nodes, t) = (
+        next()? as usize,
         next()? as usize,
         next()? as usize,
         next()? as usize,
         next()? as usize,
         next()? as usize,
     );
-    let floats = rank.checked_mul(2)?.checked_add(values)?;
-    if rest.len() != 8 * (5 + floats) {
+    let touchable: Vec<u32> = (0..t)
+        .map(|_| next().and_then(|v| u32::try_from(v).ok()))
+        .collect::<Option<_>>()?;
+    let t3 = t.checked_mul(3)?;
+    let floats = rank
+        .checked_mul(2)?
+        .checked_add(values)?
+        .checked_add(t3.checked_mul(t3)?)?;
+    let words = 6 + t;
+    if rest.len() != 8 * (words + floats) {
         return None;
     }
-    let f: Vec<Real> = rest[40..]
+    let f: Vec<Real> = rest[8 * words..]
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
         .collect();
     if f.iter().any(|v| !v.is_finite()) {
         return None;
     }
+    let coarse_end = 2 * rank + values;
     Some(ModalModel {
         eigenvalues: f[..rank].to_vec(),
         load: f[rank..2 * rank].to_vec(),
-        coarse: f[2 * rank..].to_vec(),
+        coarse: f[2 * rank..coarse_end].to_vec(),
         modes,
         corrections,
         fine_nodes,
+        touchable,
+        residual: f[coarse_end..].to_vec(),
     })
 }
 
@@ -104,7 +118,11 @@ pub fn write(path: &Path, model: &ModalModel) -> std::io::Result<()> {
         model.modes,
         model.corrections,
         model.fine_nodes,
-    ] {
+        model.touchable.len(),
+    ]
+    .into_iter()
+    .chain(model.touchable.iter().map(|&j| j as usize))
+    {
         out.extend_from_slice(&(w as u64).to_le_bytes());
     }
     for v in model
@@ -112,6 +130,7 @@ pub fn write(path: &Path, model: &ModalModel) -> std::io::Result<()> {
         .iter()
         .chain(&model.load)
         .chain(&model.coarse)
+        .chain(&model.residual)
     {
         out.extend_from_slice(&v.to_le_bytes());
     }
@@ -133,6 +152,8 @@ mod tests {
             modes: 1,
             corrections: 1,
             fine_nodes: 99,
+            touchable: vec![1],
+            residual: (0..9).map(|i| i as Real * 1e-3).collect(),
         };
         let p = std::env::temp_dir().join(format!("vsrm-test-{}.bin", std::process::id()));
         write(&p, &m).unwrap();

@@ -20,6 +20,10 @@ use crate::physics::linalg::dense;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Mat3, Real, Vec3};
 
+/// The series compliance (× 1/k) of a contact the others' dent lifts
+/// off: its penalty in series becomes a millionth of the law's.
+const LIFTED_OFF: Real = 1e6;
+
 /// What the online model needs, computed offline from the fine model
 /// (and what the on-disk cache holds).
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +41,11 @@ pub struct ModalModel {
     pub corrections: usize,
     /// Nodes of the fine model it came from.
     pub fine_nodes: usize,
+    /// The coarse nodes the tool can touch, and the fine model's residual
+    /// compliance among them (`3 t × 3 t`, row-major, m/N): the dent a
+    /// point force makes that the basis does not hold.
+    pub touchable: Vec<u32>,
+    pub residual: Vec<Real>,
 }
 
 impl ModalModel {
@@ -80,9 +89,14 @@ pub struct ModalEuler {
     /// `(J_c Ψ)ᵀ n_c` per contact, and a solve's scratch.
     u: Vec<Real>,
     t: Vec<Real>,
-    /// `Σ n_a n_bᵀ u_aᵀ A⁻¹ u_b` of the last step in contact.
+    /// `Σ k_a k_b n_a n_bᵀ u_aᵀ A⁻¹ u_b` of the last step in contact.
     relief: Mat3,
+    /// `I/k + C` among the contacts and their shares `λ` (scratch).
+    cc: Vec<Real>,
+    lam: Vec<Real>,
     factored: bool,
+    /// Coarse node → its index in `model.touchable` (`u32::MAX`: none).
+    touch_index: Vec<u32>,
 }
 
 impl ModalEuler {
@@ -90,7 +104,13 @@ impl ModalEuler {
     pub fn new(model: ModalModel, rest: &[Vec3], h: Real) -> Result<Self, String> {
         let r = model.rank();
         let n = rest.len();
-        if model.coarse.len() != 3 * n * r || model.load.len() != r || r == 0 {
+        let t3 = 3 * model.touchable.len();
+        if model.coarse.len() != 3 * n * r
+            || model.load.len() != r
+            || r == 0
+            || model.residual.len() != t3 * t3
+            || model.touchable.iter().any(|&j| j as usize >= n)
+        {
             return Err(format!(
                 "reduced model of rank {r} for {} coarse values does not fit a mesh of {n} nodes",
                 model.coarse.len()
@@ -113,7 +133,12 @@ impl ModalEuler {
             return Err("the reduced basis is degenerate on the coarse nodes (two modes look alike there): use fewer modes or a finer display mesh".into());
         }
         let most = crate::physics::contact::MAX_CONTACTS;
+        let mut touch_index = vec![u32::MAX; n];
+        for (k, &j) in model.touchable.iter().enumerate() {
+            touch_index[j as usize] = k as u32;
+        }
         Ok(ModalEuler {
+            touch_index,
             h,
             rest: rest.to_vec(),
             q: vec![0.0; r],
@@ -133,6 +158,8 @@ impl ModalEuler {
             u: vec![0.0; r * most],
             t: vec![0.0; r],
             relief: Mat3::zeros(),
+            cc: vec![0.0; most * most],
+            lam: vec![0.0; most],
             factored: false,
             model,
         })
@@ -237,6 +264,9 @@ impl ModalEuler {
         self.qd_start.copy_from_slice(&self.qd);
         self.x_start.copy_from_slice(&state.x);
         self.v_start.copy_from_slice(&state.v);
+        if let Some(c) = contacts.as_deref_mut() {
+            self.set_wall_compliance(c);
+        }
         // Forces on the coarse nodes: a console's, and the contacts' at
         // the start of the step.
         self.f.copy_from_slice(&sys.applied);
@@ -301,6 +331,77 @@ impl ModalEuler {
         report
     }
 
+    /// `n_aᵀ J_a R J_bᵀ n_b`: the dent along contact `a`'s normal that a
+    /// unit normal force at contact `b` makes and the basis does not hold.
+    fn residual_between(&self, contacts: &ContactSet, a: usize, b: usize) -> Real {
+        let t3 = 3 * self.model.touchable.len();
+        let (ca, cb) = (&contacts.contacts()[a], &contacts.contacts()[b]);
+        let (na, nb) = (ca.normal, cb.normal);
+        let mut sum = 0.0;
+        for k in 0..ca.count {
+            let tk = self.touch_index[ca.nodes[k] as usize];
+            if tk == u32::MAX {
+                continue;
+            }
+            for l in 0..cb.count {
+                let tl = self.touch_index[cb.nodes[l] as usize];
+                if tl == u32::MAX {
+                    continue;
+                }
+                let (rk, rl) = (3 * tk as usize, 3 * tl as usize);
+                let mut q = 0.0;
+                for x in 0..3 {
+                    for y in 0..3 {
+                        q += na[x] * self.model.residual[(rk + x) * t3 + rl + y] * nb[y];
+                    }
+                }
+                sum += ca.weights[k] * cb.weights[l] * q;
+            }
+        }
+        sum
+    }
+
+    /// Each contact's residual compliance in series with the penalty,
+    /// set before the step first evaluates the contacts. Contacts around
+    /// one node share its dent: their normal forces at the step's start
+    /// depths solve `(I/k + C) λ = d`, `C_ab` the residual between them
+    /// ([`Self::residual_between`]), and each contact is given the series
+    /// compliance `d_a/λ_a − 1/k` that reproduces its share. At rest this
+    /// is the coupled answer exactly; within a step the shares are those
+    /// of its start. A contact the others' dent lifts off (`λ_a ≤ 0`)
+    /// gets no stiffness; one without depth (found at the step's end)
+    /// keeps its own dent `C_aa`.
+    fn set_wall_compliance(&mut self, contacts: &mut ContactSet) {
+        let m = contacts.len();
+        if m == 0 || self.model.touchable.is_empty() {
+            return;
+        }
+        let k = contacts.law.stiffness;
+        for a in 0..m {
+            for b in 0..=a {
+                let c = self.residual_between(contacts, a, b);
+                self.cc[a * m + b] = c + if a == b { 1.0 / k } else { 0.0 };
+                self.cc[b * m + a] = self.cc[a * m + b];
+            }
+            self.lam[a] = contacts.contacts()[a].depth.max(0.0);
+        }
+        let solved = dense::cholesky(&mut self.cc[..m * m], m, m);
+        if solved {
+            dense::solve(&self.cc[..m * m], m, m, &mut self.lam[..m], 1);
+        }
+        for a in 0..m {
+            let d = contacts.contacts()[a].depth;
+            let compliance = if !solved || d <= 0.0 {
+                self.residual_between(contacts, a, a)
+            } else if self.lam[a] <= 0.0 {
+                LIFTED_OFF / k
+            } else {
+                (d / self.lam[a] - 1.0 / k).max(0.0)
+            };
+            contacts.set_wall_compliance(a, compliance);
+        }
+    }
+
     /// `A = diag(aᵢ) + Σ_c (J_c Ψ)ᵀ S_c (J_c Ψ)` into `self.a`.
     fn assemble_contact(&mut self, contacts: &ContactSet, h: Real, alpha: Real, beta: Real) {
         let r = self.model.rank();
@@ -325,7 +426,7 @@ impl ModalEuler {
         self.jpsi = rows;
     }
 
-    /// `Σ n_a n_bᵀ G_ab`, `G_ab = u_aᵀ A⁻¹ u_b`, `u_a = (J_a Ψ)ᵀ n_a`:
+    /// `Σ k_a k_b n_a n_bᵀ G_ab`, `G_ab = u_aᵀ A⁻¹ u_b`, `u_a = (J_a Ψ)ᵀ n_a`:
     /// the wall's normal compliance under the contacts as the reduced
     /// step sees it (with `A` factored).
     fn normal_compliance(&mut self, contacts: &ContactSet) -> Mat3 {
@@ -348,8 +449,9 @@ impl ModalEuler {
                     .zip(&self.t)
                     .map(|(x, y)| x * y)
                     .sum();
-                relief +=
-                    contacts.contacts()[a].normal * contacts.contacts()[b].normal.transpose() * g;
+                let (ca, cb) = (&contacts.contacts()[a], &contacts.contacts()[b]);
+                let kk = contacts.stiffness_of(ca) * contacts.stiffness_of(cb);
+                relief += ca.normal * cb.normal.transpose() * (g * kk);
             }
         }
         relief
@@ -373,7 +475,7 @@ impl ModalEuler {
     }
 
     /// The 3×3 stiffness the tool felt over the last step in contact,
-    /// `−(K_c − h² k² Σ n_a n_bᵀ G_ab)`: the rigid penalty relieved by the
+    /// `−(K_c − h² Σ k_a k_b n_a n_bᵀ G_ab)`: the rigid penalty relieved by the
     /// wall's compliance as the reduced step sees it (the formula of
     /// [`crate::physics::exact_contact`]).
     pub fn felt_stiffness(&self, contacts: &ContactSet) -> Mat3 {
@@ -381,8 +483,7 @@ impl ModalEuler {
         if !self.factored || contacts.is_empty() {
             return -kc;
         }
-        let (h, k) = (self.h, contacts.law.stiffness);
-        let felt = kc - self.relief * (h * h * k * k);
+        let felt = kc - self.relief * (self.h * self.h);
         -(felt + felt.transpose()) * 0.5
     }
 }

@@ -46,17 +46,27 @@ pub struct RitzBasis {
     /// Static corrections kept (one per load at most).
     pub corrections: usize,
     pub iterations: usize,
+    /// `P (K⁻¹ − Φ Λ⁻¹ Φᵀ) Pᵀ` at the probe points (`3 m × 3 m`,
+    /// row-major, symmetric): what the basis misses of the fine model's
+    /// static compliance there — the dent a point force makes.
+    pub residual: Vec<Real>,
 }
+
+/// A point of the fine model as its nodes' weights (the fine shape
+/// functions at it): a load there is spread by them, a displacement
+/// there interpolated by them.
+pub type FinePoint = Vec<(usize, Real)>;
 
 /// Computes `modes` modes of `sys` at rest (its stiffness at `rest`, its
 /// lumped mass, its fixed nodes) and one static correction per load in
-/// `loads` (node forces). `progress(fraction, stage)` is called as the
-/// work advances.
+/// `loads` (node forces), and the residual compliance at `probes`.
+/// `progress(fraction, stage)` is called as the work advances.
 pub fn compute(
     sys: &MechanicalSystem,
     rest: &[Vec3],
     modes: usize,
     loads: &[Vec<Vec3>],
+    probes: &[FinePoint],
     mut progress: impl FnMut(Real, &str),
 ) -> Result<RitzBasis, String> {
     let n = sys.n();
@@ -161,14 +171,71 @@ pub fn compute(
     let kr = b.transpose() * &kb;
     let mr = b.transpose() * scale_rows(&b, &mass);
     let (eigenvalues, z) = generalised_eigen(kr, mr)?;
+    let vectors = b * z;
+    let residual = residual_flexibility(&vectors, &eigenvalues, probes, &mut solve, |x| {
+        progress(
+            0.92 + 0.08 * x,
+            "residual flexibility at the touchable nodes",
+        )
+    });
     progress(1.0, "done");
     Ok(RitzBasis {
-        vectors: b * z,
+        vectors,
         eigenvalues,
         modes,
         corrections,
         iterations,
+        residual,
     })
+}
+
+/// `R = P (K⁻¹ − Φ Λ⁻¹ Φᵀ) Pᵀ` at `probes` (see [`RitzBasis::residual`]):
+/// one fine solve per probe and axis, less the basis' own answer
+/// `Σᵢ φᵢ (φᵢᵀ Pᵀ e) / λᵢ`. Positive semi-definite: the `K`-orthogonal
+/// projection of `K⁻¹` onto the basis never exceeds it.
+fn residual_flexibility(
+    vectors: &DMatrix<Real>,
+    eigenvalues: &[Real],
+    probes: &[FinePoint],
+    solve: &mut impl FnMut(&DMatrix<Real>, &mut DMatrix<Real>),
+    mut progress: impl FnMut(Real),
+) -> Vec<Real> {
+    let m3 = 3 * probes.len();
+    let mut out = vec![0.0; m3 * m3];
+    let mut rhs = DMatrix::zeros(vectors.nrows(), 1);
+    let mut s = DMatrix::zeros(vectors.nrows(), 1);
+    for (j, p) in probes.iter().enumerate() {
+        for a in 0..3 {
+            rhs.fill(0.0);
+            for &(node, w) in p {
+                rhs[(3 * node + a, 0)] += w;
+            }
+            solve(&rhs, &mut s);
+            for (i, l) in eigenvalues.iter().enumerate() {
+                let c: Real = p
+                    .iter()
+                    .map(|&(node, w)| w * vectors[(3 * node + a, i)])
+                    .sum();
+                s.column_mut(0).axpy(-c / l, &vectors.column(i), 1.0);
+            }
+            let col = 3 * j + a;
+            for (jp, q) in probes.iter().enumerate() {
+                for b in 0..3 {
+                    out[(3 * jp + b) * m3 + col] =
+                        q.iter().map(|&(node, w)| w * s[(3 * node + b, 0)]).sum();
+                }
+            }
+        }
+        progress((j + 1) as Real / probes.len() as Real);
+    }
+    for r in 0..m3 {
+        for c in 0..r {
+            let v = 0.5 * (out[r * m3 + c] + out[c * m3 + r]);
+            out[r * m3 + c] = v;
+            out[c * m3 + r] = v;
+        }
+    }
+    out
 }
 
 /// `out[:, j] ← op(x[:, j])` for a node-space operator, fixed components

@@ -139,13 +139,35 @@ pub fn build_config_with(
         pattern: model.pattern,
         applied: vec![Vec3::zeros(); n],
     };
+    let contact = match &cfg.tool {
+        None => None,
+        Some(t) => {
+            let thickness = material.thickness.unwrap_or(0.0);
+            Some(tool::build(origin, t, &mesh, thickness, dir, unit)?)
+        }
+    };
+    let touchable = contact
+        .as_ref()
+        .map(|c| c.surface.mechanical_nodes())
+        .unwrap_or_default();
     let mut integrator = match &cfg.reduced {
         None => {
             notes.extend(warnings::scene(origin, cfg, &mesh, &system));
             solver::integrator(cfg, &system, &mesh)
         }
         Some(r) => {
-            let (modal, more) = reduced::build(origin, cfg, r, dir, &mesh, &system, progress)?;
+            let (modal, more) = reduced::build(
+                origin,
+                cfg,
+                r,
+                dir,
+                reduced::Coarse {
+                    mesh: &mesh,
+                    system: &system,
+                    touchable: &touchable,
+                },
+                progress,
+            )?;
             notes.extend(more);
             // The fine model carries the elasticity and the loads; the
             // coarse system keeps its masses (for reports) and fixed nodes.
@@ -154,17 +176,11 @@ pub fn build_config_with(
             Integrator::Modal(Box::new(modal))
         }
     };
-    let contact = match &cfg.tool {
-        None => None,
-        Some(t) => {
-            let thickness = material.thickness.unwrap_or(0.0);
-            let contact = tool::build(origin, t, &mesh, thickness, dir, unit)?;
-            if let Integrator::Implicit(ie) = &mut integrator {
-                ie.enable_contact(n, &contact.surface.mechanical_nodes());
-            }
-            Some(contact)
+    if let Integrator::Implicit(ie) = &mut integrator {
+        if contact.is_some() {
+            ie.enable_contact(n, &touchable);
         }
-    };
+    }
     let visual = match &cfg.visual {
         None => None,
         Some(v) => {

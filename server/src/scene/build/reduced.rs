@@ -20,17 +20,28 @@ use std::path::Path;
 /// fine mesh's size) is reported: it moves with the nearest fine element.
 const OUTSIDE_NOTE: Real = 1e-3;
 
-/// The integrator of a reduced scene on the coarse `mesh` (with its
-/// `system`'s fixed nodes), and notes for the scene's report.
+/// The coarse side of a reduced scene: the mesh it is shown on, its
+/// system (for the fixed nodes) and the nodes the tool can touch.
+#[derive(Clone, Copy)]
+pub(super) struct Coarse<'a> {
+    pub mesh: &'a Mesh,
+    pub system: &'a MechanicalSystem,
+    pub touchable: &'a [usize],
+}
+
+/// The integrator of a reduced scene on its coarse side, and notes for
+/// the scene's report.
 pub(super) fn build(
     origin: &str,
     cfg: &SceneConfig,
     r: &ReducedConfig,
     dir: &Path,
-    mesh: &Mesh,
-    system: &MechanicalSystem,
+    coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<(ModalEuler, Vec<String>), SceneError> {
+    let Coarse {
+        mesh, touchable, ..
+    } = coarse;
     if !cfg.model.kind.linear_strain() {
         return Err(invalid(
             origin,
@@ -41,7 +52,7 @@ pub(super) fn build(
             ),
         ));
     }
-    let key = cache_key(cfg, r, dir);
+    let key = cache_key(cfg, r, dir, touchable);
     let path = cache::path_for(&key);
     let mut notes = Vec::new();
     let fits = |m: &ModalModel| m.coarse.len() == 3 * mesh.nodes().len() * m.rank();
@@ -52,7 +63,7 @@ pub(super) fn build(
         }
         None => {
             let t0 = std::time::Instant::now();
-            let m = compute(origin, cfg, r, dir, mesh, system, progress)?;
+            let m = compute(origin, cfg, r, dir, coarse, progress)?;
             match cache::write(&path, &m) {
                 Ok(()) => notes.push(format!(
                     "{origin}: [reduced]: built in {:.1} s and kept in {}",
@@ -78,9 +89,9 @@ pub(super) fn build(
 }
 
 /// What the model depends on: the meshes, material, model, fixed sets,
-/// loads and `[reduced]` (not the tool, solver or probes), and the bytes
-/// of the mesh files they name.
-fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path) -> String {
+/// loads, `[reduced]` and the nodes the tool can touch (not the solver or
+/// probes), and the bytes of the mesh files they name.
+fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path, touchable: &[usize]) -> String {
     let text = format!(
         "{}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}",
         env!("CARGO_PKG_VERSION"),
@@ -96,22 +107,30 @@ fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path) -> String {
         .flatten()
         .map(|f| std::fs::read(dir.join(f)).unwrap_or_default())
         .collect();
-    let mut parts: Vec<&[u8]> = vec![text.as_bytes()];
+    let touch: Vec<u8> = touchable
+        .iter()
+        .flat_map(|&j| (j as u64).to_le_bytes())
+        .collect();
+    let mut parts: Vec<&[u8]> = vec![text.as_bytes(), &touch];
     parts.extend(files.iter().map(|f| f.as_slice()));
     cache::key(&parts)
 }
 
-/// The offline stage: the fine model, its basis, and the basis at the
-/// coarse nodes.
+/// The offline stage: the fine model, its basis, the basis at the coarse
+/// nodes, and the residual compliance at the touchable ones.
 fn compute(
     origin: &str,
     cfg: &SceneConfig,
     r: &ReducedConfig,
     dir: &Path,
-    mesh: &Mesh,
-    system: &MechanicalSystem,
+    coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<ModalModel, SceneError> {
+    let Coarse {
+        mesh,
+        system,
+        touchable,
+    } = coarse;
     let fine_origin = format!("{origin}: [reduced.fine]");
     let mut fine_cfg = cfg.clone();
     fine_cfg.mesh = r.fine.clone();
@@ -139,11 +158,6 @@ fn compute(
             f
         })
         .collect();
-    let basis = ritz::compute(&fine.system, rest, r.modes, &loads, |x, stage| {
-        progress(0.95 * x, stage)
-    })
-    .map_err(|m| invalid(origin, "reduced", m))?;
-    progress(0.95, "the basis at the coarse nodes");
     let map = BarycentricMapping::onto_tets(mesh.nodes(), fine_mesh);
     let extent = bounds_diagonal(rest);
     if map.max_outside > OUTSIDE_NOTE * extent {
@@ -156,6 +170,15 @@ fn compute(
             ),
         ));
     }
+    let probes: Vec<ritz::FinePoint> = touchable
+        .iter()
+        .map(|&i| map.entries(i).map(|(n, w)| (n as usize, w)).collect())
+        .collect();
+    let basis = ritz::compute(&fine.system, rest, r.modes, &loads, &probes, |x, stage| {
+        progress(0.98 * x, stage)
+    })
+    .map_err(|m| invalid(origin, "reduced", m))?;
+    progress(0.98, "the basis at the coarse nodes");
     let rank = basis.eigenvalues.len();
     let nc = mesh.nodes().len();
     let free = system.fixed.free();
@@ -196,6 +219,8 @@ fn compute(
         modes: basis.modes,
         corrections: basis.corrections,
         fine_nodes: rest.len(),
+        touchable: touchable.iter().map(|&j| j as u32).collect(),
+        residual: basis.residual,
     })
 }
 
