@@ -298,3 +298,45 @@ fn held_in_the_wall_the_reduced_model_feels_the_full_models_force() {
         "reduced {fr:?} N against full {ff:?} N: {rel:.4}"
     );
 }
+
+/// A `[reduced]` section that cannot be built is refused with the scene,
+/// the field and what was expected, before any offline work is kept.
+#[test]
+fn bad_reduced_sections_are_refused_with_the_field_named() {
+    let fine = tube(24, 16, 2, 1);
+    let cases = [
+        (
+            indent_reduced(0, &fine),
+            "reduced",
+            "modes = 0",
+        ),
+        (
+            indent_reduced(20, &fine).replace("kind = \"fem-linear\"", "kind = \"fem-corotational\""),
+            "model.kind",
+            "corotation is not implemented",
+        ),
+        (
+            indent_reduced(20, &fine).replace(
+                "[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03",
+                "[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.0032, wall = 0.0006, length = 0.03",
+            ),
+            "reduced.fine",
+            "outside the fine mesh",
+        ),
+        (
+            indent_reduced(20, &fine).replace("modes = 20", "modes = 20\nmode = 3"),
+            "unknown field",
+            "mode",
+        ),
+    ];
+    for (text, field, what) in cases {
+        let err = match scene::build("bad.toml", &text, std::path::Path::new(".")) {
+            Ok(_) => panic!("{field}: accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            err.starts_with("bad.toml") && err.contains(field) && err.contains(what),
+            "{field}: {err}"
+        );
+    }
+}
