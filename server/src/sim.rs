@@ -209,6 +209,9 @@ impl Simulation {
         self.state.x.copy_from_slice(self.mesh.nodes());
         self.state.v.fill(Vec3::zeros());
         self.system.applied.fill(Vec3::zeros());
+        if let Integrator::Modal(m) = &mut self.integrator {
+            m.reset();
+        }
         self.time = 0.0;
         self.steps = 0;
         if let Some(tc) = self.contact.as_mut() {

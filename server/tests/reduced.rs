@@ -340,3 +340,48 @@ fn bad_reduced_sections_are_refused_with_the_field_named() {
         );
     }
 }
+
+/// A step the guard refuses leaves the reduced model where it was (its
+/// modal state too, not only the coarse nodes), and a reset goes back to
+/// rest: after either, the run continues bit for bit as a run that never
+/// had them.
+#[test]
+fn a_refused_step_and_a_reset_leave_no_trace_in_the_reduced_model() {
+    let text = indent_reduced(20, &tube(24, 16, 2, 1));
+    let mut clean = build("clean", &text);
+    let mut tried = build("tried", &text);
+    for _ in 0..10 {
+        clean.step().unwrap();
+        tried.step().unwrap();
+    }
+    // A speed limit the next step's push exceeds: refused, then lifted.
+    let speed = tried.max_speed();
+    tried.set_guard(vesselsim::guard::GuardSettings {
+        max_speed: speed * 1e-3,
+        check_inversion: true,
+    });
+    assert!(tried.step().is_err(), "the guard let a step through");
+    assert_eq!(
+        tried.state.x, clean.state.x,
+        "a refused step moved the nodes"
+    );
+    tried.set_guard(vesselsim::guard::GuardSettings::default());
+    for _ in 0..10 {
+        clean.step().unwrap();
+        tried.step().unwrap();
+    }
+    assert_eq!(
+        tried.state.x, clean.state.x,
+        "the refused step left a trace"
+    );
+    assert_eq!(tried.state.v, clean.state.v);
+    // Back to rest, then the same first steps as a fresh scene.
+    let mut fresh = build("fresh", &text);
+    tried.reset();
+    assert_eq!(tried.elastic_energy(), 0.0);
+    for _ in 0..10 {
+        fresh.step().unwrap();
+        tried.step().unwrap();
+    }
+    assert_eq!(tried.state.x, fresh.state.x, "a reset left a trace");
+}

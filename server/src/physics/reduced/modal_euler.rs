@@ -187,6 +187,16 @@ impl ModalEuler {
         self.h = h;
     }
 
+    /// Back to rest (a scene's reset): `q = q̇ = 0`, matching a state at
+    /// the rest positions.
+    pub fn reset(&mut self) {
+        self.q.fill(0.0);
+        self.qd.fill(0.0);
+        self.x_out.copy_from_slice(&self.rest);
+        self.v_out.fill(Vec3::zeros());
+        self.factored = false;
+    }
+
     /// After a rejected step: back to the modal state it started from.
     pub fn discard_step(&mut self) {
         self.q.copy_from_slice(&self.q_start);
