@@ -29,6 +29,9 @@ pub struct SceneInfo {
     pub element_kind: ElementKind,
     pub integrator: &'static str,
     pub linear_solver: &'static str,
+    /// The scene's loads as built (a reduced scene's act on its fine
+    /// model, so its coarse system holds none).
+    pub loads: usize,
     pub warnings: Vec<String>,
 }
 

@@ -238,7 +238,7 @@ fn check_cmd(args: CheckArgs) -> Result<ExitCode> {
             sim.info.linear_solver,
             sim.dt(),
             sim.system.fixed.constrained().len(),
-            sim.system.loads.len(),
+            sim.info.loads,
             sim.probes.len()
         );
     check_rate(&mut sim, steps, rate_hz)

@@ -150,6 +150,7 @@ pub fn build_config_with(
         .as_ref()
         .map(|c| c.surface.mechanical_nodes())
         .unwrap_or_default();
+    let loads_built = system.loads.len();
     let mut integrator = match &cfg.reduced {
         None => {
             notes.extend(warnings::scene(origin, cfg, &mesh, &system));
@@ -190,6 +191,7 @@ pub fn build_config_with(
         }
     };
     let info = SceneInfo {
+        loads: loads_built,
         model: cfg.model.kind.name(),
         element_kind: mesh.element_kind(),
         integrator: integrator.name(),
