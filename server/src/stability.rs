@@ -62,6 +62,11 @@ pub const MODELS: [&str; 5] = [
     "mass-spring",
 ];
 pub const INTEGRATORS: [&str; 2] = ["implicit-euler", "explicit-euler"];
+/// The reduced model's row (issue 16): linear FEM on the reference tube
+/// refined to 36×24×2 (2 700 nodes), reduced to 16 modes plus its loads'
+/// static shapes, shown on the reference tube.
+pub const REDUCED: &str = "reduced";
+const REDUCED_SECTION: &str = "[reduced]\nmodes = 16\n[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }\n";
 pub const DTS: [Real; 5] = [1e-5, 1e-4, 1e-3, 1e-2, 0.1];
 pub const YOUNGS: [Real; 4] = [1e3, 1e5, 1e7, 1e9];
 pub const POISSONS: [Real; 5] = [0.0, 0.3, 0.45, 0.49, 0.499];
@@ -88,6 +93,11 @@ fn scene(
     // Membranes carry shell bending: without it a point load on a node of
     // the faceted tube meets no first-order stiffness (a mechanism).
     let bending = element == "triangle";
+    let (model, reduced) = if model == REDUCED {
+        ("fem-linear", REDUCED_SECTION)
+    } else {
+        (model, "")
+    };
     format!(
         r#"
 [mesh]
@@ -115,6 +125,7 @@ select = {{ open_ends = true }}
 
 {load}
 {extra}
+{reduced}
 "#
     )
 }
@@ -215,97 +226,108 @@ type Spec = (
 /// for the tool cases, so the tool does reach and cross the wall).
 pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
     let mut specs: Vec<Spec> = Vec::new();
+    let mut combos: Vec<(&'static str, &'static str, &'static str)> = Vec::new();
     for element in ["tetrahedron", "triangle"] {
         for model in MODELS {
             for integrator in INTEGRATORS {
-                let base = |dt: Real, e: Real, nu: Real, extra: &str| {
-                    scene(element, model, integrator, dt, e, nu, BASE_LOAD, extra)
-                };
-                for dt in DTS {
-                    specs.push((
-                        element,
-                        model,
-                        integrator,
-                        "dt (s)",
-                        format!("{dt:e}"),
-                        base(dt, 5e5, 0.45, &push(0.05)),
-                        dt,
-                        false,
-                    ));
-                }
-                for e in YOUNGS {
-                    specs.push((
-                        element,
-                        model,
-                        integrator,
-                        "E (Pa)",
-                        format!("{e:e}"),
-                        base(1e-3, e, 0.45, &push(0.05)),
-                        1e-3,
-                        false,
-                    ));
-                }
-                for nu in POISSONS {
-                    specs.push((
-                        element,
-                        model,
-                        integrator,
-                        "ν",
-                        format!("{nu}"),
-                        base(1e-3, 5e5, nu, &push(0.05)),
-                        1e-3,
-                        false,
-                    ));
+                combos.push((element, model, integrator));
+            }
+        }
+    }
+    // The reduced model ([`REDUCED`]) has one integrator and a solid wall.
+    combos.push(("tetrahedron", REDUCED, "implicit-euler"));
+    for (element, model, integrator) in combos {
+        let base = |dt: Real, e: Real, nu: Real, extra: &str| {
+            scene(element, model, integrator, dt, e, nu, BASE_LOAD, extra)
+        };
+        for dt in DTS {
+            specs.push((
+                element,
+                model,
+                integrator,
+                "dt (s)",
+                format!("{dt:e}"),
+                base(dt, 5e5, 0.45, &push(0.05)),
+                dt,
+                false,
+            ));
+        }
+        for e in YOUNGS {
+            specs.push((
+                element,
+                model,
+                integrator,
+                "E (Pa)",
+                format!("{e:e}"),
+                base(1e-3, e, 0.45, &push(0.05)),
+                1e-3,
+                false,
+            ));
+        }
+        for nu in POISSONS {
+            specs.push((
+                element,
+                model,
+                integrator,
+                "ν",
+                format!("{nu}"),
+                base(1e-3, 5e5, nu, &push(0.05)),
+                1e-3,
+                false,
+            ));
+        }
+        specs.push((
+            element,
+            model,
+            integrator,
+            "load",
+            "50 N on one spot".into(),
+            base(1e-3, 5e5, 0.45, &push(50.0)),
+            1e-3,
+            false,
+        ));
+        specs.push((
+            element,
+            model,
+            integrator,
+            "load",
+            "tool through the wall at 0.5 m/s".into(),
+            base(1e-3, 5e5, 0.45, &tool()),
+            1e-3,
+            true,
+        ));
+        if integrator != "implicit-euler" {
+            // Explicit Euler fails at dt = 1 ms already (the dt
+            // rows): the physiological rows are for the real-time
+            // integrator.
+            continue;
+        }
+        for p in PRESSURES {
+            for (option, follow) in PRESSURE_OPTIONS {
+                if model == REDUCED && follow == Some(true) {
+                    // Its loads are dead loads at rest: a
+                    // following pressure is refused at build.
+                    continue;
                 }
                 specs.push((
                     element,
                     model,
                     integrator,
-                    "load",
-                    "50 N on one spot".into(),
-                    base(1e-3, 5e5, 0.45, &push(50.0)),
+                    PRESSURE_AXIS,
+                    format!("{:.0} kPa, {option}", p * 1e-3),
+                    scene(
+                        element,
+                        model,
+                        integrator,
+                        1e-3,
+                        5e5,
+                        0.45,
+                        &lumen_pressure(element, p, follow),
+                        "",
+                    ),
                     1e-3,
                     false,
                 ));
-                specs.push((
-                    element,
-                    model,
-                    integrator,
-                    "load",
-                    "tool through the wall at 0.5 m/s".into(),
-                    base(1e-3, 5e5, 0.45, &tool()),
-                    1e-3,
-                    true,
-                ));
-                if integrator != "implicit-euler" {
-                    // Explicit Euler fails at dt = 1 ms already (the dt
-                    // rows): the physiological rows are for the real-time
-                    // integrator.
-                    continue;
-                }
-                for p in PRESSURES {
-                    for (option, follow) in PRESSURE_OPTIONS {
-                        specs.push((
-                            element,
-                            model,
-                            integrator,
-                            PRESSURE_AXIS,
-                            format!("{:.0} kPa, {option}", p * 1e-3),
-                            scene(
-                                element,
-                                model,
-                                integrator,
-                                1e-3,
-                                5e5,
-                                0.45,
-                                &lumen_pressure(element, p, follow),
-                                "",
-                            ),
-                            1e-3,
-                            false,
-                        ));
-                    }
-                }
             }
         }
     }

@@ -328,6 +328,19 @@ fn bad_reduced_sections_are_refused_with_the_field_named() {
             "unknown field",
             "mode",
         ),
+        (
+            indent_reduced(20, &fine).replace("dt = 1e-3", "dt = 1e-3\nintegrator = \"explicit-euler\""),
+            "solver.integrator",
+            "expected \"implicit-euler\"",
+        ),
+        (
+            indent_reduced(20, &fine).replace(
+                "[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }",
+                "[[load]]\nkind = \"pressure\"\nvalue = 1e3\nfollow = true",
+            ),
+            "load[0].follow",
+            "dead load",
+        ),
     ];
     for (text, field, what) in cases {
         let err = match scene::build("bad.toml", &text, std::path::Path::new(".")) {

@@ -23,8 +23,8 @@ fn implicit_models_never_break_down_and_shipped_pressures_are_stable() {
         .collect();
     assert_eq!(
         shipped.len(),
-        2 * 5 * 6,
-        "every element, model and pressure"
+        2 * 5 * 6 + 6,
+        "every element, model and pressure, and the reduced model's"
     );
     // Up to 16 kPa (120 mmHg, an ordinary systolic pressure) every model
     // as shipped keeps every step and stays bounded. Above, up to 40 kPa,

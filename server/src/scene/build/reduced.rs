@@ -12,7 +12,9 @@ use crate::collision::BarycentricMapping;
 use crate::mesh::Mesh;
 use crate::physics::reduced::{cache, ritz, ModalEuler, ModalModel};
 use crate::physics::system::MechanicalSystem;
-use crate::scene::config::{LinearSolverKind, ReducedConfig, SceneConfig};
+use crate::scene::config::{
+    IntegratorKind, LinearSolverKind, LoadConfig, ReducedConfig, SceneConfig,
+};
 use crate::{Real, Vec3};
 use std::path::Path;
 
@@ -50,6 +52,28 @@ pub(super) fn build(
                 "\"{}\" with [reduced]: expected \"fem-linear\" or \"tensor-mass\" (the reduced model is linear; corotation is not implemented)",
                 cfg.model.kind.name()
             ),
+        ));
+    }
+    if cfg.solver.integrator != IntegratorKind::ImplicitEuler {
+        return Err(invalid(
+            origin,
+            "solver.integrator",
+            "\"explicit-euler\" with [reduced]: expected \"implicit-euler\" (the reduced model steps by implicit Euler in its basis)",
+        ));
+    }
+    if let Some(k) = cfg.load.iter().position(|l| {
+        matches!(
+            l,
+            LoadConfig::Pressure {
+                follow: Some(true),
+                ..
+            }
+        )
+    }) {
+        return Err(invalid(
+            origin,
+            format!("load[{k}].follow"),
+            "true with [reduced]: expected a dead load (false or absent); the reduced model's loads act on its rest shape",
         ));
     }
     let key = cache_key(cfg, r, dir, touchable);
