@@ -296,7 +296,7 @@ fn contact_sample(tc: &ToolContact, integrator: &Integrator, state: &State) -> T
         let l = set.normal_force(i);
         weight += l;
         point += c.gather(&state.x) * l;
-        depth = depth.max(set.depth_now(i, &state.x));
+        depth = depth.max(set.penetration_now(i, &state.x));
     }
     let in_contact = weight > 0.0;
     if !in_contact {

@@ -385,12 +385,23 @@ pub fn report(cases: &[Case], steps: u64, date: &str) -> String {
     for element in ["tetrahedron", "triangle"] {
         for integrator in INTEGRATORS {
             s.push_str(&format!("## {element} meshes, {integrator}\n\n"));
+            // The models this element and integrator ran, in the grid's
+            // order (the reduced model: tetrahedra, implicit Euler).
+            let mut models: Vec<&str> = Vec::new();
+            for c in cases
+                .iter()
+                .filter(|c| c.element == element && c.integrator == integrator)
+            {
+                if !models.contains(&c.model) {
+                    models.push(c.model);
+                }
+            }
             s.push_str("| axis | value |");
-            for m in MODELS {
+            for m in &models {
                 s.push_str(&format!(" {m} |"));
             }
             s.push_str("\n|---|---|");
-            for _ in MODELS {
+            for _ in &models {
                 s.push_str("---|");
             }
             s.push('\n');
@@ -408,7 +419,7 @@ pub fn report(cases: &[Case], steps: u64, date: &str) -> String {
             };
             for (axis, value) in rows {
                 s.push_str(&format!("| {axis} | {value} |"));
-                for m in MODELS {
+                for &m in &models {
                     let cell = cases
                         .iter()
                         .find(|c| {
@@ -428,7 +439,9 @@ pub fn report(cases: &[Case], steps: u64, date: &str) -> String {
                                 format!("refused@{step} ({})", why.short())
                             }
                         })
-                        .unwrap_or_default();
+                        // Not a case of this model (a following pressure
+                        // on the reduced one is refused at build).
+                        .unwrap_or_else(|| "—".into());
                     s.push_str(&format!(" {cell} |"));
                 }
                 s.push('\n');

@@ -288,9 +288,16 @@ fn held_in_the_wall_the_reduced_model_feels_the_full_models_force() {
             sim.step().unwrap();
         }
         assert!(sim.max_speed() < 1e-6, "{name}: not held still");
-        sim.tool_sample().force
+        (sim.tool_sample().force, sim.tool_sample().depth)
     };
-    let (fr, ff) = (held("reduced", &reduced_text), held("full", &full_text));
+    let ((fr, dr), (ff, df)) = (held("reduced", &reduced_text), held("full", &full_text));
+    // The depth reported is the penetration into the dented wall (the
+    // penalty's compression), as the full model's is: within a factor of
+    // two of it. Into the displayed surface it was ten times deeper.
+    assert!(
+        dr > 0.5 * df && dr < 2.0 * df,
+        "depth {dr:e} m against {df:e} m"
+    );
     assert!(ff.norm() > 1e-3, "the full model felt {ff:?}");
     let rel = (fr - ff).norm() / ff.norm();
     assert!(

@@ -298,6 +298,20 @@ impl ContactSet {
         Self::depth_at(&self.contacts[i], x)
     }
 
+    /// Contact `i`'s penetration into the wall as it is at positions `x`:
+    /// its depth, less the dent a reduced model holds only as a series
+    /// compliance (`d k_eff / k`, the penalty spring's own compression;
+    /// the depth itself for full models).
+    pub fn penetration_now(&self, i: usize, x: &[Vec3]) -> Real {
+        let c = &self.contacts[i];
+        let d = Self::depth_at(c, x);
+        if c.wall_compliance == 0.0 {
+            d
+        } else {
+            d * self.stiffness_of(c) / self.law.stiffness
+        }
+    }
+
     /// The penalty energy `Σ ½ k d²` at positions `x` (linearised depths,
     /// clamped at zero but for predicted contacts; for tests).
     pub fn energy(&self, x: &[Vec3]) -> Real {
