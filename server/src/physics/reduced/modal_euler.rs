@@ -206,11 +206,19 @@ impl ModalEuler {
         self.factored = false;
     }
 
-    /// Modal coordinates of a state this integrator did not write: the
-    /// least-squares fit `(ΨᵀΨ)⁻¹ Ψᵀ u` (exact for a state in the basis'
-    /// span, as a reset to rest is).
+    /// Modal coordinates of the state the step starts from: those it
+    /// wrote or started its last step from, else (an edit from outside)
+    /// the least-squares fit `(ΨᵀΨ)⁻¹ Ψᵀ u`, exact for a state in the
+    /// basis' span.
     fn sync(&mut self, state: &State) {
         if state.x == self.x_out && state.v == self.v_out {
+            return;
+        }
+        if state.x == self.x_start && state.v == self.v_start {
+            // Back at the last step's start (the step is solved again
+            // with the contacts its end found): its modal state, exactly.
+            self.q.copy_from_slice(&self.q_start);
+            self.qd.copy_from_slice(&self.qd_start);
             return;
         }
         let r = self.model.rank();
