@@ -32,16 +32,20 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOC: Counting = Counting;
 
+/// The allocations `f` makes on this thread.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    COUNT.with(|c| c.set(0));
+    WATCH.with(|w| w.set(true));
+    f();
+    WATCH.with(|w| w.set(false));
+    COUNT.with(|c| c.get())
+}
+
 #[test]
 fn stepping_a_prepared_simulation_never_allocates() {
     // The counter itself sees allocations.
-    COUNT.with(|c| c.set(0));
-    WATCH.with(|w| w.set(true));
-    let probe = std::hint::black_box(vec![1u8; 64]);
-    WATCH.with(|w| w.set(false));
-    drop(probe);
     assert!(
-        COUNT.with(|c| c.get()) >= 1,
+        allocations_in(|| drop(std::hint::black_box(vec![1u8; 64]))) >= 1,
         "the counting allocator must count"
     );
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
@@ -70,13 +74,11 @@ fn stepping_a_prepared_simulation_never_allocates() {
             for _ in 0..3 {
                 sim.step().expect("step refused");
             }
-            COUNT.with(|c| c.set(0));
-            WATCH.with(|w| w.set(true));
-            for _ in 0..30 {
-                sim.step().expect("step refused");
-            }
-            WATCH.with(|w| w.set(false));
-            let n = COUNT.with(|c| c.get());
+            let n = allocations_in(|| {
+                for _ in 0..30 {
+                    sim.step().expect("step refused");
+                }
+            });
             assert_eq!(n, 0, "{name} with {solver}: {n} allocations in 30 steps");
             assert!(sim.is_finite());
         }
@@ -91,17 +93,15 @@ fn stepping_a_prepared_simulation_never_allocates() {
         sim.prepare();
         sim.step().expect("step refused");
         let setup = sim.integrator.solver_stats().multigrid_setup_s;
-        COUNT.with(|c| c.set(0));
-        WATCH.with(|w| w.set(true));
-        for k in 0..10 {
-            if k == 5 {
-                let half = 0.5 * sim.dt();
-                sim.set_dt(half).unwrap();
+        let n = allocations_in(|| {
+            for k in 0..10 {
+                if k == 5 {
+                    let half = 0.5 * sim.dt();
+                    sim.set_dt(half).unwrap();
+                }
+                sim.step().expect("step refused");
             }
-            sim.step().expect("step refused");
-        }
-        WATCH.with(|w| w.set(false));
-        let n = COUNT.with(|c| c.get());
+        });
         assert_eq!(n, 0, "{model} with multigrid: {n} allocations in 10 steps");
         assert!(sim.is_finite());
         let stats = sim.integrator.solver_stats();
@@ -158,14 +158,12 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
             if solver.contains("multigrid") {
                 assert_eq!(sim.integrator.solver_stats().preconditioner, "multigrid");
             }
-            COUNT.with(|c| c.set(0));
-            WATCH.with(|w| w.set(true));
-            for k in 60..100 {
-                pose(&mut sim, k);
-                sim.step().expect("step refused");
-            }
-            WATCH.with(|w| w.set(false));
-            let n = COUNT.with(|c| c.get());
+            let n = allocations_in(|| {
+                for k in 60..100 {
+                    pose(&mut sim, k);
+                    sim.step().expect("step refused");
+                }
+            });
             assert_eq!(
                 n, 0,
                 "{name} with {solver}: {n} allocations in 40 contact steps"
@@ -196,14 +194,12 @@ fn stepping_the_reduced_model_in_contact_never_allocates() {
         sim.step().expect("step refused");
     }
     assert!(sim.tool_sample().in_contact, "not in contact");
-    COUNT.with(|c| c.set(0));
-    WATCH.with(|w| w.set(true));
-    for k in 60..100 {
-        pose(&mut sim, k);
-        sim.step().expect("step refused");
-    }
-    WATCH.with(|w| w.set(false));
-    let n = COUNT.with(|c| c.get());
+    let n = allocations_in(|| {
+        for k in 60..100 {
+            pose(&mut sim, k);
+            sim.step().expect("step refused");
+        }
+    });
     assert_eq!(n, 0, "{n} allocations in 40 contact steps");
     assert!(sim.tool_sample().in_contact && sim.is_finite());
 }

@@ -138,7 +138,6 @@ fn the_reduced_tube_settles_to_lames_thick_tube() {
     let (a, b, p, e, nu) = (0.003, 0.006, 1.0e3, 5.0e5, 0.3);
     let lame = p * a * a / (b * b - a * a) * (1.0 + nu) / e * ((1.0 - 2.0 * nu) * a + b * b / a);
     let err = (radial - lame).abs() / lame;
-    eprintln!("reduced Lamé: {radial:e} vs {lame:e}: {err:.4}");
     assert!(
         err < 0.02,
         "radial {radial:e} m vs Lamé {lame:e} m: {err:.4}"
