@@ -586,3 +586,88 @@ fn a_visual_surface_follows_the_curved_wall_through_the_quadratic_shape_function
     let (e1, e2) = (error(&m1, &moved(&p1)), error(&m2, &moved(&p2)));
     assert!(e2 * 10.0 < e1, "P2 {e2:e} m against P1 {e1:e} m");
 }
+
+/// A smooth problem with a body force and its exact solution: the thick
+/// tube's wall held at its outer surface and loaded by its weight along
+/// its axis, inner surface free — anti-plane shear, `u = u_z(r) e_z` with
+/// `μ (u'' + u'/r) = −ρ g`, `u(b) = 0`, `u'(a) = 0`:
+/// `u_z = ρg (b² − r²) / 4μ + ρg a² ln(r/b) / 2μ` (exact 3D elasticity for
+/// any ν; the end caps are given it). Returns the largest nodal error of
+/// the solved wall (m), with the body force taken consistently
+/// (`∫ ρ N_i dV`) or from the lumped masses.
+fn weight_error(around: usize, through: usize, consistent: bool) -> Real {
+    let m = tube(around, through, 2);
+    let l = lame(0.3);
+    let (ff, pattern) = field(&m, l);
+    let (a, b) = (INNER, INNER + WALL);
+    let (rho, g) = (1060.0, 9.81);
+    let exact = |p: Vec3| {
+        let r = p.x.hypot(p.y);
+        Vec3::new(
+            0.0,
+            0.0,
+            rho * g * (b * b - r * r) / (4.0 * l.mu)
+                + rho * g * a * a * (r / b).ln() / (2.0 * l.mu),
+        )
+    };
+    let zmax = m.nodes.iter().map(|p| p.z).fold(0.0, Real::max);
+    let held: Vec<usize> = (0..m.nodes.len())
+        .filter(|&i| {
+            let p = m.nodes[i];
+            (p.x.hypot(p.y) - b).abs() < 1e-9 || p.z.abs() < 1e-12 || (p.z - zmax).abs() < 1e-12
+        })
+        .collect();
+    let mut sys = held_system(ff, pattern, &held, m.nodes.len());
+    let mass = vesselsim::physics::mass::lumped_tet(&m, rho);
+    let weights = vesselsim::physics::mass::body_force_weights(&m, rho);
+    sys.mass = mass;
+    sys.loads = vec![vesselsim::physics::load::Load::Gravity {
+        acceleration: Vec3::new(0.0, 0.0, g),
+        weights: consistent.then_some(weights),
+    }];
+    let mut x = m.nodes.clone();
+    for &i in &held {
+        x[i] += exact(m.nodes[i]);
+    }
+    solve_static(&sys, &mut x, 1e-12, 3, cg());
+    x.iter()
+        .zip(&m.nodes)
+        .map(|(xi, p)| (xi - p - exact(*p)).norm())
+        .fold(0.0, Real::max)
+}
+
+#[test]
+fn quadratic_tetrahedra_converge_at_third_order_under_a_body_force() {
+    // Three meshes, each halving the cell size. With the consistent body
+    // force the largest nodal error falls at order ≥ 2.5 (theory: h³ in
+    // L², the nodes as fast or faster; measured 2.9 and 3.6). Taken from
+    // the HRZ-lumped masses, as it was before, the load itself is off by
+    // O(h²): measured orders 1.9 and 2.0, and 500× the consistent error on
+    // the finest mesh (asserted: at least 10×).
+    let levels = [(12, 1), (24, 2), (48, 4)];
+    let consistent: Vec<Real> = levels
+        .iter()
+        .map(|&(a, t)| weight_error(a, t, true))
+        .collect();
+    let lumped: Vec<Real> = levels
+        .iter()
+        .map(|&(a, t)| weight_error(a, t, false))
+        .collect();
+    let order = |e: &[Real], k: usize| (e[k] / e[k + 1]).log2();
+    eprintln!(
+        "consistent {consistent:?} orders {:.2} {:.2}; lumped {lumped:?} orders {:.2} {:.2}",
+        order(&consistent, 0),
+        order(&consistent, 1),
+        order(&lumped, 0),
+        order(&lumped, 1)
+    );
+    assert!(
+        order(&consistent, 1) >= 2.5,
+        "order {:.2}",
+        order(&consistent, 1)
+    );
+    assert!(
+        10.0 * consistent[2] < lumped[2],
+        "{consistent:?} vs {lumped:?}"
+    );
+}

@@ -194,7 +194,7 @@ fn only_what_the_scene_names_is_built() {
     let sim = scene::build("s", &with, Path::new(".")).unwrap();
     assert_eq!(sim.system.loads.len(), 1);
     assert!(
-        matches!(sim.system.loads[0], Load::Gravity { acceleration } if acceleration.z == -9.81)
+        matches!(sim.system.loads[0], Load::Gravity { acceleration, .. } if acceleration.z == -9.81)
     );
     // open_ends on a tet tube: both end rims, inner and outer: 2 × 12 × 2.
     assert_eq!(sim.system.fixed.constrained().len(), 48);

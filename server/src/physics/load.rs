@@ -34,8 +34,14 @@ pub enum Load {
         pressure: Real,
         rest_loads: Option<Vec<[Vec3; 6]>>,
     },
-    /// Uniform acceleration (m/s²) times the lumped mass.
-    Gravity { acceleration: Vec3 },
+    /// Uniform acceleration (m/s²) times each node's consistent weight
+    /// `∫ ρ N_i dV` (kg, [`crate::physics::mass::body_force_weights`]):
+    /// the lumped mass on linear elements, the element integral on
+    /// quadratic ones (negative at their corners). `None`: the lumped mass.
+    Gravity {
+        acceleration: Vec3,
+        weights: Option<Vec<Real>>,
+    },
 }
 
 /// The 6-point rule of degree 4 on a triangle (Dunavant 1985): barycentric
@@ -149,8 +155,12 @@ impl Load {
                     }
                 }
             }
-            Load::Gravity { acceleration } => {
-                for (fi, &m) in f.iter_mut().zip(mass) {
+            Load::Gravity {
+                acceleration,
+                weights,
+            } => {
+                let w = weights.as_deref().unwrap_or(mass);
+                for (fi, &m) in f.iter_mut().zip(w) {
                     *fi += acceleration * m;
                 }
             }

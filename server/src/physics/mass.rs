@@ -6,6 +6,10 @@
 //! would give the corners `−ρV/20` (negative masses an explicit or implicit
 //! step cannot take); the consistent matrix would take the diagonal mass
 //! every solver, contact update and guard here relies on.
+//!
+//! A body force is another matter: its consistent nodal load `∫ ρ N_i dV`
+//! ([`body_force_weights`]) is what the element's equations take, negative
+//! corners and all; only the mass is lumped.
 
 use crate::mesh::{TetMesh, TriMesh};
 use crate::Real;
@@ -49,4 +53,30 @@ fn lumped_tet10(mesh: &TetMesh, density: Real) -> Vec<Real> {
         }
     }
     m
+}
+
+/// The consistent nodal weights `∫ ρ N_i dV` (kg) of a body force per unit
+/// acceleration on a quadratic tetrahedral mesh, through each element's
+/// own (possibly curved) geometry: a flat element gives its corners
+/// `−ρV/20` and its mid-edge nodes `ρV/5`. Linear meshes: the lumped
+/// masses, which are their consistent weights already.
+pub fn body_force_weights(mesh: &TetMesh, density: Real) -> Vec<Real> {
+    use crate::physics::forcefield::tet10::{gauss_points, quadrature, shape_values};
+    if mesh.order() != 2 {
+        return lumped_tet(mesh, density);
+    }
+    let mut w = vec![0.0; mesh.nodes.len()];
+    for e in mesh.elements10() {
+        // An inverted element was refused when the mesh was validated.
+        let Ok(q) = quadrature(&e.map(|i| mesh.nodes[i])) else {
+            continue;
+        };
+        for ((l, _), g) in gauss_points().into_iter().zip(q.iter()) {
+            let n = shape_values(l);
+            for (k, &i) in e.iter().enumerate() {
+                w[i] += density * n[k] * g.weight;
+            }
+        }
+    }
+    w
 }

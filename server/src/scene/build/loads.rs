@@ -6,6 +6,7 @@
 use super::{invalid, non_empty, SceneError};
 use crate::mesh::{Mesh, TriMesh};
 use crate::physics::load::{quadratic_face_loads, Load};
+use crate::physics::mass::body_force_weights;
 use crate::scene::check::DEFAULT_GRAVITY;
 use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select};
 use crate::scene::select::{faces_within, select};
@@ -19,6 +20,7 @@ pub(super) fn build(
     mesh: &Mesh,
     unit: Real,
     kind: ModelKind,
+    density: Real,
 ) -> Result<(Vec<Load>, Vec<String>), SceneError> {
     let mut out = Vec::new();
     let mut notes = Vec::new();
@@ -66,6 +68,12 @@ pub(super) fn build(
             }
             LoadConfig::Gravity { value } => Load::Gravity {
                 acceleration: Vec3::from(value.unwrap_or(DEFAULT_GRAVITY)),
+                // Quadratic elements take the consistent body force, not
+                // their (HRZ-lumped) masses.
+                weights: match mesh {
+                    Mesh::Tet(t) if t.order() == 2 => Some(body_force_weights(t, density)),
+                    _ => None,
+                },
             },
         });
     }

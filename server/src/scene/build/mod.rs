@@ -125,7 +125,14 @@ pub fn build_config_with(
     let (mesh, mut notes) = mesh::mechanical(origin, cfg, dir)?;
     let model = model::build(origin, &cfg.model, &material, &mesh)?;
     let fixed = fixed::build(origin, &cfg.fixed, &mesh, unit, &model.masses)?;
-    let (loads, load_notes) = loads::build(origin, &cfg.load, &mesh, unit, cfg.model.kind)?;
+    let (loads, load_notes) = loads::build(
+        origin,
+        &cfg.load,
+        &mesh,
+        unit,
+        cfg.model.kind,
+        cfg.material.density,
+    )?;
     notes.extend(load_notes);
     let probes = probes(origin, cfg, &mesh, unit)?;
     let n = mesh.nodes().len();
