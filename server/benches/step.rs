@@ -10,12 +10,20 @@ use std::path::Path;
 use vesselsim::scene;
 
 fn scene_with(path: &str, model: &str, solver: &str) -> vesselsim::sim::Simulation {
+    scene_as(path, "tensor-mass", model, solver)
+}
+
+/// The scene at `path` with its model `from` replaced by `model`.
+fn scene_as(path: &str, from: &str, model: &str, solver: &str) -> vesselsim::sim::Simulation {
     let file = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../config/scenes")
         .join(path);
     let text = std::fs::read_to_string(&file)
         .unwrap()
-        .replace("kind = \"tensor-mass\"", &format!("kind = \"{model}\""))
+        .replace(
+            &format!("kind = \"{from}\""),
+            &format!("kind = \"{model}\""),
+        )
         .replace("linear = \"cg\"", solver);
     let mut sim = scene::build(path, &text, file.parent().unwrap()).unwrap();
     // Past the first transient, as a running simulation would be.
@@ -159,16 +167,31 @@ fn ladder(c: &mut Criterion) {
 }
 
 /// Quadratic (10-node) against linear tetrahedra on the same reference
-/// grid (468 corner nodes, 1296 elements), linear and corotational FEM,
-/// CG with the Cholesky preconditioner and the direct solve.
+/// grid (468 corner nodes, 1296 elements), linear, corotational and St
+/// Venant–Kirchhoff FEM (the corotational scenes with `fem-stvk`), CG
+/// with the Cholesky preconditioner and the direct solve.
 fn quadratic(c: &mut Criterion) {
     let mut g = c.benchmark_group("quadratic_step");
     g.sample_size(10);
-    for (scene, label) in [
-        ("tet_fem_linear_468.toml", "fem-linear/P1"),
-        ("tet_fem_linear_p2_468.toml", "fem-linear/P2"),
-        ("tet_fem_corotational_468.toml", "fem-corotational/P1"),
-        ("tet_fem_corotational_p2_468.toml", "fem-corotational/P2"),
+    for (scene, model, label) in [
+        ("tet_fem_linear_468.toml", "fem-linear", "fem-linear/P1"),
+        ("tet_fem_linear_p2_468.toml", "fem-linear", "fem-linear/P2"),
+        (
+            "tet_fem_corotational_468.toml",
+            "fem-corotational",
+            "fem-corotational/P1",
+        ),
+        (
+            "tet_fem_corotational_p2_468.toml",
+            "fem-corotational",
+            "fem-corotational/P2",
+        ),
+        ("tet_fem_corotational_468.toml", "fem-stvk", "fem-stvk/P1"),
+        (
+            "tet_fem_corotational_p2_468.toml",
+            "fem-stvk",
+            "fem-stvk/P2",
+        ),
     ] {
         for (solver, name) in [
             (
@@ -177,7 +200,7 @@ fn quadratic(c: &mut Criterion) {
             ),
             ("linear = \"cholesky\"", "direct"),
         ] {
-            let mut sim = scene_with(scene, "unused", solver);
+            let mut sim = scene_as(scene, "fem-corotational", model, solver);
             g.bench_function(format!("{label}/{name}/468"), |b| b.iter(|| sim.step()));
         }
     }
