@@ -11,6 +11,21 @@ use vesselsim::{Real, Vec3};
 
 const INDENT_COMMON: &str = "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"fem-linear\"\n\n[solver]\nlinear = \"cholesky\"\ndt = 1e-3\nrayleigh_mass = 20.0\n\n[[fixed]]\nselect = { open_ends = true }\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n";
 
+/// The indentation problem's load, as `INDENT_COMMON` writes it.
+const INDENT_LOAD: &str = "[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n";
+
+/// A 1 mm catheter tip, 2 N/mm penalty, as the shipped tool scene's.
+const TOOL: &str = "\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\n";
+
+/// A scene text without the indentation load (the tool loads it).
+fn without_load(text: String) -> String {
+    assert!(
+        text.contains(INDENT_LOAD),
+        "the load to remove is not there"
+    );
+    text.replace(INDENT_LOAD, "")
+}
+
 fn tube(around: usize, along: usize, through: usize, order: u8) -> String {
     format!("{{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through}, order = {order} }}")
 }
@@ -186,15 +201,11 @@ fn a_settled_reduced_scene_reports_the_fine_models_elastic_energy() {
 #[test]
 fn at_a_touchable_node_the_reduced_compliance_is_the_fine_models() {
     let fine_mesh = tube(36, 24, 2, 1);
-    let tool = "\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\n";
-    let no_load = |t: String| {
-        t.replace("[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n", "")
-    };
     let reduced = build(
         "reduced-tool",
-        &(no_load(indent_reduced(20, &fine_mesh)) + tool),
+        &(without_load(indent_reduced(20, &fine_mesh)) + TOOL),
     );
-    let mut fine = build("fine", &no_load(indent_full(&fine_mesh)));
+    let mut fine = build("fine", &without_load(indent_full(&fine_mesh)));
     let vesselsim::physics::integrate::Integrator::Modal(m) = &reduced.integrator else {
         panic!("not reduced")
     };
@@ -272,13 +283,9 @@ fn at_a_touchable_node_the_reduced_compliance_is_the_fine_models() {
 #[test]
 fn held_in_the_wall_the_reduced_model_feels_the_full_models_force() {
     let mesh = tube(36, 24, 2, 1);
-    let tool = "\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\n";
-    let no_load = |t: String| {
-        t.replace("[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\n", "")
-    };
     let reduced_text =
-        no_load(indent_reduced(48, &mesh)).replace(&tube(18, 12, 1, 1), &mesh) + tool;
-    let full_text = no_load(indent_full(&mesh)) + tool;
+        without_load(indent_reduced(48, &mesh)).replace(&tube(18, 12, 1, 1), &mesh) + TOOL;
+    let full_text = without_load(indent_full(&mesh)) + TOOL;
     let held = |name: &str, text: &str| {
         let mut sim = build(name, text);
         for k in 0..=400 {
