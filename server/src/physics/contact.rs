@@ -734,6 +734,9 @@ impl LowRankUpdate {
     /// refreshed tangent, as with a frozen factor). Contacts beyond the update count as
     /// against a rigid wall.
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
+        // The law's own stiffness: the full models' contacts carry no series
+        // compliance (only the reduced step sets one, and it has its own
+        // felt stiffness, `ModalEuler::felt_stiffness`).
         let k = contacts.law.stiffness;
         let kc = contacts.rigid_stiffness();
         if !self.ok {

@@ -274,6 +274,9 @@ impl ExactContactUpdate {
     /// normal compliance `G_n = U_nᵀ (A + U S Uᵀ)⁻¹ U_n` of the wall under
     /// every contact, friction's grip included.
     pub fn felt_stiffness(&self, contacts: &ContactSet, h: Real) -> Mat3 {
+        // The law's own stiffness: the full models' contacts carry no series
+        // compliance (only the reduced step sets one, and it has its own
+        // felt stiffness, `ModalEuler::felt_stiffness`).
         let k = contacts.law.stiffness;
         let kc = contacts.rigid_stiffness();
         if !self.ok {
