@@ -128,6 +128,7 @@ fn detect(c: &mut Criterion) {
                 damping: 0.0,
                 friction: 0.0,
             },
+            0.0,
         );
         // The membrane's lumen side is at 3.3 − 0.3 = 3.0 mm: 0.3 mm deep.
         tc.set_pose(Pose::identity_at(Vec3::new(0.0023, 0.0, 0.015)));

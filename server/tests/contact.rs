@@ -392,6 +392,14 @@ fn bad_tool_tables_are_refused_with_the_field_and_value() {
             "shape = \"cube\"\nradius = 0.001\nstiffness = 100.0",
             "shape",
         ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nstiffness = 100.0\npatch_radius = -0.0005",
+            "tool.patch_radius",
+        ),
+        (
+            "shape = \"sphere\"\nradius = 0.001\nstiffness = 100.0\npatch_radius = 0.005",
+            "tool.patch_radius",
+        ),
     ];
     for (tool, field) in cases {
         let err = build("contact-test", &scene(0.0006, tool, ""), Path::new("."))

@@ -22,6 +22,7 @@
 
 use super::closest::{segment_triangle, Feature, TrianglePoint};
 use super::mapping::triangle_normal;
+use super::patch::ContactPatch;
 use super::surface::CollisionSurface;
 use super::tool::{Pose, Tool, ToolShape};
 use crate::physics::contact::{ContactPoint, ContactSet, PenaltyLaw};
@@ -81,6 +82,9 @@ pub struct ToolContact {
     pub tool: Tool,
     pub surface: CollisionSurface,
     pub contacts: ContactSet,
+    /// The tool's footprint each contact's force is spread over; `None`:
+    /// onto the nearest triangle (a point contact).
+    patch: Option<ContactPatch>,
     /// Per triangle: the side (+1 front, −1 back) it was touched from in
     /// the last step, 0 if untouched.
     side: Vec<i8>,
@@ -110,11 +114,14 @@ struct Saved {
 }
 
 impl ToolContact {
-    pub fn new(tool: Tool, surface: CollisionSurface, law: PenaltyLaw) -> Self {
+    /// `patch_radius` > 0 spreads each contact over a disc of that
+    /// radius ([`ContactPatch`]); 0 keeps it a point.
+    pub fn new(tool: Tool, surface: CollisionSurface, law: PenaltyLaw, patch_radius: Real) -> Self {
         let t = surface.triangles.len();
         ToolContact {
             tool,
             contacts: ContactSet::new(law),
+            patch: (patch_radius > 0.0).then(|| ContactPatch::new(&surface, patch_radius)),
             side: vec![0; t],
             touched: Vec::with_capacity(MAX_REPORTS),
             touched_before: Vec::with_capacity(MAX_REPORTS),
@@ -333,6 +340,20 @@ impl ToolContact {
         self.tool.present = false;
     }
 
+    /// The patch radius (m), 0 for point contacts.
+    pub fn patch_radius(&self) -> Real {
+        self.patch.as_ref().map_or(0.0, |p| p.radius)
+    }
+
+    /// The most mechanical nodes one contact's patch spreads onto on the
+    /// rest surface (0 for point contacts).
+    pub fn widest_patch(&mut self) -> usize {
+        match &mut self.patch {
+            Some(p) => p.widest(&self.surface),
+            None => 0,
+        }
+    }
+
     /// Forgets the contact history (after a reset).
     pub fn reset(&mut self) {
         for &(t, _) in &self.touched_before {
@@ -508,13 +529,19 @@ impl ToolContact {
             let rep = self.reports[i];
             if (j - i) as u32 >= rep.degree {
                 let mut c = ContactPoint::empty();
-                let tri = self.surface.triangles[rep.tri as usize];
-                let mut ok = true;
-                for k in 0..3 {
-                    if rep.tp.bary[k] != 0.0 {
-                        ok &= self.surface.spread_vertex(tri[k], rep.tp.bary[k], &mut c);
+                let ok = match &mut self.patch {
+                    Some(patch) => patch.spread(&self.surface, rep.tri, &rep.tp, &mut c),
+                    None => {
+                        let tri = self.surface.triangles[rep.tri as usize];
+                        let mut ok = true;
+                        for k in 0..3 {
+                            if rep.tp.bary[k] != 0.0 {
+                                ok &= self.surface.spread_vertex(tri[k], rep.tp.bary[k], &mut c);
+                            }
+                        }
+                        ok
                     }
-                }
+                };
                 if ok {
                     // The spread point at `x` (not the triangle point: a
                     // mapped surface's point differs by its normal offset),

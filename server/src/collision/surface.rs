@@ -11,6 +11,7 @@
 //! thickness.
 
 use super::bvh::AabbTree;
+use super::closest::TrianglePoint;
 use super::mapping::{nearest_triangle, BarycentricMapping};
 use crate::mesh::topology::edge_use_counts;
 use crate::mesh::{Mesh, TriMesh};
@@ -187,9 +188,9 @@ impl CollisionSurface {
         }
     }
 
-    /// The surface point nearest to `p` (current positions), as a spread
-    /// over mechanical nodes; `scratch` holds the query's candidates.
-    pub fn nearest(&self, p: Vec3, scratch: &mut Vec<u32>) -> Option<ContactPoint> {
+    /// The surface point nearest to `p` (current positions): its triangle
+    /// and where on it; `scratch` holds the query's candidates.
+    pub fn nearest_point(&self, p: Vec3, scratch: &mut Vec<u32>) -> Option<(usize, TrianglePoint)> {
         let diag = self.tree.bounds().map(|b| (b.max - b.min).norm())?;
         let (t, tp, _) = nearest_triangle(
             &self.tree,
@@ -199,6 +200,13 @@ impl CollisionSurface {
             diag,
             scratch,
         )?;
+        Some((t, tp))
+    }
+
+    /// The surface point nearest to `p` (current positions), as a spread
+    /// over mechanical nodes; `scratch` holds the query's candidates.
+    pub fn nearest(&self, p: Vec3, scratch: &mut Vec<u32>) -> Option<ContactPoint> {
+        let (t, tp) = self.nearest_point(p, scratch)?;
         let mut c = ContactPoint::empty();
         for k in 0..3 {
             if tp.bary[k] != 0.0 && !self.spread_vertex(self.triangles[t][k], tp.bary[k], &mut c) {

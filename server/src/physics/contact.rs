@@ -25,10 +25,12 @@ use crate::{Mat3, Real, Vec3};
 
 /// Most contacts one step keeps (the deepest, when there are more).
 pub const MAX_CONTACTS: usize = 64;
-/// Most mechanical nodes one contact point spreads onto (a collision
+/// Most mechanical nodes one contact point spreads onto: a collision
 /// triangle whose three vertices each map into a different quadratic
-/// tetrahedron: 3 × 10).
-pub const MAX_CONTACT_NODES: usize = 30;
+/// tetrahedron reaches 3 × 10; a contact patch
+/// ([`crate::collision::ContactPatch`]) one node per surface vertex in
+/// its disc (~40 for a 1 mm patch on a 0.3 mm surface mesh).
+pub const MAX_CONTACT_NODES: usize = 64;
 /// Contacts whose normal directions enter the low-rank update.
 pub const LOW_RANK_MAX: usize = 16;
 /// Slip speed (m/s) below which friction is viscous rather than Coulomb:

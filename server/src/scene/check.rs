@@ -245,6 +245,20 @@ fn tool(origin: &str, t: &ToolConfig) -> Result<(), SceneError> {
             format!("{}: expected a Coulomb coefficient in [0, 10]", t.friction),
         ));
     }
+    if let Some(a) = t.patch_radius {
+        // A footprint wider than the tool is not a contact of that tool;
+        // 0 is the point contact.
+        if !(a >= 0.0) || !(a <= 2.0 * t.radius) {
+            return Err(invalid(
+                origin,
+                "tool.patch_radius",
+                format!(
+                    "{a}: expected a contact patch radius in [0, {}] m (0: point contact; at most twice tool.radius)",
+                    2.0 * t.radius
+                ),
+            ));
+        }
+    }
     if let Some(q) = t.orientation {
         let norm = q.iter().map(|c| c * c).sum::<Real>().sqrt();
         if !(norm > 1e-6) || !norm.is_finite() {

@@ -72,6 +72,11 @@ pub struct ToolConfig {
     /// Coulomb coefficient.
     #[serde(default)]
     pub friction: Real,
+    /// m: the radius of the disc each contact's force is spread over (the
+    /// tip's contact patch, [`crate::collision::ContactPatch`]). Without
+    /// it (or 0) a contact is a point, whose felt force depends on the
+    /// mesh: it grows softer with every refinement.
+    pub patch_radius: Option<Real>,
     /// A surface file mapped onto the mechanical mesh, used instead of its
     /// own surface for contact.
     pub collision_mesh: Option<PathBuf>,

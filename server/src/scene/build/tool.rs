@@ -1,10 +1,10 @@
 //! `[tool]` → the rigid tool, the surface it collides with and its penalty
 //! law. The table's numbers were checked by `check::scene`.
 
-use super::{mesh::surface, SceneError};
+use super::{invalid, mesh::surface, SceneError};
 use crate::collision::{CollisionSurface, Pose, Tool, ToolContact, ToolShape};
 use crate::mesh::Mesh;
-use crate::physics::contact::PenaltyLaw;
+use crate::physics::contact::{PenaltyLaw, MAX_CONTACT_NODES};
 use crate::scene::config::{ToolConfig, ToolShapeKind};
 use crate::{Real, Vec3};
 use std::path::Path;
@@ -43,7 +43,7 @@ pub(super) fn build(
         previous: pose,
         present,
     };
-    Ok(ToolContact::new(
+    let mut contact = ToolContact::new(
         tool,
         surface,
         PenaltyLaw {
@@ -51,5 +51,25 @@ pub(super) fn build(
             damping: t.damping,
             friction: t.friction,
         },
-    ))
+        t.patch_radius.unwrap_or(0.0),
+    );
+    check_patch(origin, &mut contact)?;
+    Ok(contact)
+}
+
+/// A patch must fit one contact's node spread everywhere on the surface.
+fn check_patch(origin: &str, contact: &mut ToolContact) -> Result<(), SceneError> {
+    let widest = contact.widest_patch();
+    if widest > MAX_CONTACT_NODES {
+        return Err(invalid(
+            origin,
+            "tool.patch_radius",
+            format!(
+                "{}: a patch of this radius covers more than {MAX_CONTACT_NODES} mechanical nodes of this mesh, \
+                 the most one contact can spread onto; expected a smaller patch (or a coarser collision mesh)",
+                contact.patch_radius()
+            ),
+        ));
+    }
+    Ok(())
 }
