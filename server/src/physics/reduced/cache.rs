@@ -7,7 +7,7 @@
 //! Where: `$VESSELSIM_CACHE_DIR`, else `$XDG_CACHE_HOME/vesselsim`, else
 //! `$HOME/.cache/vesselsim`, else the system's temporary folder.
 //!
-//! Format (little-endian): the magic `VSRM0003` (3: quadratic meshes'
+//! Format (little-endian): the magic `VSRM0004` (3: quadratic meshes'
 //! gravity became consistent), then `u64` rank, coarse
 //! values, modes, corrections, fine nodes, touchable nodes `t`, then the
 //! `t` touchable node indices (`u64`), then as `f64` the eigenvalues, the
@@ -19,7 +19,7 @@ use crate::Real;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
-const MAGIC: &[u8; 8] = b"VSRM0003";
+const MAGIC: &[u8; 8] = b"VSRM0004";
 
 /// The cache folder (see the module's documentation).
 pub fn dir() -> PathBuf {

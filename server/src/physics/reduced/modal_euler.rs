@@ -14,7 +14,7 @@
 //! step, [`ContactSet::block`]): a dense `r × r` system, factored each
 //! step in contact (r ≈ 50: a few µs).
 
-use crate::physics::contact::ContactSet;
+use crate::physics::contact::{ContactPoint, ContactSet};
 use crate::physics::integrate::StepReport;
 use crate::physics::linalg::dense;
 use crate::physics::system::{MechanicalSystem, State};
@@ -379,6 +379,53 @@ impl ModalEuler {
         sum
     }
 
+    /// The dent along contact `c`'s normal under a unit force there that
+    /// the basis does not hold: `Σ_k w_k C_kk − nᵀ JΨ Λ⁻¹ (JΨ)ᵀ n`, with
+    /// `C_kk = nᵀ (R_kk + Ψ_k Λ⁻¹ Ψ_kᵀ) n` the fine model's whole
+    /// compliance at touchable node `k` (exact there, for the point or
+    /// the patch the residual was built for). So the compliance a contact
+    /// meets, basis and dent together, is the fine model's interpolated
+    /// from the nodes it spreads onto: it varies smoothly along the wall.
+    /// Why not `nᵀ J R Jᵀ n`: `R_kk` is the dent of a load *at* node `k`;
+    /// with the small `R_kl` between neighbours that product treats a
+    /// contact between nodes as a load spread over them and misses most
+    /// of its dent (up to `1 − Σ w_k²`, two thirds mid-face), and the
+    /// basis read between nodes (`Σ w_k Ψ_k`) holds less than the nodes'
+    /// mean (Jensen), which the second term gives back.
+    pub fn dent_along(&self, c: &ContactPoint) -> Real {
+        let t3 = 3 * self.model.touchable.len();
+        let n = c.normal;
+        let r = self.model.rank();
+        let mut interpolated = 0.0;
+        let mut spread = 0.0;
+        for i in 0..r {
+            let col = self.model.column(i);
+            let mut g = 0.0;
+            for k in 0..c.count {
+                let j = 3 * c.nodes[k] as usize;
+                let psi = n.x * col[j] + n.y * col[j + 1] + n.z * col[j + 2];
+                g += c.weights[k] * psi;
+                interpolated += c.weights[k] * psi * psi / self.model.eigenvalues[i];
+            }
+            spread += g * g / self.model.eigenvalues[i];
+        }
+        for k in 0..c.count {
+            let t = self.touch_index[c.nodes[k] as usize];
+            if t == u32::MAX {
+                continue;
+            }
+            let m = 3 * t as usize;
+            let mut q = 0.0;
+            for x in 0..3 {
+                for y in 0..3 {
+                    q += n[x] * self.model.residual[(m + x) * t3 + m + y] * n[y];
+                }
+            }
+            interpolated += c.weights[k] * q;
+        }
+        (interpolated - spread).max(0.0)
+    }
+
     /// Each contact's residual compliance in series with the penalty,
     /// set before the step first evaluates the contacts. Contacts around
     /// one node share its dent: their normal forces at the step's start
@@ -397,8 +444,11 @@ impl ModalEuler {
         let k = contacts.law.stiffness;
         for a in 0..m {
             for b in 0..=a {
-                let c = self.residual_between(contacts, a, b);
-                self.cc[a * m + b] = c + if a == b { 1.0 / k } else { 0.0 };
+                self.cc[a * m + b] = if a == b {
+                    self.dent_along(&contacts.contacts()[a]) + 1.0 / k
+                } else {
+                    self.residual_between(contacts, a, b)
+                };
                 self.cc[b * m + a] = self.cc[a * m + b];
             }
             self.lam[a] = contacts.contacts()[a].depth.max(0.0);
@@ -410,7 +460,7 @@ impl ModalEuler {
         for a in 0..m {
             let d = contacts.contacts()[a].depth;
             let compliance = if !solved || d <= 0.0 {
-                self.residual_between(contacts, a, a)
+                self.dent_along(&contacts.contacts()[a])
             } else if self.lam[a] <= 0.0 {
                 LIFTED_OFF / k
             } else {

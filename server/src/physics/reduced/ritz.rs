@@ -46,9 +46,10 @@ pub struct RitzBasis {
     /// Static corrections kept (one per load at most).
     pub corrections: usize,
     pub iterations: usize,
-    /// `P (K⁻¹ − Φ Λ⁻¹ Φᵀ) Pᵀ` at the probe points (`3 m × 3 m`,
-    /// row-major, symmetric): what the basis misses of the fine model's
-    /// static compliance there — the dent a point force makes.
+    /// `P K⁻¹ Pᵀ − S Λ⁻¹ Sᵀ` at the probes (`3 m × 3 m`, row-major,
+    /// symmetric): what the basis misses of the fine model's static
+    /// compliance there — the dent a point force, or the tool's patch,
+    /// makes.
     pub residual: Vec<Real>,
 }
 
@@ -56,6 +57,15 @@ pub struct RitzBasis {
 /// functions at it): a load there is spread by them, a displacement
 /// there interpolated by them.
 pub type FinePoint = Vec<(usize, Real)>;
+
+/// Where the tool meets the reduced model: the fine load a contact there
+/// applies (a point's shape functions, or the contact patch), and the
+/// point the reduced model reads its basis at for it (the coarse node).
+#[derive(Debug, Clone)]
+pub struct Probe {
+    pub load: FinePoint,
+    pub sample: FinePoint,
+}
 
 /// Computes `modes` modes of `sys` at rest (its stiffness at `rest`, its
 /// lumped mass, its fixed nodes) and one static correction per load in
@@ -66,7 +76,7 @@ pub fn compute(
     rest: &[Vec3],
     modes: usize,
     loads: &[Vec<Vec3>],
-    probes: &[FinePoint],
+    probes: &[Probe],
     mut progress: impl FnMut(Real, &str),
 ) -> Result<RitzBasis, String> {
     let n = sys.n();
@@ -189,40 +199,60 @@ pub fn compute(
     })
 }
 
-/// `R = P (K⁻¹ − Φ Λ⁻¹ Φᵀ) Pᵀ` at `probes` (see [`RitzBasis::residual`]):
-/// one fine solve per probe and axis, less the basis' own answer
-/// `Σᵢ φᵢ (φᵢᵀ Pᵀ e) / λᵢ`. Positive semi-definite: the `K`-orthogonal
-/// projection of `K⁻¹` onto the basis never exceeds it.
+/// `R = P K⁻¹ Pᵀ − S Λ⁻¹ Sᵀ` at `probes` (see [`RitzBasis::residual`]),
+/// `P` the probes' loads and `S = Sample Φ` the basis read where the
+/// reduced model reads it: what a load there gets from the fine model
+/// less what the basis gives it, so that basis and residual together are
+/// the fine model's compliance at each probe exactly. With `S` the loads'
+/// own points it is `P (K⁻¹ − ΦΛ⁻¹Φᵀ) Pᵀ`, positive semi-definite (the
+/// `K`-orthogonal projection of `K⁻¹` onto the basis never exceeds it).
+/// One fine solve per probe and axis.
 fn residual_flexibility(
     vectors: &DMatrix<Real>,
     eigenvalues: &[Real],
-    probes: &[FinePoint],
+    probes: &[Probe],
     solve: &mut impl FnMut(&DMatrix<Real>, &mut DMatrix<Real>),
     mut progress: impl FnMut(Real),
 ) -> Vec<Real> {
     let m3 = 3 * probes.len();
+    let rank = eigenvalues.len();
+    // S (m3 × rank), row 3j + a: probe j's sample of each mode along a.
+    let mut sampled = vec![0.0; m3 * rank];
+    for (j, p) in probes.iter().enumerate() {
+        for a in 0..3 {
+            for i in 0..rank {
+                sampled[(3 * j + a) * rank + i] = p
+                    .sample
+                    .iter()
+                    .map(|&(node, w)| w * vectors[(3 * node + a, i)])
+                    .sum();
+            }
+        }
+    }
     let mut out = vec![0.0; m3 * m3];
     let mut rhs = DMatrix::zeros(vectors.nrows(), 1);
     let mut s = DMatrix::zeros(vectors.nrows(), 1);
     for (j, p) in probes.iter().enumerate() {
         for a in 0..3 {
             rhs.fill(0.0);
-            for &(node, w) in p {
+            for &(node, w) in &p.load {
                 rhs[(3 * node + a, 0)] += w;
             }
             solve(&rhs, &mut s);
-            for (i, l) in eigenvalues.iter().enumerate() {
-                let c: Real = p
-                    .iter()
-                    .map(|&(node, w)| w * vectors[(3 * node + a, i)])
-                    .sum();
-                s.column_mut(0).axpy(-c / l, &vectors.column(i), 1.0);
-            }
             let col = 3 * j + a;
+            let sj = &sampled[col * rank..(col + 1) * rank];
             for (jp, q) in probes.iter().enumerate() {
                 for b in 0..3 {
-                    out[(3 * jp + b) * m3 + col] =
-                        q.iter().map(|&(node, w)| w * s[(3 * node + b, 0)]).sum();
+                    let row = 3 * jp + b;
+                    let fine: Real = q
+                        .load
+                        .iter()
+                        .map(|&(node, w)| w * s[(3 * node + b, 0)])
+                        .sum();
+                    let basis: Real = (0..rank)
+                        .map(|i| sampled[row * rank + i] * sj[i] / eigenvalues[i])
+                        .sum();
+                    out[row * m3 + col] = fine - basis;
                 }
             }
         }

@@ -8,7 +8,7 @@
 //! ones read it back.
 
 use super::{build_config_with, invalid, SceneError};
-use crate::collision::BarycentricMapping;
+use crate::collision::{BarycentricMapping, CollisionSurface, ContactPatch, VertexSource};
 use crate::mesh::Mesh;
 use crate::physics::reduced::{cache, ritz, ModalEuler, ModalModel};
 use crate::physics::system::MechanicalSystem;
@@ -117,14 +117,15 @@ pub(super) fn build(
 /// probes), and the bytes of the mesh files they name.
 fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path, touchable: &[usize]) -> String {
     let text = format!(
-        "{}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}",
+        "{}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\npatch {:?}",
         env!("CARGO_PKG_VERSION"),
         cfg.mesh,
         cfg.material,
         cfg.model,
         cfg.fixed,
         cfg.load,
-        r
+        r,
+        cfg.tool.as_ref().and_then(|t| t.patch_radius)
     );
     let files: Vec<Vec<u8>> = [&cfg.mesh.file, &r.fine.file]
         .into_iter()
@@ -194,9 +195,26 @@ fn compute(
             ),
         ));
     }
-    let probes: Vec<ritz::FinePoint> = touchable
+    let patch = cfg
+        .tool
+        .as_ref()
+        .and_then(|t| t.patch_radius)
+        .unwrap_or(0.0);
+    // The basis is read at each coarse node; a contact there loads the
+    // fine model at that point, or over the tool's patch around it.
+    let samples: Vec<ritz::FinePoint> = touchable
         .iter()
         .map(|&i| map.entries(i).map(|(n, w)| (n as usize, w)).collect())
+        .collect();
+    let loads_at = if patch > 0.0 {
+        fine_patches(&fine.mesh, mesh.nodes(), touchable, patch)
+    } else {
+        samples.clone()
+    };
+    let probes: Vec<ritz::Probe> = loads_at
+        .into_iter()
+        .zip(samples)
+        .map(|(load, sample)| ritz::Probe { load, sample })
         .collect();
     let basis = ritz::compute(&fine.system, rest, r.modes, &loads, &probes, |x, stage| {
         progress(0.98 * x, stage)
@@ -246,6 +264,41 @@ fn compute(
         touchable: touchable.iter().map(|&j| j as u32).collect(),
         residual: basis.residual,
     })
+}
+
+/// The tool's contact patch of radius `a` on the fine mesh's surface
+/// around each touchable coarse node ([`ContactPatch`]): the loads whose
+/// residual compliance a patch contact at that node meets.
+fn fine_patches(
+    fine: &Mesh,
+    coarse: &[Vec3],
+    touchable: &[usize],
+    a: Real,
+) -> Vec<ritz::FinePoint> {
+    let surface = CollisionSurface::of_mesh(fine, 0.0);
+    let VertexSource::Nodes(nodes) = &surface.source else {
+        unreachable!("a mesh's own surface has its nodes for vertices")
+    };
+    let mut patch = ContactPatch::new(&surface, a);
+    // The tree's queries fill at most the buffer's capacity.
+    let mut scratch = Vec::with_capacity(surface.triangles.len());
+    touchable
+        .iter()
+        .map(|&i| {
+            let mut point = ritz::FinePoint::new();
+            let Some((t, tp)) = surface.nearest_point(coarse[i], &mut scratch) else {
+                return point;
+            };
+            let (theta, members) = patch.footprint(&surface, t as u32, &tp);
+            for (k, &v) in surface.triangles[t].iter().enumerate() {
+                if tp.bary[k] != 0.0 && theta < 1.0 {
+                    point.push((nodes[v], (1.0 - theta) * tp.bary[k]));
+                }
+            }
+            point.extend(members.iter().map(|&(v, w)| (nodes[v as usize], theta * w)));
+            point
+        })
+        .collect()
 }
 
 fn bounds_diagonal(x: &[Vec3]) -> Real {
