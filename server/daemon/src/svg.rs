@@ -17,17 +17,44 @@ const COLOURS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
 ];
 
+/// What a plot marks besides its series: a vertical line at an x (a
+/// rate a user must reach, with its name) and named points.
+#[derive(Default)]
+pub struct Marks<'a> {
+    pub x_line: Option<(f64, &'a str)>,
+    /// (x, y, text): a label beside the point.
+    pub labels: &'a [(f64, f64, String)],
+}
+
 /// A log–log plot of `series`, `title` above, axis labels.
 pub fn plot(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
-    plot_axes(title, x_label, y_label, series, true)
+    plot_axes(title, x_label, y_label, series, true, &Marks::default())
+}
+
+/// A log–log plot with `marks` drawn over the series.
+pub fn plot_marked(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    marks: &Marks,
+) -> String {
+    plot_axes(title, x_label, y_label, series, true, marks)
 }
 
 /// A linear plot (axes from zero), lines joining each series' points.
 pub fn plot_linear(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
-    plot_axes(title, x_label, y_label, series, false)
+    plot_axes(title, x_label, y_label, series, false, &Marks::default())
 }
 
-fn plot_axes(title: &str, x_label: &str, y_label: &str, series: &[Series], log: bool) -> String {
+fn plot_axes(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log: bool,
+    marks: &Marks,
+) -> String {
     let (w, h, ml, mr, mt, mb) = (820.0, 560.0, 80.0, 200.0, 40.0, 60.0);
     let keep = |p: &(f64, f64)| {
         if log {
@@ -49,6 +76,12 @@ fn plot_axes(title: &str, x_label: &str, y_label: &str, series: &[Series], log: 
     }
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
+    }
+    if let Some((x, _)) = marks.x_line {
+        // The marked rate is always on the axis, even when every point is
+        // on one side of it.
+        x0 = x0.min(x);
+        x1 = x1.max(x);
     }
     let tr = |v: f64| if log { v.log10() } else { v };
     let (lx0, lx1, ly0, ly1) = if log {
@@ -181,6 +214,31 @@ fn plot_axes(title: &str, x_label: &str, y_label: &str, series: &[Series], log: 
             lx + 20.0,
             esc(&se.name)
         );
+    }
+    if let Some((x, name)) = marks.x_line {
+        // Only within the axes: a rate off the plot is not drawn at its edge.
+        let xp = px(x);
+        if (ml..=w - mr).contains(&xp) {
+            let _ = writeln!(
+                s,
+                r##"<line x1="{xp:.1}" y1="{mt}" x2="{xp:.1}" y2="{}" stroke="#555" stroke-width="1.2" stroke-dasharray="8 4"/><text x="{:.1}" y="{}" fill="#555">{}</text>"##,
+                h - mb,
+                xp + 4.0,
+                mt + 14.0,
+                esc(name)
+            );
+        }
+    }
+    for (x, y, text) in marks.labels {
+        if keep(&(*x, *y)) {
+            let _ = writeln!(
+                s,
+                r##"<text x="{:.1}" y="{:.1}" font-size="9" fill="#333">{}</text>"##,
+                px(*x) + 5.0,
+                py(*y) - 5.0,
+                esc(text)
+            );
+        }
     }
     s.push_str("</svg>\n");
     s

@@ -1,5 +1,5 @@
 //! `vesseld sweep`: the speed–accuracy trade, measured. A grid of model ×
-//! mesh resolution × solver × time step on three standard vessel problems,
+//! mesh resolution × solver × time step on four standard vessel problems,
 //! each point's single-thread step rate and its error against a reference:
 //!
 //! - **pressure**: a thick tube (b = 2a, ten radii long, ends clamped) under
@@ -12,13 +12,24 @@
 //! - **drag**: the tube as a cantilever (one end clamped) dragged sideways
 //!   by 0.1 N on its free rim — a large deflection with large rotation;
 //!   error: the free rim's displacement history over 100 ms against the
-//!   reference run.
+//!   reference run;
+//! - **felt**: the reference tube's lumen wall pressed 0.3 mm by a 1 mm
+//!   catheter tip (2 N/mm penalty, a 0.5 mm contact patch) over 40 ms and
+//!   held 10 ms; error: the RMS over the 50 ms of the force the tool feels
+//!   against the reference run's, relative to its largest.
 //!
-//! The reference run is the most accurate configuration: a finer mesh than
-//! any grid point, corotational FEM with its exact tangent, CG to 1e-10,
-//! dt = 0.25 ms. Results: a CSV, a Markdown table and one SVG plot per
-//! problem (error against step rate, one series per model, and the Pareto
-//! front of all points).
+//! Models: each engine model on linear tetrahedra; `-p2` the same on
+//! quadratic ones (same cells); `reduced-p2` the linear FEM of a P2 mesh
+//! with twice the cells each way, reduced to 48 modes and its loads'
+//! static shapes, shown on the grid mesh (`[reduced]`; its offline stage is
+//! cached, not timed).
+//!
+//! The reference run is the most accurate configuration: corotational FEM
+//! on quadratic tetrahedra (linear ones on the drag: see
+//! [`reference_model`]) on a finer mesh than any grid point's (30×20×2),
+//! its exact tangent, CG to 1e-10, dt = 0.25 ms. Results: a CSV, a Markdown table and one SVG plot
+//! per problem (error against step rate, one series per model, the Pareto
+//! front of all points with each point labelled, and the 1 kHz line).
 
 use crate::svg::{self, Series};
 use anyhow::{Context, Result};
@@ -33,7 +44,16 @@ pub enum Problem {
     Pressure,
     Indent,
     Drag,
+    Felt,
 }
+
+/// Every problem, in the reports' order.
+pub const PROBLEMS: [Problem; 4] = [
+    Problem::Pressure,
+    Problem::Indent,
+    Problem::Drag,
+    Problem::Felt,
+];
 
 impl Problem {
     pub fn name(self) -> &'static str {
@@ -41,12 +61,13 @@ impl Problem {
             Problem::Pressure => "pressure",
             Problem::Indent => "indent",
             Problem::Drag => "drag",
+            Problem::Felt => "felt",
         }
     }
     fn duration(self) -> Real {
         match self {
             Problem::Pressure => 0.1,
-            Problem::Indent => 0.05,
+            Problem::Indent | Problem::Felt => 0.05,
             Problem::Drag => 0.1,
         }
     }
@@ -90,6 +111,9 @@ pub struct Family {
     pub meshes: Vec<[usize; 3]>,
     pub solvers: Vec<Solver>,
     pub dts: Vec<Real>,
+    /// The reference runs' mesh ([`REF_MESH`] unless a test asks for a
+    /// cheaper one); their model is [`reference_model`]'s.
+    pub reference: [usize; 3],
 }
 
 /// A family file (`vesseld sweep --family F.toml`):
@@ -117,18 +141,11 @@ impl Family {
             .with_context(|| format!("{}: cannot read", path.display()))?;
         let f: FamilyFile = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
-        let known = [
-            "tensor-mass",
-            "tensor-mass-stvk",
-            "fem-linear",
-            "fem-corotational",
-            "mass-spring",
-        ];
         let mut models = Vec::new();
         for m in &f.models {
-            let k = known.iter().find(|k| *k == m).ok_or_else(|| {
+            let k = MODELS.iter().find(|k| *k == m).ok_or_else(|| {
                 anyhow::anyhow!(
-                    "{}: models: {m:?}; expected one of {known:?}",
+                    "{}: models: {m:?}; expected one of {MODELS:?}",
                     path.display()
                 )
             })?;
@@ -180,6 +197,7 @@ impl Family {
             meshes: f.meshes,
             solvers,
             dts: f.dts,
+            reference: REF_MESH,
         })
     }
 
@@ -195,10 +213,13 @@ impl Family {
             meshes: vec![[12, 8, 1], [18, 12, 1]],
             solvers: vec![Solver::Cg(1e-3), Solver::Cg(1e-6), Solver::Direct],
             dts: vec![1e-3],
+            reference: REF_MESH,
         }
     }
+    /// Every model on three meshes, four solvers and three time steps.
     pub fn full() -> Self {
         Family {
+            models: MODELS.to_vec(),
             meshes: vec![[12, 8, 1], [18, 12, 1], [24, 16, 2]],
             solvers: vec![
                 Solver::CgCap(5),
@@ -207,33 +228,128 @@ impl Family {
                 Solver::Direct,
             ],
             dts: vec![5e-4, 1e-3, 2e-3],
-            ..Family::quick()
+            reference: REF_MESH,
         }
     }
 }
 
+/// The models a sweep can run (see the module's doc).
+pub const MODELS: [&str; 10] = [
+    "tensor-mass",
+    "tensor-mass-stvk",
+    "fem-linear",
+    "fem-corotational",
+    "mass-spring",
+    "fem-linear-p2",
+    "fem-corotational-p2",
+    "fem-stvk",
+    "fem-stvk-p2",
+    "reduced-p2",
+];
+
+/// The reference runs' mesh.
 const REF_MESH: [usize; 3] = [30, 20, 2];
 
+/// The reference run's model for problem `p`: quadratic corotational FEM,
+/// except on the drag, where linear corotational tetrahedra stay: the
+/// drag's 0.1 N spread evenly over the free rim's nodes puts a P2 rim's
+/// corner nodes under point forces that invert its elements within
+/// 60 steps (measured on 24×16×2: step 56), a load that is consistent
+/// for linear tetrahedra only.
+fn reference_model(p: Problem) -> &'static str {
+    match p {
+        Problem::Drag => "fem-corotational",
+        _ => "fem-corotational-p2",
+    }
+}
+
+/// A sweep model's engine model kind, element order and whether it is
+/// the reduced model of a finer P2 mesh.
+fn model_parts(model: &str) -> (&str, u8, bool) {
+    match model {
+        "reduced-p2" => ("fem-linear", 1, true),
+        m => match m.strip_suffix("-p2") {
+            Some(kind) => (kind, 2, false),
+            None => (m, 1, false),
+        },
+    }
+}
+
+/// A grid mesh's cells for problem `p`: the pressure problem's tube is
+/// twice as long and five times as thick, so it gets more cells along and
+/// twice the layers.
+fn cells(p: Problem, mesh: [usize; 3]) -> [usize; 3] {
+    match p {
+        Problem::Pressure => [mesh[0], (mesh[1] as f64 * 1.25) as usize, 2 * mesh[2]],
+        _ => mesh,
+    }
+}
+
+/// The sweep's tube generator line.
+fn tube(wall: Real, length: Real, cells: [usize; 3], order: u8) -> String {
+    let [a, l, t] = cells;
+    format!("{{ kind = \"tube-tet\", inner_radius = 0.003, wall = {wall}, length = {length}, around = {a}, along = {l}, through = {t}, order = {order} }}")
+}
+
 fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> String {
-    let [around, along, through] = mesh;
+    let (kind, order, reduced) = model_parts(model);
     let common = format!(
-        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{model}\"\n\n[solver]\n{}\ndt = {dt:e}\n",
+        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{kind}\"\n\n[solver]\n{}\ndt = {dt:e}\n",
         solver.toml()
     );
-    match p {
+    let (wall, length) = match p {
+        Problem::Pressure => (0.003, 0.06),
+        _ => (0.0006, 0.03),
+    };
+    let cells = cells(p, mesh);
+    let generate = tube(wall, length, cells, order);
+    let mut text = match p {
         Problem::Pressure => format!(
-            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.003, length = 0.06, around = {a}, along = {l}, through = {t} }}\n\n{common}rayleigh_mass = 100.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 }} }}\n",
-            a = around,
-            l = (along as f64 * 1.25) as usize,
-            t = 2 * through,
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 100.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 }} }}\n"
         ),
         Problem::Indent => format!(
-            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = {{ sphere = {{ center = [0.0036, 0.0, 0.015], radius = 0.0012 }} }}\n"
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = {{ sphere = {{ center = [0.0036, 0.0, 0.015], radius = 0.0012 }} }}\n"
         ),
         Problem::Drag => format!(
-            "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"force\"\nvalue = [0.1, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n"
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"force\"\nvalue = [0.1, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n"
         ),
+        Problem::Felt => format!(
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\npatch_radius = 0.0005\n"
+        ),
+    };
+    if reduced {
+        let fine = tube(wall, length, cells.map(|c| 2 * c), 2);
+        text.push_str(&format!(
+            "\n[reduced]\nmodes = 48\n\n[reduced.fine]\ngenerate = {fine}\n"
+        ));
     }
+    text
+}
+
+/// The largest fine model the sweep reduces: its offline stage stays
+/// within a few minutes here (17.6k P2 nodes with the tool's residual:
+/// 167 s).
+const MAX_FINE_NODES: usize = 40_000;
+
+/// The fine model's node count when `model` is `reduced-p2` and that is
+/// more than [`MAX_FINE_NODES`].
+fn too_fine_to_reduce(p: Problem, model: &str, mesh: [usize; 3]) -> Option<usize> {
+    if !model_parts(model).2 {
+        return None;
+    }
+    let [a, l, t] = cells(p, mesh);
+    // P2 nodes of twice the cells: 4a around, 4l + 1 along, 4t + 1 through.
+    let n = 4 * a * (4 * l + 1) * (4 * t + 1);
+    (n > MAX_FINE_NODES).then_some(n)
+}
+
+/// The felt problem's tool centre at time `t`: from touching the lumen
+/// wall (centre 1 mm inside it, at mid-length) to 0.3 mm into it over
+/// 40 ms (smoothstep), then held.
+fn felt_tool_at(t: Real) -> [Real; 3] {
+    let s = (t / 0.04).clamp(0.0, 1.0);
+    let ease = s * s * (3.0 - 2.0 * s);
+    [0.002 + 0.0003 * ease, 0.0, 0.015]
 }
 
 /// The nodes whose mean displacement the history follows.
@@ -263,12 +379,16 @@ fn probe_nodes(p: Problem, sim: &Simulation) -> Vec<usize> {
         }
         Problem::Indent => pick(&|q| (q - Vec3::new(0.0036, 0.0, 0.015)).norm() < 0.0012),
         Problem::Drag => pick(&|q| (q.z - 0.03).abs() < 1e-6),
+        // The tool's force is what the felt problem follows; the probe
+        // only has to exist.
+        Problem::Felt => pick(&|q| (q - Vec3::new(0.003, 0.0, 0.015)).norm() < 0.0012),
     }
 }
 
 struct Run {
     steps_per_s: Real,
-    /// (t, mean probe displacement) every millisecond of simulated time.
+    /// (t, mean probe displacement, or the felt force) every millisecond
+    /// of simulated time.
     history: Vec<(Real, Vec3)>,
     /// Pressure: mean radial displacement of the probe at the end.
     radial: Real,
@@ -305,7 +425,18 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
     // step, which a burst of noise on this shared machine does not move.
     let mut times = Vec::with_capacity(steps as usize);
     let mut finite = true;
+    let felt = p == Problem::Felt;
+    let follow = |sim: &Simulation| {
+        if felt {
+            sim.tool_sample().force
+        } else {
+            mean(sim)
+        }
+    };
     for k in 1..=steps {
+        if felt {
+            sim.set_tool_pose(felt_tool_at(sim.time + dt), [1.0, 0.0, 0.0, 0.0]);
+        }
         let t0 = Instant::now();
         let stepped = sim.step();
         times.push(t0.elapsed().as_secs_f64());
@@ -321,7 +452,7 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
             break;
         }
         if k % every == 0 {
-            history.push((sim.time, mean(&sim)));
+            history.push((sim.time, follow(&sim)));
         }
     }
     times.sort_by(|a, b| a.total_cmp(b));
@@ -379,9 +510,22 @@ pub struct Point {
     pub error: Real,
 }
 
+impl Point {
+    /// A short name of the configuration, for a plot's label.
+    fn label(&self) -> String {
+        let [a, l, t] = self.mesh;
+        format!(
+            "{} {a}×{l}×{t} {} {} ms",
+            self.model,
+            self.solver.name(),
+            self.dt * 1e3
+        )
+    }
+}
+
 /// Runs the family; `progress(done, total)` after each point.
 pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<Vec<Point>> {
-    let problems = [Problem::Pressure, Problem::Indent, Problem::Drag];
+    let problems = PROBLEMS;
     let total = problems.len()
         * family.models.len()
         * family.meshes.len()
@@ -395,12 +539,39 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
     for p in problems {
         let reference = match p {
             Problem::Pressure => None,
-            _ => Some(run(p, "fem-corotational", REF_MESH, Solver::Cg(1e-10), 2.5e-4)?.history),
+            _ => {
+                let (model, mesh) = (reference_model(p), family.reference);
+                let t0 = Instant::now();
+                let r = run(p, model, mesh, Solver::Cg(1e-10), 2.5e-4)?;
+                // A reference the guard stopped is no reference: the
+                // sweep fails with the reason already logged.
+                anyhow::ensure!(
+                    r.finite,
+                    "sweep {}: the reference run ({model} {mesh:?}) was refused",
+                    p.name()
+                );
+                eprintln!(
+                    "… {} reference ({model} {mesh:?}, {} nodes): {:.0} s",
+                    p.name(),
+                    r.nodes,
+                    t0.elapsed().as_secs_f64()
+                );
+                Some(r.history)
+            }
         };
         for &model in &family.models {
             for &mesh in &family.meshes {
                 for &solver in &family.solvers {
                     for &dt in &family.dts {
+                        if let Some(n) = too_fine_to_reduce(p, model, mesh) {
+                            eprintln!(
+                                "… {model} {mesh:?} on {}: skipped (its fine model would have {n} nodes; the sweep reduces at most {MAX_FINE_NODES})",
+                                p.name()
+                            );
+                            done += 1;
+                            progress(done, total);
+                            continue;
+                        }
                         let r = run(p, model, mesh, solver, dt)?;
                         let error = if !r.finite {
                             Real::INFINITY
@@ -455,7 +626,7 @@ pub fn csv(points: &[Point]) -> String {
 /// the Pareto front.
 pub fn plots(points: &[Point]) -> Vec<(String, String)> {
     let mut out = Vec::new();
-    for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+    for p in PROBLEMS {
         let here: Vec<&Point> = points
             .iter()
             .filter(|q| q.problem == p && q.error.is_finite())
@@ -477,18 +648,32 @@ pub fn plots(points: &[Point]) -> Vec<(String, String)> {
             })
             .collect();
         let all: Vec<(f64, f64)> = here.iter().map(|q| (q.steps_per_s, q.error)).collect();
+        let front = svg::pareto(&all);
+        // Each point of the front named by its configuration.
+        let labels: Vec<(f64, f64, String)> = front
+            .iter()
+            .filter_map(|&(x, y)| {
+                here.iter()
+                    .find(|q| q.steps_per_s == x && q.error == y)
+                    .map(|q| (x, y, q.label()))
+            })
+            .collect();
         series.push(Series {
             name: "Pareto front".into(),
-            points: svg::pareto(&all),
+            points: front,
             line: true,
         });
         out.push((
             format!("tradeoff_{}.svg", p.name()),
-            svg::plot(
+            svg::plot_marked(
                 &format!("{}: error against step rate", p.name()),
                 "steps per second (single thread)",
                 "relative error",
                 &series,
+                &svg::Marks {
+                    x_line: Some((1000.0, "1 kHz")),
+                    labels: &labels,
+                },
             ),
         ));
     }
@@ -519,10 +704,10 @@ pub fn markdown(points: &[Point], command: &str) -> String {
     let mut s = String::new();
     s.push_str("# The speed–accuracy trade\n\n");
     s.push_str(&format!(
-        "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg` (error against step rate, one colour per model, the dashed line the\nPareto front); the numbers: `tradeoff.csv`.\n\n",
+        "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg`, `tradeoff_felt.svg` (error against step rate, one colour per model, the dashed line the\nPareto front with each of its points named, the vertical line 1 kHz); the numbers: `tradeoff.csv`.\n\n",
         today()
     ));
-    for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+    for p in PROBLEMS {
         s.push_str(&format!("## {}\n\n![{0}](tradeoff_{0}.svg)\n\n", p.name()));
         s.push_str("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error |\n|---|---|---:|---|---:|---:|---:|\n");
         let here: Vec<&Point> = points.iter().filter(|q| q.problem == p).collect();
@@ -686,10 +871,13 @@ mod tests {
             meshes: vec![[12, 8, 1], [18, 12, 1]],
             solvers: vec![Solver::Direct],
             dts: vec![1e-3],
+            // The references' kinds on a mesh finer than both grid
+            // meshes, half the shipped one's cost.
+            reference: [24, 16, 2],
         };
         let points = sweep(&family, |_, _| {}).unwrap();
-        assert_eq!(points.len(), 6);
-        for p in [Problem::Pressure, Problem::Indent, Problem::Drag] {
+        assert_eq!(points.len(), 8);
+        for p in PROBLEMS {
             let e: Vec<Real> = points
                 .iter()
                 .filter(|q| q.problem == p)
@@ -701,14 +889,18 @@ mod tests {
             assert!(e.iter().all(|x| x.is_finite() && *x > 0.0));
         }
         let csv = csv(&points);
-        assert_eq!(csv.lines().count(), 7);
+        assert_eq!(csv.lines().count(), 9);
         let md = markdown(&points, "test");
-        assert!(md.contains("## indent") && md.matches("| fem-corotational |").count() == 6);
+        assert!(md.contains("## felt") && md.matches("| fem-corotational |").count() == 8);
         let plots = plots(&points);
-        assert_eq!(plots.len(), 3);
-        assert!(plots
-            .iter()
-            .all(|(_, s)| s.starts_with("<svg") && s.contains("Pareto front")));
+        assert_eq!(plots.len(), 4);
+        // Every plot has its front, the 1 kHz line, and the front's
+        // points named (the finer mesh is on every front: it is the more
+        // accurate of the two).
+        assert!(plots.iter().all(|(_, s)| s.starts_with("<svg")
+            && s.contains("Pareto front")
+            && s.contains(">1 kHz<")
+            && s.contains("fem-corotational 18×12×1 direct")));
     }
 
     #[test]
@@ -742,6 +934,32 @@ mod tests {
         .unwrap();
         let f = Family::load(&bad).unwrap();
         assert_eq!(f.solvers, vec![Solver::Multigrid(1e-6)]);
+        // Quadratic and reduced models: the scenes they write say so.
+        std::fs::write(
+            &bad,
+            "models = [\"fem-corotational-p2\", \"reduced-p2\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n",
+        )
+        .unwrap();
+        let f = Family::load(&bad).unwrap();
+        assert_eq!(f.models, vec!["fem-corotational-p2", "reduced-p2"]);
+        for p in PROBLEMS {
+            let p2 = scene::build::parse(
+                "p2",
+                &scene_text(p, "fem-corotational-p2", [12, 8, 1], Solver::Direct, 1e-3),
+            )
+            .unwrap();
+            assert_eq!(p2.model.kind.name(), "fem-corotational");
+            assert!(p2.reduced.is_none());
+            let r = scene::build::parse(
+                "reduced",
+                &scene_text(p, "reduced-p2", [12, 8, 1], Solver::Direct, 1e-3),
+            )
+            .unwrap();
+            assert_eq!(r.model.kind.name(), "fem-linear");
+            let fine = format!("{:?}", r.reduced.expect("a [reduced] section").fine);
+            assert!(fine.contains("order: 2"), "{fine}");
+            assert_eq!(r.tool.is_some(), p == Problem::Felt);
+        }
         std::fs::remove_file(&bad).ok();
         let text = scene_text(
             Problem::Indent,

@@ -19,6 +19,7 @@ const MODELS: [&str; 5] = [
 /// `vesseld sweep`: the speed–accuracy trade-off, response curves and
 /// scaling, written to `out`.
 pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
+    let family_path = family;
     let family = match &family {
         Some(f) => sweep::Family::load(f)?,
         None if quick => sweep::Family::quick(),
@@ -33,8 +34,11 @@ pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
         );
     })?;
     let command = format!(
-        "vesseld sweep{} --out {}",
+        "vesseld sweep{}{} --out {}",
         if quick { " --quick" } else { "" },
+        family_path
+            .map(|f| format!(" --family {}", f.display()))
+            .unwrap_or_default(),
         out.display()
     );
     let write = |name: &str, text: String| write_file(out, name, text);
