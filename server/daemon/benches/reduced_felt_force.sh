@@ -26,6 +26,8 @@ variant "s/$FINE, order = 2 }/$FINE, order = 1 }/" reduced_p1_on_468
 variant "s/$FINE, order = 2 }/$FINE, order = 1 }/; s/$COARSE/$FINE }/; /^\[visual\]/d; /tube_lumen_visual/d" reduced_p1_on_2700
 # The full models: the shipped scene without [reduced], on each mesh.
 full() { variant "/^\[reduced\]/,\$d; s/$COARSE/$1/; /^\[visual\]/d; /tube_lumen_visual/d; s/^\[solver\]/[solver]\nlinear = \"cholesky\"/" "$2"; }
+# (The full models touch their own surfaces: the shipped scene's smooth
+# collision lumen goes with its [visual] lines above.)
 full "$COARSE" full_p1_468
 full "$FINE }" full_p1_2700
 full "$FINE, order = 2 }" full_p2_17640
