@@ -8,9 +8,10 @@
 
 use serde_json::Value;
 use std::process::Command;
-use vesselsim::collision::{CollisionSurface, ContactPatch};
+use vesselsim::collision::{contact_nearest, CollisionSurface};
 use vesselsim::physics::contact::ContactPoint;
 use vesselsim::physics::integrate::Integrator;
+use vesselsim::physics::statics::contact_compliance;
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
 use vesselsim::{Real, Vec3};
@@ -37,50 +38,20 @@ fn build(name: &str, text: &str) -> Simulation {
 }
 
 /// The contact at the inner wall nearest to `p`, spread over a patch of
-/// radius `a` (0: the point's barycentric spread).
+/// radius `a` (0: the point's barycentric spread), pushing along +x.
 fn contact_at(sim: &Simulation, p: Vec3, a: Real) -> ContactPoint {
     let surface = CollisionSurface::of_mesh(&sim.mesh, 0.0);
-    let mut scratch = Vec::with_capacity(surface.triangles.len());
-    let (t, tp) = surface.nearest_point(p, &mut scratch).unwrap();
-    let mut c = ContactPoint::empty();
-    if a > 0.0 {
-        assert!(ContactPatch::new(&surface, a).spread(&surface, t as u32, &tp, &mut c));
-    } else {
-        for k in 0..3 {
-            if tp.bary[k] != 0.0 {
-                assert!(surface.spread_vertex(surface.triangles[t][k], tp.bary[k], &mut c));
-            }
-        }
-    }
+    let mut c = contact_nearest(&surface, p, a).expect("a contact there");
     c.normal = Vec3::new(-1.0, 0.0, 0.0);
     c
 }
 
 /// `nᵀ J K⁻¹ Jᵀ n` along +x (m/N): the static compliance of the wall
-/// under the contact, by CG to 1e-12 on the full model.
+/// under the contact, by Newton–CG to 1e-12 on the full model.
 fn static_compliance(sim: &mut Simulation, c: &ContactPoint) -> Real {
-    let f = Vec3::new(0.01, 0.0, 0.0);
-    for k in 0..c.count {
-        sim.system.applied[c.nodes[k] as usize] += f * c.weights[k];
-    }
-    let mut x = sim.mesh.nodes().to_vec();
-    let r = vesselsim::physics::statics::solve_static(
-        &sim.system,
-        &mut x,
-        1e-12,
-        3,
-        vesselsim::physics::linalg::CgSettings {
-            max_iterations: 100_000,
-            tolerance: 1e-13,
-        },
-    );
-    assert!(r.relative_residual < 1e-10, "{r:?}");
-    let rest = sim.mesh.nodes();
-    let u: Vec3 = (0..c.count)
-        .map(|k| (x[c.nodes[k] as usize] - rest[c.nodes[k] as usize]) * c.weights[k])
-        .sum();
-    sim.system.applied.fill(Vec3::zeros());
-    u.x / f.x
+    let rest = sim.mesh.nodes().to_vec();
+    contact_compliance(&mut sim.system, &rest, c, Vec3::x(), 1e-12)
+        .unwrap_or_else(|r| panic!("the static solve did not converge: {r:?}"))
 }
 
 /// The reduced model's static compliance under a contact on its coarse

@@ -22,7 +22,7 @@ pub use bvh::{Aabb, AabbTree};
 pub use closest::{point_triangle, segment_triangle, Feature, TrianglePoint};
 pub use detect::{ToolContact, ToolSample};
 pub use mapping::{triangle_normal, BarycentricMapping};
-pub use patch::ContactPatch;
+pub use patch::{contact_nearest, ContactPatch};
 pub use surface::{CollisionSurface, VertexSource};
 pub use tool::{Pose, Tool, ToolShape};
 pub use visual::VisualModel;

@@ -181,6 +181,29 @@ impl ContactPatch {
     }
 }
 
+/// The contact at the surface point nearest to `p` (current positions),
+/// spread over a patch of radius `a` (0: the point's barycentric spread):
+/// what a tool touching there loads. For offline use (it allocates): the
+/// compliance checks and the reduced model's build.
+pub fn contact_nearest(
+    surface: &CollisionSurface,
+    p: crate::Vec3,
+    a: Real,
+) -> Option<ContactPoint> {
+    let mut scratch = Vec::with_capacity(surface.triangles.len());
+    let (t, tp) = surface.nearest_point(p, &mut scratch)?;
+    let mut c = ContactPoint::empty();
+    let ok = if a > 0.0 {
+        ContactPatch::new(surface, a).spread(surface, t as u32, &tp, &mut c)
+    } else {
+        (0..3).all(|k| {
+            tp.bary[k] == 0.0 || surface.spread_vertex(surface.triangles[t][k], tp.bary[k], &mut c)
+        })
+    };
+    c.point = tp.point;
+    ok.then_some(c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -68,3 +68,45 @@ pub fn solve_static(
     }
     report
 }
+
+/// The static compliance of `sys` at rest under a contact (m/N): the
+/// displacement along `direction` (a unit vector) of the contact's spread
+/// point under a force along it spread by the contact's weights,
+/// `dᵀ J K⁻¹ Jᵀ d`, by Newton–CG to `tolerance`. `sys.applied` is left as
+/// it was. `Err` with the report when the solve does not converge.
+pub fn contact_compliance(
+    sys: &mut MechanicalSystem,
+    rest: &[Vec3],
+    contact: &super::contact::ContactPoint,
+    direction: Vec3,
+    tolerance: Real,
+) -> Result<Real, StaticReport> {
+    let kept = sys.applied.clone();
+    // 10 mN: small against the wall's stiffness, far above round-off.
+    let f = direction * 0.01;
+    for k in 0..contact.count {
+        sys.applied[contact.nodes[k] as usize] += f * contact.weights[k];
+    }
+    let mut x = rest.to_vec();
+    let r = solve_static(
+        sys,
+        &mut x,
+        tolerance,
+        3,
+        CgSettings {
+            max_iterations: 100_000,
+            tolerance: 0.1 * tolerance,
+        },
+    );
+    sys.applied = kept;
+    if !(r.relative_residual <= 100.0 * tolerance) {
+        return Err(r);
+    }
+    let u: Vec3 = (0..contact.count)
+        .map(|k| {
+            let j = contact.nodes[k] as usize;
+            (x[j] - rest[j]) * contact.weights[k]
+        })
+        .sum();
+    Ok(u.dot(&direction) / 0.01)
+}
