@@ -23,6 +23,10 @@ variant() { sed "s|\"../meshes|\"$MESHES|; $1" "$REDUCED" > "$OUT/$2.toml"; }
 # Reduced from P1 2 700 nodes, shown on 468 and on its own mesh (no
 # visual: it maps onto the 468-node tube).
 variant "s/$FINE, order = 2 }/$FINE, order = 1 }/" reduced_p1_on_468
+# Shown on 468, touching the 468-node mesh's own facets instead of the
+# shipped scene's smooth collision lumen.
+variant "s/$FINE, order = 2 }/$FINE, order = 1 }/; /^collision_mesh/d" reduced_p1_on_468_facets
+variant "/^collision_mesh/d" reduced_p2_on_468_facets
 variant "s/$FINE, order = 2 }/$FINE, order = 1 }/; s/$COARSE/$FINE }/; /^\[visual\]/d; /tube_lumen_visual/d" reduced_p1_on_2700
 # The full models: the shipped scene without [reduced], on each mesh.
 full() { variant "/^\[reduced\]/,\$d; s/$COARSE/$1/; /^\[visual\]/d; /tube_lumen_visual/d; s/^\[solver\]/[solver]\nlinear = \"cholesky\"/" "$2"; }
@@ -32,7 +36,8 @@ full "$COARSE" full_p1_468
 full "$FINE }" full_p1_2700
 full "$FINE, order = 2 }" full_p2_17640
 for s in "$OUT/full_p1_468.toml" "$OUT/full_p1_2700.toml" "$OUT/reduced_p1_on_2700.toml" \
-         "$OUT/reduced_p1_on_468.toml" "$OUT/full_p2_17640.toml" "$REDUCED"; do
+         "$OUT/reduced_p1_on_468.toml" "$OUT/reduced_p1_on_468_facets.toml" "$OUT/full_p2_17640.toml" \
+         "$OUT/reduced_p2_on_468_facets.toml" "$REDUCED"; do
   "$BIN"/vesseld run --scene "$s" --trace "$TRACE" --json 2>/dev/null | python3 -c "
 import json, sys
 r = json.load(sys.stdin); c = r['contact']
