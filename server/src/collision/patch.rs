@@ -79,7 +79,7 @@ impl ContactPatch {
     /// blend `θ` and the patch's surface vertices with their weights
     /// (summing to 1); the contact's spread is `(1 − θ)` of the point's
     /// barycentric one plus `θ` of these. Allocates nothing.
-    pub fn footprint(
+    fn footprint(
         &mut self,
         surface: &CollisionSurface,
         tri: u32,
@@ -129,6 +129,36 @@ impl ContactPatch {
         (theta, &self.members)
     }
 
+    /// The spread of a contact at point `tp` of triangle `tri`, surface
+    /// vertex by vertex: `(1 − θ)` of the point's barycentric weights and
+    /// `θ` of the footprint's, each handed to `each(vertex, weight)`
+    /// (a vertex may come twice). False if any `each` was. Allocates
+    /// nothing.
+    pub fn for_each_weight(
+        &mut self,
+        surface: &CollisionSurface,
+        tri: u32,
+        tp: &TrianglePoint,
+        mut each: impl FnMut(usize, Real) -> bool,
+    ) -> bool {
+        let (theta, members) = self.footprint(surface, tri, tp);
+        let corners = surface.triangles[tri as usize];
+        let mut ok = true;
+        if theta < 1.0 {
+            for k in 0..3 {
+                if tp.bary[k] != 0.0 {
+                    ok &= each(corners[k], (1.0 - theta) * tp.bary[k]);
+                }
+            }
+        }
+        if theta > 0.0 {
+            for &(v, w) in members {
+                ok &= each(v as usize, theta * w);
+            }
+        }
+        ok
+    }
+
     /// Writes the spread of a contact at point `tp` of triangle `tri` onto
     /// `c`'s nodes. False when it needs more than [`MAX_CONTACT_NODES`].
     pub fn spread(
@@ -138,22 +168,7 @@ impl ContactPatch {
         tp: &TrianglePoint,
         c: &mut ContactPoint,
     ) -> bool {
-        let (theta, members) = self.footprint(surface, tri, tp);
-        let corners = surface.triangles[tri as usize];
-        let mut ok = true;
-        if theta < 1.0 {
-            for k in 0..3 {
-                if tp.bary[k] != 0.0 {
-                    ok &= surface.spread_vertex(corners[k], (1.0 - theta) * tp.bary[k], c);
-                }
-            }
-        }
-        if theta > 0.0 {
-            for &(v, w) in members {
-                ok &= surface.spread_vertex(v as usize, theta * w, c);
-            }
-        }
-        ok
+        self.for_each_weight(surface, tri, tp, |v, w| surface.spread_vertex(v, w, c))
     }
 
     /// The most mechanical nodes a patch centred on a surface vertex

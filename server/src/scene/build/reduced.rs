@@ -289,13 +289,10 @@ fn fine_patches(
             let Some((t, tp)) = surface.nearest_point(coarse[i], &mut scratch) else {
                 return point;
             };
-            let (theta, members) = patch.footprint(&surface, t as u32, &tp);
-            for (k, &v) in surface.triangles[t].iter().enumerate() {
-                if tp.bary[k] != 0.0 && theta < 1.0 {
-                    point.push((nodes[v], (1.0 - theta) * tp.bary[k]));
-                }
-            }
-            point.extend(members.iter().map(|&(v, w)| (nodes[v as usize], theta * w)));
+            patch.for_each_weight(&surface, t as u32, &tp, |v, w| {
+                point.push((nodes[v], w));
+                true
+            });
             point
         })
         .collect()
