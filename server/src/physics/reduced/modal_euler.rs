@@ -423,6 +423,8 @@ impl ModalEuler {
             }
             interpolated += c.weights[k] * q;
         }
+        // A patch's residual is only nearly positive semi-definite: a
+        // dent below zero would be a wall that pulls, so it is none.
         (interpolated - spread).max(0.0)
     }
 
