@@ -1,5 +1,6 @@
 //! External loads: a total force spread over a selection, a pressure on
-//! boundary faces that follows the deforming surface, and gravity.
+//! boundary faces that follows the deforming surface, a dead traction's
+//! nodal forces, and gravity.
 
 use crate::{Real, Vec3};
 
@@ -34,6 +35,12 @@ pub enum Load {
         pressure: Real,
         rest_loads: Option<Vec<[Vec3; 6]>>,
     },
+    /// Fixed forces on listed nodes: a dead traction integrated on the rest
+    /// faces at build ([`crate::physics::traction`]).
+    Nodal {
+        nodes: Vec<usize>,
+        forces: Vec<Vec3>,
+    },
     /// Uniform acceleration (m/s²) times each node's consistent weight
     /// `∫ ρ N_i dV` (kg, [`crate::physics::mass::body_force_weights`]):
     /// the lumped mass on linear elements, the element integral on
@@ -47,7 +54,7 @@ pub enum Load {
 /// The 6-point rule of degree 4 on a triangle (Dunavant 1985): barycentric
 /// points and weights summing to one. `N_k n dA` on a 6-node face is of
 /// degree 4 in the face's coordinates, so this integrates it exactly.
-const FACE_RULE: [([Real; 3], Real); 6] = {
+pub(crate) const FACE_RULE: [([Real; 3], Real); 6] = {
     const A: Real = 0.445_948_490_915_965;
     const WA: Real = 0.223_381_589_678_011;
     const B: Real = 0.091_576_213_509_771;
@@ -67,31 +74,7 @@ const FACE_RULE: [([Real; 3], Real); 6] = {
 pub fn quadratic_face_loads(p: &[Vec3; 6]) -> [Vec3; 6] {
     let mut out = [Vec3::zeros(); 6];
     for (l, w) in FACE_RULE {
-        // Shape functions and their derivatives in ξ = l1, η = l2.
-        let n = [
-            l[0] * (2.0 * l[0] - 1.0),
-            l[1] * (2.0 * l[1] - 1.0),
-            l[2] * (2.0 * l[2] - 1.0),
-            4.0 * l[0] * l[1],
-            4.0 * l[1] * l[2],
-            4.0 * l[2] * l[0],
-        ];
-        let dxi = [
-            -(4.0 * l[0] - 1.0),
-            4.0 * l[1] - 1.0,
-            0.0,
-            4.0 * (l[0] - l[1]),
-            4.0 * l[2],
-            -4.0 * l[2],
-        ];
-        let deta = [
-            -(4.0 * l[0] - 1.0),
-            0.0,
-            4.0 * l[2] - 1.0,
-            -4.0 * l[1],
-            4.0 * l[1],
-            4.0 * (l[0] - l[2]),
-        ];
+        let (n, dxi, deta) = quadratic_face_shape(l);
         let (mut xi, mut eta) = (Vec3::zeros(), Vec3::zeros());
         for k in 0..6 {
             xi += p[k] * dxi[k];
@@ -104,6 +87,36 @@ pub fn quadratic_face_loads(p: &[Vec3; 6]) -> [Vec3; 6] {
         }
     }
     out
+}
+
+/// A 6-node face's shape functions at barycentric point `l` (`l[1] = ξ`,
+/// `l[2] = η`) and their derivatives in ξ and η.
+pub(crate) fn quadratic_face_shape(l: [Real; 3]) -> ([Real; 6], [Real; 6], [Real; 6]) {
+    let n = [
+        l[0] * (2.0 * l[0] - 1.0),
+        l[1] * (2.0 * l[1] - 1.0),
+        l[2] * (2.0 * l[2] - 1.0),
+        4.0 * l[0] * l[1],
+        4.0 * l[1] * l[2],
+        4.0 * l[2] * l[0],
+    ];
+    let dxi = [
+        -(4.0 * l[0] - 1.0),
+        4.0 * l[1] - 1.0,
+        0.0,
+        4.0 * (l[0] - l[1]),
+        4.0 * l[2],
+        -4.0 * l[2],
+    ];
+    let deta = [
+        -(4.0 * l[0] - 1.0),
+        0.0,
+        4.0 * l[2] - 1.0,
+        -4.0 * l[1],
+        4.0 * l[1],
+        4.0 * (l[0] - l[2]),
+    ];
+    (n, dxi, deta)
 }
 
 impl Load {
@@ -121,6 +134,11 @@ impl Load {
             Load::Force { nodes, per_node } => {
                 for &i in nodes {
                     f[i] += per_node;
+                }
+            }
+            Load::Nodal { nodes, forces } => {
+                for (&i, fi) in nodes.iter().zip(forces) {
+                    f[i] += fi;
                 }
             }
             Load::Pressure {

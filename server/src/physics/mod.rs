@@ -20,3 +20,4 @@ pub mod material;
 pub mod reduced;
 pub mod statics;
 pub mod system;
+pub mod traction;

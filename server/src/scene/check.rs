@@ -169,6 +169,26 @@ fn loads(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
                 }
             }
             LoadConfig::Pressure { value, .. } => limits::PRESSURE.check(*value).map_err(bad)?,
+            LoadConfig::Traction { value, bell, .. } => {
+                for c in value {
+                    limits::PRESSURE.check(*c).map_err(bad)?;
+                }
+                if let Some(b) = bell {
+                    positive_finite(
+                        origin,
+                        &format!("load[{k}].bell.radius"),
+                        b.radius,
+                        "a radius > 0 in the mesh's unit",
+                    )?;
+                    if b.center.iter().any(|c| !c.is_finite()) {
+                        return Err(invalid(
+                            origin,
+                            format!("load[{k}].bell.center"),
+                            format!("{:?}: expected finite coordinates", b.center),
+                        ));
+                    }
+                }
+            }
             LoadConfig::Gravity { value } => {
                 for c in value.unwrap_or(DEFAULT_GRAVITY) {
                     limits::ACCELERATION.check(c).map_err(bad)?;

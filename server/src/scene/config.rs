@@ -355,8 +355,29 @@ pub enum LoadConfig {
         follow: Option<bool>,
         side: Option<PressureSide>,
     },
+    /// A traction (Pa: force per rest area, fixed in direction, a dead
+    /// load) on the boundary faces whose nodes are all selected,
+    /// integrated with the elements' shape functions (3- and 6-node
+    /// faces). With `bell`, it falls from `value` at the bell's centre to
+    /// zero at its radius as `(1 − r²/R²)²` (a total of `π R² / 3` times
+    /// `value` on a flat wall): a pressing finger or a tool's patch as a
+    /// load, the same on every mesh.
+    Traction {
+        value: [Real; 3],
+        select: Option<Select>,
+        bell: Option<BellConfig>,
+    },
     /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
     Gravity { value: Option<[Real; 3]> },
+}
+
+/// A traction's bell profile: centre and radius in the mesh's unit, like
+/// selection geometry.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BellConfig {
+    pub center: [Real; 3],
+    pub radius: Real,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -1,12 +1,13 @@
 //! `[[load]]` tables → loads on the mesh: forces spread over nodes,
-//! pressures on the boundary faces a selection covers, gravity. The
-//! numbers were checked by `check::scene`; what is left here needs the
-//! mesh.
+//! pressures and tractions on the boundary faces a selection covers,
+//! gravity. The numbers were checked by `check::scene`; what is left
+//! here needs the mesh.
 
 use super::{invalid, non_empty, SceneError};
 use crate::mesh::{Mesh, TriMesh};
 use crate::physics::load::{quadratic_face_loads, Load};
 use crate::physics::mass::body_force_weights;
+use crate::physics::traction::{nodal_forces, Profile};
 use crate::scene::check::DEFAULT_GRAVITY;
 use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select};
 use crate::scene::select::{faces_within, select};
@@ -65,6 +66,27 @@ pub(super) fn build(
                         .map(|n| format!("{origin}: load[{k}]: {n}")),
                 );
                 load
+            }
+            LoadConfig::Traction {
+                value,
+                select,
+                bell,
+            } => {
+                let nodes = selected(select)?;
+                let sel = select.as_ref().unwrap_or(&all);
+                let traction = Traction {
+                    origin,
+                    k,
+                    value: Vec3::from(*value),
+                    profile: match bell {
+                        Some(b) => Profile::Bell {
+                            center: Vec3::from(b.center) * unit,
+                            radius: b.radius * unit,
+                        },
+                        None => Profile::Uniform,
+                    },
+                };
+                traction.build(mesh, &nodes, sel)?
             }
             LoadConfig::Gravity { value } => Load::Gravity {
                 acceleration: Vec3::from(value.unwrap_or(DEFAULT_GRAVITY)),
@@ -143,6 +165,72 @@ impl Pressure<'_> {
             rest_area_normals,
         };
         Ok((load, found))
+    }
+}
+
+/// One `[[load]] kind = "traction"`, checked, to be put on a mesh.
+struct Traction<'a> {
+    origin: &'a str,
+    k: usize,
+    value: Vec3,
+    profile: Profile,
+}
+
+impl Traction<'_> {
+    /// The nodal forces of the traction on the boundary faces whose nodes
+    /// are all in `nodes` (6-node faces on a quadratic mesh, a surface's
+    /// own triangles).
+    fn build(&self, mesh: &Mesh, nodes: &[usize], sel: &Select) -> Result<Load, SceneError> {
+        let n = mesh.nodes().len();
+        let x = mesh.nodes();
+        let (value, profile) = (self.value, self.profile);
+        let (loaded, forces, faces) = match mesh {
+            Mesh::Tet(t) => match &t.mid_edges {
+                Some(mids) => {
+                    let all = crate::mesh::quadratic::boundary_faces6(&t.nodes, &t.tets, mids);
+                    let faces = faces_within(&all, nodes, n);
+                    let (l, f) = nodal_forces(&faces, x, value, profile);
+                    (l, f, faces.len())
+                }
+                None => {
+                    let faces = faces_within(&t.boundary_faces(), nodes, n);
+                    let (l, f) = nodal_forces(&faces, x, value, profile);
+                    (l, f, faces.len())
+                }
+            },
+            Mesh::Tri(t) => {
+                let faces = faces_within(&t.tris, nodes, n);
+                let (l, f) = nodal_forces(&faces, x, value, profile);
+                (l, f, faces.len())
+            }
+        };
+        if faces == 0 {
+            return Err(invalid(
+                self.origin,
+                format!("load[{}].select", self.k),
+                format!(
+                    "{sel:?} selects {} nodes but no whole boundary face; a traction needs faces",
+                    nodes.len()
+                ),
+            ));
+        }
+        if loaded.is_empty() {
+            let Profile::Bell { center, radius } = profile else {
+                unreachable!("a uniform traction on a face loads its nodes")
+            };
+            return Err(invalid(
+                self.origin,
+                format!("load[{}].bell", self.k),
+                format!(
+                    "centre {:?} m, radius {radius:e} m meets none of the {faces} selected faces; expected the bell on the selected surface",
+                    [center.x, center.y, center.z]
+                ),
+            ));
+        }
+        Ok(Load::Nodal {
+            nodes: loaded,
+            forces,
+        })
     }
 }
 
