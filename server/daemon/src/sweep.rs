@@ -6,35 +6,47 @@
 //!   1 kPa inside, 0.1 s after the load with strong damping; error: the
 //!   inner wall's radial displacement at mid-length against Lamé's plane
 //!   strain solution (analytic);
-//! - **indent**: the reference tube pushed in by 50 mN at one spot of its
-//!   outer wall; error: the RMS over the first 50 ms of the spot's
-//!   displacement history against the reference run;
+//! - **indent**: the reference tube pushed in at one spot of its outer
+//!   wall by a bell-shaped traction (radius 1.2 mm, 33 kPa at its centre:
+//!   50 mN on a flat wall); error: the RMS over the first 50 ms of the
+//!   displacement history at the mid-wall point under the bell's centre
+//!   against the reference run;
 //! - **drag**: the tube as a cantilever (one end clamped) dragged sideways
-//!   by 0.1 N on its free rim — a large deflection with large rotation;
-//!   error: the free rim's displacement history over 100 ms against the
-//!   reference run;
+//!   by a uniform shear traction of 0.1 N on its free rim's annulus — a
+//!   large deflection with large rotation; error: the history of the mean
+//!   displacement of eight mid-wall points on the free rim over 100 ms
+//!   against the reference run;
 //! - **felt**: the reference tube's lumen wall pressed 0.3 mm by a 1 mm
 //!   catheter tip (2 N/mm penalty, a 0.5 mm contact patch) over 40 ms and
 //!   held 10 ms; error: the RMS over the 50 ms of the force the tool feels
 //!   against the reference run's, relative to its largest.
 //!
 //! Models: each engine model on linear tetrahedra; `-p2` the same on
-//! quadratic ones (same cells); `reduced-p2` the linear FEM of a P2 mesh
+//! quadratic ones (same cells); `fem-corotational-frozen(-p2)` the
+//! corotational forces with the rest stiffness as the implicit matrix
+//! (factored once: a linear model's step cost); `reduced-p2` the linear FEM of a P2 mesh
 //! with twice the cells each way, reduced to 48 modes and its loads'
 //! static shapes, shown on the grid mesh (`[reduced]`; its offline stage is
 //! cached, not timed).
 //!
-//! The reference run is the most accurate configuration: corotational FEM
-//! on quadratic tetrahedra (linear ones on the drag: see
-//! [`reference_model`]) on a finer mesh than any grid point's (30×20×2),
-//! its exact tangent, CG to 1e-10, dt = 0.25 ms. Results: a CSV, a Markdown table and one SVG plot
-//! per problem (error against step rate, one series per model, the Pareto
-//! front of all points with each point labelled, and the 1 kHz line).
+//! The reference is the mesh-converged model: corotational FEM on
+//! quadratic tetrahedra on a finer mesh than any grid point's (30×20×2),
+//! its exact tangent, CG to 1e-10, run at each point's own time step. A
+//! point's `error` is against it: what the mesh and the model cost, at the
+//! rate the point runs (the issue's "within 5 % of a mesh-converged model
+//! at 1 kHz"). The time step's own cost is reported beside it:
+//! `error_fine_dt` is against the same reference at dt = 0.25 ms, and the
+//! report gives the reference's own distance between the two. Results: a
+//! CSV, a Markdown table and one SVG plot per problem (error against step
+//! rate, one series per model, the Pareto front of all points with each
+//! point labelled, and the 1 kHz line).
 
 use crate::svg::{self, Series};
 use anyhow::{Context, Result};
 use std::path::Path;
 use std::time::Instant;
+use vesselsim::collision::BarycentricMapping;
+use vesselsim::mesh::Mesh;
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
 use vesselsim::{Real, Vec3};
@@ -106,6 +118,8 @@ impl Solver {
 
 #[derive(Debug)]
 pub struct Family {
+    /// The problems run, in the reports' order.
+    pub problems: Vec<Problem>,
     pub models: Vec<&'static str>,
     /// (around, along, through) per problem size class.
     pub meshes: Vec<[usize; 3]>,
@@ -119,6 +133,7 @@ pub struct Family {
 /// A family file (`vesseld sweep --family F.toml`):
 ///
 /// ```toml
+/// problems = ["indent", "drag"]          # optional: all four when absent
 /// models = ["tensor-mass", "fem-corotational"]
 /// meshes = [[12, 8, 1], [18, 12, 1]]      # around, along, through
 /// solvers = ["cg:1e-6", "cap:5", "direct", "multigrid:1e-6"] # CG to a tolerance, CG capped,
@@ -128,6 +143,7 @@ pub struct Family {
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FamilyFile {
+    problems: Option<Vec<String>>,
     models: Vec<String>,
     meshes: Vec<[usize; 3]>,
     solvers: Vec<String>,
@@ -141,6 +157,29 @@ impl Family {
             .with_context(|| format!("{}: cannot read", path.display()))?;
         let f: FamilyFile = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+        let problems = match &f.problems {
+            None => PROBLEMS.to_vec(),
+            Some(names) => {
+                let mut out = Vec::new();
+                for n in names {
+                    let p = PROBLEMS.iter().find(|p| p.name() == n).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "{}: problems: {n:?}; expected some of {:?}",
+                            path.display(),
+                            PROBLEMS.map(Problem::name)
+                        )
+                    })?;
+                    out.push(*p);
+                }
+                anyhow::ensure!(
+                    !out.is_empty(),
+                    "{}: problems: empty; expected some of {:?} (or no entry for all)",
+                    path.display(),
+                    PROBLEMS.map(Problem::name)
+                );
+                out
+            }
+        };
         let mut models = Vec::new();
         for m in &f.models {
             let k = MODELS.iter().find(|k| *k == m).ok_or_else(|| {
@@ -193,6 +232,7 @@ impl Family {
             path.display()
         );
         Ok(Family {
+            problems,
             models,
             meshes: f.meshes,
             solvers,
@@ -203,6 +243,7 @@ impl Family {
 
     pub fn quick() -> Self {
         Family {
+            problems: PROBLEMS.to_vec(),
             models: vec![
                 "tensor-mass",
                 "fem-linear",
@@ -219,6 +260,7 @@ impl Family {
     /// Every model on three meshes, four solvers and three time steps.
     pub fn full() -> Self {
         Family {
+            problems: PROBLEMS.to_vec(),
             models: MODELS.to_vec(),
             meshes: vec![[12, 8, 1], [18, 12, 1], [24, 16, 2]],
             solvers: vec![
@@ -234,11 +276,13 @@ impl Family {
 }
 
 /// The models a sweep can run (see the module's doc).
-pub const MODELS: [&str; 10] = [
+pub const MODELS: [&str; 12] = [
     "tensor-mass",
     "tensor-mass-stvk",
     "fem-linear",
     "fem-corotational",
+    "fem-corotational-frozen",
+    "fem-corotational-frozen-p2",
     "mass-spring",
     "fem-linear-p2",
     "fem-corotational-p2",
@@ -256,22 +300,24 @@ const REF_MESH: [usize; 3] = [30, 20, 2];
 /// corner nodes under point forces that invert its elements within
 /// 60 steps (measured on 24×16×2: step 56), a load that is consistent
 /// for linear tetrahedra only.
-fn reference_model(p: Problem) -> &'static str {
-    match p {
-        Problem::Drag => "fem-corotational",
-        _ => "fem-corotational-p2",
-    }
+fn reference_model(_p: Problem) -> &'static str {
+    "fem-corotational-p2"
 }
 
-/// A sweep model's engine model kind, element order and whether it is
-/// the reduced model of a finer P2 mesh.
-fn model_parts(model: &str) -> (&str, u8, bool) {
-    match model {
-        "reduced-p2" => ("fem-linear", 1, true),
-        m => match m.strip_suffix("-p2") {
-            Some(kind) => (kind, 2, false),
-            None => (m, 1, false),
-        },
+/// A sweep model's engine model kind, element order, whether it is the
+/// reduced model of a finer P2 mesh, and whether its implicit matrix is
+/// the frozen rest stiffness (`fem-corotational-frozen`).
+fn model_parts(model: &str) -> (&str, u8, bool, bool) {
+    if model == "reduced-p2" {
+        return ("fem-linear", 1, true, false);
+    }
+    let (m, order) = match model.strip_suffix("-p2") {
+        Some(m) => (m, 2),
+        None => (model, 1),
+    };
+    match m.strip_suffix("-frozen") {
+        Some(kind) => (kind, order, false, true),
+        None => (m, order, false, false),
     }
 }
 
@@ -292,9 +338,9 @@ fn tube(wall: Real, length: Real, cells: [usize; 3], order: u8) -> String {
 }
 
 fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> String {
-    let (kind, order, reduced) = model_parts(model);
+    let (kind, order, reduced, frozen) = model_parts(model);
     let common = format!(
-        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{kind}\"\n\n[solver]\n{}\ndt = {dt:e}\n",
+        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{kind}\"\nfrozen_matrix = {frozen}\n\n[solver]\n{}\ndt = {dt:e}\n",
         solver.toml()
     );
     let (wall, length) = match p {
@@ -308,10 +354,13 @@ fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Rea
             "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 100.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 }} }}\n"
         ),
         Problem::Indent => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = {{ sphere = {{ center = [0.0036, 0.0, 0.015], radius = 0.0012 }} }}\n"
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"traction\"\nvalue = [{:e}, 0.0, 0.0]\nbell = {{ center = [{OUTER}, 0.0, 0.015], radius = {INDENT_RADIUS} }}\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_min = {}, r_max = 1.0 }} }}\n",
+            -indent_peak(),
+            OUTER - 1e-7,
         ),
         Problem::Drag => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"force\"\nvalue = [0.1, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n"
+            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"traction\"\nvalue = [{:e}, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n",
+            drag_shear(),
         ),
         Problem::Felt => format!(
             "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\npatch_radius = 0.0005\n"
@@ -324,6 +373,25 @@ fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Rea
         ));
     }
     text
+}
+
+/// The reference tube's outer radius (m): 3 mm lumen, 0.6 mm wall.
+const OUTER: Real = 0.0036;
+/// The indent's bell radius (m).
+const INDENT_RADIUS: Real = 0.0012;
+/// The indent's and the drag's total force (N).
+const INDENT_FORCE: Real = 0.05;
+const DRAG_FORCE: Real = 0.02;
+
+/// The indent's peak traction (Pa): `3 F / (π R²)` puts [`INDENT_FORCE`]
+/// on a flat wall (the bell carries `π R² / 3` of its peak).
+fn indent_peak() -> Real {
+    3.0 * INDENT_FORCE / (std::f64::consts::PI * INDENT_RADIUS * INDENT_RADIUS)
+}
+
+/// The drag's shear (Pa): [`DRAG_FORCE`] over the rim's annulus.
+fn drag_shear() -> Real {
+    DRAG_FORCE / (std::f64::consts::PI * (OUTER * OUTER - 0.003 * 0.003))
 }
 
 /// The largest fine model the sweep reduces: its offline stage stays
@@ -352,7 +420,26 @@ fn felt_tool_at(t: Real) -> [Real; 3] {
     [0.002 + 0.0003 * ease, 0.0, 0.015]
 }
 
-/// The nodes whose mean displacement the history follows.
+/// The points (rest positions, m) whose mean displacement the history
+/// follows: fixed in space, so every mesh is read at the same place
+/// (through its shape functions), not at whichever nodes it happens to
+/// have near it.
+fn probe_points(p: Problem) -> Vec<Vec3> {
+    let mid = 0.5 * (0.003 + OUTER);
+    match p {
+        Problem::Indent => vec![Vec3::new(mid, 0.0, 0.015)],
+        Problem::Drag => (0..8)
+            .map(|k| {
+                let a = k as Real * std::f64::consts::FRAC_PI_4;
+                Vec3::new(mid * a.cos(), mid * a.sin(), 0.03)
+            })
+            .collect(),
+        Problem::Pressure | Problem::Felt => Vec::new(),
+    }
+}
+
+/// The nodes whose mean displacement the pressure history follows (the
+/// felt problem follows the tool's force; its probe only has to exist).
 fn probe_nodes(p: Problem, sim: &Simulation) -> Vec<usize> {
     let rest = sim.mesh.nodes();
     let pick = |f: &dyn Fn(&Vec3) -> bool| -> Vec<usize> {
@@ -377,11 +464,9 @@ fn probe_nodes(p: Problem, sim: &Simulation) -> Vec<usize> {
                 n
             }
         }
-        Problem::Indent => pick(&|q| (q - Vec3::new(0.0036, 0.0, 0.015)).norm() < 0.0012),
-        Problem::Drag => pick(&|q| (q.z - 0.03).abs() < 1e-6),
-        // The tool's force is what the felt problem follows; the probe
-        // only has to exist.
-        Problem::Felt => pick(&|q| (q - Vec3::new(0.003, 0.0, 0.015)).norm() < 0.0012),
+        Problem::Felt | Problem::Indent | Problem::Drag => {
+            pick(&|q| (q - Vec3::new(0.003, 0.0, 0.015)).norm() < 0.0012)
+        }
     }
 }
 
@@ -413,12 +498,37 @@ fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> R
     sim.prepare();
     let steps = (p.duration() / dt).round() as u64;
     let every = ((1e-3 / dt).round() as u64).max(1);
+    let points = probe_points(p);
+    let map = match &sim.mesh {
+        Mesh::Tet(t) if !points.is_empty() => Some(BarycentricMapping::onto_tets(&points, t)),
+        _ => None,
+    };
+    if let Some(m) = &map {
+        // A point is inside every mesh of the family (mid-wall); one read
+        // from outside would be extrapolated, not measured.
+        anyhow::ensure!(
+            m.max_outside < 1e-9,
+            "sweep {}: a probe point lies {:e} m outside mesh {mesh:?}",
+            p.name(),
+            m.max_outside
+        );
+    }
     let mean = |sim: &Simulation| -> Vec3 {
-        probe
-            .iter()
-            .map(|&i| sim.state.x[i] - sim.mesh.nodes()[i])
-            .sum::<Vec3>()
-            / probe.len() as Real
+        match &map {
+            Some(m) => {
+                (0..m.len())
+                    .map(|i| m.point(i, &sim.state.x) - m.point(i, sim.mesh.nodes()))
+                    .sum::<Vec3>()
+                    / m.len() as Real
+            }
+            None => {
+                probe
+                    .iter()
+                    .map(|&i| sim.state.x[i] - sim.mesh.nodes()[i])
+                    .sum::<Vec3>()
+                    / probe.len() as Real
+            }
+        }
     };
     let mut history = vec![(0.0, Vec3::zeros())];
     // Each step timed on its own: the rate reported is one over the median
@@ -507,7 +617,77 @@ pub struct Point {
     pub solver: Solver,
     pub dt: Real,
     pub steps_per_s: Real,
+    /// Against the reference at the point's dt (or Lamé's answer).
     pub error: Real,
+    /// Against the reference at [`FINE_DT`] (or Lamé's answer).
+    pub error_fine_dt: Real,
+}
+
+/// The reference's time step for `error_fine_dt` (s).
+pub const FINE_DT: Real = 2.5e-4;
+
+/// The reference model's own error from its time step: its history at
+/// `dt` against its history at [`FINE_DT`].
+pub struct TimeStepError {
+    pub problem: Problem,
+    pub dt: Real,
+    pub error: Real,
+}
+
+/// A sweep's points and what the time step alone costs the reference.
+pub struct Sweep {
+    pub points: Vec<Point>,
+    pub time_steps: Vec<TimeStepError>,
+}
+
+/// A problem's reference histories: at [`FINE_DT`], and at each dt of
+/// the family.
+struct References {
+    fine: Vec<(Real, Vec3)>,
+    at: Vec<(Real, Vec<(Real, Vec3)>)>,
+}
+
+impl References {
+    fn run(p: Problem, mesh: [usize; 3], dts: &[Real]) -> Result<Self> {
+        let model = reference_model(p);
+        let one = |dt: Real| -> Result<Vec<(Real, Vec3)>> {
+            let t0 = Instant::now();
+            let r = run(p, model, mesh, Solver::Cg(1e-10), dt)?;
+            // A reference the guard stopped is no reference: the sweep
+            // fails with the reason already logged.
+            anyhow::ensure!(
+                r.finite,
+                "sweep {}: the reference run ({model} {mesh:?}, dt {dt:e}) was refused",
+                p.name()
+            );
+            eprintln!(
+                "… {} reference ({model} {mesh:?}, {} nodes, dt {dt:e}): {:.0} s",
+                p.name(),
+                r.nodes,
+                t0.elapsed().as_secs_f64()
+            );
+            Ok(r.history)
+        };
+        let fine = one(FINE_DT)?;
+        let mut at = Vec::new();
+        for &dt in dts {
+            let h = if dt == FINE_DT {
+                fine.clone()
+            } else {
+                one(dt)?
+            };
+            at.push((dt, h));
+        }
+        Ok(References { fine, at })
+    }
+
+    fn at(&self, dt: Real) -> &[(Real, Vec3)] {
+        self.at
+            .iter()
+            .find(|(d, _)| *d == dt)
+            .map(|(_, h)| h.as_slice())
+            .unwrap_or(&self.fine)
+    }
 }
 
 impl Point {
@@ -524,8 +704,8 @@ impl Point {
 }
 
 /// Runs the family; `progress(done, total)` after each point.
-pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<Vec<Point>> {
-    let problems = PROBLEMS;
+pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<Sweep> {
+    let problems = &family.problems;
     let total = problems.len()
         * family.models.len()
         * family.meshes.len()
@@ -533,30 +713,23 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
         * family.dts.len();
     let mut done = 0;
     let mut out = Vec::new();
+    let mut time_steps = Vec::new();
     // Lamé plane strain at r = a for the thick tube.
     let (a, b, pr, e, nu) = (0.003, 0.006, 1.0e3, 5.0e5, 0.3);
     let lame = pr * a * a / (b * b - a * a) * (1.0 + nu) / e * ((1.0 - 2.0 * nu) * a + b * b / a);
-    for p in problems {
+    for &p in problems {
         let reference = match p {
             Problem::Pressure => None,
             _ => {
-                let (model, mesh) = (reference_model(p), family.reference);
-                let t0 = Instant::now();
-                let r = run(p, model, mesh, Solver::Cg(1e-10), 2.5e-4)?;
-                // A reference the guard stopped is no reference: the
-                // sweep fails with the reason already logged.
-                anyhow::ensure!(
-                    r.finite,
-                    "sweep {}: the reference run ({model} {mesh:?}) was refused",
-                    p.name()
-                );
-                eprintln!(
-                    "… {} reference ({model} {mesh:?}, {} nodes): {:.0} s",
-                    p.name(),
-                    r.nodes,
-                    t0.elapsed().as_secs_f64()
-                );
-                Some(r.history)
+                let r = References::run(p, family.reference, &family.dts)?;
+                for (dt, h) in &r.at {
+                    time_steps.push(TimeStepError {
+                        problem: p,
+                        dt: *dt,
+                        error: history_error(h, &r.fine),
+                    });
+                }
+                Some(r)
             }
         };
         for &model in &family.models {
@@ -573,12 +746,18 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
                             continue;
                         }
                         let r = run(p, model, mesh, solver, dt)?;
-                        let error = if !r.finite {
-                            Real::INFINITY
+                        let (error, error_fine_dt) = if !r.finite {
+                            (Real::INFINITY, Real::INFINITY)
                         } else {
                             match &reference {
-                                None => (r.radial - lame).abs() / lame,
-                                Some(h) => history_error(&r.history, h),
+                                None => {
+                                    let e = (r.radial - lame).abs() / lame;
+                                    (e, e)
+                                }
+                                Some(refs) => (
+                                    history_error(&r.history, refs.at(dt)),
+                                    history_error(&r.history, &refs.fine),
+                                ),
                             }
                         };
                         out.push(Point {
@@ -590,6 +769,7 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
                             dt,
                             steps_per_s: r.steps_per_s,
                             error,
+                            error_fine_dt,
                         });
                         done += 1;
                         progress(done, total);
@@ -598,15 +778,19 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
             }
         }
     }
-    Ok(out)
+    Ok(Sweep {
+        points: out,
+        time_steps,
+    })
 }
 
 pub fn csv(points: &[Point]) -> String {
-    let mut s =
-        String::from("problem,model,around,along,through,nodes,solver,dt_s,steps_per_s,error\n");
+    let mut s = String::from(
+        "problem,model,around,along,through,nodes,solver,dt_s,steps_per_s,error,error_fine_dt\n",
+    );
     for p in points {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{:e},{:.1},{:.6e}\n",
+            "{},{},{},{},{},{},{},{:e},{:.1},{:.6e},{:.6e}\n",
             p.problem.name(),
             p.model,
             p.mesh[0],
@@ -616,7 +800,8 @@ pub fn csv(points: &[Point]) -> String {
             p.solver.name(),
             p.dt,
             p.steps_per_s,
-            p.error
+            p.error,
+            p.error_fine_dt
         ));
     }
     s
@@ -627,6 +812,9 @@ pub fn csv(points: &[Point]) -> String {
 pub fn plots(points: &[Point]) -> Vec<(String, String)> {
     let mut out = Vec::new();
     for p in PROBLEMS {
+        if !points.iter().any(|q| q.problem == p) {
+            continue;
+        }
         let here: Vec<&Point> = points
             .iter()
             .filter(|q| q.problem == p && q.error.is_finite())
@@ -700,16 +888,22 @@ pub fn today() -> String {
     format!("{y:04}-{m:02}-{d:02}")
 }
 
-pub fn markdown(points: &[Point], command: &str) -> String {
+pub fn markdown(sweep: &Sweep, command: &str) -> String {
+    let points = &sweep.points;
     let mut s = String::new();
     s.push_str("# The speed–accuracy trade\n\n");
     s.push_str(&format!(
-        "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg`, `tradeoff_felt.svg` (error against step rate, one colour per model, the dashed line the\nPareto front with each of its points named, the vertical line 1 kHz); the numbers: `tradeoff.csv`.\n\n",
-        today()
+        "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg`, `tradeoff_felt.svg` (error against step rate, one colour per model, the dashed line the\nPareto front with each of its points named, the vertical line 1 kHz); the numbers: `tradeoff.csv`.\n\n`error` is against the mesh-converged reference run at the point's own time step: what the mesh\nand the model cost at the rate the point runs. `at {} ms` is against the same reference at dt = {} ms:\nthat and the time step's cost together (each problem says what the time step alone costs the\nreference).\n\n",
+        today(),
+        FINE_DT * 1e3,
+        FINE_DT * 1e3
     ));
     for p in PROBLEMS {
+        if !points.iter().any(|q| q.problem == p) {
+            continue;
+        }
         s.push_str(&format!("## {}\n\n![{0}](tradeoff_{0}.svg)\n\n", p.name()));
-        s.push_str("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error |\n|---|---|---:|---|---:|---:|---:|\n");
+        s.push_str(&format!("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error | at {} ms |\n|---|---|---:|---|---:|---:|---:|---:|\n", FINE_DT * 1e3));
         let here: Vec<&Point> = points.iter().filter(|q| q.problem == p).collect();
         let front: Vec<(f64, f64)> = svg::pareto(
             &here
@@ -720,7 +914,7 @@ pub fn markdown(points: &[Point], command: &str) -> String {
         for q in here {
             let on_front = front.contains(&(q.steps_per_s, q.error));
             s.push_str(&format!(
-                "| {} | {}×{}×{} | {} | {} | {:e} | {:.0} | {}{:.2e}{} |\n",
+                "| {} | {}×{}×{} | {} | {} | {:e} | {:.0} | {}{:.2e}{} | {:.2e} |\n",
                 q.model,
                 q.mesh[0],
                 q.mesh[1],
@@ -731,10 +925,20 @@ pub fn markdown(points: &[Point], command: &str) -> String {
                 q.steps_per_s,
                 if on_front { "**" } else { "" },
                 q.error,
-                if on_front { "**" } else { "" }
+                if on_front { "**" } else { "" },
+                q.error_fine_dt
             ));
         }
-        s.push_str("\nBold: on the Pareto front (no faster configuration is more accurate).\n\n");
+        s.push_str("\nBold: on the Pareto front (no faster configuration is more accurate).\n");
+        for t in sweep.time_steps.iter().filter(|t| t.problem == p) {
+            s.push_str(&format!(
+                "The reference itself at dt = {} ms is {:.2e} off its run at {} ms.\n",
+                t.dt * 1e3,
+                t.error,
+                FINE_DT * 1e3
+            ));
+        }
+        s.push('\n');
     }
     s
 }
@@ -867,6 +1071,7 @@ mod tests {
     #[test]
     fn errors_fall_with_refinement_and_the_reports_name_every_point() {
         let family = Family {
+            problems: PROBLEMS.to_vec(),
             models: vec!["fem-corotational"],
             meshes: vec![[12, 8, 1], [18, 12, 1]],
             solvers: vec![Solver::Direct],
@@ -875,7 +1080,8 @@ mod tests {
             // meshes, half the shipped one's cost.
             reference: [24, 16, 2],
         };
-        let points = sweep(&family, |_, _| {}).unwrap();
+        let run = sweep(&family, |_, _| {}).unwrap();
+        let points = &run.points;
         assert_eq!(points.len(), 8);
         for p in PROBLEMS {
             let e: Vec<Real> = points
@@ -888,11 +1094,20 @@ mod tests {
             assert!(e[1] < e[0], "{}: errors {e:?}", p.name());
             assert!(e.iter().all(|x| x.is_finite() && *x > 0.0));
         }
-        let csv = csv(&points);
+        // The reference's own time-step error, for each problem that has
+        // a reference run: 1 ms against 0.25 ms is a real, finite
+        // difference (implicit Euler damps what the finer step keeps).
+        assert_eq!(run.time_steps.len(), 3);
+        assert!(run
+            .time_steps
+            .iter()
+            .all(|t| t.dt == 1e-3 && t.error.is_finite() && t.error > 0.0));
+        let csv = csv(points);
         assert_eq!(csv.lines().count(), 9);
-        let md = markdown(&points, "test");
+        let md = markdown(&run, "test");
+        assert_eq!(md.matches("The reference itself at dt = 1 ms").count(), 3);
         assert!(md.contains("## felt") && md.matches("| fem-corotational |").count() == 8);
-        let plots = plots(&points);
+        let plots = plots(points);
         assert_eq!(plots.len(), 4);
         // Every plot has its front, the 1 kHz line, and the front's
         // points named (the finer mesh is on every front: it is the more
@@ -915,6 +1130,8 @@ mod tests {
         let bad =
             std::env::temp_dir().join(format!("vesselsim-family-{}.toml", std::process::id()));
         for (text, needle) in [
+            ("problems = [\"poke\"]\nmodels = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "problems: \"poke\""),
+            ("problems = []\nmodels = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "problems: empty"),
             ("models = [\"jelly\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"direct\"]\ndts = [1e-3]\n", "\"jelly\""),
             ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"cg:2\"]\ndts = [1e-3]\n", "\"cg:2\""),
             ("models = [\"fem-linear\"]\nmeshes = [[12, 8, 1]]\nsolvers = [\"multigrid:0\"]\ndts = [1e-3]\n", "\"multigrid:0\""),
@@ -942,6 +1159,7 @@ mod tests {
         .unwrap();
         let f = Family::load(&bad).unwrap();
         assert_eq!(f.models, vec!["fem-corotational-p2", "reduced-p2"]);
+        assert_eq!(f.problems, PROBLEMS.to_vec());
         for p in PROBLEMS {
             let p2 = scene::build::parse(
                 "p2",
@@ -949,7 +1167,21 @@ mod tests {
             )
             .unwrap();
             assert_eq!(p2.model.kind.name(), "fem-corotational");
-            assert!(p2.reduced.is_none());
+            assert!(p2.reduced.is_none() && !p2.model.frozen_matrix);
+            let frozen = scene::build::parse(
+                "frozen",
+                &scene_text(
+                    p,
+                    "fem-corotational-frozen-p2",
+                    [12, 8, 1],
+                    Solver::Direct,
+                    1e-3,
+                ),
+            )
+            .unwrap();
+            assert_eq!(frozen.model.kind.name(), "fem-corotational");
+            assert!(frozen.model.frozen_matrix);
+            assert!(format!("{:?}", frozen.mesh).contains("order: 2"));
             let r = scene::build::parse(
                 "reduced",
                 &scene_text(p, "reduced-p2", [12, 8, 1], Solver::Direct, 1e-3),

@@ -27,7 +27,7 @@ pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let t0 = std::time::Instant::now();
-    let points = sweep::sweep(&family, |done, total| {
+    let run = sweep::sweep(&family, |done, total| {
         eprintln!(
             "… {done}/{total} points, {:.0} s",
             t0.elapsed().as_secs_f64()
@@ -42,9 +42,9 @@ pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
         out.display()
     );
     let write = |name: &str, text: String| write_file(out, name, text);
-    write("tradeoff.csv", sweep::csv(&points))?;
-    let mut md = sweep::markdown(&points, &command);
-    for (name, svg) in sweep::plots(&points) {
+    write("tradeoff.csv", sweep::csv(&run.points))?;
+    let mut md = sweep::markdown(&run, &command);
+    for (name, svg) in sweep::plots(&run.points) {
         write(&name, svg)?;
     }
     md.push_str(&response_section(out, quick)?);
@@ -52,7 +52,7 @@ pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
     write("tradeoff.md", md)?;
     eprintln!(
         "{} points in {:.0} s; wrote {}/tradeoff.md",
-        points.len(),
+        run.points.len(),
         t0.elapsed().as_secs_f64(),
         out.display()
     );
