@@ -124,6 +124,21 @@ fn bad_scene_exits_with_a_named_error() {
         let e = String::from_utf8_lossy(&out.stderr);
         assert!(e.contains("bad.toml") && e.contains("colour"), "{e}");
     }
+    // A missing scene, and a scene whose mesh file is missing: the file
+    // named, and the cause said once (the whole chain is printed).
+    let mesh = temp("missing-mesh.toml");
+    std::fs::write(&mesh, "[mesh]\nfile = \"nowhere.msh\"\n[material]\nyoung_modulus = 5e5\npoisson_ratio = 0.45\ndensity = 1060\n[model]\nkind = \"tensor-mass\"\n").unwrap();
+    for (scene, name) in [(temp("absent.toml"), "absent.toml"), (mesh, "nowhere.msh")] {
+        let out = vesseld()
+            .args(["run", "--scene"])
+            .arg(&scene)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(name), "{e}");
+        assert_eq!(e.matches("No such file").count(), 1, "{e}");
+    }
 }
 
 #[test]

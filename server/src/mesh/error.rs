@@ -6,11 +6,12 @@ use std::path::PathBuf;
 /// Why a mesh could not be read or used.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
-    #[error("{path}: cannot read: {source}")]
+    // The cause is in the message, not a `source()`: a chain printed
+    // whole (`{:#}`) would say it twice.
+    #[error("{path}: cannot read: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },

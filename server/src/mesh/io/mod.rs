@@ -55,9 +55,9 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
 
 /// Reads a whole file, naming it in the error.
 pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, MeshError> {
-    std::fs::read(path).map_err(|source| MeshError::Io {
+    std::fs::read(path).map_err(|cause| MeshError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })
 }
 

@@ -67,9 +67,9 @@ impl<'a> CellsRef<'a> {
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> MeshError + '_ {
-    move |source| MeshError::Io {
+    move |cause| MeshError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     }
 }
 

@@ -15,9 +15,9 @@ pub(super) fn mechanical(
     cfg: &SceneConfig,
     dir: &Path,
 ) -> Result<(Mesh, Vec<String>), SceneError> {
-    let mesh_err = |source| SceneError::Mesh {
+    let mesh_err = |cause| SceneError::Mesh {
         origin: origin.to_string(),
-        source,
+        cause,
     };
     let (mut mesh, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
         (_, Some(Generate::TubeTet(s))) => (

@@ -27,11 +27,12 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{path}: cannot read scene: {source}")]
+    // The cause is in the message, not a `source()`: the daemon prints
+    // the whole chain (`{:#}`), which would say it twice.
+    #[error("{path}: cannot read scene: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{origin}: {message}")]
     Toml { origin: String, message: String },
@@ -41,20 +42,16 @@ pub enum SceneError {
         field: String,
         message: String,
     },
-    #[error("{origin}: [mesh]: {source}")]
-    Mesh {
-        origin: String,
-        #[source]
-        source: MeshError,
-    },
+    #[error("{origin}: [mesh]: {cause}")]
+    Mesh { origin: String, cause: MeshError },
 }
 
 /// Reads a scene file and builds it (relative mesh paths resolve against
 /// the scene's folder).
 pub fn load_scene(path: &Path) -> Result<Simulation, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     build(&path.display().to_string(), &text, dir)
@@ -98,9 +95,9 @@ pub fn load_scene_with_progress(
     path: &Path,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<Simulation, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     let origin = path.display().to_string();
     let cfg = parse(&origin, &text)?;
