@@ -58,15 +58,18 @@ enum Command {
     /// Run a scene as fast as possible and report step rate and results.
     Run(RunArgs),
     /// Measure the speed–accuracy trade: model × mesh × solver × dt on
-    /// three vessel problems; writes CSV, Markdown and SVG plots.
+    /// four vessel problems (pressure, indent, drag, felt force); writes
+    /// CSV, Markdown and SVG plots.
     Sweep {
         /// Output folder.
         #[arg(long, default_value = "docs")]
         out: PathBuf,
-        /// The small grid (under two minutes).
+        /// The small grid: five models, two meshes, three solvers (the
+        /// reference runs still take minutes).
         #[arg(long)]
         quick: bool,
-        /// The grid from a TOML file (models, meshes, solvers, dts).
+        /// The grid from a TOML file (problems, models, meshes, solvers,
+        /// dts).
         #[arg(long, value_name = "F.toml")]
         family: Option<PathBuf>,
     },
