@@ -215,17 +215,22 @@ impl Traction<'_> {
             ));
         }
         if loaded.is_empty() {
-            let Profile::Bell { center, radius } = profile else {
-                unreachable!("a uniform traction on a face loads its nodes")
-            };
-            return Err(invalid(
-                self.origin,
-                format!("load[{}].bell", self.k),
-                format!(
-                    "centre {:?} m, radius {radius:e} m meets none of the {faces} selected faces; expected the bell on the selected surface",
-                    [center.x, center.y, center.z]
+            return Err(match profile {
+                Profile::Bell { center, radius } => invalid(
+                    self.origin,
+                    format!("load[{}].bell", self.k),
+                    format!(
+                        "centre {:?} m, radius {radius:e} m meets none of the {faces} selected faces; expected the bell on the selected surface",
+                        [center.x, center.y, center.z]
+                    ),
                 ),
-            ));
+                // Only faces of zero area carry nothing uniformly.
+                Profile::Uniform => invalid(
+                    self.origin,
+                    format!("load[{}].select", self.k),
+                    format!("{sel:?}: the {faces} selected faces have no area; expected faces a traction can act on"),
+                ),
+            });
         }
         Ok(Load::Nodal {
             nodes: loaded,
