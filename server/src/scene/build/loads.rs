@@ -181,28 +181,17 @@ impl Traction<'_> {
     /// are all in `nodes` (6-node faces on a quadratic mesh, a surface's
     /// own triangles).
     fn build(&self, mesh: &Mesh, nodes: &[usize], sel: &Select) -> Result<Load, SceneError> {
-        let n = mesh.nodes().len();
         let x = mesh.nodes();
         let (value, profile) = (self.value, self.profile);
         let (loaded, forces, faces) = match mesh {
             Mesh::Tet(t) => match &t.mid_edges {
                 Some(mids) => {
                     let all = crate::mesh::quadratic::boundary_faces6(&t.nodes, &t.tets, mids);
-                    let faces = faces_within(&all, nodes, n);
-                    let (l, f) = nodal_forces(&faces, x, value, profile);
-                    (l, f, faces.len())
+                    traction_on(&all, nodes, x, value, profile)
                 }
-                None => {
-                    let faces = faces_within(&t.boundary_faces(), nodes, n);
-                    let (l, f) = nodal_forces(&faces, x, value, profile);
-                    (l, f, faces.len())
-                }
+                None => traction_on(&t.boundary_faces(), nodes, x, value, profile),
             },
-            Mesh::Tri(t) => {
-                let faces = faces_within(&t.tris, nodes, n);
-                let (l, f) = nodal_forces(&faces, x, value, profile);
-                (l, f, faces.len())
-            }
+            Mesh::Tri(t) => traction_on(&t.tris, nodes, x, value, profile),
         };
         if faces == 0 {
             return Err(invalid(
@@ -237,6 +226,20 @@ impl Traction<'_> {
             forces,
         })
     }
+}
+
+/// The nodal forces of a traction on the faces of `all` whose nodes are
+/// all in `nodes`, and how many such faces there were.
+fn traction_on<const N: usize>(
+    all: &[[usize; N]],
+    nodes: &[usize],
+    x: &[Vec3],
+    value: Vec3,
+    profile: Profile,
+) -> (Vec<usize>, Vec<Vec3>, usize) {
+    let faces = faces_within(all, nodes, x.len());
+    let (loaded, forces) = nodal_forces(&faces, x, value, profile);
+    (loaded, forces, faces.len())
 }
 
 /// The faces a pressure may act on: a solid's boundary (from outside the
