@@ -1,7 +1,11 @@
-//! `ModalEuler`: the implicit Euler step of a fine linear model restricted
-//! to its Ritz basis ([`super::ritz`]) — the Galerkin projection of the
-//! same step the fine model would take, so that as the basis grows its
-//! answer becomes the fine model's at the same `dt`. The scene's coarse
+//! `ModalEuler`: the implicit Euler step of a fine model restricted to its
+//! Ritz basis ([`super::ritz`]) — the Galerkin projection of the same
+//! step the fine model would take, so that as the basis grows its answer
+//! becomes the fine model's at the same `dt`. For a fine StVK model the
+//! internal force and tangent are the projected energy's
+//! ([`super::stvk`]) and the step is the same Baraff–Witkin linearised
+//! step as the full model's, its `r × r` matrix dense and factored every
+//! step. The scene's coarse
 //! mesh only shows it: its nodes are points of the fine mesh, moved by
 //! the basis interpolated there (`Ψ = P Φ`), and the tool's contacts and
 //! a console's forces act on them and reach the fine model through `Ψᵀ`.
@@ -14,6 +18,7 @@
 //! step, [`ContactSet::block`]): a dense `r × r` system, factored each
 //! step in contact (r ≈ 50: a few µs).
 
+use super::stvk::{ReducedStvk, StvkScratch};
 use crate::physics::contact::{ContactPoint, ContactSet};
 use crate::physics::integrate::StepReport;
 use crate::physics::linalg::dense;
@@ -36,9 +41,12 @@ pub struct ModalModel {
     /// `Φᵀ f` of the scene's loads on the fine model (constant: dead
     /// loads at rest).
     pub load: Vec<Real>,
-    /// Vibration modes and static corrections in the basis.
+    /// Vibration modes, static corrections, modal derivatives and static
+    /// snapshots of the fine non-linear model in the basis.
     pub modes: usize,
     pub corrections: usize,
+    pub derivatives: usize,
+    pub snapshots: usize,
     /// Nodes of the fine model it came from.
     pub fine_nodes: usize,
     /// The coarse nodes the tool can touch, and the fine model's residual
@@ -46,6 +54,9 @@ pub struct ModalModel {
     /// point force makes that the basis does not hold.
     pub touchable: Vec<u32>,
     pub residual: Vec<Real>,
+    /// The fine model's StVK energy projected on the basis, when the
+    /// fine model is St Venant–Kirchhoff (`fem-stvk`); none: linear.
+    pub stvk: Option<ReducedStvk>,
 }
 
 impl ModalModel {
@@ -95,6 +106,12 @@ pub struct ModalEuler {
     cc: Vec<Real>,
     lam: Vec<Real>,
     factored: bool,
+    /// The internal force `∇W(q)` and `∇²W(q)·q̇` of the step's start,
+    /// the tangent `∇²W(q)` (`r × r`) and the projected StVK's scratch.
+    internal: Vec<Real>,
+    damped: Vec<Real>,
+    tangent: Vec<Real>,
+    scratch: StvkScratch,
     /// Coarse node → its index in `model.touchable` (`u32::MAX`: none).
     touch_index: Vec<u32>,
 }
@@ -161,6 +178,10 @@ impl ModalEuler {
             cc: vec![0.0; most * most],
             lam: vec![0.0; most],
             factored: false,
+            internal: vec![0.0; r],
+            damped: vec![0.0; r],
+            tangent: vec![0.0; if model.stvk.is_some() { r * r } else { 0 }],
+            scratch: StvkScratch::new(if model.stvk.is_some() { r } else { 0 }),
             model,
         })
     }
@@ -169,14 +190,21 @@ impl ModalEuler {
         &self.model
     }
 
-    /// `½ qᵀ Λ q`: the fine model's elastic energy in the basis (J).
+    /// The fine model's elastic energy in the basis (J): `½ qᵀ Λ q`, and
+    /// the projected StVK's higher-order part when there is one (a
+    /// report's figure: it allocates its scratch).
     pub fn elastic_energy(&self) -> Real {
-        0.5 * self
-            .q
-            .iter()
-            .zip(&self.model.eigenvalues)
-            .map(|(q, l)| l * q * q)
-            .sum::<Real>()
+        let linear = 0.5
+            * self
+                .q
+                .iter()
+                .zip(&self.model.eigenvalues)
+                .map(|(q, l)| l * q * q)
+                .sum::<Real>();
+        match &self.model.stvk {
+            Some(w) => linear + w.energy_beyond_linear(&self.q, &mut StvkScratch::new(w.rank)),
+            None => linear,
+        }
     }
 
     pub fn step_size(&self) -> Real {
@@ -293,34 +321,40 @@ impl ModalEuler {
         }
         let mut g = std::mem::take(&mut self.g);
         self.project(&self.f, &mut g);
+        self.internal_forces();
         let mut b = std::mem::take(&mut self.b);
         for j in 0..r {
-            let l = self.model.eigenvalues[j];
             b[j] = h
                 * (self.model.load[j] + g[j]
-                    - l * self.q[j]
+                    - self.internal[j]
                     - alpha * self.qd[j]
-                    - (beta + h) * l * self.qd[j]);
+                    - (beta + h) * self.damped[j]);
         }
         let in_contact = contacts.as_deref().is_some_and(|c| !c.is_empty());
+        let nonlinear = self.model.stvk.is_some();
         let mut report = StepReport {
             positive_definite: true,
             ..Default::default()
         };
-        if let (true, Some(c)) = (in_contact, contacts.as_deref()) {
-            // −h² K_c v₀, as the full step.
-            self.f.fill(Vec3::zeros());
-            c.stiffness_mul_add(&state.v, &mut self.f);
-            self.project(&self.f, &mut g);
-            for j in 0..r {
-                b[j] -= h * h * g[j];
+        let touching = contacts.as_deref().filter(|_| in_contact);
+        if in_contact || nonlinear {
+            if let Some(c) = touching {
+                // −h² K_c v₀, as the full step.
+                self.f.fill(Vec3::zeros());
+                c.stiffness_mul_add(&state.v, &mut self.f);
+                self.project(&self.f, &mut g);
+                for j in 0..r {
+                    b[j] -= h * h * g[j];
+                }
             }
-            self.assemble_contact(c, h, alpha, beta);
+            self.assemble(touching, h, alpha, beta);
             self.factored = dense::cholesky(&mut self.a, r, r);
             report.positive_definite = self.factored;
             if self.factored {
                 dense::solve(&self.a, r, r, &mut b, 1);
-                self.relief = self.normal_compliance(c);
+                if let Some(c) = touching {
+                    self.relief = self.normal_compliance(c);
+                }
             } else {
                 b.fill(Real::NAN);
             }
@@ -472,14 +506,59 @@ impl ModalEuler {
         }
     }
 
-    /// `A = diag(aᵢ) + Σ_c (J_c Ψ)ᵀ S_c (J_c Ψ)` into `self.a`.
-    fn assemble_contact(&mut self, contacts: &ContactSet, h: Real, alpha: Real, beta: Real) {
+    /// The generalised internal force at the step's start into
+    /// `self.internal`, and the stiffness' product with `q̇` (its
+    /// Rayleigh damping and the step's `h K v` term) into `self.damped`:
+    /// `Λ q` and `Λ q̇` for a linear model, `∇W(q)` and `∇²W(q) q̇` (with
+    /// the tangent into `self.tangent`) for the projected StVK.
+    fn internal_forces(&mut self) {
         let r = self.model.rank();
-        self.a.fill(0.0);
-        for j in 0..r {
-            let l = self.model.eigenvalues[j];
-            self.a[j * r + j] = 1.0 + h * alpha + (h * beta + h * h) * l;
+        let lambda = &self.model.eigenvalues;
+        match &self.model.stvk {
+            Some(w) => {
+                w.evaluate(
+                    lambda,
+                    &self.q,
+                    &mut self.internal,
+                    &mut self.tangent,
+                    &mut self.scratch,
+                );
+                for m in 0..r {
+                    let row = &self.tangent[m * r..(m + 1) * r];
+                    self.damped[m] = row.iter().zip(&self.qd).map(|(k, v)| k * v).sum();
+                }
+            }
+            None => {
+                for j in 0..r {
+                    self.internal[j] = lambda[j] * self.q[j];
+                    self.damped[j] = lambda[j] * self.qd[j];
+                }
+            }
         }
+    }
+
+    /// `A = (1 + hα) I + h (h + β) K + Σ_c (J_c Ψ)ᵀ S_c (J_c Ψ)` into
+    /// `self.a`, `K` the tangent of the step's start (`Λ`, diagonal, for
+    /// a linear model).
+    fn assemble(&mut self, contacts: Option<&ContactSet>, h: Real, alpha: Real, beta: Real) {
+        let r = self.model.rank();
+        if self.model.stvk.is_some() {
+            for (a, k) in self.a.iter_mut().zip(&self.tangent) {
+                *a = (h * beta + h * h) * k;
+            }
+            for j in 0..r {
+                self.a[j * r + j] += 1.0 + h * alpha;
+            }
+        } else {
+            self.a.fill(0.0);
+            for j in 0..r {
+                let l = self.model.eigenvalues[j];
+                self.a[j * r + j] = 1.0 + h * alpha + (h * beta + h * h) * l;
+            }
+        }
+        let Some(contacts) = contacts else {
+            return;
+        };
         let mut rows = std::mem::take(&mut self.jpsi);
         for k in 0..contacts.len() {
             let block = &mut rows[3 * r * k..3 * r * (k + 1)];
