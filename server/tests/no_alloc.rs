@@ -173,33 +173,41 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
     }
 }
 
-/// The reduced model (`[reduced]`, issue 16 part 2) in contact: its fine
-/// model here linear tetrahedra, to keep the offline stage to seconds.
+/// The reduced models (`[reduced]`, issue 16 part 2) in contact, linear
+/// and St Venant–Kirchhoff (whose tangent is evaluated and factored
+/// every step): their fine model here linear tetrahedra, to keep the
+/// offline stage to seconds.
 #[test]
 fn stepping_the_reduced_model_in_contact_never_allocates() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
     let name = "tet_reduced_p2_468_tool.toml";
-    let text = std::fs::read_to_string(dir.join(name))
+    let linear = std::fs::read_to_string(dir.join(name))
         .unwrap()
         .replace("through = 2, order = 2", "through = 2, order = 1");
-    let mut sim = scene::build(name, &text, &dir).unwrap();
-    sim.prepare();
-    assert_eq!(sim.info.integrator, "modal-euler");
-    let pose = |sim: &mut vesselsim::sim::Simulation, k: usize| {
-        let x = (0.0023 * k as f64 / 40.0).min(0.0023);
-        sim.set_tool_pose([x, 0.0, 0.015 + 1e-5 * k as f64], [1.0, 0.0, 0.0, 0.0]);
-    };
-    for k in 0..60 {
-        pose(&mut sim, k);
-        sim.step().expect("step refused");
-    }
-    assert!(sim.tool_sample().in_contact, "not in contact");
-    let n = allocations_in(|| {
-        for k in 60..100 {
+    let stvk = linear
+        .replace("kind = \"fem-linear\"", "kind = \"fem-stvk\"")
+        .replace("modes = 48", "modes = 12");
+    assert_ne!(stvk, linear);
+    for text in [linear, stvk] {
+        let mut sim = scene::build(name, &text, &dir).unwrap();
+        sim.prepare();
+        assert_eq!(sim.info.integrator, "modal-euler");
+        let pose = |sim: &mut vesselsim::sim::Simulation, k: usize| {
+            let x = (0.0023 * k as f64 / 40.0).min(0.0023);
+            sim.set_tool_pose([x, 0.0, 0.015 + 1e-5 * k as f64], [1.0, 0.0, 0.0, 0.0]);
+        };
+        for k in 0..60 {
             pose(&mut sim, k);
             sim.step().expect("step refused");
         }
-    });
-    assert_eq!(n, 0, "{n} allocations in 40 contact steps");
-    assert!(sim.tool_sample().in_contact && sim.is_finite());
+        assert!(sim.tool_sample().in_contact, "not in contact");
+        let n = allocations_in(|| {
+            for k in 60..100 {
+                pose(&mut sim, k);
+                sim.step().expect("step refused");
+            }
+        });
+        assert_eq!(n, 0, "{n} allocations in 40 contact steps");
+        assert!(sim.tool_sample().in_contact && sim.is_finite());
+    }
 }

@@ -326,7 +326,7 @@ fn bad_reduced_sections_are_refused_with_the_field_named() {
         (
             indent_reduced(20, &fine).replace("kind = \"fem-linear\"", "kind = \"fem-corotational\""),
             "model.kind",
-            "corotation is not implemented",
+            "corotation has no exact projection",
         ),
         (
             indent_reduced(20, &fine).replace(
@@ -335,6 +335,23 @@ fn bad_reduced_sections_are_refused_with_the_field_named() {
             ),
             "reduced.fine",
             "outside the fine mesh",
+        ),
+        (
+            indent_reduced(20, &fine).replace("modes = 20", "modes = 20\nderivatives = 3"),
+            "reduced.derivatives",
+            "model.kind = \"fem-stvk\"",
+        ),
+        (
+            indent_reduced(20, &fine).replace("modes = 20", "modes = 20\nsnapshots = [1.0]"),
+            "reduced.snapshots",
+            "model.kind = \"fem-stvk\"",
+        ),
+        (
+            indent_reduced(20, &fine)
+                .replace("kind = \"fem-linear\"", "kind = \"fem-stvk\"")
+                .replace("modes = 20", "modes = 20\nsnapshots = [1.0, 0.5]"),
+            "reduced.snapshots",
+            "ascending multiples",
         ),
         (
             indent_reduced(20, &fine).replace("modes = 20", "modes = 20\nmode = 3"),

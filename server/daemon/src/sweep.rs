@@ -27,7 +27,10 @@
 //! (factored once: a linear model's step cost); `reduced-p2` the linear FEM of a P2 mesh
 //! with twice the cells each way, reduced to 48 modes and its loads'
 //! static shapes, shown on the grid mesh (`[reduced]`; its offline stage is
-//! cached, not timed).
+//! cached, not timed); `reduced-stvk-p2` the same fine mesh's St
+//! Venant–Kirchhoff model projected exactly on 12 modes, the static
+//! shapes and the modal derivatives of the lowest four and of the loads'
+//! shapes (non-linear: large rotations).
 //!
 //! The reference is the mesh-converged model: corotational FEM on
 //! quadratic tetrahedra on a finer mesh than any grid point's (30×20×2),
@@ -276,7 +279,7 @@ impl Family {
 }
 
 /// The models a sweep can run (see the module's doc).
-pub const MODELS: [&str; 12] = [
+pub const MODELS: [&str; 13] = [
     "tensor-mass",
     "tensor-mass-stvk",
     "fem-linear",
@@ -289,6 +292,7 @@ pub const MODELS: [&str; 12] = [
     "fem-stvk",
     "fem-stvk-p2",
     "reduced-p2",
+    "reduced-stvk-p2",
 ];
 
 /// The reference runs' mesh.
@@ -308,8 +312,10 @@ fn reference_model(_p: Problem) -> &'static str {
 /// reduced model of a finer P2 mesh, and whether its implicit matrix is
 /// the frozen rest stiffness (`fem-corotational-frozen`).
 fn model_parts(model: &str) -> (&str, u8, bool, bool) {
-    if model == "reduced-p2" {
-        return ("fem-linear", 1, true, false);
+    match model {
+        "reduced-p2" => return ("fem-linear", 1, true, false),
+        "reduced-stvk-p2" => return ("fem-stvk", 1, true, false),
+        _ => {}
     }
     let (m, order) = match model.strip_suffix("-p2") {
         Some(m) => (m, 2),
@@ -368,8 +374,15 @@ fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Rea
     };
     if reduced {
         let fine = tube(wall, length, cells.map(|c| 2 * c), 2);
+        // The non-linear model's online cost grows as its rank⁴: fewer
+        // modes, and the derivatives of the lowest four and of the load.
+        let basis = if kind == "fem-stvk" {
+            "modes = 12\nderivatives = 4"
+        } else {
+            "modes = 48"
+        };
         text.push_str(&format!(
-            "\n[reduced]\nmodes = 48\n\n[reduced.fine]\ngenerate = {fine}\n"
+            "\n[reduced]\n{basis}\n\n[reduced.fine]\ngenerate = {fine}\n"
         ));
     }
     text

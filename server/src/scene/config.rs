@@ -34,13 +34,31 @@ pub struct SceneConfig {
 /// (same material, fixed sets and loads, selected on the fine mesh),
 /// reduced to its lowest `modes` vibration modes plus one static
 /// correction per load, and stepped on the coarse `[mesh]`, whose nodes
-/// it moves and where the tool touches.
+/// it moves and where the tool touches. With `model.kind = "fem-stvk"`
+/// the reduced model is non-linear (the fine StVK projected on the
+/// basis) and the basis gains the modal derivatives of its lowest
+/// `derivatives` modes and of the loads' static shapes (default
+/// [`DEFAULT_DERIVATIVE_SEEDS`]) and the fine model's equilibria under
+/// each load at the multiples `snapshots` of it (default
+/// [`DEFAULT_SNAPSHOTS`]).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReducedConfig {
     pub modes: usize,
+    pub derivatives: Option<usize>,
+    pub snapshots: Option<Vec<Real>>,
     pub fine: MeshConfig,
 }
+
+/// The multiples of each load whose fine equilibria enter the basis when
+/// `[reduced]` does not say: a load applied at once rings up to about
+/// twice its static answer, so rest to twice it is what the wall visits.
+pub const DEFAULT_SNAPSHOTS: [Real; 4] = [0.5, 1.0, 1.5, 2.0];
+
+/// The modes that seed modal derivatives when `[reduced]` does not say:
+/// with one load's static shape, 15 derivatives and a rank about 30 at
+/// 12 modes, whose online cost (`O(r⁴/2)`) stays well inside a 1 ms tick.
+pub const DEFAULT_DERIVATIVE_SEEDS: usize = 4;
 
 /// The largest contact stiffness a scene may ask for (N/m): 100 N/mm,
 /// ten times what haptic devices render; the implicit step is tested

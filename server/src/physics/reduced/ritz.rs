@@ -45,6 +45,9 @@ pub struct RitzBasis {
     pub modes: usize,
     /// Static corrections kept (one per load at most).
     pub corrections: usize,
+    /// Modal derivatives and static snapshots kept (see [`Derivatives`]).
+    pub derivatives: usize,
+    pub snapshots: usize,
     pub iterations: usize,
     /// `P K⁻¹ Pᵀ − S Λ⁻¹ Sᵀ` at the probes (`3 m × 3 m`, row-major,
     /// symmetric): what the basis misses of the fine model's static
@@ -67,9 +70,29 @@ pub struct Probe {
     pub sample: FinePoint,
 }
 
+/// `H[ψ_i, ψ_j]` of a fine non-linear model (see [`Derivatives`]).
+pub type HessianLoad<'a> = dyn Fn(&[Real], &[Real]) -> Vec<Real> + 'a;
+
+/// Modal derivatives to add to the basis, for a non-linear fine model
+/// (Barbič & James 2005): `−K⁻¹ H[ψ_i, ψ_j]` for every pair of seeds,
+/// the seeds being the lowest `seeds` modes and each load's static shape.
+/// They are what a linear basis lacks to rotate and to stiffen as a
+/// membrane: the second-order response to the modes it holds.
+pub struct Derivatives<'a> {
+    pub seeds: usize,
+    /// `H[ψ_i, ψ_j]` on the fine dofs (node-major `3 n` values): the
+    /// second derivative of the internal force at rest along the two.
+    pub hessian: &'a HessianLoad<'a>,
+    /// The fine model's own static equilibria under its loads
+    /// ([`super::snapshots`]), added after the derivatives.
+    pub snapshots: &'a [Vec<Real>],
+}
+
 /// Computes `modes` modes of `sys` at rest (its stiffness at `rest`, its
 /// lumped mass, its fixed nodes) and one static correction per load in
 /// `loads` (node forces), and the residual compliance at `probes`.
+/// With `derivatives`, the modal derivatives of its seeds are added (the
+/// modes are then of the stiffness at rest of a non-linear `sys`).
 /// `progress(fraction, stage)` is called as the work advances.
 pub fn compute(
     sys: &MechanicalSystem,
@@ -77,13 +100,14 @@ pub fn compute(
     modes: usize,
     loads: &[Vec<Vec3>],
     probes: &[Probe],
+    derivatives: Option<Derivatives>,
     mut progress: impl FnMut(Real, &str),
 ) -> Result<RitzBasis, String> {
     let n = sys.n();
     if sys.fixed.constrained().is_empty() {
         return Err("a reduced model needs fixed nodes: a floating vessel has rigid-body modes of zero stiffness".into());
     }
-    if !sys.is_linear() {
+    if !sys.is_linear() && derivatives.is_none() {
         return Err(
             "a reduced model is built from a linear model (fem-linear or tensor-mass)".into(),
         );
@@ -148,6 +172,7 @@ pub fn compute(
     progress(0.9, "static corrections");
     let mut basis: Vec<DVector<Real>> = (0..modes).map(|j| x.column(j).into_owned()).collect();
     let mut corrections = 0;
+    let mut shapes = Vec::new();
     for f in loads {
         let mut rhs = DMatrix::zeros(3 * n, 1);
         for i in 0..n {
@@ -157,21 +182,47 @@ pub fn compute(
         }
         let mut s = DMatrix::zeros(3 * n, 1);
         solve(&rhs, &mut s);
-        let mut s = s.column(0).into_owned();
+        let s = s.column(0).into_owned();
         let whole = mass_norm(&s, &mass);
         if whole == 0.0 {
             continue;
         }
-        // Mass-orthogonal to what the basis holds already.
-        for b in &basis {
-            let c = mass_dot(b, &s, &mass);
-            s.axpy(-c, b, 1.0);
-        }
-        let rest_norm = mass_norm(&s, &mass);
-        if rest_norm > CORRECTION_FLOOR * whole {
-            s /= rest_norm;
-            basis.push(s);
+        shapes.push(&s / whole);
+        if add_orthogonal(&mut basis, s, &mass) {
             corrections += 1;
+        }
+    }
+    let (mut kept_derivatives, mut kept_snapshots) = (0, 0);
+    if let Some(d) = derivatives {
+        let mut seeds: Vec<DVector<Real>> = (0..d.seeds.min(modes))
+            .map(|j| x.column(j).into_owned())
+            .collect();
+        seeds.extend(shapes);
+        let total = seeds.len() * (seeds.len() + 1) / 2;
+        let mut done = 0;
+        for i in 0..seeds.len() {
+            for j in i..seeds.len() {
+                let h = (d.hessian)(seeds[i].as_slice(), seeds[j].as_slice());
+                let mut rhs = DMatrix::zeros(3 * n, 1);
+                for (k, v) in h.iter().enumerate() {
+                    rhs[(k, 0)] = -v * free[k / 3][k % 3];
+                }
+                let mut s = DMatrix::zeros(3 * n, 1);
+                solve(&rhs, &mut s);
+                if add_orthogonal(&mut basis, s.column(0).into_owned(), &mass) {
+                    kept_derivatives += 1;
+                }
+                done += 1;
+                progress(
+                    0.9 + 0.01 * done as Real / total as Real,
+                    "modal derivatives",
+                );
+            }
+        }
+        for u in d.snapshots {
+            if add_orthogonal(&mut basis, DVector::from_column_slice(u), &mass) {
+                kept_snapshots += 1;
+            }
         }
     }
     // Rayleigh–Ritz on modes + corrections: K-diagonal again.
@@ -194,9 +245,36 @@ pub fn compute(
         eigenvalues,
         modes,
         corrections,
+        derivatives: kept_derivatives,
+        snapshots: kept_snapshots,
         iterations,
         residual,
     })
+}
+
+/// Adds `s` to `basis` mass-orthogonal to what it holds, normalised,
+/// unless what is left of it is below [`CORRECTION_FLOOR`] of its whole
+/// (the basis carries it already). Twice, as Gram–Schmidt needs to keep
+/// orthogonality in floating point.
+fn add_orthogonal(basis: &mut Vec<DVector<Real>>, mut s: DVector<Real>, mass: &[Real]) -> bool {
+    let whole = mass_norm(&s, mass);
+    if !(whole > 0.0) {
+        return false;
+    }
+    for _ in 0..2 {
+        for b in basis.iter() {
+            let c = mass_dot(b, &s, mass);
+            s.axpy(-c, b, 1.0);
+        }
+    }
+    let rest_norm = mass_norm(&s, mass);
+    if rest_norm > CORRECTION_FLOOR * whole {
+        s /= rest_norm;
+        basis.push(s);
+        true
+    } else {
+        false
+    }
 }
 
 /// `R = P K⁻¹ Pᵀ − S Λ⁻¹ Sᵀ` at `probes` (see [`RitzBasis::residual`]),

@@ -10,13 +10,20 @@
 use super::{build_config_with, invalid, SceneError};
 use crate::collision::{BarycentricMapping, CollisionSurface, ContactPatch, VertexSource};
 use crate::mesh::Mesh;
+use crate::physics::reduced::snapshots;
+use crate::physics::reduced::stvk::{self, ReducedStvk};
 use crate::physics::reduced::{cache, ritz, ModalEuler, ModalModel};
 use crate::physics::system::MechanicalSystem;
 use crate::scene::config::{
-    IntegratorKind, LinearSolverKind, LoadConfig, ReducedConfig, SceneConfig,
+    IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, ReducedConfig, SceneConfig,
+    DEFAULT_DERIVATIVE_SEEDS, DEFAULT_SNAPSHOTS,
 };
 use crate::{Real, Vec3};
 use std::path::Path;
+
+/// The largest multiple of a load a static snapshot may ask for: the
+/// basis is for the loads the scene declares, not ten times them.
+const MAX_SNAPSHOT: Real = 10.0;
 
 /// A coarse node farther than this outside the fine mesh (relative to the
 /// fine mesh's size) is reported: it moves with the nearest fine element.
@@ -44,15 +51,42 @@ pub(super) fn build(
     let Coarse {
         mesh, touchable, ..
     } = coarse;
-    if !cfg.model.kind.linear_strain() {
+    let nonlinear = cfg.model.kind == ModelKind::FemStvk;
+    if !cfg.model.kind.linear_strain() && !nonlinear {
         return Err(invalid(
             origin,
             "model.kind",
             format!(
-                "\"{}\" with [reduced]: expected \"fem-linear\" or \"tensor-mass\" (the reduced model is linear; corotation is not implemented)",
+                "\"{}\" with [reduced]: expected \"fem-linear\" or \"tensor-mass\" (a linear reduced model) or \"fem-stvk\" (the non-linear one); corotation has no exact projection",
                 cfg.model.kind.name()
             ),
         ));
+    }
+    if let (false, Some(d)) = (nonlinear, r.derivatives) {
+        return Err(invalid(
+            origin,
+            "reduced.derivatives",
+            format!("{d} with model.kind = \"{}\": expected no entry (modal derivatives are for the non-linear reduced model, model.kind = \"fem-stvk\")", cfg.model.kind.name()),
+        ));
+    }
+    if let Some(s) = &r.snapshots {
+        if !nonlinear {
+            return Err(invalid(
+                origin,
+                "reduced.snapshots",
+                format!("{s:?} with model.kind = \"{}\": expected no entry (static snapshots are for the non-linear reduced model, model.kind = \"fem-stvk\")", cfg.model.kind.name()),
+            ));
+        }
+        if s.iter()
+            .any(|m| !(m.is_finite() && *m > 0.0 && *m <= MAX_SNAPSHOT))
+            || s.windows(2).any(|w| w[1] <= w[0])
+        {
+            return Err(invalid(
+                origin,
+                "reduced.snapshots",
+                format!("{s:?}: expected ascending multiples of the loads in (0, {MAX_SNAPSHOT}]"),
+            ));
+        }
     }
     if cfg.solver.integrator != IntegratorKind::ImplicitEuler {
         return Err(invalid(
@@ -87,7 +121,8 @@ pub(super) fn build(
         }
         None => {
             let t0 = std::time::Instant::now();
-            let m = compute(origin, cfg, r, dir, coarse, progress)?;
+            let (m, offline) = compute(origin, cfg, r, dir, coarse, progress)?;
+            notes.extend(offline);
             match cache::write(&path, &m) {
                 Ok(()) => notes.push(format!(
                     "{origin}: [reduced]: built in {:.1} s and kept in {}",
@@ -103,10 +138,16 @@ pub(super) fn build(
             m
         }
     };
-    notes.push(format!(
-        "{origin}: [reduced]: {} modes and {} static corrections of a {}-node fine model (linear: small rotations only)",
-        model.modes, model.corrections, model.fine_nodes
-    ));
+    notes.push(match model.stvk {
+        Some(_) => format!(
+            "{origin}: [reduced]: {} modes, {} static corrections, {} modal derivatives and {} static snapshots of a {}-node fine StVK model, projected exactly (non-linear: large rotations as far as the basis carries them)",
+            model.modes, model.corrections, model.derivatives, model.snapshots, model.fine_nodes
+        ),
+        None => format!(
+            "{origin}: [reduced]: {} modes and {} static corrections of a {}-node fine model (linear: small rotations only)",
+            model.modes, model.corrections, model.fine_nodes
+        ),
+    });
     let integrator = ModalEuler::new(model, mesh.nodes(), cfg.solver.dt)
         .map_err(|m| invalid(origin, "reduced", m))?;
     Ok((integrator, notes))
@@ -150,7 +191,8 @@ fn compute(
     dir: &Path,
     coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
-) -> Result<ModalModel, SceneError> {
+) -> Result<(ModalModel, Vec<String>), SceneError> {
+    let mut notes_out = Vec::new();
     let Coarse {
         mesh,
         system,
@@ -216,10 +258,59 @@ fn compute(
         .zip(samples)
         .map(|(load, sample)| ritz::Probe { load, sample })
         .collect();
-    let basis = ritz::compute(&fine.system, rest, r.modes, &loads, &probes, |x, stage| {
-        progress(0.98 * x, stage)
-    })
+    let nonlinear = cfg.model.kind == ModelKind::FemStvk;
+    let points = if nonlinear {
+        stvk::strain_points(fine_mesh)
+    } else {
+        Vec::new()
+    };
+    let lame = crate::scene::check::material(&fine_cfg).lame();
+    let hessian = |a: &[Real], b: &[Real]| stvk::hessian_load(&points, lame, a, b);
+    let multiples = r.snapshots.as_deref().unwrap_or(&DEFAULT_SNAPSHOTS);
+    let mut snapshots = Vec::new();
+    if nonlinear {
+        for (k, load) in loads.iter().enumerate() {
+            let (found, failed) =
+                snapshots::static_snapshots(&fine.system, rest, load, multiples, |x| {
+                    progress(
+                        0.2 * (k as Real + x) / loads.len() as Real,
+                        "static snapshots",
+                    )
+                });
+            if let Some(why) = failed {
+                notes_out.push(format!(
+                    "{origin}: [reduced]: load[{k}]: {} of {} static snapshots ({why})",
+                    found.len(),
+                    multiples.len()
+                ));
+            }
+            snapshots.extend(found);
+        }
+    }
+    let derivatives = nonlinear.then(|| ritz::Derivatives {
+        seeds: r.derivatives.unwrap_or(DEFAULT_DERIVATIVE_SEEDS),
+        hessian: &hessian,
+        snapshots: &snapshots,
+    });
+    // The linear model's whole offline stage, or its middle part when
+    // snapshots come before it and the StVK energy is projected after.
+    let (start, share) = if nonlinear { (0.2, 0.4) } else { (0.0, 0.98) };
+    let basis = ritz::compute(
+        &fine.system,
+        rest,
+        r.modes,
+        &loads,
+        &probes,
+        derivatives,
+        |x, stage| progress(start + share * x, stage),
+    )
     .map_err(|m| invalid(origin, "reduced", m))?;
+    let projected = nonlinear.then(|| {
+        ReducedStvk::project(&points, lame, &basis.vectors, |x| {
+            let from = start + share;
+            progress(from + (0.98 - from) * x, "projecting the StVK energy")
+        })
+    });
     progress(0.98, "the basis at the coarse nodes");
     let rank = basis.eigenvalues.len();
     let nc = mesh.nodes().len();
@@ -254,16 +345,20 @@ fn compute(
         })
         .collect();
     progress(1.0, "done");
-    Ok(ModalModel {
+    let model = ModalModel {
         eigenvalues: basis.eigenvalues,
         coarse,
         load,
         modes: basis.modes,
         corrections: basis.corrections,
+        derivatives: basis.derivatives,
+        snapshots: basis.snapshots,
         fine_nodes: rest.len(),
         touchable: touchable.iter().map(|&j| j as u32).collect(),
         residual: basis.residual,
-    })
+        stvk: projected,
+    };
+    Ok((model, notes_out))
 }
 
 /// The tool's contact patch of radius `a` on the fine mesh's surface
