@@ -105,6 +105,8 @@ pub struct ModalEuler {
     /// `I/k + C` among the contacts and their shares `λ` (scratch).
     cc: Vec<Real>,
     lam: Vec<Real>,
+    /// The last step was solved with contacts (its `a` factored with
+    /// their blocks): `relief` is theirs.
     factored: bool,
     /// The internal force `∇W(q)` and `∇²W(q)·q̇` of the step's start,
     /// the tangent `∇²W(q)` (`r × r`) and the projected StVK's scratch.
@@ -348,9 +350,12 @@ impl ModalEuler {
                 }
             }
             self.assemble(touching, h, alpha, beta);
-            self.factored = dense::cholesky(&mut self.a, r, r);
-            report.positive_definite = self.factored;
-            if self.factored {
+            let factored = dense::cholesky(&mut self.a, r, r);
+            report.positive_definite = factored;
+            // `relief` is the contacts' only when this step was solved
+            // with them: a non-linear model factors out of contact too.
+            self.factored = factored && touching.is_some();
+            if factored {
                 dense::solve(&self.a, r, r, &mut b, 1);
                 if let Some(c) = touching {
                     self.relief = self.normal_compliance(c);
