@@ -1140,6 +1140,13 @@ mod tests {
             f.solvers,
             vec![Solver::CgCap(5), Solver::Cg(1e-6), Solver::Direct]
         );
+        // The other shipped families name only models the sweep runs.
+        let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        let tradeoff = Family::load(&config.join("sweep_tradeoff.toml")).unwrap();
+        assert!(tradeoff.models.contains(&"reduced-stvk-p2"));
+        let stvk = Family::load(&config.join("sweep_reduced_stvk.toml")).unwrap();
+        assert_eq!(stvk.models, vec!["reduced-stvk-p2"]);
+        assert_eq!(stvk.problems.len(), 3);
         let bad =
             std::env::temp_dir().join(format!("vesselsim-family-{}.toml", std::process::id()));
         for (text, needle) in [
