@@ -40,7 +40,7 @@
 //! ([`super::ritz`]).
 
 use crate::mesh::TetMesh;
-use crate::physics::forcefield::tet10;
+use crate::physics::forcefield::{tet10, TetShape};
 use crate::physics::material::Lame;
 use crate::{Mat3, Real, Vec3};
 use nalgebra::{DMatrix, Matrix3};
@@ -93,24 +93,19 @@ pub fn strain_points(mesh: &TetMesh) -> Vec<StrainPoint> {
         return out;
     }
     for t in &mesh.tets {
-        let x = t.map(|i| mesh.nodes[i]);
-        let dm = Mat3::from_columns(&[x[1] - x[0], x[2] - x[0], x[3] - x[0]]);
-        let volume = dm.determinant() / 6.0;
-        let Some(inv) = dm.try_inverse().filter(|_| volume > 0.0) else {
+        // The linear models' own rest shape (volume and ∇λ_k).
+        let shape = TetShape::new(t.map(|i| mesh.nodes[i]));
+        if !(shape.measure > 0.0) {
             continue;
-        };
-        // ∇N_k for k = 1..3 are the rows of Dm⁻¹; ∇N_0 = −their sum.
-        let mut grad = [Vec3::zeros(); 10];
-        for k in 0..3 {
-            grad[k + 1] = inv.row(k).transpose();
         }
-        grad[0] = -(grad[1] + grad[2] + grad[3]);
+        let mut grad = [Vec3::zeros(); 10];
+        grad[..4].copy_from_slice(&shape.grad);
         let mut nodes = [0u32; 10];
         for k in 0..4 {
             nodes[k] = t[k] as u32;
         }
         out.push(StrainPoint {
-            weight: volume,
+            weight: shape.measure,
             nodes,
             grad,
             count: 4,
