@@ -221,6 +221,7 @@ fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
     let sel = vesselsim::scene::select::select(
         &vesselsim::scene::config::Select::OpenEnds(true),
         &tri,
+        &[],
         1.0,
     )
     .unwrap();

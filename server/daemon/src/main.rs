@@ -10,12 +10,16 @@
 //!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
+//! - `vesseld mesh wall --surface S --thickness T [--unit mm] [--layers N]
+//!   [--order 1|2] [--target-edge L] [--membrane] --out wall.msh`: a wall
+//!   from a segmented lumen surface;
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
 
 mod command;
 mod config;
 mod control;
 mod convert;
+mod mesh_cmd;
 mod multirate;
 mod priority;
 mod publish;
@@ -101,6 +105,10 @@ enum Command {
     Check(CheckArgs),
     /// Serve a scene in real time to master consoles, haptic loops and renderers.
     Serve(ServeArgs),
+    /// Make simulation meshes: `mesh wall` grows a vessel wall out of a
+    /// segmented lumen surface.
+    #[command(subcommand)]
+    Mesh(mesh_cmd::MeshCommand),
 }
 
 /// `vesseld serve`'s command line; each option, when given, overrides the
@@ -163,6 +171,7 @@ fn real_main() -> Result<ExitCode> {
         Some(Command::Run(args)) => run_cmd(args),
         Some(Command::Multirate(args)) => multirate::run(&args),
         Some(Command::Reduce { scene }) => reduce_cmd::run(&scene),
+        Some(Command::Mesh(cmd)) => mesh_cmd::run(&cmd),
     }
 }
 

@@ -6,16 +6,19 @@
 
 pub mod error;
 pub mod generate;
+pub mod groups;
 pub mod io;
 pub mod orient;
 pub mod quadratic;
 pub mod topology;
 pub mod validate;
+pub mod wall;
 
 mod tet_mesh;
 mod tri_mesh;
 
 pub use error::MeshError;
+pub use groups::NodeGroup;
 pub use tet_mesh::{signed_volume as tet_mesh_volume, TetMesh};
 pub use tri_mesh::TriMesh;
 

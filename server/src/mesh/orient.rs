@@ -27,6 +27,9 @@ pub struct LumenWinding {
     pub undecided_parts: usize,
     /// Edges shared by more than two triangles (not walked across).
     pub non_manifold_edges: usize,
+    /// Per triangle: it lies in an undecided part (its `flip` only makes
+    /// the part agree with the file's majority winding).
+    pub undecided: Vec<bool>,
 }
 
 /// Which way to reverse each triangle of `tris` (over `nodes`) so that
@@ -85,6 +88,7 @@ pub fn lumen_winding(nodes: &[Vec3], tris: &[[usize; 3]]) -> LumenWinding {
     }
     // The lumen's side of each part from its capped signed volume.
     let mut undecided_parts = 0;
+    let mut undecided = vec![false; tris.len()];
     for p in 0..parts {
         let members: Vec<usize> = (0..tris.len()).filter(|&t| part[t] == p).collect();
         let oriented_tris: Vec<[usize; 3]> = members
@@ -96,6 +100,9 @@ pub fn lumen_winding(nodes: &[Vec3], tris: &[[usize; 3]]) -> LumenWinding {
         // has no inside to speak of.
         if volume.abs() <= 1e-3 * area.powf(1.5) {
             undecided_parts += 1;
+            for &t in &members {
+                undecided[t] = true;
+            }
             // Keep the file's winding for the majority of the part.
             if flipped_in[p] * 2 > size[p] {
                 for &t in &members {
@@ -116,6 +123,7 @@ pub fn lumen_winding(nodes: &[Vec3], tris: &[[usize; 3]]) -> LumenWinding {
         inconsistent,
         undecided_parts,
         non_manifold_edges,
+        undecided,
     }
 }
 

@@ -1,22 +1,22 @@
 //! Node selections: regions (box, sphere, cylinder, in the mesh's unit),
-//! explicit node lists, a tube's open ends, or everything. A face belongs
-//! to a selection when all its nodes do.
+//! explicit node lists, a tube's open ends, named groups and surfaces
+//! (`mesh::groups`), or everything. A face belongs to a selection when all
+//! its nodes do.
 
 use super::config::Select;
-use crate::mesh::{Mesh, TetMesh};
+use crate::mesh::groups::boundary_patches;
+use crate::mesh::{Mesh, NodeGroup, TetMesh};
 use crate::{Real, Vec3};
-use std::collections::HashMap;
-
-/// Sharp edges (normals more than 60° apart) separate surface patches; a
-/// patch whose normals all stay within 10° of its mean is flat. A tube's
-/// end annuli are its flat patches; its cylinders are not (with 7 or more
-/// nodes around, facets meet at under 52°).
-const PATCH_COS: Real = 0.5;
-const FLAT_COS: Real = 0.984_807_753; // cos 10°
 
 /// The sorted node indices selected by `sel`. `unit` is metres per mesh
-/// unit (selection geometry is given in the mesh's unit; `mesh` is in m).
-pub fn select(sel: &Select, mesh: &Mesh, unit: Real) -> Result<Vec<usize>, String> {
+/// unit (selection geometry is given in the mesh's unit; `mesh` is in m);
+/// `groups` are the mesh's named node sets (`mesh::groups::named_groups`).
+pub fn select(
+    sel: &Select,
+    mesh: &Mesh,
+    groups: &[NodeGroup],
+    unit: Real,
+) -> Result<Vec<usize>, String> {
     let nodes = mesh.nodes();
     let v3 = |a: [Real; 3]| Vec3::new(a[0], a[1], a[2]) * unit;
     let mut out: Vec<usize> = match sel {
@@ -72,6 +72,8 @@ pub fn select(sel: &Select, mesh: &Mesh, unit: Real) -> Result<Vec<usize>, Strin
         }
         Select::OpenEnds(false) | Select::All(false) => Vec::new(),
         Select::All(true) => (0..nodes.len()).collect(),
+        Select::Group(name) => by_name(groups, name, false)?,
+        Select::Surface(name) => by_name(groups, name, true)?,
         Select::OpenEnds(true) => match mesh {
             Mesh::Tri(m) => m.boundary_loops().into_iter().flatten().collect(),
             Mesh::Tet(m) => tet_end_nodes(m),
@@ -88,56 +90,37 @@ fn filter(nodes: &[Vec3], keep: impl Fn(&Vec3) -> bool) -> Vec<usize> {
 
 /// Nodes of the flat patches of a tetrahedral mesh's boundary.
 fn tet_end_nodes(m: &TetMesh) -> Vec<usize> {
-    let faces = m.boundary_faces();
-    let an: Vec<Vec3> = faces
+    boundary_patches(m)
+        .into_iter()
+        .filter(|p| p.flat)
+        .flat_map(|p| p.faces.into_iter().flatten())
+        .collect()
+}
+
+/// The group called `name`, or an error listing the names there are.
+fn by_name(groups: &[NodeGroup], name: &str, surface: bool) -> Result<Vec<usize>, String> {
+    let found = groups
         .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| m.nodes[i]);
-            (b - a).cross(&(c - a)) * 0.5
-        })
-        .collect();
-    let unit: Vec<Vec3> = an.iter().map(|v| v.normalize()).collect();
-    // Union–find over faces sharing an edge at a gentle angle.
-    let mut parent: Vec<usize> = (0..faces.len()).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    let mut by_edge: HashMap<[usize; 2], usize> = HashMap::new();
-    for (fi, f) in faces.iter().enumerate() {
-        for k in 0..3 {
-            let (i, j) = (f[k], f[(k + 1) % 3]);
-            let key = [i.min(j), i.max(j)];
-            if let Some(&g) = by_edge.get(&key) {
-                if unit[fi].dot(&unit[g]) > PATCH_COS {
-                    let (a, b) = (root(&mut parent, fi), root(&mut parent, g));
-                    parent[a] = b;
-                }
+        .find(|g| g.name == name && (!surface || g.dim == 2));
+    match found {
+        Some(g) => Ok(g.nodes.clone()),
+        None => {
+            let names: Vec<&str> = groups
+                .iter()
+                .filter(|g| !surface || g.dim == 2)
+                .map(|g| g.name.as_str())
+                .collect();
+            let what = if surface { "surface" } else { "group" };
+            Err(if names.is_empty() {
+                format!("{what} \"{name}\": the mesh has no named {what}s (a Gmsh file's physical groups, a tube's rim_N, a wall's inner and outer)")
             } else {
-                by_edge.insert(key, fi);
-            }
+                format!(
+                    "{what} \"{name}\" is not in the mesh; its {what}s are: {}",
+                    names.join(", ")
+                )
+            })
         }
     }
-    let mut patches: HashMap<usize, Vec<usize>> = HashMap::new();
-    for fi in 0..faces.len() {
-        let r = root(&mut parent, fi);
-        patches.entry(r).or_default().push(fi);
-    }
-    let mut out = Vec::new();
-    for members in patches.values() {
-        let mean: Vec3 = members.iter().map(|&f| an[f]).sum();
-        if mean.norm() == 0.0 {
-            continue;
-        }
-        let mean = mean.normalize();
-        if members.iter().all(|&f| unit[f].dot(&mean) > FLAT_COS) {
-            out.extend(members.iter().flat_map(|&f| faces[f]));
-        }
-    }
-    out
 }
 
 /// The faces of `faces` whose nodes are all in the sorted `selected`.

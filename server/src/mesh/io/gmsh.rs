@@ -1,9 +1,11 @@
 //! Gmsh `.msh` reader: format 4.1 (ASCII and binary) and 2.x ASCII (2.0, 2.1,
 //! 2.2). Node tags are arbitrary integers; they are mapped to 0-based
 //! indices in the order the nodes appear in the file. Element type 4
-//! (4-node tetrahedron) and 2 (3-node triangle) are read; every other type is
-//! skipped. Other sections (`$Entities`, `$PhysicalNames`, `$NodeData`, …)
-//! are skipped.
+//! (4-node tetrahedron), 11 (10-node tetrahedron) and 2 (3-node triangle)
+//! make the mesh; every other type is skipped. Physical groups
+//! (`$PhysicalNames`, and in 4.1 the `$Entities` that carry them) are read
+//! as named node sets, from elements of every type, so a scene can select
+//! `rim_1` or `inner` by name. Other sections (`$NodeData`, …) are skipped.
 //!
 //! Hand-written rather than through the `mshio` crate: mshio only reads 4.1,
 //! and for files whose node tags are contiguous it drops the tags, so a file
@@ -11,15 +13,20 @@
 //! connectivity; it also cannot give line numbers.
 
 use super::{capacity, Cells, Scanner};
-use crate::mesh::{Mesh, MeshError};
+use crate::mesh::{Mesh, MeshError, NodeGroup};
 use crate::Vec3;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 /// Reads a Gmsh `.msh` file (4.1 ASCII/binary or 2.x ASCII).
 pub fn read_gmsh(path: &Path) -> Result<Mesh, MeshError> {
+    read_gmsh_groups(path).map(|(m, _)| m)
+}
+
+/// [`read_gmsh`] with the file's physical groups.
+pub fn read_gmsh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
     let data = super::read_bytes(path)?;
-    parse_gmsh(&data, path)
+    parse_gmsh_groups(&data, path)
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -44,10 +51,23 @@ struct Reader<'a> {
     cells: Cells,
     element_count: usize,
     saw_nodes: bool,
+    /// (dimension, physical tag) → name.
+    physical_names: HashMap<(i64, i64), String>,
+    /// 4.1: (dimension, entity tag) → its physical tags.
+    entity_groups: HashMap<(i64, i64), Vec<i64>>,
+    /// The (dimension, physical tag)s of the elements being read.
+    current: Vec<(i64, i64)>,
+    group_nodes: BTreeMap<(i64, i64), Vec<usize>>,
 }
 
 /// Parses the bytes of a `.msh` file; `path` is used in errors.
 pub fn parse_gmsh(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
+    parse_gmsh_groups(data, path).map(|(m, _)| m)
+}
+
+/// [`parse_gmsh`] with the file's physical groups: each named by
+/// `$PhysicalNames`, or by its tag when it has no name.
+pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
     let mut s = Scanner::new(data, path);
     let (first, at) = s
         .nonblank_line()
@@ -120,6 +140,10 @@ pub fn parse_gmsh(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
         cells: Cells::default(),
         element_count: 0,
         saw_nodes: false,
+        physical_names: HashMap::new(),
+        entity_groups: HashMap::new(),
+        current: Vec::new(),
+        group_nodes: BTreeMap::new(),
     };
     r.expect_end("MeshFormat")?;
     while let Some((line, at)) = r.s.nonblank_line() {
@@ -149,11 +173,40 @@ pub fn parse_gmsh(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
                 }
                 r.expect_end("Elements")?;
             }
+            "PhysicalNames" => {
+                r.physical_names()?;
+                r.expect_end("PhysicalNames")?;
+            }
+            "Entities" if r.version == Version::V41 => {
+                r.entities()?;
+                r.expect_end("Entities")?;
+            }
             _ => r.skip_section(&name, at)?,
         }
     }
-    let Reader { nodes, cells, .. } = r;
-    cells.finish(path, nodes)
+    let Reader {
+        nodes,
+        cells,
+        physical_names,
+        group_nodes,
+        ..
+    } = r;
+    let groups = group_nodes
+        .into_iter()
+        .map(|((dim, tag), mut nodes)| {
+            nodes.sort_unstable();
+            nodes.dedup();
+            NodeGroup {
+                name: physical_names
+                    .get(&(dim, tag))
+                    .cloned()
+                    .unwrap_or_else(|| tag.to_string()),
+                dim: dim as u8,
+                nodes,
+            }
+        })
+        .collect();
+    Ok((cells.finish(path, nodes)?, groups))
 }
 
 impl<'a> Reader<'a> {
@@ -262,6 +315,84 @@ impl<'a> Reader<'a> {
         usize::try_from(n).map_err(|_| self.loc_err(pos, format!("{what} {n} is too large")))
     }
 
+    // ---- physical groups ----
+
+    /// `$PhysicalNames`: a count, then `dim tag "name"` per line (ASCII in
+    /// binary files too).
+    fn physical_names(&mut self) -> Result<(), MeshError> {
+        let Some((line, at)) = self.s.nonblank_line() else {
+            return Err(self.loc_err(
+                self.s.data.len(),
+                "unexpected end of file in $PhysicalNames",
+            ));
+        };
+        let n: usize = line.trim().parse().map_err(|_| {
+            self.loc_err(
+                at,
+                format!("expected the number of physical names, found '{line}'"),
+            )
+        })?;
+        for _ in 0..n {
+            let Some((line, at)) = self.s.nonblank_line() else {
+                return Err(self.loc_err(
+                    self.s.data.len(),
+                    "unexpected end of file in $PhysicalNames",
+                ));
+            };
+            let bad = || format!("expected 'dimension tag \"name\"', found '{line}'");
+            let mut parts = line.splitn(3, char::is_whitespace);
+            let dim: i64 = parts
+                .next()
+                .and_then(|t| t.parse().ok())
+                .ok_or_else(|| self.loc_err(at, bad()))?;
+            let tag: i64 = parts
+                .next()
+                .and_then(|t| t.parse().ok())
+                .ok_or_else(|| self.loc_err(at, bad()))?;
+            let name = parts
+                .next()
+                .map(|t| t.trim())
+                .and_then(|t| t.strip_prefix('"'))
+                .and_then(|t| t.strip_suffix('"'))
+                .ok_or_else(|| self.loc_err(at, bad()))?;
+            self.physical_names.insert((dim, tag), name.to_string());
+        }
+        Ok(())
+    }
+
+    /// 4.1 `$Entities`: which physical tags each point, curve, surface and
+    /// volume carries (bounding boxes and bounding entities are skipped).
+    fn entities(&mut self) -> Result<(), MeshError> {
+        let mut counts = [0usize; 4];
+        for (d, c) in counts.iter_mut().enumerate() {
+            *c = self.count(&format!("the number of entities of dimension {d}"))?;
+        }
+        for (dim, &n) in counts.iter().enumerate() {
+            for _ in 0..n {
+                let tag = self.int(&format!("an entity tag of dimension {dim}"))?;
+                let coordinates = if dim == 0 { 3 } else { 6 };
+                for _ in 0..coordinates {
+                    self.double("an entity's bounding box")?;
+                }
+                let np = self.count("the number of physical tags")?;
+                let mut phys = Vec::with_capacity(np.min(64));
+                for _ in 0..np {
+                    phys.push(self.int("a physical tag")?);
+                }
+                if dim > 0 {
+                    let nb = self.count("the number of bounding entities")?;
+                    for _ in 0..nb {
+                        self.int("a bounding entity's tag")?;
+                    }
+                }
+                if !phys.is_empty() {
+                    self.entity_groups.insert((dim as i64, tag), phys);
+                }
+            }
+        }
+        Ok(())
+    }
+
     // ---- format 2.x ----
 
     fn nodes_v2(&mut self) -> Result<(), MeshError> {
@@ -309,6 +440,13 @@ impl<'a> Reader<'a> {
             let (etype, ntags) = (nums[1], nums[2] as usize);
             let first_node = 3usize.saturating_add(ntags);
             let node_tags = nums.get(first_node..).unwrap_or(&[]);
+            // The first tag is the physical group (0: none).
+            self.current.clear();
+            if let (Some(&phys), Some(dim)) = (nums.get(3).filter(|_| ntags > 0), gmsh_dim(etype)) {
+                if phys > 0 {
+                    self.current.push((dim, phys as i64));
+                }
+            }
             self.element(e, etype, node_tags, at)?;
         }
         self.element_count += n;
@@ -317,6 +455,15 @@ impl<'a> Reader<'a> {
 
     /// Stores element number `e` of Gmsh type `etype` with node tags `tags`.
     fn element(&mut self, e: usize, etype: u64, tags: &[u64], pos: usize) -> Result<(), MeshError> {
+        if !self.current.is_empty() {
+            let mut idx = Vec::with_capacity(tags.len());
+            for &t in tags {
+                idx.push(self.node_index(t, e, pos)?);
+            }
+            for g in &self.current {
+                self.group_nodes.entry(*g).or_default().extend(&idx);
+            }
+        }
         let want = match etype {
             4 => 4,
             2 => 3,
@@ -411,8 +558,13 @@ impl<'a> Reader<'a> {
         let mut e = self.element_count;
         for b in 0..blocks {
             let pos = self.s.pos;
-            self.int(&format!("the entity dimension of element block {b}"))?;
-            self.int("the entity tag")?;
+            let dim = self.int(&format!("the entity dimension of element block {b}"))?;
+            let entity = self.int("the entity tag")?;
+            self.current = self
+                .entity_groups
+                .get(&(dim, entity))
+                .map(|tags| tags.iter().map(|&t| (dim, t.abs())).collect())
+                .unwrap_or_default();
             let etype = self.int("the element type")?;
             let n = self.count("the number of elements in the block")?;
             let etype = u64::try_from(etype).map_err(|_| {
@@ -488,6 +640,17 @@ fn gmsh_type_name(t: u64) -> &'static str {
         15 => "1-node point",
         _ => "other Gmsh element",
     }
+}
+
+/// The dimension of a Gmsh element type (what its physical tag is keyed by).
+fn gmsh_dim(t: u64) -> Option<i64> {
+    Some(match t {
+        15 => 0,
+        1 | 8 | 26 | 27 | 28 => 1,
+        2 | 3 | 9 | 10 | 16 | 20..=25 => 2,
+        4..=7 | 11..=14 | 17..=19 | 29..=31 => 3,
+        _ => return None,
+    })
 }
 
 /// Number of nodes of a Gmsh element type (for skipping binary blocks).

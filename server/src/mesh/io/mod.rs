@@ -20,6 +20,7 @@
 //! not say where a file is wrong (see the per-format modules).
 
 pub mod gmsh;
+pub mod gmsh_writer;
 pub mod obj;
 pub mod stl;
 pub mod vtk;
@@ -27,7 +28,7 @@ pub mod vtu_writer;
 
 pub use vtu_writer::{write_pvd, write_vtu, CellsRef};
 
-use super::{Mesh, MeshError, TetMesh, TriMesh};
+use super::{Mesh, MeshError, NodeGroup, TetMesh, TriMesh};
 use crate::Vec3;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -50,6 +51,45 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
             path: path.to_path_buf(),
             extension: ext,
         }),
+    }
+}
+
+/// [`read_mesh`] with the file's named node groups (Gmsh physical groups;
+/// none from the other formats).
+pub fn read_mesh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
+    let is_msh = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("msh"));
+    if is_msh {
+        gmsh::read_gmsh_groups(path)
+    } else {
+        read_mesh(path).map(|m| (m, Vec::new()))
+    }
+}
+
+/// A per-point data array of a mesh file (a VTK XML `<PointData>` array):
+/// `components` values per point, point after point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointArray {
+    pub name: String,
+    pub components: usize,
+    pub values: Vec<crate::Real>,
+}
+
+/// A mesh and its point data arrays: read from `.vtu`/`.vtp` files; other
+/// formats have none.
+pub fn read_mesh_arrays(path: &Path) -> Result<(Mesh, Vec<PointArray>), MeshError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    if ext == "vtu" || ext == "vtp" {
+        let data = read_bytes(path)?;
+        vtk::parse_xml_vtk_arrays(&data, path)
+    } else {
+        read_mesh(path).map(|m| (m, Vec::new()))
     }
 }
 

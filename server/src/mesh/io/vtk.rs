@@ -13,7 +13,7 @@
 //! rejects `<AppendedData encoding="raw">` (SimVascular's files) and panics
 //! on compressed empty arrays (VMTK's files).
 
-use super::{capacity, Cells, Scanner};
+use super::{capacity, Cells, PointArray, Scanner};
 use crate::mesh::{Mesh, MeshError};
 use crate::Vec3;
 use std::io::Read;
@@ -1021,6 +1021,51 @@ impl<'a> XmlFile<'a> {
             })
     }
 
+    /// The named `<PointData>` arrays of a piece of `n` points.
+    fn point_arrays(&self, piece: &Elem, p: usize, n: usize) -> Result<Vec<PointArray>, MeshError> {
+        let Some(pd) = piece.child("PointData") else {
+            return Ok(Vec::new());
+        };
+        let mut out = Vec::new();
+        for da in pd.children_named("DataArray") {
+            let Some(name) = da.attr("Name") else {
+                continue;
+            };
+            let components: usize = da
+                .attr("NumberOfComponents")
+                .unwrap_or("1")
+                .trim()
+                .parse()
+                .map_err(|_| {
+                    self.s.err_at(
+                        da.pos,
+                        format!("piece {p}: point array '{name}' has a bad NumberOfComponents"),
+                    )
+                })?;
+            let what = format!("piece {p}: point array '{name}'");
+            let values: Vec<f64> = match self.array(da, &what, n.checked_mul(components))? {
+                Nums::F(v) => v,
+                Nums::I(v) => v.into_iter().map(|x| x as f64).collect(),
+            };
+            if values.len() != n * components {
+                return Err(self.s.err_at(
+                    da.pos,
+                    format!(
+                        "{what} has {} values, expected {} ({components} per point × {n} points)",
+                        values.len(),
+                        n * components
+                    ),
+                ));
+            }
+            out.push(PointArray {
+                name: name.to_string(),
+                components,
+                values,
+            });
+        }
+        Ok(out)
+    }
+
     fn points(&self, piece: &Elem, p: usize) -> Result<Vec<Vec3>, MeshError> {
         let n: usize = piece
             .attr("NumberOfPoints")
@@ -1076,6 +1121,15 @@ fn connectivity_len(offsets: &[i64]) -> Option<usize> {
 
 /// Parses the bytes of a `.vtu` / `.vtp` file; `path` is used in errors.
 pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
+    parse_xml_vtk_arrays(data, path).map(|(m, _)| m)
+}
+
+/// [`parse_xml_vtk`] with the file's point data arrays (`<PointData>`),
+/// each concatenated over the pieces; an array some piece lacks is left out.
+pub fn parse_xml_vtk_arrays(
+    data: &[u8],
+    path: &Path,
+) -> Result<(Mesh, Vec<PointArray>), MeshError> {
     let s = Scanner::new(data, path);
     let (root, raw_start) = parse_xml(&s)?;
     let file = root
@@ -1127,11 +1181,13 @@ pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
         .ok_or_else(|| x.s.err_at(file.pos, format!("no <{kind}> element")))?;
     let mut nodes: Vec<Vec3> = Vec::new();
     let mut cells = Cells::default();
+    let mut arrays: Vec<Vec<PointArray>> = Vec::new();
     for (p, piece) in grid.children_named("Piece").enumerate() {
         let pts = x.points(piece, p)?;
         let base = nodes.len();
         let n_points = pts.len();
         nodes.extend(pts);
+        arrays.push(x.point_arrays(piece, p, n_points)?);
         if kind == "UnstructuredGrid" {
             let n_cells: usize = piece
                 .attr("NumberOfCells")
@@ -1210,5 +1266,28 @@ pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
             }
         }
     }
-    cells.finish(path, nodes)
+    Ok((cells.finish(path, nodes)?, concatenate(arrays)))
+}
+
+/// Each array every piece has (with the same components), pieces in order.
+fn concatenate(pieces: Vec<Vec<PointArray>>) -> Vec<PointArray> {
+    let mut pieces = pieces.into_iter();
+    let Some(mut out) = pieces.next() else {
+        return Vec::new();
+    };
+    for piece in pieces {
+        out.retain_mut(|a| {
+            match piece
+                .iter()
+                .find(|b| b.name == a.name && b.components == a.components)
+            {
+                Some(b) => {
+                    a.values.extend(&b.values);
+                    true
+                }
+                None => false,
+            }
+        });
+    }
+    out
 }

@@ -3,37 +3,38 @@
 //! may name (a collision or a visual mesh).
 
 use super::{invalid, SceneError};
-use crate::mesh::{generate, io, validate, Mesh, TriMesh};
+use crate::mesh::{generate, io, validate, Mesh, NodeGroup, TriMesh};
 use crate::scene::config::{Generate, SceneConfig};
 use crate::Real;
 use std::path::Path;
 
-/// The mesh in metres, and what validating it found, each line naming
-/// the mesh. `check::scene` has ensured exactly one source is given.
+/// The mesh in metres, the file's named node groups, and what validating
+/// it found, each line naming the mesh. `check::scene` has ensured exactly
+/// one source is given.
 pub(super) fn mechanical(
     origin: &str,
     cfg: &SceneConfig,
     dir: &Path,
-) -> Result<(Mesh, Vec<String>), SceneError> {
+) -> Result<(Mesh, Vec<NodeGroup>, Vec<String>), SceneError> {
     let mesh_err = |cause| SceneError::Mesh {
         origin: origin.to_string(),
         cause,
     };
-    let (mut mesh, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
+    let (mut mesh, groups, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
         (_, Some(Generate::TubeTet(s))) => (
             Mesh::Tet(generate::tube_tet(s)),
+            Vec::new(),
             format!("{origin}: generated tube-tet"),
         ),
         (_, Some(Generate::TubeTri(s))) => (
             Mesh::Tri(generate::tube_tri(s)),
+            Vec::new(),
             format!("{origin}: generated tube-tri"),
         ),
         (Some(file), None) => {
             let path = dir.join(file);
-            (
-                io::read_mesh(&path).map_err(mesh_err)?,
-                path.display().to_string(),
-            )
+            let (mesh, groups) = io::read_mesh_groups(&path).map_err(mesh_err)?;
+            (mesh, groups, path.display().to_string())
         }
         (None, None) => {
             return Err(invalid(
@@ -49,7 +50,7 @@ pub(super) fn mechanical(
         .iter()
         .map(|w| format!("{mesh_origin}: {w}"))
         .collect();
-    Ok((mesh, warnings))
+    Ok((mesh, groups, warnings))
 }
 
 /// Reads a surface file (a triangle mesh; a tetrahedral one gives its

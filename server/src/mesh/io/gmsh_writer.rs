@@ -1,0 +1,174 @@
+//! Gmsh 4.1 ASCII writer with physical groups: what `vesseld mesh` writes
+//! so that Gmsh, meshio, SOFA and our own reader see the wall, its rims and
+//! its surfaces by name.
+//!
+//! Each group is one elementary entity (a surface for faces, a curve for
+//! rim lines, a volume for elements) carrying one physical tag, with the
+//! name in `$PhysicalNames`. All nodes sit in one block on the first
+//! entity of the highest dimension, as Gmsh does for a mesh without
+//! geometry. Coordinates are written with Rust's shortest round-trip form,
+//! so reading the file back gives the same numbers.
+
+use crate::mesh::MeshError;
+use crate::Vec3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The cells of one physical group.
+#[derive(Debug, Clone, Copy)]
+pub enum GroupCells<'a> {
+    Lines(&'a [[usize; 2]]),
+    Tris(&'a [[usize; 3]]),
+    /// 6-node triangles: corners, then the mid-edge nodes of 01, 12, 20.
+    Tris6(&'a [[usize; 6]]),
+    Tets(&'a [[usize; 4]]),
+    /// 10-node tetrahedra in VTK's order (corners, then 01 12 02 03 13 23).
+    Tets10(&'a [[usize; 10]]),
+}
+
+impl GroupCells<'_> {
+    fn dim(&self) -> usize {
+        match self {
+            GroupCells::Lines(_) => 1,
+            GroupCells::Tris(_) | GroupCells::Tris6(_) => 2,
+            GroupCells::Tets(_) | GroupCells::Tets10(_) => 3,
+        }
+    }
+
+    fn gmsh_type(&self) -> u32 {
+        match self {
+            GroupCells::Lines(_) => 1,
+            GroupCells::Tris(_) => 2,
+            GroupCells::Tris6(_) => 9,
+            GroupCells::Tets(_) => 4,
+            GroupCells::Tets10(_) => 11,
+        }
+    }
+
+    /// Each cell's nodes in Gmsh's order.
+    fn cells(&self) -> Vec<Vec<usize>> {
+        match self {
+            GroupCells::Lines(c) => c.iter().map(|c| c.to_vec()).collect(),
+            GroupCells::Tris(c) => c.iter().map(|c| c.to_vec()).collect(),
+            GroupCells::Tris6(c) => c.iter().map(|c| c.to_vec()).collect(),
+            GroupCells::Tets(c) => c.iter().map(|c| c.to_vec()).collect(),
+            GroupCells::Tets10(c) => c
+                .iter()
+                .map(|c| {
+                    // Gmsh lists edge 23 before edge 13.
+                    let mut g = c.to_vec();
+                    g.swap(8, 9);
+                    g
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A named set of cells.
+#[derive(Debug, Clone, Copy)]
+pub struct PhysicalGroup<'a> {
+    pub name: &'a str,
+    pub cells: GroupCells<'a>,
+}
+
+/// The file's text for `nodes` and `groups`.
+pub fn gmsh41_text(nodes: &[Vec3], groups: &[PhysicalGroup]) -> String {
+    let mut s = String::new();
+    s.push_str("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n");
+    // Physical tag k + 1 and entity tag (its rank within its dimension) per group.
+    let mut entity = Vec::with_capacity(groups.len());
+    let mut per_dim = [0usize; 4];
+    for g in groups {
+        per_dim[g.cells.dim()] += 1;
+        entity.push(per_dim[g.cells.dim()]);
+    }
+    let _ = writeln!(s, "$PhysicalNames\n{}", groups.len());
+    for (k, g) in groups.iter().enumerate() {
+        let _ = writeln!(s, "{} {} \"{}\"", g.cells.dim(), k + 1, g.name);
+    }
+    s.push_str("$EndPhysicalNames\n$Entities\n");
+    let _ = writeln!(s, "0 {} {} {}", per_dim[1], per_dim[2], per_dim[3]);
+    for dim in 1..=3 {
+        for (k, g) in groups.iter().enumerate() {
+            if g.cells.dim() != dim {
+                continue;
+            }
+            let (lo, hi) = bounds(nodes, &g.cells.cells());
+            // tag, bounding box, one physical tag, no bounding entities.
+            let _ = writeln!(
+                s,
+                "{} {} {} {} {} {} {} 1 {} 0",
+                entity[k],
+                lo.x,
+                lo.y,
+                lo.z,
+                hi.x,
+                hi.y,
+                hi.z,
+                k + 1
+            );
+        }
+    }
+    s.push_str("$EndEntities\n$Nodes\n");
+    let top = (1..=3).rev().find(|&d| per_dim[d] > 0).unwrap_or(3);
+    let n = nodes.len();
+    let _ = writeln!(s, "1 {n} 1 {n}\n{top} 1 0 {n}");
+    for i in 1..=n {
+        let _ = writeln!(s, "{i}");
+    }
+    for p in nodes {
+        let _ = writeln!(s, "{} {} {}", p.x, p.y, p.z);
+    }
+    s.push_str("$EndNodes\n$Elements\n");
+    let all: Vec<Vec<Vec<usize>>> = groups.iter().map(|g| g.cells.cells()).collect();
+    let total: usize = all.iter().map(|c| c.len()).sum();
+    let _ = writeln!(s, "{} {total} 1 {total}", groups.len());
+    let mut tag = 0usize;
+    for (k, g) in groups.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{} {} {} {}",
+            g.cells.dim(),
+            entity[k],
+            g.cells.gmsh_type(),
+            all[k].len()
+        );
+        for cell in &all[k] {
+            tag += 1;
+            let _ = write!(s, "{tag}");
+            for &i in cell {
+                let _ = write!(s, " {}", i + 1);
+            }
+            s.push('\n');
+        }
+    }
+    s.push_str("$EndElements\n");
+    s
+}
+
+/// Writes [`gmsh41_text`] to `path`.
+pub fn write_gmsh41(
+    path: &Path,
+    nodes: &[Vec3],
+    groups: &[PhysicalGroup],
+) -> Result<(), MeshError> {
+    std::fs::write(path, gmsh41_text(nodes, groups)).map_err(|cause| MeshError::Io {
+        path: path.to_path_buf(),
+        cause,
+    })
+}
+
+fn bounds(nodes: &[Vec3], cells: &[Vec<usize>]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::repeat(f64::INFINITY);
+    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+    for &i in cells.iter().flatten() {
+        lo = lo.inf(&nodes[i]);
+        hi = hi.sup(&nodes[i]);
+    }
+    if cells.is_empty() {
+        (Vec3::zeros(), Vec3::zeros())
+    } else {
+        (lo, hi)
+    }
+}

@@ -1,0 +1,313 @@
+//! A simulation-ready vessel wall from a segmented lumen surface (what 3D
+//! Slicer, VMTK or SimVascular export): cleaned ([`clean`]), optionally
+//! remeshed to a target edge length ([`remesh`]), its open rims found and
+//! named ([`rims`]), grown outward into prism layers split into
+//! tetrahedra ([`extrude`]), made quadratic if asked, and measured
+//! ([`quality`]). `vesseld mesh wall` writes the result as Gmsh 4.1 with a
+//! physical group per rim and for the inner and outer surfaces.
+
+pub mod clean;
+pub mod extrude;
+pub mod intersect;
+pub mod quality;
+pub mod remesh;
+pub mod rims;
+
+pub use clean::{CleanError, CleanReport};
+pub use quality::TetQuality;
+pub use rims::Rim;
+
+use super::io::gmsh_writer::{gmsh41_text, GroupCells, PhysicalGroup};
+use super::{quadratic, TetMesh, TriMesh};
+use crate::Real;
+use std::collections::HashMap;
+
+/// How the wall is made. Lengths are in the surface's own unit.
+#[derive(Debug, Clone)]
+pub struct WallSpec {
+    /// The wall's thickness at each vertex of the input surface, or one for all.
+    pub thickness: Thickness,
+    /// Prism layers through the wall (≥ 1).
+    pub layers: usize,
+    /// 1: linear tetrahedra; 2: 10-node tetrahedra (mid-edge nodes on the
+    /// straight edges: a segmentation has no truer geometry to put them on).
+    pub order: u8,
+    /// Remesh the surface to edges of about this length first.
+    pub target_edge: Option<Real>,
+}
+
+#[derive(Debug, Clone)]
+pub enum Thickness {
+    Uniform(Real),
+    /// One value per vertex of the input surface (e.g. a segmentation's
+    /// wall-thickness point array), carried to the remeshed surface by
+    /// interpolation at each new vertex's closest point.
+    PerVertex(Vec<Real>),
+}
+
+/// A boundary part of the wall, by name, with its faces (3 or 6 nodes).
+#[derive(Debug, Clone)]
+pub struct FaceGroup {
+    pub name: String,
+    pub faces: Faces,
+}
+
+#[derive(Debug, Clone)]
+pub enum Faces {
+    Linear(Vec<[usize; 3]>),
+    Quadratic(Vec<[usize; 6]>),
+}
+
+impl Faces {
+    /// The group's nodes, sorted.
+    pub fn nodes(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = match self {
+            Faces::Linear(f) => f.iter().flatten().copied().collect(),
+            Faces::Quadratic(f) => f.iter().flatten().copied().collect(),
+        };
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
+/// The wall and what making it found.
+#[derive(Debug, Clone)]
+pub struct Wall {
+    /// The lumen surface the wall was grown from (cleaned, remeshed).
+    pub surface: TriMesh,
+    pub clean: CleanReport,
+    /// Triangles of the cleaned surface before remeshing, when it was.
+    pub remeshed_from: Option<usize>,
+    pub rims: Vec<Rim>,
+    pub mesh: TetMesh,
+    /// `rim_0`, `rim_1`, … (largest first), `inner`, `outer`.
+    pub groups: Vec<FaceGroup>,
+    pub quality: TetQuality,
+    /// The surface's area times the thickness: what the wall's volume
+    /// would be on a flat surface.
+    pub nominal_volume: Real,
+    /// Surface vertices where the wall had to be thinned, and the least
+    /// fraction of the thickness any got.
+    pub thinned: usize,
+    pub min_thickness_fraction: Real,
+}
+
+impl Wall {
+    /// The wall as Gmsh 4.1 text: a physical surface per group (3- or
+    /// 6-node triangles) and the volume `wall`.
+    pub fn gmsh_text(&self) -> String {
+        let elements10 = self.mesh.elements10();
+        let mut groups: Vec<PhysicalGroup> = self
+            .groups
+            .iter()
+            .map(|g| PhysicalGroup {
+                name: &g.name,
+                cells: match &g.faces {
+                    Faces::Linear(f) => GroupCells::Tris(f),
+                    Faces::Quadratic(f) => GroupCells::Tris6(f),
+                },
+            })
+            .collect();
+        groups.push(PhysicalGroup {
+            name: "wall",
+            cells: if self.mesh.order() == 2 {
+                GroupCells::Tets10(&elements10)
+            } else {
+                GroupCells::Tets(&self.mesh.tets)
+            },
+        });
+        gmsh41_text(&self.mesh.nodes, &groups)
+    }
+}
+
+/// Why no wall could be made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallError(pub String);
+
+impl std::fmt::Display for WallError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Checks `spec` for what no surface can satisfy.
+pub fn check_spec(spec: &WallSpec) -> Result<(), WallError> {
+    match &spec.thickness {
+        Thickness::Uniform(t) if !(*t > 0.0 && t.is_finite()) => {
+            return Err(WallError(format!(
+                "thickness = {t}: expected a positive length"
+            )))
+        }
+        Thickness::PerVertex(v) => {
+            if let Some((i, t)) = v
+                .iter()
+                .enumerate()
+                .find(|(_, t)| !(**t > 0.0 && t.is_finite()))
+            {
+                return Err(WallError(format!(
+                    "thickness at vertex {i} = {t}: expected a positive length at every vertex"
+                )));
+            }
+        }
+        Thickness::Uniform(_) => {}
+    }
+    if spec.layers == 0 {
+        return Err(WallError("layers = 0: expected at least 1".into()));
+    }
+    if !matches!(spec.order, 1 | 2) {
+        return Err(WallError(format!(
+            "order = {}: expected 1 (linear) or 2 (quadratic)",
+            spec.order
+        )));
+    }
+    if let Some(l) = spec.target_edge {
+        if !(l > 0.0 && l.is_finite()) {
+            return Err(WallError(format!(
+                "target edge = {l}: expected a positive length"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The cleaned (and, if asked, remeshed) lumen surface and its rims: what
+/// a wall is grown from, and what a membrane model uses directly.
+pub fn prepare(
+    surface: &TriMesh,
+    target_edge: Option<Real>,
+) -> Result<(TriMesh, CleanReport, Option<usize>, Vec<Rim>), WallError> {
+    let (cleaned, report) = clean::clean(surface).map_err(|e| WallError(e.to_string()))?;
+    let (surface, remeshed_from) = match target_edge {
+        Some(l) => (remesh::remesh(&cleaned, l), Some(cleaned.tris.len())),
+        None => (cleaned, None),
+    };
+    let rims = rims::rims(&surface);
+    Ok((surface, report, remeshed_from, rims))
+}
+
+/// Makes the wall.
+pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
+    check_spec(spec)?;
+    if let Thickness::PerVertex(v) = &spec.thickness {
+        if v.len() != input.nodes.len() {
+            return Err(WallError(format!(
+                "{} thickness values for {} surface vertices; expected one per vertex",
+                v.len(),
+                input.nodes.len()
+            )));
+        }
+    }
+    let (surface, clean, remeshed_from, rims) = prepare(input, spec.target_edge)?;
+    let thickness = match &spec.thickness {
+        Thickness::Uniform(t) => vec![*t; surface.nodes.len()],
+        Thickness::PerVertex(v) => transfer(input, v, &surface.nodes)?,
+    };
+    let ex = extrude::extrude(&surface, &rims, &thickness, spec.layers).map_err(WallError)?;
+    let nominal_volume: Real = surface
+        .tris
+        .iter()
+        .enumerate()
+        .map(|(e, t)| surface.area(e) * t.iter().map(|&v| thickness[v]).sum::<Real>() / 3.0)
+        .sum();
+    let quality = quality::tet_quality(&ex.nodes, ex.tets.iter().copied());
+    if quality.inverted > 0 {
+        return Err(WallError(format!(
+            "{} of {} tetrahedra are inverted after extrusion",
+            quality.inverted, quality.elements
+        )));
+    }
+    let mut named: Vec<(String, Vec<[usize; 3]>)> = ex
+        .rims
+        .iter()
+        .enumerate()
+        .map(|(k, f)| (format!("rim_{k}"), f.clone()))
+        .collect();
+    named.push(("inner".into(), ex.inner.clone()));
+    named.push(("outer".into(), ex.outer.clone()));
+    let (mesh, groups) = if spec.order == 2 {
+        quadratic_wall(ex.nodes, &ex.tets, named)
+    } else {
+        let groups = named
+            .into_iter()
+            .map(|(name, f)| FaceGroup {
+                name,
+                faces: Faces::Linear(f),
+            })
+            .collect();
+        (TetMesh::new(ex.nodes, ex.tets), groups)
+    };
+    Ok(Wall {
+        surface,
+        clean,
+        remeshed_from,
+        rims,
+        mesh,
+        groups,
+        quality,
+        nominal_volume,
+        thinned: ex.thinned,
+        min_thickness_fraction: ex.min_offset_fraction,
+    })
+}
+
+/// `values` (per vertex of `input`) at `points` on it: interpolated in the
+/// input triangle closest to each point.
+fn transfer(
+    input: &TriMesh,
+    values: &[Real],
+    points: &[crate::Vec3],
+) -> Result<Vec<Real>, WallError> {
+    let mut lengths: Vec<Real> = input
+        .edges()
+        .iter()
+        .map(|&[i, j]| (input.nodes[i] - input.nodes[j]).norm())
+        .collect();
+    lengths.sort_by(Real::total_cmp);
+    let cell = lengths.last().copied().unwrap_or(1.0);
+    let grid = remesh::Projector::new(input, cell);
+    points
+        .iter()
+        .map(|&p| {
+            let (f, q) = grid.closest(p).ok_or_else(|| {
+                WallError(format!(
+                    "no input triangle near ({}, {}, {}) to take the thickness from",
+                    p.x, p.y, p.z
+                ))
+            })?;
+            let (t, w) = grid.weights(f, q);
+            Ok((0..3).map(|k| w[k] * values[t[k]]).sum())
+        })
+        .collect()
+}
+
+/// Mid-edge nodes at the edges' middles, and the groups' faces with theirs.
+fn quadratic_wall(
+    mut nodes: Vec<crate::Vec3>,
+    tets: &[[usize; 4]],
+    named: Vec<(String, Vec<[usize; 3]>)>,
+) -> (TetMesh, Vec<FaceGroup>) {
+    let corners = nodes.clone();
+    let mids = quadratic::elevate(&mut nodes, tets, |a, b| 0.5 * (corners[a] + corners[b]));
+    let mut at: HashMap<[usize; 2], usize> = HashMap::with_capacity(tets.len() * 2);
+    for (t, m) in tets.iter().zip(&mids) {
+        for (k, [i, j]) in quadratic::MID_EDGES.iter().enumerate() {
+            at.insert([t[*i].min(t[*j]), t[*i].max(t[*j])], m[k]);
+        }
+    }
+    let mid = |a: usize, b: usize| at[&[a.min(b), a.max(b)]];
+    let groups = named
+        .into_iter()
+        .map(|(name, faces)| FaceGroup {
+            name,
+            faces: Faces::Quadratic(
+                faces
+                    .iter()
+                    .map(|&[a, b, c]| [a, b, c, mid(a, b), mid(b, c), mid(c, a)])
+                    .collect(),
+            ),
+        })
+        .collect();
+    let elements = quadratic::elements10(tets, &mids);
+    (TetMesh::quadratic(nodes, &elements), groups)
+}
