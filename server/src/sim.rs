@@ -7,6 +7,7 @@ use crate::guard::{Divergence, Guard, GuardSettings};
 use crate::mesh::{ElementKind, Mesh};
 use crate::physics::contact::ContactPoint;
 use crate::physics::integrate::{Integrator, StepReport};
+use crate::physics::schedule::Schedule;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::{Real, Vec3};
 
@@ -54,6 +55,8 @@ pub struct Simulation {
     pub surface_locator: Option<(CollisionSurface, Vec<u32>)>,
     /// Judges every step and keeps the state to go back to.
     pub(crate) guard: Guard,
+    /// Moving clamps and load waveforms.
+    pub schedule: Schedule,
 }
 
 impl Simulation {
@@ -71,7 +74,10 @@ impl Simulation {
     /// those before it, and the reason is returned. Allocates nothing.
     pub fn step(&mut self) -> Result<StepReport, Divergence> {
         let h = self.dt();
+        let t_end = self.time + h;
         self.guard.save(&self.state);
+        self.schedule
+            .before_step(t_end, h, &mut self.system, &mut self.state);
         let r = match self.contact.as_mut() {
             None => self.integrator.step(&self.system, &mut self.state, None),
             Some(tc) => {
@@ -90,6 +96,8 @@ impl Simulation {
                     let mut passes = 0;
                     loop {
                         self.guard.restore(&mut self.state);
+                        self.schedule
+                            .before_step(t_end, h, &mut self.system, &mut self.state);
                         r = self.integrator.step(
                             &self.system,
                             &mut self.state,
@@ -108,6 +116,7 @@ impl Simulation {
                 r
             }
         };
+        self.schedule.after_step(t_end, h, &mut self.state);
         let verdict = self
             .guard
             .check(&self.mesh, &self.state, &r, self.contact.as_ref());

@@ -177,6 +177,7 @@ fn cantilever_tip_deflection_matches_euler_bernoulli() {
             nodes: tip.clone(),
             per_node: Vec3::new(0.0, 0.0, -p / tip.len() as Real),
         }],
+        load_scale: Vec::new(),
         fixed,
         rayleigh_mass: 0.0,
         rayleigh_stiffness: 0.0,

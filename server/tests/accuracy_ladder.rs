@@ -178,6 +178,7 @@ fn identity_projector_stiffens_a_point_load_on_the_membrane_tube() {
                 nodes: vec![i],
                 per_node: Vec3::new(-0.01, 0.0, 0.0),
             }],
+            load_scale: Vec::new(),
             fixed: sim.system.fixed.clone(),
             rayleigh_mass: 0.0,
             rayleigh_stiffness: 0.0,

@@ -185,6 +185,7 @@ pub fn held_system(
         mass: vec![1.0; n],
         fields: vec![ff],
         loads: vec![],
+        load_scale: Vec::new(),
         fixed,
         rayleigh_mass: 0.0,
         rayleigh_stiffness: 0.0,

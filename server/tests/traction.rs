@@ -133,7 +133,7 @@ fn a_bell_traction_carries_its_total_on_a_curved_quadratic_wall() {
     for (around, along) in [(24, 8), (48, 16), (96, 32)] {
         let sim = scene::build("bell", &text(around, along), Path::new(".")).unwrap();
         let mut f = vec![Vec3::zeros(); sim.mesh.nodes().len()];
-        sim.system.loads[0].add_force(sim.mesh.nodes(), &sim.system.mass, &mut f);
+        sim.system.loads[0].add_force(sim.mesh.nodes(), &sim.system.mass, 1.0, &mut f);
         let total: Vec3 = f.iter().sum();
         // A fixed −x traction: its x total is the bell's integral (y
         // cancels by symmetry).

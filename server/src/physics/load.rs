@@ -128,17 +128,17 @@ impl Load {
             .collect()
     }
 
-    /// `f ← f + f_ext(x)`.
-    pub fn add_force(&self, x: &[Vec3], mass: &[Real], f: &mut [Vec3]) {
+    /// `f ← f + s f_ext(x)`, `s` the load's factor at this time.
+    pub fn add_force(&self, x: &[Vec3], mass: &[Real], s: Real, f: &mut [Vec3]) {
         match self {
             Load::Force { nodes, per_node } => {
                 for &i in nodes {
-                    f[i] += per_node;
+                    f[i] += per_node * s;
                 }
             }
             Load::Nodal { nodes, forces } => {
                 for (&i, fi) in nodes.iter().zip(forces) {
-                    f[i] += fi;
+                    f[i] += fi * s;
                 }
             }
             Load::Pressure {
@@ -152,7 +152,7 @@ impl Load {
                         Some(fixed) => fixed[k],
                         None => (x[b] - x[a]).cross(&(x[c] - x[a])) * 0.5,
                     };
-                    let share = an * (-pressure / 3.0);
+                    let share = an * (-pressure * s / 3.0);
                     f[a] += share;
                     f[b] += share;
                     f[c] += share;
@@ -169,7 +169,7 @@ impl Load {
                         None => quadratic_face_loads(&face.map(|i| x[i])),
                     };
                     for (&i, l) in face.iter().zip(loads) {
-                        f[i] -= l * *pressure;
+                        f[i] -= l * (*pressure * s);
                     }
                 }
             }
@@ -179,7 +179,7 @@ impl Load {
             } => {
                 let w = weights.as_deref().unwrap_or(mass);
                 for (fi, &m) in f.iter_mut().zip(w) {
-                    *fi += acceleration * m;
+                    *fi += acceleration * (m * s);
                 }
             }
         }

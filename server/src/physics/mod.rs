@@ -18,6 +18,7 @@ pub mod load;
 pub mod mass;
 pub mod material;
 pub mod reduced;
+pub mod schedule;
 pub mod statics;
 pub mod system;
 pub mod traction;

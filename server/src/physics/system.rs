@@ -20,6 +20,9 @@ pub struct MechanicalSystem {
     pub mass: Vec<Real>,
     pub fields: Vec<Box<dyn ForceField>>,
     pub loads: Vec<Load>,
+    /// Each load's factor (its waveform's value, `physics::schedule`); a
+    /// load without one counts 1.
+    pub load_scale: Vec<Real>,
     pub fixed: FixedNodes,
     /// Rayleigh α (1/s).
     pub rayleigh_mass: Real,
@@ -48,8 +51,9 @@ impl MechanicalSystem {
         for ff in &self.fields {
             ff.add_force(x, f);
         }
-        for load in &self.loads {
-            load.add_force(x, &self.mass, f);
+        for (k, load) in self.loads.iter().enumerate() {
+            let scale = self.load_scale.get(k).copied().unwrap_or(1.0);
+            load.add_force(x, &self.mass, scale, f);
         }
         for (fi, a) in f.iter_mut().zip(&self.applied) {
             *fi += a;

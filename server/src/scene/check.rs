@@ -7,8 +7,8 @@
 
 use super::build::{invalid, SceneError};
 use super::config::{
-    Generate, LoadConfig, ModelKind, PreconditionerKind, SceneConfig, ToolConfig, ToolShapeKind,
-    MAX_CONTACT_STIFFNESS,
+    FixedConfig, Generate, LoadConfig, ModelKind, PreconditionerKind, SceneConfig, ToolConfig,
+    ToolShapeKind, MAX_CONTACT_STIFFNESS,
 };
 use super::limits;
 use crate::physics::material::Material;
@@ -147,6 +147,7 @@ fn solver(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
 
 fn fixed(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     for (k, f) in cfg.fixed.iter().enumerate() {
+        motion(origin, k, f)?;
         if f.axes.as_ref().is_some_and(|a| a.is_empty()) {
             return Err(invalid(
                 origin,
@@ -158,8 +159,91 @@ fn fixed(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     Ok(())
 }
 
+/// A load's waveform: one source; a pulse only on a pressure, with
+/// pressures in the pressure range and a heart rate in (0, 600] /min.
+fn waveform(origin: &str, k: usize, l: &LoadConfig) -> Result<(), SceneError> {
+    let Some(w) = l.waveform() else {
+        return Ok(());
+    };
+    let field = format!("load[{k}].waveform");
+    match (&w.file, &w.pulse) {
+        (Some(_), None) => Ok(()),
+        (None, Some(p)) => {
+            if !matches!(l, LoadConfig::Pressure { .. }) {
+                return Err(invalid(origin, format!("{field}.pulse"), "on a load that is not a pressure; expected kind = \"pressure\" (or a waveform file)"));
+            }
+            for (name, v) in [("diastolic", p.diastolic), ("systolic", p.systolic)] {
+                limits::PRESSURE
+                    .check(v)
+                    .map_err(|m| invalid(origin, format!("{field}.pulse.{name}"), m))?;
+            }
+            if !(p.systolic != 0.0) {
+                return Err(invalid(
+                    origin,
+                    format!("{field}.pulse.systolic"),
+                    "0: expected a non-zero pressure (the load's value)",
+                ));
+            }
+            if !(p.heart_rate > 0.0 && p.heart_rate <= 600.0) {
+                return Err(invalid(
+                    origin,
+                    format!("{field}.pulse.heart_rate"),
+                    format!("{}: expected beats per minute in (0, 600]", p.heart_rate),
+                ));
+            }
+            Ok(())
+        }
+        _ => Err(invalid(
+            origin,
+            field,
+            "expected exactly one of `file` or `pulse`",
+        )),
+    }
+}
+
+/// A fixed set's motion: one source, finite numbers.
+fn motion(origin: &str, k: usize, f: &FixedConfig) -> Result<(), SceneError> {
+    let Some(m) = &f.motion else {
+        return Ok(());
+    };
+    let field = format!("fixed[{k}].motion");
+    if m.file.is_some() == m.velocity.is_some() {
+        return Err(invalid(
+            origin,
+            field,
+            "expected exactly one of `file` or `velocity`",
+        ));
+    }
+    if let Some(v) = m.velocity {
+        if v.iter()
+            .any(|c| !(c.is_finite() && c.abs() <= MAX_CLAMP_SPEED))
+        {
+            return Err(invalid(
+                origin,
+                format!("{field}.velocity"),
+                format!("{v:?}: expected finite components within ±{MAX_CLAMP_SPEED} m/s"),
+            ));
+        }
+    }
+    if let Some(p) = m.pivot {
+        if p.iter().any(|c| !c.is_finite()) {
+            return Err(invalid(
+                origin,
+                format!("{field}.pivot"),
+                format!("{p:?}: expected finite coordinates"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A clamp faster than this (m/s) is a unit mistake: surgical motions
+/// are well under 1 m/s.
+const MAX_CLAMP_SPEED: Real = 10.0;
+
 fn loads(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     for (k, l) in cfg.load.iter().enumerate() {
+        waveform(origin, k, l)?;
         let field = format!("load[{k}].value");
         let bad = |m| invalid(origin, &field, m);
         match l {
@@ -168,7 +252,24 @@ fn loads(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
                     limits::FORCE.check(*c).map_err(bad)?;
                 }
             }
-            LoadConfig::Pressure { value, .. } => limits::PRESSURE.check(*value).map_err(bad)?,
+            LoadConfig::Pressure {
+                value, waveform, ..
+            } => {
+                let pulse = waveform.as_ref().and_then(|w| w.pulse.as_ref());
+                match (value, pulse) {
+                    (Some(v), None) => limits::PRESSURE.check(*v).map_err(bad)?,
+                    (None, Some(_)) => {}
+                    (Some(_), Some(_)) => return Err(bad(
+                        "given with waveform.pulse, which sets the pressure; expected one of them"
+                            .to_string(),
+                    )),
+                    (None, None) => {
+                        return Err(bad(
+                            "missing; expected a pressure in Pa (or a waveform.pulse)".to_string(),
+                        ))
+                    }
+                }
+            }
             LoadConfig::Traction { value, bell, .. } => {
                 for c in value {
                     limits::PRESSURE.check(*c).map_err(bad)?;
@@ -189,7 +290,7 @@ fn loads(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
                     }
                 }
             }
-            LoadConfig::Gravity { value } => {
+            LoadConfig::Gravity { value, .. } => {
                 for c in value.unwrap_or(DEFAULT_GRAVITY) {
                     limits::ACCELERATION.check(c).map_err(bad)?;
                 }

@@ -320,6 +320,12 @@ pub enum Select {
     /// A tube's end rims: a tetrahedral mesh's flat end faces, a triangle
     /// mesh's boundary loops.
     OpenEnds(bool),
+    /// A named node set: a Gmsh physical group, or `rim_N` (open rims,
+    /// largest first), `inner`, `outer` (see `mesh::groups`).
+    Group(String),
+    /// A named boundary surface: `inner` or `outer` of a wall, or a Gmsh
+    /// physical surface.
+    Surface(String),
     /// Every node.
     All(bool),
 }
@@ -340,6 +346,39 @@ pub struct FixedConfig {
     pub select: Select,
     /// Components to fix; all three when absent.
     pub axes: Option<Vec<Axis>>,
+    /// The set moves rigidly (on its fixed axes) instead of staying put.
+    pub motion: Option<MotionConfig>,
+}
+
+/// A fixed set's rigid motion: exactly one of `file` (a tool-trace CSV,
+/// `t, x, y, z[, qw, qx, qy, qz]`, taken relative to its first sample) or
+/// `velocity` (m/s, constant from t = 0). Rotations turn about `pivot`
+/// (the mesh's unit), by default the set's centroid at rest.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionConfig {
+    pub file: Option<PathBuf>,
+    pub velocity: Option<[Real; 3]>,
+    pub pivot: Option<[Real; 3]>,
+}
+
+/// A load's value in time: exactly one of `file` (a CSV of time (s) and
+/// factor on the load's value) or `pulse` (the cardiac cycle; pressure
+/// loads only, and then the pressure's `value` is not given).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveformConfig {
+    pub file: Option<PathBuf>,
+    pub pulse: Option<PulseConfig>,
+}
+
+/// Pressures in Pa, the heart rate in beats per minute.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PulseConfig {
+    pub diastolic: Real,
+    pub systolic: Real,
+    pub heart_rate: Real,
 }
 
 /// The side of a triangle surface a pressure acts from.
@@ -359,6 +398,7 @@ pub enum LoadConfig {
     Force {
         value: [Real; 3],
         select: Option<Select>,
+        waveform: Option<WaveformConfig>,
     },
     /// A pressure (Pa) on the boundary faces whose nodes are all selected.
     /// Following the deforming surface, except on linear-strain models
@@ -367,11 +407,13 @@ pub enum LoadConfig {
     /// On a triangle surface it acts from the lumen (`side = "inner"`, the
     /// default: the side the surface encloses once its rims are capped,
     /// whatever its winding) or from outside (`side = "outer"`).
+    /// `value` may be left out when `waveform.pulse` gives the pressure.
     Pressure {
-        value: Real,
+        value: Option<Real>,
         select: Option<Select>,
         follow: Option<bool>,
         side: Option<PressureSide>,
+        waveform: Option<WaveformConfig>,
     },
     /// A traction (Pa: force per rest area, fixed in direction, a dead
     /// load) on the boundary faces whose nodes are all selected,
@@ -384,9 +426,24 @@ pub enum LoadConfig {
         value: [Real; 3],
         select: Option<Select>,
         bell: Option<BellConfig>,
+        waveform: Option<WaveformConfig>,
     },
     /// Gravity (m/s²); (0, 0, −9.81) when `value` is absent.
-    Gravity { value: Option<[Real; 3]> },
+    Gravity {
+        value: Option<[Real; 3]>,
+        waveform: Option<WaveformConfig>,
+    },
+}
+
+impl LoadConfig {
+    pub fn waveform(&self) -> Option<&WaveformConfig> {
+        match self {
+            LoadConfig::Force { waveform, .. }
+            | LoadConfig::Pressure { waveform, .. }
+            | LoadConfig::Traction { waveform, .. }
+            | LoadConfig::Gravity { waveform, .. } => waveform.as_ref(),
+        }
+    }
 }
 
 /// A traction's bell profile: centre and radius in the mesh's unit, like

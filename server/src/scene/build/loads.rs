@@ -4,36 +4,73 @@
 //! here needs the mesh.
 
 use super::{invalid, non_empty, SceneError};
-use crate::mesh::{Mesh, TriMesh};
+use crate::mesh::{Mesh, NodeGroup, TriMesh};
 use crate::physics::load::{quadratic_face_loads, Load};
 use crate::physics::mass::body_force_weights;
+use crate::physics::schedule::{Pulse, Waveform};
 use crate::physics::traction::{nodal_forces, Profile};
 use crate::scene::check::DEFAULT_GRAVITY;
-use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select};
+use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select, WaveformConfig};
 use crate::scene::select::{faces_within, select};
 use crate::{Real, Vec3};
+use std::path::Path;
 
-/// The loads, and notes about the surfaces they act on (each naming its
-/// `load[k]`).
+/// What `build` makes: the loads, their waveforms (by load index), and
+/// notes about the surfaces they act on (each naming its `load[k]`).
+pub(super) struct BuiltLoads {
+    pub loads: Vec<Load>,
+    pub waveforms: Vec<(usize, Waveform)>,
+    pub notes: Vec<String>,
+}
+
+/// A load's waveform, its file read.
+fn waveform(
+    origin: &str,
+    k: usize,
+    w: &WaveformConfig,
+    dir: &Path,
+) -> Result<Waveform, SceneError> {
+    match (&w.file, &w.pulse) {
+        (Some(file), _) => Waveform::read(&dir.join(file))
+            .map_err(|e| invalid(origin, format!("load[{k}].waveform.file"), e.to_string())),
+        (None, Some(p)) => Ok(Waveform::Pulse {
+            pulse: Pulse {
+                diastolic: p.diastolic,
+                systolic: p.systolic,
+                heart_rate: p.heart_rate,
+            },
+            reference: p.systolic,
+        }),
+        (None, None) => unreachable!("check::scene requires one waveform source"),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 pub(super) fn build(
     origin: &str,
     loads: &[LoadConfig],
     mesh: &Mesh,
+    groups: &[NodeGroup],
     unit: Real,
+    dir: &Path,
     kind: ModelKind,
     density: Real,
-) -> Result<(Vec<Load>, Vec<String>), SceneError> {
+) -> Result<BuiltLoads, SceneError> {
     let mut out = Vec::new();
     let mut notes = Vec::new();
+    let mut waveforms = Vec::new();
     let all = Select::All(true);
     for (k, l) in loads.iter().enumerate() {
+        if let Some(w) = l.waveform() {
+            waveforms.push((k, waveform(origin, k, w, dir)?));
+        }
         let selected = |sel: &Option<Select>| {
             let sel = sel.as_ref().unwrap_or(&all);
             let field = format!("load[{k}].select");
-            non_empty(origin, &field, select(sel, mesh, unit), sel)
+            non_empty(origin, &field, select(sel, mesh, groups, unit), sel)
         };
         out.push(match l {
-            LoadConfig::Force { value, select } => {
+            LoadConfig::Force { value, select, .. } => {
                 let nodes = selected(select)?;
                 let per_node = Vec3::from(*value) / nodes.len() as Real;
                 Load::Force { nodes, per_node }
@@ -43,7 +80,12 @@ pub(super) fn build(
                 select,
                 follow,
                 side,
+                waveform,
             } => {
+                // check::scene: a value, or a pulse giving the pressure.
+                let value = value
+                    .or_else(|| waveform.as_ref().and_then(|w| w.pulse).map(|p| p.systolic))
+                    .unwrap_or(0.0);
                 let nodes = selected(select)?;
                 let sel = select.as_ref().unwrap_or(&all);
                 // Linear-strain models get the load of linear theory, a
@@ -55,7 +97,7 @@ pub(super) fn build(
                 let pressure = Pressure {
                     origin,
                     k,
-                    value: *value,
+                    value,
                     follows,
                     side: *side,
                 };
@@ -71,6 +113,7 @@ pub(super) fn build(
                 value,
                 select,
                 bell,
+                ..
             } => {
                 let nodes = selected(select)?;
                 let sel = select.as_ref().unwrap_or(&all);
@@ -88,7 +131,7 @@ pub(super) fn build(
                 };
                 traction.build(mesh, &nodes, sel)?
             }
-            LoadConfig::Gravity { value } => Load::Gravity {
+            LoadConfig::Gravity { value, .. } => Load::Gravity {
                 acceleration: Vec3::from(value.unwrap_or(DEFAULT_GRAVITY)),
                 // Quadratic elements take the consistent body force, not
                 // their (HRZ-lumped) masses.
@@ -99,7 +142,11 @@ pub(super) fn build(
             },
         });
     }
-    Ok((out, notes))
+    Ok(BuiltLoads {
+        loads: out,
+        waveforms,
+        notes,
+    })
 }
 
 /// One `[[load]] kind = "pressure"`, checked, to be put on a mesh.

@@ -18,8 +18,10 @@ mod warnings;
 use super::config::{SceneConfig, Select};
 use super::select::select;
 use crate::guard::{Guard, GuardSettings};
-use crate::mesh::{Mesh, MeshError};
+use crate::mesh::groups::named_groups;
+use crate::mesh::{Mesh, MeshError, NodeGroup};
 use crate::physics::integrate::Integrator;
+use crate::physics::schedule::Schedule;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::sim::{Probe, SceneInfo, Simulation};
 use crate::{Real, Vec3};
@@ -119,23 +121,33 @@ pub fn build_config_with(
     super::check::scene(origin, cfg)?;
     let unit = cfg.mesh.unit.to_metres();
     let material = super::check::material(cfg);
-    let (mesh, mut notes) = mesh::mechanical(origin, cfg, dir)?;
+    let (mesh, file_groups, mut notes) = mesh::mechanical(origin, cfg, dir)?;
+    let groups = named_groups(&mesh, &file_groups);
     let model = model::build(origin, &cfg.model, &material, &mesh)?;
-    let fixed = fixed::build(origin, &cfg.fixed, &mesh, unit, &model.masses)?;
-    let (loads, load_notes) = loads::build(
+    let (fixed, clamps) =
+        fixed::build(origin, &cfg.fixed, &mesh, &groups, unit, dir, &model.masses)?;
+    let built = loads::build(
         origin,
         &cfg.load,
         &mesh,
+        &groups,
         unit,
+        dir,
         cfg.model.kind,
         cfg.material.density,
     )?;
-    notes.extend(load_notes);
-    let probes = probes(origin, cfg, &mesh, unit)?;
+    notes.extend(built.notes);
+    let loads = built.loads;
+    let schedule = Schedule {
+        clamps,
+        waveforms: built.waveforms,
+    };
+    let probes = probes(origin, cfg, &mesh, &groups, unit)?;
     let n = mesh.nodes().len();
     let mut system = MechanicalSystem {
         mass: model.masses,
         fields: model.fields,
+        load_scale: vec![1.0; loads.len()],
         loads,
         fixed,
         rayleigh_mass: cfg.solver.rayleigh_mass,
@@ -224,6 +236,7 @@ pub fn build_config_with(
         visual,
         surface_locator: None,
         guard,
+        schedule,
     })
 }
 
@@ -233,6 +246,7 @@ fn probes(
     origin: &str,
     cfg: &SceneConfig,
     mesh: &Mesh,
+    groups: &[NodeGroup],
     unit: Real,
 ) -> Result<Vec<Probe>, SceneError> {
     cfg.probe
@@ -240,7 +254,12 @@ fn probes(
         .enumerate()
         .map(|(k, p)| {
             let field = format!("probe[{k}].select");
-            let nodes = non_empty(origin, &field, select(&p.select, mesh, unit), &p.select)?;
+            let nodes = non_empty(
+                origin,
+                &field,
+                select(&p.select, mesh, groups, unit),
+                &p.select,
+            )?;
             Ok(Probe {
                 name: p.name.clone(),
                 nodes,

@@ -110,6 +110,20 @@ pub(super) fn build(
             "true with [reduced]: expected a dead load (false or absent); the reduced model's loads act on its rest shape",
         ));
     }
+    if let Some(k) = cfg.fixed.iter().position(|f| f.motion.is_some()) {
+        return Err(invalid(
+            origin,
+            format!("fixed[{k}].motion"),
+            "with [reduced]: expected a clamp at rest (the reduced basis is built for the clamps where they are)",
+        ));
+    }
+    if let Some(k) = cfg.load.iter().position(|l| l.waveform().is_some()) {
+        return Err(invalid(
+            origin,
+            format!("load[{k}].waveform"),
+            "with [reduced]: expected a constant load (the reduced model projects its loads once, at their value)",
+        ));
+    }
     let key = cache_key(cfg, r, dir, touchable);
     let path = cache::path_for(&key);
     let mut notes = Vec::new();
@@ -221,7 +235,7 @@ fn compute(
         .iter()
         .map(|l| {
             let mut f = vec![Vec3::zeros(); rest.len()];
-            l.add_force(rest, &fine.system.mass, &mut f);
+            l.add_force(rest, &fine.system.mass, 1.0, &mut f);
             f
         })
         .collect();
