@@ -10,6 +10,7 @@
 //!
 //! A file's own group of a name wins over the derived one.
 
+use super::topology::edge_connected_parts;
 use super::{Mesh, TetMesh, TriMesh};
 use crate::{Real, Vec3};
 use std::collections::HashMap;
@@ -98,24 +99,9 @@ pub fn boundary_patches(m: &TetMesh) -> Vec<BoundaryPatch> {
         .iter()
         .map(|v| v.try_normalize(0.0).unwrap_or_else(Vec3::zeros))
         .collect();
-    let mut parent: Vec<usize> = (0..faces.len()).collect();
-    let mut by_edge: HashMap<[usize; 2], usize> = HashMap::new();
-    for (fi, f) in faces.iter().enumerate() {
-        for k in 0..3 {
-            let (i, j) = (f[k], f[(k + 1) % 3]);
-            let key = [i.min(j), i.max(j)];
-            if let Some(&g) = by_edge.get(&key) {
-                if unit[fi].dot(&unit[g]) > PATCH_COS {
-                    union(&mut parent, fi, g);
-                }
-            } else {
-                by_edge.insert(key, fi);
-            }
-        }
-    }
+    let part = edge_connected_parts(&faces, |f, g| unit[f].dot(&unit[g]) > PATCH_COS);
     let mut members: HashMap<usize, Vec<usize>> = HashMap::new();
-    for fi in 0..faces.len() {
-        let r = root(&mut parent, fi);
+    for (fi, &r) in part.iter().enumerate() {
         members.entry(r).or_default().push(fi);
     }
     let mut out: Vec<BoundaryPatch> = members
@@ -181,23 +167,10 @@ fn tet_parts(m: &TetMesh) -> Vec<NodeGroup> {
 
 /// Faces grouped into parts connected through shared edges.
 fn connected_parts(faces: &[[usize; 3]]) -> Vec<Vec<[usize; 3]>> {
-    let mut parent: Vec<usize> = (0..faces.len()).collect();
-    let mut by_edge: HashMap<[usize; 2], usize> = HashMap::new();
-    for (fi, f) in faces.iter().enumerate() {
-        for k in 0..3 {
-            let (i, j) = (f[k], f[(k + 1) % 3]);
-            let key = [i.min(j), i.max(j)];
-            if let Some(&g) = by_edge.get(&key) {
-                union(&mut parent, fi, g);
-            } else {
-                by_edge.insert(key, fi);
-            }
-        }
-    }
+    let part = edge_connected_parts(faces, |_, _| true);
     let mut parts: HashMap<usize, Vec<[usize; 3]>> = HashMap::new();
-    for (fi, f) in faces.iter().enumerate() {
-        let r = root(&mut parent, fi);
-        parts.entry(r).or_default().push(*f);
+    for (f, &r) in part.iter().enumerate() {
+        parts.entry(r).or_default().push(faces[f]);
     }
     parts.into_values().collect()
 }
@@ -207,17 +180,4 @@ fn face_nodes(faces: &[[usize; 3]]) -> Vec<usize> {
     v.sort_unstable();
     v.dedup();
     v
-}
-
-fn root(p: &mut [usize], mut i: usize) -> usize {
-    while p[i] != i {
-        p[i] = p[p[i]];
-        i = p[i];
-    }
-    i
-}
-
-fn union(p: &mut [usize], a: usize, b: usize) {
-    let (x, y) = (root(p, a), root(p, b));
-    p[x] = y;
 }

@@ -132,3 +132,57 @@ pub fn adjacency(n_nodes: usize, edges: &[[usize; 2]]) -> Vec<Vec<usize>> {
     }
     adj
 }
+
+/// Disjoint sets over `0..n` (union by root, path halving): the parts of a
+/// mesh's faces, the fans around a vertex.
+pub struct UnionFind {
+    parent: Vec<usize>,
+}
+
+impl UnionFind {
+    pub fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n).collect(),
+        }
+    }
+
+    pub fn root(&mut self, mut i: usize) -> usize {
+        while self.parent[i] != i {
+            self.parent[i] = self.parent[self.parent[i]];
+            i = self.parent[i];
+        }
+        i
+    }
+
+    pub fn union(&mut self, a: usize, b: usize) {
+        let (x, y) = (self.root(a), self.root(b));
+        self.parent[x] = y;
+    }
+}
+
+/// Each triangle's part: triangles sharing an edge are in one part when
+/// `join(f, g)` says so. Returns a root index per triangle.
+pub fn edge_connected_parts(
+    tris: &[[usize; 3]],
+    mut join: impl FnMut(usize, usize) -> bool,
+) -> Vec<usize> {
+    let mut sets = UnionFind::new(tris.len());
+    let mut by_edge: HashMap<[usize; 2], usize> = HashMap::with_capacity(tris.len() * 2);
+    for (f, t) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (i, j) = (t[k], t[(k + 1) % 3]);
+            let key = [i.min(j), i.max(j)];
+            match by_edge.get(&key) {
+                Some(&g) => {
+                    if join(f, g) {
+                        sets.union(f, g);
+                    }
+                }
+                None => {
+                    by_edge.insert(key, f);
+                }
+            }
+        }
+    }
+    (0..tris.len()).map(|f| sets.root(f)).collect()
+}

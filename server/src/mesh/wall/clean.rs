@@ -9,6 +9,7 @@
 //! a vertex where two fans touch) is an error naming where it is.
 
 use crate::mesh::orient::lumen_winding;
+use crate::mesh::topology::{edge_connected_parts, UnionFind};
 use crate::mesh::TriMesh;
 use crate::{Real, Vec3};
 use std::collections::{HashMap, HashSet};
@@ -239,48 +240,19 @@ fn check_manifold(nodes: &[Vec3], tris: &[[usize; 3]]) -> Result<(), CleanError>
 /// other vertices; two are in one fan when they share one).
 fn fans(opposite: &[[usize; 2]]) -> usize {
     let n = opposite.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
+    let mut sets = UnionFind::new(n);
     for i in 0..n {
         for j in i + 1..n {
             if opposite[i].iter().any(|v| opposite[j].contains(v)) {
-                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-                parent[a] = b;
+                sets.union(i, j);
             }
         }
     }
-    (0..n).filter(|&i| root(&mut parent, i) == i).count()
+    (0..n).filter(|&i| sets.root(i) == i).count()
 }
 
 /// Connected parts of a surface (triangles sharing an edge).
 fn parts(tris: &[[usize; 3]]) -> usize {
-    let mut parent: Vec<usize> = (0..tris.len()).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    let mut by_edge: HashMap<[usize; 2], usize> = HashMap::new();
-    for (f, t) in tris.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if let Some(&g) = by_edge.get(&[a.min(b), a.max(b)]) {
-                let (x, y) = (root(&mut parent, f), root(&mut parent, g));
-                parent[x] = y;
-            } else {
-                by_edge.insert([a.min(b), a.max(b)], f);
-            }
-        }
-    }
-    (0..tris.len())
-        .filter(|&f| root(&mut parent, f) == f)
-        .count()
+    let part = edge_connected_parts(tris, |_, _| true);
+    (0..tris.len()).filter(|&f| part[f] == f).count()
 }
