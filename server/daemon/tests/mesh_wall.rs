@@ -164,6 +164,27 @@ fn surfaces_that_cannot_have_a_wall_exit_non_zero_with_why() {
         "{err}"
     );
 
+    // A bad target edge is refused for a membrane as for a wall.
+    let run = vesseld()
+        .args([
+            "mesh",
+            "wall",
+            "--membrane",
+            "--target-edge=-0.001",
+            "--surface",
+        ])
+        .arg(config("meshes/beamadapter_vessels/carotids.stl"))
+        .args(["--unit", "mm", "--out"])
+        .arg(temp("never3.msh"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("target edge") && err.contains("positive"),
+        "{err}"
+    );
+
     // Three triangles on one edge.
     let stl = temp("fin.stl");
     std::fs::write(

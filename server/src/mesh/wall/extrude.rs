@@ -66,8 +66,8 @@ pub fn extrude(
     layers: usize,
 ) -> Result<Extruded, String> {
     let n = surface.nodes.len();
-    let normals = vertex_normals(surface, rims);
     let neighbours = neighbours(surface);
+    let normals = vertex_normals(surface, rims, &neighbours);
     let mut fraction = vec![1.0; n];
     for _ in 0..MAX_ROUNDS {
         let offsets: Vec<Real> = (0..n).map(|v| thickness[v] * fraction[v]).collect();
@@ -105,7 +105,7 @@ pub fn extrude(
 /// Angle-weighted vertex normals (Thürmer & Wüthrich 1998: independent of
 /// how the surface is triangulated), smoothed away from the rims, turned
 /// into each rim's plane at a rim.
-fn vertex_normals(surface: &TriMesh, rims: &[Rim]) -> Vec<Vec3> {
+fn vertex_normals(surface: &TriMesh, rims: &[Rim], neighbours: &[Vec<usize>]) -> Vec<Vec3> {
     let mut n = vec![Vec3::zeros(); surface.nodes.len()];
     for t in &surface.tris {
         let p = t.map(|i| surface.nodes[i]);
@@ -123,7 +123,6 @@ fn vertex_normals(surface: &TriMesh, rims: &[Rim]) -> Vec<Vec3> {
             on_rim[v] = true;
         }
     }
-    let neighbours = neighbours(surface);
     let unit = |v: Vec3| v.try_normalize(0.0).unwrap_or_else(Vec3::zeros);
     let mut n: Vec<Vec3> = n.into_iter().map(unit).collect();
     // A rim vertex's neighbours lie on one side of it: averaging them would

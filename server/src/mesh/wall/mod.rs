@@ -161,22 +161,23 @@ pub fn check_spec(spec: &WallSpec) -> Result<(), WallError> {
             spec.order
         )));
     }
-    if let Some(l) = spec.target_edge {
+    Ok(())
+}
+
+/// The cleaned (and, if asked, remeshed) lumen surface and its rims: what
+/// a wall is grown from, and what a membrane model uses directly. The
+/// target edge is checked here, the one way both reach the remesher.
+pub fn prepare(
+    surface: &TriMesh,
+    target_edge: Option<Real>,
+) -> Result<(TriMesh, CleanReport, Option<usize>, Vec<Rim>), WallError> {
+    if let Some(l) = target_edge {
         if !(l > 0.0 && l.is_finite()) {
             return Err(WallError(format!(
                 "target edge = {l}: expected a positive length"
             )));
         }
     }
-    Ok(())
-}
-
-/// The cleaned (and, if asked, remeshed) lumen surface and its rims: what
-/// a wall is grown from, and what a membrane model uses directly.
-pub fn prepare(
-    surface: &TriMesh,
-    target_edge: Option<Real>,
-) -> Result<(TriMesh, CleanReport, Option<usize>, Vec<Rim>), WallError> {
     let (cleaned, report) = clean::clean(surface).map_err(|e| WallError(e.to_string()))?;
     let (surface, remeshed_from) = match target_edge {
         Some(l) => (remesh::remesh(&cleaned, l), Some(cleaned.tris.len())),
@@ -258,13 +259,12 @@ fn transfer(
     values: &[Real],
     points: &[crate::Vec3],
 ) -> Result<Vec<Real>, WallError> {
-    let mut lengths: Vec<Real> = input
+    // A cell of the longest edge holds every point's closest triangle nearby.
+    let cell = input
         .edges()
         .iter()
         .map(|&[i, j]| (input.nodes[i] - input.nodes[j]).norm())
-        .collect();
-    lengths.sort_by(Real::total_cmp);
-    let cell = lengths.last().copied().unwrap_or(1.0);
+        .fold(0.0, Real::max);
     let grid = remesh::Projector::new(input, cell);
     points
         .iter()

@@ -14,9 +14,9 @@
 //! made.
 //!
 //! Written here rather than taken from a crate: meshopt (meshoptimizer)
-//! simplifies for appearance, keeps no edge-length target and leaves the
-//! slivers a finite-element wall cannot use, and no maintained Rust crate
-//! offers isotropic remeshing.
+//! simplifies by quadric error for appearance, with no edge-length target
+//! and no guard on the triangles' quality, which the wall's elements need;
+//! no maintained Rust crate offers isotropic remeshing.
 
 use crate::mesh::TriMesh;
 use crate::{Real, Vec3};

@@ -54,10 +54,10 @@ impl MovingClamp {
         match &self.motion {
             Motion::Velocity(v) => (UnitQuaternion::identity(), v * t),
             Motion::Trace(tr) => {
-                let mut first = 0;
-                let (p0, q0) = tr.pose_at(tr.span().0, &mut first);
-                let (p, q) = tr.pose_at(tr.span().0 + t, &mut self.hint);
-                (q * q0.inverse(), p - p0)
+                // Relative to the first sample (the trace starts at t = 0).
+                let first = &tr.samples[0];
+                let (p, q) = tr.pose_at(t, &mut self.hint);
+                (q * first.orientation.inverse(), p - first.position)
             }
         }
     }
