@@ -95,6 +95,7 @@ fn a_made_wall_is_clamped_and_loaded_by_name() {
             layers: 2,
             order: 1,
             target_edge: None,
+            point_arrays: Vec::new(),
         },
     )
     .unwrap();

@@ -8,6 +8,7 @@
 use vesselsim::collision::BarycentricMapping;
 use vesselsim::mesh::Mesh;
 use vesselsim::physics::material::Material;
+use vesselsim::physics::per_element::PerElement;
 use vesselsim::physics::reduced::stvk::{self, ReducedStvk, StvkScratch};
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
@@ -138,7 +139,7 @@ fn the_projection_is_the_fine_stvk_in_the_basis() {
         assert_eq!(t.order(), order);
         let rest = t.nodes.clone();
         let phi = basis(&rest, 5);
-        let points = stvk::strain_points(t);
+        let points = stvk::strain_points(t, &PerElement::All(1.0));
         let w = ReducedStvk::project(&points, MATERIAL.lame(), &phi, |_| {});
         let q = [0.9, -0.7, 0.5, 0.8, -0.6];
         let x = displaced(&rest, &phi, &q);
@@ -189,7 +190,12 @@ fn the_hessian_load_is_the_second_derivative_of_the_fine_force() {
         };
         let rest = t.nodes.clone();
         let (a, b) = (field(rest.len(), 1, 1e-5), field(rest.len(), 2, 1e-5));
-        let h = stvk::hessian_load(&stvk::strain_points(t), MATERIAL.lame(), &a, &b);
+        let h = stvk::hessian_load(
+            &stvk::strain_points(t, &PerElement::All(1.0)),
+            MATERIAL.lame(),
+            &a,
+            &b,
+        );
         let gradient = |sa: Real, sb: Real| {
             let x: Vec<Vec3> = rest
                 .iter()

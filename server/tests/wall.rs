@@ -33,6 +33,7 @@ fn spec(t: Real, layers: usize, order: u8) -> WallSpec {
         layers,
         order,
         target_edge: None,
+        point_arrays: Vec::new(),
     }
 }
 
@@ -398,6 +399,7 @@ fn a_thickness_per_vertex_survives_remeshing() {
             layers: 1,
             order: 1,
             target_edge: Some(0.8),
+            point_arrays: Vec::new(),
         },
     )
     .unwrap();
@@ -418,9 +420,70 @@ fn a_thickness_per_vertex_survives_remeshing() {
             layers: 1,
             order: 1,
             target_edge: None,
+            point_arrays: Vec::new(),
         },
     )
     .unwrap_err()
     .to_string();
     assert!(bad.contains("one per vertex"), "{bad}");
+}
+
+/// A segmentation's point array (a stiffness linear in z) is carried onto
+/// every wall node: each layer's copy of a surface vertex takes the value
+/// interpolated there (exact for a linear field, remeshed or not), each
+/// mid-edge node its edge's mean. It reaches the Gmsh file as `$NodeData`
+/// and reads back on the same nodes, exactly.
+#[test]
+fn a_point_array_is_carried_onto_the_wall_and_into_the_file() {
+    use vesselsim::mesh::io::{read_mesh_file, DataArray};
+    let (surface, _, _) = tube(24, 10, None);
+    let law = |z: Real| 400.0 + 25.0 * z;
+    let layers = 2;
+    for (order, target) in [(1, None), (2, Some(1.2))] {
+        let w = wall::build(
+            &surface,
+            &WallSpec {
+                point_arrays: vec![DataArray {
+                    name: "E_kPa".into(),
+                    components: 1,
+                    values: surface.nodes.iter().map(|p| law(p.z)).collect(),
+                }],
+                target_edge: target,
+                ..spec(0.4, layers, order)
+            },
+        )
+        .unwrap();
+        let a = &w.point_data[0];
+        assert_eq!(a.values.len(), w.mesh.nodes.len());
+        let n = w.surface.nodes.len();
+        // Projection onto the input keeps z to round-off; interpolation
+        // of a linear field is exact: 1e-9 of the values (~700).
+        for i in 0..(layers + 1) * n {
+            let want = law(w.surface.nodes[i % n].z);
+            assert!(
+                (a.values[i] - want).abs() < 1e-9 * want,
+                "order {order}: node {i}: {} against {want}",
+                a.values[i]
+            );
+        }
+        for e in w.mesh.elements10() {
+            for (k, [i, j]) in vesselsim::mesh::quadratic::MID_EDGES.iter().enumerate() {
+                let mean = 0.5 * (a.values[e[*i]] + a.values[e[*j]]);
+                assert_eq!(a.values[e[4 + k]], mean, "order {order}");
+            }
+        }
+        let path = std::env::temp_dir().join(format!(
+            "vesselsim-wall-array-{}-{order}.msh",
+            std::process::id()
+        ));
+        std::fs::write(&path, w.gmsh_text()).unwrap();
+        let read = read_mesh_file(&path).unwrap();
+        let back = read
+            .arrays
+            .point_data
+            .iter()
+            .find(|d| d.name == "E_kPa")
+            .expect("the array is in the file");
+        assert_eq!(back.values, a.values, "order {order}: written exactly");
+    }
 }

@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use vesselsim::mesh::io::gmsh_writer::{write_gmsh41, GroupCells, PhysicalGroup};
-use vesselsim::mesh::io::PointArray;
+use vesselsim::mesh::io::DataArray;
 use vesselsim::mesh::wall::{self, Thickness, Wall, WallSpec};
 use vesselsim::mesh::{io, Mesh, TriMesh};
 use vesselsim::Real;
@@ -123,7 +123,10 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
             name: "membrane",
             cells: GroupCells::Tris(&s.tris),
         });
-        write_gmsh41(&a.out, &s.nodes, &groups)?;
+        let carried = wall::carry(&surface, &scalar_arrays(&arrays), &s)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", a.surface.display()))?;
+        print_carried(&carried);
+        write_gmsh41(&a.out, &s.nodes, &groups, &carried)?;
         println!(
             "wrote {}: groups {}, membrane",
             a.out.display(),
@@ -146,6 +149,7 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
         layers: a.layers,
         order: a.order,
         target_edge: target,
+        point_arrays: scalar_arrays(&arrays),
     };
     let w = wall::build(&surface, &spec).map_err(|e| {
         let source = match &a.thickness_array {
@@ -157,6 +161,7 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
     print_clean(&w.clean, w.remeshed_from, &w.surface, u);
     print_rims(&w.rims, u);
     print_wall(&w, &spec, u);
+    print_carried(&w.point_data);
     write_wall(&a.out, &w)?;
     let names: Vec<&str> = w.groups.iter().map(|g| g.name.as_str()).collect();
     println!(
@@ -167,8 +172,30 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The surface's scalar point arrays: what is carried onto the output's
+/// nodes (a segmentation's stiffness, thickness, …), for a scene's
+/// `{ array = "NAME" }`.
+fn scalar_arrays(arrays: &[DataArray]) -> Vec<DataArray> {
+    arrays
+        .iter()
+        .filter(|a| a.components == 1)
+        .cloned()
+        .collect()
+}
+
+fn print_carried(arrays: &[DataArray]) {
+    if arrays.is_empty() {
+        return;
+    }
+    let names: Vec<String> = arrays.iter().map(|a| format!("'{}'", a.name)).collect();
+    println!(
+        "point arrays carried onto the nodes ($NodeData, for a scene's {{ array = \"NAME\" }}): {}",
+        names.join(", ")
+    );
+}
+
 /// The values of the one-component point array `name`.
-fn thickness_array<'a>(path: &Path, arrays: &'a [PointArray], name: &str) -> Result<&'a [Real]> {
+fn thickness_array<'a>(path: &Path, arrays: &'a [DataArray], name: &str) -> Result<&'a [Real]> {
     let Some(a) = arrays.iter().find(|a| a.name == name) else {
         let names: Vec<&str> = arrays.iter().map(|a| a.name.as_str()).collect();
         bail!(
@@ -193,7 +220,7 @@ fn thickness_array<'a>(path: &Path, arrays: &'a [PointArray], name: &str) -> Res
 
 /// The surface as triangles and its point arrays; a volume mesh is
 /// refused (it has a wall).
-fn read_surface(path: &Path) -> Result<(TriMesh, Vec<PointArray>)> {
+fn read_surface(path: &Path) -> Result<(TriMesh, Vec<DataArray>)> {
     let (mesh, arrays) = io::read_mesh_arrays(path)?;
     match mesh {
         Mesh::Tri(t) => Ok((t, arrays)),

@@ -407,10 +407,10 @@ impl ToolContact {
     /// The narrow phase over `self.candidates`, the wall at `x`.
     fn narrow(&mut self, x: &[Vec3], h: Real) {
         let tool = self.tool;
-        let r = tool.radius + self.surface.offset;
         let (a1, b1) = tool.core(&tool.pose);
         let (a0, b0) = tool.core(&tool.previous);
         for &t in &self.candidates {
+            let r = tool.radius + self.surface.offsets.at(t as usize);
             let tri = self.surface.triangles[t as usize];
             let c = tri.map(|v| self.surface.positions[v]);
             let n = triangle_normal(c);

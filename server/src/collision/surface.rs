@@ -16,6 +16,7 @@ use super::mapping::{nearest_triangle, BarycentricMapping};
 use crate::mesh::topology::edge_use_counts;
 use crate::mesh::{Mesh, TriMesh};
 use crate::physics::contact::ContactPoint;
+use crate::physics::per_element::PerElement;
 use crate::{Real, Vec3};
 
 /// Where a surface vertex comes from.
@@ -35,8 +36,10 @@ pub struct CollisionSurface {
     /// Current vertex positions (after [`CollisionSurface::update`]).
     pub positions: Vec<Vec3>,
     pub one_sided: bool,
-    /// Distance of the touched surface from these triangles (half a
-    /// membrane's thickness; 0 for a volume's boundary).
+    /// Distance of the touched surface from each triangle (half a
+    /// membrane's thickness there; 0 for a volume's boundary).
+    pub offsets: PerElement<Real>,
+    /// The largest of [`Self::offsets`], for the broad phase's margins.
     pub offset: Real,
     /// Triangles sharing each edge `k` (corners `k`, `k+1`) of each triangle.
     pub edge_degree: Vec<[u8; 3]>,
@@ -51,8 +54,9 @@ impl CollisionSurface {
         source: VertexSource,
         positions: Vec<Vec3>,
         one_sided: bool,
-        offset: Real,
+        offsets: PerElement<Real>,
     ) -> Self {
+        let offset = offsets.range(triangles.len()).1.max(0.0);
         let counts = edge_use_counts(&triangles);
         let edge_degree = triangles
             .iter()
@@ -78,6 +82,7 @@ impl CollisionSurface {
             source,
             positions,
             one_sided,
+            offsets,
             offset,
             edge_degree,
             vertex_degree,
@@ -86,8 +91,9 @@ impl CollisionSurface {
     }
 
     /// The mechanical mesh's own surface: a tetrahedral mesh's boundary
-    /// faces (one-sided), or a triangle mesh (a membrane of `thickness`).
-    pub fn of_mesh(mesh: &Mesh, thickness: Real) -> Self {
+    /// faces (one-sided), or a triangle mesh (a membrane of `thickness`,
+    /// one for all triangles or one per triangle).
+    pub fn of_mesh(mesh: &Mesh, thickness: impl Into<PerElement<Real>>) -> Self {
         match mesh {
             Mesh::Tet(m) => {
                 let faces = m.boundary_faces();
@@ -100,7 +106,13 @@ impl CollisionSurface {
                 }
                 let tris = faces.iter().map(|f| f.map(|i| local[i])).collect();
                 let positions = nodes.iter().map(|&i| m.nodes[i]).collect();
-                Self::new(tris, VertexSource::Nodes(nodes), positions, true, 0.0)
+                Self::new(
+                    tris,
+                    VertexSource::Nodes(nodes),
+                    positions,
+                    true,
+                    PerElement::All(0.0),
+                )
             }
             Mesh::Tri(m) => {
                 let nodes: Vec<usize> = (0..m.nodes.len()).collect();
@@ -109,7 +121,7 @@ impl CollisionSurface {
                     VertexSource::Nodes(nodes),
                     m.nodes.clone(),
                     false,
-                    0.5 * thickness,
+                    thickness.into().map(|t| 0.5 * t),
                 )
             }
         }
@@ -144,7 +156,7 @@ impl CollisionSurface {
             VertexSource::Mapped(map),
             surface.nodes.clone(),
             closed,
-            0.0,
+            PerElement::All(0.0),
         )
     }
 

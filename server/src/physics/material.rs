@@ -1,6 +1,8 @@
 //! Linear-elastic material constants: Young's modulus and Poisson ratio to
-//! Lamé coefficients, plane stress for membranes.
+//! Lamé coefficients, plane stress for membranes; the same on each element
+//! when the wall's properties vary ([`ElementMaterial`]).
 
+use crate::physics::per_element::PerElement;
 use crate::Real;
 
 /// An isotropic elastic material, SI units.
@@ -33,23 +35,72 @@ impl Lame {
     }
 }
 
-impl Material {
+impl Lame {
     /// λ = E ν / ((1 + ν)(1 − 2ν)),  μ = E / (2 (1 + ν)).
-    pub fn lame(&self) -> Lame {
-        let (e, nu) = (self.young_modulus, self.poisson_ratio);
+    pub fn of(young_modulus: Real, poisson_ratio: Real) -> Lame {
+        let (e, nu) = (young_modulus, poisson_ratio);
         Lame {
             lambda: e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
             mu: e / (2.0 * (1.0 + nu)),
         }
     }
 
-    /// Plane-stress Lamé coefficients for membranes: λ* = 2 λ μ / (λ + 2 μ).
-    pub fn lame_plane_stress(&self) -> Lame {
-        let Lame { lambda, mu } = self.lame();
+    /// The plane-stress pair of membranes: λ* = 2 λ μ / (λ + 2 μ).
+    pub fn plane_stress(self) -> Lame {
+        let Lame { lambda, mu } = self;
         Lame {
             lambda: 2.0 * lambda * mu / (lambda + 2.0 * mu),
             mu,
         }
+    }
+}
+
+/// The wall's material on each element: what [`Material`] is once the
+/// scene's properties are read from the mesh (one value for all elements,
+/// or one per element where a property names an array). Poisson's ratio
+/// is one for the wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementMaterial {
+    pub young_modulus: PerElement<Real>,
+    pub poisson_ratio: Real,
+    pub density: PerElement<Real>,
+    /// Membranes' thickness (m).
+    pub thickness: Option<PerElement<Real>>,
+}
+
+impl ElementMaterial {
+    /// Every element of `m`.
+    pub fn uniform(m: &Material) -> Self {
+        ElementMaterial {
+            young_modulus: PerElement::All(m.young_modulus),
+            poisson_ratio: m.poisson_ratio,
+            density: PerElement::All(m.density),
+            thickness: m.thickness.map(PerElement::All),
+        }
+    }
+
+    /// Each element's Lamé pair.
+    pub fn lame(&self) -> PerElement<Lame> {
+        let nu = self.poisson_ratio;
+        self.young_modulus.map(|e| Lame::of(e, nu))
+    }
+
+    /// Each element's plane-stress Lamé pair (membranes).
+    pub fn lame_plane_stress(&self) -> PerElement<Lame> {
+        let nu = self.poisson_ratio;
+        self.young_modulus.map(|e| Lame::of(e, nu).plane_stress())
+    }
+}
+
+impl Material {
+    /// λ = E ν / ((1 + ν)(1 − 2ν)),  μ = E / (2 (1 + ν)).
+    pub fn lame(&self) -> Lame {
+        Lame::of(self.young_modulus, self.poisson_ratio)
+    }
+
+    /// Plane-stress Lamé coefficients for membranes: λ* = 2 λ μ / (λ + 2 μ).
+    pub fn lame_plane_stress(&self) -> Lame {
+        self.lame().plane_stress()
     }
 
     /// Checks the constants, naming the field that is wrong.

@@ -17,6 +17,7 @@ pub mod linalg;
 pub mod load;
 pub mod mass;
 pub mod material;
+pub mod per_element;
 pub mod reduced;
 pub mod schedule;
 pub mod statics;

@@ -7,30 +7,58 @@
 
 use super::build::{invalid, SceneError};
 use super::config::{
-    FixedConfig, Generate, LoadConfig, ModelKind, PreconditionerKind, SceneConfig, ToolConfig,
-    ToolShapeKind, MAX_CONTACT_STIFFNESS,
+    FixedConfig, Generate, LoadConfig, ModelKind, PreconditionerKind, Property, SceneConfig,
+    ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
 };
 use super::limits;
-use crate::physics::material::Material;
 use crate::Real;
 
-/// The scene's material as the force fields take it.
-pub fn material(cfg: &SceneConfig) -> Material {
+/// `[material]`: each number against the range a scene can run with, and
+/// each array a property names (its values are checked when the mesh is
+/// read, `build::properties`).
+fn material(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     let m = &cfg.material;
-    Material {
-        young_modulus: m.young_modulus,
-        poisson_ratio: m.poisson_ratio,
-        density: m.density,
-        thickness: m.thickness,
+    let property = |name: &str, p: &Property, range: limits::Range| {
+        let field = format!("material.{name}");
+        match p {
+            Property::Value(v) => range.check(*v).map_err(|e| invalid(origin, &field, e)),
+            Property::Array(a) if a.array.trim().is_empty() => Err(invalid(
+                origin,
+                format!("{field}.array"),
+                "empty: expected the name of a point or cell array of the mesh file",
+            )),
+            Property::Array(a) if !(a.scale.is_finite() && a.scale > 0.0) => Err(invalid(
+                origin,
+                format!("{field}.scale"),
+                format!("{}: expected a finite number > 0 (what one unit of the array is in {})", a.scale, range.unit),
+            )),
+            Property::Array(_) if cfg.mesh.file.is_none() => Err(invalid(
+                origin,
+                &field,
+                "an array of a generated mesh: arrays are read from a mesh file; expected a number, or [mesh] file = …",
+            )),
+            Property::Array(_) => Ok(()),
+        }
+    };
+    property("young_modulus", &m.young_modulus, limits::YOUNG_MODULUS)?;
+    if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+        return Err(invalid(
+            origin,
+            "material.poisson_ratio",
+            format!("{}: expected a number in (-1, 0.5)", m.poisson_ratio),
+        ));
     }
+    property("density", &m.density, limits::DENSITY)?;
+    if let Some(t) = &m.thickness {
+        property("thickness", t, limits::THICKNESS)?;
+    }
+    Ok(())
 }
 
 /// Every check that needs no mesh, in the order of the scene's tables.
 pub fn scene(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     mesh_source(origin, cfg)?;
-    material(cfg)
-        .check()
-        .map_err(|msg| invalid(origin, "material", msg))?;
+    material(origin, cfg)?;
     model(origin, cfg)?;
     solver(origin, cfg)?;
     fixed(origin, cfg)?;

@@ -156,10 +156,55 @@ pub enum Generate {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialConfig {
-    pub young_modulus: Real,
+    pub young_modulus: Property,
     pub poisson_ratio: Real,
-    pub density: Real,
-    pub thickness: Option<Real>,
+    pub density: Property,
+    pub thickness: Option<Property>,
+}
+
+/// A wall property: one number for the whole wall, or per element from a
+/// data array of the mesh file, `{ array = "NAME", scale = S }` — the
+/// array's values times `scale` (default 1) in the field's SI unit. A
+/// point array gives an element the mean of its corner nodes' values; a
+/// cell array its own value.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(
+    untagged,
+    expecting = "a number, or an array of the mesh file as { array = \"NAME\", scale = S }"
+)]
+pub enum Property {
+    Value(Real),
+    Array(ArrayProperty),
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ArrayProperty {
+    /// The array's name in the mesh file.
+    pub array: String,
+    /// What one unit of the array is in the field's SI unit.
+    #[serde(default = "unit_scale")]
+    pub scale: Real,
+}
+
+fn unit_scale() -> Real {
+    1.0
+}
+
+impl Property {
+    /// The number, when the property is one.
+    pub fn value(&self) -> Option<Real> {
+        match self {
+            Property::Value(v) => Some(*v),
+            Property::Array(_) => None,
+        }
+    }
+}
+
+impl From<Real> for Property {
+    fn from(v: Real) -> Self {
+        Property::Value(v)
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -5,14 +5,17 @@
 //! make the mesh; every other type is skipped. Physical groups
 //! (`$PhysicalNames`, and in 4.1 the `$Entities` that carry them) are read
 //! as named node sets, from elements of every type, so a scene can select
-//! `rim_1` or `inner` by name. Other sections (`$NodeData`, …) are skipped.
+//! `rim_1` or `inner` by name. `$NodeData` and `$ElementData` (ASCII, or
+//! binary in a 4.1 binary file) are read as named data arrays, the view
+//! name being the first string tag; `$ElementNodeData` and other sections
+//! are skipped.
 //!
 //! Hand-written rather than through the `mshio` crate: mshio only reads 4.1,
 //! and for files whose node tags are contiguous it drops the tags, so a file
 //! whose nodes are not listed in tag order would be read with the wrong
 //! connectivity; it also cannot give line numbers.
 
-use super::{capacity, Cells, Scanner};
+use super::{capacity, Cells, DataArray, FileArrays, MeshFile, Scanner};
 use crate::mesh::{Mesh, MeshError, NodeGroup};
 use crate::Vec3;
 use std::collections::{BTreeMap, HashMap};
@@ -58,6 +61,16 @@ struct Reader<'a> {
     /// The (dimension, physical tag)s of the elements being read.
     current: Vec<(i64, i64)>,
     group_nodes: BTreeMap<(i64, i64), Vec<usize>>,
+    node_data: Vec<TaggedData>,
+    element_data: Vec<TaggedData>,
+}
+
+/// A `$NodeData` / `$ElementData` view: values by node or element tag.
+struct TaggedData {
+    name: String,
+    components: usize,
+    tags: Vec<u64>,
+    values: Vec<f64>,
 }
 
 /// Parses the bytes of a `.msh` file; `path` is used in errors.
@@ -68,6 +81,12 @@ pub fn parse_gmsh(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
 /// [`parse_gmsh`] with the file's physical groups: each named by
 /// `$PhysicalNames`, or by its tag when it has no name.
 pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
+    parse_gmsh_file(data, path).map(|f| (f.mesh, f.groups))
+}
+
+/// [`parse_gmsh_groups`] with the file's `$NodeData` (per node) and
+/// `$ElementData` (per element of the mesh read) arrays.
+pub fn parse_gmsh_file(data: &[u8], path: &Path) -> Result<MeshFile, MeshError> {
     let mut s = Scanner::new(data, path);
     let (first, at) = s
         .nonblank_line()
@@ -144,6 +163,8 @@ pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGrou
         entity_groups: HashMap::new(),
         current: Vec::new(),
         group_nodes: BTreeMap::new(),
+        node_data: Vec::new(),
+        element_data: Vec::new(),
     };
     r.expect_end("MeshFormat")?;
     while let Some((line, at)) = r.s.nonblank_line() {
@@ -181,6 +202,15 @@ pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGrou
                 r.entities()?;
                 r.expect_end("Entities")?;
             }
+            "NodeData" | "ElementData" => {
+                let d = r.tagged_data(&name)?;
+                if name == "NodeData" {
+                    r.node_data.push(d);
+                } else {
+                    r.element_data.push(d);
+                }
+                r.expect_end(&name)?;
+            }
             _ => r.skip_section(&name, at)?,
         }
     }
@@ -189,6 +219,9 @@ pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGrou
         cells,
         physical_names,
         group_nodes,
+        tag_to_index,
+        node_data,
+        element_data,
         ..
     } = r;
     let groups = group_nodes
@@ -206,7 +239,67 @@ pub fn parse_gmsh_groups(data: &[u8], path: &Path) -> Result<(Mesh, Vec<NodeGrou
             }
         })
         .collect();
-    Ok((cells.finish(path, nodes)?, groups))
+    let n_nodes = nodes.len();
+    let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
+    let point_data = node_data
+        .into_iter()
+        .map(|d| d.on_nodes(&tag_to_index, n_nodes, path))
+        .collect::<Result<_, _>>()?;
+    let cell_data = element_data
+        .into_iter()
+        .map(|d| {
+            let row: HashMap<u64, usize> =
+                d.tags.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+            d.array()
+                .on_elements(&origins, |tag| row.get(&tag).copied())
+        })
+        .collect();
+    Ok(MeshFile {
+        mesh,
+        groups,
+        arrays: FileArrays {
+            point_data,
+            cell_data,
+        },
+    })
+}
+
+impl TaggedData {
+    fn array(&self) -> DataArray {
+        DataArray {
+            name: self.name.clone(),
+            components: self.components,
+            values: self.values.clone(),
+        }
+    }
+
+    /// The values on the mesh's nodes, NaN at a node the view leaves out.
+    fn on_nodes(
+        self,
+        index: &HashMap<u64, usize>,
+        n: usize,
+        path: &Path,
+    ) -> Result<DataArray, MeshError> {
+        let k = self.components;
+        let mut values = vec![f64::NAN; n * k];
+        for (row, tag) in self.tags.iter().enumerate() {
+            let Some(&i) = index.get(tag) else {
+                return Err(MeshError::parse(
+                    path,
+                    format!(
+                        "$NodeData '{}': node tag {tag} is not defined in $Nodes",
+                        self.name
+                    ),
+                ));
+            };
+            values[i * k..(i + 1) * k].copy_from_slice(&self.values[row * k..(row + 1) * k]);
+        }
+        Ok(DataArray {
+            name: self.name,
+            components: k,
+            values,
+        })
+    }
 }
 
 impl<'a> Reader<'a> {
@@ -447,6 +540,7 @@ impl<'a> Reader<'a> {
                     self.current.push((dim, phys as i64));
                 }
             }
+            self.cells.cell = nums[0];
             self.element(e, etype, node_tags, at)?;
         }
         self.element_count += n;
@@ -490,14 +584,97 @@ impl<'a> Reader<'a> {
         if want == 10 {
             // Gmsh lists edge 23 before edge 13; the mesh keeps VTK's order.
             idx.swap(8, 9);
-            self.cells.tets10.push(idx);
+            self.cells.push_tet10(idx);
         } else if want == 4 {
             let idx = [idx[0], idx[1], idx[2], idx[3]];
-            self.cells.tets.push(idx);
+            self.cells.push_tet(idx);
         } else {
-            self.cells.tris.push([idx[0], idx[1], idx[2]]);
+            self.cells.push_tri([idx[0], idx[1], idx[2]]);
         }
         Ok(())
+    }
+
+    // ---- post-processing data ----
+
+    /// A `$NodeData` / `$ElementData` section after its header line: string
+    /// tags (the first is the view's name), real tags, integer tags (time
+    /// step, components, count), then `tag value…` per entity; binary
+    /// after the ASCII tags in a binary file.
+    fn tagged_data(&mut self, section: &str) -> Result<TaggedData, MeshError> {
+        let at = self.s.pos;
+        let n_strings: usize = self
+            .s
+            .parse(&format!("${section}: the number of string tags"))?;
+        self.s.line();
+        let mut name = String::new();
+        for k in 0..n_strings {
+            let (l, _) = self.s.line().ok_or_else(|| {
+                self.loc_err(
+                    self.s.data.len(),
+                    format!("unexpected end of file in ${section}"),
+                )
+            })?;
+            if k == 0 {
+                name = l.trim().trim_matches('"').to_string();
+            }
+        }
+        let n_reals: usize = self
+            .s
+            .parse(&format!("${section}: the number of real tags"))?;
+        for _ in 0..n_reals {
+            self.s.parse::<f64>(&format!("${section}: a real tag"))?;
+        }
+        let n_ints: usize = self
+            .s
+            .parse(&format!("${section}: the number of integer tags"))?;
+        let mut ints = Vec::with_capacity(n_ints.min(8));
+        for _ in 0..n_ints {
+            ints.push(
+                self.s
+                    .parse::<i64>(&format!("${section}: an integer tag"))?,
+            );
+        }
+        let (Some(&components), Some(&count)) = (ints.get(1), ints.get(2)) else {
+            return Err(self.loc_err(
+                at,
+                format!("${section} '{name}': {n_ints} integer tags, expected at least 3 (time step, components, count)"),
+            ));
+        };
+        let (Ok(components @ 1..), Ok(count)) =
+            (usize::try_from(components), usize::try_from(count))
+        else {
+            return Err(self.loc_err(
+                at,
+                format!(
+                    "${section} '{name}': bad component count {components} or entity count {count}"
+                ),
+            ));
+        };
+        if self.binary.is_some() {
+            // The ASCII tags end with their line; the binary entries follow.
+            self.s.line();
+        }
+        let mut tags = Vec::with_capacity(capacity(count, self.s.data.len() / 8));
+        let mut values = Vec::with_capacity(capacity(count * components, self.s.data.len() / 8));
+        for _ in 0..count {
+            // `int` in binary files, 4.1 included (the format's spec and
+            // meshio agree), unlike the `size_t` tags of $Nodes.
+            let at = self.s.pos;
+            let tag = self.int(&format!("${section} '{name}': an entity tag"))?;
+            let tag = u64::try_from(tag).map_err(|_| {
+                self.loc_err(at, format!("${section} '{name}': bad entity tag {tag}"))
+            })?;
+            tags.push(tag);
+            for _ in 0..components {
+                values.push(self.double(&format!("${section} '{name}': a value"))?);
+            }
+        }
+        Ok(TaggedData {
+            name,
+            components,
+            tags,
+            values,
+        })
     }
 
     // ---- format 4.1 ----
@@ -593,6 +770,7 @@ impl<'a> Reader<'a> {
                                 )
                             })?;
                         let tags = nums.get(1..).unwrap_or(&[]);
+                        self.cells.cell = nums.first().copied().unwrap_or(0);
                         self.element(e, etype, tags, at)?;
                         e += 1;
                     }
@@ -607,7 +785,7 @@ impl<'a> Reader<'a> {
                     let mut tags = Vec::with_capacity(per);
                     for _ in 0..n {
                         let at = self.s.pos;
-                        self.size("an element tag")?;
+                        self.cells.cell = self.size("an element tag")?;
                         tags.clear();
                         for _ in 0..per {
                             tags.push(self.size("an element's node tag")?);

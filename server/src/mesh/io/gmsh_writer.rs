@@ -7,8 +7,11 @@
 //! name in `$PhysicalNames`. All nodes sit in one block on the first
 //! entity of the highest dimension, as Gmsh does for a mesh without
 //! geometry. Coordinates are written with Rust's shortest round-trip form,
-//! so reading the file back gives the same numbers.
+//! so reading the file back gives the same numbers. Per-node arrays (a
+//! segmentation's wall properties, carried onto the wall) are written as
+//! `$NodeData` views.
 
+use super::DataArray;
 use crate::mesh::MeshError;
 use crate::Vec3;
 use std::fmt::Write as _;
@@ -72,8 +75,9 @@ pub struct PhysicalGroup<'a> {
     pub cells: GroupCells<'a>,
 }
 
-/// The file's text for `nodes` and `groups`.
-pub fn gmsh41_text(nodes: &[Vec3], groups: &[PhysicalGroup]) -> String {
+/// The file's text for `nodes`, `groups` and per-node `node_data` (each a
+/// `$NodeData` view named by the array, one tuple per node).
+pub fn gmsh41_text(nodes: &[Vec3], groups: &[PhysicalGroup], node_data: &[DataArray]) -> String {
     let mut s = String::new();
     s.push_str("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n");
     // Physical tag k + 1 and entity tag (its rank within its dimension) per group.
@@ -144,6 +148,24 @@ pub fn gmsh41_text(nodes: &[Vec3], groups: &[PhysicalGroup]) -> String {
         }
     }
     s.push_str("$EndElements\n");
+    for a in node_data {
+        // One string tag (the name), one real tag (time 0), three integer
+        // tags (step 0, components, count); `{}` prints the shortest
+        // decimal that reads back to the same f64.
+        let _ = writeln!(
+            s,
+            "$NodeData\n1\n\"{}\"\n1\n0\n3\n0\n{}\n{n}",
+            a.name, a.components
+        );
+        for (i, t) in a.values.chunks_exact(a.components.max(1)).enumerate() {
+            let _ = write!(s, "{}", i + 1);
+            for v in t {
+                let _ = write!(s, " {v}");
+            }
+            s.push('\n');
+        }
+        s.push_str("$EndNodeData\n");
+    }
     s
 }
 
@@ -152,8 +174,9 @@ pub fn write_gmsh41(
     path: &Path,
     nodes: &[Vec3],
     groups: &[PhysicalGroup],
+    node_data: &[DataArray],
 ) -> Result<(), MeshError> {
-    std::fs::write(path, gmsh41_text(nodes, groups)).map_err(|cause| MeshError::Io {
+    std::fs::write(path, gmsh41_text(nodes, groups, node_data)).map_err(|cause| MeshError::Io {
         path: path.to_path_buf(),
         cause,
     })

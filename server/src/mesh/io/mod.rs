@@ -57,40 +57,101 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
 /// [`read_mesh`] with the file's named node groups (Gmsh physical groups;
 /// none from the other formats).
 pub fn read_mesh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
-    let is_msh = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("msh"));
-    if is_msh {
-        gmsh::read_gmsh_groups(path)
-    } else {
-        read_mesh(path).map(|m| (m, Vec::new()))
-    }
+    read_mesh_file(path).map(|f| (f.mesh, f.groups))
 }
 
-/// A per-point data array of a mesh file (a VTK XML `<PointData>` array):
-/// `components` values per point, point after point.
+/// A data array of a mesh file: `components` values per node (point
+/// data) or per element of the mesh read (cell data), tuple after tuple.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PointArray {
+pub struct DataArray {
     pub name: String,
     pub components: usize,
     pub values: Vec<crate::Real>,
 }
 
-/// A mesh and its point data arrays: read from `.vtu`/`.vtp` files; other
-/// formats have none.
-pub fn read_mesh_arrays(path: &Path) -> Result<(Mesh, Vec<PointArray>), MeshError> {
+impl DataArray {
+    /// The tuples of a file's cell array, on the elements the mesh kept:
+    /// element `e` came from file cell `origins[e]`, found at tuple
+    /// `index(origins[e])`. An element whose cell has no tuple gets NaN, so
+    /// the user of the array can say which element lacks a value.
+    pub(crate) fn on_elements(
+        &self,
+        origins: &[u64],
+        index: impl Fn(u64) -> Option<usize>,
+    ) -> DataArray {
+        let k = self.components;
+        let mut values = Vec::with_capacity(origins.len() * k);
+        for &o in origins {
+            match index(o).and_then(|i| self.values.get(i * k..(i + 1) * k)) {
+                Some(t) => values.extend_from_slice(t),
+                None => values.extend(std::iter::repeat_n(crate::Real::NAN, k)),
+            }
+        }
+        DataArray {
+            name: self.name.clone(),
+            components: k,
+            values,
+        }
+    }
+}
+
+/// The data arrays of a mesh file, on the mesh read: point data per node,
+/// cell data per element (cells the reading rule dropped are dropped with
+/// their values).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FileArrays {
+    pub point_data: Vec<DataArray>,
+    pub cell_data: Vec<DataArray>,
+}
+
+/// Everything a scene takes from a mesh file: the mesh, its named node
+/// groups and its data arrays.
+#[derive(Debug, Clone)]
+pub struct MeshFile {
+    pub mesh: Mesh,
+    pub groups: Vec<NodeGroup>,
+    pub arrays: FileArrays,
+}
+
+/// Reads a mesh file with its groups (Gmsh physical groups) and data
+/// arrays (VTK XML `<PointData>`/`<CellData>`, legacy VTK `POINT_DATA`/
+/// `CELL_DATA`, Gmsh `$NodeData`/`$ElementData`); formats that carry
+/// neither give none.
+pub fn read_mesh_file(path: &Path) -> Result<MeshFile, MeshError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase())
         .unwrap_or_default();
-    if ext == "vtu" || ext == "vtp" {
-        let data = read_bytes(path)?;
-        vtk::parse_xml_vtk_arrays(&data, path)
-    } else {
-        read_mesh(path).map(|m| (m, Vec::new()))
+    match ext.as_str() {
+        "msh" => {
+            let data = read_bytes(path)?;
+            gmsh::parse_gmsh_file(&data, path)
+        }
+        "vtu" | "vtp" | "vtk" => {
+            let data = read_bytes(path)?;
+            let (mesh, arrays) = if ext == "vtk" {
+                vtk::parse_legacy_vtk_arrays(&data, path)?
+            } else {
+                vtk::parse_xml_vtk_arrays(&data, path)?
+            };
+            Ok(MeshFile {
+                mesh,
+                groups: Vec::new(),
+                arrays,
+            })
+        }
+        _ => Ok(MeshFile {
+            mesh: read_mesh(path)?,
+            groups: Vec::new(),
+            arrays: FileArrays::default(),
+        }),
     }
+}
+
+/// A mesh and its point data arrays (see [`read_mesh_file`]).
+pub fn read_mesh_arrays(path: &Path) -> Result<(Mesh, Vec<DataArray>), MeshError> {
+    read_mesh_file(path).map(|f| (f.mesh, f.arrays.point_data))
 }
 
 /// Reads a whole file, naming it in the error.
@@ -101,18 +162,41 @@ pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, MeshError> {
     })
 }
 
-/// Elements gathered by a reader, and a count of the kinds it ignored.
+/// Elements gathered by a reader, each with the file cell it came from
+/// (a VTK cell index, a Gmsh element tag), and a count of the kinds it
+/// ignored. Readers set [`Cells::cell`] before adding a file cell's
+/// elements, so cell data can follow the elements the rule keeps.
 #[derive(Debug, Default)]
 pub(crate) struct Cells {
+    /// The file cell being added.
+    pub cell: u64,
     pub tets: Vec<[usize; 4]>,
     /// Quadratic tetrahedra, corners then mid-edge nodes in
     /// [`crate::mesh::quadratic::MID_EDGES`] order.
     pub tets10: Vec<[usize; 10]>,
     pub tris: Vec<[usize; 3]>,
+    tet_cells: Vec<u64>,
+    tet10_cells: Vec<u64>,
+    tri_cells: Vec<u64>,
     ignored: BTreeMap<&'static str, usize>,
 }
 
 impl Cells {
+    pub fn push_tet(&mut self, t: [usize; 4]) {
+        self.tets.push(t);
+        self.tet_cells.push(self.cell);
+    }
+
+    pub fn push_tet10(&mut self, t: [usize; 10]) {
+        self.tets10.push(t);
+        self.tet10_cells.push(self.cell);
+    }
+
+    pub fn push_tri(&mut self, t: [usize; 3]) {
+        self.tris.push(t);
+        self.tri_cells.push(self.cell);
+    }
+
     /// Adds a polygon (3 or more vertices) as a fan of triangles from its
     /// first vertex.
     pub fn push_polygon(&mut self, poly: &[usize]) {
@@ -121,7 +205,7 @@ impl Cells {
             return;
         }
         for i in 1..poly.len() - 1 {
-            self.tris.push([poly[0], poly[i], poly[i + 1]]);
+            self.push_tri([poly[0], poly[i], poly[i + 1]]);
         }
     }
 
@@ -133,9 +217,9 @@ impl Cells {
         }
         for i in 0..strip.len() - 2 {
             if i % 2 == 0 {
-                self.tris.push([strip[i], strip[i + 1], strip[i + 2]]);
+                self.push_tri([strip[i], strip[i + 1], strip[i + 2]]);
             } else {
-                self.tris.push([strip[i + 1], strip[i], strip[i + 2]]);
+                self.push_tri([strip[i + 1], strip[i], strip[i + 2]]);
             }
         }
     }
@@ -147,6 +231,15 @@ impl Cells {
 
     /// Applies the tetrahedra-else-triangles rule.
     pub fn finish(self, path: &Path, nodes: Vec<Vec3>) -> Result<Mesh, MeshError> {
+        self.finish_with_cells(path, nodes).map(|(m, _)| m)
+    }
+
+    /// [`Cells::finish`], with the file cell of each element kept.
+    pub fn finish_with_cells(
+        self,
+        path: &Path,
+        nodes: Vec<Vec3>,
+    ) -> Result<(Mesh, Vec<u64>), MeshError> {
         if !self.tets10.is_empty() {
             if !self.tets.is_empty() {
                 return Err(MeshError::parse(
@@ -158,11 +251,14 @@ impl Cells {
                     ),
                 ));
             }
-            Ok(Mesh::Tet(TetMesh::quadratic(nodes, &self.tets10)))
+            Ok((
+                Mesh::Tet(TetMesh::quadratic(nodes, &self.tets10)),
+                self.tet10_cells,
+            ))
         } else if !self.tets.is_empty() {
-            Ok(Mesh::Tet(TetMesh::new(nodes, self.tets)))
+            Ok((Mesh::Tet(TetMesh::new(nodes, self.tets)), self.tet_cells))
         } else if !self.tris.is_empty() {
-            Ok(Mesh::Tri(TriMesh::new(nodes, self.tris)))
+            Ok((Mesh::Tri(TriMesh::new(nodes, self.tris)), self.tri_cells))
         } else {
             let found = if self.ignored.is_empty() {
                 "no elements at all".to_string()

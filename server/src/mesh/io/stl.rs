@@ -95,7 +95,7 @@ fn parse_binary(data: &[u8], path: &Path, count: Option<usize>) -> Result<Mesh, 
             }
             *slot = w.add(key, Vec3::new(p[0], p[1], p[2]));
         }
-        cells.tris.push(tri);
+        cells.push_tri(tri);
     }
     cells.finish(path, w.nodes)
 }
@@ -149,7 +149,7 @@ fn parse_ascii(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
                         format!("facet {facets} has {} vertices, expected 3", f.len()),
                     ));
                 }
-                cells.tris.push([f[0], f[1], f[2]]);
+                cells.push_tri([f[0], f[1], f[2]]);
                 facets += 1;
             }
             _ => {

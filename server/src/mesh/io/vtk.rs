@@ -13,7 +13,7 @@
 //! rejects `<AppendedData encoding="raw">` (SimVascular's files) and panics
 //! on compressed empty arrays (VMTK's files).
 
-use super::{capacity, Cells, PointArray, Scanner};
+use super::{capacity, Cells, DataArray, FileArrays, Scanner};
 use crate::mesh::{Mesh, MeshError};
 use crate::Vec3;
 use std::io::Read;
@@ -39,11 +39,11 @@ fn add_vtk_cell(cells: &mut Cells, ctype: i64, ids: &[usize], cell: usize) -> Re
     match ctype {
         10 => {
             need(4, "tetra")?;
-            cells.tets.push([ids[0], ids[1], ids[2], ids[3]]);
+            cells.push_tet([ids[0], ids[1], ids[2], ids[3]]);
         }
         5 => {
             need(3, "triangle")?;
-            cells.tris.push([ids[0], ids[1], ids[2]]);
+            cells.push_tri([ids[0], ids[1], ids[2]]);
         }
         6 => cells.push_strip(ids),
         7 => cells.push_polygon(ids),
@@ -67,7 +67,7 @@ fn add_vtk_cell(cells: &mut Cells, ctype: i64, ids: &[usize], cell: usize) -> Re
             need(10, "quadratic tetra")?;
             let mut e = [0usize; 10];
             e.copy_from_slice(ids);
-            cells.tets10.push(e);
+            cells.push_tet10(e);
         }
         _ => cells.ignore("other VTK cell"),
     }
@@ -219,6 +219,146 @@ impl<'a> Legacy<'a> {
         Ok(out)
     }
 
+    /// The `POINT_DATA` / `CELL_DATA` sections from header `h` to the end
+    /// of the file: (point arrays, cell arrays in file-cell order).
+    fn attributes(
+        &mut self,
+        mut h: Vec<&'a str>,
+        mut at: usize,
+    ) -> Result<(Vec<DataArray>, Vec<DataArray>), MeshError> {
+        let (mut points, mut cells) = (Vec::new(), Vec::new());
+        let mut section: Option<(bool, usize)> = None;
+        loop {
+            let key = h[0].to_ascii_uppercase();
+            if key == "POINT_DATA" || key == "CELL_DATA" {
+                let n = self.count(h.get(1), &format!("a count after {key}"), at)?;
+                section = Some((key == "POINT_DATA", n));
+            } else if key == "METADATA" {
+                while let Some((l, _)) = self.s.line() {
+                    if l.trim().is_empty() {
+                        break;
+                    }
+                }
+            } else {
+                let Some((on_points, n)) = section else {
+                    return Err(self.err(at, format!("{key} outside POINT_DATA or CELL_DATA")));
+                };
+                let arrays = self.attribute(&key, &h, at, n)?;
+                if on_points {
+                    points.extend(arrays);
+                } else {
+                    cells.extend(arrays);
+                }
+            }
+            match self.header() {
+                Some((next, next_at)) => (h, at) = (next, next_at),
+                None => return Ok((points, cells)),
+            }
+        }
+    }
+
+    /// One attribute of `n` tuples, header `h` (`key` upper-cased).
+    fn attribute(
+        &mut self,
+        key: &str,
+        h: &[&str],
+        at: usize,
+        n: usize,
+    ) -> Result<Vec<DataArray>, MeshError> {
+        let name = |k: usize| h.get(k).copied().unwrap_or("").to_string();
+        let (components, ty) = match key {
+            "SCALARS" => {
+                let c = match h.get(3) {
+                    Some(t) => self.count(Some(t), "a component count after SCALARS", at)?,
+                    None => 1,
+                };
+                // LOOKUP_TABLE names the colour map; legacy writers may omit it.
+                let save = self.s.pos;
+                match self.header() {
+                    Some((l, _)) if l[0].eq_ignore_ascii_case("LOOKUP_TABLE") => {}
+                    _ => self.s.pos = save,
+                }
+                (c, name(2))
+            }
+            "VECTORS" | "NORMALS" => (3, name(2)),
+            "TENSORS" => (9, name(2)),
+            "TENSORS6" => (6, name(2)),
+            "TEXTURE_COORDINATES" => (
+                self.count(h.get(2), "a dimension after TEXTURE_COORDINATES", at)?,
+                name(3),
+            ),
+            "FIELD" => return self.field(h, at, Some(n)),
+            "LOOKUP_TABLE" => {
+                let size = self.count(h.get(2), "a size after LOOKUP_TABLE", at)?;
+                let ty = if self.binary {
+                    "unsigned_char"
+                } else {
+                    "float"
+                };
+                self.floats(4 * size, ty, "a lookup table")?;
+                return Ok(Vec::new());
+            }
+            "COLOR_SCALARS" => {
+                let c = self.count(h.get(2), "a component count after COLOR_SCALARS", at)?;
+                let ty = if self.binary {
+                    "unsigned_char"
+                } else {
+                    "float"
+                };
+                self.floats(n * c, ty, "colour scalars")?;
+                return Ok(Vec::new());
+            }
+            _ => {
+                return Err(self.err(
+                    at,
+                    format!("unexpected keyword '{}' in attribute data", h[0]),
+                ))
+            }
+        };
+        let what = format!("{key} {}", name(1));
+        let total = n
+            .checked_mul(components)
+            .ok_or_else(|| self.err(at, format!("{what}: count too large")))?;
+        Ok(vec![DataArray {
+            name: name(1),
+            components,
+            values: self.floats(total, &ty, &what)?,
+        }])
+    }
+
+    /// A `FIELD name k` block: k arrays, each `name components tuples
+    /// type` and its values. Arrays of `n` tuples (when `n` is given) are
+    /// returned; others (and all of a dataset's field data) are read past.
+    fn field(
+        &mut self,
+        h: &[&str],
+        at: usize,
+        n: Option<usize>,
+    ) -> Result<Vec<DataArray>, MeshError> {
+        let k = self.count(h.get(2), "an array count after FIELD", at)?;
+        let mut out = Vec::new();
+        for _ in 0..k {
+            let (a, a_at) = self
+                .header()
+                .ok_or_else(|| self.err(self.s.data.len(), "unexpected end of file in FIELD"))?;
+            let components = self.count(a.get(1), "a component count", a_at)?;
+            let tuples = self.count(a.get(2), "a tuple count", a_at)?;
+            let ty = a.get(3).copied().unwrap_or("float");
+            let total = components
+                .checked_mul(tuples)
+                .ok_or_else(|| self.err(a_at, "FIELD array: count too large"))?;
+            let values = self.floats(total, ty, &format!("FIELD array {}", a[0]))?;
+            if n == Some(tuples) {
+                out.push(DataArray {
+                    name: a[0].to_string(),
+                    components,
+                    values,
+                });
+            }
+        }
+        Ok(out)
+    }
+
     /// Reads a CELLS / POLYGONS / … block whose header tokens are `h`
     /// (`KEYWORD n size`), returning (connectivity, end offsets, n cells).
     fn topology(
@@ -346,6 +486,14 @@ fn be_value(c: &[u8], ty: &str) -> (f64, i64) {
 
 /// Parses the bytes of a legacy `.vtk` file; `path` is used in errors.
 pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
+    parse_legacy_vtk_arrays(data, path).map(|(m, _)| m)
+}
+
+/// [`parse_legacy_vtk`] with the file's `POINT_DATA` and `CELL_DATA`
+/// attributes (`SCALARS`, `VECTORS`, `NORMALS`, `TENSORS`,
+/// `TEXTURE_COORDINATES` and `FIELD` arrays), cell data on the elements of
+/// the mesh read.
+pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArrays), MeshError> {
     let mut r = Legacy {
         s: Scanner::new(data, path),
         binary: false,
@@ -401,6 +549,7 @@ pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
     // (keyword, connectivity, end offsets, cell count, header position)
     type Block = (String, Vec<i64>, Vec<i64>, usize, usize);
     let mut poly_blocks: Vec<Block> = Vec::new();
+    let mut attributes: Option<(Vec<DataArray>, Vec<DataArray>)> = None;
     while let Some((h, at)) = r.header() {
         let key = h[0].to_ascii_uppercase();
         match key.as_str() {
@@ -432,8 +581,16 @@ pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
                     }
                 }
             }
-            // Attribute data follows the geometry: nothing more to read.
-            "POINT_DATA" | "CELL_DATA" | "FIELD" => break,
+            // Field data of the whole dataset (ParaView's TIME): not a
+            // per-point or per-cell array.
+            "FIELD" => {
+                r.field(&h, at, None)?;
+            }
+            // Attribute data follows the geometry, to the end of the file.
+            "POINT_DATA" | "CELL_DATA" => {
+                attributes = Some(r.attributes(h, at)?);
+                break;
+            }
             _ => {
                 return Err(r.err(at, format!("unexpected keyword '{}'", h[0])));
             }
@@ -462,10 +619,22 @@ pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
         }
         for_each_cell(&conn, &offsets, n_cells, |c, raw| {
             let ids = point_ids(raw, n_points, 0, c)?;
+            cells.cell = c as u64;
             add_vtk_cell(&mut cells, types[c], &ids, c)
         })
         .map_err(|m| r.err(at, format!("CELLS: {m}")))?;
     } else {
+        // VTK numbers a PolyData's cells verts, lines, polys, strips,
+        // whatever order the file lists the blocks in.
+        const ORDER: [&str; 4] = ["VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS"];
+        let first = |key: &str| -> usize {
+            let rank = ORDER.iter().position(|k| *k == key).unwrap_or(0);
+            poly_blocks
+                .iter()
+                .filter(|b| ORDER.iter().position(|k| *k == b.0).unwrap_or(0) < rank)
+                .map(|b| b.3)
+                .sum()
+        };
         for (key, conn, offsets, n, at) in &poly_blocks {
             let ctype = match key.as_str() {
                 "POLYGONS" => 7,
@@ -473,14 +642,32 @@ pub fn parse_legacy_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
                 "LINES" => 4,
                 _ => 2,
             };
+            let base = first(key);
             for_each_cell(conn, offsets, *n, |c, raw| {
                 let ids = point_ids(raw, n_points, 0, c)?;
+                cells.cell = (base + c) as u64;
                 add_vtk_cell(&mut cells, ctype, &ids, c)
             })
             .map_err(|m| r.err(*at, format!("{key}: {m}")))?;
         }
     }
-    cells.finish(path, nodes)
+    let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
+    let (point_data, cell_data) = attributes.unwrap_or_default();
+    let point_data = point_data
+        .into_iter()
+        .filter(|a| a.values.len() == n_points * a.components)
+        .collect();
+    let cell_data = cell_data
+        .iter()
+        .map(|a| a.on_elements(&origins, |c| usize::try_from(c).ok()))
+        .collect();
+    Ok((
+        mesh,
+        FileArrays {
+            point_data,
+            cell_data,
+        },
+    ))
 }
 
 // ======================================================================
@@ -1022,8 +1209,17 @@ impl<'a> XmlFile<'a> {
     }
 
     /// The named `<PointData>` arrays of a piece of `n` points.
-    fn point_arrays(&self, piece: &Elem, p: usize, n: usize) -> Result<Vec<PointArray>, MeshError> {
-        let Some(pd) = piece.child("PointData") else {
+    /// The named arrays of a piece's `<PointData>` or `<CellData>`
+    /// (`section`), `n` tuples each (`per` names what a tuple is of).
+    fn data_arrays(
+        &self,
+        piece: &Elem,
+        p: usize,
+        section: &str,
+        per: &str,
+        n: usize,
+    ) -> Result<Vec<DataArray>, MeshError> {
+        let Some(pd) = piece.child(section) else {
             return Ok(Vec::new());
         };
         let mut out = Vec::new();
@@ -1039,10 +1235,10 @@ impl<'a> XmlFile<'a> {
                 .map_err(|_| {
                     self.s.err_at(
                         da.pos,
-                        format!("piece {p}: point array '{name}' has a bad NumberOfComponents"),
+                        format!("piece {p}: {per} array '{name}' has a bad NumberOfComponents"),
                     )
                 })?;
-            let what = format!("piece {p}: point array '{name}'");
+            let what = format!("piece {p}: {per} array '{name}'");
             let values: Vec<f64> = match self.array(da, &what, n.checked_mul(components))? {
                 Nums::F(v) => v,
                 Nums::I(v) => v.into_iter().map(|x| x as f64).collect(),
@@ -1051,13 +1247,13 @@ impl<'a> XmlFile<'a> {
                 return Err(self.s.err_at(
                     da.pos,
                     format!(
-                        "{what} has {} values, expected {} ({components} per point × {n} points)",
+                        "{what} has {} values, expected {} ({components} per {per} × {n} {per}s)",
                         values.len(),
                         n * components
                     ),
                 ));
             }
-            out.push(PointArray {
+            out.push(DataArray {
                 name: name.to_string(),
                 components,
                 values,
@@ -1124,12 +1320,11 @@ pub fn parse_xml_vtk(data: &[u8], path: &Path) -> Result<Mesh, MeshError> {
     parse_xml_vtk_arrays(data, path).map(|(m, _)| m)
 }
 
-/// [`parse_xml_vtk`] with the file's point data arrays (`<PointData>`),
-/// each concatenated over the pieces; an array some piece lacks is left out.
-pub fn parse_xml_vtk_arrays(
-    data: &[u8],
-    path: &Path,
-) -> Result<(Mesh, Vec<PointArray>), MeshError> {
+/// [`parse_xml_vtk`] with the file's point and cell data arrays
+/// (`<PointData>`, `<CellData>`), each concatenated over the pieces (an
+/// array some piece lacks is left out); cell data on the elements of the
+/// mesh read.
+pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArrays), MeshError> {
     let s = Scanner::new(data, path);
     let (root, raw_start) = parse_xml(&s)?;
     let file = root
@@ -1181,13 +1376,16 @@ pub fn parse_xml_vtk_arrays(
         .ok_or_else(|| x.s.err_at(file.pos, format!("no <{kind}> element")))?;
     let mut nodes: Vec<Vec3> = Vec::new();
     let mut cells = Cells::default();
-    let mut arrays: Vec<Vec<PointArray>> = Vec::new();
+    let mut point_data: Vec<Vec<DataArray>> = Vec::new();
+    let mut cell_data: Vec<Vec<DataArray>> = Vec::new();
+    // File cells before this piece: cell data is numbered over the pieces.
+    let mut cell_base = 0usize;
     for (p, piece) in grid.children_named("Piece").enumerate() {
         let pts = x.points(piece, p)?;
         let base = nodes.len();
         let n_points = pts.len();
         nodes.extend(pts);
-        arrays.push(x.point_arrays(piece, p, n_points)?);
+        point_data.push(x.data_arrays(piece, p, "PointData", "point", n_points)?);
         if kind == "UnstructuredGrid" {
             let n_cells: usize = piece
                 .attr("NumberOfCells")
@@ -1198,6 +1396,7 @@ pub fn parse_xml_vtk_arrays(
                         format!("piece {p}: missing or bad NumberOfCells"),
                     )
                 })?;
+            cell_data.push(x.data_arrays(piece, p, "CellData", "cell", n_cells)?);
             if n_cells == 0 {
                 continue;
             }
@@ -1223,22 +1422,36 @@ pub fn parse_xml_vtk_arrays(
             }
             for_each_cell(&conn, &offsets, n_cells, |c, rawids| {
                 let ids = point_ids(rawids, n_points, base, c)?;
+                cells.cell = (cell_base + c) as u64;
                 add_vtk_cell(&mut cells, types[c], &ids, c)
             })
             .map_err(|m| x.s.err_at(ce.pos, format!("piece {p}: {m}")))?;
+            cell_base += n_cells;
         } else {
-            for (tag, count_attr, ctype) in [
-                ("Verts", "NumberOfVerts", 2),
-                ("Lines", "NumberOfLines", 4),
-                ("Strips", "NumberOfStrips", 6),
-                ("Polys", "NumberOfPolys", 7),
-            ] {
-                let n: usize = match piece.attr(count_attr) {
-                    None => 0,
+            let count = |count_attr: &str| -> Result<usize, MeshError> {
+                match piece.attr(count_attr) {
+                    None => Ok(0),
                     Some(v) => v.trim().parse().map_err(|_| {
                         x.s.err_at(piece.pos, format!("piece {p}: bad {count_attr} '{v}'"))
-                    })?,
-                };
+                    }),
+                }
+            };
+            // VTK numbers a PolyData's cells verts, lines, polys, strips.
+            let (nv, nl, np) = (
+                count("NumberOfVerts")?,
+                count("NumberOfLines")?,
+                count("NumberOfPolys")?,
+            );
+            let ns = count("NumberOfStrips")?;
+            let n_cells = nv + nl + np + ns;
+            cell_data.push(x.data_arrays(piece, p, "CellData", "cell", n_cells)?);
+            for (tag, count_attr, ctype, first) in [
+                ("Verts", "NumberOfVerts", 2, 0),
+                ("Lines", "NumberOfLines", 4, nv),
+                ("Strips", "NumberOfStrips", 6, nv + nl + np),
+                ("Polys", "NumberOfPolys", 7, nv + nl),
+            ] {
+                let n = count(count_attr)?;
                 if n == 0 {
                     continue;
                 }
@@ -1260,17 +1473,30 @@ pub fn parse_xml_vtk_arrays(
                 )?;
                 for_each_cell(&conn, &offsets, n, |c, rawids| {
                     let ids = point_ids(rawids, n_points, base, c)?;
+                    cells.cell = (cell_base + first + c) as u64;
                     add_vtk_cell(&mut cells, ctype, &ids, c)
                 })
                 .map_err(|m| x.s.err_at(te.pos, format!("piece {p} <{tag}>: {m}")))?;
             }
+            cell_base += n_cells;
         }
     }
-    Ok((cells.finish(path, nodes)?, concatenate(arrays)))
+    let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
+    let cell_data = concatenate(cell_data)
+        .into_iter()
+        .map(|a| a.on_elements(&origins, |c| usize::try_from(c).ok()))
+        .collect();
+    Ok((
+        mesh,
+        FileArrays {
+            point_data: concatenate(point_data),
+            cell_data,
+        },
+    ))
 }
 
 /// Each array every piece has (with the same components), pieces in order.
-fn concatenate(pieces: Vec<Vec<PointArray>>) -> Vec<PointArray> {
+fn concatenate(pieces: Vec<Vec<DataArray>>) -> Vec<DataArray> {
     let mut pieces = pieces.into_iter();
     let Some(mut out) = pieces.next() else {
         return Vec::new();

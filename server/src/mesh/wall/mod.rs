@@ -18,6 +18,7 @@ pub use quality::TetQuality;
 pub use rims::Rim;
 
 use super::io::gmsh_writer::{gmsh41_text, GroupCells, PhysicalGroup};
+use super::io::DataArray;
 use super::{quadratic, TetMesh, TriMesh};
 use crate::Real;
 use std::collections::HashMap;
@@ -34,6 +35,9 @@ pub struct WallSpec {
     pub order: u8,
     /// Remesh the surface to edges of about this length first.
     pub target_edge: Option<Real>,
+    /// Scalar point arrays of the input surface (e.g. a segmentation's
+    /// stiffness or wall thickness) to carry onto the wall's nodes.
+    pub point_arrays: Vec<DataArray>,
 }
 
 #[derive(Debug, Clone)]
@@ -91,6 +95,10 @@ pub struct Wall {
     /// fraction of the thickness any got.
     pub thinned: usize,
     pub min_thickness_fraction: Real,
+    /// [`WallSpec::point_arrays`] on the wall's nodes: each node takes the
+    /// value at its surface vertex (every layer alike), a mid-edge node the
+    /// mean of its edge's ends.
+    pub point_data: Vec<DataArray>,
 }
 
 impl Wall {
@@ -117,7 +125,7 @@ impl Wall {
                 GroupCells::Tets(&self.mesh.tets)
             },
         });
-        gmsh41_text(&self.mesh.nodes, &groups)
+        gmsh41_text(&self.mesh.nodes, &groups, &self.point_data)
     }
 }
 
@@ -204,6 +212,7 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
         Thickness::Uniform(t) => vec![*t; surface.nodes.len()],
         Thickness::PerVertex(v) => transfer(input, v, &surface.nodes)?,
     };
+    let on_surface = carry(input, &spec.point_arrays, &surface)?;
     let ex = extrude::extrude(&surface, &rims, &thickness, spec.layers).map_err(WallError)?;
     let nominal_volume: Real = surface
         .tris
@@ -238,6 +247,10 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
             .collect();
         (TetMesh::new(ex.nodes, ex.tets), groups)
     };
+    let point_data = on_surface
+        .iter()
+        .map(|a| on_wall_nodes(a, &mesh, surface.nodes.len()))
+        .collect();
     Ok(Wall {
         surface,
         clean,
@@ -249,7 +262,57 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
         nominal_volume,
         thinned: ex.thinned,
         min_thickness_fraction: ex.min_offset_fraction,
+        point_data,
     })
+}
+
+/// Scalar point arrays of `input` on the vertices of `surface` (the
+/// cleaned, perhaps remeshed, `input`): interpolated at each vertex's
+/// closest point of `input`, as the thickness is.
+pub fn carry(
+    input: &TriMesh,
+    arrays: &[DataArray],
+    surface: &TriMesh,
+) -> Result<Vec<DataArray>, WallError> {
+    arrays
+        .iter()
+        .map(|a| {
+            if a.components != 1 || a.values.len() != input.nodes.len() {
+                return Err(WallError(format!(
+                    "point array '{}': {} values of {} components for {} vertices; expected one scalar per vertex",
+                    a.name,
+                    a.values.len(),
+                    a.components,
+                    input.nodes.len()
+                )));
+            }
+            Ok(DataArray {
+                name: a.name.clone(),
+                components: 1,
+                values: transfer(input, &a.values, &surface.nodes)
+                    .map_err(|e| WallError(format!("point array '{}': {e}", a.name)))?,
+            })
+        })
+        .collect()
+}
+
+/// A surface array on the wall's nodes: layer `k`'s copy of vertex `v`
+/// (node `k n + v`) takes its value; a mid-edge node its edge's mean.
+fn on_wall_nodes(a: &DataArray, mesh: &TetMesh, n: usize) -> DataArray {
+    // Mid-edge nodes (past the layers' copies) are set from their corners.
+    let mut values: Vec<Real> = (0..mesh.nodes.len())
+        .map(|i| a.values.get(i % n).copied().unwrap_or(Real::NAN))
+        .collect();
+    for e in mesh.elements10() {
+        for (k, [i, j]) in quadratic::MID_EDGES.iter().enumerate() {
+            values[e[4 + k]] = 0.5 * (values[e[*i]] + values[e[*j]]);
+        }
+    }
+    DataArray {
+        name: a.name.clone(),
+        components: 1,
+        values,
+    }
 }
 
 /// `values` (per vertex of `input`) at `points` on it: interpolated in the

@@ -22,12 +22,18 @@
 //! is paired with, and like it is linearised about the rest shape (a large
 //! rigid rotation of a curved rest shape shows ghost forces).
 //!
+//! Where the rigidity varies over the wall (a thickness or modulus read
+//! per element), a hinge takes its two triangles' area-weighted mean,
+//! `D_e = (A_0 D_0 + A_1 D_1) / (A_0 + A_1)`, which keeps the energy per
+//! unit area of each side.
+//!
 //! The hinge couples `x2` and `x3`, which share no mesh edge: the block
 //! pattern must include [`HingeBending::extra_pairs`].
 
 use super::ForceField;
 use crate::mesh::topology::edge_use_counts;
 use crate::physics::linalg::BlockCsr;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 use std::collections::HashMap;
 
@@ -74,8 +80,24 @@ impl HingeBending {
             .collect()
     }
 
-    /// `rigidity` is D (N·m); `pattern` must include [`Self::extra_pairs`].
-    pub fn new(rest: &[Vec3], tris: &[[usize; 3]], rigidity: Real, pattern: &BlockCsr) -> Self {
+    /// `rigidity` is D (N·m), one for all triangles or one per triangle;
+    /// `pattern` must include [`Self::extra_pairs`].
+    pub fn new(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        rigidity: impl Into<PerElement<Real>>,
+        pattern: &BlockCsr,
+    ) -> Self {
+        let rigidity = rigidity.into();
+        let sorted = |mut t: [usize; 3]| {
+            t.sort_unstable();
+            t
+        };
+        let triangle: HashMap<[usize; 3], usize> = tris
+            .iter()
+            .enumerate()
+            .map(|(e, &t)| (sorted(t), e))
+            .collect();
         let hinges = Self::hinges(tris);
         let mut weights = Vec::with_capacity(hinges.len());
         let mut coeff = Vec::with_capacity(hinges.len());
@@ -87,7 +109,9 @@ impl HingeBending {
             weights.push([cb0 + cb1, ca0 + ca1, -(ca0 + cb0), -(ca1 + cb1)]);
             let a0 = 0.5 * (x1 - x0).cross(&(x2 - x0)).norm();
             let a1 = 0.5 * (x1 - x0).cross(&(x3 - x0)).norm();
-            coeff.push(rigidity / (a0 + a1));
+            let d0 = rigidity.at(triangle[&sorted([h[0], h[1], h[2]])]);
+            let d1 = rigidity.at(triangle[&sorted([h[0], h[1], h[3]])]);
+            coeff.push((a0 * d0 + a1 * d1) / ((a0 + a1) * (a0 + a1)));
             let mut s = [[0usize; 4]; 4];
             for a in 0..4 {
                 for b in 0..4 {

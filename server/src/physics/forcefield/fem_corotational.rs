@@ -26,6 +26,7 @@ use super::polar::rotation;
 use super::{simplex_slots, FemLinear, ForceField, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub struct FemCorotational<const N: usize> {
@@ -34,7 +35,7 @@ pub struct FemCorotational<const N: usize> {
     /// Rest unit normals (triangles only).
     rest_normals: Vec<Vec3>,
     slots: Vec<[[usize; N]; N]>,
-    lame: Lame,
+    lame: PerElement<Lame>,
     frozen: bool,
 }
 
@@ -45,7 +46,7 @@ impl FemCorotational<4> {
     pub fn new(
         rest: &[Vec3],
         tets: &[[usize; 4]],
-        lame: Lame,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
         frozen: bool,
     ) -> Self {
@@ -54,7 +55,7 @@ impl FemCorotational<4> {
             shapes: SimplexShape::<4>::of_tets(rest, tets),
             rest_normals: Vec::new(),
             slots: tets.iter().map(|&t| simplex_slots(pattern, t)).collect(),
-            lame,
+            lame: lame.into(),
             frozen,
         }
     }
@@ -65,8 +66,8 @@ impl FemCorotational<3> {
     pub fn new(
         rest: &[Vec3],
         tris: &[[usize; 3]],
-        thickness: Real,
-        lame: Lame,
+        thickness: impl Into<PerElement<Real>>,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
         frozen: bool,
     ) -> Self {
@@ -78,7 +79,7 @@ impl FemCorotational<3> {
                 .map(|t| unit_normal(t.map(|i| rest[i])).0)
                 .collect(),
             slots: tris.iter().map(|&t| simplex_slots(pattern, t)).collect(),
-            lame,
+            lame: lame.into(),
             frozen,
         }
     }
@@ -119,9 +120,9 @@ impl<const N: usize> ForceField for FemCorotational<N> {
     }
 
     fn energy(&self, x: &[Vec3]) -> Real {
-        let Lame { lambda, mu } = self.lame;
         (0..self.elements.len())
             .map(|e| {
+                let Lame { lambda, mu } = self.lame.at(e);
                 let (f, r, s, _, _) = self.kinematics(e, x);
                 let tr = s.trace() - 3.0;
                 self.shapes[e].measure * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr)
@@ -130,8 +131,8 @@ impl<const N: usize> ForceField for FemCorotational<N> {
     }
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
-        let Lame { lambda, mu } = self.lame;
         for (e, t) in self.elements.iter().enumerate() {
+            let Lame { lambda, mu } = self.lame.at(e);
             let (fm, r, s, _, _) = self.kinematics(e, x);
             let p =
                 ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * self.shapes[e].measure;
@@ -142,14 +143,14 @@ impl<const N: usize> ForceField for FemCorotational<N> {
     }
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
-        let Lame { lambda, mu } = self.lame;
         for (e, slots) in self.slots.iter().enumerate() {
             let shape = &self.shapes[e];
+            let Lame { lambda, mu } = self.lame.at(e);
             if self.frozen {
                 for a in 0..N {
                     for b in 0..N {
                         k.values[slots[a][b]] +=
-                            FemLinear::<N>::element_block(shape, self.lame, a, b) * scale;
+                            FemLinear::<N>::element_block(shape, self.lame.at(e), a, b) * scale;
                     }
                 }
                 continue;

@@ -7,6 +7,7 @@
 use super::{simplex_slots, ForceField, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub struct FemLinear<const N: usize> {
@@ -14,7 +15,7 @@ pub struct FemLinear<const N: usize> {
     elements: Vec<[usize; N]>,
     shapes: Vec<SimplexShape<N>>,
     slots: Vec<[[usize; N]; N]>,
-    lame: Lame,
+    lame: PerElement<Lame>,
 }
 
 pub type FemLinearTet = FemLinear<4>;
@@ -23,12 +24,13 @@ pub type FemLinearTri = FemLinear<3>;
 impl<const N: usize> FemLinear<N> {
     /// From rest positions, elements, their rest shapes (see
     /// [`SimplexShape`]), the Lamé coefficients (plane stress for
-    /// triangles) and the block pattern.
+    /// triangles; one pair for all elements or one per element) and the
+    /// block pattern.
     pub fn from_shapes(
         rest: &[Vec3],
         elements: &[[usize; N]],
         shapes: Vec<SimplexShape<N>>,
-        lame: Lame,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
         FemLinear {
@@ -39,7 +41,7 @@ impl<const N: usize> FemLinear<N> {
                 .iter()
                 .map(|&t| simplex_slots(pattern, t))
                 .collect(),
-            lame,
+            lame: lame.into(),
         }
     }
 
@@ -62,7 +64,12 @@ impl<const N: usize> FemLinear<N> {
 }
 
 impl FemLinear<4> {
-    pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tets: &[[usize; 4]],
+        lame: impl Into<PerElement<Lame>>,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(rest, tets, shapes, lame, pattern)
     }
@@ -73,8 +80,8 @@ impl FemLinear<3> {
     pub fn new(
         rest: &[Vec3],
         tris: &[[usize; 3]],
-        thickness: Real,
-        lame: Lame,
+        thickness: impl Into<PerElement<Real>>,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
         let shapes = SimplexShape::<3>::of_tris(rest, tris, thickness);
@@ -89,13 +96,13 @@ impl<const N: usize> ForceField for FemLinear<N> {
 
     fn energy(&self, x: &[Vec3]) -> Real {
         (0..self.elements.len())
-            .map(|e| self.shapes[e].measure * self.lame.energy_density(&self.strain(e, x)))
+            .map(|e| self.shapes[e].measure * self.lame.at(e).energy_density(&self.strain(e, x)))
             .sum()
     }
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
-        let Lame { lambda, mu } = self.lame;
         for (e, t) in self.elements.iter().enumerate() {
+            let Lame { lambda, mu } = self.lame.at(e);
             let s = &self.shapes[e];
             let eps = self.strain(e, x);
             let sigma = s.proj * (lambda * eps.trace()) + eps * (2.0 * mu);
@@ -108,9 +115,10 @@ impl<const N: usize> ForceField for FemLinear<N> {
     fn add_stiffness(&self, _x: &[Vec3], k: &mut BlockCsr, scale: Real) {
         for (e, slots) in self.slots.iter().enumerate() {
             let s = &self.shapes[e];
+            let lame = self.lame.at(e);
             for a in 0..N {
                 for b in 0..N {
-                    k.values[slots[a][b]] += Self::element_block(s, self.lame, a, b) * scale;
+                    k.values[slots[a][b]] += Self::element_block(s, lame, a, b) * scale;
                 }
             }
         }

@@ -16,6 +16,7 @@
 
 use super::ForceField;
 use crate::physics::linalg::BlockCsr;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 use std::collections::HashMap;
 
@@ -29,17 +30,16 @@ pub struct MassSpring {
 
 impl MassSpring {
     /// Springs on the edges of `elements`, each element contributing
-    /// `young · measure(e)` to each of its edges' `k · l²`.
+    /// `stiffness(e)` (its `E V` or `E t A`) to each of its edges' `k · l²`.
     fn from_elements<const N: usize>(
         rest: &[Vec3],
         elements: &[[usize; N]],
-        measure: impl Fn(usize) -> Real,
-        young: Real,
+        stiffness: impl Fn(usize) -> Real,
         pattern: &BlockCsr,
     ) -> Self {
         let mut sum: HashMap<[usize; 2], Real> = HashMap::new();
         for (e, el) in elements.iter().enumerate() {
-            let m = measure(e);
+            let m = stiffness(e);
             for a in 0..N {
                 for b in a + 1..N {
                     let key = [el[a].min(el[b]), el[a].max(el[b])];
@@ -56,7 +56,7 @@ impl MassSpring {
         let stiffness = springs
             .iter()
             .zip(&rest_length)
-            .map(|(s, &l)| young * sum[s] / (l * l))
+            .map(|(s, &l)| sum[s] / (l * l))
             .collect();
         let slots = springs
             .iter()
@@ -73,25 +73,32 @@ impl MassSpring {
         }
     }
 
-    /// Springs on a tetrahedral mesh's edges: `k = E Σ V / l²`.
-    pub fn tet(rest: &[Vec3], tets: &[[usize; 4]], young: Real, pattern: &BlockCsr) -> Self {
-        let vol = |e: usize| crate::mesh::tet_mesh_volume(rest, tets[e]).abs();
-        Self::from_elements(rest, tets, vol, young, pattern)
+    /// Springs on a tetrahedral mesh's edges: `k = Σ E V / l²`.
+    pub fn tet(
+        rest: &[Vec3],
+        tets: &[[usize; 4]],
+        young: impl Into<PerElement<Real>>,
+        pattern: &BlockCsr,
+    ) -> Self {
+        let young = young.into();
+        let ev = |e: usize| young.at(e) * crate::mesh::tet_mesh_volume(rest, tets[e]).abs();
+        Self::from_elements(rest, tets, ev, pattern)
     }
 
-    /// Springs on a membrane's edges: `k = E t Σ A / l²`.
+    /// Springs on a membrane's edges: `k = Σ E t A / l²`.
     pub fn tri(
         rest: &[Vec3],
         tris: &[[usize; 3]],
-        young: Real,
-        thickness: Real,
+        young: impl Into<PerElement<Real>>,
+        thickness: impl Into<PerElement<Real>>,
         pattern: &BlockCsr,
     ) -> Self {
-        let area = |e: usize| {
+        let (young, thickness) = (young.into(), thickness.into());
+        let eta = |e: usize| {
             let [a, b, c] = tris[e].map(|i| rest[i]);
-            0.5 * (b - a).cross(&(c - a)).norm() * thickness
+            young.at(e) * 0.5 * (b - a).cross(&(c - a)).norm() * thickness.at(e)
         };
-        Self::from_elements(rest, tris, area, young, pattern)
+        Self::from_elements(rest, tris, eta, pattern)
     }
 
     /// Spring constants (N/m), in spring order (sorted edges).

@@ -11,6 +11,7 @@
 //! triangular tensor-mass model therefore carry `μ (m_i · m_j) P`, not the
 //! `μ (m_i · m_j) I` of SOFA's implementation (see `TensorMassTri`).
 
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 #[derive(Debug, Clone, Copy)]
@@ -53,10 +54,17 @@ impl SimplexShape<4> {
 }
 
 impl SimplexShape<3> {
-    /// The rest shapes of every triangle of a membrane of `thickness`.
-    pub fn of_tris(rest: &[Vec3], tris: &[[usize; 3]], thickness: Real) -> Vec<Self> {
+    /// The rest shapes of every triangle of a membrane of `thickness`
+    /// (one for all, or one per triangle).
+    pub fn of_tris(
+        rest: &[Vec3],
+        tris: &[[usize; 3]],
+        thickness: impl Into<PerElement<Real>>,
+    ) -> Vec<Self> {
+        let thickness = thickness.into();
         tris.iter()
-            .map(|t| Self::new(t.map(|i| rest[i]), thickness))
+            .enumerate()
+            .map(|(e, t)| Self::new(t.map(|i| rest[i]), thickness.at(e)))
             .collect()
     }
 

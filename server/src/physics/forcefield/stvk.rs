@@ -17,20 +17,26 @@
 use super::{simplex_slots, ForceField, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub struct Stvk<const N: usize> {
     elements: Vec<[usize; N]>,
     shapes: Vec<SimplexShape<N>>,
     slots: Vec<[[usize; N]; N]>,
-    lame: Lame,
+    lame: PerElement<Lame>,
 }
 
 pub type StvkTet = Stvk<4>;
 pub type StvkTri = Stvk<3>;
 
 impl Stvk<4> {
-    pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tets: &[[usize; 4]],
+        lame: impl Into<PerElement<Lame>>,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(tets, shapes, lame, pattern)
     }
@@ -41,8 +47,8 @@ impl Stvk<3> {
     pub fn new(
         rest: &[Vec3],
         tris: &[[usize; 3]],
-        thickness: Real,
-        lame: Lame,
+        thickness: impl Into<PerElement<Real>>,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
         let shapes = SimplexShape::<3>::of_tris(rest, tris, thickness);
@@ -54,7 +60,7 @@ impl<const N: usize> Stvk<N> {
     fn from_shapes(
         elements: &[[usize; N]],
         shapes: Vec<SimplexShape<N>>,
-        lame: Lame,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
         Stvk {
@@ -64,7 +70,7 @@ impl<const N: usize> Stvk<N> {
                 .iter()
                 .map(|&t| simplex_slots(pattern, t))
                 .collect(),
-            lame,
+            lame: lame.into(),
         }
     }
 
@@ -74,7 +80,8 @@ impl<const N: usize> Stvk<N> {
         let shape = &self.shapes[e];
         let f = shape.gradient(self.elements[e].map(|i| x[i]));
         let green = (f.transpose() * f - shape.proj) * 0.5;
-        let s = shape.proj * (self.lame.lambda * green.trace()) + green * (2.0 * self.lame.mu);
+        let Lame { lambda, mu } = self.lame.at(e);
+        let s = shape.proj * (lambda * green.trace()) + green * (2.0 * mu);
         (f, green, s)
     }
 }
@@ -86,7 +93,9 @@ impl<const N: usize> ForceField for Stvk<N> {
 
     fn energy(&self, x: &[Vec3]) -> Real {
         (0..self.elements.len())
-            .map(|e| self.shapes[e].measure * self.lame.energy_density(&self.kinematics(e, x).1))
+            .map(|e| {
+                self.shapes[e].measure * self.lame.at(e).energy_density(&self.kinematics(e, x).1)
+            })
             .sum()
     }
 
@@ -101,8 +110,8 @@ impl<const N: usize> ForceField for Stvk<N> {
     }
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
-        let Lame { lambda, mu } = self.lame;
         for (e, slots) in self.slots.iter().enumerate() {
+            let Lame { lambda, mu } = self.lame.at(e);
             let (fm, _, s) = self.kinematics(e, x);
             let shape = &self.shapes[e];
             let v = shape.measure * scale;

@@ -28,6 +28,7 @@
 use super::{FemLinear, ForceField, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub struct TensorMass<const N: usize> {
@@ -44,12 +45,14 @@ impl<const N: usize> TensorMass<N> {
         rest: &[Vec3],
         elements: &[[usize; N]],
         shapes: &[SimplexShape<N>],
-        lame: Lame,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
+        let lame = lame.into();
         let mut tensors = pattern.clone();
         tensors.set_zero();
-        for (t, shape) in elements.iter().zip(shapes) {
+        for (e, (t, shape)) in elements.iter().zip(shapes).enumerate() {
+            let lame = lame.at(e);
             for a in 0..N {
                 for b in 0..N {
                     let slot = tensors
@@ -72,7 +75,12 @@ impl<const N: usize> TensorMass<N> {
 }
 
 impl TensorMass<4> {
-    pub fn new(rest: &[Vec3], tets: &[[usize; 4]], lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        tets: &[[usize; 4]],
+        lame: impl Into<PerElement<Lame>>,
+        pattern: &BlockCsr,
+    ) -> Self {
         let shapes: Vec<_> = SimplexShape::<4>::of_tets(rest, tets);
         Self::from_shapes(rest, tets, &shapes, lame, pattern)
     }
@@ -83,8 +91,8 @@ impl TensorMass<3> {
     pub fn new(
         rest: &[Vec3],
         tris: &[[usize; 3]],
-        thickness: Real,
-        lame: Lame,
+        thickness: impl Into<PerElement<Real>>,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
     ) -> Self {
         let shapes: Vec<_> = SimplexShape::<3>::of_tris(rest, tris, thickness);

@@ -22,6 +22,7 @@
 use super::ForceField;
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub use crate::mesh::quadratic::MID_EDGES;
@@ -185,10 +186,17 @@ impl FemLinearTet10 {
     /// From rest positions, the 10-node elements (validated: positive
     /// `det J` at every quadrature point), the Lamé pair and the pattern
     /// (which must hold every node pair of every element).
-    pub fn new(rest: &[Vec3], elements: &[[usize; 10]], lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        elements: &[[usize; 10]],
+        lame: impl Into<PerElement<Lame>>,
+        pattern: &BlockCsr,
+    ) -> Self {
+        let lame = lame.into();
         let blocks = elements
             .iter()
-            .map(|t| element_stiffness(&t.map(|i| rest[i]), lame))
+            .enumerate()
+            .map(|(e, t)| element_stiffness(&t.map(|i| rest[i]), lame.at(e)))
             .collect();
         FemLinearTet10 {
             rest: rest.to_vec(),
@@ -274,7 +282,7 @@ pub struct FemCorotationalTet10 {
     /// The rest stiffness (the frozen matrix), kept only when frozen.
     rest_blocks: Vec<[[Mat3; 10]; 10]>,
     slots: Vec<[[usize; 10]; 10]>,
-    lame: Lame,
+    lame: PerElement<Lame>,
     frozen: bool,
 }
 
@@ -284,15 +292,17 @@ impl FemCorotationalTet10 {
     pub fn new(
         rest: &[Vec3],
         elements: &[[usize; 10]],
-        lame: Lame,
+        lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
         frozen: bool,
     ) -> Self {
+        let lame = lame.into();
         let points = rest_points(rest, elements);
         let rest_blocks = if frozen {
             elements
                 .iter()
-                .map(|t| element_stiffness(&t.map(|i| rest[i]), lame))
+                .enumerate()
+                .map(|(e, t)| element_stiffness(&t.map(|i| rest[i]), lame.at(e)))
                 .collect()
         } else {
             Vec::new()
@@ -327,9 +337,9 @@ impl ForceField for FemCorotationalTet10 {
     }
 
     fn energy(&self, x: &[Vec3]) -> Real {
-        let Lame { lambda, mu } = self.lame;
         let mut e = 0.0;
-        for (t, points) in self.elements.iter().zip(&self.points) {
+        for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
+            let Lame { lambda, mu } = self.lame.at(el);
             let p = t.map(|i| x[i]);
             for q in points {
                 let (f, r, s) = Self::kinematics(q, &p);
@@ -341,8 +351,8 @@ impl ForceField for FemCorotationalTet10 {
     }
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
-        let Lame { lambda, mu } = self.lame;
-        for (t, points) in self.elements.iter().zip(&self.points) {
+        for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
+            let Lame { lambda, mu } = self.lame.at(el);
             let p = t.map(|i| x[i]);
             for q in points {
                 let (fm, r, s) = Self::kinematics(q, &p);
@@ -359,8 +369,9 @@ impl ForceField for FemCorotationalTet10 {
             scatter(&self.slots, &self.rest_blocks, k, scale);
             return;
         }
-        let Lame { lambda, mu } = self.lame;
-        for ((t, points), slots) in self.elements.iter().zip(&self.points).zip(&self.slots) {
+        let elements = self.elements.iter().zip(&self.points).zip(&self.slots);
+        for (el, ((t, points), slots)) in elements.enumerate() {
+            let Lame { lambda, mu } = self.lame.at(el);
             let p = t.map(|i| x[i]);
             for q in points {
                 let (_, r, s) = Self::kinematics(q, &p);
@@ -415,26 +426,32 @@ pub struct StvkTet10 {
     elements: Vec<[usize; 10]>,
     points: Vec<[Tet10Point; POINTS]>,
     slots: Vec<[[usize; 10]; 10]>,
-    lame: Lame,
+    lame: PerElement<Lame>,
 }
 
 impl StvkTet10 {
     /// As [`FemLinearTet10::new`].
-    pub fn new(rest: &[Vec3], elements: &[[usize; 10]], lame: Lame, pattern: &BlockCsr) -> Self {
+    pub fn new(
+        rest: &[Vec3],
+        elements: &[[usize; 10]],
+        lame: impl Into<PerElement<Lame>>,
+        pattern: &BlockCsr,
+    ) -> Self {
         StvkTet10 {
             elements: elements.to_vec(),
             points: rest_points(rest, elements),
             slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
-            lame,
+            lame: lame.into(),
         }
     }
 
-    /// `F`, the Green strain and the second Piola stress at a point.
+    /// `F`, the Green strain and the second Piola stress at a point of a
+    /// material `lame`.
     #[inline]
-    fn stress(&self, q: &Tet10Point, p: &[Vec3; 10]) -> (Mat3, Mat3, Mat3) {
+    fn stress(lame: Lame, q: &Tet10Point, p: &[Vec3; 10]) -> (Mat3, Mat3, Mat3) {
         let f = deformation_gradient(q, p);
         let e = (f.transpose() * f - Mat3::identity()) * 0.5;
-        let s = Mat3::identity() * (self.lame.lambda * e.trace()) + e * (2.0 * self.lame.mu);
+        let s = Mat3::identity() * (lame.lambda * e.trace()) + e * (2.0 * lame.mu);
         (f, e, s)
     }
 }
@@ -472,21 +489,23 @@ impl ForceField for StvkTet10 {
 
     fn energy(&self, x: &[Vec3]) -> Real {
         let mut total = 0.0;
-        for (t, points) in self.elements.iter().zip(&self.points) {
+        for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
+            let lame = self.lame.at(el);
             let p = t.map(|i| x[i]);
             for q in points {
-                let (_, e, _) = self.stress(q, &p);
-                total += q.weight * self.lame.energy_density(&e);
+                let (_, e, _) = Self::stress(lame, q, &p);
+                total += q.weight * lame.energy_density(&e);
             }
         }
         total
     }
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
-        for (t, points) in self.elements.iter().zip(&self.points) {
+        for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
+            let lame = self.lame.at(el);
             let p = t.map(|i| x[i]);
             for q in points {
-                let (fm, _, s) = self.stress(q, &p);
+                let (fm, _, s) = Self::stress(lame, q, &p);
                 let pk = fm * s * q.weight;
                 for a in 0..10 {
                     f[t[a]] -= pk * q.grad[a];
@@ -496,11 +515,13 @@ impl ForceField for StvkTet10 {
     }
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
-        let Lame { lambda, mu } = self.lame;
-        for ((t, points), slots) in self.elements.iter().zip(&self.points).zip(&self.slots) {
+        let elements = self.elements.iter().zip(&self.points).zip(&self.slots);
+        for (el, ((t, points), slots)) in elements.enumerate() {
+            let lame = self.lame.at(el);
+            let Lame { lambda, mu } = lame;
             let p = t.map(|i| x[i]);
             for q in points {
-                let (fm, _, s) = self.stress(q, &p);
+                let (fm, _, s) = Self::stress(lame, q, &p);
                 let f_ft = fm * fm.transpose();
                 let a: [Vec3; 10] = std::array::from_fn(|i| fm * q.grad[i]);
                 let sg: [Vec3; 10] = std::array::from_fn(|i| s * q.grad[i]);

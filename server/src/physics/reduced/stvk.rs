@@ -42,6 +42,7 @@
 use crate::mesh::TetMesh;
 use crate::physics::forcefield::{tet10, TetShape};
 use crate::physics::material::Lame;
+use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 use nalgebra::{DMatrix, Matrix3};
 
@@ -75,16 +76,21 @@ impl StrainPoint {
 /// [`tet10`] on quadratic ones — so that the projection is the fine
 /// StVK's energy exactly (`server/tests/reduced_stvk.rs`). Degenerate
 /// elements (no positive volume) contribute nothing, as in the models.
-pub fn strain_points(mesh: &TetMesh) -> Vec<StrainPoint> {
+///
+/// `stiffness` scales each element's weights: a wall whose Young's
+/// modulus varies at one Poisson ratio has Lamé pairs proportional to it,
+/// so its energy is the reference material's with weights `E_e / E_ref`.
+pub fn strain_points(mesh: &TetMesh, stiffness: &PerElement<Real>) -> Vec<StrainPoint> {
     let mut out = Vec::new();
     if mesh.order() == 2 {
-        for e in mesh.elements10() {
+        for (el, e) in mesh.elements10().into_iter().enumerate() {
             let Ok(points) = tet10::quadrature(&e.map(|i| mesh.nodes[i])) else {
                 continue;
             };
             let nodes = e.map(|i| i as u32);
+            let scale = stiffness.at(el);
             out.extend(points.iter().map(|p| StrainPoint {
-                weight: p.weight,
+                weight: p.weight * scale,
                 nodes,
                 grad: p.grad,
                 count: 10,
@@ -92,7 +98,7 @@ pub fn strain_points(mesh: &TetMesh) -> Vec<StrainPoint> {
         }
         return out;
     }
-    for t in &mesh.tets {
+    for (el, t) in mesh.tets.iter().enumerate() {
         // The linear models' own rest shape (volume and ∇λ_k).
         let shape = TetShape::new(t.map(|i| mesh.nodes[i]));
         if !(shape.measure > 0.0) {
@@ -105,7 +111,7 @@ pub fn strain_points(mesh: &TetMesh) -> Vec<StrainPoint> {
             nodes[k] = t[k] as u32;
         }
         out.push(StrainPoint {
-            weight: shape.measure,
+            weight: shape.measure * stiffness.at(el),
             nodes,
             grad,
             count: 4,

@@ -7,6 +7,7 @@ use super::{invalid, non_empty, SceneError};
 use crate::mesh::{Mesh, NodeGroup, TriMesh};
 use crate::physics::load::{quadratic_face_loads, Load};
 use crate::physics::mass::body_force_weights;
+use crate::physics::per_element::PerElement;
 use crate::physics::schedule::{Pulse, Waveform};
 use crate::physics::traction::{nodal_forces, Profile};
 use crate::scene::check::DEFAULT_GRAVITY;
@@ -54,7 +55,7 @@ pub(super) fn build(
     unit: Real,
     dir: &Path,
     kind: ModelKind,
-    density: Real,
+    density: &PerElement<Real>,
 ) -> Result<BuiltLoads, SceneError> {
     let mut out = Vec::new();
     let mut notes = Vec::new();
@@ -136,7 +137,7 @@ pub(super) fn build(
                 // Quadratic elements take the consistent body force, not
                 // their (HRZ-lumped) masses.
                 weights: match mesh {
-                    Mesh::Tet(t) if t.order() == 2 => Some(body_force_weights(t, density)),
+                    Mesh::Tet(t) if t.order() == 2 => Some(body_force_weights(t, density.clone())),
                     _ => None,
                 },
             },

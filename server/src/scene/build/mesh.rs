@@ -3,38 +3,55 @@
 //! may name (a collision or a visual mesh).
 
 use super::{invalid, SceneError};
+use crate::mesh::io::{FileArrays, MeshFile};
 use crate::mesh::{generate, io, validate, Mesh, NodeGroup, TriMesh};
 use crate::scene::config::{Generate, SceneConfig};
 use crate::Real;
 use std::path::Path;
 
-/// The mesh in metres, the file's named node groups, and what validating
-/// it found, each line naming the mesh. `check::scene` has ensured exactly
-/// one source is given.
+/// The mechanical mesh and what came with it.
+pub(super) struct Mechanical {
+    /// In metres, validated.
+    pub mesh: Mesh,
+    /// The file's named node groups.
+    pub groups: Vec<NodeGroup>,
+    /// The file's data arrays, on the mesh's nodes and elements.
+    pub arrays: FileArrays,
+    /// Where the mesh came from: the file's path, or the generator.
+    pub source: String,
+    /// What validating it found, each line naming the mesh.
+    pub warnings: Vec<String>,
+}
+
+/// The mesh of `[mesh]`. `check::scene` has ensured exactly one source is
+/// given.
 pub(super) fn mechanical(
     origin: &str,
     cfg: &SceneConfig,
     dir: &Path,
-) -> Result<(Mesh, Vec<NodeGroup>, Vec<String>), SceneError> {
+) -> Result<Mechanical, SceneError> {
     let mesh_err = |cause| SceneError::Mesh {
         origin: origin.to_string(),
         cause,
     };
-    let (mut mesh, groups, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
+    let generated = |mesh| MeshFile {
+        mesh,
+        groups: Vec::new(),
+        arrays: FileArrays::default(),
+    };
+    let (file, mesh_origin) = match (&cfg.mesh.file, &cfg.mesh.generate) {
         (_, Some(Generate::TubeTet(s))) => (
-            Mesh::Tet(generate::tube_tet(s)),
-            Vec::new(),
+            generated(Mesh::Tet(generate::tube_tet(s))),
             format!("{origin}: generated tube-tet"),
         ),
         (_, Some(Generate::TubeTri(s))) => (
-            Mesh::Tri(generate::tube_tri(s)),
-            Vec::new(),
+            generated(Mesh::Tri(generate::tube_tri(s))),
             format!("{origin}: generated tube-tri"),
         ),
         (Some(file), None) => {
             let path = dir.join(file);
-            let (mesh, groups) = io::read_mesh_groups(&path).map_err(mesh_err)?;
-            (mesh, groups, path.display().to_string())
+            let read = io::read_mesh_file(&path).map_err(mesh_err)?;
+            (read, path.display().to_string())
         }
         (None, None) => {
             return Err(invalid(
@@ -44,13 +61,26 @@ pub(super) fn mechanical(
             ))
         }
     };
+    let MeshFile {
+        mut mesh,
+        groups,
+        arrays,
+    } = file;
     mesh.scale(cfg.mesh.unit.to_metres());
+    // Validation keeps the order of nodes and elements, so the arrays
+    // still line up with them.
     let (mesh, warnings) = validate::validate(&mesh_origin, mesh).map_err(mesh_err)?;
     let warnings = warnings
         .iter()
         .map(|w| format!("{mesh_origin}: {w}"))
         .collect();
-    Ok((mesh, groups, warnings))
+    Ok(Mechanical {
+        mesh,
+        groups,
+        arrays,
+        source: mesh_origin,
+        warnings,
+    })
 }
 
 /// Reads a surface file (a triangle mesh; a tetrahedral one gives its

@@ -9,6 +9,7 @@ mod fixed;
 mod loads;
 mod mesh;
 mod model;
+mod properties;
 mod reduced;
 mod solver;
 mod tool;
@@ -21,6 +22,7 @@ use crate::guard::{Guard, GuardSettings};
 use crate::mesh::groups::named_groups;
 use crate::mesh::{Mesh, MeshError, NodeGroup};
 use crate::physics::integrate::Integrator;
+use crate::physics::per_element::PerElement;
 use crate::physics::schedule::Schedule;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::sim::{Probe, SceneInfo, Simulation};
@@ -120,8 +122,14 @@ pub fn build_config_with(
 ) -> Result<Simulation, SceneError> {
     super::check::scene(origin, cfg)?;
     let unit = cfg.mesh.unit.to_metres();
-    let material = super::check::material(cfg);
-    let (mesh, file_groups, mut notes) = mesh::mechanical(origin, cfg, dir)?;
+    let mechanical = mesh::mechanical(origin, cfg, dir)?;
+    let material = properties::resolve(origin, &cfg.material, &mechanical)?;
+    let mesh::Mechanical {
+        mesh,
+        groups: file_groups,
+        warnings: mut notes,
+        ..
+    } = mechanical;
     let groups = named_groups(&mesh, &file_groups);
     let model = model::build(origin, &cfg.model, &material, &mesh)?;
     let (fixed, clamps) =
@@ -134,7 +142,7 @@ pub fn build_config_with(
         unit,
         dir,
         cfg.model.kind,
-        cfg.material.density,
+        &material.density,
     )?;
     notes.extend(built.notes);
     let loads = built.loads;
@@ -158,7 +166,7 @@ pub fn build_config_with(
     let contact = match &cfg.tool {
         None => None,
         Some(t) => {
-            let thickness = material.thickness.unwrap_or(0.0);
+            let thickness = material.thickness.clone().unwrap_or(PerElement::All(0.0));
             Some(tool::build(origin, t, &mesh, thickness, dir, unit)?)
         }
     };

@@ -12,7 +12,8 @@ use crate::physics::forcefield::{
 };
 use crate::physics::linalg::BlockCsr;
 use crate::physics::mass;
-use crate::physics::material::Material;
+use crate::physics::material::{ElementMaterial, Lame};
+use crate::physics::per_element::PerElement;
 use crate::scene::config::{ModelConfig, ModelKind};
 use crate::Real;
 
@@ -26,7 +27,7 @@ pub(super) struct Model {
 pub(super) fn build(
     origin: &str,
     cfg: &ModelConfig,
-    material: &Material,
+    material: &ElementMaterial,
     mesh: &Mesh,
 ) -> Result<Model, SceneError> {
     match mesh {
@@ -38,7 +39,7 @@ pub(super) fn build(
 fn solid(
     origin: &str,
     cfg: &ModelConfig,
-    material: &Material,
+    material: &ElementMaterial,
     t: &TetMesh,
 ) -> Result<Model, SceneError> {
     if cfg.bending {
@@ -55,7 +56,7 @@ fn solid(
         return Ok(Model {
             pattern,
             fields: vec![field],
-            masses: mass::lumped_tet(t, material.density),
+            masses: mass::lumped_tet(t, material.density.clone()),
         });
     }
     let (x, e) = (&t.nodes, &t.tets);
@@ -72,12 +73,17 @@ fn solid(
             &pattern,
             cfg.frozen_matrix,
         )),
-        ModelKind::MassSpring => Box::new(MassSpring::tet(x, e, material.young_modulus, &pattern)),
+        ModelKind::MassSpring => Box::new(MassSpring::tet(
+            x,
+            e,
+            material.young_modulus.clone(),
+            &pattern,
+        )),
     };
     Ok(Model {
         pattern,
         fields: vec![field],
-        masses: mass::lumped_tet(t, material.density),
+        masses: mass::lumped_tet(t, material.density.clone()),
     })
 }
 
@@ -86,7 +92,7 @@ fn solid(
 fn quadratic(
     origin: &str,
     cfg: &ModelConfig,
-    lame: crate::physics::material::Lame,
+    lame: PerElement<Lame>,
     t: &TetMesh,
     pattern: &BlockCsr,
 ) -> Result<Box<dyn ForceField>, SceneError> {
@@ -124,10 +130,10 @@ fn quadratic(
 fn membrane(
     origin: &str,
     cfg: &ModelConfig,
-    material: &Material,
+    material: &ElementMaterial,
     t: &TriMesh,
 ) -> Result<Model, SceneError> {
-    let Some(thickness) = material.thickness else {
+    let Some(thickness) = material.thickness.clone() else {
         return Err(invalid(
             origin,
             "material.thickness",
@@ -142,22 +148,26 @@ fn membrane(
     let lame = material.lame_plane_stress();
     let (x, e) = (&t.nodes, &t.tris);
     let field: Box<dyn ForceField> = match cfg.kind {
-        ModelKind::TensorMass => Box::new(TensorMassTri::new(x, e, thickness, lame, &pattern)),
-        ModelKind::TensorMassStvk | ModelKind::FemStvk => {
-            Box::new(StvkTri::new(x, e, thickness, lame, &pattern))
+        ModelKind::TensorMass => {
+            Box::new(TensorMassTri::new(x, e, thickness.clone(), lame, &pattern))
         }
-        ModelKind::FemLinear => Box::new(FemLinearTri::new(x, e, thickness, lame, &pattern)),
+        ModelKind::TensorMassStvk | ModelKind::FemStvk => {
+            Box::new(StvkTri::new(x, e, thickness.clone(), lame, &pattern))
+        }
+        ModelKind::FemLinear => {
+            Box::new(FemLinearTri::new(x, e, thickness.clone(), lame, &pattern))
+        }
         ModelKind::MassSpring => Box::new(MassSpring::tri(
             x,
             e,
-            material.young_modulus,
-            thickness,
+            material.young_modulus.clone(),
+            thickness.clone(),
             &pattern,
         )),
         ModelKind::FemCorotational => Box::new(FemCorotationalTri::new(
             x,
             e,
-            thickness,
+            thickness.clone(),
             lame,
             &pattern,
             cfg.frozen_matrix,
@@ -166,12 +176,14 @@ fn membrane(
     let mut fields = vec![field];
     if cfg.bending {
         let nu = material.poisson_ratio;
-        let rigidity = material.young_modulus * thickness.powi(3) / (12.0 * (1.0 - nu * nu));
+        let rigidity = material.young_modulus.zip(&thickness, e.len(), |young, t| {
+            young * t.powi(3) / (12.0 * (1.0 - nu * nu))
+        });
         fields.push(Box::new(HingeBending::new(x, e, rigidity, &pattern)));
     }
     Ok(Model {
         pattern,
         fields,
-        masses: mass::lumped_tri(t, material.density, thickness),
+        masses: mass::lumped_tri(t, material.density.clone(), thickness),
     })
 }

@@ -273,12 +273,21 @@ fn compute(
         .map(|(load, sample)| ritz::Probe { load, sample })
         .collect();
     let nonlinear = cfg.model.kind == ModelKind::FemStvk;
+    // The fine wall's modulus on each of its elements: read from the fine
+    // mesh's own arrays when `[material]` names them.
+    let fine_material = super::properties::resolve(
+        &fine_origin,
+        &fine_cfg.material,
+        &super::mesh::mechanical(&fine_origin, &fine_cfg, dir)?,
+    )?;
+    let young = &fine_material.young_modulus;
+    let reference = young.range(fine_mesh.tets.len()).1;
     let points = if nonlinear {
-        stvk::strain_points(fine_mesh)
+        stvk::strain_points(fine_mesh, &young.map(|e| e / reference))
     } else {
         Vec::new()
     };
-    let lame = crate::scene::check::material(&fine_cfg).lame();
+    let lame = crate::physics::material::Lame::of(reference, fine_material.poisson_ratio);
     let hessian = |a: &[Real], b: &[Real]| stvk::hessian_load(&points, lame, a, b);
     let multiples = r.snapshots.as_deref().unwrap_or(&DEFAULT_SNAPSHOTS);
     let mut snapshots = Vec::new();

@@ -5,6 +5,7 @@ use super::{invalid, mesh::surface, SceneError};
 use crate::collision::{CollisionSurface, Pose, Tool, ToolContact, ToolShape};
 use crate::mesh::Mesh;
 use crate::physics::contact::{PenaltyLaw, MAX_CONTACT_NODES};
+use crate::physics::per_element::PerElement;
 use crate::scene::config::{ToolConfig, ToolShapeKind};
 use crate::{Real, Vec3};
 use std::path::Path;
@@ -13,7 +14,7 @@ pub(super) fn build(
     origin: &str,
     t: &ToolConfig,
     mesh: &Mesh,
-    thickness: Real,
+    thickness: PerElement<Real>,
     dir: &Path,
     unit: Real,
 ) -> Result<ToolContact, SceneError> {
