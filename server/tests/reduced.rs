@@ -428,3 +428,52 @@ fn a_refused_step_and_a_reset_leave_no_trace_in_the_reduced_model() {
     }
     assert_eq!(tried.state.x, fresh.state.x, "a reset left a trace");
 }
+
+/// Each load keeps its own waveform in the reduced model: the indentation
+/// force ramped in by a waveform file and a lumen pressure pulsed at
+/// 600 beats/min act together, and the reduced model follows the fine
+/// model it reduces through both (each load's static shape is in the
+/// basis, so any mix of their scales is; what is left is the modes' lag).
+#[test]
+fn each_load_keeps_its_waveform_in_the_reduced_model() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-reduced-wave-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("ramp.csv"),
+        "# the force: off for 20 ms, on over 30 ms, then held\nt,factor\n0,0\n0.02,0\n0.05,1\n10,1\n",
+    )
+    .unwrap();
+    let loads = "[[load]]\nkind = \"force\"\nvalue = [-0.05, 0.0, 0.0]\nselect = { sphere = { center = [0.0036, 0.0, 0.015], radius = 0.0012 } }\nwaveform = { file = \"ramp.csv\" }\n\n[[load]]\nkind = \"pressure\"\nselect = { cylinder = { point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 } }\nwaveform = { pulse = { diastolic = 500.0, systolic = 2000.0, heart_rate = 600 } }\n";
+    let with_waves = |text: String| text.replace(INDENT_LOAD, loads);
+    let fine_mesh = tube(36, 24, 2, 1);
+    let build_in = |name: &str, text: &str| {
+        let mut s = scene::build(name, text, &dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+        s.prepare();
+        s
+    };
+    let mut fine = build_in("fine", &with_waves(indent_full(&fine_mesh)));
+    let mut reduced = build_in("reduced", &with_waves(indent_reduced(40, &fine_mesh)));
+    let points = probe_points(&reduced);
+    let (Mesh::Tet(fm), Mesh::Tet(cm)) = (&fine.mesh, &reduced.mesh) else {
+        unreachable!()
+    };
+    let on_fine = BarycentricMapping::onto_tets(&points, fm);
+    let on_coarse = BarycentricMapping::onto_tets(&points, cm);
+    let (mut hf, mut hr) = (Vec::new(), Vec::new());
+    for _ in 0..200 {
+        fine.step().unwrap();
+        hf.push(mean_at(&fine, &on_fine));
+        reduced.step().unwrap();
+        hr.push(mean_at(&reduced, &on_coarse));
+    }
+    // The force is off for 20 ms: what moved the wall then is the pulse.
+    let (before, after) = (hf[15].norm(), hf[199].norm());
+    assert!(
+        before > 0.0 && after > 3.0 * before,
+        "{before} then {after}"
+    );
+    // Measured 2.8e-7 relative RMS; a load at the wrong scale (the force
+    // on from the start, or the pulse held) is off by tens of percent.
+    let e = history_error(&hr, &hf);
+    assert!(e < 1e-5, "reduced against fine: {e:e} (relative RMS)");
+}

@@ -7,12 +7,13 @@
 //! Where: `$VESSELSIM_CACHE_DIR`, else `$XDG_CACHE_HOME/vesselsim`, else
 //! `$HOME/.cache/vesselsim`, else the system's temporary folder.
 //!
-//! Format (little-endian): the magic `VSRM0005` (3: quadratic meshes'
+//! Format (little-endian): the magic `VSRM0006` (3: quadratic meshes'
 //! gravity became consistent; 5: modal derivatives and the projected
-//! StVK), then `u64` rank, coarse values, modes, corrections, modal
-//! derivatives, static snapshots, fine nodes, touchable nodes `t`, whether a projected StVK
-//! follows (0 or 1), then the `t` touchable node indices (`u64`), then as
-//! `f64` the eigenvalues, the generalised load, `Ψ`, the `3t × 3t`
+//! StVK; 6: one generalised load per load), then `u64` rank, coarse
+//! values, modes, corrections, modal derivatives, static snapshots, fine
+//! nodes, touchable nodes `t`, whether a projected StVK follows (0 or 1),
+//! loads `l`, then the `t` touchable node indices (`u64`), then as `f64`
+//! the eigenvalues, the `l` generalised loads (`r` each), `Ψ`, the `3t × 3t`
 //! residual compliance and, with StVK, its `T` (`r × p`), `Q` (`p × p`)
 //! and `r × r` linear part (`p = r(r+1)/2`). Bump the magic when what is
 //! computed changes: older files are then rebuilt.
@@ -23,7 +24,7 @@ use crate::Real;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
-const MAGIC: &[u8; 8] = b"VSRM0005";
+const MAGIC: &[u8; 8] = b"VSRM0006";
 
 /// The cache folder (see the module's documentation).
 pub fn dir() -> PathBuf {
@@ -80,6 +81,7 @@ pub fn read(path: &Path) -> Option<ModalModel> {
         next()? as usize,
         next()?,
     );
+    let loads = next()? as usize;
     if stvk > 1 {
         return None;
     }
@@ -95,12 +97,12 @@ pub fn read(path: &Path) -> Option<ModalModel> {
     } else {
         0
     };
-    let floats = rank
-        .checked_mul(2)?
+    let load_end = rank.checked_mul(loads.checked_add(1)?)?;
+    let floats = load_end
         .checked_add(values)?
         .checked_add(t3.checked_mul(t3)?)?
         .checked_add(stvk_floats)?;
-    let words = 9 + t;
+    let words = 10 + t;
     if rest.len() != 8 * (words.checked_add(floats)?) {
         return None;
     }
@@ -111,7 +113,7 @@ pub fn read(path: &Path) -> Option<ModalModel> {
     if f.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let coarse_end = 2 * rank + values;
+    let coarse_end = load_end + values;
     let residual_end = coarse_end + t3 * t3;
     let stvk = (stvk == 1).then(|| {
         let (t_end, q_end) = (residual_end + rank * p, residual_end + rank * p + p * p);
@@ -124,8 +126,8 @@ pub fn read(path: &Path) -> Option<ModalModel> {
     });
     Some(ModalModel {
         eigenvalues: f[..rank].to_vec(),
-        load: f[rank..2 * rank].to_vec(),
-        coarse: f[2 * rank..coarse_end].to_vec(),
+        load: f[rank..load_end].to_vec(),
+        coarse: f[load_end..coarse_end].to_vec(),
         modes,
         corrections,
         derivatives,
@@ -155,6 +157,7 @@ pub fn write(path: &Path, model: &ModalModel) -> std::io::Result<()> {
         model.fine_nodes,
         model.touchable.len(),
         usize::from(model.stvk.is_some()),
+        model.load.len() / model.rank().max(1),
     ]
     .into_iter()
     .chain(model.touchable.iter().map(|&j| j as usize))
@@ -191,7 +194,7 @@ mod tests {
     fn a_model_reads_back_whole_and_a_truncated_file_is_refused() {
         let linear = ModalModel {
             eigenvalues: vec![1.0, 4.0],
-            load: vec![0.5, -0.25],
+            load: vec![0.5, -0.25, 2.0, 1.0],
             coarse: (0..12).map(|i| i as Real * 0.1).collect(),
             modes: 1,
             corrections: 1,

@@ -38,8 +38,9 @@ pub struct ModalModel {
     /// `Ψ` on the coarse nodes: `3 n_c × r`, column-major, fixed
     /// components zero.
     pub coarse: Vec<Real>,
-    /// `Φᵀ f` of the scene's loads on the fine model (constant: dead
-    /// loads at rest).
+    /// `Φᵀ f_k` of each of the scene's loads on the fine model, load after
+    /// load (`r` values each; dead loads at rest). A step takes
+    /// `Σ_k s_k Φᵀ f_k`, `s_k` the load's scale now (its waveform's).
     pub load: Vec<Real>,
     /// Vibration modes, static corrections, modal derivatives and static
     /// snapshots of the fine non-linear model in the basis.
@@ -125,8 +126,8 @@ impl ModalEuler {
         let n = rest.len();
         let t3 = 3 * model.touchable.len();
         if model.coarse.len() != 3 * n * r
-            || model.load.len() != r
             || r == 0
+            || model.load.len() % r != 0
             || model.residual.len() != t3 * t3
             || model.touchable.iter().any(|&j| j as usize >= n)
         {
@@ -326,8 +327,17 @@ impl ModalEuler {
         self.internal_forces();
         let mut b = std::mem::take(&mut self.b);
         for j in 0..r {
+            // The loads at their scales now (a load past the system's
+            // scales is at its value).
+            let load: Real = self
+                .model
+                .load
+                .chunks_exact(r)
+                .enumerate()
+                .map(|(k, l)| sys.load_scale.get(k).copied().unwrap_or(1.0) * l[j])
+                .sum();
             b[j] = h
-                * (self.model.load[j] + g[j]
+                * (load + g[j]
                     - self.internal[j]
                     - alpha * self.qd[j]
                     - (beta + h) * self.damped[j]);

@@ -117,13 +117,6 @@ pub(super) fn build(
             "with [reduced]: expected a clamp at rest (the reduced basis is built for the clamps where they are)",
         ));
     }
-    if let Some(k) = cfg.load.iter().position(|l| l.waveform().is_some()) {
-        return Err(invalid(
-            origin,
-            format!("load[{k}].waveform"),
-            "with [reduced]: expected a constant load (the reduced model projects its loads once, at their value)",
-        ));
-    }
     let key = cache_key(cfg, r, dir, touchable);
     let path = cache::path_for(&key);
     let mut notes = Vec::new();
@@ -352,19 +345,22 @@ fn compute(
             out[3 * i..3 * i + 3].copy_from_slice(u.as_slice());
         }
     }
-    let total: Vec<Vec3> = (0..rest.len())
-        .map(|i| loads.iter().map(|f| f[i]).sum::<Vec3>())
-        .collect();
-    let load = (0..rank)
-        .map(|j| {
-            let col = basis.vectors.column(j);
-            (0..rest.len())
-                .map(|i| {
-                    (0..3)
-                        .map(|a| col[3 * i + a] * total[i][a] * fine.system.fixed.free()[i][a])
-                        .sum::<Real>()
-                })
-                .sum()
+    // One generalised load per load, so each keeps its own waveform.
+    let free = fine.system.fixed.free();
+    let vectors = &basis.vectors;
+    let load = loads
+        .iter()
+        .flat_map(|f| {
+            (0..rank).map(move |j| {
+                let col = vectors.column(j);
+                (0..rest.len())
+                    .map(|i| {
+                        (0..3)
+                            .map(|a| col[3 * i + a] * f[i][a] * free[i][a])
+                            .sum::<Real>()
+                    })
+                    .sum::<Real>()
+            })
         })
         .collect();
     progress(1.0, "done");
