@@ -76,6 +76,7 @@ impl Simulation {
         let h = self.dt();
         let t_end = self.time + h;
         self.guard.save(&self.state);
+        self.system.begin_step(h);
         self.schedule
             .before_step(t_end, h, &mut self.system, &mut self.state);
         let r = match self.contact.as_mut() {
@@ -125,6 +126,8 @@ impl Simulation {
                 if let Some(tc) = self.contact.as_mut() {
                     tc.commit();
                 }
+                // Only an accepted step moves a viscoelastic wall's memory.
+                self.system.commit(&self.state.x);
                 self.time += h;
                 self.steps += 1;
                 Ok(r)
@@ -151,6 +154,9 @@ impl Simulation {
     pub fn set_dt(&mut self, dt: Real) -> Result<(), String> {
         crate::scene::limits::DT.check(dt)?;
         self.integrator.set_step_size(dt);
+        // A viscoelastic wall's step matrix depends on the step: set it
+        // now, so a `prepare` before the next step builds the right one.
+        self.system.begin_step(dt);
         Ok(())
     }
 
@@ -221,6 +227,7 @@ impl Simulation {
         self.state.x.copy_from_slice(self.mesh.nodes());
         self.state.v.fill(Vec3::zeros());
         self.system.applied.fill(Vec3::zeros());
+        self.system.reset_memory();
         if let Integrator::Modal(m) = &mut self.integrator {
             m.reset();
         }

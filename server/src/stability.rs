@@ -66,6 +66,11 @@ pub const INTEGRATORS: [&str; 2] = ["implicit-euler", "explicit-euler"];
 /// refined to 36×24×2 (2 700 nodes), reduced to 16 modes plus its loads'
 /// static shapes, shown on the reference tube.
 pub const REDUCED: &str = "reduced";
+/// The viscoelastic wall's row (issue 17): linear FEM with a two-term
+/// Prony series, one term fast (10 ms) and one slow (1 s), half the
+/// modulus relaxing.
+pub const VISCOELASTIC: &str = "fem-linear-viscoelastic";
+const PRONY: &str = "prony = [{ fraction = 0.3, tau = 0.01 }, { fraction = 0.2, tau = 1.0 }]";
 const REDUCED_SECTION: &str = "[reduced]\nmodes = 16\n[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }\n";
 pub const DTS: [Real; 5] = [1e-5, 1e-4, 1e-3, 1e-2, 0.1];
 pub const YOUNGS: [Real; 4] = [1e3, 1e5, 1e7, 1e9];
@@ -98,6 +103,11 @@ fn scene(
     } else {
         (model, "")
     };
+    let (model, prony) = if model == VISCOELASTIC {
+        ("fem-linear", PRONY)
+    } else {
+        (model, "")
+    };
     format!(
         r#"
 [mesh]
@@ -108,6 +118,7 @@ young_modulus = {e:e}
 poisson_ratio = {nu}
 density = 1060.0
 thickness = 0.0006
+{prony}
 
 [model]
 kind = "{model}"
@@ -236,6 +247,13 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
     }
     // The reduced model ([`REDUCED`]) has one integrator and a solid wall.
     combos.push(("tetrahedron", REDUCED, "implicit-euler"));
+    // The viscoelastic wall ([`VISCOELASTIC`]) on both elements and both
+    // integrators.
+    for element in ["tetrahedron", "triangle"] {
+        for integrator in INTEGRATORS {
+            combos.push((element, VISCOELASTIC, integrator));
+        }
+    }
     for (element, model, integrator) in combos {
         let base = |dt: Real, e: Real, nu: Real, extra: &str| {
             scene(element, model, integrator, dt, e, nu, BASE_LOAD, extra)

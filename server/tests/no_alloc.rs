@@ -111,6 +111,28 @@ fn stepping_a_prepared_simulation_never_allocates() {
             assert_ne!(stats.multigrid_setup_s, setup, "{model}: no refresh");
         }
     }
+    // A viscoelastic wall: its memory is advanced in place after each step.
+    for name in [
+        "tet_fem_linear_468.toml",
+        "tet_fem_linear_p2_468.toml",
+        "tri_tensor_mass_bending_252.toml",
+    ] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap().replacen(
+            "[material]",
+            "[material]\nprony = [{ fraction = 0.3, tau = 0.01 }, { fraction = 0.2, tau = 1.0 }]",
+            1,
+        );
+        let mut sim = scene::build(name, &text, &dir).unwrap();
+        sim.prepare();
+        sim.step().expect("step refused");
+        let n = allocations_in(|| {
+            for _ in 0..30 {
+                sim.step().expect("step refused");
+            }
+        });
+        assert_eq!(n, 0, "{name}, viscoelastic: {n} allocations in 30 steps");
+        assert!(sim.is_finite());
+    }
 }
 
 #[test]

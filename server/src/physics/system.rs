@@ -45,6 +45,27 @@ impl MechanicalSystem {
         self.fields.iter().all(|f| f.is_linear())
     }
 
+    /// Before a step of size `h` (fields with a memory set their step).
+    pub fn begin_step(&mut self, h: Real) {
+        for f in &mut self.fields {
+            f.begin_step(h);
+        }
+    }
+
+    /// After an accepted step ending at `x` (fields with a memory advance it).
+    pub fn commit(&mut self, x: &[Vec3]) {
+        for f in &mut self.fields {
+            f.commit(x);
+        }
+    }
+
+    /// Back to rest: fields with a memory forget it.
+    pub fn reset_memory(&mut self) {
+        for f in &mut self.fields {
+            f.reset_memory();
+        }
+    }
+
     /// `f ← f_elastic(x) + f_ext(x)` (no damping).
     pub fn forces(&self, x: &[Vec3], f: &mut [Vec3]) {
         f.fill(Vec3::zeros());

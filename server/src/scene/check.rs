@@ -52,6 +52,56 @@ fn material(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     if let Some(t) = &m.thickness {
         property("thickness", t, limits::THICKNESS)?;
     }
+    prony(origin, cfg)
+}
+
+/// `[material] prony`: each term's share in (0, 1) and time in range, a
+/// long-term modulus left (Σ g < 1), and a model it can run on.
+fn prony(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
+    let terms = &cfg.material.prony;
+    for (k, t) in terms.iter().enumerate() {
+        if !(t.fraction > 0.0 && t.fraction < 1.0) {
+            return Err(invalid(
+                origin,
+                format!("material.prony[{k}].fraction"),
+                format!(
+                    "{}: expected a share of the instantaneous modulus in (0, 1)",
+                    t.fraction
+                ),
+            ));
+        }
+        limits::PRONY_TAU
+            .check(t.tau)
+            .map_err(|e| invalid(origin, format!("material.prony[{k}].tau"), e))?;
+    }
+    let total: Real = terms.iter().map(|t| t.fraction).sum();
+    if total >= 1.0 {
+        return Err(invalid(
+            origin,
+            "material.prony",
+            format!("fractions sum to {total}: expected less than 1 (the wall keeps a long-term modulus; at 1 it would creep without bound)"),
+        ));
+    }
+    if terms.is_empty() {
+        return Ok(());
+    }
+    if !cfg.model.kind.linear_strain() {
+        return Err(invalid(
+            origin,
+            "material.prony",
+            format!(
+                "with model.kind = '{}': the viscoelastic wall runs on the linear models (\"tensor-mass\", \"fem-linear\", on linear or quadratic elements); the others are elastic only",
+                cfg.model.kind.name()
+            ),
+        ));
+    }
+    if cfg.reduced.is_some() {
+        return Err(invalid(
+            origin,
+            "material.prony",
+            "with [reduced]: the reduced model is elastic (its basis has no memory); expected no prony terms, or no [reduced]",
+        ));
+    }
     Ok(())
 }
 

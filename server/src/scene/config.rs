@@ -160,6 +160,20 @@ pub struct MaterialConfig {
     pub poisson_ratio: Real,
     pub density: Property,
     pub thickness: Option<Property>,
+    /// A viscoelastic wall: the Prony terms of its relaxation modulus
+    /// `E(t) = E₀ (1 − Σ g_k (1 − e^{−t/τ_k}))`, `E₀` = `young_modulus`
+    /// (the instantaneous modulus). None: elastic.
+    #[serde(default)]
+    pub prony: Vec<PronyConfig>,
+}
+
+/// One Prony term: the share `fraction` (g) of the instantaneous modulus
+/// that relaxes with time constant `tau` (s).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PronyConfig {
+    pub fraction: Real,
+    pub tau: Real,
 }
 
 /// A wall property: one number for the whole wall, or per element from a

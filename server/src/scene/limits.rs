@@ -54,6 +54,14 @@ pub const DENSITY: Range = Range {
     hi: 1e5,
     unit: "kg/m^3",
 };
+/// A Prony term's relaxation time: from a tenth of the shortest time
+/// step to days (a longer one is elasticity at the scale of a session).
+pub const PRONY_TAU: Range = Range {
+    lo: 1e-6,
+    hi: 1e6,
+    unit: "s",
+};
+
 pub const THICKNESS: Range = Range {
     lo: 1e-7,
     hi: 1.0,

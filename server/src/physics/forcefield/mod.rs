@@ -13,6 +13,7 @@ mod simplex;
 mod stvk;
 mod tensor_mass;
 pub mod tet10;
+mod viscoelastic;
 
 pub use bending::HingeBending;
 pub use fem_corotational::{FemCorotational, FemCorotationalTet, FemCorotationalTri};
@@ -22,6 +23,7 @@ pub use polar::rotation;
 pub use simplex::{SimplexShape, TetShape, TriShape};
 pub use stvk::{Stvk, StvkTet, StvkTri};
 pub use tensor_mass::{TensorMass, TensorMassTet, TensorMassTri};
+pub use viscoelastic::{relaxation, PronyTerm, Viscoelastic};
 
 use super::linalg::BlockCsr;
 use crate::{Real, Vec3};
@@ -44,6 +46,17 @@ pub trait ForceField: Send {
     /// True when `K` does not depend on `x` (the implicit step may then
     /// keep its system matrix from one step to the next).
     fn is_linear(&self) -> bool;
+
+    /// Before a step of size `h`: a field with a memory (viscoelastic)
+    /// sets the step's coefficients. Elastic fields have none.
+    fn begin_step(&mut self, _h: Real) {}
+
+    /// After an accepted step that ended at `x`: a field with a memory
+    /// advances it. Never called for a rejected step.
+    fn commit(&mut self, _x: &[Vec3]) {}
+
+    /// Back to rest: a field with a memory forgets it.
+    fn reset_memory(&mut self) {}
 }
 
 /// Block slots of one element's node pairs in a [`BlockCsr`], looked up

@@ -8,14 +8,14 @@ use crate::mesh::{Mesh, TetMesh, TriMesh};
 use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10, StvkTet10};
 use crate::physics::forcefield::{
     FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
-    MassSpring, StvkTet, StvkTri, TensorMassTet, TensorMassTri,
+    MassSpring, PronyTerm, StvkTet, StvkTri, TensorMassTet, TensorMassTri, Viscoelastic,
 };
 use crate::physics::linalg::BlockCsr;
 use crate::physics::mass;
 use crate::physics::material::{ElementMaterial, Lame};
 use crate::physics::per_element::PerElement;
-use crate::scene::config::{ModelConfig, ModelKind};
-use crate::Real;
+use crate::scene::config::{ModelConfig, ModelKind, PronyConfig};
+use crate::{Real, Vec3};
 
 /// What the mechanical system is assembled from.
 pub(super) struct Model {
@@ -125,6 +125,26 @@ fn quadratic(
             ),
         )),
     }
+}
+
+/// Makes the wall's elastic field viscoelastic when `[material]` has Prony
+/// terms (`check::scene` has ensured the model is linear); bending, where
+/// there is any, stays elastic.
+pub(super) fn viscoelastic(model: &mut Model, terms: &[PronyConfig], rest: &[Vec3], dt: Real) {
+    if terms.is_empty() {
+        return;
+    }
+    let terms: Vec<PronyTerm> = terms
+        .iter()
+        .map(|t| PronyTerm {
+            fraction: t.fraction,
+            tau: t.tau,
+        })
+        .collect();
+    let elastic = model.fields.remove(0);
+    model
+        .fields
+        .insert(0, Box::new(Viscoelastic::new(elastic, &terms, rest, dt)));
 }
 
 fn membrane(
