@@ -66,10 +66,11 @@ pub const INTEGRATORS: [&str; 2] = ["implicit-euler", "explicit-euler"];
 /// refined to 36×24×2 (2 700 nodes), reduced to 16 modes plus its loads'
 /// static shapes, shown on the reference tube.
 pub const REDUCED: &str = "reduced";
-/// The viscoelastic wall's row (issue 17): linear FEM with a two-term
-/// Prony series, one term fast (10 ms) and one slow (1 s), half the
-/// modulus relaxing.
+/// The viscoelastic wall's rows (issue 17): linear and corotational FEM
+/// with a two-term Prony series, one term fast (10 ms) and one slow (1 s),
+/// half the modulus relaxing.
 pub const VISCOELASTIC: &str = "fem-linear-viscoelastic";
+pub const VISCOELASTIC_COROTATIONAL: &str = "fem-corotational-viscoelastic";
 const PRONY: &str = "prony = [{ fraction = 0.3, tau = 0.01 }, { fraction = 0.2, tau = 1.0 }]";
 const REDUCED_SECTION: &str = "[reduced]\nmodes = 16\n[reduced.fine]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }\n";
 pub const DTS: [Real; 5] = [1e-5, 1e-4, 1e-3, 1e-2, 0.1];
@@ -103,10 +104,10 @@ fn scene(
     } else {
         (model, "")
     };
-    let (model, prony) = if model == VISCOELASTIC {
-        ("fem-linear", PRONY)
-    } else {
-        (model, "")
+    let (model, prony) = match model {
+        VISCOELASTIC => ("fem-linear", PRONY),
+        VISCOELASTIC_COROTATIONAL => ("fem-corotational", PRONY),
+        _ => (model, ""),
     };
     format!(
         r#"
@@ -250,8 +251,10 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
     // The viscoelastic wall ([`VISCOELASTIC`]) on both elements and both
     // integrators.
     for element in ["tetrahedron", "triangle"] {
-        for integrator in INTEGRATORS {
-            combos.push((element, VISCOELASTIC, integrator));
+        for model in [VISCOELASTIC, VISCOELASTIC_COROTATIONAL] {
+            for integrator in INTEGRATORS {
+                combos.push((element, model, integrator));
+            }
         }
     }
     for (element, model, integrator) in combos {

@@ -5,8 +5,8 @@
 //! - at lumen pressures up to 16 kPa with the pressure as shipped, every
 //!   model on both element kinds keeps every step and stays bounded, and
 //!   up to 40 kPa nothing grows without bound;
-//! - the viscoelastic wall (a Prony series on linear FEM) is in every row
-//!   as the elastic models are;
+//! - the viscoelastic walls (a Prony series on linear and corotational
+//!   FEM) are in every row as the elastic models are;
 //! - the grid does find explicit Euler's limits (it is refused at the
 //!   large steps), and the following pressure on a linear model that the
 //!   build warns about, so the test can fail.
@@ -25,7 +25,7 @@ fn implicit_models_never_break_down_and_shipped_pressures_are_stable() {
         .collect();
     assert_eq!(
         shipped.len(),
-        2 * 5 * 6 + 6 + 2 * 6,
+        2 * 5 * 6 + 6 + 2 * 2 * 6,
         "every element, model and pressure, the reduced model's and the viscoelastic wall's"
     );
     // Up to 16 kPa (120 mmHg, an ordinary systolic pressure) every model
@@ -78,7 +78,7 @@ fn implicit_models_never_break_down_and_shipped_pressures_are_stable() {
         .iter()
         .filter(|c| c.integrator == "explicit-euler" && c.axis == "dt (s)" && c.value == "1e-1");
     assert!(
-        explicit_large_dt.clone().count() == 12
+        explicit_large_dt.clone().count() == 14
             && explicit_large_dt
                 .clone()
                 .all(|c| c.outcome != Outcome::Stable),

@@ -14,7 +14,7 @@ use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::quadratic;
 use vesselsim::mesh::TetMesh;
 use vesselsim::physics::forcefield::{
-    relaxation, FemLinearTet, ForceField, PronyTerm, Viscoelastic,
+    relaxation, FemCorotationalTet, FemLinearTet, ForceField, PronyTerm, Viscoelastic,
 };
 use vesselsim::physics::linalg::{BlockCsr, CgSettings};
 use vesselsim::physics::statics::solve_static;
@@ -99,8 +99,9 @@ fn ramp_stress(terms: &[PronyTerm], rate: Real, ramp: Real, t: Real) -> Real {
 /// Pulled to 1 % strain in 10 ms and held for 0.4 s, solved to rest at
 /// every 1 ms step, the plate's stress is the hereditary integral of the
 /// two-term series at every step, on linear and quadratic tetrahedra and
-/// tensor-mass: the recursive update is exact for strain that is linear
-/// within each step, so what is left is the static solve's 1e-13.
+/// tensor-mass and corotational FEM: the recursive update is exact for
+/// strain that is linear within each step, so what is left is the static
+/// solve's round-off.
 #[test]
 fn a_held_block_relaxes_as_its_prony_series_says() {
     let terms = [
@@ -116,7 +117,14 @@ fn a_held_block_relaxes_as_its_prony_series_says() {
     let prony = "[{ fraction = 0.3, tau = 0.02 }, { fraction = 0.2, tau = 0.2 }]";
     let dir = temp_dir("relax");
     let (eps, ramp, h) = (0.01, 0.01, 1e-3);
-    for (order, kind) in [(1, "fem-linear"), (1, "tensor-mass"), (2, "fem-linear")] {
+    // The corotational model under a pure stretch has R = I and S = F:
+    // the linear model's strain, so the same answer.
+    for (order, kind) in [
+        (1, "fem-linear"),
+        (1, "tensor-mass"),
+        (2, "fem-linear"),
+        (1, "fem-corotational"),
+    ] {
         let (file, _) = block(&dir, order);
         let extra = format!(
             "[[fixed]]\nselect = {{ box = {{ min = [-1, -1, {}], max = [1, 1, 1] }} }}\naxes = [\"z\"]\n",
@@ -186,78 +194,120 @@ fn a_standard_linear_solid_creeps_along_its_compliance() {
         "[[load]]\nkind = \"traction\"\nvalue = [0, 0, {sigma}]\nselect = {{ box = {{ min = [-1, -1, {}], max = [1, 1, 1] }} }}\n",
         H - 1e-9
     );
-    let text = block_scene(
-        &file,
-        "fem-linear",
-        "[{ fraction = 0.5, tau = 0.05 }]",
-        &load,
-    );
-    let mut sim = scene::build("creep.toml", &text, &dir).unwrap();
-    let rest = sim.mesh.nodes().to_vec();
-    let top: Vec<usize> = (0..rest.len())
-        .filter(|&i| (rest[i].z - H).abs() < 1e-9)
-        .collect();
     let (e_inf, tau_c) = (0.5 * E0, 0.05 / 0.5);
     let creep = |t: Real| sigma * (1.0 / e_inf - (1.0 / e_inf - 1.0 / E0) * (-t / tau_c).exp());
-    let mut worst: Real = 0.0;
-    for n in 1..=500 {
-        sim.step().unwrap();
-        let t = n as Real * 1e-3;
-        if t < 0.03 {
-            continue;
+    for kind in ["fem-linear", "fem-corotational"] {
+        let text = block_scene(&file, kind, "[{ fraction = 0.5, tau = 0.05 }]", &load);
+        let mut sim = scene::build("creep.toml", &text, &dir).unwrap();
+        let rest = sim.mesh.nodes().to_vec();
+        let top: Vec<usize> = (0..rest.len())
+            .filter(|&i| (rest[i].z - H).abs() < 1e-9)
+            .collect();
+        let mut worst: Real = 0.0;
+        for n in 1..=500 {
+            sim.step().unwrap();
+            let t = n as Real * 1e-3;
+            if t < 0.03 {
+                continue;
+            }
+            let u = top
+                .iter()
+                .map(|&i| sim.state.x[i].z - rest[i].z)
+                .sum::<Real>()
+                / top.len() as Real;
+            worst = worst.max((u / H - creep(t)).abs() / creep(t));
         }
-        let u = top
-            .iter()
-            .map(|&i| sim.state.x[i].z - rest[i].z)
-            .sum::<Real>()
-            / top.len() as Real;
-        worst = worst.max((u / H - creep(t)).abs() / creep(t));
+        // The corotational model adds the strain's square (0.4 %: 1e-5).
+        assert!(
+            worst < 5e-3,
+            "{kind}: creep off the SLS compliance by {worst:e}"
+        );
     }
-    assert!(worst < 5e-3, "creep off the SLS compliance by {worst:e}");
 }
 
-/// With a memory in it (a few committed states), the field's forces are
-/// minus the gradient of its pseudo-energy, and its tangent the forces'
-/// derivative, by Richardson central differences (1e-6).
+/// With a memory in it (a few committed states), each viscoelastic field's
+/// forces are minus the gradient of its step's pseudo-energy, and its
+/// tangent the forces' derivative, by Richardson central differences
+/// (1e-6): linear FEM wrapped, and the corotational model, also after a
+/// large rigid rotation (its memory's stress is applied through the step's
+/// start rotation, a constant within the step).
 #[test]
-fn the_viscoelastic_field_matches_finite_differences_with_a_memory() {
+fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
     let m = common::perturbed_tube(11, 0.2);
     let p = BlockCsr::from_edges(m.nodes.len(), &m.edges());
-    let elastic = FemLinearTet::new(&m.nodes, &m.tets, common::lame(0.45), &p);
+    let lame = common::lame(0.45);
     let terms = [PronyTerm {
         fraction: 0.4,
         tau: 0.01,
     }];
-    let mut v = Viscoelastic::new(Box::new(elastic), &terms, &m.nodes, 1e-3);
-    let mut rng = Rng::new(5);
-    let mut x = m.nodes.clone();
-    for _ in 0..3 {
-        for q in x.iter_mut() {
-            *q += rng.vec3() * 1e-4;
+    let fields: Vec<Box<dyn ForceField>> = vec![
+        Box::new(Viscoelastic::new(
+            Box::new(FemLinearTet::new(&m.nodes, &m.tets, lame, &p)),
+            &terms,
+            &m.nodes,
+            1e-3,
+        )),
+        Box::new(
+            FemCorotationalTet::new(&m.nodes, &m.tets, lame, &p, false).with_prony(&terms, 1e-3),
+        ),
+    ];
+    let turn = common::rotation(Vec3::new(0.3, -1.0, 0.5), 0.7);
+    for mut v in fields {
+        let mut rng = Rng::new(5);
+        let mut x = m.nodes.clone();
+        for step in 0..4 {
+            for q in x.iter_mut() {
+                *q += rng.vec3() * 1e-4;
+            }
+            if step == 3 && v.name() == "fem-corotational" {
+                x = x.iter().map(|q| turn * q).collect();
+            }
+            v.begin_step(1e-3);
+            v.commit(&x);
         }
         v.begin_step(1e-3);
-        v.commit(&x);
+        let d: Vec<Vec3> = x.iter().map(|_| rng.vec3() * 1e-4).collect();
+        let e = gradient_error(v.as_ref(), &x, &d);
+        assert!(e < 1e-6, "{}: gradient error {e:e}", v.name());
+        let s = stiffness_error(v.as_ref(), &p, &x, &d);
+        assert!(s < 1e-6, "{}: stiffness error {s:e}", v.name());
+        // The memory is real: the same state without it has other forces.
+        let mut with = common::force(v.as_ref(), &x);
+        v.reset_memory();
+        let without = common::force(v.as_ref(), &x);
+        for (a, b) in with.iter_mut().zip(&without) {
+            *a -= b;
+        }
+        assert!(
+            common::norm(&with) > 1e-3 * common::norm(&without),
+            "{}: no memory",
+            v.name()
+        );
     }
-    v.begin_step(1e-3);
-    let d: Vec<Vec3> = x.iter().map(|_| rng.vec3() * 1e-4).collect();
-    let e = gradient_error(&v, &x, &d);
-    assert!(e < 1e-6, "gradient error {e:e}");
-    let s = stiffness_error(&v, &p, &x, &d);
-    assert!(s < 1e-6, "stiffness error {s:e}");
-    // The memory is real: the same state without it has other forces.
-    let mut fresh = common::force(&v, &x);
-    v.reset_memory();
-    let without = common::force(&v, &x);
-    for (a, b) in fresh.iter_mut().zip(&without) {
-        *a -= b;
-    }
-    assert!(common::norm(&fresh) > 1e-3 * common::norm(&without));
 }
 
 #[test]
 fn bad_prony_terms_are_refused_by_name() {
     let dir = temp_dir("bad");
     let (file, _) = block(&dir, 1);
+    let (p2, _) = block(&dir, 2);
+    let e = scene::build(
+        "p2.toml",
+        &block_scene(
+            &p2,
+            "fem-corotational",
+            "[{ fraction = 0.2, tau = 0.1 }]",
+            "",
+        ),
+        &dir,
+    )
+    .err()
+    .expect("a quadratic corotational wall with a memory was accepted")
+    .to_string();
+    assert!(
+        e.contains("material.prony") && e.contains("quadratic"),
+        "{e}"
+    );
     for (kind, prony, field) in [
         (
             "fem-linear",
@@ -274,11 +324,7 @@ fn bad_prony_terms_are_refused_by_name() {
             "[{ fraction = 0.6, tau = 0.1 }, { fraction = 0.5, tau = 1.0 }]",
             "sum to 1.1",
         ),
-        (
-            "fem-corotational",
-            "[{ fraction = 0.2, tau = 0.1 }]",
-            "fem-corotational",
-        ),
+        ("fem-stvk", "[{ fraction = 0.2, tau = 0.1 }]", "fem-stvk"),
         ("fem-linear", "[{ fraction = 0.2, time = 0.1 }]", "time"),
     ] {
         let text = block_scene(&file, kind, prony, "");

@@ -85,12 +85,12 @@ fn prony(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     if terms.is_empty() {
         return Ok(());
     }
-    if !cfg.model.kind.linear_strain() {
+    if !(cfg.model.kind.linear_strain() || cfg.model.kind == ModelKind::FemCorotational) {
         return Err(invalid(
             origin,
             "material.prony",
             format!(
-                "with model.kind = '{}': the viscoelastic wall runs on the linear models (\"tensor-mass\", \"fem-linear\", on linear or quadratic elements); the others are elastic only",
+                "with model.kind = '{}': the viscoelastic wall runs on \"tensor-mass\", \"fem-linear\" (linear or quadratic elements) and \"fem-corotational\" (linear elements); the others are elastic only",
                 cfg.model.kind.name()
             ),
         ));

@@ -21,9 +21,21 @@
 //! `frozen = true` uses the rest stiffness `K` instead of the tangent
 //! (constant, so the implicit matrix is factored once): cheaper steps, an
 //! approximate Newton direction under large rotations.
+//!
+//! A viscoelastic wall ([`FemCorotational::with_prony`]) keeps each Prony
+//! term's stress `q_k` in each element's rotated frame, updated from the
+//! rotation-free strain `E = sym(S) − I` as [`super::Viscoelastic`] does
+//! (exact for strain linear within a step). Within a step the stress is
+//! `s σ̂(E(x)) + ĉ`, `ĉ = Σ_k (a_k q_k − γ_k σ̂(E^n))`: the first part is the
+//! elastic model scaled, the second is applied through the rotation of the
+//! step's start, `R^n ĉ`, a constant Piola stress. Rotating the memory with
+//! `R(x)` instead would make it a force with no potential and a
+//! non-symmetric tangent; lagging its rotation one step keeps the step's
+//! system symmetric positive definite, at an error of the rotation in one
+//! step times the memory's stress.
 
 use super::polar::rotation;
-use super::{simplex_slots, FemLinear, ForceField, SimplexShape};
+use super::{simplex_slots, FemLinear, ForceField, PronyTerm, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
 use crate::physics::per_element::PerElement;
@@ -37,6 +49,60 @@ pub struct FemCorotational<const N: usize> {
     slots: Vec<[[usize; N]; N]>,
     lame: PerElement<Lame>,
     frozen: bool,
+    memory: Option<Memory>,
+}
+
+/// A viscoelastic wall's memory (see the module): per element, each
+/// term's stress in the rotated frame, the elastic stress `σ̂(E^n)` and the
+/// rotation `R^n` of the last accepted state, and the step's constant
+/// Piola stress `R^n ĉ`.
+struct Memory {
+    terms: Vec<PronyTerm>,
+    decay: Vec<Real>,
+    gain: Vec<Real>,
+    scale: Real,
+    /// Element after element, `terms.len()` each.
+    q: Vec<Mat3>,
+    stress: Vec<Mat3>,
+    rotation: Vec<Mat3>,
+    constant: Vec<Mat3>,
+}
+
+impl Memory {
+    fn new(terms: &[PronyTerm], elements: usize) -> Self {
+        Memory {
+            terms: terms.to_vec(),
+            decay: vec![0.0; terms.len()],
+            gain: vec![0.0; terms.len()],
+            scale: 1.0,
+            q: vec![Mat3::zeros(); elements * terms.len()],
+            stress: vec![Mat3::zeros(); elements],
+            rotation: vec![Mat3::identity(); elements],
+            constant: vec![Mat3::zeros(); elements],
+        }
+    }
+
+    fn set_step(&mut self, h: Real) {
+        for (k, t) in self.terms.iter().enumerate() {
+            self.decay[k] = (-h / t.tau).exp();
+            self.gain[k] = t.fraction * (t.tau / h) * -(-h / t.tau).exp_m1();
+        }
+        let long = 1.0 - self.terms.iter().map(|t| t.fraction).sum::<Real>();
+        self.scale = long + self.gain.iter().sum::<Real>();
+        self.update_constants();
+    }
+
+    fn update_constants(&mut self) {
+        let m = self.terms.len();
+        let g: Real = self.gain.iter().sum();
+        for e in 0..self.stress.len() {
+            let mut c = -self.stress[e] * g;
+            for k in 0..m {
+                c += self.q[e * m + k] * self.decay[k];
+            }
+            self.constant[e] = self.rotation[e] * c;
+        }
+    }
 }
 
 pub type FemCorotationalTet = FemCorotational<4>;
@@ -57,6 +123,7 @@ impl FemCorotational<4> {
             slots: tets.iter().map(|&t| simplex_slots(pattern, t)).collect(),
             lame: lame.into(),
             frozen,
+            memory: None,
         }
     }
 }
@@ -81,6 +148,7 @@ impl FemCorotational<3> {
             slots: tris.iter().map(|&t| simplex_slots(pattern, t)).collect(),
             lame: lame.into(),
             frozen,
+            memory: None,
         }
     }
 }
@@ -97,6 +165,22 @@ fn skew(w: Vec3) -> Mat3 {
 }
 
 impl<const N: usize> FemCorotational<N> {
+    /// The viscoelastic wall of this model: the Prony series `terms` on
+    /// its (instantaneous) moduli, `h` the first step's size.
+    pub fn with_prony(mut self, terms: &[PronyTerm], h: Real) -> Self {
+        let mut m = Memory::new(terms, self.elements.len());
+        m.set_step(h);
+        self.memory = Some(m);
+        self
+    }
+
+    /// The elastic stress `σ̂ = 2 μ E + λ tr(E) I` of the rotated frame's
+    /// strain `E = sym(S) − I`.
+    fn rotated_stress(lame: Lame, s: &Mat3) -> Mat3 {
+        let e = (s + s.transpose()) * 0.5 - Mat3::identity();
+        e * (2.0 * lame.mu) + Mat3::identity() * (lame.lambda * e.trace())
+    }
+
     /// `F̂`, `R`, `S` of element `e`, and (triangles) the current unit
     /// normal and the length of the unnormalised one.
     #[inline]
@@ -119,23 +203,39 @@ impl<const N: usize> ForceField for FemCorotational<N> {
         "fem-corotational"
     }
 
+    /// With a memory: the step's pseudo-energy `s W(x) + Σ_e m_e (R^n ĉ)_e : F_e(x)`,
+    /// whose gradient the constant Piola stress is.
     fn energy(&self, x: &[Vec3]) -> Real {
-        (0..self.elements.len())
+        let elastic: Real = (0..self.elements.len())
             .map(|e| {
                 let Lame { lambda, mu } = self.lame.at(e);
                 let (f, r, s, _, _) = self.kinematics(e, x);
                 let tr = s.trace() - 3.0;
                 self.shapes[e].measure * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr)
             })
-            .sum()
+            .sum();
+        let Some(m) = &self.memory else {
+            return elastic;
+        };
+        let work: Real = (0..self.elements.len())
+            .map(|e| {
+                let shape = &self.shapes[e];
+                let f = shape.gradient(self.elements[e].map(|i| x[i]));
+                shape.measure * m.constant[e].component_mul(&f).sum()
+            })
+            .sum();
+        m.scale * elastic + work
     }
 
     fn add_force(&self, x: &[Vec3], f: &mut [Vec3]) {
         for (e, t) in self.elements.iter().enumerate() {
             let Lame { lambda, mu } = self.lame.at(e);
             let (fm, r, s, _, _) = self.kinematics(e, x);
-            let p =
-                ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * self.shapes[e].measure;
+            let mut p = (fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0));
+            if let Some(m) = &self.memory {
+                p = p * m.scale + m.constant[e];
+            }
+            let p = p * self.shapes[e].measure;
             for a in 0..N {
                 f[t[a]] -= p * self.shapes[e].grad[a];
             }
@@ -143,6 +243,9 @@ impl<const N: usize> ForceField for FemCorotational<N> {
     }
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
+        // The memory's constant stress has no tangent; the elastic part is
+        // scaled by the step's `s`.
+        let scale = scale * self.memory.as_ref().map_or(1.0, |m| m.scale);
         for (e, slots) in self.slots.iter().enumerate() {
             let shape = &self.shapes[e];
             let Lame { lambda, mu } = self.lame.at(e);
@@ -209,5 +312,40 @@ impl<const N: usize> ForceField for FemCorotational<N> {
 
     fn is_linear(&self) -> bool {
         self.frozen
+    }
+
+    fn begin_step(&mut self, h: Real) {
+        if let Some(m) = &mut self.memory {
+            m.set_step(h);
+        }
+    }
+
+    fn commit(&mut self, x: &[Vec3]) {
+        let Some(mut m) = self.memory.take() else {
+            return;
+        };
+        let terms = m.terms.len();
+        for e in 0..self.elements.len() {
+            let (_, r, s, _, _) = self.kinematics(e, x);
+            let sigma = Self::rotated_stress(self.lame.at(e), &s);
+            let change = sigma - m.stress[e];
+            for k in 0..terms {
+                let q = &mut m.q[e * terms + k];
+                *q = *q * m.decay[k] + change * m.gain[k];
+            }
+            m.stress[e] = sigma;
+            m.rotation[e] = r;
+        }
+        m.update_constants();
+        self.memory = Some(m);
+    }
+
+    fn reset_memory(&mut self) {
+        if let Some(m) = &mut self.memory {
+            m.q.fill(Mat3::zeros());
+            m.stress.fill(Mat3::zeros());
+            m.rotation.fill(Mat3::identity());
+            m.update_constants();
+        }
     }
 }

@@ -29,7 +29,9 @@
 //! factor kept) and the finite-difference checks of energy, force and
 //! tangent hold. [`ForceField::begin_step`] sets a step's coefficients;
 //! [`ForceField::commit`] advances the memory after an accepted step only,
-//! so a rejected step leaves nothing behind.
+//! so a rejected step leaves nothing behind. The corotational model, which
+//! is not linear, keeps the same memory per element in its rotated frame
+//! ([`super::FemCorotational::with_prony`]).
 
 use super::ForceField;
 use crate::physics::linalg::BlockCsr;

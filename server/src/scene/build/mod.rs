@@ -131,8 +131,14 @@ pub fn build_config_with(
         ..
     } = mechanical;
     let groups = named_groups(&mesh, &file_groups);
-    let mut model = model::build(origin, &cfg.model, &material, &mesh)?;
-    model::viscoelastic(&mut model, &cfg.material.prony, mesh.nodes(), cfg.solver.dt);
+    let model = model::build(
+        origin,
+        &cfg.model,
+        &material,
+        &mesh,
+        &cfg.material.prony,
+        cfg.solver.dt,
+    )?;
     let (fixed, clamps) =
         fixed::build(origin, &cfg.fixed, &mesh, &groups, unit, dir, &model.masses)?;
     let built = loads::build(

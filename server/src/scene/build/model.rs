@@ -7,8 +7,9 @@ use super::{invalid, SceneError};
 use crate::mesh::{Mesh, TetMesh, TriMesh};
 use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10, StvkTet10};
 use crate::physics::forcefield::{
-    FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri, ForceField, HingeBending,
-    MassSpring, PronyTerm, StvkTet, StvkTri, TensorMassTet, TensorMassTri, Viscoelastic,
+    FemCorotational, FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri,
+    ForceField, HingeBending, MassSpring, PronyTerm, StvkTet, StvkTri, TensorMassTet,
+    TensorMassTri, Viscoelastic,
 };
 use crate::physics::linalg::BlockCsr;
 use crate::physics::mass;
@@ -24,15 +25,50 @@ pub(super) struct Model {
     pub masses: Vec<Real>,
 }
 
+/// The model on `mesh`; with Prony terms (`check::scene` has ensured a
+/// model that takes them), a viscoelastic one, `dt` its first step.
 pub(super) fn build(
     origin: &str,
     cfg: &ModelConfig,
     material: &ElementMaterial,
     mesh: &Mesh,
+    prony: &[PronyConfig],
+    dt: Real,
 ) -> Result<Model, SceneError> {
-    match mesh {
-        Mesh::Tet(t) => solid(origin, cfg, material, t),
-        Mesh::Tri(t) => membrane(origin, cfg, material, t),
+    let memory = Memory {
+        terms: prony
+            .iter()
+            .map(|t| PronyTerm {
+                fraction: t.fraction,
+                tau: t.tau,
+            })
+            .collect(),
+        dt,
+    };
+    let mut model = match mesh {
+        Mesh::Tet(t) => solid(origin, cfg, material, t, &memory)?,
+        Mesh::Tri(t) => membrane(origin, cfg, material, t, &memory)?,
+    };
+    if cfg.kind.linear_strain() && !memory.terms.is_empty() {
+        viscoelastic(&mut model, &memory, mesh.nodes());
+    }
+    Ok(model)
+}
+
+/// A viscoelastic wall's Prony terms (none: elastic) and first step.
+struct Memory {
+    terms: Vec<PronyTerm>,
+    dt: Real,
+}
+
+impl Memory {
+    /// The corotational field, with the memory when there is one.
+    fn corotational<const N: usize>(&self, f: FemCorotational<N>) -> FemCorotational<N> {
+        if self.terms.is_empty() {
+            f
+        } else {
+            f.with_prony(&self.terms, self.dt)
+        }
     }
 }
 
@@ -41,6 +77,7 @@ fn solid(
     cfg: &ModelConfig,
     material: &ElementMaterial,
     t: &TetMesh,
+    memory: &Memory,
 ) -> Result<Model, SceneError> {
     if cfg.bending {
         return Err(invalid(
@@ -52,6 +89,13 @@ fn solid(
     let pattern = BlockCsr::from_edges(t.nodes.len(), &t.edges());
     let lame = material.lame();
     if t.order() == 2 {
+        if cfg.kind == ModelKind::FemCorotational && !memory.terms.is_empty() {
+            return Err(invalid(
+                origin,
+                "material.prony",
+                "with fem-corotational on quadratic (10-node) tetrahedra: that wall is elastic only; expected kind = \"fem-linear\" on this mesh (viscoelastic on P2), or a linear mesh for the corotational one",
+            ));
+        }
         let field = quadratic(origin, cfg, lame, t, &pattern)?;
         return Ok(Model {
             pattern,
@@ -66,13 +110,13 @@ fn solid(
             Box::new(StvkTet::new(x, e, lame, &pattern))
         }
         ModelKind::FemLinear => Box::new(FemLinearTet::new(x, e, lame, &pattern)),
-        ModelKind::FemCorotational => Box::new(FemCorotationalTet::new(
+        ModelKind::FemCorotational => Box::new(memory.corotational(FemCorotationalTet::new(
             x,
             e,
             lame,
             &pattern,
             cfg.frozen_matrix,
-        )),
+        ))),
         ModelKind::MassSpring => Box::new(MassSpring::tet(
             x,
             e,
@@ -127,24 +171,14 @@ fn quadratic(
     }
 }
 
-/// Makes the wall's elastic field viscoelastic when `[material]` has Prony
-/// terms (`check::scene` has ensured the model is linear); bending, where
-/// there is any, stays elastic.
-pub(super) fn viscoelastic(model: &mut Model, terms: &[PronyConfig], rest: &[Vec3], dt: Real) {
-    if terms.is_empty() {
-        return;
-    }
-    let terms: Vec<PronyTerm> = terms
-        .iter()
-        .map(|t| PronyTerm {
-            fraction: t.fraction,
-            tau: t.tau,
-        })
-        .collect();
+/// A linear model's elastic field made viscoelastic; bending, where there
+/// is any, stays elastic.
+fn viscoelastic(model: &mut Model, memory: &Memory, rest: &[Vec3]) {
     let elastic = model.fields.remove(0);
-    model
-        .fields
-        .insert(0, Box::new(Viscoelastic::new(elastic, &terms, rest, dt)));
+    model.fields.insert(
+        0,
+        Box::new(Viscoelastic::new(elastic, &memory.terms, rest, memory.dt)),
+    );
 }
 
 fn membrane(
@@ -152,6 +186,7 @@ fn membrane(
     cfg: &ModelConfig,
     material: &ElementMaterial,
     t: &TriMesh,
+    memory: &Memory,
 ) -> Result<Model, SceneError> {
     let Some(thickness) = material.thickness.clone() else {
         return Err(invalid(
@@ -184,14 +219,14 @@ fn membrane(
             thickness.clone(),
             &pattern,
         )),
-        ModelKind::FemCorotational => Box::new(FemCorotationalTri::new(
+        ModelKind::FemCorotational => Box::new(memory.corotational(FemCorotationalTri::new(
             x,
             e,
             thickness.clone(),
             lame,
             &pattern,
             cfg.frozen_matrix,
-        )),
+        ))),
     };
     let mut fields = vec![field];
     if cfg.bending {
