@@ -117,6 +117,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
         "tet_fem_linear_p2_468.toml",
         "tri_tensor_mass_bending_252.toml",
         "tet_fem_corotational_468.toml",
+        "tet_fem_corotational_p2_468.toml",
         "tri_fem_corotational_252.toml",
     ] {
         let text = std::fs::read_to_string(dir.join(name)).unwrap().replacen(

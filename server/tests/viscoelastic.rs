@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::quadratic;
 use vesselsim::mesh::TetMesh;
+use vesselsim::physics::forcefield::tet10::FemCorotationalTet10;
 use vesselsim::physics::forcefield::{
     relaxation, FemCorotationalTet, FemLinearTet, ForceField, PronyTerm, Viscoelastic,
 };
@@ -99,7 +100,7 @@ fn ramp_stress(terms: &[PronyTerm], rate: Real, ramp: Real, t: Real) -> Real {
 /// Pulled to 1 % strain in 10 ms and held for 0.4 s, solved to rest at
 /// every 1 ms step, the plate's stress is the hereditary integral of the
 /// two-term series at every step, on linear and quadratic tetrahedra and
-/// tensor-mass and corotational FEM: the recursive update is exact for
+/// tensor-mass and corotational FEM (linear and quadratic): the recursive update is exact for
 /// strain that is linear within each step, so what is left is the static
 /// solve's round-off.
 #[test]
@@ -124,6 +125,7 @@ fn a_held_block_relaxes_as_its_prony_series_says() {
         (1, "tensor-mass"),
         (2, "fem-linear"),
         (1, "fem-corotational"),
+        (2, "fem-corotational"),
     ] {
         let (file, _) = block(&dir, order);
         let extra = format!(
@@ -228,8 +230,8 @@ fn a_standard_linear_solid_creeps_along_its_compliance() {
 /// With a memory in it (a few committed states), each viscoelastic field's
 /// forces are minus the gradient of its step's pseudo-energy, and its
 /// tangent the forces' derivative, by Richardson central differences
-/// (1e-6): linear FEM wrapped, and the corotational model, also after a
-/// large rigid rotation (its memory's stress is applied through the step's
+/// (1e-6): linear FEM wrapped, and the corotational model on linear and
+/// quadratic tetrahedra, also after a large rigid rotation (its memory's stress is applied through the step's
 /// start rotation, a constant within the step).
 #[test]
 fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
@@ -251,8 +253,24 @@ fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
             FemCorotationalTet::new(&m.nodes, &m.tets, lame, &p, false).with_prony(&terms, 1e-3),
         ),
     ];
+    // The quadratic corotational model on the same tube elevated to P2.
+    let mut nodes = m.nodes.clone();
+    let mids = quadratic::elevate(&mut nodes, &m.tets, |i, j| (m.nodes[i] + m.nodes[j]) * 0.5);
+    let m2 = TetMesh::quadratic(nodes, &quadratic::elements10(&m.tets, &mids));
+    let p2 = BlockCsr::from_edges(m2.nodes.len(), &m2.edges());
+    let quadratic_field = FemCorotationalTet10::new(&m2.nodes, &m2.elements10(), lame, &p2, false)
+        .with_prony(&terms, 1e-3);
+    let cases: Vec<(Box<dyn ForceField>, &TetMesh, &BlockCsr)> = fields
+        .into_iter()
+        .map(|f| (f, &m, &p))
+        .chain(std::iter::once((
+            Box::new(quadratic_field) as Box<dyn ForceField>,
+            &m2,
+            &p2,
+        )))
+        .collect();
     let turn = common::rotation(Vec3::new(0.3, -1.0, 0.5), 0.7);
-    for mut v in fields {
+    for (mut v, m, p) in cases {
         let mut rng = Rng::new(5);
         let mut x = m.nodes.clone();
         for step in 0..4 {
@@ -269,7 +287,7 @@ fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
         let d: Vec<Vec3> = x.iter().map(|_| rng.vec3() * 1e-4).collect();
         let e = gradient_error(v.as_ref(), &x, &d);
         assert!(e < 1e-6, "{}: gradient error {e:e}", v.name());
-        let s = stiffness_error(v.as_ref(), &p, &x, &d);
+        let s = stiffness_error(v.as_ref(), p, &x, &d);
         assert!(s < 1e-6, "{}: stiffness error {s:e}", v.name());
         // The memory is real: the same state without it has other forces.
         let mut with = common::force(v.as_ref(), &x);
@@ -290,24 +308,6 @@ fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
 fn bad_prony_terms_are_refused_by_name() {
     let dir = temp_dir("bad");
     let (file, _) = block(&dir, 1);
-    let (p2, _) = block(&dir, 2);
-    let e = scene::build(
-        "p2.toml",
-        &block_scene(
-            &p2,
-            "fem-corotational",
-            "[{ fraction = 0.2, tau = 0.1 }]",
-            "",
-        ),
-        &dir,
-    )
-    .err()
-    .expect("a quadratic corotational wall with a memory was accepted")
-    .to_string();
-    assert!(
-        e.contains("material.prony") && e.contains("quadratic"),
-        "{e}"
-    );
     for (kind, prony, field) in [
         (
             "fem-linear",

@@ -90,7 +90,7 @@ fn prony(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
             origin,
             "material.prony",
             format!(
-                "with model.kind = '{}': the viscoelastic wall runs on \"tensor-mass\", \"fem-linear\" (linear or quadratic elements) and \"fem-corotational\" (linear elements); the others are elastic only",
+                "with model.kind = '{}': the viscoelastic wall runs on \"tensor-mass\", \"fem-linear\" and \"fem-corotational\"; the others are elastic only",
                 cfg.model.kind.name()
             ),
         ));

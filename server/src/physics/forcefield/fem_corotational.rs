@@ -35,6 +35,7 @@
 //! step times the memory's stress.
 
 use super::polar::rotation;
+use super::rotated_memory::RotatedMemory;
 use super::{simplex_slots, FemLinear, ForceField, PronyTerm, SimplexShape};
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
@@ -49,60 +50,7 @@ pub struct FemCorotational<const N: usize> {
     slots: Vec<[[usize; N]; N]>,
     lame: PerElement<Lame>,
     frozen: bool,
-    memory: Option<Memory>,
-}
-
-/// A viscoelastic wall's memory (see the module): per element, each
-/// term's stress in the rotated frame, the elastic stress `σ̂(E^n)` and the
-/// rotation `R^n` of the last accepted state, and the step's constant
-/// Piola stress `R^n ĉ`.
-struct Memory {
-    terms: Vec<PronyTerm>,
-    decay: Vec<Real>,
-    gain: Vec<Real>,
-    scale: Real,
-    /// Element after element, `terms.len()` each.
-    q: Vec<Mat3>,
-    stress: Vec<Mat3>,
-    rotation: Vec<Mat3>,
-    constant: Vec<Mat3>,
-}
-
-impl Memory {
-    fn new(terms: &[PronyTerm], elements: usize) -> Self {
-        Memory {
-            terms: terms.to_vec(),
-            decay: vec![0.0; terms.len()],
-            gain: vec![0.0; terms.len()],
-            scale: 1.0,
-            q: vec![Mat3::zeros(); elements * terms.len()],
-            stress: vec![Mat3::zeros(); elements],
-            rotation: vec![Mat3::identity(); elements],
-            constant: vec![Mat3::zeros(); elements],
-        }
-    }
-
-    fn set_step(&mut self, h: Real) {
-        for (k, t) in self.terms.iter().enumerate() {
-            self.decay[k] = (-h / t.tau).exp();
-            self.gain[k] = t.fraction * (t.tau / h) * -(-h / t.tau).exp_m1();
-        }
-        let long = 1.0 - self.terms.iter().map(|t| t.fraction).sum::<Real>();
-        self.scale = long + self.gain.iter().sum::<Real>();
-        self.update_constants();
-    }
-
-    fn update_constants(&mut self) {
-        let m = self.terms.len();
-        let g: Real = self.gain.iter().sum();
-        for e in 0..self.stress.len() {
-            let mut c = -self.stress[e] * g;
-            for k in 0..m {
-                c += self.q[e * m + k] * self.decay[k];
-            }
-            self.constant[e] = self.rotation[e] * c;
-        }
-    }
+    memory: Option<RotatedMemory>,
 }
 
 pub type FemCorotationalTet = FemCorotational<4>;
@@ -168,17 +116,8 @@ impl<const N: usize> FemCorotational<N> {
     /// The viscoelastic wall of this model: the Prony series `terms` on
     /// its (instantaneous) moduli, `h` the first step's size.
     pub fn with_prony(mut self, terms: &[PronyTerm], h: Real) -> Self {
-        let mut m = Memory::new(terms, self.elements.len());
-        m.set_step(h);
-        self.memory = Some(m);
+        self.memory = Some(RotatedMemory::new(terms, self.elements.len(), h));
         self
-    }
-
-    /// The elastic stress `σ̂ = 2 μ E + λ tr(E) I` of the rotated frame's
-    /// strain `E = sym(S) − I`.
-    fn rotated_stress(lame: Lame, s: &Mat3) -> Mat3 {
-        let e = (s + s.transpose()) * 0.5 - Mat3::identity();
-        e * (2.0 * lame.mu) + Mat3::identity() * (lame.lambda * e.trace())
     }
 
     /// `F̂`, `R`, `S` of element `e`, and (triangles) the current unit
@@ -324,17 +263,9 @@ impl<const N: usize> ForceField for FemCorotational<N> {
         let Some(mut m) = self.memory.take() else {
             return;
         };
-        let terms = m.terms.len();
         for e in 0..self.elements.len() {
             let (_, r, s, _, _) = self.kinematics(e, x);
-            let sigma = Self::rotated_stress(self.lame.at(e), &s);
-            let change = sigma - m.stress[e];
-            for k in 0..terms {
-                let q = &mut m.q[e * terms + k];
-                *q = *q * m.decay[k] + change * m.gain[k];
-            }
-            m.stress[e] = sigma;
-            m.rotation[e] = r;
+            m.advance(e, self.lame.at(e), &s, &r);
         }
         m.update_constants();
         self.memory = Some(m);
@@ -342,10 +273,7 @@ impl<const N: usize> ForceField for FemCorotational<N> {
 
     fn reset_memory(&mut self) {
         if let Some(m) = &mut self.memory {
-            m.q.fill(Mat3::zeros());
-            m.stress.fill(Mat3::zeros());
-            m.rotation.fill(Mat3::identity());
-            m.update_constants();
+            m.reset();
         }
     }
 }

@@ -9,6 +9,7 @@ mod fem_corotational;
 mod fem_linear;
 mod mass_spring;
 mod polar;
+mod rotated_memory;
 mod simplex;
 mod stvk;
 mod tensor_mass;

@@ -19,7 +19,9 @@
 //! on the generator's curved tube (`server/tests/quadratic.rs`). The cost
 //! is paid once, when the linear model's stiffness is integrated.
 
+use super::rotated_memory::RotatedMemory;
 use super::ForceField;
+use super::PronyTerm;
 use crate::physics::linalg::BlockCsr;
 use crate::physics::material::Lame;
 use crate::physics::per_element::PerElement;
@@ -284,9 +286,18 @@ pub struct FemCorotationalTet10 {
     slots: Vec<[[usize; 10]; 10]>,
     lame: PerElement<Lame>,
     frozen: bool,
+    /// A viscoelastic wall's memory, one strain point per quadrature
+    /// point (element `e`'s point `q` is `e · POINTS + q`).
+    memory: Option<RotatedMemory>,
 }
 
 impl FemCorotationalTet10 {
+    /// The viscoelastic wall of this model (see [`super::FemCorotational::with_prony`]).
+    pub fn with_prony(mut self, terms: &[PronyTerm], h: Real) -> Self {
+        self.memory = Some(RotatedMemory::new(terms, self.elements.len() * POINTS, h));
+        self
+    }
+
     /// As [`FemLinearTet10::new`], with `frozen` for the rest stiffness
     /// in the implicit matrix.
     pub fn new(
@@ -314,6 +325,7 @@ impl FemCorotationalTet10 {
             slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
             lame,
             frozen,
+            memory: None,
         }
     }
 
@@ -336,15 +348,23 @@ impl ForceField for FemCorotationalTet10 {
         "fem-corotational"
     }
 
+    /// With a memory, the step's pseudo-energy (as on linear elements).
     fn energy(&self, x: &[Vec3]) -> Real {
+        let (scale, constant) = match &self.memory {
+            Some(m) => (m.scale, Some(&m.constant)),
+            None => (1.0, None),
+        };
         let mut e = 0.0;
         for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
             let Lame { lambda, mu } = self.lame.at(el);
             let p = t.map(|i| x[i]);
-            for q in points {
+            for (qi, q) in points.iter().enumerate() {
                 let (f, r, s) = Self::kinematics(q, &p);
                 let tr = s.trace() - 3.0;
-                e += q.weight * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr);
+                e += q.weight * scale * (mu * (f - r).norm_squared() + 0.5 * lambda * tr * tr);
+                if let Some(c) = constant {
+                    e += q.weight * c[el * POINTS + qi].component_mul(&f).sum();
+                }
             }
         }
         e
@@ -354,9 +374,13 @@ impl ForceField for FemCorotationalTet10 {
         for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
             let Lame { lambda, mu } = self.lame.at(el);
             let p = t.map(|i| x[i]);
-            for q in points {
+            for (qi, q) in points.iter().enumerate() {
                 let (fm, r, s) = Self::kinematics(q, &p);
-                let pk = ((fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0))) * q.weight;
+                let mut pk = (fm - r) * (2.0 * mu) + r * (lambda * (s.trace() - 3.0));
+                if let Some(m) = &self.memory {
+                    pk = pk * m.scale + m.constant[el * POINTS + qi];
+                }
+                let pk = pk * q.weight;
                 for a in 0..10 {
                     f[t[a]] -= pk * q.grad[a];
                 }
@@ -365,6 +389,8 @@ impl ForceField for FemCorotationalTet10 {
     }
 
     fn add_stiffness(&self, x: &[Vec3], k: &mut BlockCsr, scale: Real) {
+        // The memory's constant stress has no tangent.
+        let scale = scale * self.memory.as_ref().map_or(1.0, |m| m.scale);
         if self.frozen {
             scatter(&self.slots, &self.rest_blocks, k, scale);
             return;
@@ -413,6 +439,32 @@ impl ForceField for FemCorotationalTet10 {
 
     fn is_linear(&self) -> bool {
         self.frozen
+    }
+
+    fn begin_step(&mut self, h: Real) {
+        if let Some(m) = &mut self.memory {
+            m.set_step(h);
+        }
+    }
+
+    fn commit(&mut self, x: &[Vec3]) {
+        let Some(m) = self.memory.as_mut() else {
+            return;
+        };
+        for (el, (t, points)) in self.elements.iter().zip(&self.points).enumerate() {
+            let p = t.map(|i| x[i]);
+            for (qi, q) in points.iter().enumerate() {
+                let (_, r, s) = Self::kinematics(q, &p);
+                m.advance(el * POINTS + qi, self.lame.at(el), &s, &r);
+            }
+        }
+        m.update_constants();
+    }
+
+    fn reset_memory(&mut self) {
+        if let Some(m) = &mut self.memory {
+            m.reset();
+        }
     }
 }
 

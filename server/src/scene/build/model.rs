@@ -89,14 +89,7 @@ fn solid(
     let pattern = BlockCsr::from_edges(t.nodes.len(), &t.edges());
     let lame = material.lame();
     if t.order() == 2 {
-        if cfg.kind == ModelKind::FemCorotational && !memory.terms.is_empty() {
-            return Err(invalid(
-                origin,
-                "material.prony",
-                "with fem-corotational on quadratic (10-node) tetrahedra: that wall is elastic only; expected kind = \"fem-linear\" on this mesh (viscoelastic on P2), or a linear mesh for the corotational one",
-            ));
-        }
-        let field = quadratic(origin, cfg, lame, t, &pattern)?;
+        let field = quadratic(origin, cfg, lame, t, &pattern, memory)?;
         return Ok(Model {
             pattern,
             fields: vec![field],
@@ -139,6 +132,7 @@ fn quadratic(
     lame: PerElement<Lame>,
     t: &TetMesh,
     pattern: &BlockCsr,
+    memory: &Memory,
 ) -> Result<Box<dyn ForceField>, SceneError> {
     match cfg.kind {
         ModelKind::FemLinear => Ok(Box::new(FemLinearTet10::new(
@@ -153,13 +147,20 @@ fn quadratic(
             lame,
             pattern,
         ))),
-        ModelKind::FemCorotational => Ok(Box::new(FemCorotationalTet10::new(
-            &t.nodes,
-            &t.elements10(),
-            lame,
-            pattern,
-            cfg.frozen_matrix,
-        ))),
+        ModelKind::FemCorotational => {
+            let f = FemCorotationalTet10::new(
+                &t.nodes,
+                &t.elements10(),
+                lame,
+                pattern,
+                cfg.frozen_matrix,
+            );
+            Ok(Box::new(if memory.terms.is_empty() {
+                f
+            } else {
+                f.with_prony(&memory.terms, memory.dt)
+            }))
+        }
         other => Err(invalid(
             origin,
             "model.kind",
