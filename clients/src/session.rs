@@ -248,3 +248,64 @@ pub fn replay(path: &Path, tolerance: f64) -> Result<ReplayReport, String> {
     report.tail = reader.tail().cloned().unwrap_or(SessionTail::Clean);
     Ok(report)
 }
+
+/// What a session recording holds, read without rebuilding the scene
+/// (`vessel-record show`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionSummary {
+    pub file: String,
+    pub server_version: String,
+    pub scene: String,
+    pub rate_hz: f64,
+    pub ticks: u64,
+    /// Simulation time of the first and last recorded tick (s).
+    pub first_sim_time_s: f64,
+    pub last_sim_time_s: f64,
+    pub commands: u64,
+    pub ticks_in_contact: u64,
+    pub faults: u64,
+    /// Ticks the server could not record.
+    pub lost: u64,
+    pub clean_shutdown: bool,
+    pub tail: SessionTail,
+}
+
+/// Reads `path` through and says what it holds.
+pub fn summarize(path: &Path) -> Result<SessionSummary, String> {
+    let mut reader = SessionReader::open(path).map_err(|e| e.to_string())?;
+    let h = reader.header.clone();
+    let mut s = SessionSummary {
+        file: path.display().to_string(),
+        server_version: h.server_version,
+        scene: h.scene_origin,
+        rate_hz: h.rate_hz,
+        ticks: 0,
+        first_sim_time_s: 0.0,
+        last_sim_time_s: 0.0,
+        commands: 0,
+        ticks_in_contact: 0,
+        faults: 0,
+        lost: 0,
+        clean_shutdown: false,
+        tail: SessionTail::Clean,
+    };
+    for record in reader.by_ref() {
+        match record {
+            SessionRecord::Tick(t) => {
+                if s.ticks == 0 {
+                    s.first_sim_time_s = t.sim_time_s;
+                }
+                s.ticks += 1;
+                s.last_sim_time_s = t.sim_time_s;
+                s.commands += t.commands.len() as u64;
+                s.ticks_in_contact += u64::from(t.contact.in_contact);
+                s.faults += u64::from(t.fault.is_some());
+                s.lost += t.lost_before;
+            }
+            SessionRecord::End { .. } => s.clean_shutdown = true,
+            SessionRecord::Header(_) => {}
+        }
+    }
+    s.tail = reader.tail().cloned().unwrap_or(SessionTail::Clean);
+    Ok(s)
+}

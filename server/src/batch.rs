@@ -220,8 +220,10 @@ pub fn run_with_trace(
         dt: sim.dt(),
         sim_time_s: sim.time,
         wall_s,
+        // A rate to 0.1 step/s: its noise on a shared machine is far larger,
+        // and 1987.6717442801466 says nothing 1987.7 does not.
         steps_per_s: if wall_s > 0.0 {
-            done as Real / wall_s
+            (10.0 * done as Real / wall_s).round() / 10.0
         } else {
             0.0
         },

@@ -57,6 +57,10 @@ pub struct Simulation {
     pub(crate) guard: Guard,
     /// Moving clamps and load waveforms.
     pub schedule: Schedule,
+    /// The time and step count at the last change of step size: `time` is
+    /// counted from them as `steps × dt`, not summed step by step, so a
+    /// report says 0.2 s after 200 steps of 1 ms, not 0.19999999999999998.
+    pub(crate) clock: (Real, u64),
 }
 
 impl Simulation {
@@ -74,7 +78,7 @@ impl Simulation {
     /// those before it, and the reason is returned. Allocates nothing.
     pub fn step(&mut self) -> Result<StepReport, Divergence> {
         let h = self.dt();
-        let t_end = self.time + h;
+        let t_end = self.clock.0 + (self.steps + 1 - self.clock.1) as Real * h;
         self.guard.save(&self.state);
         self.system.begin_step(h);
         self.schedule
@@ -128,7 +132,7 @@ impl Simulation {
                 }
                 // Only an accepted step moves a viscoelastic wall's memory.
                 self.system.commit(&self.state.x);
-                self.time += h;
+                self.time = t_end;
                 self.steps += 1;
                 Ok(r)
             }
@@ -154,6 +158,7 @@ impl Simulation {
     pub fn set_dt(&mut self, dt: Real) -> Result<(), String> {
         crate::scene::limits::DT.check(dt)?;
         self.integrator.set_step_size(dt);
+        self.clock = (self.time, self.steps);
         // A viscoelastic wall's step matrix depends on the step: set it
         // now, so a `prepare` before the next step builds the right one.
         self.system.begin_step(dt);
@@ -232,6 +237,7 @@ impl Simulation {
             m.reset();
         }
         self.time = 0.0;
+        self.clock = (0.0, 0);
         self.steps = 0;
         if let Some(tc) = self.contact.as_mut() {
             tc.reset();

@@ -505,3 +505,25 @@ fn numbers_outside_what_can_run_are_refused_with_field_value_and_range() {
     ));
     assert!(e.contains("load[0].value") && e.contains("Pa"), "{e}");
 }
+
+/// Simulation time is counted as steps × dt from the last change of step,
+/// not summed: 200 steps of 1 ms are 0.2 s, as a report prints it (a sum
+/// gives 0.20000000000000015), and a change of step carries on from there.
+#[test]
+fn simulation_time_is_counted_not_summed() {
+    let text = "[mesh]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.02, around = 8, along = 3, through = 1 }\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = { open_ends = true }\n";
+    let mut sim = scene::build("clock.toml", text, Path::new(".")).unwrap();
+    for _ in 0..200 {
+        sim.step().unwrap();
+    }
+    assert_eq!(sim.time, 0.2);
+    assert_eq!(format!("{}", sim.time), "0.2");
+    sim.set_dt(5e-4).unwrap();
+    for _ in 0..100 {
+        sim.step().unwrap();
+    }
+    assert_eq!(sim.time, 0.25);
+    sim.reset();
+    sim.step().unwrap();
+    assert_eq!(sim.time, 5e-4);
+}

@@ -40,17 +40,21 @@ enum Cmd {
         /// Where clients connect instead of the server.
         #[arg(long, default_value = "127.0.0.1:7879")]
         listen: SocketAddr,
+        /// The server the clients are proxied to.
         #[arg(long, default_value = "tcp://127.0.0.1:7878")]
         server: String,
+        /// The recording file to write.
         #[arg(long)]
         out: PathBuf,
         /// Stop after this many seconds (default: until Ctrl-C).
         #[arg(long)]
         duration: Option<f64>,
     },
-    /// Summarise a recording.
+    /// Summarise a recording: a proxy recording (`record`) or a server
+    /// session recording (`vesseld serve --record FILE`).
     Show {
         file: PathBuf,
+        /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
     },
@@ -58,11 +62,14 @@ enum Cmd {
     /// re-run a server session recording and check its outputs.
     Replay {
         file: PathBuf,
+        /// The server a proxy recording's frames are re-sent to (a session
+        /// recording is re-run in-process and needs none).
         #[arg(long, default_value = "tcp://127.0.0.1:7878")]
         server: String,
         /// Session replay: largest accepted difference (m, N); 0 = bit-identical.
         #[arg(long, default_value_t = 0.0)]
         tolerance: f64,
+        /// Print the report as one JSON object.
         #[arg(long)]
         json: bool,
     },
@@ -124,6 +131,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             rec.stop()
         }
+        Cmd::Show { file, json } if is_session(&file) => show_session(&file, json),
         Cmd::Show { file, json } => print(&record::summarize(&record::read(&file)?), json),
         Cmd::Replay {
             file,
@@ -148,6 +156,38 @@ fn is_session(file: &std::path::Path) -> bool {
         .and_then(|mut f| f.read_exact(&mut magic))
         .is_ok()
         && &magic == vesselsim_clients::proto::session::SESSION_MAGIC
+}
+
+/// `show` on a server session recording (`vesseld serve --record`).
+fn show_session(file: &std::path::Path, json: bool) -> Result<(), String> {
+    let s = session::summarize(file)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "{}: session of {} (vesseld {}, {} Hz): {} ticks, sim time {:.3} to {:.3} s, {} commands, {} ticks in contact, {} faults, {} ticks lost; {}",
+            s.file,
+            s.scene,
+            s.server_version,
+            s.rate_hz,
+            s.ticks,
+            s.first_sim_time_s,
+            s.last_sim_time_s,
+            s.commands,
+            s.ticks_in_contact,
+            s.faults,
+            s.lost,
+            if s.clean_shutdown {
+                "ended by a clean shutdown".to_string()
+            } else {
+                format!("no clean shutdown; tail {:?}", s.tail)
+            }
+        );
+    }
+    Ok(())
 }
 
 fn replay_session(file: &std::path::Path, tolerance: f64, json: bool) -> Result<(), String> {

@@ -20,7 +20,10 @@ use vesselsim_clients::view::{record, ViewOptions};
     name = "vessel-view",
     version,
     about = "Renderer client for vesseld: .vtu series and PNG snapshots",
-    after_help = vesselsim_clients::cli::EXIT_STATUS
+    after_help = vesselsim_clients::cli::EXIT_STATUS,
+    // The shared help offers shm://, which a renderer cannot use: the
+    // scene description it needs travels over TCP.
+    mut_arg("server", |a| a.help("The server, tcp://HOST:PORT (a renderer needs the scene description, which travels over TCP)"))
 )]
 struct Cli {
     #[command(flatten)]
@@ -34,13 +37,17 @@ struct Cli {
     /// Keep every N-th step (1 kHz physics: 50 gives 20 frames a second).
     #[arg(long, default_value_t = 50)]
     every: u32,
+    /// Seconds of wall-clock time to record (the recording also stops at
+    /// --frames).
     #[arg(long, default_value_t = 5.0)]
     duration: f64,
+    /// At most this many frames.
     #[arg(long, default_value_t = 100_000)]
     frames: usize,
     /// Render the last frame to this PNG.
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
 }

@@ -6,7 +6,7 @@
 //! - `vesseld check --scene FILE`: validate a scene and its mesh and say
 //!   what would be built;
 //! - `vesseld stability [--steps N] [--out F.md]`: the stability grid;
-//! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]`: the
+//! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]` (DIR default `sweep`): the
 //!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
 //!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
@@ -50,7 +50,9 @@ const DEFAULT_SCENE: &str = include_str!("../../../config/scenes/default.toml");
 #[command(
     name = "vesseld",
     version,
-    about = "Real-time blood-vessel deformation server"
+    about = "Real-time blood-vessel deformation server",
+    long_about = "Real-time blood-vessel deformation server.\n\nWith no command, vesseld serves its embedded default scene (config/scenes/default.toml) as `vesseld serve` with no options does: TCP on 127.0.0.1:7878 and shared memory as instance `vesseld`, at 1 kHz, until Ctrl-C.",
+    after_help = "Exit codes: 0 done (a check that cannot keep its rate warns and still exits 0); 1 a step the guard refused (run, check), a run that ended non-finite, or an implicit case of the stability grid that broke down, with the reason on stderr; 2 bad input or a failure to start (a scene, mesh, option or file that is wrong, named on stderr)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -65,8 +67,9 @@ enum Command {
     /// four vessel problems (pressure, indent, drag, felt force); writes
     /// CSV, Markdown and SVG plots.
     Sweep {
-        /// Output folder.
-        #[arg(long, default_value = "docs")]
+        /// Output folder, made if missing (the project's published trade is
+        /// regenerated with `--out docs`).
+        #[arg(long, default_value = "sweep")]
         out: PathBuf,
         /// The small grid: five models, two meshes, three solvers (the
         /// reference runs still take minutes).
@@ -121,10 +124,12 @@ struct ServeArgs {
     /// Scene file; the embedded default scene when absent.
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// TCP address (default 127.0.0.1:7878).
-    #[arg(long)]
+    /// TCP address to listen on [default: 127.0.0.1:7878, loopback only;
+    /// give another address deliberately].
+    #[arg(long, value_name = "ADDR")]
     listen: Option<std::net::SocketAddr>,
-    /// Shared-memory service prefix.
+    /// Shared-memory services are `vesselsim/<INSTANCE>/…`; clients reach
+    /// them as shm://INSTANCE [default: vesseld].
     #[arg(long)]
     instance: Option<String>,
     /// Serve TCP only (no shared-memory services).
@@ -136,7 +141,8 @@ struct ServeArgs {
     /// Record the session (every applied command and tick output) to F.
     #[arg(long, value_name = "F")]
     record: Option<PathBuf>,
-    /// Milliseconds between flush-and-sync of the recording.
+    /// Milliseconds of wall-clock time between flushes and syncs of the
+    /// recording to disk: what a crash can lose at most [default: 100].
     #[arg(long, value_name = "MS")]
     record_sync_ms: Option<f64>,
     /// Run on these CPUs only (comma-separated numbers), e.g. `--cpus 2,3`.

@@ -93,6 +93,13 @@ fn a_killed_server_leaves_a_recording_that_replays_bit_for_bit() {
 
     let r = session::replay(&file, 0.0).unwrap();
     assert_eq!(r.ticks_replayed, ticks.len() as u64);
+    // `vessel-record show` reads the same file (it once said "no VREC
+    // header" here): every tick and pose, and no clean shutdown.
+    let shown = session::summarize(&file).unwrap();
+    assert_eq!(shown.ticks, ticks.len() as u64);
+    assert!(shown.commands >= poses, "{shown:?}");
+    assert!(!shown.clean_shutdown);
+    assert!(shown.ticks_in_contact > 20, "{shown:?}");
     // The poke reached the wall: tens of ticks in contact (50 measured on
     // a loaded machine, where the loop skips ticks and the tool travels
     // at most half its radius a tick; 20 is past any brush of the wall).

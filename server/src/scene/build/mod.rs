@@ -252,6 +252,7 @@ pub fn build_config_with(
         surface_locator: None,
         guard,
         schedule,
+        clock: (0.0, 0),
     })
 }
 
