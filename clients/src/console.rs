@@ -113,7 +113,7 @@ pub fn scripted(name: &str) -> Option<ToolTrace> {
     let mut text = String::from("t,x,y,z\n");
     let n = (duration * 1000.0) as usize;
     for k in 0..=n {
-        let t = k as f64 * 1e-3;
+        let t = k as f64 / 1e3;
         let p = f(t);
         text.push_str(&format!("{t:.3},{:.9},{:.9},{:.9}\n", p[0], p[1], p[2]));
     }

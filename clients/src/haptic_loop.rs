@@ -183,7 +183,10 @@ pub fn run(
                         (now_ns.saturating_sub(s.step_end_unix_ns) / 1000).max(1),
                     );
                 }
-                let age_us = now_ns.saturating_sub(s.step_end_unix_ns) as f64 * 1e-3;
+                // Divided, not multiplied by 1e-3: the quotient is the
+                // double nearest the true value, so the CSV prints 456.225,
+                // not 456.22499999999997.
+                let age_us = now_ns.saturating_sub(s.step_end_unix_ns) as f64 / 1e3;
                 staleness.saturating_record((age_us as u64).max(1));
                 let model = LocalModel::from_wire(s);
                 let r = renderer.render(&model, x.unwrap_or(model.tool_position), age_us * 1e-6);

@@ -229,7 +229,7 @@ fn kind_of<T: std::fmt::Debug>(v: &T) -> String {
 pub fn summarize(entries: &[Entry]) -> Summary {
     let mut s = Summary {
         frames: entries.len(),
-        duration_s: entries.last().map_or(0.0, |e| e.t_ns as f64 * 1e-9),
+        duration_s: entries.last().map_or(0.0, |e| e.t_ns as f64 / 1e9),
         ..Default::default()
     };
     let mut conns = std::collections::BTreeSet::new();
