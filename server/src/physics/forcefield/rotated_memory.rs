@@ -46,11 +46,9 @@ impl RotatedMemory {
     /// A step of size `h`: its decays, gains, scale and constants.
     pub fn set_step(&mut self, h: Real) {
         for (k, t) in self.terms.iter().enumerate() {
-            self.decay[k] = (-h / t.tau).exp();
-            self.gain[k] = t.fraction * (t.tau / h) * -(-h / t.tau).exp_m1();
+            (self.decay[k], self.gain[k]) = t.step(h);
         }
-        let long = 1.0 - self.terms.iter().map(|t| t.fraction).sum::<Real>();
-        self.scale = long + self.gain.iter().sum::<Real>();
+        self.scale = super::viscoelastic::long_term(&self.terms) + self.gain.iter().sum::<Real>();
         self.update_constants();
     }
 

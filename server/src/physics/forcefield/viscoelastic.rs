@@ -46,10 +46,24 @@ pub struct PronyTerm {
     pub tau: Real,
 }
 
+impl PronyTerm {
+    /// Over a step of `h`: the decay `a = e^{−h/τ}` of the term's stress
+    /// and the gain `γ = g (τ/h)(1 − a)` of a strain increment (through
+    /// `exp_m1`, so a step far shorter than τ keeps its digits: γ → g).
+    pub fn step(&self, h: Real) -> (Real, Real) {
+        let x = -h / self.tau;
+        (x.exp(), self.fraction * (self.tau / h) * -x.exp_m1())
+    }
+}
+
+/// The long-term share `g∞ = 1 − Σ g_k` of `terms`.
+pub fn long_term(terms: &[PronyTerm]) -> Real {
+    1.0 - terms.iter().map(|k| k.fraction).sum::<Real>()
+}
+
 /// The relaxation modulus `E(t) / E₀` of `terms`.
 pub fn relaxation(terms: &[PronyTerm], t: Real) -> Real {
-    let long_term = 1.0 - terms.iter().map(|k| k.fraction).sum::<Real>();
-    long_term
+    long_term(terms)
         + terms
             .iter()
             .map(|k| k.fraction * (-t / k.tau).exp())
@@ -107,11 +121,6 @@ impl Viscoelastic {
             self.constant[i] = c;
         }
     }
-
-    /// The long-term share `g∞`.
-    fn long_term(&self) -> Real {
-        1.0 - self.terms.iter().map(|k| k.fraction).sum::<Real>()
-    }
 }
 
 impl ForceField for Viscoelastic {
@@ -149,13 +158,9 @@ impl ForceField for Viscoelastic {
 
     fn begin_step(&mut self, h: Real) {
         for (k, term) in self.terms.iter().enumerate() {
-            let a = (-h / term.tau).exp();
-            self.decay[k] = a;
-            // γ = g (τ/h)(1 − e^{−h/τ}), written with exp_m1 so that a step
-            // far shorter than τ keeps its digits (γ → g).
-            self.gain[k] = term.fraction * (term.tau / h) * -(-h / term.tau).exp_m1();
+            (self.decay[k], self.gain[k]) = term.step(h);
         }
-        self.scale = self.long_term() + self.gain.iter().sum::<Real>();
+        self.scale = long_term(&self.terms) + self.gain.iter().sum::<Real>();
         self.update_constant();
     }
 
