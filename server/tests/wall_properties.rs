@@ -187,6 +187,26 @@ VECTORS v float\n1 0 0 0 1 0 0 0 1\n";
     assert_eq!(array(&arrays.point_data, "E"), &[1.0, 2.0, 3.0, 4.0]);
     // Cell 0 is the line (dropped with its 7); the triangles are cells 1, 2.
     assert_eq!(array(&arrays.cell_data, "t"), &[0.25, 0.5]);
+    // Data this reader cannot decode (a string FIELD array) does not cost
+    // the mesh; a scene that asks for an array is told why it is missing.
+    let strings = text.replace(
+        "VECTORS v float\n1 0 0 0 1 0 0 0 1\n",
+        "FIELD FieldData 1\nlabel 1 3 string\nline first second\n",
+    );
+    let odd = dir.join("strings.vtk");
+    std::fs::write(&odd, strings).unwrap();
+    let read = read_mesh_file(&odd).unwrap();
+    assert_eq!(read.mesh.num_elements(), 2);
+    assert!(read.arrays.unreadable.is_some(), "{:?}", read.arrays);
+    let scene_text = format!(
+        "[mesh]\nfile = \"{}\"\n[material]\nyoung_modulus = {{ array = \"label\" }}\npoisson_ratio = 0.3\ndensity = 1000.0\nthickness = 0.001\n[model]\nkind = \"fem-linear\"\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = {{ all = true }}\n",
+        odd.display()
+    );
+    let e = scene::build("odd.toml", &scene_text, &dir)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("could not be read"), "{e}");
     let v = arrays.cell_data.iter().find(|a| a.name == "v").unwrap();
     assert_eq!(v.components, 3);
     assert_eq!(v.values, [0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);

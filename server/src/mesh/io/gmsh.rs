@@ -260,6 +260,7 @@ pub fn parse_gmsh_file(data: &[u8], path: &Path) -> Result<MeshFile, MeshError> 
         arrays: FileArrays {
             point_data,
             cell_data,
+            unreadable: None,
         },
     })
 }

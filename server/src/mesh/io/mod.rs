@@ -102,6 +102,10 @@ impl DataArray {
 pub struct FileArrays {
     pub point_data: Vec<DataArray>,
     pub cell_data: Vec<DataArray>,
+    /// Why some of the file's data could not be read (an array type or
+    /// attribute this reader does not know): the mesh is still read, and
+    /// a scene that asks for an array is told this.
+    pub unreadable: Option<String>,
 }
 
 /// Everything a scene takes from a mesh file: the mesh, its named node

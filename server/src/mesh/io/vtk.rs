@@ -281,6 +281,7 @@ impl<'a> Legacy<'a> {
                 (c, name(2))
             }
             "VECTORS" | "NORMALS" => (3, name(2)),
+            "GLOBAL_IDS" | "PEDIGREE_IDS" | "EDGE_FLAGS" => (1, name(2)),
             "TENSORS" => (9, name(2)),
             "TENSORS6" => (6, name(2)),
             "TEXTURE_COORDINATES" => (
@@ -550,6 +551,7 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
     type Block = (String, Vec<i64>, Vec<i64>, usize, usize);
     let mut poly_blocks: Vec<Block> = Vec::new();
     let mut attributes: Option<(Vec<DataArray>, Vec<DataArray>)> = None;
+    let mut unreadable: Option<String> = None;
     while let Some((h, at)) = r.header() {
         let key = h[0].to_ascii_uppercase();
         match key.as_str() {
@@ -587,8 +589,12 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
                 r.field(&h, at, None)?;
             }
             // Attribute data follows the geometry, to the end of the file.
+            // An attribute this reader does not know does not cost the mesh.
             "POINT_DATA" | "CELL_DATA" => {
-                attributes = Some(r.attributes(h, at)?);
+                match r.attributes(h, at) {
+                    Ok(a) => attributes = Some(a),
+                    Err(e) => unreadable = Some(e.to_string()),
+                }
                 break;
             }
             _ => {
@@ -666,6 +672,7 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
         FileArrays {
             point_data,
             cell_data,
+            unreadable,
         },
     ))
 }
@@ -1378,6 +1385,8 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
     let mut cells = Cells::default();
     let mut point_data: Vec<Vec<DataArray>> = Vec::new();
     let mut cell_data: Vec<Vec<DataArray>> = Vec::new();
+    // Cell data this reader cannot decode does not cost the mesh.
+    let mut unreadable: Option<String> = None;
     // File cells before this piece: cell data is numbered over the pieces.
     let mut cell_base = 0usize;
     for (p, piece) in grid.children_named("Piece").enumerate() {
@@ -1396,7 +1405,10 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
                         format!("piece {p}: missing or bad NumberOfCells"),
                     )
                 })?;
-            cell_data.push(x.data_arrays(piece, p, "CellData", "cell", n_cells)?);
+            match x.data_arrays(piece, p, "CellData", "cell", n_cells) {
+                Ok(a) => cell_data.push(a),
+                Err(e) => unreadable = Some(e.to_string()),
+            }
             if n_cells == 0 {
                 continue;
             }
@@ -1444,7 +1456,10 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
             );
             let ns = count("NumberOfStrips")?;
             let n_cells = nv + nl + np + ns;
-            cell_data.push(x.data_arrays(piece, p, "CellData", "cell", n_cells)?);
+            match x.data_arrays(piece, p, "CellData", "cell", n_cells) {
+                Ok(a) => cell_data.push(a),
+                Err(e) => unreadable = Some(e.to_string()),
+            }
             for (tag, count_attr, ctype, first) in [
                 ("Verts", "NumberOfVerts", 2, 0),
                 ("Lines", "NumberOfLines", 4, nv),
@@ -1482,15 +1497,21 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
         }
     }
     let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
-    let cell_data = concatenate(cell_data)
-        .into_iter()
-        .map(|a| a.on_elements(&origins, |c| usize::try_from(c).ok()))
-        .collect();
+    // A piece whose cell data could not be read leaves every array out.
+    let cell_data = if unreadable.is_some() {
+        Vec::new()
+    } else {
+        concatenate(cell_data)
+            .into_iter()
+            .map(|a| a.on_elements(&origins, |c| usize::try_from(c).ok()))
+            .collect()
+    };
     Ok((
         mesh,
         FileArrays {
             point_data: concatenate(point_data),
             cell_data,
+            unreadable,
         },
     ))
 }

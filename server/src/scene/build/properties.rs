@@ -144,11 +144,15 @@ fn available(source: &Mechanical) -> String {
                 .map(|d| format!("cell '{}'", d.name)),
         )
         .collect();
-    if names.is_empty() {
-        "it has no data arrays (arrays are read from .vtu/.vtp <PointData>/<CellData> and Gmsh $NodeData/$ElementData)".to_string()
+    let mut out = if names.is_empty() {
+        "it has no data arrays (arrays are read from .vtu/.vtp <PointData>/<CellData>, legacy .vtk POINT_DATA/CELL_DATA and Gmsh $NodeData/$ElementData)".to_string()
     } else {
         format!("its arrays are {}", names.join(", "))
+    };
+    if let Some(why) = &source.arrays.unreadable {
+        out.push_str(&format!("; some of its data could not be read: {why}"));
     }
+    out
 }
 
 /// The corner nodes of element `e`.
