@@ -22,6 +22,8 @@ use vesselsim_proto::messages::{Command, ErrorCode, ForceTarget, NodeSet, Role, 
 pub enum Transport {
     Tcp,
     Shm,
+    /// OpenIGTLink (3D Slicer, PLUS).
+    Igtl,
 }
 
 impl Transport {
@@ -29,6 +31,7 @@ impl Transport {
         match self {
             Transport::Tcp => "tcp",
             Transport::Shm => "shm",
+            Transport::Igtl => "igtl",
         }
     }
 }

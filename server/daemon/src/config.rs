@@ -69,6 +69,12 @@ pub struct DaemonConfig {
     /// A second in which more than this share of ticks (%) was skipped is
     /// logged at WARN.
     pub overrun_warn_percent: f64,
+    /// OpenIGTLink address (3D Slicer); off when absent.
+    pub igtl: Option<SocketAddr>,
+    /// The OpenIGTLink TRANSFORM device whose poses drive the tool.
+    pub igtl_tool: String,
+    /// Frames a second sent to viewers (OpenIGTLink).
+    pub display_hz: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -115,6 +121,9 @@ impl Default for DaemonConfig {
             cpu_affinity: None,
             loop_cpu: None,
             overrun_warn_percent: 1.0,
+            igtl: None,
+            igtl_tool: "Tool".to_string(),
+            display_hz: 30.0,
         }
     }
 }
@@ -182,6 +191,19 @@ impl DaemonConfig {
             return Err(format!(
                 "instance = {:?}: expected letters, digits, '-' or '_'",
                 self.instance
+            ));
+        }
+        if !(self.display_hz > 0.0 && self.display_hz <= self.rate_hz) {
+            return Err(format!(
+                "display_hz = {}: expected more than 0 and at most rate_hz = {} Hz",
+                number(self.display_hz),
+                number(self.rate_hz)
+            ));
+        }
+        if self.igtl_tool.is_empty() || self.igtl_tool.len() > 20 || !self.igtl_tool.is_ascii() {
+            return Err(format!(
+                "igtl_tool = {:?}: expected an ASCII device name of 1 to 20 characters (OpenIGTLink's field)",
+                self.igtl_tool
             ));
         }
         if !(self.overrun_warn_percent > 0.0 && self.overrun_warn_percent <= 100.0) {

@@ -9,7 +9,8 @@
 //! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]` (DIR default `sweep`): the
 //!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
-//!   [--instance NAME]`: the real-time server (TCP; see proto/PROTOCOL.md);
+//!   [--instance NAME] [--igtl ADDR]`: the real-time server (TCP, shared
+//!   memory, OpenIGTLink; see proto/PROTOCOL.md);
 //! - `vesseld mesh wall --surface S --thickness T [--unit mm] [--layers N]
 //!   [--order 1|2] [--target-edge L] [--membrane] --out wall.msh`: a wall
 //!   from a segmented lumen surface;
@@ -19,6 +20,8 @@ mod command;
 mod config;
 mod control;
 mod convert;
+mod display;
+mod igtl;
 mod mesh_cmd;
 mod multirate;
 mod priority;
@@ -152,6 +155,11 @@ struct ServeArgs {
     /// threads run on the rest.
     #[arg(long, value_name = "N")]
     loop_cpu: Option<usize>,
+    /// Serve OpenIGTLink (3D Slicer) on ADDR too, e.g. 127.0.0.1:18944
+    /// [default: off]: the surface as POLYDATA `Vessel`, the tool as
+    /// TRANSFORM `SimTool` (mm); TRANSFORM `Tool` drives the tool.
+    #[arg(long, value_name = "ADDR")]
+    igtl: Option<std::net::SocketAddr>,
 }
 
 fn main() -> ExitCode {
@@ -376,6 +384,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         record_sync_ms,
         cpus,
         loop_cpu,
+        igtl,
     } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -407,6 +416,9 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     }
     if let Some(c) = loop_cpu {
         cfg.loop_cpu = Some(c);
+    }
+    if let Some(a) = igtl {
+        cfg.igtl = Some(a);
     }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;

@@ -258,11 +258,15 @@ pub fn run(
     latest: LatestStats,
     max_frame: usize,
     mut watch: Watch,
+    mut display: Option<crate::display::DisplayFeed>,
 ) {
     loop {
         while let Some(snap) = shared.ready.pop() {
             watch.observe(&snap);
             publish(&snap, &registry, &latest, max_frame);
+            if let Some(d) = display.as_mut() {
+                d.offer(&snap);
+            }
             let _ = shared.free.push(snap);
         }
         if shared.stop.load(Ordering::Acquire) && shared.ready.is_empty() {

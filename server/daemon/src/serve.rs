@@ -7,6 +7,8 @@ use crate::command::{CommandLimits, CommandPath};
 use crate::config::DaemonConfig;
 use crate::control::Control;
 use crate::convert::SceneIndex;
+use crate::display::{DisplayFeed, DisplaySurface};
+use crate::igtl::{self, IgtlContext};
 use crate::publish::{self, LatestStats, Registry};
 use crate::realtime;
 use crate::recorder::{self, RecordQueue};
@@ -160,7 +162,12 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         visual_vertices,
         shared.clone(),
     ));
-    let ctx = tcp_context(&cfg, &shared, &path, &registry, &latest, desc, n)?;
+    let surface = Arc::new(DisplaySurface::of(&desc));
+    let next_id = Arc::new(AtomicU64::new(1));
+    let ctx = tcp_context(&cfg, &shared, &path, &registry, &latest, desc, &next_id)?;
+    let display = cfg
+        .igtl
+        .map(|_| DisplayFeed::new(surface.clone(), cfg.rate_hz, cfg.display_hz));
 
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -169,8 +176,18 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         .block_on(tokio::net::TcpListener::bind(cfg.listen))
         .with_context(|| format!("cannot listen on {}", cfg.listen))?;
     let addr = listener.local_addr()?;
+    let igtl = match (&display, cfg.igtl) {
+        (Some(feed), Some(at)) => {
+            let l = runtime
+                .block_on(tokio::net::TcpListener::bind(at))
+                .with_context(|| format!("cannot listen for OpenIGTLink on {at}"))?;
+            let ictx = igtl_context(&cfg, &path, feed, &next_id)?;
+            Some((l.local_addr()?, l, ictx))
+        }
+        _ => None,
+    };
 
-    let publisher = spawn_publisher(&cfg, &shared, &registry, &latest)?;
+    let publisher = spawn_publisher(&cfg, &shared, &registry, &latest, display)?;
     let sim_thread = realtime::spawn(
         sim,
         shared.clone(),
@@ -200,6 +217,16 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     }
 
     let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
+    if let Some((at, l, ictx)) = igtl {
+        println!(
+            "vesseld: OpenIGTLink on {at} (POLYDATA {}, TRANSFORM {} out, TRANSFORM {} in; mm)",
+            igtl::SURFACE_DEVICE,
+            igtl::TOOL_OUT_DEVICE,
+            cfg.igtl_tool
+        );
+        tracing::info!(%at, "serving OpenIGTLink");
+        runtime.spawn(igtl::serve(l, ictx, stop_rx.resubscribe()));
+    }
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
     runtime.block_on(wait_for_signal());
     tracing::info!("shutting down");
@@ -240,8 +267,9 @@ fn tcp_context(
     registry: &Registry,
     latest: &LatestStats,
     desc: SceneDescription,
-    nodes: usize,
+    next_id: &Arc<AtomicU64>,
 ) -> Result<Arc<Context>> {
+    let nodes = desc.rest_positions_m.len();
     Ok(Arc::new(Context {
         shared: shared.clone(),
         path: path.clone(),
@@ -264,7 +292,29 @@ fn tcp_context(
                 .context("scene too large for one frame")?,
         ),
         bye_frame: Arc::new(encode(&Output::Bye, cfg.max_frame_bytes)?),
-        next_id: AtomicU64::new(1),
+        next_id: next_id.clone(),
+    }))
+}
+
+/// What every OpenIGTLink connection shares: the same command path, token
+/// and bounds as TCP, and the display feed.
+fn igtl_context(
+    cfg: &DaemonConfig,
+    path: &Arc<CommandPath>,
+    feed: &DisplayFeed,
+    next_id: &Arc<AtomicU64>,
+) -> Result<Arc<IgtlContext>> {
+    Ok(Arc::new(IgtlContext {
+        path: path.clone(),
+        display: feed.sender(),
+        surface: feed.surface().clone(),
+        tool_device: cfg.igtl_tool.clone(),
+        token: cfg.token()?,
+        max_commands_per_s: cfg.max_commands_per_s,
+        max_clients: cfg.max_clients,
+        stall: Duration::from_secs_f64(cfg.idle_timeout_s),
+        next_id: next_id.clone(),
+        clients: Default::default(),
     }))
 }
 
@@ -274,6 +324,7 @@ fn spawn_publisher(
     shared: &Arc<Shared>,
     registry: &Registry,
     latest: &LatestStats,
+    display: Option<DisplayFeed>,
 ) -> Result<std::thread::JoinHandle<()>> {
     let (shared, registry, latest, max) = (
         shared.clone(),
@@ -287,7 +338,7 @@ fn spawn_publisher(
         .name("vesseld-publish".into())
         .spawn(move || {
             crate::priority::lower_this_thread(nice);
-            publish::run(shared, registry, latest, max, watch)
+            publish::run(shared, registry, latest, max, watch, display)
         })?)
 }
 

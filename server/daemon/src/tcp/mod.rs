@@ -54,7 +54,8 @@ pub struct Context {
     /// The encoded `Output::Bye`: the writer stops after sending this very
     /// frame, without decoding what it sends.
     pub bye_frame: Arc<Vec<u8>>,
-    pub next_id: AtomicU64,
+    /// Client ids, shared with OpenIGTLink: the tool's lease names one.
+    pub next_id: Arc<AtomicU64>,
 }
 
 /// Accepts clients until `shutdown` fires.

@@ -64,6 +64,13 @@ impl Server {
         }
     }
 
+    /// The next line vesseld prints (after the banner).
+    pub fn read_line(&mut self) -> String {
+        let mut line = String::new();
+        self._stdout.read_line(&mut line).unwrap();
+        line
+    }
+
     pub fn terminate(mut self) -> std::process::ExitStatus {
         unsafe_kill(self.child.id(), 15);
         let deadline = Instant::now() + Duration::from_secs(10);

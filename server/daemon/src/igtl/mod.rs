@@ -1,0 +1,460 @@
+//! The OpenIGTLink transport, for 3D Slicer (OpenIGTLinkIF), PLUS and the
+//! navigation software of the field: `vesseld serve --igtl ADDR` (18944 is
+//! the protocol's port). Each connection is sent, at display rate, the
+//! deforming surface as POLYDATA `Vessel` and the tool's applied pose as
+//! TRANSFORM `SimTool`, both in millimetres, and a STATUS `vesseld` on each
+//! change of the server's state. It may send TRANSFORM `Tool` (the tracked
+//! instrument, `igtl_tool`) to drive the tool: the first one claims the
+//! tool like a TCP master's handshake does (token, `master_policy`), and
+//! every one goes through the same [`CommandPath`] as TCP and shared
+//! memory. A refused one is answered with a STATUS naming why.
+
+mod message;
+mod pose;
+
+use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::control::Claim;
+use crate::display::{DisplayFrame, DisplaySender, DisplaySurface};
+use message::{DecodeError, Header, StatusCode, HEADER_BYTES};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{broadcast, mpsc};
+use vesselsim_proto::messages::{Command, ErrorCode, Role, ServerState, ServoCp};
+
+/// The device names this server sends.
+pub const SURFACE_DEVICE: &str = "Vessel";
+pub const TOOL_OUT_DEVICE: &str = "SimTool";
+pub const STATUS_DEVICE: &str = "vesseld";
+/// The STRING device a client presents the token under.
+pub const TOKEN_DEVICE: &str = "Token";
+
+/// The largest body read: a TRANSFORM is 48 bytes, a token a few dozen;
+/// anything near this is not a message this server takes.
+const MAX_BODY: u64 = 64 * 1024;
+
+/// What every OpenIGTLink connection shares.
+pub struct IgtlContext {
+    pub path: Arc<CommandPath>,
+    pub display: Arc<DisplaySender>,
+    pub surface: Arc<DisplaySurface>,
+    /// The TRANSFORM device that drives the tool.
+    pub tool_device: String,
+    pub token: Option<String>,
+    pub max_commands_per_s: f64,
+    pub max_clients: usize,
+    /// A socket that takes nothing for this long is closed.
+    pub stall: Duration,
+    /// Client ids, shared with TCP: the tool's lease names one client.
+    pub next_id: Arc<AtomicU64>,
+    pub clients: AtomicUsize,
+}
+
+/// Accepts OpenIGTLink clients until `shutdown` fires.
+pub async fn serve(
+    listener: TcpListener,
+    ctx: Arc<IgtlContext>,
+    mut shutdown: broadcast::Receiver<()>,
+) {
+    loop {
+        tokio::select! {
+            _ = shutdown.recv() => break,
+            accepted = listener.accept() => match accepted {
+                Ok((stream, peer)) => {
+                    if ctx.clients.load(Ordering::Relaxed) >= ctx.max_clients {
+                        tracing::warn!(%peer, "OpenIGTLink client refused: max_clients reached");
+                        continue;
+                    }
+                    let ctx = ctx.clone();
+                    let stop = shutdown.resubscribe();
+                    tokio::spawn(async move {
+                        ctx.clients.fetch_add(1, Ordering::Relaxed);
+                        if let Err(e) = connection(stream, &ctx, stop).await {
+                            tracing::info!(%peer, "OpenIGTLink client closed: {e}");
+                        }
+                        ctx.clients.fetch_sub(1, Ordering::Relaxed);
+                    });
+                }
+                Err(e) => tracing::warn!("OpenIGTLink accept failed: {e}"),
+            },
+        }
+    }
+}
+
+async fn connection(
+    stream: TcpStream,
+    ctx: &Arc<IgtlContext>,
+    shutdown: broadcast::Receiver<()>,
+) -> anyhow::Result<()> {
+    stream.set_nodelay(true)?;
+    let peer = stream.peer_addr()?;
+    let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
+    tracing::info!(id, %peer, "OpenIGTLink client connected");
+    let (rd, wr) = stream.into_split();
+    let (replies, replies_rx) = mpsc::channel::<Vec<u8>>(16);
+    let mut writer = tokio::spawn(write_messages(wr, ctx.clone(), replies_rx));
+    let mut session = Session::new(id, ctx);
+    let result = tokio::select! {
+        r = read_messages(rd, ctx, &mut session, &replies, shutdown) => r,
+        _ = &mut writer => Ok(()),
+    };
+    writer.abort();
+    ctx.path.client_gone(id);
+    tracing::info!(id, "OpenIGTLink client disconnected");
+    result
+}
+
+/// One client's standing: whether it holds the tool, and its commands.
+struct Session {
+    id: u64,
+    /// Claimed the tool once; a lease lost later is not claimed back
+    /// (two trackers under `take-over` would otherwise fight for it).
+    claimed: bool,
+    token_ok: bool,
+    seq: u64,
+    bucket: TokenBucket,
+    /// Other TRANSFORM devices seen, each told about once.
+    ignored: Vec<String>,
+}
+
+impl Session {
+    fn new(id: u64, ctx: &IgtlContext) -> Session {
+        Session {
+            id,
+            claimed: false,
+            token_ok: ctx.token.is_none(),
+            seq: 0,
+            bucket: TokenBucket::new(ctx.max_commands_per_s),
+            ignored: Vec::new(),
+        }
+    }
+
+    fn caller(&self) -> Caller {
+        Caller {
+            transport: Transport::Igtl,
+            client: Some(self.id),
+            role: if self.claimed {
+                Role::Master
+            } else {
+                Role::Observer
+            },
+        }
+    }
+
+    /// One message: what the client is answered, if anything.
+    fn handle(&mut self, ctx: &IgtlContext, header: &Header, body: &[u8]) -> Option<Vec<u8>> {
+        let content = match header.content(body) {
+            Ok(c) => c,
+            Err(e) => {
+                let code = match e {
+                    DecodeError::Checksum { .. } => StatusCode::ChecksumError,
+                    _ => StatusCode::IllegalInstruction,
+                };
+                let r = self.refuse(
+                    ctx,
+                    ErrorCode::BadFrame,
+                    format!("{} {:?}: {e}", header.kind, header.device),
+                );
+                return Some(status(code, &header.device, &r.message));
+            }
+        };
+        match header.kind.as_str() {
+            "TRANSFORM" if header.device == ctx.tool_device => self.tool_pose(ctx, header, content),
+            "TRANSFORM" => self.other_device(ctx, &header.device),
+            "STRING" if header.device == TOKEN_DEVICE => self.token(ctx, content),
+            // GET_ / STT_ queries, STATUS, PING…: this server pushes what
+            // it has; nothing else is a command.
+            _ => None,
+        }
+    }
+
+    fn tool_pose(&mut self, ctx: &IgtlContext, header: &Header, content: &[u8]) -> Option<Vec<u8>> {
+        if !self.bucket.take() {
+            let r = ctx
+                .path
+                .refused(&self.caller(), over_rate(None, self.bucket.rate));
+            return Some(refusal(&ctx.tool_device, &r));
+        }
+        let pose = message::parse_transform(content)
+            .map_err(|e| e.to_string())
+            .and_then(|m| pose::from_matrix(&m));
+        let (position_m, orientation) = match pose {
+            Ok(p) => p,
+            Err(why) => {
+                let r = self.refuse(ctx, ErrorCode::InvalidCommand, why);
+                return Some(refusal(&ctx.tool_device, &r));
+            }
+        };
+        if let Err(r) = self.claim(ctx) {
+            return Some(refusal(&ctx.tool_device, &r));
+        }
+        self.seq += 1;
+        let cmd = Command::ServoCp(ServoCp {
+            seq: self.seq,
+            client_time_s: header.timestamp_s,
+            position_m,
+            orientation,
+        });
+        let r = ctx.path.submit(&self.caller(), &cmd).err()?;
+        Some(refusal(&ctx.tool_device, &r))
+    }
+
+    /// The first tool pose takes the tool, as a TCP master's handshake
+    /// does: with the token when one is required, under `master_policy`.
+    fn claim(&mut self, ctx: &IgtlContext) -> Result<(), Refusal> {
+        if self.claimed {
+            return Ok(());
+        }
+        if !self.token_ok {
+            return Err(self.refuse(ctx, ErrorCode::Unauthorized, format!(
+                "this server requires a token: send it as a STRING message named {TOKEN_DEVICE} before the first TRANSFORM {}", ctx.tool_device
+            )));
+        }
+        match ctx.path.control.claim(self.id) {
+            Claim::Granted(_) => {}
+            Claim::TookOver { from, .. } => {
+                tracing::info!(old = from, new = self.id, "master taken over by an OpenIGTLink client")
+            }
+            Claim::Refused { holder } => {
+                return Err(self.refuse(ctx, ErrorCode::MasterTaken, format!(
+                    "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
+                )))
+            }
+        }
+        self.claimed = true;
+        tracing::info!(id = self.id, device = %ctx.tool_device, "an OpenIGTLink tracker drives the tool");
+        Ok(())
+    }
+
+    fn token(&mut self, ctx: &IgtlContext, content: &[u8]) -> Option<Vec<u8>> {
+        let Some(expected) = &ctx.token else {
+            return None;
+        };
+        let given = message::parse_string(content).unwrap_or_default();
+        let same: bool =
+            subtle::ConstantTimeEq::ct_eq(given.trim().as_bytes(), expected.as_bytes()).into();
+        if same {
+            self.token_ok = true;
+            return Some(status(StatusCode::Ok, TOKEN_DEVICE, "token accepted"));
+        }
+        let r = self.refuse(
+            ctx,
+            ErrorCode::Unauthorized,
+            "the token given is not the one this server requires".into(),
+        );
+        Some(status(StatusCode::AccessDenied, TOKEN_DEVICE, &r.message))
+    }
+
+    /// A TRANSFORM of another device: not a command. Said once per device,
+    /// so that a misnamed tracker is not silently ignored.
+    fn other_device(&mut self, ctx: &IgtlContext, device: &str) -> Option<Vec<u8>> {
+        if self.ignored.iter().any(|d| d == device) || self.ignored.len() >= 16 {
+            return None;
+        }
+        self.ignored.push(device.to_string());
+        let told = format!(
+            "TRANSFORM {device:?} ignored: only {:?} drives the tool (igtl_tool)",
+            ctx.tool_device
+        );
+        tracing::info!(id = self.id, "{told}");
+        Some(status(StatusCode::IllegalInstruction, device, &told))
+    }
+
+    fn refuse(&self, ctx: &IgtlContext, code: ErrorCode, message: String) -> Refusal {
+        ctx.path.refused(
+            &self.caller(),
+            Refusal {
+                seq: None,
+                code,
+                message,
+            },
+        )
+    }
+}
+
+fn status(code: StatusCode, device: &str, text: &str) -> Vec<u8> {
+    let name = if code == StatusCode::Ok {
+        "OK"
+    } else {
+        "Error"
+    };
+    message::message(
+        "STATUS",
+        device,
+        now_s(),
+        &message::status_body(code, name, text),
+    )
+}
+
+/// A refusal as OpenIGTLink's STATUS, its code the nearest of the
+/// protocol's.
+fn refusal(device: &str, r: &Refusal) -> Vec<u8> {
+    let code = match r.code {
+        ErrorCode::NotAllowed | ErrorCode::Unauthorized | ErrorCode::MasterTaken => {
+            StatusCode::AccessDenied
+        }
+        ErrorCode::Busy => StatusCode::Busy,
+        ErrorCode::InvalidCommand | ErrorCode::BadFrame => StatusCode::IllegalInstruction,
+        _ => StatusCode::UnknownError,
+    };
+    status(code, device, &r.message)
+}
+
+fn now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// Reads messages until the client leaves, sends what cannot be read, or
+/// the server shuts down.
+async fn read_messages(
+    mut rd: tokio::net::tcp::OwnedReadHalf,
+    ctx: &IgtlContext,
+    session: &mut Session,
+    replies: &mpsc::Sender<Vec<u8>>,
+    mut shutdown: broadcast::Receiver<()>,
+) -> anyhow::Result<()> {
+    loop {
+        let mut head = [0u8; HEADER_BYTES];
+        tokio::select! {
+            _ = shutdown.recv() => return Ok(()),
+            r = rd.read_exact(&mut head) => match r {
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
+                Err(e) => return Err(e.into()),
+            },
+        }
+        let header = match Header::parse(&head) {
+            Ok(h) if h.body_bytes <= MAX_BODY => h,
+            bad => {
+                // The stream cannot be followed past a header it cannot read.
+                let why = match bad {
+                    Err(e) => e.to_string(),
+                    Ok(h) => format!(
+                        "{} {:?}: body of {} bytes; at most {MAX_BODY} accepted",
+                        h.kind, h.device, h.body_bytes
+                    ),
+                };
+                let r = session.refuse(ctx, ErrorCode::BadFrame, why);
+                let _ = replies
+                    .send(status(
+                        StatusCode::IllegalInstruction,
+                        STATUS_DEVICE,
+                        &r.message,
+                    ))
+                    .await;
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                anyhow::bail!("{}", r.message);
+            }
+        };
+        let mut body = vec![0u8; header.body_bytes as usize];
+        tokio::time::timeout(ctx.stall, rd.read_exact(&mut body))
+            .await
+            .map_err(|_| {
+                anyhow::anyhow!("a message body did not arrive within {:?}", ctx.stall)
+            })??;
+        if let Some(reply) = session.handle(ctx, &header, &body) {
+            if replies.send(reply).await.is_err() {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Sends the newest display frame whenever one is new, and the replies,
+/// until the connection ends or the socket takes nothing for `stall`.
+async fn write_messages(
+    mut wr: tokio::net::tcp::OwnedWriteHalf,
+    ctx: Arc<IgtlContext>,
+    mut replies: mpsc::Receiver<Vec<u8>>,
+) {
+    let mut display = ctx.display.subscribe();
+    // The frame there is now goes out at once, not only the next one.
+    display.mark_changed();
+    let mut last_state: Option<ServerState> = None;
+    loop {
+        let bytes = tokio::select! {
+            r = replies.recv() => match r {
+                Some(b) => b,
+                None => break,
+            },
+            c = display.changed() => {
+                if c.is_err() {
+                    break;
+                }
+                let frame = display.borrow_and_update().clone();
+                match frame {
+                    Some(f) => frame_messages(&f, &ctx.surface, &mut last_state),
+                    None => continue,
+                }
+            }
+        };
+        match tokio::time::timeout(ctx.stall, wr.write_all(&bytes)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => break,
+            Err(_) => {
+                tracing::info!(
+                    "an OpenIGTLink client's socket took nothing for {:?}: closed",
+                    ctx.stall
+                );
+                break;
+            }
+        }
+    }
+    let _ = wr.shutdown().await;
+}
+
+/// A display frame as OpenIGTLink messages: the surface, the tool, and
+/// the state when it changed.
+fn frame_messages(
+    f: &DisplayFrame,
+    surface: &DisplaySurface,
+    last_state: &mut Option<ServerState>,
+) -> Vec<u8> {
+    let stamp = f.step_end_unix_ns as f64 * 1e-9;
+    let mm: Vec<[f32; 3]> = f.positions_m.iter().map(|p| p.map(|c| c * 1e3)).collect();
+    let mut out = message::message(
+        "POLYDATA",
+        SURFACE_DEVICE,
+        stamp,
+        &message::polydata_body(&mm, &surface.triangles),
+    );
+    if let Some((p, q)) = f.tool {
+        let m = pose::to_matrix(p, q);
+        out.extend(message::message(
+            "TRANSFORM",
+            TOOL_OUT_DEVICE,
+            stamp,
+            &message::transform_body(&m),
+        ));
+    }
+    if *last_state != Some(f.state) {
+        *last_state = Some(f.state);
+        let (code, text) = match (f.state, &f.fault) {
+            (ServerState::Fault, Some(why)) => {
+                (StatusCode::DeviceNotReady, format!("FAULT: {why}"))
+            }
+            (ServerState::Fault, None) => (StatusCode::DeviceNotReady, "FAULT".to_string()),
+            (s, _) => (StatusCode::Ok, format!("{s:?}").to_lowercase()),
+        };
+        out.extend(status_at(code, &text, stamp));
+    }
+    out
+}
+
+fn status_at(code: StatusCode, text: &str, stamp: f64) -> Vec<u8> {
+    let name = if code == StatusCode::Ok {
+        "OK"
+    } else {
+        "Error"
+    };
+    message::message(
+        "STATUS",
+        STATUS_DEVICE,
+        stamp,
+        &message::status_body(code, name, text),
+    )
+}

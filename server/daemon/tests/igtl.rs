@@ -1,0 +1,54 @@
+//! OpenIGTLink end to end: `vesseld serve --igtl` against pyigtl, an
+//! OpenIGTLink implementation we did not write (tests/python/igtl_client.py
+//! drives the tool, reads the surface and the tool back, and checks the
+//! refusals).
+
+mod common;
+
+use common::{unique_instance, Server};
+use std::path::Path;
+use std::process::Command;
+
+/// Runs the pyigtl client against a server started with `extra`.
+fn pyigtl_client(extra: &[&str], token: Option<&str>) {
+    let mut args = vec!["--instance", "", "--no-shm", "--igtl", "127.0.0.1:0"];
+    let instance = unique_instance();
+    args[1] = &instance;
+    args.extend_from_slice(extra);
+    let mut server = Server::start_with(&args);
+    let line = server.read_line();
+    let addr = line
+        .split_whitespace()
+        .find(|w| w.starts_with("127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no OpenIGTLink address in {line:?}"));
+    let (host, port) = addr.split_once(':').unwrap();
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/igtl_client.py"))
+        .args([host, port])
+        .args(token)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the pyigtl client failed (pip install -r tests/requirements.txt):\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success(), "vesseld did not stop cleanly");
+}
+
+#[test]
+fn pyigtl_drives_the_tool_and_sees_the_wall_give_way() {
+    pyigtl_client(&[], None);
+}
+
+#[test]
+fn with_a_token_the_tracker_presents_it_before_the_tool_moves() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-igtl-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("token.txt");
+    let token = "igtl-test-token-0123456789";
+    std::fs::write(&file, format!("{token}\n")).unwrap();
+    pyigtl_client(&["--token-file", file.to_str().unwrap()], Some(token));
+    let _ = std::fs::remove_dir_all(&dir);
+}
