@@ -73,7 +73,9 @@ pub struct DaemonConfig {
     pub igtl: Option<SocketAddr>,
     /// The OpenIGTLink TRANSFORM device whose poses drive the tool.
     pub igtl_tool: String,
-    /// Frames a second sent to viewers (OpenIGTLink).
+    /// The browser viewer's address; off when absent.
+    pub http: Option<SocketAddr>,
+    /// Frames a second sent to viewers (browser, OpenIGTLink).
     pub display_hz: f64,
 }
 
@@ -122,6 +124,7 @@ impl Default for DaemonConfig {
             loop_cpu: None,
             overrun_warn_percent: 1.0,
             igtl: None,
+            http: None,
             igtl_tool: "Tool".to_string(),
             display_hz: 30.0,
         }

@@ -1,6 +1,6 @@
 //! The display feed: at display rate, the latest deformed surface, tool
 //! pose and state for viewers that show the scene rather than compute
-//! with it (OpenIGTLink's 3D Slicer). It is a `watch` channel — each
+//! with it (the browser viewer, OpenIGTLink's 3D Slicer). It is a `watch` channel — each
 //! viewer takes the newest frame when it is ready for one, and a slow
 //! viewer never queues old frames or holds the publisher back. Frames are
 //! built by the publisher thread, never the simulation thread, and only
@@ -9,7 +9,7 @@
 use crate::shared::Snapshot;
 use std::sync::Arc;
 use tokio::sync::watch;
-use vesselsim_proto::messages::{SceneDescription, ServerState};
+use vesselsim_proto::messages::{SceneDescription, ServerState, StepStats};
 
 /// What is drawn: the visual model when the scene has one (the surface a
 /// renderer is meant to show, mapped through the element's shape
@@ -17,7 +17,7 @@ use vesselsim_proto::messages::{SceneDescription, ServerState};
 #[derive(Debug, Clone)]
 pub struct DisplaySurface {
     /// The vertices index the snapshot's visual array, not its nodes.
-    visual: bool,
+    pub visual: bool,
     /// Snapshot indices of the drawn vertices, in order.
     vertices: Vec<u32>,
     /// Their rest positions (m).
@@ -82,6 +82,8 @@ pub struct DisplayFrame {
     pub force_n: [f64; 3],
     /// When the step that computed it ended (ns since the Unix epoch).
     pub step_end_unix_ns: u64,
+    /// The last second's step statistics, the latest there are.
+    pub stats: Option<StepStats>,
 }
 
 /// Where viewers subscribe: each takes the newest frame when it asks.
@@ -96,6 +98,7 @@ pub struct DisplayFeed {
     last_state: Option<ServerState>,
     /// The last fault caught, kept while the server stays in `Fault`.
     fault: Option<String>,
+    stats: Option<StepStats>,
 }
 
 impl DisplayFeed {
@@ -107,6 +110,7 @@ impl DisplayFeed {
             tx: Arc::new(watch::Sender::new(None)),
             last_state: None,
             fault: None,
+            stats: None,
         }
     }
 
@@ -128,6 +132,9 @@ impl DisplayFeed {
             self.fault = Some(f.to_string());
         } else if snap.state != ServerState::Fault {
             self.fault = None;
+        }
+        if let Some(s) = &snap.stats {
+            self.stats = Some(s.clone());
         }
         if self.tx.receiver_count() == 0 || !(changed || snap.tick % self.every == 0) {
             return;
@@ -161,6 +168,7 @@ impl DisplayFeed {
                 [0.0; 3]
             },
             step_end_unix_ns: snap.step_end_unix_ns,
+            stats: self.stats.clone(),
         };
         self.tx.send_replace(Some(Arc::new(frame)));
     }

@@ -9,8 +9,9 @@
 //! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]` (DIR default `sweep`): the
 //!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
-//!   [--instance NAME] [--igtl ADDR]`: the real-time server (TCP, shared
-//!   memory, OpenIGTLink; see proto/PROTOCOL.md);
+//!   [--instance NAME] [--igtl ADDR] [--http ADDR]`: the real-time server
+//!   (TCP, shared memory, OpenIGTLink, a browser viewer; see
+//!   proto/PROTOCOL.md);
 //! - `vesseld mesh wall --surface S --thickness T [--unit mm] [--layers N]
 //!   [--order 1|2] [--target-edge L] [--membrane] --out wall.msh`: a wall
 //!   from a segmented lumen surface;
@@ -21,6 +22,7 @@ mod config;
 mod control;
 mod convert;
 mod display;
+mod http;
 mod igtl;
 mod mesh_cmd;
 mod multirate;
@@ -160,6 +162,10 @@ struct ServeArgs {
     /// TRANSFORM `SimTool` (mm); TRANSFORM `Tool` drives the tool.
     #[arg(long, value_name = "ADDR")]
     igtl: Option<std::net::SocketAddr>,
+    /// Serve the live browser viewer on ADDR too, e.g. 127.0.0.1:8080
+    /// [default: off]: open http://ADDR/ (with --token-file: /?token=…).
+    #[arg(long, value_name = "ADDR")]
+    http: Option<std::net::SocketAddr>,
 }
 
 fn main() -> ExitCode {
@@ -385,6 +391,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         cpus,
         loop_cpu,
         igtl,
+        http,
     } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -419,6 +426,9 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     }
     if let Some(a) = igtl {
         cfg.igtl = Some(a);
+    }
+    if let Some(a) = http {
+        cfg.http = Some(a);
     }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;

@@ -8,6 +8,7 @@ use crate::config::DaemonConfig;
 use crate::control::Control;
 use crate::convert::SceneIndex;
 use crate::display::{DisplayFeed, DisplaySurface};
+use crate::http;
 use crate::igtl::{self, IgtlContext};
 use crate::publish::{self, LatestStats, Registry};
 use crate::realtime;
@@ -164,10 +165,11 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     ));
     let surface = Arc::new(DisplaySurface::of(&desc));
     let next_id = Arc::new(AtomicU64::new(1));
+    let scene_message =
+        http::scene_message(&surface, desc.tool.as_ref(), cfg.rate_hz, cfg.display_hz);
     let ctx = tcp_context(&cfg, &shared, &path, &registry, &latest, desc, &next_id)?;
-    let display = cfg
-        .igtl
-        .map(|_| DisplayFeed::new(surface.clone(), cfg.rate_hz, cfg.display_hz));
+    let display = (cfg.igtl.is_some() || cfg.http.is_some())
+        .then(|| DisplayFeed::new(surface.clone(), cfg.rate_hz, cfg.display_hz));
 
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -183,6 +185,15 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
                 .with_context(|| format!("cannot listen for OpenIGTLink on {at}"))?;
             let ictx = igtl_context(&cfg, &path, feed, &next_id)?;
             Some((l.local_addr()?, l, ictx))
+        }
+        _ => None,
+    };
+    let viewer = match (&display, cfg.http) {
+        (Some(feed), Some(at)) => {
+            let l = runtime
+                .block_on(tokio::net::TcpListener::bind(at))
+                .with_context(|| format!("cannot listen for the browser viewer on {at}"))?;
+            Some((l.local_addr()?, l, feed.sender()))
         }
         _ => None,
     };
@@ -226,6 +237,18 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         );
         tracing::info!(%at, "serving OpenIGTLink");
         runtime.spawn(igtl::serve(l, ictx, stop_rx.resubscribe()));
+    }
+    if let Some((at, l, sender)) = viewer {
+        println!("vesseld: browser viewer on http://{at}/");
+        tracing::info!(%at, "serving the browser viewer");
+        let hctx = Arc::new(http::HttpContext {
+            display: sender,
+            scene: scene_message,
+            token: cfg.token()?,
+            stall: Duration::from_secs_f64(cfg.idle_timeout_s),
+            shutdown: stop_tx.clone(),
+        });
+        runtime.spawn(http::serve(l, hctx));
     }
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
     runtime.block_on(wait_for_signal());

@@ -1,0 +1,275 @@
+//! The browser viewer end to end: `vesseld serve --http` serves its page
+//! and script, and a WebSocket whose frames decode by the documented
+//! layout (server/daemon/src/http/frame.rs) into the surface where it is;
+//! a token, when configured, keeps the stream closed without it. Then the
+//! page itself in headless Chromium (tests/python/viewer_browser.py): the
+//! vessel drawn, and redrawn when a tracked tool presses the wall.
+
+mod common;
+
+use common::{unique_instance, Server};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+use tungstenite::Message;
+
+/// The address on the first of `lines` that holds `marker`.
+fn address(lines: &[String], marker: &str) -> String {
+    let line = lines
+        .iter()
+        .find(|l| l.contains(marker))
+        .unwrap_or_else(|| panic!("vesseld did not print {marker:?}: {lines:?}"));
+    line.split_whitespace()
+        .find(|w| w.contains("127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string()
+}
+
+/// vesseld with the viewer on, and the lines it printed up to the viewer's.
+fn serve(extra: &[&str]) -> (Server, Vec<String>) {
+    let instance = unique_instance();
+    let mut args = vec!["--instance", &instance, "--no-shm", "--http", "127.0.0.1:0"];
+    args.extend_from_slice(extra);
+    let mut server = Server::start_with(&args);
+    let mut lines = Vec::new();
+    while !lines
+        .last()
+        .is_some_and(|l: &String| l.contains("browser viewer"))
+    {
+        assert!(
+            lines.len() < 4,
+            "vesseld did not announce the viewer: {lines:?}"
+        );
+        lines.push(server.read_line());
+    }
+    (server, lines)
+}
+
+fn http_get(addr: &str, path: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    let code = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    (code, text)
+}
+
+struct Frame {
+    tick: u64,
+    state: u32,
+    positions: Vec<[f32; 3]>,
+}
+
+/// A binary frame by the documented layout (little-endian, 144-byte header).
+fn decode(b: &[u8]) -> Frame {
+    assert_eq!(&b[0..4], b"VSF1", "magic");
+    let n = u32::from_le_bytes(b[4..8].try_into().unwrap()) as usize;
+    assert_eq!(b.len(), 144 + 12 * n, "length of a frame of {n} vertices");
+    let f32_at = |i: usize| f32::from_le_bytes(b[i..i + 4].try_into().unwrap());
+    Frame {
+        tick: u64::from_le_bytes(b[8..16].try_into().unwrap()),
+        state: u32::from_le_bytes(b[24..28].try_into().unwrap()),
+        positions: (0..n)
+            .map(|v| [0, 1, 2].map(|k| f32_at(144 + 12 * v + 4 * k)))
+            .collect(),
+    }
+}
+
+#[test]
+fn the_page_and_a_stream_of_frames_that_decode() {
+    let (server, lines) = serve(&[]);
+    let addr = address(&lines, "browser viewer");
+    let (code, page) = http_get(&addr, "/");
+    assert_eq!(code, 200, "{page}");
+    assert!(page.contains("<canvas id=\"scene\"") && page.contains("viewer.js"));
+    let (code, js) = http_get(&addr, "/viewer.js");
+    assert_eq!(code, 200);
+    assert!(
+        js.contains("VSF1"),
+        "the script reads the frames it is sent"
+    );
+
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    let scene: serde_json::Value = match ws.read().unwrap() {
+        Message::Text(t) => serde_json::from_str(&t).unwrap(),
+        other => panic!("expected the scene as text first, got {other:?}"),
+    };
+    assert_eq!(scene["type"], "scene");
+    let n = scene["vertices"].as_u64().unwrap() as usize;
+    let rest: Vec<f64> = serde_json::from_value(scene["rest_m"].clone()).unwrap();
+    let tris: Vec<u32> = serde_json::from_value(scene["triangles"].clone()).unwrap();
+    assert_eq!(rest.len(), 3 * n);
+    assert!(tris.len() % 3 == 0 && !tris.is_empty());
+    assert!(
+        tris.iter().all(|&i| (i as usize) < n),
+        "a triangle names a vertex it was not sent"
+    );
+    // The default tube's outer surface: every rest vertex within its radius.
+    assert!(rest.chunks(3).all(|p| p[0].hypot(p[1]) <= 0.0036 + 1e-9));
+
+    let mut frames = Vec::new();
+    let mut states = Vec::new();
+    while frames.len() < 6 {
+        match ws.read().unwrap() {
+            Message::Binary(b) => frames.push(decode(&b)),
+            Message::Text(t) => states.push(serde_json::from_str::<serde_json::Value>(&t).unwrap()),
+            _ => {}
+        }
+    }
+    assert_eq!(
+        states.first().map(|s| s["state"].clone()),
+        Some("enabled".into())
+    );
+    for f in &frames {
+        assert_eq!(f.positions.len(), n);
+        assert_eq!(f.state, 1, "enabled");
+        // Under 2 kPa the wall moves tens of µm: each vertex within 1 mm of
+        // where it rests, and finite.
+        for (p, r) in f.positions.iter().zip(rest.chunks(3)) {
+            let d = (0..3)
+                .map(|k| (p[k] as f64 - r[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            assert!(d.is_finite() && d < 1e-3, "a vertex {d} m from rest");
+        }
+    }
+    // 30 frames a second from a 1 kHz loop: a frame every 33 ticks (a
+    // viewer that was slow gets the newest, so gaps are whole multiples).
+    for w in frames.windows(2).skip(1) {
+        let gap = w[1].tick - w[0].tick;
+        assert!(
+            gap >= 33 && gap % 33 == 0,
+            "ticks {} then {}",
+            w[0].tick,
+            w[1].tick
+        );
+    }
+    let _ = ws.close(None);
+    assert!(server.terminate().success());
+}
+
+#[test]
+fn with_a_token_the_stream_opens_only_with_it() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-http-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("token.txt");
+    std::fs::write(&file, "browser-test-token-0123456789\n").unwrap();
+    let (server, lines) = serve(&["--token-file", file.to_str().unwrap()]);
+    let addr = address(&lines, "browser viewer");
+    for url in [
+        format!("ws://{addr}/ws"),
+        format!("ws://{addr}/ws?token=wrong-token-000000000"),
+    ] {
+        match tungstenite::connect(&url) {
+            Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 401, "{url}"),
+            other => panic!("{url}: expected 401, got {:?}", other.map(|_| ())),
+        }
+    }
+    let (mut ws, _) = tungstenite::connect(format!(
+        "ws://{addr}/ws?token=browser-test-token-0123456789"
+    ))
+    .unwrap();
+    assert!(matches!(ws.read().unwrap(), Message::Text(t) if t.contains("\"scene\"")));
+    let _ = ws.close(None);
+    assert!(server.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn in_chromium_the_vessel_is_drawn_and_redrawn_when_the_tool_presses() {
+    if !Path::new("/usr/bin/chromium").exists() {
+        panic!("/usr/bin/chromium is missing: sh tests/install installs Debian's chromium");
+    }
+    let (server, lines) = serve(&["--igtl", "127.0.0.1:0"]);
+    let http = address(&lines, "browser viewer");
+    let igtl = address(&lines, "OpenIGTLink");
+    let (host, port) = igtl.split_once(':').unwrap();
+    let out_dir = std::env::temp_dir().join(format!("vesselsim-browser-{}", unique_instance()));
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/viewer_browser.py"))
+        .arg(format!("http://{http}/"))
+        .args([host, port])
+        .arg(&out_dir)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the browser check failed (sh tests/install; screenshots in {}):\n{}\n{}",
+        out_dir.display(),
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success());
+}
+
+#[test]
+fn a_fault_reaches_the_viewer_with_its_reason_and_no_force() {
+    // The recovery test's scene: explicit Euler at ten times its stable step.
+    let dir = std::env::temp_dir().join(format!("vesselsim-http-fault-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("unstable.toml");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenes/tet_tensor_mass_468.toml"),
+    )
+    .unwrap()
+    .replace(
+        "integrator = \"implicit-euler\"",
+        "integrator = \"explicit-euler\"",
+    )
+    .replace("dt = 1e-3", "dt = 1e-4");
+    std::fs::write(&scene, text).unwrap();
+    let (server, lines) = serve(&["--scene", scene.to_str().unwrap()]);
+    let addr = address(&lines, "browser viewer");
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    let mut reason = None;
+    let mut fault_frames = 0;
+    for _ in 0..2000 {
+        match ws.read().unwrap() {
+            Message::Text(t) => {
+                let m: serde_json::Value = serde_json::from_str(&t).unwrap();
+                if m["state"] == "fault" {
+                    reason = m["reason"].as_str().map(str::to_string);
+                }
+            }
+            Message::Binary(b) if reason.is_some() => {
+                let f = decode(&b);
+                if f.state == 3 {
+                    let force = f64::from_le_bytes(b[32..40].try_into().unwrap()).abs()
+                        + f64::from_le_bytes(b[40..48].try_into().unwrap()).abs()
+                        + f64::from_le_bytes(b[48..56].try_into().unwrap()).abs();
+                    assert_eq!(force, 0.0, "a force sent in FAULT");
+                    // What is drawn is the last good state: finite.
+                    assert!(f.positions.iter().flatten().all(|v| v.is_finite()));
+                    fault_frames += 1;
+                }
+                if fault_frames >= 2 {
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let reason = reason.expect("no FAULT state message reached the viewer");
+    assert!(!reason.is_empty(), "a FAULT without its reason");
+    assert!(
+        fault_frames >= 1,
+        "no frame in FAULT after the state message"
+    );
+    let _ = ws.close(None);
+    assert!(server.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}

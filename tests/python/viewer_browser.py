@@ -1,0 +1,101 @@
+"""The browser viewer in a real browser: Debian's Chromium, headless, driven
+by Playwright. Loads the page of `vesseld serve --http`, screenshots it,
+checks that the vessel is drawn, presses the wall with the tool (a tracked
+instrument's TRANSFORM over OpenIGTLink, sent with pyigtl) and checks that
+the picture changes where the wall is.
+
+Usage: viewer_browser.py HTTP_URL IGTL_HOST IGTL_PORT OUT_DIR
+Exits non-zero with the failed check; leaves the screenshots in OUT_DIR.
+"""
+
+import io
+import socket
+import sys
+import time
+
+import numpy as np
+import pyigtl
+from PIL import Image
+from playwright.sync_api import sync_playwright
+
+# The page's background, #101418.
+BACKGROUND = np.array([0x10, 0x14, 0x18])
+
+# What the machine's closed network needs of Chromium (no background
+# connections, no sandbox as root), and a fresh profile.
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+
+
+def shot(page):
+    png = page.locator("#scene").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int), png
+
+
+def drawn_fraction(img):
+    """Share of the canvas that is not background (the wall, the tool, the bars)."""
+    return (np.abs(img - BACKGROUND).sum(axis=2) > 30).mean()
+
+
+def frames_after(page, count):
+    n = page.evaluate("window.vesselsim.frames")
+    page.wait_for_function(f"window.vesselsim.frames >= {n + count}", timeout=15000)
+
+
+def positions(page):
+    return np.array(page.evaluate("Array.from(window.vesselsim.positions)")).reshape(-1, 3)
+
+
+def send_pose(sock, x_mm, y_mm, z_mm):
+    m = np.eye(4)
+    m[:3, 3] = [x_mm, y_mm, z_mm]
+    sock.sendall(pyigtl.TransformMessage(m, device_name="Tool").pack())
+
+
+def main(url, igtl_host, igtl_port, out_dir):
+    tracker = socket.create_connection((igtl_host, igtl_port), timeout=10)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
+                                    args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function("window.vesselsim.frames > 5", timeout=15000)
+        assert page.evaluate("window.vesselsim.scene.vertices") > 0
+        assert page.locator("#state").inner_text() == "ENABLED", page.locator("#state").inner_text()
+
+        # The tool in the lumen, touching nothing; the picture settles.
+        send_pose(tracker, 0.0, 0.0, 15.0)
+        time.sleep(1.0)
+        frames_after(page, 10)
+        free_img, free_png = shot(page)
+        free = positions(page)
+        open(f"{out_dir}/viewer_free.png", "wb").write(free_png)
+        drawn = drawn_fraction(free_img)
+        # The tube fills a good part of the view (it is framed to the scene).
+        assert drawn > 0.05, f"only {drawn:.1%} of the canvas is drawn"
+
+        # Pressed 0.5 mm into the wall.
+        send_pose(tracker, 2.5, 0.0, 15.0)
+        time.sleep(1.0)
+        frames_after(page, 10)
+        pressed_img, pressed_png = shot(page)
+        pressed = positions(page)
+        open(f"{out_dir}/viewer_pressed.png", "wb").write(pressed_png)
+        force = page.evaluate("Math.hypot(...window.vesselsim.frame.force)")
+        assert force > 0.0, "no contact force reached the page"
+        # The page received the dent (m): the wall moved under the tool.
+        moved = np.linalg.norm(pressed - free, axis=1).max()
+        assert moved > 5e-5, f"the wall moved {moved * 1e3:.3f} mm on the page"
+        # And drew it: pixels changed over more than the tool's own disc.
+        changed = (np.abs(pressed_img - free_img).sum(axis=2) > 30).mean()
+        assert changed > 0.01, f"only {changed:.2%} of the pixels changed"
+        assert not errors, errors
+        browser.close()
+    print(f"ok: {drawn:.1%} of the canvas drawn, {changed:.1%} changed, wall moved {moved * 1e3:.3f} mm, |F| = {force:.3f} N")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4])
