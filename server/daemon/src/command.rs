@@ -24,6 +24,8 @@ pub enum Transport {
     Shm,
     /// OpenIGTLink (3D Slicer, PLUS).
     Igtl,
+    /// The browser viewer's WebSocket.
+    Http,
 }
 
 impl Transport {
@@ -32,6 +34,7 @@ impl Transport {
             Transport::Tcp => "tcp",
             Transport::Shm => "shm",
             Transport::Igtl => "igtl",
+            Transport::Http => "http",
         }
     }
 }

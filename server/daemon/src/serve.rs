@@ -216,7 +216,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
                 .map(|(q, h)| (q.clone(), h.thread().clone())),
         },
     )?;
-    let shm_threads = spawn_shm_threads(&cfg, &shared, path, &registry)?;
+    let shm_threads = spawn_shm_threads(&cfg, &shared, path.clone(), &registry)?;
     // This thread runs the network from here on; the simulation thread,
     // spawned above, keeps the priority it inherited.
     crate::priority::lower_this_thread(cfg.helper_nice);
@@ -247,6 +247,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             token: cfg.token()?,
             stall: Duration::from_secs_f64(cfg.idle_timeout_s),
             shutdown: stop_tx.clone(),
+            path: path.clone(),
+            next_id: next_id.clone(),
+            max_commands_per_s: cfg.max_commands_per_s,
         });
         runtime.spawn(http::serve(l, hctx));
     }

@@ -273,3 +273,131 @@ fn a_fault_reaches_the_viewer_with_its_reason_and_no_force() {
     assert!(server.terminate().success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The next JSON text message that is an `error`, skipping frames.
+fn next_error(
+    ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>,
+) -> serde_json::Value {
+    for _ in 0..500 {
+        if let Message::Text(t) = ws.read().unwrap() {
+            let m: serde_json::Value = serde_json::from_str(&t).unwrap();
+            if m["type"] == "error" {
+                return m;
+            }
+        }
+    }
+    panic!("no error message within 500 messages");
+}
+
+#[test]
+fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
+    let (server, lines) = serve(&[]);
+    let addr = address(&lines, "browser viewer");
+    let cp = |p: [f64; 3]| {
+        Message::Text(
+            serde_json::json!({"type": "servo_cp", "position_m": p})
+                .to_string()
+                .into(),
+        )
+    };
+    // An observer page's command is refused, with the command path's reason.
+    let (mut observer, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    observer.send(cp([0.0, 0.0, 0.015])).unwrap();
+    let e = next_error(&mut observer);
+    assert_eq!(e["code"], "NotAllowed", "{e}");
+
+    let (mut master, _) = tungstenite::connect(format!("ws://{addr}/ws?role=master")).unwrap();
+    // One master at a time (master_policy = "refuse").
+    match tungstenite::connect(format!("ws://{addr}/ws?role=master")) {
+        Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 409),
+        other => panic!(
+            "a second master page: expected 409, got {:?}",
+            other.map(|_| ())
+        ),
+    }
+    master.send(cp([0.0, 0.001, 0.015])).unwrap();
+    // The frames carry the pose the simulation applied.
+    let mut seen = None;
+    for _ in 0..500 {
+        if let Message::Binary(b) = master.read().unwrap() {
+            let flags = u32::from_le_bytes(b[28..32].try_into().unwrap());
+            let y = f64::from_le_bytes(b[64..72].try_into().unwrap());
+            if flags & 1 == 1 && y == 0.001 {
+                seen = Some(y);
+                break;
+            }
+        }
+    }
+    assert!(seen.is_some(), "the page's pose never reached the frames");
+    master.send(cp([1.0, 0.0, 0.0])).unwrap();
+    let e = next_error(&mut master);
+    assert!(
+        e["code"] == "InvalidCommand" && e["message"].as_str().unwrap().contains("workspace"),
+        "{e}"
+    );
+    master
+        .send(Message::Text("{\"type\":\"launch\"}".into()))
+        .unwrap();
+    let e = next_error(&mut master);
+    assert!(
+        e["code"] == "BadFrame" && e["message"].as_str().unwrap().contains("cannot read"),
+        "{e}"
+    );
+    // A poke on the wall moves it; its release lets it come back.
+    let latest = |ws: &mut tungstenite::WebSocket<_>, frames: usize| {
+        let mut last = None;
+        let mut n = 0;
+        while n < frames {
+            if let Message::Binary(b) = ws.read().unwrap() {
+                last = Some(decode(&b));
+                n += 1;
+            }
+        }
+        last.unwrap()
+    };
+    let before = latest(&mut master, 3);
+    let poke = serde_json::json!({"type": "servo_cf", "force_n": [0.2, 0.0, 0.0], "surface_point": [0.003, 0.0, 0.015]});
+    master.send(Message::Text(poke.to_string().into())).unwrap();
+    let pushed = latest(&mut master, 15);
+    master
+        .send(Message::Text("{\"type\":\"clear_forces\"}".into()))
+        .unwrap();
+    let released = latest(&mut master, 30);
+    let moved = |a: &Frame, b: &Frame| {
+        a.positions
+            .iter()
+            .zip(&b.positions)
+            .map(|(p, q)| {
+                (0..3)
+                    .map(|k| (p[k] - q[k]) as f64)
+                    .map(|d| d * d)
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    };
+    let dent = moved(&pushed, &before);
+    // 0.2 N on a 0.6 mm wall of 0.5 MPa: tens of µm at least; 5 µm is
+    // far above the frames' f32 rounding (~1e-10 m at 3 mm).
+    assert!(dent > 5e-6, "the poke moved the wall by {dent} m");
+    assert!(
+        moved(&released, &before) < 0.5 * dent,
+        "the wall did not come back once the force was cleared"
+    );
+    let _ = master.close(None);
+    drop(master);
+    // The tool is released with the page: the next master page is taken.
+    let mut taken = false;
+    for _ in 0..50 {
+        if tungstenite::connect(format!("ws://{addr}/ws?role=master")).is_ok() {
+            taken = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        taken,
+        "the master page's lease was not released when it closed"
+    );
+    assert!(server.terminate().success());
+}

@@ -2,15 +2,22 @@
 //! script embedded in the binary (no CDN, no library), and a WebSocket
 //! (`/ws`) that streams the display feed — the deforming surface at
 //! `display_hz`, the tool, its force, sim time, step times and overruns,
-//! and the server's state with a fault's reason. The page is read-only:
-//! it sends no command. With a token configured, the WebSocket is opened
-//! only with it (`/?token=…`, passed on by the page), compared in constant
-//! time as TCP's is.
+//! and the server's state with a fault's reason. A page is read-only
+//! unless opened as the master (`/?role=master`): then it claims the tool
+//! as a TCP master's handshake does (`master_policy`) and may poke the
+//! wall or move the tool ([`page_cmd`]), every command through the same
+//! [`CommandPath`] as every transport's, a refusal answered as a JSON
+//! `error`. With a token configured, the WebSocket is opened only with it
+//! (`/?token=…`, passed on by the page), compared in constant time as
+//! TCP's is.
 
 mod frame;
+mod page_cmd;
 
 pub use frame::scene_message;
 
+use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::control::Claim;
 use crate::display::{DisplayFrame, DisplaySender};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
@@ -19,11 +26,12 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::sync::broadcast;
-use vesselsim_proto::messages::ServerState;
+use vesselsim_proto::messages::{Role, ServerState};
 
 const INDEX_HTML: &str = include_str!("page/index.html");
 const VIEWER_JS: &str = include_str!("page/viewer.js");
@@ -37,6 +45,10 @@ pub struct HttpContext {
     /// A socket that takes nothing for this long is closed.
     pub stall: Duration,
     pub shutdown: broadcast::Sender<()>,
+    pub path: Arc<CommandPath>,
+    /// Client ids, shared with TCP and OpenIGTLink: the lease names one.
+    pub next_id: Arc<AtomicU64>,
+    pub max_commands_per_s: f64,
 }
 
 /// Serves the page and the stream until `shutdown` fires.
@@ -98,38 +110,140 @@ async fn ws(
         tracing::warn!("viewer refused: {why}");
         return (StatusCode::UNAUTHORIZED, why).into_response();
     }
-    // The page sends nothing but pings and a close: small messages only.
+    let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
+    let role = match query.get("role").map(String::as_str) {
+        None | Some("observer") => Role::Observer,
+        Some("master") => match claim(&ctx, id) {
+            Ok(()) => Role::Master,
+            Err(why) => return (StatusCode::CONFLICT, why).into_response(),
+        },
+        Some(other) => {
+            let why = format!("role={other:?}: expected observer or master");
+            return (StatusCode::BAD_REQUEST, why).into_response();
+        }
+    };
+    // A master whose upgrade fails never reaches `viewer`: its lease is
+    // released here, or the tool would stay held by a page that is gone.
+    let gone = ctx.clone();
+    // A page sends short commands, pings and a close: small messages only.
     upgrade
         .max_message_size(4096)
-        .on_upgrade(move |socket| viewer(socket, ctx))
+        .on_failed_upgrade(move |e| {
+            tracing::info!(id, "a viewer's WebSocket upgrade failed: {e}");
+            gone.path.client_gone(id);
+        })
+        .on_upgrade(move |socket| viewer(socket, ctx, Session::new(id, role)))
+}
+
+/// A master page takes the tool as a TCP master's handshake does.
+fn claim(ctx: &HttpContext, id: u64) -> Result<(), String> {
+    match ctx.path.control.claim(id) {
+        Claim::Granted(_) => {}
+        Claim::TookOver { from, .. } => {
+            tracing::info!(old = from, new = id, "master taken over by a browser page")
+        }
+        Claim::Refused { holder } => {
+            return Err(format!(
+                "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
+            ))
+        }
+    }
+    tracing::info!(id, "a browser page is the master");
+    Ok(())
+}
+
+/// A page's standing: its id, its role, its commands.
+struct Session {
+    caller: Caller,
+    seq: u64,
+    bucket: Option<TokenBucket>,
+}
+
+impl Session {
+    fn new(id: u64, role: Role) -> Session {
+        Session {
+            caller: Caller {
+                transport: Transport::Http,
+                client: Some(id),
+                role,
+            },
+            seq: 0,
+            bucket: None,
+        }
+    }
+
+    /// One text message from the page: the JSON error to answer, if any.
+    fn command(&mut self, ctx: &HttpContext, text: &str) -> Option<String> {
+        let bucket = self
+            .bucket
+            .get_or_insert_with(|| TokenBucket::new(ctx.max_commands_per_s));
+        let refusal = if !bucket.take() {
+            Some(ctx.path.refused(&self.caller, over_rate(None, bucket.rate)))
+        } else {
+            self.seq += 1;
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64());
+            match page_cmd::parse(text, self.seq, now) {
+                Err(message) => Some(ctx.path.refused(
+                    &self.caller,
+                    Refusal {
+                        seq: None,
+                        code: vesselsim_proto::messages::ErrorCode::BadFrame,
+                        message,
+                    },
+                )),
+                Ok(cmd) => ctx.path.submit(&self.caller, &cmd).err(),
+            }
+        }?;
+        Some(
+            serde_json::json!({
+                "type": "error",
+                "seq": refusal.seq,
+                "code": format!("{:?}", refusal.code),
+                "message": refusal.message,
+            })
+            .to_string(),
+        )
+    }
 }
 
 /// One viewer: the scene, then the newest frame whenever there is one,
 /// until it closes, stalls, or the server shuts down.
-async fn viewer(mut socket: WebSocket, ctx: Arc<HttpContext>) {
-    tracing::info!("viewer connected");
+async fn viewer(mut socket: WebSocket, ctx: Arc<HttpContext>, mut session: Session) {
+    let id = session.caller.client.unwrap_or(0);
+    tracing::info!(id, role = ?session.caller.role, "viewer connected");
+    watch_and_command(&mut socket, &ctx, &mut session).await;
+    ctx.path.client_gone(id);
+    tracing::info!(id, "viewer disconnected");
+}
+
+async fn watch_and_command(socket: &mut WebSocket, ctx: &HttpContext, session: &mut Session) {
     let mut stop = ctx.shutdown.subscribe();
     let mut frames = ctx.display.subscribe();
     frames.mark_changed();
     let mut last_state: Option<ServerState> = None;
-    if send(
-        &mut socket,
-        Message::Text(ctx.scene.clone().into()),
-        ctx.stall,
-    )
-    .await
-    .is_err()
+    if send(socket, Message::Text(ctx.scene.clone().into()), ctx.stall)
+        .await
+        .is_err()
     {
         return;
     }
     loop {
         tokio::select! {
             _ = stop.recv() => {
-                let _ = send(&mut socket, Message::Close(None), ctx.stall).await;
+                let _ = send(socket, Message::Close(None), ctx.stall).await;
                 break;
             }
             incoming = socket.recv() => match incoming {
                 None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
+                Some(Ok(Message::Text(t))) => {
+                    if let Some(err) = session.command(ctx, &t) {
+                        if send(socket, Message::Text(err.into()), ctx.stall).await.is_err() {
+                            break;
+                        }
+                    }
+                }
                 Some(Ok(_)) => {}
             },
             changed = frames.changed() => {
@@ -138,14 +252,13 @@ async fn viewer(mut socket: WebSocket, ctx: Arc<HttpContext>) {
                 }
                 let frame = frames.borrow_and_update().clone();
                 if let Some(f) = frame {
-                    if send_frame(&mut socket, &f, &mut last_state, ctx.stall).await.is_err() {
+                    if send_frame(socket, &f, &mut last_state, ctx.stall).await.is_err() {
                         break;
                     }
                 }
             }
         }
     }
-    tracing::info!("viewer disconnected");
 }
 
 async fn send_frame(

@@ -14,6 +14,9 @@ const view = {
 };
 // For tests and for the console: what the page has received.
 window.vesselsim = view;
+// Opened as the master (/?role=master&token=…), the page may poke the wall.
+view.master = new URLSearchParams(location.search).get("role") === "master";
+view.errors = [];
 
 const canvas = document.getElementById("scene");
 const ctx = canvas.getContext("2d");
@@ -22,6 +25,7 @@ function connect() {
   const proto = location.protocol === "https:" ? "wss" : "ws";
   const ws = new WebSocket(`${proto}://${location.host}/ws${location.search}`);
   ws.binaryType = "arraybuffer";
+  view.ws = ws;
   ws.onmessage = (ev) => {
     if (typeof ev.data === "string") onJson(JSON.parse(ev.data));
     else onFrame(ev.data);
@@ -47,6 +51,10 @@ function onJson(m) {
     view.dirty = true;
   } else if (m.type === "state") {
     setState(m.state, m.reason);
+  } else if (m.type === "error") {
+    // A command the server refused, and why.
+    view.errors.push(m);
+    document.getElementById("errors").textContent = `refused: ${m.message}`;
   }
 }
 
@@ -177,6 +185,7 @@ function draw() {
     order.push([vv[a][2] + vv[b][2] + vv[c][2], t]);
   }
   order.sort((x, y) => y[0] - x[0]); // far first
+  view.drawn = { order, sp };
   for (const [, t] of order) {
     const a = T[3 * t], b = T[3 * t + 1], c = T[3 * t + 2];
     const A = vv[a], B = vv[b], C = vv[c];
@@ -301,11 +310,64 @@ function plot(id, series) {
   g.fillStyle = "#9fb0c2"; g.fillText(max.toPrecision(3), 4, 10);
 }
 
+// --- poking the wall (master pages) -------------------------------------------
+
+// The drawn wall's point under the screen point (x, y): the nearest drawn
+// triangle that contains it, and the point at its barycentric coordinates.
+function pick(x, y) {
+  if (!view.drawn) return null;
+  const { order, sp } = view.drawn, T = view.tris, P = view.positions;
+  for (let k = order.length - 1; k >= 0; k--) {
+    const t = order[k][1], a = T[3 * t], b = T[3 * t + 1], c = T[3 * t + 2];
+    const [ax, ay] = sp[a], [bx, by] = sp[b], [cx, cy] = sp[c];
+    const det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+    if (Math.abs(det) < 1e-12) continue;
+    const l1 = ((by - cy) * (x - cx) + (cx - bx) * (y - cy)) / det;
+    const l2 = ((cy - ay) * (x - cx) + (ax - cx) * (y - cy)) / det;
+    const l3 = 1 - l1 - l2;
+    if (l1 < 0 || l2 < 0 || l3 < 0) continue;
+    return [0, 1, 2].map((i) => l1 * P[3 * a + i] + l2 * P[3 * b + i] + l3 * P[3 * c + i]);
+  }
+  return null;
+}
+
+function send(cmd) {
+  if (view.ws && view.ws.readyState === WebSocket.OPEN) view.ws.send(JSON.stringify(cmd));
+}
+
+// Shift-press pushes the wall away from the viewer with the force in the
+// panel; releasing the button clears it.
+function poke(e) {
+  const r = canvas.getBoundingClientRect();
+  const at = pick(e.clientX - r.left, e.clientY - r.top);
+  if (!at) return false;
+  const f = Number(document.getElementById("poke-force").value) || 0;
+  const cp = Math.cos(view.pitch), sp = Math.sin(view.pitch);
+  const cy = Math.cos(view.yaw), sy = Math.sin(view.yaw);
+  const into = [cp * sy, cp * cy, -sp]; // the camera's forward axis in the world
+  send({ type: "servo_cf", force_n: into.map((c) => f * c), surface_point: at });
+  view.poking = true;
+  return true;
+}
+
+if (view.master) {
+  document.getElementById("master").style.display = "block";
+}
+
 // --- orbit and zoom -----------------------------------------------------------
 
 let drag = null;
-canvas.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; });
-window.addEventListener("mouseup", () => { drag = null; });
+canvas.addEventListener("mousedown", (e) => {
+  if (view.master && e.shiftKey && poke(e)) return;
+  drag = [e.clientX, e.clientY];
+});
+window.addEventListener("mouseup", () => {
+  drag = null;
+  if (view.poking) {
+    send({ type: "clear_forces" });
+    view.poking = false;
+  }
+});
 window.addEventListener("mousemove", (e) => {
   if (!drag) return;
   view.yaw += 0.01 * (e.clientX - drag[0]);
