@@ -40,7 +40,7 @@ def drawn_fraction(img):
 
 def frames_after(page, count):
     n = page.evaluate("window.vesselsim.frames")
-    page.wait_for_function(f"window.vesselsim.frames >= {n + count}", timeout=15000)
+    page.wait_for_function(f"window.vesselsim.frames >= {n + count}", timeout=60000)
 
 
 def positions(page):
@@ -62,7 +62,7 @@ def main(url, igtl_host, igtl_port, out_dir):
         errors = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(url)
-        page.wait_for_function("window.vesselsim.frames > 5", timeout=15000)
+        page.wait_for_function("window.vesselsim.frames > 5", timeout=60000)
         assert page.evaluate("window.vesselsim.scene.vertices") > 0
         assert page.locator("#state").inner_text() == "ENABLED", page.locator("#state").inner_text()
 

@@ -218,20 +218,9 @@ fn in_chromium_the_vessel_is_drawn_and_redrawn_when_the_tool_presses() {
 
 #[test]
 fn a_fault_reaches_the_viewer_with_its_reason_and_no_force() {
-    // The recovery test's scene: explicit Euler at ten times its stable step.
+    // The recovery test's scene, which diverges and is caught.
     let dir = std::env::temp_dir().join(format!("vesselsim-http-fault-{}", unique_instance()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let scene = dir.join("unstable.toml");
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenes/tet_tensor_mass_468.toml"),
-    )
-    .unwrap()
-    .replace(
-        "integrator = \"implicit-euler\"",
-        "integrator = \"explicit-euler\"",
-    )
-    .replace("dt = 1e-3", "dt = 1e-4");
-    std::fs::write(&scene, text).unwrap();
+    let scene = common::unstable_scene(&dir);
     let (server, lines) = serve(&["--scene", scene.to_str().unwrap()]);
     let addr = address(&lines, "browser viewer");
     let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();

@@ -6,24 +6,12 @@
 mod common;
 
 use common::{Client, Server};
-use std::path::Path;
 use vesselsim_proto::messages::*;
 
 #[test]
 fn a_diverging_step_is_rolled_back_reported_and_recovered_from() {
     let dir = std::env::temp_dir().join(format!("vesselsim-recovery-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let scene = dir.join("unstable.toml");
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/scenes/tet_tensor_mass_468.toml"),
-    )
-    .unwrap()
-    .replace(
-        "integrator = \"implicit-euler\"",
-        "integrator = \"explicit-euler\"",
-    )
-    .replace("dt = 1e-3", "dt = 1e-4");
-    std::fs::write(&scene, text).unwrap();
+    let scene = common::unstable_scene(&dir);
     let server = Server::start_with(&["--no-shm", "--scene", scene.to_str().unwrap()]);
     let (mut observer, _) = Client::hello(&server.addr, Role::Observer);
     observer.send(&Command::Subscribe(Subscribe {

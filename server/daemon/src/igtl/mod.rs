@@ -274,18 +274,9 @@ impl Session {
     }
 }
 
+/// A STATUS message on `device`, stamped now.
 fn status(code: StatusCode, device: &str, text: &str) -> Vec<u8> {
-    let name = if code == StatusCode::Ok {
-        "OK"
-    } else {
-        "Error"
-    };
-    message::message(
-        "STATUS",
-        device,
-        now_s(),
-        &message::status_body(code, name, text),
-    )
+    status_at(code, device, text, now_s())
 }
 
 /// A refusal as OpenIGTLink's STATUS, its code the nearest of the
@@ -440,12 +431,13 @@ fn frame_messages(
             (ServerState::Fault, None) => (StatusCode::DeviceNotReady, "FAULT".to_string()),
             (s, _) => (StatusCode::Ok, format!("{s:?}").to_lowercase()),
         };
-        out.extend(status_at(code, &text, stamp));
+        out.extend(status_at(code, STATUS_DEVICE, &text, stamp));
     }
     out
 }
 
-fn status_at(code: StatusCode, text: &str, stamp: f64) -> Vec<u8> {
+/// A STATUS message on `device`, stamped `stamp` (s since the Unix epoch).
+fn status_at(code: StatusCode, device: &str, text: &str, stamp: f64) -> Vec<u8> {
     let name = if code == StatusCode::Ok {
         "OK"
     } else {
@@ -453,7 +445,7 @@ fn status_at(code: StatusCode, text: &str, stamp: f64) -> Vec<u8> {
     };
     message::message(
         "STATUS",
-        STATUS_DEVICE,
+        device,
         stamp,
         &message::status_body(code, name, text),
     )

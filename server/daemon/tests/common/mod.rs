@@ -266,3 +266,23 @@ pub fn shm_contact_subscriber(
         .create()
         .unwrap()
 }
+
+/// A scene that blows up: the 468-node tube by explicit Euler at ten times
+/// its stable step, written into `dir`. The server catches the divergence,
+/// reports FAULT with the reason and recovers.
+pub fn unstable_scene(dir: &std::path::Path) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let scene = dir.join("unstable.toml");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/scenes/tet_tensor_mass_468.toml"),
+    )
+    .unwrap()
+    .replace(
+        "integrator = \"implicit-euler\"",
+        "integrator = \"explicit-euler\"",
+    )
+    .replace("dt = 1e-3", "dt = 1e-4");
+    std::fs::write(&scene, text).unwrap();
+    scene
+}
