@@ -93,6 +93,14 @@ impl Control {
     }
 }
 
+/// Whether `given` is the server's token: compared in constant time, the
+/// one comparison every transport's admission uses (TCP's `Hello`, the
+/// viewer's query, OpenIGTLink's STRING).
+pub fn token_matches(expected: &str, given: &str) -> bool {
+    use subtle::ConstantTimeEq;
+    given.len() == expected.len() && bool::from(given.as_bytes().ct_eq(expected.as_bytes()))
+}
+
 /// A key no other process can guess: 64 bits from the OS's generator.
 fn fresh_key() -> u64 {
     loop {

@@ -93,8 +93,7 @@ fn authorised(ctx: &HttpContext, given: Option<&String>) -> Result<(), &'static 
     let Some(given) = given else {
         return Err("this server requires a token: open the page as /?token=…");
     };
-    let same: bool = subtle::ConstantTimeEq::ct_eq(given.as_bytes(), expected.as_bytes()).into();
-    if same {
+    if crate::control::token_matches(expected, given) {
         Ok(())
     } else {
         Err("the token given is not the one this server requires")

@@ -233,8 +233,8 @@ impl Session {
             return None;
         };
         let given = message::parse_string(content).unwrap_or_default();
-        let same: bool =
-            subtle::ConstantTimeEq::ct_eq(given.trim().as_bytes(), expected.as_bytes()).into();
+        // A C client's STRING may end in a newline: trimmed, as a token file is.
+        let same = crate::control::token_matches(expected, given.trim());
         if same {
             self.token_ok = true;
             return Some(status(StatusCode::Ok, TOKEN_DEVICE, "token accepted"));

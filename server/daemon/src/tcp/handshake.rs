@@ -6,7 +6,6 @@ use super::frame::FrameReader;
 use super::Context;
 use crate::control::Claim;
 use std::sync::Arc;
-use subtle::ConstantTimeEq;
 use tokio::io::AsyncWriteExt;
 use tokio::net::tcp::OwnedWriteHalf;
 use vesselsim_proto::codec::{decode, encode};
@@ -130,9 +129,7 @@ async fn read_hello(rd: &mut FrameReader, ctx: &Context) -> Result<Hello, (Error
 fn admit(hello: &Hello, ctx: &Context) -> Result<(), (ErrorCode, String)> {
     if let Some(expected) = &ctx.token {
         let given = hello.token.as_deref().unwrap_or("");
-        let ok: bool = given.len() == expected.len()
-            && bool::from(given.as_bytes().ct_eq(expected.as_bytes()));
-        if !ok {
+        if !crate::control::token_matches(expected, given) {
             return Err((
                 ErrorCode::Unauthorized,
                 if hello.token.is_none() {
