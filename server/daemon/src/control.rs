@@ -4,8 +4,10 @@
 //! shared-memory command is the master's only with the master's key; a new
 //! master gets a new key, and the old one stops working at once.
 
+use crate::command::Refusal;
 use crate::config::MasterPolicy;
 use std::sync::Mutex;
+use vesselsim_proto::messages::ErrorCode;
 
 /// The master's lease on the tool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,6 +65,31 @@ impl Control {
                 Claim::Granted(new)
             }
         }
+    }
+
+    /// Client `id`, a master arriving by `by` ("a TCP client", "an
+    /// OpenIGTLink tracker", …), takes the tool: its lease, and the master
+    /// it took the tool from under `take-over`. Refused with the one text
+    /// every transport answers a second master with.
+    pub fn take_tool(&self, id: u64, by: &str) -> Result<(Lease, Option<u64>), Refusal> {
+        let (lease, from) = match self.claim(id) {
+            Claim::Granted(lease) => (lease, None),
+            Claim::TookOver { lease, from } => {
+                tracing::info!(old = from, new = id, "master taken over by {by}");
+                (lease, Some(from))
+            }
+            Claim::Refused { holder } => {
+                return Err(Refusal {
+                    seq: None,
+                    code: ErrorCode::MasterTaken,
+                    message: format!(
+                        "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
+                    ),
+                })
+            }
+        };
+        tracing::info!(id, "{by} is the master");
+        Ok((lease, from))
     }
 
     /// Client `id` is gone (or never finished its handshake): its lease,

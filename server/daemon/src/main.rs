@@ -24,6 +24,7 @@ mod convert;
 mod display;
 mod http;
 mod igtl;
+mod json_command;
 mod mesh_cmd;
 mod multirate;
 mod priority;

@@ -5,19 +5,17 @@
 //! and the server's state with a fault's reason. A page is read-only
 //! unless opened as the master (`/?role=master`): then it claims the tool
 //! as a TCP master's handshake does (`master_policy`) and may poke the
-//! wall or move the tool ([`page_cmd`]), every command through the same
+//! wall or move the tool ([`crate::json_command`]), every command through the same
 //! [`CommandPath`] as every transport's, a refusal answered as a JSON
 //! `error`. With a token configured, the WebSocket is opened only with it
 //! (`/?token=…`, passed on by the page), compared in constant time as
 //! TCP's is.
 
 mod frame;
-mod page_cmd;
 
 pub use frame::scene_message;
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
-use crate::control::Claim;
 use crate::display::{DisplayFrame, DisplaySender};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
@@ -136,19 +134,11 @@ async fn ws(
 
 /// A master page takes the tool as a TCP master's handshake does.
 fn claim(ctx: &HttpContext, id: u64) -> Result<(), String> {
-    match ctx.path.control.claim(id) {
-        Claim::Granted(_) => {}
-        Claim::TookOver { from, .. } => {
-            tracing::info!(old = from, new = id, "master taken over by a browser page")
-        }
-        Claim::Refused { holder } => {
-            return Err(format!(
-                "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
-            ))
-        }
-    }
-    tracing::info!(id, "a browser page is the master");
-    Ok(())
+    ctx.path
+        .control
+        .take_tool(id, "a browser page")
+        .map(|_| ())
+        .map_err(|r| r.message)
 }
 
 /// A page's standing: its id, its role, its commands.
@@ -183,7 +173,7 @@ impl Session {
             let now = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0.0, |d| d.as_secs_f64());
-            match page_cmd::parse(text, self.seq, now) {
+            match crate::json_command::parse(text, self.seq, now) {
                 Err(message) => Some(ctx.path.refused(
                     &self.caller,
                     Refusal {

@@ -13,7 +13,6 @@ mod message;
 mod pose;
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
-use crate::control::Claim;
 use crate::display::{DisplayFrame, DisplaySender, DisplaySurface};
 use message::{DecodeError, Header, StatusCode, HEADER_BYTES};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -212,19 +211,14 @@ impl Session {
                 "this server requires a token: send it as a STRING message named {TOKEN_DEVICE} before the first TRANSFORM {}", ctx.tool_device
             )));
         }
-        match ctx.path.control.claim(self.id) {
-            Claim::Granted(_) => {}
-            Claim::TookOver { from, .. } => {
-                tracing::info!(old = from, new = self.id, "master taken over by an OpenIGTLink client")
-            }
-            Claim::Refused { holder } => {
-                return Err(self.refuse(ctx, ErrorCode::MasterTaken, format!(
-                    "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
-                )))
-            }
+        if let Err(r) = ctx
+            .path
+            .control
+            .take_tool(self.id, "an OpenIGTLink tracker")
+        {
+            return Err(ctx.path.refused(&self.caller(), r));
         }
         self.claimed = true;
-        tracing::info!(id = self.id, device = %ctx.tool_device, "an OpenIGTLink tracker drives the tool");
         Ok(())
     }
 

@@ -4,7 +4,6 @@
 
 use super::frame::FrameReader;
 use super::Context;
-use crate::control::Claim;
 use std::sync::Arc;
 use tokio::io::AsyncWriteExt;
 use tokio::net::tcp::OwnedWriteHalf;
@@ -190,26 +189,22 @@ fn claim_tool(hello: &Hello, id: u64, ctx: &Context) -> Result<u64, String> {
     if hello.role != Role::Master {
         return Ok(0);
     }
-    match ctx.path.control.claim(id) {
-        Claim::Granted(lease) => Ok(lease.shm_key),
-        Claim::Refused { holder } => Err(format!(
-            "client {holder} is the master and holds the tool; only one master at a time (master_policy = \"refuse\")"
-        )),
-        Claim::TookOver { lease, from } => {
-            let told = Output::Error(ErrorReport {
-                seq: None,
-                code: ErrorCode::MasterTaken,
-                message: format!(
-                    "client {id} took over control of the tool; you are read-only now"
-                ),
-            });
-            if let (Ok(frame), Ok(reg)) = (encode(&told, ctx.max_frame), ctx.registry.lock()) {
-                if let Some(c) = reg.get(&from) {
-                    let _ = c.tx.try_send(Arc::new(frame));
-                }
+    let (lease, from) = ctx
+        .path
+        .control
+        .take_tool(id, "a TCP client")
+        .map_err(|r| r.message)?;
+    if let Some(from) = from {
+        let told = Output::Error(ErrorReport {
+            seq: None,
+            code: ErrorCode::MasterTaken,
+            message: format!("client {id} took over control of the tool; you are read-only now"),
+        });
+        if let (Ok(frame), Ok(reg)) = (encode(&told, ctx.max_frame), ctx.registry.lock()) {
+            if let Some(c) = reg.get(&from) {
+                let _ = c.tx.try_send(Arc::new(frame));
             }
-            tracing::info!(old = from, new = id, "master taken over");
-            Ok(lease.shm_key)
         }
     }
+    Ok(lease.shm_key)
 }
