@@ -8,11 +8,14 @@
 //! - [`session`]: the session recording `vesseld serve --record` writes
 //!   (length-framed, checksummed records; torn tails detected);
 //! - [`shm`]: the shared-memory payloads (`#[repr(C)]`, zero-copy) and the
-//!   iceoryx2 service names, in one place.
+//!   iceoryx2 service names, in one place;
+//! - [`bridge`]: the Zenoh bridge's key expressions and its binary
+//!   payloads (the shared-memory layouts, little-endian).
 //!
 //! This crate never holds simulation code and never names engine types:
 //! the server translates between the two. See `proto/PROTOCOL.md`.
 
+pub mod bridge;
 pub mod codec;
 pub mod messages;
 pub mod session;

@@ -26,6 +26,8 @@ pub enum Transport {
     Igtl,
     /// The browser viewer's WebSocket.
     Http,
+    /// The Zenoh bridge (clients on other hosts).
+    Zenoh,
 }
 
 impl Transport {
@@ -35,6 +37,7 @@ impl Transport {
             Transport::Shm => "shm",
             Transport::Igtl => "igtl",
             Transport::Http => "http",
+            Transport::Zenoh => "zenoh",
         }
     }
 }

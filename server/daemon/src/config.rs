@@ -77,6 +77,17 @@ pub struct DaemonConfig {
     pub http: Option<SocketAddr>,
     /// Frames a second sent to viewers (browser, OpenIGTLink).
     pub display_hz: f64,
+    /// Bridge to a Zenoh network (clients on other hosts); off by default.
+    pub zenoh: bool,
+    /// The bridge's Zenoh configuration file (JSON5), used as it is; when
+    /// absent, a peer listening on `zenoh_listen` without multicast
+    /// scouting.
+    pub zenoh_config: Option<PathBuf>,
+    /// Where the bridge listens without a Zenoh configuration file.
+    pub zenoh_listen: String,
+    /// Displacement frames a second the bridge publishes (contact samples
+    /// go out every tick).
+    pub zenoh_frame_hz: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
@@ -127,6 +138,10 @@ impl Default for DaemonConfig {
             http: None,
             igtl_tool: "Tool".to_string(),
             display_hz: 30.0,
+            zenoh: false,
+            zenoh_config: None,
+            zenoh_listen: "tcp/127.0.0.1:7447".to_string(),
+            zenoh_frame_hz: 60.0,
         }
     }
 }
@@ -200,6 +215,13 @@ impl DaemonConfig {
             return Err(format!(
                 "display_hz = {}: expected more than 0 and at most rate_hz = {} Hz",
                 number(self.display_hz),
+                number(self.rate_hz)
+            ));
+        }
+        if !(self.zenoh_frame_hz > 0.0 && self.zenoh_frame_hz <= self.rate_hz) {
+            return Err(format!(
+                "zenoh_frame_hz = {}: expected more than 0 and at most rate_hz = {} Hz",
+                number(self.zenoh_frame_hz),
                 number(self.rate_hz)
             ));
         }

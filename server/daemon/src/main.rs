@@ -9,14 +9,15 @@
 //! - `vesseld sweep [--family F.toml] [--out DIR] [--quick]` (DIR default `sweep`): the
 //!   speed–accuracy trade;
 //! - `vesseld serve [--config FILE] [--scene FILE] [--listen ADDR]
-//!   [--instance NAME] [--igtl ADDR] [--http ADDR]`: the real-time server
-//!   (TCP, shared memory, OpenIGTLink, a browser viewer; see
-//!   proto/PROTOCOL.md);
+//!   [--instance NAME] [--igtl ADDR] [--http ADDR] [--zenoh [CONFIG]]`: the
+//!   real-time server (TCP, shared memory, OpenIGTLink, a browser viewer, a
+//!   Zenoh bridge; see proto/PROTOCOL.md);
 //! - `vesseld mesh wall --surface S --thickness T [--unit mm] [--layers N]
 //!   [--order 1|2] [--target-edge L] [--membrane] --out wall.msh`: a wall
 //!   from a segmented lumen surface;
 //! - `vesseld` alone serves the embedded default scene on 127.0.0.1:7878.
 
+mod bridge;
 mod command;
 mod config;
 mod control;
@@ -167,6 +168,12 @@ struct ServeArgs {
     /// [default: off]: open http://ADDR/ (with --token-file: /?token=…).
     #[arg(long, value_name = "ADDR")]
     http: Option<std::net::SocketAddr>,
+    /// Bridge to a Zenoh network too [default: off], for clients on other
+    /// hosts: with no CONFIG, a peer on tcp/127.0.0.1:7447 (`zenoh_listen`)
+    /// without multicast scouting; with CONFIG, that Zenoh JSON5 file as it
+    /// is (TLS, authentication, routers). Keys: vesselsim/<instance>/….
+    #[arg(long, value_name = "CONFIG", num_args = 0..=1)]
+    zenoh: Option<Option<PathBuf>>,
 }
 
 fn main() -> ExitCode {
@@ -393,6 +400,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         loop_cpu,
         igtl,
         http,
+        zenoh,
     } = args;
     let mut cfg = match &config {
         Some(path) => config::DaemonConfig::load(path)?,
@@ -430,6 +438,12 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
     }
     if let Some(a) = http {
         cfg.http = Some(a);
+    }
+    if let Some(file) = zenoh {
+        cfg.zenoh = true;
+        if file.is_some() {
+            cfg.zenoh_config = file;
+        }
     }
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;

@@ -259,6 +259,7 @@ pub fn run(
     max_frame: usize,
     mut watch: Watch,
     mut display: Option<crate::display::DisplayFeed>,
+    mut bridge: Option<crate::bridge::BridgeFeed>,
 ) {
     loop {
         while let Some(snap) = shared.ready.pop() {
@@ -266,6 +267,9 @@ pub fn run(
             publish(&snap, &registry, &latest, max_frame);
             if let Some(d) = display.as_mut() {
                 d.offer(&snap);
+            }
+            if let Some(b) = bridge.as_mut() {
+                b.offer(&snap);
             }
             let _ = shared.free.push(snap);
         }

@@ -3,6 +3,7 @@
 //! SIGINT or SIGTERM: the loop finishes its step, clients are told `Bye`,
 //! sockets close, and the process exits 0.
 
+use crate::bridge::{self, BridgeFeed, BridgeSettings};
 use crate::command::{CommandLimits, CommandPath};
 use crate::config::DaemonConfig;
 use crate::control::Control;
@@ -198,7 +199,15 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         _ => None,
     };
 
-    let publisher = spawn_publisher(&cfg, &shared, &registry, &latest, display)?;
+    let bridge = match cfg.zenoh {
+        true => Some(start_bridge(&cfg, &path, &sim, &next_id)?),
+        false => None,
+    };
+    let (bridge_feed, bridge_thread, bridge_banner) = match bridge {
+        Some((f, t, b)) => (Some(f), Some(t), b),
+        None => (None, None, Vec::new()),
+    };
+    let publisher = spawn_publisher(&cfg, &shared, &registry, &latest, display, bridge_feed)?;
     let sim_thread = realtime::spawn(
         sim,
         shared.clone(),
@@ -227,6 +236,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         announce_shm(&cfg, &shared);
     }
 
+    for line in bridge_banner {
+        println!("vesseld: {line}");
+    }
     let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
     if let Some((at, l, ictx)) = igtl {
         println!(
@@ -264,6 +276,12 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     publisher
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
+    // The publisher gone, the bridge's queue closes: it puts what is left,
+    // ends its masters' leases and closes its session.
+    if let Some(b) = bridge_thread {
+        b.join()
+            .map_err(|_| anyhow::anyhow!("Zenoh bridge thread panicked"))?;
+    }
     for j in shm_threads {
         let _ = j.join();
     }
@@ -344,6 +362,52 @@ fn igtl_context(
     }))
 }
 
+/// Opens the Zenoh bridge (its session, keys and thread) and says where
+/// it listens. Before the loop starts: a configuration Zenoh refuses stops
+/// `serve` with its reason.
+fn start_bridge(
+    cfg: &DaemonConfig,
+    path: &Arc<CommandPath>,
+    sim: &Simulation,
+    next_id: &Arc<AtomicU64>,
+) -> Result<(BridgeFeed, std::thread::JoinHandle<()>, Vec<String>)> {
+    let zcfg = bridge::zenoh_config(cfg.zenoh_config.as_deref(), &cfg.zenoh_listen)?;
+    let (endpoints, warnings) = bridge::listen_endpoints(&zcfg);
+    let mut scene = serde_json::to_value(scene_description(sim))?;
+    scene["instance"] = cfg.instance.clone().into();
+    scene["rate_hz"] = cfg.rate_hz.into();
+    scene["frame_hz"] = cfg.zenoh_frame_hz.into();
+    let started = bridge::start(
+        BridgeSettings {
+            instance: cfg.instance.clone(),
+            config: zcfg,
+            rate_hz: cfg.rate_hz,
+            frame_hz: cfg.zenoh_frame_hz,
+            token: cfg.token()?,
+            max_commands_per_s: cfg.max_commands_per_s,
+            helper_nice: cfg.helper_nice,
+        },
+        path.clone(),
+        scene,
+        next_id.clone(),
+    )?;
+    for w in &warnings {
+        tracing::warn!("{w}");
+    }
+    let at = if endpoints.is_empty() {
+        "the endpoints its configuration gives".to_string()
+    } else {
+        endpoints.join(", ")
+    };
+    tracing::info!(%at, "serving the Zenoh bridge");
+    let mut banner: Vec<String> = warnings.iter().map(|w| format!("warning: {w}")).collect();
+    banner.push(format!(
+        "Zenoh bridge on {at} (vesselsim/{}/**)",
+        cfg.instance
+    ));
+    Ok((started.0, started.1, banner))
+}
+
 /// The publisher thread: snapshots → every subscriber's frames.
 fn spawn_publisher(
     cfg: &DaemonConfig,
@@ -351,6 +415,7 @@ fn spawn_publisher(
     registry: &Registry,
     latest: &LatestStats,
     display: Option<DisplayFeed>,
+    bridge: Option<BridgeFeed>,
 ) -> Result<std::thread::JoinHandle<()>> {
     let (shared, registry, latest, max) = (
         shared.clone(),
@@ -364,7 +429,7 @@ fn spawn_publisher(
         .name("vesseld-publish".into())
         .spawn(move || {
             crate::priority::lower_this_thread(nice);
-            publish::run(shared, registry, latest, max, watch, display)
+            publish::run(shared, registry, latest, max, watch, display, bridge)
         })?)
 }
 

@@ -1,0 +1,281 @@
+//! The Zenoh bridge's key space and payloads (`vesseld serve --zenoh`):
+//! what a client on another host, in any language with a Zenoh binding,
+//! reads and sends. Binary streams carry the shared-memory payloads' own
+//! layouts ([`crate::shm`]), written little-endian field by field so that
+//! they read the same on every host; JSON carries what a person or a
+//! script writes by hand.
+//!
+//! Under `vesselsim/<instance>/`:
+//!
+//! | key | kind | payload |
+//! |-----|------|---------|
+//! | `displacements` | put, `zenoh_frame_hz` a second | [`DISPLACEMENT_HEADER_BYTES`]-byte header ([`ShmFrameHeader`]) then `node_count` × 3 f32 (m), node order |
+//! | `contact` | put, every tick | [`CONTACT_BYTES`] bytes, [`ShmContact`] field order |
+//! | `state` | put on each change; also a queryable | JSON `{"state", "tick", "sim_time_s", "reason"}` |
+//! | `scene` | queryable | JSON scene description (rest positions, surface, tool, rates) |
+//! | `claim` | queryable | asks for the tool: JSON `{"name", "token"}` → `{"client", "key", "liveliness"}` or an error reply |
+//! | `command` | subscribed by the server | JSON `{"key", "seq", "command": {"type": …}}` |
+//! | `refusals` | put | JSON `{"client", "seq", "code", "message"}` for every command refused |
+//! | `master/<client>` | liveliness token, declared by the master | while it lives, the master holds the tool |
+//! | `server` | liveliness token, declared by the server | the server is up |
+
+use crate::shm::{ShmContact, ShmFrameHeader};
+
+/// The key expressions of one instance.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BridgeKeys {
+    pub prefix: String,
+    pub displacements: String,
+    pub contact: String,
+    pub state: String,
+    pub scene: String,
+    pub claim: String,
+    pub command: String,
+    pub refusals: String,
+    /// The masters' liveliness tokens are `master/<client id>`.
+    pub masters: String,
+    pub server: String,
+}
+
+impl BridgeKeys {
+    pub fn new(instance: &str) -> BridgeKeys {
+        let prefix = format!("vesselsim/{instance}");
+        let k = |s: &str| format!("{prefix}/{s}");
+        BridgeKeys {
+            displacements: k("displacements"),
+            contact: k("contact"),
+            state: k("state"),
+            scene: k("scene"),
+            claim: k("claim"),
+            command: k("command"),
+            refusals: k("refusals"),
+            masters: k("master/*"),
+            server: k("server"),
+            prefix,
+        }
+    }
+
+    /// The liveliness token master `client` declares.
+    pub fn master(&self, client: u64) -> String {
+        format!("{}/master/{client}", self.prefix)
+    }
+
+    /// The client whose liveliness token `key` is, if it is one.
+    pub fn master_of(&self, key: &str) -> Option<u64> {
+        key.strip_prefix(&self.prefix)?
+            .strip_prefix("/master/")?
+            .parse()
+            .ok()
+    }
+}
+
+/// Schemas named in each binary sample's encoding
+/// (`application/octet-stream;<schema>`): a reader checks it before
+/// reading the bytes, and a layout change gets a new one.
+pub const DISPLACEMENTS_SCHEMA: &str = "vesselsim.displacements.v1";
+pub const CONTACT_SCHEMA: &str = "vesselsim.contact.v1";
+
+/// Bytes before the displacements: tick u64, sim_time_s f64,
+/// step_end_unix_ns u64, commands_applied u64, state u32, node_count u32.
+pub const DISPLACEMENT_HEADER_BYTES: usize = 40;
+/// A contact sample: 27 f64/u64 fields of [`ShmContact`] then
+/// `in_contact` u32 and `state` u32.
+pub const CONTACT_BYTES: usize = 232;
+
+/// A payload that is not what its key carries.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LayoutError {
+    #[error("{what}: {got} bytes; expected {expected}")]
+    Length {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
+}
+
+/// A displacement frame: the header, then every node's `u` (m).
+pub fn encode_displacements(h: &ShmFrameHeader, u: &[[f32; 3]]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(DISPLACEMENT_HEADER_BYTES + 12 * u.len());
+    out.extend(h.tick.to_le_bytes());
+    out.extend(h.sim_time_s.to_le_bytes());
+    out.extend(h.step_end_unix_ns.to_le_bytes());
+    out.extend(h.commands_applied.to_le_bytes());
+    out.extend(h.state.to_le_bytes());
+    out.extend((u.len() as u32).to_le_bytes());
+    for c in u.iter().flatten() {
+        out.extend(c.to_le_bytes());
+    }
+    out
+}
+
+/// Reads what [`encode_displacements`] wrote.
+pub fn decode_displacements(b: &[u8]) -> Result<(ShmFrameHeader, Vec<[f32; 3]>), LayoutError> {
+    if b.len() < DISPLACEMENT_HEADER_BYTES {
+        return Err(LayoutError::Length {
+            what: "displacement frame header",
+            got: b.len(),
+            expected: DISPLACEMENT_HEADER_BYTES,
+        });
+    }
+    let mut r = Reader(b);
+    let h = ShmFrameHeader {
+        tick: r.u64(),
+        sim_time_s: r.f64(),
+        step_end_unix_ns: r.u64(),
+        commands_applied: r.u64(),
+        state: r.u32(),
+        node_count: r.u32(),
+    };
+    let expected = DISPLACEMENT_HEADER_BYTES + 12 * h.node_count as usize;
+    if b.len() != expected {
+        return Err(LayoutError::Length {
+            what: "displacement frame",
+            got: b.len(),
+            expected,
+        });
+    }
+    let u = (0..h.node_count)
+        .map(|_| [r.f32(), r.f32(), r.f32()])
+        .collect();
+    Ok((h, u))
+}
+
+/// A contact sample in [`ShmContact`]'s field order.
+pub fn encode_contact(c: &ShmContact) -> Vec<u8> {
+    let mut out = Vec::with_capacity(CONTACT_BYTES);
+    out.extend(c.tick.to_le_bytes());
+    out.extend(c.sim_time_s.to_le_bytes());
+    let vectors = [
+        &c.force_n[..],
+        &c.torque_nm,
+        &c.point_m,
+        &c.normal,
+        &[c.depth_m],
+        &c.stiffness_n_per_m,
+        &c.tool_position_m,
+    ];
+    for v in vectors.into_iter().flatten() {
+        out.extend(v.to_le_bytes());
+    }
+    out.extend(c.step_end_unix_ns.to_le_bytes());
+    out.extend(c.in_contact.to_le_bytes());
+    out.extend(c.state.to_le_bytes());
+    out
+}
+
+/// Reads what [`encode_contact`] wrote.
+pub fn decode_contact(b: &[u8]) -> Result<ShmContact, LayoutError> {
+    if b.len() != CONTACT_BYTES {
+        return Err(LayoutError::Length {
+            what: "contact sample",
+            got: b.len(),
+            expected: CONTACT_BYTES,
+        });
+    }
+    let mut r = Reader(b);
+    let (tick, sim_time_s) = (r.u64(), r.f64());
+    let mut v = |n: usize| -> Vec<f64> { (0..n).map(|_| r.f64()).collect() };
+    let (force, torque, point, normal) = (v(3), v(3), v(3), v(3));
+    let depth = v(1)[0];
+    let (stiffness, tool) = (v(9), v(3));
+    Ok(ShmContact {
+        tick,
+        sim_time_s,
+        force_n: to3(&force),
+        torque_nm: to3(&torque),
+        point_m: to3(&point),
+        normal: to3(&normal),
+        depth_m: depth,
+        stiffness_n_per_m: std::array::from_fn(|i| stiffness[i]),
+        tool_position_m: to3(&tool),
+        step_end_unix_ns: r.u64(),
+        in_contact: r.u32(),
+        state: r.u32(),
+    })
+}
+
+fn to3(v: &[f64]) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+/// Little-endian fields in order; lengths are checked by the caller.
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let (head, rest) = self.0.split_at(N);
+        self.0 = rest;
+        head.try_into().expect("split at N")
+    }
+    fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take())
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    fn f32(&mut self) -> f32 {
+        f32::from_le_bytes(self.take())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_reads_back_as_written_and_a_short_one_is_refused() {
+        let h = ShmFrameHeader {
+            tick: 9,
+            sim_time_s: 0.009,
+            step_end_unix_ns: 1_700_000_000_000_000_000,
+            commands_applied: 4,
+            state: 1,
+            node_count: 2,
+        };
+        let u = [[1e-4, -2e-5, 0.0], [f32::MIN_POSITIVE, 3.5, -0.25]];
+        let b = encode_displacements(&h, &u);
+        assert_eq!(b.len(), DISPLACEMENT_HEADER_BYTES + 24);
+        assert_eq!(decode_displacements(&b), Ok((h, u.to_vec())));
+        assert!(matches!(
+            decode_displacements(&b[..b.len() - 1]),
+            Err(LayoutError::Length { expected: 64, .. })
+        ));
+    }
+
+    #[test]
+    fn a_contact_sample_reads_back_field_by_field() {
+        let c = ShmContact {
+            tick: 3,
+            sim_time_s: 0.003,
+            force_n: [-0.1, 0.2, 0.3],
+            torque_nm: [1e-4, 0.0, -1e-4],
+            point_m: [0.003, 0.0, 0.015],
+            normal: [-1.0, 0.0, 0.0],
+            depth_m: 2e-5,
+            stiffness_n_per_m: std::array::from_fn(|i| i as f64 - 4.0),
+            tool_position_m: [0.002, 0.0, 0.015],
+            step_end_unix_ns: 77,
+            in_contact: 1,
+            state: 3,
+        };
+        let b = encode_contact(&c);
+        assert_eq!(b.len(), CONTACT_BYTES);
+        // The layout is ShmContact's: same size, fields in the same order.
+        assert_eq!(CONTACT_BYTES, std::mem::size_of::<ShmContact>());
+        assert_eq!(f64::from_le_bytes(b[16..24].try_into().unwrap()), -0.1);
+        assert_eq!(decode_contact(&b), Ok(c));
+        assert!(decode_contact(&b[1..]).is_err());
+    }
+
+    #[test]
+    fn liveliness_keys_name_their_client() {
+        let k = BridgeKeys::new("or-2");
+        assert_eq!(k.master(17), "vesselsim/or-2/master/17");
+        assert_eq!(k.master_of("vesselsim/or-2/master/17"), Some(17));
+        assert_eq!(k.master_of("vesselsim/or-3/master/17"), None);
+        assert_eq!(k.master_of("vesselsim/or-2/master/x"), None);
+    }
+}

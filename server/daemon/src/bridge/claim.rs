@@ -1,0 +1,176 @@
+//! Who holds the tool over Zenoh. Zenoh has no connection to end, so a
+//! master is admitted by a query on `claim` (its token checked, the tool
+//! taken under `master_policy` as every transport's master takes it) and
+//! answered with a key its commands carry; it holds the tool while its
+//! liveliness token `master/<client>` lives. When the token goes — the
+//! client undeclared it, closed its session, or its host fell silent past
+//! Zenoh's lease — the tool is released as when a TCP master disconnects.
+//! A master that declares no token within [`GRACE`] loses the tool, so a
+//! claim cannot hold it forever.
+
+use crate::command::{Caller, CommandPath, Refusal, Transport};
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vesselsim_proto::bridge::BridgeKeys;
+use vesselsim_proto::messages::{ErrorCode, Role};
+
+/// How long a new master has to declare its liveliness token.
+pub const GRACE: Duration = Duration::from_secs(5);
+
+/// What a client asks the `claim` queryable with.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClaimRequest {
+    /// Who it is, for the log.
+    #[serde(default)]
+    pub name: String,
+    /// The server's token, when it requires one.
+    pub token: Option<String>,
+}
+
+/// A lease taken over Zenoh, until its token is seen and while it lives.
+#[derive(Debug, Clone, Copy)]
+struct Watched {
+    /// Declare the token by then (none once seen).
+    deadline: Option<Instant>,
+}
+
+/// The Zenoh masters and their liveliness.
+pub struct Leases {
+    path: Arc<CommandPath>,
+    keys: BridgeKeys,
+    token: Option<String>,
+    next_id: Arc<AtomicU64>,
+    watched: Mutex<HashMap<u64, Watched>>,
+}
+
+impl Leases {
+    pub fn new(
+        path: Arc<CommandPath>,
+        keys: BridgeKeys,
+        token: Option<String>,
+        next_id: Arc<AtomicU64>,
+    ) -> Leases {
+        Leases {
+            path,
+            keys,
+            token,
+            next_id,
+            watched: Mutex::default(),
+        }
+    }
+
+    fn watched(&self) -> std::sync::MutexGuard<'_, HashMap<u64, Watched>> {
+        self.watched.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// A claim's payload (JSON, or nothing) answered: the reply's JSON, or
+    /// the refusal.
+    pub fn claim(&self, payload: &[u8]) -> Result<serde_json::Value, Refusal> {
+        let caller = Caller {
+            transport: Transport::Zenoh,
+            client: None,
+            role: Role::Observer,
+        };
+        let refuse = |code, message: String| {
+            self.path.refused(
+                &caller,
+                Refusal {
+                    seq: None,
+                    code,
+                    message,
+                },
+            )
+        };
+        let req: ClaimRequest = if payload.iter().all(u8::is_ascii_whitespace) {
+            ClaimRequest::default()
+        } else {
+            serde_json::from_slice(payload).map_err(|e| {
+                refuse(
+                    ErrorCode::BadFrame,
+                    format!(
+                        "cannot read the claim on {}: {e}; expected {{\"name\": …, \"token\": …}}",
+                        self.keys.claim
+                    ),
+                )
+            })?
+        };
+        if let Some(expected) = &self.token {
+            let given = req.token.as_deref().unwrap_or("");
+            if !crate::control::token_matches(expected, given.trim()) {
+                let why = if req.token.is_none() {
+                    "this server requires a token: give it as \"token\" in the claim"
+                } else {
+                    "the token given is not the one this server requires"
+                };
+                return Err(refuse(ErrorCode::Unauthorized, why.into()));
+            }
+        }
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let (lease, _) = self.path.control.take_tool(id, "a Zenoh client")?;
+        self.watched().insert(
+            id,
+            Watched {
+                deadline: Some(Instant::now() + GRACE),
+            },
+        );
+        tracing::info!(id, name = %req.name, "a Zenoh client claimed the tool");
+        Ok(serde_json::json!({
+            "client": id,
+            "key": format!("{:016x}", lease.shm_key),
+            "liveliness": self.keys.master(id),
+            "grace_s": GRACE.as_secs_f64(),
+        }))
+    }
+
+    /// A liveliness token under `master/*` appeared.
+    pub fn alive(&self, key: &str) {
+        if let Some(id) = self.keys.master_of(key) {
+            if let Some(w) = self.watched().get_mut(&id) {
+                w.deadline = None;
+            }
+        }
+    }
+
+    /// A liveliness token under `master/*` went: that master is gone.
+    pub fn gone(&self, key: &str) {
+        let Some(id) = self.keys.master_of(key) else {
+            return;
+        };
+        if self.watched().remove(&id).is_some() {
+            tracing::info!(id, "a Zenoh master's liveliness token is gone");
+            self.path.client_gone(id);
+        }
+    }
+
+    /// Masters that declared no token in time lose the tool.
+    pub fn expire(&self, now: Instant) {
+        let late: Vec<u64> = self
+            .watched()
+            .iter()
+            .filter(|(_, w)| w.deadline.is_some_and(|d| d <= now))
+            .map(|(&id, _)| id)
+            .collect();
+        for id in late {
+            self.watched().remove(&id);
+            tracing::warn!(
+                id,
+                "a Zenoh master declared no liveliness token {} within {:?}: tool released",
+                self.keys.master(id),
+                GRACE
+            );
+            self.path.client_gone(id);
+        }
+    }
+
+    /// Every Zenoh master's lease ends (the bridge is stopping).
+    pub fn release_all(&self) {
+        let ids: Vec<u64> = self.watched().drain().map(|(id, _)| id).collect();
+        for id in ids {
+            self.path.client_gone(id);
+        }
+    }
+}

@@ -1,0 +1,100 @@
+//! The publisher thread's end of the bridge: each tick's snapshot becomes
+//! the bridge's payloads (every tick's contact sample, a displacement frame
+//! at `zenoh_frame_hz`, the state on each change), offered to a bounded
+//! queue that the bridge thread drains. A full queue drops the payload and
+//! counts it: neither the simulation nor the other transports ever wait
+//! for the network beyond this host.
+
+use crate::shared::Snapshot;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::SyncSender;
+use std::sync::Arc;
+use vesselsim_proto::bridge::{encode_contact, encode_displacements};
+use vesselsim_proto::messages::ServerState;
+use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
+
+/// What the bridge thread puts on the network.
+#[derive(Debug)]
+pub enum Outbound {
+    Displacements(Vec<u8>),
+    Contact(Vec<u8>),
+    /// The state report, JSON.
+    State(String),
+    /// A refused command, JSON (from the command subscriber).
+    Refusal(String),
+    /// The publisher has stopped: put what is queued and close.
+    Stop,
+}
+
+pub struct BridgeFeed {
+    /// A displacement frame every this many ticks.
+    every: u64,
+    tx: SyncSender<Outbound>,
+    /// Payloads dropped on a full queue.
+    pub lost: Arc<AtomicU64>,
+    last_state: Option<ServerState>,
+}
+
+impl BridgeFeed {
+    pub fn new(tx: SyncSender<Outbound>, rate_hz: f64, frame_hz: f64) -> BridgeFeed {
+        BridgeFeed {
+            every: (rate_hz / frame_hz).round().max(1.0) as u64,
+            tx,
+            lost: Arc::default(),
+            last_state: None,
+        }
+    }
+
+    fn send(&self, item: Outbound) {
+        if self.tx.try_send(item).is_err() {
+            self.lost.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Takes the tick's snapshot.
+    pub fn offer(&mut self, snap: &Snapshot) {
+        // A fault is reported at every tick that has one (each is a new
+        // divergence caught), other states on change: as TCP does.
+        if self.last_state != Some(snap.state) || snap.fault.is_some() {
+            self.last_state = Some(snap.state);
+            self.send(Outbound::State(state_json(snap)));
+        }
+        self.send(Outbound::Contact(encode_contact(&ShmContact::from(
+            &snap.contact,
+        ))));
+        if snap.tick % self.every == 0 {
+            let header = ShmFrameHeader {
+                tick: snap.tick,
+                sim_time_s: snap.sim_time_s,
+                step_end_unix_ns: snap.step_end_unix_ns,
+                commands_applied: snap.commands_applied,
+                state: snap.state as u32,
+                node_count: snap.displacements.len() as u32,
+            };
+            self.send(Outbound::Displacements(encode_displacements(
+                &header,
+                &snap.displacements,
+            )));
+        }
+    }
+}
+
+impl Drop for BridgeFeed {
+    /// The command subscriber holds a sender too, so the queue does not
+    /// close when this end goes: the bridge is told. Waits for room (the
+    /// bridge thread is draining), so the stop is never lost.
+    fn drop(&mut self) {
+        let _ = self.tx.send(Outbound::Stop);
+    }
+}
+
+/// The state as the `state` key carries it.
+pub fn state_json(snap: &Snapshot) -> String {
+    serde_json::json!({
+        "state": format!("{:?}", snap.state).to_lowercase(),
+        "tick": snap.tick,
+        "sim_time_s": snap.sim_time_s,
+        "reason": snap.fault.map(|f| f.to_string()).unwrap_or_default(),
+    })
+    .to_string()
+}

@@ -1,0 +1,402 @@
+//! The Zenoh bridge, for clients beyond this host: `vesseld serve --zenoh
+//! [CONFIG]` joins a Zenoh network (a peer listening on `zenoh_listen`,
+//! loopback by default, or as the given Zenoh config file says) and
+//! publishes under `vesselsim/<instance>/…` the displacement frames at
+//! `zenoh_frame_hz` and every tick's contact sample, in the shared-memory
+//! layouts (see [`vesselsim_proto::bridge`] for the key space). Commands
+//! come back on `command` and go through the same [`CommandPath`] as every
+//! transport's, with the same token and the one-master rule
+//! ([`claim`]). ROS 2 joins through zenoh's own ROS 2 bridge.
+//!
+//! The bridge has its own thread and its own Zenoh runtime: the publisher
+//! thread hands it payloads through a bounded queue and never waits, the
+//! simulation thread never sees it.
+
+mod claim;
+mod feed;
+mod inbound;
+
+pub use feed::BridgeFeed;
+
+use crate::command::CommandPath;
+use anyhow::{Context as _, Result};
+use claim::Leases;
+use feed::Outbound;
+use inbound::Inbound;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vesselsim_proto::bridge::{BridgeKeys, CONTACT_SCHEMA, DISPLACEMENTS_SCHEMA};
+use zenoh::bytes::Encoding;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+/// Payloads waiting for the bridge thread: a quarter second of contact
+/// samples at 1 kHz with frames and state between them.
+const QUEUE: usize = 256;
+
+/// What the bridge is started with.
+pub struct BridgeSettings {
+    pub instance: String,
+    pub config: zenoh::Config,
+    pub rate_hz: f64,
+    pub frame_hz: f64,
+    pub token: Option<String>,
+    pub max_commands_per_s: f64,
+    pub helper_nice: i32,
+}
+
+/// The bridge's Zenoh configuration: the file given, as it is, or else a
+/// peer that listens on `listen` only and does not scout by multicast (so
+/// nothing beyond what `listen` names can find it).
+pub fn zenoh_config(file: Option<&Path>, listen: &str) -> Result<zenoh::Config> {
+    if let Some(f) = file {
+        return zenoh::Config::from_file(f)
+            .map_err(|e| anyhow::anyhow!("{}: not a Zenoh configuration: {e}", f.display()));
+    }
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, key: &str, value: String| {
+        c.insert_json5(key, &value)
+            .map_err(|e| anyhow::anyhow!("zenoh_listen = {listen:?}: {e}"))
+    };
+    set(&mut c, "mode", "\"peer\"".into())?;
+    set(
+        &mut c,
+        "listen/endpoints",
+        serde_json::json!([listen]).to_string(),
+    )?;
+    set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    Ok(c)
+}
+
+/// The endpoints a configuration listens on, and a warning for each that
+/// is reachable from other hosts in the clear and unauthenticated.
+pub fn listen_endpoints(c: &zenoh::Config) -> (Vec<String>, Vec<String>) {
+    let list: Vec<String> = c
+        .get_json("listen/endpoints")
+        .ok()
+        .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+        .map(|v| match v {
+            // Either a list, or one list per mode.
+            serde_json::Value::Array(a) => a,
+            serde_json::Value::Object(m) => m
+                .get("peer")
+                .or_else(|| m.get("router"))
+                .and_then(|p| p.as_array().cloned())
+                .unwrap_or_default(),
+            _ => Vec::new(),
+        })
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|e| e.as_str().map(str::to_string))
+        .collect();
+    let authenticated = c
+        .get_json("transport/auth/usrpwd/user")
+        .is_ok_and(|u| u != "null");
+    let warnings = list
+        .iter()
+        .filter(|e| !authenticated && !e.starts_with("tls/") && !is_loopback(e))
+        .map(|e| format!("the Zenoh bridge listens on {e} in the clear and unauthenticated: anyone who reaches it reads the stream and sees the claim's token (see docs/security.md)"))
+        .collect();
+    (list, warnings)
+}
+
+fn is_loopback(endpoint: &str) -> bool {
+    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+/// Starts the bridge's thread, which opens the session and declares the
+/// bridge's keys; returns once they are declared (or with why not), with
+/// the publisher thread's end and the thread.
+pub fn start(
+    settings: BridgeSettings,
+    path: Arc<CommandPath>,
+    scene: serde_json::Value,
+    next_id: Arc<AtomicU64>,
+) -> Result<(BridgeFeed, std::thread::JoinHandle<()>)> {
+    let keys = BridgeKeys::new(&settings.instance);
+    let (tx, rx) = sync_channel(QUEUE);
+    let leases = Arc::new(Leases::new(
+        path.clone(),
+        keys.clone(),
+        settings.token.clone(),
+        next_id,
+    ));
+    let inbound = Arc::new(Inbound::new(
+        path,
+        keys.clone(),
+        settings.max_commands_per_s,
+        tx.clone(),
+    ));
+    let feed = BridgeFeed::new(tx, settings.rate_hz, settings.frame_hz);
+    let lost = feed.lost.clone();
+    let (nice, config) = (settings.helper_nice, settings.config);
+    let (up_tx, up_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+    let thread = std::thread::Builder::new()
+        .name("vesseld-zenoh".into())
+        .spawn(move || {
+            // Zenoh starts its runtime's threads on first use, from this
+            // thread: they inherit its lower priority, so none of them
+            // competes with the simulation thread.
+            crate::priority::lower_this_thread(nice);
+            let session = match zenoh::open(config).wait() {
+                Ok(s) => s,
+                Err(e) => {
+                    let _ = up_tx.send(Err(format!(
+                        "the Zenoh bridge cannot open its session: {e}"
+                    )));
+                    return;
+                }
+            };
+            let state = Arc::new(Mutex::new(String::from(
+                r#"{"state":"disabled","tick":0,"sim_time_s":0.0,"reason":""}"#,
+            )));
+            match declare(&session, &keys, &leases, &inbound, &state, scene) {
+                Ok(declared) => {
+                    let _ = up_tx.send(Ok(()));
+                    run(&rx, &declared, &leases, &state, &lost);
+                    leases.release_all();
+                }
+                Err(e) => {
+                    let _ = up_tx.send(Err(format!(
+                        "the Zenoh bridge cannot declare its keys: {e}"
+                    )));
+                }
+            }
+            if let Err(e) = session.close().wait() {
+                tracing::warn!("the Zenoh session did not close cleanly: {e}");
+            }
+        })
+        .context("the Zenoh bridge's thread")?;
+    match up_rx.recv() {
+        Ok(Ok(())) => Ok((feed, thread)),
+        Ok(Err(why)) => {
+            let _ = thread.join();
+            Err(anyhow::anyhow!(why))
+        }
+        Err(_) => Err(anyhow::anyhow!(
+            "the Zenoh bridge's thread ended while starting"
+        )),
+    }
+}
+
+/// Everything the bridge declared; undeclared when dropped.
+struct Declared {
+    displacements: zenoh::pubsub::Publisher<'static>,
+    contact: zenoh::pubsub::Publisher<'static>,
+    state: zenoh::pubsub::Publisher<'static>,
+    refusals: zenoh::pubsub::Publisher<'static>,
+    _queryables: Vec<zenoh::query::Queryable<()>>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _alive: zenoh::liveliness::LivelinessToken,
+}
+
+type ZResult<T> = zenoh::Result<T>;
+
+fn declare(
+    session: &zenoh::Session,
+    keys: &BridgeKeys,
+    leases: &Arc<Leases>,
+    inbound: &Arc<Inbound>,
+    state: &Arc<Mutex<String>>,
+    scene: serde_json::Value,
+) -> ZResult<Declared> {
+    let binary = |key: &str, schema: &str, priority| {
+        session
+            .declare_publisher(key.to_string())
+            .encoding(Encoding::APPLICATION_OCTET_STREAM.with_schema(schema))
+            // A subscriber that cannot keep up loses samples; the bridge
+            // never waits for it.
+            .congestion_control(CongestionControl::Drop)
+            .priority(priority)
+            .express(true)
+            .wait()
+    };
+    let json = |key: &str| {
+        session
+            .declare_publisher(key.to_string())
+            .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+    };
+    let scene = scene.to_string();
+    let latest = state.clone();
+    let claims = leases.clone();
+    let queryables = vec![
+        session
+            .declare_queryable(keys.scene.clone())
+            .callback(move |q| reply_json(&q, Ok(scene.clone())))
+            .wait()?,
+        session
+            .declare_queryable(keys.state.clone())
+            .callback(move |q| {
+                let s = latest.lock().map(|s| s.clone()).unwrap_or_default();
+                reply_json(&q, Ok(s))
+            })
+            .wait()?,
+        session
+            .declare_queryable(keys.claim.clone())
+            .callback(move |q| {
+                let payload = q
+                    .payload()
+                    .map(|p| p.to_bytes().to_vec())
+                    .unwrap_or_default();
+                let answer = claims.claim(&payload).map(|v| v.to_string()).map_err(|r| {
+                    serde_json::json!({"code": format!("{:?}", r.code), "message": r.message})
+                        .to_string()
+                });
+                reply_json(&q, answer)
+            })
+            .wait()?,
+    ];
+    let commands = inbound.clone();
+    let masters = leases.clone();
+    let subscribers = vec![
+        session
+            .declare_subscriber(keys.command.clone())
+            .callback(move |s| commands.on_sample(&s.payload().to_bytes()))
+            .wait()?,
+        session
+            .liveliness()
+            .declare_subscriber(keys.masters.clone())
+            .history(true)
+            .callback(move |s| match s.kind() {
+                SampleKind::Put => masters.alive(s.key_expr().as_str()),
+                SampleKind::Delete => masters.gone(s.key_expr().as_str()),
+            })
+            .wait()?,
+    ];
+    Ok(Declared {
+        displacements: binary(
+            &keys.displacements,
+            DISPLACEMENTS_SCHEMA,
+            Priority::DataHigh,
+        )?,
+        contact: binary(&keys.contact, CONTACT_SCHEMA, Priority::RealTime)?,
+        state: json(&keys.state)?,
+        refusals: json(&keys.refusals)?,
+        _queryables: queryables,
+        _subscribers: subscribers,
+        _alive: session
+            .liveliness()
+            .declare_token(keys.server.clone())
+            .wait()?,
+    })
+}
+
+/// Answers a query with JSON, or with an error reply carrying JSON.
+fn reply_json(q: &zenoh::query::Query, answer: Result<String, String>) {
+    let sent = match answer {
+        Ok(body) => q
+            .reply(q.key_expr().clone(), body)
+            .encoding(Encoding::APPLICATION_JSON)
+            .wait(),
+        Err(body) => q
+            .reply_err(body)
+            .encoding(Encoding::APPLICATION_JSON)
+            .wait(),
+    };
+    if let Err(e) = sent {
+        tracing::info!(key = %q.key_expr(), "a Zenoh query's reply was not sent: {e}");
+    }
+}
+
+/// Puts what the publisher thread hands over until it stops, and ends the
+/// leases of masters that never showed their liveliness.
+fn run(
+    rx: &Receiver<Outbound>,
+    d: &Declared,
+    leases: &Leases,
+    state: &Mutex<String>,
+    lost: &AtomicU64,
+) {
+    let mut told_lost = 0;
+    let mut last_check = Instant::now();
+    loop {
+        let item = match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(item) => Some(item),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        let sent = match item {
+            Some(Outbound::Displacements(b)) => d.displacements.put(b).wait(),
+            Some(Outbound::Contact(b)) => d.contact.put(b).wait(),
+            Some(Outbound::State(s)) => {
+                if let Ok(mut latest) = state.lock() {
+                    latest.clone_from(&s);
+                }
+                d.state.put(s).wait()
+            }
+            Some(Outbound::Refusal(s)) => d.refusals.put(s).wait(),
+            Some(Outbound::Stop) => break,
+            None => Ok(()),
+        };
+        if let Err(e) = sent {
+            tracing::warn!("the Zenoh bridge could not publish: {e}");
+        }
+        if last_check.elapsed() >= Duration::from_millis(100) {
+            last_check = Instant::now();
+            leases.expire(last_check);
+            let now_lost = lost.load(Ordering::Relaxed);
+            if now_lost > told_lost {
+                tracing::warn!(
+                    lost = now_lost - told_lost,
+                    "the Zenoh bridge fell behind: payloads dropped before the network"
+                );
+                told_lost = now_lost;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_listens_on_loopback_and_is_not_warned_about() {
+        let c = zenoh_config(None, "tcp/127.0.0.1:7447").unwrap();
+        let (at, warnings) = listen_endpoints(&c);
+        assert_eq!(at, vec!["tcp/127.0.0.1:7447".to_string()]);
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert_eq!(
+            c.get_json("scouting/multicast/enabled").unwrap(),
+            "false",
+            "the default must not announce itself on the LAN"
+        );
+    }
+
+    #[test]
+    fn an_open_endpoint_is_warned_about_and_tls_or_loopback_is_not() {
+        for (endpoint, warned) in [
+            ("tcp/0.0.0.0:7447", true),
+            ("tcp/192.168.1.20:7447", true),
+            ("tcp/[::1]:7447", false),
+            ("tcp/localhost:7447", false),
+            ("tls/0.0.0.0:7447", false),
+        ] {
+            let c = zenoh_config(None, endpoint).unwrap();
+            let (_, warnings) = listen_endpoints(&c);
+            assert_eq!(!warnings.is_empty(), warned, "{endpoint}: {warnings:?}");
+        }
+    }
+
+    #[test]
+    fn the_shipped_cross_host_configuration_is_read_by_zenoh_and_not_warned_about() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/zenoh.json5");
+        let c = zenoh_config(Some(&file), "unused").unwrap();
+        let (at, warnings) = listen_endpoints(&c);
+        assert_eq!(at, vec!["tls/0.0.0.0:7447".to_string()]);
+        assert!(warnings.is_empty(), "{warnings:?}");
+    }
+}

@@ -1,0 +1,143 @@
+//! The Zenoh bridge end to end: `vesseld serve --zenoh CONFIG` against
+//! eclipse-zenoh, Zenoh's official Python client (tests/python/
+//! zenoh_client.py), over loopback: it subscribes to the displacement
+//! frames and contact samples, claims the tool, presses the wall, is told
+//! why bad commands are refused, presents the token, and sees a FAULT with
+//! its reason and no force in it.
+
+mod common;
+
+use common::{unique_instance, Server};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A Zenoh configuration listening on a free loopback port, with `more`
+/// JSON5 members, and its endpoint. (Zenoh reports no port it picked
+/// itself, so one is found free here first.)
+fn zenoh_config(dir: &Path, more: &str) -> (PathBuf, String) {
+    std::fs::create_dir_all(dir).unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let file = dir.join("zenoh.json5");
+    std::fs::write(
+        &file,
+        format!(
+            "// the bridge on loopback only, found by no multicast scouting\n\
+             {{ mode: \"peer\", listen: {{ endpoints: [\"{endpoint}\"] }},\n  \
+             scouting: {{ multicast: {{ enabled: false }} }}, {more} }}\n"
+        ),
+    )
+    .unwrap();
+    (file, endpoint)
+}
+
+/// Starts vesseld with the bridge and `extra`, waits for its banner, and
+/// runs the Python client with `client_args` after the endpoint and
+/// instance.
+fn python_client(extra: &[&str], client_args: &[&str]) {
+    python_client_with(extra, "", client_args)
+}
+
+/// As [`python_client`], the bridge's Zenoh configuration given `more`.
+fn python_client_with(extra: &[&str], more: &str, client_args: &[&str]) {
+    let instance = unique_instance();
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-{instance}"));
+    let (config, endpoint) = zenoh_config(&dir, more);
+    let mut args = vec!["--instance", &instance, "--no-shm"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--zenoh", config.to_str().unwrap()]);
+    let mut server = Server::start_with(&args);
+    let mut lines = Vec::new();
+    while !lines
+        .last()
+        .is_some_and(|l: &String| l.contains("Zenoh bridge on"))
+    {
+        assert!(
+            lines.len() < 5,
+            "vesseld did not announce the bridge: {lines:?}"
+        );
+        lines.push(server.read_line());
+    }
+    assert!(
+        lines.last().unwrap().contains(&endpoint),
+        "the banner names another endpoint than {endpoint}: {lines:?}"
+    );
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
+        .args([&endpoint, &instance])
+        .args(client_args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the eclipse-zenoh client failed (pip install -r tests/requirements.txt):\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success(), "vesseld did not stop cleanly");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_zenoh_client_reads_the_streams_claims_the_tool_and_presses_the_wall() {
+    python_client(&[], &[]);
+}
+
+#[test]
+fn with_a_token_the_claim_must_carry_it() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-token-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("token.txt");
+    let token = "zenoh-test-token-0123456789";
+    std::fs::write(&file, format!("{token}\n")).unwrap();
+    python_client(&["--token-file", file.to_str().unwrap()], &[token]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_fault_reaches_zenoh_with_its_reason_and_no_force() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-fault-{}", unique_instance()));
+    let scene = common::unstable_scene(&dir);
+    python_client(&["--scene", scene.to_str().unwrap()], &["--fault"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_authenticated_bridge_admits_only_sessions_with_the_password() {
+    // Zenoh's own user/password authentication, from its configuration
+    // file: what docs/security.md asks for before the bridge crosses hosts.
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-auth-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users.txt");
+    std::fs::write(&users, "console:s3cret-console\nvesseld:s3cret-server\n").unwrap();
+    let more = format!(
+        "transport: {{ auth: {{ usrpwd: {{ user: \"vesseld\", password: \"s3cret-server\", dictionary_file: {:?} }} }} }}",
+        users.to_str().unwrap()
+    );
+    python_client_with(&[], &more, &["--auth", "console:s3cret-console"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_zenoh_configuration_that_cannot_be_read_stops_serve_with_its_name() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-bad-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.json5");
+    std::fs::write(&bad, "{ mode: \"peer\", listen: 7 ").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm", "--zenoh"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.json5") && err.contains("not a Zenoh configuration"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,256 @@
+"""A Zenoh client of vesseld, built on eclipse-zenoh (Zenoh's official
+Python binding, not our code): what a renderer or a console on another host
+does through `vesseld serve --zenoh`. It finds the server by its liveliness
+token, reads the scene, decodes the displacement frames and contact samples
+by the layouts in proto/src/bridge.rs, claims the tool, presses the wall and
+feels it, is told why bad commands are refused, and sees the tool released
+when its liveliness token goes.
+
+Usage:
+  zenoh_client.py ENDPOINT INSTANCE [TOKEN]   the walkthrough above; with
+      TOKEN the server is expected to require it in the claim
+  zenoh_client.py ENDPOINT INSTANCE --fault   against a scene that blows up:
+      the FAULT state arrives with its reason, and no contact sample in
+      FAULT carries a force
+  zenoh_client.py ENDPOINT INSTANCE --auth USER:PASSWORD   against a bridge
+      whose Zenoh configuration requires user/password authentication:
+      admitted with them (the scene and frames arrive), refused without
+Exits non-zero with the failed check.
+"""
+
+import json
+import math
+import struct
+import sys
+import time
+
+import numpy as np
+import zenoh
+
+HEADER = struct.Struct("<QdQQII")  # tick, sim time, step end, commands, state, nodes
+CONTACT = struct.Struct("<Qd" + "d" * 25 + "QII")  # ShmContact's field order
+ENABLED, FAULT = 1, 3
+
+
+def session(endpoint, user=None, password=None):
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    if user is not None:
+        conf.insert_json5("transport/auth/usrpwd",
+                          json.dumps({"user": user, "password": password}))
+    return zenoh.open(conf)
+
+
+def query(s, key, payload=None):
+    """The one reply of a query on `key`: ("ok" | "err", JSON)."""
+    replies = list(s.get(key, payload=payload, timeout=10.0))
+    assert len(replies) == 1, f"{key}: {len(replies)} replies"
+    r = replies[0]
+    if r.ok is not None:
+        return "ok", json.loads(r.ok.payload.to_bytes())
+    return "err", json.loads(r.err.payload.to_bytes())
+
+
+def frame(sample):
+    assert str(sample.encoding).endswith("vesselsim.displacements.v1"), sample.encoding
+    b = sample.payload.to_bytes()
+    tick, t, end_ns, _applied, state, n = HEADER.unpack_from(b)
+    assert len(b) == HEADER.size + 12 * n, (len(b), n)
+    u = np.frombuffer(b, dtype="<f4", offset=HEADER.size).reshape(n, 3)
+    return tick, state, u
+
+
+def contact(sample):
+    assert str(sample.encoding).endswith("vesselsim.contact.v1"), sample.encoding
+    b = sample.payload.to_bytes()
+    assert len(b) == CONTACT.size == 232, len(b)
+    v = CONTACT.unpack(b)
+    return {"tick": v[0], "force": np.array(v[2:5]), "depth": v[14],
+            "in_contact": v[-2], "state": v[-1]}
+
+
+class Streams:
+    """The server's streams, each a queue this client drains."""
+
+    def __init__(self, s, prefix):
+        ring = zenoh.handlers.RingChannel
+        self.frames = s.declare_subscriber(f"{prefix}/displacements", ring(8))
+        self.contact = s.declare_subscriber(f"{prefix}/contact", ring(64))
+        self.refusals = s.declare_subscriber(f"{prefix}/refusals")
+        self.state = s.declare_subscriber(f"{prefix}/state")
+
+    def next(self, sub, seconds=10.0):
+        deadline = time.time() + seconds
+        while time.time() < deadline:
+            got = sub.try_recv()
+            if got is not None:
+                return got
+            time.sleep(0.002)
+        raise AssertionError(f"nothing on {sub.key_expr} within {seconds} s")
+
+    def refusal(self, seq):
+        while True:
+            r = json.loads(self.next(self.refusals).payload.to_bytes())
+            if r["seq"] == seq:
+                return r
+
+    def settled(self, frames=25):
+        for _ in range(frames):
+            tick, state, u = frame(self.next(self.frames))
+        return u
+
+
+def walkthrough(endpoint, instance, token):
+    prefix = f"vesselsim/{instance}"
+    s = session(endpoint)
+    alive = list(s.liveliness().get(f"{prefix}/server", timeout=10.0))
+    assert len(alive) == 1 and alive[0].ok is not None, "no server liveliness token"
+    kind, scene = query(s, f"{prefix}/scene")
+    assert kind == "ok" and scene["units"] == "m", scene
+    rest = np.array(scene["rest_positions_m"])
+    every = round(scene["rate_hz"] / scene["frame_hz"])
+    streams = Streams(s, prefix)
+
+    # Frames: every node, finite, one every `every` ticks (some may be
+    # skipped by a slow subscriber's ring, never reordered).
+    ticks = []
+    for _ in range(10):
+        tick, state, u = frame(streams.next(streams.frames))
+        assert u.shape == rest.shape and np.isfinite(u).all() and state == ENABLED
+        ticks.append(tick)
+    steps = np.diff(ticks)
+    assert (steps > 0).all() and (steps % every == 0).all(), ticks
+    c = contact(streams.next(streams.contact))
+    assert c["state"] == ENABLED and not c["in_contact"], c
+
+    # Without the master's key, nothing controls the tool.
+    s.put(f"{prefix}/command", json.dumps(
+        {"seq": 1, "command": {"type": "servo_cp", "position_m": [0, 0, 0.015]}}))
+    r = streams.refusal(1)
+    assert r["code"] == "NotAllowed" and "claim" in r["message"], r
+    s.put(f"{prefix}/command", b"{not json")
+    r = streams.refusal(None)
+    assert r["code"] == "BadFrame" and "cannot read the command" in r["message"], r
+
+    if token is not None:
+        kind, r = query(s, f"{prefix}/claim", json.dumps({"name": "pytest"}))
+        assert kind == "err" and r["code"] == "Unauthorized", r
+        kind, r = query(s, f"{prefix}/claim", json.dumps({"name": "pytest", "token": "wrong"}))
+        assert kind == "err" and r["code"] == "Unauthorized", r
+    claim = json.dumps({"name": "pytest", "token": token})
+    kind, lease = query(s, f"{prefix}/claim", claim)
+    assert kind == "ok" and len(lease["key"]) == 16, lease
+    live = s.liveliness().declare_token(lease["liveliness"])
+    # One master at a time.
+    other = session(endpoint)
+    kind, r = query(other, f"{prefix}/claim", claim)
+    assert kind == "err" and r["code"] == "MasterTaken" and "holds the tool" in r["message"], r
+
+    def send(seq, command, key=lease["key"]):
+        s.put(f"{prefix}/command", json.dumps({"key": key, "seq": seq, "command": command}))
+
+    send(2, {"type": "servo_cp", "position_m": [0.5, 0.0, 0.015]})
+    r = streams.refusal(2)
+    assert r["code"] == "InvalidCommand" and "workspace" in r["message"], r
+    send(3, {"type": "servo_cf", "force_n": [0, 0, 1]})
+    r = streams.refusal(3)
+    assert r["code"] == "InvalidCommand" and "exactly one of" in r["message"], r
+
+    # The tool in the lumen, touching nothing; then 0.5 mm into the wall at
+    # +x (a 1 mm sphere at x = 2.5 mm against the 3 mm lumen).
+    send(4, {"type": "servo_cp", "position_m": [0.0, 0.0, 0.015]})
+    free = streams.settled()
+    send(5, {"type": "servo_cp", "position_m": [0.0025, 0.0, 0.015]})
+    pressed = streams.settled(40)
+    near = np.linalg.norm(rest - [0.003, 0.0, 0.015], axis=1) < 1.5e-3
+    outward = (pressed - free)[near, 0].max()
+    # A visible part of the 0.5 mm the sphere reaches: 0.05 mm is a tenth.
+    assert outward > 5e-5, outward
+    felt = None
+    for _ in range(200):
+        c = contact(streams.next(streams.contact))
+        if c["in_contact"]:
+            felt = c
+            break
+    assert felt is not None, "no contact sample in contact"
+    # The wall pushes the tool back, inward (-x).
+    assert felt["force"][0] < 0 and np.isfinite(felt["force"]).all(), felt
+
+    # The liveliness token gone, the lease ends: the old key no longer
+    # works, and another client may claim the tool.
+    live.undeclare()
+    deadline = time.time() + 10
+    while True:
+        kind, r = query(other, f"{prefix}/claim", claim)
+        if kind == "ok":
+            break
+        assert time.time() < deadline, f"the lease did not end: {r}"
+        time.sleep(0.1)
+    send(6, {"type": "clear_forces"})
+    r = streams.refusal(6)
+    assert r["code"] == "NotAllowed" and "does not hold the tool" in r["message"], r
+    other.close()
+    s.close()
+    print(f"ok: wall moved {outward * 1e3:.3f} mm under the tool, "
+          f"felt {np.linalg.norm(felt['force']):.4f} N")
+
+
+def fault(endpoint, instance):
+    prefix = f"vesselsim/{instance}"
+    s = session(endpoint)
+    streams = Streams(s, prefix)
+    contact_sub = s.declare_subscriber(f"{prefix}/contact")
+    # The state now (a late subscriber may have missed the fault's put),
+    # then its changes.
+    kind, st = query(s, f"{prefix}/state")
+    assert kind == "ok", st
+    deadline = time.time() + 30
+    while st["state"] != "fault":
+        assert time.time() < deadline, "no FAULT state within 30 s"
+        st = json.loads(streams.next(streams.state, 30).payload.to_bytes())
+    reason = st["reason"]
+    assert reason, "FAULT without its reason"
+    in_fault = 0
+    for _ in range(500):
+        c = contact(streams.next(contact_sub))
+        if c["state"] == FAULT:
+            in_fault += 1
+            assert not c["force"].any() and not c["in_contact"], c
+    assert in_fault > 0, "no contact sample in FAULT"
+    s.close()
+    print(f"ok: FAULT ({reason}), {in_fault} samples in FAULT, every force zero")
+
+
+def authenticated(endpoint, instance, credentials):
+    prefix = f"vesselsim/{instance}"
+    user, password = credentials.split(":", 1)
+    s = session(endpoint, user, password)
+    kind, scene = query(s, f"{prefix}/scene")
+    assert kind == "ok" and scene["instance"] == instance, scene
+    streams = Streams(s, prefix)
+    tick, state, u = frame(streams.next(streams.frames))
+    assert u.shape == (len(scene["rest_positions_m"]), 3), u.shape
+    s.close()
+    # Without the password, or with another, the bridge admits no session.
+    for wrong in [None, password + "x"]:
+        try:
+            intruder = session(endpoint, user if wrong else None, wrong)
+        except zenoh.ZError as e:
+            refused = str(e)
+        else:
+            intruder.close()
+            raise AssertionError(f"admitted with password {wrong!r}")
+        assert refused, "refused without a reason"
+    print(f"ok: admitted as {user}, refused without its password")
+
+
+if __name__ == "__main__":
+    endpoint, instance = sys.argv[1], sys.argv[2]
+    if sys.argv[3:4] == ["--fault"]:
+        fault(endpoint, instance)
+    elif sys.argv[3:4] == ["--auth"]:
+        authenticated(endpoint, instance, sys.argv[4])
+    else:
+        walkthrough(endpoint, instance, (sys.argv[3:4] or [None])[0])
