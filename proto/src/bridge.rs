@@ -18,6 +18,7 @@
 //! | `refusals` | put | JSON `{"client", "seq", "code", "message"}` for every command refused |
 //! | `master/<client>` | liveliness token, declared by the master | while it lives, the master holds the tool |
 //! | `server` | liveliness token, declared by the server | the server is up |
+//! | `wrench` | put, every tick | the contact force and torque as ROS 2's `geometry_msgs/msg/WrenchStamped`, CDR: what a ROS 2 node subscribed to `/vesselsim/<instance>/wrench` reads through zenoh's ROS 2 bridge (`zenoh-bridge-ros2dds`) |
 
 use crate::shm::{ShmContact, ShmFrameHeader};
 
@@ -35,6 +36,7 @@ pub struct BridgeKeys {
     /// The masters' liveliness tokens are `master/<client id>`.
     pub masters: String,
     pub server: String,
+    pub wrench: String,
 }
 
 impl BridgeKeys {
@@ -51,6 +53,7 @@ impl BridgeKeys {
             refusals: k("refusals"),
             masters: k("master/*"),
             server: k("server"),
+            wrench: k("wrench"),
             prefix,
         }
     }
@@ -81,6 +84,37 @@ pub const DISPLACEMENT_HEADER_BYTES: usize = 40;
 /// A contact sample: 27 f64/u64 fields of [`ShmContact`] then
 /// `in_contact` u32 and `state` u32.
 pub const CONTACT_BYTES: usize = 232;
+
+/// The ROS 2 type the `wrench` key carries, and the frame its force is in
+/// (the scene's own coordinates).
+pub const WRENCH_TYPE: &str = "geometry_msgs/msg/WrenchStamped";
+pub const WRENCH_FRAME: &str = "world";
+
+/// A `geometry_msgs/msg/WrenchStamped` in ROS 2's wire form: the CDR
+/// little-endian encapsulation header, then `header.stamp` (i32 s, u32 ns),
+/// `header.frame_id` (u32 length with its NUL, the bytes, the NUL), padding
+/// to 8 from the body's start, and force then torque as f64×3.
+pub fn encode_wrench_stamped(
+    stamp_unix_ns: u64,
+    frame_id: &str,
+    force: [f64; 3],
+    torque: [f64; 3],
+) -> Vec<u8> {
+    let mut body = Vec::with_capacity(72 + frame_id.len());
+    let sec = (stamp_unix_ns / 1_000_000_000).min(i32::MAX as u64) as i32;
+    body.extend(sec.to_le_bytes());
+    body.extend(((stamp_unix_ns % 1_000_000_000) as u32).to_le_bytes());
+    body.extend((frame_id.len() as u32 + 1).to_le_bytes());
+    body.extend(frame_id.as_bytes());
+    body.push(0);
+    body.resize(body.len().next_multiple_of(8), 0);
+    for v in force.iter().chain(&torque) {
+        body.extend(v.to_le_bytes());
+    }
+    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    out.extend(body);
+    out
+}
 
 /// A payload that is not what its key carries.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -268,6 +302,18 @@ mod tests {
         assert_eq!(f64::from_le_bytes(b[16..24].try_into().unwrap()), -0.1);
         assert_eq!(decode_contact(&b), Ok(c));
         assert!(decode_contact(&b[1..]).is_err());
+    }
+
+    #[test]
+    fn a_wrench_is_laid_out_as_ros_2_writes_it() {
+        // The bytes rosbags (a ROS 2 CDR implementation we did not write)
+        // serialises for stamp 5 s 7 ns, frame "world", force (1, 2, 3),
+        // torque (0, 0, -1); server/daemon/tests/zenoh.rs reads the live
+        // stream back with it too.
+        let want = "00010000050000000700000006000000776f726c6400000000000000000000000000f03f0000000000000040000000000000084000000000000000000000000000000000000000000000f0bf";
+        let got = encode_wrench_stamped(5_000_000_007, "world", [1.0, 2.0, 3.0], [0.0, 0.0, -1.0]);
+        let hex: String = got.iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(hex, want);
     }
 
     #[test]

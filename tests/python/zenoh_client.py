@@ -4,7 +4,9 @@ does through `vesseld serve --zenoh`. It finds the server by its liveliness
 token, reads the scene, decodes the displacement frames and contact samples
 by the layouts in proto/src/bridge.rs, claims the tool, presses the wall and
 feels it, is told why bad commands are refused, and sees the tool released
-when its liveliness token goes.
+when its liveliness token goes. The force also comes as ROS 2's
+geometry_msgs/msg/WrenchStamped: read here by rosbags, a ROS 2 CDR
+implementation we did not write, it must be the contact sample's force.
 
 Usage:
   zenoh_client.py ENDPOINT INSTANCE [TOKEN]   the walkthrough above; with
@@ -26,6 +28,7 @@ import time
 
 import numpy as np
 import zenoh
+from rosbags.typesys import Stores, get_typestore
 
 HEADER = struct.Struct("<QdQQII")  # tick, sim time, step end, commands, state, nodes
 CONTACT = struct.Struct("<Qd" + "d" * 25 + "QII")  # ShmContact's field order
@@ -67,8 +70,20 @@ def contact(sample):
     b = sample.payload.to_bytes()
     assert len(b) == CONTACT.size == 232, len(b)
     v = CONTACT.unpack(b)
-    return {"tick": v[0], "force": np.array(v[2:5]), "depth": v[14],
-            "in_contact": v[-2], "state": v[-1]}
+    return {"tick": v[0], "force": np.array(v[2:5]), "torque": np.array(v[5:8]),
+            "depth": v[14], "step_end_ns": v[-3], "in_contact": v[-2], "state": v[-1]}
+
+
+ROS = get_typestore(Stores.ROS2_HUMBLE)
+
+
+def wrench(sample):
+    """A WrenchStamped, decoded by rosbags: (stamp in ns, frame, force, torque)."""
+    assert str(sample.encoding).endswith("geometry_msgs/msg/WrenchStamped"), sample.encoding
+    m = ROS.deserialize_cdr(sample.payload.to_bytes(), "geometry_msgs/msg/WrenchStamped")
+    stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+    f, t = m.wrench.force, m.wrench.torque
+    return stamp, m.header.frame_id, np.array([f.x, f.y, f.z]), np.array([t.x, t.y, t.z])
 
 
 class Streams:
@@ -80,6 +95,7 @@ class Streams:
         self.contact = s.declare_subscriber(f"{prefix}/contact", ring(64))
         self.refusals = s.declare_subscriber(f"{prefix}/refusals")
         self.state = s.declare_subscriber(f"{prefix}/state")
+        self.wrench = s.declare_subscriber(f"{prefix}/wrench", ring(256))
 
     def next(self, sub, seconds=10.0):
         deadline = time.time() + seconds
@@ -177,6 +193,22 @@ def walkthrough(endpoint, instance, token):
     assert felt is not None, "no contact sample in contact"
     # The wall pushes the tool back, inward (-x).
     assert felt["force"][0] < 0 and np.isfinite(felt["force"]).all(), felt
+    # The same step's force as ROS 2 reads it: the same numbers, bit for bit.
+    samples = {}
+    matched = None
+    for _ in range(400):
+        c = contact(streams.next(streams.contact))
+        samples[c["step_end_ns"]] = c
+        while (w := streams.wrench.try_recv()) is not None:
+            stamp, frame_id, force, torque = wrench(w)
+            assert frame_id == "world", frame_id
+            if stamp in samples and samples[stamp]["in_contact"]:
+                matched = (samples[stamp], force, torque)
+        if matched:
+            break
+    assert matched is not None, "no WrenchStamped matched an in-contact sample's step"
+    c, force, torque = matched
+    assert (force == c["force"]).all() and (torque == c["torque"]).all(), (c, force, torque)
 
     # The liveliness token gone, the lease ends: the old key no longer
     # works, and another client may claim the tool.

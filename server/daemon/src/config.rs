@@ -218,6 +218,12 @@ impl DaemonConfig {
                 number(self.rate_hz)
             ));
         }
+        if let (Some(f), false) = (&self.zenoh_config, self.zenoh) {
+            return Err(format!(
+                "zenoh_config = {:?} is given but the bridge is off: set zenoh = true (or pass --zenoh) to use it",
+                f.display().to_string()
+            ));
+        }
         if !(self.zenoh_frame_hz > 0.0 && self.zenoh_frame_hz <= self.rate_hz) {
             return Err(format!(
                 "zenoh_frame_hz = {}: expected more than 0 and at most rate_hz = {} Hz",

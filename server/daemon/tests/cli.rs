@@ -201,6 +201,21 @@ fn shipped_daemon_config_parses_and_bad_settings_are_named() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("listen_addr"));
+    // A Zenoh configuration named while the bridge is off is a mistake,
+    // not something to ignore.
+    let idle = temp("zenoh-off-vesseld.toml");
+    std::fs::write(&idle, "zenoh_config = \"config/zenoh.json5\"\n").unwrap();
+    let out = vesseld()
+        .args(["serve", "--no-shm", "--listen", "127.0.0.1:0", "--config"])
+        .arg(&idle)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("zenoh_config") && e.contains("zenoh = true"),
+        "{e}"
+    );
     let text = std::fs::read_to_string(config("vesseld.toml")).unwrap();
     let parsed: toml::Table = toml::from_str(&text).expect("shipped config is TOML");
     assert_eq!(parsed["listen"].as_str(), Some("127.0.0.1:7878"));

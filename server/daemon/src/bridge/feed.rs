@@ -9,7 +9,9 @@ use crate::shared::Snapshot;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::SyncSender;
 use std::sync::Arc;
-use vesselsim_proto::bridge::{encode_contact, encode_displacements};
+use vesselsim_proto::bridge::{
+    encode_contact, encode_displacements, encode_wrench_stamped, WRENCH_FRAME,
+};
 use vesselsim_proto::messages::ServerState;
 use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 
@@ -18,6 +20,8 @@ use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
 pub enum Outbound {
     Displacements(Vec<u8>),
     Contact(Vec<u8>),
+    /// The contact force as ROS 2's `WrenchStamped` (CDR).
+    Wrench(Vec<u8>),
     /// The state report, JSON.
     State(String),
     /// A refused command, JSON (from the command subscriber).
@@ -59,9 +63,14 @@ impl BridgeFeed {
             self.last_state = Some(snap.state);
             self.send(Outbound::State(state_json(snap)));
         }
-        self.send(Outbound::Contact(encode_contact(&ShmContact::from(
-            &snap.contact,
-        ))));
+        let c = &snap.contact;
+        self.send(Outbound::Contact(encode_contact(&ShmContact::from(c))));
+        self.send(Outbound::Wrench(encode_wrench_stamped(
+            c.step_end_unix_ns,
+            WRENCH_FRAME,
+            c.force_n,
+            c.torque_nm,
+        )));
         if snap.tick % self.every == 0 {
             let header = ShmFrameHeader {
                 tick: snap.tick,

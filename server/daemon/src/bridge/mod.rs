@@ -6,7 +6,10 @@
 //! layouts (see [`vesselsim_proto::bridge`] for the key space). Commands
 //! come back on `command` and go through the same [`CommandPath`] as every
 //! transport's, with the same token and the one-master rule
-//! ([`claim`]). ROS 2 joins through zenoh's own ROS 2 bridge.
+//! ([`claim`]). The contact force also goes out as ROS 2's
+//! `geometry_msgs/msg/WrenchStamped` (CDR) on `wrench`, which a ROS 2 node
+//! reads as the topic `/vesselsim/<instance>/wrench` through zenoh's ROS 2
+//! bridge.
 //!
 //! The bridge has its own thread and its own Zenoh runtime: the publisher
 //! thread hands it payloads through a bounded queue and never waits, the
@@ -28,15 +31,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use vesselsim_proto::bridge::{BridgeKeys, CONTACT_SCHEMA, DISPLACEMENTS_SCHEMA};
+use vesselsim_proto::bridge::{BridgeKeys, CONTACT_SCHEMA, DISPLACEMENTS_SCHEMA, WRENCH_TYPE};
 use zenoh::bytes::Encoding;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
-/// Payloads waiting for the bridge thread: a quarter second of contact
-/// samples at 1 kHz with frames and state between them.
-const QUEUE: usize = 256;
+/// Payloads waiting for the bridge thread: a quarter second at 1 kHz of
+/// contact samples and wrenches, with frames and state between them.
+const QUEUE: usize = 512;
 
 /// What the bridge is started with.
 pub struct BridgeSettings {
@@ -194,6 +197,7 @@ pub fn start(
 struct Declared {
     displacements: zenoh::pubsub::Publisher<'static>,
     contact: zenoh::pubsub::Publisher<'static>,
+    wrench: zenoh::pubsub::Publisher<'static>,
     state: zenoh::pubsub::Publisher<'static>,
     refusals: zenoh::pubsub::Publisher<'static>,
     _queryables: Vec<zenoh::query::Queryable<()>>,
@@ -283,6 +287,13 @@ fn declare(
             Priority::DataHigh,
         )?,
         contact: binary(&keys.contact, CONTACT_SCHEMA, Priority::RealTime)?,
+        wrench: session
+            .declare_publisher(keys.wrench.clone())
+            .encoding(Encoding::APPLICATION_CDR.with_schema(WRENCH_TYPE))
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()?,
         state: json(&keys.state)?,
         refusals: json(&keys.refusals)?,
         _queryables: queryables,
@@ -331,6 +342,7 @@ fn run(
         let sent = match item {
             Some(Outbound::Displacements(b)) => d.displacements.put(b).wait(),
             Some(Outbound::Contact(b)) => d.contact.put(b).wait(),
+            Some(Outbound::Wrench(b)) => d.wrench.put(b).wait(),
             Some(Outbound::State(s)) => {
                 if let Ok(mut latest) = state.lock() {
                     latest.clone_from(&s);
