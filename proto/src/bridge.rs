@@ -16,7 +16,7 @@
 //! | `claim` | queryable | asks for the tool: JSON `{"name", "token"}` → `{"client", "key", "liveliness"}` or an error reply |
 //! | `command` | subscribed by the server | JSON `{"key", "seq", "command": {"type": …}}` |
 //! | `refusals` | put | JSON `{"client", "seq", "code", "message"}` for every command refused |
-//! | `master/<client>` | liveliness token, declared by the master | while it lives, the master holds the tool |
+//! | `master/<client>/<nonce>` | liveliness token, declared by the master (the claim's answer names it) | while it lives, the master holds the tool |
 //! | `server` | liveliness token, declared by the server | the server is up |
 //! | `wrench` | put, every tick | the contact force and torque as ROS 2's `geometry_msgs/msg/WrenchStamped`, CDR: what a ROS 2 node subscribed to `/vesselsim/<instance>/wrench` reads through zenoh's ROS 2 bridge (`zenoh-bridge-ros2dds`) |
 
@@ -33,7 +33,7 @@ pub struct BridgeKeys {
     pub claim: String,
     pub command: String,
     pub refusals: String,
-    /// The masters' liveliness tokens are `master/<client id>`.
+    /// The masters' liveliness tokens are `master/<client id>/<nonce>`.
     pub masters: String,
     pub server: String,
     pub wrench: String,
@@ -51,24 +51,30 @@ impl BridgeKeys {
             claim: k("claim"),
             command: k("command"),
             refusals: k("refusals"),
-            masters: k("master/*"),
+            masters: k("master/**"),
             server: k("server"),
             wrench: k("wrench"),
             prefix,
         }
     }
 
-    /// The liveliness token master `client` declares.
-    pub fn master(&self, client: u64) -> String {
-        format!("{}/master/{client}", self.prefix)
+    /// The liveliness token master `client` declares: the nonce, given
+    /// only in the claim's answer, keeps other peers from declaring (or
+    /// dropping) a token of the same name.
+    pub fn master(&self, client: u64, nonce: u64) -> String {
+        format!("{}/master/{client}/{nonce:016x}", self.prefix)
     }
 
-    /// The client whose liveliness token `key` is, if it is one.
+    /// The client whose liveliness token `key` would be, if it is shaped
+    /// as one (the caller checks the nonce).
     pub fn master_of(&self, key: &str) -> Option<u64> {
-        key.strip_prefix(&self.prefix)?
+        let (id, nonce) = key
+            .strip_prefix(&self.prefix)?
             .strip_prefix("/master/")?
-            .parse()
-            .ok()
+            .split_once('/')?;
+        (nonce.len() == 16 && nonce.bytes().all(|b| b.is_ascii_hexdigit()))
+            .then(|| id.parse().ok())
+            .flatten()
     }
 }
 
@@ -319,9 +325,17 @@ mod tests {
     #[test]
     fn liveliness_keys_name_their_client() {
         let k = BridgeKeys::new("or-2");
-        assert_eq!(k.master(17), "vesselsim/or-2/master/17");
-        assert_eq!(k.master_of("vesselsim/or-2/master/17"), Some(17));
-        assert_eq!(k.master_of("vesselsim/or-3/master/17"), None);
-        assert_eq!(k.master_of("vesselsim/or-2/master/x"), None);
+        let token = k.master(17, 0xab);
+        assert_eq!(token, "vesselsim/or-2/master/17/00000000000000ab");
+        assert_eq!(k.master_of(&token), Some(17));
+        assert_eq!(
+            k.master_of("vesselsim/or-3/master/17/00000000000000ab"),
+            None
+        );
+        assert_eq!(k.master_of("vesselsim/or-2/master/17"), None);
+        assert_eq!(
+            k.master_of("vesselsim/or-2/master/x/00000000000000ab"),
+            None
+        );
     }
 }

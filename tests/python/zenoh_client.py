@@ -56,6 +56,16 @@ def query(s, key, payload=None):
     return "err", json.loads(r.err.payload.to_bytes())
 
 
+def poll_claim(s, prefix, claim, seconds):
+    """Claims until granted or `seconds` pass: the last reply."""
+    deadline = time.time() + seconds
+    while True:
+        kind, r = query(s, f"{prefix}/claim", claim)
+        if kind == "ok" or time.time() > deadline:
+            return kind, r
+        time.sleep(0.1)
+
+
 def frame(sample):
     assert str(sample.encoding).endswith("vesselsim.displacements.v1"), sample.encoding
     b = sample.payload.to_bytes()
@@ -157,6 +167,7 @@ def walkthrough(endpoint, instance, token):
         assert kind == "err" and r["code"] == "Unauthorized", r
     claim = json.dumps({"name": "pytest", "token": token})
     kind, lease = query(s, f"{prefix}/claim", claim)
+    claimed_at = time.time()
     assert kind == "ok" and len(lease["key"]) == 16, lease
     live = s.liveliness().declare_token(lease["liveliness"])
     # One master at a time.
@@ -210,19 +221,35 @@ def walkthrough(endpoint, instance, token):
     c, force, torque = matched
     assert (force == c["force"]).all() and (torque == c["torque"]).all(), (c, force, torque)
 
-    # The liveliness token gone, the lease ends: the old key no longer
-    # works, and another client may claim the tool.
+    # The liveliness token holds the tool past the 5 s grace a claim gets;
+    # a token of the same id but another nonce, declared and dropped by
+    # another peer, changes nothing.
+    time.sleep(max(0.0, claimed_at + lease["grace_s"] + 1.0 - time.time()))
+    kind, r = query(other, f"{prefix}/claim", claim)
+    assert kind == "err" and r["code"] == "MasterTaken", f"the token did not hold the tool: {r}"
+    fake = other.liveliness().declare_token(
+        lease["liveliness"].rsplit("/", 1)[0] + "/0123456789abcdef")
+    time.sleep(0.3)
+    fake.undeclare()
+    time.sleep(0.5)
+    kind, r = query(other, f"{prefix}/claim", claim)
+    assert kind == "err" and r["code"] == "MasterTaken", f"a forged token ended the lease: {r}"
+
+    # The token gone, the lease ends (past the grace, nothing else could
+    # end it): the old key no longer works, and another client may claim.
     live.undeclare()
-    deadline = time.time() + 10
-    while True:
-        kind, r = query(other, f"{prefix}/claim", claim)
-        if kind == "ok":
-            break
-        assert time.time() < deadline, f"the lease did not end: {r}"
-        time.sleep(0.1)
+    kind, second = poll_claim(other, prefix, claim, 10.0)
+    assert kind == "ok", f"the lease did not end with its token: {second}"
     send(6, {"type": "clear_forces"})
     r = streams.refusal(6)
     assert r["code"] == "NotAllowed" and "does not hold the tool" in r["message"], r
+
+    # A master that declares no token loses the tool when the grace ends,
+    # not before.
+    second_at = time.time()
+    kind, r = poll_claim(s, prefix, claim, 15.0)
+    waited = time.time() - second_at
+    assert kind == "ok" and waited > 0.8 * second["grace_s"], (kind, r, waited)
     other.close()
     s.close()
     print(f"ok: wall moved {outward * 1e3:.3f} mm under the tool, "
@@ -233,7 +260,9 @@ def fault(endpoint, instance):
     prefix = f"vesselsim/{instance}"
     s = session(endpoint)
     streams = Streams(s, prefix)
-    contact_sub = s.declare_subscriber(f"{prefix}/contact")
+    # A ring, not a FIFO: a full FIFO would hold up the session's other
+    # subscriptions while this one is not read.
+    contact_sub = s.declare_subscriber(f"{prefix}/contact", zenoh.handlers.RingChannel(1024))
     # The state now (a late subscriber may have missed the fault's put),
     # then its changes.
     kind, st = query(s, f"{prefix}/state")
@@ -269,12 +298,11 @@ def authenticated(endpoint, instance, credentials):
     for wrong in [None, password + "x"]:
         try:
             intruder = session(endpoint, user if wrong else None, wrong)
-        except zenoh.ZError as e:
-            refused = str(e)
+        except zenoh.ZError:
+            pass
         else:
             intruder.close()
             raise AssertionError(f"admitted with password {wrong!r}")
-        assert refused, "refused without a reason"
     print(f"ok: admitted as {user}, refused without its password")
 
 

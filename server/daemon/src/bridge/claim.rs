@@ -2,7 +2,8 @@
 //! master is admitted by a query on `claim` (its token checked, the tool
 //! taken under `master_policy` as every transport's master takes it) and
 //! answered with a key its commands carry; it holds the tool while its
-//! liveliness token `master/<client>` lives. When the token goes — the
+//! liveliness token `master/<client>/<nonce>` lives (the nonce, told only
+//! to it, keeps other peers from declaring or dropping that token). When the token goes — the
 //! client undeclared it, closed its session, or its host fell silent past
 //! Zenoh's lease — the tool is released as when a TCP master disconnects.
 //! A master that declares no token within [`GRACE`] loses the tool, so a
@@ -32,10 +33,12 @@ pub struct ClaimRequest {
 }
 
 /// A lease taken over Zenoh, until its token is seen and while it lives.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Watched {
     /// Declare the token by then (none once seen).
     deadline: Option<Instant>,
+    /// The liveliness token it was told to declare.
+    token: String,
 }
 
 /// The Zenoh masters and their liveliness.
@@ -110,37 +113,47 @@ impl Leases {
             }
         }
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
-        let (lease, _) = self.path.control.take_tool(id, "a Zenoh client")?;
+        let (lease, _) = self
+            .path
+            .control
+            .take_tool(id, "a Zenoh client")
+            .map_err(|r| self.path.refused(&caller, r))?;
+        let token = self.keys.master(id, nonce());
         self.watched().insert(
             id,
             Watched {
                 deadline: Some(Instant::now() + GRACE),
+                token: token.clone(),
             },
         );
         tracing::info!(id, name = %req.name, "a Zenoh client claimed the tool");
         Ok(serde_json::json!({
             "client": id,
             "key": format!("{:016x}", lease.shm_key),
-            "liveliness": self.keys.master(id),
+            "liveliness": token,
             "grace_s": GRACE.as_secs_f64(),
         }))
     }
 
-    /// A liveliness token under `master/*` appeared.
+    /// A liveliness token under `master/**` appeared.
     pub fn alive(&self, key: &str) {
         if let Some(id) = self.keys.master_of(key) {
-            if let Some(w) = self.watched().get_mut(&id) {
+            if let Some(w) = self.watched().get_mut(&id).filter(|w| w.token == key) {
                 w.deadline = None;
             }
         }
     }
 
-    /// A liveliness token under `master/*` went: that master is gone.
+    /// A liveliness token under `master/**` went: if it is the one a
+    /// master was told to declare, that master is gone.
     pub fn gone(&self, key: &str) {
         let Some(id) = self.keys.master_of(key) else {
             return;
         };
-        if self.watched().remove(&id).is_some() {
+        let mut watched = self.watched();
+        if watched.get(&id).is_some_and(|w| w.token == key) {
+            watched.remove(&id);
+            drop(watched);
             tracing::info!(id, "a Zenoh master's liveliness token is gone");
             self.path.client_gone(id);
         }
@@ -158,8 +171,7 @@ impl Leases {
             self.watched().remove(&id);
             tracing::warn!(
                 id,
-                "a Zenoh master declared no liveliness token {} within {:?}: tool released",
-                self.keys.master(id),
+                "a Zenoh master declared no liveliness token within {:?}: tool released",
                 GRACE
             );
             self.path.client_gone(id);
@@ -173,4 +185,15 @@ impl Leases {
             self.path.client_gone(id);
         }
     }
+}
+
+/// 64 bits from the OS's generator: a token name no other peer can guess.
+fn nonce() -> u64 {
+    let mut b = [0u8; 8];
+    // On failure the name is still unique by its client id; only the
+    // protection against other peers is lost, and that is logged.
+    if let Err(e) = getrandom::fill(&mut b) {
+        tracing::warn!("no randomness for a liveliness token's name: {e}");
+    }
+    u64::from_le_bytes(b)
 }

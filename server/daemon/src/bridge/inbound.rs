@@ -30,10 +30,17 @@ pub struct Inbound {
     path: Arc<CommandPath>,
     keys: BridgeKeys,
     rate: f64,
-    /// Per master, and one for every keyless sender together.
+    /// Per master.
     buckets: Mutex<HashMap<Option<u64>, TokenBucket>>,
+    /// Refusals of senders without the master's key (unreadable, keyless,
+    /// a stale key) published at most this often, all of them together:
+    /// a flood of them must not crowd the frames out of the bridge's queue.
+    anonymous_told: Mutex<TokenBucket>,
     out: SyncSender<Outbound>,
 }
+
+/// Refusals a second published for senders without the master's key.
+const ANONYMOUS_REFUSALS_PER_S: f64 = 20.0;
 
 impl Inbound {
     pub fn new(
@@ -47,6 +54,7 @@ impl Inbound {
             keys,
             rate,
             buckets: Mutex::default(),
+            anonymous_told: Mutex::new(TokenBucket::new(ANONYMOUS_REFUSALS_PER_S)),
             out,
         }
     }
@@ -57,15 +65,24 @@ impl Inbound {
             Ok(()) => return,
             Err(e) => e,
         };
+        // Logged always (the log holds back repeats itself).
         let r = self.path.refused(&caller, refusal);
+        if caller.client.is_none()
+            && !self
+                .anonymous_told
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+        {
+            return;
+        }
         let told = serde_json::json!({
             "client": caller.client,
             "seq": r.seq,
             "code": format!("{:?}", r.code),
             "message": r.message,
         });
-        // Refusals share the bridge's queue: a flood of bad commands
-        // cannot make this callback wait.
+        // Refusals share the bridge's queue: never waited on here.
         let _ = self.out.try_send(Outbound::Refusal(told.to_string()));
     }
 
@@ -124,7 +141,7 @@ impl Inbound {
         let mut b = self.buckets.lock().unwrap_or_else(|p| p.into_inner());
         if b.len() > 1024 {
             // Leases come and go; their buckets need not stay.
-            b.retain(|k, _| k.is_none() || *k == self.path.control.holder());
+            b.retain(|k, _| *k == self.path.control.holder());
         }
         b.entry(client)
             .or_insert_with(|| TokenBucket::new(self.rate))
