@@ -2,6 +2,11 @@
 //! at ten times its stable step) is caught in the step it happens, rolled
 //! back, reported as FAULT with the reason, and recovered by halving the
 //! step — the process keeps running and the clients stay connected.
+//!
+//! The scene diverges on its own within a few ticks of starting, before a
+//! client on a loaded machine may have subscribed; the test therefore
+//! pauses and resets it once the observer listens, and follows the
+//! divergence from rest again (stepping is deterministic, so it recurs).
 
 mod common;
 
@@ -23,11 +28,27 @@ fn a_diverging_step_is_rolled_back_reported_and_recovered_from() {
         state: true,
         stats: false,
     }));
+    // A frame means the subscription is live; from then on the observer
+    // sees every state change.
+    observer.until(20_000, |o| {
+        matches!(o, Output::Displacements(_)).then_some(())
+    });
+    let (mut master, _) = Client::hello(&server.addr, Role::Master);
+    master.send(&Command::Pause);
+    master.send(&Command::Reset);
+    // Paused at rest, whether it was stepping, recovering or stopped: what
+    // the observer sees after this it sees from rest.
+    let paused = observer.until(20_000, |o| match o {
+        Output::State(s) if s.state == ServerState::Paused => Some(s),
+        _ => None,
+    });
+    master.send(&Command::Resume);
     // FAULT with the reason, in the tick it happened.
     let fault = observer.until(20_000, |o| match o {
         Output::State(s) if s.state == ServerState::Fault => Some(s),
         _ => None,
     });
+    assert!(fault.tick > paused.tick, "{fault:?} after {paused:?}");
     assert!(fault.reason.contains("rolled back"), "{fault:?}");
     assert!(fault.reason.contains("sub-steps"), "{fault:?}");
     // Then stepping again (Enabled), the state finite, the client still
