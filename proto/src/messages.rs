@@ -98,6 +98,30 @@ pub enum ForceTarget {
     SurfacePoint([f64; 3]),
 }
 
+impl ForceTarget {
+    /// The target of a force named by keyword, as JSON and Python clients
+    /// name it: exactly one of `node`, `nodes`, `nearest_to` and
+    /// `surface_point` must be given; otherwise the error says so.
+    pub fn exactly_one(
+        node: Option<u32>,
+        nodes: Option<Vec<u32>>,
+        nearest_to: Option<[f64; 3]>,
+        surface_point: Option<[f64; 3]>,
+    ) -> Result<ForceTarget, &'static str> {
+        let targets = [
+            node.map(ForceTarget::Node),
+            nodes.map(ForceTarget::Nodes),
+            nearest_to.map(ForceTarget::NearestTo),
+            surface_point.map(ForceTarget::SurfacePoint),
+        ];
+        let mut given = targets.into_iter().flatten();
+        match (given.next(), given.next()) {
+            (Some(target), None) => Ok(target),
+            _ => Err("servo_cf: give exactly one of node, nodes, nearest_to and surface_point"),
+        }
+    }
+}
+
 /// Which streams a client wants; a new subscription replaces the old.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Subscribe {
@@ -297,4 +321,25 @@ pub struct ErrorReport {
     pub seq: Option<u64>,
     pub code: ErrorCode,
     pub message: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_force_names_exactly_one_target() {
+        assert_eq!(
+            ForceTarget::exactly_one(None, None, Some([0.0, 0.0, 0.01]), None),
+            Ok(ForceTarget::NearestTo([0.0, 0.0, 0.01]))
+        );
+        assert_eq!(
+            ForceTarget::exactly_one(None, Some(vec![1, 2]), None, None),
+            Ok(ForceTarget::Nodes(vec![1, 2]))
+        );
+        for (node, point) in [(None, None), (Some(3), Some([0.0; 3]))] {
+            let e = ForceTarget::exactly_one(node, None, None, point).unwrap_err();
+            assert!(e.contains("exactly one of node"), "{e}");
+        }
+    }
 }

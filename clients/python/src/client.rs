@@ -208,18 +208,8 @@ impl Client {
         nearest_to: Option<[f64; 3]>,
         surface_point: Option<[f64; 3]>,
     ) -> PyResult<u64> {
-        let targets = [
-            node.map(ForceTarget::Node),
-            nodes.map(ForceTarget::Nodes),
-            nearest_to.map(ForceTarget::NearestTo),
-            surface_point.map(ForceTarget::SurfacePoint),
-        ];
-        let mut given = targets.into_iter().flatten();
-        let (Some(target), None) = (given.next(), given.next()) else {
-            return Err(PyValueError::new_err(
-                "servo_cf: give exactly one of node, nodes, nearest_to, surface_point",
-            ));
-        };
+        let target = ForceTarget::exactly_one(node, nodes, nearest_to, surface_point)
+            .map_err(PyValueError::new_err)?;
         let seq = self.next_seq();
         self.send(Command::ServoCf(ServoCf {
             seq,

@@ -64,19 +64,7 @@ impl JsonCommand {
                 nearest_to,
                 surface_point,
             } => {
-                let targets = [
-                    node.map(ForceTarget::Node),
-                    nodes.map(ForceTarget::Nodes),
-                    nearest_to.map(ForceTarget::NearestTo),
-                    surface_point.map(ForceTarget::SurfacePoint),
-                ];
-                let mut given = targets.into_iter().flatten();
-                let (Some(target), None) = (given.next(), given.next()) else {
-                    return Err(
-                        "servo_cf: give exactly one of node, nodes, nearest_to and surface_point"
-                            .into(),
-                    );
-                };
+                let target = ForceTarget::exactly_one(node, nodes, nearest_to, surface_point)?;
                 Command::ServoCf(ServoCf {
                     seq,
                     force_n,
