@@ -5,10 +5,13 @@
 //! time (about 20 s) and traffic (loopback only). `VESSELD=path` runs it
 //! against another server binary.
 
+mod common;
+
+use common::{pct, unix_ns};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Command as Process, Stdio};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use vesselsim_proto::codec::{decode, encode, FrameBuffer, DEFAULT_MAX_FRAME};
 use vesselsim_proto::messages::*;
 use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
@@ -66,18 +69,6 @@ impl Client {
             stats,
         }));
     }
-}
-
-fn unix_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
-
-fn pct(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 fn stats_after(c: &mut Client, wait: Duration) -> StepStats {

@@ -8,28 +8,19 @@
 //! the loop's rate (zenoh_frame_hz = 1000) to load the bridge the most.
 //! Bridge off and on alternate twice; about a minute, loopback only. `VESSELD=path` runs another server binary.
 
+mod common;
+
+use common::{pct, unix_ns};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command as Process, Stdio};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use vesselsim_proto::bridge::{decode_contact, decode_displacements, BridgeKeys};
 use vesselsim_proto::codec::{decode, encode, FrameBuffer, DEFAULT_MAX_FRAME};
 use vesselsim_proto::messages::*;
 use vesselsim_proto::{MAGIC, PROTOCOL_VERSION};
 use zenoh::Wait;
-
-fn unix_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
-
-fn pct(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[((v.len() - 1) as f64 * q).round() as usize]
-}
 
 /// A server, the TCP address it printed, and its stdout kept open.
 struct Server {
