@@ -160,6 +160,11 @@ def walkthrough(endpoint, instance, token):
     r = streams.refusal(None)
     assert r["code"] == "BadFrame" and "cannot read the command" in r["message"], r
 
+    # A browse of every key is answered by the scene and the state, and is
+    # no claim: the tool stays free for the claim below.
+    browsed = {str(r.ok.key_expr) for r in s.get(f"{prefix}/**", timeout=10.0) if r.ok is not None}
+    assert browsed == {f"{prefix}/scene", f"{prefix}/state"}, browsed
+
     if token is not None:
         kind, r = query(s, f"{prefix}/claim", json.dumps({"name": "pytest"}))
         assert kind == "err" and r["code"] == "Unauthorized", r

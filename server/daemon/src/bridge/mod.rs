@@ -236,21 +236,29 @@ fn declare(
     let scene = scene.to_string();
     let latest = state.clone();
     let claims = leases.clone();
+    let claim_key = keys.claim.clone();
+    let (scene_key, state_key) = (keys.scene.clone(), keys.state.clone());
     let queryables = vec![
         session
             .declare_queryable(keys.scene.clone())
-            .callback(move |q| reply_json(&q, Ok(scene.clone())))
+            .callback(move |q| reply_json(&q, &scene_key, Ok(scene.clone())))
             .wait()?,
         session
             .declare_queryable(keys.state.clone())
             .callback(move |q| {
                 let s = latest.lock().map(|s| s.clone()).unwrap_or_default();
-                reply_json(&q, Ok(s))
+                reply_json(&q, &state_key, Ok(s))
             })
             .wait()?,
         session
             .declare_queryable(keys.claim.clone())
             .callback(move |q| {
+                // A claim names its key: a query on a wildcard that only
+                // covers it (a tool listing `vesselsim/**`) is not one, and
+                // must not take the tool.
+                if q.key_expr().as_str() != claim_key {
+                    return;
+                }
                 let payload = q
                     .payload()
                     .map(|p| p.to_bytes().to_vec())
@@ -259,7 +267,7 @@ fn declare(
                     serde_json::json!({"code": format!("{:?}", r.code), "message": r.message})
                         .to_string()
                 });
-                reply_json(&q, answer)
+                reply_json(&q, &claim_key, answer)
             })
             .wait()?,
     ];
@@ -306,10 +314,12 @@ fn declare(
 }
 
 /// Answers a query with JSON, or with an error reply carrying JSON.
-fn reply_json(q: &zenoh::query::Query, answer: Result<String, String>) {
+/// Replies to `q` under the queryable's own `key` (the query's may be a
+/// wildcard that also covers others).
+fn reply_json(q: &zenoh::query::Query, key: &str, answer: Result<String, String>) {
     let sent = match answer {
         Ok(body) => q
-            .reply(q.key_expr().clone(), body)
+            .reply(key.to_string(), body)
             .encoding(Encoding::APPLICATION_JSON)
             .wait(),
         Err(body) => q
