@@ -58,9 +58,10 @@ impl BridgeKeys {
         }
     }
 
-    /// The liveliness token master `client` declares: the nonce, given
-    /// only in the claim's answer, keeps other peers from declaring (or
-    /// dropping) a token of the same name.
+    /// The liveliness token master `client` declares: the nonce, given in
+    /// the claim's answer, keeps a peer that has not seen the token from
+    /// declaring one that counts (once declared, every peer that subscribes
+    /// to liveliness on `master/**` sees its name).
     pub fn master(&self, client: u64, nonce: u64) -> String {
         format!("{}/master/{client}/{nonce:016x}", self.prefix)
     }

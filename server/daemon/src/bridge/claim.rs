@@ -2,8 +2,10 @@
 //! master is admitted by a query on `claim` (its token checked, the tool
 //! taken under `master_policy` as every transport's master takes it) and
 //! answered with a key its commands carry; it holds the tool while its
-//! liveliness token `master/<client>/<nonce>` lives (the nonce, told only
-//! to it, keeps other peers from declaring or dropping that token). When the token goes — the
+//! liveliness token `master/<client>/<nonce>` lives (the nonce, in the
+//! claim's answer, keeps a peer that has not seen the token from declaring
+//! one that counts; any peer that subscribes to liveliness on `master/**`
+//! sees it, see docs/security.md). When the token goes — the
 //! client undeclared it, closed its session, or its host fell silent past
 //! Zenoh's lease — the tool is released as when a TCP master disconnects.
 //! A master that declares no token within [`GRACE`] loses the tool, so a
