@@ -49,23 +49,30 @@ impl BridgeFeed {
         }
     }
 
-    fn send(&self, item: Outbound) {
-        if self.tx.try_send(item).is_err() {
+    /// Whether `item` was queued.
+    fn send(&self, item: Outbound) -> bool {
+        let queued = self.tx.try_send(item).is_ok();
+        if !queued {
             self.lost.fetch_add(1, Ordering::Relaxed);
         }
+        queued
     }
 
     /// Takes the tick's snapshot.
     pub fn offer(&mut self, snap: &Snapshot) {
         // A fault is reported at every tick that has one (each is a new
         // divergence caught), other states on change: as TCP does.
-        if self.last_state != Some(snap.state) || snap.fault.is_some() {
+        // A change is taken as told only once it is queued: one dropped on
+        // a full queue is offered again next tick, or subscribers (and the
+        // `state` queryable) would keep the old state until the next change.
+        if (self.last_state != Some(snap.state) || snap.fault.is_some())
+            && self.send(Outbound::State(state_json(snap)))
+        {
             self.last_state = Some(snap.state);
-            self.send(Outbound::State(state_json(snap)));
         }
         let c = &snap.contact;
-        self.send(Outbound::Contact(encode_contact(&ShmContact::from(c))));
-        self.send(Outbound::Wrench(encode_wrench_stamped(
+        let _ = self.send(Outbound::Contact(encode_contact(&ShmContact::from(c))));
+        let _ = self.send(Outbound::Wrench(encode_wrench_stamped(
             c.step_end_unix_ns,
             WRENCH_FRAME,
             c.force_n,
@@ -80,7 +87,7 @@ impl BridgeFeed {
                 state: snap.state as u32,
                 node_count: snap.displacements.len() as u32,
             };
-            self.send(Outbound::Displacements(encode_displacements(
+            let _ = self.send(Outbound::Displacements(encode_displacements(
                 &header,
                 &snap.displacements,
             )));
@@ -106,4 +113,45 @@ pub fn state_json(snap: &Snapshot) -> String {
         "reason": snap.fault.map(|f| f.to_string()).unwrap_or_default(),
     })
     .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::mpsc::sync_channel;
+
+    #[test]
+    fn a_state_change_dropped_on_a_full_queue_is_offered_again() {
+        // Room for one payload: a tick's state fills it, and the next
+        // tick's change finds it full.
+        let (tx, rx) = sync_channel(1);
+        let mut feed = BridgeFeed::new(tx, 1000.0, 1.0);
+        let shared = crate::shared::Shared::new(4, 0, 1, 1);
+        let mut snap = shared.free.pop().expect("one snapshot");
+        snap.state = ServerState::Enabled;
+        feed.offer(&snap);
+        snap.tick = 1;
+        snap.state = ServerState::Paused;
+        feed.offer(&snap);
+        let told: Vec<String> = rx
+            .try_iter()
+            .map(|o| match o {
+                Outbound::State(s) => s,
+                other => panic!("{other:?} queued before the state"),
+            })
+            .collect();
+        assert_eq!(told.len(), 1);
+        assert!(told[0].contains("\"enabled\""), "{told:?}");
+        assert!(feed.lost.load(Ordering::Relaxed) > 0);
+        // The queue has room again: the change that was lost is told.
+        snap.tick = 2;
+        feed.offer(&snap);
+        match rx.try_recv() {
+            Ok(Outbound::State(s)) => assert!(s.contains("\"paused\""), "{s}"),
+            other => panic!("the paused state was not told again: {other:?}"),
+        }
+        // The queue is empty: the feed's stop, sent when dropped, fits.
+        drop(feed);
+        assert!(matches!(rx.try_recv(), Ok(Outbound::Stop)));
+    }
 }
