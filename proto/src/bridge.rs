@@ -13,8 +13,8 @@
 //! | `contact` | put, every tick | [`CONTACT_BYTES`] bytes, [`ShmContact`] field order |
 //! | `state` | put on each change; also a queryable | JSON `{"state", "tick", "sim_time_s", "reason"}` |
 //! | `scene` | queryable | JSON scene description (rest positions, surface, tool, rates) |
-//! | `claim` | queryable | asks for the tool: JSON `{"name", "token"}` → `{"client", "key", "liveliness"}` or an error reply |
-//! | `command` | subscribed by the server | JSON `{"key", "seq", "command": {"type": …}}` |
+//! | `claim` | queryable | asks for the tool: JSON `{"name", "token"}` → `{"client", "secret", "liveliness", "grace_s"}` or an error reply |
+//! | `command` | subscribed by the server | JSON `{"client", "seq", "command": {"type": …}}`, attachment: HMAC-SHA256 of the payload under the secret, hex |
 //! | `refusals` | put | JSON `{"client", "seq", "code", "message"}` for every command refused |
 //! | `master/<client>/<nonce>` | liveliness token, declared by the master (the claim's answer names it) | while it lives, the master holds the tool |
 //! | `server` | liveliness token, declared by the server | the server is up |

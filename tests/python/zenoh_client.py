@@ -2,9 +2,11 @@
 Python binding, not our code): what a renderer or a console on another host
 does through `vesseld serve --zenoh`. It finds the server by its liveliness
 token, reads the scene, decodes the displacement frames and contact samples
-by the layouts in proto/src/bridge.rs, claims the tool, presses the wall and
-feels it, is told why bad commands are refused, and sees the tool released
-when its liveliness token goes. The force also comes as ROS 2's
+by the layouts in proto/src/bridge.rs, claims the tool, signs its commands
+(HMAC-SHA256 by Python's own hmac), presses the wall and feels it, is told
+why bad commands are refused, sees a second peer that snoops on the
+commands fail to forge or replay one, and sees the tool released when its
+liveliness token goes. The force also comes as ROS 2's
 geometry_msgs/msg/WrenchStamped: read here by rosbags, a ROS 2 CDR
 implementation we did not write, it must be the contact sample's force.
 
@@ -20,6 +22,8 @@ Usage:
 Exits non-zero with the failed check.
 """
 
+import hashlib
+import hmac
 import json
 import math
 import struct
@@ -151,7 +155,7 @@ def walkthrough(endpoint, instance, token):
     c = contact(streams.next(streams.contact))
     assert c["state"] == ENABLED and not c["in_contact"], c
 
-    # Without the master's key, nothing controls the tool.
+    # Unsigned, nothing controls the tool.
     s.put(f"{prefix}/command", json.dumps(
         {"seq": 1, "command": {"type": "servo_cp", "position_m": [0, 0, 0.015]}}))
     r = streams.refusal(1)
@@ -173,15 +177,22 @@ def walkthrough(endpoint, instance, token):
     claim = json.dumps({"name": "pytest", "token": token})
     kind, lease = query(s, f"{prefix}/claim", claim)
     claimed_at = time.time()
-    assert kind == "ok" and len(lease["key"]) == 16, lease
+    assert kind == "ok" and len(bytes.fromhex(lease["secret"])) == 32, lease
     live = s.liveliness().declare_token(lease["liveliness"])
-    # One master at a time.
+    # One master at a time. The other peer also sees every command.
     other = session(endpoint)
+    snoop = other.declare_subscriber(f"{prefix}/command")
     kind, r = query(other, f"{prefix}/claim", claim)
     assert kind == "err" and r["code"] == "MasterTaken" and "holds the tool" in r["message"], r
 
-    def send(seq, command, key=lease["key"]):
-        s.put(f"{prefix}/command", json.dumps({"key": key, "seq": seq, "command": command}))
+    def signed(seq, command):
+        body = json.dumps({"client": lease["client"], "seq": seq, "command": command}).encode()
+        mac = hmac.new(bytes.fromhex(lease["secret"]), body, hashlib.sha256).hexdigest()
+        return body, mac
+
+    def send(seq, command):
+        body, mac = signed(seq, command)
+        s.put(f"{prefix}/command", body, attachment=mac)
 
     send(2, {"type": "servo_cp", "position_m": [0.5, 0.0, 0.015]})
     r = streams.refusal(2)
@@ -195,6 +206,26 @@ def walkthrough(endpoint, instance, token):
     send(4, {"type": "servo_cp", "position_m": [0.0, 0.0, 0.015]})
     free = streams.settled()
     send(5, {"type": "servo_cp", "position_m": [0.0025, 0.0, 0.015]})
+    # The snooping peer saw command 4 go by (the tool back in the lumen).
+    # Replayed as it was, edited under its MAC, or sent with the master's
+    # id and no MAC, it is refused: were any applied, the tool would leave
+    # the wall and the dent below would not be there.
+    seen = None
+    while seen is None or json.loads(seen.payload.to_bytes())["seq"] != 4:
+        seen = streams.next(snoop)
+    assert seen.attachment is not None, "the master's command went unsigned"
+    other.put(f"{prefix}/command", seen.payload, attachment=seen.attachment)
+    r = streams.refusal(4)
+    assert r["code"] == "NotAllowed" and "replayed" in r["message"], r
+    forged = json.loads(seen.payload.to_bytes())
+    forged["seq"] = 40
+    other.put(f"{prefix}/command", json.dumps(forged), attachment=seen.attachment)
+    r = streams.refusal(40)
+    assert r["code"] == "NotAllowed" and "forged" in r["message"], r
+    forged["seq"] = 41
+    other.put(f"{prefix}/command", json.dumps(forged))
+    r = streams.refusal(41)
+    assert r["code"] == "NotAllowed" and "unsigned" in r["message"], r
     pressed = streams.settled(40)
     near = np.linalg.norm(rest - [0.003, 0.0, 0.015], axis=1) < 1.5e-3
     outward = (pressed - free)[near, 0].max()
@@ -241,13 +272,13 @@ def walkthrough(endpoint, instance, token):
     assert kind == "err" and r["code"] == "MasterTaken", f"a forged token ended the lease: {r}"
 
     # The token gone, the lease ends (past the grace, nothing else could
-    # end it): the old key no longer works, and another client may claim.
+    # end it): the old secret no longer works, and another client may claim.
     live.undeclare()
     kind, second = poll_claim(other, prefix, claim, 10.0)
     assert kind == "ok", f"the lease did not end with its token: {second}"
     send(6, {"type": "clear_forces"})
     r = streams.refusal(6)
-    assert r["code"] == "NotAllowed" and "does not hold the tool" in r["message"], r
+    assert r["code"] == "NotAllowed" and "holds no lease" in r["message"], r
 
     # A master that declares no token loses the tool when the grace ends,
     # not before.

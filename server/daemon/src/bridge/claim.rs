@@ -1,7 +1,8 @@
 //! Who holds the tool over Zenoh. Zenoh has no connection to end, so a
 //! master is admitted by a query on `claim` (its token checked, the tool
 //! taken under `master_policy` as every transport's master takes it) and
-//! answered with a key its commands carry; it holds the tool while its
+//! answered with its client id and the secret its commands are signed with
+//! ([`super::auth`]); it holds the tool while its
 //! liveliness token `master/<client>/<nonce>` lives (the nonce, in the
 //! claim's answer, keeps a peer that has not seen the token from declaring
 //! one that counts; any peer that subscribes to liveliness on `master/**`
@@ -11,6 +12,7 @@
 //! A master that declares no token within [`GRACE`] loses the tool, so a
 //! claim cannot hold it forever.
 
+use super::auth::CommandKey;
 use crate::command::{Caller, CommandPath, Refusal, Transport};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -41,7 +43,12 @@ struct Watched {
     deadline: Option<Instant>,
     /// The liveliness token it was told to declare.
     token: String,
+    /// What its commands are signed with.
+    key: CommandKey,
 }
+
+/// The most a claim's payload may be: a name and a token.
+pub const MAX_CLAIM_BYTES: usize = 4096;
 
 /// The Zenoh masters and their liveliness.
 pub struct Leases {
@@ -90,6 +97,16 @@ impl Leases {
                 },
             )
         };
+        if payload.len() > MAX_CLAIM_BYTES {
+            return Err(refuse(
+                ErrorCode::FrameTooLarge,
+                format!(
+                    "the claim on {} is {} bytes; at most {MAX_CLAIM_BYTES}",
+                    self.keys.claim,
+                    payload.len()
+                ),
+            ));
+        }
         let req: ClaimRequest = if payload.iter().all(u8::is_ascii_whitespace) {
             ClaimRequest::default()
         } else {
@@ -114,27 +131,43 @@ impl Leases {
                 return Err(refuse(ErrorCode::Unauthorized, why.into()));
             }
         }
+        // Before the tool is taken: a claim that cannot be given a secret
+        // changes nothing.
+        let key = CommandKey::fresh().map_err(|why| refuse(ErrorCode::Busy, why))?;
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
-        let (lease, _) = self
-            .path
+        self.path
             .control
             .take_tool(id, "a Zenoh client")
             .map_err(|r| self.path.refused(&caller, r))?;
         let token = self.keys.master(id, nonce());
+        let secret = key.secret_hex();
         self.watched().insert(
             id,
             Watched {
                 deadline: Some(Instant::now() + GRACE),
                 token: token.clone(),
+                key,
             },
         );
         tracing::info!(id, name = %req.name, "a Zenoh client claimed the tool");
         Ok(serde_json::json!({
             "client": id,
-            "key": format!("{:016x}", lease.shm_key),
+            "secret": secret,
             "liveliness": token,
             "grace_s": GRACE.as_secs_f64(),
         }))
+    }
+
+    /// Whether a command `payload` with `mac` comes from Zenoh master
+    /// `client` and is new ([`CommandKey::admit`]).
+    pub fn admit(&self, client: u64, seq: u64, payload: &[u8], mac: &[u8]) -> Result<(), String> {
+        let claim = &self.keys.claim;
+        match self.watched().get_mut(&client) {
+            Some(w) => w.key.admit(seq, payload, mac),
+            None => Err(format!(
+                "client {client} holds no lease over Zenoh (never claimed, or its lease ended); claim the tool with a query on {claim}"
+            )),
+        }
     }
 
     /// A liveliness token under `master/**` appeared.

@@ -1,12 +1,14 @@
 //! Commands that arrive over Zenoh, on `vesselsim/<instance>/command`:
-//! JSON `{"key": "<hex>", "seq": n, "command": {"type": …}}` (the command
-//! as [`crate::json_command`] reads it). The key is the one a claim
-//! answered with; it names the master, and a command without the current
-//! master's key does not control the tool. From there each command takes
-//! the one [`CommandPath`] every transport's commands take; a refusal is
-//! published on `refusals` with the client, the sequence number, the code
-//! and the reason.
+//! JSON `{"client": id, "seq": n, "command": {"type": …}}` (the command as
+//! [`crate::json_command`] reads it), signed: the sample's attachment is
+//! the MAC of the payload's bytes under the secret the claim answered with
+//! ([`super::auth`]). A command that is not the master's own — unsigned,
+//! forged, edited, replayed — does not control the tool. From there each
+//! command takes the one [`CommandPath`] every transport's commands take; a
+//! refusal is published on `refusals` with the client, the sequence number,
+//! the code and the reason.
 
+use super::claim::Leases;
 use super::feed::Outbound;
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
 use crate::json_command::JsonCommand;
@@ -20,37 +22,43 @@ use vesselsim_proto::messages::{ErrorCode, Role};
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Envelope {
-    key: Option<String>,
+    client: Option<u64>,
     #[serde(default)]
     seq: u64,
     command: JsonCommand,
 }
 
+/// The most a command's payload may be: a pose, a force, a few fields.
+pub const MAX_COMMAND_BYTES: usize = 16 * 1024;
+
 pub struct Inbound {
     path: Arc<CommandPath>,
+    leases: Arc<Leases>,
     keys: BridgeKeys,
     rate: f64,
     /// Per master.
     buckets: Mutex<HashMap<Option<u64>, TokenBucket>>,
-    /// Refusals of senders without the master's key (unreadable, keyless,
-    /// a stale key) published at most this often, all of them together:
+    /// Refusals of commands that are no master's own (unreadable, unsigned,
+    /// forged, replayed, a lease that ended) published at most this often, all of them together:
     /// a flood of them must not crowd the frames out of the bridge's queue.
     anonymous_told: Mutex<TokenBucket>,
     out: SyncSender<Outbound>,
 }
 
-/// Refusals a second published for senders without the master's key.
+/// Refusals a second published for commands that are no master's own.
 const ANONYMOUS_REFUSALS_PER_S: f64 = 20.0;
 
 impl Inbound {
     pub fn new(
         path: Arc<CommandPath>,
+        leases: Arc<Leases>,
         keys: BridgeKeys,
         rate: f64,
         out: SyncSender<Outbound>,
     ) -> Inbound {
         Inbound {
             path,
+            leases,
             keys,
             rate,
             buckets: Mutex::default(),
@@ -59,9 +67,10 @@ impl Inbound {
         }
     }
 
-    /// One sample on `command`: submitted, or its refusal published.
-    pub fn on_sample(&self, payload: &[u8]) {
-        let (caller, refusal) = match self.handle(payload) {
+    /// One sample on `command`, with its attachment: submitted, or its
+    /// refusal published.
+    pub fn on_sample(&self, payload: &[u8], mac: Option<&[u8]>) {
+        let (caller, refusal) = match self.handle(payload, mac) {
             Ok(()) => return,
             Err(e) => e,
         };
@@ -86,23 +95,31 @@ impl Inbound {
         let _ = self.out.try_send(Outbound::Refusal(told.to_string()));
     }
 
-    fn handle(&self, payload: &[u8]) -> Result<(), (Caller, Refusal)> {
+    fn handle(&self, payload: &[u8], mac: Option<&[u8]>) -> Result<(), (Caller, Refusal)> {
         let anonymous = Caller {
             transport: Transport::Zenoh,
             client: None,
             role: Role::Observer,
         };
         let refuse = |code, message: String, seq: Option<u64>| Refusal { seq, code, message };
+        if payload.len() > MAX_COMMAND_BYTES {
+            let why = format!(
+                "the command on {} is {} bytes; at most {MAX_COMMAND_BYTES}",
+                self.keys.command,
+                payload.len()
+            );
+            return Err((anonymous, refuse(ErrorCode::FrameTooLarge, why, None)));
+        }
         let env: Envelope = serde_json::from_slice(payload).map_err(|e| {
             let why = format!(
-                "cannot read the command on {}: {e}; expected {{\"key\": …, \"seq\": …, \"command\": {{\"type\": …}}}}",
+                "cannot read the command on {}: {e}; expected {{\"client\": …, \"seq\": …, \"command\": {{\"type\": …}}}}",
                 self.keys.command
             );
             (anonymous, refuse(ErrorCode::BadFrame, why, None))
         })?;
         let seq = Some(env.seq);
         let caller = self
-            .caller(env.key.as_deref())
+            .caller(env.client, env.seq, payload, mac)
             .map_err(|why| (anonymous, refuse(ErrorCode::NotAllowed, why, seq)))?;
         if !self.take(caller.client) {
             return Err((caller, over_rate(seq, self.rate)));
@@ -117,24 +134,26 @@ impl Inbound {
         self.path.submit(&caller, &cmd).map_err(|r| (caller, r))
     }
 
-    /// The master whose key `key` is; every command here controls the
-    /// tool, so one without it is refused with how to get one.
-    fn caller(&self, key: Option<&str>) -> Result<Caller, String> {
+    /// The Zenoh master that signed this command; every command here
+    /// controls the tool, so one that is not a master's own is refused
+    /// with how to become one.
+    fn caller(
+        &self,
+        client: Option<u64>,
+        seq: u64,
+        payload: &[u8],
+        mac: Option<&[u8]>,
+    ) -> Result<Caller, String> {
         let claim = &self.keys.claim;
-        let Some(key) = key else {
-            return Err(format!("a command without the master's key may not control the tool; claim it with a query on {claim} and send its \"key\""));
+        let (Some(client), Some(mac)) = (client, mac) else {
+            return Err(format!("an unsigned command may not control the tool; claim it with a query on {claim}, then send your \"client\" id in the command and, as the sample's attachment, HMAC-SHA256 of the payload under the claim's \"secret\" in hex"));
         };
-        let master = u64::from_str_radix(key, 16)
-            .ok()
-            .and_then(|k| self.path.control.by_key(k));
-        match master {
-            Some(id) => Ok(Caller {
-                transport: Transport::Zenoh,
-                client: Some(id),
-                role: Role::Master,
-            }),
-            None => Err(format!("the key {key:?} does not hold the tool (never given, or its lease ended); claim again with a query on {claim}")),
-        }
+        self.leases.admit(client, seq, payload, mac)?;
+        Ok(Caller {
+            transport: Transport::Zenoh,
+            client: Some(client),
+            role: Role::Master,
+        })
     }
 
     fn take(&self, client: Option<u64>) -> bool {

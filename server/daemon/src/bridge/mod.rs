@@ -15,6 +15,7 @@
 //! thread hands it payloads through a bounded queue and never waits, the
 //! simulation thread never sees it.
 
+mod auth;
 mod claim;
 mod feed;
 mod inbound;
@@ -76,7 +77,10 @@ pub fn zenoh_config(file: Option<&Path>, listen: &str) -> Result<zenoh::Config> 
 }
 
 /// The endpoints a configuration listens on, and a warning for each that
-/// is reachable from other hosts in the clear and unauthenticated.
+/// other hosts reach in the clear: unauthenticated, anyone who reaches it
+/// joins; authenticated by user and password, anyone on the path still
+/// reads the stream and the secret a claim is answered with (only TLS
+/// hides them).
 pub fn listen_endpoints(c: &zenoh::Config) -> (Vec<String>, Vec<String>) {
     let list: Vec<String> = c
         .get_json("listen/endpoints")
@@ -101,8 +105,14 @@ pub fn listen_endpoints(c: &zenoh::Config) -> (Vec<String>, Vec<String>) {
         .is_ok_and(|u| u != "null");
     let warnings = list
         .iter()
-        .filter(|e| !authenticated && !e.starts_with("tls/") && !is_loopback(e))
-        .map(|e| format!("the Zenoh bridge listens on {e} in the clear and unauthenticated: anyone who reaches it reads the stream and sees the claim's token (see docs/security.md)"))
+        .filter(|e| !e.starts_with("tls/") && !is_loopback(e))
+        .map(|e| {
+            if authenticated {
+                format!("the Zenoh bridge listens on {e} in the clear: peers must give the password, but anyone on the path reads the stream and the secret a claim is answered with; use tls/ (see docs/security.md)")
+            } else {
+                format!("the Zenoh bridge listens on {e} in the clear and unauthenticated: anyone who reaches it reads the stream and may claim the tool with the token it sees go by (see docs/security.md)")
+            }
+        })
         .collect();
     (list, warnings)
 }
@@ -137,6 +147,7 @@ pub fn start(
     ));
     let inbound = Arc::new(Inbound::new(
         path,
+        leases.clone(),
         keys.clone(),
         settings.max_commands_per_s,
         tx.clone(),
@@ -276,7 +287,10 @@ fn declare(
     let subscribers = vec![
         session
             .declare_subscriber(keys.command.clone())
-            .callback(move |s| commands.on_sample(&s.payload().to_bytes()))
+            .callback(move |s| {
+                let mac = s.attachment().map(|a| a.to_bytes());
+                commands.on_sample(&s.payload().to_bytes(), mac.as_deref())
+            })
             .wait()?,
         session
             .liveliness()
@@ -411,6 +425,22 @@ mod tests {
             let (_, warnings) = listen_endpoints(&c);
             assert_eq!(!warnings.is_empty(), warned, "{endpoint}: {warnings:?}");
         }
+    }
+
+    #[test]
+    fn a_password_on_a_plain_link_is_still_warned_about() {
+        let mut c = zenoh_config(None, "tcp/0.0.0.0:7447").unwrap();
+        c.insert_json5(
+            "transport/auth/usrpwd",
+            r#"{ user: "console", password: "x", dictionary_file: "/dev/null" }"#,
+        )
+        .unwrap();
+        let (_, warnings) = listen_endpoints(&c);
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(
+            warnings[0].contains("reads the stream and the secret"),
+            "{warnings:?}"
+        );
     }
 
     #[test]
