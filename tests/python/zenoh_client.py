@@ -6,7 +6,8 @@ by the layouts in proto/src/bridge.rs, claims the tool, signs its commands
 (HMAC-SHA256 by Python's own hmac), presses the wall and feels it, is told
 why bad commands are refused, sees a second peer that snoops on the
 commands fail to forge or replay one, and sees the tool released when its
-liveliness token goes. The force also comes as ROS 2's
+liveliness token goes, when it stops signing, and when it never declares
+a token. The force also comes as ROS 2's
 geometry_msgs/msg/WrenchStamped: read here by rosbags, a ROS 2 CDR
 implementation we did not write, it must be the contact sample's force.
 
@@ -28,6 +29,7 @@ import json
 import math
 import struct
 import sys
+import threading
 import time
 
 import numpy as np
@@ -132,6 +134,46 @@ class Streams:
         return u
 
 
+class Master:
+    """A claimed lease, used as a console uses it: each command numbered
+    and signed (HMAC-SHA256 of the payload under the claim's secret, as the
+    sample's attachment), and a thread signing keepalives while it holds the
+    tool, well within the silence the server allows."""
+
+    def __init__(self, s, prefix, lease):
+        self.s, self.key, self.lease = s, f"{prefix}/command", lease
+        self.seq = 0
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.thread = None
+
+    def send(self, command=None):
+        """Signs and puts `command` (None: a keepalive); its seq."""
+        # Numbered and put under one lock: the keepalive thread's samples
+        # must reach the server in the order of their numbers.
+        with self.lock:
+            self.seq += 1
+            envelope = {"client": self.lease["client"], "seq": self.seq}
+            if command is not None:
+                envelope["command"] = command
+            body = json.dumps(envelope).encode()
+            mac = hmac.new(bytes.fromhex(self.lease["secret"]), body, hashlib.sha256)
+            self.s.put(self.key, body, attachment=mac.hexdigest())
+            return self.seq
+
+    def keep(self):
+        def run():
+            while not self.stop.wait(self.lease["silence_s"] / 8):
+                self.send()
+        self.stop.clear()
+        self.thread = threading.Thread(target=run, daemon=True)
+        self.thread.start()
+
+    def quiet(self):
+        self.stop.set()
+        self.thread.join()
+
+
 def walkthrough(endpoint, instance, token):
     prefix = f"vesselsim/{instance}"
     s = session(endpoint)
@@ -176,55 +218,57 @@ def walkthrough(endpoint, instance, token):
         assert kind == "err" and r["code"] == "Unauthorized", r
     claim = json.dumps({"name": "pytest", "token": token})
     kind, lease = query(s, f"{prefix}/claim", claim)
-    claimed_at = time.time()
     assert kind == "ok" and len(bytes.fromhex(lease["secret"])) == 32, lease
+    claimed_at = time.time()
     live = s.liveliness().declare_token(lease["liveliness"])
+    master = Master(s, prefix, lease)
+    master.keep()
     # One master at a time. The other peer also sees every command.
     other = session(endpoint)
     snoop = other.declare_subscriber(f"{prefix}/command")
     kind, r = query(other, f"{prefix}/claim", claim)
     assert kind == "err" and r["code"] == "MasterTaken" and "holds the tool" in r["message"], r
 
-    def signed(seq, command):
-        body = json.dumps({"client": lease["client"], "seq": seq, "command": command}).encode()
-        mac = hmac.new(bytes.fromhex(lease["secret"]), body, hashlib.sha256).hexdigest()
-        return body, mac
-
-    def send(seq, command):
-        body, mac = signed(seq, command)
-        s.put(f"{prefix}/command", body, attachment=mac)
-
-    send(2, {"type": "servo_cp", "position_m": [0.5, 0.0, 0.015]})
-    r = streams.refusal(2)
+    seq = master.send({"type": "servo_cp", "position_m": [0.5, 0.0, 0.015]})
+    r = streams.refusal(seq)
     assert r["code"] == "InvalidCommand" and "workspace" in r["message"], r
-    send(3, {"type": "servo_cf", "force_n": [0, 0, 1]})
-    r = streams.refusal(3)
+    seq = master.send({"type": "servo_cf", "force_n": [0, 0, 1]})
+    r = streams.refusal(seq)
     assert r["code"] == "InvalidCommand" and "exactly one of" in r["message"], r
 
     # The tool in the lumen, touching nothing; then 0.5 mm into the wall at
     # +x (a 1 mm sphere at x = 2.5 mm against the 3 mm lumen).
-    send(4, {"type": "servo_cp", "position_m": [0.0, 0.0, 0.015]})
+    lumen = master.send({"type": "servo_cp", "position_m": [0.0, 0.0, 0.015]})
     free = streams.settled()
-    send(5, {"type": "servo_cp", "position_m": [0.0025, 0.0, 0.015]})
-    # The snooping peer saw command 4 go by (the tool back in the lumen).
-    # Replayed as it was, edited under its MAC, or sent with the master's
-    # id and no MAC, it is refused: were any applied, the tool would leave
-    # the wall and the dent below would not be there.
-    seen = None
-    while seen is None or json.loads(seen.payload.to_bytes())["seq"] != 4:
-        seen = streams.next(snoop)
+    master.send({"type": "servo_cp", "position_m": [0.0025, 0.0, 0.015]})
+    # The snooping peer saw the lumen command go by. Replayed as it was,
+    # edited under its MAC, or sent with the master's id and no MAC, it is
+    # refused: were any applied, the tool would leave the wall and the dent
+    # below would not be there. A keepalive replayed is refused too, so a
+    # snooper cannot hold the lease either.
+    seen, keepalive = None, None
+    while seen is None or keepalive is None:
+        sample = streams.next(snoop)
+        body = json.loads(sample.payload.to_bytes())
+        if body["seq"] == lumen:
+            seen = sample
+        elif seen is not None and "command" not in body:
+            keepalive = sample
     assert seen.attachment is not None, "the master's command went unsigned"
     other.put(f"{prefix}/command", seen.payload, attachment=seen.attachment)
-    r = streams.refusal(4)
+    r = streams.refusal(lumen)
+    assert r["code"] == "NotAllowed" and "replayed" in r["message"], r
+    other.put(f"{prefix}/command", keepalive.payload, attachment=keepalive.attachment)
+    r = streams.refusal(json.loads(keepalive.payload.to_bytes())["seq"])
     assert r["code"] == "NotAllowed" and "replayed" in r["message"], r
     forged = json.loads(seen.payload.to_bytes())
-    forged["seq"] = 40
+    forged["seq"] = 10**9
     other.put(f"{prefix}/command", json.dumps(forged), attachment=seen.attachment)
-    r = streams.refusal(40)
+    r = streams.refusal(10**9)
     assert r["code"] == "NotAllowed" and "forged" in r["message"], r
-    forged["seq"] = 41
+    forged["seq"] = 10**9 + 1
     other.put(f"{prefix}/command", json.dumps(forged))
-    r = streams.refusal(41)
+    r = streams.refusal(10**9 + 1)
     assert r["code"] == "NotAllowed" and "unsigned" in r["message"], r
     pressed = streams.settled(40)
     near = np.linalg.norm(rest - [0.003, 0.0, 0.015], axis=1) < 1.5e-3
@@ -257,12 +301,12 @@ def walkthrough(endpoint, instance, token):
     c, force, torque = matched
     assert (force == c["force"]).all() and (torque == c["torque"]).all(), (c, force, torque)
 
-    # The liveliness token holds the tool past the 5 s grace a claim gets;
-    # a token of the same id but another nonce, declared and dropped by
-    # another peer, changes nothing.
+    # The token and the keepalives hold the tool past the 5 s grace a
+    # claim gets; a token of the same id but another nonce, declared and
+    # dropped by another peer, changes nothing.
     time.sleep(max(0.0, claimed_at + lease["grace_s"] + 1.0 - time.time()))
     kind, r = query(other, f"{prefix}/claim", claim)
-    assert kind == "err" and r["code"] == "MasterTaken", f"the token did not hold the tool: {r}"
+    assert kind == "err" and r["code"] == "MasterTaken", f"the lease did not hold the tool: {r}"
     fake = other.liveliness().declare_token(
         lease["liveliness"].rsplit("/", 1)[0] + "/0123456789abcdef")
     time.sleep(0.3)
@@ -271,21 +315,45 @@ def walkthrough(endpoint, instance, token):
     kind, r = query(other, f"{prefix}/claim", claim)
     assert kind == "err" and r["code"] == "MasterTaken", f"a forged token ended the lease: {r}"
 
-    # The token gone, the lease ends (past the grace, nothing else could
-    # end it): the old secret no longer works, and another client may claim.
-    live.undeclare()
+    # A token alone does not hold the tool: every liveliness subscriber sees
+    # its name (here, the other peer) and could keep it declared after the
+    # master died. The master falls silent with its token still declared,
+    # as it would look then: the lease ends when the silence does, not
+    # before, and the old secret no longer works.
+    names = [str(r.ok.key_expr) for r in other.liveliness().get(f"{prefix}/master/**", timeout=10.0)
+             if r.ok is not None]
+    assert names == [lease["liveliness"]], names
+    master.quiet()
+    silent_at = time.time()
     kind, second = poll_claim(other, prefix, claim, 10.0)
-    assert kind == "ok", f"the lease did not end with its token: {second}"
-    send(6, {"type": "clear_forces"})
-    r = streams.refusal(6)
+    waited = time.time() - silent_at
+    assert kind == "ok" and waited > 0.8 * lease["silence_s"], (kind, second, waited)
+    seq = master.send({"type": "clear_forces"})
+    r = streams.refusal(seq)
     assert r["code"] == "NotAllowed" and "holds no lease" in r["message"], r
+    live.undeclare()
 
-    # A master that declares no token loses the tool when the grace ends,
-    # not before.
-    second_at = time.time()
-    kind, r = poll_claim(s, prefix, claim, 15.0)
-    waited = time.time() - second_at
-    assert kind == "ok" and waited > 0.8 * second["grace_s"], (kind, r, waited)
+    # The token gone, the lease ends, though its master still signs.
+    second_live = other.liveliness().declare_token(second["liveliness"])
+    second_master = Master(other, prefix, second)
+    second_master.keep()
+    time.sleep(lease["grace_s"] + 0.5)
+    kind, r = query(s, f"{prefix}/claim", claim)
+    assert kind == "err" and r["code"] == "MasterTaken", f"the second lease did not hold: {r}"
+    second_live.undeclare()
+    kind, third = poll_claim(s, prefix, claim, 10.0)
+    assert kind == "ok", f"the lease did not end with its token: {third}"
+    second_master.quiet()
+
+    # A master that signs but declares no token loses the tool when the
+    # grace ends, not before.
+    third_at = time.time()
+    third_master = Master(s, prefix, third)
+    third_master.keep()
+    kind, r = poll_claim(other, prefix, claim, 15.0)
+    waited = time.time() - third_at
+    third_master.quiet()
+    assert kind == "ok" and waited > 0.8 * third["grace_s"], (kind, r, waited)
     other.close()
     s.close()
     print(f"ok: wall moved {outward * 1e3:.3f} mm under the tool, "

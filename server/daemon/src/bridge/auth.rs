@@ -4,7 +4,9 @@
 //! answered (to the querier alone) with a secret of 256 random bits; each
 //! command then carries, as the sample's attachment, HMAC-SHA256 of the
 //! payload's exact bytes under that secret, in hex, and its `seq` must be
-//! above the last one accepted from that master. A peer that snoops on
+//! above the last one that master signed (a signed command uses its `seq`
+//! even if it is then refused, so it cannot be replayed once the refusal's
+//! cause has passed). A peer that snoops on
 //! `command` can neither forge a command (it has no secret) nor replay one
 //! (its `seq` is used), and a command cannot be edited on its way.
 

@@ -2,15 +2,18 @@
 //! master is admitted by a query on `claim` (its token checked, the tool
 //! taken under `master_policy` as every transport's master takes it) and
 //! answered with its client id and the secret its commands are signed with
-//! ([`super::auth`]); it holds the tool while its
-//! liveliness token `master/<client>/<nonce>` lives (the nonce, in the
-//! claim's answer, keeps a peer that has not seen the token from declaring
-//! one that counts; any peer that subscribes to liveliness on `master/**`
-//! sees it, see docs/security.md). When the token goes — the
-//! client undeclared it, closed its session, or its host fell silent past
-//! Zenoh's lease — the tool is released as when a TCP master disconnects.
-//! A master that declares no token within [`GRACE`] loses the tool, so a
-//! claim cannot hold it forever.
+//! ([`super::auth`]). It holds the tool while two things last:
+//!
+//! - its liveliness token `master/<client>/<nonce>`: when the token goes
+//!   (undeclared, the session closed, the host silent past Zenoh's lease)
+//!   the tool is released at once, as when a TCP master disconnects; a
+//!   master that declares none within [`GRACE`] loses the tool;
+//! - its signature: a master that signs nothing (a command, or a
+//!   keepalive: `{"client", "seq"}` with no command) for [`SILENCE`] loses
+//!   the tool. The token alone cannot be trusted with it: every peer that
+//!   subscribes to liveliness on `master/**` sees its name and could
+//!   declare it too, and then Zenoh never reports it gone, leaving a dead
+//!   master's last pose or force applied; only the master can sign.
 
 use super::auth::CommandKey;
 use crate::command::{Caller, CommandPath, Refusal, Transport};
@@ -24,6 +27,9 @@ use vesselsim_proto::messages::{ErrorCode, Role};
 
 /// How long a new master has to declare its liveliness token.
 pub const GRACE: Duration = Duration::from_secs(5);
+/// How long a master may sign nothing before it loses the tool. A console
+/// that is not moving the tool sends a keepalive a few times within it.
+pub const SILENCE: Duration = Duration::from_secs(2);
 
 /// What a client asks the `claim` queryable with.
 #[derive(Debug, Default, Deserialize)]
@@ -36,11 +42,13 @@ pub struct ClaimRequest {
     pub token: Option<String>,
 }
 
-/// A lease taken over Zenoh, until its token is seen and while it lives.
+/// A lease taken over Zenoh: while its token lives and its master signs.
 #[derive(Debug, Clone)]
 struct Watched {
     /// Declare the token by then (none once seen).
     deadline: Option<Instant>,
+    /// Sign something by then.
+    signed_by: Instant,
     /// The liveliness token it was told to declare.
     token: String,
     /// What its commands are signed with.
@@ -141,29 +149,39 @@ impl Leases {
             .map_err(|r| self.path.refused(&caller, r))?;
         let token = self.keys.master(id, nonce());
         let secret = key.secret_hex();
+        let now = Instant::now();
         self.watched().insert(
             id,
             Watched {
-                deadline: Some(Instant::now() + GRACE),
+                deadline: Some(now + GRACE),
+                // The first signature is due with the token.
+                signed_by: now + GRACE.max(SILENCE),
                 token: token.clone(),
                 key,
             },
         );
-        tracing::info!(id, name = %req.name, "a Zenoh client claimed the tool");
+        // Debug-quoted: a name cannot write a line of its own into the log.
+        tracing::info!(id, name = ?req.name, "a Zenoh client claimed the tool");
         Ok(serde_json::json!({
             "client": id,
             "secret": secret,
             "liveliness": token,
             "grace_s": GRACE.as_secs_f64(),
+            "silence_s": SILENCE.as_secs_f64(),
         }))
     }
 
     /// Whether a command `payload` with `mac` comes from Zenoh master
-    /// `client` and is new ([`CommandKey::admit`]).
+    /// `client` and is new ([`CommandKey::admit`]); if so, the master has
+    /// signed in time.
     pub fn admit(&self, client: u64, seq: u64, payload: &[u8], mac: &[u8]) -> Result<(), String> {
         let claim = &self.keys.claim;
         match self.watched().get_mut(&client) {
-            Some(w) => w.key.admit(seq, payload, mac),
+            Some(w) => {
+                w.key.admit(seq, payload, mac)?;
+                w.signed_by = Instant::now() + SILENCE;
+                Ok(())
+            }
             None => Err(format!(
                 "client {client} holds no lease over Zenoh (never claimed, or its lease ended); claim the tool with a query on {claim}"
             )),
@@ -194,21 +212,25 @@ impl Leases {
         }
     }
 
-    /// Masters that declared no token in time lose the tool.
+    /// Masters that declared no token in time, or signed nothing for
+    /// [`SILENCE`], lose the tool.
     pub fn expire(&self, now: Instant) {
-        let late: Vec<u64> = self
-            .watched()
-            .iter()
-            .filter(|(_, w)| w.deadline.is_some_and(|d| d <= now))
-            .map(|(&id, _)| id)
-            .collect();
-        for id in late {
-            self.watched().remove(&id);
-            tracing::warn!(
-                id,
-                "a Zenoh master declared no liveliness token within {:?}: tool released",
-                GRACE
-            );
+        let mut late = Vec::new();
+        // Decided and removed under one lock: a token seen meanwhile cannot
+        // be removed on an old reading.
+        self.watched().retain(|&id, w| {
+            let why = if w.deadline.is_some_and(|d| d <= now) {
+                "declared no liveliness token in time"
+            } else if w.signed_by <= now {
+                "signed nothing in time (its liveliness token alone does not hold the tool)"
+            } else {
+                return true;
+            };
+            late.push((id, why));
+            false
+        });
+        for (id, why) in late {
+            tracing::warn!(id, "a Zenoh master {why}: tool released");
             self.path.client_gone(id);
         }
     }
@@ -231,4 +253,70 @@ fn nonce() -> u64 {
         tracing::warn!("no randomness for a liveliness token's name: {e}");
     }
     u64::from_le_bytes(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::command::CommandLimits;
+    use crate::config::MasterPolicy;
+    use crate::control::Control;
+    use crate::convert::SceneIndex;
+    use hmac::Mac;
+
+    fn leases() -> Leases {
+        let limits = CommandLimits {
+            workspace: ([-1.0; 3], [1.0; 3]),
+            quaternion_tolerance: 1e-3,
+            max_force_n: 1.0,
+            nodes: 4,
+            visual_vertices: 0,
+        };
+        let scene = SceneIndex {
+            rest_positions: vec![[0.0; 3]; 4],
+            surface_nodes: vec![0, 1, 2, 3],
+        };
+        let shared = crate::shared::Shared::new(4, 0, 16, 1);
+        let control = Control::new(MasterPolicy::Refuse);
+        let path = Arc::new(CommandPath::new(limits, scene, control, shared));
+        Leases::new(
+            path,
+            BridgeKeys::new("t"),
+            None,
+            Arc::new(AtomicU64::new(1)),
+        )
+    }
+
+    /// A keepalive as a client signs it.
+    fn keepalive(answer: &serde_json::Value, seq: u64) -> (Vec<u8>, Vec<u8>) {
+        let client = answer["client"].as_u64().unwrap();
+        let body = format!(r#"{{"client":{client},"seq":{seq}}}"#).into_bytes();
+        let secret = hex::decode(answer["secret"].as_str().unwrap()).unwrap();
+        let mut h = hmac::Hmac::<sha2::Sha256>::new_from_slice(&secret).unwrap();
+        h.update(&body);
+        (body, hex::encode(h.finalize().into_bytes()).into_bytes())
+    }
+
+    #[test]
+    fn a_master_that_signs_nothing_loses_the_tool_though_its_token_lives() {
+        let l = leases();
+        let answer = l.claim(b"").unwrap();
+        let id = answer["client"].as_u64().unwrap();
+        l.alive(answer["liveliness"].as_str().unwrap());
+        let before = Instant::now();
+        let (body, mac) = keepalive(&answer, 1);
+        assert_eq!(l.admit(id, 1, &body, &mac), Ok(()));
+        // Signed just now: held until the silence ends, not past it.
+        l.expire(before + SILENCE - Duration::from_millis(1));
+        assert_eq!(l.path.control.holder(), Some(id));
+        l.expire(Instant::now() + SILENCE);
+        assert_eq!(
+            l.path.control.holder(),
+            None,
+            "the token alone held the tool"
+        );
+        let (body, mac) = keepalive(&answer, 2);
+        let refused = l.admit(id, 2, &body, &mac).unwrap_err();
+        assert!(refused.contains("holds no lease"), "{refused}");
+    }
 }

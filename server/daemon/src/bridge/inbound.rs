@@ -1,6 +1,7 @@
 //! Commands that arrive over Zenoh, on `vesselsim/<instance>/command`:
 //! JSON `{"client": id, "seq": n, "command": {"type": …}}` (the command as
-//! [`crate::json_command`] reads it), signed: the sample's attachment is
+//! [`crate::json_command`] reads it; without `command`, a keepalive),
+//! signed: the sample's attachment is
 //! the MAC of the payload's bytes under the secret the claim answered with
 //! ([`super::auth`]). A command that is not the master's own — unsigned,
 //! forged, edited, replayed — does not control the tool. From there each
@@ -23,9 +24,11 @@ use vesselsim_proto::messages::{ErrorCode, Role};
 #[serde(deny_unknown_fields)]
 struct Envelope {
     client: Option<u64>,
-    #[serde(default)]
+    /// Required: a master that left it out would have its first command
+    /// taken and every later one refused as a replay.
     seq: u64,
-    command: JsonCommand,
+    /// None: a keepalive, signed like a command (see [`super::claim`]).
+    command: Option<JsonCommand>,
 }
 
 /// The most a command's payload may be: a pose, a force, a few fields.
@@ -124,11 +127,13 @@ impl Inbound {
         if !self.take(caller.client) {
             return Err((caller, over_rate(seq, self.rate)));
         }
+        let Some(command) = env.command else {
+            return Ok(());
+        };
         let now = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0.0, |d| d.as_secs_f64());
-        let cmd = env
-            .command
+        let cmd = command
             .into_command(env.seq, now)
             .map_err(|why| (caller, refuse(ErrorCode::InvalidCommand, why, seq)))?;
         self.path.submit(&caller, &cmd).map_err(|r| (caller, r))
