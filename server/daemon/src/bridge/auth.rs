@@ -79,15 +79,19 @@ impl CommandKey {
     }
 }
 
+/// The MAC a client attaches to `payload`, signed with the secret in
+/// hex as the claim's answer gives it (for the tests of what admits it).
+#[cfg(test)]
+pub fn sign(secret_hex: &str, payload: &[u8]) -> Vec<u8> {
+    let secret = hex::decode(secret_hex).expect("a secret in hex");
+    let mut h = HmacSha256::new_from_slice(&secret).expect("HMAC takes any key length");
+    h.update(payload);
+    hex::encode(h.finalize().into_bytes()).into_bytes()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn sign(key: &CommandKey, payload: &[u8]) -> Vec<u8> {
-        let mut h = HmacSha256::new_from_slice(&key.secret).unwrap();
-        h.update(payload);
-        hex::encode(h.finalize().into_bytes()).into_bytes()
-    }
 
     #[test]
     fn the_hmac_is_rfc_4231s() {
@@ -107,9 +111,11 @@ mod tests {
         let other = CommandKey::fresh().unwrap();
         assert_ne!(key.secret, other.secret, "two claims share a secret");
         let body = br#"{"client":3,"seq":1,"command":{"type":"clear_forces"}}"#;
-        let mac = sign(&key, body);
+        let mac = sign(&key.secret_hex(), body);
         // Another claim's secret, an edited payload, no MAC at all.
-        assert!(key.admit(1, body, &sign(&other, body)).is_err());
+        assert!(key
+            .admit(1, body, &sign(&other.secret_hex(), body))
+            .is_err());
         let edited = br#"{"client":3,"seq":1,"command":{"type":"clear_forces"} }"#;
         assert!(key.admit(1, edited, &mac).unwrap_err().contains("forged"));
         assert!(key.admit(1, body, b"").unwrap_err().contains("64 hex"));
@@ -118,7 +124,7 @@ mod tests {
         // The same sample again: a replay.
         assert!(key.admit(1, body, &mac).unwrap_err().contains("replayed"));
         let next = br#"{"client":3,"seq":2,"command":{"type":"clear_forces"}}"#;
-        assert_eq!(key.admit(2, next, &sign(&key, next)), Ok(()));
+        assert_eq!(key.admit(2, next, &sign(&key.secret_hex(), next)), Ok(()));
         assert!(key.admit(0, body, &mac).is_err(), "an older seq");
         assert!(!format!("{key:?}").contains(&key.secret_hex()));
     }

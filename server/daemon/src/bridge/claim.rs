@@ -262,7 +262,6 @@ mod tests {
     use crate::config::MasterPolicy;
     use crate::control::Control;
     use crate::convert::SceneIndex;
-    use hmac::Mac;
 
     fn leases() -> Leases {
         let limits = CommandLimits {
@@ -291,10 +290,8 @@ mod tests {
     fn keepalive(answer: &serde_json::Value, seq: u64) -> (Vec<u8>, Vec<u8>) {
         let client = answer["client"].as_u64().unwrap();
         let body = format!(r#"{{"client":{client},"seq":{seq}}}"#).into_bytes();
-        let secret = hex::decode(answer["secret"].as_str().unwrap()).unwrap();
-        let mut h = hmac::Hmac::<sha2::Sha256>::new_from_slice(&secret).unwrap();
-        h.update(&body);
-        (body, hex::encode(h.finalize().into_bytes()).into_bytes())
+        let mac = super::super::auth::sign(answer["secret"].as_str().unwrap(), &body);
+        (body, mac)
     }
 
     #[test]

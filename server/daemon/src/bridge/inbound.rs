@@ -42,8 +42,9 @@ pub struct Inbound {
     /// Per master.
     buckets: Mutex<HashMap<Option<u64>, TokenBucket>>,
     /// Refusals of commands that are no master's own (unreadable, unsigned,
-    /// forged, replayed, a lease that ended) published at most this often, all of them together:
-    /// a flood of them must not crowd the frames out of the bridge's queue.
+    /// forged, replayed, a lease that ended) published at most this often,
+    /// all of them together: a flood of them must not crowd the frames out
+    /// of the bridge's queue.
     anonymous_told: Mutex<TokenBucket>,
     out: SyncSender<Outbound>,
 }
