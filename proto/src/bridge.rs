@@ -315,7 +315,7 @@ mod tests {
     fn a_wrench_is_laid_out_as_ros_2_writes_it() {
         // The bytes rosbags (a ROS 2 CDR implementation we did not write)
         // serialises for stamp 5 s 7 ns, frame "world", force (1, 2, 3),
-        // torque (0, 0, -1); server/daemon/tests/zenoh.rs reads the live
+        // torque (0, 0, -1); server/daemon/tests/it/zenoh.rs reads the live
         // stream back with it too.
         let want = "00010000050000000700000006000000776f726c6400000000000000000000000000f03f0000000000000040000000000000084000000000000000000000000000000000000000000000f0bf";
         let got = encode_wrench_stamped(5_000_000_007, "world", [1.0, 2.0, 3.0], [0.0, 0.0, -1.0]);

@@ -22,6 +22,7 @@
 //!
 //! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use common::{cpus_allowed, unique_instance, Client, Server};

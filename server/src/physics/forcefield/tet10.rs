@@ -16,7 +16,7 @@
 //! a rule of degree 3 or more is what integrates `∫ ∇N dV` exactly and
 //! passes the patch test: the 4-point rule of degree 2 (Abaqus' C3D10),
 //! enough for straight elements, left a linear field 1e-5 of its size off
-//! on the generator's curved tube (`server/tests/quadratic.rs`). The cost
+//! on the generator's curved tube (`server/tests/it/quadratic.rs`). The cost
 //! is paid once, when the linear model's stiffness is integrated.
 
 use super::rotated_memory::RotatedMemory;

@@ -74,7 +74,7 @@ impl StrainPoint {
 /// The quadrature points the fine models integrate with: one per linear
 /// tetrahedron (its strain is constant), the 14-point rule of
 /// [`tet10`] on quadratic ones — so that the projection is the fine
-/// StVK's energy exactly (`server/tests/reduced_stvk.rs`). Degenerate
+/// StVK's energy exactly (`server/tests/it/reduced_stvk.rs`). Degenerate
 /// elements (no positive volume) contribute nothing, as in the models.
 ///
 /// `stiffness` scales each element's weights: a wall whose Young's

@@ -37,7 +37,7 @@ pub(super) fn scene(
         // which a linear model does not have. Measured on the shipped
         // carotid surface with bending: 1e106 m after 0.3 s; 0.85 mm with
         // the same load on tensor-mass-stvk, bounded with follow = false
-        // (server/tests/scene.rs); on the default solid tube at 16 kPa,
+        // (server/tests/it/scene.rs); on the default solid tube at 16 kPa,
         // 2.2e109 m after 0.5 s (docs/stability.md).
         w.push(format!(
             "{origin}: a following pressure (follow = true) on a linear model ({}): it lacks the geometric stiffness of the wall's tension that holds such a load, so wrinkles of a surface that is not a perfect tube grow without bound; leave follow unset (a dead load, the consistent one for linear models) or use a non-linear model (tensor-mass-stvk, fem-corotational)",
@@ -54,7 +54,7 @@ pub(super) fn scene(
         // surface under pressure — moves them without bound. Measured
         // on the shipped carotid surface under 1 kPa: a median
         // displacement of 28 mm after 0.1 s without bending, 0.59 mm
-        // with it (server/tests/scene.rs).
+        // with it (server/tests/it/scene.rs).
         w.push(format!(
             "{origin}: model.bending = false on a triangle (membrane) mesh: a membrane has no stiffness against ovalising or folding, so a load on a surface that is not a perfect tube moves it without bound; set [model] bending = true for real vessel surfaces"
         ));

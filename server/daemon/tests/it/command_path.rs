@@ -4,7 +4,7 @@
 //! tool; subscriptions, slots, idle clients and unshaken hands are bounded.
 //! Real `vesseld`, real sockets, real iceoryx2 services.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Client, Server};
 use iceoryx2::prelude::*;

@@ -5,7 +5,7 @@
 //! "take-over"` and the first is told and becomes read-only); the client
 //! limit refuses the client past it.
 
-mod common;
+use crate::common;
 
 use common::{Client, Server};
 use std::io::{BufRead, BufReader};

@@ -5,7 +5,7 @@
 //! server keeps serving everyone else; SIGTERM shuts down cleanly (exit 0,
 //! clients told Bye).
 
-mod common;
+use crate::common;
 
 use common::{Client, Server};
 use std::io::Write;

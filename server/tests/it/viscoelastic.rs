@@ -6,7 +6,7 @@
 //! compliance, and the field's pseudo-energy, forces and tangent agree by
 //! finite differences with a memory in it. Bad terms are refused by name.
 
-mod common;
+use crate::common;
 
 use common::{gradient_error, stiffness_error, Rng};
 use std::path::{Path, PathBuf};

@@ -8,7 +8,7 @@
 //! pauses and resets it once the observer listens, and follows the
 //! divergence from rest again (stepping is deterministic, so it recurs).
 
-mod common;
+use crate::common;
 
 use common::{Client, Server};
 use vesselsim_proto::messages::*;

@@ -5,7 +5,7 @@
 //! why bad commands are refused, presents the token, and sees a FAULT with
 //! its reason and no force in it.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 //! decoded — then replayed deterministically (`vessel-record replay`'s
 //! library call), tick by tick, against the recorded outputs.
 
-mod common;
+use crate::common;
 
 use common::Server;
 use std::path::{Path, PathBuf};

@@ -5,7 +5,7 @@
 //! the force drops to zero within the stale limit instead of freezing on
 //! the hand.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use vesselsim_clients::connection::Connection;

@@ -4,7 +4,7 @@
 //! the ghost force of linear strain under rotation, tensor-mass equal to
 //! per-element FEM, and the patch test.
 
-mod common;
+use crate::common;
 
 use common::{box_tet, lame, patch_error, perturbed_tube, Rng};
 use vesselsim::mesh::TetMesh;

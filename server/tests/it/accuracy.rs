@@ -2,7 +2,7 @@
 //! under internal pressure (generated meshes with refinement, and the
 //! third-party svFSI wall mesh), and Euler–Bernoulli's cantilever.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use vesselsim::mesh::Mesh;

@@ -3,7 +3,7 @@
 //! order on the Lamé tube against its analytic solution — a reference we
 //! did not write — with linear tetrahedra on the same meshes beside it.
 
-mod common;
+use crate::common;
 
 use common::{held_system, lame, patch_error, Rng};
 use vesselsim::mesh::generate::{tube_tet, TubeSpec};

@@ -8,7 +8,7 @@
 //! (`child_process`, ignored unless `VESSELSIM_CHILD` says what to be), so
 //! the kill is of a real, separate process.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use std::io::{BufRead, BufReader, Write};
@@ -25,7 +25,12 @@ const WITHIN: Duration = Duration::from_secs(1);
 /// say it is in position.
 fn child(what: &str) -> Child {
     let mut c = Process::new(std::env::current_exe().unwrap())
-        .args(["child_process", "--exact", "--ignored", "--nocapture"])
+        .args([
+            "faults::child_process",
+            "--exact",
+            "--ignored",
+            "--nocapture",
+        ])
         .env("VESSELSIM_CHILD", what)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

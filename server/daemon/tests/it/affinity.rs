@@ -2,7 +2,7 @@
 //! thread of the daemon keeps off it — read back from the kernel
 //! (`/proc/PID/task/*/status`) of a real `vesseld serve`.
 
-mod common;
+use crate::common;
 
 use common::{cpus_allowed, unique_instance, Server};
 use std::process::Command;

@@ -5,7 +5,7 @@
 //! page itself in headless Chromium (tests/python/viewer_browser.py): the
 //! vessel drawn, and redrawn when a tracked tool presses the wall.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use std::io::{Read, Write};

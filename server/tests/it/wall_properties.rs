@@ -6,7 +6,7 @@
 //! strip of two thicknesses in series, the mass of two densities. Bad
 //! arrays are refused by file, array, element and value.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

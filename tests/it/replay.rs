@@ -15,7 +15,7 @@
 //!    within 5 %: a pose that misses its step over
 //!    a live transport lands one step late, which shifts a few samples.
 //!
-//! `VESSELSIM_BLESS=1 cargo test -p vesselsim-tests --test replay` rewrites
+//! `VESSELSIM_BLESS=1 cargo test -p vesselsim-tests --test it replay::` rewrites
 //! the golden file (after a deliberate physics change; say why in the
 //! commit).
 

@@ -10,7 +10,7 @@
 //! sample every tick with a fresh stamp, and the haptic loops rendered the
 //! device maximum for seconds while the hand had already pulled back.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use std::path::Path;

@@ -4,7 +4,7 @@
 //! arrive every tick, bad commands change nothing, and
 //! the server still shuts down cleanly.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Client, Server};
 use iceoryx2::prelude::*;

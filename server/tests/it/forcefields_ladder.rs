@@ -5,7 +5,7 @@
 //! differences of the forces, rigid motions, ghost forces, and the
 //! clamped mass-spring tangent.
 
-mod common;
+use crate::common;
 
 use common::*;
 use vesselsim::mesh::TriMesh;

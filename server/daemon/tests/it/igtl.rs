@@ -3,7 +3,7 @@
 //! drives the tool, reads the surface and the tool back, and checks the
 //! refusals).
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Server};
 use std::path::Path;

@@ -4,7 +4,7 @@
 //! reaction E A ε), and a pulsed tube's radius follows the pressure as its
 //! static compliance says. Bad motions and waveforms are refused by name.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use vesselsim::mesh::io::{write_vtu, CellsRef};

@@ -2,7 +2,7 @@
 //! writes the displacement stream as a `.vtu` series with a `.pvd` index
 //! that our own reader (and ParaView) opens, and a PNG snapshot.
 
-mod common;
+use crate::common;
 
 use common::{Client, Server};
 use vesselsim_clients::connection::Connection;

@@ -5,7 +5,7 @@
 //! surface point moves the wall there; renderers can stream the visual
 //! model's vertices instead of the nodes.
 
-mod common;
+use crate::common;
 
 use common::{unique_instance, Client, Server};
 use iceoryx2::prelude::*;

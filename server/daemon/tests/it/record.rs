@@ -3,7 +3,7 @@
 //! recording replays against a fresh server with the same commands and no
 //! errors.
 
-mod common;
+use crate::common;
 
 use common::Server;
 use std::path::Path;

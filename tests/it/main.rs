@@ -1,0 +1,9 @@
+//! End-to-end tests of the workspace as a user meets it (the shipped
+//! scenes, a recorded trace replayed against its golden run, our output
+//! read by VTK, the contact patch against scikit-fem), one module per
+//! behaviour, linked into one test binary.
+
+mod patch_contact;
+mod replay;
+mod shipped_scenes;
+mod vtk_reads_quadratic_output;
