@@ -228,6 +228,33 @@ impl SparseCholesky {
             *v = Vec3::new(self.rhs[3 * i], self.rhs[3 * i + 1], self.rhs[3 * i + 2]);
         }
     }
+
+    /// `B ← A⁻¹ B` in place for `B` of `columns` right-hand sides, column
+    /// major (`3n` scalar rows each). For offline work with many
+    /// right-hand sides (a reduced model's subspace iteration, its
+    /// residual compliance): the supernodal sweeps then run as dense
+    /// matrix–matrix products, reading the factor once per block instead
+    /// of once per column — several times faster than `columns` calls of
+    /// [`Self::solve`]. Allocates its workspace (not for the step).
+    pub fn solve_block(&self, b: &mut [Real], columns: usize) -> Result<(), String> {
+        debug_assert!(self.factored);
+        if b.len() != self.n3 * columns {
+            return Err(format!(
+                "sparse Cholesky: a block of {} values is not {columns} columns of {}",
+                b.len(),
+                self.n3
+            ));
+        }
+        let mut scratch = MemBuffer::try_new(
+            self.symbolic
+                .solve_in_place_scratch::<Real>(columns, Par::Seq),
+        )
+        .map_err(|_| "sparse Cholesky: out of memory for the solve workspace".to_string())?;
+        let llt = LltRef::<'_, usize, Real>::new(&self.symbolic, &self.l_values);
+        let rhs = MatMut::from_column_major_slice_mut(b, self.n3, columns);
+        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut scratch));
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -132,9 +132,8 @@ pub fn compute(
         .collect();
     let p = (modes + (modes / 2).max(8)).min(dofs);
     let mut x = initial_block(&mass, p);
-    let mut solve = |rhs: &DMatrix<Real>, out: &mut DMatrix<Real>| {
-        apply_columns(rhs, free, out, |b, y| chol.solve(b, y))
-    };
+    let mut solve =
+        |rhs: &DMatrix<Real>, out: &mut DMatrix<Real>| solve_columns(&chol, rhs, free, out);
     let mut previous = vec![Real::INFINITY; modes];
     let mut y = DMatrix::zeros(3 * n, p);
     let mut iterations = 0;
@@ -308,16 +307,23 @@ fn residual_flexibility(
         }
     }
     let mut out = vec![0.0; m3 * m3];
-    let mut rhs = DMatrix::zeros(vectors.nrows(), 1);
-    let mut s = DMatrix::zeros(vectors.nrows(), 1);
-    for (j, p) in probes.iter().enumerate() {
-        for a in 0..3 {
-            rhs.fill(0.0);
-            for &(node, w) in &p.load {
-                rhs[(3 * node + a, 0)] += w;
+    // The probes' loads are solved a block at a time: one block solve of
+    // many columns costs a few single solves (see `solve_block`).
+    let chunk = (BLOCK_COLUMNS / 3).max(1);
+    let mut done = 0;
+    for (c, block) in probes.chunks(chunk).enumerate() {
+        let mut rhs = DMatrix::zeros(vectors.nrows(), 3 * block.len());
+        for (k, p) in block.iter().enumerate() {
+            for a in 0..3 {
+                for &(node, w) in &p.load {
+                    rhs[(3 * node + a, 3 * k + a)] += w;
+                }
             }
-            solve(&rhs, &mut s);
-            let col = 3 * j + a;
+        }
+        let mut s = DMatrix::zeros(vectors.nrows(), 3 * block.len());
+        solve(&rhs, &mut s);
+        for k in 0..3 * block.len() {
+            let col = 3 * c * chunk + k;
             let sj = &sampled[col * rank..(col + 1) * rank];
             for (jp, q) in probes.iter().enumerate() {
                 for b in 0..3 {
@@ -325,7 +331,7 @@ fn residual_flexibility(
                     let fine: Real = q
                         .load
                         .iter()
-                        .map(|&(node, w)| w * s[(3 * node + b, 0)])
+                        .map(|&(node, w)| w * s[(3 * node + b, k)])
                         .sum();
                     let basis: Real = (0..rank)
                         .map(|i| sampled[row * rank + i] * sj[i] / eigenvalues[i])
@@ -334,7 +340,8 @@ fn residual_flexibility(
                 }
             }
         }
-        progress((j + 1) as Real / probes.len() as Real);
+        done += block.len();
+        progress(done as Real / probes.len() as Real);
     }
     for r in 0..m3 {
         for c in 0..r {
@@ -344,6 +351,32 @@ fn residual_flexibility(
         }
     }
     out
+}
+
+/// Right-hand sides solved together by [`solve_columns`]: enough for the
+/// factor's sweeps to run as matrix products, few enough that a block of
+/// a large fine mesh stays tens of megabytes.
+const BLOCK_COLUMNS: usize = 96;
+
+/// `out ← K⁻¹ x` column by column through `chol`, solved in blocks of
+/// [`BLOCK_COLUMNS`], fixed components zeroed.
+fn solve_columns(chol: &SparseCholesky, x: &DMatrix<Real>, free: &[Vec3], out: &mut DMatrix<Real>) {
+    let rows = x.nrows();
+    let mut start = 0;
+    while start < x.ncols() {
+        let k = BLOCK_COLUMNS.min(x.ncols() - start);
+        let range = rows * start..rows * (start + k);
+        let mut block = x.as_slice()[range.clone()].to_vec();
+        chol.solve_block(&mut block, k)
+            .expect("a block of the factor's own size");
+        out.as_mut_slice()[range].copy_from_slice(&block);
+        start += k;
+    }
+    for mut c in out.column_iter_mut() {
+        for (d, v) in c.iter_mut().enumerate() {
+            *v *= free[d / 3][d % 3];
+        }
+    }
 }
 
 /// `out[:, j] ← op(x[:, j])` for a node-space operator, fixed components
