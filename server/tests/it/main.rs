@@ -18,6 +18,7 @@ mod named_groups;
 mod physiological_pressure;
 mod quadratic;
 mod reduced;
+mod reduced_cache;
 mod reduced_stvk;
 mod scene;
 mod schedule;

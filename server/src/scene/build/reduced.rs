@@ -48,9 +48,7 @@ pub(super) fn build(
     coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<(ModalEuler, Vec<String>), SceneError> {
-    let Coarse {
-        mesh, touchable, ..
-    } = coarse;
+    let Coarse { mesh, .. } = coarse;
     let nonlinear = cfg.model.kind == ModelKind::FemStvk;
     if !cfg.model.kind.linear_strain() && !nonlinear {
         return Err(invalid(
@@ -117,16 +115,34 @@ pub(super) fn build(
             "with [reduced]: expected a clamp at rest (the reduced basis is built for the clamps where they are)",
         ));
     }
-    let key = cache_key(cfg, r, dir, touchable);
+    let key = cache_key(origin, cfg, r, dir, coarse)?;
     let path = cache::path_for(&key);
     let mut notes = Vec::new();
     let fits = |m: &ModalModel| m.coarse.len() == 3 * mesh.nodes().len() * m.rank();
-    let model = match cache::read(&path).filter(fits) {
-        Some(m) => {
+    // Whoever builds this model first holds its lock; another build of the
+    // same scene (a second test, a second server) waits and reads it back
+    // instead of paying the offline stage twice.
+    let _building = cache::lock(&path);
+    let kept = match cache::read(&path) {
+        Ok(m) if fits(&m) => Ok(m),
+        Ok(_) => Err(cache::Refused::Unusable(
+            "it does not fit the scene's coarse mesh".into(),
+        )),
+        Err(why) => Err(why),
+    };
+    let model = match kept {
+        Ok(m) => {
             progress(1.0, "read from the cache");
+            notes.push(format!("{origin}: [reduced]: read from {}", path.display()));
             m
         }
-        None => {
+        Err(why) => {
+            if let cache::Refused::Unusable(why) = why {
+                notes.push(format!(
+                    "{origin}: [reduced]: {} refused: {why}; building it again",
+                    path.display()
+                ));
+            }
             let t0 = std::time::Instant::now();
             let (m, offline) = compute(origin, cfg, r, dir, coarse, progress)?;
             notes.extend(offline);
@@ -141,6 +157,14 @@ pub(super) fn build(
                     t0.elapsed().as_secs_f64(),
                     path.display()
                 )),
+            }
+            if let Some(dir) = path.parent() {
+                for gone in cache::evict(dir, cache::max_bytes(), &path) {
+                    notes.push(format!(
+                        "{origin}: [reduced]: the cache is over its bound; evicted {}, the least recently used",
+                        gone.display()
+                    ));
+                }
             }
             m
         }
@@ -160,33 +184,61 @@ pub(super) fn build(
     Ok((integrator, notes))
 }
 
-/// What the model depends on: the meshes, material, model, fixed sets,
-/// loads, `[reduced]` and the nodes the tool can touch (not the solver or
-/// probes), and the bytes of the mesh files they name.
-fn cache_key(cfg: &SceneConfig, r: &ReducedConfig, dir: &Path, touchable: &[usize]) -> String {
-    let text = format!(
-        "{}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\n{:?}\npatch {:?}",
-        env!("CARGO_PKG_VERSION"),
-        cfg.mesh,
-        cfg.material,
+/// What the model depends on: the coarse and fine meshes as built (nodes,
+/// elements, named groups, data arrays: not how they were generated or
+/// which file they came from), the fine wall's properties on each
+/// element, the model, fixed sets, loads, the `[reduced]` settings, the
+/// tool's patch and the nodes it can touch, and the cache's format and
+/// algorithm version.
+fn cache_key(
+    origin: &str,
+    cfg: &SceneConfig,
+    r: &ReducedConfig,
+    dir: &Path,
+    coarse: Coarse,
+) -> Result<String, SceneError> {
+    let (fine_origin, fine_cfg) = fine_scene(origin, cfg, r);
+    let fine = super::mesh::mechanical(&fine_origin, &fine_cfg, dir)?;
+    let fine_material = super::properties::resolve(&fine_origin, &fine_cfg.material, &fine)?;
+    let settings = format!(
+        "{}\n{:?}\n{:?}\n{:?}\nmodes {} derivatives {:?} snapshots {:?}\npatch {:?}",
+        String::from_utf8_lossy(cache::MAGIC),
         cfg.model,
         cfg.fixed,
         cfg.load,
-        r,
+        r.modes,
+        r.derivatives,
+        r.snapshots,
         cfg.tool.as_ref().and_then(|t| t.patch_radius)
     );
-    let files: Vec<Vec<u8>> = [&cfg.mesh.file, &r.fine.file]
-        .into_iter()
-        .flatten()
-        .map(|f| std::fs::read(dir.join(f)).unwrap_or_default())
-        .collect();
-    let touch: Vec<u8> = touchable
+    let coarse_mesh = format!("{:?}", coarse.mesh);
+    let fine_mesh = format!("{:?}\n{:?}\n{:?}", fine.mesh, fine.groups, fine.arrays);
+    let material = format!("{fine_material:?}");
+    let touch: Vec<u8> = coarse
+        .touchable
         .iter()
         .flat_map(|&j| (j as u64).to_le_bytes())
         .collect();
-    let mut parts: Vec<&[u8]> = vec![text.as_bytes(), &touch];
-    parts.extend(files.iter().map(|f| f.as_slice()));
-    cache::key(&parts)
+    Ok(cache::key(&[
+        settings.as_bytes(),
+        coarse_mesh.as_bytes(),
+        fine_mesh.as_bytes(),
+        material.as_bytes(),
+        &touch,
+    ]))
+}
+
+/// The fine scene: the scene on `[reduced.fine]`'s mesh, without what only
+/// the coarse side has (tool, visual, probes), solved directly.
+fn fine_scene(origin: &str, cfg: &SceneConfig, r: &ReducedConfig) -> (String, SceneConfig) {
+    let mut fine_cfg = cfg.clone();
+    fine_cfg.mesh = r.fine.clone();
+    fine_cfg.reduced = None;
+    fine_cfg.tool = None;
+    fine_cfg.visual = None;
+    fine_cfg.probe.clear();
+    fine_cfg.solver.linear = LinearSolverKind::Cholesky;
+    (format!("{origin}: [reduced.fine]"), fine_cfg)
 }
 
 /// The offline stage: the fine model, its basis, the basis at the coarse
@@ -205,14 +257,7 @@ fn compute(
         system,
         touchable,
     } = coarse;
-    let fine_origin = format!("{origin}: [reduced.fine]");
-    let mut fine_cfg = cfg.clone();
-    fine_cfg.mesh = r.fine.clone();
-    fine_cfg.reduced = None;
-    fine_cfg.tool = None;
-    fine_cfg.visual = None;
-    fine_cfg.probe.clear();
-    fine_cfg.solver.linear = LinearSolverKind::Cholesky;
+    let (fine_origin, fine_cfg) = fine_scene(origin, cfg, r);
     let fine = build_config_with(&fine_origin, &fine_cfg, dir, &mut |_, _| {})?;
     let Mesh::Tet(fine_mesh) = &fine.mesh else {
         return Err(invalid(
