@@ -175,6 +175,11 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
+    // Before any port is bound or the `listening` line printed: a
+    // supervisor may send SIGINT the moment it reads that line, and a
+    // signal that comes before its handler is lost (or kills the process
+    // without a shutdown).
+    let stop_signals = StopSignals::install(&runtime)?;
     let listener = runtime
         .block_on(tokio::net::TcpListener::bind(cfg.listen))
         .with_context(|| format!("cannot listen on {}", cfg.listen))?;
@@ -266,7 +271,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         runtime.spawn(http::serve(l, hctx));
     }
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
-    runtime.block_on(wait_for_signal());
+    runtime.block_on(stop_signals.wait());
     tracing::info!("shutting down");
     // The loop finishes its step and stops; the publisher drains.
     shared.stop.store(true, Ordering::Release);
@@ -511,24 +516,48 @@ fn close_recording(
     Ok(())
 }
 
-async fn wait_for_signal() {
+/// SIGINT (Ctrl-C) and SIGTERM, the two ways a person or a supervisor
+/// stops the server, registered when installed rather than when first
+/// awaited (tokio's `ctrl_c()` registers only on its first poll).
+struct StopSignals {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        let mut term = match signal(SignalKind::terminate()) {
-            Ok(s) => s,
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-                return;
-            }
-        };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {},
-            _ = term.recv() => {},
+    interrupt: tokio::signal::unix::Signal,
+    #[cfg(unix)]
+    terminate: tokio::signal::unix::Signal,
+}
+
+impl StopSignals {
+    fn install(runtime: &tokio::runtime::Runtime) -> Result<Self> {
+        let _context = runtime.enter();
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Ok(StopSignals {
+                interrupt: signal(SignalKind::interrupt())
+                    .context("cannot install the SIGINT handler")?,
+                terminate: signal(SignalKind::terminate())
+                    .context("cannot install the SIGTERM handler")?,
+            })
         }
+        #[cfg(not(unix))]
+        Ok(StopSignals {})
     }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
+
+    async fn wait(self) {
+        #[cfg(unix)]
+        {
+            let StopSignals {
+                mut interrupt,
+                mut terminate,
+            } = self;
+            tokio::select! {
+                _ = interrupt.recv() => {},
+                _ = terminate.recv() => {},
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }

@@ -22,6 +22,7 @@ mod recovery;
 mod security;
 mod session;
 mod shm;
+mod stop;
 mod tcp;
 mod view;
 mod zenoh;
