@@ -157,6 +157,32 @@ fn positions_until(
     }
 }
 
+/// The tool position of every contact sample while the server steps
+/// `ticks` more times (within 5 s): time for a command already sent to
+/// show, counted in the server's own steps.
+fn positions_over_ticks(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
+    ticks: u64,
+) -> Vec<[f64; 3]> {
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    let mut first = None;
+    loop {
+        while let Some(s) = sub.receive().unwrap() {
+            seen.push(s.payload().tool_position_m);
+            let from = *first.get_or_insert(s.payload().tick);
+            if s.payload().tick >= from + ticks {
+                return seen;
+            }
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "the server did not step {ticks} times in 5 s"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 fn latest_contact(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
     last: &mut ShmContact,
@@ -209,9 +235,9 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
     // Then the master itself, over shared memory with its key, 1 mm along
     // y, off the intruders' way along x: once that shows, every sample
     // before it was seen, and none may have left the axis along x
-    // (commands apply in arrival order; the pause gives an accepted
-    // intrusion ticks of its own to show in).
-    std::thread::sleep(Duration::from_millis(50));
+    // (commands apply in arrival order; 50 ticks give an accepted
+    // intrusion steps of its own to show in).
+    let mut seen = positions_over_ticks(&contacts, 50);
     intruder
         .send_copy(ShmCommand {
             key: stale,
@@ -221,7 +247,7 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
             ..ShmCommand::default()
         })
         .unwrap();
-    let seen = positions_until(&contacts, [0.0, 0.001, 0.015]);
+    seen.extend(positions_until(&contacts, [0.0, 0.001, 0.015]));
     assert!(
         seen.iter().all(|p| p[0] == 0.0),
         "an intruder moved the tool: {seen:?}"
@@ -239,11 +265,12 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
             ..ShmCommand::default()
         })
         .unwrap();
-    std::thread::sleep(Duration::from_millis(50));
+    // 50 ticks for the stale key's command to show, were it accepted.
+    let mut seen = positions_over_ticks(&contacts, 50);
     // The new master places the released tool 0.5 mm along y: nothing
     // before that may have gone the stale key's way along x.
     next.send(&pose(100, [0.0, 0.0005, 0.015], UNIT)).unwrap();
-    let seen = positions_until(&contacts, [0.0, 0.0005, 0.015]);
+    seen.extend(positions_until(&contacts, [0.0, 0.0005, 0.015]));
     assert!(
         seen.iter().all(|p| p[0] == 0.0),
         "a departed master's key still moved the tool: {seen:?}"
@@ -435,7 +462,7 @@ fn a_console_ends_with_the_status_of_what_happened() {
         dt: 1e-3,
     };
     let trace = console::scripted("poke").unwrap();
-    let server = Server::start_with(&["--no-shm"]);
+    let mut server = Server::start_with(&["--no-shm"]);
     let url = format!("tcp://{}", server.addr);
     let mut renderer = Connection::connect(&url, Role::Renderer, "console").unwrap();
     let report = console::replay(&mut renderer, &trace, &opts, |_| {}).unwrap();
@@ -450,7 +477,8 @@ fn a_console_ends_with_the_status_of_what_happened() {
     assert_eq!(report.ending(), Ok(()), "{report:?}");
     let pid = server.child.id();
     common::unsafe_kill(pid, 9);
-    std::thread::sleep(Duration::from_millis(200));
+    // Until the kernel has reaped it: the console then meets a dead server.
+    server.wait_exit(Duration::from_secs(5));
     let gone = console::replay(&mut master, &trace, &opts, |_| {}).unwrap_err();
     let ending = Ending::from(gone);
     assert_eq!(ending.status(), 4, "{ending:?}");

@@ -66,6 +66,28 @@ fn wait_for_fault(conn: &mut Connection) -> StateReport {
     }
 }
 
+/// Reads `conn`'s queued contact samples (shared memory) into `samples`
+/// until one satisfies `pick`, for at most 10 s: the event a test waits for
+/// (the tool pressing the wall, the server in FAULT), not a guess of how
+/// long it takes.
+fn wait_for_sample(
+    conn: &mut Connection,
+    samples: &mut Vec<ContactSample>,
+    what: &str,
+    pick: impl Fn(&ContactSample) -> bool,
+) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        let seen = samples.len();
+        conn.contact_samples(samples).unwrap();
+        if samples[seen..].iter().any(&pick) {
+            return;
+        }
+        assert!(std::time::Instant::now() < deadline, "never seen: {what}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 /// A haptic loop observing over `url` for [`RUN_S`]: every rendered tick.
 fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<Vec<Tick>> {
     std::thread::spawn(move || {
@@ -110,18 +132,25 @@ fn a_rejected_step_never_reaches_the_haptic_device_over_either_transport() {
     // wall pushes back with ~0.03 N).
     master.send(&pose(1, 0.0)).unwrap();
     master.send(&pose(2, 0.0023)).unwrap();
-    std::thread::sleep(Duration::from_millis(600));
+    let t0 = std::time::Instant::now();
+    let mut samples = Vec::new();
+    wait_for_sample(
+        &mut every,
+        &mut samples,
+        "the tool pressing the wall",
+        |s| s.in_contact && s.force_n[0] < -0.01,
+    );
     // A force no wall survives at the node under the tool (within
     // max_force_n = 100 N, on a node of a milligram): the step that takes
     // it is refused (a node far past the speed bound), and so is every
     // retry of the recovery, until the server stops in FAULT.
     push_at_wall(&mut master, 3, 99.0);
-    std::thread::sleep(Duration::from_millis(300));
+    wait_for_sample(&mut every, &mut samples, "a FAULT sample", |s| {
+        s.state == ServerState::Fault
+    });
     // The hand pulls back to the axis, as in the report: a frozen force
     // would follow it.
     master.send(&pose(4, 0.0)).unwrap();
-    let mut samples = Vec::new();
-    let t0 = std::time::Instant::now();
     while t0.elapsed() < Duration::from_secs_f64(RUN_S) {
         every.contact_samples(&mut samples).unwrap();
         std::thread::sleep(Duration::from_millis(5));
@@ -296,9 +325,17 @@ fn a_fault_reaches_state_subscribers_over_shared_memory() {
         Some(Output::State(s)) => assert_eq!(s.state, ServerState::Enabled, "{s:?}"),
         other => panic!("expected the running state, got {other:?}"),
     }
+    let mut haptic =
+        Connection::connect(&format!("shm://{instance}"), Role::Haptic, "haptic").unwrap();
     master.send(&pose(1, 0.0)).unwrap();
     master.send(&pose(2, 0.0023)).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let mut samples = Vec::new();
+    wait_for_sample(
+        &mut haptic,
+        &mut samples,
+        "the tool pressing the wall",
+        |s| s.in_contact && s.force_n[0] < -0.01,
+    );
     // Over shared memory a force is placed at a surface point.
     master
         .send(&Command::ServoCf(ServoCf {

@@ -113,17 +113,21 @@ fn a_dead_server_drops_the_force_instead_of_freezing_it() {
         "test",
     )
     .unwrap();
-    let killer = std::thread::spawn(move || {
-        std::thread::sleep(std::time::Duration::from_millis(600));
-        common::unsafe_kill(pid, 9);
-    });
-    // Held in the wall for the whole second.
+    // Held in the wall for the whole second; the server is killed when the
+    // loop's own clock reads 0.6 s (from the loop, straight with kill(2):
+    // no process to spawn inside a haptic tick).
     let mut held = |t: f64| device(t.min(0.5));
     let mut ticks = Vec::new();
+    let mut killed = false;
     let run = haptic_loop::run(&mut conn, &config(3.0), &opts(1.0), Some(&mut held), |t| {
+        if t.t >= 0.6 && !killed {
+            // SAFETY: SIGKILL to our own child, whose pid we hold.
+            assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
+            killed = true;
+        }
         ticks.push(*t)
     });
-    killer.join().unwrap();
+    assert!(killed, "the loop never reached 0.6 s");
     drop(server);
     run.expect("the loop keeps running without the server");
     let before: Vec<_> = ticks

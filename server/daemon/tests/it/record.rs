@@ -42,7 +42,24 @@ fn a_recorded_session_lists_every_frame_and_replays() {
     )
     .unwrap();
     drop(conn);
-    std::thread::sleep(std::time::Duration::from_millis(200));
+    // Until every pose sent has passed the proxy into the file (it relays
+    // on its own threads), at most 10 s.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        rec.flush().unwrap();
+        let relayed = record::read(&out)
+            .map(|e| record::summarize(&e).to_server.get("ServoCp").copied())
+            .unwrap_or(None);
+        if relayed == Some(sent.poses_sent) {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{relayed:?} of {} poses recorded after 10 s",
+            sent.poses_sent
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
     rec.stop().unwrap();
     let entries = record::read(&out).unwrap();
     let s = record::summarize(&entries);

@@ -49,6 +49,15 @@ fn record_a_poke(file: &Path, seconds: f64) -> (Server, u64) {
     (server, sent.poses_sent)
 }
 
+/// The poses among the recorded ticks' commands.
+fn recorded_poses(ticks: &[vesselsim_proto::session::SessionTick]) -> u64 {
+    ticks
+        .iter()
+        .flat_map(|t| &t.commands)
+        .filter(|c| matches!(c, SessionCommand::Pose { .. }))
+        .count() as u64
+}
+
 fn ticks(file: &Path) -> (Vec<vesselsim_proto::session::SessionTick>, SessionTail) {
     let mut r = SessionReader::open(file).expect("the recording opens");
     let mut ticks = Vec::new();
@@ -64,8 +73,16 @@ fn ticks(file: &Path) -> (Vec<vesselsim_proto::session::SessionTick>, SessionTai
 fn a_killed_server_leaves_a_recording_that_replays_bit_for_bit() {
     let file = temp("killed.vsession");
     let (mut server, poses) = record_a_poke(&file, 1.3);
-    // Two sync intervals after the last command, then no chance to flush.
-    std::thread::sleep(Duration::from_millis(100));
+    // Once the last command is on disk (a sync every 20 ms), no chance to
+    // flush anything more.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    while recorded_poses(&ticks(&file).0) < poses {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the last pose was not synced to the recording within 10 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     server.child.kill().unwrap(); // SIGKILL
     server.child.wait().unwrap();
 
@@ -82,14 +99,9 @@ fn a_killed_server_leaves_a_recording_that_replays_bit_for_bit() {
         assert_eq!(t.tick, k as u64 + 1, "ticks out of order or missing");
         assert_eq!(t.lost_before, 0, "tick {} lost records before it", t.tick);
     }
-    // Every pose the master sent was applied and recorded (the last one
-    // 100 ms, five syncs, before the kill).
-    let recorded_poses = ticks
-        .iter()
-        .flat_map(|t| &t.commands)
-        .filter(|c| matches!(c, SessionCommand::Pose { .. }))
-        .count() as u64;
-    assert_eq!(recorded_poses, poses);
+    // Every pose the master sent was applied and recorded, and read back
+    // after the kill.
+    assert_eq!(recorded_poses(&ticks), poses);
 
     let r = session::replay(&file, 0.0).unwrap();
     assert_eq!(r.ticks_replayed, ticks.len() as u64);

@@ -90,8 +90,11 @@ fn frames_commands_and_contact_over_shared_memory() {
 
     // A contact sample comes every tick (no tool yet: no contact).
     let c1 = latest_contact();
-    std::thread::sleep(Duration::from_millis(20));
-    let c2 = latest_contact();
+    let t0 = Instant::now();
+    let mut c2 = latest_contact();
+    while c2.tick <= c1.tick && t0.elapsed() < Duration::from_secs(5) {
+        c2 = latest_contact();
+    }
     assert!(
         c2.tick > c1.tick,
         "contact samples advance: {} → {}",

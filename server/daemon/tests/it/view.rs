@@ -78,6 +78,7 @@ fn the_renderer_reports_a_fault_of_the_server() {
     let (mut master, _) = Client::hello(&server.addr, Role::Master);
     let dir = std::env::temp_dir().join(format!("vesselsim-view-fault-{}", std::process::id()));
     let (url, out_dir) = (format!("tcp://{}", server.addr), dir.clone());
+    let (watching, first_frame) = std::sync::mpsc::channel();
     let viewer = std::thread::spawn(move || {
         let mut conn = Connection::connect(&url, Role::Renderer, "test-view").unwrap();
         record(
@@ -90,13 +91,18 @@ fn the_renderer_reports_a_fault_of_the_server() {
                 max_frames: 1000,
                 png: None,
             },
-            |_| {},
+            |_| {
+                let _ = watching.send(());
+            },
         )
         .unwrap()
     });
-    // Once the renderer is watching: a force no wall survives, so every
-    // step is refused until the server stops.
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    // Once the renderer is watching (it has written its first frame): a
+    // force no wall survives, so every step is refused until the server
+    // stops.
+    first_frame
+        .recv_timeout(std::time::Duration::from_secs(10))
+        .expect("the renderer wrote no frame within 10 s");
     master.send(&Command::ServoCf(ServoCf {
         seq: 1,
         force_n: [99.0, 0.0, 0.0],

@@ -71,6 +71,22 @@ impl Server {
         line
     }
 
+    /// Waits at most `limit` for the process to end (a signal sent to it,
+    /// a crash), reaps it and returns how it ended.
+    pub fn wait_exit(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "vesseld still running after {limit:?}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     pub fn terminate(mut self) -> std::process::ExitStatus {
         unsafe_kill(self.child.id(), 15);
         let deadline = Instant::now() + Duration::from_secs(10);
