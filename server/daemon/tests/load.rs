@@ -1,9 +1,9 @@
 //! The load test of issue 8, on loopback and bounded in time: the default
 //! scene served at 1 kHz to a master (TCP, a poke repeated), a haptic loop
 //! (shared memory, draining every contact sample) and an observer of the
-//! server's statistics — alone for 10 s, then with 32 renderers subscribed
-//! to every node's displacement at every tick (TCP, full rate), then alone
-//! again for 10 s once the renderers have gone. The unloaded baseline is
+//! server's statistics — alone for 4 s, then with 32 renderers subscribed
+//! to every node's displacement at every tick (TCP, full rate) for 10 s,
+//! then alone again for 4 s once the renderers have gone. The unloaded baseline is
 //! both quiet phases: on a shared VM the step time drifts within a run, and
 //! a baseline taken only before the load would charge that drift to it.
 //!
@@ -20,7 +20,10 @@
 //! first CPU this process may use (`--loop-cpu`); its other threads and the
 //! test's clients run on the others.
 //!
-//! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 60).
+//! `VESSELSIM_LOAD_SECONDS` sets the loaded phase (default 10: 10 000
+//! contact samples, each of which must arrive, and a leak of 100 bytes a
+//! frame sent already passes the memory bound; docs/reliability.md's
+//! figures are of `VESSELSIM_LOAD_SECONDS=60`).
 
 #[path = "it/common/mod.rs"]
 mod common;
@@ -34,9 +37,11 @@ use vesselsim_clients::console::{replay, scripted, Pacing, ReplayOptions};
 use vesselsim_proto::messages::*;
 
 const RENDERERS: usize = 32;
-const BASELINE: Duration = Duration::from_secs(10);
+/// Quiet phases before and after the load: long enough for two of the
+/// server's once-a-second statistics past the first second of each.
+const BASELINE: Duration = Duration::from_secs(4);
 /// The quiet phase after the renderers have gone.
-const AFTER: Duration = Duration::from_secs(10);
+const AFTER: Duration = Duration::from_secs(4);
 
 fn rss_kib(pid: u32) -> u64 {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
@@ -71,12 +76,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 #[test]
-fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
+fn thirty_two_renderers_a_master_and_a_haptic_loop_lose_nothing() {
     let loaded_for = Duration::from_secs(
         std::env::var("VESSELSIM_LOAD_SECONDS")
             .ok()
             .and_then(|s| s.parse().ok())
-            .unwrap_or(60),
+            .unwrap_or(10),
     );
     let instance = unique_instance();
     // With two CPUs or more the server's simulation thread gets the first
@@ -255,7 +260,7 @@ fn thirty_two_renderers_a_master_and_a_haptic_loop_for_a_minute() {
     // (client_queue = 64 frames of 468 nodes × 16 bytes), plus 5 % and
     // 2 MiB of allocator slack. A queue that fills slowly makes RSS rise
     // in steps up to that; a leak of even 100 bytes per frame sent (~3 MiB
-    // every second here) passes it within the minute.
+    // every second here) passes it within the 10 s of load.
     let queues_kib = RENDERERS as f64 * 64.0 * (468.0 * 16.0 + 64.0) / 1024.0;
     let bound = rss_start as f64 * 1.05 + 2048.0 + queues_kib;
     let rss_max = *rss.iter().max().unwrap();
