@@ -128,9 +128,17 @@ pub struct Family {
     pub meshes: Vec<[usize; 3]>,
     pub solvers: Vec<Solver>,
     pub dts: Vec<Real>,
-    /// The reference runs' mesh ([`REF_MESH`] unless a test asks for a
-    /// cheaper one); their model is [`reference_model`]'s.
+    /// The reference runs' mesh ([`REF_MESH`] unless a quick run or a
+    /// test asks for a cheaper one); their model is [`reference_model`]'s.
     pub reference: [usize; 3],
+    /// How many times finer, each way, the fine P2 mesh of the reduced
+    /// models is than the grid mesh they are shown on (2; 1 in a quick
+    /// run, whose reduced models then reduce the P2 mesh of the grid's
+    /// own cells, so that their offline stage takes seconds).
+    pub reduced_refinement: usize,
+    /// The reference's fine time step, of `error_fine_dt` ([`FINE_DT`];
+    /// twice it in a quick run).
+    pub fine_dt: Real,
 }
 
 /// A family file (`vesseld sweep --family F.toml`):
@@ -241,23 +249,28 @@ impl Family {
             solvers,
             dts: f.dts,
             reference: REF_MESH,
+            reduced_refinement: 2,
+            fine_dt: FINE_DT,
         })
     }
 
+    /// The smoke run a user tries first (`--quick`): every model kind —
+    /// linear and quadratic elements, the frozen corotational matrix, the
+    /// reduced linear and StVK models — on the full grid's coarsest mesh,
+    /// direct solves at 1 ms, against a reference on a mesh a third the
+    /// full one's size ([`QUICK_REF_MESH`]; still finer than the grid's,
+    /// and on quadratic elements, so every point's error is the mesh's and
+    /// the model's, not the reference's), its fine time step 0.5 ms.
     pub fn quick() -> Self {
         Family {
             problems: PROBLEMS.to_vec(),
-            models: vec![
-                "tensor-mass",
-                "fem-linear",
-                "fem-corotational",
-                "tensor-mass-stvk",
-                "mass-spring",
-            ],
-            meshes: vec![[12, 8, 1], [18, 12, 1]],
-            solvers: vec![Solver::Cg(1e-3), Solver::Cg(1e-6), Solver::Direct],
+            models: MODELS.to_vec(),
+            meshes: vec![[12, 8, 1]],
+            solvers: vec![Solver::Direct],
             dts: vec![1e-3],
-            reference: REF_MESH,
+            reference: QUICK_REF_MESH,
+            reduced_refinement: 1,
+            fine_dt: 2.0 * FINE_DT,
         }
     }
     /// Every model on three meshes, four solvers and three time steps.
@@ -274,6 +287,8 @@ impl Family {
             ],
             dts: vec![5e-4, 1e-3, 2e-3],
             reference: REF_MESH,
+            reduced_refinement: 2,
+            fine_dt: FINE_DT,
         }
     }
 }
@@ -297,6 +312,9 @@ pub const MODELS: [&str; 13] = [
 
 /// The reference runs' mesh.
 const REF_MESH: [usize; 3] = [30, 20, 2];
+
+/// The quick run's reference mesh: finer than its grid mesh each way.
+pub const QUICK_REF_MESH: [usize; 3] = [18, 12, 2];
 
 /// The reference run's model for problem `p`: quadratic corotational FEM,
 /// except on the drag, where linear corotational tetrahedra stay: the
@@ -343,7 +361,27 @@ fn tube(wall: Real, length: Real, cells: [usize; 3], order: u8) -> String {
     format!("{{ kind = \"tube-tet\", inner_radius = 0.003, wall = {wall}, length = {length}, around = {a}, along = {l}, through = {t}, order = {order} }}")
 }
 
-fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> String {
+/// What a sweep point runs: problem, model, grid mesh, solver, time step,
+/// and the refinement of a reduced model's fine mesh.
+#[derive(Debug, Clone, Copy)]
+struct PointSpec<'a> {
+    problem: Problem,
+    model: &'a str,
+    mesh: [usize; 3],
+    solver: Solver,
+    dt: Real,
+    reduced_refinement: usize,
+}
+
+fn scene_text(spec: PointSpec) -> String {
+    let PointSpec {
+        problem: p,
+        model,
+        mesh,
+        solver,
+        dt,
+        reduced_refinement,
+    } = spec;
     let (kind, order, reduced, frozen) = model_parts(model);
     let common = format!(
         "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{kind}\"\nfrozen_matrix = {frozen}\n\n[solver]\n{}\ndt = {dt:e}\n",
@@ -373,7 +411,7 @@ fn scene_text(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Rea
         ),
     };
     if reduced {
-        let fine = tube(wall, length, cells.map(|c| 2 * c), 2);
+        let fine = tube(wall, length, cells.map(|c| reduced_refinement * c), 2);
         // The non-linear model's online cost grows as its rank⁴: fewer
         // modes, and the derivatives of the lowest four and of the load.
         let basis = if kind == "fem-stvk" {
@@ -414,13 +452,20 @@ const MAX_FINE_NODES: usize = 40_000;
 
 /// The fine model's node count when `model` is `reduced-p2` and that is
 /// more than [`MAX_FINE_NODES`].
-fn too_fine_to_reduce(p: Problem, model: &str, mesh: [usize; 3]) -> Option<usize> {
+fn too_fine_to_reduce(
+    p: Problem,
+    model: &str,
+    mesh: [usize; 3],
+    refinement: usize,
+) -> Option<usize> {
     if !model_parts(model).2 {
         return None;
     }
     let [a, l, t] = cells(p, mesh);
-    // P2 nodes of twice the cells: 4a around, 4l + 1 along, 4t + 1 through.
-    let n = 4 * a * (4 * l + 1) * (4 * t + 1);
+    // P2 nodes of k times the cells: 2ka around, 2kl + 1 along, 2kt + 1
+    // through.
+    let k = 2 * refinement;
+    let n = k * a * (k * l + 1) * (k * t + 1);
     (n > MAX_FINE_NODES).then_some(n)
 }
 
@@ -494,8 +539,16 @@ struct Run {
     finite: bool,
 }
 
-fn run(p: Problem, model: &str, mesh: [usize; 3], solver: Solver, dt: Real) -> Result<Run> {
-    let text = scene_text(p, model, mesh, solver, dt);
+fn run(spec: PointSpec) -> Result<Run> {
+    let PointSpec {
+        problem: p,
+        model,
+        mesh,
+        solver,
+        dt,
+        ..
+    } = spec;
+    let text = scene_text(spec);
     let mut sim = scene::build(
         &format!("sweep {} {model}", p.name()),
         &text,
@@ -632,7 +685,8 @@ pub struct Point {
     pub steps_per_s: Real,
     /// Against the reference at the point's dt (or Lamé's answer).
     pub error: Real,
-    /// Against the reference at [`FINE_DT`] (or Lamé's answer).
+    /// Against the reference at the family's fine time step (or Lamé's
+    /// answer).
     pub error_fine_dt: Real,
 }
 
@@ -651,21 +705,30 @@ pub struct TimeStepError {
 pub struct Sweep {
     pub points: Vec<Point>,
     pub time_steps: Vec<TimeStepError>,
+    /// The reference's fine time step (s).
+    pub fine_dt: Real,
 }
 
-/// A problem's reference histories: at [`FINE_DT`], and at each dt of
-/// the family.
+/// A problem's reference histories: at the family's fine time step, and
+/// at each of its dts.
 struct References {
     fine: Vec<(Real, Vec3)>,
     at: Vec<(Real, Vec<(Real, Vec3)>)>,
 }
 
 impl References {
-    fn run(p: Problem, mesh: [usize; 3], dts: &[Real]) -> Result<Self> {
+    fn run(p: Problem, mesh: [usize; 3], dts: &[Real], fine_dt: Real) -> Result<Self> {
         let model = reference_model(p);
         let one = |dt: Real| -> Result<Vec<(Real, Vec3)>> {
             let t0 = Instant::now();
-            let r = run(p, model, mesh, Solver::Cg(1e-10), dt)?;
+            let r = run(PointSpec {
+                problem: p,
+                model,
+                mesh,
+                solver: Solver::Cg(1e-10),
+                dt,
+                reduced_refinement: 1,
+            })?;
             // A reference the guard stopped is no reference: the sweep
             // fails with the reason already logged.
             anyhow::ensure!(
@@ -681,10 +744,10 @@ impl References {
             );
             Ok(r.history)
         };
-        let fine = one(FINE_DT)?;
+        let fine = one(fine_dt)?;
         let mut at = Vec::new();
         for &dt in dts {
-            let h = if dt == FINE_DT {
+            let h = if dt == fine_dt {
                 fine.clone()
             } else {
                 one(dt)?
@@ -734,7 +797,7 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
         let reference = match p {
             Problem::Pressure => None,
             _ => {
-                let r = References::run(p, family.reference, &family.dts)?;
+                let r = References::run(p, family.reference, &family.dts, family.fine_dt)?;
                 for (dt, h) in &r.at {
                     time_steps.push(TimeStepError {
                         problem: p,
@@ -749,7 +812,9 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
             for &mesh in &family.meshes {
                 for &solver in &family.solvers {
                     for &dt in &family.dts {
-                        if let Some(n) = too_fine_to_reduce(p, model, mesh) {
+                        if let Some(n) =
+                            too_fine_to_reduce(p, model, mesh, family.reduced_refinement)
+                        {
                             eprintln!(
                                 "… {model} {mesh:?} on {}: skipped (its fine model would have {n} nodes; the sweep reduces at most {MAX_FINE_NODES})",
                                 p.name()
@@ -758,7 +823,14 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
                             progress(done, total);
                             continue;
                         }
-                        let r = run(p, model, mesh, solver, dt)?;
+                        let r = run(PointSpec {
+                            problem: p,
+                            model,
+                            mesh,
+                            solver,
+                            dt,
+                            reduced_refinement: family.reduced_refinement,
+                        })?;
                         let (error, error_fine_dt) = if !r.finite {
                             (Real::INFINITY, Real::INFINITY)
                         } else {
@@ -794,6 +866,7 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
     Ok(Sweep {
         points: out,
         time_steps,
+        fine_dt: family.fine_dt,
     })
 }
 
@@ -908,15 +981,15 @@ pub fn markdown(sweep: &Sweep, command: &str) -> String {
     s.push_str(&format!(
         "Generated on {} (UTC) by `{command}` on the project's shared 2-core VM (step rates are\nsingle-thread, one over the median step, and noisy: read ratios, not digits). See `server/daemon/src/sweep.rs` for the\nproblems and the reference runs. The figures: `tradeoff_pressure.svg`, `tradeoff_indent.svg`,\n`tradeoff_drag.svg`, `tradeoff_felt.svg` (error against step rate, one colour per model, the dashed line the\nPareto front with each of its points named, the vertical line 1 kHz); the numbers: `tradeoff.csv`.\n\n`error` is against the mesh-converged reference run at the point's own time step: what the mesh\nand the model cost at the rate the point runs. `at {} ms` is against the same reference at dt = {} ms:\nthat and the time step's cost together (each problem says what the time step alone costs the\nreference).\n\n",
         today(),
-        FINE_DT * 1e3,
-        FINE_DT * 1e3
+        sweep.fine_dt * 1e3,
+        sweep.fine_dt * 1e3
     ));
     for p in PROBLEMS {
         if !points.iter().any(|q| q.problem == p) {
             continue;
         }
         s.push_str(&format!("## {}\n\n![{0}](tradeoff_{0}.svg)\n\n", p.name()));
-        s.push_str(&format!("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error | at {} ms |\n|---|---|---:|---|---:|---:|---:|---:|\n", FINE_DT * 1e3));
+        s.push_str(&format!("| model | mesh (around×along×through) | nodes | solver | dt (s) | steps/s | error | at {} ms |\n|---|---|---:|---|---:|---:|---:|---:|\n", sweep.fine_dt * 1e3));
         let here: Vec<&Point> = points.iter().filter(|q| q.problem == p).collect();
         let front: Vec<(f64, f64)> = svg::pareto(
             &here
@@ -948,7 +1021,7 @@ pub fn markdown(sweep: &Sweep, command: &str) -> String {
                 "The reference itself at dt = {} ms is {:.2e} off its run at {} ms.\n",
                 t.dt * 1e3,
                 t.error,
-                FINE_DT * 1e3
+                sweep.fine_dt * 1e3
             ));
         }
         s.push('\n');
@@ -1066,6 +1139,25 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
 mod tests {
     use super::*;
 
+    /// A point of the full sweep's kind (reduced models of a fine mesh
+    /// twice as fine).
+    fn spec(
+        problem: Problem,
+        model: &str,
+        mesh: [usize; 3],
+        solver: Solver,
+        dt: Real,
+    ) -> PointSpec<'_> {
+        PointSpec {
+            problem,
+            model,
+            mesh,
+            solver,
+            dt,
+            reduced_refinement: 2,
+        }
+    }
+
     #[test]
     fn the_report_is_dated_today_by_the_system_clock() {
         // Against `date -u +%F` (a real clock, not a constant); a run across
@@ -1086,12 +1178,17 @@ mod tests {
         let family = Family {
             problems: PROBLEMS.to_vec(),
             models: vec!["fem-corotational"],
-            meshes: vec![[12, 8, 1], [18, 12, 1]],
+            meshes: vec![[8, 6, 1], [12, 8, 1]],
             solvers: vec![Solver::Direct],
             dts: vec![1e-3],
-            // The references' kinds on a mesh finer than both grid
-            // meshes, half the shipped one's cost.
-            reference: [24, 16, 2],
+            // The references' kinds on quadratic elements of the finer
+            // grid mesh's own cells (a mid-edge node between every two of
+            // its corners: finer than both linear grid meshes), at twice
+            // the fine time step: a fortieth of the shipped references'
+            // cost, for the same comparison.
+            reference: [12, 8, 1],
+            reduced_refinement: 2,
+            fine_dt: 2.0 * FINE_DT,
         };
         let run = sweep(&family, |_, _| {}).unwrap();
         let points = &run.points;
@@ -1128,7 +1225,7 @@ mod tests {
         assert!(plots.iter().all(|(_, s)| s.starts_with("<svg")
             && s.contains("Pareto front")
             && s.contains(">1 kHz<")
-            && s.contains("fem-corotational 18×12×1 direct")));
+            && s.contains("fem-corotational 12×8×1 direct")));
     }
 
     #[test]
@@ -1183,20 +1280,26 @@ mod tests {
         for p in PROBLEMS {
             let p2 = scene::build::parse(
                 "p2",
-                &scene_text(p, "fem-corotational-p2", [12, 8, 1], Solver::Direct, 1e-3),
+                &scene_text(spec(
+                    p,
+                    "fem-corotational-p2",
+                    [12, 8, 1],
+                    Solver::Direct,
+                    1e-3,
+                )),
             )
             .unwrap();
             assert_eq!(p2.model.kind.name(), "fem-corotational");
             assert!(p2.reduced.is_none() && !p2.model.frozen_matrix);
             let frozen = scene::build::parse(
                 "frozen",
-                &scene_text(
+                &scene_text(spec(
                     p,
                     "fem-corotational-frozen-p2",
                     [12, 8, 1],
                     Solver::Direct,
                     1e-3,
-                ),
+                )),
             )
             .unwrap();
             assert_eq!(frozen.model.kind.name(), "fem-corotational");
@@ -1204,7 +1307,7 @@ mod tests {
             assert!(format!("{:?}", frozen.mesh).contains("order: 2"));
             let r = scene::build::parse(
                 "reduced",
-                &scene_text(p, "reduced-p2", [12, 8, 1], Solver::Direct, 1e-3),
+                &scene_text(spec(p, "reduced-p2", [12, 8, 1], Solver::Direct, 1e-3)),
             )
             .unwrap();
             assert_eq!(r.model.kind.name(), "fem-linear");
@@ -1213,13 +1316,13 @@ mod tests {
             assert_eq!(r.tool.is_some(), p == Problem::Felt);
         }
         std::fs::remove_file(&bad).ok();
-        let text = scene_text(
+        let text = scene_text(spec(
             Problem::Indent,
             "tensor-mass",
             [36, 24, 2],
             Solver::Multigrid(1e-6),
             1e-3,
-        );
+        ));
         let mut sim = scene::build("family", &text, Path::new(".")).unwrap();
         sim.prepare();
         sim.step().unwrap();
