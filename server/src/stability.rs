@@ -235,8 +235,10 @@ type Spec = (
 );
 
 /// The whole grid; `steps` per case (and at least 0.02 s of simulated time
-/// for the tool cases, so the tool does reach and cross the wall).
-pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
+/// for the tool cases, so the tool does reach and cross the wall, and
+/// `pressure_s` of simulated time for the lumen pressure rows:
+/// [`PRESSURE_DURATION_S`] in the published table).
+pub fn grid(steps: u64, pressure_s: Real, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
     let mut specs: Vec<Spec> = Vec::new();
     let mut combos: Vec<(&'static str, &'static str, &'static str)> = Vec::new();
     for element in ["tetrahedron", "triangle"] {
@@ -362,7 +364,7 @@ pub fn grid(steps: u64, mut progress: impl FnMut(usize, usize)) -> Vec<Case> {
                 let n = if with_tool {
                     steps.max((0.02 / dt).ceil() as u64)
                 } else if axis == PRESSURE_AXIS {
-                    steps.max((PRESSURE_DURATION_S / dt).ceil() as u64)
+                    steps.max((pressure_s / dt).ceil() as u64)
                 } else {
                     steps
                 };

@@ -207,7 +207,8 @@ fn real_main() -> Result<ExitCode> {
 /// broke down.
 fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
     anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
-    let cases = vesselsim::stability::grid(steps, |i, n| {
+    let pressure_s = vesselsim::stability::PRESSURE_DURATION_S;
+    let cases = vesselsim::stability::grid(steps, pressure_s, |i, n| {
         if i % 20 == 0 {
             eprintln!("… case {i} of {n}");
         }

@@ -14,9 +14,15 @@
 use vesselsim::guard::Divergence;
 use vesselsim::stability::{grid, implicit_breakdowns, Case, Outcome, PRESSURE_AXIS};
 
+/// The lumen pressure rows' simulated time here: 150 steps at 1 ms. The
+/// published table runs them for 0.3 s, and every step it refused there
+/// came by step 94 (`docs/stability.md`: the latest, a corotational wall
+/// inverting at 40 kPa); the wall settles in about 0.1 s.
+const PRESSURE_S: f64 = 0.15;
+
 #[test]
 fn implicit_models_never_break_down_and_shipped_pressures_are_stable() {
-    let cases = grid(60, |_, _| {});
+    let cases = grid(60, PRESSURE_S, |_, _| {});
     let broken = implicit_breakdowns(&cases);
     assert!(broken.is_empty(), "{broken:#?}");
     let shipped: Vec<_> = cases
