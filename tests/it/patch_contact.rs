@@ -11,7 +11,7 @@ use std::process::Command;
 use vesselsim::collision::{contact_nearest, CollisionSurface};
 use vesselsim::physics::contact::ContactPoint;
 use vesselsim::physics::integrate::Integrator;
-use vesselsim::physics::statics::contact_compliance;
+use vesselsim::physics::statics::{contact_compliance, contact_compliance_direct};
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
 use vesselsim::{Real, Vec3};
@@ -47,11 +47,32 @@ fn contact_at(sim: &Simulation, p: Vec3, a: Real) -> ContactPoint {
 }
 
 /// `nᵀ J K⁻¹ Jᵀ n` along +x (m/N): the static compliance of the wall
-/// under the contact, by Newton–CG to 1e-12 on the full model.
+/// under the contact, by a sparse Cholesky factor of the full model's
+/// stiffness (the models here are linear; the factor and Newton–CG agree,
+/// `direct_and_iterative_compliances_agree`).
 fn static_compliance(sim: &mut Simulation, c: &ContactPoint) -> Real {
     let rest = sim.mesh.nodes().to_vec();
-    contact_compliance(&mut sim.system, &rest, c, Vec3::x(), 1e-12)
-        .unwrap_or_else(|r| panic!("the static solve did not converge: {r:?}"))
+    contact_compliance_direct(&sim.system, &rest, c, Vec3::x())
+        .unwrap_or_else(|e| panic!("the direct compliance failed: {e}"))
+}
+
+/// The factor's compliance is Newton–CG's (to 1e-12) on a small P2 tube,
+/// under the patch and under a point: to 1e-9, CG's tolerance and the
+/// factor's round-off.
+#[test]
+fn direct_and_iterative_compliances_agree() {
+    let mut sim = build("small p2", &wall(&tube(12, 8, 1, 2)));
+    let rest = sim.mesh.nodes().to_vec();
+    for a in [PATCH, 0.0] {
+        let c = contact_at(&sim, Vec3::new(0.0029, 0.0, 0.015), a);
+        let direct = contact_compliance_direct(&sim.system, &rest, &c, Vec3::x()).unwrap();
+        let cg = contact_compliance(&mut sim.system, &rest, &c, Vec3::x(), 1e-12)
+            .unwrap_or_else(|r| panic!("the static solve did not converge: {r:?}"));
+        assert!(
+            ((direct - cg) / cg).abs() < 1e-9 && cg > 0.0,
+            "patch {a}: direct {direct:e} against CG {cg:e} m/N"
+        );
+    }
 }
 
 /// The reduced model's static compliance under a contact on its coarse
