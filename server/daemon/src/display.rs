@@ -136,7 +136,7 @@ impl DisplayFeed {
         if let Some(s) = &snap.stats {
             self.stats = Some(s.clone());
         }
-        if self.tx.receiver_count() == 0 || !(changed || snap.tick % self.every == 0) {
+        if self.tx.receiver_count() == 0 || !(changed || snap.tick.is_multiple_of(self.every)) {
             return;
         }
         let from = if self.surface.visual {

@@ -132,7 +132,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
         let due = sub
             .displacements
             .as_ref()
-            .is_some_and(|d| snap.tick % d.decimation.max(1) as u64 == 0);
+            .is_some_and(|d| snap.tick.is_multiple_of(d.decimation.max(1) as u64));
         let (want_contact, want_state, want_stats) = (sub.contact, sub.state, sub.stats);
         if due {
             if client.tx.capacity() == 0 {

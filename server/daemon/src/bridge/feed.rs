@@ -78,7 +78,7 @@ impl BridgeFeed {
             c.force_n,
             c.torque_nm,
         )));
-        if snap.tick % self.every == 0 {
+        if snap.tick.is_multiple_of(self.every) {
             let header = ShmFrameHeader {
                 tick: snap.tick,
                 sim_time_s: snap.sim_time_s,

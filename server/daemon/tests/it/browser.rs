@@ -112,7 +112,7 @@ fn the_page_and_a_stream_of_frames_that_decode() {
     let rest: Vec<f64> = serde_json::from_value(scene["rest_m"].clone()).unwrap();
     let tris: Vec<u32> = serde_json::from_value(scene["triangles"].clone()).unwrap();
     assert_eq!(rest.len(), 3 * n);
-    assert!(tris.len() % 3 == 0 && !tris.is_empty());
+    assert!(tris.len().is_multiple_of(3) && !tris.is_empty());
     assert!(
         tris.iter().all(|&i| (i as usize) < n),
         "a triangle names a vertex it was not sent"

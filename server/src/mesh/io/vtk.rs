@@ -1074,7 +1074,7 @@ fn scalar_size(ty: &str) -> Option<usize> {
 
 fn decode_scalars(bytes: &[u8], ty: &str, little: bool) -> Result<Nums, String> {
     let size = scalar_size(ty).ok_or_else(|| format!("unsupported data type '{ty}'"))?;
-    if bytes.len() % size != 0 {
+    if !bytes.len().is_multiple_of(size) {
         return Err(format!(
             "{} bytes is not a whole number of {ty} values",
             bytes.len()

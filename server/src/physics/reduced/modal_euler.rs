@@ -127,7 +127,7 @@ impl ModalEuler {
         let t3 = 3 * model.touchable.len();
         if model.coarse.len() != 3 * n * r
             || r == 0
-            || model.load.len() % r != 0
+            || !model.load.len().is_multiple_of(r)
             || model.residual.len() != t3 * t3
             || model.touchable.iter().any(|&j| j as usize >= n)
         {
