@@ -256,16 +256,16 @@ impl Family {
 
     /// The smoke run a user tries first (`--quick`): every model kind —
     /// linear and quadratic elements, the frozen corotational matrix, the
-    /// reduced linear and StVK models — on the full grid's coarsest mesh,
-    /// direct solves at 1 ms, against a reference on a mesh a third the
-    /// full one's size ([`QUICK_REF_MESH`]; still finer than the grid's,
-    /// and on quadratic elements, so every point's error is the mesh's and
-    /// the model's, not the reference's), its fine time step 0.5 ms.
+    /// reduced linear and StVK models — on a mesh coarser than the full
+    /// grid's, direct solves at 1 ms, against a quadratic reference on the
+    /// full grid's coarsest cells ([`QUICK_REF_MESH`]: finer than the
+    /// quick grid's each way, so every point's error is the mesh's and the
+    /// model's, not the reference's), its fine time step 0.5 ms.
     pub fn quick() -> Self {
         Family {
             problems: PROBLEMS.to_vec(),
             models: MODELS.to_vec(),
-            meshes: vec![[12, 8, 1]],
+            meshes: vec![[8, 6, 1]],
             solvers: vec![Solver::Direct],
             dts: vec![1e-3],
             reference: QUICK_REF_MESH,
@@ -313,8 +313,8 @@ pub const MODELS: [&str; 13] = [
 /// The reference runs' mesh.
 const REF_MESH: [usize; 3] = [30, 20, 2];
 
-/// The quick run's reference mesh: finer than its grid mesh each way.
-pub const QUICK_REF_MESH: [usize; 3] = [18, 12, 2];
+/// The quick run's reference mesh (P2): finer than its grid mesh each way.
+pub const QUICK_REF_MESH: [usize; 3] = [12, 8, 1];
 
 /// The reference run's model for problem `p`: quadratic corotational FEM,
 /// except on the drag, where linear corotational tetrahedra stay: the
@@ -1186,7 +1186,7 @@ mod tests {
             // its corners: finer than both linear grid meshes), at twice
             // the fine time step: a fortieth of the shipped references'
             // cost, for the same comparison.
-            reference: [12, 8, 1],
+            reference: QUICK_REF_MESH,
             reduced_refinement: 2,
             fine_dt: 2.0 * FINE_DT,
         };
