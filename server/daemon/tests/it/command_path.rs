@@ -598,8 +598,11 @@ fn a_slow_shared_memory_reader_gets_every_contact_sample_in_order() {
     }))
     .unwrap();
     let mut ticks = Vec::new();
-    let until = Instant::now() + Duration::from_millis(300);
-    while Instant::now() < until {
+    // Reading every 30 ms until 300 samples have come (300 ms at 1 kHz;
+    // longer on a loaded machine, where the server skips ticks but must
+    // still hand over every one it steps), within 10 s.
+    let until = Instant::now() + Duration::from_secs(10);
+    while ticks.len() < 300 && Instant::now() < until {
         std::thread::sleep(Duration::from_millis(30));
         while let Some(out) = conn.recv_timeout(Duration::ZERO).unwrap() {
             if let Output::MeasuredCf(c) = out {
@@ -607,9 +610,8 @@ fn a_slow_shared_memory_reader_gets_every_contact_sample_in_order() {
             }
         }
     }
-    // 300 ms at 1 kHz: well over a hundred samples even on a loaded
-    // machine, and not one tick skipped or repeated among them.
-    assert!(ticks.len() > 100, "{} samples", ticks.len());
+    // Not one tick skipped or repeated among them.
+    assert!(ticks.len() >= 300, "{} samples in 10 s", ticks.len());
     for w in ticks.windows(2) {
         assert_eq!(w[1], w[0] + 1, "a gap or repeat in {ticks:?}");
     }
