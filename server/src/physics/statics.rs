@@ -2,7 +2,7 @@
 //! projected tangent `K`. It is the reference the dynamic runs settle to,
 //! and what the accuracy tests (Lamé tube, cantilever, patch test) use.
 
-use super::linalg::{dot, Cg, CgSettings, SparseCholesky};
+use super::linalg::{dot, Cg, CgSettings};
 use super::system::MechanicalSystem;
 use crate::{Mat3, Real, Vec3};
 
@@ -126,11 +126,7 @@ pub fn contact_compliance_direct(
         return Err("a direct compliance needs a linear model (its stiffness does not depend on the displacement)".into());
     }
     let free = sys.fixed.free();
-    let mut k = sys.pattern.clone();
-    sys.stiffness(rest, &mut k);
-    k.project(free, sys.fixed.constrained());
-    let mut chol = SparseCholesky::analyse(&k)?;
-    chol.factor(&k)?;
+    let (_, mut chol) = sys.factored_stiffness(rest)?;
     let mut f = vec![Vec3::zeros(); sys.n()];
     for j in 0..contact.count {
         let i = contact.nodes[j] as usize;

@@ -5,7 +5,7 @@
 
 use super::constraint::FixedNodes;
 use super::forcefield::ForceField;
-use super::linalg::BlockCsr;
+use super::linalg::{BlockCsr, SparseCholesky};
 use super::load::Load;
 use crate::{Real, Vec3};
 
@@ -87,6 +87,19 @@ impl MechanicalSystem {
         for ff in &self.fields {
             ff.add_stiffness(x, k, 1.0);
         }
+    }
+
+    /// `K(x)` with the fixed components projected out (identity rows and
+    /// columns), and its sparse Cholesky factor: what offline solves with
+    /// the stiffness (a reduced basis, a static compliance) start from.
+    /// `Err` when it does not factor (a floating, unclamped wall).
+    pub fn factored_stiffness(&self, x: &[Vec3]) -> Result<(BlockCsr, SparseCholesky), String> {
+        let mut k = self.pattern.clone();
+        self.stiffness(x, &mut k);
+        k.project(self.fixed.free(), self.fixed.constrained());
+        let mut chol = SparseCholesky::analyse(&k)?;
+        chol.factor(&k)?;
+        Ok((k, chol))
     }
 
     pub fn elastic_energy(&self, x: &[Vec3]) -> Real {

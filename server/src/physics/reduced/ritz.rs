@@ -121,11 +121,7 @@ pub fn compute(
         ));
     }
     progress(0.0, "factoring the fine stiffness");
-    let mut k = sys.pattern.clone();
-    sys.stiffness(rest, &mut k);
-    k.project(free, sys.fixed.constrained());
-    let mut chol = SparseCholesky::analyse(&k)?;
-    chol.factor(&k)?;
+    let (k, chol) = sys.factored_stiffness(rest)?;
     // Lumped mass per scalar dof, zero on fixed components.
     let mass: Vec<Real> = (0..3 * n)
         .map(|d| sys.mass[d / 3] * free[d / 3][d % 3])
