@@ -139,22 +139,9 @@ fn positions_until(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
     target: [f64; 3],
 ) -> Vec<[f64; 3]> {
-    let t0 = Instant::now();
-    let mut seen = Vec::new();
-    loop {
-        while let Some(s) = sub.receive().unwrap() {
-            seen.push(s.payload().tool_position_m);
-            if s.payload().tool_position_m == target {
-                return seen;
-            }
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the tool never reached {target:?}: {:?}",
-            seen.last()
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    positions_while(sub, &format!("the tool reaching {target:?}"), |s| {
+        s.tool_position_m != target
+    })
 }
 
 /// The tool position of every contact sample while the server steps
@@ -164,20 +151,32 @@ fn positions_over_ticks(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
     ticks: u64,
 ) -> Vec<[f64; 3]> {
+    let mut first = None;
+    positions_while(sub, &format!("{ticks} steps of the server"), |s| {
+        s.tick < *first.get_or_insert(s.tick) + ticks
+    })
+}
+
+/// The tool position of every contact sample, in order, up to and
+/// including the first for which `going_on` is false, within 5 s.
+fn positions_while(
+    sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
+    what: &str,
+    mut going_on: impl FnMut(&ShmContact) -> bool,
+) -> Vec<[f64; 3]> {
     let t0 = Instant::now();
     let mut seen = Vec::new();
-    let mut first = None;
     loop {
         while let Some(s) = sub.receive().unwrap() {
             seen.push(s.payload().tool_position_m);
-            let from = *first.get_or_insert(s.payload().tick);
-            if s.payload().tick >= from + ticks {
+            if !going_on(s.payload()) {
                 return seen;
             }
         }
         assert!(
             t0.elapsed() < Duration::from_secs(5),
-            "the server did not step {ticks} times in 5 s"
+            "not seen within 5 s: {what} (last position {:?})",
+            seen.last()
         );
         std::thread::sleep(Duration::from_millis(2));
     }

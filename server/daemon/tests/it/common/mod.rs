@@ -87,16 +87,10 @@ impl Server {
         }
     }
 
+    /// SIGTERM, and how the server ended (within 10 s).
     pub fn terminate(mut self) -> std::process::ExitStatus {
         unsafe_kill(self.child.id(), 15);
-        let deadline = Instant::now() + Duration::from_secs(10);
-        loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                return status;
-            }
-            assert!(Instant::now() < deadline, "vesseld did not stop on SIGTERM");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.wait_exit(Duration::from_secs(10))
     }
 }
 
