@@ -315,6 +315,14 @@ impl CommandPath {
         self.admit(caller, cmd).map_err(|r| self.refused(caller, r))
     }
 
+    /// The scene's checks alone, for a sender about to take the tool in
+    /// order to send `cmd` (OpenIGTLink's first TRANSFORM): a command that
+    /// would be refused must not claim the tool on its way to the refusal.
+    /// The same [`check`] as [`Self::submit`]'s, logged the same way.
+    pub fn check_before_claim(&self, caller: &Caller, cmd: &Command) -> Result<(), Refusal> {
+        check(cmd, &self.limits).map_err(|r| self.refused(caller, r))
+    }
+
     /// Logs a refusal decided before the checks (a malformed frame or
     /// payload, a rate exceeded) the way every refusal is logged.
     pub fn refused(&self, caller: &Caller, r: Refusal) -> Refusal {
@@ -387,11 +395,17 @@ impl RefusalLog {
             *held_back += 1;
             return;
         }
+        // Every caller together, too: a flood of new callers is one flood.
+        let Some(others_held_back) = crate::log_gate::WARNINGS.admit(None) else {
+            *held_back += 1;
+            return;
+        };
         tracing::warn!(
             transport = caller.transport.name(),
             client = caller.client.map_or("-".to_string(), |c| c.to_string()),
             code = ?r.code,
             held_back = std::mem::take(held_back),
+            others_held_back,
             "command refused: {}",
             r.message
         );
@@ -415,7 +429,7 @@ impl TokenBucket {
     }
 
     /// Whether a second has refilled it (the caller has been quiet).
-    fn full(&mut self) -> bool {
+    pub fn full(&mut self) -> bool {
         self.take_none();
         self.level >= self.rate
     }

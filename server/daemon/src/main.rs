@@ -26,6 +26,7 @@ mod display;
 mod http;
 mod igtl;
 mod json_command;
+mod log_gate;
 mod mesh_cmd;
 mod multirate;
 mod priority;

@@ -44,8 +44,11 @@ pub async fn handshake(
     };
     if let Err((code, message)) = admit(&hello, ctx) {
         let _ = write(wr, &refused(code, message.clone()), ctx).await;
+        let peer = wr.peer_addr().ok().map(|a| a.ip());
         if code == ErrorCode::Unauthorized {
-            tracing::warn!(name = %hello.client_name, role = ?hello.role, "refused: bad or missing token");
+            if let Some(held_back) = crate::log_gate::WARNINGS.admit(peer) {
+                tracing::warn!(name = %hello.client_name, role = ?hello.role, ?peer, held_back, "refused: bad or missing token");
+            }
         }
         anyhow::bail!("refused: {message}");
     }

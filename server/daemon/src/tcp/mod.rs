@@ -77,7 +77,12 @@ pub async fn serve(
                         }
                     });
                 }
-                Err(e) => tracing::warn!("accept failed: {e}"),
+                Err(e) => {
+                    // Out of file descriptors, say: pause rather than spin
+                    // the runtime that carries the haptic stream.
+                    tracing::warn!("accept failed: {e}");
+                    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                }
             },
         }
     }

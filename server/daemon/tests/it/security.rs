@@ -258,3 +258,65 @@ fn subscription_decimation_outside_its_bounds_is_refused() {
         );
     }
 }
+
+/// Issue 31: 500 bad-token connections wrote 500 WARN lines in 0.3 s (the
+/// refusal cap was per caller, and every connection is a new caller). Now
+/// one address gets a one-second burst of five lines and five a second,
+/// and the next line written says how many were held back.
+#[test]
+fn a_flood_of_bad_tokens_writes_a_few_lines_and_counts_the_rest() {
+    let token_file = temp("flood-token");
+    std::fs::write(&token_file, format!("{TOKEN}\n")).unwrap();
+    let log = temp("flood-log");
+    let server = Server::start_logged(
+        &["--no-shm", "--token-file", token_file.to_str().unwrap()],
+        &log,
+    );
+    let flood = 200;
+    let started = Instant::now();
+    for _ in 0..flood {
+        let (_, answer) = hello(
+            &server.addr,
+            Role::Observer,
+            Some("not-the-token-000000000"),
+        );
+        assert!(matches!(answer, Output::Refused(ref e) if e.code == ErrorCode::Unauthorized));
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    // A second later the bucket is full again: this line is written and
+    // carries the count of the flood's unwritten ones.
+    std::thread::sleep(Duration::from_millis(1100));
+    let (_, answer) = hello(&server.addr, Role::Observer, None);
+    assert!(matches!(answer, Output::Refused(_)));
+    assert!(server.terminate().success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("bad or missing token"))
+        .collect();
+    // The gate's burst (5) and refill (5/s) over the flood's time, and the
+    // last line: what may have been written at most.
+    let allowed = (5.0 + 5.0 * elapsed).ceil() as usize + 1;
+    assert!(
+        lines.len() <= allowed && lines.len() < flood / 4,
+        "{} lines for {flood} refusals in {elapsed:.2} s (at most {allowed}):\n{text}",
+        lines.len()
+    );
+    // Every refusal is either a line or counted in the next line's
+    // held_back: none vanishes.
+    let held_back = |l: &str| -> usize {
+        l.split("held_back=")
+            .nth(1)
+            .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no held_back count in {l:?}"))
+    };
+    let counted: usize = lines.iter().map(|l| held_back(l)).sum();
+    assert_eq!(counted + lines.len(), flood + 1, "{text}");
+    assert!(
+        held_back(lines.last().unwrap()) > 0,
+        "the last line does not say what was held back"
+    );
+    std::fs::remove_file(&token_file).ok();
+    std::fs::remove_file(&log).ok();
+}
