@@ -75,6 +75,9 @@ pub struct DaemonConfig {
     pub igtl_tool: String,
     /// The browser viewer's address; off when absent.
     pub http: Option<SocketAddr>,
+    /// Origins (`http://HOST[:PORT]`) whose pages may open the viewer's
+    /// WebSocket besides the viewer's own addresses.
+    pub http_origins: Vec<String>,
     /// Frames a second sent to viewers (browser, OpenIGTLink).
     pub display_hz: f64,
     /// Bridge to a Zenoh network (clients on other hosts); off by default.
@@ -136,6 +139,7 @@ impl Default for DaemonConfig {
             overrun_warn_percent: 1.0,
             igtl: None,
             http: None,
+            http_origins: Vec::new(),
             igtl_tool: "Tool".to_string(),
             display_hz: 30.0,
             zenoh: false,
@@ -230,6 +234,9 @@ impl DaemonConfig {
                 number(self.zenoh_frame_hz),
                 number(self.rate_hz)
             ));
+        }
+        for origin in &self.http_origins {
+            crate::http::access::check_origin(origin)?;
         }
         if self.igtl_tool.is_empty() || self.igtl_tool.len() > 20 || !self.igtl_tool.is_ascii() {
             return Err(format!(

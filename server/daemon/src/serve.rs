@@ -256,18 +256,15 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         runtime.spawn(igtl::serve(l, ictx, stop_rx.resubscribe()));
     }
     if let Some((at, l, sender)) = viewer {
-        println!("vesseld: browser viewer on http://{at}/");
-        tracing::info!(%at, "serving the browser viewer");
-        let hctx = Arc::new(http::HttpContext {
-            display: sender,
-            scene: scene_message,
-            token: cfg.token()?,
-            stall: Duration::from_secs_f64(cfg.idle_timeout_s),
-            shutdown: stop_tx.clone(),
-            path: path.clone(),
-            next_id: next_id.clone(),
-            max_commands_per_s: cfg.max_commands_per_s,
-        });
+        let hctx = Arc::new(viewer_context(
+            &cfg,
+            at,
+            sender,
+            scene_message,
+            &stop_tx,
+            &path,
+            &next_id,
+        )?);
         runtime.spawn(http::serve(l, hctx));
     }
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
@@ -305,6 +302,53 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         "stopped"
     );
     Ok(())
+}
+
+/// What every viewer shares, and the viewer's announcement: its address,
+/// and the master page's full URL when the token was drawn here (printed
+/// once, never logged: whoever reads it may take the tool).
+fn viewer_context(
+    cfg: &DaemonConfig,
+    at: std::net::SocketAddr,
+    display: Arc<crate::display::DisplaySender>,
+    scene: String,
+    shutdown: &tokio::sync::broadcast::Sender<()>,
+    path: &Arc<CommandPath>,
+    next_id: &Arc<AtomicU64>,
+) -> Result<http::HttpContext> {
+    let configured = cfg.token()?;
+    let master_token = match &configured {
+        Some(t) => t.clone(),
+        None => http::access::drawn_token().context("cannot draw the viewer's master token")?,
+    };
+    // Off loopback, the stream (the anatomy) is not for every host on
+    // the network: observers need the token too.
+    let observer_token = match (&configured, at.ip().is_loopback()) {
+        (Some(t), _) => Some(t.clone()),
+        (None, true) => None,
+        (None, false) => Some(master_token.clone()),
+    };
+    println!("vesseld: browser viewer on http://{at}/");
+    if configured.is_none() {
+        let host = match at.ip().is_unspecified() {
+            true => std::net::SocketAddr::new([127, 0, 0, 1].into(), at.port()),
+            false => at,
+        };
+        println!("vesseld: the viewer's master page (this token is drawn anew at each start): http://{host}/?role=master&token={master_token}");
+    }
+    tracing::info!(%at, "serving the browser viewer");
+    Ok(http::HttpContext {
+        display,
+        scene,
+        origins: http::access::AllowedOrigins::for_listener(at, &cfg.http_origins),
+        observer_token,
+        master_token,
+        stall: Duration::from_secs_f64(cfg.idle_timeout_s),
+        shutdown: shutdown.clone(),
+        path: path.clone(),
+        next_id: next_id.clone(),
+        max_commands_per_s: cfg.max_commands_per_s,
+    })
 }
 
 /// What every TCP connection shares: the config's bounds, the command

@@ -7,19 +7,22 @@
 //! as a TCP master's handshake does (`master_policy`) and may poke the
 //! wall or move the tool ([`crate::json_command`]), every command through the same
 //! [`CommandPath`] as every transport's, a refusal answered as a JSON
-//! `error`. With a token configured, the WebSocket is opened only with it
-//! (`/?token=…`, passed on by the page), compared in constant time as
-//! TCP's is.
+//! `error`. Who may open the WebSocket at all, and with which token, is
+//! [`access`]'s: the page's `Origin` must be the viewer's own, the master
+//! role always needs a token (`/?role=master&token=…`, passed on by the
+//! page), compared in constant time as TCP's is.
 
+pub mod access;
 mod frame;
 
 pub use frame::scene_message;
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
 use crate::display::{DisplayFrame, DisplaySender};
+use access::AllowedOrigins;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Query, State};
-use axum::http::{header, StatusCode};
+use axum::extract::{ConnectInfo, Query, State};
+use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
@@ -39,7 +42,13 @@ pub struct HttpContext {
     pub display: Arc<DisplaySender>,
     /// The scene message, built once.
     pub scene: String,
-    pub token: Option<String>,
+    /// The origins a page may connect from.
+    pub origins: AllowedOrigins,
+    /// The token an observer page must give, if any.
+    pub observer_token: Option<String>,
+    /// The token a master page must give: the configured one, or one
+    /// drawn at start.
+    pub master_token: String,
     /// A socket that takes nothing for this long is closed.
     pub stall: Duration,
     pub shutdown: broadcast::Sender<()>,
@@ -57,6 +66,7 @@ pub async fn serve(listener: TcpListener, ctx: Arc<HttpContext>) {
         .route("/viewer.js", get(viewer_js))
         .route("/ws", get(ws))
         .with_state(ctx);
+    let app = app.into_make_service_with_connect_info::<std::net::SocketAddr>();
     let served = axum::serve(listener, app)
         .with_graceful_shutdown(async move {
             let _ = stop.recv().await;
@@ -83,42 +93,76 @@ async fn viewer_js() -> Response {
         .into_response()
 }
 
-/// The token check: none required, or the one given in the query.
-fn authorised(ctx: &HttpContext, given: Option<&String>) -> Result<(), &'static str> {
-    let Some(expected) = &ctx.token else {
+/// The token check: `expected` (if any) against the one in the query.
+fn authorised(expected: Option<&str>, given: Option<&String>) -> Result<(), &'static str> {
+    let Some(expected) = expected else {
         return Ok(());
     };
     let Some(given) = given else {
-        return Err("this server requires a token: open the page as /?token=…");
+        return Err("this viewer requires a token for that role: open the page as /?token=…");
     };
     if crate::control::token_matches(expected, given) {
         Ok(())
     } else {
-        Err("the token given is not the one this server requires")
+        Err("the token given is not the one this viewer requires")
     }
+}
+
+/// The role a request asks for, and whether it may have it: its Origin,
+/// then its token (the master's, or the observers' if any).
+fn admit(
+    ctx: &HttpContext,
+    peer: std::net::SocketAddr,
+    headers: &HeaderMap,
+    query: &HashMap<String, String>,
+) -> Result<Role, Response> {
+    let origin = headers
+        .get(header::ORIGIN)
+        .map(|v| v.to_str().unwrap_or("(not text)"));
+    if let Err(why) = ctx.origins.admit(origin) {
+        if let Some(held_back) = crate::log_gate::WARNINGS.admit(Some(peer.ip())) {
+            tracing::warn!(%peer, held_back, "viewer refused: {why}");
+        }
+        return Err((StatusCode::FORBIDDEN, why).into_response());
+    }
+    let role = match query.get("role").map(String::as_str) {
+        None | Some("observer") => Role::Observer,
+        Some("master") => Role::Master,
+        Some(other) => {
+            let why = format!("role={other:?}: expected observer or master");
+            return Err((StatusCode::BAD_REQUEST, why).into_response());
+        }
+    };
+    let expected = match role {
+        Role::Master => Some(ctx.master_token.as_str()),
+        _ => ctx.observer_token.as_deref(),
+    };
+    if let Err(why) = authorised(expected, query.get("token")) {
+        if let Some(held_back) = crate::log_gate::WARNINGS.admit(Some(peer.ip())) {
+            tracing::warn!(%peer, ?role, held_back, "viewer refused: {why}");
+        }
+        return Err((StatusCode::UNAUTHORIZED, why).into_response());
+    }
+    Ok(role)
 }
 
 async fn ws(
     upgrade: WebSocketUpgrade,
+    ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>,
+    headers: HeaderMap,
     Query(query): Query<HashMap<String, String>>,
     State(ctx): State<Arc<HttpContext>>,
 ) -> Response {
-    if let Err(why) = authorised(&ctx, query.get("token")) {
-        tracing::warn!("viewer refused: {why}");
-        return (StatusCode::UNAUTHORIZED, why).into_response();
-    }
-    let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
-    let role = match query.get("role").map(String::as_str) {
-        None | Some("observer") => Role::Observer,
-        Some("master") => match claim(&ctx, id) {
-            Ok(()) => Role::Master,
-            Err(why) => return (StatusCode::CONFLICT, why).into_response(),
-        },
-        Some(other) => {
-            let why = format!("role={other:?}: expected observer or master");
-            return (StatusCode::BAD_REQUEST, why).into_response();
-        }
+    let role = match admit(&ctx, peer, &headers, &query) {
+        Ok(role) => role,
+        Err(refusal) => return refusal,
     };
+    let id = ctx.next_id.fetch_add(1, Ordering::Relaxed);
+    if role == Role::Master {
+        if let Err(why) = claim(&ctx, id) {
+            return (StatusCode::CONFLICT, why).into_response();
+        }
+    }
     // A master whose upgrade fails never reaches `viewer`: its lease is
     // released here, or the tool would stay held by a page that is gone.
     let gone = ctx.clone();

@@ -1,7 +1,8 @@
 //! The browser viewer end to end: `vesseld serve --http` serves its page
 //! and script, and a WebSocket whose frames decode by the documented
 //! layout (server/daemon/src/http/frame.rs) into the surface where it is;
-//! a token, when configured, keeps the stream closed without it. Then the
+//! only the viewer's own pages open it, a token, when configured, keeps
+//! it closed without it, and the master role always needs one. Then the
 //! page itself in headless Chromium (tests/python/viewer_browser.py): the
 //! vessel drawn, and redrawn when a tracked tool presses the wall.
 
@@ -29,8 +30,10 @@ fn address(lines: &[String], marker: &str) -> String {
         .to_string()
 }
 
-/// vesseld with the viewer on, and the lines it printed up to the viewer's.
-fn serve(extra: &[&str]) -> (Server, Vec<String>) {
+/// vesseld with the viewer on, the lines it printed up to the viewer's,
+/// and the master page's token it printed (none when a token is
+/// configured: then that is the master's).
+fn serve(extra: &[&str]) -> (Server, Vec<String>, Option<String>) {
     let instance = unique_instance();
     let mut args = vec!["--instance", &instance, "--no-shm", "--http", "127.0.0.1:0"];
     args.extend_from_slice(extra);
@@ -46,7 +49,44 @@ fn serve(extra: &[&str]) -> (Server, Vec<String>) {
         );
         lines.push(server.read_line());
     }
-    (server, lines)
+    let token = (!extra.contains(&"--token-file")).then(|| {
+        let line = server.read_line();
+        assert!(line.contains("master page"), "{line}");
+        let url = line.split_whitespace().last().unwrap().to_string();
+        assert!(
+            url.starts_with("http://127.0.0.1:") && url.contains("/?role=master&token="),
+            "{line}"
+        );
+        url.rsplit("token=").next().unwrap().to_string()
+    });
+    (server, lines, token)
+}
+
+type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;
+
+/// Opens the viewer's WebSocket (`/ws` then `query`) with this `Origin`
+/// header, or none.
+fn open_from(addr: &str, query: &str, origin: Option<&str>) -> tungstenite::Result<Ws> {
+    use tungstenite::client::IntoClientRequest;
+    let mut request = format!("ws://{addr}/ws{query}").into_client_request()?;
+    if let Some(o) = origin {
+        request.headers_mut().insert("Origin", o.parse().unwrap());
+    }
+    tungstenite::connect(request).map(|(ws, _)| ws)
+}
+
+/// Opens it as the viewer's own page does: from the viewer's origin.
+fn open(addr: &str, query: &str) -> tungstenite::Result<Ws> {
+    open_from(addr, query, Some(&format!("http://{addr}")))
+}
+
+/// The HTTP status a refused upgrade got.
+fn refused_with(r: tungstenite::Result<Ws>) -> u16 {
+    match r {
+        Err(tungstenite::Error::Http(r)) => r.status().as_u16(),
+        Err(e) => panic!("expected an HTTP refusal, got {e}"),
+        Ok(_) => panic!("expected an HTTP refusal, the WebSocket opened"),
+    }
 }
 
 fn http_get(addr: &str, path: &str) -> (u16, String) {
@@ -90,7 +130,7 @@ fn decode(b: &[u8]) -> Frame {
 
 #[test]
 fn the_page_and_a_stream_of_frames_that_decode() {
-    let (server, lines) = serve(&[]);
+    let (server, lines, _) = serve(&[]);
     let addr = address(&lines, "browser viewer");
     let (code, page) = http_get(&addr, "/");
     assert_eq!(code, 200, "{page}");
@@ -102,7 +142,7 @@ fn the_page_and_a_stream_of_frames_that_decode() {
         "the script reads the frames it is sent"
     );
 
-    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    let mut ws = open(&addr, "").unwrap();
     let scene: serde_json::Value = match ws.read().unwrap() {
         Message::Text(t) => serde_json::from_str(&t).unwrap(),
         other => panic!("expected the scene as text first, got {other:?}"),
@@ -161,27 +201,64 @@ fn the_page_and_a_stream_of_frames_that_decode() {
     assert!(server.terminate().success());
 }
 
+/// Issue 31: the WebSocket never read `Origin`, so any page the operator
+/// opened could watch the anatomy and, as `/?role=master`, take the tool
+/// (and oust a TCP master under take-over). Now a foreign or missing
+/// Origin gets 403 whatever it asks, and the master role needs a token
+/// even when none is configured: the one vesseld drew and printed.
+#[test]
+fn only_the_viewers_own_pages_open_the_stream_and_only_with_a_token_the_tool() {
+    let (server, lines, token) = serve(&[]);
+    let addr = address(&lines, "browser viewer");
+    let token = token.expect("no master page URL printed");
+    let as_master = format!("?role=master&token={token}");
+    for origin in [
+        Some("http://evil.example"),
+        Some("http://127.0.0.1:1"),
+        None,
+    ] {
+        for query in ["", &as_master] {
+            let r = open_from(&addr, query, origin);
+            assert_eq!(refused_with(r), 403, "Origin {origin:?}, {query}");
+        }
+    }
+    // The viewer's own page: an observer needs no token on loopback; the
+    // master needs the printed one.
+    let port = addr.rsplit(':').next().unwrap();
+    let mut observer = open_from(&addr, "", Some(&format!("http://localhost:{port}"))).unwrap();
+    assert!(matches!(observer.read().unwrap(), Message::Text(t) if t.contains("\"scene\"")));
+    for query in [
+        "?role=master",
+        "?role=master&token=0123456789abcdef0123456789abcdef",
+    ] {
+        assert_eq!(refused_with(open(&addr, query)), 401, "{query}");
+    }
+    // None of the refused masters holds the tool: the printed token's does.
+    let mut master = open(&addr, &as_master).unwrap();
+    assert!(matches!(master.read().unwrap(), Message::Text(t) if t.contains("\"scene\"")));
+    let _ = master.close(None);
+    let _ = observer.close(None);
+    assert!(server.terminate().success());
+}
+
 #[test]
 fn with_a_token_the_stream_opens_only_with_it() {
     let dir = std::env::temp_dir().join(format!("vesselsim-http-{}", unique_instance()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("token.txt");
     std::fs::write(&file, "browser-test-token-0123456789\n").unwrap();
-    let (server, lines) = serve(&["--token-file", file.to_str().unwrap()]);
+    let (server, lines, drawn) = serve(&["--token-file", file.to_str().unwrap()]);
+    assert_eq!(drawn, None, "a token was drawn although one is configured");
     let addr = address(&lines, "browser viewer");
-    for url in [
-        format!("ws://{addr}/ws"),
-        format!("ws://{addr}/ws?token=wrong-token-000000000"),
+    for query in [
+        "",
+        "?token=wrong-token-000000000",
+        "?role=master",
+        "?role=master&token=wrong-token-000000000",
     ] {
-        match tungstenite::connect(&url) {
-            Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 401, "{url}"),
-            other => panic!("{url}: expected 401, got {:?}", other.map(|_| ())),
-        }
+        assert_eq!(refused_with(open(&addr, query)), 401, "{query}");
     }
-    let (mut ws, _) = tungstenite::connect(format!(
-        "ws://{addr}/ws?token=browser-test-token-0123456789"
-    ))
-    .unwrap();
+    let mut ws = open(&addr, "?token=browser-test-token-0123456789").unwrap();
     assert!(matches!(ws.read().unwrap(), Message::Text(t) if t.contains("\"scene\"")));
     let _ = ws.close(None);
     assert!(server.terminate().success());
@@ -193,7 +270,7 @@ fn in_chromium_the_vessel_is_drawn_and_redrawn_when_the_tool_presses() {
     if !Path::new("/usr/bin/chromium").exists() {
         panic!("/usr/bin/chromium is missing: sh tests/install installs Debian's chromium");
     }
-    let (server, lines) = serve(&["--igtl", "127.0.0.1:0"]);
+    let (server, lines, _) = serve(&["--igtl", "127.0.0.1:0"]);
     let http = address(&lines, "browser viewer");
     let igtl = address(&lines, "OpenIGTLink");
     let (host, port) = igtl.split_once(':').unwrap();
@@ -221,9 +298,9 @@ fn a_fault_reaches_the_viewer_with_its_reason_and_no_force() {
     // The recovery test's scene, which diverges and is caught.
     let dir = std::env::temp_dir().join(format!("vesselsim-http-fault-{}", unique_instance()));
     let scene = common::unstable_scene(&dir);
-    let (server, lines) = serve(&["--scene", scene.to_str().unwrap()]);
+    let (server, lines, _) = serve(&["--scene", scene.to_str().unwrap()]);
     let addr = address(&lines, "browser viewer");
-    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    let mut ws = open(&addr, "").unwrap();
     let mut reason = None;
     let mut fault_frames = 0;
     for _ in 0..2000 {
@@ -264,9 +341,7 @@ fn a_fault_reaches_the_viewer_with_its_reason_and_no_force() {
 }
 
 /// The next JSON text message that is an `error`, skipping frames.
-fn next_error(
-    ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>,
-) -> serde_json::Value {
+fn next_error(ws: &mut Ws) -> serde_json::Value {
     for _ in 0..500 {
         if let Message::Text(t) = ws.read().unwrap() {
             let m: serde_json::Value = serde_json::from_str(&t).unwrap();
@@ -280,8 +355,9 @@ fn next_error(
 
 #[test]
 fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
-    let (server, lines) = serve(&[]);
+    let (server, lines, token) = serve(&[]);
     let addr = address(&lines, "browser viewer");
+    let as_master = format!("?role=master&token={}", token.unwrap());
     let cp = |p: [f64; 3]| {
         Message::Text(
             serde_json::json!({"type": "servo_cp", "position_m": p})
@@ -290,20 +366,18 @@ fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
         )
     };
     // An observer page's command is refused, with the command path's reason.
-    let (mut observer, _) = tungstenite::connect(format!("ws://{addr}/ws")).unwrap();
+    let mut observer = open(&addr, "").unwrap();
     observer.send(cp([0.0, 0.0, 0.015])).unwrap();
     let e = next_error(&mut observer);
     assert_eq!(e["code"], "NotAllowed", "{e}");
 
-    let (mut master, _) = tungstenite::connect(format!("ws://{addr}/ws?role=master")).unwrap();
+    let mut master = open(&addr, &as_master).unwrap();
     // One master at a time (master_policy = "refuse").
-    match tungstenite::connect(format!("ws://{addr}/ws?role=master")) {
-        Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 409),
-        other => panic!(
-            "a second master page: expected 409, got {:?}",
-            other.map(|_| ())
-        ),
-    }
+    assert_eq!(
+        refused_with(open(&addr, &as_master)),
+        409,
+        "a second master page"
+    );
     master.send(cp([0.0, 0.001, 0.015])).unwrap();
     // The frames carry the pose the simulation applied.
     let mut seen = None;
@@ -333,7 +407,7 @@ fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
         "{e}"
     );
     // A poke on the wall moves it; its release lets it come back.
-    let latest = |ws: &mut tungstenite::WebSocket<_>, frames: usize| {
+    let latest = |ws: &mut Ws, frames: usize| {
         let mut last = None;
         let mut n = 0;
         while n < frames {
@@ -378,7 +452,7 @@ fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
     // The tool is released with the page: the next master page is taken.
     let mut taken = false;
     for _ in 0..50 {
-        if tungstenite::connect(format!("ws://{addr}/ws?role=master")).is_ok() {
+        if open(&addr, &as_master).is_ok() {
             taken = true;
             break;
         }
