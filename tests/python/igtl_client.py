@@ -156,7 +156,9 @@ def main(host, port, token=None):
     far_move = moved[far, 0].mean()
     assert 0.0 <= far_move < 0.9 * outward.max(), (far_move, outward.max())
 
-    # Refused, each with its reason, and the tool stays where it was.
+    # Refused, each with its reason, and the tool stays where it was. (The
+    # pose sent again first: a tracker silent for 2 s loses the tool.)
+    peer.send(pose(2.5, 0.0, 15.0))
     peer.send(pose(500.0, 0.0, 15.0))
     code, _, text = status(peer.until("STATUS", "Tool")[1])
     assert code == 12 and "workspace" in text, (code, text)

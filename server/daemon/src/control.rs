@@ -120,6 +120,11 @@ impl Control {
     }
 }
 
+/// How long a master that holds the tool without a connection of its own
+/// (a Zenoh lease, an OpenIGTLink tracker's stream) may fall silent before
+/// it loses the tool: the one lease rule of those transports.
+pub const MASTER_SILENCE: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// Whether `given` is the server's token: compared in constant time, the
 /// one comparison every transport's admission uses (TCP's `Hello`, the
 /// viewer's query, OpenIGTLink's STRING).

@@ -29,7 +29,7 @@ use vesselsim_proto::messages::{ErrorCode, Role};
 pub const GRACE: Duration = Duration::from_secs(5);
 /// How long a master may sign nothing before it loses the tool. A console
 /// that is not moving the tool sends a keepalive a few times within it.
-pub const SILENCE: Duration = Duration::from_secs(2);
+pub const SILENCE: Duration = crate::control::MASTER_SILENCE;
 
 /// What a client asks the `claim` queryable with.
 #[derive(Debug, Default, Deserialize)]

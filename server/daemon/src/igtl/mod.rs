@@ -13,6 +13,7 @@ mod message;
 mod pose;
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::control::MASTER_SILENCE;
 use crate::display::{DisplayFrame, DisplaySender, DisplaySurface};
 use message::{DecodeError, Header, StatusCode, HEADER_BYTES};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -62,23 +63,49 @@ pub async fn serve(
             _ = shutdown.recv() => break,
             accepted = listener.accept() => match accepted {
                 Ok((stream, peer)) => {
-                    if ctx.clients.load(Ordering::Relaxed) >= ctx.max_clients {
-                        tracing::warn!(%peer, "OpenIGTLink client refused: max_clients reached");
+                    // Counted here, before the connection is served: counted
+                    // inside its task, a burst of connects all saw room.
+                    let Some(seat) = Seat::take(&ctx) else {
+                        tracing::warn!(%peer, "OpenIGTLink client refused: max_clients ({}) reached", ctx.max_clients);
                         continue;
-                    }
+                    };
                     let ctx = ctx.clone();
                     let stop = shutdown.resubscribe();
                     tokio::spawn(async move {
-                        ctx.clients.fetch_add(1, Ordering::Relaxed);
                         if let Err(e) = connection(stream, &ctx, stop).await {
                             tracing::info!(%peer, "OpenIGTLink client closed: {e}");
                         }
-                        ctx.clients.fetch_sub(1, Ordering::Relaxed);
+                        drop(seat);
                     });
                 }
-                Err(e) => tracing::warn!("OpenIGTLink accept failed: {e}"),
+                Err(e) => {
+                    // Out of file descriptors, say: pause rather than spin
+                    // the runtime that also carries the haptic stream.
+                    tracing::warn!("OpenIGTLink accept failed: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
             },
         }
+    }
+}
+
+/// One of `max_clients` places, held while a connection is served.
+struct Seat(Arc<IgtlContext>);
+
+impl Seat {
+    fn take(ctx: &Arc<IgtlContext>) -> Option<Seat> {
+        ctx.clients
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < ctx.max_clients).then_some(n + 1)
+            })
+            .ok()
+            .map(|_| Seat(ctx.clone()))
+    }
+}
+
+impl Drop for Seat {
+    fn drop(&mut self) {
+        self.0.clients.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
@@ -108,14 +135,18 @@ async fn connection(
 /// One client's standing: whether it holds the tool, and its commands.
 struct Session {
     id: u64,
-    /// Claimed the tool once; a lease lost later is not claimed back
-    /// (two trackers under `take-over` would otherwise fight for it).
+    /// Claimed the tool once; a lease taken over later is not claimed back
+    /// (two trackers under `take-over` would otherwise fight for it). One
+    /// lost to silence is, by the tracker's next pose.
     claimed: bool,
     token_ok: bool,
     seq: u64,
     bucket: TokenBucket,
     /// Other TRANSFORM devices seen, each told about once.
     ignored: Vec<String>,
+    /// When the tool's last pose came: a tracker silent for the
+    /// lease's `silence` loses the tool.
+    last_pose: std::time::Instant,
 }
 
 impl Session {
@@ -127,6 +158,7 @@ impl Session {
             seq: 0,
             bucket: TokenBucket::new(ctx.max_commands_per_s),
             ignored: Vec::new(),
+            last_pose: std::time::Instant::now(),
         }
     }
 
@@ -186,9 +218,6 @@ impl Session {
                 return Some(refusal(&ctx.tool_device, &r));
             }
         };
-        if let Err(r) = self.claim(ctx) {
-            return Some(refusal(&ctx.tool_device, &r));
-        }
         self.seq += 1;
         let cmd = Command::ServoCp(ServoCp {
             seq: self.seq,
@@ -196,8 +225,22 @@ impl Session {
             position_m,
             orientation,
         });
-        let r = ctx.path.submit(&self.caller(), &cmd).err()?;
-        Some(refusal(&ctx.tool_device, &r))
+        if !self.claimed {
+            if let Err(r) = ctx.path.check_before_claim(&self.caller(), &cmd) {
+                return Some(refusal(&ctx.tool_device, &r));
+            }
+        }
+        if let Err(r) = self.claim(ctx) {
+            return Some(refusal(&ctx.tool_device, &r));
+        }
+        match ctx.path.submit(&self.caller(), &cmd) {
+            Ok(()) => {
+                // Only an accepted pose keeps the lease.
+                self.last_pose = std::time::Instant::now();
+                None
+            }
+            Err(r) => Some(refusal(&ctx.tool_device, &r)),
+        }
     }
 
     /// The first tool pose takes the tool, as a TCP master's handshake
@@ -219,6 +262,7 @@ impl Session {
             return Err(ctx.path.refused(&self.caller(), r));
         }
         self.claimed = true;
+        self.last_pose = std::time::Instant::now();
         Ok(())
     }
 
@@ -254,6 +298,28 @@ impl Session {
         );
         tracing::info!(id = self.id, "{told}");
         Some(status(StatusCode::IllegalInstruction, device, &told))
+    }
+
+    /// When a tracker holding the tool loses it if no pose comes.
+    fn lease_ends(&self, ctx: &IgtlContext) -> Option<tokio::time::Instant> {
+        let holds = self.claimed && ctx.path.control.holder() == Some(self.id);
+        holds.then(|| tokio::time::Instant::from_std(self.last_pose + MASTER_SILENCE))
+    }
+
+    /// No pose for [`MASTER_SILENCE`]: the tool is released as when the
+    /// connection closes (a tracker that lost sight of the instrument, or
+    /// a client that sent one pose and stopped, must not hold it for
+    /// ever), and the tracker told. Its next pose claims it anew.
+    fn fell_silent(&mut self, ctx: &IgtlContext) -> Vec<u8> {
+        self.claimed = false;
+        ctx.path.client_gone(self.id);
+        let told = format!(
+            "no TRANSFORM {:?} for {} s: the tool is released; the next one claims it again",
+            ctx.tool_device,
+            MASTER_SILENCE.as_secs_f64()
+        );
+        tracing::warn!(id = self.id, "OpenIGTLink tracker silent: {told}");
+        status(StatusCode::DeviceNotReady, &ctx.tool_device, &told)
     }
 
     fn refuse(&self, ctx: &IgtlContext, code: ErrorCode, message: String) -> Refusal {
@@ -293,6 +359,14 @@ fn now_s() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
+/// Sleeps until `t`, or for ever when there is none.
+async fn sleep_until(t: Option<tokio::time::Instant>) {
+    match t {
+        Some(t) => tokio::time::sleep_until(t).await,
+        None => std::future::pending().await,
+    }
+}
+
 /// Reads messages until the client leaves, sends what cannot be read, or
 /// the server shuts down.
 async fn read_messages(
@@ -304,8 +378,16 @@ async fn read_messages(
 ) -> anyhow::Result<()> {
     loop {
         let mut head = [0u8; HEADER_BYTES];
+        let lease_ends = session.lease_ends(ctx);
         tokio::select! {
             _ = shutdown.recv() => return Ok(()),
+            _ = sleep_until(lease_ends) => {
+                let told = session.fell_silent(ctx);
+                if replies.send(told).await.is_err() {
+                    return Ok(());
+                }
+                continue;
+            }
             r = rd.read_exact(&mut head) => match r {
                 Ok(_) => {}
                 Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),

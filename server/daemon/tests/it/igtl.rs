@@ -52,3 +52,45 @@ fn with_a_token_the_tracker_presents_it_before_the_tool_moves() {
     pyigtl_client(&["--token-file", file.to_str().unwrap()], Some(token));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 31: a pose outside the workspace claimed the tool on its way to
+/// the refusal, a tracker that sent one pose held the tool for ever, and
+/// `max_clients` was counted inside each connection's task (97 of 100
+/// served with 64). tests/python/igtl_doors.py tries each with pyigtl.
+#[test]
+fn a_refused_pose_claims_nothing_a_silent_tracker_lets_go_and_max_clients_holds() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-igtl-doors-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("vesseld.toml");
+    let max_clients = 4;
+    std::fs::write(&config, format!("max_clients = {max_clients}\n")).unwrap();
+    let instance = unique_instance();
+    let mut server = Server::start_with(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--instance",
+        &instance,
+        "--no-shm",
+        "--igtl",
+        "127.0.0.1:0",
+    ]);
+    let line = server.read_line();
+    let addr = line
+        .split_whitespace()
+        .find(|w| w.starts_with("127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no OpenIGTLink address in {line:?}"));
+    let (host, port) = addr.split_once(':').unwrap();
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/igtl_doors.py"))
+        .args([host, port, &max_clients.to_string()])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the OpenIGTLink doors check failed:\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success(), "vesseld did not stop cleanly");
+    let _ = std::fs::remove_dir_all(&dir);
+}
