@@ -11,6 +11,7 @@ Exits non-zero with the failed check; leaves the screenshots in OUT_DIR.
 import io
 import socket
 import sys
+import threading
 import time
 
 import numpy as np
@@ -47,14 +48,42 @@ def positions(page):
     return np.array(page.evaluate("Array.from(window.vesselsim.positions)")).reshape(-1, 3)
 
 
-def send_pose(sock, x_mm, y_mm, z_mm):
-    m = np.eye(4)
-    m[:3, 3] = [x_mm, y_mm, z_mm]
-    sock.sendall(pyigtl.TransformMessage(m, device_name="Tool").pack())
+class Tracker:
+    """A tracked instrument as a tracker streams it: its current pose at
+    30 Hz, whether it moves or not (a tracker silent for 2 s loses the tool)."""
+
+    def __init__(self, host, port):
+        self.sock = socket.create_connection((host, port), timeout=10)
+        self.pose = None
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._stream, daemon=True)
+        self.thread.start()
+
+    def move_to(self, x_mm, y_mm, z_mm):
+        m = np.eye(4)
+        m[:3, 3] = [x_mm, y_mm, z_mm]
+        with self.lock:
+            self.pose = pyigtl.TransformMessage(m, device_name="Tool").pack()
+        self._send()
+
+    def _send(self):
+        with self.lock:
+            if self.pose is not None:
+                self.sock.sendall(self.pose)
+
+    def _stream(self):
+        while not self.stop.wait(1 / 30):
+            self._send()
+
+    def close(self):
+        self.stop.set()
+        self.thread.join()
+        self.sock.close()
 
 
 def main(url, igtl_host, igtl_port, out_dir):
-    tracker = socket.create_connection((igtl_host, igtl_port), timeout=10)
+    tracker = Tracker(igtl_host, igtl_port)
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
                                     args=CHROMIUM_ARGS)
@@ -67,7 +96,7 @@ def main(url, igtl_host, igtl_port, out_dir):
         assert page.locator("#state").inner_text() == "ENABLED", page.locator("#state").inner_text()
 
         # The tool in the lumen, touching nothing; the picture settles.
-        send_pose(tracker, 0.0, 0.0, 15.0)
+        tracker.move_to(0.0, 0.0, 15.0)
         time.sleep(1.0)
         frames_after(page, 10)
         free_img, free_png = shot(page)
@@ -78,7 +107,7 @@ def main(url, igtl_host, igtl_port, out_dir):
         assert drawn > 0.05, f"only {drawn:.1%} of the canvas is drawn"
 
         # Pressed 0.5 mm into the wall.
-        send_pose(tracker, 2.5, 0.0, 15.0)
+        tracker.move_to(2.5, 0.0, 15.0)
         time.sleep(1.0)
         frames_after(page, 10)
         pressed_img, pressed_png = shot(page)
@@ -94,6 +123,7 @@ def main(url, igtl_host, igtl_port, out_dir):
         assert changed > 0.01, f"only {changed:.2%} of the pixels changed"
         assert not errors, errors
         browser.close()
+    tracker.close()
     print(f"ok: {drawn:.1%} of the canvas drawn, {changed:.1%} changed, wall moved {moved * 1e3:.3f} mm, |F| = {force:.3f} N")
 
 

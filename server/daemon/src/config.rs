@@ -44,6 +44,9 @@ pub struct DaemonConfig {
     /// A second master: "refuse" it, or let it "take-over" (the first is
     /// told and becomes read-only).
     pub master_policy: MasterPolicy,
+    /// Seconds a master without a connection of its own (an OpenIGTLink
+    /// tracker, a Zenoh console) may send nothing and keep the tool.
+    pub master_silence_s: f64,
     /// Connected TCP clients at most; more are refused (Busy).
     pub max_clients: usize,
     /// Commands one client may send per second; the excess is dropped,
@@ -128,6 +131,7 @@ impl Default for DaemonConfig {
             recovery: RecoveryConfig::default(),
             token_file: None,
             master_policy: MasterPolicy::Refuse,
+            master_silence_s: crate::control::MASTER_SILENCE.as_secs_f64(),
             max_clients: 64,
             max_commands_per_s: 5000.0,
             workspace: None,
@@ -353,6 +357,7 @@ impl DaemonConfig {
             "s",
         )?;
         within("idle_timeout_s", self.idle_timeout_s, 1.0, 3600.0, "s")?;
+        within("master_silence_s", self.master_silence_s, 0.1, 3600.0, "s")?;
         count_within(
             "max_frame_bytes",
             self.max_frame_bytes,

@@ -31,13 +31,18 @@ pub enum Claim {
 
 pub struct Control {
     policy: MasterPolicy,
+    /// How long a master without a connection of its own (a Zenoh lease,
+    /// an OpenIGTLink tracker's stream) may fall silent and keep the tool
+    /// (`master_silence_s`).
+    pub silence: std::time::Duration,
     lease: Mutex<Option<Lease>>,
 }
 
 impl Control {
-    pub fn new(policy: MasterPolicy) -> Self {
+    pub fn new(policy: MasterPolicy, silence: std::time::Duration) -> Self {
         Control {
             policy,
+            silence,
             lease: Mutex::new(None),
         }
     }
@@ -120,9 +125,9 @@ impl Control {
     }
 }
 
-/// How long a master that holds the tool without a connection of its own
-/// (a Zenoh lease, an OpenIGTLink tracker's stream) may fall silent before
-/// it loses the tool: the one lease rule of those transports.
+/// `master_silence_s`'s default: how long a master that holds the tool
+/// without a connection of its own (a Zenoh lease, an OpenIGTLink
+/// tracker's stream) may fall silent before it loses the tool.
 pub const MASTER_SILENCE: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// Whether `given` is the server's token: compared in constant time, the
@@ -152,7 +157,7 @@ mod tests {
 
     #[test]
     fn one_master_and_its_key_only() {
-        let c = Control::new(MasterPolicy::Refuse);
+        let c = Control::new(MasterPolicy::Refuse, MASTER_SILENCE);
         let Claim::Granted(a) = c.claim(1) else {
             panic!("first claim refused")
         };
@@ -167,7 +172,7 @@ mod tests {
 
     #[test]
     fn a_take_over_ends_the_old_key() {
-        let c = Control::new(MasterPolicy::TakeOver);
+        let c = Control::new(MasterPolicy::TakeOver, MASTER_SILENCE);
         let Claim::Granted(a) = c.claim(1) else {
             panic!("first claim refused")
         };

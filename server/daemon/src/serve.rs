@@ -100,7 +100,15 @@ fn command_path(
             .map(|i| i as u32)
             .collect(),
     };
-    CommandPath::new(limits, scene, Control::new(cfg.master_policy), shared)
+    CommandPath::new(
+        limits,
+        scene,
+        Control::new(
+            cfg.master_policy,
+            Duration::from_secs_f64(cfg.master_silence_s),
+        ),
+        shared,
+    )
 }
 
 /// Where the served scene came from: a session recording embeds it.

@@ -9,7 +9,7 @@
 //!   the tool is released at once, as when a TCP master disconnects; a
 //!   master that declares none within [`GRACE`] loses the tool;
 //! - its signature: a master that signs nothing (a command, or a
-//!   keepalive: `{"client", "seq"}` with no command) for [`SILENCE`] loses
+//!   keepalive: `{"client", "seq"}` with no command) for `master_silence_s` (2 s; [`crate::control::Control::silence`]) loses
 //!   the tool. The token alone cannot be trusted with it: every peer that
 //!   subscribes to liveliness on `master/**` sees its name and could
 //!   declare it too, and then Zenoh never reports it gone, leaving a dead
@@ -27,10 +27,6 @@ use vesselsim_proto::messages::{ErrorCode, Role};
 
 /// How long a new master has to declare its liveliness token.
 pub const GRACE: Duration = Duration::from_secs(5);
-/// How long a master may sign nothing before it loses the tool. A console
-/// that is not moving the tool sends a keepalive a few times within it.
-pub const SILENCE: Duration = crate::control::MASTER_SILENCE;
-
 /// What a client asks the `claim` queryable with.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -155,7 +151,7 @@ impl Leases {
             Watched {
                 deadline: Some(now + GRACE),
                 // The first signature is due with the token.
-                signed_by: now + GRACE.max(SILENCE),
+                signed_by: now + GRACE.max(self.path.control.silence),
                 token: token.clone(),
                 key,
             },
@@ -167,7 +163,7 @@ impl Leases {
             "secret": secret,
             "liveliness": token,
             "grace_s": GRACE.as_secs_f64(),
-            "silence_s": SILENCE.as_secs_f64(),
+            "silence_s": self.path.control.silence.as_secs_f64(),
         }))
     }
 
@@ -179,7 +175,7 @@ impl Leases {
         match self.watched().get_mut(&client) {
             Some(w) => {
                 w.key.admit(seq, payload, mac)?;
-                w.signed_by = Instant::now() + SILENCE;
+                w.signed_by = Instant::now() + self.path.control.silence;
                 Ok(())
             }
             None => Err(format!(
@@ -213,7 +209,7 @@ impl Leases {
     }
 
     /// Masters that declared no token in time, or signed nothing for
-    /// [`SILENCE`], lose the tool.
+    /// `master_silence_s`, lose the tool.
     pub fn expire(&self, now: Instant) {
         let mut late = Vec::new();
         // Decided and removed under one lock: a token seen meanwhile cannot
@@ -276,7 +272,7 @@ mod tests {
             surface_nodes: vec![0, 1, 2, 3],
         };
         let shared = crate::shared::Shared::new(4, 0, 16, 1);
-        let control = Control::new(MasterPolicy::Refuse);
+        let control = Control::new(MasterPolicy::Refuse, crate::control::MASTER_SILENCE);
         let path = Arc::new(CommandPath::new(limits, scene, control, shared));
         Leases::new(
             path,
@@ -304,9 +300,9 @@ mod tests {
         let (body, mac) = keepalive(&answer, 1);
         assert_eq!(l.admit(id, 1, &body, &mac), Ok(()));
         // Signed just now: held until the silence ends, not past it.
-        l.expire(before + SILENCE - Duration::from_millis(1));
+        l.expire(before + crate::control::MASTER_SILENCE - Duration::from_millis(1));
         assert_eq!(l.path.control.holder(), Some(id));
-        l.expire(Instant::now() + SILENCE);
+        l.expire(Instant::now() + crate::control::MASTER_SILENCE);
         assert_eq!(
             l.path.control.holder(),
             None,

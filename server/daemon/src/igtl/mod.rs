@@ -13,7 +13,6 @@ mod message;
 mod pose;
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
-use crate::control::MASTER_SILENCE;
 use crate::display::{DisplayFrame, DisplaySender, DisplaySurface};
 use message::{DecodeError, Header, StatusCode, HEADER_BYTES};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -303,10 +302,10 @@ impl Session {
     /// When a tracker holding the tool loses it if no pose comes.
     fn lease_ends(&self, ctx: &IgtlContext) -> Option<tokio::time::Instant> {
         let holds = self.claimed && ctx.path.control.holder() == Some(self.id);
-        holds.then(|| tokio::time::Instant::from_std(self.last_pose + MASTER_SILENCE))
+        holds.then(|| tokio::time::Instant::from_std(self.last_pose + ctx.path.control.silence))
     }
 
-    /// No pose for [`MASTER_SILENCE`]: the tool is released as when the
+    /// No pose for `master_silence_s`: the tool is released as when the
     /// connection closes (a tracker that lost sight of the instrument, or
     /// a client that sent one pose and stopped, must not hold it for
     /// ever), and the tracker told. Its next pose claims it anew.
@@ -316,7 +315,7 @@ impl Session {
         let told = format!(
             "no TRANSFORM {:?} for {} s: the tool is released; the next one claims it again",
             ctx.tool_device,
-            MASTER_SILENCE.as_secs_f64()
+            crate::command::number(ctx.path.control.silence.as_secs_f64())
         );
         tracing::warn!(id = self.id, "OpenIGTLink tracker silent: {told}");
         status(StatusCode::DeviceNotReady, &ctx.tool_device, &told)
