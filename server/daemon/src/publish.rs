@@ -4,6 +4,7 @@
 //! reported in its next frame); the simulation never waits for anyone.
 //! Statistics go to the log once a second from here, not from the loop.
 
+use crate::rounded::rounded;
 use crate::shared::{Shared, Snapshot};
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -95,12 +96,12 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     if let Some(stats) = &snap.stats {
         tracing::info!(
             tick = stats.tick,
-            p50_us = stats.step_us_p50,
-            p99_us = stats.step_us_p99,
-            max_us = stats.step_us_max,
+            p50_us = %rounded(stats.step_us_p50),
+            p99_us = %rounded(stats.step_us_p99),
+            max_us = %rounded(stats.step_us_max),
             overruns = stats.overruns,
-            wake_late_p99_us = stats.wake_late_us_p99,
-            cg = stats.cg_iterations_mean,
+            wake_late_p99_us = %rounded(stats.wake_late_us_p99),
+            cg = %rounded(stats.cg_iterations_mean),
             clients = stats.clients,
             "step statistics"
         );
@@ -224,7 +225,7 @@ impl Watch {
     /// overruns exceed the configured share of its ticks.
     fn observe(&mut self, snap: &Snapshot) {
         if let Some(f) = &snap.fault {
-            tracing::warn!(tick = snap.tick, sim_time_s = snap.sim_time_s, "FAULT: {f}");
+            tracing::warn!(tick = snap.tick, sim_time_s = %rounded(snap.sim_time_s), "FAULT: {f}");
         }
         let fault = snap.state == ServerState::Fault;
         if self.fault && !fault {

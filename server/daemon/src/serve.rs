@@ -14,6 +14,7 @@ use crate::igtl::{self, IgtlContext};
 use crate::publish::{self, LatestStats, Registry};
 use crate::realtime;
 use crate::recorder::{self, RecordQueue};
+use crate::rounded::rounded;
 use crate::shared::Shared;
 use crate::tcp::{self, Context};
 use anyhow::{Context as _, Result};
@@ -158,6 +159,9 @@ fn start_recorder(
 }
 
 pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<()> {
+    if cfg.shm {
+        crate::iox_config::settle();
+    }
     let n = sim.mesh.nodes().len();
     let recording = start_recorder(&cfg, &source, n)?;
     let visual_vertices = sim.visual.as_ref().map_or(0, |v| v.vertex_count());
@@ -243,8 +247,11 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     // spawned above, keeps the priority it inherited.
     crate::priority::lower_this_thread(cfg.helper_nice);
     // The one line a supervisor (or a test) reads to learn the port.
-    println!("vesseld: listening on {addr} at {} Hz", cfg.rate_hz);
-    tracing::info!(%addr, rate_hz = cfg.rate_hz, nodes = n, "serving");
+    println!(
+        "vesseld: listening on {addr} at {} Hz",
+        rounded(cfg.rate_hz)
+    );
+    tracing::info!(%addr, rate_hz = %rounded(cfg.rate_hz), nodes = n, "serving");
     if cfg.shm {
         announce_shm(&cfg, &shared);
     }

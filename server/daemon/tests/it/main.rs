@@ -13,6 +13,7 @@ mod common;
 mod contact;
 mod fault_force;
 mod faults;
+mod first_screen;
 mod haptic;
 mod igtl;
 mod mesh_wall;
