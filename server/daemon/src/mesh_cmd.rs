@@ -4,6 +4,7 @@
 //! are metres like every physical quantity; the output keeps the surface's
 //! unit, so a scene reads it with the same `unit` as the surface.
 
+use crate::rounded::rounded;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -151,13 +152,7 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
         target_edge: target,
         point_arrays: scalar_arrays(&arrays),
     };
-    let w = wall::build(&surface, &spec).map_err(|e| {
-        let source = match &a.thickness_array {
-            Some(name) => format!(" (thickness from point array {name})"),
-            None => String::new(),
-        };
-        anyhow::anyhow!("{}{source}: {e}", a.surface.display())
-    })?;
+    let w = wall::build(&surface, &spec).map_err(|e| wall_error(a, &surface, &spec, e))?;
     print_clean(&w.clean, w.remeshed_from, &w.surface, u);
     print_rims(&w.rims, u);
     print_wall(&w, &spec, u);
@@ -170,6 +165,80 @@ fn wall_cmd(a: &WallArgs) -> Result<ExitCode> {
         names.join(", ")
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Why `mesh wall` made no wall, naming the file. A lumen that intersects
+/// itself is often a segmentation's small defect that the command's own
+/// remesh smooths away: then the message names the `--target-edge` that
+/// mends it (tried here), in metres as the option takes it and in the
+/// surface's unit, and the point in the surface's unit.
+fn wall_error(
+    a: &WallArgs,
+    surface: &TriMesh,
+    spec: &WallSpec,
+    e: wall::WallError,
+) -> anyhow::Error {
+    let file = a.surface.display();
+    let source = match &a.thickness_array {
+        Some(name) => format!(" (thickness from point array {name})"),
+        None => String::new(),
+    };
+    let wall::WallError::LumenSelfIntersection { near } = &e else {
+        return anyhow::anyhow!("{file}{source}: {e}");
+    };
+    let u = a.unit.name();
+    let at = format!(
+        "the lumen surface intersects itself near {} {u}",
+        wall::point_text(near)
+    );
+    if let Some(edge) = spec.target_edge {
+        return anyhow::anyhow!(
+            "{file}: {at}, even remeshed to edges of {} {u}; repair the segmentation, or try another --target-edge",
+            rounded(edge)
+        );
+    }
+    match remesh_that_mends(surface, spec) {
+        Some(edge) => anyhow::anyhow!(
+            "{file}: {at}; remeshed to edges of about {} {u} it makes a valid wall: run again with --target-edge {} (metres), or repair the segmentation",
+            rounded(edge),
+            rounded(edge * a.unit.metres())
+        ),
+        None => anyhow::anyhow!(
+            "{file}: {at}; remeshing (--target-edge) at 1 to 3 times its mean edge does not mend it: repair the segmentation first"
+        ),
+    }
+}
+
+/// The first edge length, from the surface's mean edge up to three times
+/// it (two significant digits, in its unit), at which the remeshed surface
+/// gives a wall; none when no such remesh does.
+fn remesh_that_mends(surface: &TriMesh, spec: &WallSpec) -> Option<Real> {
+    let (sum, count) = surface.tris.iter().fold((0.0, 0usize), |(s, c), t| {
+        let e: Real = (0..3)
+            .map(|k| (surface.nodes[t[k]] - surface.nodes[t[(k + 1) % 3]]).norm())
+            .sum();
+        (s + e, c + 3)
+    });
+    let mean = sum / count.max(1) as Real;
+    [1.0, 1.5, 2.0, 3.0]
+        .iter()
+        .map(|f| two_digits(f * mean))
+        .find(|&edge| {
+            let remeshed = WallSpec {
+                target_edge: Some(edge),
+                ..spec.clone()
+            };
+            wall::build(surface, &remeshed).is_ok()
+        })
+}
+
+/// `v` rounded to two significant digits (a value to type as an option).
+fn two_digits(v: Real) -> Real {
+    if !(v > 0.0 && v.is_finite()) {
+        return v;
+    }
+    let scale = (10.0 as Real).powi(1 - v.log10().floor() as i32);
+    (v * scale).round() / scale
 }
 
 /// The surface's scalar point arrays: what is carried onto the output's

@@ -337,3 +337,75 @@ fn the_thickness_can_come_from_a_point_array() {
         "{err}"
     );
 }
+
+/// Issue 36: the shipped carotid without `--target-edge` was refused with
+/// "intersects itself near (0.8378980755805969, -45.88941192626953, …);
+/// repair the segmentation first", while the command's own remesh makes
+/// a valid wall of it. The refusal now names the option that mends it and
+/// gives the point in the surface's unit with a person's precision; the
+/// suggested option is then checked to work.
+#[test]
+fn a_self_intersecting_lumen_is_told_which_remesh_mends_it() {
+    let out = temp("carotid-no-remesh.msh");
+    let run = vesseld()
+        .args(["mesh", "wall", "--surface"])
+        .arg(config("meshes/beamadapter_vessels/carotids.stl"))
+        .args(["--unit", "mm", "--thickness", "0.0006", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr).to_string();
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    assert!(!out.exists(), "a refused wall wrote a file");
+    assert!(
+        err.contains("carotids.stl") && err.contains("intersects itself near ("),
+        "{err}"
+    );
+    // The point: three coordinates, each at most six significant digits
+    // (four of the largest, in mm), and the unit named.
+    let point = err
+        .split("near (")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap();
+    let coordinates: Vec<&str> = point.split(", ").collect();
+    assert_eq!(coordinates.len(), 3, "{err}");
+    for c in &coordinates {
+        let digits = c.chars().filter(char::is_ascii_digit).count();
+        assert!(digits <= 6 && c.parse::<f64>().is_ok(), "{c} in {err}");
+    }
+    assert!(err.contains(&format!("{point}) mm")), "{err}");
+    // The remedy, and that it mends: the suggested value makes the wall.
+    let suggested = err
+        .split("--target-edge ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no --target-edge suggested: {err}"));
+    assert!(
+        suggested.parse::<f64>().is_ok_and(|v| v > 0.0 && v < 0.01),
+        "{err}"
+    );
+    let run = vesseld()
+        .args(["mesh", "wall", "--surface"])
+        .arg(config("meshes/beamadapter_vessels/carotids.stl"))
+        .args([
+            "--unit",
+            "mm",
+            "--thickness",
+            "0.0006",
+            "--target-edge",
+            suggested,
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success() && out.exists(),
+        "--target-edge {suggested}, as suggested, failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let _ = std::fs::remove_file(&out);
+}

@@ -21,6 +21,7 @@
 use super::intersect::self_intersections;
 use super::quality::volume;
 use super::rims::Rim;
+use super::WallError;
 use crate::mesh::TriMesh;
 use crate::{Real, Vec3};
 use std::collections::BTreeSet;
@@ -64,7 +65,7 @@ pub fn extrude(
     rims: &[Rim],
     thickness: &[Real],
     layers: usize,
-) -> Result<Extruded, String> {
+) -> Result<Extruded, WallError> {
     let n = surface.nodes.len();
     let neighbours = neighbours(surface);
     let normals = vertex_normals(surface, rims, &neighbours);
@@ -88,18 +89,16 @@ pub fn extrude(
         spread(&mut fraction, &neighbours);
         if let Some(v) = (0..n).find(|&v| fraction[v] < MIN_OFFSET_FRACTION) {
             let p = surface.nodes[v];
-            return Err(format!(
-                "the wall cannot be grown near ({}, {}, {}): even at {:.0} % of the thickness its elements invert or it pierces itself (the surface bends or comes back on itself within less than the wall's thickness there); use a thinner wall, or smooth or remesh the surface",
-                p.x,
-                p.y,
-                p.z,
+            return Err(WallError::Invalid(format!(
+                "the wall cannot be grown near {}: even at {:.0} % of the thickness its elements invert or it pierces itself (the surface bends or comes back on itself within less than the wall's thickness there); use a thinner wall, or smooth or remesh the surface",
+                super::point_text(&p),
                 100.0 * MIN_OFFSET_FRACTION
-            ));
+            )));
         }
     }
-    Err(format!(
+    Err(WallError::Invalid(format!(
         "the wall did not become valid in {MAX_ROUNDS} rounds of local thinning"
-    ))
+    )))
 }
 
 /// Angle-weighted vertex normals (Thürmer & Wüthrich 1998: independent of
@@ -264,7 +263,7 @@ fn failing_vertices(
     wall: &Extruded,
     offsets: &[Real],
     layers: usize,
-) -> Result<BTreeSet<usize>, String> {
+) -> Result<BTreeSet<usize>, WallError> {
     let n = surface.nodes.len();
     let mut bad = BTreeSet::new();
     for k in 0..layers {
@@ -290,11 +289,9 @@ fn failing_vertices(
     for (f, g) in self_intersections(&wall.nodes, &boundary) {
         let (fi, gi) = (f < wall.inner.len(), g < wall.inner.len());
         if fi && gi {
-            let p = wall.nodes[boundary[f][0]];
-            return Err(format!(
-                "the lumen surface intersects itself near ({}, {}, {}); repair the segmentation first",
-                p.x, p.y, p.z
-            ));
+            return Err(WallError::LumenSelfIntersection {
+                near: wall.nodes[boundary[f][0]],
+            });
         }
         for face in [f, g] {
             if face >= wall.inner.len() {

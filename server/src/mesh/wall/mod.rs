@@ -20,7 +20,7 @@ pub use rims::Rim;
 use super::io::gmsh_writer::{gmsh41_text, GroupCells, PhysicalGroup};
 use super::io::DataArray;
 use super::{quadratic, TetMesh, TriMesh};
-use crate::Real;
+use crate::{Real, Vec3};
 use std::collections::HashMap;
 
 /// How the wall is made. Lengths are in the surface's own unit.
@@ -131,19 +131,47 @@ impl Wall {
 
 /// Why no wall could be made.
 #[derive(Debug, Clone, PartialEq)]
-pub struct WallError(pub String);
+pub enum WallError {
+    /// The surface or the settings cannot give a wall, and why.
+    Invalid(String),
+    /// The lumen surface itself intersects near `near` (in the surface's
+    /// unit): a segmentation's defect, which a remesh may smooth away, so
+    /// a caller that can remesh is told which (`vesseld mesh wall`).
+    LumenSelfIntersection { near: Vec3 },
+}
 
 impl std::fmt::Display for WallError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            WallError::Invalid(why) => f.write_str(why),
+            WallError::LumenSelfIntersection { near } => write!(
+                f,
+                "the lumen surface intersects itself near {}; repair the segmentation first",
+                point_text(near)
+            ),
+        }
     }
+}
+
+/// A point of a surface as a person reads it: every coordinate to the
+/// same decimals, four significant digits of the largest
+/// (`(0.84, -45.89, 5.01)` for a carotid in mm, `(0.00084, -0.04589,
+/// 0.00501)` in m), not the float's seventeen.
+pub fn point_text(p: &Vec3) -> String {
+    let largest = p.iter().fold(0.0, |m: Real, c| m.max(c.abs()));
+    let decimals = if largest > 0.0 {
+        (3 - largest.log10().floor() as i32).max(0) as usize
+    } else {
+        0
+    };
+    format!("({:.d$}, {:.d$}, {:.d$})", p.x, p.y, p.z, d = decimals)
 }
 
 /// Checks `spec` for what no surface can satisfy.
 pub fn check_spec(spec: &WallSpec) -> Result<(), WallError> {
     match &spec.thickness {
         Thickness::Uniform(t) if !(*t > 0.0 && t.is_finite()) => {
-            return Err(WallError(format!(
+            return Err(WallError::Invalid(format!(
                 "thickness = {t}: expected a positive length"
             )))
         }
@@ -153,7 +181,7 @@ pub fn check_spec(spec: &WallSpec) -> Result<(), WallError> {
                 .enumerate()
                 .find(|(_, t)| !(**t > 0.0 && t.is_finite()))
             {
-                return Err(WallError(format!(
+                return Err(WallError::Invalid(format!(
                     "thickness at vertex {i} = {t}: expected a positive length at every vertex"
                 )));
             }
@@ -161,10 +189,10 @@ pub fn check_spec(spec: &WallSpec) -> Result<(), WallError> {
         Thickness::Uniform(_) => {}
     }
     if spec.layers == 0 {
-        return Err(WallError("layers = 0: expected at least 1".into()));
+        return Err(WallError::Invalid("layers = 0: expected at least 1".into()));
     }
     if !matches!(spec.order, 1 | 2) {
-        return Err(WallError(format!(
+        return Err(WallError::Invalid(format!(
             "order = {}: expected 1 (linear) or 2 (quadratic)",
             spec.order
         )));
@@ -181,12 +209,12 @@ pub fn prepare(
 ) -> Result<(TriMesh, CleanReport, Option<usize>, Vec<Rim>), WallError> {
     if let Some(l) = target_edge {
         if !(l > 0.0 && l.is_finite()) {
-            return Err(WallError(format!(
+            return Err(WallError::Invalid(format!(
                 "target edge = {l}: expected a positive length"
             )));
         }
     }
-    let (cleaned, report) = clean::clean(surface).map_err(|e| WallError(e.to_string()))?;
+    let (cleaned, report) = clean::clean(surface).map_err(|e| WallError::Invalid(e.to_string()))?;
     let (surface, remeshed_from) = match target_edge {
         Some(l) => (remesh::remesh(&cleaned, l), Some(cleaned.tris.len())),
         None => (cleaned, None),
@@ -200,7 +228,7 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
     check_spec(spec)?;
     if let Thickness::PerVertex(v) = &spec.thickness {
         if v.len() != input.nodes.len() {
-            return Err(WallError(format!(
+            return Err(WallError::Invalid(format!(
                 "{} thickness values for {} surface vertices; expected one per vertex",
                 v.len(),
                 input.nodes.len()
@@ -213,7 +241,7 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
         Thickness::PerVertex(v) => transfer(input, v, &surface.nodes)?,
     };
     let on_surface = carry(input, &spec.point_arrays, &surface)?;
-    let ex = extrude::extrude(&surface, &rims, &thickness, spec.layers).map_err(WallError)?;
+    let ex = extrude::extrude(&surface, &rims, &thickness, spec.layers)?;
     let nominal_volume: Real = surface
         .tris
         .iter()
@@ -222,7 +250,7 @@ pub fn build(input: &TriMesh, spec: &WallSpec) -> Result<Wall, WallError> {
         .sum();
     let quality = quality::tet_quality(&ex.nodes, ex.tets.iter().copied());
     if quality.inverted > 0 {
-        return Err(WallError(format!(
+        return Err(WallError::Invalid(format!(
             "{} of {} tetrahedra are inverted after extrusion",
             quality.inverted, quality.elements
         )));
@@ -278,7 +306,7 @@ pub fn carry(
         .iter()
         .map(|a| {
             if a.components != 1 || a.values.len() != input.nodes.len() {
-                return Err(WallError(format!(
+                return Err(WallError::Invalid(format!(
                     "point array '{}': {} values of {} components for {} vertices; expected one scalar per vertex",
                     a.name,
                     a.values.len(),
@@ -290,7 +318,7 @@ pub fn carry(
                 name: a.name.clone(),
                 components: 1,
                 values: transfer(input, &a.values, &surface.nodes)
-                    .map_err(|e| WallError(format!("point array '{}': {e}", a.name)))?,
+                    .map_err(|e| WallError::Invalid(format!("point array '{}': {e}", a.name)))?,
             })
         })
         .collect()
@@ -333,7 +361,7 @@ fn transfer(
         .iter()
         .map(|&p| {
             let (f, q) = grid.closest(p).ok_or_else(|| {
-                WallError(format!(
+                WallError::Invalid(format!(
                     "no input triangle near ({}, {}, {}) to take the thickness from",
                     p.x, p.y, p.z
                 ))
