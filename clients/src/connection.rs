@@ -101,7 +101,10 @@ struct TcpLink {
 
 struct ShmLink {
     _node: Node<ipc::Service>,
-    commands: iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>,
+    /// The master's command port; none for anyone else (an observer's
+    /// publisher would take one of the service's places for nothing, and
+    /// sixteen of them locked the master out).
+    commands: Option<iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>>,
     frames: iceoryx2::port::subscriber::Subscriber<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
     contact: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
     /// Samples taken from the service by `latest_contact` and not yet
@@ -184,14 +187,18 @@ impl Connection {
                 let missing = |s: &str, e: &dyn std::fmt::Debug| {
                     fail(format!("{s}: cannot open ({e:?}); is vesseld serving instance `{instance}` with shared memory?"))
                 };
-                let commands = node
-                    .service_builder(&svc(&names.commands)?)
-                    .publish_subscribe::<ShmCommand>()
-                    .open()
-                    .map_err(|e| missing(&names.commands, &e))?
-                    .publisher_builder()
-                    .create()
-                    .map_err(|e| fail(format!("{}: publisher: {e:?}", names.commands)))?;
+                let commands = match lease {
+                    Some(_) => Some(
+                        node.service_builder(&svc(&names.commands)?)
+                            .publish_subscribe::<ShmCommand>()
+                            .open()
+                            .map_err(|e| missing(&names.commands, &e))?
+                            .publisher_builder()
+                            .create()
+                            .map_err(|e| fail(format!("{}: publisher: {e:?}", names.commands)))?,
+                    ),
+                    None => None,
+                };
                 let frames = node
                     .service_builder(&svc(&names.displacements)?)
                     .publish_subscribe::<[ShmDisplacement]>()
@@ -260,7 +267,7 @@ impl Connection {
                         }
                         return Ok(());
                     }
-                    _ if s.lease.is_none() => {
+                    _ if s.lease.is_none() || s.commands.is_none() => {
                         return Err(ClientError::Refused(
                             "over shared memory only the master may send commands: connect to shm://INSTANCE@HOST:PORT as a master".into(),
                         ))
@@ -306,8 +313,10 @@ impl Connection {
                     Command::Reset => simple(kind::RESET),
                     other => return Err(ClientError::Unsupported(format!("{other:?}"))),
                 };
-                s.commands
-                    .send_copy(ShmCommand { key: s.key, ..c })
+                let Some(port) = s.commands.as_ref() else {
+                    return Err(ClientError::Refused("no command port: not a master".into()));
+                };
+                port.send_copy(ShmCommand { key: s.key, ..c })
                     .map(|_| ())
                     .map_err(|e| ClientError::Lost(format!("{e:?}")))
             }

@@ -268,7 +268,10 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             cfg.igtl_tool
         );
         tracing::info!(%at, "serving OpenIGTLink");
-        runtime.spawn(igtl::serve(l, ictx, stop_rx.resubscribe()));
+        let stop = stop_rx.resubscribe();
+        on_own_runtime("vesseld-igtl", cfg.helper_nice, l, move |l| {
+            igtl::serve(l, ictx, stop)
+        })?;
     }
     if let Some((at, l, sender)) = viewer {
         let hctx = Arc::new(viewer_context(
@@ -280,7 +283,9 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             &path,
             &next_id,
         )?);
-        runtime.spawn(http::serve(l, hctx));
+        on_own_runtime("vesseld-http", cfg.helper_nice, l, move |l| {
+            http::serve(l, hctx)
+        })?;
     }
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
     runtime.block_on(stop_signals.wait());
@@ -363,7 +368,45 @@ fn viewer_context(
         path: path.clone(),
         next_id: next_id.clone(),
         max_commands_per_s: cfg.max_commands_per_s,
+        max_viewers: cfg.max_clients,
     })
+}
+
+/// Serves `listener` with `serve` on a runtime and a thread of their own,
+/// at the helpers' priority: viewers and trackers cannot take the time of
+/// the runtime that carries the TCP haptic stream (150 reading viewers
+/// took TCP's haptic samples from 1,295 to 782 per 2 s when they shared
+/// it). The thread ends with `serve`, at shutdown.
+fn on_own_runtime<F, Fut>(
+    name: &str,
+    nice: i32,
+    listener: tokio::net::TcpListener,
+    serve: F,
+) -> Result<std::thread::JoinHandle<()>>
+where
+    F: FnOnce(tokio::net::TcpListener) -> Fut + Send + 'static,
+    Fut: std::future::Future<Output = ()>,
+{
+    let listener = listener.into_std()?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let thread = std::thread::Builder::new()
+        .name(name.to_string())
+        .spawn(move || {
+            crate::priority::lower_this_thread(nice);
+            runtime.block_on(async move {
+                match tokio::net::TcpListener::from_std(listener) {
+                    Ok(l) => serve(l).await,
+                    Err(e) => tracing::error!("a listener could not join its runtime: {e}"),
+                }
+                // Its connections say goodbye (a viewer's Close) before the
+                // runtime and their tasks go.
+                tokio::time::sleep(Duration::from_millis(300)).await;
+            });
+        })
+        .with_context(|| format!("cannot start the {name} thread"))?;
+    Ok(thread)
 }
 
 /// What every TCP connection shares: the config's bounds, the command

@@ -56,24 +56,69 @@ pub struct HttpContext {
     /// Client ids, shared with TCP and OpenIGTLink: the lease names one.
     pub next_id: Arc<AtomicU64>,
     pub max_commands_per_s: f64,
+    /// Connections (pages and their WebSockets) served at once.
+    pub max_viewers: usize,
 }
 
-/// Serves the page and the stream until `shutdown` fires.
+/// How long a connection has to send its request's headers: a slowloris
+/// client that dribbles them is closed after this.
+pub const HEADER_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// A connection's place among the `max_viewers`: held while its HTTP
+/// requests are served, and taken on by its WebSocket when it upgrades,
+/// so a viewer holds it for as long as it watches.
+#[derive(Clone)]
+struct ConnectionSeat(Arc<std::sync::Mutex<Option<tokio::sync::OwnedSemaphorePermit>>>);
+
+/// Serves the page and the stream until `shutdown` fires: at most
+/// `max_viewers` connections, counted when they are accepted (more are
+/// closed unserved), each with [`HEADER_TIMEOUT`] for its headers.
 pub async fn serve(listener: TcpListener, ctx: Arc<HttpContext>) {
     let mut stop = ctx.shutdown.subscribe();
     let app = Router::new()
         .route("/", get(index))
         .route("/viewer.js", get(viewer_js))
         .route("/ws", get(ws))
-        .with_state(ctx);
-    let app = app.into_make_service_with_connect_info::<std::net::SocketAddr>();
-    let served = axum::serve(listener, app)
-        .with_graceful_shutdown(async move {
-            let _ = stop.recv().await;
-        })
-        .await;
-    if let Err(e) = served {
-        tracing::error!("the viewer's HTTP server stopped: {e}");
+        .with_state(ctx.clone());
+    let seats = Arc::new(tokio::sync::Semaphore::new(ctx.max_viewers));
+    loop {
+        let (stream, peer) = tokio::select! {
+            _ = stop.recv() => break,
+            accepted = listener.accept() => match accepted {
+                Ok(a) => a,
+                Err(e) => {
+                    // Out of file descriptors, say: pause, do not spin.
+                    tracing::warn!("the viewer's accept failed: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    continue;
+                }
+            },
+        };
+        let Ok(permit) = seats.clone().try_acquire_owned() else {
+            if let Some(held_back) = crate::log_gate::WARNINGS.admit(Some(peer.ip())) {
+                tracing::warn!(%peer, held_back, "viewer refused: {} connections open (max_clients)", ctx.max_viewers);
+            }
+            continue;
+        };
+        let seat = ConnectionSeat(Arc::new(std::sync::Mutex::new(Some(permit))));
+        let service = app
+            .clone()
+            .layer(axum::Extension(ConnectInfo(peer)))
+            .layer(axum::Extension(seat));
+        tokio::spawn(serve_connection(stream, service));
+    }
+}
+
+/// One connection, by hyper with its header-read timer set.
+async fn serve_connection(stream: tokio::net::TcpStream, service: Router) {
+    let mut builder = hyper::server::conn::http1::Builder::new();
+    builder
+        .timer(hyper_util::rt::TokioTimer::new())
+        .header_read_timeout(HEADER_TIMEOUT);
+    let io = hyper_util::rt::TokioIo::new(stream);
+    let service = hyper_util::service::TowerToHyperService::new(service);
+    if let Err(e) = builder.serve_connection(io, service).with_upgrades().await {
+        tracing::debug!("a viewer's connection ended: {e}");
     }
 }
 
@@ -149,6 +194,7 @@ fn admit(
 async fn ws(
     upgrade: WebSocketUpgrade,
     ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>,
+    axum::Extension(seat): axum::Extension<ConnectionSeat>,
     headers: HeaderMap,
     Query(query): Query<HashMap<String, String>>,
     State(ctx): State<Arc<HttpContext>>,
@@ -166,14 +212,21 @@ async fn ws(
     // A master whose upgrade fails never reaches `viewer`: its lease is
     // released here, or the tool would stay held by a page that is gone.
     let gone = ctx.clone();
-    // A page sends short commands, pings and a close: small messages only.
+    // The WebSocket keeps its connection's seat after the upgrade.
+    let seat = seat.0.lock().unwrap_or_else(|p| p.into_inner()).take();
+    // A page sends short commands, pings and a close: small frames and
+    // messages only, refused from their header, before they are buffered.
     upgrade
         .max_message_size(4096)
+        .max_frame_size(4096)
         .on_failed_upgrade(move |e| {
             tracing::info!(id, "a viewer's WebSocket upgrade failed: {e}");
             gone.path.client_gone(id);
         })
-        .on_upgrade(move |socket| viewer(socket, ctx, Session::new(id, role)))
+        .on_upgrade(move |socket| async move {
+            viewer(socket, ctx, Session::new(id, role)).await;
+            drop(seat);
+        })
 }
 
 /// A master page takes the tool as a TCP master's handshake does.

@@ -464,3 +464,79 @@ fn a_master_page_moves_the_tool_and_an_observer_page_may_not() {
     );
     assert!(server.terminate().success());
 }
+
+/// Issue 31: the viewer accepted 200 idle connections, kept 50 slowloris
+/// ones open past 40 s (axum set no header timer), and buffered frames up
+/// to tungstenite's 16 MiB before its 4 KiB message cap. Now connections
+/// past `max_clients` are closed unserved, headers must arrive within
+/// 5 s, and a frame over 4 KiB ends its WebSocket from its header.
+#[test]
+fn the_viewer_caps_connections_times_out_slow_headers_and_refuses_large_frames() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-http-limits-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("vesseld.toml");
+    let seats = 4;
+    std::fs::write(&config, format!("max_clients = {seats}\n")).unwrap();
+    let (server, lines, _) = serve(&["--config", config.to_str().unwrap()]);
+    let addr = address(&lines, "browser viewer");
+    let opened = std::time::Instant::now();
+    // Slowloris: a request line and part of the headers, never finished.
+    let mut slow: Vec<TcpStream> = (0..seats)
+        .map(|_| {
+            let mut s = TcpStream::connect(&addr).unwrap();
+            s.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+                .unwrap();
+            s
+        })
+        .collect();
+    let closed = |s: &mut TcpStream, within: Duration| -> bool {
+        s.set_read_timeout(Some(within)).unwrap();
+        let mut buf = [0u8; 256];
+        match s.read(&mut buf) {
+            Ok(0) => true,
+            // Told why, then closed.
+            Ok(n) => String::from_utf8_lossy(&buf[..n]).starts_with("HTTP/1.1 408"),
+            Err(e) => !matches!(
+                e.kind(),
+                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+            ),
+        }
+    };
+    // One more than the seats: closed unserved, though its request is whole.
+    let mut extra = TcpStream::connect(&addr).unwrap();
+    let _ = extra.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+    assert!(
+        closed(&mut extra, Duration::from_secs(3)),
+        "a connection past max_clients was served"
+    );
+    // The slow ones are closed by the header timeout, not before it.
+    for s in &mut slow {
+        assert!(
+            closed(s, Duration::from_secs(10)),
+            "a slowloris connection still open"
+        );
+    }
+    let after = opened.elapsed();
+    assert!(
+        after >= Duration::from_secs(4) && after < Duration::from_secs(12),
+        "slow headers closed after {after:?}; expected the 5 s header timeout"
+    );
+    // The seats are free again; a frame over 4 KiB ends the WebSocket.
+    let mut ws = open(&addr, "").unwrap();
+    assert!(matches!(ws.read().unwrap(), Message::Text(t) if t.contains("\"scene\"")));
+    ws.send(Message::Text("x".repeat(64 * 1024).into()))
+        .unwrap();
+    let mut ended = false;
+    for _ in 0..10_000 {
+        match ws.read() {
+            Ok(Message::Close(_)) | Err(_) => {
+                ended = true;
+                break;
+            }
+            Ok(_) => {}
+        }
+    }
+    assert!(ended, "a 64 KiB frame did not end the WebSocket");
+    assert!(server.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
