@@ -45,6 +45,7 @@ mod sweep;
 mod sweep_cmd;
 mod tcp;
 
+use crate::rounded::rounded;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -271,16 +272,16 @@ fn check_cmd(args: CheckArgs) -> Result<ExitCode> {
         eprintln!("warning: {w}");
     }
     println!(
-            "{}: ok: {} nodes, {} {}s, {} free dofs, model {}, {} with {}, dt {} s, {} fixed nodes, {} loads, {} probes",
+            "{}: ok: {} nodes, {} {}, {} free dofs, model {}, {} with {}, dt {} s, {} fixed nodes, {} loads, {} probes",
             path.display(),
             sim.mesh.nodes().len(),
             sim.mesh.num_elements(),
-            sim.info.element_kind.name(),
+            plural(sim.info.element_kind.name()),
             sim.dofs(),
             sim.info.model,
             sim.info.integrator,
             sim.info.linear_solver,
-            sim.dt(),
+            rounded(sim.dt()),
             sim.system.fixed.constrained().len(),
             sim.info.loads,
             sim.probes.len()
@@ -554,26 +555,39 @@ fn exit_for(report: &BatchReport) -> ExitCode {
     }
 }
 
+/// An element kind's plural, for a person (`tetrahedron` → `tetrahedra`).
+fn plural(kind: &str) -> String {
+    match kind.strip_suffix("on") {
+        Some(stem) if kind.ends_with("hedron") => format!("{stem}a"),
+        _ => format!("{kind}s"),
+    }
+}
+
 fn print_summary(r: &BatchReport) {
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
     println!(
-        "{}: {} on {} nodes / {} {}s ({} dofs), {} steps of {} s in {:.3} s: {:.0} steps/s, step p50 {:.1} us p99 {:.1} us, CG {:.1} it/step (max {}), max displacement {:.4e} m{}",
-        r.scene, r.model, r.nodes, r.elements, r.element_kind, r.dofs, r.steps, r.dt, r.wall_s,
-        r.steps_per_s, r.step_us.p50, r.step_us.p99, r.cg_iterations.mean, r.cg_iterations.max,
-        r.max_displacement_m, if r.finite { "" } else if r.failure.is_some() { " — DIVERGED" } else { " — NON-FINITE" }
+        "{}: {} on {} nodes / {} {} ({} dofs), {} steps of {} s in {} s: {} steps/s, step p50 {} µs p99 {} µs, CG {} it/step (max {}), max displacement {} m{}",
+        r.scene, r.model, r.nodes, r.elements, plural(&r.element_kind), r.dofs, r.steps, rounded(r.dt), rounded(r.wall_s),
+        rounded(r.steps_per_s), rounded(r.step_us.p50), rounded(r.step_us.p99), rounded(r.cg_iterations.mean), r.cg_iterations.max,
+        rounded(r.max_displacement_m), if r.finite { "" } else if r.failure.is_some() { " — DIVERGED" } else { " — NON-FINITE" }
     );
     if let Some(c) = &r.contact {
         println!(
-            "  contact: {} steps in contact, force max {:.4} N mean {:.4} N, depth max {:.4e} m",
-            c.steps_in_contact, c.max_force_n, c.mean_force_n, c.max_depth_m
+            "  contact: {} steps in contact, force max {} N mean {} N, depth max {} m",
+            c.steps_in_contact,
+            rounded(c.max_force_n),
+            rounded(c.mean_force_n),
+            rounded(c.max_depth_m)
         );
     }
     for (name, d) in &r.probes {
         println!(
-            "  probe {name}: [{:.6e}, {:.6e}, {:.6e}] m",
-            d[0], d[1], d[2]
+            "  probe {name}: [{}, {}, {}] m",
+            rounded(d[0]),
+            rounded(d[1]),
+            rounded(d[2])
         );
     }
 }
