@@ -15,6 +15,7 @@ to require it (a STRING message named Token) before the tool moves. Exits non-ze
 import socket
 import struct
 import sys
+import threading
 import time
 
 import numpy as np
@@ -28,6 +29,9 @@ class Peer:
     def __init__(self, host, port):
         self.sock = socket.create_connection((host, port), timeout=10)
         self.buf = b""
+        self.lock = threading.Lock()
+        self.streamed = None
+        self.streamer = None
 
     def _read(self, n):
         while len(self.buf) < n:
@@ -55,7 +59,28 @@ class Peer:
         raise AssertionError(f"no {kind} {device} within {seconds} s")
 
     def send(self, message):
-        self.sock.sendall(message.pack())
+        with self.lock:
+            self.sock.sendall(message.pack())
+
+    def stream(self, message):
+        """Sends `message` now and again every 33 ms, as a tracker streams
+        its pose (a tracker silent for 2 s loses the tool), until another
+        is streamed."""
+        with self.lock:
+            self.streamed = message.pack()
+            self.sock.sendall(self.streamed)
+        if self.streamer is None:
+            self.streamer = threading.Thread(target=self._stream, daemon=True)
+            self.streamer.start()
+
+    def _stream(self):
+        while True:
+            time.sleep(1 / 30)
+            with self.lock:
+                try:
+                    self.sock.sendall(self.streamed)
+                except OSError:
+                    return
 
 
 def polydata(body):
@@ -133,14 +158,14 @@ def main(host, port, token=None):
     assert 29.9 < points[:, 2].max() < 30.1, points[:, 2].max()
 
     # The tool in the lumen's centre, touching nothing.
-    peer.send(pose(0.0, 0.0, 15.0))
+    peer.stream(pose(0.0, 0.0, 15.0))
     f, b = peer.until("TRANSFORM", "SimTool")
     m = transform(b, f)
     assert np.allclose(m[:3, 3], [0.0, 0.0, 15.0], atol=1e-3), m
     (free, _), _ = settled_surface(peer)
 
     # Pressed 0.5 mm into the wall at +x (a 1 mm sphere at x = 2.5 mm).
-    peer.send(pose(2.5, 0.0, 15.0))
+    peer.stream(pose(2.5, 0.0, 15.0))
     (pressed, _), _ = settled_surface(peer, 30)
     moved = pressed - free
     near = np.linalg.norm(free - [3.0, 0.0, 15.0], axis=1) < 1.5
@@ -156,9 +181,8 @@ def main(host, port, token=None):
     far_move = moved[far, 0].mean()
     assert 0.0 <= far_move < 0.9 * outward.max(), (far_move, outward.max())
 
-    # Refused, each with its reason, and the tool stays where it was. (The
-    # pose sent again first: a tracker silent for 2 s loses the tool.)
-    peer.send(pose(2.5, 0.0, 15.0))
+    # Refused, each with its reason, and the tool stays where it was (the
+    # streamed pose keeps it there).
     peer.send(pose(500.0, 0.0, 15.0))
     code, _, text = status(peer.until("STATUS", "Tool")[1])
     assert code == 12 and "workspace" in text, (code, text)
@@ -167,7 +191,8 @@ def main(host, port, token=None):
     assert code == 12 and "not a rotation" in text, (code, text)
     corrupt = bytearray(pose(0.0, 0.0, 15.0).pack())
     corrupt[HEADER + 40] ^= 0x01
-    peer.sock.sendall(bytes(corrupt))
+    with peer.lock:
+        peer.sock.sendall(bytes(corrupt))
     code, _, text = status(peer.until("STATUS", "Tool")[1])
     assert code == 9 and "CRC" in text, (code, text)
     f, b = peer.until("TRANSFORM", "SimTool")

@@ -10,6 +10,7 @@
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
 use crate::publish::Registry;
 use crate::shared::Shared;
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -37,6 +38,24 @@ pub struct ShmPorts {
     // Kept alive for the ports above.
     _services: (FramesService, ContactService),
     _node: Node<ipc::Service>,
+}
+
+/// Local processes that may read the contact stream at once (haptic loops,
+/// observers, the master): 64 observers and a master were the issue's
+/// case, which 64 places did not hold.
+const MAX_READERS: usize = 128;
+/// Processes (iceoryx2 nodes) that may open one service: iceoryx2's
+/// default of 20 turned the 21st observer away.
+const MAX_NODES: usize = MAX_READERS + 32;
+/// Shared memory the displacement service may reserve for its readers'
+/// queues (each holds a few frames): the readers it admits are as many as
+/// fit, between 16 and [`MAX_READERS`] (128 on the 468-node scene, 71 on
+/// the 100k-node one).
+const FRAME_MEMORY: usize = 512 << 20;
+
+fn frame_subscribers(nodes: usize) -> usize {
+    let frame = nodes.max(1) * std::mem::size_of::<ShmDisplacement>();
+    (FRAME_MEMORY / (6 * frame)).clamp(16, MAX_READERS)
 }
 
 fn name(s: &str) -> Result<ServiceName, String> {
@@ -67,7 +86,8 @@ impl ShmPorts {
             .user_header::<ShmFrameHeader>()
             .subscriber_max_buffer_size(4)
             .history_size(1)
-            .max_subscribers(64)
+            .max_subscribers(frame_subscribers(nodes))
+            .max_nodes(MAX_NODES)
             .open_or_create()
             .map_err(|e| format!("{}: {e:?}", names.displacements))?;
         let frames = frames_service
@@ -81,7 +101,8 @@ impl ShmPorts {
             .publish_subscribe::<ShmContact>()
             .subscriber_max_buffer_size(CONTACT_QUEUE_DEPTH)
             .history_size(1)
-            .max_subscribers(64)
+            .max_subscribers(MAX_READERS)
+            .max_nodes(MAX_NODES)
             .open_or_create()
             .map_err(|e| format!("{}: {e:?}", names.contact))?;
         let contact = contact_service
@@ -198,12 +219,20 @@ pub fn spawn_command_port(
                     return;
                 }
             };
-            let mut bucket = TokenBucket::new(max_commands_per_s);
+            let mut buckets = PublisherBuckets::new(max_commands_per_s);
             let mut last_command = std::time::Instant::now() - QUIET_AFTER;
             while !shared.stop.load(Ordering::Acquire) {
                 while let Ok(Some(sample)) = port.1.receive() {
                     last_command = std::time::Instant::now();
-                    submit(&path, &registry, sample.payload(), &mut bucket, max_frame);
+                    let from = sample.header().publisher_id();
+                    submit(
+                        &path,
+                        &registry,
+                        sample.payload(),
+                        from,
+                        &mut buckets,
+                        max_frame,
+                    );
                 }
                 std::thread::sleep(if last_command.elapsed() < QUIET_AFTER {
                     COMMAND_POLL
@@ -238,6 +267,7 @@ fn open_command_port(service: &str) -> Result<CommandPort, String> {
         .subscriber_max_buffer_size(COMMAND_BUFFER)
         .max_subscribers(1)
         .max_publishers(16)
+        .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| format!("{service}: {e:?}"))?;
     let sub = factory
@@ -248,13 +278,44 @@ fn open_command_port(service: &str) -> Result<CommandPort, String> {
     Ok((node, sub, factory))
 }
 
-/// One shared-memory command through the command path; a refusal goes to
-/// the master it claimed to be from, over TCP.
+/// `max_commands_per_s` for each publisher on the command service, taken
+/// only by commands that carry the master's key: a key-less flood from
+/// another process used to empty the one bucket of the whole port and
+/// crowd the master's commands out.
+struct PublisherBuckets {
+    rate: f64,
+    by_publisher: std::collections::HashMap<UniquePublisherId, TokenBucket>,
+}
+
+impl PublisherBuckets {
+    fn new(rate: f64) -> Self {
+        PublisherBuckets {
+            rate,
+            by_publisher: Default::default(),
+        }
+    }
+
+    fn of(&mut self, publisher: UniquePublisherId) -> &mut TokenBucket {
+        if self.by_publisher.len() > 64 {
+            // Publishers quiet for a second have nothing to remember.
+            self.by_publisher.retain(|_, b| !b.full());
+        }
+        let rate = self.rate;
+        self.by_publisher
+            .entry(publisher)
+            .or_insert_with(|| TokenBucket::new(rate))
+    }
+}
+
+/// One shared-memory command through the command path: whose it is (the
+/// key) first, then its publisher's rate, then the path's checks. A
+/// refusal goes to the master it claimed to be from, over TCP.
 fn submit(
     path: &CommandPath,
     registry: &Registry,
     c: &ShmCommand,
-    bucket: &mut TokenBucket,
+    from: UniquePublisherId,
+    buckets: &mut PublisherBuckets,
     max_frame: usize,
 ) {
     let master = path.control.by_key(c.key);
@@ -267,8 +328,12 @@ fn submit(
             Role::Observer
         },
     };
-    let refusal = if !bucket.take() {
-        Some(path.refused(&caller, over_rate(Some(c.seq), bucket.rate)))
+    let over = master.is_some() && {
+        let bucket = buckets.of(from);
+        !bucket.take()
+    };
+    let refusal = if over {
+        Some(path.refused(&caller, over_rate(Some(c.seq), buckets.rate)))
     } else {
         match crate::convert::command_from_shm(c) {
             Ok(cmd) => path.submit(&caller, &cmd).err(),

@@ -153,3 +153,119 @@ fn frames_commands_and_contact_over_shared_memory() {
     let status = server.terminate();
     assert!(status.success(), "{status:?}");
 }
+
+/// Issue 31: sixteen observers locked the master out of shared memory
+/// (each opened a command publisher, the service admits sixteen), the
+/// 21st could not open the streams at all (iceoryx2's 20 nodes a
+/// service), and one token bucket for the whole port, taken before the
+/// key was checked, let a key-less flood crowd the master's commands out.
+/// Now: 64 observers, a key-less flood as fast as a process can send, and
+/// a master commanding at 1 kHz beside them; the server's own recording
+/// shows every one of the master's poses applied.
+#[test]
+fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    use std::sync::Arc;
+    use vesselsim_clients::connection::Connection;
+    use vesselsim_proto::messages::{Command, ServoCp};
+    use vesselsim_proto::session::{SessionCommand, SessionReader, SessionRecord};
+
+    let instance = unique_instance();
+    let record = std::env::temp_dir().join(format!("vesselsim-shm-flood-{instance}.vsession"));
+    let server = Server::start_with(&[
+        "--instance",
+        &instance,
+        "--record",
+        record.to_str().unwrap(),
+    ]);
+    let observers: Vec<Connection> = (0..64)
+        .map(|i| {
+            Connection::connect(
+                &format!("shm://{instance}"),
+                Role::Observer,
+                &format!("observer-{i}"),
+            )
+            .unwrap_or_else(|e| panic!("observer {i} could not connect: {e}"))
+        })
+        .collect();
+    let mut master = Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "master",
+    )
+    .expect("the master connects beside 64 observers");
+    // The flood: another local process's publisher, no key, no pause.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooded = Arc::new(AtomicU64::new(0));
+    let flood = {
+        let (stop, flooded, instance) = (stop.clone(), flooded.clone(), instance.clone());
+        std::thread::spawn(move || {
+            let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+            let publisher = common::shm_command_publisher(&node, &instance);
+            let mut seq = 0;
+            while !stop.load(Ordering::Relaxed) {
+                seq += 1;
+                let _ = publisher.send_copy(ShmCommand {
+                    key: 0,
+                    kind: kind::SERVO_CP,
+                    seq,
+                    position_m: [0.0, 0.0, 0.015],
+                    orientation: [1.0, 0.0, 0.0, 0.0],
+                    ..ShmCommand::default()
+                });
+                flooded.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+    };
+    // The master: 2000 poses at 1 kHz, each at its own point.
+    let poses = 2000u64;
+    let at = |k: u64| [1e-7 * k as f64, 0.0, 0.015];
+    let start = Instant::now();
+    for k in 1..=poses {
+        master
+            .send(&Command::ServoCp(ServoCp {
+                seq: k,
+                client_time_s: 0.0,
+                position_m: at(k),
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            }))
+            .unwrap();
+        let due = start + Duration::from_micros(1000 * k);
+        while Instant::now() < due {
+            std::hint::spin_loop();
+        }
+    }
+    // Let the last poses reach a tick before the flood stops.
+    std::thread::sleep(Duration::from_millis(100));
+    stop.store(true, Ordering::Relaxed);
+    flood.join().unwrap();
+    drop(master);
+    drop(observers);
+    assert!(server.terminate().success());
+    let flood_sent = flooded.load(Ordering::Relaxed);
+    assert!(
+        flood_sent > poses,
+        "the flood sent only {flood_sent} commands"
+    );
+    let mut applied = std::collections::BTreeSet::new();
+    for rec in SessionReader::open(&record).expect("the recording opens") {
+        if let SessionRecord::Tick(t) = rec {
+            for c in &t.commands {
+                if let SessionCommand::Pose { position_m, .. } = c {
+                    applied.insert((position_m[0] * 1e7).round() as u64);
+                    // Never the flood's pose.
+                    assert!(position_m[0] != 0.0 || position_m[2] != 0.015 || applied.contains(&0));
+                }
+            }
+        }
+    }
+    let lost: Vec<u64> = (1..=poses).filter(|k| !applied.contains(k)).collect();
+    assert!(
+        lost.is_empty(),
+        "{} of the master's {poses} poses were not applied beside a flood of {flood_sent} (first {:?})",
+        lost.len(),
+        &lost[..lost.len().min(10)]
+    );
+    assert!(!applied.contains(&0), "a key-less pose was applied");
+    let _ = std::fs::remove_file(&record);
+}
