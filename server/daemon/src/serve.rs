@@ -479,7 +479,10 @@ fn start_bridge(
     next_id: &Arc<AtomicU64>,
 ) -> Result<(BridgeFeed, std::thread::JoinHandle<()>, Vec<String>)> {
     let zcfg = bridge::zenoh_config(cfg.zenoh_config.as_deref(), &cfg.zenoh_listen)?;
-    let (endpoints, warnings) = bridge::listen_endpoints(&zcfg);
+    let (endpoints, mut warnings) = bridge::listen_endpoints(&zcfg);
+    if cfg.zenoh_config.is_none() {
+        warnings.push(bridge::UNGUARDED.to_string());
+    }
     let mut scene = serde_json::to_value(scene_description(sim))?;
     scene["instance"] = cfg.instance.clone().into();
     scene["rate_hz"] = cfg.rate_hz.into();

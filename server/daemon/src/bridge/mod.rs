@@ -55,12 +55,28 @@ pub struct BridgeSettings {
 
 /// The bridge's Zenoh configuration: the file given, as it is, or else a
 /// peer that listens on `listen` only and does not scout by multicast (so
-/// nothing beyond what `listen` names can find it).
+/// nothing beyond what `listen` names can find it). Without a file it has
+/// no access control, so `listen` must be a loopback endpoint: beyond this
+/// host it is refused, naming what a peer could do.
 pub fn zenoh_config(file: Option<&Path>, listen: &str) -> Result<zenoh::Config> {
     if let Some(f) = file {
         return zenoh::Config::from_file(f)
             .map_err(|e| anyhow::anyhow!("{}: not a Zenoh configuration: {e}", f.display()));
     }
+    if !is_loopback(listen) {
+        anyhow::bail!(
+            "zenoh_listen = {listen:?} without zenoh_config: a Zenoh peer without authentication and \
+             access control, reachable from other hosts, lets any peer read the streams, answer a \
+             master's claim (and see its token) and put forged contact samples; listen on loopback, \
+             or give zenoh_config a file with usrpwd or mutual TLS and access_control rules \
+             (config/zenoh.json5, docs/security.md)"
+        );
+    }
+    default_peer(listen)
+}
+
+/// A peer listening on `listen` only, without multicast scouting.
+fn default_peer(listen: &str) -> Result<zenoh::Config> {
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, key: &str, value: String| {
         c.insert_json5(key, &value)
@@ -116,6 +132,10 @@ pub fn listen_endpoints(c: &zenoh::Config) -> (Vec<String>, Vec<String>) {
         .collect();
     (list, warnings)
 }
+
+/// What a bridge without a configuration file leaves open, said at start:
+/// on loopback only local processes reach it, but any of them may.
+pub const UNGUARDED: &str = "the Zenoh bridge runs without access control (no zenoh_config): any process on this host may read the streams, declare its own claim queryable and put samples under vesselsim/<instance>/**; a haptic loop should take its contact samples over TCP or shared memory, or give the bridge a zenoh_config with authentication and access_control (docs/security.md)";
 
 fn is_loopback(endpoint: &str) -> bool {
     let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
@@ -421,15 +441,18 @@ mod tests {
             ("tcp/localhost:7447", false),
             ("tls/0.0.0.0:7447", false),
         ] {
-            let c = zenoh_config(None, endpoint).unwrap();
+            let c = default_peer(endpoint).unwrap();
             let (_, warnings) = listen_endpoints(&c);
             assert_eq!(!warnings.is_empty(), warned, "{endpoint}: {warnings:?}");
+            // Without a file of its own, only loopback is served at all.
+            let loopback = endpoint.contains("[::1]") || endpoint.contains("localhost");
+            assert_eq!(zenoh_config(None, endpoint).is_ok(), loopback, "{endpoint}");
         }
     }
 
     #[test]
     fn a_password_on_a_plain_link_is_still_warned_about() {
-        let mut c = zenoh_config(None, "tcp/0.0.0.0:7447").unwrap();
+        let mut c = default_peer("tcp/0.0.0.0:7447").unwrap();
         c.insert_json5(
             "transport/auth/usrpwd",
             r#"{ user: "console", password: "x", dictionary_file: "/dev/null" }"#,

@@ -141,3 +141,57 @@ fn a_zenoh_configuration_that_cannot_be_read_stops_serve_with_its_name() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 31: without a Zenoh configuration the bridge has no access
+/// control (a peer could answer a master's claim and see its token, or
+/// put forged contact samples). Such a bridge is refused beyond loopback,
+/// naming what a peer could do and the fix, and warns on loopback.
+#[test]
+fn a_bridge_without_access_control_is_refused_beyond_loopback_and_warns_on_it() {
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-open-{}", unique_instance()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let open = dir.join("open.toml");
+    std::fs::write(&open, "zenoh = true\nzenoh_listen = \"tcp/0.0.0.0:0\"\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm", "--config"])
+        .arg(&open)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("tcp/0.0.0.0:0")
+            && err.contains("without zenoh_config")
+            && err.contains("access_control"),
+        "{err}"
+    );
+    let local = dir.join("local.toml");
+    std::fs::write(&local, "zenoh = true\nzenoh_listen = \"tcp/127.0.0.1:0\"\n").unwrap();
+    let instance = unique_instance();
+    let mut server = Server::start_with(&[
+        "--config",
+        local.to_str().unwrap(),
+        "--instance",
+        &instance,
+        "--no-shm",
+    ]);
+    let mut lines = Vec::new();
+    while !lines
+        .last()
+        .is_some_and(|l: &String| l.contains("Zenoh bridge on"))
+    {
+        assert!(
+            lines.len() < 5,
+            "vesseld did not announce the bridge: {lines:?}"
+        );
+        lines.push(server.read_line());
+    }
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("warning") && l.contains("without access control")),
+        "{lines:?}"
+    );
+    assert!(server.terminate().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
