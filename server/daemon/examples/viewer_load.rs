@@ -22,7 +22,9 @@ fn main() -> Result<(), String> {
     };
     for a in [tcp, http] {
         if !a.starts_with("127.0.0.1:") {
-            return Err(format!("{a}: a load test stays on loopback (127.0.0.1:PORT)"));
+            return Err(format!(
+                "{a}: a load test stays on loopback (127.0.0.1:PORT)"
+            ));
         }
     }
     let n: usize = n.parse().map_err(|e| format!("VIEWERS {n}: {e}"))?;
@@ -39,8 +41,8 @@ fn main() -> Result<(), String> {
     // Let the viewers connect and the stream settle before counting.
     std::thread::sleep(Duration::from_secs(2));
     let url = format!("tcp://{tcp}");
-    let mut haptic = Connection::connect(&url, Role::Haptic, "viewer-load-haptic")
-        .map_err(|e| e.to_string())?;
+    let mut haptic =
+        Connection::connect(&url, Role::Haptic, "viewer-load-haptic").map_err(|e| e.to_string())?;
     haptic
         .send(&Command::Subscribe(Subscribe {
             displacements: None,
@@ -111,7 +113,10 @@ fn watch(http: &str, stop: &AtomicBool, admitted: &AtomicU64, frames: &AtomicU64
             }
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
-                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
             Err(_) => return,
         }
     }

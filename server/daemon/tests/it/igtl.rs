@@ -9,11 +9,10 @@ use common::{unique_instance, Server};
 use std::path::Path;
 use std::process::Command;
 
-/// Runs the pyigtl client against a server started with `extra`.
-fn pyigtl_client(extra: &[&str], token: Option<&str>) {
-    let mut args = vec!["--instance", "", "--no-shm", "--igtl", "127.0.0.1:0"];
+/// vesseld with OpenIGTLink on and `extra`, and its OpenIGTLink host and port.
+fn igtl_server(extra: &[&str]) -> (Server, String, String) {
     let instance = unique_instance();
-    args[1] = &instance;
+    let mut args = vec!["--instance", &instance, "--no-shm", "--igtl", "127.0.0.1:0"];
     args.extend_from_slice(extra);
     let mut server = Server::start_with(&args);
     let line = server.read_line();
@@ -22,18 +21,35 @@ fn pyigtl_client(extra: &[&str], token: Option<&str>) {
         .find(|w| w.starts_with("127.0.0.1:"))
         .unwrap_or_else(|| panic!("no OpenIGTLink address in {line:?}"));
     let (host, port) = addr.split_once(':').unwrap();
+    (server, host.to_string(), port.to_string())
+}
+
+/// Runs `tests/python/SCRIPT` with `args`; fails the test with its output
+/// if it fails.
+fn python(script: &str, args: &[&str]) {
     let run = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/igtl_client.py"))
-        .args([host, port])
-        .args(token)
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../tests/python")
+                .join(script),
+        )
+        .args(args)
         .output()
         .expect("python3 runs");
     assert!(
         run.status.success(),
-        "the pyigtl client failed (pip install -r tests/requirements.txt):\n{}\n{}",
+        "{script} failed (pip install -r tests/requirements.txt):\n{}\n{}",
         String::from_utf8_lossy(&run.stdout),
         String::from_utf8_lossy(&run.stderr)
     );
+}
+
+/// Runs the pyigtl client against a server started with `extra`.
+fn pyigtl_client(extra: &[&str], token: Option<&str>) {
+    let (server, host, port) = igtl_server(extra);
+    let mut args = vec![host.as_str(), port.as_str()];
+    args.extend(token);
+    python("igtl_client.py", &args);
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
 }
 
@@ -64,33 +80,8 @@ fn a_refused_pose_claims_nothing_a_silent_tracker_lets_go_and_max_clients_holds(
     let config = dir.join("vesseld.toml");
     let max_clients = 4;
     std::fs::write(&config, format!("max_clients = {max_clients}\n")).unwrap();
-    let instance = unique_instance();
-    let mut server = Server::start_with(&[
-        "--config",
-        config.to_str().unwrap(),
-        "--instance",
-        &instance,
-        "--no-shm",
-        "--igtl",
-        "127.0.0.1:0",
-    ]);
-    let line = server.read_line();
-    let addr = line
-        .split_whitespace()
-        .find(|w| w.starts_with("127.0.0.1:"))
-        .unwrap_or_else(|| panic!("no OpenIGTLink address in {line:?}"));
-    let (host, port) = addr.split_once(':').unwrap();
-    let run = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/igtl_doors.py"))
-        .args([host, port, &max_clients.to_string()])
-        .output()
-        .expect("python3 runs");
-    assert!(
-        run.status.success(),
-        "the OpenIGTLink doors check failed:\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let (server, host, port) = igtl_server(&["--config", config.to_str().unwrap()]);
+    python("igtl_doors.py", &[&host, &port, &max_clients.to_string()]);
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
     let _ = std::fs::remove_dir_all(&dir);
 }

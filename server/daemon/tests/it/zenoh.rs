@@ -122,19 +122,25 @@ fn an_authenticated_bridge_admits_only_sessions_with_the_password() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `vesseld serve` with `extra` must stop at start with status 2: its stderr.
+fn refused_at_start(extra: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm"])
+        .args(extra)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    err
+}
+
 #[test]
 fn a_zenoh_configuration_that_cannot_be_read_stops_serve_with_its_name() {
     let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-bad-{}", unique_instance()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.json5");
     std::fs::write(&bad, "{ mode: \"peer\", listen: 7 ").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
-        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm", "--zenoh"])
-        .arg(&bad)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = refused_at_start(&["--zenoh", bad.to_str().unwrap()]);
     assert!(
         err.contains("bad.json5") && err.contains("not a Zenoh configuration"),
         "{err}"
@@ -152,13 +158,7 @@ fn a_bridge_without_access_control_is_refused_beyond_loopback_and_warns_on_it() 
     std::fs::create_dir_all(&dir).unwrap();
     let open = dir.join("open.toml");
     std::fs::write(&open, "zenoh = true\nzenoh_listen = \"tcp/0.0.0.0:0\"\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_vesseld"))
-        .args(["serve", "--listen", "127.0.0.1:0", "--no-shm", "--config"])
-        .arg(&open)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = refused_at_start(&["--config", open.to_str().unwrap()]);
     assert!(
         err.contains("tcp/0.0.0.0:0")
             && err.contains("without zenoh_config")
