@@ -177,6 +177,14 @@ impl Connection {
                     _ => None,
                 };
                 let names = ServiceNames::new(instance);
+                if let crate::iox_config::IoxConfig::Unreadable(file, why) =
+                    crate::iox_config::settle()
+                {
+                    eprintln!(
+                        "warning: {}: iceoryx2 cannot read it ({why}); it runs on its defaults",
+                        file.display()
+                    );
+                }
                 let node = NodeBuilder::new()
                     .create::<ipc::Service>()
                     .map_err(|e| fail(format!("iceoryx2 node: {e:?}")))?;

@@ -30,6 +30,7 @@ pub mod console;
 pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
+pub mod iox_config;
 pub mod record;
 #[cfg(feature = "engine")]
 pub mod session;

@@ -102,3 +102,32 @@ fn a_default_start_prints_vesselds_own_lines_with_rounded_numbers() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A client's first screen too: the Python package (the client library
+/// underneath, as every tool's) connecting over shared memory prints no
+/// line of iceoryx2's.
+#[test]
+fn a_shared_memory_client_prints_nothing_of_iceoryx2s() {
+    let instance = unique_instance();
+    let server = Server::start_with(&["--instance", &instance]);
+    let script = format!(
+        "import vesselsim\nc = vesselsim.connect('shm://{instance}', role='observer')\nprint('connected')\n"
+    );
+    let run = std::process::Command::new("python3")
+        .args(["-c", &script])
+        .output()
+        .expect("python3 runs");
+    let (out, err) = (
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr),
+    );
+    assert!(
+        run.status.success() && out.contains("connected"),
+        "{out}\n{err}"
+    );
+    assert!(
+        !err.contains("[W]") && !err.contains("global_config") && !out.contains("[W]"),
+        "iceoryx2 spoke on the client's console:\n{out}\n{err}"
+    );
+    assert!(server.terminate().success());
+}
