@@ -38,17 +38,7 @@ fn serve(extra: &[&str]) -> (Server, Vec<String>, Option<String>) {
     let mut args = vec!["--instance", &instance, "--no-shm", "--http", "127.0.0.1:0"];
     args.extend_from_slice(extra);
     let mut server = Server::start_with(&args);
-    let mut lines = Vec::new();
-    while !lines
-        .last()
-        .is_some_and(|l: &String| l.contains("browser viewer"))
-    {
-        assert!(
-            lines.len() < 4,
-            "vesseld did not announce the viewer: {lines:?}"
-        );
-        lines.push(server.read_line());
-    }
+    let lines = server.lines_until("browser viewer", 4);
     let token = (!extra.contains(&"--token-file")).then(|| {
         let line = server.read_line();
         assert!(line.contains("master page"), "{line}");

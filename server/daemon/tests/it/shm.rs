@@ -253,8 +253,6 @@ fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() 
             for c in &t.commands {
                 if let SessionCommand::Pose { position_m, .. } = c {
                     applied.insert((position_m[0] * 1e7).round() as u64);
-                    // Never the flood's pose.
-                    assert!(position_m[0] != 0.0 || position_m[2] != 0.015 || applied.contains(&0));
                 }
             }
         }

@@ -51,17 +51,7 @@ fn python_client_with(extra: &[&str], more: &str, client_args: &[&str]) {
     args.extend_from_slice(extra);
     args.extend_from_slice(&["--zenoh", config.to_str().unwrap()]);
     let mut server = Server::start_with(&args);
-    let mut lines = Vec::new();
-    while !lines
-        .last()
-        .is_some_and(|l: &String| l.contains("Zenoh bridge on"))
-    {
-        assert!(
-            lines.len() < 5,
-            "vesseld did not announce the bridge: {lines:?}"
-        );
-        lines.push(server.read_line());
-    }
+    let lines = server.lines_until("Zenoh bridge on", 5);
     assert!(
         lines.last().unwrap().contains(&endpoint),
         "the banner names another endpoint than {endpoint}: {lines:?}"
@@ -175,17 +165,7 @@ fn a_bridge_without_access_control_is_refused_beyond_loopback_and_warns_on_it() 
         &instance,
         "--no-shm",
     ]);
-    let mut lines = Vec::new();
-    while !lines
-        .last()
-        .is_some_and(|l: &String| l.contains("Zenoh bridge on"))
-    {
-        assert!(
-            lines.len() < 5,
-            "vesseld did not announce the bridge: {lines:?}"
-        );
-        lines.push(server.read_line());
-    }
+    let lines = server.lines_until("Zenoh bridge on", 5);
     assert!(
         lines
             .iter()

@@ -71,6 +71,20 @@ impl Server {
         line
     }
 
+    /// The lines vesseld prints up to and with the first holding `marker`,
+    /// at most `limit` of them (the test fails past it, naming what came).
+    pub fn lines_until(&mut self, marker: &str, limit: usize) -> Vec<String> {
+        let mut lines: Vec<String> = Vec::new();
+        while !lines.last().is_some_and(|l| l.contains(marker)) {
+            assert!(
+                lines.len() < limit,
+                "vesseld did not print {marker:?}: {lines:?}"
+            );
+            lines.push(self.read_line());
+        }
+        lines
+    }
+
     /// Waits at most `limit` for the process to end (a signal sent to it,
     /// a crash), reaps it and returns how it ended.
     pub fn wait_exit(&mut self, limit: Duration) -> std::process::ExitStatus {
