@@ -17,6 +17,13 @@ Usage:
   zenoh_client.py ENDPOINT INSTANCE --fault   against a scene that blows up:
       the FAULT state arrives with its reason, and no contact sample in
       FAULT carries a force
+  zenoh_client.py CLIENT.json5 INSTANCE --guarded   against a bridge started
+      without a Zenoh configuration, through the client configuration it
+      wrote: the walkthrough, then a second client with the same file that
+      declares its own claim queryable and puts 50 N contact samples and a
+      FAULT state: the claim is answered by the server alone, the forger's
+      queryable is never asked, no forged sample arrives; a session without
+      the file's password is not admitted
   zenoh_client.py ENDPOINT INSTANCE --auth USER:PASSWORD   against a bridge
       whose Zenoh configuration requires user/password authentication:
       admitted with them (the scene and frames arrive), refused without
@@ -27,10 +34,12 @@ import hashlib
 import hmac
 import json
 import math
+import os
 import struct
 import sys
 import threading
 import time
+import traceback
 
 import numpy as np
 import zenoh
@@ -42,6 +51,11 @@ ENABLED, FAULT = 1, 3
 
 
 def session(endpoint, user=None, password=None):
+    """A client session to `endpoint`, or as the client configuration file
+    `endpoint` names (what a bridge without a configuration of its own
+    writes)."""
+    if endpoint.endswith(".json5"):
+        return zenoh.open(zenoh.Config.from_file(endpoint))
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
@@ -410,11 +424,86 @@ def authenticated(endpoint, instance, credentials):
     print(f"ok: admitted as {user}, refused without its password")
 
 
-if __name__ == "__main__":
+def guarded(client_file, instance):
+    prefix = f"vesselsim/{instance}"
+    endpoint = json.loads(zenoh.Config.from_file(client_file).get_json("connect/endpoints"))[0]
+    for user, password in [(None, None), ("client", "not-the-password")]:
+        try:
+            intruder = session(endpoint, user, password)
+        except zenoh.ZError:
+            pass
+        else:
+            intruder.close()
+            raise AssertionError(f"admitted as {user!r} without the file's password")
+    s, forger = session(client_file), session(client_file)
+    streams = Streams(s, prefix)
+    asked = []
+
+    def fake_claim(q):
+        asked.append(q.payload.to_bytes() if q.payload is not None else b"")
+        q.reply(f"{prefix}/claim", json.dumps({"client": 99, "secret": "00" * 32}))
+
+    fake = forger.declare_queryable(f"{prefix}/claim", fake_claim)
+    forged = CONTACT.pack(*([10**12, 1.0, 50.0, 50.0, 50.0] + [0.0] * 22 + [0, 1, ENABLED]))
+    stop = threading.Event()
+
+    def forge():
+        while not stop.is_set():
+            forger.put(f"{prefix}/contact", forged,
+                       encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema(
+                           "vesselsim.contact.v1"))
+            forger.put(f"{prefix}/state", json.dumps(
+                {"state": "fault", "tick": 0, "sim_time_s": 0.0, "reason": "forged"}))
+            time.sleep(0.001)
+
+    forging = threading.Thread(target=forge)
+    forging.start()
+    try:
+        time.sleep(0.5)  # the fake queryable's declaration has gone out
+        # The walkthrough's last master may hold the tool until its lease
+        # lapses.
+        kind, lease = poll_claim(s, prefix, json.dumps({"name": "guarded"}), 15)
+        assert kind == "ok" and lease["secret"] != "00" * 32, lease
+        assert not asked, f"the forger's claim queryable was asked: {asked}"
+        seen = 0
+        deadline = time.time() + 1.5
+        while time.time() < deadline:
+            c = contact(streams.next(streams.contact))
+            assert c["tick"] != 10**12 and not (c["force"] == 50.0).any(), c
+            st = streams.state.try_recv()
+            assert st is None or b"forged" not in st.payload.to_bytes(), st.payload.to_bytes()
+            seen += 1
+        assert seen > 100, f"{seen} contact samples in 1.5 s"
+    finally:
+        stop.set()
+        forging.join()
+    fake.undeclare()
+    forger.close()
+    s.close()
+    print(f"ok: guarded; {seen} contact samples, none forged; the claim answered by the server alone")
+
+
+def main():
     endpoint, instance = sys.argv[1], sys.argv[2]
-    if sys.argv[3:4] == ["--fault"]:
+    if sys.argv[3:4] == ["--guarded"]:
+        walkthrough(endpoint, instance, None)
+        guarded(endpoint, instance)
+    elif sys.argv[3:4] == ["--fault"]:
         fault(endpoint, instance)
     elif sys.argv[3:4] == ["--auth"]:
         authenticated(endpoint, instance, sys.argv[4])
     else:
         walkthrough(endpoint, instance, (sys.argv[3:4] or [None])[0])
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except BaseException:
+        # A failed check ends the process at once: the binding's threads
+        # (sessions a failed check left open) would otherwise hold the
+        # interpreter's exit for minutes.
+        traceback.print_exc()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(1)

@@ -91,6 +91,10 @@ pub struct DaemonConfig {
     pub zenoh_config: Option<PathBuf>,
     /// Where the bridge listens without a Zenoh configuration file.
     pub zenoh_listen: String,
+    /// Where a bridge without a configuration file writes its client
+    /// configuration (0600, in a 0700 directory); by default
+    /// `$XDG_RUNTIME_DIR/vesselsim`.
+    pub zenoh_client_dir: Option<PathBuf>,
     /// Displacement frames a second the bridge publishes (contact samples
     /// go out every tick).
     pub zenoh_frame_hz: f64,
@@ -149,12 +153,20 @@ impl Default for DaemonConfig {
             zenoh: false,
             zenoh_config: None,
             zenoh_listen: "tcp/127.0.0.1:7447".to_string(),
+            zenoh_client_dir: None,
             zenoh_frame_hz: 60.0,
         }
     }
 }
 
 impl DaemonConfig {
+    /// Where the Zenoh bridge's client configuration goes.
+    pub fn zenoh_client_dir(&self) -> PathBuf {
+        self.zenoh_client_dir
+            .clone()
+            .unwrap_or_else(crate::bridge::default_dir)
+    }
+
     /// The token clients must present, read from `token_file`: its first
     /// line, trimmed; an empty or unreadable file is an error (never "no
     /// token", which would silently open the server).

@@ -141,8 +141,7 @@ pub fn token_matches(expected: &str, given: &str) -> bool {
 /// A key no other process can guess: 64 bits from the OS's generator.
 fn fresh_key() -> u64 {
     loop {
-        let mut b = [0u8; 8];
-        if getrandom::fill(&mut b).is_ok() {
+        if let Ok(b) = crate::secret::random_bytes::<8>() {
             let k = u64::from_le_bytes(b);
             if k != 0 {
                 return k;

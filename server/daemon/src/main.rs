@@ -36,6 +36,7 @@ mod realtime;
 mod recorder;
 mod reduce_cmd;
 mod rounded;
+mod secret;
 mod serve;
 mod shared;
 mod shm;

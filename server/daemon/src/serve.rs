@@ -339,7 +339,7 @@ fn viewer_context(
     let configured = cfg.token()?;
     let master_token = match &configured {
         Some(t) => t.clone(),
-        None => http::access::drawn_token().context("cannot draw the viewer's master token")?,
+        None => crate::secret::random_hex().context("cannot draw the viewer's master token")?,
     };
     // Off loopback, the stream (the anatomy) is not for every host on
     // the network: observers need the token too.
@@ -478,11 +478,15 @@ fn start_bridge(
     sim: &Simulation,
     next_id: &Arc<AtomicU64>,
 ) -> Result<(BridgeFeed, std::thread::JoinHandle<()>, Vec<String>)> {
-    let zcfg = bridge::zenoh_config(cfg.zenoh_config.as_deref(), &cfg.zenoh_listen)?;
-    let (endpoints, mut warnings) = bridge::listen_endpoints(&zcfg);
-    if cfg.zenoh_config.is_none() {
-        warnings.push(bridge::UNGUARDED.to_string());
-    }
+    let prepared = bridge::zenoh_config(
+        cfg.zenoh_config.as_deref(),
+        &cfg.zenoh_listen,
+        &cfg.instance,
+        &cfg.zenoh_client_dir(),
+    )?;
+    let (endpoints, mut warnings) = bridge::listen_endpoints(&prepared.config);
+    warnings.extend(bridge::unguarded(&prepared.config));
+    let client_config = prepared.guard.as_ref().map(|g| g.client_config.clone());
     let mut scene = serde_json::to_value(scene_description(sim))?;
     scene["instance"] = cfg.instance.clone().into();
     scene["rate_hz"] = cfg.rate_hz.into();
@@ -490,7 +494,7 @@ fn start_bridge(
     let started = bridge::start(
         BridgeSettings {
             instance: cfg.instance.clone(),
-            config: zcfg,
+            zenoh: prepared,
             rate_hz: cfg.rate_hz,
             frame_hz: cfg.zenoh_frame_hz,
             token: cfg.token()?,
@@ -515,6 +519,12 @@ fn start_bridge(
         "Zenoh bridge on {at} (vesselsim/{}/**)",
         cfg.instance
     ));
+    if let Some(f) = client_config {
+        banner.push(format!(
+            "Zenoh clients on this host open {} (authenticated; only vesseld may publish or answer)",
+            f.display()
+        ));
+    }
     Ok((started.0, started.1, banner))
 }
 

@@ -36,9 +36,8 @@ impl CommandKey {
     /// is then refused: a master that cannot be told apart from a snooper
     /// must not hold the tool).
     pub fn fresh() -> Result<CommandKey, String> {
-        let mut secret = [0u8; 32];
-        getrandom::fill(&mut secret)
-            .map_err(|e| format!("no randomness for the master's secret: {e}"))?;
+        let secret =
+            crate::secret::random_bytes::<32>().map_err(|e| format!("the master's secret: {e}"))?;
         Ok(CommandKey {
             secret,
             last_seq: None,

@@ -18,9 +18,11 @@
 mod auth;
 mod claim;
 mod feed;
+mod guard;
 mod inbound;
 
 pub use feed::BridgeFeed;
+pub use guard::default_dir;
 
 use crate::command::CommandPath;
 use anyhow::{Context as _, Result};
@@ -45,7 +47,7 @@ const QUEUE: usize = 512;
 /// What the bridge is started with.
 pub struct BridgeSettings {
     pub instance: String,
-    pub config: zenoh::Config,
+    pub zenoh: Prepared,
     pub rate_hz: f64,
     pub frame_hz: f64,
     pub token: Option<String>,
@@ -53,26 +55,49 @@ pub struct BridgeSettings {
     pub helper_nice: i32,
 }
 
+/// The bridge's Zenoh configuration, and what was written for it.
+pub struct Prepared {
+    pub config: zenoh::Config,
+    /// Without a configuration file: the bridge's own access control and
+    /// the client configuration written for local clients.
+    pub guard: Option<guard::Guarded>,
+}
+
 /// The bridge's Zenoh configuration: the file given, as it is, or else a
-/// peer that listens on `listen` only and does not scout by multicast (so
-/// nothing beyond what `listen` names can find it). Without a file it has
-/// no access control, so `listen` must be a loopback endpoint: beyond this
-/// host it is refused, naming what a peer could do.
-pub fn zenoh_config(file: Option<&Path>, listen: &str) -> Result<zenoh::Config> {
+/// peer that listens on `listen` only, does not scout by multicast (so
+/// nothing beyond what `listen` names can find it) and guards
+/// `vesselsim/<instance>/**` with authentication and access control of its
+/// own ([`guard`]), its client configuration written under `dir`. Its
+/// passwords cross the link in the clear, so `listen` must be a loopback
+/// endpoint: beyond this host it is refused, naming what a peer could do.
+pub fn zenoh_config(
+    file: Option<&Path>,
+    listen: &str,
+    instance: &str,
+    dir: &Path,
+) -> Result<Prepared> {
     if let Some(f) = file {
-        return zenoh::Config::from_file(f)
-            .map_err(|e| anyhow::anyhow!("{}: not a Zenoh configuration: {e}", f.display()));
+        let config = zenoh::Config::from_file(f)
+            .map_err(|e| anyhow::anyhow!("{}: not a Zenoh configuration: {e}", f.display()))?;
+        return Ok(Prepared {
+            config,
+            guard: None,
+        });
     }
     if !is_loopback(listen) {
         anyhow::bail!(
-            "zenoh_listen = {listen:?} without zenoh_config: a Zenoh peer without authentication and \
-             access control, reachable from other hosts, lets any peer read the streams, answer a \
-             master's claim (and see its token) and put forged contact samples; listen on loopback, \
-             or give zenoh_config a file with usrpwd or mutual TLS and access_control rules \
-             (config/zenoh.json5, docs/security.md)"
+            "zenoh_listen = {listen:?} without zenoh_config: the bridge's own access control \
+             (generated passwords, a client configuration in a local file) is for clients on this \
+             host; on a plain link beyond it anyone on the path reads the password, the streams and \
+             a master's claim; listen on loopback, or give zenoh_config a file with mutual TLS, \
+             usrpwd and access_control rules (config/zenoh.json5, docs/security.md)"
         );
     }
-    default_peer(listen)
+    let guarded = guard::guarded_peer(listen, instance, dir)?;
+    Ok(Prepared {
+        config: guarded.config.clone(),
+        guard: Some(guarded),
+    })
 }
 
 /// A peer listening on `listen` only, without multicast scouting.
@@ -133,9 +158,20 @@ pub fn listen_endpoints(c: &zenoh::Config) -> (Vec<String>, Vec<String>) {
     (list, warnings)
 }
 
-/// What a bridge without a configuration file leaves open, said at start:
-/// on loopback only local processes reach it, but any of them may.
-pub const UNGUARDED: &str = "the Zenoh bridge runs without access control (no zenoh_config): any process on this host may read the streams, declare its own claim queryable and put samples under vesselsim/<instance>/**; a haptic loop should take its contact samples over TCP or shared memory, or give the bridge a zenoh_config with authentication and access_control (docs/security.md)";
+/// What a configuration file without access control leaves open, said at
+/// start: every admitted peer may put or answer under the bridge's keys.
+pub fn unguarded(c: &zenoh::Config) -> Option<String> {
+    let enabled = c
+        .get_json("access_control/enabled")
+        .is_ok_and(|e| e == "true");
+    (!enabled).then(|| {
+        "the Zenoh configuration enables no access_control: any peer it admits may declare its own \
+         claim queryable (and read a master's token) and put samples under vesselsim/<instance>/**; \
+         add rules that leave queryables and outputs to vesseld alone (docs/security.md), or run \
+         --zenoh without a file on loopback, which does"
+            .to_string()
+    })
+}
 
 fn is_loopback(endpoint: &str) -> bool {
     let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
@@ -174,7 +210,7 @@ pub fn start(
     ));
     let feed = BridgeFeed::new(tx, settings.rate_hz, settings.frame_hz);
     let lost = feed.lost.clone();
-    let (nice, config) = (settings.helper_nice, settings.config);
+    let (nice, Prepared { config, guard }) = (settings.helper_nice, settings.zenoh);
     let (up_tx, up_rx) = std::sync::mpsc::channel::<Result<(), String>>();
     let thread = std::thread::Builder::new()
         .name("vesseld-zenoh".into())
@@ -210,6 +246,8 @@ pub fn start(
             if let Err(e) = session.close().wait() {
                 tracing::warn!("the Zenoh session did not close cleanly: {e}");
             }
+            // Its client configuration goes with the session it opened.
+            drop(guard);
         })
         .context("the Zenoh bridge's thread")?;
     match up_rx.recv() {
@@ -419,9 +457,16 @@ fn run(
 mod tests {
     use super::*;
 
+    fn scratch(name: &str) -> std::path::PathBuf {
+        std::env::temp_dir().join(format!("vesselsim-bridge-{name}-{}", std::process::id()))
+    }
+
     #[test]
-    fn the_default_listens_on_loopback_and_is_not_warned_about() {
-        let c = zenoh_config(None, "tcp/127.0.0.1:7447").unwrap();
+    fn the_default_listens_on_loopback_guarded_and_is_not_warned_about() {
+        let p = zenoh_config(None, "tcp/127.0.0.1:7447", "unit", &scratch("default")).unwrap();
+        assert!(p.guard.is_some());
+        assert_eq!(unguarded(&p.config), None);
+        let c = p.config;
         let (at, warnings) = listen_endpoints(&c);
         assert_eq!(at, vec!["tcp/127.0.0.1:7447".to_string()]);
         assert!(warnings.is_empty(), "{warnings:?}");
@@ -446,13 +491,20 @@ mod tests {
             assert_eq!(!warnings.is_empty(), warned, "{endpoint}: {warnings:?}");
             // Without a file of its own, only loopback is served at all.
             let loopback = endpoint.contains("[::1]") || endpoint.contains("localhost");
-            assert_eq!(zenoh_config(None, endpoint).is_ok(), loopback, "{endpoint}");
+            let dir = scratch("open");
+            assert_eq!(
+                zenoh_config(None, endpoint, "unit", &dir).is_ok(),
+                loopback,
+                "{endpoint}"
+            );
+            let _ = std::fs::remove_dir_all(&dir);
         }
     }
 
     #[test]
     fn a_password_on_a_plain_link_is_still_warned_about() {
         let mut c = default_peer("tcp/0.0.0.0:7447").unwrap();
+        assert!(unguarded(&c).is_some(), "a peer without access_control");
         c.insert_json5(
             "transport/auth/usrpwd",
             r#"{ user: "console", password: "x", dictionary_file: "/dev/null" }"#,
@@ -469,7 +521,14 @@ mod tests {
     #[test]
     fn the_shipped_cross_host_configuration_is_read_by_zenoh_and_not_warned_about() {
         let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/zenoh.json5");
-        let c = zenoh_config(Some(&file), "unused").unwrap();
+        let c = zenoh_config(Some(&file), "unused", "unit", &scratch("unused"))
+            .unwrap()
+            .config;
+        assert_eq!(
+            unguarded(&c),
+            None,
+            "its access_control rules were not read"
+        );
         let (at, warnings) = listen_endpoints(&c);
         assert_eq!(at, vec!["tls/0.0.0.0:7447".to_string()]);
         assert!(warnings.is_empty(), "{warnings:?}");

@@ -112,14 +112,6 @@ pub fn check_origin(origin: &str) -> Result<(), String> {
     }
 }
 
-/// A token for the browser's master role when none is configured: 128
-/// bits from the OS's generator, as 32 hex digits.
-pub fn drawn_token() -> std::io::Result<String> {
-    let mut b = [0u8; 16];
-    getrandom::fill(&mut b).map_err(|e| std::io::Error::other(e.to_string()))?;
-    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,12 +163,5 @@ mod tests {
         ] {
             assert!(check_origin(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn drawn_tokens_are_long_and_differ() {
-        let (a, b) = (drawn_token().unwrap(), drawn_token().unwrap());
-        assert_eq!(a.len(), 32);
-        assert_ne!(a, b);
     }
 }

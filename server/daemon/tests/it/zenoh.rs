@@ -72,9 +72,78 @@ fn python_client_with(extra: &[&str], more: &str, client_args: &[&str]) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--zenoh` without a configuration file, on a free loopback port and
+/// with its client configuration written under `dir`: the server, and the
+/// client configuration's path its banner names.
+fn guarded_bridge(dir: &Path, instance: &str) -> (Server, PathBuf) {
+    std::fs::create_dir_all(dir).unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let toml = dir.join("vesseld.toml");
+    std::fs::write(
+        &toml,
+        format!(
+            "zenoh = true\nzenoh_listen = \"tcp/127.0.0.1:{port}\"\nzenoh_client_dir = {:?}\n",
+            dir.join("run").to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let mut server = Server::start_with(&[
+        "--config",
+        toml.to_str().unwrap(),
+        "--instance",
+        instance,
+        "--no-shm",
+    ]);
+    let lines = server.lines_until("Zenoh clients on this host open", 5);
+    assert!(
+        !lines.iter().any(|l| l.contains("warning")),
+        "a guarded bridge on loopback is warned about: {lines:?}"
+    );
+    let line = lines.last().unwrap();
+    let file = line
+        .split_once(" open ")
+        .and_then(|(_, rest)| rest.split_once(" (authenticated"))
+        .map(|(path, _)| PathBuf::from(path))
+        .unwrap_or_else(|| panic!("no client configuration in {line:?}"));
+    (server, file)
+}
+
+/// Issue 31: without a configuration file the bridge sets up its own
+/// authentication and access control. The Python client, through the
+/// configuration it wrote (readable by this user only), walks through
+/// streams, claim and commands; then a second client with the same file
+/// declares its own claim queryable and puts 50 N contact samples and a
+/// FAULT state: the claim is answered by the server alone, no forged
+/// sample arrives, and a session without the password is not admitted.
 #[test]
-fn a_zenoh_client_reads_the_streams_claims_the_tool_and_presses_the_wall() {
-    python_client(&[], &[]);
+fn a_bridge_without_a_configuration_admits_only_its_clients_and_lets_none_forge() {
+    use std::os::unix::fs::MetadataExt as _;
+    let instance = unique_instance();
+    let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-guarded-{instance}"));
+    let (server, client_config) = guarded_bridge(&dir, &instance);
+    let mode = std::fs::metadata(&client_config).unwrap().mode() & 0o777;
+    assert_eq!(mode, 0o600, "{}", client_config.display());
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
+        .args([client_config.to_str().unwrap(), &instance, "--guarded"])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the eclipse-zenoh client failed:\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success(), "vesseld did not stop cleanly");
+    assert!(
+        !client_config.exists(),
+        "the client configuration outlived the bridge"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -138,12 +207,12 @@ fn a_zenoh_configuration_that_cannot_be_read_stops_serve_with_its_name() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Issue 31: without a Zenoh configuration the bridge has no access
-/// control (a peer could answer a master's claim and see its token, or
-/// put forged contact samples). Such a bridge is refused beyond loopback,
-/// naming what a peer could do and the fix, and warns on loopback.
+/// Issue 31: the bridge's own access control is for clients on this host
+/// (its passwords would cross a plain link in the clear): without a
+/// configuration file, an endpoint beyond loopback is refused, naming what
+/// a peer could do and the fix.
 #[test]
-fn a_bridge_without_access_control_is_refused_beyond_loopback_and_warns_on_it() {
+fn a_bridge_without_a_configuration_is_refused_beyond_loopback() {
     let dir = std::env::temp_dir().join(format!("vesselsim-zenoh-open-{}", unique_instance()));
     std::fs::create_dir_all(&dir).unwrap();
     let open = dir.join("open.toml");
@@ -155,23 +224,5 @@ fn a_bridge_without_access_control_is_refused_beyond_loopback_and_warns_on_it() 
             && err.contains("access_control"),
         "{err}"
     );
-    let local = dir.join("local.toml");
-    std::fs::write(&local, "zenoh = true\nzenoh_listen = \"tcp/127.0.0.1:0\"\n").unwrap();
-    let instance = unique_instance();
-    let mut server = Server::start_with(&[
-        "--config",
-        local.to_str().unwrap(),
-        "--instance",
-        &instance,
-        "--no-shm",
-    ]);
-    let lines = server.lines_until("Zenoh bridge on", 5);
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.contains("warning") && l.contains("without access control")),
-        "{lines:?}"
-    );
-    assert!(server.terminate().success());
     let _ = std::fs::remove_dir_all(&dir);
 }
