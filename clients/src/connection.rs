@@ -97,7 +97,17 @@ struct TcpLink {
     frames: FrameBuffer,
     latest_contact: Option<ContactSample>,
     pending: std::collections::VecDeque<Output>,
+    /// A master's: when it last wrote. The server releases the tool from
+    /// a master it has not heard from for `master_silence_s` (0.5 s at
+    /// least), so a master with nothing to say pings every [`HEARTBEAT`].
+    last_write: Option<Instant>,
 }
+
+/// How often a master's connection says it is alive when it sends
+/// nothing else: a fifth of the shortest `master_silence_s`.
+const HEARTBEAT: Duration = Duration::from_millis(100);
+/// The heartbeat's `Ping` number; its `Pong` is not handed out.
+const HEARTBEAT_SEQ: u64 = u64::MAX;
 
 struct ShmLink {
     _node: Node<ipc::Service>,
@@ -340,6 +350,7 @@ impl Connection {
             Link::Shm(s) => {
                 let deadline = Instant::now() + timeout;
                 loop {
+                    s.keep_alive();
                     if let Some(out) = s.lease_output()? {
                         return Ok(Some(out));
                     }
@@ -394,10 +405,13 @@ impl Connection {
     pub fn latest_contact(&mut self) -> Result<Option<ContactSample>, ClientError> {
         match &mut self.link {
             Link::Shm(s) => {
+                s.keep_alive();
                 s.take_contacts()?;
                 Ok(s.latest.clone())
             }
             Link::Tcp(t) => {
+                // Lost, the drain below says so.
+                let _ = t.keep_alive();
                 t.stream.set_nonblocking(true).ok();
                 let r = t.drain();
                 t.stream.set_nonblocking(false).ok();
@@ -450,6 +464,7 @@ impl Connection {
     pub fn contact_samples(&mut self, out: &mut Vec<ContactSample>) -> Result<usize, ClientError> {
         match &mut self.link {
             Link::Shm(s) => {
+                s.keep_alive();
                 s.take_contacts()?;
                 let n = s.unread.len();
                 out.extend(s.unread.drain(..));
@@ -463,6 +478,17 @@ impl Connection {
 }
 
 impl ShmLink {
+    /// The master's heartbeat over its lease (its shared-memory commands
+    /// count too, but a master holding still sends none). A lease that
+    /// cannot be written to is a server gone: the shared-memory streams
+    /// say so by falling silent (a haptic loop drops its force then), so
+    /// reading them goes on.
+    fn keep_alive(&mut self) {
+        if let Some(l) = self.lease.as_mut() {
+            let _ = l.keep_alive();
+        }
+    }
+
     /// What the server said over the master's lease (a refusal of one of
     /// its commands, a take-over), without blocking.
     fn lease_output(&mut self) -> Result<Option<Output>, ClientError> {
@@ -569,6 +595,7 @@ fn tcp_handshake(
         frames: FrameBuffer::default(),
         latest_contact: None,
         pending: Default::default(),
+        last_write: (role == Role::Master).then(Instant::now),
     };
     link.write(&Hello {
         magic: MAGIC,
@@ -590,20 +617,34 @@ impl TcpLink {
         let bytes = encode(msg, DEFAULT_MAX_FRAME)?;
         self.stream
             .write_all(&bytes)
-            .map_err(|e| ClientError::Lost(e.to_string()))
+            .map_err(|e| ClientError::Lost(e.to_string()))?;
+        if let Some(at) = self.last_write.as_mut() {
+            *at = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// A master that wrote nothing for [`HEARTBEAT`] pings.
+    fn keep_alive(&mut self) -> Result<(), ClientError> {
+        match self.last_write {
+            Some(at) if at.elapsed() >= HEARTBEAT => {
+                self.write(&Command::Ping { seq: HEARTBEAT_SEQ })
+            }
+            _ => Ok(()),
+        }
     }
 
     fn decode_one(&mut self) -> Result<Option<Output>, ClientError> {
-        match self.frames.next_body(DEFAULT_MAX_FRAME)? {
-            Some(body) => {
-                let out: Output = decode(&body)?;
-                if let Output::MeasuredCf(c) = &out {
-                    self.latest_contact = Some(c.clone());
-                }
-                Ok(Some(out))
+        while let Some(body) = self.frames.next_body(DEFAULT_MAX_FRAME)? {
+            let out: Output = decode(&body)?;
+            match &out {
+                Output::Pong { seq } if *seq == HEARTBEAT_SEQ => continue,
+                Output::MeasuredCf(c) => self.latest_contact = Some(c.clone()),
+                _ => {}
             }
-            None => Ok(None),
+            return Ok(Some(out));
         }
+        Ok(None)
     }
 
     /// Reads whatever is there without blocking (socket non-blocking).
@@ -625,6 +666,9 @@ impl TcpLink {
     }
 
     fn read(&mut self, timeout: Option<Duration>) -> Result<Option<Output>, ClientError> {
+        // A failed heartbeat is the connection lost, which the read below
+        // reports with what the server said last.
+        let _ = self.keep_alive();
         if let Some(o) = self.pending.pop_front() {
             return Ok(Some(o));
         }
@@ -644,12 +688,22 @@ impl TcpLink {
                 }
                 None => None,
             };
-            self.stream.set_read_timeout(left).ok();
+            // A master waits in heartbeats, so that a long wait does not
+            // cost it the tool.
+            let wait = match (left, self.last_write) {
+                (Some(l), Some(_)) => Some(l.min(HEARTBEAT)),
+                (None, Some(_)) => Some(HEARTBEAT),
+                (l, None) => l,
+            };
+            self.stream.set_read_timeout(wait).ok();
             match self.stream.read(&mut buf) {
                 Ok(0) => return Err(ClientError::Lost("the server closed the connection".into())),
                 Ok(n) => self.frames.push(&buf[..n]),
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    return Ok(None)
+                    if self.last_write.is_none() || deadline.is_some_and(|d| Instant::now() >= d) {
+                        return Ok(None);
+                    }
+                    let _ = self.keep_alive();
                 }
                 Err(e) => return Err(ClientError::Lost(e.to_string())),
             }

@@ -129,10 +129,10 @@ pub fn authorise(caller: &Caller, holder: Option<u64>, cmd: &Command) -> Result<
         return Err(refuse(
             seq,
             ErrorCode::MasterTaken,
-            format!(
-                "client {} holds control of the tool; this client is read-only",
-                holder.map_or("none".to_string(), |h| h.to_string())
-            ),
+            match holder {
+                Some(h) => format!("client {h} holds control of the tool; this client is read-only"),
+                None => "no client holds the tool: this master's lease ended (silent for master_silence_s while another master claimed, or released); reconnect or claim it again".into(),
+            },
         ));
     }
     Ok(())
@@ -331,7 +331,14 @@ impl CommandPath {
     }
 
     fn admit(&self, caller: &Caller, cmd: &Command) -> Result<(), Refusal> {
+        if let (Role::Master, Some(id)) = (caller.role, caller.client) {
+            self.heard(id);
+        }
         authorise(caller, self.control.holder(), cmd)?;
+        if matches!(cmd, Command::Ping { .. }) {
+            // A heartbeat: heard above, nothing for the simulation.
+            return Ok(());
+        }
         check(cmd, &self.limits)?;
         let Some(sim) = convert::sim_command(cmd, &self.scene) else {
             return Err(refuse(
@@ -349,21 +356,51 @@ impl CommandPath {
         })
     }
 
+    /// Master `id` was heard from on its own channel (any frame on its
+    /// connection, a command with its key, a signed Zenoh sample): its
+    /// lease is renewed, or resumed if it had lapsed and the tool is free.
+    pub fn heard(&self, id: u64) {
+        if self.control.heard(id).is_some() {
+            tracing::info!(
+                client = id,
+                "the silent master is heard again and the tool was free: its lease resumes"
+            );
+        }
+    }
+
+    /// The master not heard from for `master_silence_s`, if any, loses
+    /// the tool as if it had disconnected: a frozen console's last pose
+    /// or force is not left applied. Called a few dozen times a second.
+    pub fn lapse_silent(&self, now: Instant) {
+        if let Some(id) = self.control.lapse_silent(now) {
+            self.release_tool();
+            tracing::warn!(
+                client = id,
+                silence_s = %number(self.control.silence.as_secs_f64()),
+                "the master fell silent: tool released, its forces cleared (its next message resumes its lease while the tool is free)"
+            );
+        }
+    }
+
     /// Client `id` is gone: if it held the tool, the tool is released (no
     /// contact, its forces cleared) at the next tick, never left pressing.
     pub fn client_gone(&self, id: u64) {
         if self.control.release(id) {
-            // In the queue, after the master's last commands; a full queue
-            // leaves it to the flag, applied once the queue is drained.
-            if self.shared.commands.push(SimCommand::ReleaseTool).is_err() {
-                self.shared
-                    .release_tool
-                    .store(true, std::sync::atomic::Ordering::Release);
-            }
+            self.release_tool();
             tracing::warn!(
                 client = id,
                 "the master is gone: tool released, its forces cleared"
             );
+        }
+    }
+
+    fn release_tool(&self) {
+        // In the queue, after the master's last commands; a full queue
+        // leaves it to the flag, applied once the queue is drained.
+        if self.shared.commands.push(SimCommand::ReleaseTool).is_err() {
+            self.shared
+                .release_tool
+                .store(true, std::sync::atomic::Ordering::Release);
         }
     }
 }

@@ -44,8 +44,9 @@ pub struct DaemonConfig {
     /// A second master: "refuse" it, or let it "take-over" (the first is
     /// told and becomes read-only).
     pub master_policy: MasterPolicy,
-    /// Seconds a master without a connection of its own (an OpenIGTLink
-    /// tracker, a Zenoh console) may send nothing and keep the tool.
+    /// Seconds a master may send nothing and keep the tool, whatever its
+    /// transport (the client library's heartbeat is 100 ms, hence 0.5 s
+    /// at least).
     pub master_silence_s: f64,
     /// Connected TCP clients at most; more are refused (Busy).
     pub max_clients: usize,
@@ -369,7 +370,7 @@ impl DaemonConfig {
             "s",
         )?;
         within("idle_timeout_s", self.idle_timeout_s, 1.0, 3600.0, "s")?;
-        within("master_silence_s", self.master_silence_s, 0.1, 3600.0, "s")?;
+        within("master_silence_s", self.master_silence_s, 0.5, 3600.0, "s")?;
         count_within(
             "max_frame_bytes",
             self.max_frame_bytes,

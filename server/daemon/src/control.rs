@@ -3,10 +3,19 @@
 //! commands must carry. Shared memory has no handshake of its own, so a
 //! shared-memory command is the master's only with the master's key; a new
 //! master gets a new key, and the old one stops working at once.
+//!
+//! A lease is also a heartbeat, on every transport: a master not heard
+//! from for `master_silence_s` (its own traffic: a frame on its
+//! connection, a command with its key, a signed Zenoh sample) loses the
+//! tool, released as when it disconnects, so a frozen console's last pose
+//! or force is not left applied. Its lease is kept aside: when the master
+//! is heard again and the tool is still free, the same lease (the same
+//! shared-memory key) resumes; another master's claim in between ends it.
 
 use crate::command::Refusal;
 use crate::config::MasterPolicy;
 use std::sync::Mutex;
+use std::time::Instant;
 use vesselsim_proto::messages::ErrorCode;
 
 /// The master's lease on the tool.
@@ -31,11 +40,18 @@ pub enum Claim {
 
 pub struct Control {
     policy: MasterPolicy,
-    /// How long a master without a connection of its own (a Zenoh lease,
-    /// an OpenIGTLink tracker's stream) may fall silent and keep the tool
-    /// (`master_silence_s`).
+    /// How long a master may fall silent and keep the tool
+    /// (`master_silence_s`), whatever its transport.
     pub silence: std::time::Duration,
-    lease: Mutex<Option<Lease>>,
+    lease: Mutex<Leases>,
+}
+
+/// The lease held, when its master was last heard, and the lease that
+/// lapsed last (resumable while the tool stays free).
+#[derive(Default)]
+struct Leases {
+    held: Option<(Lease, Instant)>,
+    lapsed: Option<Lease>,
 }
 
 impl Control {
@@ -43,33 +59,77 @@ impl Control {
         Control {
             policy,
             silence,
-            lease: Mutex::new(None),
+            lease: Mutex::new(Leases::default()),
         }
+    }
+
+    fn leases(&self) -> std::sync::MutexGuard<'_, Leases> {
+        self.lease.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// Client `id` asks for the tool.
     pub fn claim(&self, id: u64) -> Claim {
-        let mut lease = self.lease.lock().unwrap_or_else(|p| p.into_inner());
+        let mut leases = self.leases();
         let new = Lease {
             client: id,
             shm_key: fresh_key(),
         };
-        match (*lease, self.policy) {
-            (Some(held), MasterPolicy::Refuse) => Claim::Refused {
-                holder: held.client,
-            },
-            (Some(held), MasterPolicy::TakeOver) => {
-                *lease = Some(new);
-                Claim::TookOver {
-                    lease: new,
-                    from: held.client,
+        let now = Instant::now();
+        let claim = match (leases.held, self.policy) {
+            (Some((held, _)), MasterPolicy::Refuse) => {
+                return Claim::Refused {
+                    holder: held.client,
                 }
             }
-            (None, _) => {
-                *lease = Some(new);
-                Claim::Granted(new)
+            (Some((held, _)), MasterPolicy::TakeOver) => Claim::TookOver {
+                lease: new,
+                from: held.client,
+            },
+            (None, _) => Claim::Granted(new),
+        };
+        *leases = Leases {
+            held: Some((new, now)),
+            lapsed: None,
+        };
+        claim
+    }
+
+    /// Client `id` was heard from on its own channel: if it holds the
+    /// tool its lease is renewed; if its lease lapsed and the tool is
+    /// still free, the lease resumes (returned, for the log).
+    pub fn heard(&self, id: u64) -> Option<Lease> {
+        let mut guard = self.leases();
+        let leases = &mut *guard;
+        let now = Instant::now();
+        match (&mut leases.held, leases.lapsed) {
+            (Some((l, at)), _) if l.client == id => {
+                *at = now;
+                None
             }
+            (None, Some(l)) if l.client == id => {
+                *leases = Leases {
+                    held: Some((l, now)),
+                    lapsed: None,
+                };
+                Some(l)
+            }
+            _ => None,
         }
+    }
+
+    /// The master not heard from for `silence` at `now`, whose lease
+    /// lapses here (kept aside to resume); none if the holder is live.
+    pub fn lapse_silent(&self, now: Instant) -> Option<u64> {
+        let mut leases = self.leases();
+        let (lease, at) = leases.held?;
+        if now.saturating_duration_since(at) < self.silence {
+            return None;
+        }
+        *leases = Leases {
+            held: None,
+            lapsed: Some(lease),
+        };
+        Some(lease.client)
     }
 
     /// Client `id`, a master arriving by `by` ("a TCP client", "an
@@ -100,27 +160,40 @@ impl Control {
     /// Client `id` is gone (or never finished its handshake): its lease,
     /// if it still held one, ends. Returns whether it was the master.
     pub fn release(&self, id: u64) -> bool {
-        let mut lease = self.lease.lock().unwrap_or_else(|p| p.into_inner());
-        if lease.is_some_and(|l| l.client == id) {
-            *lease = None;
+        let mut leases = self.leases();
+        if leases.lapsed.is_some_and(|l| l.client == id) {
+            leases.lapsed = None;
+        }
+        if leases.held.is_some_and(|(l, _)| l.client == id) {
+            leases.held = None;
             return true;
         }
         false
     }
 
-    /// The client holding the tool.
-    pub fn holder(&self) -> Option<u64> {
-        self.lease
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .map(|l| l.client)
+    /// Whether `id` holds the tool, or held it until it fell silent and
+    /// may still resume it.
+    pub fn holds_or_lapsed(&self, id: u64) -> bool {
+        let leases = self.leases();
+        leases.held.is_some_and(|(l, _)| l.client == id)
+            || leases.lapsed.is_some_and(|l| l.client == id)
     }
 
-    /// The master whose key `key` is, if any.
+    /// The client holding the tool.
+    pub fn holder(&self) -> Option<u64> {
+        self.leases().held.map(|(l, _)| l.client)
+    }
+
+    /// The master whose key `key` is, if any: the holder's, or a lapsed
+    /// lease's (which its next command resumes, if the tool is free).
     pub fn by_key(&self, key: u64) -> Option<u64> {
-        let lease = self.lease.lock().unwrap_or_else(|p| p.into_inner());
-        lease
-            .filter(|l| key != 0 && l.shm_key == key)
+        let leases = self.leases();
+        leases
+            .held
+            .map(|(l, _)| l)
+            .into_iter()
+            .chain(leases.lapsed)
+            .find(|l| key != 0 && l.shm_key == key)
             .map(|l| l.client)
     }
 }
@@ -167,6 +240,33 @@ mod tests {
         assert!(!c.release(2));
         assert!(c.release(1));
         assert_eq!(c.by_key(a.shm_key), None, "a released key still works");
+    }
+
+    #[test]
+    fn a_silent_master_lapses_and_resumes_only_while_the_tool_is_free() {
+        let silence = std::time::Duration::from_millis(50);
+        let c = Control::new(MasterPolicy::Refuse, silence);
+        let Claim::Granted(a) = c.claim(1) else {
+            panic!("first claim refused")
+        };
+        let t0 = Instant::now();
+        assert_eq!(c.lapse_silent(t0), None, "a master just granted is live");
+        assert_eq!(c.heard(1), None, "renewed, not resumed");
+        assert_eq!(c.lapse_silent(Instant::now() + silence), Some(1));
+        assert_eq!(c.holder(), None, "a silent master still holds the tool");
+        assert_eq!(c.by_key(a.shm_key), Some(1), "its key names it to resume");
+        assert_eq!(c.heard(2), None, "another client cannot resume it");
+        assert_eq!(c.heard(1), Some(a), "the same lease, the same key");
+        assert_eq!(c.holder(), Some(1));
+        // Lapsed again, and another master claims in between: gone.
+        assert_eq!(c.lapse_silent(Instant::now() + silence), Some(1));
+        let Claim::Granted(b) = c.claim(2) else {
+            panic!("the free tool refused")
+        };
+        assert_eq!(c.heard(1), None);
+        assert_eq!(c.holder(), Some(2));
+        assert_eq!(c.by_key(a.shm_key), None);
+        assert_eq!(c.by_key(b.shm_key), Some(2));
     }
 
     #[test]

@@ -8,7 +8,10 @@
 //!   one target: `"node": i`, `"nodes": [i, …]`, `"nearest_to": [x, y, z]`
 //!   or `"surface_point": [x, y, z]` (a poke on the drawn wall);
 //! - `{"type": "clear_forces"}`, `{"type": "pause"}`, `{"type": "resume"}`,
-//!   `{"type": "reset"}`.
+//!   `{"type": "reset"}`;
+//! - `{"type": "ping"}`: nothing but the master's heartbeat (a master
+//!   page sends one every 250 ms, so that its lease lasts while it is open
+//!   and lapses when it freezes).
 //!
 //! Here they are only read into the wire's [`Command`]; whether the caller
 //! may send them and whether the scene can take them is decided by the one
@@ -34,6 +37,7 @@ pub enum JsonCommand {
         surface_point: Option<[f64; 3]>,
     },
     ClearForces,
+    Ping,
     Pause,
     Resume,
     Reset,
@@ -75,6 +79,7 @@ impl JsonCommand {
             JsonCommand::Pause => Command::Pause,
             JsonCommand::Resume => Command::Resume,
             JsonCommand::Reset => Command::Reset,
+            JsonCommand::Ping => Command::Ping { seq },
         })
     }
 }
@@ -118,6 +123,7 @@ mod tests {
             (r#"{"type":"pause"}"#, Command::Pause),
             (r#"{"type":"resume"}"#, Command::Resume),
             (r#"{"type":"reset"}"#, Command::Reset),
+            (r#"{"type":"ping"}"#, Command::Ping { seq: 1 }),
         ] {
             assert_eq!(parse(text, 1, 1.0), Ok(want));
         }

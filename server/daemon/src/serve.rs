@@ -287,6 +287,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             http::serve(l, hctx)
         })?;
     }
+    runtime.spawn(watch_leases(path.clone(), stop_rx.resubscribe()));
     let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
     runtime.block_on(stop_signals.wait());
     tracing::info!("shutting down");
@@ -322,6 +323,20 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         "stopped"
     );
     Ok(())
+}
+
+/// The one lease rule, whatever the master's transport: 50 times a second,
+/// a master not heard from for `master_silence_s` loses the tool
+/// ([`CommandPath::lapse_silent`]). On the TCP runtime: a timer, no more.
+async fn watch_leases(path: Arc<CommandPath>, mut stop: tokio::sync::broadcast::Receiver<()>) {
+    let mut every = tokio::time::interval(Duration::from_millis(20));
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = stop.recv() => break,
+            _ = every.tick() => path.lapse_silent(std::time::Instant::now()),
+        }
+    }
 }
 
 /// What every viewer shares, and the viewer's announcement: its address,

@@ -9,8 +9,10 @@
 //!   the tool is released at once, as when a TCP master disconnects; a
 //!   master that declares none within [`GRACE`] loses the tool;
 //! - its signature: a master that signs nothing (a command, or a
-//!   keepalive: `{"client", "seq"}` with no command) for `master_silence_s` (2 s; [`crate::control::Control::silence`]) loses
-//!   the tool. The token alone cannot be trusted with it: every peer that
+//!   keepalive: `{"client", "seq"}` with no command) for `master_silence_s`
+//!   loses the tool by the lease rule every transport's master lives by
+//!   ([`crate::control`]): only a signed sample counts as the master heard.
+//!   The token alone cannot be trusted with it: every peer that
 //!   subscribes to liveliness on `master/**` sees its name and could
 //!   declare it too, and then Zenoh never reports it gone, leaving a dead
 //!   master's last pose or force applied; only the master can sign.
@@ -43,8 +45,6 @@ pub struct ClaimRequest {
 struct Watched {
     /// Declare the token by then (none once seen).
     deadline: Option<Instant>,
-    /// Sign something by then.
-    signed_by: Instant,
     /// The liveliness token it was told to declare.
     token: String,
     /// What its commands are signed with.
@@ -150,8 +150,6 @@ impl Leases {
             id,
             Watched {
                 deadline: Some(now + GRACE),
-                // The first signature is due with the token.
-                signed_by: now + GRACE.max(self.path.control.silence),
                 token: token.clone(),
                 key,
             },
@@ -172,10 +170,17 @@ impl Leases {
     /// signed in time.
     pub fn admit(&self, client: u64, seq: u64, payload: &[u8], mac: &[u8]) -> Result<(), String> {
         let claim = &self.keys.claim;
-        match self.watched().get_mut(&client) {
+        let mut watched = self.watched();
+        match watched.get_mut(&client) {
             Some(w) => {
                 w.key.admit(seq, payload, mac)?;
-                w.signed_by = Instant::now() + self.path.control.silence;
+                if !self.path.control.holds_or_lapsed(client) {
+                    watched.remove(&client);
+                    return Err(format!(
+                        "client {client} holds no lease over Zenoh any more (it fell silent for master_silence_s and another master claimed the tool, or took it over); claim the tool again with a query on {claim}"
+                    ));
+                }
+                self.path.heard(client);
                 Ok(())
             }
             None => Err(format!(
@@ -208,8 +213,9 @@ impl Leases {
         }
     }
 
-    /// Masters that declared no token in time, or signed nothing for
-    /// `master_silence_s`, lose the tool.
+    /// Masters that declared no token in time lose the tool (one that
+    /// signs nothing loses it by the common rule,
+    /// [`CommandPath::lapse_silent`]).
     pub fn expire(&self, now: Instant) {
         let mut late = Vec::new();
         // Decided and removed under one lock: a token seen meanwhile cannot
@@ -217,8 +223,6 @@ impl Leases {
         self.watched().retain(|&id, w| {
             let why = if w.deadline.is_some_and(|d| d <= now) {
                 "declared no liveliness token in time"
-            } else if w.signed_by <= now {
-                "signed nothing in time (its liveliness token alone does not hold the tool)"
             } else {
                 return true;
             };
@@ -300,14 +304,22 @@ mod tests {
         let (body, mac) = keepalive(&answer, 1);
         assert_eq!(l.admit(id, 1, &body, &mac), Ok(()));
         // Signed just now: held until the silence ends, not past it.
-        l.expire(before + crate::control::MASTER_SILENCE - Duration::from_millis(1));
+        l.path
+            .lapse_silent(before + crate::control::MASTER_SILENCE - Duration::from_millis(1));
         assert_eq!(l.path.control.holder(), Some(id));
         l.expire(Instant::now() + crate::control::MASTER_SILENCE);
+        assert_eq!(l.path.control.holder(), Some(id), "its token is declared");
+        l.path
+            .lapse_silent(Instant::now() + crate::control::MASTER_SILENCE);
         assert_eq!(
             l.path.control.holder(),
             None,
             "the token alone held the tool"
         );
+        // Another master takes the free tool: the silent one's signature
+        // no longer resumes anything.
+        let other = l.claim(b"").unwrap();
+        assert_ne!(other["client"], answer["client"]);
         let (body, mac) = keepalive(&answer, 2);
         let refused = l.admit(id, 2, &body, &mac).unwrap_err();
         assert!(refused.contains("holds no lease"), "{refused}");

@@ -301,7 +301,9 @@ impl Session {
 
     /// When a tracker holding the tool loses it if no pose comes.
     fn lease_ends(&self, ctx: &IgtlContext) -> Option<tokio::time::Instant> {
-        let holds = self.claimed && ctx.path.control.holder() == Some(self.id);
+        // Held, or lapsed by the common rule (`CommandPath::lapse_silent`)
+        // a moment before this timer: the tracker is told either way.
+        let holds = self.claimed && ctx.path.control.holder().is_none_or(|h| h == self.id);
         holds.then(|| tokio::time::Instant::from_std(self.last_pose + ctx.path.control.silence))
     }
 

@@ -7,7 +7,9 @@
 use super::Context;
 use crate::command::{self, Caller, Refusal};
 use std::sync::Arc;
-use vesselsim_proto::messages::{Command, ErrorCode, ErrorReport, NodeSet, Output, Subscribe};
+use vesselsim_proto::messages::{
+    Command, ErrorCode, ErrorReport, NodeSet, Output, Role, Subscribe,
+};
 
 /// What the client is sent back, if anything.
 pub enum Reply {
@@ -35,6 +37,11 @@ pub fn error(r: Refusal) -> Reply {
 
 /// Handles one decoded command of client `caller`.
 pub fn handle(ctx: &Context, caller: &Caller, cmd: Command) -> Option<Reply> {
+    // A master's every frame is its heartbeat (the client library pings
+    // when it has nothing else to send).
+    if let (Role::Master, Some(id)) = (caller.role, caller.client) {
+        ctx.path.heard(id);
+    }
     match cmd {
         Command::Subscribe(sub) => subscribe(ctx, caller, sub),
         Command::Ping { seq } => Some(Reply::Output(Box::new(Output::Pong { seq }))),

@@ -530,3 +530,49 @@ fn the_viewer_caps_connections_times_out_slow_headers_and_refuses_large_frames()
     assert!(server.terminate().success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 31: a master page's lease is its heartbeat, as every master's
+/// is. Before, its open WebSocket held the tool for as long as it lived,
+/// so a frozen tab kept it. Now a page that pings (the viewer's page does,
+/// every 250 ms) keeps the tool past the lease, and one that falls silent
+/// loses it after `master_silence_s` with its socket still open.
+#[test]
+fn a_master_page_keeps_the_tool_by_its_heartbeat_and_loses_it_when_silent() {
+    use crate::lease::{lease_config, second_master, SILENCE_S};
+    let toml = lease_config("browser");
+    let (server, lines, token) = serve(&["--config", toml.to_str().unwrap()]);
+    let http = address(&lines, "browser viewer");
+    let mut ws = open(&http, &format!("?role=master&token={}", token.unwrap())).unwrap();
+    let ping = || Message::Text(r#"{"type":"ping"}"#.into());
+    let (t0, mut pinged) = (std::time::Instant::now(), std::time::Instant::now());
+    while t0.elapsed().as_secs_f64() < 2.0 * SILENCE_S {
+        // Reading keeps the socket drained (frames come at display_hz).
+        ws.read().unwrap();
+        if pinged.elapsed() >= Duration::from_millis(100) {
+            ws.send(ping()).unwrap();
+            pinged = std::time::Instant::now();
+        }
+    }
+    assert!(
+        second_master(&server.addr).is_err_and(|e| e.contains("holds the tool")),
+        "the page that kept its heartbeat lost the tool"
+    );
+    let silent = std::time::Instant::now();
+    let _taken = loop {
+        ws.read().unwrap();
+        match second_master(&server.addr) {
+            Ok(c) => break c,
+            Err(e) if silent.elapsed() < Duration::from_secs(10) => {
+                assert!(e.contains("holds the tool"), "{e}")
+            }
+            Err(e) => panic!("the silent page kept the tool: {e}"),
+        }
+    };
+    let after = silent.elapsed().as_secs_f64();
+    assert!(
+        after > 0.95 * SILENCE_S,
+        "released after {after:.2} s of silence; the lease is {SILENCE_S} s"
+    );
+    drop(ws);
+    assert!(server.terminate().success());
+}

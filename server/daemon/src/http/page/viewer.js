@@ -352,6 +352,9 @@ function poke(e) {
 
 if (view.master) {
   document.getElementById("master").style.display = "block";
+  // The master's heartbeat: a page that freezes or is closed stops it,
+  // and the server releases the tool after master_silence_s.
+  setInterval(() => send({ type: "ping" }), 250);
 }
 
 // --- orbit and zoom -----------------------------------------------------------
