@@ -19,8 +19,8 @@ use crate::proto::messages::{
     ServerState, StateReport, Subscribe, Welcome,
 };
 use crate::proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader,
-    CONTACT_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, COMMAND_BUFFER,
+    COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
 };
 use crate::proto::{MAGIC, PROTOCOL_VERSION};
 use iceoryx2::prelude::*;
@@ -205,16 +205,11 @@ impl Connection {
                 let missing = |s: &str, e: &dyn std::fmt::Debug| {
                     fail(format!("{s}: cannot open ({e:?}); is vesseld serving instance `{instance}` with shared memory?"))
                 };
-                let commands = match lease {
-                    Some(_) => Some(
-                        node.service_builder(&svc(&names.commands)?)
-                            .publish_subscribe::<ShmCommand>()
-                            .open()
-                            .map_err(|e| missing(&names.commands, &e))?
-                            .publisher_builder()
-                            .create()
-                            .map_err(|e| fail(format!("{}: publisher: {e:?}", names.commands)))?,
-                    ),
+                let commands = match &lease {
+                    Some((_, w)) => {
+                        let service = names.commands_of(w.shm_key);
+                        Some(command_publisher(&node, &svc(&service)?, &service).map_err(fail)?)
+                    }
                     None => None,
                 };
                 let frames = node
@@ -563,6 +558,41 @@ impl ShmLink {
             }
         }
     }
+}
+
+/// The master's publisher on its own command service (named from its
+/// key: [`ServiceNames::commands_of`]), once the server reads it. The
+/// server opens the service within a millisecond of the claim; whichever
+/// side comes first creates it, with the same places: one publisher, the
+/// master's, one subscriber, the server's.
+fn command_publisher(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+    service: &str,
+) -> Result<iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>, String> {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let factory = node
+        .service_builder(name)
+        .publish_subscribe::<ShmCommand>()
+        .subscriber_max_buffer_size(COMMAND_BUFFER)
+        .max_subscribers(COMMAND_SUBSCRIBERS)
+        .max_publishers(COMMAND_PUBLISHERS)
+        .open_or_create()
+        .map_err(|e| format!("{service}: cannot open the master's command service ({e:?})"))?;
+    let publisher = factory.publisher_builder().create().map_err(|e| {
+        format!("{service}: the master's one publisher place is taken by another process ({e:?}); reconnect for a new key")
+    })?;
+    // A command sent before the server reads the service would reach nobody.
+    let t0 = Instant::now();
+    while factory.dynamic_config().number_of_subscribers() == 0 {
+        if t0.elapsed() > Duration::from_secs(2) {
+            return Err(format!(
+                "{service}: the server did not open the master's command service within 2 s"
+            ));
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    Ok(publisher)
 }
 
 fn simple(k: u32) -> ShmCommand {

@@ -12,14 +12,22 @@
 //!   a blackboard entry whose writer was killed cannot be written again
 //!   while any reader holds the service — iceoryx2 issue #2008 — so a
 //!   restarted server could not publish to a surviving haptic loop.)
-//! - `vesselsim/<instance>/commands` — publish–subscribe of
-//!   [`ShmCommand`] into the server, applied at the next step boundary.
+//! - `vesselsim/<instance>/commands/<16 hex digits>` — publish–subscribe
+//!   of [`ShmCommand`] into the server, applied at the next step boundary:
+//!   one service per master lease, named from the lease's key
+//!   ([`ServiceNames::commands_of`]), with one publisher place (the
+//!   master's) and one subscriber place (the server's), opened when the
+//!   lease begins and closed when it ends.
 //!
 //! Shared memory carries no token: a command controls the tool only when it
 //! carries the key the master was given in its TCP `Welcome` (`shm_key`),
 //! so the role, the token and the one-master rule are those of TCP. The
 //! key keeps other local programs out by API, not against a process of the
-//! same user that reads the server's memory (the OS boundary).
+//! same user that reads the server's memory (the OS boundary). Its command
+//! service's name comes from the key by SHA-256, not the key itself:
+//! iceoryx2 lists every service's name to any local process, so the name
+//! must not tell the key, and nobody without the key knows it before the
+//! service exists (nobody can hold its places in advance).
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -31,7 +39,7 @@ pub const SHM_MAX_FORCE_NODES: usize = 64;
 pub struct ServiceNames {
     pub displacements: String,
     pub contact: String,
-    pub commands: String,
+    prefix: String,
 }
 
 impl ServiceNames {
@@ -39,10 +47,34 @@ impl ServiceNames {
         ServiceNames {
             displacements: format!("vesselsim/{instance}/displacements"),
             contact: format!("vesselsim/{instance}/contact"),
-            commands: format!("vesselsim/{instance}/commands"),
+            prefix: format!("vesselsim/{instance}/commands"),
         }
     }
+
+    /// The command service of the master whose `Welcome.shm_key` is `key`.
+    pub fn commands_of(&self, key: u64) -> String {
+        use sha2::Digest as _;
+        let mut h = sha2::Sha256::new();
+        h.update(b"vesselsim shm command service\0");
+        h.update(key.to_le_bytes());
+        let digest = h.finalize();
+        let tag: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
+        format!("{}/{tag}", self.prefix)
+    }
+
+    /// What the banner says of the command services.
+    pub fn commands_pattern(&self) -> String {
+        format!("{}/<per master>", self.prefix)
+    }
 }
+
+/// The command service's places: the master's publisher and the server's
+/// subscriber, nobody else's. Both sides open it with these (whichever
+/// comes first creates it).
+pub const COMMAND_PUBLISHERS: usize = 1;
+pub const COMMAND_SUBSCRIBERS: usize = 1;
+/// Commands the service holds for the server at once.
+pub const COMMAND_BUFFER: usize = 256;
 
 /// How many contact samples the contact service holds per subscriber
 /// (one second at 1 kHz): a reader stalled for less than this misses none.
@@ -211,5 +243,30 @@ mod tests {
             ..c
         };
         assert_eq!(ContactSample::from(&ShmContact::from(&fault)), fault);
+    }
+}
+
+#[cfg(test)]
+mod command_service_tests {
+    use super::*;
+
+    #[test]
+    fn each_key_names_its_own_service_and_the_name_does_not_show_the_key() {
+        let n = ServiceNames::new("lab");
+        let key = 0x0123_4567_89ab_cdef_u64;
+        let a = n.commands_of(key);
+        assert!(
+            a.starts_with("vesselsim/lab/commands/") && a.len() == 23 + 16,
+            "{a}"
+        );
+        assert_eq!(a, n.commands_of(key), "the same key, the same name");
+        assert_ne!(a, n.commands_of(key ^ 1));
+        for shown in [
+            format!("{key:016x}"),
+            format!("{:016x}", key.swap_bytes()),
+            key.to_string(),
+        ] {
+            assert!(!a.contains(&shown), "{a} shows the key");
+        }
     }
 }

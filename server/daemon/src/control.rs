@@ -179,6 +179,17 @@ impl Control {
             || leases.lapsed.is_some_and(|l| l.client == id)
     }
 
+    /// The key of the lease held, or lapsed and resumable: whose
+    /// shared-memory command service is open.
+    pub fn shm_key(&self) -> Option<u64> {
+        let leases = self.leases();
+        leases
+            .held
+            .map(|(l, _)| l)
+            .or(leases.lapsed)
+            .map(|l| l.shm_key)
+    }
+
     /// The client holding the tool.
     pub fn holder(&self) -> Option<u64> {
         self.leases().held.map(|(l, _)| l.client)

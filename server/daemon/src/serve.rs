@@ -611,7 +611,9 @@ fn announce_shm(cfg: &DaemonConfig, shared: &Shared) {
             let names = vesselsim_proto::shm::ServiceNames::new(&cfg.instance);
             println!(
                 "vesseld: shared memory {} | {} | {}",
-                names.displacements, names.contact, names.commands
+                names.displacements,
+                names.contact,
+                names.commands_pattern()
             );
         }
         Some(Err(e)) => {

@@ -5,7 +5,12 @@
 //! which allocates or locks. The command port lives on a thread of its own
 //! ([`spawn_command_port`]), which hands every command to the same
 //! [`CommandPath`] TCP uses: the simulation thread never sees an unchecked
-//! command. Service names come from `vesselsim_proto::shm::ServiceNames`.
+//! command. It follows the lease: each master's command service is named
+//! from its key and opened when its lease begins, with one publisher place
+//! (the master's) and one subscriber place (this thread's), and closed when
+//! the lease ends, so no process can fill a master's places before it
+//! exists or keep them past it. Service names come from
+//! `vesselsim_proto::shm::ServiceNames`.
 
 use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
 use crate::publish::Registry;
@@ -20,7 +25,8 @@ use std::time::Duration;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{ErrorCode, ErrorReport, Output, Role};
 use vesselsim_proto::shm::{
-    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, CONTACT_QUEUE_DEPTH,
+    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, COMMAND_BUFFER,
+    COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
 };
 
 type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
@@ -175,8 +181,9 @@ pub fn spawn_janitor(stop: Arc<Shared>, nice: i32) -> std::io::Result<std::threa
         })
 }
 
-/// Most shared-memory commands waiting in the service at once.
-const COMMAND_BUFFER: usize = 256;
+/// How often the command port asks whose lease it is (a new master's
+/// service opens within this of its claim; its client retries meanwhile).
+const LEASE_CHECK: Duration = Duration::from_millis(1);
 /// How often the command port looks for commands while a master is
 /// sending: a tenth of a 1 kHz tick, so a shared-memory pose waits no
 /// longer for the step than a TCP one.
@@ -188,12 +195,13 @@ const COMMAND_POLL: Duration = Duration::from_micros(100);
 const QUIET_POLL: Duration = Duration::from_millis(1);
 const QUIET_AFTER: Duration = Duration::from_millis(200);
 
-/// Starts the thread that owns the command service: every command it
-/// takes is converted to the wire's form and submitted through `path`, as
-/// the master (the TCP client whose `shm_key` it carries) or as nobody;
-/// the master is told of a refusal over its TCP connection. The port is
-/// bounded by `max_commands_per_s` like one TCP client. Returns once the
-/// service is open (or failed to open).
+/// Starts the thread that owns the command services: the current master's
+/// (none while nobody holds the tool), followed as leases come and go.
+/// Every command it takes is converted to the wire's form and submitted
+/// through `path`, as the master (the TCP client whose `shm_key` it
+/// carries) or as nobody; the master is told of a refusal over its TCP
+/// connection. The port is bounded by `max_commands_per_s` like one TCP
+/// client. Returns once the thread runs (iceoryx2 answered a node).
 pub fn spawn_command_port(
     instance: &str,
     path: Arc<CommandPath>,
@@ -209,20 +217,27 @@ pub fn spawn_command_port(
         .name("vesseld-shm-commands".into())
         .spawn(move || {
             crate::priority::lower_this_thread(nice);
-            let port = match open_command_port(&names.commands) {
-                Ok(p) => {
+            let node = match NodeBuilder::new().create::<ipc::Service>() {
+                Ok(n) => {
                     let _ = ready_tx.send(Ok(()));
-                    p
+                    n
                 }
                 Err(e) => {
-                    let _ = ready_tx.send(Err(e));
+                    let _ = ready_tx.send(Err(format!("iceoryx2 node: {e:?}")));
                     return;
                 }
             };
+            let mut port: Option<(u64, Option<CommandPort>)> = None;
+            let mut checked = std::time::Instant::now() - LEASE_CHECK;
             let mut buckets = PublisherBuckets::new(max_commands_per_s);
             let mut last_command = std::time::Instant::now() - QUIET_AFTER;
             while !shared.stop.load(Ordering::Acquire) {
-                while let Ok(Some(sample)) = port.1.receive() {
+                if checked.elapsed() >= LEASE_CHECK {
+                    checked = std::time::Instant::now();
+                    follow_lease(&node, &names, &path, &mut port);
+                }
+                let open = port.as_ref().and_then(|(_, p)| p.as_ref());
+                while let Some(Ok(Some(sample))) = open.map(|p| p.0.receive()) {
                     last_command = std::time::Instant::now();
                     let from = sample.header().publisher_id();
                     submit(
@@ -250,32 +265,60 @@ pub fn spawn_command_port(
 }
 
 type CommandPort = (
-    Node<ipc::Service>,
     Subscriber<ipc::Service, ShmCommand, ()>,
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmCommand, ()>,
 );
 
-/// The command service, with this server as its only possible subscriber:
-/// no other process can read the master's key from its commands.
-fn open_command_port(service: &str) -> Result<CommandPort, String> {
-    let node = NodeBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| format!("iceoryx2 node: {e:?}"))?;
+/// Opens the current lease's command service when the lease changes, and
+/// drops the last one's (a service whose master is gone takes nothing).
+/// A service that cannot be opened is logged once per lease: its master's
+/// client then fails to connect, saying so.
+fn follow_lease(
+    node: &Node<ipc::Service>,
+    names: &ServiceNames,
+    path: &CommandPath,
+    port: &mut Option<(u64, Option<CommandPort>)>,
+) {
+    let key = path.control.shm_key();
+    if port.as_ref().map(|(k, _)| *k) == key {
+        return;
+    }
+    *port = key.map(|k| {
+        let service = names.commands_of(k);
+        let opened = open_command_port(node, &service);
+        if let Err(e) = &opened {
+            // Another process got there first (it watched the service list):
+            // the lease ends, so that its master, told by the refusal of
+            // its next command, reconnects under a new key and a new name.
+            tracing::warn!("the master's shared-memory commands: {e}; its lease is ended");
+            if let Some(id) = path.control.by_key(k) {
+                path.client_gone(id);
+            }
+        }
+        (k, opened.ok())
+    });
+}
+
+/// A master's command service, with this server as its one subscriber
+/// (no other process can read the master's key from its commands) and one
+/// publisher place, the master's.
+fn open_command_port(node: &Node<ipc::Service>, service: &str) -> Result<CommandPort, String> {
     let factory = node
         .service_builder(&name(service)?)
         .publish_subscribe::<ShmCommand>()
         .subscriber_max_buffer_size(COMMAND_BUFFER)
-        .max_subscribers(1)
-        .max_publishers(16)
-        .max_nodes(MAX_NODES)
+        .max_subscribers(COMMAND_SUBSCRIBERS)
+        .max_publishers(COMMAND_PUBLISHERS)
         .open_or_create()
         .map_err(|e| format!("{service}: {e:?}"))?;
     let sub = factory
         .subscriber_builder()
         .buffer_size(COMMAND_BUFFER)
         .create()
-        .map_err(|e| format!("{service} subscriber: {e:?}"))?;
-    Ok((node, sub, factory))
+        .map_err(|e| {
+            format!("{service}: its one reader's place is taken by another process ({e:?}); the master's shared-memory commands are not read")
+        })?;
+    Ok((sub, factory))
 }
 
 /// `max_commands_per_s` for each publisher on the command service, taken

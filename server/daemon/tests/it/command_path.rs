@@ -208,7 +208,9 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
     let (mut lease, welcome) = Client::hello(&server.addr, Role::Master);
     lease.send(&pose(1, [0.0, 0.0, 0.015], UNIT));
     let stale = welcome.shm_key;
-    let intruder = common::shm_command_publisher(&node, &instance);
+    // A publisher on the master's own service (its one place: this raw
+    // master opened none), sending without the key or with a wrong one.
+    let intruder = common::shm_command_publisher(&node, &instance, stale);
     let mut last = ShmContact::default();
     let placed = Instant::now();
     while latest_contact(&contacts, &mut last).tool_position_m != [0.0, 0.0, 0.015] {
@@ -254,7 +256,8 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
     // The master leaves: its key ends with it (a new master, once the
     // server has let the old one go, proves it has).
     drop(lease);
-    let mut next = master_when_free(&format!("tcp://{}", server.addr));
+    // Over shared memory: it holds its own service's one publisher place.
+    let mut next = master_when_free(&format!("shm://{instance}@{}", server.addr));
     intruder
         .send_copy(ShmCommand {
             key: stale,
@@ -274,15 +277,22 @@ fn shared_memory_without_the_masters_key_moves_nothing() {
         seen.iter().all(|p| p[0] == 0.0),
         "a departed master's key still moved the tool: {seen:?}"
     );
-    // Nobody else may subscribe to the commands (and read a key).
-    let spy = node
-        .service_builder(&names.commands.as_str().try_into().unwrap())
+    // Nobody else may subscribe to the new master's commands (and read its
+    // key), nor publish beside it.
+    let theirs = names.commands_of(next.welcome.as_ref().unwrap().shm_key);
+    let service = node
+        .service_builder(&theirs.as_str().try_into().unwrap())
         .publish_subscribe::<ShmCommand>()
         .open()
-        .unwrap()
-        .subscriber_builder()
-        .create();
-    assert!(spy.is_err(), "a second subscriber could read the commands");
+        .unwrap();
+    assert!(
+        service.subscriber_builder().create().is_err(),
+        "a second subscriber could read the commands"
+    );
+    assert!(
+        service.publisher_builder().create().is_err(),
+        "a second publisher could send beside the master"
+    );
     assert!(server.terminate().success());
     let text = std::fs::read_to_string(&log).unwrap();
     let shm = refusals_logged(&text, "shm");

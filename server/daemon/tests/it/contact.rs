@@ -188,7 +188,7 @@ fn shared_memory_contact_samples_carry_the_force_of_a_shared_memory_master() {
     let key = welcome.shm_key;
     assert_ne!(key, 0, "a master was given no shared-memory key");
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let publisher = common::shm_command_publisher(&node, &instance);
+    let publisher = common::shm_command_publisher(&node, &instance, key);
     let contacts = common::shm_contact_subscriber(&node, &instance);
     let mut last = ShmContact::default();
     let mut latest = || {

@@ -68,19 +68,16 @@ fn child_process() {
         c.stream.flush().unwrap();
         println!("CHILD READY");
         std::thread::sleep(Duration::from_secs(60));
-    } else if let Some(instance) = what.strip_prefix("shm-client:") {
+    } else if let Some(at) = what.strip_prefix("shm-client:") {
         use iceoryx2::prelude::*;
-        use vesselsim_proto::shm::{ServiceNames, ShmCommand, ShmDisplacement, ShmFrameHeader};
+        use vesselsim_proto::shm::{ServiceNames, ShmDisplacement, ShmFrameHeader};
+        // A shared-memory master: its lease over TCP, its commands on the
+        // service named from its key.
+        let (instance, addr) = at.split_once('@').unwrap();
+        let (_lease, welcome) = common::Client::hello(addr, Role::Master);
         let names = ServiceNames::new(instance);
         let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-        let commands = node
-            .service_builder(&names.commands.as_str().try_into().unwrap())
-            .publish_subscribe::<ShmCommand>()
-            .open()
-            .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap();
+        let commands = common::shm_command_publisher(&node, instance, welcome.shm_key);
         let frames = node
             .service_builder(&names.displacements.as_str().try_into().unwrap())
             .publish_subscribe::<[ShmDisplacement]>()
@@ -174,7 +171,7 @@ fn dead_nodes() -> usize {
 fn a_shared_memory_client_killed_mid_frame_is_freed_and_the_next_served() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
-    let mut held = child(&format!("shm-client:{instance}"));
+    let mut held = child(&format!("shm-client:{instance}@{}", server.addr));
     held.kill().unwrap();
     held.wait().unwrap();
     let killed = Instant::now();
@@ -200,6 +197,14 @@ fn a_shared_memory_client_killed_mid_frame_is_freed_and_the_next_served() {
         "no frame within {WITHIN:?}: {frame:?}"
     );
     eprintln!("new client's first frame after {:?}", t0.elapsed());
+    // And a new master's command service opens: the dead one's lease went
+    // with its connection.
+    Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "next master",
+    )
+    .expect("a new shared-memory master connects");
     drop(server);
 }
 

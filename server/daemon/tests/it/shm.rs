@@ -36,12 +36,8 @@ fn frames_commands_and_contact_over_shared_memory() {
         .open()
         .expect("the server created the displacement service");
     let sub = frames.subscriber_builder().create().unwrap();
-    let commands = node
-        .service_builder(&names.commands.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmCommand>()
-        .open()
-        .expect("the server created the command service");
-    let publisher = commands.publisher_builder().create().unwrap();
+    // The master's own command service, named from its key.
+    let publisher = common::shm_command_publisher(&node, &instance, key);
     let contacts = node
         .service_builder(&names.contact.as_str().try_into().unwrap())
         .publish_subscribe::<ShmContact>()
@@ -155,13 +151,17 @@ fn frames_commands_and_contact_over_shared_memory() {
 }
 
 /// Issue 31: sixteen observers locked the master out of shared memory
-/// (each opened a command publisher, the service admits sixteen), the
-/// 21st could not open the streams at all (iceoryx2's 20 nodes a
-/// service), and one token bucket for the whole port, taken before the
-/// key was checked, let a key-less flood crowd the master's commands out.
-/// Now: 64 observers, a key-less flood as fast as a process can send, and
-/// a master commanding at 1 kHz beside them; the server's own recording
-/// shows every one of the master's poses applied.
+/// (each opened a command publisher on the one command service, which
+/// admitted sixteen; sixteen deliberate publishers did the same), the 21st
+/// could not open the streams at all (iceoryx2's 20 nodes a service), and
+/// one token bucket for the whole port, taken before the key was checked,
+/// let a key-less flood crowd the master's commands out. Now each master
+/// has a command service of its own, named from its key, with one
+/// publisher place: 64 observers and another process that watches the
+/// service list and tries, as fast as it can, to publish key-less
+/// commands on every command service it finds, beside a master commanding
+/// at 1 kHz. Every one of its attempts is refused, and the server's own
+/// recording shows every one of the master's poses applied.
 #[test]
 fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() {
     use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -194,26 +194,53 @@ fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() 
         "master",
     )
     .expect("the master connects beside 64 observers");
-    // The flood: another local process's publisher, no key, no pause.
+    // The flood: another local process that finds the command services in
+    // iceoryx2's list and tries to publish on each, no key, no pause.
     let stop = Arc::new(AtomicBool::new(false));
     let flooded = Arc::new(AtomicU64::new(0));
+    let admitted = Arc::new(AtomicU64::new(0));
     let flood = {
-        let (stop, flooded, instance) = (stop.clone(), flooded.clone(), instance.clone());
+        let (stop, flooded, admitted) = (stop.clone(), flooded.clone(), admitted.clone());
+        // Every command service of the instance: the one of old, or each
+        // master's own.
+        let prefix = format!("vesselsim/{instance}/commands");
         std::thread::spawn(move || {
             let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-            let publisher = common::shm_command_publisher(&node, &instance);
             let mut seq = 0;
             while !stop.load(Ordering::Relaxed) {
-                seq += 1;
-                let _ = publisher.send_copy(ShmCommand {
-                    key: 0,
-                    kind: kind::SERVO_CP,
-                    seq,
-                    position_m: [0.0, 0.0, 0.015],
-                    orientation: [1.0, 0.0, 0.0, 0.0],
-                    ..ShmCommand::default()
+                let mut found = Vec::new();
+                let _ = ipc::Service::list(Config::global_config(), |s| {
+                    let name = s.static_details.name().to_string();
+                    if name.starts_with(&prefix) {
+                        found.push(name);
+                    }
+                    CallbackProgression::Continue
                 });
-                flooded.fetch_add(1, Ordering::Relaxed);
+                for name in found {
+                    flooded.fetch_add(1, Ordering::Relaxed);
+                    let Ok(service) = node
+                        .service_builder(&name.as_str().try_into().unwrap())
+                        .publish_subscribe::<ShmCommand>()
+                        .open()
+                    else {
+                        continue;
+                    };
+                    let Ok(publisher) = service.publisher_builder().create() else {
+                        continue;
+                    };
+                    admitted.fetch_add(1, Ordering::Relaxed);
+                    for _ in 0..1000 {
+                        seq += 1;
+                        let _ = publisher.send_copy(ShmCommand {
+                            key: 0,
+                            kind: kind::SERVO_CP,
+                            seq,
+                            position_m: [0.0, 0.0, 0.015],
+                            orientation: [1.0, 0.0, 0.0, 0.0],
+                            ..ShmCommand::default()
+                        });
+                    }
+                }
             }
         })
     };
@@ -243,9 +270,17 @@ fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() 
     drop(observers);
     assert!(server.terminate().success());
     let flood_sent = flooded.load(Ordering::Relaxed);
+    // Each try lists every service on the machine (tens of milliseconds
+    // when other tests run beside): tens of tries in the master's two
+    // seconds, each one a chance to be admitted.
     assert!(
-        flood_sent > poses,
-        "the flood sent only {flood_sent} commands"
+        flood_sent >= 10,
+        "the flood tried the master's service only {flood_sent} times"
+    );
+    assert_eq!(
+        admitted.load(Ordering::Relaxed),
+        0,
+        "a publisher beside the master's was admitted on its command service"
     );
     let mut applied = std::collections::BTreeSet::new();
     for rec in SessionReader::open(&record).expect("the recording opens") {
@@ -260,7 +295,7 @@ fn sixty_four_observers_and_a_keyless_flood_lose_none_of_the_masters_commands() 
     let lost: Vec<u64> = (1..=poses).filter(|k| !applied.contains(k)).collect();
     assert!(
         lost.is_empty(),
-        "{} of the master's {poses} poses were not applied beside a flood of {flood_sent} (first {:?})",
+        "{} of the master's {poses} poses were not applied beside {flood_sent} attempts to publish (first {:?})",
         lost.len(),
         &lost[..lost.len().min(10)]
     );

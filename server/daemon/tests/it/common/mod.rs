@@ -252,24 +252,35 @@ pub fn cpus_allowed(status_file: &str) -> Vec<usize> {
     cpus
 }
 
-/// A raw iceoryx2 publisher on `instance`'s command service, as any local
-/// process could open one.
+/// A raw iceoryx2 publisher on the command service of the master whose
+/// key is `key`, as a local process that knows the key could open one
+/// (the server opens the service within a millisecond of the claim).
 pub fn shm_command_publisher(
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     instance: &str,
+    key: u64,
 ) -> iceoryx2::port::publisher::Publisher<
     iceoryx2::prelude::ipc::Service,
     vesselsim_proto::shm::ShmCommand,
     (),
 > {
     let names = vesselsim_proto::shm::ServiceNames::new(instance);
-    node.service_builder(&names.commands.as_str().try_into().unwrap())
-        .publish_subscribe::<vesselsim_proto::shm::ShmCommand>()
-        .open()
-        .unwrap()
-        .publisher_builder()
-        .create()
-        .unwrap()
+    let service = names.commands_of(key);
+    let t0 = std::time::Instant::now();
+    let factory = loop {
+        match node
+            .service_builder(&service.as_str().try_into().unwrap())
+            .publish_subscribe::<vesselsim_proto::shm::ShmCommand>()
+            .open()
+        {
+            Ok(f) => break f,
+            Err(e) => {
+                assert!(t0.elapsed() < Duration::from_secs(5), "{service}: {e:?}");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    };
+    factory.publisher_builder().create().unwrap()
 }
 
 /// A subscriber to `instance`'s contact samples.
