@@ -23,14 +23,7 @@ use vesselsim_proto::messages::*;
 
 const RUN_S: f64 = 2.0;
 
-fn pose(seq: u64, x: f64) -> Command {
-    Command::ServoCp(ServoCp {
-        seq,
-        client_time_s: 0.0,
-        position_m: [x, 0.0, 0.015],
-        orientation: [1.0, 0.0, 0.0, 0.0],
-    })
-}
+use common::pose_along_x as pose;
 
 /// Subscribes `conn` to contact samples or to state changes.
 fn subscribe(conn: &mut Connection, contact: bool, state: bool) {

@@ -37,14 +37,7 @@ fn serve_with_lease(name: &str, extra: &[&str], log: &std::path::Path) -> Server
     Server::start_logged(&args, log)
 }
 
-fn pose(seq: u64, x: f64) -> Command {
-    Command::ServoCp(ServoCp {
-        seq,
-        client_time_s: 0.0,
-        position_m: [x, 0.0, 0.015],
-        orientation: [1.0, 0.0, 0.0, 0.0],
-    })
-}
+use common::pose_along_x as pose;
 
 /// Presses the wall from the axis to 2.3 mm along x in 40 poses from
 /// `seq`; the time of the last.

@@ -11,16 +11,21 @@ use common::{unique_instance, Server};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A Zenoh configuration listening on a free loopback port, with `more`
-/// JSON5 members, and its endpoint. (Zenoh reports no port it picked
-/// itself, so one is found free here first.)
-fn zenoh_config(dir: &Path, more: &str) -> (PathBuf, String) {
-    std::fs::create_dir_all(dir).unwrap();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
+/// A loopback port free now. (Zenoh reports no port it picked itself, so
+/// one is found free here first.)
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap()
-        .port();
+        .port()
+}
+
+/// A Zenoh configuration listening on a free loopback port, with `more`
+/// JSON5 members, and its endpoint.
+fn zenoh_config(dir: &Path, more: &str) -> (PathBuf, String) {
+    std::fs::create_dir_all(dir).unwrap();
+    let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let file = dir.join("zenoh.json5");
     std::fs::write(
@@ -33,6 +38,22 @@ fn zenoh_config(dir: &Path, more: &str) -> (PathBuf, String) {
     )
     .unwrap();
     (file, endpoint)
+}
+
+/// Runs tests/python/zenoh_client.py with `args` then `more`; it must pass.
+fn run_client(args: &[&str], more: &[&str]) {
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
+        .args(args)
+        .args(more)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the eclipse-zenoh client failed (pip install -r tests/requirements.txt):\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
 }
 
 /// Starts vesseld with the bridge and `extra`, waits for its banner, and
@@ -56,18 +77,7 @@ fn python_client_with(extra: &[&str], more: &str, client_args: &[&str]) {
         lines.last().unwrap().contains(&endpoint),
         "the banner names another endpoint than {endpoint}: {lines:?}"
     );
-    let run = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
-        .args([&endpoint, &instance])
-        .args(client_args)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        run.status.success(),
-        "the eclipse-zenoh client failed (pip install -r tests/requirements.txt):\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
+    run_client(&[&endpoint, &instance], client_args);
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -77,11 +87,7 @@ fn python_client_with(extra: &[&str], more: &str, client_args: &[&str]) {
 /// client configuration's path its banner names.
 fn guarded_bridge(dir: &Path, instance: &str) -> (Server, PathBuf) {
     std::fs::create_dir_all(dir).unwrap();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_port();
     let toml = dir.join("vesseld.toml");
     std::fs::write(
         &toml,
@@ -127,16 +133,9 @@ fn a_bridge_without_a_configuration_admits_only_its_clients_and_lets_none_forge(
     let (server, client_config) = guarded_bridge(&dir, &instance);
     let mode = std::fs::metadata(&client_config).unwrap().mode() & 0o777;
     assert_eq!(mode, 0o600, "{}", client_config.display());
-    let run = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
-        .args([client_config.to_str().unwrap(), &instance, "--guarded"])
-        .output()
-        .expect("python3 runs");
-    assert!(
-        run.status.success(),
-        "the eclipse-zenoh client failed:\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
+    run_client(
+        &[client_config.to_str().unwrap(), &instance],
+        &["--guarded"],
     );
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
     assert!(

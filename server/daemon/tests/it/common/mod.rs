@@ -193,6 +193,17 @@ impl Client {
     }
 }
 
+/// A pose of the tool `x` along the x axis from the tube's axis at
+/// z = 15 mm, unrotated: the wall is pressed from x ≈ 2 mm.
+pub fn pose_along_x(seq: u64, x: f64) -> Command {
+    Command::ServoCp(ServoCp {
+        seq,
+        client_time_s: 0.0,
+        position_m: [x, 0.0, 0.015],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    })
+}
+
 /// A subscription to every node's displacement at every tick, nothing else.
 pub fn every_frame() -> Subscribe {
     Subscribe {
