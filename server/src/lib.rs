@@ -30,6 +30,7 @@
 pub mod batch;
 pub mod collision;
 pub mod guard;
+pub mod limits;
 pub mod mesh;
 pub mod physics;
 pub mod scene;

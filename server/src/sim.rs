@@ -156,7 +156,7 @@ impl Simulation {
     /// range a scene may ask for, and the integrator's kept matrices and
     /// factors dropped so that the next step builds them for the new size.
     pub fn set_dt(&mut self, dt: Real) -> Result<(), String> {
-        crate::scene::limits::DT.check(dt)?;
+        crate::limits::DT.check(dt)?;
         self.integrator.set_step_size(dt);
         self.clock = (self.time, self.steps);
         // A viscoelastic wall's step matrix depends on the step: set it

@@ -10,6 +10,7 @@
 
 use crate::control::Control;
 use crate::convert::{self, SceneIndex};
+use crate::rate::TokenBucket;
 use crate::shared::Shared;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -67,13 +68,7 @@ pub struct CommandLimits {
     pub visual_vertices: u32,
 }
 
-/// A command refused, and why: what the caller is told and the log says.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Refusal {
-    pub seq: Option<u64>,
-    pub code: ErrorCode,
-    pub message: String,
-}
+pub use crate::refusal::Refusal;
 
 fn refuse(seq: Option<u64>, code: ErrorCode, message: String) -> Refusal {
     Refusal { seq, code, message }
@@ -446,45 +441,6 @@ impl RefusalLog {
             "command refused: {}",
             r.message
         );
-    }
-}
-
-/// A one-second burst of `rate` commands, refilled continuously.
-pub struct TokenBucket {
-    pub rate: f64,
-    level: f64,
-    at: Instant,
-}
-
-impl TokenBucket {
-    pub fn new(rate: f64) -> Self {
-        TokenBucket {
-            rate,
-            level: rate,
-            at: Instant::now(),
-        }
-    }
-
-    /// Whether a second has refilled it (the caller has been quiet).
-    pub fn full(&mut self) -> bool {
-        self.take_none();
-        self.level >= self.rate
-    }
-
-    fn take_none(&mut self) {
-        let now = Instant::now();
-        self.level = (self.level + (now - self.at).as_secs_f64() * self.rate).min(self.rate);
-        self.at = now;
-    }
-
-    /// Takes one command's token; false when over the rate.
-    pub fn take(&mut self) -> bool {
-        self.take_none();
-        if self.level < 1.0 {
-            return false;
-        }
-        self.level -= 1.0;
-        true
     }
 }
 

@@ -108,12 +108,7 @@ pub struct Workspace {
     pub max: [f64; 3],
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum MasterPolicy {
-    Refuse,
-    TakeOver,
-}
+pub use crate::control::MasterPolicy;
 
 pub use vesselsim::tick::RecoveryConfig;
 

@@ -12,11 +12,20 @@
 //! is heard again and the tool is still free, the same lease (the same
 //! shared-memory key) resumes; another master's claim in between ends it.
 
-use crate::command::Refusal;
-use crate::config::MasterPolicy;
+use crate::refusal::Refusal;
+use serde::Deserialize;
 use std::sync::Mutex;
 use std::time::Instant;
 use vesselsim_proto::messages::ErrorCode;
+
+/// What a second master's claim does while one holds the tool
+/// (`master_policy`).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum MasterPolicy {
+    Refuse,
+    TakeOver,
+}
 
 /// The master's lease on the tool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -6,7 +6,7 @@
 //! What is held back is counted, and the next line written says how many
 //! (`held_back`), so the log still tells that a flood happened.
 
-use crate::command::TokenBucket;
+use crate::rate::TokenBucket;
 use std::collections::HashMap;
 use std::net::IpAddr;
 use std::sync::{LazyLock, Mutex};

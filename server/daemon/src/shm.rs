@@ -12,8 +12,9 @@
 //! exists or keep them past it. Service names come from
 //! `vesselsim_proto::shm::ServiceNames`.
 
-use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::command::{over_rate, Caller, CommandPath, Refusal, Transport};
 use crate::publish::Registry;
+use crate::rate::TokenBucket;
 use crate::shared::Shared;
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher;

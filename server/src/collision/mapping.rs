@@ -14,8 +14,8 @@
 
 use super::bvh::{Aabb, AabbTree};
 use super::closest::point_triangle;
+use crate::mesh::tet10_shape as tet10;
 use crate::mesh::{TetMesh, TriMesh};
-use crate::physics::forcefield::tet10;
 use crate::{Mat3, Real, Vec3};
 
 /// Most nodes a mapped point is a weighted sum of (a quadratic tetrahedron's).

@@ -10,6 +10,7 @@ pub mod groups;
 pub mod io;
 pub mod orient;
 pub mod quadratic;
+pub mod tet10_shape;
 pub mod topology;
 pub mod validate;
 pub mod wall;

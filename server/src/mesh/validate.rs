@@ -208,7 +208,7 @@ pub fn validate_tet(
 fn check_curved(origin: &str, m: &TetMesh) -> Result<(), MeshError> {
     for (e, el) in m.elements10().iter().enumerate() {
         let p = el.map(|i| m.nodes[i]);
-        if let Err(det) = crate::physics::forcefield::tet10::quadrature(&p) {
+        if let Err(det) = super::tet10_shape::quadrature(&p) {
             return Err(MeshError::invalid(
                 origin,
                 format!(

@@ -104,9 +104,9 @@ impl Material {
     }
 
     /// Checks the constants, naming the field that is wrong.
-    /// The ranges are [`crate::scene::limits`]'s: what can run.
+    /// The ranges are [`crate::limits`]'s: what can run.
     pub fn check(&self) -> Result<(), String> {
-        use crate::scene::limits::{DENSITY, THICKNESS, YOUNG_MODULUS};
+        use crate::limits::{DENSITY, THICKNESS, YOUNG_MODULUS};
         YOUNG_MODULUS
             .check(self.young_modulus)
             .map_err(|e| format!("young_modulus = {e}"))?;

@@ -1,5 +1,5 @@
 //! The checks of a scene that need no mesh: every number against the range
-//! a scene can run with ([`super::limits`]), and every combination of
+//! a scene can run with ([`crate::limits`]), and every combination of
 //! fields that cannot be built. Run before the mesh is loaded, so a bad
 //! scene is reported at once and the builder ([`super::build`]) only
 //! assembles. The checks that need the mesh (a selection that selects
@@ -10,7 +10,7 @@ use super::config::{
     FixedConfig, Generate, LoadConfig, ModelKind, PreconditionerKind, Property, SceneConfig,
     ToolConfig, ToolShapeKind, MAX_CONTACT_STIFFNESS,
 };
-use super::limits;
+use crate::limits;
 use crate::Real;
 
 /// `[material]`: each number against the range a scene can run with, and

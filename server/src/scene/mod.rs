@@ -10,7 +10,6 @@
 pub mod build;
 pub mod check;
 pub mod config;
-pub mod limits;
 pub mod select;
 
 pub use build::{build, load_scene, load_scene_with_progress, SceneError};

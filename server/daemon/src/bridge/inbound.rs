@@ -11,8 +11,9 @@
 
 use super::claim::Leases;
 use super::feed::Outbound;
-use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::command::{over_rate, Caller, CommandPath, Refusal, Transport};
 use crate::json_command::JsonCommand;
+use crate::rate::TokenBucket;
 use serde::Deserialize;
 use std::collections::HashMap;
 use std::sync::mpsc::SyncSender;

@@ -17,8 +17,9 @@ mod frame;
 
 pub use frame::scene_message;
 
-use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::command::{over_rate, Caller, CommandPath, Refusal, Transport};
 use crate::display::{DisplayFrame, DisplaySender};
+use crate::rate::TokenBucket;
 use access::AllowedOrigins;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{ConnectInfo, Query, State};

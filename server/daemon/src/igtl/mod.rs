@@ -12,8 +12,9 @@
 mod message;
 mod pose;
 
-use crate::command::{over_rate, Caller, CommandPath, Refusal, TokenBucket, Transport};
+use crate::command::{over_rate, Caller, CommandPath, Refusal, Transport};
 use crate::display::{DisplayFrame, DisplaySender, DisplaySurface};
+use crate::rate::TokenBucket;
 use message::{DecodeError, Header, StatusCode, HEADER_BYTES};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;

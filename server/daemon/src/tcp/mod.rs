@@ -14,8 +14,9 @@ mod handshake;
 
 pub use handshake::RESERVED_SLOTS;
 
-use crate::command::{over_rate, Caller, CommandPath, TokenBucket, Transport};
+use crate::command::{over_rate, Caller, CommandPath, Transport};
 use crate::publish::{Client, LatestStats, Registry};
+use crate::rate::TokenBucket;
 use crate::shared::Shared;
 use frame::{FrameError, FrameReader};
 use std::sync::atomic::{AtomicU64, Ordering};

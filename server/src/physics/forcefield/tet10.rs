@@ -10,14 +10,9 @@
 //! off the straight edge (a tube's wall placed on the true circle) curves
 //! the element, and every integral is taken over the curved shape.
 //!
-//! Quadrature: the 14-point rule of degree 5 with positive weights
-//! (Walkington 2000; libMesh's fifth-order tetrahedral rule). On a curved
-//! element `det J · J⁻ᵀ ∇_ξ N` is cubic in the reference coordinates, so
-//! a rule of degree 3 or more is what integrates `∫ ∇N dV` exactly and
-//! passes the patch test: the 4-point rule of degree 2 (Abaqus' C3D10),
-//! enough for straight elements, left a linear field 1e-5 of its size off
-//! on the generator's curved tube (`server/tests/it/quadratic.rs`). The cost
-//! is paid once, when the linear model's stiffness is integrated.
+//! The shape functions and the quadrature are in
+//! [`crate::mesh::tet10_shape`]; the cost of the 14-point rule is paid
+//! once, when the linear model's stiffness is integrated.
 
 use super::rotated_memory::RotatedMemory;
 use super::ForceField;
@@ -28,129 +23,11 @@ use crate::physics::per_element::PerElement;
 use crate::{Mat3, Real, Vec3};
 
 pub use crate::mesh::quadratic::MID_EDGES;
-
-/// Points of the rule.
-pub const POINTS: usize = 14;
-
-/// The 14-point rule: barycentric coordinates `(L0, L1, L2, L3)` of the
-/// points and their weights as fractions of the reference volume (they
-/// sum to one). Orbits: 4 points `(a, a, a, 1 − 3a)` for each of two `a`,
-/// and 6 points `(b, b, ½ − b, ½ − b)`.
-pub fn gauss_points() -> [([Real; 4], Real); POINTS] {
-    const A1: Real = 0.092_735_250_310_891_22;
-    const W1: Real = 0.073_493_043_116_361_96;
-    const A2: Real = 0.310_885_919_263_300_6;
-    const W2: Real = 0.112_687_925_718_015_85;
-    const B: Real = 0.045_503_704_125_649_65;
-    const W3: Real = 0.042_546_020_777_081_467;
-    let mut out = [([0.0; 4], 0.0); POINTS];
-    let mut k = 0;
-    for (a, w) in [(A1, W1), (A2, W2)] {
-        for i in 0..4 {
-            let mut l = [a; 4];
-            l[i] = 1.0 - 3.0 * a;
-            out[k] = (l, w);
-            k += 1;
-        }
-    }
-    let c = 0.5 - B;
-    for [i, j] in MID_EDGES {
-        let mut l = [c; 4];
-        l[i] = B;
-        l[j] = B;
-        out[k] = (l, W3);
-        k += 1;
-    }
-    out
-}
-
-/// Values of the ten shape functions at barycentric point `l`.
-pub fn shape_values(l: [Real; 4]) -> [Real; 10] {
-    let mut n = [0.0; 10];
-    for i in 0..4 {
-        n[i] = l[i] * (2.0 * l[i] - 1.0);
-    }
-    for (k, [i, j]) in MID_EDGES.iter().enumerate() {
-        n[4 + k] = 4.0 * l[*i] * l[*j];
-    }
-    n
-}
-
-/// Derivatives of the ten shape functions with respect to the reference
-/// coordinates `ξ = (L1, L2, L3)` (so `L0 = 1 − ξ₁ − ξ₂ − ξ₃`).
-pub fn shape_derivatives(l: [Real; 4]) -> [Vec3; 10] {
-    // ∂L_m/∂ξ: L0 → (−1, −1, −1), L1..3 → unit vectors.
-    let dl = |m: usize| -> Vec3 {
-        match m {
-            0 => Vec3::new(-1.0, -1.0, -1.0),
-            1 => Vec3::x(),
-            2 => Vec3::y(),
-            _ => Vec3::z(),
-        }
-    };
-    let mut d = [Vec3::zeros(); 10];
-    for (i, di) in d.iter_mut().enumerate().take(4) {
-        *di = dl(i) * (4.0 * l[i] - 1.0);
-    }
-    for (k, [i, j]) in MID_EDGES.iter().enumerate() {
-        d[4 + k] = (dl(*i) * l[*j] + dl(*j) * l[*i]) * 4.0;
-    }
-    d
-}
-
-/// One quadrature point of an element at rest: its weight (the volume it
-/// stands for, `w det J`) and the gradients `∇N_a` of the shape functions
-/// in rest coordinates.
-#[derive(Debug, Clone, Copy)]
-pub struct Tet10Point {
-    pub weight: Real,
-    pub grad: [Vec3; 10],
-}
-
-/// The element's quadrature points at rest, or the smallest `det J` when
-/// the element is inverted or degenerate at one of them (`det J ≤ 0`).
-pub fn quadrature(p: &[Vec3; 10]) -> Result<[Tet10Point; POINTS], Real> {
-    let mut out = [Tet10Point {
-        weight: 0.0,
-        grad: [Vec3::zeros(); 10],
-    }; POINTS];
-    let mut worst = Real::INFINITY;
-    for (q, (l, w)) in gauss_points().into_iter().enumerate() {
-        let d = shape_derivatives(l);
-        // J = Σ_a X_a ⊗ ∂N_a/∂ξ.
-        let mut j = Mat3::zeros();
-        for a in 0..10 {
-            j += p[a] * d[a].transpose();
-        }
-        let det = j.determinant();
-        worst = worst.min(det);
-        let Some(inv) = j.try_inverse() else {
-            continue;
-        };
-        let inv_t = inv.transpose();
-        let mut grad = [Vec3::zeros(); 10];
-        for a in 0..10 {
-            grad[a] = inv_t * d[a];
-        }
-        // The reference tetrahedron's volume is 1/6.
-        out[q] = Tet10Point {
-            weight: det * w / 6.0,
-            grad,
-        };
-    }
-    if !(worst > 0.0) {
-        return Err(worst);
-    }
-    Ok(out)
-}
-
-/// The volume of a 10-node element by its quadrature.
-pub fn volume(p: &[Vec3; 10]) -> Real {
-    match quadrature(p) {
-        Ok(q) => q.iter().map(|g| g.weight).sum(),
-        Err(_) => 0.0,
-    }
-}
+// The element's geometry (shape functions, quadrature) is the mesh's: the
+// mesh's validation checks a curved element's Jacobian with it too.
+pub use crate::mesh::tet10_shape::{
+    gauss_points, quadrature, shape_derivatives, shape_values, volume, Tet10Point, POINTS,
+};
 
 /// `k ← k + scale · Σ_e K_e`: each element's 10 × 10 blocks into its slots.
 fn scatter(

@@ -9,12 +9,12 @@
 
 use super::mesh::Mechanical;
 use super::{invalid, SceneError};
+use crate::limits::{self, Range};
 use crate::mesh::io::DataArray;
 use crate::mesh::Mesh;
 use crate::physics::material::ElementMaterial;
 use crate::physics::per_element::PerElement;
 use crate::scene::config::{ArrayProperty, MaterialConfig, Property};
-use crate::scene::limits::{self, Range};
 use crate::Real;
 
 /// Each element's Young's modulus, density and (membranes) thickness.
