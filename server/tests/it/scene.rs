@@ -475,7 +475,7 @@ fn multigrid_on_a_bent_tube_in_millimetres_matches_the_factor() {
 }
 
 /// Issue 14: numbers that parse but cannot run are refused at build time,
-/// naming the field, the value and the range (`vesselsim::scene::limits`).
+/// naming the field, the value and the range (`vesselsim::limits`).
 #[test]
 fn numbers_outside_what_can_run_are_refused_with_field_value_and_range() {
     for (table, line, field) in [

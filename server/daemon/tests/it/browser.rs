@@ -557,7 +557,9 @@ fn a_master_page_keeps_the_tool_by_its_heartbeat_and_loses_it_when_silent() {
         second_master(&server.addr).is_err_and(|e| e.contains("holds the tool")),
         "the page that kept its heartbeat lost the tool"
     );
-    let silent = std::time::Instant::now();
+    // Silent since its last ping (the loop may have ended up to 100 ms
+    // after it).
+    let silent = pinged;
     let _taken = loop {
         ws.read().unwrap();
         match second_master(&server.addr) {
