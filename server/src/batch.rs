@@ -8,6 +8,7 @@
 use crate::sim::Simulation;
 use crate::trace::ToolTrace;
 use crate::Real;
+pub use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -101,12 +102,23 @@ pub struct ContactReport {
     pub max_depth_m: Real,
 }
 
-fn percentile(sorted: &[Real], q: Real) -> Real {
-    if sorted.is_empty() {
-        return 0.0;
+/// Step times in ns, from 1 ns to an hour, to three significant digits
+/// (HdrHistogram: each percentile within 0.1 % of a recorded time; memory
+/// fixed however long the run, and recording never allocates). Every
+/// percentile of step times the project reports comes from one of these.
+pub fn step_times() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("valid bounds")
+}
+
+/// The median, 99th percentile and largest of `h` (ns) in µs; zeros when
+/// nothing was recorded.
+pub fn percentiles(h: &Histogram<u64>) -> Percentiles {
+    let us = |ns: u64| if h.is_empty() { 0.0 } else { ns as Real * 1e-3 };
+    Percentiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p99: us(h.value_at_quantile(0.99)),
+        max: us(h.max()),
     }
-    let k = ((sorted.len() - 1) as Real * q).round() as usize;
-    sorted[k]
 }
 
 /// Runs `sim` within `limits` and reports. `progress` is called every
@@ -137,7 +149,7 @@ pub fn run_with_trace(
         max_depth_m: 0.0,
     });
     let mut force_sum = 0.0;
-    let mut times = Vec::with_capacity(limits.steps.min(10_000_000) as usize);
+    let mut times = step_times();
     let (mut cg_sum, mut cg_max) = (0usize, 0usize);
     let mut failed_at_step = None;
     let mut failure = None;
@@ -153,7 +165,7 @@ pub fn run_with_trace(
         }
         let t0 = Instant::now();
         let stepped = sim.step();
-        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        times.saturating_record((t0.elapsed().as_nanos() as u64).max(1));
         let r = match stepped {
             Ok(r) => r,
             Err(d) => {
@@ -187,8 +199,6 @@ pub fn run_with_trace(
         }
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let mut sorted = times.clone();
-    sorted.sort_by(|a, b| a.total_cmp(b));
     let probes = sim
         .probes
         .iter()
@@ -227,11 +237,7 @@ pub fn run_with_trace(
         } else {
             0.0
         },
-        step_us: Percentiles {
-            p50: percentile(&sorted, 0.5),
-            p99: percentile(&sorted, 0.99),
-            max: sorted.last().copied().unwrap_or(0.0),
-        },
+        step_us: percentiles(&times),
         cg_iterations: CgIterations {
             mean: if done > 0 {
                 cg_sum as Real / done as Real

@@ -514,7 +514,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
 /// solver's factors) and says whether the median keeps `rate_hz`.
 fn check_rate(sim: &mut Simulation, steps: u64, rate_hz: f64) -> Result<ExitCode> {
     sim.prepare();
-    let mut times = Vec::with_capacity(steps as usize + 1);
+    let mut times = vesselsim::batch::step_times();
     for k in 0..=steps {
         let t0 = std::time::Instant::now();
         if let Err(d) = sim.step() {
@@ -522,11 +522,10 @@ fn check_rate(sim: &mut Simulation, steps: u64, rate_hz: f64) -> Result<ExitCode
             return Ok(ExitCode::from(1));
         }
         if k > 0 {
-            times.push(t0.elapsed().as_secs_f64());
+            times.saturating_record((t0.elapsed().as_nanos() as u64).max(1));
         }
     }
-    times.sort_by(|a, b| a.total_cmp(b));
-    let median = times[times.len() / 2];
+    let median = vesselsim::batch::percentiles(&times).p50 * 1e-6;
     let period = 1.0 / rate_hz;
     println!(
         "timing: {steps} free steps, median {:.0} µs ({:.0} steps/s) against a {:.0} µs period at {rate_hz} Hz",

@@ -175,14 +175,13 @@ impl Ticks {
         outputs: LoopOutputs,
         shm: Option<ShmPorts>,
     ) -> Self {
-        let window = settings.rate_hz.ceil() as usize;
         Ticks {
             tl: TickLoop::new(sim, settings.recovery, settings.rate_hz),
             outputs,
             shm,
-            times: StepTimes::new(window),
-            late: StepTimes::new(window),
-            cpu: StepTimes::new(window),
+            times: StepTimes::new(),
+            late: StepTimes::new(),
+            cpu: StepTimes::new(),
             lost_records: 0,
             last_stats: Instant::now(),
             deadline: Instant::now(),

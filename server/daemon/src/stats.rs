@@ -1,38 +1,38 @@
-//! Step statistics kept on the simulation thread without allocating: a
-//! ring of the last second's step times, summarised once a second.
+//! Step statistics kept on the simulation thread without allocating: the
+//! last second's step times in an HdrHistogram
+//! ([`vesselsim::batch::step_times`], the field's crate for latency
+//! percentiles, the one the clients' haptic report uses), summarised once a
+//! second.
 
+use vesselsim::batch::Histogram;
 use vesselsim_proto::messages::StepStats;
 
 pub struct StepTimes {
-    ring: Vec<f64>,
-    scratch: Vec<f64>,
-    len: usize,
-    next: usize,
+    /// Since the last summary, in ns (fixed bounds: recording never
+    /// allocates).
+    hist: Histogram<u64>,
     cg_sum: u64,
     cg_count: u64,
 }
 
 impl StepTimes {
-    pub fn new(capacity: usize) -> Self {
+    pub fn new() -> Self {
         StepTimes {
-            ring: vec![0.0; capacity.max(1)],
-            scratch: vec![0.0; capacity.max(1)],
-            len: 0,
-            next: 0,
+            hist: vesselsim::batch::step_times(),
             cg_sum: 0,
             cg_count: 0,
         }
     }
 
     pub fn record(&mut self, step_us: f64, cg_iterations: usize) {
-        self.ring[self.next] = step_us;
-        self.next = (self.next + 1) % self.ring.len();
-        self.len = (self.len + 1).min(self.ring.len());
+        let ns = (step_us * 1e3).round().max(1.0) as u64;
+        self.hist.saturating_record(ns);
         self.cg_sum += cg_iterations as u64;
         self.cg_count += 1;
     }
 
-    /// Percentiles of the window (sorted in preallocated scratch).
+    /// Percentiles of what was recorded since the last summary (a second
+    /// of ticks: the loop summarises once a second), which starts anew.
     pub fn summary(
         &mut self,
         tick: u64,
@@ -40,21 +40,12 @@ impl StepTimes {
         clients: u32,
         commands_applied: u64,
     ) -> StepStats {
-        let s = &mut self.scratch[..self.len];
-        s.copy_from_slice(&self.ring[..self.len]);
-        s.sort_unstable_by(|a, b| a.total_cmp(b));
-        let pick = |q: f64| {
-            if s.is_empty() {
-                0.0
-            } else {
-                s[((s.len() - 1) as f64 * q).round() as usize]
-            }
-        };
+        let p = vesselsim::batch::percentiles(&self.hist);
         let stats = StepStats {
             tick,
-            step_us_p50: pick(0.5),
-            step_us_p99: pick(0.99),
-            step_us_max: s.last().copied().unwrap_or(0.0),
+            step_us_p50: p.p50,
+            step_us_p99: p.p99,
+            step_us_max: p.max,
             overruns,
             wake_late_us_p50: 0.0,
             wake_late_us_p99: 0.0,
@@ -68,9 +59,16 @@ impl StepTimes {
             clients,
             commands_applied,
         };
+        self.hist.reset();
         self.cg_sum = 0;
         self.cg_count = 0;
         stats
+    }
+}
+
+impl Default for StepTimes {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -78,17 +76,34 @@ impl StepTimes {
 mod tests {
     use super::*;
 
+    /// Within HdrHistogram's three significant digits of `want`.
+    fn near(got: f64, want: f64) -> bool {
+        (got - want).abs() <= 1e-3 * want
+    }
+
     #[test]
-    fn percentiles_of_the_window() {
-        let mut t = StepTimes::new(100);
-        for i in 0..250 {
+    fn percentiles_since_the_last_summary() {
+        let mut t = StepTimes::new();
+        for i in 1..=200 {
             t.record(i as f64, 2);
         }
-        // The window holds the last 100: 150..249.
-        let s = t.summary(250, 3, 1, 0);
-        assert_eq!(s.step_us_max, 249.0);
-        assert_eq!(s.step_us_p50, 200.0);
+        let s = t.summary(200, 3, 1, 0);
+        assert!(near(s.step_us_max, 200.0), "{s:?}");
+        assert!(near(s.step_us_p50, 100.0), "{s:?}");
+        assert!(near(s.step_us_p99, 198.0), "{s:?}");
         assert_eq!(s.cg_iterations_mean, 2.0);
         assert_eq!(s.overruns, 3);
+        // The next second starts anew: the first's steps are not in it.
+        for _ in 0..10 {
+            t.record(1000.0, 4);
+        }
+        let s = t.summary(210, 0, 1, 0);
+        assert!(
+            near(s.step_us_p50, 1000.0) && near(s.step_us_max, 1000.0),
+            "{s:?}"
+        );
+        assert_eq!(s.cg_iterations_mean, 4.0);
+        let empty = t.summary(211, 0, 1, 0);
+        assert_eq!((empty.step_us_p50, empty.step_us_max), (0.0, 0.0));
     }
 }

@@ -599,7 +599,7 @@ fn run(spec: PointSpec) -> Result<Run> {
     let mut history = vec![(0.0, Vec3::zeros())];
     // Each step timed on its own: the rate reported is one over the median
     // step, which a burst of noise on this shared machine does not move.
-    let mut times = Vec::with_capacity(steps as usize);
+    let mut times = vesselsim::batch::step_times();
     let mut finite = true;
     let felt = p == Problem::Felt;
     let follow = |sim: &Simulation| {
@@ -615,7 +615,7 @@ fn run(spec: PointSpec) -> Result<Run> {
         }
         let t0 = Instant::now();
         let stepped = sim.step();
-        times.push(t0.elapsed().as_secs_f64());
+        times.saturating_record((t0.elapsed().as_nanos() as u64).max(1));
         if let Err(d) = stepped {
             // The guard refused a step: the point diverged (its error is
             // infinite), and the reason goes to the log.
@@ -631,8 +631,7 @@ fn run(spec: PointSpec) -> Result<Run> {
             history.push((sim.time, follow(&sim)));
         }
     }
-    times.sort_by(|a, b| a.total_cmp(b));
-    let median = times.get(times.len() / 2).copied().unwrap_or(0.0);
+    let median = vesselsim::batch::percentiles(&times).p50 * 1e-6;
     let radial = probe
         .iter()
         .map(|&i| {
