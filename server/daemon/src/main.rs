@@ -22,6 +22,7 @@ mod command;
 mod config;
 mod control;
 mod convert;
+mod csv_out;
 mod display;
 mod http;
 mod igtl;

@@ -209,14 +209,27 @@ pub fn run(args: &MultirateArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut md = header(args);
-    let mut csv = String::from(
-        "scene,nodes,rate_hz,step_us,sustained_rms_error,sustained_max_error_n,sustained_hold_rms_error,rms_error,max_error_n,hold_rms_error\n",
-    );
+    let mut rows = Vec::new();
     for (si, file) in args.scene.iter().enumerate() {
-        let (text, rows) = scene_section(args, si, file, &trace, instants)?;
+        let (text, scene_rows) = scene_section(args, si, file, &trace, instants)?;
         md.push_str(&text);
-        csv.push_str(&rows);
+        rows.extend(scene_rows);
     }
+    let csv = crate::csv_out::table(
+        &[
+            "scene",
+            "nodes",
+            "rate_hz",
+            "step_us",
+            "sustained_rms_error",
+            "sustained_max_error_n",
+            "sustained_hold_rms_error",
+            "rms_error",
+            "max_error_n",
+            "hold_rms_error",
+        ],
+        rows,
+    );
     for (name, text) in [("multirate.md", md), ("multirate.csv", csv)] {
         let p = args.out.join(name);
         std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
@@ -265,7 +278,7 @@ fn scene_section(
     file: &Path,
     trace: &ToolTrace,
     instants: usize,
-) -> Result<(String, String)> {
+) -> Result<(String, Vec<Vec<String>>)> {
     eprintln!("… {}: reference at 1 kHz", file.display());
     let reference = replay(file, trace, HAPTIC_HZ, instants)?;
     let fmax = reference
@@ -292,7 +305,7 @@ fn scene_section(
         reference.nodes,
         fmax * 1e3
     );
-    let mut csv = String::new();
+    let mut csv = Vec::new();
     let mut phases = phase_header(&args.phases, instants);
     let mut series = vec![Series {
         name: "1 kHz physics (reference)".into(),
@@ -322,18 +335,18 @@ fn scene_section(
             e.max_n * 1e3,
             h.rms * 100.0,
         ));
-        csv.push_str(&format!(
-            "{},{},{rate},{:.1},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
-            file.display(),
-            r.nodes,
-            r.step_us,
-            es.rms,
-            es.max_n,
-            hs.rms,
-            e.rms,
-            e.max_n,
-            h.rms
-        ));
+        csv.push(vec![
+            file.display().to_string(),
+            r.nodes.to_string(),
+            rate.to_string(),
+            format!("{:.1}", r.step_us),
+            format!("{:.6e}", es.rms),
+            format!("{:.6e}", es.max_n),
+            format!("{:.6e}", hs.rms),
+            format!("{:.6e}", e.rms),
+            format!("{:.6e}", e.max_n),
+            format!("{:.6e}", h.rms),
+        ]);
         phases.push_str(&phase_row(rate, &args.phases, &r, f));
         if rate < HAPTIC_HZ {
             series.push(Series {
@@ -417,26 +430,23 @@ fn phase_row(rate: Real, bounds: &[Real], r: &Replay, reference: &[Vec3]) -> Str
 /// The rendered forces at every haptic instant: the reference's, then
 /// each rate's (N).
 fn history_csv(reference: &[Vec3], rates: &[(Real, Vec<Vec3>)]) -> String {
-    let mut s = String::from("t_s,ref_fx,ref_fy,ref_fz");
+    let mut header: Vec<String> = ["t_s", "ref_fx", "ref_fy", "ref_fz"]
+        .map(String::from)
+        .into();
     for (rate, _) in rates {
-        s.push_str(&format!(",fx_{rate}hz,fy_{rate}hz,fz_{rate}hz"));
+        header.extend(["fx", "fy", "fz"].map(|c| format!("{c}_{rate}hz")));
     }
-    s.push('\n');
-    for (i, f) in reference.iter().enumerate() {
-        s.push_str(&format!(
-            "{:.3},{:e},{:e},{:e}",
-            (i + 1) as Real / HAPTIC_HZ,
-            f.x,
-            f.y,
-            f.z
-        ));
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let forces = |g: Vec3| [g.x, g.y, g.z].map(|c| format!("{c:e}"));
+    let rows = reference.iter().enumerate().map(|(i, f)| {
+        let mut row = vec![format!("{:.3}", (i + 1) as Real / HAPTIC_HZ)];
+        row.extend(forces(*f));
         for (_, h) in rates {
-            let g = h[i];
-            s.push_str(&format!(",{:e},{:e},{:e}", g.x, g.y, g.z));
+            row.extend(forces(h[i]));
         }
-        s.push('\n');
-    }
-    s
+        row
+    });
+    crate::csv_out::table(&header, rows)
 }
 
 /// `(t, |F| in mN)` at every haptic instant.

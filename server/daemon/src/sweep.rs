@@ -870,26 +870,36 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
 }
 
 pub fn csv(points: &[Point]) -> String {
-    let mut s = String::from(
-        "problem,model,around,along,through,nodes,solver,dt_s,steps_per_s,error,error_fine_dt\n",
-    );
-    for p in points {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{:e},{:.1},{:.6e},{:.6e}\n",
-            p.problem.name(),
-            p.model,
-            p.mesh[0],
-            p.mesh[1],
-            p.mesh[2],
-            p.nodes,
-            p.solver.name(),
-            p.dt,
-            p.steps_per_s,
-            p.error,
-            p.error_fine_dt
-        ));
-    }
-    s
+    crate::csv_out::table(
+        &[
+            "problem",
+            "model",
+            "around",
+            "along",
+            "through",
+            "nodes",
+            "solver",
+            "dt_s",
+            "steps_per_s",
+            "error",
+            "error_fine_dt",
+        ],
+        points.iter().map(|p| {
+            vec![
+                p.problem.name().to_string(),
+                p.model.to_string(),
+                p.mesh[0].to_string(),
+                p.mesh[1].to_string(),
+                p.mesh[2].to_string(),
+                p.nodes.to_string(),
+                p.solver.name().to_string(),
+                format!("{:e}", p.dt),
+                format!("{:.1}", p.steps_per_s),
+                format!("{:.6e}", p.error),
+                format!("{:.6e}", p.error_fine_dt),
+            ]
+        }),
+    )
 }
 
 /// One SVG per problem: error against step rate, a series per model and
