@@ -160,12 +160,13 @@ impl ToolTrace {
             line,
             message,
         };
-        let mut default_length = 1.0;
-        let mut default_time = 1.0;
-        let mut header: Option<(usize, Vec<Option<Col>>, Vec<Real>)> = None;
+        let mut units = Units {
+            length: 1.0,
+            time: 1.0,
+        };
+        let mut header: Option<Header> = None;
         let mut report = TraceReadReport::default();
         let mut samples: Vec<TraceSample> = Vec::new();
-        let mut last_t: Option<Real> = None;
         for (i, raw) in text.lines().enumerate() {
             let ln = i + 1;
             let line = raw.trim().trim_start_matches('\u{feff}');
@@ -173,42 +174,7 @@ impl ToolTrace {
                 continue;
             }
             if let Some(c) = line.strip_prefix('#').or_else(|| line.strip_prefix('%')) {
-                // A units directive: `units: mm` or `units: length=mm, time=ms`.
-                let c = c.trim();
-                if let Some(rest) = c
-                    .strip_prefix("units:")
-                    .or_else(|| c.strip_prefix("units "))
-                {
-                    for item in rest.split([',', ' ']).filter(|s| !s.is_empty()) {
-                        let (key, val) = item.split_once('=').unwrap_or(("length", item));
-                        match key.trim() {
-                            "length" | "position" => {
-                                default_length = length_unit(val.trim()).ok_or_else(|| {
-                                    err(ln, format!("units: length `{val}`; expected m, cm or mm"))
-                                })?
-                            }
-                            "time" => {
-                                default_time = time_unit(val.trim()).ok_or_else(|| {
-                                    err(ln, format!("units: time `{val}`; expected s, ms or us"))
-                                })?
-                            }
-                            "force" => {
-                                if val.trim() != "N" {
-                                    return Err(err(
-                                        ln,
-                                        format!("units: force `{val}`; expected N"),
-                                    ));
-                                }
-                            }
-                            other => {
-                                return Err(err(
-                                    ln,
-                                    format!("units: `{other}`; expected length, time or force"),
-                                ))
-                            }
-                        }
-                    }
-                }
+                units.directive(c.trim()).map_err(|m| err(ln, m))?;
                 continue;
             }
             let fields: Vec<&str> = line
@@ -216,160 +182,33 @@ impl ToolTrace {
                 .split(',')
                 .map(str::trim)
                 .collect();
-            let Some((_, cols, scale)) = &header else {
-                let mut cols = Vec::new();
-                let mut scale = Vec::new();
-                for f in &fields {
-                    let (name, unit) = split_unit(f);
-                    let col = column(&name);
-                    if col.is_none() {
-                        report.ignored_columns.push(f.to_string());
-                    }
-                    let s = match (col, unit.as_deref()) {
-                        (Some(Col::T), Some(u)) => time_unit(u).ok_or_else(|| {
-                            err(
-                                ln,
-                                format!("column `{f}`: unit `{u}`; expected s, ms or us"),
-                            )
-                        })?,
-                        (Some(Col::T), None) => default_time,
-                        (Some(Col::X | Col::Y | Col::Z), Some(u)) => {
-                            length_unit(u).ok_or_else(|| {
-                                err(
-                                    ln,
-                                    format!("column `{f}`: unit `{u}`; expected m, cm or mm"),
-                                )
-                            })?
-                        }
-                        (Some(Col::X | Col::Y | Col::Z), None) => default_length,
-                        (Some(Col::Fx | Col::Fy | Col::Fz), Some(u)) if u != "N" => {
-                            return Err(err(ln, format!("column `{f}`: unit `{u}`; expected N")))
-                        }
-                        _ => 1.0,
-                    };
-                    if col.is_some() && cols.contains(&col) {
-                        return Err(err(ln, format!("column `{f}` given twice")));
-                    }
-                    cols.push(col);
-                    scale.push(s);
-                }
-                for need in [Col::T, Col::X, Col::Y, Col::Z] {
-                    if !cols.contains(&Some(need)) {
-                        return Err(err(
-                            ln,
-                            format!(
-                                "header `{line}`: no `{}` column; expected at least t,x,y,z (then qw,qx,qy,qz, fx,fy,fz, grip)",
-                                format!("{need:?}").to_lowercase()
-                            ),
-                        ));
-                    }
-                }
-                let q = [Col::Qw, Col::Qx, Col::Qy, Col::Qz]
-                    .iter()
-                    .filter(|c| cols.contains(&Some(**c)))
-                    .count();
-                if q != 0 && q != 4 {
-                    return Err(err(
-                        ln,
-                        format!("header `{line}`: {q} of qw,qx,qy,qz; expected all four or none"),
-                    ));
-                }
-                header = Some((ln, cols, scale));
+            let Some(h) = &header else {
+                header = Some(
+                    Header::parse(ln, line, &fields, &units, &mut report)
+                        .map_err(|m| err(ln, m))?,
+                );
                 continue;
             };
-            if fields.len() != cols.len() {
-                return Err(err(
-                    ln,
-                    format!(
-                        "{} fields; expected {} as in the header",
-                        fields.len(),
-                        cols.len()
-                    ),
-                ));
-            }
             report.rows += 1;
-            let mut v = [Real::NAN; 12];
-            let mut dropout = false;
-            for (k, f) in fields.iter().enumerate() {
-                let Some(col) = cols[k] else { continue };
-                if f.is_empty() || f.eq_ignore_ascii_case("nan") {
-                    dropout = true;
-                    continue;
-                }
-                let x: Real = f
-                    .parse()
-                    .ok()
-                    .filter(|x: &Real| x.is_finite())
-                    .ok_or_else(|| {
-                        err(
-                            ln,
-                            format!(
-                                "column `{}`: `{f}`; expected a finite number",
-                                split_unit(&header_name(text, k)).0
-                            ),
-                        )
-                    })?;
-                v[col as usize] = x * scale[k];
-            }
-            if dropout {
+            let Some(v) = h.values(&fields).map_err(|m| err(ln, m))? else {
                 report.skipped_dropouts += 1;
                 continue;
-            }
-            let t = v[Col::T as usize];
-            if let Some(last) = last_t {
-                if t == last {
-                    report.dropped_repeats += 1;
-                    continue;
-                }
-                if t < last {
-                    report.dropped_backwards += 1;
-                    continue;
-                }
-            }
-            last_t = Some(t);
-            let orientation = if v[Col::Qw as usize].is_nan() && !cols.contains(&Some(Col::Qw)) {
-                UnitQuaternion::identity()
-            } else {
-                let q = Quaternion::new(
-                    v[Col::Qw as usize],
-                    v[Col::Qx as usize],
-                    v[Col::Qy as usize],
-                    v[Col::Qz as usize],
-                );
-                if !(q.norm() > 1e-9) {
-                    return Err(err(
-                        ln,
-                        "columns `qw..qz`: a zero quaternion; expected an orientation".into(),
-                    ));
-                }
-                UnitQuaternion::from_quaternion(q)
             };
-            let force = cols.contains(&Some(Col::Fx)).then(|| {
-                Vec3::new(
-                    v[Col::Fx as usize],
-                    v[Col::Fy as usize],
-                    v[Col::Fz as usize],
-                )
-                .map(|c| if c.is_nan() { 0.0 } else { c })
-            });
-            samples.push(TraceSample {
-                t,
-                position: Vec3::new(v[Col::X as usize], v[Col::Y as usize], v[Col::Z as usize]),
-                orientation,
-                force,
-                grip: cols
-                    .contains(&Some(Col::Grip))
-                    .then(|| v[Col::Grip as usize]),
-            });
+            let t = v[Col::T as usize];
+            match samples.last().map(|s| s.t) {
+                Some(last) if t == last => report.dropped_repeats += 1,
+                Some(last) if t < last => report.dropped_backwards += 1,
+                _ => samples.push(h.sample(&v).map_err(|m| err(ln, m))?),
+            }
         }
-        let Some((hl, _, _)) = header else {
+        let Some(h) = header else {
             return Err(err(
                 1,
                 "no header; expected a line of column names such as `t,x,y,z,qw,qx,qy,qz`".into(),
             ));
         };
         if samples.is_empty() {
-            return Err(err(hl, "no samples after the header".into()));
+            return Err(err(h.line, "no samples after the header".into()));
         }
         let t0 = samples[0].t;
         for s in &mut samples {
@@ -429,15 +268,186 @@ impl ToolTrace {
     }
 }
 
-/// The `k`-th header field's text (for error messages).
-fn header_name(text: &str, k: usize) -> String {
-    text.lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with('#') && !l.starts_with('%'))
-        .and_then(|h| h.split(',').nth(k))
-        .unwrap_or("?")
-        .trim()
-        .to_string()
+/// The units columns without one of their own are in: `# units: mm`, or
+/// `# units: length=mm, time=ms` (metres and seconds until told).
+struct Units {
+    length: Real,
+    time: Real,
+}
+
+impl Units {
+    /// A comment line's text: a units directive is applied, anything else
+    /// is a comment.
+    fn directive(&mut self, comment: &str) -> Result<(), String> {
+        let Some(rest) = comment
+            .strip_prefix("units:")
+            .or_else(|| comment.strip_prefix("units "))
+        else {
+            return Ok(());
+        };
+        for item in rest.split([',', ' ']).filter(|s| !s.is_empty()) {
+            let (key, val) = item.split_once('=').unwrap_or(("length", item));
+            let val = val.trim();
+            match key.trim() {
+                "length" | "position" => {
+                    self.length = length_unit(val)
+                        .ok_or_else(|| format!("units: length `{val}`; expected m, cm or mm"))?
+                }
+                "time" => {
+                    self.time = time_unit(val)
+                        .ok_or_else(|| format!("units: time `{val}`; expected s, ms or us"))?
+                }
+                "force" if val == "N" => {}
+                "force" => return Err(format!("units: force `{val}`; expected N")),
+                other => return Err(format!("units: `{other}`; expected length, time or force")),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The header line: which column is what, and each column's scale to
+/// metres and seconds.
+struct Header {
+    line: usize,
+    cols: Vec<Option<Col>>,
+    scale: Vec<Real>,
+    /// The header's own text of each column (for errors).
+    names: Vec<String>,
+}
+
+impl Header {
+    fn parse(
+        line: usize,
+        text: &str,
+        fields: &[&str],
+        units: &Units,
+        report: &mut TraceReadReport,
+    ) -> Result<Header, String> {
+        let mut h = Header {
+            line,
+            cols: Vec::new(),
+            scale: Vec::new(),
+            names: Vec::new(),
+        };
+        for f in fields {
+            let (name, unit) = split_unit(f);
+            let col = column(&name);
+            if col.is_none() {
+                report.ignored_columns.push(f.to_string());
+            }
+            if col.is_some() && h.cols.contains(&col) {
+                return Err(format!("column `{f}` given twice"));
+            }
+            h.scale.push(Self::scale(f, col, unit.as_deref(), units)?);
+            h.cols.push(col);
+            h.names.push(name);
+        }
+        for need in [Col::T, Col::X, Col::Y, Col::Z] {
+            if !h.cols.contains(&Some(need)) {
+                return Err(format!(
+                    "header `{text}`: no `{}` column; expected at least t,x,y,z (then qw,qx,qy,qz, fx,fy,fz, grip)",
+                    format!("{need:?}").to_lowercase()
+                ));
+            }
+        }
+        let q = [Col::Qw, Col::Qx, Col::Qy, Col::Qz]
+            .iter()
+            .filter(|c| h.cols.contains(&Some(**c)))
+            .count();
+        if q != 0 && q != 4 {
+            return Err(format!(
+                "header `{text}`: {q} of qw,qx,qy,qz; expected all four or none"
+            ));
+        }
+        Ok(h)
+    }
+
+    /// Column `f`'s scale: its own unit, or the directive's.
+    fn scale(f: &str, col: Option<Col>, unit: Option<&str>, units: &Units) -> Result<Real, String> {
+        Ok(match (col, unit) {
+            (Some(Col::T), Some(u)) => time_unit(u)
+                .ok_or_else(|| format!("column `{f}`: unit `{u}`; expected s, ms or us"))?,
+            (Some(Col::T), None) => units.time,
+            (Some(Col::X | Col::Y | Col::Z), Some(u)) => length_unit(u)
+                .ok_or_else(|| format!("column `{f}`: unit `{u}`; expected m, cm or mm"))?,
+            (Some(Col::X | Col::Y | Col::Z), None) => units.length,
+            (Some(Col::Fx | Col::Fy | Col::Fz), Some(u)) if u != "N" => {
+                return Err(format!("column `{f}`: unit `{u}`; expected N"))
+            }
+            _ => 1.0,
+        })
+    }
+
+    fn has(&self, c: Col) -> bool {
+        self.cols.contains(&Some(c))
+    }
+
+    /// A row's values in metres and seconds, by column; none when a field
+    /// is empty or `nan` (a dropout).
+    fn values(&self, fields: &[&str]) -> Result<Option<[Real; 12]>, String> {
+        if fields.len() != self.cols.len() {
+            return Err(format!(
+                "{} fields; expected {} as in the header",
+                fields.len(),
+                self.cols.len()
+            ));
+        }
+        let mut v = [Real::NAN; 12];
+        let mut dropout = false;
+        for (k, f) in fields.iter().enumerate() {
+            let Some(col) = self.cols[k] else { continue };
+            if f.is_empty() || f.eq_ignore_ascii_case("nan") {
+                dropout = true;
+                continue;
+            }
+            let x: Real = f
+                .parse()
+                .ok()
+                .filter(|x: &Real| x.is_finite())
+                .ok_or_else(|| {
+                    format!(
+                        "column `{}`: `{f}`; expected a finite number",
+                        self.names[k]
+                    )
+                })?;
+            v[col as usize] = x * self.scale[k];
+        }
+        Ok((!dropout).then_some(v))
+    }
+
+    /// The sample a row's values make.
+    fn sample(&self, v: &[Real; 12]) -> Result<TraceSample, String> {
+        let orientation = if !self.has(Col::Qw) {
+            UnitQuaternion::identity()
+        } else {
+            let q = Quaternion::new(
+                v[Col::Qw as usize],
+                v[Col::Qx as usize],
+                v[Col::Qy as usize],
+                v[Col::Qz as usize],
+            );
+            if !(q.norm() > 1e-9) {
+                return Err("columns `qw..qz`: a zero quaternion; expected an orientation".into());
+            }
+            UnitQuaternion::from_quaternion(q)
+        };
+        let force = self.has(Col::Fx).then(|| {
+            Vec3::new(
+                v[Col::Fx as usize],
+                v[Col::Fy as usize],
+                v[Col::Fz as usize],
+            )
+            .map(|c| if c.is_nan() { 0.0 } else { c })
+        });
+        Ok(TraceSample {
+            t: v[Col::T as usize],
+            position: Vec3::new(v[Col::X as usize], v[Col::Y as usize], v[Col::Z as usize]),
+            orientation,
+            force,
+            grip: self.has(Col::Grip).then(|| v[Col::Grip as usize]),
+        })
+    }
 }
 
 #[cfg(test)]
