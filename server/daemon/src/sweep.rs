@@ -46,6 +46,7 @@
 
 use crate::svg::{self, Series};
 use anyhow::{Context, Result};
+use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;
 use vesselsim::collision::BarycentricMapping;
@@ -107,14 +108,15 @@ impl Solver {
             Solver::Multigrid(t) => format!("cg+multigrid tol {t:e}"),
         }
     }
-    fn toml(self) -> String {
+    /// Its entries of the scene's `[solver]`.
+    fn table(self) -> Value {
         match self {
-            Solver::Cg(t) => format!("linear = \"cg\"\ntolerance = {t:e}\nmax_iterations = 2000"),
-            Solver::CgCap(n) => format!("linear = \"cg\"\ntolerance = 0.0\nmax_iterations = {n}"),
-            Solver::Direct => "linear = \"cholesky\"".into(),
-            Solver::Multigrid(t) => format!(
-                "linear = \"cg\"\npreconditioner = \"multigrid\"\ntolerance = {t:e}\nmax_iterations = 2000"
-            ),
+            Solver::Cg(t) => json!({"linear": "cg", "tolerance": t, "max_iterations": 2000}),
+            Solver::CgCap(n) => json!({"linear": "cg", "tolerance": 0.0, "max_iterations": n}),
+            Solver::Direct => json!({"linear": "cholesky"}),
+            Solver::Multigrid(t) => json!({
+                "linear": "cg", "preconditioner": "multigrid", "tolerance": t, "max_iterations": 2000
+            }),
         }
     }
 }
@@ -355,10 +357,19 @@ fn cells(p: Problem, mesh: [usize; 3]) -> [usize; 3] {
     }
 }
 
-/// The sweep's tube generator line.
-fn tube(wall: Real, length: Real, cells: [usize; 3], order: u8) -> String {
+/// The sweep's tube generator.
+fn tube(wall: Real, length: Real, cells: [usize; 3], order: u8) -> Value {
     let [a, l, t] = cells;
-    format!("{{ kind = \"tube-tet\", inner_radius = 0.003, wall = {wall}, length = {length}, around = {a}, along = {l}, through = {t}, order = {order} }}")
+    json!({
+        "kind": "tube-tet", "inner_radius": 0.003, "wall": wall, "length": length,
+        "around": a, "along": l, "through": t, "order": order,
+    })
+}
+
+/// A scene built as data, as the scene file's TOML: every scene the sweep
+/// runs goes through the same parser as a user's.
+fn scene_toml(scene: &Value) -> String {
+    toml::to_string(scene).expect("a scene of tables, numbers and strings is TOML")
 }
 
 /// What a sweep point runs: problem, model, grid mesh, solver, time step,
@@ -383,47 +394,68 @@ fn scene_text(spec: PointSpec) -> String {
         reduced_refinement,
     } = spec;
     let (kind, order, reduced, frozen) = model_parts(model);
-    let common = format!(
-        "[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.3\ndensity = 1060.0\n\n[model]\nkind = \"{kind}\"\nfrozen_matrix = {frozen}\n\n[solver]\n{}\ndt = {dt:e}\n",
-        solver.toml()
-    );
     let (wall, length) = match p {
         Problem::Pressure => (0.003, 0.06),
         _ => (0.0006, 0.03),
     };
     let cells = cells(p, mesh);
-    let generate = tube(wall, length, cells, order);
-    let mut text = match p {
-        Problem::Pressure => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 100.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = false\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_max = 0.0030001 }} }}\n"
-        ),
-        Problem::Indent => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[[load]]\nkind = \"traction\"\nvalue = [{:e}, 0.0, 0.0]\nbell = {{ center = [{OUTER}, 0.0, 0.015], radius = {INDENT_RADIUS} }}\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_min = {}, r_max = 1.0 }} }}\n",
-            -indent_peak(),
-            OUTER - 1e-7,
-        ),
-        Problem::Drag => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ box = {{ min = [-1, -1, -1e-6], max = [1, 1, 1e-6] }} }}\n\n[[load]]\nkind = \"traction\"\nvalue = [{:e}, 0.0, 0.0]\nselect = {{ box = {{ min = [-1, -1, 0.029999], max = [1, 1, 0.030001] }} }}\n",
-            drag_shear(),
-        ),
-        Problem::Felt => format!(
-            "[mesh]\ngenerate = {generate}\n\n{common}rayleigh_mass = 20.0\n\n[[fixed]]\nselect = {{ open_ends = true }}\n\n[tool]\nshape = \"sphere\"\nradius = 0.001\nstiffness = 2000.0\npatch_radius = 0.0005\n"
-        ),
-    };
+    let mut solver = solver.table();
+    solver["dt"] = dt.into();
+    solver["rayleigh_mass"] = if p == Problem::Pressure { 100.0 } else { 20.0 }.into();
+    let open_ends = json!({"open_ends": true});
+    let mut scene = json!({
+        "mesh": {"generate": tube(wall, length, cells, order)},
+        "material": {"young_modulus": 5.0e5, "poisson_ratio": 0.3, "density": 1060.0},
+        "model": {"kind": kind, "frozen_matrix": frozen},
+        "solver": solver,
+        "fixed": [{"select": if p == Problem::Drag {
+            json!({"box": {"min": [-1.0, -1.0, -1e-6], "max": [1.0, 1.0, 1e-6]}})
+        } else {
+            open_ends
+        }}],
+    });
+    match p {
+        Problem::Pressure => {
+            scene["load"] = json!([{
+                "kind": "pressure", "value": 1.0e3, "follow": false,
+                "select": {"cylinder": {"point": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0], "r_max": 0.0030001}},
+            }])
+        }
+        Problem::Indent => {
+            scene["load"] = json!([{
+                "kind": "traction", "value": [-indent_peak(), 0.0, 0.0],
+                "bell": {"center": [OUTER, 0.0, 0.015], "radius": INDENT_RADIUS},
+                "select": {"cylinder": {
+                    "point": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0], "r_min": OUTER - 1e-7, "r_max": 1.0,
+                }},
+            }])
+        }
+        Problem::Drag => {
+            scene["load"] = json!([{
+                "kind": "traction", "value": [drag_shear(), 0.0, 0.0],
+                "select": {"box": {"min": [-1.0, -1.0, 0.029999], "max": [1.0, 1.0, 0.030001]}},
+            }])
+        }
+        Problem::Felt => {
+            scene["tool"] = json!({
+                "shape": "sphere", "radius": 0.001, "stiffness": 2000.0, "patch_radius": 0.0005,
+            })
+        }
+    }
     if reduced {
-        let fine = tube(wall, length, cells.map(|c| reduced_refinement * c), 2);
         // The non-linear model's online cost grows as its rank⁴: fewer
         // modes, and the derivatives of the lowest four and of the load.
-        let basis = if kind == "fem-stvk" {
-            "modes = 12\nderivatives = 4"
+        let mut basis = if kind == "fem-stvk" {
+            json!({"modes": 12, "derivatives": 4})
         } else {
-            "modes = 48"
+            json!({"modes": 48})
         };
-        text.push_str(&format!(
-            "\n[reduced]\n{basis}\n\n[reduced.fine]\ngenerate = {fine}\n"
-        ));
+        basis["fine"] = json!({
+            "generate": tube(wall, length, cells.map(|c| reduced_refinement * c), 2)
+        });
+        scene["reduced"] = basis;
     }
-    text
+    scene_toml(&scene)
 }
 
 /// The reference tube's outer radius (m): 3 mm lumen, 0.6 mm wall.
@@ -1045,6 +1077,38 @@ pub type Curve = (String, Vec<(Real, Real)>);
 /// force–indentation curve at a wall node (the mid-length outer node at
 /// +x, pushed inward) for each model and several Young's moduli. Linear
 /// models give straight lines; non-linear ones curve.
+/// The response curves' scene: the 18×12×1 tube of Young's modulus `e`
+/// (Pa) under a force `f` (N) on one node (moved to the outer wall at
+/// mid-length once built).
+fn response_scene(model: &str, e: Real, f: Real) -> String {
+    scene_toml(&json!({
+        "mesh": {"generate": {
+            "kind": "tube-tet", "inner_radius": 0.003, "wall": 0.0006, "length": 0.03,
+            "around": 18, "along": 12, "through": 1,
+        }},
+        "material": {"young_modulus": e, "poisson_ratio": 0.45, "density": 1060.0},
+        "model": {"kind": model},
+        "fixed": [{"select": {"open_ends": true}}],
+        "load": [{"kind": "force", "value": [-f, 0.0, 0.0], "select": {"nodes": [0]}}],
+    }))
+}
+
+/// The scaling runs' scene: the tube of `cells` under pressure.
+fn scaling_scene(model: &str, cells: [usize; 3]) -> String {
+    let [around, along, through] = cells;
+    scene_toml(&json!({
+        "mesh": {"generate": {
+            "kind": "tube-tet", "inner_radius": 0.003, "wall": 0.0006, "length": 0.03,
+            "around": around, "along": along, "through": through,
+        }},
+        "material": {"young_modulus": 5.0e5, "poisson_ratio": 0.45, "density": 1060.0},
+        "model": {"kind": model},
+        "solver": {"dt": 1e-3, "rayleigh_mass": 20.0},
+        "fixed": [{"select": {"open_ends": true}}],
+        "load": [{"kind": "pressure", "value": 2.0e3, "follow": false}],
+    }))
+}
+
 pub fn response_curves(models: &[&str], youngs: &[Real], forces: &[Real]) -> Result<Vec<Curve>> {
     use vesselsim::physics::linalg::CgSettings;
     use vesselsim::physics::statics::solve_static;
@@ -1053,10 +1117,7 @@ pub fn response_curves(models: &[&str], youngs: &[Real], forces: &[Real]) -> Res
         for &e in youngs {
             let mut curve = vec![(0.0, 0.0)];
             for &f in forces {
-                let text = format!(
-                    "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 18, along = 12, through = 1 }}\n[material]\nyoung_modulus = {e:e}\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"force\"\nvalue = [{:e}, 0.0, 0.0]\nselect = {{ nodes = [0] }}\n",
-                    -f
-                );
+                let text = response_scene(model, e, f);
                 let mut sim = scene::build("response", &text, Path::new("."))?;
                 // The outer node at +x, mid-length: move the load there.
                 let node = sim
@@ -1101,9 +1162,7 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
     for &model in models {
         let mut pts = Vec::new();
         for &[around, along, through] in sizes {
-            let text = format!(
-                "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\ndt = 1e-3\nrayleigh_mass = 20.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\nfollow = false\n"
-            );
+            let text = scaling_scene(model, [around, along, through]);
             let mut sim = scene::build("scaling", &text, Path::new("."))?;
             eprintln!("… scaling {model}: {} nodes", sim.mesh.nodes().len());
             sim.prepare();
@@ -1116,15 +1175,15 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
             } else {
                 steps
             };
-            let mut times = Vec::with_capacity(steps as usize);
+            let mut times = vesselsim::batch::step_times();
             for _ in 0..steps {
                 let t0 = Instant::now();
                 sim.step()
                     .map_err(|d| anyhow::anyhow!("scaling {model}: step refused: {d}"))?;
-                times.push(t0.elapsed().as_secs_f64());
+                times.saturating_record((t0.elapsed().as_nanos() as u64).max(1));
             }
-            times.sort_by(|a, b| a.total_cmp(b));
-            pts.push((sim.mesh.nodes().len() as Real, times[times.len() / 2] * 1e6));
+            let median_us = vesselsim::batch::percentiles(&times).p50;
+            pts.push((sim.mesh.nodes().len() as Real, median_us));
         }
         // Least squares on the logs.
         let n = pts.len() as Real;
@@ -1235,6 +1294,48 @@ mod tests {
             && s.contains("Pareto front")
             && s.contains(">1 kHz<")
             && s.contains("fem-corotational 12×8×1 direct")));
+    }
+
+    #[test]
+    fn every_scene_the_sweep_builds_is_one_the_scene_parser_accepts() {
+        // Built as data and serialised: a misspelt key or a misplaced table
+        // is refused by the parser (its schema denies unknown fields).
+        let solvers = [
+            Solver::Cg(1e-8),
+            Solver::CgCap(20),
+            Solver::Direct,
+            Solver::Multigrid(1e-8),
+        ];
+        for p in PROBLEMS {
+            for model in MODELS {
+                for solver in solvers {
+                    let text = scene_text(PointSpec {
+                        problem: p,
+                        model,
+                        mesh: [12, 8, 1],
+                        solver,
+                        dt: 1e-3,
+                        reduced_refinement: 2,
+                    });
+                    let parsed = scene::build::parse("sweep", &text);
+                    assert!(
+                        parsed.is_ok(),
+                        "{} {model} {solver:?}: {parsed:?}\n{text}",
+                        p.name()
+                    );
+                }
+            }
+        }
+        // The response curves and the scaling runs take the plain kinds.
+        for model in MODELS.map(|m| model_parts(m).0) {
+            for text in [
+                response_scene(model, 5e5, 0.01),
+                scaling_scene(model, [18, 12, 1]),
+            ] {
+                let parsed = scene::build::parse("sweep", &text);
+                assert!(parsed.is_ok(), "{model}: {parsed:?}\n{text}");
+            }
+        }
     }
 
     #[test]
