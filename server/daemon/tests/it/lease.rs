@@ -15,9 +15,10 @@ use vesselsim_clients::connection::Connection;
 use vesselsim_proto::messages::*;
 
 /// The lease in these tests: long enough that the checks made while it
-/// holds (a few outputs, one refused connection) fit well within it on a
-/// loaded machine, short enough to keep the test to seconds.
-pub const SILENCE_S: f64 = 1.5;
+/// holds (one refused connection) and a test thread's stalls on a loaded
+/// machine (more than 2 s were seen beside a build) fit well within it,
+/// short enough to keep each test to about ten seconds.
+pub const SILENCE_S: f64 = 3.0;
 
 /// A daemon configuration with `master_silence_s = SILENCE_S`.
 pub fn lease_config(name: &str) -> std::path::PathBuf {
@@ -69,13 +70,13 @@ fn a_silent_tcp_master_loses_the_tool_and_a_quiet_library_master_keeps_it() {
     watcher.send(&common::contact_only());
     let (mut master, _) = Client::hello(&server.addr, Role::Master);
     let last = press(&mut master, 0);
-    let pressed = pressing(&mut watcher, 0);
     // Silent for less than the lease: still the master's.
     let early = second_master(&server.addr);
     assert!(
         last.elapsed().as_secs_f64() < SILENCE_S,
         "the machine took the whole lease to get here"
     );
+    let pressed = pressing(&mut watcher, 0);
     assert!(
         early.as_ref().is_err_and(|e| e.contains("holds the tool")),
         "a second master admitted while the first held: {:?}",
