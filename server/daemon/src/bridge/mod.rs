@@ -100,7 +100,21 @@ pub fn zenoh_config(
     })
 }
 
-/// A peer listening on `listen` only, without multicast scouting.
+/// Zenoh sessions the bridge's own peer serves at once (Zenoh's default
+/// is 1,000), as many as `max_clients`'s default; more are refused by
+/// Zenoh before they are served.
+const MAX_SESSIONS: usize = 64;
+/// How long a link may take to finish Zenoh's handshake (authentication
+/// included), and how many may be at it at once: a peer that connects and
+/// says nothing is dropped after this, as the viewer drops a slow header.
+const ACCEPT_TIMEOUT_MS: u64 = 5_000;
+const ACCEPT_PENDING: usize = 16;
+/// The largest message the bridge reassembles (Zenoh's default is 1 GiB):
+/// it receives commands and claims of a few KiB at most.
+const MAX_MESSAGE_BYTES: usize = 1 << 20;
+
+/// A peer listening on `listen` only, without multicast scouting, with the
+/// limits above.
 fn default_peer(listen: &str) -> Result<zenoh::Config> {
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, key: &str, value: String| {
@@ -114,6 +128,26 @@ fn default_peer(listen: &str) -> Result<zenoh::Config> {
         serde_json::json!([listen]).to_string(),
     )?;
     set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    set(
+        &mut c,
+        "transport/unicast/max_sessions",
+        MAX_SESSIONS.to_string(),
+    )?;
+    set(
+        &mut c,
+        "transport/unicast/accept_timeout",
+        ACCEPT_TIMEOUT_MS.to_string(),
+    )?;
+    set(
+        &mut c,
+        "transport/unicast/accept_pending",
+        ACCEPT_PENDING.to_string(),
+    )?;
+    set(
+        &mut c,
+        "transport/link/rx/max_message_size",
+        MAX_MESSAGE_BYTES.to_string(),
+    )?;
     Ok(c)
 }
 
@@ -475,6 +509,13 @@ mod tests {
             "false",
             "the default must not announce itself on the LAN"
         );
+        for (key, want) in [
+            ("transport/unicast/max_sessions", "64"),
+            ("transport/unicast/accept_timeout", "5000"),
+            ("transport/link/rx/max_message_size", "1048576"),
+        ] {
+            assert_eq!(c.get_json(key).unwrap(), want, "{key}");
+        }
     }
 
     #[test]
