@@ -284,6 +284,15 @@ fn follow_lease(
     if port.as_ref().map(|(k, _)| *k) == key {
         return;
     }
+    if port.as_ref().is_some_and(|(_, p)| p.is_some()) {
+        // A master killed with its ports open still holds the service being
+        // closed: its resources are freed now, while the service exists,
+        // rather than by the next sweep.
+        let freed = remove_dead_nodes();
+        if freed > 0 {
+            tracing::info!(freed, "freed the shared memory of a dead master");
+        }
+    }
     *port = key.map(|k| {
         let service = names.commands_of(k);
         let opened = open_command_port(node, &service);

@@ -76,7 +76,11 @@ fn child_process() {
         let (instance, addr) = at.split_once('@').unwrap();
         let (_lease, welcome) = common::Client::hello(addr, Role::Master);
         let names = ServiceNames::new(instance);
-        let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+        // Named, so that the test counts its own node only.
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(&killed_node(instance)).unwrap())
+            .create::<ipc::Service>()
+            .unwrap();
         let commands = common::shm_command_publisher(&node, instance, welcome.shm_key);
         let frames = node
             .service_builder(&names.displacements.as_str().try_into().unwrap())
@@ -154,17 +158,30 @@ fn a_tcp_master_killed_mid_frame_frees_its_seat_at_once() {
     obs.until(2000, |o| matches!(o, Output::Pong { seq: 7 }).then_some(()));
 }
 
-fn dead_nodes() -> usize {
+/// The name of the killed shared-memory client's node.
+fn killed_node(instance: &str) -> String {
+    format!("killed-{instance}")
+}
+
+/// The iceoryx2 nodes named `name`, alive and dead: not every node of the
+/// machine (another test's, or a leftover of an earlier run, would count).
+fn nodes_named(name: &str) -> (usize, usize) {
+    use iceoryx2::node::NodeView as _;
     use iceoryx2::prelude::*;
-    let mut dead = 0;
+    let (mut alive, mut dead) = (0, 0);
+    let named = |d: &Option<iceoryx2::node::NodeDetails>| {
+        d.as_ref().is_some_and(|d| d.name().as_str() == name)
+    };
     Node::<ipc::Service>::list(Config::global_config(), |state| {
-        if let NodeState::<ipc::Service>::Dead(_) = state {
-            dead += 1;
+        match state {
+            NodeState::<ipc::Service>::Alive(v) if named(v.details()) => alive += 1,
+            NodeState::<ipc::Service>::Dead(v) if named(v.details()) => dead += 1,
+            _ => {}
         }
         CallbackProgression::Continue
     })
     .unwrap();
-    dead
+    (alive, dead)
 }
 
 #[test]
@@ -172,12 +189,20 @@ fn a_shared_memory_client_killed_mid_frame_is_freed_and_the_next_served() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
     let mut held = child(&format!("shm-client:{instance}@{}", server.addr));
+    let name = killed_node(&instance);
+    assert_eq!(
+        nodes_named(&name),
+        (1, 0),
+        "the client's node is not seen alive"
+    );
     held.kill().unwrap();
     held.wait().unwrap();
     let killed = Instant::now();
-    // The server's once-a-second sweep frees the dead node's ports and
-    // samples, with no new client needed to trigger it.
-    while dead_nodes() > 0 {
+    // The server frees the dead node's ports and samples with no new
+    // client needed to trigger it: when the killed master's lease ends, or
+    // by its once-a-second sweep. (Counted by the node's name: dead nodes
+    // of other tests, or left by an earlier run, made this fail before.)
+    while nodes_named(&name) != (0, 0) {
         assert!(
             killed.elapsed() < WITHIN + Duration::from_millis(500),
             "the dead client's shared memory was not freed"

@@ -291,7 +291,19 @@ pub fn shm_command_publisher(
             }
         }
     };
-    factory.publisher_builder().create().unwrap()
+    let publisher = factory.publisher_builder().create().unwrap();
+    // The server opens the service and then its reader: a command sent in
+    // between reaches nobody (seen beside a busy core), so wait for it, as
+    // the client library does.
+    use iceoryx2::service::port_factory::PortFactory as _;
+    while factory.dynamic_config().number_of_subscribers() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "{service}: the server never read it"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    publisher
 }
 
 /// A subscriber to `instance`'s contact samples.
