@@ -6,8 +6,6 @@
 use crate::common;
 
 use common::{unique_instance, Server};
-use std::path::Path;
-use std::process::Command;
 
 /// vesseld with OpenIGTLink on and `extra`, and its OpenIGTLink host and port.
 fn igtl_server(extra: &[&str]) -> (Server, String, String) {
@@ -24,32 +22,12 @@ fn igtl_server(extra: &[&str]) -> (Server, String, String) {
     (server, host.to_string(), port.to_string())
 }
 
-/// Runs `tests/python/SCRIPT` with `args`; fails the test with its output
-/// if it fails.
-fn python(script: &str, args: &[&str]) {
-    let run = Command::new("python3")
-        .arg(
-            Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../../tests/python")
-                .join(script),
-        )
-        .args(args)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        run.status.success(),
-        "{script} failed (pip install -r tests/requirements.txt):\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
-}
-
 /// Runs the pyigtl client against a server started with `extra`.
 fn pyigtl_client(extra: &[&str], token: Option<&str>) {
     let (server, host, port) = igtl_server(extra);
     let mut args = vec![host.as_str(), port.as_str()];
     args.extend(token);
-    python("igtl_client.py", &args);
+    common::python("igtl_client.py", &args);
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
 }
 
@@ -81,7 +59,7 @@ fn a_refused_pose_claims_nothing_a_silent_tracker_lets_go_and_max_clients_holds(
     let max_clients = 4;
     std::fs::write(&config, format!("max_clients = {max_clients}\n")).unwrap();
     let (server, host, port) = igtl_server(&["--config", config.to_str().unwrap()]);
-    python("igtl_doors.py", &[&host, &port, &max_clients.to_string()]);
+    common::python("igtl_doors.py", &[&host, &port, &max_clients.to_string()]);
     assert!(server.terminate().success(), "vesseld did not stop cleanly");
     let _ = std::fs::remove_dir_all(&dir);
 }

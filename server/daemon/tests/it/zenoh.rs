@@ -42,18 +42,7 @@ fn zenoh_config(dir: &Path, more: &str) -> (PathBuf, String) {
 
 /// Runs tests/python/zenoh_client.py with `args` then `more`; it must pass.
 fn run_client(args: &[&str], more: &[&str]) {
-    let run = Command::new("python3")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/zenoh_client.py"))
-        .args(args)
-        .args(more)
-        .output()
-        .expect("python3 runs");
-    assert!(
-        run.status.success(),
-        "the eclipse-zenoh client failed (pip install -r tests/requirements.txt):\n{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
+    common::python("zenoh_client.py", &[args, more].concat());
 }
 
 /// Starts vesseld with the bridge and `extra`, waits for its banner, and

@@ -344,3 +344,23 @@ pub fn unstable_scene(dir: &std::path::Path) -> std::path::PathBuf {
     std::fs::write(&scene, text).unwrap();
     scene
 }
+
+/// Runs `tests/python/SCRIPT ARGS` (a client of another ecosystem); fails
+/// the test, with its output, if it fails.
+pub fn python(script: &str, args: &[&str]) {
+    let run = Process::new("python3")
+        .arg(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../tests/python")
+                .join(script),
+        )
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "{script} failed (pip install -r tests/requirements.txt):\n{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
