@@ -30,10 +30,9 @@ pub const CLIENT_USER: &str = "client";
 /// The server's own user (it never connects out; Zenoh wants one).
 const SERVER_USER: &str = "vesseld";
 
-/// A peer configuration with authentication and access control, and the
-/// files written for it; they are removed when this is dropped.
+/// The files written for a guarded peer; they are removed when this is
+/// dropped (the bridge keeps it as long as its session).
 pub struct Guarded {
-    pub config: zenoh::Config,
     /// What local clients open.
     pub client_config: PathBuf,
     users: PathBuf,
@@ -57,9 +56,9 @@ pub fn default_dir() -> PathBuf {
     }
 }
 
-/// The guarded peer listening on `listen` for `instance`, its files
-/// written under `dir`.
-pub fn guarded_peer(listen: &str, instance: &str, dir: &Path) -> Result<Guarded> {
+/// The guarded peer's configuration, listening on `listen` for
+/// `instance`, and its files, written under `dir`.
+pub fn guarded_peer(listen: &str, instance: &str, dir: &Path) -> Result<(zenoh::Config, Guarded)> {
     private_dir(dir)?;
     let server_password = crate::secret::random_hex()?;
     let client_password = crate::secret::random_hex()?;
@@ -97,11 +96,13 @@ pub fn guarded_peer(listen: &str, instance: &str, dir: &Path) -> Result<Guarded>
         }),
     )?;
     set(&mut config, "access_control", access_control(instance))?;
-    Ok(Guarded {
+    Ok((
         config,
-        client_config,
-        users,
-    })
+        Guarded {
+            client_config,
+            users,
+        },
+    ))
 }
 
 /// The rules: what a client may send the server (ingress) and be sent
@@ -205,7 +206,7 @@ mod tests {
     #[test]
     fn the_files_are_private_and_the_rules_deny_by_default() {
         let dir = std::env::temp_dir().join(format!("vesselsim-guard-{}", std::process::id()));
-        let g = guarded_peer("tcp/127.0.0.1:7447", "unit", &dir).unwrap();
+        let (config, g) = guarded_peer("tcp/127.0.0.1:7447", "unit", &dir).unwrap();
         for f in [&g.client_config, &g.users] {
             let mode = std::fs::metadata(f).unwrap().mode() & 0o777;
             assert_eq!(mode, 0o600, "{}", f.display());
@@ -221,7 +222,7 @@ mod tests {
             "{users}"
         );
         assert_eq!(
-            g.config
+            config
                 .get_json("access_control/default_permission")
                 .unwrap(),
             "\"deny\""

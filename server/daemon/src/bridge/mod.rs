@@ -93,10 +93,10 @@ pub fn zenoh_config(
              usrpwd and access_control rules (config/zenoh.json5, docs/security.md)"
         );
     }
-    let guarded = guard::guarded_peer(listen, instance, dir)?;
+    let (config, guard) = guard::guarded_peer(listen, instance, dir)?;
     Ok(Prepared {
-        config: guarded.config.clone(),
-        guard: Some(guarded),
+        config,
+        guard: Some(guard),
     })
 }
 
