@@ -38,8 +38,10 @@ pub fn error(r: Refusal) -> Reply {
 /// Handles one decoded command of client `caller`.
 pub fn handle(ctx: &Context, caller: &Caller, cmd: Command) -> Option<Reply> {
     // A master's every frame is its heartbeat (the client library pings
-    // when it has nothing else to send).
-    if let (Role::Master, Some(id)) = (caller.role, caller.client) {
+    // when it has nothing else to send); a control command is heard by the
+    // command path itself, as on every transport.
+    if let (Role::Master, Some(id), false) = (caller.role, caller.client, command::is_control(&cmd))
+    {
         ctx.path.heard(id);
     }
     match cmd {
