@@ -18,7 +18,7 @@ use crate::proto::messages::{
 };
 use serde::Serialize;
 use std::time::{Duration, Instant};
-use vesselsim::trace::ToolTrace;
+use vesselsim_core::trace::ToolTrace;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Pacing {
@@ -117,7 +117,7 @@ pub fn scripted(name: &str) -> Option<ToolTrace> {
         let p = f(t);
         text.push_str(&format!("{t:.3},{:.9},{:.9},{:.9}\n", p[0], p[1], p[2]));
     }
-    ToolTrace::parse(std::path::Path::new(name), &text).ok()
+    vesselsim_io::trace::parse(std::path::Path::new(name), &text).ok()
 }
 
 /// Replays `trace` on `conn`. `progress(trace_time)` is called about once

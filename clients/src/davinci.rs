@@ -117,7 +117,7 @@ mod tests {
         let text = "%header\n%Back-end Time [ms], Back-end CUI Encoder [counts]\n\
                     0.000,100.00,1224\n0.001,2148.00,1218\n0.002,2148.00,1210\n";
         let csv = convert(text, "rig.TXT", None).unwrap();
-        let tr = vesselsim::trace::ToolTrace::parse(std::path::Path::new("c.csv"), &csv).unwrap();
+        let tr = vesselsim_io::trace::parse(std::path::Path::new("c.csv"), &csv).unwrap();
         assert_eq!(tr.samples.len(), 3);
         // 2048 counts = a quarter turn: roll π/2, insertion 10 mm · π/2.
         let s = &tr.samples[1];

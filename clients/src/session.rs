@@ -105,8 +105,12 @@ pub fn replay(path: &Path, tolerance: f64) -> Result<ReplayReport, String> {
     let mut reader = SessionReader::open(path).map_err(|e| e.to_string())?;
     let h = reader.header.clone();
     let origin = format!("{} (recorded in {})", h.scene_origin, path.display());
-    let mut sim =
-        scene::build(&origin, &h.scene_toml, Path::new(&h.scene_dir)).map_err(|e| e.to_string())?;
+    let mut sim = scene::build(
+        &origin,
+        &h.scene_toml,
+        &vesselsim_io::SceneDir::new(Path::new(&h.scene_dir)),
+    )
+    .map_err(|e| e.to_string())?;
     let recovery: RecoveryConfig = toml::from_str(&h.recovery_toml)
         .map_err(|e| format!("{}: the recorded recovery settings: {e}", path.display()))?;
     if !(h.rate_hz > 0.0 && h.rate_hz.is_finite()) {

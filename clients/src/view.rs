@@ -12,8 +12,8 @@ use crate::proto::messages::{
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use vesselsim::mesh::io::{write_pvd, write_vtu, CellsRef};
-use vesselsim::Vec3;
+use vesselsim_core::Vec3;
+use vesselsim_io::mesh::{write_pvd, write_vtu, CellsRef};
 
 pub struct ViewOptions {
     pub out_dir: PathBuf,
@@ -267,16 +267,17 @@ mod tests {
 
     #[test]
     fn renders_a_surface_into_a_png_that_decodes() {
-        let m = vesselsim::mesh::generate::tube_tri(&vesselsim::mesh::generate::TubeSpec {
-            inner_radius: 0.003,
-            wall: 0.0006,
-            length: 0.03,
-            around: 16,
-            along: 12,
-            through: 1,
-            bend_radius: None,
-            order: 1,
-        });
+        let m =
+            vesselsim_core::mesh::generate::tube_tri(&vesselsim_core::mesh::generate::TubeSpec {
+                inner_radius: 0.003,
+                wall: 0.0006,
+                length: 0.03,
+                around: 16,
+                along: 12,
+                through: 1,
+                bend_radius: None,
+                order: 1,
+            });
         let u: Vec<Vec3> = m
             .nodes
             .iter()

@@ -4,6 +4,6 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        let _ = vesselsim::trace::ToolTrace::parse(std::path::Path::new("fuzz.csv"), text);
+        let _ = vesselsim_io::trace::parse(std::path::Path::new("fuzz.csv"), text);
     }
 });

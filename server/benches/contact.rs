@@ -38,7 +38,12 @@ fn tool_scene(solver: &str) -> vesselsim::sim::Simulation {
     let text = std::fs::read_to_string(&file)
         .unwrap()
         .replace("linear = \"cg\"", solver);
-    let mut sim = scene::build("tool", &text, file.parent().unwrap()).unwrap();
+    let mut sim = scene::build(
+        "tool",
+        &text,
+        &vesselsim_io::SceneDir::new(file.parent().unwrap()),
+    )
+    .unwrap();
     sim.prepare();
     sim
 }
@@ -155,7 +160,7 @@ fn guard(c: &mut Criterion) {
     }
     let file =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/tet_tensor_mass_30k.toml");
-    let mut big = scene::load_scene(&file).unwrap();
+    let mut big = vesselsim_io::load_scene(&file).unwrap();
     big.prepare();
     big.step().expect("step refused");
     for (name, sim) in [("held/468", &mut held), ("free/30k", &mut big)] {

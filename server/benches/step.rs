@@ -25,7 +25,12 @@ fn scene_as(path: &str, from: &str, model: &str, solver: &str) -> vesselsim::sim
             &format!("kind = \"{model}\""),
         )
         .replace("linear = \"cg\"", solver);
-    let mut sim = scene::build(path, &text, file.parent().unwrap()).unwrap();
+    let mut sim = scene::build(
+        path,
+        &text,
+        &vesselsim_io::SceneDir::new(file.parent().unwrap()),
+    )
+    .unwrap();
     // Past the first transient, as a running simulation would be.
     for _ in 0..20 {
         sim.step().expect("step refused");
@@ -133,7 +138,12 @@ fn ladder(c: &mut Criterion) {
             let text = std::fs::read_to_string(&file)
                 .unwrap()
                 .replace("linear = \"cg\"", solver);
-            let mut sim = vesselsim::scene::build(scene, &text, file.parent().unwrap()).unwrap();
+            let mut sim = vesselsim::scene::build(
+                scene,
+                &text,
+                &vesselsim_io::SceneDir::new(file.parent().unwrap()),
+            )
+            .unwrap();
             for _ in 0..20 {
                 sim.step().expect("step refused");
             }
@@ -155,7 +165,12 @@ fn ladder(c: &mut Criterion) {
                 "kind = \"fem-corotational\"\nfrozen_matrix = true",
             )
             .replace("linear = \"cg\"", solver);
-        let mut sim = vesselsim::scene::build("frozen", &text, file.parent().unwrap()).unwrap();
+        let mut sim = vesselsim::scene::build(
+            "frozen",
+            &text,
+            &vesselsim_io::SceneDir::new(file.parent().unwrap()),
+        )
+        .unwrap();
         for _ in 0..20 {
             sim.step().expect("step refused");
         }

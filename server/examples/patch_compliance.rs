@@ -27,7 +27,11 @@ fn main() {
     println!("|---|---:|---:|---:|---:|");
     for (around, along, through, order) in meshes {
         let text = format!("[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through}, order = {order} }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"fem-linear\"\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = {{ open_ends = true }}\n");
-        let mut sim = match scene::build("patch_compliance", &text, std::path::Path::new(".")) {
+        let mut sim = match scene::build(
+            "patch_compliance",
+            &text,
+            &vesselsim_io::SceneDir::new(std::path::Path::new(".")),
+        ) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("{e}");

@@ -215,21 +215,18 @@ fn check_contact(tc: &ToolContact) -> Result<(), Divergence> {
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
-
     /// Explicit Euler above its stability limit: it must blow up, and the
     /// guard must catch it in the step it happens and restore the state.
     #[test]
     fn catches_an_unstable_step_and_rolls_back_exactly() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
-        let text = std::fs::read_to_string(dir.join("tet_tensor_mass_468.toml"))
-            .unwrap()
+        // The default scene (a generated mesh: no file to read).
+        let text = include_str!("../../config/scenes/tet_tensor_mass_468.toml")
             .replace(
                 "integrator = \"implicit-euler\"",
                 "integrator = \"explicit-euler\"",
             )
             .replace("dt = 1e-3", "dt = 1e-4");
-        let mut sim = crate::scene::build("guard-test", &text, &dir).unwrap();
+        let mut sim = crate::scene::build("guard-test", &text, &crate::scene::NoFiles).unwrap();
         let mut caught = None;
         for _ in 0..2000 {
             let before = (

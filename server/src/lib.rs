@@ -1,8 +1,8 @@
 //! vesselsim: the vessel-wall deformation engine behind `vesseld`.
 //!
 //! Modules are named for the physics, as in rapier:
-//! - [`mesh`]: tetrahedral and triangular meshes, their topology, generators,
-//!   readers/writers and validation;
+//! - [`mesh`]: tetrahedral and triangular meshes, their topology, generators
+//!   and validation (`vesselsim-core`'s, re-exported);
 //! - [`physics`]: materials, mass, force fields, sparse linear algebra,
 //!   penalty contact response and time integrators;
 //! - [`collision`]: the tool, collision surfaces, barycentric mappings
@@ -16,10 +16,14 @@
 //! - [`tick`]: one tick of a served simulation (commands, guarded step,
 //!   recovery), shared by the daemon's loop and session replay;
 //! - [`stability`]: the stability grid at the extremes and its report;
-//! - [`trace`]: recorded tool trajectories the batch runner replays.
+//! - [`trace`]: recorded tool trajectories the batch runner replays
+//!   (`vesselsim-core`'s, re-exported), and [`waveform`], loads in time.
 //!
-//! The engine knows nothing of networks, clocks or threads: it never imports
-//! tokio or iceoryx2. Everything inside is SI and `f64`.
+//! The engine knows nothing of networks, clocks, threads or files: it never
+//! imports tokio or iceoryx2, opens no file and reads no environment
+//! variable (the files a scene names come in through
+//! [`scene::SceneFiles`]; `vesselsim-io` reads and writes them). Everything
+//! inside is SI and `f64`.
 
 // Numerical kernels index several parallel arrays by node or corner; an
 // index loop says that more plainly than zipped iterators.
@@ -31,17 +35,11 @@ pub mod batch;
 pub mod collision;
 pub mod guard;
 pub mod limits;
-pub mod mesh;
 pub mod physics;
 pub mod scene;
 pub mod sim;
 pub mod stability;
 pub mod tick;
-pub mod trace;
 
-/// The engine's floating-point precision. Physics is f64 throughout.
-pub type Real = f64;
-/// A point or vector in 3D.
-pub type Vec3 = nalgebra::Vector3<Real>;
-/// A 3×3 block (a tensor of the tensor-mass model, a stiffness block).
-pub type Mat3 = nalgebra::Matrix3<Real>;
+pub use vesselsim_core::{mesh, trace, waveform};
+pub use vesselsim_core::{Mat3, Real, Vec3};

@@ -22,9 +22,8 @@
 //! finite and that the grid does find where explicit Euler fails.
 
 use crate::guard::Divergence;
-use crate::scene::build;
+use crate::scene::{build, NoFiles};
 use crate::Real;
-use std::path::Path;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Outcome {
@@ -189,7 +188,7 @@ fn tool() -> String {
 /// Runs one case for `steps` steps (the tool, when there is one, moves out
 /// from the axis through the wall at 0.5 m/s).
 fn run(text: &str, steps: u64, with_tool: bool) -> (Outcome, Real, Real) {
-    let mut sim = match build("stability", text, Path::new(".")) {
+    let mut sim = match build("stability", text, &NoFiles) {
         Ok(s) => s,
         Err(e) => panic!("stability grid scene does not build: {e}"),
     };

@@ -68,7 +68,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
             let text = std::fs::read_to_string(dir.join(name))
                 .unwrap()
                 .replace("linear = \"cg\"", solver);
-            let mut sim = scene::build(name, &text, &dir).unwrap();
+            let mut sim = scene::build(name, &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
             sim.prepare();
             // A few steps first: a frozen preconditioner refreshes in place.
             for _ in 0..3 {
@@ -89,7 +89,12 @@ fn stepping_a_prepared_simulation_never_allocates() {
     // non-linear model refresh its hierarchy in place.
     for model in ["tensor-mass", "tensor-mass-stvk"] {
         let text = format!("[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 36, along = 24, through = 2 }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"{model}\"\n[solver]\npreconditioner = \"multigrid\"\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 2.0e3\n");
-        let mut sim = scene::build("multigrid.toml", &text, Path::new(".")).unwrap();
+        let mut sim = scene::build(
+            "multigrid.toml",
+            &text,
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .unwrap();
         sim.prepare();
         sim.step().expect("step refused");
         let setup = sim.integrator.solver_stats().multigrid_setup_s;
@@ -125,7 +130,7 @@ fn stepping_a_prepared_simulation_never_allocates() {
             "[material]\nprony = [{ fraction = 0.3, tau = 0.01 }, { fraction = 0.2, tau = 1.0 }]",
             1,
         );
-        let mut sim = scene::build(name, &text, &dir).unwrap();
+        let mut sim = scene::build(name, &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
         sim.prepare();
         sim.step().expect("step refused");
         let n = allocations_in(|| {
@@ -166,7 +171,7 @@ fn stepping_with_the_tool_in_contact_never_allocates() {
                         "around = 18, along = 12, through = 1"
                     },
                 );
-            let mut sim = scene::build(name, &text, &dir).unwrap();
+            let mut sim = scene::build(name, &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
             sim.prepare();
             // Into the wall (x: 2.3 mm puts the 1 mm tool 0.3 mm past the
             // lumen surface), then sliding along it.
@@ -214,7 +219,7 @@ fn stepping_the_reduced_model_in_contact_never_allocates() {
         .replace("modes = 48", "modes = 12");
     assert_ne!(stvk, linear);
     for text in [linear, stvk] {
-        let mut sim = scene::build(name, &text, &dir).unwrap();
+        let mut sim = scene::build(name, &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
         sim.prepare();
         assert_eq!(sim.info.integrator, "modal-euler");
         let pose = |sim: &mut vesselsim::sim::Simulation, k: usize| {

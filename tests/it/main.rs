@@ -3,6 +3,7 @@
 //! read by VTK, the contact patch against scikit-fem), one module per
 //! behaviour, linked into one test binary.
 
+mod engine_without_io;
 mod module_graph;
 mod patch_contact;
 mod replay;

@@ -14,7 +14,9 @@ type Graph = BTreeMap<String, BTreeSet<String>>;
 
 /// The project's crates whose graphs the doc draws: (the doc's name, the
 /// source folder).
-const CRATES: [(&str, &str); 4] = [
+const CRATES: [(&str, &str); 6] = [
+    ("vesselsim-core", "server/core/src"),
+    ("vesselsim-io", "server/io/src"),
     ("vesselsim", "server/src"),
     ("vesselsim-daemon", "server/daemon/src"),
     ("vesselsim-clients", "clients/src"),

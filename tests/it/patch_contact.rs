@@ -31,8 +31,12 @@ fn wall(mesh: &str) -> String {
 }
 
 fn build(name: &str, text: &str) -> Simulation {
-    let mut sim = scene::build(name, text, std::path::Path::new("."))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let mut sim = scene::build(
+        name,
+        text,
+        &vesselsim_io::SceneDir::new(std::path::Path::new(".")),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
     sim.prepare();
     sim
 }

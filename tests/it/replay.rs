@@ -24,8 +24,6 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use vesselsim::batch::{run_with_trace, RunLimits};
-use vesselsim::scene;
-use vesselsim::trace::ToolTrace;
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::console::{replay, Pacing, ReplayOptions};
 use vesselsim_clients::proto::messages::Role;
@@ -44,8 +42,8 @@ fn golden_path() -> PathBuf {
 }
 
 fn batch(trace: &str) -> Value {
-    let mut sim = scene::load_scene(&config(&format!("scenes/{SCENE}"))).unwrap();
-    let tr = ToolTrace::read(&config(&format!("traces/{trace}"))).unwrap();
+    let mut sim = vesselsim_io::load_scene(&config(&format!("scenes/{SCENE}"))).unwrap();
+    let tr = vesselsim_io::trace::read(&config(&format!("traces/{trace}"))).unwrap();
     let steps = (tr.span().1 / sim.dt()).ceil() as u64;
     let r = run_with_trace(
         SCENE,
@@ -191,7 +189,7 @@ fn live_replay_over_tcp_and_shared_memory_matches_the_batch_run() {
     let golden: Value =
         serde_json::from_str(&std::fs::read_to_string(golden_path()).unwrap()).unwrap();
     let g = &golden[trace];
-    let tr = ToolTrace::read(&config(&format!("traces/{trace}"))).unwrap();
+    let tr = vesselsim_io::trace::read(&config(&format!("traces/{trace}"))).unwrap();
     for transport in ["tcp", "shm"] {
         let instance = format!("replay-{}-{transport}", std::process::id());
         let server = Server::start(&instance);

@@ -1,8 +1,6 @@
 //! Every scene shipped in `config/scenes/` builds from a clean checkout and
 //! runs a few steps finitely: a newcomer's first command must work.
 
-use vesselsim::scene;
-
 #[test]
 fn every_shipped_scene_builds_and_steps() {
     let dir = vesselsim_tests::workspace_root().join("config/scenes");
@@ -12,7 +10,7 @@ fn every_shipped_scene_builds_and_steps() {
         if path.extension().and_then(|e| e.to_str()) != Some("toml") {
             continue;
         }
-        let mut sim = scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+        let mut sim = vesselsim_io::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
         let steps = if sim.mesh.nodes().len() > 20_000 {
             1
         } else {

@@ -13,22 +13,21 @@
 //! in the wrong slot of VTK's order overlaps or inverts pieces.
 use serde_json::Value;
 use std::process::Command;
-use vesselsim::scene;
 
 #[test]
 fn vtk_reads_our_quadratic_tetrahedra_with_their_volume_and_displacement() {
     let root = vesselsim_tests::workspace_root();
     let mut sim =
-        scene::load_scene(&root.join("config/scenes/tet_fem_linear_p2_468.toml")).unwrap();
+        vesselsim_io::load_scene(&root.join("config/scenes/tet_fem_linear_p2_468.toml")).unwrap();
     for _ in 0..20 {
         sim.step().unwrap();
     }
     let path = std::env::temp_dir().join(format!("vesselsim-p2-{}.vtu", std::process::id()));
     let disp = sim.displacements();
-    vesselsim::mesh::io::write_vtu(
+    vesselsim_io::mesh::write_vtu(
         &path,
         sim.mesh.nodes(),
-        vesselsim::mesh::io::CellsRef::of(&sim.mesh),
+        vesselsim_io::mesh::CellsRef::of(&sim.mesh),
         &[("displacement", &disp)],
     )
     .unwrap();

@@ -10,7 +10,6 @@
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use vesselsim::trace::ToolTrace;
 use vesselsim_clients::cli::{Ending, EXIT_STATUS};
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::console::{self, Pacing, ReplayOptions};
@@ -61,7 +60,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
         }
     }
     let trace = match (&cli.trace, &cli.script) {
-        (Some(t), _) => ToolTrace::read(t).map_err(|e| e.to_string())?,
+        (Some(t), _) => vesselsim_io::trace::read(t).map_err(|e| e.to_string())?,
         (None, Some(name)) => console::scripted(name).ok_or_else(|| {
             format!(
                 "--script {name}: unknown; expected one of {:?}",

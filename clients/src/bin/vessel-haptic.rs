@@ -13,7 +13,6 @@ use clap::Parser;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use vesselsim::trace::ToolTrace;
 use vesselsim_clients::cli::Ending;
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::haptic::{DeviceConfig, HapticConfig};
@@ -75,7 +74,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
     .check()
     .map_err(|e| format!("--rate/--config: {e}"))?;
     let trace = match &cli.trace {
-        Some(t) => Some(ToolTrace::read(t).map_err(|e| e.to_string())?),
+        Some(t) => Some(vesselsim_io::trace::read(t).map_err(|e| e.to_string())?),
         None => None,
     };
     let duration = cli

@@ -48,7 +48,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Cmd::Check { file } => {
-            let t = vesselsim::trace::ToolTrace::read(&file).map_err(|e| e.to_string())?;
+            let t = vesselsim_io::trace::read(&file).map_err(|e| e.to_string())?;
             let r = &t.report;
             println!(
                 "{}: ok: {} samples over {:.3} s (from t = {} s in the file's clock); {} rows read, {} repeated times dropped, {} backward times dropped, {} dropouts skipped{}",

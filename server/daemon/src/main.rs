@@ -271,7 +271,7 @@ fn check_cmd(args: CheckArgs) -> Result<ExitCode> {
         (1..=100_000).contains(&steps),
         "--steps {steps}: expected 1 to 100000"
     );
-    let mut sim = scene::load_scene(path)?;
+    let mut sim = vesselsim_io::load_scene(path)?;
     for w in &sim.info.warnings {
         eprintln!("warning: {w}");
     }
@@ -333,7 +333,7 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
         trace,
     } = args;
     let path = path.as_path();
-    let mut sim = scene::load_scene(path)?;
+    let mut sim = vesselsim_io::load_scene(path)?;
     let trace = match &trace {
         None => None,
         Some(t) => {
@@ -343,7 +343,7 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
                 t.display(),
                 path.display()
             );
-            Some(vesselsim::trace::ToolTrace::read(t)?)
+            Some(vesselsim_io::trace::read(t)?)
         }
     };
     if let Some(dt) = dt {
@@ -503,7 +503,11 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
             dir: PathBuf::from("."),
         },
     };
-    let sim = scene::build(&source.origin, &source.text, &source.dir)?;
+    let sim = scene::build(
+        &source.origin,
+        &source.text,
+        &vesselsim_io::SceneDir::new(&source.dir),
+    )?;
     for w in &sim.info.warnings {
         tracing::warn!("{w}");
     }
@@ -597,10 +601,10 @@ fn print_summary(r: &BatchReport) {
 
 fn write_output(path: &Path, sim: &Simulation) -> Result<()> {
     let disp = sim.displacements();
-    vesselsim::mesh::io::write_vtu(
+    vesselsim_io::mesh::write_vtu(
         path,
         sim.mesh.nodes(),
-        vesselsim::mesh::io::CellsRef::of(&sim.mesh),
+        vesselsim_io::mesh::CellsRef::of(&sim.mesh),
         &[("displacement", &disp)],
     )
     .with_context(|| format!("writing {}", path.display()))

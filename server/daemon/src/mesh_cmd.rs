@@ -8,11 +8,12 @@ use crate::rounded::rounded;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use vesselsim::mesh::io::gmsh_writer::{write_gmsh41, GroupCells, PhysicalGroup};
-use vesselsim::mesh::io::DataArray;
 use vesselsim::mesh::wall::{self, Thickness, Wall, WallSpec};
-use vesselsim::mesh::{io, Mesh, TriMesh};
+use vesselsim::mesh::{Mesh, TriMesh};
 use vesselsim::Real;
+use vesselsim_io::mesh as io;
+use vesselsim_io::mesh::gmsh_writer::{write_gmsh41, GroupCells, PhysicalGroup};
+use vesselsim_io::mesh::DataArray;
 
 #[derive(clap::Subcommand, Debug)]
 pub enum MeshCommand {
@@ -386,5 +387,6 @@ fn print_wall(w: &Wall, spec: &WallSpec, u: &str) {
 }
 
 fn write_wall(out: &Path, w: &Wall) -> Result<()> {
-    std::fs::write(out, w.gmsh_text()).with_context(|| format!("writing {}", out.display()))
+    std::fs::write(out, vesselsim_io::mesh::gmsh_writer::wall_text(w))
+        .with_context(|| format!("writing {}", out.display()))
 }

@@ -110,8 +110,12 @@ fn replay(file: &Path, trace: &ToolTrace, rate: Real, instants: usize) -> Result
     let text = std::fs::read_to_string(file)
         .with_context(|| format!("{}: cannot read", file.display()))?;
     let dir = file.parent().unwrap_or(Path::new("."));
-    let mut sim = scene::build(&file.display().to_string(), &text, dir)
-        .with_context(|| format!("{}", file.display()))?;
+    let mut sim = scene::build(
+        &file.display().to_string(),
+        &text,
+        &vesselsim_io::SceneDir::new(dir),
+    )
+    .with_context(|| format!("{}", file.display()))?;
     anyhow::ensure!(
         sim.contact.is_some(),
         "{}: the scene has no [tool]; the study renders the tool's force",
@@ -190,7 +194,7 @@ pub fn run(args: &MultirateArgs) -> Result<ExitCode> {
             "--rates {r}: expected a rate in Hz that divides {HAPTIC_HZ}"
         );
     }
-    let trace = ToolTrace::read(&args.trace).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let trace = vesselsim_io::trace::read(&args.trace).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (t0, t1) = trace.span();
     anyhow::ensure!(
         t0 <= 0.0 && t1 >= 0.01,

@@ -16,7 +16,7 @@ pub fn run(scene_path: &Path) -> Result<ExitCode> {
             .context("progress bar template")?
             .progress_chars("=> "),
     );
-    let sim = vesselsim::scene::load_scene_with_progress(scene_path, &mut |fraction, stage| {
+    let sim = vesselsim_io::load_scene_with_progress(scene_path, &mut |fraction, stage| {
         bar.set_position((fraction.clamp(0.0, 1.0) * 1000.0) as u64);
         bar.set_message(stage.to_string());
     });

@@ -584,7 +584,7 @@ fn run(spec: PointSpec) -> Result<Run> {
     let mut sim = scene::build(
         &format!("sweep {} {model}", p.name()),
         &text,
-        Path::new("."),
+        &vesselsim_io::SceneDir::new("."),
     )
     .with_context(|| format!("sweep scene {} {model} {mesh:?}", p.name()))?;
     let probe = probe_nodes(p, &sim);
@@ -1118,7 +1118,11 @@ pub fn response_curves(models: &[&str], youngs: &[Real], forces: &[Real]) -> Res
             let mut curve = vec![(0.0, 0.0)];
             for &f in forces {
                 let text = response_scene(model, e, f);
-                let mut sim = scene::build("response", &text, Path::new("."))?;
+                let mut sim = scene::build(
+                    "response",
+                    &text,
+                    &vesselsim_io::SceneDir::new(Path::new(".")),
+                )?;
                 // The outer node at +x, mid-length: move the load there.
                 let node = sim
                     .mesh
@@ -1163,7 +1167,11 @@ pub fn scaling(models: &[&str], sizes: &[[usize; 3]], steps: u64) -> Result<Vec<
         let mut pts = Vec::new();
         for &[around, along, through] in sizes {
             let text = scaling_scene(model, [around, along, through]);
-            let mut sim = scene::build("scaling", &text, Path::new("."))?;
+            let mut sim = scene::build(
+                "scaling",
+                &text,
+                &vesselsim_io::SceneDir::new(Path::new(".")),
+            )?;
             eprintln!("… scaling {model}: {} nodes", sim.mesh.nodes().len());
             sim.prepare();
             sim.step()
@@ -1433,7 +1441,12 @@ mod tests {
             Solver::Multigrid(1e-6),
             1e-3,
         ));
-        let mut sim = scene::build("family", &text, Path::new(".")).unwrap();
+        let mut sim = scene::build(
+            "family",
+            &text,
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .unwrap();
         sim.prepare();
         sim.step().unwrap();
         assert_eq!(sim.integrator.solver_stats().preconditioner, "multigrid");

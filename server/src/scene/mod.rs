@@ -1,6 +1,7 @@
 //! Scenes: the TOML schema ([`config`]), node selections ([`select`]) and
 //! the builder ([`build`]) that turns a scene into a [`crate::sim::Simulation`],
-//! building only what the scene names.
+//! building only what the scene names, and the files a scene names as
+//! the builder receives them ([`files`]).
 //!
 //! Units: `[mesh] unit` (m, cm or mm) applies to the mesh's coordinates
 //! (file or generator) and to the geometry of selections (boxes, spheres,
@@ -10,7 +11,9 @@
 pub mod build;
 pub mod check;
 pub mod config;
+pub mod files;
 pub mod select;
 
-pub use build::{build, load_scene, load_scene_with_progress, SceneError};
+pub use build::{build, SceneError};
 pub use config::SceneConfig;
+pub use files::{NoFiles, SceneFiles};

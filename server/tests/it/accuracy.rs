@@ -88,8 +88,12 @@ fn lame_tube_matches_plane_strain_and_converges() {
     let mut errors = Vec::new();
     let mut sizes = Vec::new();
     for (around, along, through) in [(12, 10, 2), (24, 20, 4), (48, 40, 8)] {
-        let sim = scene::build("lame", &tube_scene(around, along, through), Path::new("."))
-            .expect("scene builds");
+        let sim = scene::build(
+            "lame",
+            &tube_scene(around, along, through),
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .expect("scene builds");
         let x = static_solution(&sim);
         let u = mean_radial(&sim, &x, a, 1e-9, 0.03, 1e-9);
         let err = (u - exact).abs() / exact;
@@ -132,7 +136,8 @@ value = 1.0e3
 select = { cylinder = { point = [0, 0, 0], axis = [0, 0, 1], r_max = 1.0001 } }
 "#;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let sim = scene::build("svfsi", scene_text, dir).expect("svFSI scene builds");
+    let sim = scene::build("svfsi", scene_text, &vesselsim_io::SceneDir::new(dir))
+        .expect("svFSI scene builds");
     assert!(matches!(sim.mesh, Mesh::Tet(_)));
     assert_eq!(sim.mesh.nodes().len(), 22377);
     let x = static_solution(&sim);

@@ -89,7 +89,12 @@ select = { open_ends = true }
         "tensor-mass-stvk",
         "fem-corotational",
     ] {
-        let sim = scene::build(model, &membrane_tube(model, fixed), Path::new(".")).unwrap();
+        let sim = scene::build(
+            model,
+            &membrane_tube(model, fixed),
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .unwrap();
         let x = settle(&sim);
         let u = mid_radial(&sim, &x, 0.03);
         let err = (u - laplace).abs() / laplace;
@@ -112,7 +117,7 @@ fn mass_spring_lands_near_fem_and_the_distance_is_printed() {
         let text = std::fs::read_to_string(dir.join(name))
             .unwrap()
             .replace("value = 2.0e3", "value = 2.0e3\nfollow = false");
-        scene::build(name, &text, &dir).unwrap()
+        scene::build(name, &text, &vesselsim_io::SceneDir::new(&dir)).unwrap()
     };
     for (ms, fem, z) in [
         ("tet_mass_spring_468.toml", "tet_fem_linear_468.toml", 0.015),
@@ -145,7 +150,7 @@ fn identity_projector_stiffens_a_point_load_on_the_membrane_tube() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/tri_tensor_mass_252.toml");
     let text = std::fs::read_to_string(&file).unwrap();
     let text = &text[..text.find("[[load]]").unwrap()];
-    let sim = scene::build("tube", text, Path::new(".")).unwrap();
+    let sim = scene::build("tube", text, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
     let Mesh::Tri(m) = &sim.mesh else {
         panic!("triangle scene")
     };

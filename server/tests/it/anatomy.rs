@@ -16,12 +16,13 @@ use vesselsim::scene;
 fn the_reduced_aorta_carries_the_quadratic_walls_energy_through_the_pulse() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/scenes");
     let reduced_file = dir.join("aorta_bifurcation_reduced.toml");
-    let mut reduced = scene::load_scene(&reduced_file).unwrap();
+    let mut reduced = vesselsim_io::load_scene(&reduced_file).unwrap();
     let full_text = std::fs::read_to_string(dir.join("aorta_bifurcation.toml"))
         .unwrap()
         .replace("aorta_wall.msh", "aorta_wall_p2.msh");
-    let mut full = scene::build("aorta_p2", &full_text, &dir).unwrap();
-    let mut linear = scene::load_scene(&dir.join("aorta_bifurcation.toml")).unwrap();
+    let mut full =
+        scene::build("aorta_p2", &full_text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
+    let mut linear = vesselsim_io::load_scene(&dir.join("aorta_bifurcation.toml")).unwrap();
     for _ in 0..146 {
         reduced.step().unwrap();
         full.step().unwrap();

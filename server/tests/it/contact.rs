@@ -50,7 +50,12 @@ fn sphere(radius: Real, stiffness: Real, damping: Real) -> String {
 }
 
 fn sim(text: &str) -> Simulation {
-    build("contact-test", text, Path::new(".")).unwrap_or_else(|e| panic!("{e}"))
+    build(
+        "contact-test",
+        text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn pose(sim: &mut Simulation, x: Real, y: Real, z: Real) {
@@ -342,7 +347,8 @@ fn a_mapped_collision_mesh_pushes_like_the_own_surface() {
     let tool_mapped = format!("{tool_own}\ncollision_mesh = \"inner.obj\"");
     let force = |tool: &str| {
         let text = scene(0.0006, tool, "");
-        let mut s = build("contact-test", &text, &dir).unwrap_or_else(|e| panic!("{e}"));
+        let mut s = build("contact-test", &text, &vesselsim_io::SceneDir::new(&dir))
+            .unwrap_or_else(|e| panic!("{e}"));
         pose(&mut s, centre_for(0.4e-3), 0.0, Z0);
         for _ in 0..400 {
             s.step().expect("step refused");
@@ -402,10 +408,14 @@ fn bad_tool_tables_are_refused_with_the_field_and_value() {
         ),
     ];
     for (tool, field) in cases {
-        let err = build("contact-test", &scene(0.0006, tool, ""), Path::new("."))
-            .err()
-            .unwrap_or_else(|| panic!("accepted: {tool}"))
-            .to_string();
+        let err = build(
+            "contact-test",
+            &scene(0.0006, tool, ""),
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .err()
+        .unwrap_or_else(|| panic!("accepted: {tool}"))
+        .to_string();
         assert!(err.contains(field), "{err} does not name {field}");
     }
 }
@@ -498,7 +508,7 @@ fn multigrid_feels_the_wall_as_the_factor_does() {
 fn a_pose_jump_pushes_the_wall_and_the_release_leaves_no_force() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../config/scenes/tet_tensor_mass_468_tool.toml");
-    let mut s = vesselsim::scene::load_scene(&path).unwrap();
+    let mut s = vesselsim_io::load_scene(&path).unwrap();
     let outer = s
         .mesh
         .nodes()
@@ -726,10 +736,14 @@ fn a_wall_following_the_retracting_tool_does_not_chatter_at_a_slower_physics() {
     let file = root.join("config/scenes/tet_tensor_mass_468_tool.toml");
     let text = std::fs::read_to_string(&file).unwrap();
     let trace =
-        vesselsim::trace::ToolTrace::read(&root.join("config/traces/catheter_probe_468.csv"))
-            .unwrap();
+        vesselsim_io::trace::read(&root.join("config/traces/catheter_probe_468.csv")).unwrap();
     for dt in [1e-3, 2e-3, 5e-3] {
-        let mut s = build("probe", &text, file.parent().unwrap()).unwrap();
+        let mut s = build(
+            "probe",
+            &text,
+            &vesselsim_io::SceneDir::new(file.parent().unwrap()),
+        )
+        .unwrap();
         s.set_dt(dt).unwrap();
         let mut hint = 0;
         let (mut held, mut release) = (0.0f64, Vec::new());

@@ -50,7 +50,7 @@ fn implicit_euler_never_gains_energy_without_loads() {
         let mut sim = scene::build(
             "energy",
             &tube(model, "implicit-euler", "dt = 1e-3"),
-            Path::new("."),
+            &vesselsim_io::SceneDir::new("."),
         )
         .unwrap();
         bend(&mut sim);
@@ -83,7 +83,7 @@ fn symplectic_euler_with_a_small_step_conserves_energy() {
         let mut sim = scene::build(
             "energy",
             &tube(model, "explicit-euler", "dt = 5e-7"),
-            Path::new("."),
+            &vesselsim_io::SceneDir::new("."),
         )
         .unwrap();
         bend(&mut sim);
@@ -145,7 +145,12 @@ select = {{ box = {{ min = [{bmin}, -1e9, {zmin}], max = [{bmax}, 1e9, {zmax}] }
         )
     };
     let run = |unit: &str, s: Real| {
-        let mut sim = scene::build(unit, &scene_in(unit, s), Path::new(".")).unwrap();
+        let mut sim = scene::build(
+            unit,
+            &scene_in(unit, s),
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .unwrap();
         let mut iters = Vec::new();
         for _ in 0..30 {
             iters.push(sim.step().expect("step refused").cg_iterations);
@@ -190,7 +195,12 @@ fn dynamic_run_settles_to_the_static_solution() {
     use vesselsim::physics::statics::solve_static;
     let text = tube("tensor-mass", "implicit-euler", "dt = 1e-3\nrayleigh_mass = 200.0")
         + "[[load]]\nkind = \"force\"\nvalue = [1e-3, 0, 0]\nselect = { box = { min = [-1, -1, 0.0119], max = [1, 1, 1] } }\n";
-    let mut sim = scene::build("settle", &text, Path::new(".")).unwrap();
+    let mut sim = scene::build(
+        "settle",
+        &text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     let mut x = sim.state.x.clone();
     solve_static(
         &sim.system,
@@ -244,7 +254,8 @@ fn ic0_and_block_jacobi_agree_and_ic0_needs_fewer_iterations() {
         .replace("max_iterations = 1000", "max_iterations = 5000");
     let run = |pc: &str| {
         let text = base.replace("[solver]", &format!("[solver]\npreconditioner = \"{pc}\""));
-        let mut sim = scene::build(pc, &text, Path::new(".")).unwrap();
+        let mut sim =
+            scene::build(pc, &text, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
         // Past the start-up transient: the steady regime a running
         // simulation spends its life in.
         for _ in 0..150 {
@@ -287,7 +298,8 @@ fn direct_cholesky_step_matches_cg_to_tight_tolerance() {
         let text = base.replace("kind = \"tensor-mass\"", &format!("kind = \"{model}\""));
         let run = |solver: &str| {
             let t = text.replace("linear = \"cg\"", solver);
-            let mut sim = scene::build(solver, &t, Path::new(".")).unwrap();
+            let mut sim =
+                scene::build(solver, &t, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
             for _ in 0..5 {
                 sim.step().expect("step refused");
             }

@@ -7,7 +7,6 @@
 use proptest::prelude::*;
 use std::path::Path;
 use vesselsim::scene;
-use vesselsim::trace::ToolTrace;
 
 fn shipped(rel: &str) -> String {
     std::fs::read_to_string(
@@ -50,12 +49,12 @@ proptest! {
     #[test]
     fn trace_reader_never_panics(text in "\\PC{0,300}", edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..6), cut in any::<usize>()) {
         let p = Path::new("fuzz.csv");
-        if let Err(e) = ToolTrace::parse(p, &text) {
+        if let Err(e) = vesselsim_io::trace::parse(p, &text) {
             prop_assert!(e.to_string().starts_with("fuzz.csv"));
         }
         let head: String = shipped("traces/catheter_probe_468.csv").lines().take(40).collect::<Vec<_>>().join("\n");
         let m = mutate(&head, &edits, cut);
-        match ToolTrace::parse(p, &m) {
+        match vesselsim_io::trace::parse(p, &m) {
             Ok(t) => {
                 // Whatever it accepted is usable: times increase from 0.
                 prop_assert!(t.samples[0].t == 0.0);

@@ -10,11 +10,11 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use vesselsim::mesh::io::read_mesh;
 use vesselsim::mesh::orient::{capped_volume, lumen_winding};
 use vesselsim::mesh::Mesh;
 use vesselsim::scene;
 use vesselsim::Vec3;
+use vesselsim_io::mesh::read_mesh;
 
 fn carotid() -> (Vec<Vec3>, Vec<[usize; 3]>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -55,7 +55,12 @@ fn inflate(path: &Path, side: &str) -> (Vec<Vec3>, Vec<String>) {
         "[mesh]\nfile = \"{}\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"tensor-mass\"\nbending = true\n[solver]\ndt = 1e-3\nrayleigh_mass = 200.0\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\n{side}",
         path.file_name().unwrap().to_str().unwrap()
     );
-    let mut sim = scene::build("carotid.toml", &text, path.parent().unwrap()).unwrap();
+    let mut sim = scene::build(
+        "carotid.toml",
+        &text,
+        &vesselsim_io::SceneDir::new(path.parent().unwrap()),
+    )
+    .unwrap();
     for _ in 0..100 {
         sim.step().expect("step refused");
     }

@@ -1,13 +1,13 @@
-//! Integration tests of `vesselsim::mesh::io`: every third-party mesh in
+//! Integration tests of `vesselsim_io::mesh`: every third-party mesh in
 //! `config/meshes/` loads with the counts and extents its SOURCE.txt states;
 //! small hand-written files in every text format (and a few binary ones)
 //! read back exactly; bad files fail with errors naming the file and the
 //! place; `write_vtu` → `read_mesh` round-trips.
 
 use std::path::{Path, PathBuf};
-use vesselsim::mesh::io::{read_mesh, write_pvd, write_vtu, CellsRef};
 use vesselsim::mesh::{Mesh, MeshError};
 use vesselsim::Vec3;
+use vesselsim_io::mesh::{read_mesh, write_pvd, write_vtu, CellsRef};
 
 fn meshes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes")

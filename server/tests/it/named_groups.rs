@@ -50,7 +50,12 @@ name = \"r1\"
 select = {{ group = \"rim_1\" }}
 "
     );
-    let sim = scene::build("tube.toml", &text, Path::new(".")).unwrap();
+    let sim = scene::build(
+        "tube.toml",
+        &text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     let x = sim.mesh.nodes();
     // 12 around × 5 along on each cylinder; 12 around × 3 through on each end.
     assert_eq!(probe(&sim, "in").len(), 60);
@@ -100,7 +105,11 @@ fn a_made_wall_is_clamped_and_loaded_by_name() {
     )
     .unwrap();
     let dir = temp_dir("made");
-    std::fs::write(dir.join("wall.msh"), w.gmsh_text()).unwrap();
+    std::fs::write(
+        dir.join("wall.msh"),
+        vesselsim_io::mesh::gmsh_writer::wall_text(&w),
+    )
+    .unwrap();
     let text = r#"
 [mesh]
 file = "wall.msh"
@@ -126,7 +135,7 @@ name = "inner"
 select = { surface = "inner" }
 "#;
     std::fs::write(dir.join("scene.toml"), text).unwrap();
-    let mut sim = scene::load_scene(&dir.join("scene.toml")).unwrap();
+    let mut sim = vesselsim_io::load_scene(&dir.join("scene.toml")).unwrap();
     let inner = probe(&sim, "inner").to_vec();
     assert_eq!(inner.len(), lumen.nodes.len());
     let rest = sim.mesh.nodes().to_vec();
@@ -158,7 +167,11 @@ select = { surface = "inner" }
 #[test]
 fn an_unknown_name_lists_the_known_ones() {
     let text = format!("{TUBE}\n[[fixed]]\nselect = {{ group = \"rim_7\" }}\n");
-    let e = match scene::build("tube.toml", &text, Path::new(".")) {
+    let e = match scene::build(
+        "tube.toml",
+        &text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    ) {
         Ok(_) => panic!("rim_7 accepted"),
         Err(e) => e.to_string(),
     };

@@ -33,7 +33,12 @@ fn default_scene(model: &str, follow: Option<bool>) -> Simulation {
             &format!("kind = \"pressure\"\nfollow = {f}"),
         );
     }
-    scene::build("default-16kPa.toml", &text, &dir).unwrap()
+    scene::build(
+        "default-16kPa.toml",
+        &text,
+        &vesselsim_io::SceneDir::new(&dir),
+    )
+    .unwrap()
 }
 
 /// Mean radial displacement of the inner nodes at mid-length.

@@ -288,7 +288,7 @@ fn gmsh_and_vtk_quadratic_tetrahedra_read_back_in_one_node_order() {
     for (name, text) in [("p2.msh", msh), ("p2.vtk", vtk)] {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
-        let read = match vesselsim::mesh::io::read_mesh(&path).unwrap() {
+        let read = match vesselsim_io::mesh::read_mesh(&path).unwrap() {
             vesselsim::mesh::Mesh::Tet(t) => t,
             other => panic!("{name}: {other:?}"),
         };
@@ -308,7 +308,8 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
         .join("../config/scenes/tet_fem_linear_p2_468.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let dir = path.parent().unwrap();
-    let mut sim = vesselsim::scene::build("p2.toml", &text, dir).unwrap();
+    let mut sim =
+        vesselsim::scene::build("p2.toml", &text, &vesselsim_io::SceneDir::new(dir)).unwrap();
     assert_eq!(sim.info.element_kind.name(), "tetrahedron10");
     let mass: Real = sim.system.mass.iter().sum();
     assert!(sim.system.mass.iter().all(|&m| m > 0.0));
@@ -326,7 +327,8 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
     assert!(sim.is_finite() && sim.max_displacement() > 0.0);
     for kind in ["fem-corotational", "fem-stvk"] {
         let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
-        let mut other = vesselsim::scene::build("p2.toml", &t, dir).unwrap();
+        let mut other =
+            vesselsim::scene::build("p2.toml", &t, &vesselsim_io::SceneDir::new(dir)).unwrap();
         assert_eq!(other.info.model, kind);
         for _ in 0..5 {
             other.step().expect(kind);
@@ -338,7 +340,7 @@ fn a_quadratic_scene_runs_fem_linear_and_refuses_the_edge_models() {
     }
     for kind in ["tensor-mass", "mass-spring", "tensor-mass-stvk"] {
         let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
-        let err = vesselsim::scene::build("p2.toml", &t, dir)
+        let err = vesselsim::scene::build("p2.toml", &t, &vesselsim_io::SceneDir::new(dir))
             .err()
             .expect(kind)
             .to_string();
@@ -519,7 +521,8 @@ fn fem_stvk_on_linear_tetrahedra_is_tensor_mass_stvk() {
     let dir = path.parent().unwrap();
     let run = |kind: &str| {
         let t = text.replace("kind = \"fem-linear\"", &format!("kind = \"{kind}\""));
-        let mut sim = vesselsim::scene::build("p1.toml", &t, dir).unwrap();
+        let mut sim =
+            vesselsim::scene::build("p1.toml", &t, &vesselsim_io::SceneDir::new(dir)).unwrap();
         for _ in 0..5 {
             sim.step().expect(kind);
         }

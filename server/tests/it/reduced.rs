@@ -42,8 +42,12 @@ fn indent_full(mesh: &str) -> String {
 }
 
 fn build(name: &str, text: &str) -> Simulation {
-    let mut sim = scene::build(name, text, std::path::Path::new("."))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let mut sim = scene::build(
+        name,
+        text,
+        &vesselsim_io::SceneDir::new(std::path::Path::new(".")),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
     sim.prepare();
     sim
 }
@@ -373,7 +377,11 @@ fn bad_reduced_sections_are_refused_with_the_field_named() {
         ),
     ];
     for (text, field, what) in cases {
-        let err = match scene::build("bad.toml", &text, std::path::Path::new(".")) {
+        let err = match scene::build(
+            "bad.toml",
+            &text,
+            &vesselsim_io::SceneDir::new(std::path::Path::new(".")),
+        ) {
             Ok(_) => panic!("{field}: accepted"),
             Err(e) => e.to_string(),
         };
@@ -447,7 +455,8 @@ fn each_load_keeps_its_waveform_in_the_reduced_model() {
     let with_waves = |text: String| text.replace(INDENT_LOAD, loads);
     let fine_mesh = tube(36, 24, 2, 1);
     let build_in = |name: &str, text: &str| {
-        let mut s = scene::build(name, text, &dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut s = scene::build(name, text, &vesselsim_io::SceneDir::new(&dir))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
         s.prepare();
         s
     };

@@ -1,4 +1,4 @@
-//! The reduced models' cache (`physics/reduced/cache.rs`): keyed by what
+//! The reduced models' cache (`server/io/src/cache.rs`): keyed by what
 //! the model's content depends on, and versioned by what computes it.
 //!
 //! - The same fine mesh generated, or read from a file we wrote of it,
@@ -13,13 +13,12 @@
 
 use serde_json::Value;
 use vesselsim::mesh::generate::{tube_tet, TubeSpec};
-use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::Mesh;
 use vesselsim::physics::integrate::Integrator;
-use vesselsim::physics::reduced::cache;
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
 use vesselsim::{Real, Vec3};
+use vesselsim_io::mesh::{write_vtu, CellsRef};
 
 const FINE: &str = "{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = 24, along = 8, through = 1 }";
 
@@ -38,8 +37,12 @@ fn scene_text(fine: &str) -> String {
 /// The scene built, and the cache file its notes name (kept in, or read
 /// from).
 fn build(name: &str, text: &str) -> (Simulation, String) {
-    let sim = scene::build(name, text, std::path::Path::new("."))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let sim = scene::build(
+        name,
+        text,
+        &vesselsim_io::SceneDir::new(std::path::Path::new(".")),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
     let file = sim
         .info
         .warnings
@@ -108,7 +111,7 @@ fn the_offline_stage_matches_the_fingerprint_of_this_cache_version() {
     let model = m.model();
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/it/reduced_fingerprint.json");
-    let magic = String::from_utf8_lossy(cache::MAGIC).to_string();
+    let magic = String::from_utf8_lossy(vesselsim_io::cache::MAGIC).to_string();
     // Sign-free summaries of everything the offline stage computes: the
     // eigenvalues, each load's static compliance in the basis (Σ gᵢ²/λᵢ),
     // and the residual compliance's trace.

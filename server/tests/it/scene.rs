@@ -4,10 +4,10 @@
 
 use std::path::{Path, PathBuf};
 use vesselsim::guard::Divergence;
-use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::{generate, Mesh};
 use vesselsim::physics::load::Load;
 use vesselsim::scene::{self, SceneError};
+use vesselsim_io::mesh::{write_vtu, CellsRef};
 
 const BASE: &str = r#"
 [mesh]
@@ -21,7 +21,11 @@ kind = "tensor-mass"
 "#;
 
 fn err(text: &str) -> String {
-    match scene::build("scene.toml", text, Path::new(".")) {
+    match scene::build(
+        "scene.toml",
+        text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    ) {
         Ok(_) => panic!("expected an error for:\n{text}"),
         Err(e) => e.to_string(),
     }
@@ -44,7 +48,7 @@ fn run_steps(
     Vec<vesselsim::Vec3>,
     Vec<vesselsim::Vec3>,
 ) {
-    let mut sim = scene::build(name, text, Path::new(".")).unwrap();
+    let mut sim = scene::build(name, text, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
     let report = vesselsim::batch::run(
         name,
         &mut sim,
@@ -150,7 +154,7 @@ fn relative_mesh_paths_resolve_against_the_scene_folder() {
     );
     let path = dir.join("scene.toml");
     std::fs::write(&path, text).unwrap();
-    let sim = scene::load_scene(&path).expect("scene with a relative mesh path");
+    let sim = vesselsim_io::load_scene(&path).expect("scene with a relative mesh path");
     assert_eq!(sim.mesh.nodes().len(), 12 * 5 * 2);
     // mm → m on load.
     let rmax = sim
@@ -161,7 +165,9 @@ fn relative_mesh_paths_resolve_against_the_scene_folder() {
         .fold(0.0, f64::max);
     assert!((rmax - 0.0036).abs() < 1e-12, "{rmax}");
     // A missing scene file names itself.
-    let e = scene::load_scene(&dir.join("missing.toml")).err().unwrap();
+    let e = vesselsim_io::load_scene(&dir.join("missing.toml"))
+        .err()
+        .unwrap();
     assert!(matches!(e, SceneError::Io { .. }) && e.to_string().contains("missing.toml"));
 }
 
@@ -172,7 +178,7 @@ fn non_finite_mesh_coordinates_are_rejected_with_the_node() {
     std::fs::write(dir.join("bad.vtk"), text).unwrap();
     let scene_text = BASE.replace("generate = {", "file = \"bad.vtk\"\n#");
     std::fs::write(dir.join("s.toml"), scene_text).unwrap();
-    let e = scene::load_scene(&dir.join("s.toml"))
+    let e = vesselsim_io::load_scene(&dir.join("s.toml"))
         .err()
         .expect("NaN must be rejected")
         .to_string();
@@ -184,14 +190,14 @@ fn non_finite_mesh_coordinates_are_rejected_with_the_node() {
 
 #[test]
 fn only_what_the_scene_names_is_built() {
-    let sim = scene::build("s", BASE, Path::new(".")).unwrap();
+    let sim = scene::build("s", BASE, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
     assert!(sim.system.loads.is_empty());
     assert!(sim.probes.is_empty());
     assert!(sim.system.fixed.constrained().is_empty());
     let with = format!(
         "{BASE}[[load]]\nkind = \"gravity\"\n[[fixed]]\nselect = {{ open_ends = true }}\naxes = [\"z\"]\n"
     );
-    let sim = scene::build("s", &with, Path::new(".")).unwrap();
+    let sim = scene::build("s", &with, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
     assert_eq!(sim.system.loads.len(), 1);
     assert!(
         matches!(sim.system.loads[0], Load::Gravity { acceleration, .. } if acceleration.z == -9.81)
@@ -205,7 +211,7 @@ fn only_what_the_scene_names_is_built() {
 fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
     let bent = BASE.replace("through = 1 }", "through = 2, bend_radius = 0.02 }")
         + "[[fixed]]\nselect = { open_ends = true }\n";
-    let sim = scene::build("s", &bent, Path::new(".")).unwrap();
+    let sim = scene::build("s", &bent, &vesselsim_io::SceneDir::new(Path::new("."))).unwrap();
     assert_eq!(sim.system.fixed.constrained().len(), 2 * 12 * 3);
     let spec = generate::TubeSpec {
         inner_radius: 0.003,
@@ -235,7 +241,8 @@ fn open_ends_of_a_bent_tube_and_a_triangle_tube() {
     let ok = BASE
         .replace("tube-tet", "tube-tri")
         .replace("density = 1060.0", "density = 1060.0\nthickness = 0.0006");
-    let sim = scene::build("s", &ok, Path::new(".")).expect("membrane scene");
+    let sim = scene::build("s", &ok, &vesselsim_io::SceneDir::new(Path::new(".")))
+        .expect("membrane scene");
     assert_eq!(sim.mesh.nodes().len(), 12 * 5);
     // Options that do not fit the mesh are refused by name.
     let e = err(&BASE.replace(
@@ -297,7 +304,7 @@ fn carotid(model: &str, bending: bool, follow: bool, extra: &str) -> vesselsim::
     let text = format!(
         "[mesh]\nfile = \"carotids.stl\"\nunit = \"mm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\nthickness = 0.0005\n[model]\nkind = \"{model}\"\nbending = {bending}\n[solver]\ndt = 1e-3\n{extra}\n[[fixed]]\nselect = {{ open_ends = true }}\n[[load]]\nkind = \"pressure\"\nvalue = 1.0e3\nfollow = {follow}\n"
     );
-    scene::build("carotid.toml", &text, &dir).unwrap()
+    scene::build("carotid.toml", &text, &vesselsim_io::SceneDir::new(&dir)).unwrap()
 }
 
 fn warned(sim: &vesselsim::sim::Simulation, about: &str) -> bool {
@@ -433,7 +440,7 @@ fn multigrid_moves_the_tube_as_the_factor_does_and_reports_its_levels() {
 fn multigrid_on_a_mesh_without_a_tube_grid_is_refused_by_name() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/svfsi_pipe_wall_tet");
     let text = "[mesh]\nfile = \"mesh-complete.mesh.vtu\"\nunit = \"cm\"\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\npreconditioner = \"multigrid\"\n";
-    let e = match scene::build("pipe.toml", text, &dir) {
+    let e = match scene::build("pipe.toml", text, &vesselsim_io::SceneDir::new(&dir)) {
         Ok(_) => panic!("a file mesh has no tube grid"),
         Err(e) => e.to_string(),
     };
@@ -450,7 +457,12 @@ fn multigrid_on_a_mesh_without_a_tube_grid_is_refused_by_name() {
     assert!(e.contains("solver.preconditioner"), "{e}");
     // The same tetrahedral tube generated is accepted.
     let ok = format!("{BASE}[solver]\npreconditioner = \"multigrid\"\n");
-    assert!(scene::build("scene.toml", &ok, Path::new(".")).is_ok());
+    assert!(scene::build(
+        "scene.toml",
+        &ok,
+        &vesselsim_io::SceneDir::new(Path::new("."))
+    )
+    .is_ok());
 }
 
 #[test]
@@ -512,7 +524,12 @@ fn numbers_outside_what_can_run_are_refused_with_field_value_and_range() {
 #[test]
 fn simulation_time_is_counted_not_summed() {
     let text = "[mesh]\ngenerate = { kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.02, around = 8, along = 3, through = 1 }\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = { open_ends = true }\n";
-    let mut sim = scene::build("clock.toml", text, Path::new(".")).unwrap();
+    let mut sim = scene::build(
+        "clock.toml",
+        text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     for _ in 0..200 {
         sim.step().unwrap();
     }

@@ -7,9 +7,9 @@
 use crate::common;
 
 use std::path::{Path, PathBuf};
-use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::scene;
 use vesselsim::{Real, Vec3};
+use vesselsim_io::mesh::{write_vtu, CellsRef};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vesselsim-schedule-{}-{name}", std::process::id()));
@@ -67,7 +67,7 @@ motion = {{ file = "press.csv" }}
         top_hi = h + 1e-9
     );
     std::fs::write(dir.join("scene.toml"), text).unwrap();
-    let mut sim = scene::load_scene(&dir.join("scene.toml")).unwrap();
+    let mut sim = vesselsim_io::load_scene(&dir.join("scene.toml")).unwrap();
     for _ in 0..1500 {
         sim.step().unwrap();
     }
@@ -136,7 +136,12 @@ fn a_pulsed_tube_follows_the_pressure() {
     let held = format!(
         "{TUBE}\n[[load]]\nkind = \"pressure\"\nvalue = {sys}\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_min = 0.0, r_max = 0.00301 }} }}\n"
     );
-    let mut s = scene::build("held.toml", &held, Path::new(".")).unwrap();
+    let mut s = scene::build(
+        "held.toml",
+        &held,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     for _ in 0..600 {
         s.step().unwrap();
     }
@@ -149,7 +154,12 @@ fn a_pulsed_tube_follows_the_pressure() {
     let pulsed = format!(
         "{TUBE}\n[[load]]\nkind = \"pressure\"\nselect = {{ cylinder = {{ point = [0, 0, 0], axis = [0, 0, 1], r_min = 0.0, r_max = 0.00301 }} }}\nwaveform = {{ pulse = {{ diastolic = {dia}, systolic = {sys}, heart_rate = 60 }} }}\n"
     );
-    let mut p = scene::build("pulsed.toml", &pulsed, Path::new(".")).unwrap();
+    let mut p = scene::build(
+        "pulsed.toml",
+        &pulsed,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     let pulse = vesselsim::physics::schedule::Pulse {
         diastolic: dia,
         systolic: sys,
@@ -181,7 +191,11 @@ fn a_pulsed_tube_follows_the_pressure() {
 }
 
 fn err(text: &str) -> String {
-    match scene::build("scene.toml", text, Path::new(".")) {
+    match scene::build(
+        "scene.toml",
+        text,
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    ) {
         Ok(_) => panic!("expected an error for:\n{text}"),
         Err(e) => e.to_string(),
     }

@@ -45,7 +45,12 @@ const TOP: &str = "select = { box = { min = [-1, -1, 0.0199999], max = [1, 1, 0.
 /// uniaxial answer `u = (−ν t x / E, −ν t y / E, t z / E)`, relative to
 /// the top's axial displacement.
 fn uniaxial_error(order: u8, load: &str, t: Real) -> Real {
-    let mut sim = scene::build("uniaxial", &uniaxial_scene(order, load), Path::new(".")).unwrap();
+    let mut sim = scene::build(
+        "uniaxial",
+        &uniaxial_scene(order, load),
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
     let rest = sim.mesh.nodes().to_vec();
     let mut x = rest.clone();
     let cg = CgSettings {
@@ -131,7 +136,12 @@ fn a_bell_traction_carries_its_total_on_a_curved_quadratic_wall() {
     };
     let mut errors = Vec::new();
     for (around, along) in [(24, 8), (48, 16), (96, 32)] {
-        let sim = scene::build("bell", &text(around, along), Path::new(".")).unwrap();
+        let sim = scene::build(
+            "bell",
+            &text(around, along),
+            &vesselsim_io::SceneDir::new(Path::new(".")),
+        )
+        .unwrap();
         let mut f = vec![Vec3::zeros(); sim.mesh.nodes().len()];
         sim.system.loads[0].add_force(sim.mesh.nodes(), &sim.system.mass, 1.0, &mut f);
         let total: Vec3 = f.iter().sum();
@@ -171,7 +181,7 @@ fn bad_tractions_are_refused_naming_the_field() {
             "no whole boundary face",
         ),
     ] {
-        let e = scene::build("bad", &format!("{base}{load}"), Path::new("."))
+        let e = scene::build("bad", &format!("{base}{load}"), &vesselsim_io::SceneDir::new(Path::new(".")))
             .err()
             .unwrap_or_else(|| panic!("{load}: accepted"))
             .to_string();

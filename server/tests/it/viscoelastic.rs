@@ -10,7 +10,6 @@ use crate::common;
 
 use common::{gradient_error, stiffness_error, Rng};
 use std::path::{Path, PathBuf};
-use vesselsim::mesh::io::{write_vtu, CellsRef};
 use vesselsim::mesh::quadratic;
 use vesselsim::mesh::TetMesh;
 use vesselsim::physics::forcefield::tet10::FemCorotationalTet10;
@@ -21,6 +20,7 @@ use vesselsim::physics::linalg::{BlockCsr, CgSettings};
 use vesselsim::physics::statics::solve_static;
 use vesselsim::scene;
 use vesselsim::{Real, Vec3};
+use vesselsim_io::mesh::{write_vtu, CellsRef};
 
 const E0: Real = 5.0e5;
 const H: Real = 0.01;
@@ -132,8 +132,12 @@ fn a_held_block_relaxes_as_its_prony_series_says() {
             "[[fixed]]\nselect = {{ box = {{ min = [-1, -1, {}], max = [1, 1, 1] }} }}\naxes = [\"z\"]\n",
             H - 1e-9
         );
-        let mut sim = scene::build("relax.toml", &block_scene(&file, kind, prony, &extra), &dir)
-            .unwrap_or_else(|e| panic!("{e}"));
+        let mut sim = scene::build(
+            "relax.toml",
+            &block_scene(&file, kind, prony, &extra),
+            &vesselsim_io::SceneDir::new(&dir),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
         let rest = sim.mesh.nodes().to_vec();
         let top: Vec<usize> = (0..rest.len())
             .filter(|&i| (rest[i].z - H).abs() < 1e-9)
@@ -200,7 +204,8 @@ fn a_standard_linear_solid_creeps_along_its_compliance() {
     let creep = |t: Real| sigma * (1.0 / e_inf - (1.0 / e_inf - 1.0 / E0) * (-t / tau_c).exp());
     for kind in ["fem-linear", "fem-corotational"] {
         let text = block_scene(&file, kind, "[{ fraction = 0.5, tau = 0.05 }]", &load);
-        let mut sim = scene::build("creep.toml", &text, &dir).unwrap();
+        let mut sim =
+            scene::build("creep.toml", &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
         let rest = sim.mesh.nodes().to_vec();
         let top: Vec<usize> = (0..rest.len())
             .filter(|&i| (rest[i].z - H).abs() < 1e-9)
@@ -328,7 +333,7 @@ fn bad_prony_terms_are_refused_by_name() {
         ("fem-linear", "[{ fraction = 0.2, time = 0.1 }]", "time"),
     ] {
         let text = block_scene(&file, kind, prony, "");
-        match scene::build("bad.toml", &text, &dir) {
+        match scene::build("bad.toml", &text, &vesselsim_io::SceneDir::new(&dir)) {
             Ok(_) => panic!("{prony} with {kind} was accepted"),
             Err(e) => assert!(e.to_string().contains(field), "{e}"),
         }

@@ -6,12 +6,12 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use vesselsim::mesh::generate::{tube_tri, TubeSpec};
-use vesselsim::mesh::io::{gmsh, read_mesh};
 use vesselsim::mesh::orient::capped_volume;
 use vesselsim::mesh::wall::intersect::self_intersections;
 use vesselsim::mesh::wall::{self, Faces, Thickness, WallSpec};
 use vesselsim::mesh::{Mesh, TriMesh};
 use vesselsim::{Real, Vec3};
+use vesselsim_io::mesh::{gmsh, read_mesh};
 
 fn tube(around: usize, along: usize, bend: Option<Real>) -> (TriMesh, Real, Real) {
     let spec = TubeSpec {
@@ -263,7 +263,7 @@ fn the_gmsh_file_reads_back_with_its_groups() {
     let (surface, _, _) = tube(12, 4, None);
     for order in [1u8, 2] {
         let w = wall::build(&surface, &spec(0.5, 2, order)).unwrap();
-        let text = w.gmsh_text();
+        let text = vesselsim_io::mesh::gmsh_writer::wall_text(&w);
         let (mesh, read) = gmsh::parse_gmsh_groups(text.as_bytes(), Path::new("wall.msh")).unwrap();
         let Mesh::Tet(m) = mesh else {
             panic!("not a tet mesh")
@@ -435,7 +435,7 @@ fn a_thickness_per_vertex_survives_remeshing() {
 /// and reads back on the same nodes, exactly.
 #[test]
 fn a_point_array_is_carried_onto_the_wall_and_into_the_file() {
-    use vesselsim::mesh::io::{read_mesh_file, DataArray};
+    use vesselsim_io::mesh::{read_mesh_file, DataArray};
     let (surface, _, _) = tube(24, 10, None);
     let law = |z: Real| 400.0 + 25.0 * z;
     let layers = 2;
@@ -476,7 +476,7 @@ fn a_point_array_is_carried_onto_the_wall_and_into_the_file() {
             "vesselsim-wall-array-{}-{order}.msh",
             std::process::id()
         ));
-        std::fs::write(&path, w.gmsh_text()).unwrap();
+        std::fs::write(&path, vesselsim_io::mesh::gmsh_writer::wall_text(&w)).unwrap();
         let read = read_mesh_file(&path).unwrap();
         let back = read
             .arrays

@@ -10,12 +10,12 @@ use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use vesselsim::mesh::io::{read_mesh_file, MeshFile};
 use vesselsim::mesh::{Mesh, TetMesh};
 use vesselsim::physics::linalg::CgSettings;
 use vesselsim::physics::statics::solve_static;
 use vesselsim::scene;
 use vesselsim::{Real, Vec3};
+use vesselsim_io::mesh::{read_mesh_file, MeshFile};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vesselsim-props-{}-{name}", std::process::id()));
@@ -57,7 +57,7 @@ fn field(p: Vec3) -> Real {
     1.0 + p.x + 2.0 * p.y + 3.0 * p.z
 }
 
-fn array<'a>(arrays: &'a [vesselsim::mesh::io::DataArray], name: &str) -> &'a [Real] {
+fn array<'a>(arrays: &'a [vesselsim_io::mesh::DataArray], name: &str) -> &'a [Real] {
     &arrays
         .iter()
         .find(|a| a.name == name)
@@ -202,7 +202,7 @@ VECTORS v float\n1 0 0 0 1 0 0 0 1\n";
         "[mesh]\nfile = \"{}\"\n[material]\nyoung_modulus = {{ array = \"label\" }}\npoisson_ratio = 0.3\ndensity = 1000.0\nthickness = 0.001\n[model]\nkind = \"fem-linear\"\n[solver]\ndt = 1e-3\n[[fixed]]\nselect = {{ all = true }}\n",
         odd.display()
     );
-    let e = scene::build("odd.toml", &scene_text, &dir)
+    let e = scene::build("odd.toml", &scene_text, &vesselsim_io::SceneDir::new(&dir))
         .err()
         .unwrap()
         .to_string();
@@ -287,7 +287,7 @@ select = {{ box = {{ min = [{lo}, -1, -1], max = [1, 1, 1] }} }}
                 file = file.display(),
                 lo = l - 1e-9
             );
-            let sim = scene::build("bar.toml", &text, &dir).unwrap();
+            let sim = scene::build("bar.toml", &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
             let mut x = sim.state.x.clone();
             let r = solve_static(&sim.system, &mut x, 1e-12, 4, CG);
             assert!(r.relative_residual < 1e-10, "{stem} {kind}: {r:?}");
@@ -401,7 +401,7 @@ select = {{ box = {{ min = [{lo}, {top}, -1], max = [1, 1, 1] }} }}
         mid_hi = w / 2.0 + 1e-9,
         top = w - 1e-9,
     );
-    let sim = scene::build("strip.toml", &text, &dir).unwrap();
+    let sim = scene::build("strip.toml", &text, &vesselsim_io::SceneDir::new(&dir)).unwrap();
     let mut x = sim.state.x.clone();
     let r = solve_static(&sim.system, &mut x, 1e-12, 4, CG);
     assert!(r.relative_residual < 1e-10, "{r:?}");
@@ -475,10 +475,15 @@ kind = "gravity"
     let from_array = scene::build(
         "a.toml",
         &scene_text(r#"{ array = "half", scale = 2e6 }"#),
-        &dir,
+        &vesselsim_io::SceneDir::new(&dir),
     )
     .unwrap();
-    let from_number = scene::build("n.toml", &scene_text("1e6"), &dir).unwrap();
+    let from_number = scene::build(
+        "n.toml",
+        &scene_text("1e6"),
+        &vesselsim_io::SceneDir::new(&dir),
+    )
+    .unwrap();
     let mass: Real = from_array.system.mass.iter().sum();
     let expected = rho(&Vec3::new(l / 2.0, 0.0, 0.0)) * l * w * w;
     assert!(
@@ -531,11 +536,14 @@ fn bad_arrays_are_refused_by_name() {
         )
     };
     let on_file = format!("file = \"{}\"", file.display());
-    let refused =
-        |young: &str, mesh: &str| match scene::build("s.toml", &scene_with(young, mesh), &dir) {
-            Ok(_) => panic!("{young} was accepted"),
-            Err(e) => e.to_string(),
-        };
+    let refused = |young: &str, mesh: &str| match scene::build(
+        "s.toml",
+        &scene_with(young, mesh),
+        &vesselsim_io::SceneDir::new(&dir),
+    ) {
+        Ok(_) => panic!("{young} was accepted"),
+        Err(e) => e.to_string(),
+    };
     let e = refused(r#"{ array = "missing" }"#, &on_file);
     assert!(
         e.contains("s.toml")

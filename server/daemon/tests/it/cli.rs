@@ -71,7 +71,7 @@ fn run_json_reports_the_named_fields() {
     assert!(dx > 1e-6, "probe dx = {dx}");
     assert!(j["max_displacement_m"].as_f64().unwrap() >= dx);
     // The .vtu holds the rest mesh; ParaView warps it by `displacement`.
-    let mesh = vesselsim::mesh::io::read_mesh(&out_vtu).expect("written .vtu reads back");
+    let mesh = vesselsim_io::mesh::read_mesh(&out_vtu).expect("written .vtu reads back");
     assert_eq!(mesh.nodes().len(), 468);
     let text = std::fs::read(&out_vtu).unwrap();
     assert!(String::from_utf8_lossy(&text).contains("Name=\"displacement\""));

@@ -309,7 +309,7 @@ fn the_thickness_can_come_from_a_point_array() {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let (mesh, groups) = vesselsim::mesh::io::read_mesh_groups(&out).unwrap();
+    let (mesh, groups) = vesselsim_io::mesh::read_mesh_groups(&out).unwrap();
     let nodes = mesh.nodes();
     let inner = &groups.iter().find(|g| g.name == "inner").unwrap().nodes;
     assert_eq!(inner.len(), n_points);

@@ -7,7 +7,6 @@ use crate::common;
 
 use common::Server;
 use std::path::Path;
-use vesselsim::trace::ToolTrace;
 use vesselsim_clients::connection::Connection;
 use vesselsim_clients::console::{replay, Pacing, ReplayOptions};
 use vesselsim_clients::record::{self, Recorder};
@@ -23,7 +22,7 @@ fn a_recorded_session_lists_every_frame_and_replays() {
         &out,
     )
     .unwrap();
-    let trace = ToolTrace::read(
+    let trace = vesselsim_io::trace::read(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/traces/catheter_probe_468.csv"),
     )
     .unwrap();

@@ -54,7 +54,7 @@ fn the_renderer_writes_a_series_paraview_can_open_and_a_snapshot() {
     assert_eq!(files.len(), 8, "{pvd}");
     for f in &files {
         let path = dir.join(f);
-        let mesh = vesselsim::mesh::io::read_mesh(&path).unwrap();
+        let mesh = vesselsim_io::mesh::read_mesh(&path).unwrap();
         assert_eq!(mesh.nodes().len(), report.vertices);
         assert_eq!(mesh.num_elements(), report.triangles);
         // Binary appended data follows the XML header: search the bytes.

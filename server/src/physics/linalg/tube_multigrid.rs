@@ -787,7 +787,6 @@ fn cycle(levels: &mut [Level]) {
 mod tests {
     use super::*;
     use crate::physics::linalg::{dot, Cg, CgSettings, Preconditioner};
-    use std::path::Path;
 
     /// The implicit-Euler matrix `M + h² K` (fixed nodes projected out) of
     /// a thin-walled tensor-mass tube, its free mask and rest positions.
@@ -800,7 +799,7 @@ mod tests {
         let text = format!(
             "[mesh]\ngenerate = {{ kind = \"tube-tet\", inner_radius = 0.003, wall = 0.0006, length = 0.03, around = {around}, along = {along}, through = {through} }}\n[material]\nyoung_modulus = 5.0e5\npoisson_ratio = 0.45\ndensity = 1060.0\n[model]\nkind = \"tensor-mass\"\n[solver]\ndt = 1e-3\n{fixed}"
         );
-        let sim = crate::scene::build("mg", &text, Path::new(".")).unwrap();
+        let sim = crate::scene::build("mg", &text, &crate::scene::NoFiles).unwrap();
         let sys = &sim.system;
         let x = sim.state.x.clone();
         let mut a = sys.pattern.clone();

@@ -3,7 +3,8 @@
 //! static response to each of the scene's loads ([`ritz::RitzBasis`]) —
 //! stepped by the same implicit Euler in those coordinates
 //! ([`modal_euler::ModalEuler`]) and shown on a coarse mesh whose nodes
-//! it moves. Built offline once per scene content ([`cache`]); `vesseld
+//! it moves. Built offline once per scene content and kept by a
+//! [`store::ReducedStore`] (on disk: `vesselsim_io::cache`); `vesseld
 //! reduce --scene S` does it with a progress bar.
 //!
 //! Two kinds: the reduced linear model (`fem-linear`, `tensor-mass`),
@@ -20,10 +21,10 @@
 //! basis carries plus the linear residual compliance at the touchable
 //! nodes (see BENCHMARKS.md, *Reduced model*).
 
-pub mod cache;
 pub mod modal_euler;
 pub mod ritz;
 pub mod snapshots;
+pub mod store;
 pub mod stvk;
 
 pub use modal_euler::{ModalEuler, ModalModel};

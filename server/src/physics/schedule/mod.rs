@@ -17,10 +17,9 @@
 //! the waveform at the end of the step (where backward Euler evaluates).
 
 mod motion;
-mod waveform;
 
+pub use crate::waveform::{Pulse, Waveform};
 pub use motion::{Motion, MovingClamp};
-pub use waveform::{Pulse, Waveform, WaveformError};
 
 use super::system::{MechanicalSystem, State};
 use crate::Real;

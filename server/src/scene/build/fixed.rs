@@ -7,9 +7,8 @@ use crate::physics::constraint::FixedNodes;
 use crate::physics::schedule::{Motion, MovingClamp};
 use crate::scene::config::{Axis, FixedConfig, MotionConfig};
 use crate::scene::select::select;
-use crate::trace::ToolTrace;
+use crate::scene::SceneFiles;
 use crate::{Real, Vec3};
-use std::path::Path;
 
 /// The fixed nodes, and the sets among them that move.
 pub(super) fn build(
@@ -18,7 +17,7 @@ pub(super) fn build(
     mesh: &Mesh,
     groups: &[NodeGroup],
     unit: Real,
-    dir: &Path,
+    files: &dyn SceneFiles,
     masses: &[Real],
 ) -> Result<(FixedNodes, Vec<MovingClamp>), SceneError> {
     let mut fixed = FixedNodes::none(masses.len());
@@ -34,7 +33,7 @@ pub(super) fn build(
         let held = axes(f.axes.as_deref());
         fixed.fix(&nodes, held);
         if let Some(m) = &f.motion {
-            moving.push(clamp(origin, k, m, nodes, held, mesh, unit, dir)?);
+            moving.push(clamp(origin, k, m, nodes, held, mesh, unit, files)?);
         }
     }
     let massless: Vec<usize> = (0..masses.len()).filter(|&i| masses[i] <= 0.0).collect();
@@ -54,13 +53,14 @@ fn clamp(
     held: [bool; 3],
     mesh: &Mesh,
     unit: Real,
-    dir: &Path,
+    files: &dyn SceneFiles,
 ) -> Result<MovingClamp, SceneError> {
     let rest = mesh.nodes();
     let motion = match (&m.file, m.velocity) {
         (Some(file), _) => Motion::Trace(
-            ToolTrace::read(&dir.join(file))
-                .map_err(|e| invalid(origin, format!("fixed[{k}].motion.file"), e.to_string()))?,
+            files
+                .trace(file)
+                .map_err(|e| invalid(origin, format!("fixed[{k}].motion.file"), e))?,
         ),
         (None, Some(v)) => Motion::Velocity(Vec3::from(v)),
         (None, None) => unreachable!("check::scene requires one motion source"),

@@ -13,8 +13,8 @@ use crate::physics::traction::{nodal_forces, Profile};
 use crate::scene::check::DEFAULT_GRAVITY;
 use crate::scene::config::{LoadConfig, ModelKind, PressureSide, Select, WaveformConfig};
 use crate::scene::select::{faces_within, select};
+use crate::scene::SceneFiles;
 use crate::{Real, Vec3};
-use std::path::Path;
 
 /// What `build` makes: the loads, their waveforms (by load index), and
 /// notes about the surfaces they act on (each naming its `load[k]`).
@@ -29,11 +29,12 @@ fn waveform(
     origin: &str,
     k: usize,
     w: &WaveformConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
 ) -> Result<Waveform, SceneError> {
     match (&w.file, &w.pulse) {
-        (Some(file), _) => Waveform::read(&dir.join(file))
-            .map_err(|e| invalid(origin, format!("load[{k}].waveform.file"), e.to_string())),
+        (Some(file), _) => files
+            .waveform(file)
+            .map_err(|e| invalid(origin, format!("load[{k}].waveform.file"), e)),
         (None, Some(p)) => Ok(Waveform::Pulse {
             pulse: Pulse {
                 diastolic: p.diastolic,
@@ -53,7 +54,7 @@ pub(super) fn build(
     mesh: &Mesh,
     groups: &[NodeGroup],
     unit: Real,
-    dir: &Path,
+    files: &dyn SceneFiles,
     kind: ModelKind,
     density: &PerElement<Real>,
 ) -> Result<BuiltLoads, SceneError> {
@@ -63,7 +64,7 @@ pub(super) fn build(
     let all = Select::All(true);
     for (k, l) in loads.iter().enumerate() {
         if let Some(w) = l.waveform() {
-            waveforms.push((k, waveform(origin, k, w, dir)?));
+            waveforms.push((k, waveform(origin, k, w, files)?));
         }
         let selected = |sel: &Option<Select>| {
             let sel = sel.as_ref().unwrap_or(&all);

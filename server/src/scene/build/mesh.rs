@@ -3,9 +3,9 @@
 //! may name (a collision or a visual mesh).
 
 use super::{invalid, SceneError};
-use crate::mesh::io::{FileArrays, MeshFile};
-use crate::mesh::{generate, io, validate, Mesh, NodeGroup, TriMesh};
+use crate::mesh::{generate, validate, FileArrays, Mesh, MeshFile, NodeGroup, TriMesh};
 use crate::scene::config::{Generate, SceneConfig};
+use crate::scene::SceneFiles;
 use crate::Real;
 use std::path::Path;
 
@@ -28,7 +28,7 @@ pub(super) struct Mechanical {
 pub(super) fn mechanical(
     origin: &str,
     cfg: &SceneConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
 ) -> Result<Mechanical, SceneError> {
     let mesh_err = |cause| SceneError::Mesh {
         origin: origin.to_string(),
@@ -49,9 +49,8 @@ pub(super) fn mechanical(
             format!("{origin}: generated tube-tri"),
         ),
         (Some(file), None) => {
-            let path = dir.join(file);
-            let read = io::read_mesh_file(&path).map_err(mesh_err)?;
-            (read, path.display().to_string())
+            let read = files.mesh(file).map_err(mesh_err)?;
+            (read, files.name(file))
         }
         (None, None) => {
             return Err(invalid(
@@ -89,12 +88,14 @@ pub(super) fn surface(
     origin: &str,
     field: &str,
     file: &Path,
-    dir: &Path,
+    files: &dyn SceneFiles,
     unit: Real,
 ) -> Result<TriMesh, SceneError> {
-    let path = dir.join(file);
-    let mesh = io::read_mesh(&path).map_err(|e| invalid(origin, field, e.to_string()))?;
-    let mut surface = match mesh {
+    let path = files.name(file);
+    let read = files
+        .mesh(file)
+        .map_err(|e| invalid(origin, field, e.to_string()))?;
+    let mut surface = match read.mesh {
         Mesh::Tri(t) => t,
         Mesh::Tet(t) => {
             let faces = t.boundary_faces();
@@ -108,7 +109,7 @@ pub(super) fn surface(
         return Err(invalid(
             origin,
             field,
-            format!("{}: no triangles; expected a surface mesh", path.display()),
+            format!("{path}: no triangles; expected a surface mesh"),
         ));
     }
     if let Some(i) = surface
@@ -119,7 +120,7 @@ pub(super) fn surface(
         return Err(invalid(
             origin,
             field,
-            format!("{}: node {i} is not finite", path.display()),
+            format!("{path}: node {i} is not finite"),
         ));
     }
     if let Some((t, _)) = surface
@@ -132,8 +133,7 @@ pub(super) fn surface(
             origin,
             field,
             format!(
-                "{}: triangle {t} names a node past the {} given",
-                path.display(),
+                "{path}: triangle {t} names a node past the {} given",
                 surface.nodes.len()
             ),
         ));

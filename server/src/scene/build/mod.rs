@@ -17,6 +17,7 @@ mod visual;
 mod warnings;
 
 use super::config::{SceneConfig, Select};
+use super::files::SceneFiles;
 use super::select::select;
 use crate::guard::{Guard, GuardSettings};
 use crate::mesh::groups::named_groups;
@@ -27,7 +28,7 @@ use crate::physics::schedule::Schedule;
 use crate::physics::system::{MechanicalSystem, State};
 use crate::sim::{Probe, SceneInfo, Simulation};
 use crate::{Real, Vec3};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -50,17 +51,6 @@ pub enum SceneError {
     Mesh { origin: String, cause: MeshError },
 }
 
-/// Reads a scene file and builds it (relative mesh paths resolve against
-/// the scene's folder).
-pub fn load_scene(path: &Path) -> Result<Simulation, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
-        path: path.to_path_buf(),
-        cause,
-    })?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    build(&path.display().to_string(), &text, dir)
-}
-
 /// Parses TOML text only (no mesh work), naming `origin` in errors.
 pub fn parse(origin: &str, text: &str) -> Result<SceneConfig, SceneError> {
     toml::from_str(text).map_err(|e| SceneError::Toml {
@@ -70,10 +60,11 @@ pub fn parse(origin: &str, text: &str) -> Result<SceneConfig, SceneError> {
 }
 
 /// Builds a simulation from scene text. `origin` names the scene in errors;
-/// `dir` is where relative mesh files are looked up.
-pub fn build(origin: &str, text: &str, dir: &Path) -> Result<Simulation, SceneError> {
+/// `files` gives the files it names (meshes, waveforms, traces) and keeps
+/// its reduced model.
+pub fn build(origin: &str, text: &str, files: &dyn SceneFiles) -> Result<Simulation, SceneError> {
     let cfg = parse(origin, text)?;
-    build_config(origin, &cfg, dir)
+    build_config(origin, &cfg, files)
 }
 
 pub(super) fn invalid(
@@ -89,40 +80,24 @@ pub(super) fn invalid(
 }
 
 /// Builds from a parsed scene.
-pub fn build_config(origin: &str, cfg: &SceneConfig, dir: &Path) -> Result<Simulation, SceneError> {
-    build_config_with(origin, cfg, dir, &mut |_, _| {})
-}
-
-/// Reads a scene file and builds it, telling `progress(fraction, stage)`
-/// how an offline stage (a `[reduced]` model not yet cached) advances.
-pub fn load_scene_with_progress(
-    path: &Path,
-    progress: &mut dyn FnMut(Real, &str),
+pub fn build_config(
+    origin: &str,
+    cfg: &SceneConfig,
+    files: &dyn SceneFiles,
 ) -> Result<Simulation, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
-        path: path.to_path_buf(),
-        cause,
-    })?;
-    let origin = path.display().to_string();
-    let cfg = parse(&origin, &text)?;
-    build_config_with(
-        &origin,
-        &cfg,
-        path.parent().unwrap_or(Path::new(".")),
-        progress,
-    )
+    build_config_with(origin, cfg, files, &mut |_, _| {})
 }
 
 /// [`build_config`], with an offline stage's progress told to `progress`.
 pub fn build_config_with(
     origin: &str,
     cfg: &SceneConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<Simulation, SceneError> {
     super::check::scene(origin, cfg)?;
     let unit = cfg.mesh.unit.to_metres();
-    let mechanical = mesh::mechanical(origin, cfg, dir)?;
+    let mechanical = mesh::mechanical(origin, cfg, files)?;
     let material = properties::resolve(origin, &cfg.material, &mechanical)?;
     let mesh::Mechanical {
         mesh,
@@ -139,15 +114,22 @@ pub fn build_config_with(
         &cfg.material.prony,
         cfg.solver.dt,
     )?;
-    let (fixed, clamps) =
-        fixed::build(origin, &cfg.fixed, &mesh, &groups, unit, dir, &model.masses)?;
+    let (fixed, clamps) = fixed::build(
+        origin,
+        &cfg.fixed,
+        &mesh,
+        &groups,
+        unit,
+        files,
+        &model.masses,
+    )?;
     let built = loads::build(
         origin,
         &cfg.load,
         &mesh,
         &groups,
         unit,
-        dir,
+        files,
         cfg.model.kind,
         &material.density,
     )?;
@@ -174,7 +156,7 @@ pub fn build_config_with(
         None => None,
         Some(t) => {
             let thickness = material.thickness.clone().unwrap_or(PerElement::All(0.0));
-            Some(tool::build(origin, t, &mesh, thickness, dir, unit)?)
+            Some(tool::build(origin, t, &mesh, thickness, files, unit)?)
         }
     };
     let touchable = contact
@@ -192,7 +174,7 @@ pub fn build_config_with(
                 origin,
                 cfg,
                 r,
-                dir,
+                files,
                 reduced::Coarse {
                     mesh: &mesh,
                     system: &system,
@@ -216,7 +198,7 @@ pub fn build_config_with(
     let visual = match &cfg.visual {
         None => None,
         Some(v) => {
-            let (model, note) = visual::build(origin, v, &mesh, dir, unit)?;
+            let (model, note) = visual::build(origin, v, &mesh, files, unit)?;
             notes.extend(note);
             Some(model)
         }

@@ -10,7 +10,7 @@
 use super::mesh::Mechanical;
 use super::{invalid, SceneError};
 use crate::limits::{self, Range};
-use crate::mesh::io::DataArray;
+use crate::mesh::DataArray;
 use crate::mesh::Mesh;
 use crate::physics::material::ElementMaterial;
 use crate::physics::per_element::PerElement;

@@ -3,23 +3,24 @@
 //! ([`crate::physics::reduced`]). The fine scene is the same scene with
 //! the fine mesh (its fixed sets and loads selected on it), built by the
 //! same builder; its basis is interpolated at the coarse nodes through
-//! the fine elements' shape functions. Kept on disk by content
-//! ([`cache`]): the first build of a scene pays the offline stage, later
-//! ones read it back.
+//! the fine elements' shape functions. Kept by content in the
+//! [`SceneFiles`]' store: the first build of a scene pays the offline
+//! stage, later ones read it back.
 
 use super::{build_config_with, invalid, SceneError};
 use crate::collision::{BarycentricMapping, CollisionSurface, ContactPatch, VertexSource};
 use crate::mesh::Mesh;
 use crate::physics::reduced::snapshots;
+use crate::physics::reduced::store::{self, Refused};
 use crate::physics::reduced::stvk::{self, ReducedStvk};
-use crate::physics::reduced::{cache, ritz, ModalEuler, ModalModel};
+use crate::physics::reduced::{ritz, ModalEuler, ModalModel};
 use crate::physics::system::MechanicalSystem;
 use crate::scene::config::{
     IntegratorKind, LinearSolverKind, LoadConfig, ModelKind, ReducedConfig, SceneConfig,
     DEFAULT_DERIVATIVE_SEEDS, DEFAULT_SNAPSHOTS,
 };
+use crate::scene::SceneFiles;
 use crate::{Real, Vec3};
-use std::path::Path;
 
 /// The largest multiple of a load a static snapshot may ask for: the
 /// basis is for the loads the scene declares, not ten times them.
@@ -44,7 +45,7 @@ pub(super) fn build(
     origin: &str,
     cfg: &SceneConfig,
     r: &ReducedConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
     coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<(ModalEuler, Vec<String>), SceneError> {
@@ -115,17 +116,18 @@ pub(super) fn build(
             "with [reduced]: expected a clamp at rest (the reduced basis is built for the clamps where they are)",
         ));
     }
-    let key = cache_key(origin, cfg, r, dir, coarse)?;
-    let path = cache::path_for(&key);
+    let store = files.reduced();
+    let key = cache_key(origin, cfg, r, files, coarse)?;
+    let place = store.location(&key);
     let mut notes = Vec::new();
     let fits = |m: &ModalModel| m.coarse.len() == 3 * mesh.nodes().len() * m.rank();
     // Whoever builds this model first holds its lock; another build of the
     // same scene (a second test, a second server) waits and reads it back
     // instead of paying the offline stage twice.
-    let _building = cache::lock(&path);
-    let kept = match cache::read(&path) {
+    let _building = store.lock(&key);
+    let kept = match store.read(&key) {
         Ok(m) if fits(&m) => Ok(m),
-        Ok(_) => Err(cache::Refused::Unusable(
+        Ok(_) => Err(Refused::Unusable(
             "it does not fit the scene's coarse mesh".into(),
         )),
         Err(why) => Err(why),
@@ -133,38 +135,31 @@ pub(super) fn build(
     let model = match kept {
         Ok(m) => {
             progress(1.0, "read from the cache");
-            notes.push(format!("{origin}: [reduced]: read from {}", path.display()));
+            notes.push(format!("{origin}: [reduced]: read from {place}"));
             m
         }
         Err(why) => {
-            if let cache::Refused::Unusable(why) = why {
+            if let Refused::Unusable(why) = why {
                 notes.push(format!(
-                    "{origin}: [reduced]: {} refused: {why}; building it again",
-                    path.display()
+                    "{origin}: [reduced]: {place} refused: {why}; building it again"
                 ));
             }
             let t0 = std::time::Instant::now();
-            let (m, offline) = compute(origin, cfg, r, dir, coarse, progress)?;
+            let (m, offline) = compute(origin, cfg, r, files, coarse, progress)?;
             notes.extend(offline);
-            match cache::write(&path, &m) {
+            let took = t0.elapsed().as_secs_f64();
+            match store.write(&key, &m) {
                 Ok(()) => notes.push(format!(
-                    "{origin}: [reduced]: built in {:.1} s and kept in {}",
-                    t0.elapsed().as_secs_f64(),
-                    path.display()
+                    "{origin}: [reduced]: built in {took:.1} s and kept in {place}"
                 )),
                 Err(e) => notes.push(format!(
-                    "{origin}: [reduced]: built in {:.1} s; not kept ({}: {e})",
-                    t0.elapsed().as_secs_f64(),
-                    path.display()
+                    "{origin}: [reduced]: built in {took:.1} s; not kept ({place}: {e})"
                 )),
             }
-            if let Some(dir) = path.parent() {
-                for gone in cache::evict(dir, cache::max_bytes(), &path) {
-                    notes.push(format!(
-                        "{origin}: [reduced]: the cache is over its bound; evicted {}, the least recently used",
-                        gone.display()
-                    ));
-                }
+            for gone in store.evict(&key) {
+                notes.push(format!(
+                    "{origin}: [reduced]: the cache is over its bound; evicted {gone}, the least recently used"
+                ));
             }
             m
         }
@@ -194,15 +189,15 @@ fn cache_key(
     origin: &str,
     cfg: &SceneConfig,
     r: &ReducedConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
     coarse: Coarse,
 ) -> Result<String, SceneError> {
     let (fine_origin, fine_cfg) = fine_scene(origin, cfg, r);
-    let fine = super::mesh::mechanical(&fine_origin, &fine_cfg, dir)?;
+    let fine = super::mesh::mechanical(&fine_origin, &fine_cfg, files)?;
     let fine_material = super::properties::resolve(&fine_origin, &fine_cfg.material, &fine)?;
     let settings = format!(
         "{}\n{:?}\n{:?}\n{:?}\nmodes {} derivatives {:?} snapshots {:?}\npatch {:?}",
-        String::from_utf8_lossy(cache::MAGIC),
+        String::from_utf8_lossy(files.reduced().version()),
         cfg.model,
         cfg.fixed,
         cfg.load,
@@ -219,7 +214,7 @@ fn cache_key(
         .iter()
         .flat_map(|&j| (j as u64).to_le_bytes())
         .collect();
-    Ok(cache::key(&[
+    Ok(store::key(&[
         settings.as_bytes(),
         coarse_mesh.as_bytes(),
         fine_mesh.as_bytes(),
@@ -247,7 +242,7 @@ fn compute(
     origin: &str,
     cfg: &SceneConfig,
     r: &ReducedConfig,
-    dir: &Path,
+    files: &dyn SceneFiles,
     coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<(ModalModel, Vec<String>), SceneError> {
@@ -258,7 +253,7 @@ fn compute(
         touchable,
     } = coarse;
     let (fine_origin, fine_cfg) = fine_scene(origin, cfg, r);
-    let fine = build_config_with(&fine_origin, &fine_cfg, dir, &mut |_, _| {})?;
+    let fine = build_config_with(&fine_origin, &fine_cfg, files, &mut |_, _| {})?;
     let Mesh::Tet(fine_mesh) = &fine.mesh else {
         return Err(invalid(
             origin,
@@ -316,7 +311,7 @@ fn compute(
     let fine_material = super::properties::resolve(
         &fine_origin,
         &fine_cfg.material,
-        &super::mesh::mechanical(&fine_origin, &fine_cfg, dir)?,
+        &super::mesh::mechanical(&fine_origin, &fine_cfg, files)?,
     )?;
     let young = &fine_material.young_modulus;
     let reference = young.range(fine_mesh.tets.len()).1;

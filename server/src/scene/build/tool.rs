@@ -7,15 +7,15 @@ use crate::mesh::Mesh;
 use crate::physics::contact::{PenaltyLaw, MAX_CONTACT_NODES};
 use crate::physics::per_element::PerElement;
 use crate::scene::config::{ToolConfig, ToolShapeKind};
+use crate::scene::SceneFiles;
 use crate::{Real, Vec3};
-use std::path::Path;
 
 pub(super) fn build(
     origin: &str,
     t: &ToolConfig,
     mesh: &Mesh,
     thickness: PerElement<Real>,
-    dir: &Path,
+    files: &dyn SceneFiles,
     unit: Real,
 ) -> Result<ToolContact, SceneError> {
     let shape = match (t.shape, t.length) {
@@ -25,7 +25,7 @@ pub(super) fn build(
     let surface = match &t.collision_mesh {
         None => CollisionSurface::of_mesh(mesh, thickness),
         Some(file) => {
-            let s = surface(origin, "tool.collision_mesh", file, dir, unit)?;
+            let s = surface(origin, "tool.collision_mesh", file, files, unit)?;
             CollisionSurface::mapped(&s, mesh)
         }
     };

@@ -5,8 +5,8 @@ use super::{mesh::surface, SceneError};
 use crate::collision::{Aabb, BarycentricMapping, VisualModel};
 use crate::mesh::Mesh;
 use crate::scene::config::VisualConfig;
+use crate::scene::SceneFiles;
 use crate::{Real, Vec3};
-use std::path::Path;
 
 /// The visual model, and a note if some vertex lies outside the mesh (its
 /// motion is then extrapolated).
@@ -14,10 +14,10 @@ pub(super) fn build(
     origin: &str,
     v: &VisualConfig,
     mesh: &Mesh,
-    dir: &Path,
+    files: &dyn SceneFiles,
     unit: Real,
 ) -> Result<(VisualModel, Option<String>), SceneError> {
-    let surface = surface(origin, "visual.mesh", &v.mesh, dir, unit)?;
+    let surface = surface(origin, "visual.mesh", &v.mesh, files, unit)?;
     let mapping = match mesh {
         Mesh::Tet(m) => BarycentricMapping::onto_tets(&surface.nodes, m),
         Mesh::Tri(m) => BarycentricMapping::onto_tris(&surface.nodes, m),

@@ -12,10 +12,11 @@
 //! `$NodeData` views.
 
 use super::DataArray;
-use crate::mesh::MeshError;
-use crate::Vec3;
 use std::fmt::Write as _;
 use std::path::Path;
+use vesselsim_core::mesh::wall::{Faces, Wall};
+use vesselsim_core::mesh::MeshError;
+use vesselsim_core::Vec3;
 
 /// The cells of one physical group.
 #[derive(Debug, Clone, Copy)]
@@ -194,4 +195,30 @@ fn bounds(nodes: &[Vec3], cells: &[Vec<usize>]) -> (Vec3, Vec3) {
     } else {
         (lo, hi)
     }
+}
+
+/// A grown wall as Gmsh 4.1 text: a physical surface per group (3- or
+/// 6-node triangles) and the volume `wall`.
+pub fn wall_text(wall: &Wall) -> String {
+    let elements10 = wall.mesh.elements10();
+    let mut groups: Vec<PhysicalGroup> = wall
+        .groups
+        .iter()
+        .map(|g| PhysicalGroup {
+            name: &g.name,
+            cells: match &g.faces {
+                Faces::Linear(f) => GroupCells::Tris(f),
+                Faces::Quadratic(f) => GroupCells::Tris6(f),
+            },
+        })
+        .collect();
+    groups.push(PhysicalGroup {
+        name: "wall",
+        cells: if wall.mesh.order() == 2 {
+            GroupCells::Tets10(&elements10)
+        } else {
+            GroupCells::Tets(&wall.mesh.tets)
+        },
+    });
+    gmsh41_text(&wall.mesh.nodes, &groups, &wall.point_data)
 }

@@ -17,8 +17,7 @@ pub use clean::{CleanError, CleanReport};
 pub use quality::TetQuality;
 pub use rims::Rim;
 
-use super::io::gmsh_writer::{gmsh41_text, GroupCells, PhysicalGroup};
-use super::io::DataArray;
+use super::DataArray;
 use super::{quadratic, TetMesh, TriMesh};
 use crate::{Real, Vec3};
 use std::collections::HashMap;
@@ -99,34 +98,6 @@ pub struct Wall {
     /// value at its surface vertex (every layer alike), a mid-edge node the
     /// mean of its edge's ends.
     pub point_data: Vec<DataArray>,
-}
-
-impl Wall {
-    /// The wall as Gmsh 4.1 text: a physical surface per group (3- or
-    /// 6-node triangles) and the volume `wall`.
-    pub fn gmsh_text(&self) -> String {
-        let elements10 = self.mesh.elements10();
-        let mut groups: Vec<PhysicalGroup> = self
-            .groups
-            .iter()
-            .map(|g| PhysicalGroup {
-                name: &g.name,
-                cells: match &g.faces {
-                    Faces::Linear(f) => GroupCells::Tris(f),
-                    Faces::Quadratic(f) => GroupCells::Tris6(f),
-                },
-            })
-            .collect();
-        groups.push(PhysicalGroup {
-            name: "wall",
-            cells: if self.mesh.order() == 2 {
-                GroupCells::Tets10(&elements10)
-            } else {
-                GroupCells::Tets(&self.mesh.tets)
-            },
-        });
-        gmsh41_text(&self.mesh.nodes, &groups, &self.point_data)
-    }
 }
 
 /// Why no wall could be made.

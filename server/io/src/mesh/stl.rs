@@ -11,10 +11,10 @@
 //! numbers.
 
 use super::{capacity, Cells, Scanner};
-use crate::mesh::{Mesh, MeshError};
-use crate::Vec3;
 use std::collections::HashMap;
 use std::path::Path;
+use vesselsim_core::mesh::{Mesh, MeshError};
+use vesselsim_core::Vec3;
 
 /// Reads an STL file, welding duplicate vertices.
 pub fn read_stl(path: &Path) -> Result<Mesh, MeshError> {

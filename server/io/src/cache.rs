@@ -27,11 +27,12 @@
 //! fingerprint test in `server/tests/it/reduced_cache.rs` fails until it
 //! is): older files are then rebuilt.
 
-use super::stvk::ReducedStvk;
-use super::ModalModel;
-use crate::Real;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
+use vesselsim::physics::reduced::store::{ReducedStore, Refused};
+use vesselsim::physics::reduced::stvk::ReducedStvk;
+use vesselsim::physics::reduced::ModalModel;
+use vesselsim::Real;
 
 /// The format and algorithm version (see the module's documentation).
 pub const MAGIC: &[u8; 8] = b"VSRM0007";
@@ -39,15 +40,6 @@ pub const MAGIC: &[u8; 8] = b"VSRM0007";
 /// The cache folder's default bound: a few of the largest shipped models
 /// (the 17.6k-node P2 tool scene's is about 20 MB) and many small ones.
 pub const DEFAULT_MAX_BYTES: u64 = 2 << 30;
-
-/// Why a cache file was not used.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Refused {
-    /// There is no file (the model was never built, or was evicted).
-    Missing,
-    /// There is one, but it cannot be used: the reason, for the log.
-    Unusable(String),
-}
 
 /// The cache folder (see the module's documentation).
 pub fn dir() -> PathBuf {
@@ -64,22 +56,55 @@ pub fn dir() -> PathBuf {
     std::env::temp_dir().join("vesselsim")
 }
 
-/// The key of a model built from `parts` (text and file contents).
-pub fn key(parts: &[&[u8]]) -> String {
-    let mut h = Sha256::new();
-    for p in parts {
-        h.update((p.len() as u64).to_le_bytes());
-        h.update(p);
-    }
-    h.finalize()
-        .iter()
-        .take(16)
-        .map(|b| format!("{b:02x}"))
-        .collect()
+/// The file of `key` in the folder `dir`.
+pub fn path_for(dir: &Path, key: &str) -> PathBuf {
+    dir.join(format!("reduced-{key}.bin"))
 }
 
-pub fn path_for(key: &str) -> PathBuf {
-    dir().join(format!("reduced-{key}.bin"))
+/// The cache on disk as the scene builder's store: a folder, bounded.
+#[derive(Debug, Clone)]
+pub struct CacheDir {
+    pub dir: PathBuf,
+    pub max_bytes: u64,
+}
+
+impl CacheDir {
+    /// The folder and bound the environment names (see the module's
+    /// documentation).
+    pub fn from_env() -> Self {
+        CacheDir {
+            dir: dir(),
+            max_bytes: max_bytes(),
+        }
+    }
+
+    fn path(&self, key: &str) -> PathBuf {
+        path_for(&self.dir, key)
+    }
+}
+
+impl ReducedStore for CacheDir {
+    fn version(&self) -> &[u8] {
+        MAGIC
+    }
+    fn location(&self, key: &str) -> String {
+        self.path(key).display().to_string()
+    }
+    fn lock(&self, key: &str) -> Option<Box<dyn std::any::Any>> {
+        lock(&self.path(key)).map(|f| Box::new(f) as Box<dyn std::any::Any>)
+    }
+    fn read(&self, key: &str) -> Result<ModalModel, Refused> {
+        read(&self.path(key))
+    }
+    fn write(&self, key: &str, model: &ModalModel) -> Result<(), String> {
+        write(&self.path(key), model).map_err(|e| e.to_string())
+    }
+    fn evict(&self, keep: &str) -> Vec<String> {
+        evict(&self.dir, self.max_bytes, &self.path(keep))
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect()
+    }
 }
 
 /// An exclusive lock on the cache entry `path` (a `.lock` file beside it),
@@ -357,7 +382,6 @@ mod tests {
             std::fs::remove_file(&p).ok();
             assert_eq!(read(&p), Err(Refused::Missing));
         }
-        assert_ne!(key(&[b"a", b"bc"]), key(&[b"ab", b"c"]));
     }
 
     #[test]

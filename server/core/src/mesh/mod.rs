@@ -1,13 +1,14 @@
 //! Meshes of the vessel wall: tetrahedral volumes ([`TetMesh`]) and
 //! triangular surfaces ([`TriMesh`]), their topology (edges, boundary faces,
-//! boundary loops), the tube generator, file readers and writers, and
-//! validation. Coordinates here are in whatever unit the file uses until the
-//! scene builder scales them to metres.
+//! boundary loops), the tube generator, validation, and a mesh as a file
+//! holds it ([`file`]; the readers and writers are in `vesselsim-io`).
+//! Coordinates here are in whatever unit the file uses until the scene
+//! builder scales them to metres.
 
 pub mod error;
+pub mod file;
 pub mod generate;
 pub mod groups;
-pub mod io;
 pub mod orient;
 pub mod quadratic;
 pub mod tet10_shape;
@@ -19,6 +20,7 @@ mod tet_mesh;
 mod tri_mesh;
 
 pub use error::MeshError;
+pub use file::{DataArray, FileArrays, MeshFile};
 pub use groups::NodeGroup;
 pub use tet_mesh::{signed_volume as tet_mesh_volume, TetMesh};
 pub use tri_mesh::TriMesh;

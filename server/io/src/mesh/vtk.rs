@@ -14,10 +14,10 @@
 //! on compressed empty arrays (VMTK's files).
 
 use super::{capacity, Cells, DataArray, FileArrays, Scanner};
-use crate::mesh::{Mesh, MeshError};
-use crate::Vec3;
 use std::io::Read;
 use std::path::Path;
+use vesselsim_core::mesh::{Mesh, MeshError};
+use vesselsim_core::Vec3;
 
 // ======================================================================
 // Cell handling shared by both flavours

@@ -28,10 +28,11 @@ pub mod vtu_writer;
 
 pub use vtu_writer::{write_pvd, write_vtu, CellsRef};
 
-use super::{Mesh, MeshError, NodeGroup, TetMesh, TriMesh};
-use crate::Vec3;
 use std::collections::BTreeMap;
 use std::path::Path;
+pub use vesselsim_core::mesh::{DataArray, FileArrays, MeshFile};
+use vesselsim_core::mesh::{Mesh, MeshError, NodeGroup, TetMesh, TriMesh};
+use vesselsim_core::Vec3;
 
 /// Reads a mesh, choosing the reader by the file extension (case-insensitive):
 /// `.msh`, `.vtk`, `.vtu`, `.vtp`, `.stl` or `.obj`.
@@ -58,63 +59,6 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
 /// none from the other formats).
 pub fn read_mesh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
     read_mesh_file(path).map(|f| (f.mesh, f.groups))
-}
-
-/// A data array of a mesh file: `components` values per node (point
-/// data) or per element of the mesh read (cell data), tuple after tuple.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DataArray {
-    pub name: String,
-    pub components: usize,
-    pub values: Vec<crate::Real>,
-}
-
-impl DataArray {
-    /// The tuples of a file's cell array, on the elements the mesh kept:
-    /// element `e` came from file cell `origins[e]`, found at tuple
-    /// `index(origins[e])`. An element whose cell has no tuple gets NaN, so
-    /// the user of the array can say which element lacks a value.
-    pub(crate) fn on_elements(
-        &self,
-        origins: &[u64],
-        index: impl Fn(u64) -> Option<usize>,
-    ) -> DataArray {
-        let k = self.components;
-        let mut values = Vec::with_capacity(origins.len() * k);
-        for &o in origins {
-            match index(o).and_then(|i| self.values.get(i * k..(i + 1) * k)) {
-                Some(t) => values.extend_from_slice(t),
-                None => values.extend(std::iter::repeat_n(crate::Real::NAN, k)),
-            }
-        }
-        DataArray {
-            name: self.name.clone(),
-            components: k,
-            values,
-        }
-    }
-}
-
-/// The data arrays of a mesh file, on the mesh read: point data per node,
-/// cell data per element (cells the reading rule dropped are dropped with
-/// their values).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct FileArrays {
-    pub point_data: Vec<DataArray>,
-    pub cell_data: Vec<DataArray>,
-    /// Why some of the file's data could not be read (an array type or
-    /// attribute this reader does not know): the mesh is still read, and
-    /// a scene that asks for an array is told this.
-    pub unreadable: Option<String>,
-}
-
-/// Everything a scene takes from a mesh file: the mesh, its named node
-/// groups and its data arrays.
-#[derive(Debug, Clone)]
-pub struct MeshFile {
-    pub mesh: Mesh,
-    pub groups: Vec<NodeGroup>,
-    pub arrays: FileArrays,
 }
 
 /// Reads a mesh file with its groups (Gmsh physical groups) and data
@@ -176,7 +120,7 @@ pub(crate) struct Cells {
     pub cell: u64,
     pub tets: Vec<[usize; 4]>,
     /// Quadratic tetrahedra, corners then mid-edge nodes in
-    /// [`crate::mesh::quadratic::MID_EDGES`] order.
+    /// [`vesselsim_core::mesh::quadratic::MID_EDGES`] order.
     pub tets10: Vec<[usize; 10]>,
     pub tris: Vec<[usize; 3]>,
     tet_cells: Vec<u64>,

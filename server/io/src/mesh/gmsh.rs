@@ -16,10 +16,10 @@
 //! connectivity; it also cannot give line numbers.
 
 use super::{capacity, Cells, DataArray, FileArrays, MeshFile, Scanner};
-use crate::mesh::{Mesh, MeshError, NodeGroup};
-use crate::Vec3;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
+use vesselsim_core::mesh::{Mesh, MeshError, NodeGroup};
+use vesselsim_core::Vec3;
 
 /// Reads a Gmsh `.msh` file (4.1 ASCII/binary or 2.x ASCII).
 pub fn read_gmsh(path: &Path) -> Result<Mesh, MeshError> {

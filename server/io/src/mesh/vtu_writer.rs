@@ -9,10 +9,10 @@
 //! offsets, UInt8 cell types. It is exact (no decimal rounding), compact and
 //! fast, ParaView/VTK read it, and so does [`read_mesh`](super::read_mesh).
 
-use crate::mesh::{Mesh, MeshError};
-use crate::Vec3;
 use std::io::Write;
 use std::path::Path;
+use vesselsim_core::mesh::{Mesh, MeshError};
+use vesselsim_core::Vec3;
 
 /// The cells to write: tetrahedra (VTK type 10) or triangles (type 5).
 #[derive(Debug, Clone)]

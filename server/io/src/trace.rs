@@ -1,5 +1,5 @@
-//! `ToolTrace`: a recorded tool trajectory and its CSV format, read the way
-//! real recordings need:
+//! The CSV format of a recorded tool trajectory ([`ToolTrace`]), read the
+//! way real recordings need:
 //!
 //! - comment lines start with `#` or `%` (blank lines are skipped); a
 //!   comment `# units: mm` (or `length=mm`, `time=ms`) sets the units;
@@ -22,9 +22,10 @@
 //! interpolates position linearly and orientation by normalised linear
 //! interpolation on the shorter arc, holding the ends.
 
-use crate::{Real, Vec3};
 use nalgebra::{Quaternion, UnitQuaternion};
 use std::path::{Path, PathBuf};
+use vesselsim_core::trace::{ToolTrace, TraceReadReport, TraceSample};
+use vesselsim_core::{Real, Vec3};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {
@@ -40,40 +41,6 @@ pub enum TraceError {
         line: usize,
         message: String,
     },
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TraceSample {
-    /// s since the first sample.
-    pub t: Real,
-    /// m.
-    pub position: Vec3,
-    pub orientation: UnitQuaternion<Real>,
-    /// N, when the trace records one.
-    pub force: Option<Vec3>,
-    pub grip: Option<Real>,
-}
-
-/// What reading tolerated.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct TraceReadReport {
-    pub rows: usize,
-    /// Rows repeating the previous row's time.
-    pub dropped_repeats: usize,
-    /// Rows going back in time.
-    pub dropped_backwards: usize,
-    /// Rows with an empty or `nan` field.
-    pub skipped_dropouts: usize,
-    /// Header columns that are not part of the format.
-    pub ignored_columns: Vec<String>,
-    /// Time of the first sample in the file's clock (s).
-    pub t0: Real,
-}
-
-#[derive(Debug, Clone)]
-pub struct ToolTrace {
-    pub samples: Vec<TraceSample>,
-    pub report: TraceReadReport,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
@@ -144,128 +111,77 @@ fn split_unit(h: &str) -> (String, Option<String>) {
     (h.to_lowercase(), None)
 }
 
-impl ToolTrace {
-    pub fn read(path: &Path) -> Result<Self, TraceError> {
-        let text = std::fs::read_to_string(path).map_err(|source| TraceError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse(path, &text)
-    }
+/// Reads a trace file.
+pub fn read(path: &Path) -> Result<ToolTrace, TraceError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TraceError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(path, &text)
+}
 
-    /// Parses CSV text; `path` names it in errors.
-    pub fn parse(path: &Path, text: &str) -> Result<Self, TraceError> {
-        let err = |line: usize, message: String| TraceError::Invalid {
-            path: path.to_path_buf(),
-            line,
-            message,
+/// Parses CSV text; `path` names it in errors.
+pub fn parse(path: &Path, text: &str) -> Result<ToolTrace, TraceError> {
+    let err = |line: usize, message: String| TraceError::Invalid {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let mut units = Units {
+        length: 1.0,
+        time: 1.0,
+    };
+    let mut header: Option<Header> = None;
+    let mut report = TraceReadReport::default();
+    let mut samples: Vec<TraceSample> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let ln = i + 1;
+        let line = raw.trim().trim_start_matches('\u{feff}');
+        if line.is_empty() {
+            continue;
+        }
+        if let Some(c) = line.strip_prefix('#').or_else(|| line.strip_prefix('%')) {
+            units.directive(c.trim()).map_err(|m| err(ln, m))?;
+            continue;
+        }
+        let fields: Vec<&str> = line
+            .trim_end_matches(',')
+            .split(',')
+            .map(str::trim)
+            .collect();
+        let Some(h) = &header else {
+            header = Some(
+                Header::parse(ln, line, &fields, &units, &mut report).map_err(|m| err(ln, m))?,
+            );
+            continue;
         };
-        let mut units = Units {
-            length: 1.0,
-            time: 1.0,
+        report.rows += 1;
+        let Some(v) = h.values(&fields).map_err(|m| err(ln, m))? else {
+            report.skipped_dropouts += 1;
+            continue;
         };
-        let mut header: Option<Header> = None;
-        let mut report = TraceReadReport::default();
-        let mut samples: Vec<TraceSample> = Vec::new();
-        for (i, raw) in text.lines().enumerate() {
-            let ln = i + 1;
-            let line = raw.trim().trim_start_matches('\u{feff}');
-            if line.is_empty() {
-                continue;
-            }
-            if let Some(c) = line.strip_prefix('#').or_else(|| line.strip_prefix('%')) {
-                units.directive(c.trim()).map_err(|m| err(ln, m))?;
-                continue;
-            }
-            let fields: Vec<&str> = line
-                .trim_end_matches(',')
-                .split(',')
-                .map(str::trim)
-                .collect();
-            let Some(h) = &header else {
-                header = Some(
-                    Header::parse(ln, line, &fields, &units, &mut report)
-                        .map_err(|m| err(ln, m))?,
-                );
-                continue;
-            };
-            report.rows += 1;
-            let Some(v) = h.values(&fields).map_err(|m| err(ln, m))? else {
-                report.skipped_dropouts += 1;
-                continue;
-            };
-            let t = v[Col::T as usize];
-            match samples.last().map(|s| s.t) {
-                Some(last) if t == last => report.dropped_repeats += 1,
-                Some(last) if t < last => report.dropped_backwards += 1,
-                _ => samples.push(h.sample(&v).map_err(|m| err(ln, m))?),
-            }
+        let t = v[Col::T as usize];
+        match samples.last().map(|s| s.t) {
+            Some(last) if t == last => report.dropped_repeats += 1,
+            Some(last) if t < last => report.dropped_backwards += 1,
+            _ => samples.push(h.sample(&v).map_err(|m| err(ln, m))?),
         }
-        let Some(h) = header else {
-            return Err(err(
-                1,
-                "no header; expected a line of column names such as `t,x,y,z,qw,qx,qy,qz`".into(),
-            ));
-        };
-        if samples.is_empty() {
-            return Err(err(h.line, "no samples after the header".into()));
-        }
-        let t0 = samples[0].t;
-        for s in &mut samples {
-            s.t -= t0;
-        }
-        report.t0 = t0;
-        Ok(ToolTrace { samples, report })
     }
-
-    /// First and last sample times (s; the first is 0).
-    pub fn span(&self) -> (Real, Real) {
-        (self.samples[0].t, self.samples[self.samples.len() - 1].t)
+    let Some(h) = header else {
+        return Err(err(
+            1,
+            "no header; expected a line of column names such as `t,x,y,z,qw,qx,qy,qz`".into(),
+        ));
+    };
+    if samples.is_empty() {
+        return Err(err(h.line, "no samples after the header".into()));
     }
-
-    /// The pose at time `t` (held at the ends). `hint` is the index found
-    /// last time (replay walks forward, so the search is amortised O(1)).
-    pub fn pose_at(&self, t: Real, hint: &mut usize) -> (Vec3, UnitQuaternion<Real>) {
-        let (a, b, w) = self.bracket(t, hint);
-        let pos = a.position + (b.position - a.position) * w;
-        let (qa, mut qb) = (a.orientation.into_inner(), b.orientation.into_inner());
-        if qa.dot(&qb) < 0.0 {
-            qb = -qb;
-        }
-        (
-            pos,
-            UnitQuaternion::from_quaternion(qa * (1.0 - w) + qb * w),
-        )
+    let t0 = samples[0].t;
+    for s in &mut samples {
+        s.t -= t0;
     }
-
-    /// The recorded force at time `t` (linear), when the trace has one.
-    pub fn force_at(&self, t: Real, hint: &mut usize) -> Option<Vec3> {
-        let (a, b, w) = self.bracket(t, hint);
-        Some(a.force? * (1.0 - w) + b.force? * w)
-    }
-
-    fn bracket(&self, t: Real, hint: &mut usize) -> (&TraceSample, &TraceSample, Real) {
-        let s = &self.samples;
-        let last = s.len() - 1;
-        if t <= s[0].t || last == 0 {
-            *hint = 0;
-            return (&s[0], &s[0], 0.0);
-        }
-        if t >= s[last].t {
-            *hint = last;
-            return (&s[last], &s[last], 0.0);
-        }
-        let mut i = (*hint).min(last - 1);
-        if s[i].t > t {
-            i = 0;
-        }
-        while s[i + 1].t < t {
-            i += 1;
-        }
-        *hint = i;
-        let (a, b) = (&s[i], &s[i + 1]);
-        (a, b, (t - a.t) / (b.t - a.t))
-    }
+    report.t0 = t0;
+    Ok(ToolTrace { samples, report })
 }
 
 /// The units columns without one of their own are in: `# units: mm`, or
@@ -457,7 +373,7 @@ mod tests {
     #[test]
     fn reads_interpolates_and_refuses_with_line_and_column() {
         let p = Path::new("t.csv");
-        let tr = ToolTrace::parse(
+        let tr = parse(
             p,
             "# a comment\nt,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n\n0.01,0.001,0,0,0,0,0,1\n",
         )
@@ -486,7 +402,7 @@ mod tests {
             ("# only comments\n", "no header"),
             ("t,x,y,z\n", "no samples"),
         ] {
-            let e = ToolTrace::parse(p, text).unwrap_err().to_string();
+            let e = parse(p, text).unwrap_err().to_string();
             assert!(e.contains(needle) && e.starts_with("t.csv:"), "{e}");
         }
     }
@@ -504,7 +420,7 @@ mod tests {
                     1000.5, 99, 9, 9, 36.6, 0.2, 0, 0, 0.5,\n\
                     1002, , 1, 2, 36.6, 0.2, 0, 0, 0.5,\n\
                     1003, 13, 1, 2, 36.6, 0.4, 0, 0, 0.5,\n";
-        let tr = ToolTrace::parse(Path::new("rig.csv"), text).unwrap();
+        let tr = parse(Path::new("rig.csv"), text).unwrap();
         let r = &tr.report;
         assert_eq!(
             (

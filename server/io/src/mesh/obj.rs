@@ -11,12 +11,12 @@
 //! index in single-index mode, re-indexes vertices per model, and cannot say
 //! which line is wrong.
 //!
-//! [`TriMesh`]: crate::mesh::TriMesh
+//! [`TriMesh`]: vesselsim_core::mesh::TriMesh
 
 use super::{Cells, Scanner};
-use crate::mesh::{Mesh, MeshError};
-use crate::Vec3;
 use std::path::Path;
+use vesselsim_core::mesh::{Mesh, MeshError};
+use vesselsim_core::Vec3;
 
 /// Reads an OBJ file into a triangle mesh.
 pub fn read_obj(path: &Path) -> Result<Mesh, MeshError> {
