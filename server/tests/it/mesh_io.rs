@@ -402,6 +402,35 @@ fn xml_vtu_ascii_and_base64_uint64() {
         [[0, 1, 2, 3], [1, 2, 3, 4]],
     );
 
+    // What an XML reader must take and the hand-written tokenizer did not:
+    // a CDATA section (its data was skipped with it), character references
+    // in an attribute (left escaped), a comment inside an array's numbers
+    // (read as a number); and a comment holding markup, and a DOCTYPE.
+    let s = r#"<?xml version="1.0"?>
+<!DOCTYPE VTKFile>
+<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">
+  <!-- a piece: <Piece NumberOfPoints="1"> </Piece> -->
+  <UnstructuredGrid>
+    <Piece NumberOfPoints="5" NumberOfCells="2">
+      <Points>
+        <DataArray type="Float32" NumberOfComponents="3" format="ascii"><![CDATA[
+          0 0 0 1 0 0 0 1 0 0 0 1 1 1 1
+        ]]></DataArray>
+      </Points>
+      <Cells>
+        <DataArray type="Int32" Name="&#99;onnectivity" format="ascii">0 1 2 3 1 2 3 4</DataArray>
+        <DataArray type="Int32" Name="offsets" format="ascii">4 <!-- then --> 8</DataArray>
+        <DataArray type="UInt8" Name="t&#x79;pes" format="ascii">10 10</DataArray>
+      </Cells>
+    </Piece>
+  </UnstructuredGrid>
+</VTKFile>
+"#;
+    check_two_tets(
+        read_mesh(&write("xml_features.vtu", s)).unwrap(),
+        [[0, 1, 2, 3], [1, 2, 3, 4]],
+    );
+
     // format="binary", header_type UInt64, uncompressed.
     let arr = |payload: Vec<u8>| {
         let mut b = (payload.len() as u64).to_le_bytes().to_vec();

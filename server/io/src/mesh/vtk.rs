@@ -9,9 +9,10 @@
 //! 8 pixel, 9 quad (split into triangles, see the parent module). Others
 //! (vertices, lines, hexahedra, quadratic cells, …) are ignored.
 //!
-//! Hand-written rather than through the `vtkio` crate: vtkio 0.7.0-rc2
+//! The VTK layer is ours rather than the `vtkio` crate's: vtkio 0.7.0-rc2
 //! rejects `<AppendedData encoding="raw">` (SimVascular's files) and panics
-//! on compressed empty arrays (VMTK's files).
+//! on compressed empty arrays (VMTK's files). Beneath it, the XML is read
+//! by quick-xml and base64 decoded by the base64 crate.
 
 use super::{capacity, Cells, DataArray, FileArrays, Scanner};
 use std::io::Read;
@@ -693,8 +694,9 @@ struct Elem {
     name: String,
     attrs: Vec<(String, String)>,
     children: Vec<Elem>,
-    /// Byte range of the element's text content (first to last text byte).
-    text: Option<(usize, usize)>,
+    /// Byte ranges of the element's text content, whitespace trimmed: more
+    /// than one when comments or CDATA sections interrupt it.
+    text: Vec<(usize, usize)>,
     pos: usize,
 }
 
@@ -705,6 +707,20 @@ impl Elem {
             .find(|(a, _)| a == k)
             .map(|(_, v)| v.as_str())
     }
+    /// The element's text in `data`: borrowed when it is one run, else
+    /// its runs joined by a space (they were apart in the file).
+    fn text<'d>(&self, data: &'d [u8]) -> std::borrow::Cow<'d, [u8]> {
+        match self.text.as_slice() {
+            [] => std::borrow::Cow::Borrowed(&[]),
+            [(a, b)] => std::borrow::Cow::Borrowed(&data[*a..*b]),
+            runs => std::borrow::Cow::Owned(
+                runs.iter()
+                    .map(|&(a, b)| &data[a..b])
+                    .collect::<Vec<_>>()
+                    .join(&b' '),
+            ),
+        }
+    }
     fn child(&self, name: &str) -> Option<&Elem> {
         self.children.iter().find(|c| c.name == name)
     }
@@ -713,157 +729,73 @@ impl Elem {
     }
 }
 
-/// A minimal XML parser: elements, attributes, text; comments, `<?…?>` and
-/// `<!…>` are skipped. Parsing stops inside `<AppendedData encoding="raw">`
-/// at the `_` marker, whose following byte offset is returned.
+/// The document's element tree, read by quick-xml: elements, attributes
+/// (entities unescaped) and the byte range of each element's text;
+/// comments, declarations and processing instructions are skipped. Reading
+/// stops inside `<AppendedData encoding="raw">` at the `_` marker (raw
+/// bytes are not XML), whose following byte offset is returned.
 fn parse_xml(s: &Scanner) -> Result<(Elem, Option<usize>), MeshError> {
+    use quick_xml::events::Event;
     let d = s.data;
+    let mut reader = quick_xml::Reader::from_reader(d);
+    // Mismatched end tags are reported with both names (below).
+    reader.config_mut().check_end_names = false;
     let mut stack: Vec<Elem> = vec![Elem::default()];
-    let mut i = 0usize;
     let mut raw_appended = None;
-    let find = |from: usize, pat: &[u8]| -> Option<usize> {
-        d.get(from..)?
-            .windows(pat.len())
-            .position(|w| w == pat)
-            .map(|p| p + from)
-    };
-    while i < d.len() {
-        if d[i] != b'<' {
-            let start = i;
-            while i < d.len() && d[i] != b'<' {
-                i += 1;
-            }
-            let top = stack.last_mut().expect("stack never empty");
-            let (mut a, mut b) = (start, i);
-            while a < b && d[a].is_ascii_whitespace() {
-                a += 1;
-            }
-            while b > a && d[b - 1].is_ascii_whitespace() {
-                b -= 1;
-            }
-            if a < b {
-                top.text = Some(match top.text {
-                    Some((s0, _)) => (s0, b),
-                    None => (a, b),
-                });
-            }
-            continue;
-        }
-        let at = i;
-        if d[i..].starts_with(b"<!--") {
-            i = find(i + 4, b"-->").ok_or_else(|| s.err_at(at, "unterminated comment"))? + 3;
-            continue;
-        }
-        if d[i..].starts_with(b"<?") {
-            i = find(i + 2, b"?>").ok_or_else(|| s.err_at(at, "unterminated '<?'"))? + 2;
-            continue;
-        }
-        if d[i..].starts_with(b"<!") {
-            i = find(i + 2, b">").ok_or_else(|| s.err_at(at, "unterminated '<!'"))? + 1;
-            continue;
-        }
-        let close = d.get(i + 1) == Some(&b'/');
-        i += if close { 2 } else { 1 };
-        let ns = i;
-        while i < d.len() && !d[i].is_ascii_whitespace() && d[i] != b'>' && d[i] != b'/' {
-            i += 1;
-        }
-        let name = String::from_utf8_lossy(&d[ns..i]).into_owned();
-        if name.is_empty() {
-            return Err(s.err_at(at, "malformed tag"));
-        }
-        if close {
-            let gt =
-                find(i, b">").ok_or_else(|| s.err_at(at, format!("unterminated </{name}>")))?;
-            i = gt + 1;
-            if stack.len() < 2 || stack.last().map(|e| e.name.as_str()) != Some(name.as_str()) {
-                let open = stack.last().map(|e| e.name.clone()).unwrap_or_default();
-                return Err(s.err_at(at, format!("</{name}> does not close <{open}>")));
-            }
-            let done = stack.pop().expect("checked");
-            stack.last_mut().expect("checked").children.push(done);
-            continue;
-        }
-        let mut el = Elem {
-            name,
-            pos: at,
-            ..Default::default()
-        };
-        let self_closing;
-        loop {
-            while i < d.len() && d[i].is_ascii_whitespace() {
-                i += 1;
-            }
-            match d.get(i) {
-                None => {
-                    return Err(s.err_at(at, format!("unexpected end of file inside <{}>", el.name)))
-                }
-                Some(b'>') => {
-                    i += 1;
-                    self_closing = false;
+    loop {
+        let at = reader.buffer_position() as usize;
+        let event = reader.read_event().map_err(|e| {
+            s.err_at(
+                reader.error_position() as usize,
+                format!("malformed XML: {e}"),
+            )
+        })?;
+        let end = reader.buffer_position() as usize;
+        let self_closing = matches!(event, Event::Empty(_));
+        match event {
+            Event::Start(tag) | Event::Empty(tag) => {
+                let el = element(s, &tag, at)?;
+                if el.name == "AppendedData" && !self_closing && el.attr("encoding") == Some("raw")
+                {
+                    let us = d[end..]
+                        .iter()
+                        .position(|&c| c == b'_')
+                        .ok_or_else(|| s.err_at(at, "raw <AppendedData> has no '_' marker"))?;
+                    raw_appended = Some(end + us + 1);
+                    top(&mut stack).children.push(el);
                     break;
                 }
-                Some(b'/') if d.get(i + 1) == Some(&b'>') => {
-                    i += 2;
-                    self_closing = true;
-                    break;
-                }
-                Some(_) => {
-                    let ks = i;
-                    while i < d.len() && d[i] != b'=' && !d[i].is_ascii_whitespace() && d[i] != b'>'
-                    {
-                        i += 1;
-                    }
-                    let key = String::from_utf8_lossy(&d[ks..i]).into_owned();
-                    while i < d.len() && d[i].is_ascii_whitespace() {
-                        i += 1;
-                    }
-                    if d.get(i) != Some(&b'=') {
-                        return Err(s.err_at(
-                            i,
-                            format!("attribute '{key}' of <{}> has no value", el.name),
-                        ));
-                    }
-                    i += 1;
-                    while i < d.len() && d[i].is_ascii_whitespace() {
-                        i += 1;
-                    }
-                    let q = match d.get(i) {
-                        Some(&q @ (b'"' | b'\'')) => q,
-                        _ => {
-                            return Err(
-                                s.err_at(i, format!("attribute '{key}' value is not quoted"))
-                            )
-                        }
-                    };
-                    let vs = i + 1;
-                    let ve = find(vs, &[q])
-                        .ok_or_else(|| s.err_at(i, format!("unterminated value of '{key}'")))?;
-                    let val = unescape(&String::from_utf8_lossy(&d[vs..ve]));
-                    el.attrs.push((key, val));
-                    i = ve + 1;
+                if self_closing {
+                    top(&mut stack).children.push(el);
+                } else {
+                    stack.push(el);
                 }
             }
-        }
-        if el.name == "AppendedData" && !self_closing && el.attr("encoding") == Some("raw") {
-            let us = find(i, b"_")
-                .ok_or_else(|| s.err_at(at, "raw <AppendedData> has no '_' marker"))?;
-            raw_appended = Some(us + 1);
-            stack
-                .last_mut()
-                .expect("stack never empty")
-                .children
-                .push(el);
-            break;
-        }
-        if self_closing {
-            stack
-                .last_mut()
-                .expect("stack never empty")
-                .children
-                .push(el);
-        } else {
-            stack.push(el);
+            Event::End(tag) => {
+                let name = tag.name().into_inner().to_string();
+                if stack.len() < 2 || stack.last().map(|e| e.name.as_str()) != Some(name.as_str()) {
+                    let open = stack.last().map(|e| e.name.clone()).unwrap_or_default();
+                    return Err(s.err_at(at, format!("</{name}> does not close <{open}>")));
+                }
+                let done = stack.pop().expect("checked");
+                top(&mut stack).children.push(done);
+            }
+            Event::Text(_) | Event::CData(_) | Event::GeneralRef(_) => {
+                // A CDATA section's text is inside `<![CDATA[` … `]]>`.
+                let cdata = matches!(event, Event::CData(_));
+                let (mut a, mut b) = if cdata { (at + 9, end - 3) } else { (at, end) };
+                while a < b && d[a].is_ascii_whitespace() {
+                    a += 1;
+                }
+                while b > a && d[b - 1].is_ascii_whitespace() {
+                    b -= 1;
+                }
+                if a < b {
+                    top(&mut stack).text.push((a, b));
+                }
+            }
+            Event::Eof => break,
+            _ => {}
         }
     }
     if raw_appended.is_none() && stack.len() > 1 {
@@ -876,59 +808,80 @@ fn parse_xml(s: &Scanner) -> Result<(Elem, Option<usize>), MeshError> {
     // Close whatever is still open (only after raw appended data).
     while stack.len() > 1 {
         let done = stack.pop().expect("len > 1");
-        stack.last_mut().expect("len > 0").children.push(done);
+        top(&mut stack).children.push(done);
     }
     Ok((stack.pop().expect("root"), raw_appended))
 }
 
-fn unescape(v: &str) -> String {
-    if !v.contains('&') {
-        return v.to_string();
-    }
-    v.replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&quot;", "\"")
-        .replace("&apos;", "'")
-        .replace("&amp;", "&")
+fn top(stack: &mut [Elem]) -> &mut Elem {
+    stack.last_mut().expect("the root is never popped")
 }
 
-/// Decodes base64 text; whitespace is skipped, and `=` padding may end one
-/// segment and be followed by another (VTK encodes a compressed array's
-/// header and its data separately).
-fn base64_decode(text: &[u8]) -> Result<Vec<u8>, String> {
-    fn val(c: u8) -> Option<u32> {
-        Some(match c {
-            b'A'..=b'Z' => (c - b'A') as u32,
-            b'a'..=b'z' => (c - b'a') as u32 + 26,
-            b'0'..=b'9' => (c - b'0') as u32 + 52,
-            b'+' => 62,
-            b'/' => 63,
-            _ => return None,
-        })
+/// An element's name and attributes (values unescaped), at byte `at`.
+fn element(s: &Scanner, tag: &quick_xml::events::BytesStart, at: usize) -> Result<Elem, MeshError> {
+    let name = tag.name().into_inner().to_string();
+    let mut el = Elem {
+        name,
+        pos: at,
+        ..Default::default()
+    };
+    for attr in tag.attributes() {
+        let attr = attr.map_err(|e| s.err_at(at, format!("<{}>: {e}", el.name)))?;
+        let key = attr.key.into_inner().to_string();
+        let val = attr
+            .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+            .map_err(|e| s.err_at(at, format!("attribute '{key}' of <{}>: {e}", el.name)))?
+            .into_owned();
+        el.attrs.push((key, val));
     }
+    Ok(el)
+}
+
+/// VTK's base64, decoded by the base64 crate: whitespace is skipped, and
+/// each run of `=` padding ends a segment that another may follow (VTK
+/// encodes a compressed array's header and its data separately).
+fn base64_decode(text: &[u8]) -> Result<Vec<u8>, String> {
+    use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
+    use base64::Engine as _;
+    const VTK: GeneralPurpose = GeneralPurpose::new(
+        &base64::alphabet::STANDARD,
+        GeneralPurposeConfig::new()
+            .with_decode_padding_mode(DecodePaddingMode::Indifferent)
+            .with_decode_allow_trailing_bits(true),
+    );
     let mut out = Vec::with_capacity(text.len() / 4 * 3);
-    let mut acc = 0u32;
-    let mut nbits = 0u32;
+    // The segment's characters and, for messages, where each came from.
+    let mut seg: Vec<u8> = Vec::new();
+    let mut from: Vec<usize> = Vec::new();
+    let mut flush = |seg: &mut Vec<u8>, from: &mut Vec<usize>| -> Result<(), String> {
+        if seg.is_empty() {
+            return Ok(());
+        }
+        VTK.decode_vec(&*seg, &mut out).map_err(|e| match e {
+            base64::DecodeError::InvalidByte(k, c) => {
+                format!(
+                    "invalid base64 character {:?} at offset {}",
+                    c as char, from[k]
+                )
+            }
+            e => format!("invalid base64 at offset {}: {e}", from[0]),
+        })?;
+        seg.clear();
+        from.clear();
+        Ok(())
+    };
     for (k, &c) in text.iter().enumerate() {
         if c.is_ascii_whitespace() {
             continue;
         }
         if c == b'=' {
-            // Padding: drop partial bits and start a new segment.
-            acc = 0;
-            nbits = 0;
+            flush(&mut seg, &mut from)?;
             continue;
         }
-        let v = val(c)
-            .ok_or_else(|| format!("invalid base64 character {:?} at offset {k}", c as char))?;
-        acc = (acc << 6) | v;
-        nbits += 6;
-        if nbits >= 8 {
-            nbits -= 8;
-            out.push((acc >> nbits) as u8);
-            acc &= (1 << nbits) - 1;
-        }
+        seg.push(c);
+        from.push(k);
     }
+    flush(&mut seg, &mut from)?;
     Ok(out)
 }
 
@@ -1128,7 +1081,8 @@ impl<'a> XmlFile<'a> {
         let ty = da
             .attr("type")
             .ok_or_else(|| e("no 'type' attribute".into()))?;
-        let text = da.text.map(|(a, b)| &self.s.data[a..b]).unwrap_or(&[]);
+        let text = da.text(self.s.data);
+        let text = text.as_ref();
         let expected = match (count, scalar_size(ty)) {
             (Some(n), Some(size)) => Some((n as u64).saturating_mul(size as u64)),
             _ => None,
@@ -1366,8 +1320,12 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
     let raw = raw_start.map(|st| &data[st..]);
     let b64 = match (raw, appended) {
         (None, Some(a)) => {
-            let t = a.text.map(|(x, y)| &data[x..y]).unwrap_or(&[]);
-            // Offsets count from the character after the leading '_'.
+            // Its whole span: offsets count characters of the file, from
+            // the one after the leading '_'.
+            let t = match (a.text.first(), a.text.last()) {
+                (Some(&(x, _)), Some(&(_, y))) => &data[x..y],
+                _ => &[],
+            };
             Some(t.strip_prefix(b"_").unwrap_or(t))
         }
         _ => None,
