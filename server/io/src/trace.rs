@@ -134,24 +134,17 @@ pub fn parse(path: &Path, text: &str) -> Result<ToolTrace, TraceError> {
     let mut header: Option<Header> = None;
     let mut report = TraceReadReport::default();
     let mut samples: Vec<TraceSample> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let ln = i + 1;
-        let line = raw.trim().trim_start_matches('\u{feff}');
-        if line.is_empty() {
-            continue;
-        }
+    for row in records(text) {
+        let (ln, fields) = row.map_err(|(ln, m)| err(ln, m))?;
+        let fields: Vec<&str> = fields.iter().map(String::as_str).collect();
+        let line = fields.join(",");
         if let Some(c) = line.strip_prefix('#').or_else(|| line.strip_prefix('%')) {
             units.directive(c.trim()).map_err(|m| err(ln, m))?;
             continue;
         }
-        let fields: Vec<&str> = line
-            .trim_end_matches(',')
-            .split(',')
-            .map(str::trim)
-            .collect();
         let Some(h) = &header else {
             header = Some(
-                Header::parse(ln, line, &fields, &units, &mut report).map_err(|m| err(ln, m))?,
+                Header::parse(ln, &line, &fields, &units, &mut report).map_err(|m| err(ln, m))?,
             );
             continue;
         };
@@ -182,6 +175,38 @@ pub fn parse(path: &Path, text: &str) -> Result<ToolTrace, TraceError> {
     }
     report.t0 = t0;
     Ok(ToolTrace { samples, report })
+}
+
+/// The file's records, read by the csv crate (quoted fields, CRLF and a
+/// byte-order mark as CSV has them): each with its line and its fields
+/// trimmed, trailing empty fields (a trailing comma) dropped, blank
+/// records skipped. A comment line comes as a record too, its text split
+/// at its commas: the caller joins it back.
+fn records(text: &str) -> impl Iterator<Item = Result<(usize, Vec<String>), (usize, String)>> + '_ {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes())
+        .into_records()
+        .filter_map(|r| {
+            let r = match r {
+                Ok(r) => r,
+                Err(e) => {
+                    let ln = e.position().map_or(0, |p| p.line() as usize);
+                    return Some(Err((ln, format!("not CSV: {e}"))));
+                }
+            };
+            let ln = r.position().map_or(0, |p| p.line() as usize);
+            let mut fields: Vec<String> = r
+                .iter()
+                .map(|f| f.trim_start_matches('\u{feff}').trim().to_string())
+                .collect();
+            while fields.last().is_some_and(|f| f.is_empty()) {
+                fields.pop();
+            }
+            (!fields.is_empty()).then_some(Ok((ln, fields)))
+        })
 }
 
 /// The units columns without one of their own are in: `# units: mm`, or
@@ -443,5 +468,24 @@ mod tests {
         let f = tr.force_at(0.002, &mut h).unwrap();
         assert!((f.x - 0.3).abs() < 1e-12);
         assert_eq!(tr.samples[0].grip, Some(0.5));
+    }
+
+    #[test]
+    fn reads_what_spreadsheets_and_dataframes_write() {
+        // pandas' `to_csv(quoting=QUOTE_NONNUMERIC)` and Excel: quoted
+        // header names (one with a comma in its unit label), CRLF line
+        // ends and a byte-order mark. Split at commas by hand, the quoted
+        // header had no `t` column.
+        let text = "\u{feff}\"t [s]\",\"x\",\"y\",\"z\",\"note, free text\"\r\n\
+                    0.0,0.001,0,0,\"start, slow\"\r\n\
+                    0.5,0.002,0,0,\"end\"\r\n";
+        let tr = parse(Path::new("pandas.csv"), text).unwrap();
+        assert_eq!(tr.samples.len(), 2);
+        assert_eq!(
+            tr.report.ignored_columns,
+            vec!["note, free text".to_string()]
+        );
+        let (p, _) = tr.pose_at(0.25, &mut 0);
+        assert!((p.x - 0.0015).abs() < 1e-15, "{p}");
     }
 }
