@@ -97,30 +97,77 @@ pub const CONTACT_BYTES: usize = 232;
 pub const WRENCH_TYPE: &str = "geometry_msgs/msg/WrenchStamped";
 pub const WRENCH_FRAME: &str = "world";
 
-/// A `geometry_msgs/msg/WrenchStamped` in ROS 2's wire form: the CDR
-/// little-endian encapsulation header, then `header.stamp` (i32 s, u32 ns),
-/// `header.frame_id` (u32 length with its NUL, the bytes, the NUL), padding
-/// to 8 from the body's start, and force then torque as f64×3.
+/// `builtin_interfaces/msg/Time`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RosTime {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RosHeader {
+    pub stamp: RosTime,
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/msg/Wrench`: force (N) then torque (N·m), each a
+/// `geometry_msgs/msg/Vector3` (three f64).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RosWrench {
+    pub force: [f64; 3],
+    pub torque: [f64; 3],
+}
+
+/// `geometry_msgs/msg/WrenchStamped`, the `wrench` key's message.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WrenchStamped {
+    pub header: RosHeader,
+    pub wrench: RosWrench,
+}
+
+/// The CDR encapsulation header of a little-endian plain CDR body, as
+/// ROS 2's DDS layer writes it before every message.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// A `WrenchStamped` in ROS 2's wire form: [`CDR_LE_HEADER`], then the body
+/// serialised by `cdr-encoding` (RustDDS's CDR serializer): the stamp
+/// (i32 s, u32 ns), the frame id (u32 length with its NUL, the bytes, the
+/// NUL), padding to 8 from the body's start, force then torque.
 pub fn encode_wrench_stamped(
     stamp_unix_ns: u64,
     frame_id: &str,
     force: [f64; 3],
     torque: [f64; 3],
 ) -> Vec<u8> {
-    let mut body = Vec::with_capacity(72 + frame_id.len());
-    let sec = (stamp_unix_ns / 1_000_000_000).min(i32::MAX as u64) as i32;
-    body.extend(sec.to_le_bytes());
-    body.extend(((stamp_unix_ns % 1_000_000_000) as u32).to_le_bytes());
-    body.extend((frame_id.len() as u32 + 1).to_le_bytes());
-    body.extend(frame_id.as_bytes());
-    body.push(0);
-    body.resize(body.len().next_multiple_of(8), 0);
-    for v in force.iter().chain(&torque) {
-        body.extend(v.to_le_bytes());
-    }
-    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    let msg = WrenchStamped {
+        header: RosHeader {
+            stamp: RosTime {
+                sec: (stamp_unix_ns / 1_000_000_000).min(i32::MAX as u64) as i32,
+                nanosec: (stamp_unix_ns % 1_000_000_000) as u32,
+            },
+            frame_id: frame_id.to_string(),
+        },
+        wrench: RosWrench { force, torque },
+    };
+    let body = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&msg)
+        .expect("a WrenchStamped of numbers and a string always serialises");
+    let mut out = CDR_LE_HEADER.to_vec();
     out.extend(body);
     out
+}
+
+/// Reads what [`encode_wrench_stamped`] (or a ROS 2 node) wrote.
+pub fn decode_wrench_stamped(b: &[u8]) -> Result<WrenchStamped, String> {
+    let body = b.strip_prefix(&CDR_LE_HEADER).ok_or_else(|| {
+        format!(
+            "{:02x?}: expected the little-endian CDR header 00 01 00 00",
+            b.get(..4)
+        )
+    })?;
+    cdr_encoding::from_bytes::<WrenchStamped, byteorder::LittleEndian>(body)
+        .map(|(m, _)| m)
+        .map_err(|e| format!("not a WrenchStamped: {e}"))
 }
 
 /// A payload that is not what its key carries.
@@ -321,6 +368,11 @@ mod tests {
         let got = encode_wrench_stamped(5_000_000_007, "world", [1.0, 2.0, 3.0], [0.0, 0.0, -1.0]);
         let hex: String = got.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(hex, want);
+        let back = decode_wrench_stamped(&got).unwrap();
+        assert_eq!(back.header.stamp, RosTime { sec: 5, nanosec: 7 });
+        assert_eq!(back.header.frame_id, "world");
+        assert_eq!(back.wrench.torque, [0.0, 0.0, -1.0]);
+        assert!(decode_wrench_stamped(&got[1..]).is_err());
     }
 
     #[test]
