@@ -1298,10 +1298,16 @@ mod tests {
         // Every plot has its front, the 1 kHz line, and the front's
         // points named (the finer mesh is on every front: it is the more
         // accurate of the two).
-        assert!(plots.iter().all(|(_, s)| s.starts_with("<svg")
-            && s.contains("Pareto front")
-            && s.contains(">1 kHz<")
-            && s.contains("fem-corotational 12×8×1 direct")));
+        for (name, s) in &plots {
+            let shown = crate::svg::texts(s);
+            assert!(s.starts_with("<svg"), "{name}");
+            for t in ["Pareto front", "1 kHz", "fem-corotational 12×8×1 direct"] {
+                assert!(
+                    shown.iter().any(|s| s.contains(t)),
+                    "{name}: {t} not in {shown:?}"
+                );
+            }
+        }
     }
 
     #[test]
