@@ -85,12 +85,10 @@ impl BridgeKeys {
 pub const DISPLACEMENTS_SCHEMA: &str = "vesselsim.displacements.v1";
 pub const CONTACT_SCHEMA: &str = "vesselsim.contact.v1";
 
-/// Bytes before the displacements: tick u64, sim_time_s f64,
-/// step_end_unix_ns u64, commands_applied u64, state u32, node_count u32.
-pub const DISPLACEMENT_HEADER_BYTES: usize = 40;
-/// A contact sample: 27 f64/u64 fields of [`ShmContact`] then
-/// `in_contact` u32 and `state` u32.
-pub const CONTACT_BYTES: usize = 232;
+/// Bytes before the displacements ([`crate::layout::FRAME_HEADER`]).
+pub const DISPLACEMENT_HEADER_BYTES: usize = crate::layout::FRAME_HEADER.size();
+/// A contact sample ([`crate::layout::CONTACT`]).
+pub const CONTACT_BYTES: usize = crate::layout::CONTACT.size();
 
 /// The ROS 2 type the `wrench` key carries, and the frame its force is in
 /// (the scene's own coordinates).

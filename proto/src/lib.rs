@@ -10,13 +10,20 @@
 //! - [`shm`]: the shared-memory payloads (`#[repr(C)]`, zero-copy) and the
 //!   iceoryx2 service names, in one place;
 //! - [`bridge`]: the Zenoh bridge's key expressions and its binary
-//!   payloads (the shared-memory layouts, little-endian).
+//!   payloads (the shared-memory layouts, little-endian), and ROS 2's
+//!   `WrenchStamped` in CDR;
+//! - [`browser`]: the browser viewer's binary display frame;
+//! - [`layout`]: every fixed-size frame's byte layout as data, the one
+//!   description the encoders, the `#[repr(C)]` types and PROTOCOL.md are
+//!   held to.
 //!
 //! This crate never holds simulation code and never names engine types:
 //! the server translates between the two. See `proto/PROTOCOL.md`.
 
 pub mod bridge;
+pub mod browser;
 pub mod codec;
+pub mod layout;
 pub mod messages;
 pub mod session;
 pub mod shm;
