@@ -192,40 +192,118 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     // signal that comes before its handler is lost (or kills the process
     // without a shutdown).
     let stop_signals = StopSignals::install(&runtime)?;
-    let listener = runtime
-        .block_on(tokio::net::TcpListener::bind(cfg.listen))
-        .with_context(|| format!("cannot listen on {}", cfg.listen))?;
-    let addr = listener.local_addr()?;
-    let igtl = match (&display, cfg.igtl) {
-        (Some(feed), Some(at)) => {
-            let l = runtime
-                .block_on(tokio::net::TcpListener::bind(at))
-                .with_context(|| format!("cannot listen for OpenIGTLink on {at}"))?;
-            let ictx = igtl_context(&cfg, &path, feed, &next_id)?;
-            Some((l.local_addr()?, l, ictx))
+    let listeners = Listeners::bind(&runtime, &cfg, display.as_ref(), &path, &next_id)?;
+    let (bridge_feed, bridge_thread, bridge_banner) = match cfg.zenoh {
+        true => {
+            let (f, t, b) = start_bridge(&cfg, &path, &sim, &next_id)?;
+            (Some(f), Some(t), b)
         }
-        _ => None,
-    };
-    let viewer = match (&display, cfg.http) {
-        (Some(feed), Some(at)) => {
-            let l = runtime
-                .block_on(tokio::net::TcpListener::bind(at))
-                .with_context(|| format!("cannot listen for the browser viewer on {at}"))?;
-            Some((l.local_addr()?, l, feed.sender()))
-        }
-        _ => None,
-    };
-
-    let bridge = match cfg.zenoh {
-        true => Some(start_bridge(&cfg, &path, &sim, &next_id)?),
-        false => None,
-    };
-    let (bridge_feed, bridge_thread, bridge_banner) = match bridge {
-        Some((f, t, b)) => (Some(f), Some(t), b),
-        None => (None, None, Vec::new()),
+        false => (None, None, Vec::new()),
     };
     let publisher = spawn_publisher(&cfg, &shared, &registry, &latest, display, bridge_feed)?;
-    let sim_thread = realtime::spawn(
+    let sim_thread = spawn_loop(sim, &cfg, &shared, &publisher, recording.as_ref())?;
+    let shm_threads = spawn_shm_threads(&cfg, &shared, path.clone(), &registry)?;
+    // This thread runs the network from here on; the simulation thread,
+    // spawned above, keeps the priority it inherited.
+    crate::priority::lower_this_thread(cfg.helper_nice);
+    announce(&cfg, &listeners, &shared, n, &bridge_banner);
+    let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
+    let viewers = start_viewers(
+        &cfg,
+        listeners.igtl,
+        listeners.viewer,
+        scene_message,
+        &stop_tx,
+        &path,
+        &next_id,
+    )?;
+    runtime.spawn(watch_leases(path.clone(), stop_rx.resubscribe()));
+    let server = runtime.spawn(tcp::serve(listeners.tcp, ctx, stop_rx));
+    runtime.block_on(stop_signals.wait());
+    tracing::info!("shutting down");
+    shut_down(
+        &runtime,
+        Running {
+            shared,
+            sim_thread,
+            publisher,
+            bridge_thread,
+            shm_threads,
+            recording,
+            viewers,
+            stop_tx,
+            server,
+        },
+    )
+}
+
+/// The sockets `serve` listens on, bound before the banner names them.
+struct Listeners {
+    tcp: tokio::net::TcpListener,
+    addr: std::net::SocketAddr,
+    igtl: Option<(
+        std::net::SocketAddr,
+        tokio::net::TcpListener,
+        Arc<IgtlContext>,
+    )>,
+    viewer: Option<(
+        std::net::SocketAddr,
+        tokio::net::TcpListener,
+        Arc<crate::display::DisplaySender>,
+    )>,
+}
+
+impl Listeners {
+    fn bind(
+        runtime: &tokio::runtime::Runtime,
+        cfg: &DaemonConfig,
+        display: Option<&DisplayFeed>,
+        path: &Arc<CommandPath>,
+        next_id: &Arc<AtomicU64>,
+    ) -> Result<Self> {
+        let bind = |at: std::net::SocketAddr, what: &str| {
+            runtime
+                .block_on(tokio::net::TcpListener::bind(at))
+                .with_context(|| format!("cannot listen{what} on {at}"))
+        };
+        let tcp = bind(cfg.listen, "")?;
+        let addr = tcp.local_addr()?;
+        let igtl = match (display, cfg.igtl) {
+            (Some(feed), Some(at)) => {
+                let l = bind(at, " for OpenIGTLink")?;
+                let ictx = igtl_context(cfg, path, feed, next_id)?;
+                Some((l.local_addr()?, l, ictx))
+            }
+            _ => None,
+        };
+        let viewer = match (display, cfg.http) {
+            (Some(feed), Some(at)) => {
+                let l = bind(at, " for the browser viewer")?;
+                Some((l.local_addr()?, l, feed.sender()))
+            }
+            _ => None,
+        };
+        Ok(Listeners {
+            tcp,
+            addr,
+            igtl,
+            viewer,
+        })
+    }
+}
+
+/// The simulation thread, at the scene's rate.
+fn spawn_loop(
+    sim: Simulation,
+    cfg: &DaemonConfig,
+    shared: &Arc<Shared>,
+    publisher: &std::thread::JoinHandle<()>,
+    recording: Option<&(
+        Arc<RecordQueue>,
+        std::thread::JoinHandle<recorder::RecordSummary>,
+    )>,
+) -> Result<std::thread::JoinHandle<Simulation>> {
+    realtime::spawn(
         sim,
         shared.clone(),
         realtime::LoopSettings {
@@ -237,30 +315,33 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         },
         realtime::LoopOutputs {
             publisher: publisher.thread().clone(),
-            recorder: recording
-                .as_ref()
-                .map(|(q, h)| (q.clone(), h.thread().clone())),
+            recorder: recording.map(|(q, h)| (q.clone(), h.thread().clone())),
         },
-    )?;
-    let shm_threads = spawn_shm_threads(&cfg, &shared, path.clone(), &registry)?;
-    // This thread runs the network from here on; the simulation thread,
-    // spawned above, keeps the priority it inherited.
-    crate::priority::lower_this_thread(cfg.helper_nice);
-    // The one line a supervisor (or a test) reads to learn the port.
+    )
+    .context("cannot start the simulation thread")
+}
+
+/// The lines a supervisor (or a test) reads: the port first.
+fn announce(
+    cfg: &DaemonConfig,
+    listeners: &Listeners,
+    shared: &Arc<Shared>,
+    nodes: usize,
+    bridge_banner: &[String],
+) {
+    let addr = listeners.addr;
     println!(
         "vesseld: listening on {addr} at {} Hz",
         rounded(cfg.rate_hz)
     );
-    tracing::info!(%addr, rate_hz = %rounded(cfg.rate_hz), nodes = n, "serving");
+    tracing::info!(%addr, rate_hz = %rounded(cfg.rate_hz), nodes, "serving");
     if cfg.shm {
-        announce_shm(&cfg, &shared);
+        announce_shm(cfg, shared);
     }
-
     for line in bridge_banner {
         println!("vesseld: {line}");
     }
-    let (stop_tx, stop_rx) = tokio::sync::broadcast::channel(1);
-    if let Some((at, l, ictx)) = igtl {
+    if let Some((at, _, _)) = &listeners.igtl {
         println!(
             "vesseld: OpenIGTLink on {at} (POLYDATA {}, TRANSFORM {} out, TRANSFORM {} in; mm)",
             igtl::SURFACE_DEVICE,
@@ -268,58 +349,111 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             cfg.igtl_tool
         );
         tracing::info!(%at, "serving OpenIGTLink");
-        let stop = stop_rx.resubscribe();
-        on_own_runtime("vesseld-igtl", cfg.helper_nice, l, move |l| {
-            igtl::serve(l, ictx, stop)
-        })?;
+    }
+}
+
+/// OpenIGTLink and the browser viewer, each on a runtime of its own.
+#[allow(clippy::too_many_arguments)]
+fn start_viewers(
+    cfg: &DaemonConfig,
+    igtl: Option<(
+        std::net::SocketAddr,
+        tokio::net::TcpListener,
+        Arc<IgtlContext>,
+    )>,
+    viewer: Option<(
+        std::net::SocketAddr,
+        tokio::net::TcpListener,
+        Arc<crate::display::DisplaySender>,
+    )>,
+    scene_message: String,
+    stop_tx: &tokio::sync::broadcast::Sender<()>,
+    path: &Arc<CommandPath>,
+    next_id: &Arc<AtomicU64>,
+) -> Result<Vec<std::thread::JoinHandle<()>>> {
+    let mut threads = Vec::new();
+    if let Some((_, l, ictx)) = igtl {
+        let stop = stop_tx.subscribe();
+        threads.push(on_own_runtime(
+            "vesseld-igtl",
+            cfg.helper_nice,
+            l,
+            move |l| igtl::serve(l, ictx, stop),
+        )?);
     }
     if let Some((at, l, sender)) = viewer {
         let hctx = Arc::new(viewer_context(
-            &cfg,
+            cfg,
             at,
             sender,
             scene_message,
-            &stop_tx,
-            &path,
-            &next_id,
+            stop_tx,
+            path,
+            next_id,
         )?);
-        on_own_runtime("vesseld-http", cfg.helper_nice, l, move |l| {
-            http::serve(l, hctx)
-        })?;
+        threads.push(on_own_runtime(
+            "vesseld-http",
+            cfg.helper_nice,
+            l,
+            move |l| http::serve(l, hctx),
+        )?);
     }
-    runtime.spawn(watch_leases(path.clone(), stop_rx.resubscribe()));
-    let server = runtime.spawn(tcp::serve(listener, ctx, stop_rx));
-    runtime.block_on(stop_signals.wait());
-    tracing::info!("shutting down");
-    // The loop finishes its step and stops; the publisher drains.
-    shared.stop.store(true, Ordering::Release);
-    let sim = sim_thread
+    Ok(threads)
+}
+
+/// What runs while serving, for the shutdown.
+struct Running {
+    shared: Arc<Shared>,
+    sim_thread: std::thread::JoinHandle<Simulation>,
+    publisher: std::thread::JoinHandle<()>,
+    bridge_thread: Option<std::thread::JoinHandle<()>>,
+    shm_threads: Vec<std::thread::JoinHandle<()>>,
+    recording: Option<(
+        Arc<RecordQueue>,
+        std::thread::JoinHandle<recorder::RecordSummary>,
+    )>,
+    viewers: Vec<std::thread::JoinHandle<()>>,
+    stop_tx: tokio::sync::broadcast::Sender<()>,
+    server: tokio::task::JoinHandle<()>,
+}
+
+/// Stops in order: the loop finishes its step, the publisher drains, the
+/// bridge puts what is left and ends its leases, the recording closes,
+/// then every connection says Bye and the viewers' threads end.
+fn shut_down(runtime: &tokio::runtime::Runtime, r: Running) -> Result<()> {
+    r.shared.stop.store(true, Ordering::Release);
+    let sim = r
+        .sim_thread
         .join()
         .map_err(|_| anyhow::anyhow!("simulation thread panicked"))?;
-    publisher
+    r.publisher
         .join()
         .map_err(|_| anyhow::anyhow!("publisher thread panicked"))?;
-    // The publisher gone, the bridge's queue closes: it puts what is left,
-    // ends its masters' leases and closes its session.
-    if let Some(b) = bridge_thread {
+    // The publisher gone, the bridge's queue closes.
+    if let Some(b) = r.bridge_thread {
         b.join()
             .map_err(|_| anyhow::anyhow!("Zenoh bridge thread panicked"))?;
     }
-    for j in shm_threads {
+    for j in r.shm_threads {
         let _ = j.join();
     }
-    if let Some(recording) = recording {
+    if let Some(recording) = r.recording {
         close_recording(recording)?;
     }
-    // Then every connection says Bye and closes.
-    let _ = stop_tx.send(());
+    let _ = r.stop_tx.send(());
+    let server = r.server;
     runtime.block_on(async {
         let _ = tokio::time::timeout(Duration::from_secs(1), server).await;
         tokio::time::sleep(Duration::from_millis(300)).await;
     });
+    for v in r.viewers {
+        if v.join().is_err() {
+            tracing::error!("a viewer thread panicked");
+        }
+    }
     tracing::info!(
         steps = sim.steps,
-        overruns = shared.overruns.load(Ordering::Relaxed),
+        overruns = r.shared.overruns.load(Ordering::Relaxed),
         "stopped"
     );
     Ok(())
