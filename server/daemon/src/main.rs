@@ -396,71 +396,81 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
 }
 
 fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
-    let ServeArgs {
-        config,
-        scene: scene_file,
-        listen,
-        instance,
-        no_shm,
-        token_file,
-        record,
-        record_sync_ms,
-        cpus,
-        loop_cpu,
-        igtl,
-        http,
-        zenoh,
-    } = args;
-    let mut cfg = match &config {
+    let mut cfg = match &args.config {
         Some(path) => config::DaemonConfig::load(path)?,
         None => config::DaemonConfig::default(),
     };
-    if let Some(s) = scene_file {
-        cfg.scene = Some(s);
-    }
-    if let Some(l) = listen {
-        cfg.listen = l;
-    }
-    if let Some(i) = instance {
-        cfg.instance = i;
-    }
-    if no_shm {
-        cfg.shm = false;
-    }
-    if let Some(t) = token_file {
-        cfg.token_file = Some(t);
-    }
-    if let Some(r) = record {
-        cfg.record = Some(r);
-    }
-    if let Some(ms) = record_sync_ms {
-        cfg.record_sync_ms = ms;
-    }
-    if let Some(c) = cpus {
-        cfg.cpu_affinity = Some(c);
-    }
-    if let Some(c) = loop_cpu {
-        cfg.loop_cpu = Some(c);
-    }
-    if let Some(a) = igtl {
-        cfg.igtl = Some(a);
-    }
-    if let Some(a) = http {
-        cfg.http = Some(a);
-    }
-    if let Some(file) = zenoh {
-        cfg.zenoh = true;
-        if file.is_some() {
-            cfg.zenoh_config = file;
-        }
-    }
+    args.apply(&mut cfg);
     cfg.check()
         .map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
-    // Before any thread starts: they all inherit it. With a loop CPU, the
-    // pinning to it is tried here first, so that a CPU the kernel refuses
-    // is a configuration error and not a failure inside the running loop.
-    // (The helpers' set is read first: pinning to the loop's CPU narrows
-    // what this thread is allowed.)
+    let helper_cpus = pin_threads(&cfg)?;
+    let _log = start_logging(&cfg)?;
+    if let (Some(l), Some(h)) = (cfg.loop_cpu, &helper_cpus) {
+        if h.contains(&l) {
+            tracing::warn!(
+                loop_cpu = l,
+                "loop_cpu is the daemon's only CPU: the other threads share it"
+            );
+        }
+    }
+    let source = scene_source(&cfg)?;
+    let sim = scene::build(
+        &source.origin,
+        &source.text,
+        &vesselsim_io::SceneDir::new(&source.dir),
+    )?;
+    for w in &sim.info.warnings {
+        tracing::warn!("{w}");
+    }
+    serve::serve(cfg, sim, source)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+impl ServeArgs {
+    /// The command line over the configuration file: each flag given
+    /// replaces the file's value.
+    fn apply(self, cfg: &mut config::DaemonConfig) {
+        let ServeArgs {
+            config: _,
+            scene,
+            listen,
+            instance,
+            no_shm,
+            token_file,
+            record,
+            record_sync_ms,
+            cpus,
+            loop_cpu,
+            igtl,
+            http,
+            zenoh,
+        } = self;
+        cfg.scene = scene.or(cfg.scene.take());
+        cfg.listen = listen.unwrap_or(cfg.listen);
+        if let Some(i) = instance {
+            cfg.instance = i;
+        }
+        cfg.shm &= !no_shm;
+        cfg.token_file = token_file.or(cfg.token_file.take());
+        cfg.record = record.or(cfg.record.take());
+        cfg.record_sync_ms = record_sync_ms.unwrap_or(cfg.record_sync_ms);
+        cfg.cpu_affinity = cpus.or(cfg.cpu_affinity.take());
+        cfg.loop_cpu = loop_cpu.or(cfg.loop_cpu);
+        cfg.igtl = igtl.or(cfg.igtl);
+        cfg.http = http.or(cfg.http);
+        if let Some(file) = zenoh {
+            cfg.zenoh = true;
+            cfg.zenoh_config = file.or(cfg.zenoh_config.take());
+        }
+    }
+}
+
+/// Before any thread starts (they all inherit it): with a loop CPU, the
+/// pinning to it is tried here first, so that a CPU the kernel refuses is
+/// a configuration error and not a failure inside the running loop. The
+/// helpers' set is read first (pinning to the loop's CPU narrows what
+/// this thread is allowed) and returned.
+fn pin_threads(cfg: &config::DaemonConfig) -> Result<Option<Vec<usize>>> {
     let helper_cpus = priority::helper_cpus(cfg.cpu_affinity.as_deref(), cfg.loop_cpu);
     if let Some(c) = cfg.loop_cpu {
         priority::pin_this_thread(&[c])
@@ -470,7 +480,15 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         priority::pin_this_thread(cpus)
             .map_err(|e| anyhow::anyhow!("configuration: cpu_affinity: {e}"))?;
     }
-    let (writer, _guard) = tracing_appender::non_blocking(std::io::stderr());
+    Ok(helper_cpus)
+}
+
+/// The log, off the simulation thread through a non-blocking writer; the
+/// guard flushes it when dropped.
+fn start_logging(
+    cfg: &config::DaemonConfig,
+) -> Result<tracing_appender::non_blocking::WorkerGuard> {
+    let (writer, guard) = tracing_appender::non_blocking(std::io::stderr());
     let filter = tracing_subscriber::EnvFilter::try_new(&cfg.log)
         .map_err(|e| anyhow::anyhow!("log = {:?}: {e}", cfg.log))?;
     // Colour only on a terminal: a log file or a journal gets plain text.
@@ -480,16 +498,12 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
         .with_env_filter(filter)
         .with_ansi(ansi)
         .try_init();
-    if let (Some(l), Some(h)) = (cfg.loop_cpu, &helper_cpus) {
-        if h.contains(&l) {
-            tracing::warn!(
-                loop_cpu = l,
-                "loop_cpu is the daemon's only CPU: the other threads share it"
-            );
-        }
-    }
-    // The scene's text is kept: a session recording embeds it.
-    let source = match &cfg.scene {
+    Ok(guard)
+}
+
+/// The scene to serve, its text kept (a session recording embeds it).
+fn scene_source(cfg: &config::DaemonConfig) -> Result<serve::SceneSource> {
+    Ok(match &cfg.scene {
         Some(path) => serve::SceneSource {
             origin: path.display().to_string(),
             text: std::fs::read_to_string(path)
@@ -502,17 +516,7 @@ fn serve_cmd(args: ServeArgs) -> Result<ExitCode> {
             text: DEFAULT_SCENE.into(),
             dir: PathBuf::from("."),
         },
-    };
-    let sim = scene::build(
-        &source.origin,
-        &source.text,
-        &vesselsim_io::SceneDir::new(&source.dir),
-    )?;
-    for w in &sim.info.warnings {
-        tracing::warn!("{w}");
-    }
-    serve::serve(cfg, sim, source)?;
-    Ok(ExitCode::SUCCESS)
+    })
 }
 
 /// Times `steps` steps of `sim` (after one untimed, which builds the
