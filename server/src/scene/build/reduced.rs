@@ -246,12 +246,7 @@ fn compute(
     coarse: Coarse,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<(ModalModel, Vec<String>), SceneError> {
-    let mut notes_out = Vec::new();
-    let Coarse {
-        mesh,
-        system,
-        touchable,
-    } = coarse;
+    let mut notes = Vec::new();
     let (fine_origin, fine_cfg) = fine_scene(origin, cfg, r);
     let fine = build_config_with(&fine_origin, &fine_cfg, files, &mut |_, _| {})?;
     let Mesh::Tet(fine_mesh) = &fine.mesh else {
@@ -262,49 +257,9 @@ fn compute(
         ));
     };
     let rest = fine.mesh.nodes();
-    let loads: Vec<Vec<Vec3>> = fine
-        .system
-        .loads
-        .iter()
-        .map(|l| {
-            let mut f = vec![Vec3::zeros(); rest.len()];
-            l.add_force(rest, &fine.system.mass, 1.0, &mut f);
-            f
-        })
-        .collect();
-    let map = BarycentricMapping::onto_tets(mesh.nodes(), fine_mesh);
-    let extent = bounds_diagonal(rest);
-    if map.max_outside > OUTSIDE_NOTE * extent {
-        return Err(invalid(
-            origin,
-            "reduced.fine",
-            format!(
-                "a coarse node lies {:.3e} m outside the fine mesh; expected the fine mesh to cover the coarse one (same geometry, finer)",
-                map.max_outside
-            ),
-        ));
-    }
-    let patch = cfg
-        .tool
-        .as_ref()
-        .and_then(|t| t.patch_radius)
-        .unwrap_or(0.0);
-    // The basis is read at each coarse node; a contact there loads the
-    // fine model at that point, or over the tool's patch around it.
-    let samples: Vec<ritz::FinePoint> = touchable
-        .iter()
-        .map(|&i| map.entries(i).map(|(n, w)| (n as usize, w)).collect())
-        .collect();
-    let loads_at = if patch > 0.0 {
-        fine_patches(&fine.mesh, mesh.nodes(), touchable, patch)
-    } else {
-        samples.clone()
-    };
-    let probes: Vec<ritz::Probe> = loads_at
-        .into_iter()
-        .zip(samples)
-        .map(|(load, sample)| ritz::Probe { load, sample })
-        .collect();
+    let loads = unit_loads(&fine.system, rest);
+    let map = coarse_on_fine(origin, coarse.mesh, fine_mesh)?;
+    let probes = touch_probes(cfg, &fine.mesh, coarse, &map);
     let nonlinear = cfg.model.kind == ModelKind::FemStvk;
     // The fine wall's modulus on each of its elements: read from the fine
     // mesh's own arrays when `[material]` names them.
@@ -322,27 +277,21 @@ fn compute(
     };
     let lame = crate::physics::material::Lame::of(reference, fine_material.poisson_ratio);
     let hessian = |a: &[Real], b: &[Real]| stvk::hessian_load(&points, lame, a, b);
-    let multiples = r.snapshots.as_deref().unwrap_or(&DEFAULT_SNAPSHOTS);
-    let mut snapshots = Vec::new();
-    if nonlinear {
-        for (k, load) in loads.iter().enumerate() {
-            let (found, failed) =
-                snapshots::static_snapshots(&fine.system, rest, load, multiples, |x| {
-                    progress(
-                        0.2 * (k as Real + x) / loads.len() as Real,
-                        "static snapshots",
-                    )
-                });
-            if let Some(why) = failed {
-                notes_out.push(format!(
-                    "{origin}: [reduced]: load[{k}]: {} of {} static snapshots ({why})",
-                    found.len(),
-                    multiples.len()
-                ));
-            }
-            snapshots.extend(found);
+    let snapshots = match nonlinear {
+        true => {
+            let multiples = r.snapshots.as_deref().unwrap_or(&DEFAULT_SNAPSHOTS);
+            static_snapshots(
+                origin,
+                &fine.system,
+                rest,
+                &loads,
+                multiples,
+                progress,
+                &mut notes,
+            )
         }
-    }
+        false => Vec::new(),
+    };
     let derivatives = nonlinear.then(|| ritz::Derivatives {
         seeds: r.derivatives.unwrap_or(DEFAULT_DERIVATIVE_SEEDS),
         hessian: &hessian,
@@ -368,13 +317,129 @@ fn compute(
         })
     });
     progress(0.98, "the basis at the coarse nodes");
+    let coarse_values = basis_at_coarse(&basis, &map, coarse);
+    let load = generalised_loads(&basis, &loads, &fine.system);
+    progress(1.0, "done");
+    let model = ModalModel {
+        eigenvalues: basis.eigenvalues,
+        coarse: coarse_values,
+        load,
+        modes: basis.modes,
+        corrections: basis.corrections,
+        derivatives: basis.derivatives,
+        snapshots: basis.snapshots,
+        fine_nodes: rest.len(),
+        touchable: coarse.touchable.iter().map(|&j| j as u32).collect(),
+        residual: basis.residual,
+        stvk: projected,
+    };
+    Ok((model, notes))
+}
+
+/// Each of the fine system's loads at its nominal value, at rest.
+fn unit_loads(fine: &MechanicalSystem, rest: &[Vec3]) -> Vec<Vec<Vec3>> {
+    fine.loads
+        .iter()
+        .map(|l| {
+            let mut f = vec![Vec3::zeros(); rest.len()];
+            l.add_force(rest, &fine.mass, 1.0, &mut f);
+            f
+        })
+        .collect()
+}
+
+/// The coarse nodes in the fine elements; refused when the fine mesh does
+/// not cover the coarse one.
+fn coarse_on_fine(
+    origin: &str,
+    mesh: &Mesh,
+    fine_mesh: &crate::mesh::TetMesh,
+) -> Result<BarycentricMapping, SceneError> {
+    let map = BarycentricMapping::onto_tets(mesh.nodes(), fine_mesh);
+    if map.max_outside > OUTSIDE_NOTE * bounds_diagonal(&fine_mesh.nodes) {
+        return Err(invalid(
+            origin,
+            "reduced.fine",
+            format!(
+                "a coarse node lies {:.3e} m outside the fine mesh; expected the fine mesh to cover the coarse one (same geometry, finer)",
+                map.max_outside
+            ),
+        ));
+    }
+    Ok(map)
+}
+
+/// Where the tool can touch: the basis is read at each touchable coarse
+/// node, and a contact there loads the fine model at that point, or over
+/// the tool's patch around it.
+fn touch_probes(
+    cfg: &SceneConfig,
+    fine: &Mesh,
+    coarse: Coarse,
+    map: &BarycentricMapping,
+) -> Vec<ritz::Probe> {
+    let patch = cfg
+        .tool
+        .as_ref()
+        .and_then(|t| t.patch_radius)
+        .unwrap_or(0.0);
+    let samples: Vec<ritz::FinePoint> = coarse
+        .touchable
+        .iter()
+        .map(|&i| map.entries(i).map(|(n, w)| (n as usize, w)).collect())
+        .collect();
+    let loads_at = if patch > 0.0 {
+        fine_patches(fine, coarse.mesh.nodes(), coarse.touchable, patch)
+    } else {
+        samples.clone()
+    };
+    loads_at
+        .into_iter()
+        .zip(samples)
+        .map(|(load, sample)| ritz::Probe { load, sample })
+        .collect()
+}
+
+/// The static shapes of each load at `multiples` of it (the non-linear
+/// model's snapshots); a load whose solves stop early is noted.
+fn static_snapshots(
+    origin: &str,
+    fine: &MechanicalSystem,
+    rest: &[Vec3],
+    loads: &[Vec<Vec3>],
+    multiples: &[Real],
+    progress: &mut dyn FnMut(Real, &str),
+    notes: &mut Vec<String>,
+) -> Vec<Vec<Real>> {
+    let mut out = Vec::new();
+    for (k, load) in loads.iter().enumerate() {
+        let (found, failed) = snapshots::static_snapshots(fine, rest, load, multiples, |x| {
+            progress(
+                0.2 * (k as Real + x) / loads.len() as Real,
+                "static snapshots",
+            )
+        });
+        if let Some(why) = failed {
+            notes.push(format!(
+                "{origin}: [reduced]: load[{k}]: {} of {} static snapshots ({why})",
+                found.len(),
+                multiples.len()
+            ));
+        }
+        out.extend(found);
+    }
+    out
+}
+
+/// The basis interpolated at the coarse nodes (zero where they are held).
+fn basis_at_coarse(basis: &ritz::RitzBasis, map: &BarycentricMapping, coarse: Coarse) -> Vec<Real> {
     let rank = basis.eigenvalues.len();
-    let nc = mesh.nodes().len();
-    let free = system.fixed.free();
-    let mut coarse = vec![0.0; 3 * nc * rank];
+    let nc = coarse.mesh.nodes().len();
+    let free = coarse.system.fixed.free();
+    let mut out = vec![0.0; 3 * nc * rank];
     for j in 0..rank {
         let col = basis.vectors.column(j);
-        let out = &mut coarse[3 * nc * j..3 * nc * (j + 1)];
+        let block = &mut out[3 * nc * j..3 * nc * (j + 1)];
         for i in 0..nc {
             let mut u = Vec3::zeros();
             for (node, w) in map.entries(i) {
@@ -382,18 +447,28 @@ fn compute(
                 u += Vec3::new(col[3 * n], col[3 * n + 1], col[3 * n + 2]) * w;
             }
             let u = u.component_mul(&free[i]);
-            out[3 * i..3 * i + 3].copy_from_slice(u.as_slice());
+            block[3 * i..3 * i + 3].copy_from_slice(u.as_slice());
         }
     }
-    // One generalised load per load, so each keeps its own waveform.
-    let free = fine.system.fixed.free();
+    out
+}
+
+/// One generalised load per load and basis vector, so each load keeps its
+/// own waveform.
+fn generalised_loads(
+    basis: &ritz::RitzBasis,
+    loads: &[Vec<Vec3>],
+    fine: &MechanicalSystem,
+) -> Vec<Real> {
+    let rank = basis.eigenvalues.len();
+    let free = fine.fixed.free();
     let vectors = &basis.vectors;
-    let load = loads
+    loads
         .iter()
         .flat_map(|f| {
             (0..rank).map(move |j| {
                 let col = vectors.column(j);
-                (0..rest.len())
+                (0..f.len())
                     .map(|i| {
                         (0..3)
                             .map(|a| col[3 * i + a] * f[i][a] * free[i][a])
@@ -402,22 +477,7 @@ fn compute(
                     .sum::<Real>()
             })
         })
-        .collect();
-    progress(1.0, "done");
-    let model = ModalModel {
-        eigenvalues: basis.eigenvalues,
-        coarse,
-        load,
-        modes: basis.modes,
-        corrections: basis.corrections,
-        derivatives: basis.derivatives,
-        snapshots: basis.snapshots,
-        fine_nodes: rest.len(),
-        touchable: touchable.iter().map(|&j| j as u32).collect(),
-        residual: basis.residual,
-        stvk: projected,
-    };
-    Ok((model, notes_out))
+        .collect()
 }
 
 /// The tool's contact patch of radius `a` on the fine mesh's surface
