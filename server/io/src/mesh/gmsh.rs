@@ -94,9 +94,28 @@ pub fn parse_gmsh_file(data: &[u8], path: &Path) -> Result<MeshFile, MeshError> 
     if first != "$MeshFormat" {
         return Err(s.err_at(at, format!("expected $MeshFormat, found '{first}'")));
     }
+    let (version, binary) = mesh_format(&mut s)?;
+    let mut r = Reader::new(s, version, binary);
+    r.expect_end("MeshFormat")?;
+    while let Some((line, at)) = r.s.nonblank_line() {
+        let Some(name) = line.strip_prefix('$') else {
+            return Err(r.s.err_at(
+                at,
+                format!("expected a section header ($Name), found '{line}'"),
+            ));
+        };
+        r.section(name, at)?;
+    }
+    r.finish(path)
+}
+
+/// `$MeshFormat`'s line: the version, and for a binary file its byte
+/// order (read from the marker that follows) and size_t.
+fn mesh_format(s: &mut Scanner) -> Result<(Version, Option<Binary>), MeshError> {
+    let data_len = s.data.len();
     let (fmt, at) = s
         .nonblank_line()
-        .ok_or_else(|| s.err_at(data.len(), "unexpected end of file in $MeshFormat"))?;
+        .ok_or_else(|| s.err_at(data_len, "unexpected end of file in $MeshFormat"))?;
     let parts: Vec<&str> = fmt.split_whitespace().collect();
     if parts.len() < 3 {
         return Err(s.err_at(
@@ -150,32 +169,33 @@ pub fn parse_gmsh_file(data: &[u8], path: &Path) -> Result<MeshFile, MeshError> 
             ))
         }
     };
-    let mut r = Reader {
-        s,
-        version,
-        binary,
-        nodes: Vec::new(),
-        tag_to_index: HashMap::new(),
-        cells: Cells::default(),
-        element_count: 0,
-        saw_nodes: false,
-        physical_names: HashMap::new(),
-        entity_groups: HashMap::new(),
-        current: Vec::new(),
-        group_nodes: BTreeMap::new(),
-        node_data: Vec::new(),
-        element_data: Vec::new(),
-    };
-    r.expect_end("MeshFormat")?;
-    while let Some((line, at)) = r.s.nonblank_line() {
-        let Some(name) = line.strip_prefix('$') else {
-            return Err(r.s.err_at(
-                at,
-                format!("expected a section header ($Name), found '{line}'"),
-            ));
-        };
-        let name = name.to_string();
-        match name.as_str() {
+    Ok((version, binary))
+}
+
+impl<'a> Reader<'a> {
+    fn new(s: Scanner<'a>, version: Version, binary: Option<Binary>) -> Self {
+        Reader {
+            s,
+            version,
+            binary,
+            nodes: Vec::new(),
+            tag_to_index: HashMap::new(),
+            cells: Cells::default(),
+            element_count: 0,
+            saw_nodes: false,
+            physical_names: HashMap::new(),
+            entity_groups: HashMap::new(),
+            current: Vec::new(),
+            group_nodes: BTreeMap::new(),
+            node_data: Vec::new(),
+            element_data: Vec::new(),
+        }
+    }
+
+    /// One `$Name` … `$EndName` section, `at` its header's position.
+    fn section(&mut self, name: &str, at: usize) -> Result<(), MeshError> {
+        let r = self;
+        match name {
             "Nodes" => {
                 match r.version {
                     Version::V2 => r.nodes_v2()?,
@@ -203,66 +223,72 @@ pub fn parse_gmsh_file(data: &[u8], path: &Path) -> Result<MeshFile, MeshError> 
                 r.expect_end("Entities")?;
             }
             "NodeData" | "ElementData" => {
-                let d = r.tagged_data(&name)?;
+                let d = r.tagged_data(name)?;
                 if name == "NodeData" {
                     r.node_data.push(d);
                 } else {
                     r.element_data.push(d);
                 }
-                r.expect_end(&name)?;
+                r.expect_end(name)?;
             }
-            _ => r.skip_section(&name, at)?,
+            _ => r.skip_section(name, at)?,
         }
+        Ok(())
     }
-    let Reader {
-        nodes,
-        cells,
-        physical_names,
-        group_nodes,
-        tag_to_index,
-        node_data,
-        element_data,
-        ..
-    } = r;
-    let groups = group_nodes
-        .into_iter()
-        .map(|((dim, tag), mut nodes)| {
-            nodes.sort_unstable();
-            nodes.dedup();
-            NodeGroup {
-                name: physical_names
-                    .get(&(dim, tag))
-                    .cloned()
-                    .unwrap_or_else(|| tag.to_string()),
-                dim: dim as u8,
-                nodes,
-            }
+
+    /// The mesh, its named groups and its data arrays, from what the
+    /// sections gathered.
+    fn finish(self, path: &Path) -> Result<MeshFile, MeshError> {
+        let Reader {
+            nodes,
+            cells,
+            physical_names,
+            group_nodes,
+            tag_to_index,
+            node_data,
+            element_data,
+            ..
+        } = self;
+        let groups = group_nodes
+            .into_iter()
+            .map(|((dim, tag), mut nodes)| {
+                nodes.sort_unstable();
+                nodes.dedup();
+                NodeGroup {
+                    name: physical_names
+                        .get(&(dim, tag))
+                        .cloned()
+                        .unwrap_or_else(|| tag.to_string()),
+                    dim: dim as u8,
+                    nodes,
+                }
+            })
+            .collect();
+        let n_nodes = nodes.len();
+        let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
+        let point_data = node_data
+            .into_iter()
+            .map(|d| d.on_nodes(&tag_to_index, n_nodes, path))
+            .collect::<Result<_, _>>()?;
+        let cell_data = element_data
+            .into_iter()
+            .map(|d| {
+                let row: HashMap<u64, usize> =
+                    d.tags.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+                d.array()
+                    .on_elements(&origins, |tag| row.get(&tag).copied())
+            })
+            .collect();
+        Ok(MeshFile {
+            mesh,
+            groups,
+            arrays: FileArrays {
+                point_data,
+                cell_data,
+                unreadable: None,
+            },
         })
-        .collect();
-    let n_nodes = nodes.len();
-    let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
-    let point_data = node_data
-        .into_iter()
-        .map(|d| d.on_nodes(&tag_to_index, n_nodes, path))
-        .collect::<Result<_, _>>()?;
-    let cell_data = element_data
-        .into_iter()
-        .map(|d| {
-            let row: HashMap<u64, usize> =
-                d.tags.iter().enumerate().map(|(i, &t)| (t, i)).collect();
-            d.array()
-                .on_elements(&origins, |tag| row.get(&tag).copied())
-        })
-        .collect();
-    Ok(MeshFile {
-        mesh,
-        groups,
-        arrays: FileArrays {
-            point_data,
-            cell_data,
-            unreadable: None,
-        },
-    })
+    }
 }
 
 impl TaggedData {
