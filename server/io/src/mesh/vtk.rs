@@ -1298,36 +1298,10 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
             format!("unsupported VTK XML type '{kind}' (expected UnstructuredGrid or PolyData)"),
         ));
     }
-    let layout = Layout {
-        little: file.attr("byte_order") != Some("BigEndian"),
-        header8: match file.attr("header_type").unwrap_or("UInt32") {
-            "UInt32" => false,
-            "UInt64" => true,
-            h => return Err(s.err_at(file.pos, format!("unsupported header_type '{h}' (expected UInt32 or UInt64)"))),
-        },
-        zlib: match file.attr("compressor").unwrap_or("") {
-            "" => false,
-            "vtkZLibDataCompressor" => true,
-            c => {
-                return Err(s.err_at(
-                    file.pos,
-                    format!("unsupported compressor '{c}' (only vtkZLibDataCompressor is read; re-save with zlib or no compression)"),
-                ))
-            }
-        },
-    };
-    let appended = file.child("AppendedData");
+    let layout = Layout::of(&s, file)?;
     let raw = raw_start.map(|st| &data[st..]);
-    let b64 = match (raw, appended) {
-        (None, Some(a)) => {
-            // Its whole span: offsets count characters of the file, from
-            // the one after the leading '_'.
-            let t = match (a.text.first(), a.text.last()) {
-                (Some(&(x, _)), Some(&(_, y))) => &data[x..y],
-                _ => &[],
-            };
-            Some(t.strip_prefix(b"_").unwrap_or(t))
-        }
+    let b64 = match (raw, file.child("AppendedData")) {
+        (None, Some(a)) => Some(appended_text(data, a)),
         _ => None,
     };
     let x = XmlFile {
@@ -1349,110 +1323,25 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
     let mut cell_base = 0usize;
     for (p, piece) in grid.children_named("Piece").enumerate() {
         let pts = x.points(piece, p)?;
-        let base = nodes.len();
-        let n_points = pts.len();
+        let at = PieceAt {
+            p,
+            base: nodes.len(),
+            n_points: pts.len(),
+            cell_base,
+        };
         nodes.extend(pts);
-        point_data.push(x.data_arrays(piece, p, "PointData", "point", n_points)?);
-        if kind == "UnstructuredGrid" {
-            let n_cells: usize = piece
-                .attr("NumberOfCells")
-                .and_then(|v| v.trim().parse().ok())
-                .ok_or_else(|| {
-                    x.s.err_at(
-                        piece.pos,
-                        format!("piece {p}: missing or bad NumberOfCells"),
-                    )
-                })?;
-            match x.data_arrays(piece, p, "CellData", "cell", n_cells) {
-                Ok(a) => cell_data.push(a),
-                Err(e) => unreadable = Some(e.to_string()),
-            }
-            if n_cells == 0 {
-                continue;
-            }
-            let ce = piece
-                .child("Cells")
-                .ok_or_else(|| x.s.err_at(piece.pos, format!("piece {p}: no <Cells>")))?;
-            let offsets = x.ints(x.named(ce, "offsets", "Cells")?, "offsets", Some(n_cells))?;
-            let conn = x.ints(
-                x.named(ce, "connectivity", "Cells")?,
-                "connectivity",
-                connectivity_len(&offsets),
-            )?;
-            let te = x.named(ce, "types", "Cells")?;
-            let types = x.ints(te, "types", Some(n_cells))?;
-            if types.len() != n_cells {
-                return Err(x.s.err_at(
-                    te.pos,
-                    format!(
-                        "types array has {} entries, expected NumberOfCells = {n_cells}",
-                        types.len()
-                    ),
-                ));
-            }
-            for_each_cell(&conn, &offsets, n_cells, |c, rawids| {
-                let ids = point_ids(rawids, n_points, base, c)?;
-                cells.cell = (cell_base + c) as u64;
-                add_vtk_cell(&mut cells, types[c], &ids, c)
-            })
-            .map_err(|m| x.s.err_at(ce.pos, format!("piece {p}: {m}")))?;
-            cell_base += n_cells;
-        } else {
-            let count = |count_attr: &str| -> Result<usize, MeshError> {
-                match piece.attr(count_attr) {
-                    None => Ok(0),
-                    Some(v) => v.trim().parse().map_err(|_| {
-                        x.s.err_at(piece.pos, format!("piece {p}: bad {count_attr} '{v}'"))
-                    }),
-                }
-            };
-            // VTK numbers a PolyData's cells verts, lines, polys, strips.
-            let (nv, nl, np) = (
-                count("NumberOfVerts")?,
-                count("NumberOfLines")?,
-                count("NumberOfPolys")?,
-            );
-            let ns = count("NumberOfStrips")?;
-            let n_cells = nv + nl + np + ns;
-            match x.data_arrays(piece, p, "CellData", "cell", n_cells) {
-                Ok(a) => cell_data.push(a),
-                Err(e) => unreadable = Some(e.to_string()),
-            }
-            for (tag, count_attr, ctype, first) in [
-                ("Verts", "NumberOfVerts", 2, 0),
-                ("Lines", "NumberOfLines", 4, nv),
-                ("Strips", "NumberOfStrips", 6, nv + nl + np),
-                ("Polys", "NumberOfPolys", 7, nv + nl),
-            ] {
-                let n = count(count_attr)?;
-                if n == 0 {
-                    continue;
-                }
-                let te = piece.child(tag).ok_or_else(|| {
-                    x.s.err_at(
-                        piece.pos,
-                        format!("piece {p}: {count_attr} = {n} but no <{tag}>"),
-                    )
-                })?;
-                let offsets = x.ints(
-                    x.named(te, "offsets", tag)?,
-                    &format!("{tag} offsets"),
-                    Some(n),
-                )?;
-                let conn = x.ints(
-                    x.named(te, "connectivity", tag)?,
-                    &format!("{tag} connectivity"),
-                    connectivity_len(&offsets),
-                )?;
-                for_each_cell(&conn, &offsets, n, |c, rawids| {
-                    let ids = point_ids(rawids, n_points, base, c)?;
-                    cells.cell = (cell_base + first + c) as u64;
-                    add_vtk_cell(&mut cells, ctype, &ids, c)
-                })
-                .map_err(|m| x.s.err_at(te.pos, format!("piece {p} <{tag}>: {m}")))?;
-            }
-            cell_base += n_cells;
+        point_data.push(x.data_arrays(piece, p, "PointData", "point", at.n_points)?);
+        let n_cells = x.cell_count(kind, piece, p)?;
+        match x.data_arrays(piece, p, "CellData", "cell", n_cells) {
+            Ok(a) => cell_data.push(a),
+            Err(e) => unreadable = Some(e.to_string()),
         }
+        if kind == "UnstructuredGrid" {
+            x.grid_cells(piece, at, n_cells, &mut cells)?;
+        } else {
+            x.poly_cells(piece, at, &mut cells)?;
+        }
+        cell_base += n_cells;
     }
     let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
     // A piece whose cell data could not be read leaves every array out.
@@ -1472,6 +1361,188 @@ pub fn parse_xml_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileArray
             unreadable,
         },
     ))
+}
+
+/// Base64 appended data's whole span: offsets count characters of the
+/// file, from the one after the leading '_'.
+fn appended_text<'d>(data: &'d [u8], appended: &Elem) -> &'d [u8] {
+    let t = match (appended.text.first(), appended.text.last()) {
+        (Some(&(x, _)), Some(&(_, y))) => &data[x..y],
+        _ => &[],
+    };
+    t.strip_prefix(b"_").unwrap_or(t)
+}
+
+/// Where a piece's points and cells sit among the file's.
+#[derive(Clone, Copy)]
+struct PieceAt {
+    /// The piece's index.
+    p: usize,
+    /// Points before it.
+    base: usize,
+    n_points: usize,
+    /// File cells before it.
+    cell_base: usize,
+}
+
+impl Layout {
+    /// The `<VTKFile>` attributes that say how binary arrays are laid out.
+    fn of(s: &Scanner, file: &Elem) -> Result<Layout, MeshError> {
+        Ok(Layout {
+            little: file.attr("byte_order") != Some("BigEndian"),
+            header8: match file.attr("header_type").unwrap_or("UInt32") {
+                "UInt32" => false,
+                "UInt64" => true,
+                h => return Err(s.err_at(file.pos, format!("unsupported header_type '{h}' (expected UInt32 or UInt64)"))),
+            },
+            zlib: match file.attr("compressor").unwrap_or("") {
+                "" => false,
+                "vtkZLibDataCompressor" => true,
+                c => {
+                    return Err(s.err_at(
+                        file.pos,
+                        format!("unsupported compressor '{c}' (only vtkZLibDataCompressor is read; re-save with zlib or no compression)"),
+                    ))
+                }
+            },
+        })
+    }
+}
+
+impl XmlFile<'_> {
+    /// A piece's count attribute (0 when absent).
+    fn count(&self, piece: &Elem, p: usize, attr: &str) -> Result<usize, MeshError> {
+        match piece.attr(attr) {
+            None => Ok(0),
+            Some(v) => v.trim().parse().map_err(|_| {
+                self.s
+                    .err_at(piece.pos, format!("piece {p}: bad {attr} '{v}'"))
+            }),
+        }
+    }
+
+    /// How many file cells a piece has: `NumberOfCells` of a grid (which
+    /// must be given), or a PolyData's verts, lines, polys and strips.
+    fn cell_count(&self, kind: &str, piece: &Elem, p: usize) -> Result<usize, MeshError> {
+        if kind == "UnstructuredGrid" {
+            return piece
+                .attr("NumberOfCells")
+                .and_then(|v| v.trim().parse().ok())
+                .ok_or_else(|| {
+                    self.s.err_at(
+                        piece.pos,
+                        format!("piece {p}: missing or bad NumberOfCells"),
+                    )
+                });
+        }
+        [
+            "NumberOfVerts",
+            "NumberOfLines",
+            "NumberOfPolys",
+            "NumberOfStrips",
+        ]
+        .iter()
+        .try_fold(0, |n, attr| Ok(n + self.count(piece, p, attr)?))
+    }
+
+    /// An UnstructuredGrid piece's `<Cells>`.
+    fn grid_cells(
+        &self,
+        piece: &Elem,
+        at: PieceAt,
+        n_cells: usize,
+        cells: &mut Cells,
+    ) -> Result<(), MeshError> {
+        let PieceAt {
+            p,
+            base,
+            n_points,
+            cell_base,
+        } = at;
+        if n_cells == 0 {
+            return Ok(());
+        }
+        let ce = piece
+            .child("Cells")
+            .ok_or_else(|| self.s.err_at(piece.pos, format!("piece {p}: no <Cells>")))?;
+        let offsets = self.ints(
+            self.named(ce, "offsets", "Cells")?,
+            "offsets",
+            Some(n_cells),
+        )?;
+        let conn = self.ints(
+            self.named(ce, "connectivity", "Cells")?,
+            "connectivity",
+            connectivity_len(&offsets),
+        )?;
+        let te = self.named(ce, "types", "Cells")?;
+        let types = self.ints(te, "types", Some(n_cells))?;
+        if types.len() != n_cells {
+            return Err(self.s.err_at(
+                te.pos,
+                format!(
+                    "types array has {} entries, expected NumberOfCells = {n_cells}",
+                    types.len()
+                ),
+            ));
+        }
+        for_each_cell(&conn, &offsets, n_cells, |c, rawids| {
+            let ids = point_ids(rawids, n_points, base, c)?;
+            cells.cell = (cell_base + c) as u64;
+            add_vtk_cell(cells, types[c], &ids, c)
+        })
+        .map_err(|m| self.s.err_at(ce.pos, format!("piece {p}: {m}")))
+    }
+
+    /// A PolyData piece's verts, lines, strips and polys, numbered as VTK
+    /// numbers them (verts, lines, polys, strips).
+    fn poly_cells(&self, piece: &Elem, at: PieceAt, cells: &mut Cells) -> Result<(), MeshError> {
+        let PieceAt {
+            p,
+            base,
+            n_points,
+            cell_base,
+        } = at;
+        let (nv, nl, np) = (
+            self.count(piece, p, "NumberOfVerts")?,
+            self.count(piece, p, "NumberOfLines")?,
+            self.count(piece, p, "NumberOfPolys")?,
+        );
+        for (tag, count_attr, ctype, first) in [
+            ("Verts", "NumberOfVerts", 2, 0),
+            ("Lines", "NumberOfLines", 4, nv),
+            ("Strips", "NumberOfStrips", 6, nv + nl + np),
+            ("Polys", "NumberOfPolys", 7, nv + nl),
+        ] {
+            let n = self.count(piece, p, count_attr)?;
+            if n == 0 {
+                continue;
+            }
+            let te = piece.child(tag).ok_or_else(|| {
+                self.s.err_at(
+                    piece.pos,
+                    format!("piece {p}: {count_attr} = {n} but no <{tag}>"),
+                )
+            })?;
+            let offsets = self.ints(
+                self.named(te, "offsets", tag)?,
+                &format!("{tag} offsets"),
+                Some(n),
+            )?;
+            let conn = self.ints(
+                self.named(te, "connectivity", tag)?,
+                &format!("{tag} connectivity"),
+                connectivity_len(&offsets),
+            )?;
+            for_each_cell(&conn, &offsets, n, |c, rawids| {
+                let ids = point_ids(rawids, n_points, base, c)?;
+                cells.cell = (cell_base + first + c) as u64;
+                add_vtk_cell(cells, ctype, &ids, c)
+            })
+            .map_err(|m| self.s.err_at(te.pos, format!("piece {p} <{tag}>: {m}")))?;
+        }
+        Ok(())
+    }
 }
 
 /// Each array every piece has (with the same components), pieces in order.
