@@ -500,110 +500,12 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
         s: Scanner::new(data, path),
         binary: false,
     };
-    let (l1, at) = r.s.line().ok_or_else(|| {
-        MeshError::parse(path, "empty file (expected '# vtk DataFile Version …')")
-    })?;
-    if !l1
-        .trim_start()
-        .to_ascii_lowercase()
-        .starts_with("# vtk datafile")
-    {
-        return Err(r.s.err_at(
-            at,
-            format!("expected '# vtk DataFile Version …', found '{l1}'"),
-        ));
-    }
-    r.s.line(); // title
-    let (fmt, at) = r.s.nonblank_line().ok_or_else(|| {
-        r.s.err_at(
-            data.len(),
-            "unexpected end of file: expected ASCII or BINARY",
-        )
-    })?;
-    r.binary = match fmt.to_ascii_uppercase().as_str() {
-        "ASCII" => false,
-        "BINARY" => true,
-        _ => {
-            return Err(r
-                .s
-                .err_at(at, format!("expected ASCII or BINARY, found '{fmt}'")))
-        }
-    };
-    let (h, at) = r
-        .header()
-        .ok_or_else(|| r.err(data.len(), "unexpected end of file: expected DATASET"))?;
-    if h.first().map(|k| k.eq_ignore_ascii_case("DATASET")) != Some(true) || h.len() < 2 {
-        return Err(r.err(
-            at,
-            format!("expected 'DATASET type', found '{}'", h.join(" ")),
-        ));
-    }
-    let dataset = h[1].to_ascii_uppercase();
-    if dataset != "UNSTRUCTURED_GRID" && dataset != "POLYDATA" {
-        return Err(r.err(
-            at,
-            format!("unsupported dataset type {dataset} (expected UNSTRUCTURED_GRID or POLYDATA)"),
-        ));
-    }
-    let mut points: Option<Vec<f64>> = None;
-    let mut cells_block: Option<(Vec<i64>, Vec<i64>, usize, usize)> = None;
-    let mut types: Option<(Vec<i64>, usize)> = None;
-    // (keyword, connectivity, end offsets, cell count, header position)
-    type Block = (String, Vec<i64>, Vec<i64>, usize, usize);
-    let mut poly_blocks: Vec<Block> = Vec::new();
-    let mut attributes: Option<(Vec<DataArray>, Vec<DataArray>)> = None;
-    let mut unreadable: Option<String> = None;
-    while let Some((h, at)) = r.header() {
-        let key = h[0].to_ascii_uppercase();
-        match key.as_str() {
-            "POINTS" => {
-                let n = r.count(h.get(1), "a point count after POINTS", at)?;
-                let ty = h.get(2).copied().unwrap_or("float");
-                let n3 = n
-                    .checked_mul(3)
-                    .ok_or_else(|| r.err(at, format!("point count {n} too large")))?;
-                points = Some(r.floats(n3, ty, "point coordinates")?);
-            }
-            "CELLS" => {
-                let (c, o, n) = r.topology(&h, at)?;
-                cells_block = Some((c, o, n, at));
-            }
-            "CELL_TYPES" => {
-                let n = r.count(h.get(1), "a count after CELL_TYPES", at)?;
-                types = Some((r.ints(n, "int", "cell types")?, at));
-            }
-            "POLYGONS" | "TRIANGLE_STRIPS" | "LINES" | "VERTICES" => {
-                let (c, o, n) = r.topology(&h, at)?;
-                poly_blocks.push((key, c, o, n, at));
-            }
-            "METADATA" => {
-                // Skip to the blank line that ends the metadata block.
-                while let Some((l, _)) = r.s.line() {
-                    if l.trim().is_empty() {
-                        break;
-                    }
-                }
-            }
-            // Field data of the whole dataset (ParaView's TIME): not a
-            // per-point or per-cell array.
-            "FIELD" => {
-                r.field(&h, at, None)?;
-            }
-            // Attribute data follows the geometry, to the end of the file.
-            // An attribute this reader does not know does not cost the mesh.
-            "POINT_DATA" | "CELL_DATA" => {
-                match r.attributes(h, at) {
-                    Ok(a) => attributes = Some(a),
-                    Err(e) => unreadable = Some(e.to_string()),
-                }
-                break;
-            }
-            _ => {
-                return Err(r.err(at, format!("unexpected keyword '{}'", h[0])));
-            }
-        }
-    }
-    let points = points.ok_or_else(|| MeshError::parse(path, "no POINTS section"))?;
+    let dataset = r.preamble(data.len())?;
+    let mut sections = r.sections()?;
+    let points = sections
+        .points
+        .take()
+        .ok_or_else(|| MeshError::parse(path, "no POINTS section"))?;
     let n_points = points.len() / 3;
     let nodes: Vec<Vec3> = points
         .chunks_exact(3)
@@ -611,55 +513,12 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
         .collect();
     let mut cells = Cells::default();
     if dataset == "UNSTRUCTURED_GRID" {
-        let Some((conn, offsets, n_cells, at)) = cells_block else {
-            return Err(MeshError::parse(path, "no CELLS section"));
-        };
-        let (types, tat) = types.ok_or_else(|| MeshError::parse(path, "no CELL_TYPES section"))?;
-        if types.len() != n_cells {
-            return Err(r.err(
-                tat,
-                format!(
-                    "CELL_TYPES has {} entries but CELLS has {n_cells} cells",
-                    types.len()
-                ),
-            ));
-        }
-        for_each_cell(&conn, &offsets, n_cells, |c, raw| {
-            let ids = point_ids(raw, n_points, 0, c)?;
-            cells.cell = c as u64;
-            add_vtk_cell(&mut cells, types[c], &ids, c)
-        })
-        .map_err(|m| r.err(at, format!("CELLS: {m}")))?;
+        legacy_grid_cells(&r, &mut sections, n_points, path, &mut cells)?;
     } else {
-        // VTK numbers a PolyData's cells verts, lines, polys, strips,
-        // whatever order the file lists the blocks in.
-        const ORDER: [&str; 4] = ["VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS"];
-        let first = |key: &str| -> usize {
-            let rank = ORDER.iter().position(|k| *k == key).unwrap_or(0);
-            poly_blocks
-                .iter()
-                .filter(|b| ORDER.iter().position(|k| *k == b.0).unwrap_or(0) < rank)
-                .map(|b| b.3)
-                .sum()
-        };
-        for (key, conn, offsets, n, at) in &poly_blocks {
-            let ctype = match key.as_str() {
-                "POLYGONS" => 7,
-                "TRIANGLE_STRIPS" => 6,
-                "LINES" => 4,
-                _ => 2,
-            };
-            let base = first(key);
-            for_each_cell(conn, offsets, *n, |c, raw| {
-                let ids = point_ids(raw, n_points, 0, c)?;
-                cells.cell = (base + c) as u64;
-                add_vtk_cell(&mut cells, ctype, &ids, c)
-            })
-            .map_err(|m| r.err(*at, format!("{key}: {m}")))?;
-        }
+        legacy_poly_cells(&r, &sections, n_points, &mut cells)?;
     }
     let (mesh, origins) = cells.finish_with_cells(path, nodes)?;
-    let (point_data, cell_data) = attributes.unwrap_or_default();
+    let (point_data, cell_data) = sections.attributes.unwrap_or_default();
     let point_data = point_data
         .into_iter()
         .filter(|a| a.values.len() == n_points * a.components)
@@ -673,9 +532,207 @@ pub fn parse_legacy_vtk_arrays(data: &[u8], path: &Path) -> Result<(Mesh, FileAr
         FileArrays {
             point_data,
             cell_data,
-            unreadable,
+            unreadable: sections.unreadable,
         },
     ))
+}
+
+/// (keyword, connectivity, end offsets, cell count, header position)
+type Block = (String, Vec<i64>, Vec<i64>, usize, usize);
+
+/// What a legacy file's sections hold, as read.
+#[derive(Default)]
+struct Sections {
+    points: Option<Vec<f64>>,
+    /// CELLS: connectivity, end offsets, cell count, header position.
+    cells: Option<(Vec<i64>, Vec<i64>, usize, usize)>,
+    /// CELL_TYPES and its header position.
+    types: Option<(Vec<i64>, usize)>,
+    polys: Vec<Block>,
+    attributes: Option<(Vec<DataArray>, Vec<DataArray>)>,
+    /// Why the attribute data could not be read (the mesh still is).
+    unreadable: Option<String>,
+}
+
+impl Legacy<'_> {
+    /// The version line, the title, ASCII or BINARY, and the DATASET type
+    /// (returned, upper case).
+    fn preamble(&mut self, data_len: usize) -> Result<String, MeshError> {
+        let (l1, at) = self.s.line().ok_or_else(|| {
+            MeshError::parse(
+                self.s.path,
+                "empty file (expected '# vtk DataFile Version …')",
+            )
+        })?;
+        if !l1
+            .trim_start()
+            .to_ascii_lowercase()
+            .starts_with("# vtk datafile")
+        {
+            return Err(self.s.err_at(
+                at,
+                format!("expected '# vtk DataFile Version …', found '{l1}'"),
+            ));
+        }
+        self.s.line(); // title
+        let (fmt, at) = self.s.nonblank_line().ok_or_else(|| {
+            self.s
+                .err_at(data_len, "unexpected end of file: expected ASCII or BINARY")
+        })?;
+        self.binary = match fmt.to_ascii_uppercase().as_str() {
+            "ASCII" => false,
+            "BINARY" => true,
+            _ => {
+                return Err(self
+                    .s
+                    .err_at(at, format!("expected ASCII or BINARY, found '{fmt}'")))
+            }
+        };
+        let (h, at) = self
+            .header()
+            .ok_or_else(|| self.err(data_len, "unexpected end of file: expected DATASET"))?;
+        if h.first().map(|k| k.eq_ignore_ascii_case("DATASET")) != Some(true) || h.len() < 2 {
+            return Err(self.err(
+                at,
+                format!("expected 'DATASET type', found '{}'", h.join(" ")),
+            ));
+        }
+        let dataset = h[1].to_ascii_uppercase();
+        if dataset != "UNSTRUCTURED_GRID" && dataset != "POLYDATA" {
+            return Err(self.err(
+                at,
+                format!(
+                    "unsupported dataset type {dataset} (expected UNSTRUCTURED_GRID or POLYDATA)"
+                ),
+            ));
+        }
+        Ok(dataset)
+    }
+
+    /// Every section up to the attribute data, which ends the file.
+    fn sections(&mut self) -> Result<Sections, MeshError> {
+        let mut out = Sections::default();
+        while let Some((h, at)) = self.header() {
+            let key = h[0].to_ascii_uppercase();
+            match key.as_str() {
+                "POINTS" => {
+                    let n = self.count(h.get(1), "a point count after POINTS", at)?;
+                    let ty = h.get(2).copied().unwrap_or("float");
+                    let n3 = n
+                        .checked_mul(3)
+                        .ok_or_else(|| self.err(at, format!("point count {n} too large")))?;
+                    out.points = Some(self.floats(n3, ty, "point coordinates")?);
+                }
+                "CELLS" => {
+                    let (c, o, n) = self.topology(&h, at)?;
+                    out.cells = Some((c, o, n, at));
+                }
+                "CELL_TYPES" => {
+                    let n = self.count(h.get(1), "a count after CELL_TYPES", at)?;
+                    out.types = Some((self.ints(n, "int", "cell types")?, at));
+                }
+                "POLYGONS" | "TRIANGLE_STRIPS" | "LINES" | "VERTICES" => {
+                    let (c, o, n) = self.topology(&h, at)?;
+                    out.polys.push((key, c, o, n, at));
+                }
+                "METADATA" => {
+                    // Skip to the blank line that ends the metadata block.
+                    while let Some((l, _)) = self.s.line() {
+                        if l.trim().is_empty() {
+                            break;
+                        }
+                    }
+                }
+                // Field data of the whole dataset (ParaView's TIME): not a
+                // per-point or per-cell array.
+                "FIELD" => {
+                    self.field(&h, at, None)?;
+                }
+                // Attribute data follows the geometry, to the end of the file.
+                // An attribute this reader does not know does not cost the mesh.
+                "POINT_DATA" | "CELL_DATA" => {
+                    match self.attributes(h, at) {
+                        Ok(a) => out.attributes = Some(a),
+                        Err(e) => out.unreadable = Some(e.to_string()),
+                    }
+                    break;
+                }
+                _ => {
+                    return Err(self.err(at, format!("unexpected keyword '{}'", h[0])));
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// An UNSTRUCTURED_GRID's CELLS and CELL_TYPES.
+fn legacy_grid_cells(
+    r: &Legacy,
+    sections: &mut Sections,
+    n_points: usize,
+    path: &Path,
+    cells: &mut Cells,
+) -> Result<(), MeshError> {
+    let Some((conn, offsets, n_cells, at)) = sections.cells.take() else {
+        return Err(MeshError::parse(path, "no CELLS section"));
+    };
+    let (types, tat) = sections
+        .types
+        .take()
+        .ok_or_else(|| MeshError::parse(path, "no CELL_TYPES section"))?;
+    if types.len() != n_cells {
+        return Err(r.err(
+            tat,
+            format!(
+                "CELL_TYPES has {} entries but CELLS has {n_cells} cells",
+                types.len()
+            ),
+        ));
+    }
+    for_each_cell(&conn, &offsets, n_cells, |c, raw| {
+        let ids = point_ids(raw, n_points, 0, c)?;
+        cells.cell = c as u64;
+        add_vtk_cell(cells, types[c], &ids, c)
+    })
+    .map_err(|m| r.err(at, format!("CELLS: {m}")))
+}
+
+/// A POLYDATA's blocks, numbered as VTK numbers a PolyData's cells.
+fn legacy_poly_cells(
+    r: &Legacy,
+    sections: &Sections,
+    n_points: usize,
+    cells: &mut Cells,
+) -> Result<(), MeshError> {
+    // VTK numbers a PolyData's cells verts, lines, polys, strips,
+    // whatever order the file lists the blocks in.
+    const ORDER: [&str; 4] = ["VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS"];
+    let first = |key: &str| -> usize {
+        let rank = ORDER.iter().position(|k| *k == key).unwrap_or(0);
+        sections
+            .polys
+            .iter()
+            .filter(|b| ORDER.iter().position(|k| *k == b.0).unwrap_or(0) < rank)
+            .map(|b| b.3)
+            .sum()
+    };
+    for (key, conn, offsets, n, at) in &sections.polys {
+        let ctype = match key.as_str() {
+            "POLYGONS" => 7,
+            "TRIANGLE_STRIPS" => 6,
+            "LINES" => 4,
+            _ => 2,
+        };
+        let base = first(key);
+        for_each_cell(conn, offsets, *n, |c, raw| {
+            let ids = point_ids(raw, n_points, 0, c)?;
+            cells.cell = (base + c) as u64;
+            add_vtk_cell(cells, ctype, &ids, c)
+        })
+        .map_err(|m| r.err(*at, format!("{key}: {m}")))?;
+    }
+    Ok(())
 }
 
 // ======================================================================
