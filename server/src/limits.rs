@@ -103,5 +103,12 @@ pub const TOOL_DAMPING: Range = Range {
     hi: 1e4,
     unit: "N·s/m",
 };
+/// The tool's speed bound (m/s): a hand moves an instrument at a few cm/s
+/// and flicks it at well under 10 m/s; below 1 µm/s it would not move.
+pub const TOOL_SPEED: Range = Range {
+    lo: 1e-6,
+    hi: 10.0,
+    unit: "m/s",
+};
 /// CG iterations per solve: past a million a single step takes minutes.
 pub const MAX_ITERATIONS: usize = 1_000_000;

@@ -87,7 +87,7 @@ impl Simulation {
             None => self.integrator.step(&self.system, &mut self.state, None),
             Some(tc) => {
                 tc.save();
-                tc.advance();
+                tc.advance(h);
                 tc.detect(&self.state.x, h);
                 let mut r =
                     self.integrator

@@ -27,6 +27,7 @@ use super::surface::CollisionSurface;
 use super::tool::{Pose, Tool, ToolShape};
 use crate::physics::contact::{ContactPoint, ContactSet, PenaltyLaw};
 use crate::{Mat3, Real, Vec3};
+use nalgebra::UnitQuaternion;
 
 /// Candidate triangles and reports one step keeps at most.
 const MAX_REPORTS: usize = 4096;
@@ -97,6 +98,8 @@ pub struct ToolContact {
     pub sample: ToolSample,
     /// The commanded pose the tool travels towards ([`Self::advance`]).
     target: Pose,
+    /// The scene's bound on the tool's speed (m/s), when it gives one.
+    max_speed: Option<Real>,
     /// What a rejected step must give back ([`Self::save`], [`Self::restore`]).
     saved: Saved,
     /// The surface at the start of the step, for the end-of-step pass.
@@ -132,6 +135,7 @@ impl ToolContact {
             overflow: false,
             sample: ToolSample::none(),
             target: tool.pose,
+            max_speed: None,
             saved: Saved {
                 pose: tool.pose,
                 previous: tool.previous,
@@ -213,6 +217,12 @@ impl ToolContact {
         added
     }
 
+    /// Bounds how fast the tool follows its commanded pose (m/s; `None`:
+    /// only the wall slows it).
+    pub fn set_max_speed(&mut self, max_speed: Option<Real>) {
+        self.max_speed = max_speed;
+    }
+
     /// Commands the tool's pose: the tool travels there over the coming
     /// steps ([`Self::advance`]). The first pose places it at once.
     pub fn set_pose(&mut self, pose: Pose) {
@@ -240,19 +250,29 @@ impl ToolContact {
     /// slides the tool there (at 0.5 m/s for a 1 mm tip at 1 kHz) instead
     /// of teleporting it through the wall and leaving a force behind. The
     /// haptic sample's `x₀` is this pose.
-    pub fn advance(&mut self) {
+    ///
+    /// With the scene's `max_speed`, it moves at most that speed times the
+    /// step `dt` in every step, near the wall or not: the pose a master
+    /// jumps to is followed, not teleported to.
+    pub fn advance(&mut self, dt: Real) {
         if !self.tool.present {
             return;
         }
         let from = self.tool.previous;
-        let reach = 0.5 * self.tool.radius;
-        if self.path_is_clear(&from) {
-            // Nothing within reach of the whole way (one step old, with a
-            // tool's width of margin): no contact to miss, so no need to
-            // crawl — a tool parked far away comes back at once.
-            self.tool.pose = self.target;
-            return;
-        }
+        // Nothing within reach of the whole way (one step old, with a
+        // tool's width of margin): no contact to miss, so no need to crawl
+        // for the wall's sake.
+        let clear = self.path_is_clear(&from);
+        let bound = self.max_speed.map(|v| v * dt);
+        let reach = match (clear, bound) {
+            // A tool parked far away comes back at once.
+            (true, None) => {
+                self.tool.pose = self.target;
+                return;
+            }
+            (true, Some(b)) => b,
+            (false, b) => b.map_or(0.5 * self.tool.radius, |b| b.min(0.5 * self.tool.radius)),
+        };
         let d = self.target.position - from.position;
         let dist = d.norm();
         let position = if dist > reach {
@@ -260,21 +280,31 @@ impl ToolContact {
         } else {
             self.target.position
         };
+        let orientation = if clear {
+            self.target.orientation
+        } else {
+            self.turn_within(&from, reach)
+        };
+        self.tool.pose = Pose {
+            position,
+            orientation,
+        };
+    }
+
+    /// The orientation towards the commanded one that moves no core point
+    /// further than `reach`.
+    fn turn_within(&self, from: &Pose, reach: Real) -> UnitQuaternion<Real> {
         let length = match self.tool.shape {
             ToolShape::Sphere => 0.0,
             ToolShape::Capsule { length } => length,
         };
         let max_angle = reach / (length + reach);
         let turn = from.orientation.rotation_to(&self.target.orientation);
-        let orientation = if turn.angle() > max_angle {
+        if turn.angle() > max_angle {
             turn.powf(max_angle / turn.angle()) * from.orientation
         } else {
             self.target.orientation
-        };
-        self.tool.pose = Pose {
-            position,
-            orientation,
-        };
+        }
     }
 
     /// Whether no triangle (as of the last step) comes within a tool's

@@ -444,6 +444,11 @@ fn tool(origin: &str, t: &ToolConfig) -> Result<(), SceneError> {
             format!("{}: expected a Coulomb coefficient in [0, 10]", t.friction),
         ));
     }
+    if let Some(v) = t.max_speed {
+        limits::TOOL_SPEED
+            .check(v)
+            .map_err(|m| invalid(origin, "tool.max_speed", m))?;
+    }
     if let Some(a) = t.patch_radius {
         // A footprint wider than the tool is not a contact of that tool;
         // 0 is the point contact.

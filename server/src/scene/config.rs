@@ -98,6 +98,12 @@ pub struct ToolConfig {
     /// A surface file mapped onto the mechanical mesh, used instead of its
     /// own surface for contact.
     pub collision_mesh: Option<PathBuf>,
+    /// m/s: the fastest the tool follows its commanded pose. A pose further
+    /// than a step at this speed is followed at it, over the coming steps
+    /// (a `servo_cp` 52 mm away no longer moves the tool 52 mm in one
+    /// tick). Without it the tool slows only near the wall (half its
+    /// radius a step).
+    pub max_speed: Option<Real>,
     /// Initial pose (m); the tool is absent until a pose is commanded
     /// when this is not given.
     pub position: Option<[Real; 3]>,

@@ -133,6 +133,52 @@ fn forces_on_the_vessel_sum_to_minus_the_force_on_the_tool() {
     assert!(f.z < -0.05 * f.norm(), "no friction drag: {f}");
 }
 
+/// Issue 33, item 7: a `servo_cp` 52 mm from the last pose used to move
+/// the tool there in one tick (52 m/s) wherever the way was clear. With
+/// `[tool] max_speed` it follows at that speed: `max_speed · dt` a step,
+/// exactly, until it arrives.
+#[test]
+fn a_pose_jump_is_followed_at_the_scenes_max_speed() {
+    let jump = |extra: &str| {
+        let tool = format!("{}\n{extra}", sphere(0.0005, 5000.0, 0.0));
+        let mut s = sim(&scene(0.0006, &tool, ""));
+        pose(&mut s, 0.0, 0.0, Z0);
+        s.step().expect("step refused");
+        // 52 mm along the axis: through the free lumen and out of the tube.
+        pose(&mut s, 0.0, 0.0, Z0 + 0.052);
+        let mut z = Vec::new();
+        for _ in 0..10 {
+            s.step().expect("step refused");
+            z.push(s.contact.as_ref().unwrap().tool.pose.position.z - Z0);
+        }
+        z
+    };
+    // Without a bound the clear way is taken at once: the jump the issue
+    // reports.
+    let free = jump("");
+    assert!((free[0] - 0.052).abs() < 1e-12, "{free:?}");
+    // At 0.05 m/s and dt = 1 ms: 50 µm a step (to rounding).
+    let bounded = jump("max_speed = 0.05");
+    for (k, z) in bounded.iter().enumerate() {
+        let want = 0.05 * 1e-3 * (k + 1) as Real;
+        assert!((z - want).abs() < 1e-12, "step {k}: {z} m, expected {want}");
+    }
+    // A bound outside what a hand can do is refused by name.
+    let tool = format!("{}\nmax_speed = 0.0", sphere(0.0005, 5000.0, 0.0));
+    let err = build(
+        "contact-test",
+        &scene(0.0006, &tool, ""),
+        &vesselsim_io::SceneDir::new("."),
+    )
+    .err()
+    .expect("max_speed = 0 refused")
+    .to_string();
+    assert!(
+        err.contains("tool.max_speed") && err.contains("m/s"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_fast_small_tool_does_not_tunnel_through_a_thin_wall() {
     // 0.2 mm sphere at 0.5 m/s: 0.5 mm per 1 ms step, more than its

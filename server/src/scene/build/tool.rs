@@ -55,6 +55,7 @@ pub(super) fn build(
         t.patch_radius.unwrap_or(0.0),
     );
     check_patch(origin, &mut contact)?;
+    contact.set_max_speed(t.max_speed);
     Ok(contact)
 }
 
