@@ -6,36 +6,8 @@
 //! (they read and write files through `vesselsim-io` over the engine's
 //! data, `vesselsim-core`).
 
-use std::path::{Path, PathBuf};
+use crate::sources::{code, root, rust_files};
 use std::process::Command;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            rust_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.push(p);
-        }
-    }
-}
-
-/// A file's code before its test module, without comments.
-fn code(text: &str) -> String {
-    let end = text
-        .match_indices("#[cfg(test)]")
-        .find(|(i, m)| text[i + m.len()..].trim_start().starts_with("mod "))
-        .map_or(text.len(), |(i, _)| i);
-    text[..end]
-        .lines()
-        .map(|l| l.split("//").next().unwrap_or(""))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
 
 /// What opening a file, reading the environment, printing or running a
 /// process is written as.

@@ -8,4 +8,5 @@ mod module_graph;
 mod patch_contact;
 mod replay;
 mod shipped_scenes;
+mod sources;
 mod vtk_reads_quadratic_output;

@@ -7,8 +7,9 @@
 //! When the doc and the code disagree, the failure prints the graph the
 //! code has, in the doc's form, to paste in.
 
+use crate::sources::{code, root, rust_files};
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 type Graph = BTreeMap<String, BTreeSet<String>>;
 
@@ -22,34 +23,6 @@ const CRATES: [(&str, &str); 6] = [
     ("vesselsim-clients", "clients/src"),
     ("vesselsim-proto", "proto/src"),
 ];
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            rust_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.push(p);
-        }
-    }
-}
-
-/// The code of a file without its comments and its test module.
-fn code(text: &str) -> String {
-    let tests = text
-        .match_indices("#[cfg(test)]")
-        .find(|(i, m)| text[i + m.len()..].trim_start().starts_with("mod "))
-        .map(|(i, _)| i);
-    let text = &text[..tests.unwrap_or(text.len())];
-    text.lines()
-        .map(|l| l.split("//").next().unwrap_or(""))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
 
 /// The names that follow `crate::` in `code`, one brace group deep.
 fn named(code: &str) -> BTreeSet<String> {

@@ -237,20 +237,25 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     )
 }
 
+/// OpenIGTLink's socket, where it is, and its context.
+type IgtlListener = (
+    std::net::SocketAddr,
+    tokio::net::TcpListener,
+    Arc<IgtlContext>,
+);
+/// The browser viewer's socket, where it is, and the display feed.
+type ViewerListener = (
+    std::net::SocketAddr,
+    tokio::net::TcpListener,
+    Arc<crate::display::DisplaySender>,
+);
+
 /// The sockets `serve` listens on, bound before the banner names them.
 struct Listeners {
     tcp: tokio::net::TcpListener,
     addr: std::net::SocketAddr,
-    igtl: Option<(
-        std::net::SocketAddr,
-        tokio::net::TcpListener,
-        Arc<IgtlContext>,
-    )>,
-    viewer: Option<(
-        std::net::SocketAddr,
-        tokio::net::TcpListener,
-        Arc<crate::display::DisplaySender>,
-    )>,
+    igtl: Option<IgtlListener>,
+    viewer: Option<ViewerListener>,
 }
 
 impl Listeners {
@@ -356,16 +361,8 @@ fn announce(
 #[allow(clippy::too_many_arguments)]
 fn start_viewers(
     cfg: &DaemonConfig,
-    igtl: Option<(
-        std::net::SocketAddr,
-        tokio::net::TcpListener,
-        Arc<IgtlContext>,
-    )>,
-    viewer: Option<(
-        std::net::SocketAddr,
-        tokio::net::TcpListener,
-        Arc<crate::display::DisplaySender>,
-    )>,
+    igtl: Option<IgtlListener>,
+    viewer: Option<ViewerListener>,
     scene_message: String,
     stop_tx: &tokio::sync::broadcast::Sender<()>,
     path: &Arc<CommandPath>,
