@@ -381,7 +381,8 @@ fn scene_section(
             "time (s)",
             "|F| (mN)",
             &series,
-        ),
+        )
+        .map_err(anyhow::Error::msg)?,
     )?;
     md.push_str(&format!("\n![rendered force]({name})\n\n"));
     Ok((md, csv))

@@ -36,7 +36,12 @@ pub struct Marks<'a> {
 }
 
 /// A log–log plot of `series`, `title` above, axis labels.
-pub fn plot(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
+pub fn plot(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String, String> {
     plot_axes(title, x_label, y_label, series, true, &Marks::default())
 }
 
@@ -47,12 +52,17 @@ pub fn plot_marked(
     y_label: &str,
     series: &[Series],
     marks: &Marks,
-) -> String {
+) -> Result<String, String> {
     plot_axes(title, x_label, y_label, series, true, marks)
 }
 
 /// A linear plot (axes from zero), lines joining each series' points.
-pub fn plot_linear(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
+pub fn plot_linear(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String, String> {
     plot_axes(title, x_label, y_label, series, false, &Marks::default())
 }
 
@@ -110,22 +120,16 @@ fn plot_axes(
     series: &[Series],
     log: bool,
     marks: &Marks,
-) -> String {
+) -> Result<String, String> {
     let fig = Figure { series, marks, log };
     let mut out = String::new();
-    let drawn = {
+    {
         let root = SVGBackend::with_string(&mut out, (960, 560)).into_drawing_area();
-        draw(&root, &fig, [title, x_label, y_label])
-    };
-    match drawn {
-        Ok(()) => out,
-        // Into a string nothing fails but a bug; the report then says so
-        // rather than keeping half a plot.
-        Err(e) => format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\"><text x=\"10\" y=\"20\">plot failed: {}</text></svg>\n",
-            e.replace('<', "&lt;")
-        ),
+        // Into a string nothing fails but a bug; a plot that did is the
+        // report's error, not a half-drawn file.
+        draw(&root, &fig, [title, x_label, y_label]).map_err(|e| format!("plot {title:?}: {e}"))?;
     }
+    Ok(out)
 }
 
 type Area<'b> = DrawingArea<SVGBackend<'b>, plotters::coord::Shift>;
@@ -311,7 +315,8 @@ mod tests {
                 points: pts.to_vec(),
                 line: false,
             }],
-        );
+        )
+        .unwrap();
         assert!(svg.starts_with("<svg") && svg.matches("<circle").count() == 5 + 1);
     }
 
@@ -339,7 +344,8 @@ mod tests {
                 x_line: Some((1000.0, "1 kHz")),
                 labels: &labels,
             },
-        );
+        )
+        .unwrap();
         let shown = texts(&svg);
         for text in [
             "1 kHz",

@@ -44,7 +44,7 @@ pub fn run(out: &Path, quick: bool, family: Option<&Path>) -> Result<ExitCode> {
     let write = |name: &str, text: String| write_file(out, name, text);
     write("tradeoff.csv", sweep::csv(&run.points))?;
     let mut md = sweep::markdown(&run, &command);
-    for (name, svg) in sweep::plots(&run.points) {
+    for (name, svg) in sweep::plots(&run.points).map_err(anyhow::Error::msg)? {
         write(&name, svg)?;
     }
     md.push_str(&response_section(out, quick)?);
@@ -87,7 +87,8 @@ fn response_section(out: &Path, quick: bool) -> Result<String> {
             "indentation (mm)",
             "force (N)",
             &series,
-        ),
+        )
+        .map_err(anyhow::Error::msg)?,
     )?;
     md.push_str(
         "## Response curves
@@ -164,7 +165,8 @@ fn scaling_section(out: &Path, quick: bool) -> Result<String> {
             "nodes",
             "step time (µs, median)",
             &series,
-        ),
+        )
+        .map_err(anyhow::Error::msg)?,
     )?;
     md.push_str(
         "

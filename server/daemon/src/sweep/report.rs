@@ -39,7 +39,7 @@ pub fn csv(points: &[Point]) -> String {
 
 /// One SVG per problem: error against step rate, a series per model and
 /// the Pareto front.
-pub fn plots(points: &[Point]) -> Vec<(String, String)> {
+pub fn plots(points: &[Point]) -> Result<Vec<(String, String)>, String> {
     let mut out = Vec::new();
     for p in PROBLEMS {
         if !points.iter().any(|q| q.problem == p) {
@@ -92,10 +92,10 @@ pub fn plots(points: &[Point]) -> Vec<(String, String)> {
                     x_line: Some((1000.0, "1 kHz")),
                     labels: &labels,
                 },
-            ),
+            )?,
         ));
     }
-    out
+    Ok(out)
 }
 
 /// Today's date (UTC) as YYYY-MM-DD, from the system clock (the civil

@@ -83,7 +83,7 @@ fn errors_fall_with_refinement_and_the_reports_name_every_point() {
     let md = markdown(&run, "test");
     assert_eq!(md.matches("The reference itself at dt = 1 ms").count(), 3);
     assert!(md.contains("## felt") && md.matches("| fem-corotational |").count() == 8);
-    let plots = plots(points);
+    let plots = plots(points).unwrap();
     assert_eq!(plots.len(), 4);
     // Every plot has its front, the 1 kHz line, and the front's
     // points named (the finer mesh is on every front: it is the more
