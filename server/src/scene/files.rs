@@ -31,11 +31,11 @@ pub trait SceneFiles {
 pub struct NoFiles;
 
 impl NoFiles {
+    const NO_FOLDER: &'static str =
+        "this scene was given as text alone, with no folder to read files from";
+
     fn refuse(file: &Path) -> String {
-        format!(
-            "{}: this scene was given as text alone, with no folder to read files from",
-            file.display()
-        )
+        format!("{}: {}", file.display(), Self::NO_FOLDER)
     }
 }
 
@@ -44,9 +44,10 @@ impl SceneFiles for NoFiles {
         file.display().to_string()
     }
     fn mesh(&self, file: &Path) -> Result<MeshFile, MeshError> {
+        // MeshError::Invalid names its origin, the file, already.
         Err(MeshError::invalid(
             file.display().to_string(),
-            Self::refuse(file),
+            Self::NO_FOLDER,
         ))
     }
     fn waveform(&self, file: &Path) -> Result<Waveform, String> {

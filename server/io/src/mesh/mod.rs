@@ -37,11 +37,7 @@ use vesselsim_core::Vec3;
 /// Reads a mesh, choosing the reader by the file extension (case-insensitive):
 /// `.msh`, `.vtk`, `.vtu`, `.vtp`, `.stl` or `.obj`.
 pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = extension(path);
     match ext.as_str() {
         "msh" => gmsh::read_gmsh(path),
         "vtk" => vtk::read_legacy_vtk(path),
@@ -55,6 +51,15 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
     }
 }
 
+/// A file's extension, lower case (empty without one): what picks the
+/// reader.
+fn extension(path: &Path) -> String {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
 /// [`read_mesh`] with the file's named node groups (Gmsh physical groups;
 /// none from the other formats).
 pub fn read_mesh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError> {
@@ -66,11 +71,7 @@ pub fn read_mesh_groups(path: &Path) -> Result<(Mesh, Vec<NodeGroup>), MeshError
 /// `CELL_DATA`, Gmsh `$NodeData`/`$ElementData`); formats that carry
 /// neither give none.
 pub fn read_mesh_file(path: &Path) -> Result<MeshFile, MeshError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = extension(path);
     match ext.as_str() {
         "msh" => {
             let data = read_bytes(path)?;
