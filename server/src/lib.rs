@@ -5,6 +5,8 @@
 //!   and validation (`vesselsim-core`'s, re-exported);
 //! - [`physics`]: materials, mass, force fields, sparse linear algebra,
 //!   penalty contact response and time integrators;
+//! - [`instrument`]: guidewires and catheters as Cosserat rods, built
+//!   from their datasheets, and their implicit step;
 //! - [`collision`]: the tool, collision surfaces, barycentric mappings
 //!   (collision and visual models), bounding-volume tree, narrow phase;
 //! - [`scene`]: the TOML scene schema, node selections and the builder that
@@ -34,6 +36,7 @@
 pub mod batch;
 pub mod collision;
 pub mod guard;
+pub mod instrument;
 pub mod limits;
 pub mod physics;
 pub mod scene;

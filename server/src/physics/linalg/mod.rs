@@ -3,6 +3,7 @@
 //! preconditioned conjugate-gradient solver of the implicit step.
 
 mod block_csr;
+mod block_tridiagonal;
 mod cg;
 mod cholesky;
 pub mod dense;
@@ -11,6 +12,7 @@ mod ordering;
 mod tube_multigrid;
 
 pub use block_csr::BlockCsr;
+pub use block_tridiagonal::{BlockTridiagonal, NotPositiveDefinite};
 pub use cg::{Cg, CgResult, CgSettings, Preconditioner};
 pub use cholesky::SparseCholesky;
 pub use ic0::Ic0;

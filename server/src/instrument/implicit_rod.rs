@@ -1,0 +1,298 @@
+//! Implicit (backward) Euler for a rod: Newton iterations on the step's
+//! nodal increments `(Δx, Δφ)`, each a direct block-tridiagonal solve.
+//!
+//! The step solves `M (v⁺ − v)/dt = f(x + Δx, exp(Δφ) q) − (αM + βK) v⁺`
+//! with `v⁺ = Δx/dt` and the spatial spin `ω⁺ = Δφ/dt` (the gyroscopic
+//! term `ω × Jω` is left out: a wire's rotary inertia is 10⁻¹⁶ kg·m²), by
+//! `[M(1/dt² + α/dt) + K(1 + β/dt)] δ = r`. Clamped nodes keep their pose.
+//! A step that meets a tangent that is not positive definite, or a value
+//! that is not finite, leaves the rod as it found it and says why.
+
+use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector6};
+
+use super::rod::Rod;
+use crate::physics::linalg::BlockTridiagonal;
+use crate::{Real, Vec3};
+
+/// The step's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RodIntegration {
+    /// Step size (s).
+    pub dt: Real,
+    /// Newton iterations at most; the last iterate is kept when they run
+    /// out (the step's report says so).
+    pub max_newton: usize,
+    /// Converged when no node's increment moves it more than this (m)…
+    pub position_tolerance: Real,
+    /// …or turns it more than this (rad).
+    pub rotation_tolerance: Real,
+    /// Rayleigh damping `αM + βK`: α (1/s) and β (s).
+    pub mass_damping: Real,
+    pub stiffness_damping: Real,
+}
+
+impl RodIntegration {
+    /// A step of `dt` with 1 nm / 1 µrad tolerances and no damping.
+    pub fn new(dt: Real) -> RodIntegration {
+        RodIntegration {
+            dt,
+            max_newton: 12,
+            position_tolerance: 1e-9,
+            rotation_tolerance: 1e-6,
+            mass_damping: 0.0,
+            stiffness_damping: 0.0,
+        }
+    }
+}
+
+/// Forces on the rod that depend on where it is (contact, a load): each
+/// adds its forces and torques `[f; τ]` per node and `−∂[f; τ]/∂(x, φ)`
+/// to the tangent.
+pub trait RodLoad {
+    fn add(&mut self, rod: &Rod, forces: &mut [Vector6<Real>], tangent: &mut BlockTridiagonal);
+}
+
+/// No load.
+pub struct Unloaded;
+
+impl RodLoad for Unloaded {
+    fn add(&mut self, _: &Rod, _: &mut [Vector6<Real>], _: &mut BlockTridiagonal) {}
+}
+
+/// Constant forces and torques per node.
+pub struct DeadLoad(pub Vec<Vector6<Real>>);
+
+impl RodLoad for DeadLoad {
+    fn add(&mut self, _: &Rod, forces: &mut [Vector6<Real>], _: &mut BlockTridiagonal) {
+        for (f, l) in forces.iter_mut().zip(&self.0) {
+            *f += l;
+        }
+    }
+}
+
+/// What a step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RodStepReport {
+    pub newton_iterations: usize,
+    /// Whether the last increment was within the tolerances.
+    pub converged: bool,
+    /// The last increment's largest move (m) and turn (rad).
+    pub last_move: Real,
+    pub last_turn: Real,
+}
+
+/// Why a step was refused (the rod is left as it was).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RodStepError {
+    NotPositiveDefinite { node: usize },
+    NotFinite,
+}
+
+impl std::fmt::Display for RodStepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RodStepError::NotPositiveDefinite { node } => {
+                write!(
+                    f,
+                    "the rod's tangent is not positive definite at node {node}"
+                )
+            }
+            RodStepError::NotFinite => {
+                write!(f, "the rod's step produced a value that is not finite")
+            }
+        }
+    }
+}
+
+/// The integrator's scratch, sized to the rod on each step.
+#[derive(Debug, Clone, Default)]
+pub struct RodEuler {
+    matrix: BlockTridiagonal,
+    forces: Vec<Vector6<Real>>,
+    rhs: Vec<Vector6<Real>>,
+    velocity: Vec<Vector6<Real>>,
+    start_position: Vec<Vec3>,
+    start_orientation: Vec<UnitQuaternion<Real>>,
+    start_velocity: Vec<Vec3>,
+    start_spin: Vec<Vec3>,
+    turned: Vec<Vec3>,
+}
+
+fn linear(v: &Vector6<Real>) -> Vec3 {
+    v.fixed_rows::<3>(0).into_owned()
+}
+
+fn angular(v: &Vector6<Real>) -> Vec3 {
+    v.fixed_rows::<3>(3).into_owned()
+}
+
+impl RodEuler {
+    pub fn new() -> RodEuler {
+        RodEuler::default()
+    }
+
+    /// One step of `params.dt`.
+    pub fn step(
+        &mut self,
+        rod: &mut Rod,
+        params: &RodIntegration,
+        load: &mut dyn RodLoad,
+    ) -> Result<RodStepReport, RodStepError> {
+        self.begin(rod);
+        let mut report = RodStepReport {
+            newton_iterations: 0,
+            converged: false,
+            last_move: Real::INFINITY,
+            last_turn: Real::INFINITY,
+        };
+        while report.newton_iterations < params.max_newton && !report.converged {
+            report.newton_iterations += 1;
+            if let Err(e) = self.newton_iteration(rod, params, load, &mut report) {
+                self.restore(rod);
+                return Err(e);
+            }
+            report.converged = report.last_move <= params.position_tolerance
+                && report.last_turn <= params.rotation_tolerance;
+        }
+        let inv_dt = 1.0 / params.dt;
+        for i in 0..rod.nodes() {
+            rod.velocity[i] = (rod.position[i] - self.start_position[i]) * inv_dt;
+            rod.spin[i] = self.turned[i] * inv_dt;
+        }
+        Ok(report)
+    }
+
+    fn begin(&mut self, rod: &Rod) {
+        let n = rod.nodes();
+        self.matrix.resize(n);
+        for v in [&mut self.forces, &mut self.rhs, &mut self.velocity] {
+            v.clear();
+            v.resize(n, Vector6::zeros());
+        }
+        self.start_position.clone_from(&rod.position);
+        self.start_orientation.clone_from(&rod.orientation);
+        self.start_velocity.clone_from(&rod.velocity);
+        self.start_spin.clone_from(&rod.spin);
+        self.turned.clear();
+        self.turned.resize(n, Vec3::zeros());
+    }
+
+    fn restore(&self, rod: &mut Rod) {
+        rod.position.clone_from(&self.start_position);
+        rod.orientation.clone_from(&self.start_orientation);
+        rod.velocity.clone_from(&self.start_velocity);
+        rod.spin.clone_from(&self.start_spin);
+    }
+
+    /// The forces at the current iterate and `K` into the matrix.
+    fn assemble_elastic(&mut self, rod: &Rod) {
+        for d in self
+            .matrix
+            .diag
+            .iter_mut()
+            .chain(self.matrix.upper.iter_mut())
+        {
+            *d = Matrix6::zeros();
+        }
+        for f in self.forces.iter_mut() {
+            *f = Vector6::zeros();
+        }
+        for e in 0..rod.rest.len() {
+            let strain = rod.strain(e);
+            let g = strain.gradient(&rod.rest[e]);
+            let k = strain.tangent(&rod.rest[e]);
+            self.forces[e] -= g.fixed_rows::<6>(0);
+            self.forces[e + 1] -= g.fixed_rows::<6>(6);
+            self.matrix.diag[e] += k.fixed_view::<6, 6>(0, 0);
+            self.matrix.diag[e + 1] += k.fixed_view::<6, 6>(6, 6);
+            self.matrix.upper[e] += k.fixed_view::<6, 6>(0, 6);
+        }
+    }
+
+    /// The node's mass block at the step's start orientation.
+    fn mass_block(&self, rod: &Rod, i: usize) -> Matrix6<Real> {
+        let r = self.start_orientation[i].to_rotation_matrix().into_inner();
+        let j = r * Matrix3::from_diagonal(&rod.inertia[i]) * r.transpose();
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(rod.mass[i]);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
+        m
+    }
+
+    fn newton_iteration(
+        &mut self,
+        rod: &mut Rod,
+        params: &RodIntegration,
+        load: &mut dyn RodLoad,
+        report: &mut RodStepReport,
+    ) -> Result<(), RodStepError> {
+        let dt = params.dt;
+        let (alpha, beta) = (params.mass_damping, params.stiffness_damping);
+        self.assemble_elastic(rod);
+        load.add(rod, &mut self.forces, &mut self.matrix);
+        for i in 0..rod.nodes() {
+            let dx = (rod.position[i] - self.start_position[i]) / dt;
+            let dphi = self.turned[i] / dt;
+            self.velocity[i].fixed_rows_mut::<3>(0).copy_from(&dx);
+            self.velocity[i].fixed_rows_mut::<3>(3).copy_from(&dphi);
+        }
+        // rhs ← K v⁺ for the stiffness damping.
+        self.matrix.mul(&self.velocity, &mut self.rhs);
+        let stiffness_scale = 1.0 + beta / dt;
+        let mass_scale = 1.0 / (dt * dt) + alpha / dt;
+        for i in 0..rod.nodes() {
+            let m = self.mass_block(rod, i);
+            let mut previous = Vector6::zeros();
+            previous
+                .fixed_rows_mut::<3>(0)
+                .copy_from(&self.start_velocity[i]);
+            previous
+                .fixed_rows_mut::<3>(3)
+                .copy_from(&self.start_spin[i]);
+            let inertia = m * ((self.velocity[i] - previous) / dt + self.velocity[i] * alpha);
+            self.rhs[i] = self.forces[i] - self.rhs[i] * beta - inertia;
+            self.matrix.diag[i] = self.matrix.diag[i] * stiffness_scale + m * mass_scale;
+            if i + 1 < rod.nodes() {
+                self.matrix.upper[i] *= stiffness_scale;
+            }
+        }
+        self.hold_clamped(rod);
+        if !self.rhs.iter().all(|r| r.iter().all(|v| v.is_finite())) {
+            return Err(RodStepError::NotFinite);
+        }
+        self.matrix
+            .solve(&mut self.rhs)
+            .map_err(|e| RodStepError::NotPositiveDefinite { node: e.node })?;
+        report.last_move = 0.0;
+        report.last_turn = 0.0;
+        for i in 0..rod.nodes() {
+            let (dx, dphi) = (linear(&self.rhs[i]), angular(&self.rhs[i]));
+            report.last_move = report.last_move.max(dx.norm());
+            report.last_turn = report.last_turn.max(dphi.norm());
+            rod.position[i] += dx;
+            rod.orientation[i] = UnitQuaternion::from_scaled_axis(dphi) * rod.orientation[i];
+            self.turned[i] += dphi;
+        }
+        if !(report.last_move.is_finite() && report.last_turn.is_finite()) {
+            return Err(RodStepError::NotFinite);
+        }
+        Ok(())
+    }
+
+    /// Clamped nodes: identity rows and columns, zero right-hand side.
+    fn hold_clamped(&mut self, rod: &Rod) {
+        for i in 0..rod.nodes() {
+            if !rod.clamped[i] {
+                continue;
+            }
+            self.matrix.diag[i] = Matrix6::identity();
+            self.rhs[i] = Vector6::zeros();
+            if i > 0 {
+                self.matrix.upper[i - 1] = Matrix6::zeros();
+            }
+            if i + 1 < rod.nodes() {
+                self.matrix.upper[i] = Matrix6::zeros();
+            }
+        }
+    }
+}

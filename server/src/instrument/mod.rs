@@ -1,0 +1,33 @@
+//! Slender instruments in the vessel: guidewires and catheters as
+//! discrete Cosserat rods (bending, twist, shear and stretch of a tube's
+//! section), built from what a datasheet gives, stepped by implicit
+//! Euler with a direct block-tridiagonal solve.
+//!
+//! - [`section`]: a tube's section and material as stiffnesses and
+//!   inertias per metre;
+//! - [`shape`]: the pre-shaped tip as rest curvature;
+//! - [`cosserat`]: one element's strains, energy, gradient and tangent;
+//! - [`rod`]: the nodes and elements of one instrument;
+//! - [`implicit_rod`]: the step.
+//!
+//! Why this formulation: a Cosserat rod with a frame at every node holds
+//! twist, bending and the section's shear in one element of two nodes, so
+//! its step matrix is block-tridiagonal and solved exactly in O(n); the
+//! quaternion curvature `2 sin(θ/2)/l₀` has no singularity short of a
+//! half turn per element. Discrete elastic rods (MuJoCo's, PyElastica is
+//! a Cosserat rod too) keep positions and an edge twist instead; the
+//! checks against both are in the tests and BENCHMARKS.md.
+
+pub mod cosserat;
+pub mod implicit_rod;
+pub mod rod;
+pub mod section;
+pub mod shape;
+
+pub use cosserat::{ElementRest, ElementStrain};
+pub use implicit_rod::{
+    DeadLoad, RodEuler, RodIntegration, RodLoad, RodStepError, RodStepReport, Unloaded,
+};
+pub use rod::{DistalSegment, InstrumentSpec, Rod};
+pub use section::{RodMaterial, Section, SectionStiffness};
+pub use shape::PreShape;

@@ -1,0 +1,182 @@
+//! A rod: nodes along an instrument, each a position and an orientation
+//! (`d3` along the rod), with their velocities, lumped masses and rotary
+//! inertias, and its elements' rest state. The proximal end is node 0.
+
+use nalgebra::{UnitQuaternion, Vector6};
+
+use super::cosserat::{curvature_of_bend, ElementRest, ElementStrain};
+use super::section::{RodMaterial, Section};
+use super::shape::PreShape;
+use crate::{Real, Vec3};
+
+/// A softer distal segment: its length (m) and material.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DistalSegment {
+    pub length: Real,
+    pub material: RodMaterial,
+}
+
+/// An instrument as its datasheet gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InstrumentSpec {
+    /// Total length (m).
+    pub length: Real,
+    pub section: Section,
+    pub body: RodMaterial,
+    pub tip: Option<DistalSegment>,
+    pub shape: PreShape,
+}
+
+impl InstrumentSpec {
+    /// The material at arc length `s` from the proximal end.
+    pub fn material_at(&self, s: Real) -> RodMaterial {
+        match self.tip {
+            Some(t) if s >= self.length - t.length => t.material,
+            _ => self.body,
+        }
+    }
+}
+
+/// The rod's nodes and elements.
+#[derive(Debug, Clone)]
+pub struct Rod {
+    pub(crate) position: Vec<Vec3>,
+    pub(crate) orientation: Vec<UnitQuaternion<Real>>,
+    pub(crate) velocity: Vec<Vec3>,
+    /// Spatial angular velocity (rad/s).
+    pub(crate) spin: Vec<Vec3>,
+    pub(crate) mass: Vec<Real>,
+    /// Rotary inertia about `(d1, d2, d3)` (kg·m²).
+    pub(crate) inertia: Vec<Vec3>,
+    pub(crate) clamped: Vec<bool>,
+    pub(crate) rest: Vec<ElementRest>,
+}
+
+impl Rod {
+    /// The instrument laid straight from `base` along `direction`, in
+    /// elements of at most `element_length`, at rest (a pre-shaped tip
+    /// starts straight and springs into its shape).
+    pub fn straight(
+        spec: &InstrumentSpec,
+        base: Vec3,
+        direction: Vec3,
+        element_length: Real,
+    ) -> Rod {
+        let elements = (spec.length / element_length).ceil().max(1.0) as usize;
+        let l0 = spec.length / elements as Real;
+        let d3 = direction.normalize();
+        let frame = UnitQuaternion::rotation_between(&Vec3::z(), &d3).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI)
+        });
+        let n = elements + 1;
+        let mut rod = Rod {
+            position: (0..n).map(|i| base + d3 * (l0 * i as Real)).collect(),
+            orientation: vec![frame; n],
+            velocity: vec![Vec3::zeros(); n],
+            spin: vec![Vec3::zeros(); n],
+            mass: vec![0.0; n],
+            inertia: vec![Vec3::zeros(); n],
+            clamped: vec![false; n],
+            rest: Vec::with_capacity(elements),
+        };
+        for e in 0..elements {
+            let (s0, s1) = (l0 * e as Real, l0 * (e + 1) as Real);
+            let section = spec.section.stiffness(&spec.material_at(0.5 * (s0 + s1)));
+            let turn = spec.shape.turn_between(s0, s1, spec.length);
+            rod.rest.push(ElementRest {
+                length: l0,
+                curvature: curvature_of_bend(Vec3::x(), turn, l0),
+                section,
+            });
+            for node in [e, e + 1] {
+                rod.mass[node] += 0.5 * l0 * section.linear_density;
+                rod.inertia[node] += section.rotary_inertia * (0.5 * l0);
+            }
+        }
+        rod
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.position.len()
+    }
+
+    pub fn positions(&self) -> &[Vec3] {
+        &self.position
+    }
+
+    pub fn orientations(&self) -> &[UnitQuaternion<Real>] {
+        &self.orientation
+    }
+
+    pub fn velocities(&self) -> &[Vec3] {
+        &self.velocity
+    }
+
+    pub fn rest(&self) -> &[ElementRest] {
+        &self.rest
+    }
+
+    /// The material tangent `d3` at a node.
+    pub fn tangent(&self, node: usize) -> Vec3 {
+        self.orientation[node] * Vec3::z()
+    }
+
+    /// Holds a node's position and orientation where they are (a clamp, or
+    /// a node the caller drives with [`Rod::drive`]).
+    pub fn clamp(&mut self, node: usize) {
+        self.clamped[node] = true;
+    }
+
+    pub fn is_clamped(&self, node: usize) -> bool {
+        self.clamped[node]
+    }
+
+    /// Moves a node to a pose (a clamped node the caller drives, or a
+    /// test's initial condition); its velocities are left as they were.
+    pub fn drive(&mut self, node: usize, position: Vec3, orientation: UnitQuaternion<Real>) {
+        self.position[node] = position;
+        self.orientation[node] = orientation;
+    }
+
+    pub fn strain(&self, element: usize) -> ElementStrain {
+        let (a, b) = (element, element + 1);
+        ElementStrain::at(
+            &self.position[a],
+            &self.orientation[a],
+            &self.position[b],
+            &self.orientation[b],
+            self.rest[element].length,
+        )
+    }
+
+    /// The elastic energy (J).
+    pub fn energy(&self) -> Real {
+        (0..self.rest.len())
+            .map(|e| self.strain(e).energy(&self.rest[e]))
+            .sum()
+    }
+
+    /// The kinetic energy (J), rotary part included.
+    pub fn kinetic_energy(&self) -> Real {
+        (0..self.nodes())
+            .map(|i| {
+                let w = self.orientation[i].inverse() * self.spin[i];
+                0.5 * self.mass[i] * self.velocity[i].norm_squared()
+                    + 0.5 * w.component_mul(&w).dot(&self.inertia[i])
+            })
+            .sum()
+    }
+
+    /// Elastic forces and torques on every node, `[f; τ]`, written into
+    /// `out` (one per node).
+    pub fn elastic_forces(&self, out: &mut [Vector6<Real>]) {
+        for o in out.iter_mut() {
+            *o = Vector6::zeros();
+        }
+        for e in 0..self.rest.len() {
+            let g = self.strain(e).gradient(&self.rest[e]);
+            out[e] -= g.fixed_rows::<6>(0);
+            out[e + 1] -= g.fixed_rows::<6>(6);
+        }
+    }
+}
