@@ -15,10 +15,17 @@
 //! section's diagonal `S = (κGA, κGA, EA)` and `B = (EI, EI, GJ)`; `κ₀`
 //! is the pre-shape. Variations are spatial: `δx`, and `δφ` with
 //! `q ← exp(δφ/2) q`, so the gradient's rotational part is the torque.
-//! The tangent `l₀ (J_Γᵀ S J_Γ + J_κᵀ B J_κ)` leaves out the stresses'
-//! geometric terms: relative to the bending block they are `N l₀²/EI`,
-//! under 10⁻³ for the forces a wire in a vessel meets at 1 mm elements,
-//! and it is positive semi-definite, which the direct solve needs.
+//! The tangent is `l₀ (J_Γᵀ S J_Γ + J_κᵀ B J_κ)` plus, in an element under
+//! tension, the axial force's geometric stiffness: what holds a taut
+//! wire sideways (`T l₀²/EI` of the bending block: 2.5 for a 0.3 mm line at
+//! 1 N, so Newton diverges without it). Under compression the geometric
+//! term is left out, so the tangent stays positive semi-definite and the
+//! direct solve never meets a buckling pivot; Newton converges on it more
+//! slowly. Also left out: the bending moment's geometric term (relative
+//! size `κ l₀`, the turn of one element) and the curvature of the half-way
+//! frame's map (it multiplies `n × Δx`, zero for the axial force `n ∥ d₃`
+//! unless the element shears, which is why the shear force is left out of
+//! the geometric term: with it the cantilever's Newton stalls).
 
 use nalgebra::{Quaternion, SMatrix, SVector, UnitQuaternion};
 
@@ -47,6 +54,12 @@ pub struct ElementStrain {
     pub curvature: Vec3,
     pub d_shear_stretch: Jacobian,
     pub d_curvature: Jacobian,
+    /// The half-way frame, the chord, and the maps `δφ_m = Tₐ δφₐ + T_b δφ_b`
+    /// the geometric stiffness needs.
+    midframe: Mat3,
+    chord: Vec3,
+    map_a: Mat3,
+    map_b: Mat3,
 }
 
 /// `Im((0, u) ⊗ r) = (w I − [v]) u` for `r = (w, v)`, as a matrix in `u`.
@@ -108,6 +121,10 @@ impl ElementStrain {
             curvature,
             d_shear_stretch: dg,
             d_curvature: dk,
+            midframe: rm,
+            chord: dx,
+            map_a: ta,
+            map_b: tb,
         }
     }
 
@@ -133,13 +150,42 @@ impl ElementStrain {
             * rest.length
     }
 
-    /// The Gauss–Newton tangent (see the module's note).
-    pub fn tangent(&self, rest: &ElementRest) -> ElementMatrix {
+    /// The tangent (see the module's note); `geometric` adds the tension's
+    /// geometric stiffness.
+    pub fn tangent(&self, rest: &ElementRest, geometric: bool) -> ElementMatrix {
         let s = &rest.section;
         let sg = Mat3::from_diagonal(&s.shear_stretch);
         let sk = Mat3::from_diagonal(&s.bend_twist);
-        (self.d_shear_stretch.transpose() * sg * self.d_shear_stretch
+        let material = (self.d_shear_stretch.transpose() * sg * self.d_shear_stretch
             + self.d_curvature.transpose() * sk * self.d_curvature)
-            * rest.length
+            * rest.length;
+        let tension = self.shear_stretch.z * s.shear_stretch.z;
+        if geometric && tension > 0.0 {
+            material + self.geometric_stiffness(Vec3::new(0.0, 0.0, tension))
+        } else {
+            material
+        }
+    }
+
+    /// The second derivative of `σᵀ Γ l₀ = (R_m σ)·Δx` at a frozen section
+    /// force σ: in `(Δx, φ_m)`, `[[0, −[n]×], [[n]×, sym(n Δxᵀ) − (n·Δx) I]]`
+    /// with `n = R_m σ`, mapped onto the nodes.
+    fn geometric_stiffness(&self, force: Vec3) -> ElementMatrix {
+        let n = self.midframe * force;
+        let cross = n.cross_matrix();
+        let turn = (n * self.chord.transpose() + self.chord * n.transpose()) * 0.5
+            - Mat3::identity() * n.dot(&self.chord);
+        let mut map = SMatrix::<Real, 6, 12>::zeros();
+        map.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(-Mat3::identity()));
+        map.fixed_view_mut::<3, 3>(0, 6)
+            .copy_from(&Mat3::identity());
+        map.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.map_a);
+        map.fixed_view_mut::<3, 3>(3, 9).copy_from(&self.map_b);
+        let mut local = SMatrix::<Real, 6, 6>::zeros();
+        local.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-cross));
+        local.fixed_view_mut::<3, 3>(3, 0).copy_from(&cross);
+        local.fixed_view_mut::<3, 3>(3, 3).copy_from(&turn);
+        map.transpose() * local * map
     }
 }

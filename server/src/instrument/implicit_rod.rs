@@ -5,13 +5,23 @@
 //! with `v⁺ = Δx/dt` and the spatial spin `ω⁺ = Δφ/dt` (the gyroscopic
 //! term `ω × Jω` is left out: a wire's rotary inertia is 10⁻¹⁶ kg·m²), by
 //! `[M(1/dt² + α/dt) + K(1 + β/dt)] δ = r`. Clamped nodes keep their pose.
+//! Newton is globalised: an increment that would turn a node more than a
+//! radian is scaled down to that (the quaternion curvature means nothing
+//! past a half turn), and then halved until the step's potential
+//! (elastic, loads, inertia) falls, so a wire buckling against the wall
+//! cannot throw the linearisation far from where it holds. Without it a
+//! pushed wire (compression, whose geometric term the tangent leaves out)
+//! cycles between iterates.
+//! When the tangent with the tension's geometric stiffness is not
+//! positive definite (tension beyond the section's shear stiffness, far
+//! outside an instrument's range) the iteration is solved without it.
 //! A step that meets a tangent that is not positive definite, or a value
 //! that is not finite, leaves the rod as it found it and says why.
 
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector6};
 
 use super::rod::Rod;
-use crate::physics::linalg::BlockTridiagonal;
+use crate::physics::linalg::{BlockTridiagonal, NotPositiveDefinite};
 use crate::{Real, Vec3};
 
 /// The step's parameters.
@@ -32,12 +42,13 @@ pub struct RodIntegration {
 }
 
 impl RodIntegration {
-    /// A step of `dt` with 1 nm / 1 µrad tolerances and no damping.
+    /// A step of `dt` with 10 nm / 1 µrad tolerances and no damping (10 nm
+    /// is 0.1 mN of a 10⁴ N/m contact; a haptic device resolves 10 µm).
     pub fn new(dt: Real) -> RodIntegration {
         RodIntegration {
             dt,
             max_newton: 12,
-            position_tolerance: 1e-9,
+            position_tolerance: 1e-8,
             rotation_tolerance: 1e-6,
             mass_damping: 0.0,
             stiffness_damping: 0.0,
@@ -47,9 +58,57 @@ impl RodIntegration {
 
 /// Forces on the rod that depend on where it is (contact, a load): each
 /// adds its forces and torques `[f; τ]` per node and `−∂[f; τ]/∂(x, φ)`
-/// to the tangent.
+/// to the tangent, at every Newton iterate. A load with a state (a
+/// friction contact's stick) is told when a step begins and when it is
+/// accepted, and changes its state only then: a refused step leaves it
+/// as it was.
+///
+/// `energy` is the load's potential at the iterate, measured from the
+/// step's start (for friction, the return map's potential at the
+/// iterate's normal force): the step's line search descends the sum of it,
+/// the rod's energy and the inertia's.
 pub trait RodLoad {
     fn add(&mut self, rod: &Rod, forces: &mut [Vector6<Real>], tangent: &mut BlockTridiagonal);
+
+    fn energy(&self, rod: &Rod) -> Real;
+
+    fn begin(&mut self, _rod: &Rod) {}
+
+    fn commit(&mut self, _rod: &Rod) {}
+}
+
+impl<T: RodLoad + ?Sized> RodLoad for &mut T {
+    fn add(&mut self, rod: &Rod, forces: &mut [Vector6<Real>], tangent: &mut BlockTridiagonal) {
+        (**self).add(rod, forces, tangent)
+    }
+    fn energy(&self, rod: &Rod) -> Real {
+        (**self).energy(rod)
+    }
+    fn begin(&mut self, rod: &Rod) {
+        (**self).begin(rod)
+    }
+    fn commit(&mut self, rod: &Rod) {
+        (**self).commit(rod)
+    }
+}
+
+/// Two loads at once: the wall and a hand's force, say.
+impl<A: RodLoad, B: RodLoad> RodLoad for (A, B) {
+    fn add(&mut self, rod: &Rod, forces: &mut [Vector6<Real>], tangent: &mut BlockTridiagonal) {
+        self.0.add(rod, forces, tangent);
+        self.1.add(rod, forces, tangent);
+    }
+    fn energy(&self, rod: &Rod) -> Real {
+        self.0.energy(rod) + self.1.energy(rod)
+    }
+    fn begin(&mut self, rod: &Rod) {
+        self.0.begin(rod);
+        self.1.begin(rod);
+    }
+    fn commit(&mut self, rod: &Rod) {
+        self.0.commit(rod);
+        self.1.commit(rod);
+    }
 }
 
 /// No load.
@@ -57,16 +116,51 @@ pub struct Unloaded;
 
 impl RodLoad for Unloaded {
     fn add(&mut self, _: &Rod, _: &mut [Vector6<Real>], _: &mut BlockTridiagonal) {}
+    fn energy(&self, _: &Rod) -> Real {
+        0.0
+    }
 }
 
-/// Constant forces and torques per node.
-pub struct DeadLoad(pub Vec<Vector6<Real>>);
+/// Constant forces and torques per node, `[f; τ]`.
+pub struct DeadLoad {
+    pub loads: Vec<Vector6<Real>>,
+    start_position: Vec<Vec3>,
+    start_orientation: Vec<UnitQuaternion<Real>>,
+}
+
+impl DeadLoad {
+    pub fn new(loads: Vec<Vector6<Real>>) -> DeadLoad {
+        DeadLoad {
+            loads,
+            start_position: Vec::new(),
+            start_orientation: Vec::new(),
+        }
+    }
+}
 
 impl RodLoad for DeadLoad {
     fn add(&mut self, _: &Rod, forces: &mut [Vector6<Real>], _: &mut BlockTridiagonal) {
-        for (f, l) in forces.iter_mut().zip(&self.0) {
+        for (f, l) in forces.iter_mut().zip(&self.loads) {
             *f += l;
         }
+    }
+
+    /// `−f·Δx − τ·Δφ`, the turn read as the rotation vector from the
+    /// step's start (a dead torque has no potential over finite turns;
+    /// over one step's this is its work to second order).
+    fn energy(&self, rod: &Rod) -> Real {
+        let mut work = 0.0;
+        for (i, l) in self.loads.iter().enumerate() {
+            let moved = rod.position[i] - self.start_position[i];
+            let turned = (rod.orientation[i] * self.start_orientation[i].inverse()).scaled_axis();
+            work += linear(l).dot(&moved) + angular(l).dot(&turned);
+        }
+        -work
+    }
+
+    fn begin(&mut self, rod: &Rod) {
+        self.start_position.clone_from(&rod.position);
+        self.start_orientation.clone_from(&rod.orientation);
     }
 }
 
@@ -116,6 +210,12 @@ pub struct RodEuler {
     start_velocity: Vec<Vec3>,
     start_spin: Vec<Vec3>,
     turned: Vec<Vec3>,
+    /// The iteration's residual (the solve overwrites `rhs` with the
+    /// increment) and the iterate before a trial of the line search.
+    residual: Vec<Vector6<Real>>,
+    trial_position: Vec<Vec3>,
+    trial_orientation: Vec<UnitQuaternion<Real>>,
+    trial_turned: Vec<Vec3>,
 }
 
 fn linear(v: &Vector6<Real>) -> Vec3 {
@@ -139,6 +239,7 @@ impl RodEuler {
         load: &mut dyn RodLoad,
     ) -> Result<RodStepReport, RodStepError> {
         self.begin(rod);
+        load.begin(rod);
         let mut report = RodStepReport {
             newton_iterations: 0,
             converged: false,
@@ -159,6 +260,7 @@ impl RodEuler {
             rod.velocity[i] = (rod.position[i] - self.start_position[i]) * inv_dt;
             rod.spin[i] = self.turned[i] * inv_dt;
         }
+        load.commit(rod);
         Ok(report)
     }
 
@@ -185,7 +287,7 @@ impl RodEuler {
     }
 
     /// The forces at the current iterate and `K` into the matrix.
-    fn assemble_elastic(&mut self, rod: &Rod) {
+    fn assemble_elastic(&mut self, rod: &Rod, geometric: bool) {
         for d in self
             .matrix
             .diag
@@ -200,7 +302,7 @@ impl RodEuler {
         for e in 0..rod.rest.len() {
             let strain = rod.strain(e);
             let g = strain.gradient(&rod.rest[e]);
-            let k = strain.tangent(&rod.rest[e]);
+            let k = strain.tangent(&rod.rest[e], geometric);
             self.forces[e] -= g.fixed_rows::<6>(0);
             self.forces[e + 1] -= g.fixed_rows::<6>(6);
             self.matrix.diag[e] += k.fixed_view::<6, 6>(0, 0);
@@ -226,9 +328,96 @@ impl RodEuler {
         load: &mut dyn RodLoad,
         report: &mut RodStepReport,
     ) -> Result<(), RodStepError> {
+        let solved = match self.solve_increment(rod, params, load, true)? {
+            Ok(()) => Ok(()),
+            Err(_) => self.solve_increment(rod, params, load, false)?,
+        };
+        solved.map_err(|e| RodStepError::NotPositiveDefinite { node: e.node })?;
+        self.line_search(rod, params, load, report);
+        if !(report.last_move.is_finite() && report.last_turn.is_finite()) {
+            return Err(RodStepError::NotFinite);
+        }
+        Ok(())
+    }
+
+    /// The step's potential at the iterate: the rod's energy, the loads'
+    /// and the inertia's `½ (Δ/dt − v)ᵀ M (Δ/dt − v) + ½ (α/dt) Δᵀ M Δ`
+    /// (stiffness damping is left out of it).
+    fn potential(&self, rod: &Rod, params: &RodIntegration, load: &dyn RodLoad) -> Real {
+        let dt = params.dt;
+        let mut phi = rod.energy() + load.energy(rod);
+        for i in 0..rod.nodes() {
+            let m = self.mass_block(rod, i);
+            let mut d = Vector6::zeros();
+            d.fixed_rows_mut::<3>(0)
+                .copy_from(&(rod.position[i] - self.start_position[i]));
+            d.fixed_rows_mut::<3>(3).copy_from(&self.turned[i]);
+            let mut previous = Vector6::zeros();
+            previous
+                .fixed_rows_mut::<3>(0)
+                .copy_from(&self.start_velocity[i]);
+            previous
+                .fixed_rows_mut::<3>(3)
+                .copy_from(&self.start_spin[i]);
+            let w = d / dt - previous;
+            phi += 0.5 * (w.dot(&(m * w)) + params.mass_damping / dt * d.dot(&(m * d)));
+        }
+        phi
+    }
+
+    /// Takes the solved increment, scaled to the move and turn caps and
+    /// then halved until the step's potential falls by Armijo's fraction
+    /// of what the increment promises (at most 12 halvings; the last is
+    /// kept if none does, and Newton goes on from there).
+    fn line_search(
+        &mut self,
+        rod: &mut Rod,
+        params: &RodIntegration,
+        load: &dyn RodLoad,
+        report: &mut RodStepReport,
+    ) {
+        let (mut most_moved, mut most_turned) = (0.0, 0.0);
+        let mut promised = 0.0;
+        for (r, d) in self.residual.iter().zip(&self.rhs) {
+            most_moved = Real::max(most_moved, linear(d).norm());
+            most_turned = Real::max(most_turned, angular(d).norm());
+            promised += r.dot(d);
+        }
+        report.last_move = most_moved;
+        report.last_turn = most_turned;
+        let mut scale = (1.0 / most_turned).min(1.0);
+        let before = self.potential(rod, params, load);
+        // Near convergence the promised fall is below the potential's
+        // round-off; a rise within that is no evidence against the step.
+        let round_off = 1e-12 * before.abs();
+        self.trial_position.clone_from(&rod.position);
+        self.trial_orientation.clone_from(&rod.orientation);
+        self.trial_turned.clone_from(&self.turned);
+        for _ in 0..12 {
+            self.apply_increment(rod, scale);
+            let after = self.potential(rod, params, load);
+            if after <= before - 1e-4 * scale * promised + round_off {
+                return;
+            }
+            rod.position.clone_from(&self.trial_position);
+            rod.orientation.clone_from(&self.trial_orientation);
+            self.turned.clone_from(&self.trial_turned);
+            scale *= 0.5;
+        }
+        self.apply_increment(rod, scale);
+    }
+
+    /// Assembles the iteration's system and solves it into `rhs`.
+    fn solve_increment(
+        &mut self,
+        rod: &Rod,
+        params: &RodIntegration,
+        load: &mut dyn RodLoad,
+        geometric: bool,
+    ) -> Result<Result<(), NotPositiveDefinite>, RodStepError> {
         let dt = params.dt;
         let (alpha, beta) = (params.mass_damping, params.stiffness_damping);
-        self.assemble_elastic(rod);
+        self.assemble_elastic(rod, geometric);
         load.add(rod, &mut self.forces, &mut self.matrix);
         for i in 0..rod.nodes() {
             let dx = (rod.position[i] - self.start_position[i]) / dt;
@@ -260,23 +449,18 @@ impl RodEuler {
         if !self.rhs.iter().all(|r| r.iter().all(|v| v.is_finite())) {
             return Err(RodStepError::NotFinite);
         }
-        self.matrix
-            .solve(&mut self.rhs)
-            .map_err(|e| RodStepError::NotPositiveDefinite { node: e.node })?;
-        report.last_move = 0.0;
-        report.last_turn = 0.0;
+        self.residual.clone_from(&self.rhs);
+        Ok(self.matrix.solve(&mut self.rhs))
+    }
+
+    /// Moves the rod by `scale` times the solved increment.
+    fn apply_increment(&mut self, rod: &mut Rod, scale: Real) {
         for i in 0..rod.nodes() {
-            let (dx, dphi) = (linear(&self.rhs[i]), angular(&self.rhs[i]));
-            report.last_move = report.last_move.max(dx.norm());
-            report.last_turn = report.last_turn.max(dphi.norm());
+            let (dx, dphi) = (linear(&self.rhs[i]) * scale, angular(&self.rhs[i]) * scale);
             rod.position[i] += dx;
             rod.orientation[i] = UnitQuaternion::from_scaled_axis(dphi) * rod.orientation[i];
             self.turned[i] += dphi;
         }
-        if !(report.last_move.is_finite() && report.last_turn.is_finite()) {
-            return Err(RodStepError::NotFinite);
-        }
-        Ok(())
     }
 
     /// Clamped nodes: identity rows and columns, zero right-hand side.

@@ -8,7 +8,10 @@
 //! - [`shape`]: the pre-shaped tip as rest curvature;
 //! - [`cosserat`]: one element's strains, energy, gradient and tangent;
 //! - [`rod`]: the nodes and elements of one instrument;
-//! - [`implicit_rod`]: the step.
+//! - [`implicit_rod`]: the step;
+//! - [`lumen`]: where the wall is for a node, and a rigid bent tube;
+//! - [`wall_contact`]: contact along the whole rod with Coulomb friction
+//!   (stick and slip, sliding and turning).
 //!
 //! Why this formulation: a Cosserat rod with a frame at every node holds
 //! twist, bending and the section's shear in one element of two nodes, so
@@ -20,14 +23,18 @@
 
 pub mod cosserat;
 pub mod implicit_rod;
+pub mod lumen;
 pub mod rod;
 pub mod section;
 pub mod shape;
+pub mod wall_contact;
 
 pub use cosserat::{ElementRest, ElementStrain};
 pub use implicit_rod::{
     DeadLoad, RodEuler, RodIntegration, RodLoad, RodStepError, RodStepReport, Unloaded,
 };
+pub use lumen::{BentTube, Lumen, WallPoint};
 pub use rod::{DistalSegment, InstrumentSpec, Rod};
 pub use section::{RodMaterial, Section, SectionStiffness};
 pub use shape::PreShape;
+pub use wall_contact::{AgainstLumen, ContactStiffness, LumenContact};

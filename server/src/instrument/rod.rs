@@ -9,11 +9,13 @@ use super::section::{RodMaterial, Section};
 use super::shape::PreShape;
 use crate::{Real, Vec3};
 
-/// A softer distal segment: its length (m) and material.
+/// A softer distal segment: its length (m), material and Coulomb
+/// friction coefficient against the wall (a coated tip slides easier).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DistalSegment {
     pub length: Real,
     pub material: RodMaterial,
+    pub friction: Real,
 }
 
 /// An instrument as its datasheet gives it.
@@ -25,14 +27,17 @@ pub struct InstrumentSpec {
     pub body: RodMaterial,
     pub tip: Option<DistalSegment>,
     pub shape: PreShape,
+    /// The body's Coulomb friction coefficient against the wall.
+    pub friction: Real,
 }
 
 impl InstrumentSpec {
-    /// The material at arc length `s` from the proximal end.
-    pub fn material_at(&self, s: Real) -> RodMaterial {
+    /// The material and friction coefficient at arc length `s` from the
+    /// proximal end.
+    pub fn segment_at(&self, s: Real) -> (RodMaterial, Real) {
         match self.tip {
-            Some(t) if s >= self.length - t.length => t.material,
-            _ => self.body,
+            Some(t) if s >= self.length - t.length => (t.material, t.friction),
+            _ => (self.body, self.friction),
         }
     }
 }
@@ -49,6 +54,9 @@ pub struct Rod {
     /// Rotary inertia about `(d1, d2, d3)` (kg·m²).
     pub(crate) inertia: Vec<Vec3>,
     pub(crate) clamped: Vec<bool>,
+    /// The section's outer radius (m) and friction coefficient at a node.
+    pub(crate) radius: Vec<Real>,
+    pub(crate) friction: Vec<Real>,
     pub(crate) rest: Vec<ElementRest>,
 }
 
@@ -77,11 +85,13 @@ impl Rod {
             mass: vec![0.0; n],
             inertia: vec![Vec3::zeros(); n],
             clamped: vec![false; n],
+            radius: vec![0.5 * spec.section.outer_diameter; n],
+            friction: (0..n).map(|i| spec.segment_at(l0 * i as Real).1).collect(),
             rest: Vec::with_capacity(elements),
         };
         for e in 0..elements {
             let (s0, s1) = (l0 * e as Real, l0 * (e + 1) as Real);
-            let section = spec.section.stiffness(&spec.material_at(0.5 * (s0 + s1)));
+            let section = spec.section.stiffness(&spec.segment_at(0.5 * (s0 + s1)).0);
             let turn = spec.shape.turn_between(s0, s1, spec.length);
             rod.rest.push(ElementRest {
                 length: l0,
@@ -110,6 +120,15 @@ impl Rod {
 
     pub fn velocities(&self) -> &[Vec3] {
         &self.velocity
+    }
+
+    /// The outer radius (m) and wall friction coefficient at a node.
+    pub fn radius(&self, node: usize) -> Real {
+        self.radius[node]
+    }
+
+    pub fn friction(&self, node: usize) -> Real {
+        self.friction[node]
     }
 
     pub fn rest(&self) -> &[ElementRest] {

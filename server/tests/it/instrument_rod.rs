@@ -23,6 +23,7 @@ fn nitinol_wire(length: Real) -> InstrumentSpec {
         body: RodMaterial::from_poisson(60e9, 0.33, 6450.0),
         tip: None,
         shape: PreShape::Straight,
+        friction: 0.0,
     }
 }
 
@@ -34,6 +35,12 @@ fn bending_stiffness(spec: &InstrumentSpec) -> Real {
 /// steps taken.
 fn settle(rod: &mut Rod, load: &mut dyn RodLoad, params: &RodIntegration, speed: Real) -> usize {
     let mut euler = RodEuler::new();
+    // Released from straight, a J turns its tip half a turn in the first
+    // steps: more Newton iterations than a tick of a served scene needs.
+    let params = &RodIntegration {
+        max_newton: 40,
+        ..*params
+    };
     for step in 1..=20_000 {
         let report = euler
             .step(rod, params, load)
@@ -59,7 +66,7 @@ fn tip_load(rod: &Rod, force: Vec3) -> DeadLoad {
     loads[rod.nodes() - 1]
         .fixed_rows_mut::<3>(0)
         .copy_from(&force);
-    DeadLoad(loads)
+    DeadLoad::new(loads)
 }
 
 #[test]
@@ -73,6 +80,7 @@ fn forces_and_torques_are_the_energys_gradient() {
     spec.tip = Some(DistalSegment {
         length: 0.004,
         material: RodMaterial::from_poisson(20e9, 0.4, 6450.0),
+        friction: 0.05,
     });
     spec.shape = PreShape::angled(0.8, 0.005);
     let mut rod = Rod::straight(&spec, Vec3::zeros(), Vec3::new(0.3, 0.1, 1.0), 0.002);
@@ -111,36 +119,19 @@ fn forces_and_torques_are_the_energys_gradient() {
     }
 }
 
-#[test]
-fn a_moved_rod_at_rest_has_no_energy_and_its_tangent_is_the_hessian() {
-    // Objectivity: a rigid motion of a rod at rest stores nothing. There
-    // the stresses vanish, so the Gauss–Newton tangent is the exact
-    // Hessian: check it against differences of the forces (1e-5 relative:
-    // central differences at h = 1e-8 m of forces of about 1e3 N/m·h).
-    let spec = nitinol_wire(0.01);
-    let mut rod = Rod::straight(&spec, Vec3::zeros(), Vec3::z(), 0.002);
-    let turn = UnitQuaternion::from_scaled_axis(Vec3::new(0.4, -1.1, 0.7));
-    let shift = Vec3::new(0.01, -0.02, 0.03);
-    for i in 0..rod.nodes() {
-        let (x, q) = (
-            turn * rod.positions()[i] + shift,
-            turn * rod.orientations()[i],
-        );
-        rod.drive(i, x, q);
-    }
-    assert!(
-        rod.energy().abs() < 1e-18,
-        "a rigidly moved rod stores {} J",
-        rod.energy()
-    );
-    let mut euler_tangent = vesselsim::physics::linalg::BlockTridiagonal::zeros(rod.nodes());
-    for e in 0..rod.rest().len() {
-        let k = rod.strain(e).tangent(&rod.rest()[e]);
-        euler_tangent.diag[e] += k.fixed_view::<6, 6>(0, 0);
-        euler_tangent.diag[e + 1] += k.fixed_view::<6, 6>(6, 6);
-        euler_tangent.upper[e] += k.fixed_view::<6, 6>(0, 6);
-    }
+/// The rod's assembled tangent against central differences of its
+/// forces, column by column (1e-5 of the column's largest entry: steps of
+/// 1e-8 m and 1e-6 rad against forces that vary on 1 mm and 1 rad).
+#[allow(clippy::needless_range_loop)]
+fn assert_tangent_is_the_hessian(rod: &Rod) {
     let n = rod.nodes();
+    let mut tangent = vesselsim::physics::linalg::BlockTridiagonal::zeros(n);
+    for e in 0..rod.rest().len() {
+        let k = rod.strain(e).tangent(&rod.rest()[e], true);
+        tangent.diag[e] += k.fixed_view::<6, 6>(0, 0);
+        tangent.diag[e + 1] += k.fixed_view::<6, 6>(6, 6);
+        tangent.upper[e] += k.fixed_view::<6, 6>(0, 6);
+    }
     let mut column = vec![Vector6::zeros(); n];
     let mut product = vec![Vector6::zeros(); n];
     for j in 0..n {
@@ -166,7 +157,7 @@ fn a_moved_rod_at_rest_has_no_energy_and_its_tangent_is_the_hessian() {
                 *c = Vector6::zeros();
             }
             column[j][k] = 1.0;
-            euler_tangent.mul(&column, &mut product);
+            tangent.mul(&column, &mut product);
             let scale = product.iter().map(|p| p.amax()).fold(0.0, Real::max);
             for i in 0..n {
                 let fd = -(plus[i] - minus[i]) / (2.0 * h);
@@ -179,6 +170,46 @@ fn a_moved_rod_at_rest_has_no_energy_and_its_tangent_is_the_hessian() {
             }
         }
     }
+}
+
+#[test]
+fn a_moved_rod_at_rest_has_no_energy_and_its_tangent_is_the_hessian() {
+    // Objectivity: a rigid motion of a rod at rest stores nothing. There
+    // the stresses vanish and the tangent is the exact Hessian.
+    let spec = nitinol_wire(0.01);
+    let mut rod = Rod::straight(&spec, Vec3::zeros(), Vec3::z(), 0.002);
+    let turn = UnitQuaternion::from_scaled_axis(Vec3::new(0.4, -1.1, 0.7));
+    let shift = Vec3::new(0.01, -0.02, 0.03);
+    for i in 0..rod.nodes() {
+        let (x, q) = (
+            turn * rod.positions()[i] + shift,
+            turn * rod.orientations()[i],
+        );
+        rod.drive(i, x, q);
+    }
+    assert!(
+        rod.energy().abs() < 1e-18,
+        "a rigidly moved rod stores {} J",
+        rod.energy()
+    );
+    assert_tangent_is_the_hessian(&rod);
+}
+
+#[test]
+fn a_taut_wires_tangent_holds_its_tensions_geometric_stiffness() {
+    // Stretched 1 % along a tilted line (a 0.3 mm line at 0.7 N): no
+    // moment and no shear, so every term the tangent leaves out is zero
+    // and it must be the exact Hessian, sideways string stiffness included.
+    let mut spec = nitinol_wire(0.01);
+    spec.section.outer_diameter = 0.3e-3;
+    spec.body = RodMaterial::from_poisson(1e9, 0.4, 1100.0);
+    let axis = Vec3::new(0.2, -0.5, 1.0).normalize();
+    let mut rod = Rod::straight(&spec, Vec3::zeros(), axis, 0.002);
+    for i in 0..rod.nodes() {
+        let (x, q) = (rod.positions()[i] * 1.01, rod.orientations()[i]);
+        rod.drive(i, x, q);
+    }
+    assert_tangent_is_the_hessian(&rod);
 }
 
 /// The elastica of a cantilever under a dead tip load `α = PL²/EI`,

@@ -12,6 +12,7 @@ mod dynamics;
 mod forcefields;
 mod forcefields_ladder;
 mod fuzz_parsers;
+mod instrument_contact;
 mod instrument_rod;
 mod lumen_pressure;
 mod mesh_io;
