@@ -128,6 +128,29 @@ impl ElementStrain {
         }
     }
 
+    /// The element's energy at a configuration, without the Jacobians (the
+    /// line search's trials need only this).
+    pub fn energy_at(
+        xa: &Vec3,
+        qa: &UnitQuaternion<Real>,
+        xb: &Vec3,
+        qb: &UnitQuaternion<Real>,
+        rest: &ElementRest,
+    ) -> Real {
+        let l0 = rest.length;
+        let qa = *qa.quaternion();
+        let mut qb = *qb.quaternion();
+        if qa.dot(&qb) < 0.0 {
+            qb = -qb;
+        }
+        let k = (qa.conjugate() * qb).imag() * (2.0 / l0) - rest.curvature;
+        let qm = UnitQuaternion::new_normalize(qa + qb);
+        let g = qm.inverse_transform_vector(&(xb - xa)) / l0 - Vec3::z();
+        let s = &rest.section;
+        0.5 * l0
+            * (g.component_mul(&g).dot(&s.shear_stretch) + k.component_mul(&k).dot(&s.bend_twist))
+    }
+
     /// The strain's departure from rest: `(Γ − e₃·0, κ − κ₀)`.
     fn departure(&self, rest: &ElementRest) -> (Vec3, Vec3) {
         (self.shear_stretch, self.curvature - rest.curvature)
@@ -175,17 +198,26 @@ impl ElementStrain {
         let cross = n.cross_matrix();
         let turn = (n * self.chord.transpose() + self.chord * n.transpose()) * 0.5
             - Mat3::identity() * n.dot(&self.chord);
-        let mut map = SMatrix::<Real, 6, 12>::zeros();
-        map.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(-Mat3::identity()));
-        map.fixed_view_mut::<3, 3>(0, 6)
-            .copy_from(&Mat3::identity());
-        map.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.map_a);
-        map.fixed_view_mut::<3, 3>(3, 9).copy_from(&self.map_b);
-        let mut local = SMatrix::<Real, 6, 6>::zeros();
-        local.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-cross));
-        local.fixed_view_mut::<3, 3>(3, 0).copy_from(&cross);
-        local.fixed_view_mut::<3, 3>(3, 3).copy_from(&turn);
-        map.transpose() * local * map
+        // The map is [−I, Tₐ, I, T_b] on (Δx, φ_m); its product with the
+        // local matrix, block by block (the dense product cost six times
+        // as much, a third of the step).
+        let (ta, tb) = (&self.map_a, &self.map_b);
+        let (xa, xb) = (cross * ta, cross * tb);
+        let (turn_a, turn_b) = (turn * ta, turn * tb);
+        let mut k = ElementMatrix::zeros();
+        let mut put = |r: usize, c: usize, m: &Mat3| {
+            k.fixed_view_mut::<3, 3>(r, c).copy_from(m);
+            k.fixed_view_mut::<3, 3>(c, r).copy_from(&m.transpose());
+        };
+        put(0, 3, &xa);
+        put(0, 9, &xb);
+        put(6, 3, &(-xa));
+        put(6, 9, &(-xb));
+        put(3, 9, &(ta.transpose() * turn_b));
+        k.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(ta.transpose() * turn_a));
+        k.fixed_view_mut::<3, 3>(9, 9)
+            .copy_from(&(tb.transpose() * turn_b));
+        k
     }
 }

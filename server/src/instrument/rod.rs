@@ -106,6 +106,28 @@ impl Rod {
         rod
     }
 
+    /// Lays the rod along a path, node `i` at the path's arc length
+    /// `from + i·l₀`, its frames carried along by parallel transport (no
+    /// twist); `path(s)` gives the point and the unit tangent. The rod
+    /// keeps its rest shape, so a straight wire laid in a bend is bent.
+    pub fn lay_along(&mut self, path: impl Fn(Real) -> (Vec3, Vec3), from: Real) {
+        let mut s = from;
+        let (_, mut last) = path(s);
+        let mut frame = UnitQuaternion::rotation_between(&Vec3::z(), &last).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI)
+        });
+        for i in 0..self.nodes() {
+            let (x, t) = path(s);
+            frame = UnitQuaternion::rotation_between(&last, &t).unwrap_or_default() * frame;
+            last = t;
+            self.position[i] = x;
+            self.orientation[i] = frame;
+            if i < self.rest.len() {
+                s += self.rest[i].length;
+            }
+        }
+    }
+
     pub fn nodes(&self) -> usize {
         self.position.len()
     }
@@ -171,7 +193,15 @@ impl Rod {
     /// The elastic energy (J).
     pub fn energy(&self) -> Real {
         (0..self.rest.len())
-            .map(|e| self.strain(e).energy(&self.rest[e]))
+            .map(|e| {
+                ElementStrain::energy_at(
+                    &self.position[e],
+                    &self.orientation[e],
+                    &self.position[e + 1],
+                    &self.orientation[e + 1],
+                    &self.rest[e],
+                )
+            })
             .sum()
     }
 

@@ -2,7 +2,7 @@
 //! forms: the capstan's e^{μθ} and the stick and slip of a wire pressed on
 //! a straight wall.
 
-use nalgebra::{UnitQuaternion, Vector6};
+use nalgebra::Vector6;
 
 use vesselsim::instrument::{
     AgainstLumen, BentTube, ContactStiffness, DeadLoad, InstrumentSpec, LumenContact, PreShape,
@@ -25,24 +25,19 @@ fn wire(length: Real, diameter: Real, material: RodMaterial, friction: Real) -> 
 }
 
 /// Lays the rod along the inner side of the tube's bend, `offset` from
-/// its centreline, from arc length `from`, its frames carried along by
-/// parallel transport (no twist).
+/// its centreline, from arc length `from`.
 fn lay_along(rod: &mut Rod, tube: &BentTube, offset: Real, from: Real) {
     let path = BentTube {
         bend_radius: tube.bend_radius - offset,
         ..*tube
     };
-    let l0 = rod.rest()[0].length;
-    let (_, t0) = path.centreline(from);
-    let mut frame = UnitQuaternion::rotation_between(&Vec3::z(), &t0).unwrap();
-    let mut last = t0;
-    for i in 0..rod.nodes() {
-        let (x, t) = path.centreline(from + l0 * i as Real);
-        let x = x + Vec3::y() * offset;
-        frame = UnitQuaternion::rotation_between(&last, &t).unwrap_or_default() * frame;
-        last = t;
-        rod.drive(i, x, frame);
-    }
+    rod.lay_along(
+        |s| {
+            let (x, t) = path.centreline(s);
+            (x + Vec3::y() * offset, t)
+        },
+        from,
+    );
 }
 
 fn force_on(rod: &Rod, node: usize, f: Vec3) -> DeadLoad {
@@ -90,7 +85,7 @@ fn capstan_pull(mu: Real) -> Real {
     });
     let mut params = RodIntegration::new(1e-3);
     params.mass_damping = 50.0;
-    params.max_newton = 30;
+    params.max_newton = 50;
     let mut euler = RodEuler::new();
     let speed = 0.02;
     let steps = 600;

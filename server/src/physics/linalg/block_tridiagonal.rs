@@ -3,9 +3,11 @@
 //! rotation each) couple only to their neighbours along it.
 //!
 //! Block Cholesky by Schur complements (the block Thomas algorithm):
-//! `S₀ = D₀`, `Sᵢ = Dᵢ − Cᵢ₋₁ᵀ Sᵢ₋₁⁻¹ Cᵢ₋₁`, then a forward and a back
-//! substitution. O(n) in the number of nodes, about 1,500 flops a node,
-//! and exact, so a rod needs no iterative solver and no preconditioner.
+//! `S₀ = D₀`, `Sᵢ = Dᵢ − Wᵢ₋₁ᵀ Wᵢ₋₁` with `Sᵢ = Lᵢ Lᵢᵀ` and
+//! `Wᵢ = Lᵢ⁻¹ Cᵢ`, then a forward and a back substitution through the
+//! triangles. O(n) in the number of nodes, about 700 flops a node (no
+//! inverse is formed: forming Sᵢ⁻¹ made the solve a quarter of a rod's
+//! step), and exact, so a rod needs no iterative solver.
 
 use nalgebra::{Matrix6, Vector6};
 
@@ -17,9 +19,9 @@ use crate::Real;
 pub struct BlockTridiagonal {
     pub diag: Vec<Matrix6<Real>>,
     pub upper: Vec<Matrix6<Real>>,
-    /// `Sᵢ⁻¹` and `Sᵢ⁻¹ Cᵢ` of the last factorisation.
-    schur_inverse: Vec<Matrix6<Real>>,
-    gain: Vec<Matrix6<Real>>,
+    /// `Lᵢ` and `Wᵢ = Lᵢ⁻¹ Cᵢ` of the last factorisation.
+    lower: Vec<Matrix6<Real>>,
+    coupling: Vec<Matrix6<Real>>,
 }
 
 /// The factorisation met a Schur complement that is not positive
@@ -43,8 +45,8 @@ impl BlockTridiagonal {
         self.diag.resize(n, Matrix6::zeros());
         self.upper.clear();
         self.upper.resize(n.saturating_sub(1), Matrix6::zeros());
-        self.schur_inverse.resize(n, Matrix6::zeros());
-        self.gain.resize(n.saturating_sub(1), Matrix6::zeros());
+        self.lower.resize(n, Matrix6::zeros());
+        self.coupling.resize(n.saturating_sub(1), Matrix6::zeros());
     }
 
     pub fn nodes(&self) -> usize {
@@ -68,26 +70,37 @@ impl BlockTridiagonal {
         for i in 0..n {
             let mut s = self.diag[i];
             if i > 0 {
-                s -= self.upper[i - 1].transpose() * self.gain[i - 1];
+                let w = &self.coupling[i - 1];
+                s -= w.transpose() * w;
             }
             // Symmetrise what round-off left, so Cholesky sees the matrix.
             let s = (s + s.transpose()) * 0.5;
-            let chol = s.cholesky().ok_or(NotPositiveDefinite { node: i })?;
-            self.schur_inverse[i] = chol.inverse();
+            let l = s
+                .cholesky()
+                .ok_or(NotPositiveDefinite { node: i })?
+                .unpack();
             if i + 1 < n {
-                self.gain[i] = self.schur_inverse[i] * self.upper[i];
+                self.coupling[i] = l
+                    .solve_lower_triangular(&self.upper[i])
+                    .ok_or(NotPositiveDefinite { node: i })?;
             }
+            self.lower[i] = l;
         }
-        for i in 1..n {
-            let carried = self.gain[i - 1].transpose() * b[i - 1];
-            b[i] -= carried;
+        // z = L⁻¹ y, with yᵢ = bᵢ − Wᵢ₋₁ᵀ zᵢ₋₁.
+        for i in 0..n {
+            if i > 0 {
+                let carried = self.coupling[i - 1].transpose() * b[i - 1];
+                b[i] -= carried;
+            }
+            self.lower[i].solve_lower_triangular_mut(&mut b[i]);
         }
+        // xᵢ = Lᵢ⁻ᵀ (zᵢ − Wᵢ xᵢ₊₁).
         for i in (0..n).rev() {
-            let mut x = self.schur_inverse[i] * b[i];
             if i + 1 < n {
-                x -= self.gain[i] * b[i + 1];
+                let carried = self.coupling[i] * b[i + 1];
+                b[i] -= carried;
             }
-            b[i] = x;
+            self.lower[i].tr_solve_lower_triangular_mut(&mut b[i]);
         }
         Ok(())
     }

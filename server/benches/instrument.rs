@@ -1,0 +1,127 @@
+//! `cargo bench -p vesselsim-server --bench instrument`: the time of one
+//! implicit step of a 200-node guidewire (a 0.035 in nitinol wire in 1 mm
+//! elements) lying through a rigid 120° bend of a 4 mm lumen, its
+//! proximal end pushed and pulled at up to 5 cm/s, with wall contact and
+//! friction along its length: the median and the 99th percentile over
+//! 3,000 steps of 1 ms, the Newton iterations a step took and the nodes
+//! touching the wall. Single thread.
+//!
+//! Percentiles are what a 1 kHz loop needs (a step over 1 ms is a missed
+//! tick), so this harness times each step itself rather than criterion's
+//! means.
+
+use std::time::Instant;
+
+use vesselsim::instrument::{
+    AgainstLumen, BentTube, ContactStiffness, InstrumentSpec, LumenContact, PreShape, Rod,
+    RodEuler, RodIntegration, RodMaterial, Section,
+};
+use vesselsim::{Real, Vec3};
+
+struct Run {
+    name: &'static str,
+    friction: Real,
+    newton: usize,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn run(r: &Run) {
+    let tube = BentTube {
+        lumen_radius: 2e-3,
+        bend_radius: 0.015,
+        angle: 120f64.to_radians(),
+        lead_in: 0.08,
+        lead_out: 0.2,
+    };
+    let spec = InstrumentSpec {
+        length: 0.199,
+        section: Section {
+            outer_diameter: 0.889e-3,
+            inner_diameter: 0.0,
+        },
+        body: RodMaterial::from_poisson(60e9, 0.33, 6450.0),
+        tip: None,
+        shape: PreShape::Straight,
+        friction: r.friction,
+    };
+    let mut rod = Rod::straight(&spec, Vec3::zeros(), Vec3::x(), 1e-3);
+    rod.lay_along(|s| tube.centreline(s), 0.01);
+    rod.clamp(0);
+    let mut contact = LumenContact::new(ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    });
+    let mut params = RodIntegration::new(1e-3);
+    params.mass_damping = 50.0;
+    params.max_newton = r.newton;
+    let mut euler = RodEuler::new();
+    let (mut times, mut iterations, mut touching, mut unconverged) = (Vec::new(), 0, 0, 0);
+    let steps = 3200;
+    for step in 0..steps {
+        let t = step as Real * params.dt;
+        let speed = 0.05 * (2.0 * std::f64::consts::PI * t).sin();
+        let (x0, q0) = (rod.positions()[0], rod.orientations()[0]);
+        rod.drive(0, x0 + Vec3::x() * speed * params.dt, q0);
+        let started = Instant::now();
+        let mut load = AgainstLumen {
+            contact: &mut contact,
+            lumen: &tube,
+        };
+        let report = euler
+            .step(&mut rod, &params, &mut load)
+            .expect("the step stands");
+        let elapsed = started.elapsed().as_secs_f64();
+        if step >= 200 {
+            times.push(elapsed * 1e3);
+            iterations += report.newton_iterations;
+            touching += contact.touching().0;
+            unconverged += usize::from(!report.converged);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let n = times.len() as f64;
+    println!(
+        "{:<28} p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  Newton {:.1}/step  touching {:.0} nodes  unconverged {}/{}",
+        r.name,
+        percentile(&times, 0.5),
+        percentile(&times, 0.99),
+        times[times.len() - 1],
+        iterations as f64 / n,
+        touching as f64 / n,
+        unconverged,
+        times.len()
+    );
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; any other argument filters by name.
+    let filter: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    for r in [
+        Run {
+            name: "guidewire_200/frictionless",
+            friction: 0.0,
+            newton: 12,
+        },
+        Run {
+            name: "guidewire_200/mu_0.2",
+            friction: 0.2,
+            newton: 12,
+        },
+        Run {
+            name: "guidewire_200/mu_0.2_newton_4",
+            friction: 0.2,
+            newton: 4,
+        },
+    ] {
+        if filter.is_empty() || filter.iter().any(|f| r.name.contains(f.as_str())) {
+            run(&r);
+        }
+    }
+}
