@@ -9,6 +9,8 @@
 //! - [`cosserat`]: one element's strains, energy, gradient and tangent;
 //! - [`rod`]: the nodes and elements of one instrument;
 //! - [`implicit_rod`]: the step;
+//! - [`deployment`]: an instrument pushed and turned through an
+//!   introducer, the inserted part simulated, its joints and their effort;
 //! - [`lumen`]: where the wall is for a node, and a rigid bent tube;
 //! - [`wall_contact`]: contact along the whole rod with Coulomb friction
 //!   (stick and slip, sliding and turning).
@@ -22,6 +24,7 @@
 //! checks against both are in the tests and BENCHMARKS.md.
 
 pub mod cosserat;
+pub mod deployment;
 pub mod implicit_rod;
 pub mod lumen;
 pub mod rod;
@@ -30,6 +33,7 @@ pub mod shape;
 pub mod wall_contact;
 
 pub use cosserat::{ElementRest, ElementStrain};
+pub use deployment::{Deployed, Introducer, JointEffort, Joints};
 pub use implicit_rod::{
     DeadLoad, RodEuler, RodIntegration, RodLoad, RodStepError, RodStepReport, Unloaded,
 };

@@ -109,6 +109,29 @@ impl LumenContact {
         }
     }
 
+    /// A node was inserted at `index` (a deployment split an element): its
+    /// state starts free of the wall, the others keep theirs.
+    pub(crate) fn node_inserted(&mut self, index: usize) {
+        if index <= self.stuck.len() {
+            self.stuck.insert(index, Vec3::zeros());
+            self.force.insert(index, Vec3::zeros());
+            self.normal_force.insert(index, 0.0);
+            self.sticking.insert(index, false);
+            self.limit.insert(index, 0.0);
+        }
+    }
+
+    /// The node at `index` was removed.
+    pub(crate) fn node_removed(&mut self, index: usize) {
+        if index < self.stuck.len() {
+            self.stuck.remove(index);
+            self.force.remove(index);
+            self.normal_force.remove(index);
+            self.sticking.remove(index);
+            self.limit.remove(index);
+        }
+    }
+
     /// The wall's force on each node at the last accepted step (N).
     pub fn forces(&self) -> &[Vec3] {
         &self.force

@@ -13,6 +13,7 @@ mod forcefields;
 mod forcefields_ladder;
 mod fuzz_parsers;
 mod instrument_contact;
+mod instrument_deployment;
 mod instrument_rod;
 mod lumen_pressure;
 mod mesh_io;

@@ -1,0 +1,169 @@
+//! An instrument pushed, pulled and turned through an introducer: the
+//! tip goes where the joints send it, smoothly while nodes are added and
+//! removed at the entry, and the drive feels the drag it overcomes.
+
+use vesselsim::instrument::{
+    BentTube, ContactStiffness, Deployed, InstrumentSpec, Introducer, Joints, PreShape,
+    RodIntegration, RodMaterial, Section, Unloaded,
+};
+use vesselsim::{Real, Vec3};
+
+fn wire() -> InstrumentSpec {
+    InstrumentSpec {
+        length: 0.3,
+        section: Section {
+            outer_diameter: 0.889e-3,
+            inner_diameter: 0.0,
+        },
+        body: RodMaterial::from_poisson(60e9, 0.33, 6450.0),
+        tip: None,
+        shape: PreShape::Straight,
+        friction: 0.0,
+    }
+}
+
+/// A straight open tube along x, 4 mm across.
+fn straight_tube() -> BentTube {
+    BentTube {
+        lumen_radius: 2e-3,
+        bend_radius: 0.01,
+        angle: 0.0,
+        lead_in: 0.05,
+        lead_out: 0.5,
+    }
+}
+
+fn deployed(insertion: Real) -> Deployed {
+    let introducer = Introducer {
+        entry: Vec3::zeros(),
+        direction: Vec3::x(),
+    };
+    let contact = ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    };
+    Deployed::new(wire(), introducer, 2e-3, insertion, contact).expect("a valid deployment")
+}
+
+/// Drives the joints at `speed` (m/s) and `turn` (rad/s) for `steps` of
+/// 1 ms: the tip's speed along x at each step and the node counts.
+fn drive(d: &mut Deployed, speed: Real, turn: Real, steps: usize) -> (Vec<Real>, Vec<usize>) {
+    let tube = straight_tube();
+    let mut params = RodIntegration::new(1e-3);
+    params.mass_damping = 50.0;
+    let (mut speeds, mut nodes) = (Vec::new(), Vec::new());
+    for _ in 0..steps {
+        let j = d.joints();
+        let next = Joints {
+            insertion: j.insertion + speed * params.dt,
+            rotation: j.rotation + turn * params.dt,
+        };
+        let before = d.tip().0.x;
+        let report = d
+            .step(next, &params, &tube, &mut Unloaded)
+            .expect("the step stands");
+        assert!(report.converged, "{report:?}");
+        speeds.push((d.tip().0.x - before) / params.dt);
+        nodes.push(d.rod().nodes());
+    }
+    (speeds, nodes)
+}
+
+#[test]
+fn a_pushed_wire_advances_its_tip_smoothly_while_nodes_are_added() {
+    // 10 cm/s for 1 s through a straight lumen, from 1 cm in: the tip
+    // keeps to the insertion (an axial strain of 1e-7 under the drag), its
+    // speed within 2 % of the drive's at every step after the first 20
+    // (the start-up from rest), nodes added one per element pushed in.
+    let mut d = deployed(0.01);
+    let start_nodes = d.rod().nodes();
+    let (speeds, nodes) = drive(&mut d, 0.1, 0.0, 1000);
+    let insertion = d.joints().insertion;
+    assert!((insertion - 0.11).abs() < 1e-9);
+    let tip = d.tip().0;
+    assert!(
+        (tip.x - insertion).abs() < 1e-5,
+        "the tip is at {tip:?}, {insertion} m inserted"
+    );
+    for (k, v) in speeds.iter().enumerate().skip(20) {
+        assert!(
+            (v / 0.1 - 1.0).abs() < 0.02,
+            "step {k}: the tip moved at {v} m/s"
+        );
+    }
+    let added = nodes.last().unwrap() - start_nodes;
+    assert!(
+        (added as Real - 0.1 / 2e-3).abs() <= 1.0,
+        "{added} nodes added for 10 cm in 2 mm elements"
+    );
+    // The drive pushes the inserted wire through the drag: with damping α,
+    // F = α ρA L v; within 5 % (the lumen takes nothing: no contact).
+    let stiff = wire().section.stiffness(&wire().body);
+    let drag = 50.0 * stiff.linear_density * insertion * 0.1;
+    let felt = d.effort().force;
+    assert!(
+        (felt / drag - 1.0).abs() < 0.05,
+        "the drive feels {felt} N, the drag is {drag} N"
+    );
+}
+
+#[test]
+fn a_pulled_wire_withdraws_its_tip_smoothly_while_nodes_are_removed() {
+    let mut d = deployed(0.15);
+    let start_nodes = d.rod().nodes();
+    let (speeds, nodes) = drive(&mut d, -0.1, 0.0, 1000);
+    let insertion = d.joints().insertion;
+    assert!((d.tip().0.x - insertion).abs() < 1e-5);
+    for (k, v) in speeds.iter().enumerate().skip(20) {
+        assert!(
+            (v / -0.1 - 1.0).abs() < 0.02,
+            "step {k}: the tip moved at {v} m/s"
+        );
+    }
+    let removed = start_nodes - nodes.last().unwrap();
+    assert!(
+        (removed as Real - 50.0).abs() <= 1.0,
+        "{removed} nodes removed for 10 cm"
+    );
+}
+
+#[test]
+fn a_turned_wire_turns_its_tip() {
+    // 2 rad/s for 1 s with the wire half inserted: the tip's frame follows
+    // the drive's turn (twist is quasi-static: a wire's rotary inertia is
+    // 10⁻¹⁵ kg·m²), within 1 mrad.
+    let mut d = deployed(0.1);
+    let d1 = |d: &Deployed| {
+        let last = d.rod().nodes() - 1;
+        d.rod().orientations()[last] * Vec3::x()
+    };
+    let before = d1(&d);
+    drive(&mut d, 0.0, 2.0, 1000);
+    let after = d1(&d);
+    let turned = before
+        .cross(&after)
+        .dot(&Vec3::x())
+        .atan2(before.dot(&after));
+    assert!(
+        (turned - 2.0).abs() < 1e-3,
+        "the tip turned {turned} rad, the drive 2 rad"
+    );
+}
+
+#[test]
+fn an_insertion_outside_the_instrument_is_refused_by_value() {
+    let introducer = Introducer {
+        entry: Vec3::zeros(),
+        direction: Vec3::x(),
+    };
+    let contact = ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    };
+    for bad in [0.0, 0.4, Real::NAN] {
+        let e = Deployed::new(wire(), introducer, 2e-3, bad, contact).unwrap_err();
+        assert!(e.contains("insertion") && e.contains("expected"), "{e}");
+    }
+}
