@@ -211,8 +211,9 @@ fn real_main() -> Result<ExitCode> {
     }
 }
 
-/// `vesseld stability`: the stability grid; exit 1 when an implicit case
-/// broke down.
+/// `vesseld stability`: the stability grid and the instruments' grid;
+/// exit 1 when an implicit case broke down or an instrument case was not
+/// stable.
 fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
     anyhow::ensure!(steps > 0, "--steps 0: expected at least one step per case");
     let pressure_s = vesselsim::stability::PRESSURE_DURATION_S;
@@ -221,7 +222,19 @@ fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
             eprintln!("… case {i} of {n}");
         }
     });
-    let md = vesselsim::stability::report(&cases, steps, &sweep::today());
+    let mut md = vesselsim::stability::report(&cases, steps, &sweep::today());
+    let instruments = vesselsim::instrument::extremes::instrument_grid(1.0);
+    md.push_str(&vesselsim::instrument::extremes::instrument_report(
+        &instruments,
+        1.0,
+    ));
+    let refused: Vec<_> = instruments
+        .iter()
+        .filter(|c| c.outcome != vesselsim::instrument::extremes::InstrumentOutcome::Stable)
+        .collect();
+    for c in &refused {
+        eprintln!("vesseld: instrument case not stable: {c:?}");
+    }
     match out {
         Some(p) => std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?,
         None => print!("{md}"),
@@ -231,11 +244,14 @@ fn stability_cmd(steps: u64, out: Option<PathBuf>) -> Result<ExitCode> {
         eprintln!("vesseld: {c:?}");
     }
     eprintln!(
-        "{} cases; implicit cases where the integrator broke down (non-finite or failed solve): {}",
+        "{} cases; implicit cases where the integrator broke down (non-finite or failed solve): {}; \
+         instrument cases not stable: {} of {}",
         cases.len(),
-        broken.len()
+        broken.len(),
+        refused.len(),
+        instruments.len()
     );
-    Ok(if broken.is_empty() {
+    Ok(if broken.is_empty() && refused.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -11,7 +11,9 @@
 //! - [`implicit_rod`]: the step;
 //! - [`deployment`]: an instrument pushed and turned through an
 //!   introducer, the inserted part simulated, its joints and their effort;
+//! - [`extremes`]: the instrument's stability grid;
 //! - [`lumen`]: where the wall is for a node, and a rigid bent tube;
+//! - [`surface_lumen`]: the vessel wall's collision surface as a lumen;
 //! - [`wall_contact`]: contact along the whole rod with Coulomb friction
 //!   (stick and slip, sliding and turning).
 //!
@@ -25,11 +27,13 @@
 
 pub mod cosserat;
 pub mod deployment;
+pub mod extremes;
 pub mod implicit_rod;
 pub mod lumen;
 pub mod rod;
 pub mod section;
 pub mod shape;
+pub mod surface_lumen;
 pub mod wall_contact;
 
 pub use cosserat::{ElementRest, ElementStrain};
@@ -41,4 +45,5 @@ pub use lumen::{BentTube, Lumen, WallPoint};
 pub use rod::{DistalSegment, InstrumentSpec, Rod};
 pub use section::{RodMaterial, Section, SectionStiffness};
 pub use shape::PreShape;
+pub use surface_lumen::SurfaceLumen;
 pub use wall_contact::{AgainstLumen, ContactStiffness, LumenContact};
