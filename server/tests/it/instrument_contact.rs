@@ -4,6 +4,7 @@
 
 use nalgebra::Vector6;
 
+use crate::common::small_tube_spec;
 use vesselsim::instrument::{
     AgainstLumen, BentTube, ContactStiffness, DeadLoad, InstrumentSpec, LumenContact, PreShape,
     Rod, RodEuler, RodIntegration, RodMaterial, Section,
@@ -221,5 +222,81 @@ fn a_wire_pressed_on_the_wall_sticks_below_friction_and_slides_above_it() {
     assert!(
         (slid / expected - 1.0).abs() < 0.02,
         "above friction the wire slid {slid} m; Coulomb says {expected} m"
+    );
+}
+
+/// A wire lying along a straight lumen, pressed on its wall by `side`
+/// newtons a node along −x, at rest: where its middle node sits.
+fn pressed_rest(lumen: &dyn vesselsim::instrument::Lumen, axis: Vec3, side: Real) -> Vec3 {
+    let spec = wire(
+        0.02,
+        0.889e-3,
+        RodMaterial::from_poisson(60e9, 0.33, 6450.0),
+        0.0,
+    );
+    let mut rod = Rod::straight(&spec, axis * 0.04, axis, 1e-3);
+    let n = rod.nodes();
+    let mut press = DeadLoad::new(
+        (0..n)
+            .map(|_| Vector6::new(-side, 0.0, 0.0, 0.0, 0.0, 0.0))
+            .collect(),
+    );
+    let mut contact = LumenContact::new(ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    });
+    let mut euler = RodEuler::new();
+    let mut params = RodIntegration::new(1e-3);
+    params.mass_damping = 2e3;
+    params.max_newton = 30;
+    for _ in 0..100 {
+        let wall = AgainstLumen {
+            contact: &mut contact,
+            lumen,
+        };
+        euler
+            .step(&mut rod, &params, &mut (wall, &mut press))
+            .expect("the step stands");
+    }
+    rod.positions()[n / 2]
+}
+
+#[test]
+fn on_the_vessels_own_triangulated_wall_a_pressed_wire_rests_where_the_round_wall_holds_it() {
+    // A membrane tube (4 mm lumen, 0.5 mm wall, 48 around) as the lumen,
+    // its collision surface offset by the half-thickness, against the
+    // round lumen's closed form: a wire pressed sideways rests where the
+    // round wall would hold it, within the facets' sag (4.8 µm; the press
+    // falls in the groove between two facets).
+    use vesselsim::collision::CollisionSurface;
+    use vesselsim::instrument::SurfaceLumen;
+    use vesselsim::mesh::generate::{tube_tri, TubeSpec};
+    use vesselsim::mesh::Mesh;
+    let spec = TubeSpec {
+        inner_radius: 2e-3,
+        wall: 0.5e-3,
+        length: 0.1,
+        around: 48,
+        along: 50,
+        through: 1,
+        bend_radius: None,
+        ..small_tube_spec()
+    };
+    let tube = tube_tri(&spec);
+    let mut surface = CollisionSurface::of_mesh(&Mesh::Tri(tube.clone()), 0.5e-3);
+    surface.update(&tube.nodes);
+    let lumen = SurfaceLumen::new(&surface, Vec3::new(0.0, 0.0, 0.05)).expect("the lumen's side");
+    let side = 0.01;
+    let on_mesh = pressed_rest(&lumen, Vec3::z(), side);
+    // On the round wall a node sinks d with k d²/2δ = F (under the onset).
+    let sink = (2.0 * 5e-5 * side / 1e4_f64).sqrt();
+    let expected = 2e-3 - 0.889e-3 / 2.0 + sink;
+    // The mid-surface's facets sag by R(1 − cos π/48) at R = 2.25 mm.
+    let sag = 2.25e-3 * (1.0 - (std::f64::consts::PI / 48.0).cos());
+    eprintln!("the wire rests at {on_mesh:?}; round: {expected}; sag {sag}");
+    assert!(
+        (-on_mesh.x - expected).abs() < sag + 1e-6 && on_mesh.y.abs() < 1e-4,
+        "the wire rests at {on_mesh:?}; the round wall holds it at x = −{expected}"
     );
 }
