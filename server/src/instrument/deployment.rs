@@ -51,9 +51,19 @@ pub struct Deployed {
     joints: Joints,
     rod: Rod,
     contact: LumenContact,
+    /// Contact with the bore of the instrument this one lies in, if any.
+    bore_contact: LumenContact,
     euler: RodEuler,
     /// The state before the step, restored when a step is refused.
-    backup: Option<(Rod, LumenContact, Joints)>,
+    backup: Option<Box<Backup>>,
+}
+
+#[derive(Debug, Clone)]
+struct Backup {
+    rod: Rod,
+    contact: LumenContact,
+    bore_contact: LumenContact,
+    joints: Joints,
 }
 
 impl Deployed {
@@ -114,6 +124,7 @@ impl Deployed {
             },
             rod,
             contact: LumenContact::new(contact),
+            bore_contact: LumenContact::new(contact),
             euler: RodEuler::new(),
             backup: None,
         })
@@ -142,10 +153,15 @@ impl Deployed {
         (self.rod.positions()[last], self.rod.tangent(last))
     }
 
+    /// The contact with the bore this instrument lies in.
+    pub fn bore_contact(&self) -> &LumenContact {
+        &self.bore_contact
+    }
+
     /// One step with the joints moved to `joints` (the caller has bounded
-    /// their travel and rates): the first element is resized, split or
-    /// joined, the entry node turned, and the rod stepped against the
-    /// lumen and `extra`. A refused step leaves everything as it was.
+    /// their travel and rates): [`Deployed::set_joints`] then
+    /// [`Deployed::advance`] with no bore. A refused step leaves
+    /// everything as it was.
     pub fn step(
         &mut self,
         joints: Joints,
@@ -153,31 +169,74 @@ impl Deployed {
         lumen: &dyn Lumen,
         extra: &mut dyn RodLoad,
     ) -> Result<RodStepReport, RodStepError> {
+        self.set_joints(joints);
+        self.advance(params, lumen, None, extra)
+    }
+
+    /// Keeps the state to go back to and moves the joints: the first
+    /// element is resized, split or joined and the entry node turned.
+    pub fn set_joints(&mut self, joints: Joints) {
+        // Copied into the kept storage: no allocation once the first step
+        // has made it.
         match &mut self.backup {
-            Some((rod, contact, j)) => {
-                rod.clone_from(&self.rod);
-                contact.clone_from(&self.contact);
-                *j = self.joints;
+            Some(b) => {
+                b.rod.clone_from(&self.rod);
+                b.contact.clone_from(&self.contact);
+                b.bore_contact.clone_from(&self.bore_contact);
+                b.joints = self.joints;
             }
-            None => self.backup = Some((self.rod.clone(), self.contact.clone(), self.joints)),
+            None => {
+                self.backup = Some(Box::new(Backup {
+                    rod: self.rod.clone(),
+                    contact: self.contact.clone(),
+                    bore_contact: self.bore_contact.clone(),
+                    joints: self.joints,
+                }))
+            }
         }
         self.move_joints(joints);
-        let mut load = (
-            AgainstLumen {
-                contact: &mut self.contact,
-                lumen,
-            },
-            extra,
-        );
-        let stepped = self.euler.step(&mut self.rod, params, &mut load);
-        if stepped.is_err() {
-            if let Some((rod, contact, j)) = &self.backup {
-                self.rod.clone_from(rod);
-                self.contact.clone_from(contact);
-                self.joints = *j;
+    }
+
+    /// The step of the rod against the lumen, the bore it lies in (if
+    /// any) and `extra`; refused, it goes back to before
+    /// [`Deployed::set_joints`].
+    pub fn advance(
+        &mut self,
+        params: &RodIntegration,
+        lumen: &dyn Lumen,
+        bore: Option<&dyn Lumen>,
+        extra: &mut dyn RodLoad,
+    ) -> Result<RodStepReport, RodStepError> {
+        let wall = AgainstLumen {
+            contact: &mut self.contact,
+            lumen,
+        };
+        let stepped = match bore {
+            Some(bore) => {
+                let inside = AgainstLumen {
+                    contact: &mut self.bore_contact,
+                    lumen: bore,
+                };
+                self.euler
+                    .step(&mut self.rod, params, &mut (wall, (inside, extra)))
             }
+            None => self.euler.step(&mut self.rod, params, &mut (wall, extra)),
+        };
+        if stepped.is_err() {
+            self.undo();
         }
         stepped
+    }
+
+    /// Back to the state before the last [`Deployed::set_joints`] (a step
+    /// of a pair of instruments refused after this one's stood).
+    pub fn undo(&mut self) {
+        if let Some(b) = &self.backup {
+            self.rod.clone_from(&b.rod);
+            self.contact.clone_from(&b.contact);
+            self.bore_contact.clone_from(&b.bore_contact);
+            self.joints = b.joints;
+        }
     }
 
     fn move_joints(&mut self, joints: Joints) {
@@ -189,10 +248,12 @@ impl Deployed {
         while self.rod.arc(1) - from > 1.5 * h {
             self.rod.split_base(&self.spec, h);
             self.contact.node_inserted(1);
+            self.bore_contact.node_inserted(1);
         }
         while self.rod.arc(1) - from < 0.5 * h && self.rod.nodes() > 2 {
             self.rod.merge_base(&self.spec);
             self.contact.node_removed(1);
+            self.bore_contact.node_removed(1);
         }
         self.rod.set_base_arc(&self.spec, from);
         let turn = UnitQuaternion::from_scaled_axis(self.introducer.direction * joints.rotation);

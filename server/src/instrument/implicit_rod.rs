@@ -123,6 +123,7 @@ impl RodLoad for Unloaded {
 }
 
 /// Constant forces and torques per node, `[f; τ]`.
+#[derive(Debug, Clone)]
 pub struct DeadLoad {
     pub loads: Vec<Vector6<Real>>,
     start_position: Vec<Vec3>,

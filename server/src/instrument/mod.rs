@@ -11,6 +11,8 @@
 //! - [`implicit_rod`]: the step;
 //! - [`deployment`]: an instrument pushed and turned through an
 //!   introducer, the inserted part simulated, its joints and their effort;
+//! - [`bore`] and [`concentric`]: a guidewire in a catheter, the inner
+//!   sliding in the outer's bore;
 //! - [`extremes`]: the instrument's stability grid;
 //! - [`lumen`]: where the wall is for a node, and a rigid bent tube;
 //! - [`surface_lumen`]: the vessel wall's collision surface as a lumen;
@@ -25,6 +27,8 @@
 //! a Cosserat rod too) keep positions and an edge twist instead; the
 //! checks against both are in the tests and BENCHMARKS.md.
 
+pub mod bore;
+pub mod concentric;
 pub mod cosserat;
 pub mod deployment;
 pub mod extremes;
@@ -36,6 +40,8 @@ pub mod shape;
 pub mod surface_lumen;
 pub mod wall_contact;
 
+pub use bore::Bore;
+pub use concentric::Concentric;
 pub use cosserat::{ElementRest, ElementStrain};
 pub use deployment::{Deployed, Introducer, JointEffort, Joints};
 pub use implicit_rod::{

@@ -12,6 +12,7 @@ mod dynamics;
 mod forcefields;
 mod forcefields_ladder;
 mod fuzz_parsers;
+mod instrument_concentric;
 mod instrument_contact;
 mod instrument_deployment;
 mod instrument_rod;
