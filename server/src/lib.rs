@@ -44,5 +44,5 @@ pub mod sim;
 pub mod stability;
 pub mod tick;
 
-pub use vesselsim_core::{mesh, trace, waveform};
+pub use vesselsim_core::{joint_trace, mesh, trace, waveform};
 pub use vesselsim_core::{Mat3, Real, Vec3};

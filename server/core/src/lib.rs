@@ -6,6 +6,8 @@
 //! - [`mesh`]: tetrahedral and triangular meshes, their topology, the tube
 //!   generator, validation, and the wall grown from a lumen surface;
 //! - [`trace`]: a recorded tool trajectory and its interpolation;
+//! - [`joint_trace`]: a recorded push-and-turn of instruments at the
+//!   robot's joints;
 //! - [`waveform`]: a load's value in time (samples or the cardiac pulse).
 //!
 //! Everything inside is `f64`; the engine (`vesselsim`) re-exports these
@@ -17,6 +19,7 @@
 // `!(x > 0.0)` is deliberate in input checks: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod joint_trace;
 pub mod mesh;
 pub mod trace;
 pub mod waveform;

@@ -3,6 +3,8 @@
 //! - [`mesh`]: readers of Gmsh, VTK (legacy and XML), STL and OBJ, writers
 //!   of `.vtu`/`.pvd` series and Gmsh 4.1 (a grown wall);
 //! - [`trace`]: the CSV format of recorded tool trajectories;
+//! - [`joint_trace`]: the CSV of a recorded push-and-turn at a robot's
+//!   instrument joints;
 //! - [`waveform`]: the CSV of a load's `t, factor` samples;
 //! - [`scene`] (feature `engine`): a scene read from its file, the files it
 //!   names read beside it ([`scene::SceneDir`], the engine's
@@ -19,6 +21,7 @@
 
 #[cfg(feature = "engine")]
 pub mod cache;
+pub mod joint_trace;
 pub mod mesh;
 #[cfg(feature = "engine")]
 pub mod scene;

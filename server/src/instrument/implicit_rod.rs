@@ -218,6 +218,8 @@ pub struct RodEuler {
     trial_position: Vec<Vec3>,
     trial_orientation: Vec<UnitQuaternion<Real>>,
     trial_turned: Vec<Vec3>,
+    /// Each node's mass block this step.
+    mass: Vec<Matrix6<Real>>,
 }
 
 fn linear(v: &Vector6<Real>) -> Vec3 {
@@ -280,6 +282,7 @@ impl RodEuler {
         self.start_spin.clone_from(&rod.spin);
         self.turned.clear();
         self.turned.resize(n, Vec3::zeros());
+        self.make_mass_blocks(rod);
     }
 
     /// Newton starts from the last step's velocities carried on (`x + dt v`,
@@ -330,14 +333,18 @@ impl RodEuler {
         }
     }
 
-    /// The node's mass block at the step's start orientation.
-    fn mass_block(&self, rod: &Rod, i: usize) -> Matrix6<Real> {
-        let r = self.start_orientation[i].to_rotation_matrix().into_inner();
-        let j = r * Matrix3::from_diagonal(&rod.inertia[i]) * r.transpose();
-        let mut m = Matrix6::zeros();
-        m.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(rod.mass[i]);
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
-        m
+    /// Each node's mass block at the step's start orientation, made once a
+    /// step (the Newton iterations and the line search's trials reuse them).
+    fn make_mass_blocks(&mut self, rod: &Rod) {
+        self.mass.clear();
+        for i in 0..rod.nodes() {
+            let r = self.start_orientation[i].to_rotation_matrix().into_inner();
+            let j = r * Matrix3::from_diagonal(&rod.inertia[i]) * r.transpose();
+            let mut m = Matrix6::zeros();
+            m.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(rod.mass[i]);
+            m.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
+            self.mass.push(m);
+        }
     }
 
     fn newton_iteration(
@@ -366,7 +373,7 @@ impl RodEuler {
         let dt = params.dt;
         let mut phi = rod.energy() + load.energy(rod);
         for i in 0..rod.nodes() {
-            let m = self.mass_block(rod, i);
+            let m = self.mass[i];
             let mut d = Vector6::zeros();
             d.fixed_rows_mut::<3>(0)
                 .copy_from(&(rod.position[i] - self.start_position[i]));
@@ -449,7 +456,7 @@ impl RodEuler {
         let stiffness_scale = 1.0 + beta / dt;
         let mass_scale = 1.0 / (dt * dt) + alpha / dt;
         for i in 0..rod.nodes() {
-            let m = self.mass_block(rod, i);
+            let m = self.mass[i];
             let mut previous = Vector6::zeros();
             previous
                 .fixed_rows_mut::<3>(0)

@@ -167,3 +167,64 @@ fn an_insertion_outside_the_instrument_is_refused_by_value() {
         assert!(e.contains("insertion") && e.contains("expected"), "{e}");
     }
 }
+
+/// Drives a deployment along instrument 0 of a joint trace, 1 ms a step,
+/// through a bend with friction: every node's position at the end.
+fn replay(trace: &vesselsim::joint_trace::JointTrace) -> Vec<Vec3> {
+    let tube = BentTube {
+        lumen_radius: 2e-3,
+        bend_radius: 0.015,
+        angle: std::f64::consts::FRAC_PI_2,
+        lead_in: 0.03,
+        lead_out: 0.3,
+    };
+    let mut spec = wire();
+    spec.friction = 0.2;
+    spec.shape = PreShape::angled(0.7, 0.006);
+    let (insertion, _) = trace.joints_at(0, 0.0, &mut 0);
+    let introducer = Introducer {
+        entry: tube.centreline(0.0).0,
+        direction: Vec3::x(),
+    };
+    let contact = ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    };
+    let mut d = Deployed::new(spec, introducer, 2e-3, insertion, contact).unwrap();
+    let mut params = RodIntegration::new(1e-3);
+    params.mass_damping = 50.0;
+    let mut hint = 0;
+    let steps = (trace.duration() / params.dt).round() as usize;
+    for k in 1..=steps {
+        let (insertion, rotation) = trace.joints_at(0, k as Real * params.dt, &mut hint);
+        let j = Joints {
+            insertion,
+            rotation,
+        };
+        d.step(j, &params, &tube, &mut Unloaded)
+            .expect("the step stands");
+    }
+    let last = trace.samples.last().unwrap().joints[0];
+    assert!((d.joints().insertion - last.0).abs() < 1e-12);
+    assert!((d.joints().rotation - last.1).abs() < 1e-12);
+    d.rod().positions().to_vec()
+}
+
+#[test]
+fn a_recorded_push_and_turn_replays_the_same_every_time() {
+    // A console's log (mm and degrees, 100 Hz) pushing an angled tip 4 cm
+    // into a bend while turning it back and forth, read by the io crate and
+    // replayed at 1 ms twice: the same wire, bit for bit, both times.
+    let mut text = String::from("t[ms],wire.insertion[mm],wire.rotation[deg]\n");
+    for k in 0..=60 {
+        let t = k as Real * 10.0;
+        let insertion = 20.0 + 40.0 * (t / 600.0);
+        let rotation = 90.0 * (t / 200.0 * std::f64::consts::PI).sin();
+        text += &format!("{t},{insertion},{rotation}\n");
+    }
+    let trace = vesselsim_io::joint_trace::parse(std::path::Path::new("push.csv"), &text).unwrap();
+    let (first, second) = (replay(&trace), replay(&trace));
+    assert_eq!(first, second, "two replays of one trace differ");
+    assert!(first.iter().all(|p| p.iter().all(|v| v.is_finite())));
+}
