@@ -5,6 +5,7 @@
 //! CSV format and its reader are in `vesselsim-io`
 //! (`vesselsim_io::joint_trace`).
 
+use crate::trace::bracket;
 use crate::Real;
 
 /// One row: the time and every instrument's `(insertion, rotation)`, in
@@ -35,25 +36,8 @@ impl JointTrace {
     /// index found last time (a replay walks forward: amortised O(1)).
     pub fn joints_at(&self, k: usize, t: Real, hint: &mut usize) -> (Real, Real) {
         let s = &self.samples;
-        if t <= s[0].t {
-            *hint = 0;
-            return s[0].joints[k];
-        }
-        let last = s.len() - 1;
-        if t >= s[last].t {
-            return s[last].joints[k];
-        }
-        let mut i = (*hint).min(last - 1);
-        if s[i].t > t {
-            i = 0;
-        }
-        while s[i + 1].t < t {
-            i += 1;
-        }
-        *hint = i;
-        let (a, b) = (&s[i], &s[i + 1]);
-        let w = (t - a.t) / (b.t - a.t);
-        let ((ia, ra), (ib, rb)) = (a.joints[k], b.joints[k]);
+        let (a, b, w) = bracket(s.len(), |i| s[i].t, t, hint);
+        let ((ia, ra), (ib, rb)) = (s[a].joints[k], s[b].joints[k]);
         (ia + (ib - ia) * w, ra + (rb - ra) * w)
     }
 }

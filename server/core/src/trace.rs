@@ -71,24 +71,37 @@ impl ToolTrace {
 
     fn bracket(&self, t: Real, hint: &mut usize) -> (&TraceSample, &TraceSample, Real) {
         let s = &self.samples;
-        let last = s.len() - 1;
-        if t <= s[0].t || last == 0 {
-            *hint = 0;
-            return (&s[0], &s[0], 0.0);
-        }
-        if t >= s[last].t {
-            *hint = last;
-            return (&s[last], &s[last], 0.0);
-        }
-        let mut i = (*hint).min(last - 1);
-        if s[i].t > t {
-            i = 0;
-        }
-        while s[i + 1].t < t {
-            i += 1;
-        }
-        *hint = i;
-        let (a, b) = (&s[i], &s[i + 1]);
-        (a, b, (t - a.t) / (b.t - a.t))
+        let (a, b, w) = bracket(s.len(), |i| s[i].t, t, hint);
+        (&s[a], &s[b], w)
     }
+}
+
+/// The samples around time `t` of `len` samples at increasing times
+/// `time(i)`: their indices and the weight of the second, held at the
+/// ends. `hint` is the index found last time (a replay walks forward, so
+/// the search is amortised O(1); a step back restarts it).
+pub(crate) fn bracket(
+    len: usize,
+    time: impl Fn(usize) -> Real,
+    t: Real,
+    hint: &mut usize,
+) -> (usize, usize, Real) {
+    let last = len - 1;
+    if t <= time(0) || last == 0 {
+        *hint = 0;
+        return (0, 0, 0.0);
+    }
+    if t >= time(last) {
+        *hint = last;
+        return (last, last, 0.0);
+    }
+    let mut i = (*hint).min(last - 1);
+    if time(i) > t {
+        i = 0;
+    }
+    while time(i + 1) < t {
+        i += 1;
+    }
+    *hint = i;
+    (i, i + 1, (t - time(i)) / (time(i + 1) - time(i)))
 }

@@ -333,6 +333,14 @@ impl RodEuler {
         }
     }
 
+    /// Node `i`'s velocity and spin at the step's start, `[v; ω]`.
+    fn start_velocities(&self, i: usize) -> Vector6<Real> {
+        let mut v = Vector6::zeros();
+        v.fixed_rows_mut::<3>(0).copy_from(&self.start_velocity[i]);
+        v.fixed_rows_mut::<3>(3).copy_from(&self.start_spin[i]);
+        v
+    }
+
     /// Each node's mass block at the step's start orientation, made once a
     /// step (the Newton iterations and the line search's trials reuse them).
     fn make_mass_blocks(&mut self, rod: &Rod) {
@@ -378,14 +386,7 @@ impl RodEuler {
             d.fixed_rows_mut::<3>(0)
                 .copy_from(&(rod.position[i] - self.start_position[i]));
             d.fixed_rows_mut::<3>(3).copy_from(&self.turned[i]);
-            let mut previous = Vector6::zeros();
-            previous
-                .fixed_rows_mut::<3>(0)
-                .copy_from(&self.start_velocity[i]);
-            previous
-                .fixed_rows_mut::<3>(3)
-                .copy_from(&self.start_spin[i]);
-            let w = d / dt - previous;
+            let w = d / dt - self.start_velocities(i);
             phi += 0.5 * (w.dot(&(m * w)) + params.mass_damping / dt * d.dot(&(m * d)));
         }
         phi
@@ -457,13 +458,7 @@ impl RodEuler {
         let mass_scale = 1.0 / (dt * dt) + alpha / dt;
         for i in 0..rod.nodes() {
             let m = self.mass[i];
-            let mut previous = Vector6::zeros();
-            previous
-                .fixed_rows_mut::<3>(0)
-                .copy_from(&self.start_velocity[i]);
-            previous
-                .fixed_rows_mut::<3>(3)
-                .copy_from(&self.start_spin[i]);
+            let previous = self.start_velocities(i);
             let inertia = m * ((self.velocity[i] - previous) / dt + self.velocity[i] * alpha);
             self.rhs[i] = self.forces[i] - self.rhs[i] * beta - inertia;
             self.matrix.diag[i] = self.matrix.diag[i] * stiffness_scale + m * mass_scale;

@@ -219,3 +219,41 @@ pub fn patch_error(
         .map(|(xi, p)| (xi - p - (g * p + c)).norm())
         .fold(0.0, Real::max)
 }
+
+/// A straight solid wire of `diameter` (m) in `material`, with no distal
+/// segment, of Coulomb friction `friction` against the wall.
+pub fn solid_wire(
+    length: Real,
+    diameter: Real,
+    material: vesselsim::instrument::RodMaterial,
+    friction: Real,
+) -> vesselsim::instrument::InstrumentSpec {
+    vesselsim::instrument::InstrumentSpec {
+        length,
+        section: vesselsim::instrument::Section {
+            outer_diameter: diameter,
+            inner_diameter: 0.0,
+        },
+        body: material,
+        tip: None,
+        shape: vesselsim::instrument::PreShape::Straight,
+        friction,
+    }
+}
+
+/// A 0.035 in (0.889 mm) nitinol guidewire (E 60 GPa, ν 0.33, 6,450
+/// kg/m³), frictionless.
+pub fn nitinol_wire(length: Real) -> vesselsim::instrument::InstrumentSpec {
+    let nitinol = vesselsim::instrument::RodMaterial::from_poisson(60e9, 0.33, 6450.0);
+    solid_wire(length, 0.889e-3, nitinol, 0.0)
+}
+
+/// The instruments' wall contact in these tests: 10⁴ N/m a node, normal
+/// and in stick, coming on over 50 µm.
+pub fn wall_contact() -> vesselsim::instrument::ContactStiffness {
+    vesselsim::instrument::ContactStiffness {
+        normal: 1e4,
+        tangential: 1e4,
+        onset: 5e-5,
+    }
+}

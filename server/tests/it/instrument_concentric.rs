@@ -2,9 +2,10 @@
 //! own: the wire stays in the catheter's bore wherever the catheter goes,
 //! goes on past its tip, and the catheter follows it over the bend.
 
+use crate::common::wall_contact;
 use vesselsim::instrument::{
-    BentTube, Bore, Concentric, ContactStiffness, Deployed, DistalSegment, InstrumentSpec,
-    Introducer, Joints, PreShape, RodIntegration, RodMaterial, Section,
+    BentTube, Bore, Concentric, Deployed, DistalSegment, InstrumentSpec, Introducer, Joints,
+    PreShape, RodIntegration, RodMaterial, Section,
 };
 use vesselsim::{Real, Vec3};
 
@@ -24,11 +25,7 @@ fn pair() -> Concentric {
         entry: tube.centreline(0.0).0,
         direction: Vec3::x(),
     };
-    let contact = ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    };
+    let contact = wall_contact();
     // A 5 F polymer catheter, 1.1 mm bore; a 0.035 in nitinol wire whose
     // last 8 cm are soft (a tapered core: EI a hundredth of the body's), as
     // a guidewire's are.

@@ -4,26 +4,11 @@
 
 use nalgebra::Vector6;
 
-use crate::common::small_tube_spec;
+use crate::common::{small_tube_spec, solid_wire, wall_contact};
 use vesselsim::instrument::{
-    AgainstLumen, BentTube, ContactStiffness, DeadLoad, InstrumentSpec, LumenContact, PreShape,
-    Rod, RodEuler, RodIntegration, RodMaterial, Section,
+    AgainstLumen, BentTube, DeadLoad, LumenContact, Rod, RodEuler, RodIntegration, RodMaterial,
 };
 use vesselsim::{Real, Vec3};
-
-fn wire(length: Real, diameter: Real, material: RodMaterial, friction: Real) -> InstrumentSpec {
-    InstrumentSpec {
-        length,
-        section: Section {
-            outer_diameter: diameter,
-            inner_diameter: 0.0,
-        },
-        body: material,
-        tip: None,
-        shape: PreShape::Straight,
-        friction,
-    }
-}
 
 /// Lays the rod along the inner side of the tube's bend, `offset` from
 /// its centreline, from arc length `from`.
@@ -61,7 +46,7 @@ fn capstan_pull(mu: Real) -> Real {
     // A 0.3 mm nylon-like line (E 1 GPa): its bending moment in the bend,
     // EI/R, is 1e-3 of the hold's T·R, so the bend resists by friction
     // alone.
-    let spec = wire(
+    let spec = solid_wire(
         0.08,
         0.3e-3,
         RodMaterial::from_poisson(1e9, 0.4, 1100.0),
@@ -79,11 +64,7 @@ fn capstan_pull(mu: Real) -> Real {
     let mut dead = force_on(&rod, rod.nodes() - 1, out * hold);
     // 1e4 N/m a node, coming on over 50 µm: a node's 0.07 N presses it
     // some 30 µm into the wall.
-    let mut contact = LumenContact::new(ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    });
+    let mut contact = LumenContact::new(wall_contact());
     let mut params = RodIntegration::new(1e-3);
     params.mass_damping = 50.0;
     params.max_newton = 50;
@@ -160,7 +141,7 @@ fn pushed_along_the_wall(push: Real) -> (Real, Real, Real) {
         lead_out: 0.05,
     };
     let mu = 0.2;
-    let spec = wire(
+    let spec = solid_wire(
         0.04,
         0.889e-3,
         RodMaterial::from_poisson(60e9, 0.33, 6450.0),
@@ -174,11 +155,7 @@ fn pushed_along_the_wall(push: Real) -> (Real, Real, Real) {
             .map(|_| Vector6::new(0.0, -side, 0.0, 0.0, 0.0, 0.0))
             .collect(),
     );
-    let mut contact = LumenContact::new(ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    });
+    let mut contact = LumenContact::new(wall_contact());
     let mut euler = RodEuler::new();
     let mut settle = RodIntegration::new(1e-4);
     settle.mass_damping = 2e3;
@@ -228,7 +205,7 @@ fn a_wire_pressed_on_the_wall_sticks_below_friction_and_slides_above_it() {
 /// A wire lying along a straight lumen, pressed on its wall by `side`
 /// newtons a node along −x, at rest: where its middle node sits.
 fn pressed_rest(lumen: &dyn vesselsim::instrument::Lumen, axis: Vec3, side: Real) -> Vec3 {
-    let spec = wire(
+    let spec = solid_wire(
         0.02,
         0.889e-3,
         RodMaterial::from_poisson(60e9, 0.33, 6450.0),
@@ -241,11 +218,7 @@ fn pressed_rest(lumen: &dyn vesselsim::instrument::Lumen, axis: Vec3, side: Real
             .map(|_| Vector6::new(-side, 0.0, 0.0, 0.0, 0.0, 0.0))
             .collect(),
     );
-    let mut contact = LumenContact::new(ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    });
+    let mut contact = LumenContact::new(wall_contact());
     let mut euler = RodEuler::new();
     let mut params = RodIntegration::new(1e-3);
     params.mass_damping = 2e3;

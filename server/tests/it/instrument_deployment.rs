@@ -2,24 +2,14 @@
 //! tip goes where the joints send it, smoothly while nodes are added and
 //! removed at the entry, and the drive feels the drag it overcomes.
 
+use crate::common::{nitinol_wire, wall_contact};
 use vesselsim::instrument::{
-    BentTube, ContactStiffness, Deployed, InstrumentSpec, Introducer, Joints, PreShape,
-    RodIntegration, RodMaterial, Section, Unloaded,
+    BentTube, Deployed, InstrumentSpec, Introducer, Joints, PreShape, RodIntegration, Unloaded,
 };
 use vesselsim::{Real, Vec3};
 
 fn wire() -> InstrumentSpec {
-    InstrumentSpec {
-        length: 0.3,
-        section: Section {
-            outer_diameter: 0.889e-3,
-            inner_diameter: 0.0,
-        },
-        body: RodMaterial::from_poisson(60e9, 0.33, 6450.0),
-        tip: None,
-        shape: PreShape::Straight,
-        friction: 0.0,
-    }
+    nitinol_wire(0.3)
 }
 
 /// A straight open tube along x, 4 mm across.
@@ -38,11 +28,7 @@ fn deployed(insertion: Real) -> Deployed {
         entry: Vec3::zeros(),
         direction: Vec3::x(),
     };
-    let contact = ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    };
+    let contact = wall_contact();
     Deployed::new(wire(), introducer, 2e-3, insertion, contact).expect("a valid deployment")
 }
 
@@ -157,11 +143,7 @@ fn an_insertion_outside_the_instrument_is_refused_by_value() {
         entry: Vec3::zeros(),
         direction: Vec3::x(),
     };
-    let contact = ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    };
+    let contact = wall_contact();
     for bad in [0.0, 0.4, Real::NAN] {
         let e = Deployed::new(wire(), introducer, 2e-3, bad, contact).unwrap_err();
         assert!(e.contains("insertion") && e.contains("expected"), "{e}");
@@ -186,11 +168,7 @@ fn replay(trace: &vesselsim::joint_trace::JointTrace) -> Vec<Vec3> {
         entry: tube.centreline(0.0).0,
         direction: Vec3::x(),
     };
-    let contact = ContactStiffness {
-        normal: 1e4,
-        tangential: 1e4,
-        onset: 5e-5,
-    };
+    let contact = wall_contact();
     let mut d = Deployed::new(spec, introducer, 2e-3, insertion, contact).unwrap();
     let mut params = RodIntegration::new(1e-3);
     params.mass_damping = 50.0;

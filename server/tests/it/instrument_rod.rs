@@ -5,27 +5,12 @@
 
 use nalgebra::{UnitQuaternion, Vector6};
 
-use crate::common::Rng;
+use crate::common::{nitinol_wire, Rng};
 use vesselsim::instrument::{
     DeadLoad, DistalSegment, InstrumentSpec, PreShape, Rod, RodEuler, RodIntegration, RodLoad,
-    RodMaterial, Section, Unloaded,
+    RodMaterial, Unloaded,
 };
 use vesselsim::{Real, Vec3};
-
-/// A 0.035 in nitinol wire (E 60 GPa, ν 0.33, 6,450 kg/m³).
-fn nitinol_wire(length: Real) -> InstrumentSpec {
-    InstrumentSpec {
-        length,
-        section: Section {
-            outer_diameter: 0.889e-3,
-            inner_diameter: 0.0,
-        },
-        body: RodMaterial::from_poisson(60e9, 0.33, 6450.0),
-        tip: None,
-        shape: PreShape::Straight,
-        friction: 0.0,
-    }
-}
 
 fn bending_stiffness(spec: &InstrumentSpec) -> Real {
     spec.section.stiffness(&spec.body).bend_twist.x
@@ -59,6 +44,22 @@ fn settle(rod: &mut Rod, load: &mut dyn RodLoad, params: &RodIntegration, speed:
         }
     }
     panic!("the rod did not come to rest in 20,000 steps");
+}
+
+/// The rod with node `node` moved by `step` along coordinate `k` of
+/// `[x; φ]` (a spatial turn for `k ≥ 3`).
+fn perturbed(rod: &Rod, node: usize, k: usize, step: Real) -> Rod {
+    let mut r = rod.clone();
+    let (mut x, mut q) = (r.positions()[node], r.orientations()[node]);
+    if k < 3 {
+        x[k] += step;
+    } else {
+        let mut phi = Vec3::zeros();
+        phi[k - 3] = step;
+        q = UnitQuaternion::from_scaled_axis(phi) * q;
+    }
+    r.drive(node, x, q);
+    r
 }
 
 fn tip_load(rod: &Rod, force: Vec3) -> DeadLoad {
@@ -96,19 +97,7 @@ fn forces_and_torques_are_the_energys_gradient() {
     for i in 0..rod.nodes() {
         for k in 0..6 {
             let h = if k < 3 { 1e-7 } else { 1e-6 };
-            let energy_at = |s: Real| {
-                let mut r = rod.clone();
-                let (mut x, mut q) = (r.positions()[i], r.orientations()[i]);
-                if k < 3 {
-                    x[k] += s * h;
-                } else {
-                    let mut phi = Vec3::zeros();
-                    phi[k - 3] = s * h;
-                    q = UnitQuaternion::from_scaled_axis(phi) * q;
-                }
-                r.drive(i, x, q);
-                r.energy()
-            };
+            let energy_at = |s: Real| perturbed(&rod, i, k, s * h).energy();
             let fd = -(energy_at(1.0) - energy_at(-1.0)) / (2.0 * h);
             assert!(
                 (fd - forces[i][k]).abs() <= 1e-6 * largest,
@@ -138,16 +127,7 @@ fn assert_tangent_is_the_hessian(rod: &Rod) {
         for k in 0..6 {
             let h = if k < 3 { 1e-8 } else { 1e-6 };
             let forces_at = |s: Real| {
-                let mut r = rod.clone();
-                let (mut x, mut q) = (r.positions()[j], r.orientations()[j]);
-                if k < 3 {
-                    x[k] += s * h;
-                } else {
-                    let mut phi = Vec3::zeros();
-                    phi[k - 3] = s * h;
-                    q = UnitQuaternion::from_scaled_axis(phi) * q;
-                }
-                r.drive(j, x, q);
+                let r = perturbed(rod, j, k, s * h);
                 let mut f = vec![Vector6::zeros(); n];
                 r.elastic_forces(&mut f);
                 f
