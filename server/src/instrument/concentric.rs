@@ -8,9 +8,12 @@
 //! removed at the entry), then the inner steps against the outer's bore
 //! where it now is, and its bore contact's forces, reversed, become the
 //! outer's reaction for the next step (with the torque of friction at the
-//! bore's wall). A catheter is far stiffer sideways than the bore's
-//! penalty (EI/l³ ≈ 10⁶ N/m at 1 mm against 10⁴), so the lag is stable;
-//! the tests show it. Either step refused, both go back.
+//! bore's wall). A catheter is stiffer sideways than the bore's penalty
+//! (EI/l³ ≈ 1.2·10⁵ N/m for a 5 F polymer catheter in 2 mm elements,
+//! against 10⁴), so the lagged reaction moves it less than the
+//! penetration that made it and the exchange settles; the test shows it
+//! on that pair. A bore penalty near the catheter's own stiffness would
+//! not be safe this way. Either step refused, both go back.
 
 use nalgebra::Vector6;
 

@@ -23,9 +23,13 @@
 //! twist, bending and the section's shear in one element of two nodes, so
 //! its step matrix is block-tridiagonal and solved exactly in O(n); the
 //! quaternion curvature `2 sin(θ/2)/l₀` has no singularity short of a
-//! half turn per element. Discrete elastic rods (MuJoCo's, PyElastica is
-//! a Cosserat rod too) keep positions and an edge twist instead; the
-//! checks against both are in the tests and BENCHMARKS.md.
+//! half turn per element. Checked against PyElastica (an independent
+//! Cosserat rod, explicit) and closed forms (BENCHMARKS.md, *The
+//! instrument*). Discrete elastic rods (MuJoCo's `flexcomp`) keep
+//! positions and an edge twist instead: fewer unknowns, but the twist's
+//! reference frame couples three nodes and the step is no longer a
+//! direct block-tridiagonal solve; measuring the two side by side is
+//! still to do.
 
 pub mod bore;
 pub mod concentric;
