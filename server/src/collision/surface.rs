@@ -94,9 +94,28 @@ impl CollisionSurface {
     /// faces (one-sided), or a triangle mesh (a membrane of `thickness`,
     /// one for all triangles or one per triangle).
     pub fn of_mesh(mesh: &Mesh, thickness: impl Into<PerElement<Real>>) -> Self {
+        Self::of_mesh_part(mesh, thickness, None)
+    }
+
+    /// [`CollisionSurface::of_mesh`], a tetrahedral mesh's boundary kept to
+    /// the faces whose corners are all in `part` (a named boundary part:
+    /// the lumen side `inner` of a wall, which an instrument inside must
+    /// never be pushed through to the outside).
+    pub fn of_mesh_part(
+        mesh: &Mesh,
+        thickness: impl Into<PerElement<Real>>,
+        part: Option<&[usize]>,
+    ) -> Self {
         match mesh {
             Mesh::Tet(m) => {
-                let faces = m.boundary_faces();
+                let mut faces = m.boundary_faces();
+                if let Some(part) = part {
+                    let mut kept = vec![false; m.nodes.len()];
+                    for &i in part {
+                        kept[i] = true;
+                    }
+                    faces.retain(|f| f.iter().all(|&i| kept[i]));
+                }
                 let mut nodes: Vec<usize> = faces.iter().flatten().copied().collect();
                 nodes.sort_unstable();
                 nodes.dedup();
