@@ -5,6 +5,8 @@
 //! which step and why; `finite` is true only for a run that did not stop
 //! so and whose every reported number is finite.
 
+use crate::instrument::{JointCommand, Joints};
+use crate::joint_trace::JointTrace;
 use crate::sim::Simulation;
 use crate::trace::ToolTrace;
 use crate::Real;
@@ -88,6 +90,151 @@ pub struct BatchReport {
     pub warnings: Vec<String>,
     /// Contact statistics, for scenes with a tool.
     pub contact: Option<ContactReport>,
+    /// What each instrument met and ended at, for scenes with
+    /// `[[instrument]]`s.
+    pub instruments: Option<Vec<InstrumentReport>>,
+}
+
+/// One instrument over a run: where its joints ended, what the drive
+/// applied there (`measured_jf`), and the extremes on the way.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct InstrumentReport {
+    pub name: String,
+    pub kind: String,
+    /// The rod's nodes at the end (the inserted part).
+    pub nodes: usize,
+    pub insertion_m: Real,
+    pub rotation_rad: Real,
+    /// The drive's axial force (N, > 0 pushing) and torque (N·m) at the
+    /// end.
+    pub axial_force_n: Real,
+    pub torque_n_m: Real,
+    pub max_axial_force_n: Real,
+    pub max_torque_n_m: Real,
+    pub tip_m: [Real; 3],
+    pub max_tip_force_n: Real,
+    /// Most nodes on the wall at once.
+    pub max_contacts: usize,
+    /// Steps whose tip force was above the scene's `perforation_force_n`.
+    pub steps_over_perforation_force: u64,
+}
+
+impl InstrumentReport {
+    fn numbers(&self) -> [Real; 10] {
+        [
+            self.insertion_m,
+            self.rotation_rad,
+            self.axial_force_n,
+            self.torque_n_m,
+            self.max_axial_force_n,
+            self.max_torque_n_m,
+            self.tip_m[0],
+            self.tip_m[1],
+            self.tip_m[2],
+            self.max_tip_force_n,
+        ]
+    }
+}
+
+/// A recorded push-and-turn replayed into a scene's instruments: each
+/// column of the trace matched to the scene's instrument of its name.
+#[derive(Debug, Clone)]
+pub struct JointReplay<'a> {
+    pub trace: &'a JointTrace,
+    /// (the trace's instrument, the scene's instrument).
+    columns: Vec<(usize, usize)>,
+}
+
+impl<'a> JointReplay<'a> {
+    /// Every instrument of the trace must be one of the scene's; the
+    /// message names the first that is not and those the scene has.
+    pub fn new(trace: &'a JointTrace, sim: &Simulation) -> Result<JointReplay<'a>, String> {
+        let Some(inv) = sim.instruments.as_deref() else {
+            return Err("the scene has no [[instrument]] for a joint trace to drive".into());
+        };
+        let columns = trace
+            .instruments
+            .iter()
+            .enumerate()
+            .map(|(c, name)| {
+                inv.index_of(name).map(|k| (c, k)).ok_or_else(|| {
+                    let names: Vec<&str> = inv.setups.iter().map(|s| s.name.as_str()).collect();
+                    format!(
+                        "instrument \"{name}\" of the trace is not in the scene; expected one of {}",
+                        names.join(", ")
+                    )
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(JointReplay { trace, columns })
+    }
+
+    /// Commands each instrument to its joints at time `t`.
+    fn command(&self, sim: &mut Simulation, t: Real, hint: &mut usize) {
+        for &(c, k) in &self.columns {
+            let (insertion, rotation) = self.trace.joints_at(c, t, hint);
+            sim.command_instrument(
+                k,
+                JointCommand::Position(Joints {
+                    insertion,
+                    rotation,
+                }),
+            );
+        }
+    }
+}
+
+/// The extremes of each instrument's samples over a run.
+fn tally_instruments(sim: &Simulation, tally: &mut [InstrumentReport]) {
+    let Some(inv) = sim.instruments.as_deref() else {
+        return;
+    };
+    for (r, s) in tally.iter_mut().zip(inv.samples()) {
+        r.max_axial_force_n = r.max_axial_force_n.max(s.effort.force.abs());
+        r.max_torque_n_m = r.max_torque_n_m.max(s.effort.torque.abs());
+        r.max_tip_force_n = r.max_tip_force_n.max(s.tip_force.norm());
+        r.max_contacts = r.max_contacts.max(s.contacts);
+        r.steps_over_perforation_force += u64::from(s.perforation);
+    }
+}
+
+/// Where each instrument ended, with the run's extremes.
+fn finish_instruments(sim: &Simulation, tally: &mut [InstrumentReport]) {
+    let Some(inv) = sim.instruments.as_deref() else {
+        return;
+    };
+    for (k, (r, s)) in tally.iter_mut().zip(inv.samples()).enumerate() {
+        r.nodes = inv.deployed(k).rod().nodes();
+        r.insertion_m = s.joints.insertion;
+        r.rotation_rad = s.joints.rotation;
+        r.axial_force_n = s.effort.force;
+        r.torque_n_m = s.effort.torque;
+        r.tip_m = [s.tip.x, s.tip.y, s.tip.z];
+    }
+}
+
+fn instrument_tally(sim: &Simulation) -> Option<Vec<InstrumentReport>> {
+    let inv = sim.instruments.as_deref()?;
+    Some(
+        inv.setups
+            .iter()
+            .map(|s| InstrumentReport {
+                name: s.name.clone(),
+                kind: s.kind.to_string(),
+                nodes: 0,
+                insertion_m: 0.0,
+                rotation_rad: 0.0,
+                axial_force_n: 0.0,
+                torque_n_m: 0.0,
+                max_axial_force_n: 0.0,
+                max_torque_n_m: 0.0,
+                tip_m: [0.0; 3],
+                max_tip_force_n: 0.0,
+                max_contacts: 0,
+                steps_over_perforation_force: 0,
+            })
+            .collect(),
+    )
 }
 
 /// What the tool met over a run.
@@ -139,9 +286,24 @@ pub fn run_with_trace(
     sim: &mut Simulation,
     limits: RunLimits,
     trace: Option<&ToolTrace>,
+    progress: impl FnMut(u64),
+) -> BatchReport {
+    run_replaying(scene, sim, limits, trace, None, progress)
+}
+
+/// As [`run_with_trace`], the instruments' joints also following `joints`
+/// (their joints at the end time of each step).
+pub fn run_replaying(
+    scene: &str,
+    sim: &mut Simulation,
+    limits: RunLimits,
+    trace: Option<&ToolTrace>,
+    joints: Option<&JointReplay>,
     mut progress: impl FnMut(u64),
 ) -> BatchReport {
     let mut hint = 0;
+    let mut joint_hint = 0;
+    let mut instruments = instrument_tally(sim);
     let mut contact = sim.contact.as_ref().map(|_| ContactReport {
         steps_in_contact: 0,
         max_force_n: 0.0,
@@ -162,6 +324,9 @@ pub fn run_with_trace(
             let (p, q) = tr.pose_at(sim.time + sim.dt(), &mut hint);
             let q = q.into_inner();
             sim.set_tool_pose([p.x, p.y, p.z], [q.w, q.i, q.j, q.k]);
+        }
+        if let Some(j) = joints {
+            j.command(sim, sim.time + sim.dt(), &mut joint_hint);
         }
         let t0 = Instant::now();
         let stepped = sim.step();
@@ -184,6 +349,9 @@ pub fn run_with_trace(
                 force_sum += f;
             }
         }
+        if let Some(tally) = instruments.as_mut() {
+            tally_instruments(sim, tally);
+        }
         done += 1;
         cg_sum += r.cg_iterations;
         cg_max = cg_max.max(r.cg_iterations);
@@ -199,6 +367,9 @@ pub fn run_with_trace(
         }
     }
     let wall_s = start.elapsed().as_secs_f64();
+    if let Some(tally) = instruments.as_mut() {
+        finish_instruments(sim, tally);
+    }
     let probes = sim
         .probes
         .iter()
@@ -262,6 +433,7 @@ pub fn run_with_trace(
             }
             c
         }),
+        instruments,
     };
     report.finite = report.failed_at_step.is_none() && report.numbers_finite();
     report
@@ -288,6 +460,9 @@ impl BatchReport {
         values.extend(self.probes.values().flatten());
         if let Some(c) = &self.contact {
             values.extend([c.max_force_n, c.mean_force_n, c.max_depth_m]);
+        }
+        for i in self.instruments.iter().flatten() {
+            values.extend(i.numbers());
         }
         values.iter().all(|v| v.is_finite())
     }

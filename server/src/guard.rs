@@ -24,6 +24,7 @@
 //! run — is the caller's policy (the real-time loop's `[recovery]`).
 
 use crate::collision::ToolContact;
+use crate::instrument::InstrumentError;
 use crate::mesh::Mesh;
 use crate::physics::integrate::StepReport;
 use crate::physics::system::State;
@@ -52,6 +53,8 @@ pub enum Divergence {
     NonFiniteContact,
     /// The tool is deeper in the wall than it is wide (m).
     ImplausibleContact { depth: Real, limit: Real },
+    /// An instrument's step was refused.
+    Instrument(InstrumentError),
 }
 
 impl Divergence {
@@ -63,6 +66,7 @@ impl Divergence {
             Divergence::Inverted { .. } => "inverted",
             Divergence::Solver { .. } => "solve failed",
             Divergence::NonFiniteContact | Divergence::ImplausibleContact { .. } => "contact",
+            Divergence::Instrument(_) => "instrument",
         }
     }
 }
@@ -84,6 +88,7 @@ impl std::fmt::Display for Divergence {
                 write!(f, "the linear solve met a non-finite system or residual")
             }
             Divergence::NonFiniteContact => write!(f, "non-finite contact force or stiffness"),
+            Divergence::Instrument(e) => write!(f, "{e}"),
             Divergence::ImplausibleContact { depth, limit } => write!(
                 f,
                 "the tool is {:.3} mm deep in the wall, more than its width ({:.3} mm): \

@@ -4,6 +4,7 @@
 
 use crate::collision::{CollisionSurface, Pose, ToolContact, ToolSample, VisualModel};
 use crate::guard::{Divergence, Guard, GuardSettings};
+use crate::instrument::{InVessel, JointCommand};
 use crate::mesh::{ElementKind, Mesh};
 use crate::physics::contact::ContactPoint;
 use crate::physics::integrate::{Integrator, StepReport};
@@ -48,6 +49,11 @@ pub struct Simulation {
     pub info: SceneInfo,
     /// The tool and its contacts, when the scene has a `[tool]`.
     pub contact: Option<ToolContact>,
+    /// The guidewires and catheters, when the scene has `[[instrument]]`s.
+    pub instruments: Option<Box<InVessel>>,
+    /// The applied forces before the instruments' friction joined them
+    /// for a step (put back after it).
+    pub(crate) applied_before: Vec<Vec3>,
     /// The renderer's mapped surface, when the scene has a `[visual]`.
     pub visual: Option<VisualModel>,
     /// The rest surface used to place `servo_cf` forces in scenes without a
@@ -79,13 +85,34 @@ impl Simulation {
     pub fn step(&mut self) -> Result<StepReport, Divergence> {
         let h = self.dt();
         let t_end = self.clock.0 + (self.steps + 1 - self.clock.1) as Real * h;
+        if let Some(inv) = self.instruments.as_mut() {
+            // The rods against the wall where the tick found it, before
+            // anything else moves (refused, nothing has).
+            inv.step_rods(&self.state.x, h)
+                .map_err(Divergence::Instrument)?;
+        }
         self.guard.save(&self.state);
         self.system.begin_step(h);
         self.schedule
             .before_step(t_end, h, &mut self.system, &mut self.state);
-        let r = match self.contact.as_mut() {
-            None => self.integrator.step(&self.system, &mut self.state, None),
-            Some(tc) => {
+        let r = match (self.contact.as_mut(), self.instruments.as_mut()) {
+            (None, Some(inv)) => {
+                // The wall against the rods where they now are, their
+                // friction held over the step.
+                self.applied_before.copy_from_slice(&self.system.applied);
+                for (a, f) in self.system.applied.iter_mut().zip(inv.wall_friction()) {
+                    *a += f;
+                }
+                let r = self.integrator.step(
+                    &self.system,
+                    &mut self.state,
+                    Some(inv.wall_contacts_mut()),
+                );
+                self.system.applied.copy_from_slice(&self.applied_before);
+                r
+            }
+            (None, None) => self.integrator.step(&self.system, &mut self.state, None),
+            (Some(tc), _) => {
                 tc.save();
                 tc.advance(h);
                 tc.detect(&self.state.x, h);
@@ -130,6 +157,9 @@ impl Simulation {
                 if let Some(tc) = self.contact.as_mut() {
                     tc.commit();
                 }
+                if let Some(inv) = self.instruments.as_mut() {
+                    inv.commit(h);
+                }
                 // Only an accepted step moves a viscoelastic wall's memory.
                 self.system.commit(&self.state.x);
                 self.time = t_end;
@@ -140,6 +170,9 @@ impl Simulation {
                 self.guard.restore(&mut self.state);
                 if let Some(tc) = self.contact.as_mut() {
                     tc.restore();
+                }
+                if let Some(inv) = self.instruments.as_mut() {
+                    inv.undo();
                 }
                 self.integrator.discard_step();
                 Err(d)
@@ -181,13 +214,30 @@ impl Simulation {
     }
 
     /// Takes the tool out of contact and clears every applied force: the
-    /// vessel is left to itself until the next pose places the tool again.
+    /// vessel is left to itself until the next pose places the tool again;
+    /// the instruments' drives hold their joints where they are.
     /// Allocates nothing.
     pub fn release_tool(&mut self) {
         if let Some(tc) = self.contact.as_mut() {
             tc.release();
         }
+        if let Some(inv) = self.instruments.as_mut() {
+            inv.hold();
+        }
         self.system.applied.fill(Vec3::zeros());
+    }
+
+    /// Commands instrument `k`'s joints (position or rates; the command
+    /// path has checked them against the drive's limits). Returns false
+    /// when the scene has no instrument `k`.
+    pub fn command_instrument(&mut self, k: usize, command: JointCommand) -> bool {
+        match self.instruments.as_mut() {
+            Some(inv) if k < inv.len() => {
+                inv.command(k, command);
+                true
+            }
+            _ => false,
+        }
     }
 
     /// The last step's contact sample (no contact without a tool).
@@ -241,6 +291,9 @@ impl Simulation {
         self.steps = 0;
         if let Some(tc) = self.contact.as_mut() {
             tc.reset();
+        }
+        if let Some(inv) = self.instruments.as_mut() {
+            inv.reset();
         }
     }
 

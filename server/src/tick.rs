@@ -10,6 +10,7 @@
 
 use crate::collision::ToolSample;
 use crate::guard::{Divergence, GuardSettings};
+use crate::instrument::JointCommand;
 use crate::sim::Simulation;
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -42,8 +43,14 @@ pub enum SimCommand {
     Resume,
     Reset,
     /// The master is gone: the tool leaves the vessel and every applied
-    /// force is cleared (never left pressing).
+    /// force is cleared (never left pressing); the instruments' drives
+    /// hold where they are.
     ReleaseTool,
+    /// Instrument `instrument`'s drive commanded (servo_jp, servo_jv).
+    Joints {
+        instrument: u32,
+        command: JointCommand,
+    },
 }
 
 /// After a diverging step is rolled back.
@@ -313,6 +320,13 @@ impl TickLoop {
             SimCommand::ReleaseTool => {
                 self.pose = None;
                 sim.release_tool();
+            }
+            SimCommand::Joints {
+                instrument,
+                command,
+            } => {
+                // The command path checked the index against the scene.
+                let _ = sim.command_instrument(instrument as usize, command);
             }
             SimCommand::Reset => {
                 sim.reset();

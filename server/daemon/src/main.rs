@@ -334,6 +334,11 @@ struct RunArgs {
     /// runs to the trace's end unless --steps is given.
     #[arg(long, value_name = "T.csv")]
     trace: Option<PathBuf>,
+    /// Drive the instruments' joints from a recorded push-and-turn (CSV
+    /// `t`, `NAME.insertion`, `NAME.rotation` per instrument); runs to the
+    /// trace's end unless --steps is given.
+    #[arg(long, value_name = "J.csv")]
+    joint_trace: Option<PathBuf>,
 }
 
 /// `vesseld run`: the batch runner; exit non-zero when a step was refused
@@ -347,6 +352,7 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
         output,
         json,
         trace,
+        joint_trace,
     } = args;
     let path = path.as_path();
     let mut sim = vesselsim_io::load_scene(path)?;
@@ -362,6 +368,20 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
             Some(vesselsim_io::trace::read(t)?)
         }
     };
+    let joint_trace = match &joint_trace {
+        None => None,
+        Some(file) => Some((file, vesselsim_io::joint_trace::read(file)?)),
+    };
+    let joints = match &joint_trace {
+        None => None,
+        Some((file, j)) => Some(batch::JointReplay::new(j, &sim).map_err(|m| {
+            anyhow::anyhow!(
+                "--joint-trace {}: {m} (scene {})",
+                file.display(),
+                path.display()
+            )
+        })?),
+    };
     if let Some(dt) = dt {
         sim.set_dt(dt).map_err(|m| anyhow::anyhow!("--dt {m}"))?;
     }
@@ -371,13 +391,14 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
             "--until-static {tol}: expected a speed in m/s > 0"
         );
     }
-    let steps = steps.unwrap_or(match &trace {
-        Some(t) => (t.span().1 / sim.dt()).ceil().max(1.0) as u64,
-        None if until_static.is_some() => 1_000_000,
-        None => 1000,
+    let steps = steps.unwrap_or(match (&trace, &joint_trace) {
+        (Some(t), _) => (t.span().1 / sim.dt()).ceil().max(1.0) as u64,
+        (None, Some((_, j))) => (j.duration() / sim.dt()).ceil().max(1.0) as u64,
+        (None, None) if until_static.is_some() => 1_000_000,
+        (None, None) => 1000,
     });
     let name = path.display().to_string();
-    let report = batch::run_with_trace(
+    let report = batch::run_replaying(
         &name,
         &mut sim,
         RunLimits {
@@ -385,6 +406,7 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
             until_static,
         },
         trace.as_ref(),
+        joints.as_ref(),
         |n| {
             if !json {
                 eprintln!("… {n} steps");
@@ -607,6 +629,30 @@ fn print_summary(r: &BatchReport) {
             rounded(c.max_force_n),
             rounded(c.mean_force_n),
             rounded(c.max_depth_m)
+        );
+    }
+    for i in r.instruments.iter().flatten() {
+        println!(
+            "  {} {}: {} nodes, insertion {} m, rotation {} rad, drive force {} N torque {} N·m (max {} N, {} N·m), tip force max {} N, {} nodes on the wall at most{}",
+            i.kind,
+            i.name,
+            i.nodes,
+            rounded(i.insertion_m),
+            rounded(i.rotation_rad),
+            rounded(i.axial_force_n),
+            rounded(i.torque_n_m),
+            rounded(i.max_axial_force_n),
+            rounded(i.max_torque_n_m),
+            rounded(i.max_tip_force_n),
+            i.max_contacts,
+            if i.steps_over_perforation_force > 0 {
+                format!(
+                    ", {} steps over the perforation force",
+                    i.steps_over_perforation_force
+                )
+            } else {
+                String::new()
+            }
         );
     }
     for (name, d) in &r.probes {

@@ -11,6 +11,9 @@
 //! - [`implicit_rod`]: the step;
 //! - [`deployment`]: an instrument pushed and turned through an
 //!   introducer, the inserted part simulated, its joints and their effort;
+//! - [`drive`]: the robot's commands to an instrument's joints, bounded;
+//! - [`in_vessel`]: a scene's instruments and the wall, coupled two ways
+//!   within a tick;
 //! - [`bore`] and [`concentric`]: a guidewire in a catheter, the inner
 //!   sliding in the outer's bore;
 //! - [`extremes`]: the instrument's stability grid;
@@ -35,8 +38,10 @@ pub mod bore;
 pub mod concentric;
 pub mod cosserat;
 pub mod deployment;
+pub mod drive;
 pub mod extremes;
 pub mod implicit_rod;
+pub mod in_vessel;
 pub mod lumen;
 pub mod rod;
 pub mod section;
@@ -48,8 +53,12 @@ pub use bore::Bore;
 pub use concentric::Concentric;
 pub use cosserat::{ElementRest, ElementStrain};
 pub use deployment::{Deployed, Introducer, JointEffort, Joints};
+pub use drive::{Drive, JointCommand, JointLimits};
 pub use implicit_rod::{
     DeadLoad, RodEuler, RodIntegration, RodLoad, RodStepError, RodStepReport, Unloaded,
+};
+pub use in_vessel::{
+    Body, InVessel, InstrumentError, InstrumentSample, InstrumentSetup, LumenWall, Seat,
 };
 pub use lumen::{BentTube, Lumen, WallPoint};
 pub use rod::{DistalSegment, InstrumentSpec, Rod};

@@ -16,6 +16,7 @@ use std::cell::RefCell;
 
 use super::lumen::{Lumen, WallPoint};
 use crate::collision::{point_triangle, triangle_normal, Aabb, CollisionSurface, Feature};
+use crate::physics::contact::ContactPoint;
 use crate::{Mat3, Real, Vec3};
 
 /// A collision surface seen from its lumen.
@@ -30,12 +31,24 @@ impl<'a> SurfaceLumen<'a> {
     /// The surface, its lumen the side `inside` is on; `None` when the
     /// surface has no triangle near enough to tell.
     pub fn new(surface: &'a CollisionSurface, inside: Vec3) -> Option<SurfaceLumen<'a>> {
+        // The tree's query fills no more than the capacity (it never
+        // allocates): room for every triangle.
+        Self::with_scratch(surface, inside, Vec::with_capacity(surface.triangles.len()))
+    }
+
+    /// [`SurfaceLumen::new`] with the queries' candidates in `scratch`
+    /// (kept from tick to tick: given room for every triangle, nothing is
+    /// allocated).
+    pub fn with_scratch(
+        surface: &'a CollisionSurface,
+        inside: Vec3,
+        mut scratch: Vec<u32>,
+    ) -> Option<SurfaceLumen<'a>> {
+        scratch.reserve(surface.triangles.len().saturating_sub(scratch.len()));
         let mut lumen = SurfaceLumen {
             surface,
             side: 1.0,
-            // The tree's query fills no more than the capacity (it never
-            // allocates): room for every triangle.
-            scratch: RefCell::new(Vec::with_capacity(surface.triangles.len())),
+            scratch: RefCell::new(scratch),
         };
         let (t, point) = surface.nearest_point(inside, &mut lumen.scratch.borrow_mut())?;
         let n = lumen.triangle_normal(t);
@@ -47,6 +60,18 @@ impl<'a> SurfaceLumen<'a> {
         Some(lumen)
     }
 
+    /// The candidates' storage, back for the next tick.
+    pub fn into_scratch(self) -> Vec<u32> {
+        self.scratch.into_inner()
+    }
+
+    /// The wall's point nearest `centre` as a spread over the mechanical
+    /// nodes (where a rod's force on the wall goes).
+    pub fn spread_at(&self, centre: &Vec3) -> Option<ContactPoint> {
+        self.surface
+            .nearest(*centre, &mut self.scratch.borrow_mut())
+    }
+
     fn triangle_normal(&self, t: usize) -> Vec3 {
         let tri = self.surface.triangles[t];
         let p = &self.surface.positions;
@@ -56,7 +81,9 @@ impl<'a> SurfaceLumen<'a> {
 
 impl Lumen for SurfaceLumen<'_> {
     fn wall_near(&self, centre: &Vec3, radius: Real, margin: Real) -> Option<WallPoint> {
-        let reach = radius + self.surface.offset + margin;
+        // Three radii: a node pushed deeper than its own radius behind the
+        // surface (a hard push, a fast wall) is still found, and pushed back.
+        let reach = 3.0 * radius + self.surface.offset + margin;
         let mut scratch = self.scratch.borrow_mut();
         scratch.clear();
         self.surface

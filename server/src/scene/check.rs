@@ -117,7 +117,7 @@ pub fn scene(origin: &str, cfg: &SceneConfig) -> Result<(), SceneError> {
     if let Some(t) = &cfg.tool {
         tool(origin, t)?;
     }
-    Ok(())
+    super::instrument_check::instruments(origin, cfg)
 }
 
 /// Exactly one of `file` and `generate`, and a generator's numbers.

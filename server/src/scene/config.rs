@@ -28,6 +28,9 @@ pub struct SceneConfig {
     pub visual: Option<VisualConfig>,
     /// A reduced model of a fine mesh, shown on `[mesh]`.
     pub reduced: Option<ReducedConfig>,
+    /// Guidewires and catheters pushed and turned through introducers.
+    #[serde(default)]
+    pub instrument: Vec<InstrumentConfig>,
 }
 
 /// `[reduced]`: the scene's `[model]` on the fine mesh `[reduced.fine]`
@@ -525,4 +528,117 @@ pub struct BellConfig {
 pub struct ProbeConfig {
     pub name: String,
     pub select: Select,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum InstrumentKind {
+    Guidewire,
+    Catheter,
+}
+
+impl InstrumentKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            InstrumentKind::Guidewire => "guidewire",
+            InstrumentKind::Catheter => "catheter",
+        }
+    }
+}
+
+/// `[[instrument]]`: a guidewire or catheter pushed and turned through an
+/// introducer, as its datasheet gives it. Lengths and diameters in metres
+/// whatever the mesh's unit (an instrument is specified by its maker);
+/// the entry's `point` in the mesh's unit and frame, like selection
+/// geometry. The robot's joints are its insertion (m past the entry) and
+/// rotation (rad about the entry's direction).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstrumentConfig {
+    /// The name commands and traces use (CRTK's device name).
+    pub name: String,
+    pub kind: InstrumentKind,
+    /// Total length (m).
+    pub length: Real,
+    /// m.
+    pub outer_diameter: Real,
+    /// m: a catheter's bore; 0 (the default) for a solid wire.
+    #[serde(default)]
+    pub inner_diameter: Real,
+    /// The body's material: Young's modulus (Pa), and exactly one of the
+    /// shear modulus (Pa) and Poisson's ratio; density (kg/m³).
+    pub young_modulus: Real,
+    pub shear_modulus: Option<Real>,
+    pub poisson_ratio: Option<Real>,
+    pub density: Real,
+    /// The body's Coulomb coefficient against the wall (and a wire's
+    /// against the bore it lies in).
+    #[serde(default)]
+    pub friction: Real,
+    /// A softer distal segment.
+    pub tip: Option<TipConfig>,
+    /// The distal end's rest shape; straight when absent.
+    pub shape: Option<ShapeConfig>,
+    /// Required, but for an instrument `inside` a catheter, which enters
+    /// through that catheter's introducer.
+    pub entry: Option<EntryConfig>,
+    /// The name of the catheter whose bore this instrument lies in.
+    pub inside: Option<String>,
+    /// Insertion at the start (m past the entry); a quarter element when
+    /// absent.
+    pub insertion: Option<Real>,
+    /// The elements' length (m); 2 mm when absent.
+    pub element_length: Option<Real>,
+    /// The wall's (and the bore's) penalty on a node (N/m); 10⁴ when
+    /// absent.
+    pub contact_stiffness: Option<Real>,
+    /// Mass-proportional damping of the rod (1/s): the drag of blood and
+    /// the drive's friction; 50 when absent.
+    pub damping: Option<Real>,
+    /// The insertion joint's travel `[min, max]` (m); from a quarter
+    /// element to the instrument's length when absent.
+    pub travel: Option<[Real; 2]>,
+    /// The fastest the insertion joint follows its command (m/s); 0.2
+    /// when absent.
+    pub max_speed: Option<Real>,
+    /// The fastest the rotation joint follows its command (rad/s); 4π
+    /// (two turns a second) when absent.
+    pub max_turn_rate: Option<Real>,
+    /// A tip force above this (N) is flagged in the sample and logged as
+    /// a perforation risk (the wall does not tear).
+    pub perforation_force_n: Option<Real>,
+}
+
+/// A softer distal segment: its length (m) and material; what it does not
+/// give is the body's.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TipConfig {
+    pub length: Real,
+    pub young_modulus: Real,
+    pub shear_modulus: Option<Real>,
+    pub poisson_ratio: Option<Real>,
+    pub density: Option<Real>,
+    pub friction: Option<Real>,
+}
+
+/// The distal end's rest shape: an angled tip (the last `length` metres
+/// turned through `angle_deg` degrees) or a J of `radius` metres.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ShapeConfig {
+    Straight,
+    Angled { angle_deg: Real, length: Real },
+    J { radius: Real },
+}
+
+/// Where the instrument enters: an open rim of the mesh by group name
+/// (`rim_0`, a Gmsh group), entered at its centre along its axis into
+/// the vessel, or a `point` (mesh unit) and `direction`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EntryConfig {
+    pub group: Option<String>,
+    pub point: Option<[Real; 3]>,
+    pub direction: Option<[Real; 3]>,
 }

@@ -12,6 +12,7 @@ pub mod build;
 pub mod check;
 pub mod config;
 pub mod files;
+pub mod instrument_check;
 pub mod select;
 
 pub use build::{build, SceneError};

@@ -15,6 +15,7 @@ mod fuzz_parsers;
 mod instrument_concentric;
 mod instrument_contact;
 mod instrument_deployment;
+mod instrument_in_vessel;
 mod instrument_rod;
 mod instrument_stability;
 mod lumen_pressure;

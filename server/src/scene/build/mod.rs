@@ -6,6 +6,7 @@
 //! declared). Every error names the scene file, the field and the value.
 
 mod fixed;
+mod instrument;
 mod loads;
 mod mesh;
 mod model;
@@ -159,10 +160,13 @@ pub fn build_config_with(
             Some(tool::build(origin, t, &mesh, thickness, files, unit)?)
         }
     };
-    let touchable = contact
-        .as_ref()
-        .map(|c| c.surface.mechanical_nodes())
-        .unwrap_or_default();
+    let thickness = material.thickness.clone().unwrap_or(PerElement::All(0.0));
+    let instruments = instrument::build(origin, &cfg.instrument, &mesh, &groups, unit, thickness)?;
+    let touchable = match (&contact, &instruments) {
+        (Some(c), _) => c.surface.mechanical_nodes(),
+        (None, Some(i)) => i.surface().mechanical_nodes(),
+        (None, None) => Vec::new(),
+    };
     let loads_built = system.loads.len();
     let mut integrator = match &cfg.reduced {
         None => {
@@ -191,7 +195,7 @@ pub fn build_config_with(
         }
     };
     if let Integrator::Implicit(ie) = &mut integrator {
-        if contact.is_some() {
+        if contact.is_some() || instruments.is_some() {
             ie.enable_contact(n, &touchable);
         }
     }
@@ -230,6 +234,8 @@ pub fn build_config_with(
         probes,
         info,
         contact,
+        instruments,
+        applied_before: vec![Vec3::zeros(); n],
         visual,
         surface_locator: None,
         guard,
