@@ -15,8 +15,8 @@
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
-    Command, ContactSample, DisplacementFrame, ErrorReport, ForceTarget, Hello, Output, Role,
-    ServerState, StateReport, Subscribe, Welcome,
+    Command, ContactSample, DisplacementFrame, ErrorReport, ForceTarget, Hello, JointSample,
+    Output, Role, ServerState, StateReport, Subscribe, Welcome,
 };
 use crate::proto::shm::{
     kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, COMMAND_BUFFER,
@@ -96,6 +96,7 @@ struct TcpLink {
     stream: TcpStream,
     frames: FrameBuffer,
     latest_contact: Option<ContactSample>,
+    latest_joints: Option<JointSample>,
     pending: std::collections::VecDeque<Output>,
     /// A master's: when it last wrote. The server releases the tool from
     /// a master it has not heard from for `master_silence_s` (0.5 s at
@@ -418,6 +419,26 @@ impl Connection {
 }
 
 impl Connection {
+    /// The instruments' latest joints and efforts (measured_js,
+    /// measured_jf), without blocking: over TCP the newest `MeasuredJs`
+    /// read so far, for a client subscribed to the contact stream.
+    pub fn latest_joints(&mut self) -> Result<Option<JointSample>, ClientError> {
+        match &mut self.link {
+            Link::Shm(_) => Err(ClientError::Unsupported(
+                "the instruments' joints are not a shared-memory service yet; read them over TCP"
+                    .into(),
+            )),
+            Link::Tcp(t) => {
+                let _ = t.keep_alive();
+                t.stream.set_nonblocking(true).ok();
+                let r = t.drain();
+                t.stream.set_nonblocking(false).ok();
+                r?;
+                Ok(t.latest_joints.clone())
+            }
+        }
+    }
+
     /// The errors the server sent since the last call (refused commands),
     /// without blocking; other outputs stay queued for `recv_timeout`.
     /// Over shared memory they come over the master's lease.
@@ -624,6 +645,7 @@ fn tcp_handshake(
         stream,
         frames: FrameBuffer::default(),
         latest_contact: None,
+        latest_joints: None,
         pending: Default::default(),
         last_write: (role == Role::Master).then(Instant::now),
     };
@@ -670,6 +692,7 @@ impl TcpLink {
             match &out {
                 Output::Pong { seq } if *seq == HEARTBEAT_SEQ => continue,
                 Output::MeasuredCf(c) => self.latest_contact = Some(c.clone()),
+                Output::MeasuredJs(j) => self.latest_joints = Some(j.clone()),
                 _ => {}
             }
             return Ok(Some(out));
@@ -682,7 +705,7 @@ impl TcpLink {
         let mut buf = [0u8; 65536];
         loop {
             while let Some(out) = self.decode_one()? {
-                if !matches!(out, Output::MeasuredCf(_)) {
+                if !matches!(out, Output::MeasuredCf(_) | Output::MeasuredJs(_)) {
                     self.pending.push_back(out);
                 }
             }

@@ -89,6 +89,25 @@ pub fn sim_command(c: &SessionCommand) -> Result<SimCommand, String> {
         SessionCommand::Resume => SimCommand::Resume,
         SessionCommand::Reset => SimCommand::Reset,
         SessionCommand::ReleaseTool => SimCommand::ReleaseTool,
+        SessionCommand::Joints {
+            instrument,
+            position,
+            insertion,
+            rotation,
+        } => {
+            let j = vesselsim::instrument::Joints {
+                insertion: *insertion,
+                rotation: *rotation,
+            };
+            SimCommand::Joints {
+                instrument: *instrument,
+                command: if *position {
+                    vesselsim::instrument::JointCommand::Position(j)
+                } else {
+                    vesselsim::instrument::JointCommand::Velocity(j)
+                },
+            }
+        }
     })
 }
 

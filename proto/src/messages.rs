@@ -66,6 +66,26 @@ pub enum Command {
     Ping {
         seq: u64,
     },
+    /// An instrument's joints: insertion (m) and rotation (rad) (CRTK
+    /// servo_jp), followed at the scene's speed and turn rate.
+    ServoJp(ServoJoint),
+    /// An instrument's joint rates: m/s and rad/s (CRTK servo_jv), held
+    /// until the next joint command.
+    ServoJv(ServoJoint),
+}
+
+/// A joint command to instrument `instrument` (its index in the scene
+/// description's `instruments`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServoJoint {
+    pub seq: u64,
+    /// The client's clock (s).
+    pub client_time_s: f64,
+    pub instrument: u32,
+    /// m (servo_jp) or m/s (servo_jv).
+    pub insertion: f64,
+    /// rad (servo_jp) or rad/s (servo_jv).
+    pub rotation: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,6 +176,9 @@ pub enum Output {
     Refused(ErrorReport),
     Displacements(DisplacementFrame),
     MeasuredCf(ContactSample),
+    /// Every instrument's joints and effort at a tick (CRTK measured_js
+    /// and measured_jf), on the contact stream of a scene with instruments.
+    MeasuredJs(JointSample),
     Scene(SceneDescription),
     State(StateReport),
     Stats(StepStats),
@@ -214,6 +237,57 @@ pub struct ContactSample {
     pub state: ServerState,
 }
 
+/// The instruments at one tick, in the scene description's order.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointSample {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub step_end_unix_ns: u64,
+    /// As for [`ContactSample::state`]: in `Fault` every effort and tip
+    /// force is zero (a force from a rejected step never leaves the
+    /// server).
+    pub state: ServerState,
+    pub instruments: Vec<InstrumentReading>,
+}
+
+/// One instrument's joints (measured_js), what its drive applies
+/// (measured_jf), and its tip.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct InstrumentReading {
+    /// Insertion (m past the entry) and rotation (rad).
+    pub position: [f64; 2],
+    /// Their rates over the tick (m/s, rad/s).
+    pub velocity: [f64; 2],
+    /// The drive's axial force (N, > 0 pushing in) and torque about the
+    /// axis (N·m).
+    pub effort: [f64; 2],
+    pub tip_m: [f64; 3],
+    /// Unit tangent at the tip.
+    pub tip_direction: [f64; 3],
+    /// The wall's force on the tip (N).
+    pub tip_force_n: [f64; 3],
+    /// Nodes touching the wall.
+    pub contacts: u32,
+    /// The tip force is above the scene's `perforation_force_n`.
+    pub perforation: bool,
+}
+
+/// An instrument as the scene declares it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InstrumentDescription {
+    pub name: String,
+    /// `guidewire` or `catheter`.
+    pub kind: String,
+    pub length_m: f64,
+    pub outer_diameter_m: f64,
+    /// The insertion joint's travel (m) and the joints' fastest rates
+    /// (m/s, rad/s): `servo_jp` beyond the travel and `servo_jv` beyond
+    /// the rates are refused.
+    pub travel_m: [f64; 2],
+    pub max_speed_m_s: f64,
+    pub max_turn_rate_rad_s: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneDescription {
     pub units: String,
@@ -224,6 +298,8 @@ pub struct SceneDescription {
     pub visual: Option<VisualDescription>,
     /// The tool, when the scene has one.
     pub tool: Option<ToolDescription>,
+    /// The scene's instruments, in the order joint commands index them.
+    pub instruments: Vec<InstrumentDescription>,
 }
 
 /// A renderer's surface at rest, streamed with `NodeSet::Visual`.

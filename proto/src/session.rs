@@ -19,7 +19,7 @@ use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
 pub const SESSION_MAGIC: &[u8; 8] = b"VSESSION";
-pub const SESSION_VERSION: u16 = 3;
+pub const SESSION_VERSION: u16 = 4;
 /// Largest record accepted when reading (a length beyond it is damage,
 /// not a record: a tick of a 1M-node mesh is ~12 MB).
 pub const MAX_RECORD: usize = 64 * 1024 * 1024;
@@ -65,6 +65,14 @@ pub enum SessionCommand {
     Reset,
     /// The master was gone: the tool left the vessel, forces cleared.
     ReleaseTool,
+    /// An instrument's joints (servo_jp) or joint rates (servo_jv).
+    Joints {
+        instrument: u32,
+        /// True for a position (m, rad), false for rates (m/s, rad/s).
+        position: bool,
+        insertion: f64,
+        rotation: f64,
+    },
 }
 
 /// One tick: the commands applied before its step, and what it produced.

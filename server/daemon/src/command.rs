@@ -15,8 +15,11 @@ use crate::shared::Shared;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
+use vesselsim::instrument::{JointLimits, Joints};
 use vesselsim::tick::{SimCommand, MAX_FORCE_NODES};
-use vesselsim_proto::messages::{Command, ErrorCode, ForceTarget, NodeSet, Role, Subscribe};
+use vesselsim_proto::messages::{
+    Command, ErrorCode, ForceTarget, NodeSet, Role, ServoJoint, Subscribe,
+};
 
 /// Which transport a command came by.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -66,6 +69,8 @@ pub struct CommandLimits {
     pub nodes: u32,
     /// Visual-model vertices (0 without one).
     pub visual_vertices: u32,
+    /// Each instrument's joint bounds, in the scene's order.
+    pub instruments: Vec<JointLimits>,
 }
 
 pub use crate::refusal::Refusal;
@@ -80,6 +85,8 @@ pub fn is_control(cmd: &Command) -> bool {
         cmd,
         Command::ServoCp(_)
             | Command::ServoCf(_)
+            | Command::ServoJp(_)
+            | Command::ServoJv(_)
             | Command::ClearForces
             | Command::Pause
             | Command::Resume
@@ -92,6 +99,7 @@ pub fn seq(cmd: &Command) -> Option<u64> {
     match cmd {
         Command::ServoCp(c) => Some(c.seq),
         Command::ServoCf(c) => Some(c.seq),
+        Command::ServoJp(c) | Command::ServoJv(c) => Some(c.seq),
         Command::Ping { seq } => Some(*seq),
         _ => None,
     }
@@ -195,7 +203,45 @@ pub fn check(cmd: &Command, limits: &CommandLimits) -> Result<(), Refusal> {
             }
             check_force_target(f.seq, &f.target, limits)
         }
+        Command::ServoJp(j) => check_joints("servo_jp", j, limits),
+        Command::ServoJv(j) => check_joints("servo_jv", j, limits),
         _ => Ok(()),
+    }
+}
+
+/// A joint command: an instrument of the scene, finite joints, a
+/// position within the travel (servo_jp) or rates within the bounds
+/// (servo_jv).
+fn check_joints(name: &str, j: &ServoJoint, limits: &CommandLimits) -> Result<(), Refusal> {
+    let invalid = |m: String| Err(refuse(Some(j.seq), ErrorCode::InvalidCommand, m));
+    let Some(bounds) = limits.instruments.get(j.instrument as usize) else {
+        return invalid(format!(
+            "{name} {}: instrument {}: the scene has {} instrument(s)",
+            j.seq,
+            j.instrument,
+            limits.instruments.len()
+        ));
+    };
+    if !j.insertion.is_finite() || !j.rotation.is_finite() {
+        return invalid(format!(
+            "{name} {}: non-finite joints ({}, {})",
+            j.seq, j.insertion, j.rotation
+        ));
+    }
+    let checked = if name == "servo_jp" {
+        bounds.check_insertion(j.insertion)
+    } else {
+        bounds.check_rates(Joints {
+            insertion: j.insertion,
+            rotation: j.rotation,
+        })
+    };
+    match checked {
+        Ok(()) => Ok(()),
+        Err(m) => invalid(format!(
+            "{name} {}: instrument {}: {m}",
+            j.seq, j.instrument
+        )),
     }
 }
 

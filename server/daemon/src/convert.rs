@@ -5,10 +5,12 @@
 //! checked; a tick's sample and displacements become what is published
 //! and recorded.
 
+use vesselsim::instrument::{JointCommand, Joints};
 use vesselsim::sim::Simulation;
 use vesselsim::tick::{PublishedSample, SimCommand, MAX_FORCE_NODES};
 use vesselsim_proto::messages::{
-    Command, ContactSample, ForceTarget, ServerState, ServoCf, ServoCp,
+    Command, ContactSample, ForceTarget, InstrumentReading, JointSample, ServerState, ServoCf,
+    ServoCp,
 };
 use vesselsim_proto::session::SessionCommand;
 use vesselsim_proto::shm::{kind, ShmCommand, SHM_MAX_FORCE_NODES};
@@ -59,6 +61,43 @@ pub fn wire_sample(
     }
 }
 
+/// The instruments' readings of the tick into `out` (one per
+/// instrument, preallocated): joints, rates, efforts and tips. In `Fault`
+/// the efforts and tip forces are zero: a force from a rejected step is
+/// never rendered.
+pub fn joint_sample_into(
+    sim: &Simulation,
+    tick: u64,
+    step_end_unix_ns: u64,
+    state: ServerState,
+    out: &mut JointSample,
+) {
+    out.tick = tick;
+    out.sim_time_s = sim.time;
+    out.step_end_unix_ns = step_end_unix_ns;
+    out.state = state;
+    let Some(inv) = sim.instruments.as_deref() else {
+        return;
+    };
+    let trusted = state != ServerState::Fault;
+    for (r, s) in out.instruments.iter_mut().zip(inv.samples()) {
+        *r = InstrumentReading {
+            position: [s.joints.insertion, s.joints.rotation],
+            velocity: [s.rates.insertion, s.rates.rotation],
+            effort: if trusted {
+                [s.effort.force, s.effort.torque]
+            } else {
+                [0.0; 2]
+            },
+            tip_m: xyz(s.tip),
+            tip_direction: xyz(s.tip_direction),
+            tip_force_n: if trusted { xyz(s.tip_force) } else { [0.0; 3] },
+            contacts: s.contacts as u32,
+            perforation: trusted && s.perforation,
+        };
+    }
+}
+
 /// The command as the session file stores it.
 pub fn session_command(c: &SimCommand) -> SessionCommand {
     match *c {
@@ -86,6 +125,21 @@ pub fn session_command(c: &SimCommand) -> SessionCommand {
         SimCommand::Resume => SessionCommand::Resume,
         SimCommand::Reset => SessionCommand::Reset,
         SimCommand::ReleaseTool => SessionCommand::ReleaseTool,
+        SimCommand::Joints {
+            instrument,
+            command,
+        } => {
+            let (position, j) = match command {
+                JointCommand::Position(j) => (true, j),
+                JointCommand::Velocity(j) => (false, j),
+            };
+            SessionCommand::Joints {
+                instrument,
+                position,
+                insertion: j.insertion,
+                rotation: j.rotation,
+            }
+        }
     }
 }
 
@@ -191,6 +245,20 @@ pub fn sim_command(cmd: &Command, scene: &SceneIndex) -> Option<SimCommand> {
         Command::Pause => SimCommand::Pause,
         Command::Resume => SimCommand::Resume,
         Command::Reset => SimCommand::Reset,
+        Command::ServoJp(j) => SimCommand::Joints {
+            instrument: j.instrument,
+            command: JointCommand::Position(Joints {
+                insertion: j.insertion,
+                rotation: j.rotation,
+            }),
+        },
+        Command::ServoJv(j) => SimCommand::Joints {
+            instrument: j.instrument,
+            command: JointCommand::Velocity(Joints {
+                insertion: j.insertion,
+                rotation: j.rotation,
+            }),
+        },
         Command::Subscribe(_) | Command::GetScene | Command::GetStats | Command::Ping { .. } => {
             return None
         }

@@ -188,6 +188,7 @@ mod tests {
             surface_triangles: vec![[3, 1, 2], [2, 1, 3]],
             visual: None,
             tool: None,
+            instruments: Vec::new(),
         };
         let s = DisplaySurface::of(&desc);
         assert_eq!(s.vertices, vec![3, 1, 2]);

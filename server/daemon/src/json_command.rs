@@ -18,7 +18,7 @@
 //! command path.
 
 use serde::Deserialize;
-use vesselsim_proto::messages::{Command, ForceTarget, ServoCf, ServoCp};
+use vesselsim_proto::messages::{Command, ForceTarget, ServoCf, ServoCp, ServoJoint};
 
 /// A command as a JSON client writes it.
 #[derive(Debug, Deserialize)]
@@ -41,6 +41,18 @@ pub enum JsonCommand {
     Pause,
     Resume,
     Reset,
+    /// An instrument's joints: insertion (m), rotation (rad).
+    ServoJp {
+        instrument: u32,
+        insertion: f64,
+        rotation: f64,
+    },
+    /// An instrument's joint rates (m/s, rad/s).
+    ServoJv {
+        instrument: u32,
+        insertion: f64,
+        rotation: f64,
+    },
 }
 
 fn identity() -> [f64; 4] {
@@ -80,6 +92,28 @@ impl JsonCommand {
             JsonCommand::Resume => Command::Resume,
             JsonCommand::Reset => Command::Reset,
             JsonCommand::Ping => Command::Ping { seq },
+            JsonCommand::ServoJp {
+                instrument,
+                insertion,
+                rotation,
+            } => Command::ServoJp(ServoJoint {
+                seq,
+                client_time_s: now_s,
+                instrument,
+                insertion,
+                rotation,
+            }),
+            JsonCommand::ServoJv {
+                instrument,
+                insertion,
+                rotation,
+            } => Command::ServoJv(ServoJoint {
+                seq,
+                client_time_s: now_s,
+                instrument,
+                insertion,
+                rotation,
+            }),
         })
     }
 }
@@ -118,6 +152,29 @@ mod tests {
         )
         .unwrap();
         assert!(matches!(c, Command::ServoCf(f) if f.target == ForceTarget::Nodes(vec![1, 2])));
+        let c = parse(
+            r#"{"type":"servo_jp","instrument":1,"insertion":0.03,"rotation":-1.5}"#,
+            10,
+            2.0,
+        )
+        .unwrap();
+        assert_eq!(
+            c,
+            Command::ServoJp(ServoJoint {
+                seq: 10,
+                client_time_s: 2.0,
+                instrument: 1,
+                insertion: 0.03,
+                rotation: -1.5
+            })
+        );
+        let c = parse(
+            r#"{"type":"servo_jv","instrument":0,"insertion":-0.01,"rotation":0}"#,
+            11,
+            2.0,
+        )
+        .unwrap();
+        assert!(matches!(c, Command::ServoJv(j) if j.insertion == -0.01 && j.seq == 11));
         for (text, want) in [
             (r#"{"type":"clear_forces"}"#, Command::ClearForces),
             (r#"{"type":"pause"}"#, Command::Pause),

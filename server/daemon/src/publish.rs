@@ -120,6 +120,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     // are the same for everyone and encoded at most once.
     let mut frames: Vec<StreamFrame> = Vec::new();
     let mut contact: Option<Encoded> = None;
+    let mut joints: Option<Encoded> = None;
     let mut state: Option<Encoded> = None;
     let mut stats: Option<Encoded> = None;
     let once = |slot: &mut Option<Encoded>, make: &dyn Fn() -> Output| {
@@ -174,6 +175,12 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
         if want_contact {
             if let Some(bytes) = once(&mut contact, &|| Output::MeasuredCf(snap.contact.clone())) {
                 offer(client, bytes);
+            }
+            if !snap.joints.instruments.is_empty() {
+                if let Some(bytes) = once(&mut joints, &|| Output::MeasuredJs(snap.joints.clone()))
+                {
+                    offer(client, bytes);
+                }
             }
         }
         // A fault is reported at every tick that has one (each is a new

@@ -25,7 +25,9 @@ use vesselsim::collision::ToolShape;
 use vesselsim::mesh::Mesh;
 use vesselsim::sim::Simulation;
 use vesselsim_proto::codec::encode;
-use vesselsim_proto::messages::{Output, SceneDescription, ToolDescription, VisualDescription};
+use vesselsim_proto::messages::{
+    InstrumentDescription, Output, SceneDescription, ToolDescription, VisualDescription,
+};
 use vesselsim_proto::session::{SessionHeader, SessionWriter};
 
 /// Snapshots in flight between the loop and the publisher.
@@ -59,6 +61,27 @@ fn scene_description(sim: &Simulation) -> SceneDescription {
                 length_m,
             }
         }),
+        instruments: sim
+            .instruments
+            .as_deref()
+            .map(|inv| {
+                (0..inv.len())
+                    .map(|k| {
+                        let setup = &inv.setups[k];
+                        let spec = inv.deployed(k).spec();
+                        InstrumentDescription {
+                            name: setup.name.clone(),
+                            kind: setup.kind.into(),
+                            length_m: spec.length,
+                            outer_diameter_m: spec.section.outer_diameter,
+                            travel_m: setup.limits.travel,
+                            max_speed_m_s: setup.limits.max_speed,
+                            max_turn_rate_rad_s: setup.limits.max_turn_rate,
+                        }
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
     }
 }
 
@@ -91,6 +114,11 @@ fn command_path(
         max_force_n: cfg.max_force_n,
         nodes: desc.rest_positions_m.len() as u32,
         visual_vertices: visual_vertices as u32,
+        instruments: sim
+            .instruments
+            .as_deref()
+            .map(|inv| inv.setups.iter().map(|s| s.limits).collect())
+            .unwrap_or_default(),
     };
     let scene = SceneIndex {
         rest_positions: desc.rest_positions_m.clone(),
@@ -165,7 +193,14 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     let n = sim.mesh.nodes().len();
     let recording = start_recorder(&cfg, &source, n)?;
     let visual_vertices = sim.visual.as_ref().map_or(0, |v| v.vertex_count());
-    let shared = Shared::new(n, visual_vertices, cfg.command_queue, SNAPSHOTS);
+    let instruments = sim.instruments.as_deref().map_or(0, |i| i.len());
+    let shared = Shared::new(
+        n,
+        visual_vertices,
+        instruments,
+        cfg.command_queue,
+        SNAPSHOTS,
+    );
     let registry: Registry = Arc::new(Mutex::new(Default::default()));
     let latest: LatestStats = Arc::new(Mutex::new(None));
     let desc = scene_description(&sim);

@@ -6,7 +6,9 @@ use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::Arc;
 use vesselsim::tick::{Fault, SimCommand};
-use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
+use vesselsim_proto::messages::{
+    ContactSample, InstrumentReading, JointSample, ServerState, StepStats,
+};
 
 /// Most commands applied in one tick (TCP and shared memory together);
 /// the rest wait for the next tick. Bounds a tick's work and the session
@@ -25,6 +27,8 @@ pub struct Snapshot {
     pub visual: Vec<[f32; 3]>,
     /// The step's contact sample (force on the tool, felt stiffness).
     pub contact: ContactSample,
+    /// The instruments' joints and efforts (one reading per instrument).
+    pub joints: JointSample,
     /// The divergence caught in this tick and what recovery does about it.
     pub fault: Option<Fault>,
     /// Set once a second: the last second's step statistics.
@@ -58,6 +62,7 @@ impl Shared {
     pub fn new(
         nodes: usize,
         visual_vertices: usize,
+        instruments: usize,
         command_queue: usize,
         snapshots: usize,
     ) -> Arc<Self> {
@@ -70,6 +75,10 @@ impl Shared {
                 displacements: vec![[0.0; 3]; nodes],
                 visual: vec![[0.0; 3]; visual_vertices],
                 contact: ContactSample::default(),
+                joints: JointSample {
+                    instruments: vec![InstrumentReading::default(); instruments],
+                    ..JointSample::default()
+                },
                 fault: None,
                 stats: None,
                 pose: None,

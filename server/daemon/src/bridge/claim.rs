@@ -270,12 +270,13 @@ mod tests {
             max_force_n: 1.0,
             nodes: 4,
             visual_vertices: 0,
+            instruments: Vec::new(),
         };
         let scene = SceneIndex {
             rest_positions: vec![[0.0; 3]; 4],
             surface_nodes: vec![0, 1, 2, 3],
         };
-        let shared = crate::shared::Shared::new(4, 0, 16, 1);
+        let shared = crate::shared::Shared::new(4, 0, 0, 16, 1);
         let control = Control::new(MasterPolicy::Refuse, crate::control::MASTER_SILENCE);
         let path = Arc::new(CommandPath::new(limits, scene, control, shared));
         Leases::new(

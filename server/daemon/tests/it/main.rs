@@ -16,6 +16,7 @@ mod faults;
 mod first_screen;
 mod haptic;
 mod igtl;
+mod instrument;
 mod lease;
 mod mesh_wall;
 mod python_client;
