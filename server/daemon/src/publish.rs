@@ -216,6 +216,8 @@ pub struct Watch {
     pub overrun_warn_fraction: f64,
     fault: bool,
     last_stats: Option<(u64, u64)>,
+    /// Instruments (bit k) whose tip force is above the perforation force.
+    perforating: u64,
 }
 
 impl Watch {
@@ -224,6 +226,7 @@ impl Watch {
             overrun_warn_fraction,
             fault: false,
             last_stats: None,
+            perforating: 0,
         }
     }
 
@@ -239,6 +242,7 @@ impl Watch {
             tracing::warn!(tick = snap.tick, state = ?snap.state, "recovered from FAULT");
         }
         self.fault = fault;
+        self.perforation(snap);
         if let Some(stats) = &snap.stats {
             if let Some((tick, overruns)) = self.last_stats {
                 let ticks =
@@ -255,6 +259,35 @@ impl Watch {
                 }
             }
             self.last_stats = Some((stats.tick, stats.overruns));
+        }
+    }
+}
+
+impl Watch {
+    /// Logs at WARN each instrument whose tip force rises above the
+    /// scene's `perforation_force_n`, and when it falls back (once each
+    /// way, not every tick it stays there).
+    fn perforation(&mut self, snap: &Snapshot) {
+        for (k, r) in snap.joints.instruments.iter().enumerate().take(64) {
+            let bit = 1u64 << k;
+            let was = self.perforating & bit != 0;
+            let f = r.tip_force_n.iter().map(|c| c * c).sum::<f64>().sqrt();
+            if r.perforation && !was {
+                tracing::warn!(
+                    tick = snap.tick,
+                    instrument = k,
+                    "perforation risk: the tip force {} N is above the scene's perforation_force_n (the wall does not tear in this model)",
+                    rounded(f)
+                );
+                self.perforating |= bit;
+            } else if !r.perforation && was {
+                tracing::warn!(
+                    tick = snap.tick,
+                    instrument = k,
+                    "the tip force is back under perforation_force_n"
+                );
+                self.perforating &= !bit;
+            }
         }
     }
 }
