@@ -19,8 +19,9 @@ use crate::proto::messages::{
     Output, Role, ServerState, StateReport, Subscribe, Welcome,
 };
 use crate::proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, COMMAND_BUFFER,
-    COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, ShmJoints,
+    COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
+    JOINTS_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
 };
 use crate::proto::{MAGIC, PROTOCOL_VERSION};
 use iceoryx2::prelude::*;
@@ -118,6 +119,8 @@ struct ShmLink {
     commands: Option<iceoryx2::port::publisher::Publisher<ipc::Service, ShmCommand, ()>>,
     frames: iceoryx2::port::subscriber::Subscriber<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
     contact: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
+    joints: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmJoints, ()>,
+    latest_joints: Option<JointSample>,
     /// Samples taken from the service by `latest_contact` and not yet
     /// handed out by `contact_samples` (at most a queue's depth).
     unread: std::collections::VecDeque<ContactSample>,
@@ -231,6 +234,15 @@ impl Connection {
                     .buffer_size(CONTACT_QUEUE_DEPTH)
                     .create()
                     .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.contact)))?;
+                let joints = node
+                    .service_builder(&svc(&names.joints)?)
+                    .publish_subscribe::<ShmJoints>()
+                    .open()
+                    .map_err(|e| missing(&names.joints, &e))?
+                    .subscriber_builder()
+                    .buffer_size(JOINTS_QUEUE_DEPTH)
+                    .create()
+                    .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.joints)))?;
                 let key = lease.as_ref().map_or(0, |(_, w)| w.shm_key);
                 let (lease, welcome) = match lease {
                     Some((link, w)) => (Some(Box::new(link)), Some(w)),
@@ -242,6 +254,8 @@ impl Connection {
                         commands,
                         frames,
                         contact,
+                        joints,
+                        latest_joints: None,
                         unread: Default::default(),
                         latest: None,
                         subscription: None,
@@ -321,6 +335,18 @@ impl Connection {
                         }
                         c
                     }
+                    Command::ServoJp(j) | Command::ServoJv(j) => ShmCommand {
+                        kind: if matches!(cmd, Command::ServoJp(_)) {
+                            kind::SERVO_JP
+                        } else {
+                            kind::SERVO_JV
+                        },
+                        node_count: j.instrument,
+                        seq: j.seq,
+                        client_time_s: j.client_time_s,
+                        position_m: [j.insertion, j.rotation, 0.0],
+                        ..ShmCommand::default()
+                    },
                     Command::ClearForces => simple(kind::CLEAR_FORCES),
                     Command::Pause => simple(kind::PAUSE),
                     Command::Resume => simple(kind::RESUME),
@@ -420,14 +446,24 @@ impl Connection {
 
 impl Connection {
     /// The instruments' latest joints and efforts (measured_js,
-    /// measured_jf), without blocking: over TCP the newest `MeasuredJs`
-    /// read so far, for a client subscribed to the contact stream.
+    /// measured_jf), without blocking: over shared memory the newest of
+    /// the joints service; over TCP the newest `MeasuredJs` read so far,
+    /// for a client subscribed to the contact stream.
     pub fn latest_joints(&mut self) -> Result<Option<JointSample>, ClientError> {
         match &mut self.link {
-            Link::Shm(_) => Err(ClientError::Unsupported(
-                "the instruments' joints are not a shared-memory service yet; read them over TCP"
-                    .into(),
-            )),
+            Link::Shm(s) => {
+                s.keep_alive();
+                loop {
+                    match s.joints.receive() {
+                        Ok(Some(sample)) => {
+                            s.latest_joints = Some(JointSample::from(sample.payload()))
+                        }
+                        Ok(None) => break,
+                        Err(e) => return Err(ClientError::Lost(format!("joint samples: {e:?}"))),
+                    }
+                }
+                Ok(s.latest_joints.clone())
+            }
             Link::Tcp(t) => {
                 let _ = t.keep_alive();
                 t.stream.set_nonblocking(true).ok();

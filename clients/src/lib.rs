@@ -7,6 +7,8 @@
 //! - [`cli`]: what the tools' command lines share;
 //! - [`connection`]: one client API over TCP and shared memory, by URL;
 //! - [`console`]: the master console's trace replay (`vessel-console`);
+//! - [`joint_console`]: a robot console's push-and-turn replay at the
+//!   instruments' joints (`vessel-console --joint-trace`);
 //! - [`haptic`]: the multirate force renderer and its device configuration;
 //! - [`haptic_loop`]: the device loop over shared memory (`vessel-haptic`);
 //! - [`view`]: the renderer client's .vtu/.pvd series and PNG snapshots
@@ -28,6 +30,7 @@ pub mod davinci;
 pub mod haptic;
 pub mod haptic_loop;
 pub mod iox_config;
+pub mod joint_console;
 pub mod record;
 #[cfg(feature = "replay")]
 pub mod session;

@@ -12,6 +12,10 @@
 //!   a blackboard entry whose writer was killed cannot be written again
 //!   while any reader holds the service — iceoryx2 issue #2008 — so a
 //!   restarted server could not publish to a surviving haptic loop.)
+//! - `vesselsim/<instance>/joints` — publish–subscribe of every tick's
+//!   [`ShmJoints`] (the instruments' joints and drive efforts, up to
+//!   [`SHM_MAX_INSTRUMENTS`]), a history of one and a short queue: a
+//!   haptic loop renders the newest;
 //! - `vesselsim/<instance>/commands/<16 hex digits>` — publish–subscribe
 //!   of [`ShmCommand`] into the server, applied at the next step boundary:
 //!   one service per master lease, named from the lease's key
@@ -33,12 +37,18 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Most nodes one shared-memory `servo_cf` may name.
 pub const SHM_MAX_FORCE_NODES: usize = 64;
+/// Most instruments a shared-memory joint sample carries (a guidewire, a
+/// catheter and a sheath, and one more).
+pub const SHM_MAX_INSTRUMENTS: usize = 4;
+/// Joint samples queued per subscriber (a tenth of a second at 1 kHz).
+pub const JOINTS_QUEUE_DEPTH: usize = 100;
 
 /// The names of an instance's services.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {
     pub displacements: String,
     pub contact: String,
+    pub joints: String,
     prefix: String,
 }
 
@@ -47,6 +57,7 @@ impl ServiceNames {
         ServiceNames {
             displacements: format!("vesselsim/{instance}/displacements"),
             contact: format!("vesselsim/{instance}/contact"),
+            joints: format!("vesselsim/{instance}/joints"),
             prefix: format!("vesselsim/{instance}/commands"),
         }
     }
@@ -126,6 +137,88 @@ pub struct ShmContact {
     pub state: u32,
 }
 
+/// One instrument's reading (see `messages::InstrumentReading`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmInstrumentReading")]
+pub struct ShmInstrumentReading {
+    pub position: [f64; 2],
+    pub velocity: [f64; 2],
+    pub effort: [f64; 2],
+    pub tip_m: [f64; 3],
+    pub tip_direction: [f64; 3],
+    pub tip_force_n: [f64; 3],
+    pub contacts: u32,
+    pub perforation: u32,
+}
+
+/// A tick's instruments (see `messages::JointSample`): the first `count`
+/// readings are used.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmJoints")]
+pub struct ShmJoints {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub step_end_unix_ns: u64,
+    /// `ServerState as u32`; in fault every effort is zero.
+    pub state: u32,
+    pub count: u32,
+    pub readings: [ShmInstrumentReading; SHM_MAX_INSTRUMENTS],
+}
+
+impl From<&crate::messages::JointSample> for ShmJoints {
+    /// The first [`SHM_MAX_INSTRUMENTS`] instruments.
+    fn from(j: &crate::messages::JointSample) -> Self {
+        let mut out = ShmJoints {
+            tick: j.tick,
+            sim_time_s: j.sim_time_s,
+            step_end_unix_ns: j.step_end_unix_ns,
+            state: j.state as u32,
+            count: j.instruments.len().min(SHM_MAX_INSTRUMENTS) as u32,
+            readings: Default::default(),
+        };
+        for (o, r) in out.readings.iter_mut().zip(&j.instruments) {
+            *o = ShmInstrumentReading {
+                position: r.position,
+                velocity: r.velocity,
+                effort: r.effort,
+                tip_m: r.tip_m,
+                tip_direction: r.tip_direction,
+                tip_force_n: r.tip_force_n,
+                contacts: r.contacts,
+                perforation: r.perforation as u32,
+            };
+        }
+        out
+    }
+}
+
+impl From<&ShmJoints> for crate::messages::JointSample {
+    fn from(j: &ShmJoints) -> Self {
+        let count = (j.count as usize).min(SHM_MAX_INSTRUMENTS);
+        crate::messages::JointSample {
+            tick: j.tick,
+            sim_time_s: j.sim_time_s,
+            step_end_unix_ns: j.step_end_unix_ns,
+            state: crate::messages::ServerState::from_u32(j.state),
+            instruments: j.readings[..count]
+                .iter()
+                .map(|r| crate::messages::InstrumentReading {
+                    position: r.position,
+                    velocity: r.velocity,
+                    effort: r.effort,
+                    tip_m: r.tip_m,
+                    tip_direction: r.tip_direction,
+                    tip_force_n: r.tip_force_n,
+                    contacts: r.contacts,
+                    perforation: r.perforation != 0,
+                })
+                .collect(),
+        }
+    }
+}
+
 /// Command kinds of [`ShmCommand::kind`].
 pub mod kind {
     pub const SERVO_CP: u32 = 1;
@@ -136,6 +229,12 @@ pub mod kind {
     pub const RESET: u32 = 6;
     /// `force_n` at the surface point nearest to `position_m`.
     pub const SERVO_CF_AT: u32 = 7;
+    /// Instrument `node_count`'s joints: insertion `position_m[0]` (m),
+    /// rotation `position_m[1]` (rad).
+    pub const SERVO_JP: u32 = 8;
+    /// Instrument `node_count`'s joint rates: `position_m[0]` (m/s),
+    /// `position_m[1]` (rad/s).
+    pub const SERVO_JV: u32 = 9;
 }
 
 /// A command into the server; which fields matter depends on `kind`.
@@ -146,7 +245,8 @@ pub struct ShmCommand {
     /// The master's `Welcome::shm_key`; without it the command is refused.
     pub key: u64,
     pub kind: u32,
-    /// `servo_cf`: how many of `nodes` are used.
+    /// `servo_cf`: how many of `nodes` are used; `servo_jp`, `servo_jv`:
+    /// the instrument's index.
     pub node_count: u32,
     pub seq: u64,
     pub client_time_s: f64,
@@ -243,6 +343,38 @@ mod tests {
             ..c
         };
         assert_eq!(ContactSample::from(&ShmContact::from(&fault)), fault);
+    }
+
+    #[test]
+    fn joint_samples_cross_between_the_transports_unchanged() {
+        use crate::messages::{InstrumentReading, JointSample, ServerState};
+        let r = InstrumentReading {
+            position: [0.03, -1.5],
+            velocity: [0.2, 6.0],
+            effort: [0.12, -3e-4],
+            tip_m: [0.001, -0.03, 0.002],
+            tip_direction: [0.0, -1.0, 0.0],
+            tip_force_n: [0.0, 0.05, 0.01],
+            contacts: 3,
+            perforation: true,
+        };
+        let j = JointSample {
+            tick: 9,
+            sim_time_s: 0.009,
+            step_end_unix_ns: 5,
+            state: ServerState::Enabled,
+            instruments: vec![r, InstrumentReading::default()],
+        };
+        assert_eq!(JointSample::from(&ShmJoints::from(&j)), j);
+        // More than the payload holds: the first ones, no overrun.
+        let many = JointSample {
+            instruments: vec![r; SHM_MAX_INSTRUMENTS + 2],
+            ..j
+        };
+        assert_eq!(
+            JointSample::from(&ShmJoints::from(&many)).instruments.len(),
+            SHM_MAX_INSTRUMENTS
+        );
     }
 }
 

@@ -5,7 +5,7 @@
 //! take a timeout and hold the GIL while they wait (the connection's
 //! shared-memory ports are tied to the thread that opened them).
 
-use crate::outputs::{state_name, ContactSample, DisplacementFrame, Scene};
+use crate::outputs::{state_name, ContactSample, DisplacementFrame, JointSample, Scene};
 use crate::VesselsimError;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use vesselsim_clients::connection::{ClientError, Connection};
 use vesselsim_proto::messages::{
     Command, DisplacementStream, ErrorReport, ForceTarget, NodeSet, Output, Role, ServoCf, ServoCp,
-    Subscribe,
+    ServoJoint, Subscribe,
 };
 
 fn failed(e: ClientError) -> PyErr {
@@ -217,6 +217,54 @@ impl Client {
             target,
         }))?;
         Ok(seq)
+    }
+
+    /// Moves instrument `instrument` (its index in `scene().instruments`)
+    /// to `insertion` (m past its entry) and `rotation` (rad), at the
+    /// scene's bounded rates (master only; CRTK servo_jp). Returns the
+    /// sequence number.
+    fn servo_jp(&mut self, instrument: u32, insertion: f64, rotation: f64) -> PyResult<u64> {
+        let seq = self.next_seq();
+        self.send(Command::ServoJp(ServoJoint {
+            seq,
+            client_time_s: now_s(),
+            instrument,
+            insertion,
+            rotation,
+        }))?;
+        Ok(seq)
+    }
+
+    /// Moves instrument `instrument` at these rates (m/s, rad/s) until the
+    /// next joint command (master only; CRTK servo_jv).
+    fn servo_jv(&mut self, instrument: u32, insertion: f64, rotation: f64) -> PyResult<u64> {
+        let seq = self.next_seq();
+        self.send(Command::ServoJv(ServoJoint {
+            seq,
+            client_time_s: now_s(),
+            instrument,
+            insertion,
+            rotation,
+        }))?;
+        Ok(seq)
+    }
+
+    /// The instruments' newest joints and efforts, without waiting (None
+    /// before the first; subscribe with `contact=True`; TCP).
+    fn latest_joints(&mut self, py: Python<'_>) -> PyResult<Option<JointSample>> {
+        match self.conn()?.latest_joints().map_err(failed)? {
+            Some(j) => Ok(Some(JointSample::new(py, &j)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// The next joint sample within `timeout_s`, or None.
+    #[pyo3(signature = (timeout_s=1.0))]
+    fn wait_joints(&mut self, py: Python<'_>, timeout_s: f64) -> PyResult<Option<JointSample>> {
+        match self.pump(timeout_s, |o| matches!(o, Output::MeasuredJs(_)))? {
+            Some(Output::MeasuredJs(j)) => Ok(Some(JointSample::new(py, &j)?)),
+            _ => Ok(None),
+        }
     }
 
     fn clear_forces(&mut self) -> PyResult<()> {

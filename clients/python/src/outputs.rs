@@ -127,6 +127,8 @@ pub struct Scene {
     /// "sphere" or "capsule", or None without a tool.
     pub tool_shape: Option<String>,
     pub tool_radius_m: Option<f64>,
+    /// The instruments' names, in the order `servo_jp` indexes them.
+    pub instruments: Vec<String>,
 }
 
 impl Scene {
@@ -139,6 +141,69 @@ impl Scene {
             surface_triangles: rows(py, tris)?,
             tool_shape: s.tool.as_ref().map(|t| t.shape.clone()),
             tool_radius_m: s.tool.as_ref().map(|t| t.radius_m),
+            instruments: s.instruments.iter().map(|i| i.name.clone()).collect(),
         })
+    }
+}
+
+/// Every instrument at one step, one row each in the scene's order:
+/// joints (insertion m, rotation rad; CRTK measured_js), their rates, the
+/// drive's axial force (N) and torque (N·m) (measured_jf), the tip and the
+/// wall's force on it. In `fault` the efforts and tip forces are zero.
+#[pyclass(frozen, get_all, module = "vesselsim")]
+pub struct JointSample {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub step_end_unix_ns: u64,
+    pub state: &'static str,
+    /// `(n, 2)`: insertion (m), rotation (rad).
+    pub position: Py<PyArray2<f64>>,
+    /// `(n, 2)`: m/s, rad/s.
+    pub velocity: Py<PyArray2<f64>>,
+    /// `(n, 2)`: axial force (N, > 0 pushing in), torque (N·m).
+    pub effort: Py<PyArray2<f64>>,
+    /// `(n, 3)` each.
+    pub tip_m: Py<PyArray2<f64>>,
+    pub tip_force_n: Py<PyArray2<f64>>,
+    pub contacts: Vec<u32>,
+    pub perforation: Vec<bool>,
+}
+
+/// A flat buffer as an `(n, 2)` array.
+fn pairs(py: Python<'_>, flat: Vec<f64>) -> PyResult<Py<PyArray2<f64>>> {
+    let n = flat.len() / 2;
+    Ok(flat.into_pyarray(py).reshape([n, 2])?.unbind())
+}
+
+impl JointSample {
+    pub fn new(py: Python<'_>, j: &wire::JointSample) -> PyResult<Self> {
+        let each = |f: &dyn Fn(&wire::InstrumentReading) -> Vec<f64>| -> Vec<f64> {
+            j.instruments.iter().flat_map(f).collect()
+        };
+        Ok(JointSample {
+            tick: j.tick,
+            sim_time_s: j.sim_time_s,
+            step_end_unix_ns: j.step_end_unix_ns,
+            state: state_name(j.state),
+            position: pairs(py, each(&|r| r.position.to_vec()))?,
+            velocity: pairs(py, each(&|r| r.velocity.to_vec()))?,
+            effort: pairs(py, each(&|r| r.effort.to_vec()))?,
+            tip_m: rows(py, each(&|r| r.tip_m.to_vec()))?,
+            tip_force_n: rows(py, each(&|r| r.tip_force_n.to_vec()))?,
+            contacts: j.instruments.iter().map(|r| r.contacts).collect(),
+            perforation: j.instruments.iter().map(|r| r.perforation).collect(),
+        })
+    }
+}
+
+#[pymethods]
+impl JointSample {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let p = self.position.bind(py).to_vec().unwrap_or_default();
+        let e = self.effort.bind(py).to_vec().unwrap_or_default();
+        format!(
+            "JointSample(tick={}, position={p:?}, effort={e:?}, state={:?})",
+            self.tick, self.state
+        )
     }
 }

@@ -127,3 +127,40 @@ def test_the_example_drives_the_tool_and_plots_the_force(server, tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     peak = float(run.stdout.split("peak")[1].split()[0])
     assert peak > 0.0, run.stdout
+
+
+def test_a_master_pushes_and_turns_a_guidewire_and_reads_its_joints_and_effort():
+    from conftest import ROOT, Server
+
+    served = Server("--scene", str(ROOT / "config" / "scenes" / "carotid_guidewire.toml"))
+    try:
+        with vesselsim.connect(served.url, role="master", name="pytest") as c:
+            assert c.scene().instruments == ["wire"]
+            c.subscribe(contact=True)
+            # 5 mm in at the start; 20 mm at the scene's 0.2 m/s is 75 ticks,
+            # half a radian at 2π rad/s another 80.
+            c.servo_jp(0, 0.02, 0.5)
+            reached = None
+            for _ in range(2000):
+                j = c.wait_joints(timeout_s=1.0)
+                assert j is not None, "no joint sample"
+                assert j.position.shape == (1, 2) and j.effort.shape == (1, 2)
+                assert np.isfinite(j.effort).all() and np.isfinite(j.tip_m).all()
+                if j.position[0, 0] == 0.02 and j.position[0, 1] == 0.5:
+                    reached = j
+                    break
+            assert reached is not None, "the wire never reached its command"
+            assert reached.state == "enabled"
+            assert reached.tip_m.shape == (1, 3)
+            # Beyond the travel: refused, with the travel named.
+            seq = c.servo_jp(0, 5.0, 0.0)
+            errors = []
+            for _ in range(50):
+                errors += c.errors()
+                if errors:
+                    break
+                c.wait_joints(timeout_s=0.1)
+            assert (seq, "InvalidCommand") in [(s, k) for s, k, _ in errors], errors
+            assert any("travel" in m for _, _, m in errors), errors
+    finally:
+        assert served.stop() == 0

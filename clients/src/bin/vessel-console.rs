@@ -6,6 +6,7 @@
 //!
 //! vessel-console --server URL (--trace FILE | --script poke|slide) [--lockstep] [--loop]
 //!                [--duration S] [--json]
+//! vessel-console --server URL --joint-trace FILE [--json]   (a robot's push-and-turn)
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -26,8 +27,13 @@ struct Cli {
     #[command(flatten)]
     server: vesselsim_clients::cli::ServerArgs,
     /// The device trace (CSV t,x,y,z[,qw,qx,qy,qz][,fx,fy,fz][,grip]).
-    #[arg(long, required_unless_present = "script")]
+    #[arg(long, required_unless_present_any = ["script", "joint_trace"])]
     trace: Option<PathBuf>,
+    /// A recorded push-and-turn at the instruments' joints (CSV t,
+    /// NAME.insertion, NAME.rotation), sent as servo_jp in real time;
+    /// each instrument matched by name to the served scene's (TCP).
+    #[arg(long, value_name = "J.csv", conflicts_with_all = ["trace", "script", "lockstep", "repeat"])]
+    joint_trace: Option<PathBuf>,
     /// A scripted motion instead of a trace: poke or slide.
     #[arg(long, conflicts_with = "trace")]
     script: Option<String>,
@@ -58,6 +64,9 @@ fn run(cli: Cli) -> Result<(), Ending> {
         if !(d > 0.0 && d.is_finite()) {
             return Err(format!("--duration {d}: expected seconds > 0").into());
         }
+    }
+    if let Some(path) = &cli.joint_trace {
+        return run_joints(&cli, path);
     }
     let trace = match (&cli.trace, &cli.script) {
         (Some(t), _) => vesselsim_io::trace::read(t).map_err(|e| e.to_string())?,
@@ -117,6 +126,61 @@ fn run(cli: Cli) -> Result<(), Ending> {
             } else {
                 String::new()
             }
+        );
+        for e in &report.errors {
+            eprintln!("server: {e}");
+        }
+    }
+    report.ending()
+}
+
+/// `--joint-trace`: the trace's instruments matched to the scene's by
+/// name, replayed as servo_jp, the drive's readings summarised.
+fn run_joints(cli: &Cli, path: &std::path::Path) -> Result<(), Ending> {
+    use vesselsim_clients::joint_console;
+    use vesselsim_clients::proto::messages::{Command, Output};
+    let trace = vesselsim_io::joint_trace::read(path).map_err(|e| e.to_string())?;
+    let mut conn = Connection::connect_with_token(
+        &cli.server.server,
+        cli.server.role_or(Role::Master),
+        "vessel-console",
+        cli.server.token.as_deref(),
+    )?;
+    conn.send(&Command::GetScene)?;
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let scene = loop {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match conn.recv_timeout(left)? {
+            Some(Output::Scene(s)) => break s,
+            Some(_) => continue,
+            None => return Err("the server sent no scene within 5 s".into()),
+        }
+    };
+    let names: Vec<String> = scene.instruments.iter().map(|i| i.name.clone()).collect();
+    let indices = joint_console::match_instruments(&trace, &names)
+        .map_err(|m| format!("--joint-trace {}: {m}", path.display()))?;
+    let report = joint_console::replay(
+        &mut conn,
+        &trace,
+        &indices,
+        std::time::Duration::from_secs(5),
+        |t| eprintln!("… {t:.1} s"),
+    )?;
+    if cli.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "sent {} joint commands over {:.3} s of trace in {:.3} s; {} joint samples, drive force max {:?} N, torque max {:?} N·m; {} errors",
+            report.commands_sent,
+            report.trace_time_s,
+            report.wall_s,
+            report.joint_samples,
+            report.max_axial_force_n,
+            report.max_torque_n_m,
+            report.errors.len()
         );
         for e in &report.errors {
             eprintln!("server: {e}");

@@ -10,7 +10,7 @@ use vesselsim::sim::Simulation;
 use vesselsim::tick::{PublishedSample, SimCommand, MAX_FORCE_NODES};
 use vesselsim_proto::messages::{
     Command, ContactSample, ForceTarget, InstrumentReading, JointSample, ServerState, ServoCf,
-    ServoCp,
+    ServoCp, ServoJoint,
 };
 use vesselsim_proto::session::SessionCommand;
 use vesselsim_proto::shm::{kind, ShmCommand, SHM_MAX_FORCE_NODES};
@@ -173,13 +173,27 @@ pub fn command_from_shm(c: &ShmCommand) -> Result<Command, String> {
                 target,
             })
         }
+        kind::SERVO_JP | kind::SERVO_JV => {
+            let joint = ServoJoint {
+                seq: c.seq,
+                client_time_s: c.client_time_s,
+                instrument: c.node_count,
+                insertion: c.position_m[0],
+                rotation: c.position_m[1],
+            };
+            if c.kind == kind::SERVO_JP {
+                Command::ServoJp(joint)
+            } else {
+                Command::ServoJv(joint)
+            }
+        }
         kind::CLEAR_FORCES => Command::ClearForces,
         kind::PAUSE => Command::Pause,
         kind::RESUME => Command::Resume,
         kind::RESET => Command::Reset,
         k => {
             return Err(format!(
-            "unknown shared-memory command kind {k}: expected 1 to 7 (vesselsim_proto::shm::kind)"
+            "unknown shared-memory command kind {k}: expected 1 to 9 (vesselsim_proto::shm::kind)"
         ))
         }
     })

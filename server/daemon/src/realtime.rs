@@ -21,8 +21,10 @@ use std::thread::{self, JoinHandle, Thread};
 use std::time::{Duration, Instant};
 use vesselsim::sim::Simulation;
 use vesselsim::tick::{Fault, RunState, SimCommand, TickLoop};
-use vesselsim_proto::messages::{ContactSample, ServerState, StepStats};
-use vesselsim_proto::shm::{ShmContact, ShmFrameHeader};
+use vesselsim_proto::messages::{
+    ContactSample, InstrumentReading, JointSample, ServerState, StepStats,
+};
+use vesselsim_proto::shm::{ShmContact, ShmFrameHeader, ShmJoints};
 
 /// Sleeps until `deadline`: the OS sleep for all but the last `spin`, then
 /// a spin on the clock (the OS oversleeps by ~100 µs here, which a 1 kHz
@@ -166,6 +168,9 @@ struct Ticks {
     /// The tick's displacements as streamed (f32), converted once and
     /// copied to shared memory, the recording and the snapshot.
     frame: Vec<[f32; 3]>,
+    /// The tick's instrument readings for shared memory (one per
+    /// instrument, made at start-up).
+    joints: JointSample,
 }
 
 impl Ticks {
@@ -187,6 +192,13 @@ impl Ticks {
             deadline: Instant::now(),
             sample_stamp_ns: 0,
             frame: vec![[0.0f32; 3]; sim.mesh.nodes().len()],
+            joints: JointSample {
+                instruments: vec![
+                    InstrumentReading::default();
+                    sim.instruments.as_deref().map_or(0, |i| i.len())
+                ],
+                ..JointSample::default()
+            },
         }
     }
 
@@ -293,7 +305,7 @@ impl Ticks {
         }
     }
 
-    fn publish_shm(&self, sim: &Simulation, out: &TickOutput) {
+    fn publish_shm(&mut self, sim: &Simulation, out: &TickOutput) {
         let Some(ports) = &self.shm else {
             return;
         };
@@ -309,6 +321,16 @@ impl Ticks {
             },
         );
         ports.update_contact(ShmContact::from(&out.contact));
+        if !self.joints.instruments.is_empty() {
+            joint_sample_into(
+                sim,
+                out.tick,
+                out.step_end_unix_ns,
+                out.state,
+                &mut self.joints,
+            );
+            ports.update_joints(ShmJoints::from(&self.joints));
+        }
     }
 
     fn record(&mut self, sim: &Simulation, out: &TickOutput, mut log: Box<TickLog>) {

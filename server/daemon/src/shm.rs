@@ -26,8 +26,9 @@ use std::time::Duration;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{ErrorCode, ErrorReport, Output, Role};
 use vesselsim_proto::shm::{
-    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, COMMAND_BUFFER,
-    COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
+    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, ShmJoints,
+    COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
+    JOINTS_QUEUE_DEPTH,
 };
 
 type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
@@ -37,13 +38,16 @@ type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFac
 >;
 type ContactService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmContact, ()>;
+type JointsService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmJoints, ()>;
 
 pub struct ShmPorts {
     frames: Publisher<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
     contact: Publisher<ipc::Service, ShmContact, ()>,
+    joints: Publisher<ipc::Service, ShmJoints, ()>,
     nodes: usize,
     // Kept alive for the ports above.
-    _services: (FramesService, ContactService),
+    _services: (FramesService, ContactService, JointsService),
     _node: Node<ipc::Service>,
 }
 
@@ -117,11 +121,26 @@ impl ShmPorts {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| format!("{} publisher: {e:?}", names.contact))?;
+        let joints_service = node
+            .service_builder(&name(&names.joints)?)
+            .publish_subscribe::<ShmJoints>()
+            .subscriber_max_buffer_size(JOINTS_QUEUE_DEPTH)
+            .history_size(1)
+            .max_subscribers(MAX_READERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| format!("{}: {e:?}", names.joints))?;
+        let joints = joints_service
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| format!("{} publisher: {e:?}", names.joints))?;
         Ok(ShmPorts {
             frames,
             contact,
+            joints,
             nodes,
-            _services: (frames_service, contact_service),
+            _services: (frames_service, contact_service, joints_service),
             _node: node,
         })
     }
@@ -141,6 +160,11 @@ impl ShmPorts {
     /// full queue loses its oldest sample, never blocks).
     pub fn update_contact(&self, c: ShmContact) {
         let _ = self.contact.send_copy(c);
+    }
+
+    /// The tick's instrument readings, likewise.
+    pub fn update_joints(&self, j: ShmJoints) {
+        let _ = self.joints.send_copy(j);
     }
 }
 

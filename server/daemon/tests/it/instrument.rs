@@ -124,3 +124,108 @@ fn the_master_pushes_and_turns_the_wire_and_the_haptic_stream_carries_its_joints
     let e = refusal(&mut haptic, 20);
     assert_eq!(e.code, ErrorCode::NotAllowed);
 }
+
+/// The done-when of the instrument issue over TCP: a robot console
+/// replays the recorded push-and-turn in real time and the drive's force
+/// and torque come back at the server's rate.
+#[test]
+fn a_console_replays_a_push_and_turn_and_reads_the_drive_at_the_server_rate() {
+    use vesselsim_clients::connection::Connection;
+    use vesselsim_clients::joint_console;
+    let scene = scene();
+    let server = Server::start_with(&["--no-shm", "--scene", &scene]);
+    let trace = vesselsim_io::joint_trace::read(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/traces/carotid_wire_push_turn.csv"
+    )))
+    .unwrap();
+    let url = format!("tcp://{}", server.addr);
+    let mut console = Connection::connect(&url, Role::Master, "console").unwrap();
+    let e = joint_console::match_instruments(&trace, &["catheter".to_string()]).unwrap_err();
+    assert!(e.contains("\"wire\"") && e.contains("catheter"), "{e}");
+    let indices = joint_console::match_instruments(&trace, &["wire".to_string()]).unwrap();
+    let report = joint_console::replay(
+        &mut console,
+        &trace,
+        &indices,
+        std::time::Duration::from_secs(10),
+        |_| {},
+    )
+    .unwrap();
+    assert!(report.ending().is_ok(), "{report:?}");
+    // A sample at every tick the server stepped (1 kHz where the machine
+    // keeps it: its overruns are the server's, not the stream's), none
+    // lost on the way: at least 99 % of the ticks between the first and
+    // the last, and most of the trace's 4 s covered.
+    let (first, last) = (report.first_tick.unwrap(), report.last_tick.unwrap());
+    let ticks = last - first + 1;
+    assert!(
+        report.joint_samples as f64 >= 0.99 * ticks as f64,
+        "{} samples over {ticks} ticks",
+        report.joint_samples
+    );
+    assert!(ticks > 1000, "{ticks} ticks in {} s", report.wall_s);
+    // The trace ends 60 mm in, turned to −90°; the drive got there.
+    let [insertion, rotation] = report.final_joints[0];
+    assert!((insertion - 0.06).abs() < 1e-12, "{insertion}");
+    assert!(
+        (rotation + std::f64::consts::FRAC_PI_2).abs() < 1e-12,
+        "{rotation}"
+    );
+    assert!(report.max_axial_force_n[0].is_finite() && report.max_axial_force_n[0] > 0.0);
+    assert!(server.terminate().success());
+}
+
+/// The same over shared memory: a master on `shm://INSTANCE@HOST:PORT`
+/// sends servo_jp as a shared-memory command (kind 8) and a haptic loop
+/// reads the joints service; a joint command beyond the travel is refused
+/// over its lease like over TCP.
+#[test]
+fn over_shared_memory_the_wire_is_driven_and_its_joints_read() {
+    use std::time::{Duration, Instant};
+    use vesselsim_clients::connection::Connection;
+    let instance = common::unique_instance();
+    let scene = scene();
+    let server = Server::start_with(&["--instance", &instance, "--scene", &scene]);
+    let mut master = Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "m",
+    )
+    .unwrap();
+    let mut haptic = Connection::connect(&format!("shm://{instance}"), Role::Haptic, "h").unwrap();
+    master
+        .send(&Command::ServoJp(joint(1, 0, 0.015, -0.5)))
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let reached = loop {
+        assert!(
+            Instant::now() < deadline,
+            "the joints never reached the command"
+        );
+        if let Some(j) = haptic.latest_joints().unwrap() {
+            let r = j.instruments[0];
+            assert!(r.effort.iter().all(|e| e.is_finite()));
+            if r.position == [0.015, -0.5] {
+                break j;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    assert_eq!(reached.state, ServerState::Enabled);
+    master
+        .send(&Command::ServoJp(joint(7, 0, -1.0, 0.0)))
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let e = loop {
+        assert!(Instant::now() < deadline, "no refusal");
+        if let Some(e) = master.take_errors().unwrap().into_iter().next() {
+            break e;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!((e.seq, e.code), (Some(7), ErrorCode::InvalidCommand));
+    assert!(e.message.contains("travel"), "{}", e.message);
+    drop((master, haptic));
+    assert!(server.terminate().success());
+}

@@ -1,8 +1,9 @@
 //! The Python package (`clients/python`, PyO3 + maturin, installed by
 //! `sh tests/install`) under pytest against this build's vesseld: numpy
 //! frames over TCP and shared memory, a master pressing the wall, the
-//! server's refusals, the context manager's clean-up, and the example
-//! script that plots the force (clients/python/tests).
+//! server's refusals, the context manager's clean-up, the example
+//! script that plots the force, and a guidewire pushed and turned with
+//! its joints and drive effort read back (clients/python/tests).
 
 use std::path::Path;
 use std::process::Command;
@@ -31,5 +32,5 @@ fn the_python_package_passes_its_pytest_suite_against_a_real_server() {
         "pytest failed (install the package and pytest: sh tests/install):\n{out}\n{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    assert!(out.contains("7 passed"), "{out}");
+    assert!(out.contains("8 passed"), "{out}");
 }
