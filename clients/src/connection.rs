@@ -365,7 +365,8 @@ impl Connection {
 
     /// The next output within `timeout` (`None` if none came). Over shared
     /// memory: displacement frames (all nodes) when subscribed, and a
-    /// `MeasuredCf` whenever the contact entry has a new tick, if subscribed.
+    /// `MeasuredCf` whenever the contact entry has a new tick, if subscribed
+    /// (and with it each `MeasuredJs` the joints service queued).
     pub fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<Output>, ClientError> {
         match &mut self.link {
             Link::Tcp(t) => t.read(Some(timeout)),
@@ -391,6 +392,17 @@ impl Connection {
                         s.take_contacts()?;
                         if let Some(c) = s.next_contact() {
                             return Ok(Some(Output::MeasuredCf(c)));
+                        }
+                        // The instruments' samples ride with the contact
+                        // stream, as over TCP.
+                        if let Some(sample) = s
+                            .joints
+                            .receive()
+                            .map_err(|e| ClientError::Lost(format!("joint samples: {e:?}")))?
+                        {
+                            let j = JointSample::from(sample.payload());
+                            s.latest_joints = Some(j.clone());
+                            return Ok(Some(Output::MeasuredJs(j)));
                         }
                     }
                     if sub.displacements.is_some() {

@@ -226,6 +226,26 @@ fn over_shared_memory_the_wire_is_driven_and_its_joints_read() {
     };
     assert_eq!((e.seq, e.code), (Some(7), ErrorCode::InvalidCommand));
     assert!(e.message.contains("travel"), "{}", e.message);
+    // The robot console over shared memory: its commands as kind 8, the
+    // drive's readings from the joints service, one a tick.
+    let text = "t,wire.insertion[mm],wire.rotation\n0,15,-0.5\n0.6,25,0.5\n";
+    let trace = vesselsim_io::joint_trace::parse(std::path::Path::new("j.csv"), text).unwrap();
+    let report = vesselsim_clients::joint_console::replay(
+        &mut master,
+        &trace,
+        &[0],
+        Duration::from_secs(10),
+        |_| {},
+    )
+    .unwrap();
+    assert!(report.ending().is_ok(), "{report:?}");
+    let ticks = report.last_tick.unwrap() - report.first_tick.unwrap() + 1;
+    assert!(
+        report.joint_samples as f64 >= 0.99 * ticks as f64 && ticks > 100,
+        "{} samples over {ticks} ticks",
+        report.joint_samples
+    );
+    assert_eq!(report.final_joints[0], [0.025, 0.5]);
     drop((master, haptic));
     assert!(server.terminate().success());
 }
