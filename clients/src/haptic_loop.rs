@@ -10,6 +10,12 @@
 //!
 //! The device is a function of time (a recorded trace or a test's motion):
 //! the loop runs the same way in CI as against hardware, minus the motors.
+//!
+//! With an instrument named ([`LoopOptions::instrument`]), the device is
+//! also the robot console's two joints: each tick renders that
+//! instrument's drive effort from the newest joint sample (measured_jf:
+//! the axial force, cut to the device's maximum, and the torque), zero
+//! when the sample is stale or from a fault.
 
 use crate::connection::{ClientError, Connection};
 use crate::haptic::{DeviceConfig, HapticRenderer, LocalModel};
@@ -70,6 +76,12 @@ pub struct HapticReport {
     pub refused: u64,
     /// The first refusal's code and message.
     pub first_refusal: Option<String>,
+    /// With an instrument: distinct joint samples seen, their latency (µs),
+    /// and the largest axial force (N) and torque (N·m) rendered.
+    pub joint_samples: u64,
+    pub joint_latency_us: Quantiles,
+    pub max_axial_force_n: f64,
+    pub max_torque_n_m: f64,
 }
 
 /// One rendered tick, for a CSV or a test.
@@ -80,6 +92,9 @@ pub struct Tick {
     pub clamped: bool,
     pub sample_tick: u64,
     pub staleness_us: f64,
+    /// The instrument's rendered axial force (N) and torque (N·m); zero
+    /// without an instrument, a sample, or with a stale one.
+    pub effort: [f64; 2],
 }
 
 /// A device's pose as a function of time: position (m), quaternion
@@ -91,6 +106,9 @@ pub struct LoopOptions {
     pub duration_s: f64,
     /// How often poses are sent when the loop drives the tool.
     pub physics_hz: f64,
+    /// The instrument (its index in the scene) whose drive effort the
+    /// device renders, if any.
+    pub instrument: Option<u32>,
 }
 
 fn unix_ns() -> u64 {
@@ -142,7 +160,13 @@ pub fn run(
         fault_samples: 0,
         refused: 0,
         first_refusal: None,
+        joint_samples: 0,
+        joint_latency_us: quantiles(&latency),
+        max_axial_force_n: 0.0,
+        max_torque_n_m: 0.0,
     };
+    let mut joint_latency = hist();
+    let mut last_joint_tick = None;
     let mut in_contact_ticks = 0u64;
     let mut last_force = [0.0; 3];
     let mut seq = 0u64;
@@ -194,6 +218,18 @@ pub fn run(
             }
             _ => ([0.0; 3], false, 0, f64::INFINITY),
         };
+        let effort = match opts.instrument {
+            Some(k) => render_effort(
+                conn,
+                k as usize,
+                device_cfg,
+                now_ns,
+                &mut last_joint_tick,
+                &mut joint_latency,
+                &mut report,
+            )?,
+            None => [0.0; 2],
+        };
         let norm = force.iter().map(|c| c * c).sum::<f64>().sqrt();
         let step = (0..3)
             .map(|i| (force[i] - last_force[i]).powi(2))
@@ -211,6 +247,7 @@ pub fn run(
             clamped,
             sample_tick,
             staleness_us: stale_us,
+            effort,
         });
         deadline += period;
         let now = Instant::now();
@@ -232,7 +269,42 @@ pub fn run(
     report.latency_us = quantiles(&latency);
     report.staleness_us = quantiles(&staleness);
     report.jitter_us = quantiles(&jitter);
+    report.joint_latency_us = quantiles(&joint_latency);
     Ok(report)
+}
+
+/// Instrument `k`'s drive effort from the newest joint sample, as the
+/// device renders it: the axial force cut to the device's maximum, the
+/// torque as it is; zero for a sample that is stale, from a fault, or
+/// missing.
+fn render_effort(
+    conn: &mut Connection,
+    k: usize,
+    device: &DeviceConfig,
+    now_ns: u64,
+    last_tick: &mut Option<u64>,
+    latency: &mut Histogram<u64>,
+    report: &mut HapticReport,
+) -> Result<[f64; 2], ClientError> {
+    let Some(j) = conn.latest_joints()? else {
+        return Ok([0.0; 2]);
+    };
+    let Some(r) = j.instruments.get(k) else {
+        return Ok([0.0; 2]);
+    };
+    let age_ns = now_ns.saturating_sub(j.step_end_unix_ns);
+    if *last_tick != Some(j.tick) {
+        *last_tick = Some(j.tick);
+        report.joint_samples += 1;
+        latency.saturating_record((age_ns / 1000).max(1));
+    }
+    if j.state == ServerState::Fault || age_ns as f64 * 1e-6 > device.stale_after_ms {
+        return Ok([0.0; 2]);
+    }
+    let axial = r.effort[0].clamp(-device.max_force_n, device.max_force_n);
+    report.max_axial_force_n = report.max_axial_force_n.max(axial.abs());
+    report.max_torque_n_m = report.max_torque_n_m.max(r.effort[1].abs());
+    Ok([axial, r.effort[1]])
 }
 
 /// Counts the errors the server sent back (refused poses), keeping the

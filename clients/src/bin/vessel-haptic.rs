@@ -7,7 +7,7 @@
 //! at the tool's own position (an observer of another master's tool).
 //!
 //! vessel-haptic --server URL [--rate HZ] [--duration S] [--config F]
-//!               [--trace T.csv] [--csv OUT.csv] [--json]
+//!               [--trace T.csv] [--instrument K] [--csv OUT.csv] [--json]
 
 use clap::Parser;
 use std::io::Write;
@@ -47,6 +47,11 @@ struct Cli {
     /// Write every rendered tick (t, force, clamped, sample tick, staleness).
     #[arg(long, value_name = "OUT.csv")]
     csv: Option<PathBuf>,
+    /// Render this instrument's drive effort too (its index in the
+    /// scene: measured_jf's axial force and torque), as a robot
+    /// console's two-joint device does.
+    #[arg(long, value_name = "INDEX")]
+    instrument: Option<u32>,
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
@@ -101,7 +106,12 @@ fn run(cli: Cli) -> Result<(), Ending> {
                 std::fs::File::create(p)
                     .map_err(|e| format!("{}: cannot create: {e}", p.display()))?,
             );
-            writeln!(f, "t,fx,fy,fz,clamped,sample_tick,staleness_us")
+            let joints = if cli.instrument.is_some() {
+                ",axial_n,torque_nm"
+            } else {
+                ""
+            };
+            writeln!(f, "t,fx,fy,fz,clamped,sample_tick,staleness_us{joints}")
                 .map_err(|e| e.to_string())?;
             Some(f)
         }
@@ -128,13 +138,19 @@ fn run(cli: Cli) -> Result<(), Ending> {
             rate_hz: device.rate_hz,
             duration_s: duration,
             physics_hz: cli.physics_hz,
+            instrument: cli.instrument,
         },
         dev,
         |tick| {
             if let Some(f) = csv.as_mut() {
+                let joints = if cli.instrument.is_some() {
+                    format!(",{:.9},{:.9}", tick.effort[0], tick.effort[1])
+                } else {
+                    String::new()
+                };
                 if let Err(e) = writeln!(
                     f,
-                    "{:.6},{:.9},{:.9},{:.9},{},{},{:.1}",
+                    "{:.6},{:.9},{:.9},{:.9},{},{},{:.1}{joints}",
                     tick.t,
                     tick.force[0],
                     tick.force[1],

@@ -560,6 +560,7 @@ fn a_haptic_loop_whose_poses_are_refused_counts_them() {
         rate_hz: 1000.0,
         duration_s: 0.3,
         physics_hz: 200.0,
+        instrument: None,
     };
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);

@@ -94,6 +94,7 @@ fn haptic_observer(url: String, start: Arc<Barrier>) -> std::thread::JoinHandle<
             rate_hz: 2000.0,
             duration_s: RUN_S,
             physics_hz: 1000.0,
+            instrument: None,
         };
         start.wait();
         let mut ticks = Vec::new();

@@ -26,6 +26,7 @@ fn opts(duration_s: f64) -> LoopOptions {
         rate_hz: 4000.0,
         duration_s,
         physics_hz: 1000.0,
+        instrument: None,
     }
 }
 

@@ -249,3 +249,62 @@ fn over_shared_memory_the_wire_is_driven_and_its_joints_read() {
     drop((master, haptic));
     assert!(server.terminate().success());
 }
+
+/// The haptic loop of a robot console (vessel-haptic --instrument 0) over
+/// shared memory: while the master pushes the wire into the carotid it
+/// renders the drive's axial force and torque from every joint sample, at
+/// its own rate, the force cut to the device's maximum.
+#[test]
+fn the_haptic_loop_renders_the_drive_effort_of_the_pushed_wire() {
+    use std::time::Duration;
+    use vesselsim_clients::connection::Connection;
+    use vesselsim_clients::haptic::DeviceConfig;
+    use vesselsim_clients::haptic_loop::{self, LoopOptions};
+    let instance = common::unique_instance();
+    let scene = scene();
+    let server = Server::start_with(&["--instance", &instance, "--scene", &scene]);
+    let mut master = Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "m",
+    )
+    .unwrap();
+    // In at 50 mm/s from 5 mm: the tip meets the wall within the second.
+    master
+        .send(&Command::ServoJv(joint(1, 0, 0.05, 0.0)))
+        .unwrap();
+    let mut haptic = Connection::connect(&format!("shm://{instance}"), Role::Haptic, "h").unwrap();
+    let device = DeviceConfig {
+        max_force_n: 0.05,
+        rate_hz: 1000.0,
+        stale_after_ms: 50.0,
+    };
+    let mut efforts = Vec::new();
+    let report = haptic_loop::run(
+        &mut haptic,
+        &device,
+        &LoopOptions {
+            rate_hz: 1000.0,
+            duration_s: 1.0,
+            physics_hz: 1000.0,
+            instrument: Some(0),
+        },
+        None,
+        |t| efforts.push(t.effort),
+    )
+    .unwrap();
+    master
+        .send(&Command::ServoJv(joint(2, 0, 0.0, 0.0)))
+        .unwrap();
+    // A sample for most of the loop's ticks (the server's rate on this
+    // machine is its own), efforts finite, the axial force within the
+    // device's limit, and not zero.
+    assert!(report.joint_samples > 200, "{report:?}");
+    assert!(efforts.iter().flatten().all(|e| e.is_finite()));
+    assert!(efforts.iter().all(|e| e[0].abs() <= 0.05));
+    assert!(report.max_axial_force_n > 0.0, "{report:?}");
+    assert!(report.joint_latency_us.p50 < 50_000.0, "{report:?}");
+    drop((master, haptic));
+    std::thread::sleep(Duration::from_millis(10));
+    assert!(server.terminate().success());
+}
