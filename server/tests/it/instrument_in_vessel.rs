@@ -329,6 +329,80 @@ element_length = 0.002
     }
 }
 
+/// The centres of the carotid wall's two branch rims (rim_1, rim_2).
+fn branch_rims() -> [Vec3; 2] {
+    let sim = carotid_wire(|t| t);
+    let file = vesselsim_io::mesh::read_mesh_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/walls/carotid_wall.msh"),
+    )
+    .unwrap();
+    let groups = vesselsim::mesh::groups::named_groups(&sim.mesh, &file.groups);
+    let centre = |name: &str| {
+        let g = groups.iter().find(|g| g.name == name).unwrap();
+        g.nodes.iter().map(|&i| sim.mesh.nodes()[i]).sum::<Vec3>() / g.nodes.len() as Real
+    };
+    [centre("rim_1"), centre("rim_2")]
+}
+
+/// Replays `file` (config/traces) into `sim` and checks the wire ends in
+/// branch `branch` (0: rim_1's, 1: rim_2's), every value finite, the wall
+/// moved, every node inside the lumen.
+fn navigate(mut sim: Simulation, file: &str, branch: usize, rims: &[Vec3; 2]) {
+    let trace = vesselsim_io::joint_trace::read(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../config/traces")
+            .join(file),
+    )
+    .unwrap();
+    let replay = JointReplay::new(&trace, &sim).unwrap();
+    let steps = (trace.duration() / sim.dt()).round() as u64;
+    let report = run_replaying(
+        file,
+        &mut sim,
+        RunLimits {
+            steps,
+            until_static: None,
+        },
+        None,
+        Some(&replay),
+        |_| {},
+    );
+    assert!(report.finite, "{file}: {:?}", report.failure);
+    assert!(
+        report.max_displacement_m > 1e-4,
+        "{file}: the wall did not move"
+    );
+    let inv = sim.instruments.as_deref().unwrap();
+    let (tip, _) = inv.deployed(0).tip();
+    let (near, far) = ((tip - rims[branch]).norm(), (tip - rims[1 - branch]).norm());
+    // In the branch: at least twice as near its rim as the other's
+    // (the two rims' centres are 30 mm apart; the tips end 11–15 mm
+    // from their own and 35–37 mm from the other).
+    assert!(
+        2.0 * near < far,
+        "{file}: the tip {} mm from rim_{} and {} mm from rim_{}",
+        near * 1e3,
+        branch + 1,
+        far * 1e3,
+        2 - branch
+    );
+    let lumen = vesselsim::instrument::SurfaceLumen::new(
+        inv.surface(),
+        inv.deployed(0).rod().positions()[1],
+    )
+    .unwrap();
+    for p in inv.deployed(0).rod().positions() {
+        use vesselsim::instrument::Lumen;
+        if let Some(w) = lumen.wall_near(p, 0.4445e-3, 0.0) {
+            assert!(
+                w.depth < 0.3e-3,
+                "{file}: a node {} mm into the wall",
+                w.depth * 1e3
+            );
+        }
+    }
+}
+
 /// Item 5's navigation check: in the shipped carotid bifurcation, the
 /// angled guidewire pushed from the common carotid takes one branch or
 /// the other depending only on the turn it was given at rest (two traces
@@ -336,79 +410,18 @@ element_length = 0.002
 /// and the wire, every value finite, and every node inside the lumen.
 #[test]
 fn the_turn_alone_chooses_the_branch_the_angled_wire_takes_at_the_bifurcation() {
-    let groups = {
-        let sim = carotid_wire(|t| t);
-        let file = vesselsim_io::mesh::read_mesh_file(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/meshes/walls/carotid_wall.msh"),
-        )
-        .unwrap();
-        let groups = vesselsim::mesh::groups::named_groups(&sim.mesh, &file.groups);
-        let centre = |name: &str| {
-            let g = groups.iter().find(|g| g.name == name).unwrap();
-            g.nodes.iter().map(|&i| sim.mesh.nodes()[i]).sum::<Vec3>() / g.nodes.len() as Real
-        };
-        [centre("rim_1"), centre("rim_2")]
-    };
-    for (file, branch) in [
-        ("carotid_wire_to_rim_1.csv", 0),
-        ("carotid_wire_to_rim_2.csv", 1),
-    ] {
-        let trace = vesselsim_io::joint_trace::read(
-            &Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../config/traces")
-                .join(file),
-        )
-        .unwrap();
-        let mut sim = carotid_wire(|t| t);
-        let replay = JointReplay::new(&trace, &sim).unwrap();
-        let steps = (trace.duration() / sim.dt()).round() as u64;
-        let report = run_replaying(
-            file,
-            &mut sim,
-            RunLimits {
-                steps,
-                until_static: None,
-            },
-            None,
-            Some(&replay),
-            |_| {},
-        );
-        assert!(report.finite, "{file}: {:?}", report.failure);
-        assert!(
-            report.max_displacement_m > 1e-4,
-            "{file}: the wall did not move"
-        );
-        let inv = sim.instruments.as_deref().unwrap();
-        let (tip, _) = inv.deployed(0).tip();
-        let (near, far) = (
-            (tip - groups[branch]).norm(),
-            (tip - groups[1 - branch]).norm(),
-        );
-        // In the branch: at least twice as near its rim as the other's
-        // (the two rims' centres are 30 mm apart; the tips end 11–15 mm
-        // from their own and 35–37 mm from the other).
-        assert!(
-            2.0 * near < far,
-            "{file}: the tip {} mm from rim_{} and {} mm from rim_{}",
-            near * 1e3,
-            branch + 1,
-            far * 1e3,
-            2 - branch
-        );
-        let lumen = vesselsim::instrument::SurfaceLumen::new(
-            inv.surface(),
-            inv.deployed(0).rod().positions()[1],
-        )
-        .unwrap();
-        for p in inv.deployed(0).rod().positions() {
-            use vesselsim::instrument::Lumen;
-            if let Some(w) = lumen.wall_near(p, 0.4445e-3, 0.0) {
-                assert!(
-                    w.depth < 0.3e-3,
-                    "{file}: a node {} mm into the wall",
-                    w.depth * 1e3
-                );
-            }
-        }
-    }
+    let rims = branch_rims();
+    navigate(carotid_wire(|t| t), "carotid_wire_to_rim_1.csv", 0, &rims);
+    navigate(carotid_wire(|t| t), "carotid_wire_to_rim_2.csv", 1, &rims);
+}
+
+/// The same wire in the reduced carotid wall (24 modes of the 10-node
+/// wall stepped on the linear wall's nodes): the wall's model is the
+/// scene's, and the wire takes the same branch.
+#[test]
+fn in_the_reduced_carotid_wall_the_wire_takes_the_branch_it_was_turned_to() {
+    let path = scenes().join("carotid_guidewire_reduced.toml");
+    let sim = vesselsim_io::load_scene(&path).unwrap();
+    assert_eq!(sim.info.integrator, "modal-euler");
+    navigate(sim, "carotid_wire_to_rim_1.csv", 0, &branch_rims());
 }
