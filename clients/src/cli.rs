@@ -94,6 +94,28 @@ impl From<crate::connection::ClientError> for Ending {
     }
 }
 
+/// How a replay ended for its exit status: the first FAULT the server
+/// reported, then the first command it refused.
+pub fn ending_of(faults: &[String], errors: &[String]) -> Result<(), Ending> {
+    if let Some(f) = faults.first() {
+        return Err(Ending::Fault(format!("the server reported FAULT: {f}")));
+    }
+    match errors.first() {
+        Some(e) => Err(Ending::Refused(format!(
+            "the server refused {} commands, the first: {e}",
+            errors.len()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// A tool's report as one JSON object on stdout.
+pub fn print_json(report: &impl serde::Serialize) -> Result<(), Ending> {
+    let text = serde_json::to_string_pretty(report).map_err(|e| e.to_string())?;
+    println!("{text}");
+    Ok(())
+}
+
 /// The tool's exit: success, or `TOOL: error: …` and the status of how
 /// it ended.
 pub fn finish(tool: &str, result: Result<(), Ending>) -> ExitCode {

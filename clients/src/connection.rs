@@ -225,24 +225,21 @@ impl Connection {
                     .subscriber_builder()
                     .create()
                     .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.displacements)))?;
-                let contact = node
-                    .service_builder(&svc(&names.contact)?)
-                    .publish_subscribe::<ShmContact>()
-                    .open()
-                    .map_err(|e| missing(&names.contact, &e))?
-                    .subscriber_builder()
-                    .buffer_size(CONTACT_QUEUE_DEPTH)
-                    .create()
-                    .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.contact)))?;
-                let joints = node
-                    .service_builder(&svc(&names.joints)?)
-                    .publish_subscribe::<ShmJoints>()
-                    .open()
-                    .map_err(|e| missing(&names.joints, &e))?
-                    .subscriber_builder()
-                    .buffer_size(JOINTS_QUEUE_DEPTH)
-                    .create()
-                    .map_err(|e| fail(format!("{}: subscriber: {e:?}", names.joints)))?;
+                let contact = queued_subscriber::<ShmContact>(
+                    &node,
+                    &svc(&names.contact)?,
+                    CONTACT_QUEUE_DEPTH,
+                )
+                .map_err(|(opened, e)| match opened {
+                    false => missing(&names.contact, &e),
+                    true => fail(format!("{}: subscriber: {e}", names.contact)),
+                })?;
+                let joints =
+                    queued_subscriber::<ShmJoints>(&node, &svc(&names.joints)?, JOINTS_QUEUE_DEPTH)
+                        .map_err(|(opened, e)| match opened {
+                            false => missing(&names.joints, &e),
+                            true => fail(format!("{}: subscriber: {e}", names.joints)),
+                        })?;
                 let key = lease.as_ref().map_or(0, |(_, w)| w.shm_key);
                 let (lease, welcome) = match lease {
                     Some((link, w)) => (Some(Box::new(link)), Some(w)),
@@ -444,12 +441,7 @@ impl Connection {
                 Ok(s.latest.clone())
             }
             Link::Tcp(t) => {
-                // Lost, the drain below says so.
-                let _ = t.keep_alive();
-                t.stream.set_nonblocking(true).ok();
-                let r = t.drain();
-                t.stream.set_nonblocking(false).ok();
-                r?;
+                t.read_what_is_there()?;
                 Ok(t.latest_contact.clone())
             }
         }
@@ -477,11 +469,7 @@ impl Connection {
                 Ok(s.latest_joints.clone())
             }
             Link::Tcp(t) => {
-                let _ = t.keep_alive();
-                t.stream.set_nonblocking(true).ok();
-                let r = t.drain();
-                t.stream.set_nonblocking(false).ok();
-                r?;
+                t.read_what_is_there()?;
                 Ok(t.latest_joints.clone())
             }
         }
@@ -629,6 +617,24 @@ impl ShmLink {
     }
 }
 
+/// A subscriber queueing `depth` samples on a service the server made;
+/// the error says whether the service was there (`true`: the subscriber
+/// failed) and why.
+fn queued_subscriber<T: std::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+    depth: usize,
+) -> Result<iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>, (bool, String)> {
+    node.service_builder(name)
+        .publish_subscribe::<T>()
+        .open()
+        .map_err(|e| (false, format!("{e:?}")))?
+        .subscriber_builder()
+        .buffer_size(depth)
+        .create()
+        .map_err(|e| (true, format!("{e:?}")))
+}
+
 /// The master's publisher on its own command service (named from its
 /// key: [`ServiceNames::commands_of`]), once the server reads it. The
 /// server opens the service within a millisecond of the claim; whichever
@@ -746,6 +752,17 @@ impl TcpLink {
             return Ok(Some(out));
         }
         Ok(None)
+    }
+
+    /// A master's heartbeat if due, then whatever the server sent, without
+    /// blocking.
+    fn read_what_is_there(&mut self) -> Result<(), ClientError> {
+        // Lost, the drain below says so.
+        let _ = self.keep_alive();
+        self.stream.set_nonblocking(true).ok();
+        let r = self.drain();
+        self.stream.set_nonblocking(false).ok();
+        r
     }
 
     /// Reads whatever is there without blocking (socket non-blocking).

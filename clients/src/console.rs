@@ -66,17 +66,7 @@ impl ConsoleReport {
     /// How the run ended for the exit status: a FAULT the server reported
     /// first, then any command it refused.
     pub fn ending(&self) -> Result<(), crate::cli::Ending> {
-        use crate::cli::Ending;
-        if let Some(f) = self.faults.first() {
-            return Err(Ending::Fault(format!("the server reported FAULT: {f}")));
-        }
-        match self.errors.first() {
-            Some(e) => Err(Ending::Refused(format!(
-                "the server refused {} commands, the first: {e}",
-                self.errors.len()
-            ))),
-            None => Ok(()),
-        }
+        crate::cli::ending_of(&self.faults, &self.errors)
     }
 }
 

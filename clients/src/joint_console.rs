@@ -41,17 +41,7 @@ pub struct JointConsoleReport {
 impl JointConsoleReport {
     /// A fault first, then a refused command, for the exit status.
     pub fn ending(&self) -> Result<(), crate::cli::Ending> {
-        use crate::cli::Ending;
-        if let Some(f) = self.faults.first() {
-            return Err(Ending::Fault(format!("the server reported FAULT: {f}")));
-        }
-        match self.errors.first() {
-            Some(e) => Err(Ending::Refused(format!(
-                "the server refused {} commands, the first: {e}",
-                self.errors.len()
-            ))),
-            None => Ok(()),
-        }
+        crate::cli::ending_of(&self.faults, &self.errors)
     }
 
     fn absorb(&mut self, out: &Output) {

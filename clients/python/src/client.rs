@@ -77,6 +77,25 @@ impl Client {
         self.conn()?.send(&cmd).map_err(failed)
     }
 
+    /// A joint command (`Command::ServoJp` or `ServoJv`), numbered.
+    fn joint_command(
+        &mut self,
+        kind: fn(ServoJoint) -> Command,
+        instrument: u32,
+        insertion: f64,
+        rotation: f64,
+    ) -> PyResult<u64> {
+        let seq = self.next_seq();
+        self.send(kind(ServoJoint {
+            seq,
+            client_time_s: now_s(),
+            instrument,
+            insertion,
+            rotation,
+        }))?;
+        Ok(seq)
+    }
+
     fn next_seq(&mut self) -> u64 {
         self.seq += 1;
         self.seq
@@ -224,29 +243,13 @@ impl Client {
     /// scene's bounded rates (master only; CRTK servo_jp). Returns the
     /// sequence number.
     fn servo_jp(&mut self, instrument: u32, insertion: f64, rotation: f64) -> PyResult<u64> {
-        let seq = self.next_seq();
-        self.send(Command::ServoJp(ServoJoint {
-            seq,
-            client_time_s: now_s(),
-            instrument,
-            insertion,
-            rotation,
-        }))?;
-        Ok(seq)
+        self.joint_command(Command::ServoJp, instrument, insertion, rotation)
     }
 
     /// Moves instrument `instrument` at these rates (m/s, rad/s) until the
     /// next joint command (master only; CRTK servo_jv).
     fn servo_jv(&mut self, instrument: u32, insertion: f64, rotation: f64) -> PyResult<u64> {
-        let seq = self.next_seq();
-        self.send(Command::ServoJv(ServoJoint {
-            seq,
-            client_time_s: now_s(),
-            instrument,
-            insertion,
-            rotation,
-        }))?;
-        Ok(seq)
+        self.joint_command(Command::ServoJv, instrument, insertion, rotation)
     }
 
     /// The instruments' newest joints and efforts, without waiting (None

@@ -78,12 +78,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
         })?,
         (None, None) => return Err("give --trace FILE or --script NAME".into()),
     };
-    let mut conn = Connection::connect_with_token(
-        &cli.server.server,
-        cli.server.role_or(Role::Master),
-        "vessel-console",
-        cli.server.token.as_deref(),
-    )?;
+    let mut conn = connect(&cli)?;
     let dt = conn
         .welcome
         .as_ref()
@@ -105,10 +100,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
         |t| eprintln!("… {t:.1} s"),
     )?;
     if cli.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
-        );
+        vesselsim_clients::cli::print_json(&report)?;
     } else {
         println!(
             "sent {} poses and {} forces over {:.3} s of trace in {:.3} s ({} loops); {} errors{}",
@@ -140,12 +132,7 @@ fn run_joints(cli: &Cli, path: &std::path::Path) -> Result<(), Ending> {
     use vesselsim_clients::joint_console;
     use vesselsim_clients::proto::messages::{Command, Output};
     let trace = vesselsim_io::joint_trace::read(path).map_err(|e| e.to_string())?;
-    let mut conn = Connection::connect_with_token(
-        &cli.server.server,
-        cli.server.role_or(Role::Master),
-        "vessel-console",
-        cli.server.token.as_deref(),
-    )?;
+    let mut conn = connect(cli)?;
     conn.send(&Command::GetScene)?;
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
     let scene = loop {
@@ -167,10 +154,7 @@ fn run_joints(cli: &Cli, path: &std::path::Path) -> Result<(), Ending> {
         |t| eprintln!("… {t:.1} s"),
     )?;
     if cli.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
-        );
+        vesselsim_clients::cli::print_json(&report)?;
     } else {
         println!(
             "sent {} joint commands over {:.3} s of trace in {:.3} s; {} joint samples, drive force max {:?} N, torque max {:?} N·m; {} errors",
@@ -187,4 +171,15 @@ fn run_joints(cli: &Cli, path: &std::path::Path) -> Result<(), Ending> {
         }
     }
     report.ending()
+}
+
+/// The console's connection: `--server`, `--token`, the master's role
+/// unless `--role` says otherwise.
+fn connect(cli: &Cli) -> Result<Connection, Ending> {
+    Ok(Connection::connect_with_token(
+        &cli.server.server,
+        cli.server.role_or(Role::Master),
+        "vessel-console",
+        cli.server.token.as_deref(),
+    )?)
 }

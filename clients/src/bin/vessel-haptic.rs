@@ -175,10 +175,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
         f.flush().map_err(|e| format!("--csv: {e}"))?;
     }
     if cli.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
-        );
+        vesselsim_clients::cli::print_json(&report)?;
     } else {
         println!(
             "{} ticks at {:.0} Hz, {} samples; latency p50 {:.0} us p99 {:.0} us; staleness p50 {:.0} us p99 {:.0} us; jitter p99 {:.0} us; max force {:.4} N, in contact {:.1} %",

@@ -96,10 +96,7 @@ fn run(cli: Cli) -> Result<(), Ending> {
         );
     }
     if cli.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
-        );
+        vesselsim_clients::cli::print_json(&report)?;
     } else {
         println!(
             "wrote {} frames ({} vertices, {} triangles) indexed by {}; max displacement {:.4e} m{}",

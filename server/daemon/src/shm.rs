@@ -107,34 +107,10 @@ impl ShmPorts {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| format!("{} publisher: {e:?}", names.displacements))?;
-        let contact_service = node
-            .service_builder(&name(&names.contact)?)
-            .publish_subscribe::<ShmContact>()
-            .subscriber_max_buffer_size(CONTACT_QUEUE_DEPTH)
-            .history_size(1)
-            .max_subscribers(MAX_READERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| format!("{}: {e:?}", names.contact))?;
-        let contact = contact_service
-            .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| format!("{} publisher: {e:?}", names.contact))?;
-        let joints_service = node
-            .service_builder(&name(&names.joints)?)
-            .publish_subscribe::<ShmJoints>()
-            .subscriber_max_buffer_size(JOINTS_QUEUE_DEPTH)
-            .history_size(1)
-            .max_subscribers(MAX_READERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| format!("{}: {e:?}", names.joints))?;
-        let joints = joints_service
-            .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| format!("{} publisher: {e:?}", names.joints))?;
+        let (contact_service, contact) =
+            queued_stream::<ShmContact>(&node, &names.contact, CONTACT_QUEUE_DEPTH)?;
+        let (joints_service, joints) =
+            queued_stream::<ShmJoints>(&node, &names.joints, JOINTS_QUEUE_DEPTH)?;
         Ok(ShmPorts {
             frames,
             contact,
@@ -166,6 +142,38 @@ impl ShmPorts {
     pub fn update_joints(&self, j: ShmJoints) {
         let _ = self.joints.send_copy(j);
     }
+}
+
+/// A stream of one fixed-size sample a tick: queued `depth` deep for each
+/// of up to [`MAX_READERS`] subscribers with a history of one, its
+/// publisher dropping the oldest for a full queue (never blocking).
+#[allow(clippy::type_complexity)]
+fn queued_stream<T: std::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    service: &str,
+    depth: usize,
+) -> Result<
+    (
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        Publisher<ipc::Service, T, ()>,
+    ),
+    String,
+> {
+    let factory = node
+        .service_builder(&name(service)?)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(depth)
+        .history_size(1)
+        .max_subscribers(MAX_READERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| format!("{service}: {e:?}"))?;
+    let publisher = factory
+        .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(|e| format!("{service} publisher: {e:?}"))?;
+    Ok((factory, publisher))
 }
 
 /// Frees the iceoryx2 resources of every dead process (a client or server

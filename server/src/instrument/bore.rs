@@ -61,6 +61,17 @@ fn nearest_on(rod: &Rod, p: &Vec3) -> Option<OnBore> {
     (!beyond).then_some(on)
 }
 
+/// A wall met across a line of tangent `t` at `distance` from it: the
+/// normal turns as the node moves round the line, `−(I − n nᵀ − t tᵀ)/ρ`.
+fn round_wall(depth: Real, normal: Vec3, t: Vec3, distance: Real) -> WallPoint {
+    let round = Mat3::identity() - normal * normal.transpose() - t * t.transpose();
+    WallPoint {
+        depth,
+        normal,
+        normal_gradient: -round / distance,
+    }
+}
+
 impl Lumen for Bore<'_> {
     /// As for a round tube: the normal points back to the centreline and
     /// turns as the node moves round it, `−(I − n nᵀ − t tᵀ)/ρ`.
@@ -69,16 +80,8 @@ impl Lumen for Bore<'_> {
         let off = centre - on.point;
         let distance = off.norm();
         let depth = distance + radius - self.radius;
-        (depth > -margin && distance > 0.0).then(|| {
-            let normal = -off / distance;
-            let t = on.tangent;
-            let round = Mat3::identity() - normal * normal.transpose() - t * t.transpose();
-            WallPoint {
-                depth,
-                normal,
-                normal_gradient: -round / distance,
-            }
-        })
+        (depth > -margin && distance > 0.0)
+            .then(|| round_wall(depth, -off / distance, on.tangent, distance))
     }
 }
 
@@ -106,15 +109,7 @@ impl Lumen for WireInBore<'_> {
         let off = on.point - centre;
         let distance = off.norm();
         let depth = distance - self.clearance;
-        (depth > -margin && distance > 0.0).then(|| {
-            let normal = off / distance;
-            let t = on.tangent;
-            let round = Mat3::identity() - normal * normal.transpose() - t * t.transpose();
-            WallPoint {
-                depth,
-                normal,
-                normal_gradient: -round / distance,
-            }
-        })
+        (depth > -margin && distance > 0.0)
+            .then(|| round_wall(depth, off / distance, on.tangent, distance))
     }
 }

@@ -71,17 +71,23 @@ fn the_wire_enters_at_the_common_carotid_rim_and_grows_with_its_insertion() {
     // node inside the lumen by the wall's own surface.
     let (tip, _) = inv.deployed(0).tip();
     assert!((tip - entry).norm() > 0.03, "tip {tip:?}");
-    let surface = inv.surface();
+    assert_in_lumen(&sim, "the push");
+}
+
+/// Every node of the wire pressed against the wall, not through it: less
+/// than half the 0.6 mm wall into it (the lumen's side read from the
+/// wire's second node, in the lumen past the entry).
+fn assert_in_lumen(sim: &Simulation, label: &str) {
+    use vesselsim::instrument::Lumen;
+    let inv = sim.instruments.as_deref().unwrap();
+    let rod = inv.deployed(0).rod();
     let lumen =
-        vesselsim::instrument::SurfaceLumen::new(surface, entry + inv.deployed(0).tip().1 * 1e-3)
-            .unwrap();
-    for p in inv.deployed(0).rod().positions() {
-        use vesselsim::instrument::Lumen;
+        vesselsim::instrument::SurfaceLumen::new(inv.surface(), rod.positions()[1]).unwrap();
+    for p in rod.positions() {
         if let Some(w) = lumen.wall_near(p, 0.4445e-3, 0.0) {
-            // Pressed, not through: less than the 0.6 mm wall.
             assert!(
                 w.depth < 0.3e-3,
-                "a node {} mm into the wall",
+                "{label}: a node {} mm into the wall",
                 w.depth * 1e3
             );
         }
@@ -386,21 +392,7 @@ fn navigate(mut sim: Simulation, file: &str, branch: usize, rims: &[Vec3; 2]) {
         far * 1e3,
         2 - branch
     );
-    let lumen = vesselsim::instrument::SurfaceLumen::new(
-        inv.surface(),
-        inv.deployed(0).rod().positions()[1],
-    )
-    .unwrap();
-    for p in inv.deployed(0).rod().positions() {
-        use vesselsim::instrument::Lumen;
-        if let Some(w) = lumen.wall_near(p, 0.4445e-3, 0.0) {
-            assert!(
-                w.depth < 0.3e-3,
-                "{file}: a node {} mm into the wall",
-                w.depth * 1e3
-            );
-        }
-    }
+    assert_in_lumen(&sim, file);
 }
 
 /// Item 5's navigation check: in the shipped carotid bifurcation, the

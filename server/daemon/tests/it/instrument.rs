@@ -28,6 +28,20 @@ fn joint(seq: u64, instrument: u32, insertion: f64, rotation: f64) -> ServoJoint
     }
 }
 
+/// The guidewire scene served with shared memory on an instance of its
+/// own, and a master connected over it.
+fn served_over_shm() -> (Server, String, vesselsim_clients::connection::Connection) {
+    let instance = common::unique_instance();
+    let server = Server::start_with(&["--instance", &instance, "--scene", &scene()]);
+    let master = vesselsim_clients::connection::Connection::connect(
+        &format!("shm://{instance}@{}", server.addr),
+        Role::Master,
+        "m",
+    )
+    .unwrap();
+    (server, instance, master)
+}
+
 fn refusal(master: &mut Client, seq: u64) -> ErrorReport {
     master.until(5000, |o| match o {
         Output::Error(e) if e.seq == Some(seq) => Some(e),
@@ -184,15 +198,7 @@ fn a_console_replays_a_push_and_turn_and_reads_the_drive_at_the_server_rate() {
 fn over_shared_memory_the_wire_is_driven_and_its_joints_read() {
     use std::time::{Duration, Instant};
     use vesselsim_clients::connection::Connection;
-    let instance = common::unique_instance();
-    let scene = scene();
-    let server = Server::start_with(&["--instance", &instance, "--scene", &scene]);
-    let mut master = Connection::connect(
-        &format!("shm://{instance}@{}", server.addr),
-        Role::Master,
-        "m",
-    )
-    .unwrap();
+    let (server, instance, mut master) = served_over_shm();
     let mut haptic = Connection::connect(&format!("shm://{instance}"), Role::Haptic, "h").unwrap();
     master
         .send(&Command::ServoJp(joint(1, 0, 0.015, -0.5)))
@@ -260,15 +266,7 @@ fn the_haptic_loop_renders_the_drive_effort_of_the_pushed_wire() {
     use vesselsim_clients::connection::Connection;
     use vesselsim_clients::haptic::DeviceConfig;
     use vesselsim_clients::haptic_loop::{self, LoopOptions};
-    let instance = common::unique_instance();
-    let scene = scene();
-    let server = Server::start_with(&["--instance", &instance, "--scene", &scene]);
-    let mut master = Connection::connect(
-        &format!("shm://{instance}@{}", server.addr),
-        Role::Master,
-        "m",
-    )
-    .unwrap();
+    let (server, instance, mut master) = served_over_shm();
     // In at 50 mm/s from 5 mm: the tip meets the wall within the second.
     master
         .send(&Command::ServoJv(joint(1, 0, 0.05, 0.0)))
