@@ -179,6 +179,9 @@ pub enum Output {
     /// Every instrument's joints and effort at a tick (CRTK measured_js
     /// and measured_jf), on the contact stream of a scene with instruments.
     MeasuredJs(JointSample),
+    /// Every instrument's centreline with each displacement frame, in a
+    /// scene with instruments: what a renderer draws of them.
+    Instruments(InstrumentShapes),
     Scene(SceneDescription),
     State(StateReport),
     Stats(StepStats),
@@ -270,6 +273,22 @@ pub struct InstrumentReading {
     pub contacts: u32,
     /// The tip force is above the scene's `perforation_force_n`.
     pub perforation: bool,
+}
+
+/// The instruments' shapes at one tick, in the scene description's order.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct InstrumentShapes {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub instruments: Vec<Centreline>,
+}
+
+/// One instrument's inserted part: its nodes from the entry to the tip
+/// (m, f32 as displacements are) and its outer radius (m).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Centreline {
+    pub radius_m: f64,
+    pub points_m: Vec<[f32; 3]>,
 }
 
 /// An instrument as the scene declares it.

@@ -5,7 +5,9 @@
 //! take a timeout and hold the GIL while they wait (the connection's
 //! shared-memory ports are tied to the thread that opened them).
 
-use crate::outputs::{state_name, ContactSample, DisplacementFrame, JointSample, Scene};
+use crate::outputs::{
+    state_name, ContactSample, DisplacementFrame, InstrumentShapes, JointSample, Scene,
+};
 use crate::VesselsimError;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -258,6 +260,20 @@ impl Client {
         match self.conn()?.latest_joints().map_err(failed)? {
             Some(j) => Ok(Some(JointSample::new(py, &j)?)),
             None => Ok(None),
+        }
+    }
+
+    /// The instruments' next centrelines within `timeout_s`, or None (they
+    /// come with each displacement frame: subscribe to displacements).
+    #[pyo3(signature = (timeout_s=1.0))]
+    fn next_instruments(
+        &mut self,
+        py: Python<'_>,
+        timeout_s: f64,
+    ) -> PyResult<Option<InstrumentShapes>> {
+        match self.pump(timeout_s, |o| matches!(o, Output::Instruments(_)))? {
+            Some(Output::Instruments(s)) => Ok(Some(InstrumentShapes::new(py, s)?)),
+            _ => Ok(None),
         }
     }
 

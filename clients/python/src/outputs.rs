@@ -207,3 +207,44 @@ impl JointSample {
         )
     }
 }
+
+/// The instruments' centrelines at one step, in the scene's order: each a
+/// `(nodes, 3)` float32 array from the entry to the tip (m), and its
+/// outer radius (m).
+#[pyclass(frozen, get_all, module = "vesselsim")]
+pub struct InstrumentShapes {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub radius_m: Vec<f64>,
+    pub centrelines: Vec<Py<PyArray2<f32>>>,
+}
+
+impl InstrumentShapes {
+    pub fn new(py: Python<'_>, s: wire::InstrumentShapes) -> PyResult<Self> {
+        Ok(InstrumentShapes {
+            tick: s.tick,
+            sim_time_s: s.sim_time_s,
+            radius_m: s.instruments.iter().map(|c| c.radius_m).collect(),
+            centrelines: s
+                .instruments
+                .into_iter()
+                .map(|c| rows(py, c.points_m.into_iter().flatten().collect()))
+                .collect::<PyResult<_>>()?,
+        })
+    }
+}
+
+#[pymethods]
+impl InstrumentShapes {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let n: Vec<usize> = self
+            .centrelines
+            .iter()
+            .map(|c| {
+                use numpy::PyUntypedArrayMethods;
+                c.bind(py).shape()[0]
+            })
+            .collect();
+        format!("InstrumentShapes(tick={}, nodes={n:?})", self.tick)
+    }
+}

@@ -152,6 +152,14 @@ def test_a_master_pushes_and_turns_a_guidewire_and_reads_its_joints_and_effort()
             assert reached is not None, "the wire never reached its command"
             assert reached.state == "enabled"
             assert reached.tip_m.shape == (1, 3)
+            # The renderer's view: the centreline from the entry to the tip.
+            c.subscribe(displacements="surface", decimation=10)
+            shapes = c.next_instruments(timeout_s=2.0)
+            assert shapes is not None and len(shapes.centrelines) == 1
+            line = shapes.centrelines[0]
+            assert line.dtype == np.float32 and line.shape[1] == 3 and line.shape[0] >= 10
+            np.testing.assert_allclose(line[-1], reached.tip_m[0], atol=2e-3)
+            assert shapes.radius_m[0] == pytest.approx(0.889e-3 / 2)
             # Beyond the travel: refused, with the travel named.
             seq = c.servo_jp(0, 5.0, 0.0)
             errors = []

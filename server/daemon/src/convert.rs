@@ -9,8 +9,8 @@ use vesselsim::instrument::{JointCommand, Joints};
 use vesselsim::sim::Simulation;
 use vesselsim::tick::{PublishedSample, SimCommand, MAX_FORCE_NODES};
 use vesselsim_proto::messages::{
-    Command, ContactSample, ForceTarget, InstrumentReading, JointSample, ServerState, ServoCf,
-    ServoCp, ServoJoint,
+    Command, ContactSample, ForceTarget, InstrumentReading, InstrumentShapes, JointSample,
+    ServerState, ServoCf, ServoCp, ServoJoint,
 };
 use vesselsim_proto::session::SessionCommand;
 use vesselsim_proto::shm::{kind, ShmCommand, SHM_MAX_FORCE_NODES};
@@ -95,6 +95,26 @@ pub fn joint_sample_into(
             contacts: s.contacts as u32,
             perforation: trusted && s.perforation,
         };
+    }
+}
+
+/// The instruments' centrelines of the tick into `out` (preallocated to
+/// each one's longest: no allocation).
+pub fn shapes_into(sim: &Simulation, tick: u64, out: &mut InstrumentShapes) {
+    out.tick = tick;
+    out.sim_time_s = sim.time;
+    let Some(inv) = sim.instruments.as_deref() else {
+        return;
+    };
+    for (k, c) in out.instruments.iter_mut().enumerate() {
+        let rod = inv.deployed(k).rod();
+        c.radius_m = rod.radius(rod.nodes() - 1);
+        c.points_m.clear();
+        c.points_m.extend(
+            rod.positions()
+                .iter()
+                .map(|p| [p.x as f32, p.y as f32, p.z as f32]),
+        );
     }
 }
 

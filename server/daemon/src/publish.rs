@@ -121,6 +121,7 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
     let mut frames: Vec<StreamFrame> = Vec::new();
     let mut contact: Option<Encoded> = None;
     let mut joints: Option<Encoded> = None;
+    let mut shapes: Option<Encoded> = None;
     let mut state: Option<Encoded> = None;
     let mut stats: Option<Encoded> = None;
     let once = |slot: &mut Option<Encoded>, make: &dyn Fn() -> Output| {
@@ -136,6 +137,11 @@ fn publish(snap: &Snapshot, registry: &Registry, latest: &LatestStats, max_frame
             .as_ref()
             .is_some_and(|d| snap.tick.is_multiple_of(d.decimation.max(1) as u64));
         let (want_contact, want_state, want_stats) = (sub.contact, sub.state, sub.stats);
+        if due && !snap.shapes.instruments.is_empty() {
+            if let Some(bytes) = once(&mut shapes, &|| Output::Instruments(snap.shapes.clone())) {
+                offer(client, bytes);
+            }
+        }
         if due {
             if client.tx.capacity() == 0 {
                 client.dropped += 1;

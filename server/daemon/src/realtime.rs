@@ -10,7 +10,7 @@
 //! free), so the thread only ever copies into buffers made at start-up.
 
 use crate::config::RecoveryConfig;
-use crate::convert::{displacements_into, joint_sample_into, wire_sample, xyz};
+use crate::convert::{displacements_into, joint_sample_into, shapes_into, wire_sample, xyz};
 use crate::recorder::{RecordQueue, TickLog};
 use crate::shared::{Shared, MAX_COMMANDS_PER_TICK};
 use crate::shm::ShmPorts;
@@ -378,6 +378,7 @@ impl Ticks {
             out.state,
             &mut snap.joints,
         );
+        shapes_into(sim, out.tick, &mut snap.shapes);
         snap.stats = self.stats_due(shared, out.tick);
         if let Err(snap) = shared.ready.push(snap) {
             let _ = shared.free.push(snap);

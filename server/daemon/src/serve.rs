@@ -193,11 +193,21 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
     let n = sim.mesh.nodes().len();
     let recording = start_recorder(&cfg, &source, n)?;
     let visual_vertices = sim.visual.as_ref().map_or(0, |v| v.vertex_count());
-    let instruments = sim.instruments.as_deref().map_or(0, |i| i.len());
+    // Room for each instrument's longest centreline (every element of
+    // its whole length inserted).
+    let instrument_nodes: Vec<usize> = sim
+        .instruments
+        .as_deref()
+        .map(|inv| {
+            (0..inv.len())
+                .map(|k| inv.deployed(k).most_nodes())
+                .collect()
+        })
+        .unwrap_or_default();
     let shared = Shared::new(
         n,
         visual_vertices,
-        instruments,
+        &instrument_nodes,
         cfg.command_queue,
         SNAPSHOTS,
     );

@@ -7,7 +7,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::Arc;
 use vesselsim::tick::{Fault, SimCommand};
 use vesselsim_proto::messages::{
-    ContactSample, InstrumentReading, JointSample, ServerState, StepStats,
+    Centreline, ContactSample, InstrumentReading, InstrumentShapes, JointSample, ServerState,
+    StepStats,
 };
 
 /// Most commands applied in one tick (TCP and shared memory together);
@@ -29,6 +30,8 @@ pub struct Snapshot {
     pub contact: ContactSample,
     /// The instruments' joints and efforts (one reading per instrument).
     pub joints: JointSample,
+    /// The instruments' centrelines (each with room for its longest).
+    pub shapes: InstrumentShapes,
     /// The divergence caught in this tick and what recovery does about it.
     pub fault: Option<Fault>,
     /// Set once a second: the last second's step statistics.
@@ -62,10 +65,11 @@ impl Shared {
     pub fn new(
         nodes: usize,
         visual_vertices: usize,
-        instruments: usize,
+        instrument_nodes: &[usize],
         command_queue: usize,
         snapshots: usize,
     ) -> Arc<Self> {
+        let instruments = instrument_nodes.len();
         let free = ArrayQueue::new(snapshots);
         for _ in 0..snapshots {
             let _ = free.push(Box::new(Snapshot {
@@ -78,6 +82,16 @@ impl Shared {
                 joints: JointSample {
                     instruments: vec![InstrumentReading::default(); instruments],
                     ..JointSample::default()
+                },
+                shapes: InstrumentShapes {
+                    instruments: instrument_nodes
+                        .iter()
+                        .map(|&n| Centreline {
+                            radius_m: 0.0,
+                            points_m: Vec::with_capacity(n),
+                        })
+                        .collect(),
+                    ..InstrumentShapes::default()
                 },
                 fault: None,
                 stats: None,

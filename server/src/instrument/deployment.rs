@@ -40,6 +40,12 @@ pub struct JointEffort {
     pub torque: Real,
 }
 
+/// Nodes of an instrument of `length` wholly inserted in elements of
+/// `element_length`, with room for the entry's split.
+fn most_nodes(length: Real, element_length: Real) -> usize {
+    (length / element_length).ceil() as usize + 3
+}
+
 /// One instrument in the vessel.
 #[derive(Debug, Clone)]
 pub struct Deployed {
@@ -107,7 +113,7 @@ impl Deployed {
             element_length,
             elements,
         );
-        rod.reserve((spec.length / element_length).ceil() as usize + 3);
+        rod.reserve(most_nodes(spec.length, element_length));
         rod.clamp(0);
         let frame = rod.orientations()[0];
         Ok(Deployed {
@@ -132,6 +138,12 @@ impl Deployed {
 
     pub fn rod(&self) -> &Rod {
         &self.rod
+    }
+
+    /// The most nodes the rod can have: every element of its whole length
+    /// inserted (storage is reserved for them).
+    pub fn most_nodes(&self) -> usize {
+        most_nodes(self.spec.length, self.element_length)
     }
 
     pub fn spec(&self) -> &InstrumentSpec {

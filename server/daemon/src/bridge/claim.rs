@@ -276,7 +276,7 @@ mod tests {
             rest_positions: vec![[0.0; 3]; 4],
             surface_nodes: vec![0, 1, 2, 3],
         };
-        let shared = crate::shared::Shared::new(4, 0, 0, 16, 1);
+        let shared = crate::shared::Shared::new(4, 0, &[], 16, 1);
         let control = Control::new(MasterPolicy::Refuse, crate::control::MASTER_SILENCE);
         let path = Arc::new(CommandPath::new(limits, scene, control, shared));
         Leases::new(

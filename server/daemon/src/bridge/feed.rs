@@ -126,7 +126,7 @@ mod tests {
         // tick's change finds it full.
         let (tx, rx) = sync_channel(1);
         let mut feed = BridgeFeed::new(tx, 1000.0, 1.0);
-        let shared = crate::shared::Shared::new(4, 0, 0, 1, 1);
+        let shared = crate::shared::Shared::new(4, 0, &[], 1, 1);
         let mut snap = shared.free.pop().expect("one snapshot");
         snap.state = ServerState::Enabled;
         feed.offer(&snap);

@@ -97,6 +97,37 @@ fn the_master_pushes_and_turns_the_wire_and_the_haptic_stream_carries_its_joints
     assert!(r.tip_m.iter().all(|c| c.is_finite()));
     let dir = (r.tip_direction.iter().map(|c| c * c).sum::<f64>()).sqrt();
     assert!((dir - 1.0).abs() < 1e-9);
+    // A renderer gets the centreline with its frames: the entry to the
+    // tip, 2 mm elements over 30 mm, the wire's radius.
+    let (mut renderer, _) = Client::hello(&server.addr, Role::Renderer);
+    renderer.send(&Command::Subscribe(Subscribe {
+        displacements: Some(DisplacementStream {
+            decimation: 5,
+            nodes: NodeSet::Surface,
+        }),
+        contact: false,
+        state: false,
+        stats: false,
+    }));
+    let shapes = renderer.until(200, |o| match o {
+        Output::Instruments(s) => Some(s),
+        _ => None,
+    });
+    let line = &shapes.instruments[0];
+    assert!((line.radius_m - 0.4445e-3).abs() < 1e-12);
+    assert!(
+        (15..=17).contains(&line.points_m.len()),
+        "{} nodes",
+        line.points_m.len()
+    );
+    let tip = line.points_m[line.points_m.len() - 1];
+    for k in 0..3 {
+        assert!(
+            (tip[k] as f64 - r.tip_m[k]).abs() < 1e-3,
+            "{tip:?} against {:?}",
+            r.tip_m
+        );
+    }
     // Rates: pull back at 10 mm/s.
     master.send(&Command::ServoJv(joint(2, 0, -0.01, 0.0)));
     let pulled = haptic.until(5000, |o| match o {
