@@ -276,7 +276,7 @@ pub fn run(
 /// Instrument `k`'s drive effort from the newest joint sample, as the
 /// device renders it: the axial force cut to the device's maximum, the
 /// torque as it is; zero for a sample that is stale, from a fault, or
-/// missing.
+/// missing; an error for an instrument the scene does not have.
 fn render_effort(
     conn: &mut Connection,
     k: usize,
@@ -290,7 +290,12 @@ fn render_effort(
         return Ok([0.0; 2]);
     };
     let Some(r) = j.instruments.get(k) else {
-        return Ok([0.0; 2]);
+        // Rendering zero for an instrument the scene lacks would look like
+        // a wire meeting nothing.
+        return Err(ClientError::Unsupported(format!(
+            "--instrument {k}: the served scene has {} instrument(s)",
+            j.instruments.len()
+        )));
     };
     let age_ns = now_ns.saturating_sub(j.step_end_unix_ns);
     if *last_tick != Some(j.tick) {

@@ -146,8 +146,9 @@ pub struct JointReplay<'a> {
 }
 
 impl<'a> JointReplay<'a> {
-    /// Every instrument of the trace must be one of the scene's; the
-    /// message names the first that is not and those the scene has.
+    /// Every instrument of the trace must be one of the scene's, and every
+    /// insertion within its travel; the message names the first that is
+    /// not (and the scene's instruments, or the travel).
     pub fn new(trace: &'a JointTrace, sim: &Simulation) -> Result<JointReplay<'a>, String> {
         let Some(inv) = sim.instruments.as_deref() else {
             return Err("the scene has no [[instrument]] for a joint trace to drive".into());
@@ -165,7 +166,21 @@ impl<'a> JointReplay<'a> {
                     )
                 })
             })
-            .collect::<Result<_, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?;
+        // The served path refuses a servo_jp beyond the travel (the
+        // daemon's command check, by the same JointLimits); a replay must
+        // not clamp it silently either.
+        for &(c, k) in &columns {
+            let limits = inv.setups[k].limits;
+            for s in &trace.samples {
+                limits.check_insertion(s.joints[c].0).map_err(|m| {
+                    format!(
+                        "instrument \"{}\" at t = {} s: {m}",
+                        trace.instruments[c], s.t
+                    )
+                })?;
+            }
+        }
         Ok(JointReplay { trace, columns })
     }
 

@@ -130,8 +130,9 @@ fn the_wall_gives_under_the_wire_and_carries_what_the_wire_feels() {
         (wall_normal / rod_normal - 1.0).abs() < 0.05,
         "wall {wall_normal} N against the wire's {rod_normal} N"
     );
-    // And the drive feels the wall: pushing in, the axial force is > 0.
-    assert!(inv.samples()[0].effort.force.is_finite());
+    // And the drive feels the wall: held pushed in, it pushes (> 0).
+    let push = inv.samples()[0].effort.force;
+    assert!(push > 0.0, "the drive's axial force {push} N");
 }
 
 #[test]
@@ -176,6 +177,15 @@ fn a_joint_trace_naming_an_instrument_the_scene_lacks_is_refused_by_name() {
     let trace = vesselsim_io::joint_trace::parse(Path::new("j.csv"), text).unwrap();
     let e = JointReplay::new(&trace, &sim).unwrap_err();
     assert!(e.contains("\"catheter\"") && e.contains("wire"), "{e}");
+    // Beyond the travel (the scene's 1.5 m wire from a quarter element):
+    // refused as the served servo_jp is, not clamped.
+    let text = "t,wire.insertion,wire.rotation\n0,0.01,0\n1,1.6,0\n";
+    let trace = vesselsim_io::joint_trace::parse(Path::new("j.csv"), text).unwrap();
+    let e = JointReplay::new(&trace, &sim).unwrap_err();
+    assert!(
+        e.contains("t = 1 s") && e.contains("the joint's travel"),
+        "{e}"
+    );
 }
 
 /// A scene's error for one edit of the guidewire table.

@@ -333,6 +333,21 @@ fn the_haptic_loop_renders_the_drive_effort_of_the_pushed_wire() {
     assert!(efforts.iter().all(|e| e[0].abs() <= 0.05));
     assert!(report.max_axial_force_n > 0.0, "{report:?}");
     assert!(report.joint_latency_us.p50 < 50_000.0, "{report:?}");
+    // An instrument the scene lacks is an error, not a silent zero.
+    let e = haptic_loop::run(
+        &mut haptic,
+        &device,
+        &LoopOptions {
+            rate_hz: 1000.0,
+            duration_s: 0.3,
+            physics_hz: 1000.0,
+            instrument: Some(5),
+        },
+        None,
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("has 1 instrument"), "{e}");
     drop((master, haptic));
     std::thread::sleep(Duration::from_millis(10));
     assert!(server.terminate().success());
