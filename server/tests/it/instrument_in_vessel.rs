@@ -143,19 +143,7 @@ fn a_recorded_push_and_turn_replays_bit_identically_with_every_value_finite() {
     .unwrap();
     let run = || {
         let mut sim = carotid_wire(|t| t);
-        let replay = JointReplay::new(&trace, &sim).unwrap();
-        let steps = (trace.duration() / sim.dt()).round() as u64;
-        let report = run_replaying(
-            "carotid_guidewire",
-            &mut sim,
-            RunLimits {
-                steps,
-                until_static: None,
-            },
-            None,
-            Some(&replay),
-            |_| {},
-        );
+        let report = replay_whole(&mut sim, &trace, "carotid_guidewire");
         (report, sim.instruments.as_deref().unwrap().samples()[0])
     };
     let (a, sa) = run();
@@ -345,6 +333,27 @@ element_length = 0.002
     }
 }
 
+/// The batch run of `sim` over the whole of `trace`, its joints replayed.
+fn replay_whole(
+    sim: &mut Simulation,
+    trace: &vesselsim::joint_trace::JointTrace,
+    name: &str,
+) -> vesselsim::batch::BatchReport {
+    let replay = JointReplay::new(trace, sim).unwrap();
+    let steps = (trace.duration() / sim.dt()).round() as u64;
+    run_replaying(
+        name,
+        sim,
+        RunLimits {
+            steps,
+            until_static: None,
+        },
+        None,
+        Some(&replay),
+        |_| {},
+    )
+}
+
 /// The centres of the carotid wall's two branch rims (rim_1, rim_2).
 fn branch_rims() -> [Vec3; 2] {
     let sim = carotid_wire(|t| t);
@@ -370,19 +379,7 @@ fn navigate(mut sim: Simulation, file: &str, branch: usize, rims: &[Vec3; 2]) {
             .join(file),
     )
     .unwrap();
-    let replay = JointReplay::new(&trace, &sim).unwrap();
-    let steps = (trace.duration() / sim.dt()).round() as u64;
-    let report = run_replaying(
-        file,
-        &mut sim,
-        RunLimits {
-            steps,
-            until_static: None,
-        },
-        None,
-        Some(&replay),
-        |_| {},
-    );
+    let report = replay_whole(&mut sim, &trace, file);
     assert!(report.finite, "{file}: {:?}", report.failure);
     assert!(
         report.max_displacement_m > 1e-4,
