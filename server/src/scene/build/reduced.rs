@@ -224,12 +224,15 @@ fn cache_key(
 }
 
 /// The fine scene: the scene on `[reduced.fine]`'s mesh, without what only
-/// the coarse side has (tool, visual, probes), solved directly.
+/// the coarse side has (tool, instruments, visual, probes), solved directly.
 fn fine_scene(origin: &str, cfg: &SceneConfig, r: &ReducedConfig) -> (String, SceneConfig) {
     let mut fine_cfg = cfg.clone();
     fine_cfg.mesh = r.fine.clone();
     fine_cfg.reduced = None;
     fine_cfg.tool = None;
+    // The instruments step against the coarse wall the model is shown on;
+    // built on the fine mesh too they were only work thrown away.
+    fine_cfg.instrument.clear();
     fine_cfg.visual = None;
     fine_cfg.probe.clear();
     fine_cfg.solver.linear = LinearSolverKind::Cholesky;
