@@ -10,7 +10,8 @@
 //! node's new place ([`ContactSet`], solved in the wall's implicit step
 //! as the tool's contacts are), its depth the one whose penalty is the
 //! force the rod felt, so the wall starts the step with exactly the
-//! force the rod met and relieves it as it gives. Nothing is exchanged
+//! force the rod met and relieves it as it gives (a reduced wall adds no
+//! series dent to these contacts: [`ContactSet::from_deformable`]). Nothing is exchanged
 //! as an explicit spring: with the penalty `k`, a wall of stiffness
 //! `k_w` and a rod of `k_r` at the contact, the exchange of one tick to
 //! the next is a contraction by `k² / ((k + k_w)(k + k_r))` < 1 (quasi-
@@ -162,7 +163,7 @@ impl InVessel {
             params,
             surface: wall.surface,
             inside: wall.inside,
-            wall: ContactSet::new(wall.law),
+            wall: ContactSet::from_deformable(wall.law),
             friction: vec![Vec3::zeros(); wall.nodes],
             samples: vec![InstrumentSample::default(); setups.len()],
             scratch,

@@ -188,6 +188,11 @@ pub struct ContactSet {
     eta: Vec<Real>,
     /// Contacts found beyond [`MAX_CONTACTS`] in the last detection.
     pub dropped: usize,
+    /// Whether a reduced wall puts the dent its basis does not hold in
+    /// series with the penalty ([`ContactPoint::wall_compliance`]). True
+    /// for the rigid tool, whose contacts the wall's step finds itself;
+    /// false for [`ContactSet::from_deformable`].
+    pub dent_in_series: bool,
 }
 
 impl ContactSet {
@@ -198,6 +203,21 @@ impl ContactSet {
             lambda: vec![0.0; MAX_CONTACTS],
             eta: vec![0.0; MAX_CONTACTS],
             dropped: 0,
+            dent_in_series: true,
+        }
+    }
+
+    /// The contacts of a body that stepped against the wall's surface as
+    /// the wall's model holds it (an instrument's nodes), each at the
+    /// depth whose penalty is the force the body met. The wall must take
+    /// back that same force: a series dent would hand it a fraction of it
+    /// (a tenth on the reduced carotid) for a dent the body never saw, so
+    /// the two would not be action and reaction, and the exchange grew
+    /// into a 50 Hz oscillation of the wall that the guard refused.
+    pub fn from_deformable(law: PenaltyLaw) -> Self {
+        ContactSet {
+            dent_in_series: false,
+            ..ContactSet::new(law)
         }
     }
 

@@ -96,7 +96,25 @@ fn assert_in_lumen(sim: &Simulation, label: &str) {
 
 #[test]
 fn the_wall_gives_under_the_wire_and_carries_what_the_wire_feels() {
-    let mut sim = carotid_wire(without_pulse);
+    wall_carries_what_the_wire_feels(carotid_wire(without_pulse));
+}
+
+/// The same in the reduced wall, whose contacts with the tool carry the
+/// dent its basis misses in series: the wire's must not (the wire met the
+/// wall as the basis holds it), or the wall takes a tenth of the force
+/// the wire feels, and a guidewire in a catheter pushed along the
+/// carotid set the wall ringing until the guard refused it.
+#[test]
+fn the_reduced_wall_carries_what_the_wire_feels() {
+    let path = scenes().join("carotid_guidewire_reduced.toml");
+    let text = without_pulse(std::fs::read_to_string(&path).unwrap());
+    let sim =
+        vesselsim::scene::build(&path.display().to_string(), &text, &SceneDir::of(&path)).unwrap();
+    assert_eq!(sim.info.integrator, "modal-euler");
+    wall_carries_what_the_wire_feels(sim);
+}
+
+fn wall_carries_what_the_wire_feels(mut sim: Simulation) {
     // In far enough to lie on the wall past the bifurcation's turn, then
     // held until the exchange settles.
     push(

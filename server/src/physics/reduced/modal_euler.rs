@@ -489,7 +489,7 @@ impl ModalEuler {
     /// keeps its own dent `C_aa`.
     fn set_wall_compliance(&mut self, contacts: &mut ContactSet) {
         let m = contacts.len();
-        if m == 0 || self.model.touchable.is_empty() {
+        if m == 0 || self.model.touchable.is_empty() || !contacts.dent_in_series {
             return;
         }
         let k = contacts.law.stiffness;
