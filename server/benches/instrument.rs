@@ -7,7 +7,8 @@
 //! touching the wall. Single thread.
 //!
 //! With the argument `cantilever` it times the elastica's cantilever
-//! instead, for `rod_vs_mujoco.py` (see [`cantilever`]).
+//! instead, and with `tube` the wire pushed round a rigid bend, for
+//! `rod_vs_mujoco.py` (see [`cantilever`] and [`tube`]).
 //!
 //! Percentiles are what a 1 kHz loop needs (a step over 1 ms is a missed
 //! tick), so this harness times each step itself rather than criterion's
@@ -17,8 +18,9 @@ use std::time::Instant;
 
 use nalgebra::Vector6;
 use vesselsim::instrument::{
-    AgainstLumen, BentTube, ContactStiffness, DeadLoad, InstrumentSpec, LumenContact, PreShape,
-    Rod, RodEuler, RodIntegration, RodMaterial, Section,
+    AgainstLumen, BentTube, ContactStiffness, DeadLoad, Deployed, InstrumentSpec, Introducer,
+    Joints, Lumen, LumenContact, PreShape, Rod, RodEuler, RodIntegration, RodMaterial, Section,
+    Unloaded,
 };
 use vesselsim::{Real, Vec3};
 
@@ -152,6 +154,82 @@ fn cantilever() {
     }
 }
 
+/// `tube`: the same wire pushed round a rigid, frictionless 90° bend
+/// (`BentTube`: a 2 mm lumen radius, a 20 mm bend radius, the introducer
+/// on the axis 10 mm before the bend, pointing along it), from 10 mm to
+/// 50 mm in at 50 mm/s, then held for 1.2 s with mass damping 50 1/s
+/// (2,000 steps of 1 ms; settled well before the end): one JSON line per
+/// element count with the settled tip (m), the deepest node in the wall
+/// (m) and the steps per second, the problem's numbers echoed so that
+/// `rod_vs_mujoco.py`, which builds MuJoCo's tube and solves the rigid
+/// answer itself, can check it is the same problem. Contact 10⁵ N/m a
+/// node, as the stability grid's wire in its bend.
+fn tube() {
+    let (length, lead, bend, lumen) = (0.05, 0.01, 0.02, 2e-3);
+    let tube = BentTube {
+        lumen_radius: lumen,
+        bend_radius: bend,
+        angle: std::f64::consts::FRAC_PI_2,
+        lead_in: lead,
+        lead_out: 0.1,
+    };
+    let introducer = Introducer {
+        entry: tube.centreline(0.0).0,
+        direction: Vec3::x(),
+    };
+    let contact = ContactStiffness {
+        normal: 1e5,
+        tangential: 1e5,
+        onset: 5e-5,
+    };
+    let (start, speed, hold) = (0.01, 0.05, 1200);
+    for elements in [5, 10, 20, 40, 80] {
+        let h = length / elements as Real;
+        let spec = nitinol_wire(length, 0.0);
+        let mut d = Deployed::new(spec, introducer, h, start, contact).expect("deployed");
+        let mut params = RodIntegration::new(1e-3);
+        params.mass_damping = 50.0;
+        let push = ((length - start) / (speed * params.dt)).round() as usize;
+        let started = Instant::now();
+        let mut unconverged = 0;
+        for step in 1..=push + hold {
+            let joints = Joints {
+                insertion: (start + speed * params.dt * step as Real).min(length),
+                rotation: 0.0,
+            };
+            let report = d
+                .step(joints, &params, &tube, &mut Unloaded)
+                .expect("the step stands");
+            unconverged += usize::from(!report.converged);
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let (tip, _) = d.tip();
+        let rod = d.rod();
+        let deepest = rod
+            .positions()
+            .iter()
+            .filter_map(|p| tube.wall_near(p, rod.radius(0), 0.0))
+            .map(|w| w.depth)
+            .fold(0.0, Real::max);
+        let fastest = rod
+            .velocities()
+            .iter()
+            .map(|v| v.norm())
+            .fold(0.0, Real::max);
+        println!(
+            "{{\"code\": \"vesselsim\", \"elements\": {}, \"nodes\": {}, \"tip\": [{}, {}, {}], \"deepest_m\": {deepest:e}, \"steps_per_s\": {}, \"largest_speed_m_per_s\": {fastest:e}, \"unconverged_steps\": {unconverged}, \"problem\": {{\"length\": {length}, \"lead\": {lead}, \"bend_radius\": {bend}, \"lumen_radius\": {lumen}, \"dt\": {}, \"steps\": {}}}}}",
+            rod.nodes() - 1,
+            rod.nodes(),
+            tip.x,
+            tip.y,
+            tip.z,
+            (push + hold) as f64 / seconds,
+            params.dt,
+            push + hold
+        );
+    }
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; any other argument filters by name.
     let filter: Vec<String> = std::env::args()
@@ -160,6 +238,10 @@ fn main() {
         .collect();
     if filter.iter().any(|f| f == "cantilever") {
         cantilever();
+        return;
+    }
+    if filter.iter().any(|f| f == "tube") {
+        tube();
         return;
     }
     for r in [
