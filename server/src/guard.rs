@@ -156,6 +156,9 @@ impl Guard {
         contact: Option<&ToolContact>,
     ) -> Result<(), Divergence> {
         self.check_state(mesh, state)?;
+        if let Some(element) = report.inverted_element {
+            return Err(Divergence::Inverted { element });
+        }
         if !(report.worst_residual <= MAX_RELATIVE_RESIDUAL) {
             return Err(Divergence::Solver {
                 residual: report.worst_residual,
@@ -191,10 +194,32 @@ impl Guard {
                         return Err(Divergence::Inverted { element: e });
                     }
                 }
+                if let Some(mids) = &m.mid_edges {
+                    check_quadratic(&m.tets, mids, &state.x)?;
+                }
             }
         }
         Ok(())
     }
+}
+
+/// A quadratic element can fold inside while its corners' tetrahedron
+/// stands (a mid-edge node pushed across): every element's `det J` at its
+/// quadrature points, where its energy is measured, must stay positive.
+fn check_quadratic(tets: &[[usize; 4]], mids: &[[usize; 6]], x: &[Vec3]) -> Result<(), Divergence> {
+    for (e, (c, m)) in tets.iter().zip(mids).enumerate() {
+        let mut p = [Vec3::zeros(); 10];
+        for a in 0..4 {
+            p[a] = x[c[a]];
+        }
+        for a in 0..6 {
+            p[4 + a] = x[m[a]];
+        }
+        if crate::mesh::tet10_shape::quadrature(&p).is_err() {
+            return Err(Divergence::Inverted { element: e });
+        }
+    }
+    Ok(())
 }
 
 /// The contact sample is finite and its depth one a tool can have.
@@ -256,5 +281,46 @@ mod tests {
         // Caught by the speed bound or an inversion before any NaN: the
         // bound is what makes the check "within the step it happens".
         assert!(!matches!(d, super::Divergence::NonFinite { .. }), "{d}");
+    }
+
+    /// A quadratic element whose mid-edge node is pushed past the far
+    /// corner folds inside while its corners' tetrahedron stands: the
+    /// guard refuses it by its quadrature points, naming it.
+    #[test]
+    fn a_quadratic_element_folded_inside_is_refused_though_its_corners_stand() {
+        use crate::mesh::{Mesh, TetMesh};
+        use crate::physics::integrate::StepReport;
+        use crate::physics::system::State;
+        use crate::Vec3;
+        let corners = [Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z()];
+        let mut nodes = corners.to_vec();
+        for [i, j] in crate::mesh::quadratic::MID_EDGES {
+            nodes.push((corners[i] + corners[j]) * 0.5);
+        }
+        let element: [usize; 10] = std::array::from_fn(|a| a);
+        let mesh = Mesh::Tet(TetMesh::quadratic(nodes.clone(), &[element]));
+        let mut state = State {
+            x: nodes.clone(),
+            v: vec![Vec3::zeros(); 10],
+        };
+        let guard = super::Guard::new(&state, super::GuardSettings::default());
+        let report = StepReport::default();
+        assert_eq!(guard.check(&mesh, &state, &report, None), Ok(()));
+        state.x[4] = Vec3::new(1.4, 0.0, 0.0);
+        assert!(crate::mesh::tet_mesh_volume(&state.x, [0, 1, 2, 3]) > 0.0);
+        assert_eq!(
+            guard.check(&mesh, &state, &report, None),
+            Err(super::Divergence::Inverted { element: 0 })
+        );
+        // And a field's tangent that could not be formed refuses the step.
+        let faulted = StepReport {
+            inverted_element: Some(0),
+            ..StepReport::default()
+        };
+        state.x[4] = nodes[4];
+        assert_eq!(
+            guard.check(&mesh, &state, &faulted, None),
+            Err(super::Divergence::Inverted { element: 0 })
+        );
     }
 }

@@ -52,6 +52,12 @@ impl MechanicalSystem {
         }
     }
 
+    /// The first element a field could not form its tangent for in this
+    /// step ([`ForceField::inverted_element`]).
+    pub fn inverted_element(&self) -> Option<usize> {
+        self.fields.iter().find_map(|f| f.inverted_element())
+    }
+
     /// After an accepted step ending at `x` (fields with a memory advance it).
     pub fn commit(&mut self, x: &[Vec3]) {
         for f in &mut self.fields {

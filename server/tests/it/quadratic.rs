@@ -38,7 +38,7 @@ fn tube(around: usize, through: usize, order: u8) -> TetMesh {
 fn field(m: &TetMesh, l: Lame) -> (Box<dyn ForceField>, BlockCsr) {
     let pattern = BlockCsr::from_edges(m.nodes.len(), &m.edges());
     let ff: Box<dyn ForceField> = match m.order() {
-        2 => Box::new(FemLinearTet10::new(&m.nodes, &m.elements10(), l, &pattern)),
+        2 => Box::new(FemLinearTet10::new(&m.nodes, &m.elements10(), l, &pattern).unwrap()),
         _ => Box::new(FemLinearTet::new(&m.nodes, &m.tets, l, &pattern)),
     };
     (ff, pattern)
@@ -366,17 +366,13 @@ fn non_linear_quadratic_forces_and_tangents_match_finite_differences_and_ignore_
     let models: [(&str, Box<dyn ForceField>); 2] = [
         (
             "fem-corotational",
-            Box::new(FemCorotationalTet10::new(
-                &m.nodes,
-                &e10,
-                lame(0.45),
-                &pattern,
-                false,
-            )),
+            Box::new(
+                FemCorotationalTet10::new(&m.nodes, &e10, lame(0.45), &pattern, false).unwrap(),
+            ),
         ),
         (
             "fem-stvk",
-            Box::new(StvkTet10::new(&m.nodes, &e10, lame(0.45), &pattern)),
+            Box::new(StvkTet10::new(&m.nodes, &e10, lame(0.45), &pattern).unwrap()),
         ),
     ];
     let rot = nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::FRAC_PI_3);

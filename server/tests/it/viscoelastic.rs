@@ -264,6 +264,7 @@ fn the_viscoelastic_fields_match_finite_differences_with_a_memory() {
     let m2 = TetMesh::quadratic(nodes, &quadratic::elements10(&m.tets, &mids));
     let p2 = BlockCsr::from_edges(m2.nodes.len(), &m2.edges());
     let quadratic_field = FemCorotationalTet10::new(&m2.nodes, &m2.elements10(), lame, &p2, false)
+        .unwrap()
         .with_prony(&terms, 1e-3);
     let cases: Vec<(Box<dyn ForceField>, &TetMesh, &BlockCsr)> = fields
         .into_iter()

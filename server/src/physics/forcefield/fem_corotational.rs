@@ -34,6 +34,8 @@
 //! system symmetric positive definite, at an error of the rotation in one
 //! step times the memory's stress.
 
+use std::cell::Cell;
+
 use super::polar::rotation;
 use super::rotated_memory::RotatedMemory;
 use super::{simplex_slots, FemLinear, ForceField, PronyTerm, SimplexShape};
@@ -51,6 +53,8 @@ pub struct FemCorotational<const N: usize> {
     lame: PerElement<Lame>,
     frozen: bool,
     memory: Option<RotatedMemory>,
+    /// The first element whose tangent had no inverse this step.
+    inverted: Cell<Option<usize>>,
 }
 
 pub type FemCorotationalTet = FemCorotational<4>;
@@ -72,6 +76,7 @@ impl FemCorotational<4> {
             lame: lame.into(),
             frozen,
             memory: None,
+            inverted: Cell::new(None),
         }
     }
 }
@@ -97,6 +102,7 @@ impl FemCorotational<3> {
             lame: lame.into(),
             frozen,
             memory: None,
+            inverted: Cell::new(None),
         }
     }
 }
@@ -199,9 +205,12 @@ impl<const N: usize> ForceField for FemCorotational<N> {
             }
             let (_, r, s, n, len) = self.kinematics(e, x);
             let tr_s = s.trace();
-            let inv = (Mat3::identity() * tr_s - s)
-                .try_inverse()
-                .unwrap_or_else(Mat3::zeros);
+            let Some(inv) = (Mat3::identity() * tr_s - s).try_inverse() else {
+                // Inverted or flat: no tangent, and the step is refused
+                // naming the element.
+                self.inverted.set(self.inverted.get().or(Some(e)));
+                continue;
+            };
             let v = shape.measure * scale;
             // Triangles: the normal's derivative, dn = (I − n nᵀ) dN / |N|,
             // with dN = δ × (e1 − e2), δ × e2, e1 × δ for corners 0, 1, 2.
@@ -254,9 +263,14 @@ impl<const N: usize> ForceField for FemCorotational<N> {
     }
 
     fn begin_step(&mut self, h: Real) {
+        self.inverted.set(None);
         if let Some(m) = &mut self.memory {
             m.set_step(h);
         }
+    }
+
+    fn inverted_element(&self) -> Option<usize> {
+        self.inverted.get()
     }
 
     fn commit(&mut self, x: &[Vec3]) {

@@ -58,6 +58,15 @@ pub trait ForceField: Send {
 
     /// Back to rest: a field with a memory forgets it.
     fn reset_memory(&mut self) {}
+
+    /// The first element whose tangent could not be formed since the
+    /// step began (a corotational element whose stretch `tr(S) I − S` has
+    /// no inverse: inverted or flat at a point), so that the step is
+    /// refused naming it rather than assembled with a zero block. None for
+    /// fields whose tangent always exists.
+    fn inverted_element(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// Block slots of one element's node pairs in a [`BlockCsr`], looked up

@@ -14,6 +14,8 @@
 //! [`crate::mesh::tet10_shape`]; the cost of the 14-point rule is paid
 //! once, when the linear model's stiffness is integrated.
 
+use std::cell::Cell;
+
 use super::rotated_memory::RotatedMemory;
 use super::ForceField;
 use super::PronyTerm;
@@ -70,29 +72,25 @@ impl FemLinearTet10 {
         elements: &[[usize; 10]],
         lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
-    ) -> Self {
-        let lame = lame.into();
-        let blocks = elements
-            .iter()
-            .enumerate()
-            .map(|(e, t)| element_stiffness(&t.map(|i| rest[i]), lame.at(e)))
-            .collect();
-        FemLinearTet10 {
+    ) -> Result<Self, FoldedElement> {
+        let blocks = rest_stiffness(rest, elements, &lame.into())?;
+        Ok(FemLinearTet10 {
             rest: rest.to_vec(),
             elements: elements.to_vec(),
             blocks,
             slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
-        }
+        })
     }
 }
 
 /// `K_ab = Σ_q w_q (λ g_a g_bᵀ + μ g_b g_aᵀ + μ (g_a · g_b) I)`, the
 /// blocks of `∫ ε(u) : C : ε(v)`, with `g = ∇N` at the point.
-pub fn element_stiffness(p: &[Vec3; 10], lame: Lame) -> [[Mat3; 10]; 10] {
+///
+/// An element that folds (`det J ≤ 0` at a quadrature point) has no
+/// stiffness: the smallest `det J` is returned instead.
+pub fn element_stiffness(p: &[Vec3; 10], lame: Lame) -> Result<[[Mat3; 10]; 10], Real> {
     let mut k = [[Mat3::zeros(); 10]; 10];
-    let Ok(points) = quadrature(p) else {
-        return k;
-    };
+    let points = quadrature(p)?;
     for q in &points {
         for a in 0..10 {
             let ga = q.grad[a];
@@ -105,7 +103,7 @@ pub fn element_stiffness(p: &[Vec3; 10], lame: Lame) -> [[Mat3; 10]; 10] {
             }
         }
     }
-    k
+    Ok(k)
 }
 
 impl ForceField for FemLinearTet10 {
@@ -166,6 +164,8 @@ pub struct FemCorotationalTet10 {
     /// A viscoelastic wall's memory, one strain point per quadrature
     /// point (element `e`'s point `q` is `e · POINTS + q`).
     memory: Option<RotatedMemory>,
+    /// The first element whose tangent had no inverse this step.
+    inverted: Cell<Option<usize>>,
 }
 
 impl FemCorotationalTet10 {
@@ -183,19 +183,15 @@ impl FemCorotationalTet10 {
         lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
         frozen: bool,
-    ) -> Self {
+    ) -> Result<Self, FoldedElement> {
         let lame = lame.into();
-        let points = rest_points(rest, elements);
+        let points = rest_points(rest, elements)?;
         let rest_blocks = if frozen {
-            elements
-                .iter()
-                .enumerate()
-                .map(|(e, t)| element_stiffness(&t.map(|i| rest[i]), lame.at(e)))
-                .collect()
+            rest_stiffness(rest, elements, &lame)?
         } else {
             Vec::new()
         };
-        FemCorotationalTet10 {
+        Ok(FemCorotationalTet10 {
             elements: elements.to_vec(),
             points,
             rest_blocks,
@@ -203,7 +199,8 @@ impl FemCorotationalTet10 {
             lame,
             frozen,
             memory: None,
-        }
+            inverted: Cell::new(None),
+        })
     }
 
     /// `F`, `R` and `S = Rᵀ F` at quadrature point `q` of positions `p`.
@@ -279,9 +276,12 @@ impl ForceField for FemCorotationalTet10 {
             for q in points {
                 let (_, r, s) = Self::kinematics(q, &p);
                 let tr_s = s.trace();
-                let inv = (Mat3::identity() * tr_s - s)
-                    .try_inverse()
-                    .unwrap_or_else(Mat3::zeros);
+                let Some(inv) = (Mat3::identity() * tr_s - s).try_inverse() else {
+                    // Inverted or flat at this point: no tangent, and the
+                    // step is refused naming the element.
+                    self.inverted.set(self.inverted.get().or(Some(el)));
+                    continue;
+                };
                 let v = q.weight * scale;
                 for j in 0..10 {
                     let gj = q.grad[j];
@@ -319,9 +319,14 @@ impl ForceField for FemCorotationalTet10 {
     }
 
     fn begin_step(&mut self, h: Real) {
+        self.inverted.set(None);
         if let Some(m) = &mut self.memory {
             m.set_step(h);
         }
+    }
+
+    fn inverted_element(&self) -> Option<usize> {
+        self.inverted.get()
     }
 
     fn commit(&mut self, x: &[Vec3]) {
@@ -365,13 +370,13 @@ impl StvkTet10 {
         elements: &[[usize; 10]],
         lame: impl Into<PerElement<Lame>>,
         pattern: &BlockCsr,
-    ) -> Self {
-        StvkTet10 {
+    ) -> Result<Self, FoldedElement> {
+        Ok(StvkTet10 {
             elements: elements.to_vec(),
-            points: rest_points(rest, elements),
+            points: rest_points(rest, elements)?,
             slots: elements.iter().map(|t| slots10(pattern, t)).collect(),
             lame: lame.into(),
-        }
+        })
     }
 
     /// `F`, the Green strain and the second Piola stress at a point of a
@@ -385,18 +390,56 @@ impl StvkTet10 {
     }
 }
 
-/// Every element's quadrature points at rest (validated meshes only: an
-/// element that folds gets zero weights rather than a panic).
-fn rest_points(rest: &[Vec3], elements: &[[usize; 10]]) -> Vec<[Tet10Point; POINTS]> {
+/// A quadratic element that folds at rest: `det J ≤ 0` at one of its
+/// quadrature points (a mid-edge node too far off its edge). Mesh
+/// validation refuses such a mesh; a field built from one says which
+/// element rather than giving it no stiffness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FoldedElement {
+    pub element: usize,
+    /// The smallest `det J` over its quadrature points.
+    pub det_j: Real,
+}
+
+impl std::fmt::Display for FoldedElement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "quadratic tetrahedron {} folds at rest: det J = {:.3e} at a quadrature point \
+             (expected > 0)",
+            self.element, self.det_j
+        )
+    }
+}
+
+impl std::error::Error for FoldedElement {}
+
+/// Every element's quadrature points at rest.
+fn rest_points(
+    rest: &[Vec3],
+    elements: &[[usize; 10]],
+) -> Result<Vec<[Tet10Point; POINTS]>, FoldedElement> {
     elements
         .iter()
-        .map(|t| {
-            quadrature(&t.map(|i| rest[i])).unwrap_or(
-                [Tet10Point {
-                    weight: 0.0,
-                    grad: [Vec3::zeros(); 10],
-                }; POINTS],
-            )
+        .enumerate()
+        .map(|(element, t)| {
+            quadrature(&t.map(|i| rest[i])).map_err(|det_j| FoldedElement { element, det_j })
+        })
+        .collect()
+}
+
+/// Every element's rest stiffness.
+fn rest_stiffness(
+    rest: &[Vec3],
+    elements: &[[usize; 10]],
+    lame: &PerElement<Lame>,
+) -> Result<Vec<[[Mat3; 10]; 10]>, FoldedElement> {
+    elements
+        .iter()
+        .enumerate()
+        .map(|(element, t)| {
+            element_stiffness(&t.map(|i| rest[i]), lame.at(element))
+                .map_err(|det_j| FoldedElement { element, det_j })
         })
         .collect()
 }
@@ -573,7 +616,7 @@ mod tests {
             lambda: 2.0,
             mu: 1.0,
         };
-        let k = element_stiffness(&p, lame);
+        let k = element_stiffness(&p, lame).expect("the element stands");
         let w = Vec3::new(0.3, -0.2, 0.5);
         for u in [p.map(|_| Vec3::new(1.0, 2.0, 3.0)), p.map(|x| w.cross(&x))] {
             for a in 0..10 {
@@ -598,5 +641,76 @@ mod tests {
             Vec3::new(0.0, 0.0, 1.0),
         ];
         assert!(quadrature(&straight(c)).is_err());
+    }
+
+    /// The unit tetrahedron's ten nodes, straight, as a one-element mesh's
+    /// rest positions, and the pattern over them.
+    fn one_element() -> (Vec<Vec3>, [usize; 10], BlockCsr) {
+        let c = [Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z()];
+        let rest = straight(c).to_vec();
+        let t: [usize; 10] = std::array::from_fn(|a| a);
+        let pairs: Vec<[usize; 2]> = (0..10)
+            .flat_map(|a| (a + 1..10).map(move |b| [a, b]))
+            .collect();
+        (rest, t, BlockCsr::from_edges(10, &pairs))
+    }
+
+    #[test]
+    fn a_field_built_on_a_folded_element_names_it_instead_of_giving_it_no_stiffness() {
+        // Element 1 has its 0–1 mid-edge node pushed past the far corner:
+        // det J < 0 at a quadrature point, though its corners stand.
+        let (mut rest, t, _) = one_element();
+        let mut folded = rest.clone();
+        folded[4] = Vec3::new(1.4, 0.0, 0.0);
+        let offset = rest.len();
+        rest.extend(folded);
+        let second: [usize; 10] = t.map(|a| a + offset);
+        let pairs: Vec<[usize; 2]> = [t, second]
+            .iter()
+            .flat_map(|e| (0..10).flat_map(move |a| (a + 1..10).map(move |b| [e[a], e[b]])))
+            .collect();
+        let pattern = BlockCsr::from_edges(rest.len(), &pairs);
+        let lame = Lame {
+            lambda: 1.0,
+            mu: 1.0,
+        };
+        let elements = [t, second];
+        let linear = FemLinearTet10::new(&rest, &elements, lame, &pattern).err();
+        let corotational = FemCorotationalTet10::new(&rest, &elements, lame, &pattern, false).err();
+        let stvk = StvkTet10::new(&rest, &elements, lame, &pattern).err();
+        for (name, e) in [
+            ("linear", linear),
+            ("corotational", corotational),
+            ("stvk", stvk),
+        ] {
+            let e = e.unwrap_or_else(|| panic!("{name}: the folded element was accepted"));
+            assert_eq!(e.element, 1, "{name}");
+            assert!(e.det_j < 0.0, "{name}: {e}");
+            assert!(
+                e.to_string().contains("quadratic tetrahedron 1 folds"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_corotational_tangent_that_has_no_inverse_names_its_element_until_the_next_step() {
+        // Squashed onto a line (F = diag(1, 0, 0)): the stretch S has two
+        // zero values, so tr(S) I − S is singular at every point.
+        let (rest, t, pattern) = one_element();
+        let lame = Lame {
+            lambda: 1.0,
+            mu: 1.0,
+        };
+        let mut field = FemCorotationalTet10::new(&rest, &[t], lame, &pattern, false).unwrap();
+        let mut k = pattern.clone();
+        field.begin_step(1e-3);
+        field.add_stiffness(&rest, &mut k, 1.0);
+        assert_eq!(field.inverted_element(), None, "at rest the tangent exists");
+        let line: Vec<Vec3> = rest.iter().map(|p| Vec3::new(p.x, 0.0, 0.0)).collect();
+        field.add_stiffness(&line, &mut k, 1.0);
+        assert_eq!(field.inverted_element(), Some(0));
+        field.begin_step(1e-3);
+        assert_eq!(field.inverted_element(), None, "a new step starts clean");
     }
 }

@@ -80,6 +80,7 @@ impl ExplicitEuler {
             relative_residual: 0.0,
             positive_definite: true,
             worst_residual: 0.0,
+            inverted_element: None,
         }
     }
 }

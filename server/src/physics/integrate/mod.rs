@@ -26,6 +26,9 @@ pub struct StepReport {
     /// The largest relative residual of the step's solves (infinite when
     /// one was not finite): what the guard judges the solve by.
     pub worst_residual: Real,
+    /// An element whose tangent could not be formed in the step (it is
+    /// inverted or flat at a point): the guard refuses the step naming it.
+    pub inverted_element: Option<usize>,
 }
 
 impl StepReport {
@@ -63,11 +66,13 @@ impl Integrator {
         state: &mut State,
         contacts: Option<&mut ContactSet>,
     ) -> StepReport {
-        match self {
+        let mut report = match self {
             Integrator::Implicit(i) => i.step(sys, state, contacts),
             Integrator::Explicit(e) => e.step(sys, state, contacts),
             Integrator::Modal(m) => m.step(sys, state, contacts),
-        }
+        };
+        report.inverted_element = sys.inverted_element();
+        report
     }
 
     /// The step size (s).

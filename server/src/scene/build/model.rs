@@ -5,7 +5,9 @@
 
 use super::{invalid, SceneError};
 use crate::mesh::{Mesh, TetMesh, TriMesh};
-use crate::physics::forcefield::tet10::{FemCorotationalTet10, FemLinearTet10, StvkTet10};
+use crate::physics::forcefield::tet10::{
+    FemCorotationalTet10, FemLinearTet10, FoldedElement, StvkTet10,
+};
 use crate::physics::forcefield::{
     FemCorotational, FemCorotationalTet, FemCorotationalTri, FemLinearTet, FemLinearTri,
     ForceField, HingeBending, MassSpring, PronyTerm, StvkTet, StvkTri, TensorMassTet,
@@ -134,19 +136,15 @@ fn quadratic(
     pattern: &BlockCsr,
     memory: &Memory,
 ) -> Result<Box<dyn ForceField>, SceneError> {
+    // Validation refuses a folding element; one that reaches here is named.
+    let folded = |e: FoldedElement| invalid(origin, "mesh", e.to_string());
     match cfg.kind {
-        ModelKind::FemLinear => Ok(Box::new(FemLinearTet10::new(
-            &t.nodes,
-            &t.elements10(),
-            lame,
-            pattern,
-        ))),
-        ModelKind::FemStvk => Ok(Box::new(StvkTet10::new(
-            &t.nodes,
-            &t.elements10(),
-            lame,
-            pattern,
-        ))),
+        ModelKind::FemLinear => Ok(Box::new(
+            FemLinearTet10::new(&t.nodes, &t.elements10(), lame, pattern).map_err(folded)?,
+        )),
+        ModelKind::FemStvk => Ok(Box::new(
+            StvkTet10::new(&t.nodes, &t.elements10(), lame, pattern).map_err(folded)?,
+        )),
         ModelKind::FemCorotational => {
             let f = FemCorotationalTet10::new(
                 &t.nodes,
@@ -154,7 +152,8 @@ fn quadratic(
                 lame,
                 pattern,
                 cfg.frozen_matrix,
-            );
+            )
+            .map_err(folded)?;
             Ok(Box::new(if memory.terms.is_empty() {
                 f
             } else {
