@@ -561,16 +561,10 @@ impl ToolContact {
                 let mut c = ContactPoint::empty();
                 let ok = match &mut self.patch {
                     Some(patch) => patch.spread(&self.surface, rep.tri, &rep.tp, &mut c),
-                    None => {
-                        let tri = self.surface.triangles[rep.tri as usize];
-                        let mut ok = true;
-                        for k in 0..3 {
-                            if rep.tp.bary[k] != 0.0 {
-                                ok &= self.surface.spread_vertex(tri[k], rep.tp.bary[k], &mut c);
-                            }
-                        }
-                        ok
-                    }
+                    None => self
+                        .surface
+                        .spread_point(rep.tri as usize, rep.tp.bary, 1.0, &mut c)
+                        .is_some(),
                 };
                 if ok {
                     // The spread point at `x` (not the triangle point: a

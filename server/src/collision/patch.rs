@@ -208,15 +208,14 @@ pub fn contact_nearest(
     let mut scratch = Vec::with_capacity(surface.triangles.len());
     let (t, tp) = surface.nearest_point(p, &mut scratch)?;
     let mut c = ContactPoint::empty();
-    let ok = if a > 0.0 {
-        ContactPatch::new(surface, a).spread(surface, t as u32, &tp, &mut c)
+    if a > 0.0 {
+        let ok = ContactPatch::new(surface, a).spread(surface, t as u32, &tp, &mut c);
+        c.point = tp.point;
+        ok.then_some(c)
     } else {
-        (0..3).all(|k| {
-            tp.bary[k] == 0.0 || surface.spread_vertex(surface.triangles[t][k], tp.bary[k], &mut c)
-        })
-    };
-    c.point = tp.point;
-    ok.then_some(c)
+        c.point = surface.spread_point(t, tp.bary, 1.0, &mut c)?;
+        Some(c)
+    }
 }
 
 #[cfg(test)]

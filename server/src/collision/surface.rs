@@ -46,6 +46,57 @@ pub struct CollisionSurface {
     /// Triangles sharing each vertex.
     pub vertex_degree: Vec<u32>,
     pub tree: AabbTree,
+    /// A quadratic mesh's boundary: each triangle's mid-edge nodes.
+    pub quadratic: Option<QuadraticFaces>,
+}
+
+/// A quadratic mesh's boundary faces behind its collision triangles. Each
+/// six-node face is met as its four flat sub-triangles (split at its
+/// mid-edge nodes, so the collision surface follows the curved face), but
+/// a point found on one spreads with the whole face's six shape functions
+/// (a corner `L (2L − 1)`, a mid-edge node `4 L_i L_j`), as the element's
+/// own load would: the sub-triangles' hat functions are not them.
+#[derive(Debug, Clone)]
+pub struct QuadraticFaces {
+    /// Per collision triangle: its face's six vertices (corners `a, b, c`,
+    /// then the mid-edge nodes of `ab, bc, ca`), as surface vertices.
+    pub face: Vec<[usize; 6]>,
+    /// Per collision triangle: its three corners' barycentric coordinates
+    /// in the face.
+    pub corners: Vec<[[Real; 3]; 3]>,
+}
+
+impl QuadraticFaces {
+    /// The four sub-triangles of each six-node face, in the face's
+    /// barycentric coordinates: `(a, ab, ca)`, `(ab, b, bc)`, `(ca, bc, c)`
+    /// and `(ab, bc, ca)` (the order of the mesh's split boundary).
+    const SPLIT: [[usize; 3]; 4] = [[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]];
+    const AT: [[Real; 3]; 6] = [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.5, 0.5, 0.0],
+        [0.0, 0.5, 0.5],
+        [0.5, 0.0, 0.5],
+    ];
+
+    /// The collision triangles of six-node `faces` (mechanical nodes) and
+    /// what stands behind each.
+    fn split(faces: &[[usize; 6]]) -> (Vec<[usize; 3]>, QuadraticFaces) {
+        let mut triangles = Vec::with_capacity(4 * faces.len());
+        let mut q = QuadraticFaces {
+            face: Vec::with_capacity(4 * faces.len()),
+            corners: Vec::with_capacity(4 * faces.len()),
+        };
+        for f in faces {
+            for sub in Self::SPLIT {
+                triangles.push(sub.map(|k| f[k]));
+                q.face.push(*f);
+                q.corners.push(sub.map(|k| Self::AT[k]));
+            }
+        }
+        (triangles, q)
+    }
 }
 
 impl CollisionSurface {
@@ -87,6 +138,7 @@ impl CollisionSurface {
             edge_degree,
             vertex_degree,
             tree,
+            quadratic: None,
         }
     }
 
@@ -108,14 +160,29 @@ impl CollisionSurface {
     ) -> Self {
         match mesh {
             Mesh::Tet(m) => {
-                let mut faces = m.boundary_faces();
-                if let Some(part) = part {
+                let kept = part.map(|part| {
                     let mut kept = vec![false; m.nodes.len()];
                     for &i in part {
                         kept[i] = true;
                     }
-                    faces.retain(|f| f.iter().all(|&i| kept[i]));
-                }
+                    kept
+                });
+                let keep =
+                    |nodes: &[usize]| kept.as_ref().is_none_or(|k| nodes.iter().all(|&i| k[i]));
+                let (faces, mut quadratic) = match &m.mid_edges {
+                    Some(mids) => {
+                        let mut six =
+                            crate::mesh::quadratic::boundary_faces6(&m.nodes, &m.tets, mids);
+                        six.retain(|f| keep(f));
+                        let (faces, q) = QuadraticFaces::split(&six);
+                        (faces, Some(q))
+                    }
+                    None => {
+                        let mut faces = m.boundary_faces();
+                        faces.retain(|f| keep(f));
+                        (faces, None)
+                    }
+                };
                 let mut nodes: Vec<usize> = faces.iter().flatten().copied().collect();
                 nodes.sort_unstable();
                 nodes.dedup();
@@ -124,14 +191,21 @@ impl CollisionSurface {
                     local[i] = v;
                 }
                 let tris = faces.iter().map(|f| f.map(|i| local[i])).collect();
+                if let Some(q) = &mut quadratic {
+                    for f in &mut q.face {
+                        *f = f.map(|i| local[i]);
+                    }
+                }
                 let positions = nodes.iter().map(|&i| m.nodes[i]).collect();
-                Self::new(
+                let mut surface = Self::new(
                     tris,
                     VertexSource::Nodes(nodes),
                     positions,
                     true,
                     PerElement::All(0.0),
-                )
+                );
+                surface.quadratic = quadratic;
+                surface
             }
             Mesh::Tri(m) => {
                 let nodes: Vec<usize> = (0..m.nodes.len()).collect();
@@ -219,6 +293,53 @@ impl CollisionSurface {
         }
     }
 
+    /// Adds the point of triangle `t` at barycentric coordinates `bary`,
+    /// weight `w`, to a contact's node spread: with the face's six shape
+    /// functions on a quadratic mesh, the corners' three otherwise. Returns
+    /// the point as the spread places it (on a curved quadratic face, off
+    /// the flat triangle), or None if the contact already spreads onto the
+    /// most nodes it can.
+    pub fn spread_point(
+        &self,
+        t: usize,
+        bary: [Real; 3],
+        w: Real,
+        c: &mut ContactPoint,
+    ) -> Option<Vec3> {
+        let tri = self.triangles[t];
+        let Some(q) = &self.quadratic else {
+            let mut at = Vec3::zeros();
+            for k in 0..3 {
+                if bary[k] != 0.0 && !self.spread_vertex(tri[k], w * bary[k], c) {
+                    return None;
+                }
+                at += self.positions[tri[k]] * bary[k];
+            }
+            return Some(at);
+        };
+        // The point's coordinates in its face, then the face's six
+        // shape functions there.
+        let mut l = [0.0; 3];
+        for (k, corner) in q.corners[t].iter().enumerate() {
+            for m in 0..3 {
+                l[m] += bary[k] * corner[m];
+            }
+        }
+        let face = q.face[t];
+        let mut at = Vec3::zeros();
+        for k in 0..3 {
+            let corner = l[k] * (2.0 * l[k] - 1.0);
+            let edge = 4.0 * l[k] * l[(k + 1) % 3];
+            for (v, n) in [(face[k], corner), (face[3 + k], edge)] {
+                if n != 0.0 && !self.spread_vertex(v, w * n, c) {
+                    return None;
+                }
+                at += self.positions[v] * n;
+            }
+        }
+        Some(at)
+    }
+
     /// The surface point nearest to `p` (current positions): its triangle
     /// and where on it; `scratch` holds the query's candidates.
     pub fn nearest_point(&self, p: Vec3, scratch: &mut Vec<u32>) -> Option<(usize, TrianglePoint)> {
@@ -239,12 +360,80 @@ impl CollisionSurface {
     pub fn nearest(&self, p: Vec3, scratch: &mut Vec<u32>) -> Option<ContactPoint> {
         let (t, tp) = self.nearest_point(p, scratch)?;
         let mut c = ContactPoint::empty();
-        for k in 0..3 {
-            if tp.bary[k] != 0.0 && !self.spread_vertex(self.triangles[t][k], tp.bary[k], &mut c) {
-                return None;
+        c.point = self.spread_point(t, tp.bary, 1.0, &mut c)?;
+        Some(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{CollisionSurface, VertexSource};
+    use crate::mesh::quadratic::MID_EDGES;
+    use crate::mesh::{Mesh, TetMesh};
+    use crate::physics::contact::ContactPoint;
+    use crate::Vec3;
+
+    #[test]
+    fn points_on_a_quadratic_face_spread_with_its_six_shape_functions() {
+        let corners = [Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z()];
+        let mut nodes = corners.to_vec();
+        for [i, j] in MID_EDGES {
+            nodes.push((corners[i] + corners[j]) * 0.5);
+        }
+        let mesh = Mesh::Tet(TetMesh::quadratic(nodes, &[std::array::from_fn(|a| a)]));
+        let surface = CollisionSurface::of_mesh(&mesh, 0.0);
+        let q = surface
+            .quadratic
+            .as_ref()
+            .expect("a quadratic mesh's surface");
+        let VertexSource::Nodes(mech) = &surface.source else {
+            panic!("the mesh's own nodes")
+        };
+        // Four faces, each met as four sub-triangles.
+        assert_eq!(surface.triangles.len(), 16);
+        let third = 1.0 / 3.0;
+        for face in 0..4 {
+            // The middle sub-triangle (ab, bc, ca) holds the face's centroid.
+            let t = 4 * face + 3;
+            let mids: Vec<u32> = q.face[t][3..].iter().map(|&v| mech[v] as u32).collect();
+            // At the centroid a corner takes L (2L − 1) = −1/9 and a
+            // mid-edge node 4 L_i L_j = 4/9; the weights sum to 1 (the
+            // sub-triangle's own hats would give the mid-edge nodes 1/3
+            // each and the corners nothing).
+            let mut c = ContactPoint::empty();
+            surface.spread_point(t, [third; 3], 1.0, &mut c).unwrap();
+            assert_eq!(c.count, 6, "face {face}");
+            let sum: f64 = c.weights[..c.count].iter().sum();
+            assert!((sum - 1.0).abs() < 1e-15, "face {face}: {sum}");
+            for k in 0..c.count {
+                let want = if mids.contains(&c.nodes[k]) {
+                    4.0 / 9.0
+                } else {
+                    -1.0 / 9.0
+                };
+                assert!(
+                    (c.weights[k] - want).abs() < 1e-15,
+                    "face {face}: {:?}",
+                    &c.weights[..6]
+                );
+            }
+            // Point forces A/3 at the three edge middles, a rule exact for
+            // the quadratic shape functions, then give a uniform load's
+            // exact nodal forces: none at the corners, a third at each
+            // mid-edge node; each at its node.
+            let mut load = ContactPoint::empty();
+            for k in 0..3 {
+                let mut bary = [0.0; 3];
+                bary[k] = 1.0;
+                let at = surface.spread_point(t, bary, third, &mut load).unwrap();
+                let v = surface.triangles[t][k];
+                assert!((at - surface.positions[v]).norm() < 1e-15);
+            }
+            assert_eq!(load.count, 3);
+            for k in 0..load.count {
+                assert!(mids.contains(&load.nodes[k]), "face {face}");
+                assert!((load.weights[k] - third).abs() < 1e-15, "face {face}");
             }
         }
-        c.point = tp.point;
-        Some(c)
     }
 }

@@ -80,20 +80,25 @@ fn a_uniform_end_traction_gives_the_exact_uniaxial_state_on_linear_and_quadratic
         let err = uniaxial_error(order, &traction, t);
         assert!(err < 1e-8, "order {order}: {err:e}");
     }
-    // The same total force spread evenly over the top rim's nodes is a
-    // traction on linear faces of equal share only; on quadratic faces
-    // it is not one, and the state it makes is not uniaxial. The rim's
-    // area for the total: the P2 faces lie on the true annulus.
-    let area = std::f64::consts::PI * ((INNER + 0.0006).powi(2) - INNER * INNER);
-    let spread = format!(
-        "[[load]]\nkind = \"force\"\nvalue = [0.0, 0.0, {}]\n{TOP}\n",
-        t * area
-    );
+    // The same total as a `force` on the top rim's nodes: on quadratic
+    // faces it is shared by their shape functions, so it is the traction
+    // and makes the same exact state. (Spread evenly, as it was, it put
+    // the corners' share where a P2 face has none, and the state was over
+    // 1e-2 off the uniaxial one.) The total is the traction's over the P2
+    // faces' own area, which is the annulus' to 1.6e-4.
+    let sim = scene::build(
+        "uniaxial",
+        &uniaxial_scene(2, &traction),
+        &vesselsim_io::SceneDir::new(Path::new(".")),
+    )
+    .unwrap();
+    let total: Real = match &sim.system.loads[0] {
+        vesselsim::physics::load::Load::Nodal { forces, .. } => forces.iter().map(|f| f.z).sum(),
+        other => panic!("a traction is nodal forces: {other:?}"),
+    };
+    let spread = format!("[[load]]\nkind = \"force\"\nvalue = [0.0, 0.0, {total}]\n{TOP}\n");
     let err = uniaxial_error(2, &spread, t);
-    assert!(
-        err > 1e-2,
-        "an even nodal spread on P2 came out uniaxial: {err:e}"
-    );
+    assert!(err < 1e-8, "a force on P2 faces: {err:e}");
 }
 
 #[test]

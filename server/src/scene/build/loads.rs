@@ -4,7 +4,7 @@
 //! here needs the mesh.
 
 use super::{invalid, non_empty, SceneError};
-use crate::mesh::{Mesh, NodeGroup, TriMesh};
+use crate::mesh::{Mesh, NodeGroup, TetMesh, TriMesh};
 use crate::physics::load::{quadratic_face_loads, Load};
 use crate::physics::mass::body_force_weights;
 use crate::physics::per_element::PerElement;
@@ -74,8 +74,7 @@ pub(super) fn build(
         out.push(match l {
             LoadConfig::Force { value, select, .. } => {
                 let nodes = selected(select)?;
-                let per_node = Vec3::from(*value) / nodes.len() as Real;
-                Load::Force { nodes, per_node }
+                force_on(mesh, nodes, Vec3::from(*value))
             }
             LoadConfig::Pressure {
                 value,
@@ -277,6 +276,34 @@ impl Traction<'_> {
     }
 }
 
+/// A total force on selected nodes. On a quadratic mesh it is shared as a
+/// uniform traction over the whole boundary faces the selection holds
+/// would be, by the faces' six shape functions (a flat face's corners
+/// take none of it, its mid-edge nodes a third each): spread evenly it
+/// would load the corners a quadratic element leaves unloaded. Spread
+/// evenly over the nodes otherwise (a linear mesh, or a quadratic
+/// selection holding no whole face).
+fn force_on(mesh: &Mesh, nodes: Vec<usize>, total: Vec3) -> Load {
+    if let Mesh::Tet(TetMesh {
+        mid_edges: Some(mids),
+        tets,
+        nodes: x,
+    }) = mesh
+    {
+        let all = crate::mesh::quadratic::boundary_faces6(x, tets, mids);
+        let (loaded, weights, _) = traction_on(&all, &nodes, x, Vec3::x(), Profile::Uniform);
+        let area: Real = weights.iter().map(|w| w.x).sum();
+        if area > 0.0 {
+            return Load::Nodal {
+                nodes: loaded,
+                forces: weights.iter().map(|w| total * (w.x / area)).collect(),
+            };
+        }
+    }
+    let per_node = total / nodes.len() as Real;
+    Load::Force { nodes, per_node }
+}
+
 /// The nodal forces of a traction on the faces of `all` whose nodes are
 /// all in `nodes`, and how many such faces there were.
 fn traction_on<const N: usize>(
@@ -342,4 +369,62 @@ fn lumen_faces(t: &TriMesh, side: PressureSide) -> (Vec<[usize; 3]>, Vec<String>
         ));
     }
     (tris, notes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::force_on;
+    use crate::mesh::quadratic::MID_EDGES;
+    use crate::mesh::{Mesh, TetMesh};
+    use crate::physics::load::Load;
+    use crate::Vec3;
+
+    /// The unit tetrahedron as one straight quadratic element.
+    fn one_element() -> Mesh {
+        let corners = [Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z()];
+        let mut nodes = corners.to_vec();
+        for [i, j] in MID_EDGES {
+            nodes.push((corners[i] + corners[j]) * 0.5);
+        }
+        Mesh::Tet(TetMesh::quadratic(nodes, &[std::array::from_fn(|a| a)]))
+    }
+
+    /// The nodal force on each node of the mesh.
+    fn per_node(load: &Load, n: usize) -> Vec<Vec3> {
+        let mut f = vec![Vec3::zeros(); n];
+        load.add_force(&vec![Vec3::zeros(); n], &vec![1.0; n], 1.0, &mut f);
+        f
+    }
+
+    #[test]
+    fn a_force_on_a_flat_quadratic_face_goes_a_third_to_each_mid_edge_node() {
+        // The face z = 0: corners 0, 1, 2 and the mid-edge nodes of 01,
+        // 12, 02 (nodes 4, 5, 6). The consistent nodal forces of a uniform
+        // load on a flat six-node face are exactly 0 at the corners and a
+        // third at each mid-edge node (∫ L (2L − 1) dA = 0, ∫ 4 L_i L_j dA
+        // = A/3); to 1e-12 of the total, the face quadrature's round-off.
+        let mesh = one_element();
+        let total = Vec3::new(0.0, 0.0, -0.03);
+        let f = per_node(&force_on(&mesh, vec![0, 1, 2, 4, 5, 6], total), 10);
+        for (i, fi) in f.iter().enumerate() {
+            let want = if [4, 5, 6].contains(&i) {
+                total / 3.0
+            } else {
+                Vec3::zeros()
+            };
+            assert!(
+                (fi - want).norm() < 1e-12 * total.norm(),
+                "node {i}: {fi:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_force_on_quadratic_nodes_holding_no_whole_face_is_spread_evenly() {
+        let mesh = one_element();
+        let total = Vec3::new(0.02, 0.0, 0.0);
+        let f = per_node(&force_on(&mesh, vec![0, 1], total), 10);
+        assert!((f[0] - total / 2.0).norm() < 1e-15 && (f[1] - total / 2.0).norm() < 1e-15);
+        assert!(f[2..].iter().all(|x| x.norm() == 0.0));
+    }
 }
