@@ -46,6 +46,14 @@ fn nitinol_wire(length: Real, friction: Real) -> InstrumentSpec {
     }
 }
 
+/// The rod's fastest node (m/s): whether a run has settled.
+fn fastest(rod: &Rod) -> Real {
+    rod.velocities()
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, Real::max)
+}
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
@@ -140,11 +148,7 @@ fn cantilever() {
         }
         let seconds = started.elapsed().as_secs_f64();
         let tip = rod.positions()[rod.nodes() - 1] / length;
-        let fastest = rod
-            .velocities()
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, Real::max);
+        let fastest = fastest(&rod);
         println!(
             "{{\"code\": \"vesselsim\", \"elements\": {elements}, \"tip\": [{}, {}], \"steps_per_s\": {}, \"largest_speed_m_per_s\": {fastest:e}, \"unconverged_steps\": {unconverged}}}",
             tip.x,
@@ -211,11 +215,7 @@ fn tube() {
             .filter_map(|p| tube.wall_near(p, rod.radius(0), 0.0))
             .map(|w| w.depth)
             .fold(0.0, Real::max);
-        let fastest = rod
-            .velocities()
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, Real::max);
+        let fastest = fastest(rod);
         println!(
             "{{\"code\": \"vesselsim\", \"elements\": {}, \"nodes\": {}, \"tip\": [{}, {}, {}], \"deepest_m\": {deepest:e}, \"steps_per_s\": {}, \"largest_speed_m_per_s\": {fastest:e}, \"unconverged_steps\": {unconverged}, \"problem\": {{\"length\": {length}, \"lead\": {lead}, \"bend_radius\": {bend}, \"lumen_radius\": {lumen}, \"dt\": {}, \"steps\": {}}}}}",
             rod.nodes() - 1,
