@@ -462,7 +462,9 @@ pub enum PressureSide {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LoadConfig {
-    /// A total force (N), spread evenly over the selected nodes.
+    /// A total force (N), spread evenly over the selected nodes; on a
+    /// quadratic mesh shared as a uniform traction over the whole boundary
+    /// faces the selection holds, by their six shape functions.
     Force {
         value: [Real; 3],
         select: Option<Select>,
