@@ -215,7 +215,7 @@ fn check_quadratic(tets: &[[usize; 4]], mids: &[[usize; 6]], x: &[Vec3]) -> Resu
         for a in 0..6 {
             p[4 + a] = x[m[a]];
         }
-        if crate::mesh::tet10_shape::quadrature(&p).is_err() {
+        if !(crate::mesh::tet10_shape::smallest_det_j(&p) > 0.0) {
             return Err(Divergence::Inverted { element: e });
         }
     }

@@ -133,10 +133,58 @@ pub fn quadrature(p: &[Vec3; 10]) -> Result<[Tet10Point; POINTS], Real> {
     Ok(out)
 }
 
+/// The shape functions' reference derivatives at the quadrature points,
+/// computed once: what [`smallest_det_j`] multiplies by.
+fn point_derivatives() -> &'static [[Vec3; 10]; POINTS] {
+    static TABLE: std::sync::OnceLock<[[Vec3; 10]; POINTS]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| gauss_points().map(|(l, _)| shape_derivatives(l)))
+}
+
+/// The smallest `det J` over the element's quadrature points at positions
+/// `p`: where [`quadrature`] would refuse it (`≤ 0`), without the inverses
+/// and gradients, for a check run every step.
+pub fn smallest_det_j(p: &[Vec3; 10]) -> Real {
+    let mut worst = Real::INFINITY;
+    for d in point_derivatives() {
+        let mut j = Mat3::zeros();
+        for a in 0..10 {
+            j += p[a] * d[a].transpose();
+        }
+        worst = worst.min(j.determinant());
+    }
+    worst
+}
+
 /// The volume of a 10-node element by its quadrature.
 pub fn volume(p: &[Vec3; 10]) -> Real {
     match quadrature(p) {
         Ok(q) => q.iter().map(|g| g.weight).sum(),
         Err(_) => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The guard's cheap check is the quadrature's own: the same smallest
+    /// `det J`, to round-off, on a straight element (det J = 6 V at every
+    /// point: 1 for the unit tetrahedron) and on one folded by a mid-edge
+    /// node pushed past the far corner (where `quadrature` refuses it and
+    /// says its smallest `det J`).
+    #[test]
+    fn the_smallest_det_j_is_the_quadratures() {
+        let c = [Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z()];
+        let mut p = [Vec3::zeros(); 10];
+        p[..4].copy_from_slice(&c);
+        for (k, [i, j]) in MID_EDGES.iter().enumerate() {
+            p[4 + k] = (c[*i] + c[*j]) * 0.5;
+        }
+        assert!((smallest_det_j(&p) - 1.0).abs() < 1e-14);
+        assert!(quadrature(&p).is_ok());
+        p[4] = Vec3::new(1.4, 0.0, 0.0);
+        let folded = smallest_det_j(&p);
+        assert!(folded < 0.0, "{folded}");
+        assert_eq!(quadrature(&p).err(), Some(folded));
     }
 }
