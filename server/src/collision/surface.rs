@@ -46,7 +46,8 @@ pub struct CollisionSurface {
     /// Triangles sharing each vertex.
     pub vertex_degree: Vec<u32>,
     pub tree: AabbTree,
-    /// A quadratic mesh's boundary: each triangle's mid-edge nodes.
+    /// A quadratic mesh's boundary: the six-node face behind each
+    /// triangle, which a point on it spreads by.
     pub quadratic: Option<QuadraticFaces>,
 }
 
