@@ -68,10 +68,8 @@ pub struct QuadraticFaces {
 }
 
 impl QuadraticFaces {
-    /// The four sub-triangles of each six-node face, in the face's
-    /// barycentric coordinates: `(a, ab, ca)`, `(ab, b, bc)`, `(ca, bc, c)`
-    /// and `(ab, bc, ca)` (the order of the mesh's split boundary).
-    const SPLIT: [[usize; 3]; 4] = [[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]];
+    /// The barycentric coordinates in its face of each of a six-node
+    /// face's nodes (corners, then the mid-edge nodes of `ab, bc, ca`).
     const AT: [[Real; 3]; 6] = [
         [1.0, 0.0, 0.0],
         [0.0, 1.0, 0.0],
@@ -81,8 +79,8 @@ impl QuadraticFaces {
         [0.5, 0.0, 0.5],
     ];
 
-    /// The collision triangles of six-node `faces` (mechanical nodes) and
-    /// what stands behind each.
+    /// The collision triangles of six-node `faces` (mechanical nodes),
+    /// split as the mesh's own boundary is, and what stands behind each.
     fn split(faces: &[[usize; 6]]) -> (Vec<[usize; 3]>, QuadraticFaces) {
         let mut triangles = Vec::with_capacity(4 * faces.len());
         let mut q = QuadraticFaces {
@@ -90,7 +88,7 @@ impl QuadraticFaces {
             corners: Vec::with_capacity(4 * faces.len()),
         };
         for f in faces {
-            for sub in Self::SPLIT {
+            for sub in crate::mesh::quadratic::FACE_SPLIT {
                 triangles.push(sub.map(|k| f[k]));
                 q.face.push(*f);
                 q.corners.push(sub.map(|k| Self::AT[k]));

@@ -75,9 +75,13 @@ fn mid_edge_index(tets: &[[usize; 4]], mids: &[[usize; 6]]) -> HashMap<[usize; 2
     mid
 }
 
+/// How a six-node face `(a, b, c, ab, bc, ca)` splits into four flat
+/// triangles wound as it is, by position in the face: `(a, ab, ca)`,
+/// `(ab, b, bc)`, `(ca, bc, c)` and `(ab, bc, ca)`.
+pub const FACE_SPLIT: [[usize; 3]; 4] = [[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]];
+
 /// The boundary of a quadratic mesh as triangles wound outward: each
-/// boundary face `(a, b, c)` with mid-edge nodes `ab, bc, ca` becomes
-/// `(a, ab, ca)`, `(ab, b, bc)`, `(ca, bc, c)` and `(ab, bc, ca)`.
+/// boundary face split by [`FACE_SPLIT`].
 pub fn split_boundary_faces(
     nodes: &[Vec3],
     tets: &[[usize; 4]],
@@ -85,6 +89,6 @@ pub fn split_boundary_faces(
 ) -> Vec<[usize; 3]> {
     boundary_faces6(nodes, tets, mids)
         .into_iter()
-        .flat_map(|[a, b, c, ab, bc, ca]| [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]])
+        .flat_map(|f| FACE_SPLIT.map(|sub| sub.map(|k| f[k])))
         .collect()
 }

@@ -291,12 +291,14 @@ fn force_on(mesh: &Mesh, nodes: Vec<usize>, total: Vec3) -> Load {
     }) = mesh
     {
         let all = crate::mesh::quadratic::boundary_faces6(x, tets, mids);
-        let (loaded, weights, _) = traction_on(&all, &nodes, x, Vec3::x(), Profile::Uniform);
-        let area: Real = weights.iter().map(|w| w.x).sum();
+        // A unit traction along x: each node's x force is its ∫ N dA over
+        // the whole faces, which sum to their area.
+        let (loaded, unit, _) = traction_on(&all, &nodes, x, Vec3::x(), Profile::Uniform);
+        let area: Real = unit.iter().map(|w| w.x).sum();
         if area > 0.0 {
             return Load::Nodal {
                 nodes: loaded,
-                forces: weights.iter().map(|w| total * (w.x / area)).collect(),
+                forces: unit.iter().map(|w| total * (w.x / area)).collect(),
             };
         }
     }
