@@ -217,13 +217,14 @@ fn tube() {
             .fold(0.0, Real::max);
         let fastest = fastest(rod);
         println!(
-            "{{\"code\": \"vesselsim\", \"elements\": {}, \"nodes\": {}, \"tip\": [{}, {}, {}], \"deepest_m\": {deepest:e}, \"steps_per_s\": {}, \"largest_speed_m_per_s\": {fastest:e}, \"unconverged_steps\": {unconverged}, \"problem\": {{\"length\": {length}, \"lead\": {lead}, \"bend_radius\": {bend}, \"lumen_radius\": {lumen}, \"dt\": {}, \"steps\": {}}}}}",
+            "{{\"code\": \"vesselsim\", \"elements\": {}, \"nodes\": {}, \"tip\": [{}, {}, {}], \"deepest_m\": {deepest:e}, \"steps_per_s\": {}, \"largest_speed_m_per_s\": {fastest:e}, \"unconverged_steps\": {unconverged}, \"problem\": {{\"length\": {length}, \"lead\": {lead}, \"bend_radius\": {bend}, \"lumen_radius\": {lumen}, \"start\": {start}, \"speed\": {speed}, \"hold_s\": {}, \"dt\": {}, \"steps\": {}}}}}",
             rod.nodes() - 1,
             rod.nodes(),
             tip.x,
             tip.y,
             tip.z,
             (push + hold) as f64 / seconds,
+            hold as Real * params.dt,
             params.dt,
             push + hold
         );

@@ -251,7 +251,8 @@ def ours(problem):
 
 
 def check_same_problem(rows):
-    want = {"length": LENGTH, "lead": LEAD, "bend_radius": BEND_R, "lumen_radius": LUMEN_R}
+    want = {"length": LENGTH, "lead": LEAD, "bend_radius": BEND_R, "lumen_radius": LUMEN_R,
+            "start": START, "speed": SPEED, "hold_s": HOLD}
     for r in rows:
         got = {k: r["problem"][k] for k in want}
         if got != want:
