@@ -15,13 +15,13 @@
 
 use crate::proto::codec::{decode, encode, CodecError, FrameBuffer, DEFAULT_MAX_FRAME};
 use crate::proto::messages::{
-    Command, ContactSample, DisplacementFrame, ErrorReport, ForceTarget, Hello, JointSample,
-    Output, Role, ServerState, StateReport, Subscribe, Welcome,
+    Command, ContactSample, DisplacementFrame, ErrorEstimateReading, ErrorReport, ForceTarget,
+    Hello, JointSample, Output, Role, ServerState, StateReport, Subscribe, Welcome,
 };
 use crate::proto::shm::{
-    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, ShmJoints,
-    COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
-    JOINTS_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
+    kind, ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmErrorEstimate, ShmFrameHeader,
+    ShmJoints, COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
+    ERROR_ESTIMATE_QUEUE_DEPTH, JOINTS_QUEUE_DEPTH, SHM_MAX_FORCE_NODES,
 };
 use crate::proto::{MAGIC, PROTOCOL_VERSION};
 use iceoryx2::prelude::*;
@@ -98,6 +98,8 @@ struct TcpLink {
     frames: FrameBuffer,
     latest_contact: Option<ContactSample>,
     latest_joints: Option<JointSample>,
+    /// From the newest step statistics read (subscribe with `stats`).
+    latest_estimate: Option<ErrorEstimateReading>,
     pending: std::collections::VecDeque<Output>,
     /// A master's: when it last wrote. The server releases the tool from
     /// a master it has not heard from for `master_silence_s` (0.5 s at
@@ -121,6 +123,8 @@ struct ShmLink {
     contact: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmContact, ()>,
     joints: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmJoints, ()>,
     latest_joints: Option<JointSample>,
+    estimate: iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmErrorEstimate, ()>,
+    latest_estimate: Option<ErrorEstimateReading>,
     /// Samples taken from the service by `latest_contact` and not yet
     /// handed out by `contact_samples` (at most a queue's depth).
     unread: std::collections::VecDeque<ContactSample>,
@@ -240,6 +244,15 @@ impl Connection {
                             false => missing(&names.joints, &e),
                             true => fail(format!("{}: subscriber: {e}", names.joints)),
                         })?;
+                let estimate = queued_subscriber::<ShmErrorEstimate>(
+                    &node,
+                    &svc(&names.error_estimate)?,
+                    ERROR_ESTIMATE_QUEUE_DEPTH,
+                )
+                .map_err(|(opened, e)| match opened {
+                    false => missing(&names.error_estimate, &e),
+                    true => fail(format!("{}: subscriber: {e}", names.error_estimate)),
+                })?;
                 let key = lease.as_ref().map_or(0, |(_, w)| w.shm_key);
                 let (lease, welcome) = match lease {
                     Some((link, w)) => (Some(Box::new(link)), Some(w)),
@@ -253,6 +266,8 @@ impl Connection {
                         contact,
                         joints,
                         latest_joints: None,
+                        estimate,
+                        latest_estimate: None,
                         unread: Default::default(),
                         latest: None,
                         subscription: None,
@@ -471,6 +486,32 @@ impl Connection {
             Link::Tcp(t) => {
                 t.read_what_is_there()?;
                 Ok(t.latest_joints.clone())
+            }
+        }
+    }
+
+    /// The model's latest error estimate, without blocking: over shared
+    /// memory the newest of the `error_estimate` service (told at start and
+    /// after each check); over TCP the one in the newest step statistics
+    /// read so far, for a client subscribed with `stats`.
+    pub fn latest_error_estimate(&mut self) -> Result<Option<ErrorEstimateReading>, ClientError> {
+        match &mut self.link {
+            Link::Shm(s) => {
+                s.keep_alive();
+                loop {
+                    match s.estimate.receive() {
+                        Ok(Some(sample)) => {
+                            s.latest_estimate = Some(ErrorEstimateReading::from(sample.payload()))
+                        }
+                        Ok(None) => break,
+                        Err(e) => return Err(ClientError::Lost(format!("error estimates: {e:?}"))),
+                    }
+                }
+                Ok(s.latest_estimate)
+            }
+            Link::Tcp(t) => {
+                t.read_what_is_there()?;
+                Ok(t.latest_estimate)
             }
         }
     }
@@ -700,6 +741,7 @@ fn tcp_handshake(
         frames: FrameBuffer::default(),
         latest_contact: None,
         latest_joints: None,
+        latest_estimate: None,
         pending: Default::default(),
         last_write: (role == Role::Master).then(Instant::now),
     };
@@ -747,6 +789,7 @@ impl TcpLink {
                 Output::Pong { seq } if *seq == HEARTBEAT_SEQ => continue,
                 Output::MeasuredCf(c) => self.latest_contact = Some(c.clone()),
                 Output::MeasuredJs(j) => self.latest_joints = Some(j.clone()),
+                Output::Stats(st) => self.latest_estimate = Some(st.error_estimate),
                 _ => {}
             }
             return Ok(Some(out));

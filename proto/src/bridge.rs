@@ -19,6 +19,7 @@
 //! | `master/<client>/<nonce>` | liveliness token, declared by the master (the claim's answer names it) | while it lives, the master holds the tool |
 //! | `server` | liveliness token, declared by the server | the server is up |
 //! | `joints` | put, every tick, in scenes with instruments | [`JOINTS_HEADER_BYTES`]-byte header then `count` × [`INSTRUMENT_READING_BYTES`]-byte readings ([`crate::layout::JOINTS_HEADER`], [`crate::layout::INSTRUMENT_READING`]): each instrument's measured_js, measured_jf and tip |
+//! | `error_estimate` | put once a second, with the step statistics | JSON: `messages::ErrorEstimateReading` (`state` `none`, `pending`, `ready` or `failed`; figures as on TCP, the force ones `null` when neither model touches) |
 //! | `wrench` | put, every tick | the contact force and torque as ROS 2's `geometry_msgs/msg/WrenchStamped`, CDR: what a ROS 2 node subscribed to `/vesselsim/<instance>/wrench` reads through zenoh's ROS 2 bridge (`zenoh-bridge-ros2dds`) |
 
 use crate::messages::{InstrumentReading, JointSample, ServerState};
@@ -40,6 +41,7 @@ pub struct BridgeKeys {
     pub server: String,
     pub wrench: String,
     pub joints: String,
+    pub error_estimate: String,
 }
 
 impl BridgeKeys {
@@ -58,6 +60,7 @@ impl BridgeKeys {
             server: k("server"),
             wrench: k("wrench"),
             joints: k("joints"),
+            error_estimate: k("error_estimate"),
             prefix,
         }
     }

@@ -202,7 +202,12 @@ pub const BROWSER_FRAME: Layout = Layout {
         f("tick", U64, 1, "the tick shown"),
         f("sim_time_s", F64, 1, "simulated time (s)"),
         f("state", U32, 1, STATE),
-        f("flags", U32, 1, "bit 0: a tool pose; bit 1: statistics"),
+        f(
+            "flags",
+            U32,
+            1,
+            "bit 0: a tool pose; bit 1: statistics; bits 2–3: the error estimate's state (0 none, 1 pending, 2 ready, 3 failed)",
+        ),
         f("force_n", F64, 3, "force on the tool (N; zero in fault)"),
         f("tool_position_m", F64, 3, "the tool's position (m)"),
         f(
@@ -229,6 +234,24 @@ pub const BROWSER_FRAME: Layout = Layout {
             F64,
             1,
             "when the step ended (ms since the Unix epoch)",
+        ),
+        f(
+            "error_force_n",
+            F64,
+            1,
+            "the error estimate's felt force error, reduced minus fine (N); NaN unless ready and touching",
+        ),
+        f(
+            "error_force_relative",
+            F64,
+            1,
+            "that over the larger of the two forces; NaN likewise",
+        ),
+        f(
+            "error_displacement_m",
+            F64,
+            1,
+            "the error estimate's largest displacement error on the shown nodes (m); NaN unless ready",
         ),
     ],
     then: Some("*n* × f32×3: each drawn vertex's position (m)"),
@@ -267,13 +290,34 @@ pub const INSTRUMENT_READING: Layout = Layout {
     then: None,
 };
 
+/// [`crate::shm::ShmErrorEstimate`]: a reduced model's latest check
+/// against its fine model (`messages::ErrorEstimateReading`).
+pub const ERROR_ESTIMATE: Layout = Layout {
+    name: "Error estimate",
+    carried_by: "Shared memory `error_estimate` (`ShmErrorEstimate`), sent after each check",
+    fields: &[
+        f("tick", U64, 1, "the tick whose state was checked"),
+        f("sim_time_s", F64, 1, "its simulated time (s)"),
+        f("displacement_m", F64, 1, "largest distance of a shown node from the fine model's answer (m)"),
+        f("displacement_relative", F64, 1, "that over the larger of the fine answer's largest displacement and itself"),
+        f("force_n", F64, 1, "felt force along the contact normal, reduced minus fine (N); NaN when neither touches"),
+        f("force_relative", F64, 1, "its size over the larger of the two forces; NaN when neither touches"),
+        f("fine_force_n", F64, 1, "the fine model's force along that normal (N); NaN when neither touches"),
+        f("took_s", F64, 1, "wall seconds the check took"),
+        f("state", U32, 1, "0 none (the model approximates nothing finer, or checks are off), 1 pending, 2 ready, 3 failed (the figures are not an estimate)"),
+        f("touching", U32, 1, "1 when the force fields hold figures"),
+    ],
+    then: None,
+};
+
 /// Every layout, in PROTOCOL.md's order.
-pub const LAYOUTS: [&Layout; 6] = [
+pub const LAYOUTS: [&Layout; 7] = [
     &FRAME_HEADER,
     &CONTACT,
     &COMMAND,
     &JOINTS_HEADER,
     &INSTRUMENT_READING,
+    &ERROR_ESTIMATE,
     &BROWSER_FRAME,
 ];
 
@@ -308,8 +352,8 @@ pub(crate) fn field_value(layout: &Layout, b: &[u8], name: &str, k: usize) -> f6
 mod tests {
     use super::*;
     use crate::shm::{
-        ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, ShmInstrumentReading, ShmJoints,
-        SHM_MAX_INSTRUMENTS,
+        ShmCommand, ShmContact, ShmDisplacement, ShmErrorEstimate, ShmFrameHeader,
+        ShmInstrumentReading, ShmJoints, SHM_MAX_INSTRUMENTS,
     };
     use std::mem::{offset_of, size_of};
 
@@ -381,6 +425,20 @@ mod tests {
             tip_force_n,
             contacts,
             perforation
+        );
+        same_layout!(
+            ShmErrorEstimate,
+            ERROR_ESTIMATE,
+            tick,
+            sim_time_s,
+            displacement_m,
+            displacement_relative,
+            force_n,
+            force_relative,
+            fine_force_n,
+            took_s,
+            state,
+            touching
         );
         // ShmJoints is the header, then a fixed array of readings.
         for name in ["tick", "sim_time_s", "step_end_unix_ns", "state", "count"] {

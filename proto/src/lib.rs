@@ -32,4 +32,4 @@ pub mod shm;
 pub const MAGIC: [u8; 4] = *b"VSIM";
 
 /// Protocol version carried in the handshake; bumped on any wire change.
-pub const PROTOCOL_VERSION: u16 = 6;
+pub const PROTOCOL_VERSION: u16 = 7;

@@ -392,6 +392,64 @@ pub struct StepStats {
     pub cg_iterations_mean: f64,
     pub clients: u32,
     pub commands_applied: u64,
+    /// How far off the model is, by its latest check.
+    pub error_estimate: ErrorEstimateReading,
+}
+
+/// Whether the model's error is known.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[repr(u32)]
+pub enum EstimateState {
+    /// No estimate: the model approximates no finer model (a full model
+    /// on its own mesh), or the server's checks are off
+    /// (`estimate_hz = 0`).
+    #[default]
+    None = 0,
+    /// A reduced model whose fine model is still being built, or that has
+    /// not been checked yet.
+    Pending = 1,
+    /// The figures are the latest check's.
+    Ready = 2,
+    /// The latest check failed (its fine step was refused; the log says
+    /// why): the figures are not an estimate.
+    Failed = 3,
+}
+
+impl EstimateState {
+    pub fn from_u32(v: u32) -> Self {
+        match v {
+            0 => EstimateState::None,
+            1 => EstimateState::Pending,
+            2 => EstimateState::Ready,
+            _ => EstimateState::Failed,
+        }
+    }
+}
+
+/// A reduced model checked against its fine model brought to equilibrium
+/// under the same step's tool pose, loads and forces (quasi-static: the
+/// reduced model's inertia is not in it). The figures are zero unless
+/// `state` is `Ready`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ErrorEstimateReading {
+    pub state: EstimateState,
+    /// The tick whose state was checked, and its simulated time.
+    pub tick: u64,
+    pub sim_time_s: f64,
+    /// The largest distance between a shown node and the fine model's
+    /// answer there (m), and that over the larger of the fine answer's
+    /// largest displacement and itself (at most 1).
+    pub displacement_m: f64,
+    pub displacement_relative: f64,
+    /// The felt force along the contact normal, reduced minus fine (N),
+    /// its size over the larger of the two, and the fine model's; none
+    /// when neither touches.
+    pub force_n: Option<f64>,
+    pub force_relative: Option<f64>,
+    pub fine_force_n: Option<f64>,
+    /// Wall seconds the check took.
+    pub took_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

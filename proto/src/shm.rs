@@ -16,6 +16,9 @@
 //!   [`ShmJoints`] (the instruments' joints and drive efforts, up to
 //!   [`SHM_MAX_INSTRUMENTS`]), a history of one and a short queue: a
 //!   haptic loop renders the newest;
+//! - `vesselsim/<instance>/error_estimate` — publish–subscribe of a
+//!   reduced model's checks against its fine model ([`ShmErrorEstimate`],
+//!   one after each, tens a second), a history of one;
 //! - `vesselsim/<instance>/commands/<16 hex digits>` — publish–subscribe
 //!   of [`ShmCommand`] into the server, applied at the next step boundary:
 //!   one service per master lease, named from the lease's key
@@ -49,6 +52,7 @@ pub struct ServiceNames {
     pub displacements: String,
     pub contact: String,
     pub joints: String,
+    pub error_estimate: String,
     prefix: String,
 }
 
@@ -58,6 +62,7 @@ impl ServiceNames {
             displacements: format!("vesselsim/{instance}/displacements"),
             contact: format!("vesselsim/{instance}/contact"),
             joints: format!("vesselsim/{instance}/joints"),
+            error_estimate: format!("vesselsim/{instance}/error_estimate"),
             prefix: format!("vesselsim/{instance}/commands"),
         }
     }
@@ -135,6 +140,64 @@ pub struct ShmContact {
     /// The server's state (`ServerState as u32`); in fault the force is
     /// zero and a haptic loop renders zero.
     pub state: u32,
+}
+
+/// Error estimates queued per subscriber (seconds of them at tens a
+/// second).
+pub const ERROR_ESTIMATE_QUEUE_DEPTH: usize = 64;
+
+/// A reduced model's latest check (see `messages::ErrorEstimateReading`):
+/// the force fields are NaN when neither model touches (`touching` 0).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vesselsim::ShmErrorEstimate")]
+pub struct ShmErrorEstimate {
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub displacement_m: f64,
+    pub displacement_relative: f64,
+    pub force_n: f64,
+    pub force_relative: f64,
+    pub fine_force_n: f64,
+    pub took_s: f64,
+    /// `EstimateState as u32`.
+    pub state: u32,
+    pub touching: u32,
+}
+
+impl From<&crate::messages::ErrorEstimateReading> for ShmErrorEstimate {
+    fn from(e: &crate::messages::ErrorEstimateReading) -> Self {
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        ShmErrorEstimate {
+            tick: e.tick,
+            sim_time_s: e.sim_time_s,
+            displacement_m: e.displacement_m,
+            displacement_relative: e.displacement_relative,
+            force_n: nan(e.force_n),
+            force_relative: nan(e.force_relative),
+            fine_force_n: nan(e.fine_force_n),
+            took_s: e.took_s,
+            state: e.state as u32,
+            touching: e.force_n.is_some() as u32,
+        }
+    }
+}
+
+impl From<&ShmErrorEstimate> for crate::messages::ErrorEstimateReading {
+    fn from(e: &ShmErrorEstimate) -> Self {
+        let some = |v: f64| (e.touching != 0).then_some(v);
+        crate::messages::ErrorEstimateReading {
+            state: crate::messages::EstimateState::from_u32(e.state),
+            tick: e.tick,
+            sim_time_s: e.sim_time_s,
+            displacement_m: e.displacement_m,
+            displacement_relative: e.displacement_relative,
+            force_n: some(e.force_n),
+            force_relative: some(e.force_relative),
+            fine_force_n: some(e.fine_force_n),
+            took_s: e.took_s,
+        }
+    }
 }
 
 /// One instrument's reading (see `messages::InstrumentReading`).
@@ -355,6 +418,48 @@ mod tests {
             ..c
         };
         assert_eq!(ContactSample::from(&ShmContact::from(&fault)), fault);
+    }
+
+    #[test]
+    fn error_estimates_cross_between_the_transports_unchanged() {
+        use crate::messages::{ErrorEstimateReading, EstimateState};
+        let touching = ErrorEstimateReading {
+            state: EstimateState::Ready,
+            tick: 2000,
+            sim_time_s: 2.0,
+            displacement_m: 6e-5,
+            displacement_relative: 0.2,
+            force_n: Some(4e-4),
+            force_relative: Some(0.05),
+            fine_force_n: Some(7.7e-3),
+            took_s: 0.05,
+        };
+        assert_eq!(
+            ErrorEstimateReading::from(&ShmErrorEstimate::from(&touching)),
+            touching
+        );
+        // Out of contact the force fields are NaN on shared memory and
+        // none again on the way back, never a force of zero.
+        let free = ErrorEstimateReading {
+            force_n: None,
+            force_relative: None,
+            fine_force_n: None,
+            ..touching
+        };
+        let shm = ShmErrorEstimate::from(&free);
+        assert!(shm.force_n.is_nan() && shm.touching == 0);
+        assert_eq!(ErrorEstimateReading::from(&shm), free);
+        for state in [
+            EstimateState::None,
+            EstimateState::Pending,
+            EstimateState::Failed,
+        ] {
+            let e = ErrorEstimateReading { state, ..free };
+            assert_eq!(
+                ErrorEstimateReading::from(&ShmErrorEstimate::from(&e)).state,
+                state
+            );
+        }
     }
 
     #[test]

@@ -5,8 +5,11 @@
 //! which step and why; `finite` is true only for a run that did not stop
 //! so and whose every reported number is finite.
 
+pub use crate::estimate::BatchEstimate;
+use crate::estimate::EstimateReport;
 use crate::instrument::{JointCommand, Joints};
 use crate::joint_trace::JointTrace;
+use crate::physics::integrate::Integrator;
 use crate::sim::Simulation;
 use crate::trace::ToolTrace;
 use crate::Real;
@@ -93,6 +96,9 @@ pub struct BatchReport {
     /// What each instrument met and ended at, for scenes with
     /// `[[instrument]]`s.
     pub instruments: Option<Vec<InstrumentReport>>,
+    /// How far off the model was, checked as it ran
+    /// ([`crate::estimate`]), or why it was not.
+    pub error_estimate: EstimateReport,
 }
 
 /// One instrument over a run: where its joints ended, what the drive
@@ -304,19 +310,22 @@ pub fn run_with_trace(
     trace: Option<&ToolTrace>,
     progress: impl FnMut(u64),
 ) -> BatchReport {
-    run_replaying(scene, sim, limits, trace, None, progress)
+    run_replaying(scene, sim, limits, trace, None, None, progress)
 }
 
 /// As [`run_with_trace`], the instruments' joints also following `joints`
-/// (their joints at the end time of each step).
+/// (their joints at the end time of each step), and a reduced model
+/// checked by `estimate` as it goes (its checks' time is not the run's).
 pub fn run_replaying(
     scene: &str,
     sim: &mut Simulation,
     limits: RunLimits,
     trace: Option<&ToolTrace>,
     joints: Option<&JointReplay>,
+    mut estimate: Option<&mut BatchEstimate>,
     mut progress: impl FnMut(u64),
 ) -> BatchReport {
+    let mut check_s = 0.0;
     let mut hint = 0;
     let mut joint_hint = 0;
     let mut instruments = instrument_tally(sim);
@@ -368,6 +377,9 @@ pub fn run_replaying(
         if let Some(tally) = instruments.as_mut() {
             tally_instruments(sim, tally);
         }
+        if let Some(e) = estimate.as_deref_mut() {
+            check_s += e.after_step(sim);
+        }
         done += 1;
         cg_sum += r.cg_iterations;
         cg_max = cg_max.max(r.cg_iterations);
@@ -382,7 +394,7 @@ pub fn run_replaying(
             last_progress = Instant::now();
         }
     }
-    let wall_s = start.elapsed().as_secs_f64();
+    let wall_s = start.elapsed().as_secs_f64() - check_s;
     if let Some(tally) = instruments.as_mut() {
         finish_instruments(sim, tally);
     }
@@ -450,6 +462,11 @@ pub fn run_replaying(
             c
         }),
         instruments,
+        error_estimate: match estimate {
+            Some(e) => e.report_so_far(),
+            None if matches!(sim.integrator, Integrator::Modal(_)) => EstimateReport::unchecked(),
+            None => EstimateReport::none(),
+        },
     };
     report.finite = report.failed_at_step.is_none() && report.numbers_finite();
     report
@@ -480,6 +497,6 @@ impl BatchReport {
         for i in self.instruments.iter().flatten() {
             values.extend(i.numbers());
         }
-        values.iter().all(|v| v.is_finite())
+        values.iter().all(|v| v.is_finite()) && self.error_estimate.numbers_finite()
     }
 }

@@ -14,6 +14,8 @@
 //! - [`sim`]: the simulation state and its `step()`, the one entry point of
 //!   the engine;
 //! - [`batch`]: the as-fast-as-possible batch runner behind `vesseld run`;
+//! - [`estimate`]: a reduced model's error, checked while it runs
+//!   against the fine model it approximates;
 //! - [`guard`]: divergence detection within the step and rollback;
 //! - [`tick`]: one tick of a served simulation (commands, guarded step,
 //!   recovery), shared by the daemon's loop and session replay;
@@ -35,6 +37,7 @@
 
 pub mod batch;
 pub mod collision;
+pub mod estimate;
 pub mod guard;
 pub mod instrument;
 pub mod limits;

@@ -6,6 +6,7 @@
 //! shared-memory ports are tied to the thread that opened them).
 
 use crate::outputs::{
+    ErrorEstimate,
     state_name, ContactSample, DisplacementFrame, InstrumentShapes, JointSample, Scene,
 };
 use crate::VesselsimError;
@@ -260,6 +261,33 @@ impl Client {
         match self.conn()?.latest_joints().map_err(failed)? {
             Some(j) => Ok(Some(JointSample::new(py, &j)?)),
             None => Ok(None),
+        }
+    }
+
+    /// How far off the model is, by its latest check against its fine
+    /// model, waiting up to `timeout_s` for one (None when nothing came):
+    /// over TCP from the step statistics (subscribe with `stats=True`;
+    /// once a second), over shared memory from its `error_estimate`
+    /// service. Its `state` says whether the figures mean anything:
+    /// "none" (a full model, nothing finer checks it), "pending",
+    /// "ready" or "failed".
+    #[pyo3(signature = (timeout_s=2.0))]
+    fn error_estimate(&mut self, timeout_s: f64) -> PyResult<Option<ErrorEstimate>> {
+        if !(timeout_s >= 0.0 && timeout_s.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "timeout_s={timeout_s}: expected seconds >= 0"
+            )));
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(timeout_s);
+        loop {
+            if let Some(e) = self.conn()?.latest_error_estimate().map_err(failed)? {
+                return Ok(Some(ErrorEstimate::new(&e)));
+            }
+            if Instant::now() >= deadline {
+                return Ok(None);
+            }
+            // TCP: read until statistics come; shared memory: poll.
+            let _ = self.pump(0.05, |o| matches!(o, Output::Stats(_)))?;
         }
     }
 

@@ -24,6 +24,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<outputs::Scene>()?;
     m.add_class::<outputs::JointSample>()?;
     m.add_class::<outputs::InstrumentShapes>()?;
+    m.add_class::<outputs::ErrorEstimate>()?;
     m.add_function(wrap_pyfunction!(client::connect, m)?)?;
     m.add("VesselsimError", m.py().get_type::<VesselsimError>())?;
     Ok(())

@@ -248,3 +248,52 @@ impl InstrumentShapes {
         format!("InstrumentShapes(tick={}, nodes={n:?})", self.tick)
     }
 }
+
+/// A reduced model's latest check against its fine model brought to
+/// equilibrium under the same step's inputs (quasi-static). `state`:
+/// "none" (the model approximates nothing finer: no estimate), "pending",
+/// "ready" (the figures are the check's) or "failed". The force figures
+/// are None when neither model touches.
+#[pyclass(frozen, get_all, module = "vesselsim")]
+pub struct ErrorEstimate {
+    pub state: &'static str,
+    pub tick: u64,
+    pub sim_time_s: f64,
+    pub displacement_m: f64,
+    pub displacement_relative: f64,
+    pub force_n: Option<f64>,
+    pub force_relative: Option<f64>,
+    pub fine_force_n: Option<f64>,
+    pub took_s: f64,
+}
+
+impl ErrorEstimate {
+    pub fn new(e: &wire::ErrorEstimateReading) -> Self {
+        ErrorEstimate {
+            state: match e.state {
+                wire::EstimateState::None => "none",
+                wire::EstimateState::Pending => "pending",
+                wire::EstimateState::Ready => "ready",
+                wire::EstimateState::Failed => "failed",
+            },
+            tick: e.tick,
+            sim_time_s: e.sim_time_s,
+            displacement_m: e.displacement_m,
+            displacement_relative: e.displacement_relative,
+            force_n: e.force_n,
+            force_relative: e.force_relative,
+            fine_force_n: e.fine_force_n,
+            took_s: e.took_s,
+        }
+    }
+}
+
+#[pymethods]
+impl ErrorEstimate {
+    fn __repr__(&self) -> String {
+        format!(
+            "ErrorEstimate(state={:?}, tick={}, displacement_m={:.3e}, force_n={:?}, force_relative={:?})",
+            self.state, self.tick, self.displacement_m, self.force_n, self.force_relative
+        )
+    }
+}

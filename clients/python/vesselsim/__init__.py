@@ -18,9 +18,18 @@ from ._native import (  # noqa: F401
     Client,
     ContactSample,
     DisplacementFrame,
+    ErrorEstimate,
     Scene,
     VesselsimError,
     connect,
 )
 
-__all__ = ["Client", "ContactSample", "DisplacementFrame", "Scene", "VesselsimError", "connect"]
+__all__ = [
+    "Client",
+    "ContactSample",
+    "DisplacementFrame",
+    "ErrorEstimate",
+    "Scene",
+    "VesselsimError",
+    "connect",
+]

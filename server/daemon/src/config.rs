@@ -84,6 +84,10 @@ pub struct DaemonConfig {
     pub http_origins: Vec<String>,
     /// Frames a second sent to viewers (browser, OpenIGTLink).
     pub display_hz: f64,
+    /// Checks of a reduced model against its fine model a second, at most
+    /// (each takes a fine solve or two on a helper thread; it runs slower
+    /// when they take longer). 0: none.
+    pub estimate_hz: f64,
     /// Bridge to a Zenoh network (clients on other hosts); off by default.
     pub zenoh: bool,
     /// The bridge's Zenoh configuration file (JSON5), used as it is; when
@@ -146,6 +150,7 @@ impl Default for DaemonConfig {
             http_origins: Vec::new(),
             igtl_tool: "Tool".to_string(),
             display_hz: 30.0,
+            estimate_hz: 20.0,
             zenoh: false,
             zenoh_config: None,
             zenoh_listen: "tcp/127.0.0.1:7447".to_string(),
@@ -225,6 +230,13 @@ impl DaemonConfig {
             return Err(format!(
                 "instance = {:?}: expected letters, digits, '-' or '_'",
                 self.instance
+            ));
+        }
+        if !(self.estimate_hz >= 0.0 && self.estimate_hz <= self.rate_hz) {
+            return Err(format!(
+                "estimate_hz = {}: expected 0 (no checks) to rate_hz = {} Hz",
+                number(self.estimate_hz),
+                number(self.rate_hz)
             ));
         }
         if !(self.display_hz > 0.0 && self.display_hz <= self.rate_hz) {

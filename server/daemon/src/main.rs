@@ -24,6 +24,7 @@ mod control;
 mod convert;
 mod csv_out;
 mod display;
+mod estimator;
 mod http;
 mod igtl;
 mod iox_config;
@@ -339,7 +340,15 @@ struct RunArgs {
     /// trace's end unless --steps is given.
     #[arg(long, value_name = "J.csv")]
     joint_trace: Option<PathBuf>,
+    /// A reduced scene: check it against its fine model every this many
+    /// simulated seconds (`error_estimate` in the report; 0: no checks).
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_ESTIMATE_INTERVAL)]
+    estimate_interval: f64,
 }
+
+/// Simulated seconds between a batch run's error checks: 20 a simulated
+/// second, each a fine solve or two (~50 ms on the 17.6k-node tube).
+const DEFAULT_ESTIMATE_INTERVAL: f64 = 0.05;
 
 /// `vesseld run`: the batch runner; exit non-zero when a step was refused
 /// or a value is not finite.
@@ -353,9 +362,19 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
         json,
         trace,
         joint_trace,
+        estimate_interval,
     } = args;
     let path = path.as_path();
     let mut sim = vesselsim_io::load_scene(path)?;
+    anyhow::ensure!(
+        estimate_interval.is_finite() && estimate_interval >= 0.0,
+        "--estimate-interval {estimate_interval}: expected simulated seconds ≥ 0 (0: no checks)"
+    );
+    let mut estimate = match estimate_interval > 0.0 {
+        true => vesselsim_io::load_fine_shadow(path, &sim.mesh)?
+            .map(|shadow| batch::BatchEstimate::new(shadow, &sim, estimate_interval)),
+        false => None,
+    };
     let trace = match &trace {
         None => None,
         Some(t) => {
@@ -407,6 +426,7 @@ fn run_cmd(args: RunArgs) -> Result<ExitCode> {
         },
         trace.as_ref(),
         joints.as_ref(),
+        estimate.as_mut(),
         |n| {
             if !json {
                 eprintln!("… {n} steps");

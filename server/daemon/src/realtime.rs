@@ -22,9 +22,10 @@ use std::time::{Duration, Instant};
 use vesselsim::sim::Simulation;
 use vesselsim::tick::{Fault, RunState, SimCommand, TickLoop};
 use vesselsim_proto::messages::{
-    ContactSample, InstrumentReading, JointSample, ServerState, StepStats,
+    ContactSample, ErrorEstimateReading, EstimateState, InstrumentReading, JointSample,
+    ServerState, StepStats,
 };
-use vesselsim_proto::shm::{ShmContact, ShmFrameHeader, ShmJoints};
+use vesselsim_proto::shm::{ShmContact, ShmErrorEstimate, ShmFrameHeader, ShmJoints};
 
 /// Sleeps until `deadline`: the OS sleep for all but the last `spin`, then
 /// a spin on the clock (the OS oversleeps by ~100 µs here, which a 1 kHz
@@ -61,6 +62,8 @@ pub struct LoopOutputs {
     pub publisher: Thread,
     /// The session recorder's queue and thread.
     pub recorder: Option<(Arc<RecordQueue>, Thread)>,
+    /// The error estimate's thread, for a reduced scene with checks on.
+    pub estimator: Option<crate::estimator::EstimatorPort>,
 }
 
 /// Starts the simulation thread; `publisher` is woken after each tick.
@@ -142,6 +145,8 @@ fn open_shm(shared: &Shared, instance: Option<&str>, sim: &Simulation) -> Option
 /// What one tick produced, as every output takes it.
 struct TickOutput {
     tick: u64,
+    /// The step stood (a paused or refused one did not).
+    committed: bool,
     state: ServerState,
     fault: Option<Fault>,
     step_end_unix_ns: u64,
@@ -171,6 +176,8 @@ struct Ticks {
     /// The tick's instrument readings for shared memory (one per
     /// instrument, made at start-up).
     joints: JointSample,
+    /// The latest error estimate, sent with the step statistics.
+    estimate: ErrorEstimateReading,
 }
 
 impl Ticks {
@@ -180,7 +187,20 @@ impl Ticks {
         outputs: LoopOutputs,
         shm: Option<ShmPorts>,
     ) -> Self {
+        let estimate = ErrorEstimateReading {
+            state: match outputs.estimator {
+                Some(_) => EstimateState::Pending,
+                None => EstimateState::None,
+            },
+            ..Default::default()
+        };
+        if let Some(ports) = &shm {
+            // Told once at start: a reader knows at once whether checks
+            // will come (its history of one keeps the newest).
+            ports.update_estimate(ShmErrorEstimate::from(&estimate));
+        }
         Ticks {
+            estimate,
             tl: TickLoop::new(sim, settings.recovery, settings.rate_hz),
             outputs,
             shm,
@@ -209,6 +229,7 @@ impl Ticks {
         let mut log = self.take_log();
         self.apply_commands(sim, shared, &mut log);
         let out = self.step(sim, shared);
+        self.exchange_estimates(sim, &out);
         displacements_into(sim, &mut self.frame);
         self.publish_shm(sim, &out);
         if let Some(log) = log {
@@ -297,11 +318,32 @@ impl Ticks {
         }
         TickOutput {
             tick: out.tick,
+            committed: out.committed,
             state,
             fault: out.fault,
             step_end_unix_ns,
             // One wire sample a tick; every output gets the same one.
             contact: wire_sample(&published, tool_at, self.sample_stamp_ns, state),
+        }
+    }
+
+    /// Hands the estimator this step when a check is due (a step that
+    /// stood, with the server enabled), and takes its newest result, which
+    /// shared memory gets at once and the statistics at their next second.
+    fn exchange_estimates(&mut self, sim: &Simulation, out: &TickOutput) {
+        let Some(port) = &self.outputs.estimator else {
+            return;
+        };
+        if out.committed && out.state == ServerState::Enabled {
+            port.offer(sim, out.tick);
+        }
+        let mut fresh = false;
+        while let Some(r) = port.link.results.pop() {
+            self.estimate = r;
+            fresh = true;
+        }
+        if let (true, Some(ports)) = (fresh, &self.shm) {
+            ports.update_estimate(ShmErrorEstimate::from(&self.estimate));
         }
     }
 
@@ -404,6 +446,12 @@ impl Ticks {
         let on_cpu = self.cpu.summary(tick, 0, 0, 0);
         stats.step_cpu_us_p50 = on_cpu.step_us_p50;
         stats.step_cpu_us_p99 = on_cpu.step_us_p99;
+        stats.error_estimate = self.estimate;
+        if let Some(ports) = &self.shm {
+            // Again each second: a reader that came after the last check
+            // (or, for a full model, after the start) is told too.
+            ports.update_estimate(ShmErrorEstimate::from(&self.estimate));
+        }
         Some(stats)
     }
 }

@@ -251,7 +251,31 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
         false => (None, None, Vec::new()),
     };
     let publisher = spawn_publisher(&cfg, &shared, &registry, &latest, display, bridge_feed)?;
-    let sim_thread = spawn_loop(sim, &cfg, &shared, &publisher, recording.as_ref())?;
+    let (estimate_port, estimator) = match crate::estimator::spawn(
+        &sim,
+        crate::estimator::ShadowSource {
+            origin: source.origin.clone(),
+            text: source.text.clone(),
+            dir: source.dir.clone(),
+        },
+        cfg.rate_hz,
+        cfg.estimate_hz,
+        cfg.helper_nice,
+    )? {
+        Some((port, handle)) => {
+            let link = port.link.clone();
+            (Some(port), Some((link, handle)))
+        }
+        None => (None, None),
+    };
+    let sim_thread = spawn_loop(
+        sim,
+        &cfg,
+        &shared,
+        &publisher,
+        recording.as_ref(),
+        estimate_port,
+    )?;
     let shm_threads = spawn_shm_threads(&cfg, &shared, path.clone(), &registry)?;
     // This thread runs the network from here on; the simulation thread,
     // spawned above, keeps the priority it inherited.
@@ -283,6 +307,7 @@ pub fn serve(cfg: DaemonConfig, sim: Simulation, source: SceneSource) -> Result<
             viewers,
             stop_tx,
             server,
+            estimator,
         },
     )
 }
@@ -357,6 +382,7 @@ fn spawn_loop(
         Arc<RecordQueue>,
         std::thread::JoinHandle<recorder::RecordSummary>,
     )>,
+    estimator: Option<crate::estimator::EstimatorPort>,
 ) -> Result<std::thread::JoinHandle<Simulation>> {
     realtime::spawn(
         sim,
@@ -371,6 +397,7 @@ fn spawn_loop(
         realtime::LoopOutputs {
             publisher: publisher.thread().clone(),
             recorder: recording.map(|(q, h)| (q.clone(), h.thread().clone())),
+            estimator,
         },
     )
     .context("cannot start the simulation thread")
@@ -470,6 +497,10 @@ struct Running {
     viewers: Vec<std::thread::JoinHandle<()>>,
     stop_tx: tokio::sync::broadcast::Sender<()>,
     server: tokio::task::JoinHandle<()>,
+    estimator: Option<(
+        Arc<crate::estimator::EstimatorLink>,
+        std::thread::JoinHandle<()>,
+    )>,
 }
 
 /// Stops in order: the loop finishes its step, the publisher drains, the
@@ -491,6 +522,9 @@ fn shut_down(runtime: &tokio::runtime::Runtime, r: Running) -> Result<()> {
     }
     for j in r.shm_threads {
         let _ = j.join();
+    }
+    if let Some((link, thread)) = r.estimator {
+        crate::estimator::stop(&link, thread);
     }
     if let Some(recording) = r.recording {
         close_recording(recording)?;

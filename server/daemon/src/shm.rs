@@ -26,9 +26,9 @@ use std::time::Duration;
 use vesselsim_proto::codec::encode;
 use vesselsim_proto::messages::{ErrorCode, ErrorReport, Output, Role};
 use vesselsim_proto::shm::{
-    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmFrameHeader, ShmJoints,
-    COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
-    JOINTS_QUEUE_DEPTH,
+    ServiceNames, ShmCommand, ShmContact, ShmDisplacement, ShmErrorEstimate, ShmFrameHeader,
+    ShmJoints, COMMAND_BUFFER, COMMAND_PUBLISHERS, COMMAND_SUBSCRIBERS, CONTACT_QUEUE_DEPTH,
+    ERROR_ESTIMATE_QUEUE_DEPTH, JOINTS_QUEUE_DEPTH,
 };
 
 type FramesService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
@@ -40,14 +40,25 @@ type ContactService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmContact, ()>;
 type JointsService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, ShmJoints, ()>;
+type EstimateService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    ShmErrorEstimate,
+    (),
+>;
 
 pub struct ShmPorts {
     frames: Publisher<ipc::Service, [ShmDisplacement], ShmFrameHeader>,
     contact: Publisher<ipc::Service, ShmContact, ()>,
     joints: Publisher<ipc::Service, ShmJoints, ()>,
+    estimate: Publisher<ipc::Service, ShmErrorEstimate, ()>,
     nodes: usize,
     // Kept alive for the ports above.
-    _services: (FramesService, ContactService, JointsService),
+    _services: (
+        FramesService,
+        ContactService,
+        JointsService,
+        EstimateService,
+    ),
     _node: Node<ipc::Service>,
 }
 
@@ -111,12 +122,23 @@ impl ShmPorts {
             queued_stream::<ShmContact>(&node, &names.contact, CONTACT_QUEUE_DEPTH)?;
         let (joints_service, joints) =
             queued_stream::<ShmJoints>(&node, &names.joints, JOINTS_QUEUE_DEPTH)?;
+        let (estimate_service, estimate) = queued_stream::<ShmErrorEstimate>(
+            &node,
+            &names.error_estimate,
+            ERROR_ESTIMATE_QUEUE_DEPTH,
+        )?;
         Ok(ShmPorts {
             frames,
             contact,
             joints,
+            estimate,
             nodes,
-            _services: (frames_service, contact_service, joints_service),
+            _services: (
+                frames_service,
+                contact_service,
+                joints_service,
+                estimate_service,
+            ),
             _node: node,
         })
     }
@@ -141,6 +163,11 @@ impl ShmPorts {
     /// The tick's instrument readings, likewise.
     pub fn update_joints(&self, j: ShmJoints) {
         let _ = self.joints.send_copy(j);
+    }
+
+    /// A new error estimate, likewise.
+    pub fn update_estimate(&self, e: ShmErrorEstimate) {
+        let _ = self.estimate.send_copy(e);
     }
 }
 

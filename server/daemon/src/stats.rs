@@ -58,6 +58,8 @@ impl StepTimes {
             },
             clients,
             commands_applied,
+            // The loop sets its latest check's.
+            error_estimate: Default::default(),
         };
         self.hist.reset();
         self.cg_sum = 0;

@@ -29,4 +29,4 @@ pub mod trace;
 pub mod waveform;
 
 #[cfg(feature = "engine")]
-pub use scene::{load_scene, load_scene_with_progress, SceneDir};
+pub use scene::{load_fine_shadow, load_scene, load_scene_with_progress, SceneDir};

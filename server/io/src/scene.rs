@@ -77,3 +77,20 @@ pub fn load_scene_with_progress(
     let cfg = scene::build::parse(&origin, &text)?;
     scene::build::build_config_with(&origin, &cfg, &SceneDir::of(path), progress)
 }
+
+/// The fine model that checks a reduced scene's error as it runs
+/// ([`vesselsim::estimate::FineShadow`]), built for the scene file at
+/// `path` whose coarse mesh is `coarse`; none when the scene is not
+/// reduced.
+pub fn load_fine_shadow(
+    path: &Path,
+    coarse: &vesselsim::mesh::Mesh,
+) -> Result<Option<vesselsim::estimate::FineShadow>, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let origin = path.display().to_string();
+    let cfg = scene::build::parse(&origin, &text)?;
+    vesselsim::estimate::FineShadow::build(&origin, &cfg, &SceneDir::of(path), coarse)
+}

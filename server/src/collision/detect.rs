@@ -235,6 +235,16 @@ impl ToolContact {
         self.tool.present = true;
     }
 
+    /// Puts the tool at `pose` with no sweep from where it was, keeping
+    /// the contact history: for a quasi-static solve, where the way there
+    /// does not matter (the error estimate's fine model).
+    pub fn place(&mut self, pose: Pose) {
+        self.tool.previous = pose;
+        self.tool.pose = pose;
+        self.target = pose;
+        self.tool.present = true;
+    }
+
     /// Moves the tool from its last pose towards the commanded one by at
     /// most half its radius (and, turning, by an angle that moves no core
     /// point further): the pose of the coming step.

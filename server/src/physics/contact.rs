@@ -385,6 +385,12 @@ impl ContactSet {
     /// and adds their forces on the vessel to `f`.
     pub fn add_forces(&mut self, x: &[Vec3], v: &[Vec3], f: &mut [Vec3]) {
         self.evaluate(x, v);
+        self.add_evaluated_forces(v, f);
+    }
+
+    /// Adds the forces on the vessel of the normal forces and friction
+    /// last evaluated, slip at velocities `v` (a step's, read after it).
+    pub fn add_evaluated_forces(&self, v: &[Vec3], f: &mut [Vec3]) {
         for (i, c) in self.contacts.iter().enumerate() {
             let rel = c.gather(v) - c.tool_velocity;
             let slip = rel - c.normal * c.normal.dot(&rel);

@@ -368,6 +368,7 @@ fn replay_whole(
         },
         None,
         Some(&replay),
+        None,
         |_| {},
     )
 }

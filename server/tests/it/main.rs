@@ -9,6 +9,7 @@ mod anatomy;
 mod common;
 mod contact;
 mod dynamics;
+mod error_estimate;
 mod forcefields;
 mod forcefields_ladder;
 mod fuzz_parsers;

@@ -26,6 +26,8 @@ pub enum Outbound {
     Wrench(Vec<u8>),
     /// The state report, JSON.
     State(String),
+    /// The model's latest error estimate, JSON, once a second.
+    Estimate(String),
     /// A refused command, JSON (from the command subscriber).
     Refusal(String),
     /// The publisher has stopped: put what is queued and close.
@@ -82,6 +84,11 @@ impl BridgeFeed {
         )));
         if !snap.joints.instruments.is_empty() {
             let _ = self.send(Outbound::Joints(encode_joints(&snap.joints)));
+        }
+        if let Some(s) = &snap.stats {
+            if let Ok(json) = serde_json::to_string(&s.error_estimate) {
+                let _ = self.send(Outbound::Estimate(json));
+            }
         }
         if snap.tick.is_multiple_of(self.every) {
             let header = ShmFrameHeader {

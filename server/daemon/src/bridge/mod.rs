@@ -307,6 +307,7 @@ struct Declared {
     joints: zenoh::pubsub::Publisher<'static>,
     wrench: zenoh::pubsub::Publisher<'static>,
     state: zenoh::pubsub::Publisher<'static>,
+    error_estimate: zenoh::pubsub::Publisher<'static>,
     refusals: zenoh::pubsub::Publisher<'static>,
     _queryables: Vec<zenoh::query::Queryable<()>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -415,6 +416,7 @@ fn declare(
             .express(true)
             .wait()?,
         state: json(&keys.state)?,
+        error_estimate: json(&keys.error_estimate)?,
         refusals: json(&keys.refusals)?,
         _queryables: queryables,
         _subscribers: subscribers,
@@ -473,6 +475,7 @@ fn run(
                 d.state.put(s).wait()
             }
             Some(Outbound::Refusal(s)) => d.refusals.put(s).wait(),
+            Some(Outbound::Estimate(s)) => d.error_estimate.put(s).wait(),
             Some(Outbound::Stop) => break,
             None => Ok(()),
         };

@@ -113,6 +113,11 @@ pub fn frame_bytes(f: &DisplayFrame) -> Vec<u8> {
             .as_ref()
             .map(|s| (s.step_us_p50, s.step_us_p99, s.overruns)),
         step_end_unix_ns: f.step_end_unix_ns,
+        error: f
+            .stats
+            .as_ref()
+            .map(|s| s.error_estimate)
+            .unwrap_or_default(),
     };
     encode_frame(&frame, &f.positions_m)
 }

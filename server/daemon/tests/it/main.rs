@@ -11,6 +11,7 @@ mod cli;
 mod command_path;
 mod common;
 mod contact;
+mod error_estimate;
 mod fault_force;
 mod faults;
 mod first_screen;

@@ -17,6 +17,8 @@ mod tool;
 mod visual;
 mod warnings;
 
+pub use reduced::shadow_scene;
+
 use super::config::{SceneConfig, Select};
 use super::files::SceneFiles;
 use super::select::select;

@@ -239,6 +239,30 @@ fn fine_scene(origin: &str, cfg: &SceneConfig, r: &ReducedConfig) -> (String, Sc
     (format!("{origin}: [reduced.fine]"), fine_cfg)
 }
 
+/// The fine model as the error estimate runs it ([`crate::estimate`]):
+/// the fine scene with the tool kept (the same surface, penalty and
+/// patch) but frictionless and undamped, since a quasi-static check has
+/// no path for friction to depend on, and a step so long that one step
+/// of a linear model is its equilibrium (the mass term is `1/dt²` of
+/// the stiffness' scale: 1e-6 of the carotid's lowest mode's). Its loads
+/// keep no waveform: the check sets their scales.
+pub fn shadow_scene(origin: &str, cfg: &SceneConfig) -> Option<(String, SceneConfig)> {
+    let r = cfg.reduced.as_ref()?;
+    let (_, mut shadow) = fine_scene(origin, cfg, r);
+    shadow.tool = cfg.tool.clone().map(|mut t| {
+        t.friction = 0.0;
+        t.damping = 0.0;
+        t.max_speed = None;
+        t.position = None;
+        t
+    });
+    shadow.solver.dt = SHADOW_DT;
+    Some((format!("{origin}: the error estimate's fine model"), shadow))
+}
+
+/// The error estimate's step (s): the longest a scene may ask for.
+const SHADOW_DT: Real = crate::limits::DT.hi;
+
 /// The offline stage: the fine model, its basis, the basis at the coarse
 /// nodes, and the residual compliance at the touchable ones.
 fn compute(

@@ -4,6 +4,7 @@
 "use strict";
 
 const STATES = ["disabled", "enabled", "paused", "fault"];
+const ESTIMATE_STATES = ["none", "pending", "ready", "failed"];
 const HISTORY = 300; // plot samples kept (10 s at 30 frames/s)
 
 const view = {
@@ -98,6 +99,9 @@ function onFrame(buf) {
     toolPos: [f64(3), f64(4), f64(5)],
     toolQuat: [f64(6), f64(7), f64(8), f64(9)],
     stepP50: f64(10), stepP99: f64(11), overruns: f64(12),
+    // The model's error by its latest check against its fine model.
+    errorState: ESTIMATE_STATES[(flags >> 2) & 3],
+    errorForce: f64(14), errorForceRel: f64(15), errorDisp: f64(16),
   };
   if (n !== view.scene.vertices) return;
   view.positions = new Float32Array(buf.slice(view.scene.frame_header_bytes));
@@ -331,12 +335,27 @@ function drawScaleBar(cam, w, h) {
   ctx.fillText(lengthLabel(len), x, y - 10);
 }
 
+// What the error estimate says, beside the force it qualifies.
+function errorReadout(f) {
+  if (!f.hasStats) return "model error: after the first second";
+  switch (f.errorState) {
+    case "none": return "model error: none estimated (a full model: nothing finer checks it)";
+    case "pending": return "model error: pending (its fine model is being built)";
+    case "failed": return "model error: the last check failed (see the server log)";
+  }
+  const disp = `shape ±${lengthLabel(f.errorDisp)}`;
+  if (!Number.isFinite(f.errorForce)) return `model error: ${disp}`;
+  return `model error: |F| ${f.errorForce >= 0 ? "+" : "−"}${Math.abs(f.errorForce).toPrecision(2)} N ` +
+    `(${(100 * f.errorForceRel).toFixed(1)} %) · ${disp}`;
+}
+
 function drawReadout() {
   const f = view.frame;
   const fm = Math.hypot(...f.force);
   document.getElementById("readout").innerHTML =
     `sim time ${f.simTime.toFixed(3)} s · tick ${f.tick}<br>` +
     `max |u| ${lengthLabel(view.colourMax)} · |F| ${fm.toPrecision(3)} N<br>` +
+    `<span id="model-error">${errorReadout(f)}</span><br>` +
     (f.hasStats ? `step p50 ${f.stepP50.toFixed(0)} µs · p99 ${f.stepP99.toFixed(0)} µs · skipped ${f.overruns}` : "step statistics after the first second") +
     instrumentReadout();
   if (view.state !== f.state && view.state !== "fault") setState(f.state, view.reason);
