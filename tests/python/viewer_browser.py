@@ -94,6 +94,11 @@ def main(url, igtl_host, igtl_port, out_dir):
         page.wait_for_function("window.vesselsim.frames > 5", timeout=60000)
         assert page.evaluate("window.vesselsim.scene.vertices") > 0
         assert page.locator("#state").inner_text() == "ENABLED", page.locator("#state").inner_text()
+        # Beside the force, what the model's error is: the default scene is
+        # a full model, which nothing finer checks.
+        page.wait_for_function(
+            "document.getElementById('model-error')?.innerText.includes('none estimated')",
+            timeout=10000)
 
         # The tool in the lumen, touching nothing; the picture settles.
         tracker.move_to(0.0, 0.0, 15.0)
@@ -127,5 +132,28 @@ def main(url, igtl_host, igtl_port, out_dir):
     print(f"ok: {drawn:.1%} of the canvas drawn, {changed:.1%} changed, wall moved {moved * 1e3:.3f} mm, |F| = {force:.3f} N")
 
 
+def estimate_page(url):
+    """A reduced scene's page shows its error estimate beside the force once
+    its fine model has checked it: the shape's error (no tool touching)."""
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
+                                    args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function(
+            "document.getElementById('model-error')?.innerText.startsWith('model error: shape ±')",
+            timeout=60000)
+        text = page.locator("#model-error").inner_text()
+        assert "NaN" not in text, text
+        assert not errors, errors
+        browser.close()
+    print(f"ok: {text}")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4])
+    if sys.argv[1] == "--estimate":
+        estimate_page(sys.argv[2])
+    else:
+        main(sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4])

@@ -402,6 +402,34 @@ def fault(endpoint, instance):
     print(f"ok: FAULT ({reason}), {in_fault} samples in FAULT, every force zero")
 
 
+def estimate(endpoint, instance, expected):
+    """The model's error estimate, once a second with the step statistics:
+    a reduced scene's checks become `ready` with figures (the force ones
+    null with no tool touching); a full model's say `none`, with none."""
+    s = session(endpoint)
+    prefix = f"vesselsim/{instance}"
+    sub = s.declare_subscriber(f"{prefix}/error_estimate")
+    deadline = time.time() + 60
+    while True:
+        assert time.time() < deadline, f"no {expected} error estimate within 60 s"
+        sample = sub.try_recv()
+        if sample is None:
+            time.sleep(0.01)
+            continue
+        assert str(sample.encoding).startswith("application/json"), sample.encoding
+        e = json.loads(sample.payload.to_bytes())
+        assert e["state"] in ("none", "pending", "ready", "failed"), e
+        if e["state"] == expected:
+            break
+    if expected == "ready":
+        assert e["tick"] > 0 and e["displacement_m"] >= 0.0, e
+        assert 0.0 <= e["displacement_relative"] <= 1.0, e
+        assert e["force_n"] is None and e["fine_force_n"] is None, e
+    else:
+        assert e["displacement_m"] == 0.0 and e["force_n"] is None, e
+    s.close()
+
+
 def authenticated(endpoint, instance, credentials):
     prefix = f"vesselsim/{instance}"
     user, password = credentials.split(":", 1)
@@ -490,6 +518,8 @@ def main():
         guarded(endpoint, instance)
     elif sys.argv[3:4] == ["--fault"]:
         fault(endpoint, instance)
+    elif sys.argv[3:4] == ["--estimate"]:
+        estimate(endpoint, instance, sys.argv[4])
     elif sys.argv[3:4] == ["--auth"]:
         authenticated(endpoint, instance, sys.argv[4])
     else:

@@ -1,10 +1,12 @@
 """The Python package against a real vesseld: numpy displacements over TCP
 and shared memory, a master that presses the wall and feels it, the
-server's refusals, and clean-up by the context manager."""
+server's refusals, clean-up by the context manager, and the model's error
+estimate (a reduced scene's checks, a full model's "none")."""
 
 import pathlib
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -170,5 +172,43 @@ def test_a_master_pushes_and_turns_a_guidewire_and_reads_its_joints_and_effort()
                 c.wait_joints(timeout_s=0.1)
             assert (seq, "InvalidCommand") in [(s, k) for s, k, _ in errors], errors
             assert any("travel" in m for _, _, m in errors), errors
+    finally:
+        assert served.stop() == 0
+
+
+def test_a_full_model_says_it_has_no_error_estimate(server):
+    with vesselsim.connect(server.url, role="observer", name="pytest") as c:
+        c.subscribe(stats=True)
+        e = c.error_estimate(timeout_s=5.0)
+        assert e is not None, "no step statistics"
+        assert e.state == "none"
+        assert e.force_n is None and e.displacement_m == 0.0
+
+
+def test_a_reduced_scene_says_how_far_off_it_is_over_tcp_and_shared_memory():
+    from conftest import ROOT, Server
+
+    served = Server("--scene", str(ROOT / "config" / "scenes" / "tet_reduced_p2_468_tool.toml"))
+    try:
+        with vesselsim.connect(served.url, role="master", name="pytest") as c:
+            c.subscribe(contact=True, stats=True)
+            # The tool held 0.5 mm in the lumen wall until a check in
+            # contact comes (the fine model's build and first touch take
+            # seconds); each pose also keeps the master's lease.
+            ready, deadline = None, time.monotonic() + 60.0
+            while ready is None and time.monotonic() < deadline:
+                c.servo_cp([0.0025, 0.0, 0.015])
+                e = c.error_estimate(timeout_s=0.1)
+                if e is not None and e.state == "ready" and e.force_n is not None:
+                    ready = e
+            assert ready is not None, "no check in contact within a minute"
+            assert 5e-3 < ready.fine_force_n < 0.1, ready
+            assert 0.0 < ready.force_relative < 0.2, ready
+            assert ready.displacement_m > 0.0 and ready.took_s > 0.0
+            # The same checks on shared memory, the newest at once.
+            with vesselsim.connect(f"shm://{served.instance}", name="pytest-shm") as s:
+                on_shm = s.error_estimate(timeout_s=5.0)
+                assert on_shm is not None and on_shm.state == "ready", on_shm
+                assert on_shm.tick >= ready.tick
     finally:
         assert served.stop() == 0

@@ -103,17 +103,17 @@ struct Frame {
     positions: Vec<[f32; 3]>,
 }
 
-/// A binary frame by the documented layout (little-endian, 144-byte header).
+/// A binary frame by the documented layout (little-endian, 168-byte header).
 fn decode(b: &[u8]) -> Frame {
     assert_eq!(&b[0..4], b"VSF1", "magic");
     let n = u32::from_le_bytes(b[4..8].try_into().unwrap()) as usize;
-    assert_eq!(b.len(), 144 + 12 * n, "length of a frame of {n} vertices");
+    assert_eq!(b.len(), 168 + 12 * n, "length of a frame of {n} vertices");
     let f32_at = |i: usize| f32::from_le_bytes(b[i..i + 4].try_into().unwrap());
     Frame {
         tick: u64::from_le_bytes(b[8..16].try_into().unwrap()),
         state: u32::from_le_bytes(b[24..28].try_into().unwrap()),
         positions: (0..n)
-            .map(|v| [0, 1, 2].map(|k| f32_at(144 + 12 * v + 4 * k)))
+            .map(|v| [0, 1, 2].map(|k| f32_at(168 + 12 * v + 4 * k)))
             .collect(),
     }
 }
@@ -277,6 +277,29 @@ fn in_chromium_the_vessel_is_drawn_and_redrawn_when_the_tool_presses() {
         run.status.success(),
         "the browser check failed (sh tests/install; screenshots in {}):\n{}\n{}",
         out_dir.display(),
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(server.terminate().success());
+}
+
+/// Issue 34: a reduced scene's page shows how far off the model is,
+/// beside the force, once its fine model has checked it.
+#[test]
+fn in_chromium_a_reduced_scene_shows_its_error_estimate() {
+    let (server, lines, _) = serve(&[
+        "--scene",
+        "../../config/scenes/tet_reduced_p2_468_tool.toml",
+    ]);
+    let http = address(&lines, "browser viewer");
+    let run = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/viewer_browser.py"))
+        .args(["--estimate", &format!("http://{http}/")])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        run.status.success(),
+        "the browser check failed:\n{}\n{}",
         String::from_utf8_lossy(&run.stdout),
         String::from_utf8_lossy(&run.stderr)
     );

@@ -2,8 +2,9 @@
 //! `sh tests/install`) under pytest against this build's vesseld: numpy
 //! frames over TCP and shared memory, a master pressing the wall, the
 //! server's refusals, the context manager's clean-up, the example
-//! script that plots the force, and a guidewire pushed and turned with
-//! its joints and drive effort read back (clients/python/tests).
+//! script that plots the force, a guidewire pushed and turned with
+//! its joints and drive effort read back, and the error estimate of a
+//! reduced scene and of a full one (clients/python/tests).
 
 use std::path::Path;
 use std::process::Command;
@@ -32,5 +33,5 @@ fn the_python_package_passes_its_pytest_suite_against_a_real_server() {
         "pytest failed (install the package and pytest: sh tests/install):\n{out}\n{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    assert!(out.contains("8 passed"), "{out}");
+    assert!(out.contains("10 passed"), "{out}");
 }

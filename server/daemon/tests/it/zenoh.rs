@@ -2,8 +2,8 @@
 //! eclipse-zenoh, Zenoh's official Python client (tests/python/
 //! zenoh_client.py), over loopback: it subscribes to the displacement
 //! frames and contact samples, claims the tool, presses the wall, is told
-//! why bad commands are refused, presents the token, and sees a FAULT with
-//! its reason and no force in it.
+//! why bad commands are refused, presents the token, sees a FAULT with
+//! its reason and no force in it, and reads the model's error estimate.
 
 use crate::common;
 
@@ -151,6 +151,21 @@ fn a_fault_reaches_zenoh_with_its_reason_and_no_force() {
     let scene = common::unstable_scene(&dir);
     python_client(&["--scene", scene.to_str().unwrap()], &["--fault"]);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 34: the model's error estimate on its own key, with the step
+/// statistics: a reduced scene's checks (ready, the pressure's shape, no
+/// tool touching), and a full model's "none".
+#[test]
+fn the_error_estimate_reaches_zenoh() {
+    python_client(
+        &[
+            "--scene",
+            "../../config/scenes/tet_reduced_p2_468_tool.toml",
+        ],
+        &["--estimate", "ready"],
+    );
+    python_client(&[], &["--estimate", "none"]);
 }
 
 #[test]
