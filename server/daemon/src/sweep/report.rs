@@ -18,6 +18,7 @@ pub fn csv(points: &[Point]) -> String {
             "steps_per_s",
             "error",
             "error_fine_dt",
+            "error_estimate",
         ],
         points.iter().map(|p| {
             vec![
@@ -32,6 +33,8 @@ pub fn csv(points: &[Point]) -> String {
                 format!("{:.1}", p.steps_per_s),
                 format!("{:.6e}", p.error),
                 format!("{:.6e}", p.error_fine_dt),
+                p.error_estimate
+                    .map_or_else(String::new, |e| format!("{e:.6e}")),
             ]
         }),
     )

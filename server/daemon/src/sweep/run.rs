@@ -6,6 +6,7 @@ use super::scene::*;
 use anyhow::{Context, Result};
 use std::time::Instant;
 use vesselsim::collision::BarycentricMapping;
+use vesselsim::estimate::{EstimateInput, FineShadow};
 use vesselsim::mesh::Mesh;
 use vesselsim::scene;
 use vesselsim::sim::Simulation;
@@ -52,6 +53,10 @@ pub(super) struct Run {
     pub(super) radial: Real,
     pub(super) nodes: usize,
     pub(super) finite: bool,
+    /// A reduced model's error estimate at the run's end (its check
+    /// against its fine model): the felt force's relative error for the
+    /// felt problem, the shape's elsewhere. None for a full model.
+    pub(super) error_estimate: Option<Real>,
 }
 
 pub(super) fn run(spec: PointSpec) -> Result<Run> {
@@ -147,6 +152,10 @@ pub(super) fn run(spec: PointSpec) -> Result<Run> {
         }
     }
     let median = vesselsim::batch::percentiles(&times).p50 * 1e-6;
+    let error_estimate = match finite {
+        true => end_estimate(&text, &sim, felt)?,
+        false => None,
+    };
     let radial = probe
         .iter()
         .map(|&i| {
@@ -162,7 +171,27 @@ pub(super) fn run(spec: PointSpec) -> Result<Run> {
         radial,
         nodes: sim.mesh.nodes().len(),
         finite: finite && sim.is_finite(),
+        error_estimate,
     })
+}
+
+/// A reduced scene's check against its fine model at the run's end (not
+/// timed: it is no part of the step), as `vesseld run` reports it.
+fn end_estimate(text: &str, sim: &Simulation, felt: bool) -> Result<Option<Real>> {
+    let cfg = scene::build::parse("sweep", text)?;
+    let files = vesselsim_io::SceneDir::new(".");
+    let Some(mut shadow) = FineShadow::build("sweep", &cfg, &files, &sim.mesh)? else {
+        return Ok(None);
+    };
+    let mut input = EstimateInput::for_sim(sim);
+    input.fill(sim, sim.steps);
+    let e = shadow
+        .estimate(&input)
+        .map_err(|why| anyhow::anyhow!("sweep: the error estimate: {why}"))?;
+    Ok(Some(match felt {
+        true => e.force_relative.unwrap_or(0.0),
+        false => e.displacement_relative,
+    }))
 }
 
 /// RMS over time of the history's distance from the reference, relative to
@@ -202,6 +231,9 @@ pub struct Point {
     /// Against the reference at the family's fine time step (or Lamé's
     /// answer).
     pub error_fine_dt: Real,
+    /// The model's own estimate of its error at the end (reduced models:
+    /// [`vesselsim::estimate`]); none for a model with no estimate.
+    pub error_estimate: Option<Real>,
 }
 
 /// The reference's time step for `error_fine_dt` (s).
@@ -369,6 +401,7 @@ pub fn sweep(family: &Family, mut progress: impl FnMut(usize, usize)) -> Result<
                             steps_per_s: r.steps_per_s,
                             error,
                             error_fine_dt,
+                            error_estimate: r.error_estimate,
                         });
                         done += 1;
                         progress(done, total);

@@ -80,6 +80,14 @@ fn errors_fall_with_refinement_and_the_reports_name_every_point() {
         .all(|t| t.dt == 1e-3 && t.error.is_finite() && t.error > 0.0));
     let csv = csv(points);
     assert_eq!(csv.lines().count(), 9);
+    // A full model has no error estimate: its column is empty, not 0.
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with(",error_fine_dt,error_estimate"));
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(',')), "{csv}");
+    assert!(points.iter().all(|p| p.error_estimate.is_none()));
     let md = markdown(&run, "test");
     assert_eq!(md.matches("The reference itself at dt = 1 ms").count(), 3);
     assert!(md.contains("## felt") && md.matches("| fem-corotational |").count() == 8);
