@@ -36,6 +36,9 @@ pub struct FineShadow {
     /// The coarse nodes in the fine elements.
     map: BarycentricMapping,
     steps: usize,
+    /// The tool's pose at the last check (none before one, or after the
+    /// tool left or a check failed).
+    last_pose: Option<crate::collision::Pose>,
 }
 
 impl FineShadow {
@@ -67,7 +70,12 @@ impl FineShadow {
         } else {
             1
         };
-        Ok(Some(FineShadow { sim, map, steps }))
+        Ok(Some(FineShadow {
+            sim,
+            map,
+            steps,
+            last_pose: None,
+        }))
     }
 
     /// Nodes of the fine model.
@@ -91,11 +99,17 @@ impl FineShadow {
             ));
         }
         self.apply(input);
+        if let Err(why) = self.walk_tool(input) {
+            self.sim.reset();
+            self.last_pose = None;
+            return Err(format!("the fine model's check was refused: {why}"));
+        }
         let mut before = self.measures();
         for k in 0..MAX_STEPS {
             self.sim.state.v.fill(Vec3::zeros());
             if let Err(why) = self.sim.step() {
                 self.sim.reset();
+                self.last_pose = None;
                 return Err(format!("the fine model's check was refused: {why}"));
             }
             let now = self.measures();
@@ -131,13 +145,44 @@ impl FineShadow {
                 }
             }
         }
-        if let Some(tc) = self.sim.contact.as_mut() {
-            // Placed, not swept there: equilibrium has no path.
-            match input.tool {
-                Some(pose) => tc.place(pose),
-                None => tc.release(),
-            }
+        if let (Some(tc), None) = (self.sim.contact.as_mut(), input.tool) {
+            tc.release();
+            self.last_pose = None;
         }
+    }
+
+    /// Brings the tool to the input's pose through equilibria a quarter of
+    /// its radius apart, from the last check's pose (or, touching for the
+    /// first time, from a radius back along the felt force: out of the
+    /// wall for any press shallower than the tool is wide). Why: placed
+    /// at once deep in the wall, the contacts found at the rest shape are
+    /// not those a press reaches, and the equilibrium from them is
+    /// another one (measured: 1.2 mm deep at once, 110 mN against the
+    /// press's 44 mN); walked there, it is the press's.
+    fn walk_tool(&mut self, input: &EstimateInput) -> Result<(), crate::guard::Divergence> {
+        let (Some(tc), Some(to)) = (self.sim.contact.as_mut(), input.tool) else {
+            return Ok(());
+        };
+        let step = 0.25 * tc.tool.radius;
+        let from = match self.last_pose {
+            Some(p) => p.position,
+            None => {
+                let back = input.tool_force.try_normalize(0.0).unwrap_or(Vec3::zeros());
+                to.position + back * tc.tool.radius
+            }
+        };
+        let way = to.position - from;
+        let legs = (way.norm() / step).ceil().max(1.0) as usize;
+        for k in 1..legs {
+            let mut at = to;
+            at.position = from + way * (k as Real / legs as Real);
+            self.sim.contact.as_mut().expect("checked above").place(at);
+            self.sim.state.v.fill(Vec3::zeros());
+            self.sim.step()?;
+        }
+        self.sim.contact.as_mut().expect("checked above").place(to);
+        self.last_pose = Some(to);
+        Ok(())
     }
 
     fn compare(&self, input: &EstimateInput) -> ErrorEstimate {
