@@ -82,15 +82,22 @@ class Tracker:
         self.sock.close()
 
 
+def open_page(p, url):
+    """Headless Chromium on `url`: the browser, the page, and the page's
+    script errors as they come."""
+    browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
+                                args=CHROMIUM_ARGS)
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    return browser, page, errors
+
+
 def main(url, igtl_host, igtl_port, out_dir):
     tracker = Tracker(igtl_host, igtl_port)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
-                                    args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1200, "height": 800})
-        errors = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(url)
+        browser, page, errors = open_page(p, url)
         page.wait_for_function("window.vesselsim.frames > 5", timeout=60000)
         assert page.evaluate("window.vesselsim.scene.vertices") > 0
         assert page.locator("#state").inner_text() == "ENABLED", page.locator("#state").inner_text()
@@ -136,12 +143,7 @@ def estimate_page(url):
     """A reduced scene's page shows its error estimate beside the force once
     its fine model has checked it: the shape's error (no tool touching)."""
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
-                                    args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1200, "height": 800})
-        errors = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(url)
+        browser, page, errors = open_page(p, url)
         page.wait_for_function(
             "document.getElementById('model-error')?.innerText.startsWith('model error: shape ±')",
             timeout=60000)

@@ -69,13 +69,19 @@ pub fn load_scene_with_progress(
     path: &Path,
     progress: &mut dyn FnMut(Real, &str),
 ) -> Result<Simulation, SceneError> {
+    let (origin, cfg) = read_config(path)?;
+    scene::build::build_config_with(&origin, &cfg, &SceneDir::of(path), progress)
+}
+
+/// A scene file's text, parsed, named by its path.
+fn read_config(path: &Path) -> Result<(String, scene::SceneConfig), SceneError> {
     let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
         path: path.to_path_buf(),
         cause,
     })?;
     let origin = path.display().to_string();
     let cfg = scene::build::parse(&origin, &text)?;
-    scene::build::build_config_with(&origin, &cfg, &SceneDir::of(path), progress)
+    Ok((origin, cfg))
 }
 
 /// The fine model that checks a reduced scene's error as it runs
@@ -86,11 +92,6 @@ pub fn load_fine_shadow(
     path: &Path,
     coarse: &vesselsim::mesh::Mesh,
 ) -> Result<Option<vesselsim::estimate::FineShadow>, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| SceneError::Io {
-        path: path.to_path_buf(),
-        cause,
-    })?;
-    let origin = path.display().to_string();
-    let cfg = scene::build::parse(&origin, &text)?;
+    let (origin, cfg) = read_config(path)?;
     vesselsim::estimate::FineShadow::build(&origin, &cfg, &SceneDir::of(path), coarse)
 }

@@ -34,6 +34,27 @@ fn next_stats(c: &mut Client) -> StepStats {
     })
 }
 
+type EstimateSubscriber =
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmErrorEstimate, ()>;
+
+/// A subscriber to the instance's `error_estimate` service, which the
+/// server makes for every scene.
+fn estimate_subscriber(node: &Node<ipc::Service>, instance: &str) -> EstimateSubscriber {
+    node.service_builder(
+        &ServiceNames::new(instance)
+            .error_estimate
+            .as_str()
+            .try_into()
+            .unwrap(),
+    )
+    .publish_subscribe::<ShmErrorEstimate>()
+    .open()
+    .expect("the server made the error-estimate service")
+    .subscriber_builder()
+    .create()
+    .unwrap()
+}
+
 /// The newest error estimate on the shared-memory service.
 fn newest(
     sub: &iceoryx2::port::subscriber::Subscriber<ipc::Service, ShmErrorEstimate, ()>,
@@ -52,16 +73,8 @@ fn newest(
 fn a_reduced_scene_streams_its_error_estimate_on_tcp_and_shared_memory() {
     let instance = unique_instance();
     let server = Server::start_with(&["--scene", REDUCED, "--instance", &instance]);
-    let names = ServiceNames::new(&instance);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let shm = node
-        .service_builder(&names.error_estimate.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmErrorEstimate>()
-        .open()
-        .expect("the server created the error-estimate service")
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let shm = estimate_subscriber(&node, &instance);
     let (mut master, _) = Client::hello(&server.addr, Role::Master);
     master.send(&Command::Subscribe(Subscribe {
         displacements: None,
@@ -137,16 +150,8 @@ fn a_reduced_scene_streams_its_error_estimate_on_tcp_and_shared_memory() {
 fn a_full_model_says_it_has_no_error_estimate() {
     let instance = unique_instance();
     let server = Server::start_with(&["--instance", &instance]);
-    let names = ServiceNames::new(&instance);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let shm = node
-        .service_builder(&names.error_estimate.as_str().try_into().unwrap())
-        .publish_subscribe::<ShmErrorEstimate>()
-        .open()
-        .expect("the service exists for every scene")
-        .subscriber_builder()
-        .create()
-        .unwrap();
+    let shm = estimate_subscriber(&node, &instance);
     let (mut c, _) = Client::hello(&server.addr, Role::Observer);
     c.send(&stats_only());
     let stats = next_stats(&mut c);
