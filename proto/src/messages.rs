@@ -417,6 +417,16 @@ pub enum EstimateState {
 }
 
 impl EstimateState {
+    /// As JSON and the clients name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            EstimateState::None => "none",
+            EstimateState::Pending => "pending",
+            EstimateState::Ready => "ready",
+            EstimateState::Failed => "failed",
+        }
+    }
+
     pub fn from_u32(v: u32) -> Self {
         match v {
             0 => EstimateState::None,

@@ -270,12 +270,7 @@ pub struct ErrorEstimate {
 impl ErrorEstimate {
     pub fn new(e: &wire::ErrorEstimateReading) -> Self {
         ErrorEstimate {
-            state: match e.state {
-                wire::EstimateState::None => "none",
-                wire::EstimateState::Pending => "pending",
-                wire::EstimateState::Ready => "ready",
-                wire::EstimateState::Failed => "failed",
-            },
+            state: e.state.name(),
             tick: e.tick,
             sim_time_s: e.sim_time_s,
             displacement_m: e.displacement_m,
