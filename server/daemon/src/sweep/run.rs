@@ -55,7 +55,8 @@ pub(super) struct Run {
     pub(super) finite: bool,
     /// A reduced model's error estimate at the run's end (its check
     /// against its fine model): the felt force's relative error for the
-    /// felt problem, the shape's elsewhere. None for a full model.
+    /// felt problem (the shape's if nothing touches), the shape's
+    /// elsewhere. None for a full model.
     pub(super) error_estimate: Option<Real>,
 }
 
@@ -188,9 +189,11 @@ fn end_estimate(text: &str, sim: &Simulation, felt: bool) -> Result<Option<Real>
     let e = shadow
         .estimate(&input)
         .map_err(|why| anyhow::anyhow!("sweep: the error estimate: {why}"))?;
-    Ok(Some(match felt {
-        true => e.force_relative.unwrap_or(0.0),
-        false => e.displacement_relative,
+    // With nothing touching at the end there is no felt force to judge:
+    // the shape's error, not a 0 that would read as exact.
+    Ok(Some(match (felt, e.force_relative) {
+        (true, Some(f)) => f,
+        _ => e.displacement_relative,
     }))
 }
 
